@@ -1,0 +1,224 @@
+//! WGSL generation: the prelude plus one fragment entry point per material, with every
+//! constant inlined and a texture binding only where a parameter is textured.
+
+use std::fmt::Write;
+
+use lacquer_schema::{AlphaMode, Layer, Material, Param, TextureBinding, TextureInfo};
+
+use crate::{CompileError, PRELUDE};
+
+pub struct Generated {
+    pub wgsl: String,
+    pub textures: Vec<usize>,
+}
+
+/// Collects the texture reads of one material so each (texture, UV) pair is sampled
+/// once, at the top of the entry point (implicit derivatives need uniform control flow).
+struct Samples<'a> {
+    material: &'a Material,
+    textures: &'a [TextureInfo],
+    /// Scene texture index per binding slot.
+    slots: Vec<usize>,
+    /// (slot, uv expression) per sample variable.
+    reads: Vec<(usize, String)>,
+}
+
+impl<'a> Samples<'a> {
+    fn error(&self, message: String) -> CompileError {
+        CompileError::Material { material: self.material.name.clone(), message }
+    }
+
+    /// The variable holding the sample `binding` reads.
+    fn read<T>(&mut self, binding: &TextureBinding<T>) -> Result<String, CompileError> {
+        if binding.texture >= self.textures.len() {
+            return Err(self.error(format!(
+                "binds texture {} but the scene has {}",
+                binding.texture,
+                self.textures.len()
+            )));
+        }
+        let slot = match self.slots.iter().position(|&t| t == binding.texture) {
+            Some(s) => s,
+            None => {
+                self.slots.push(binding.texture);
+                self.slots.len() - 1
+            }
+        };
+        let base = if binding.uv_set == 0 { "in.uv0" } else { "in.uv1" };
+        let uv = match &binding.uv_transform {
+            None => base.to_string(),
+            Some(t) => format!(
+                "uv_transform({base}, vec2f({}, {}), {}, vec2f({}, {}))",
+                lit(t.offset[0])?,
+                lit(t.offset[1])?,
+                lit(t.rotation)?,
+                lit(t.scale[0])?,
+                lit(t.scale[1])?
+            ),
+        };
+        let key = (slot, uv);
+        let index = match self.reads.iter().position(|r| *r == key) {
+            Some(i) => i,
+            None => {
+                self.reads.push(key);
+                self.reads.len() - 1
+            }
+        };
+        Ok(format!("tex{index}"))
+    }
+
+    fn scalar(&mut self, p: &Param<f32>) -> Result<String, CompileError> {
+        match p {
+            Param::Constant(v) => lit(*v),
+            Param::Texture(b) => {
+                let t = self.read(b)?;
+                Ok(format!("({t}.{} * {})", b.channels.swizzle(), lit(b.factor)?))
+            }
+        }
+    }
+
+    fn color(&mut self, p: &Param<[f32; 3]>) -> Result<String, CompileError> {
+        match p {
+            Param::Constant(v) => vec3(*v),
+            Param::Texture(b) => {
+                let t = self.read(b)?;
+                let sw = b.channels.swizzle();
+                let value = if sw.len() == 1 { format!("vec3f({t}.{sw})") } else { format!("{t}.rgb") };
+                Ok(format!("({value} * {})", vec3(b.factor)?))
+            }
+        }
+    }
+}
+
+/// A WGSL float literal; non-finite constants are refused (WGSL may assume none).
+fn lit(v: f32) -> Result<String, CompileError> {
+    if !v.is_finite() {
+        return Err(CompileError::Material { material: String::new(), message: format!("non-finite constant {v}") });
+    }
+    let s = format!("{v:?}");
+    Ok(if s.contains(['.', 'e']) { s } else { format!("{s}.0") })
+}
+
+fn vec3(v: [f32; 3]) -> Result<String, CompileError> {
+    Ok(format!("vec3f({}, {}, {})", lit(v[0])?, lit(v[1])?, lit(v[2])?))
+}
+
+fn f0_dielectric(layer: &Layer, s: &mut Samples) -> Result<String, CompileError> {
+    let spec = &layer.medium.specular;
+    let base = ((spec.ior - 1.0) / (spec.ior + 1.0)).powi(2);
+    let expr = match (&spec.color, &spec.strength) {
+        (Param::Constant(c), Param::Constant(k)) => vec3([
+            (base * c[0] * k).min(1.0),
+            (base * c[1] * k).min(1.0),
+            (base * c[2] * k).min(1.0),
+        ])?,
+        (c, k) => format!("min({} * ({} * {}), vec3f(1.0))", lit(base)?, s.color(c)?, s.scalar(k)?),
+    };
+    Ok(expr)
+}
+
+/// The statements that fill `LayerInputs` for layer `i`.
+fn layer_inputs(i: usize, layer: &Layer, is_substrate: bool, alpha: AlphaMode, s: &mut Samples) -> Result<String, CompileError> {
+    let mut out = String::new();
+    let w = &mut out;
+    let _ = writeln!(w, "    // layer {i}: {}", layer.name);
+    let _ = writeln!(w, "    var l{i}: LayerInputs;");
+    match &layer.surface.normal {
+        None => {
+            let _ = writeln!(w, "    l{i}.normal = n;");
+        }
+        Some(b) => {
+            let t = s.read(b)?;
+            let _ = writeln!(
+                w,
+                "    l{i}.normal = perturb_normal(n, in.tangent, {t}.rgb * 2.0 - vec3f(1.0), {});",
+                lit(b.factor)?
+            );
+        }
+    }
+    let _ = writeln!(w, "    l{i}.roughness = {};", s.scalar(&layer.surface.roughness)?);
+    // The substrate's density is the material's coverage: opaque and masked
+    // fragments that survive are fully covered.
+    let density = match (is_substrate, alpha) {
+        (true, AlphaMode::Opaque) | (true, AlphaMode::Mask { .. }) => "1.0".to_string(),
+        _ => format!("clamp({}, 0.0, 1.0)", s.scalar(&layer.macro_.density)?),
+    };
+    let _ = writeln!(w, "    l{i}.density = {density};");
+    let _ = writeln!(w, "    l{i}.thickness = {};", s.scalar(&layer.macro_.thickness)?);
+    let _ = writeln!(w, "    l{i}.albedo = {};", s.color(&layer.medium.albedo)?);
+    let _ = writeln!(w, "    l{i}.metalness = clamp({}, 0.0, 1.0);", s.scalar(&layer.medium.metalness)?);
+    let _ = writeln!(w, "    l{i}.f0_dielectric = {};", f0_dielectric(layer, s)?);
+    let _ = writeln!(w, "    l{i}.transmittance = clamp({}, 0.0, 1.0);", s.scalar(&layer.medium.transmittance)?);
+    Ok(out)
+}
+
+pub fn generate_wgsl(material: &Material, textures: &[TextureInfo]) -> Result<Generated, CompileError> {
+    let mut s = Samples { material, textures, slots: Vec::new(), reads: Vec::new() };
+    if material.layers.is_empty() {
+        return Err(s.error("has no layers".into()));
+    }
+    let named = |e: CompileError| match e {
+        CompileError::Material { material: m, message } if m.is_empty() => {
+            CompileError::Material { material: material.name.clone(), message }
+        }
+        other => other,
+    };
+
+    // Body first: it decides which textures are sampled.
+    let mut body = String::new();
+    let last = material.layers.len() - 1;
+    for (i, layer) in material.layers.iter().enumerate() {
+        body += &layer_inputs(i, layer, i == last, material.alpha, &mut s).map_err(named)?;
+        let _ = writeln!(body, "    let r{i} = shade_layer(l{i}, v, occlusion);");
+        if i == 0 {
+            let _ = writeln!(body, "    var color = r0.radiance;\n    var throughput = r0.transmission;");
+        } else {
+            let _ = writeln!(body, "    color += throughput * r{i}.radiance;\n    throughput *= r{i}.transmission;");
+        }
+    }
+    let emission = s.color(&material.emission).map_err(named)?;
+    let occlusion = match &material.occlusion {
+        None => "1.0".to_string(),
+        Some(b) => {
+            let t = s.read(b).map_err(named)?;
+            format!("1.0 + {} * ({t}.r - 1.0)", lit(b.factor).map_err(named)?)
+        }
+    };
+    let (mask, output) = match material.alpha {
+        AlphaMode::Opaque => (String::new(), "vec4f(color, 1.0)".to_string()),
+        AlphaMode::Mask { cutoff } => {
+            let substrate = &material.layers[last];
+            let density = s.scalar(&substrate.macro_.density).map_err(named)?;
+            (
+                format!("    if {density} < {} {{\n        discard;\n    }}\n", lit(cutoff).map_err(named)?),
+                "vec4f(color, 1.0)".to_string(),
+            )
+        }
+        // Premultiplied: the blend adds `color` and keeps (1 - alpha) of what lies behind.
+        AlphaMode::Blend => (String::new(), "vec4f(color, 1.0 - dot(throughput, vec3f(1.0 / 3.0)))".to_string()),
+    };
+
+    let mut w = String::with_capacity(PRELUDE.len() + 4096);
+    w.push_str(PRELUDE);
+    let _ = writeln!(w, "\n// ---- generated for material `{}` ----", material.name.replace('\n', " "));
+    for (slot, _) in s.slots.iter().enumerate() {
+        let _ = writeln!(w, "@group(2) @binding({}) var t{slot}: texture_2d<f32>;", 2 * slot);
+        let _ = writeln!(w, "@group(2) @binding({}) var s{slot}: sampler;", 2 * slot + 1);
+    }
+    let _ = writeln!(w, "\n@fragment\nfn fs_main(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {{");
+    let _ = writeln!(w, "    let v = normalize(frame.camera_pos.xyz - in.world_pos);");
+    if material.double_sided {
+        let _ = writeln!(w, "    let n = select(-1.0, 1.0, front) * normalize(in.normal);");
+    } else {
+        let _ = writeln!(w, "    let n = normalize(in.normal);");
+    }
+    for (i, (slot, uv)) in s.reads.iter().enumerate() {
+        let _ = writeln!(w, "    let tex{i} = textureSample(t{slot}, s{slot}, {uv});");
+    }
+    w.push_str(&mask);
+    let _ = writeln!(w, "    let occlusion = {occlusion};");
+    w.push_str(&body);
+    let _ = writeln!(w, "    color += {emission};");
+    let _ = writeln!(w, "    return {output};\n}}");
+    Ok(Generated { wgsl: w, textures: s.slots })
+}

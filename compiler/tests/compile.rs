@@ -1,0 +1,113 @@
+//! Generated shaders validate with naga and carry only what the material uses.
+
+use lacquer_compiler::{compile_material, BlendMode};
+use lacquer_schema::*;
+
+fn texture(name: &str, color_space: ColorSpace) -> TextureInfo {
+    TextureInfo {
+        name: name.into(),
+        source: format!("{name}.png"),
+        width: 4,
+        height: 4,
+        color_space,
+        sampler: Sampler::default(),
+        stats: None,
+    }
+}
+
+fn clearcoat(material: &mut Material, factor: f32) {
+    material.layers.insert(
+        0,
+        Layer {
+            name: "clearcoat".into(),
+            surface: Surface { roughness: Param::Constant(0.05), ..Default::default() },
+            macro_: Macro { density: Param::Constant(factor), thickness: Param::Constant(0.0) },
+            medium: Medium {
+                albedo: Param::Constant([0.0; 3]),
+                transmittance: Param::Constant(1.0),
+                ..Default::default()
+            },
+            thin_film: None,
+        },
+    );
+}
+
+#[test]
+fn constant_material_has_no_texture_bindings() {
+    let m = Material { name: "gold".into(), ..Default::default() };
+    let c = compile_material(&m, &[]).unwrap();
+    assert!(c.textures.is_empty());
+    assert_eq!(c.stats.texture_samples, 0);
+    assert!(!c.wgsl.contains("@group(2)"));
+    assert!(c.stats.spirv_instructions > 100, "{:?}", c.stats);
+    assert_eq!(c.blend, BlendMode::Opaque);
+}
+
+#[test]
+fn each_textured_parameter_binds_its_texture_once() {
+    let mut m = Material { name: "textured".into(), ..Default::default() };
+    let base = m.layers.last_mut().unwrap();
+    base.medium.albedo = Param::Texture(TextureBinding {
+        texture: 0,
+        channels: Channels::Rgb,
+        factor: [1.0; 3],
+        uv_set: 0,
+        uv_transform: None,
+    });
+    // Roughness and metalness read two channels of one texture: one binding, one sample.
+    base.surface.roughness =
+        Param::Texture(TextureBinding { texture: 1, channels: Channels::G, factor: 1.0, uv_set: 0, uv_transform: None });
+    base.medium.metalness =
+        Param::Texture(TextureBinding { texture: 1, channels: Channels::B, factor: 1.0, uv_set: 0, uv_transform: None });
+    base.surface.normal =
+        Some(TextureBinding { texture: 2, channels: Channels::Rgb, factor: 1.0, uv_set: 0, uv_transform: None });
+    let textures =
+        [texture("albedo", ColorSpace::Srgb), texture("orm", ColorSpace::Linear), texture("normal", ColorSpace::Linear)];
+    let c = compile_material(&m, &textures).unwrap();
+    let mut bound = c.textures.clone();
+    bound.sort();
+    assert_eq!(bound, vec![0, 1, 2]);
+    assert_eq!(c.stats.texture_samples, 3, "{}", c.wgsl);
+    assert!(c.wgsl.contains("perturb_normal"));
+}
+
+#[test]
+fn a_clearcoat_layer_adds_a_layer_evaluation() {
+    let plain = Material { name: "plain".into(), ..Default::default() };
+    let mut coated = plain.clone();
+    clearcoat(&mut coated, 0.5);
+    let a = compile_material(&plain, &[]).unwrap();
+    let b = compile_material(&coated, &[]).unwrap();
+    assert_eq!(a.wgsl.matches("= shade_layer(l").count(), 1);
+    assert_eq!(b.wgsl.matches("= shade_layer(l").count(), 2);
+    assert!(b.stats.naga_expressions > a.stats.naga_expressions, "{:?} vs {:?}", a.stats, b.stats);
+}
+
+#[test]
+fn a_binding_to_a_missing_texture_is_an_error_naming_the_material() {
+    let mut m = Material { name: "broken".into(), ..Default::default() };
+    m.layers[0].surface.roughness =
+        Param::Texture(TextureBinding { texture: 7, channels: Channels::G, factor: 1.0, uv_set: 0, uv_transform: None });
+    let err = compile_material(&m, &[]).unwrap_err().to_string();
+    assert!(err.contains("broken") && err.contains("texture 7"), "{err}");
+}
+
+#[test]
+fn non_finite_constants_are_refused() {
+    let mut m = Material { name: "nan".into(), ..Default::default() };
+    m.layers[0].surface.roughness = Param::Constant(f32::NAN);
+    let err = compile_material(&m, &[]).unwrap_err().to_string();
+    assert!(err.contains("nan") && err.contains("non-finite"), "{err}");
+}
+
+#[test]
+fn blend_and_mask_modes_shape_the_output() {
+    let mut m = Material { name: "glassy".into(), alpha: AlphaMode::Blend, ..Default::default() };
+    m.layers[0].macro_.density = Param::Constant(0.3);
+    let c = compile_material(&m, &[]).unwrap();
+    assert_eq!(c.blend, BlendMode::PremultipliedAlpha);
+    m.alpha = AlphaMode::Mask { cutoff: 0.5 };
+    let c = compile_material(&m, &[]).unwrap();
+    assert!(c.wgsl.contains("discard"));
+    assert_eq!(c.blend, BlendMode::Opaque);
+}

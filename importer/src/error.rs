@@ -1,0 +1,62 @@
+//! Import errors. Every message starts with the file it is about.
+
+/// Why an import failed. `Display` always names the file and the problem.
+#[derive(thiserror::Error, Debug)]
+pub enum ImportError {
+    /// The file itself could not be read.
+    #[error("{file}: cannot read: {source}")]
+    Io {
+        file: String,
+        #[source]
+        source: std::io::Error,
+    },
+    /// Neither GLB (magic "glTF") nor a JSON object.
+    #[error("{file}: not a glTF file (no GLB magic \"glTF\" and not a JSON object)")]
+    NotGltf { file: String },
+    /// The GLB container is malformed (header or chunk lengths).
+    #[error("{file}: broken GLB: {problem}")]
+    Glb { file: String, problem: String },
+    /// The JSON does not parse as glTF.
+    #[error("{file}: invalid glTF JSON: {problem}")]
+    Json { file: String, problem: String },
+    /// The glTF parses but breaks the specification (dangling indices, bad enums...).
+    #[error("{file}: invalid glTF: {problem}")]
+    Invalid { file: String, problem: String },
+    /// `extensionsRequired` names an extension this importer does not implement.
+    #[error("{file}: requires extension {extension}, which this importer does not support")]
+    UnsupportedRequiredExtension { file: String, extension: String },
+    /// A relative URI leaves the asset's folder (or is absolute).
+    #[error("{file}: {what} refers to \"{uri}\", which is outside the asset's folder (refused; allow_outside_textures permits it)")]
+    OutsideAsset { file: String, what: String, uri: String },
+    /// A buffer or image referenced by the file could not be resolved.
+    #[error("{file}: cannot read {what} \"{uri}\": {problem}")]
+    Resource { file: String, what: String, uri: String, problem: String },
+    /// An image could not be decoded.
+    #[error("{file}: cannot decode {what}: {problem}")]
+    Image { file: String, what: String, problem: String },
+    /// Geometry data that lies: ranges outside buffers, indices out of range, NaN...
+    #[error("{file}: {problem}")]
+    Data { file: String, problem: String },
+    /// The gltf crate (or another dependency) panicked on this input.
+    #[error("{file}: internal parser panic: {message}")]
+    Panic { file: String, message: String },
+}
+
+impl ImportError {
+    /// The file the error is about.
+    pub fn file(&self) -> &str {
+        match self {
+            ImportError::Io { file, .. }
+            | ImportError::NotGltf { file }
+            | ImportError::Glb { file, .. }
+            | ImportError::Json { file, .. }
+            | ImportError::Invalid { file, .. }
+            | ImportError::UnsupportedRequiredExtension { file, .. }
+            | ImportError::OutsideAsset { file, .. }
+            | ImportError::Resource { file, .. }
+            | ImportError::Image { file, .. }
+            | ImportError::Data { file, .. }
+            | ImportError::Panic { file, .. } => file,
+        }
+    }
+}

@@ -1,0 +1,624 @@
+//! Buffers, primitives (validated, then read with the gltf crate's reader), normals,
+//! MikkTSpace tangents, the node hierarchy, cameras and lights.
+
+use glam::{Mat4, Vec3};
+use gltf::accessor::{DataType, Dimensions};
+use gltf::mesh::Mode;
+use gltf::Document;
+use lacquer_schema::{Camera, DirectionalLight, Instance, Material, Mesh, Scene, Severity};
+
+use crate::{Ctx, ImportError};
+
+/// Every buffer of the document, resolved and checked against its declared byteLength.
+pub(crate) fn load_buffers(
+    ctx: &Ctx,
+    doc: &Document,
+    bin: Option<&[u8]>,
+) -> Result<Vec<Vec<u8>>, ImportError> {
+    let mut out = Vec::new();
+    for buffer in doc.buffers() {
+        let i = buffer.index();
+        let (mut data, from) = match buffer.source() {
+            gltf::buffer::Source::Bin => match bin {
+                Some(b) => (b.to_vec(), "the GLB BIN chunk".to_string()),
+                None => {
+                    return Err(ctx.invalid(format!(
+                        "buffer {i} has no uri, so it is the GLB BIN chunk, but there is none"
+                    )))
+                }
+            },
+            gltf::buffer::Source::Uri(uri) => {
+                (ctx.read_uri(uri, &format!("buffer {i}"))?, format!("\"{}\"", crate::shorten(uri)))
+            }
+        };
+        if data.len() < buffer.length() {
+            return Err(ctx.data_err(format!(
+                "buffer {i} declares {} bytes but {from} holds {}",
+                buffer.length(),
+                data.len()
+            )));
+        }
+        data.truncate(buffer.length());
+        out.push(data);
+    }
+    Ok(out)
+}
+
+fn check_view(ctx: &Ctx, view: &gltf::buffer::View, buffers: &[Vec<u8>]) -> Result<(), ImportError> {
+    let b = view.buffer().index();
+    let held = buffers.get(b).map_or(0, |d| d.len());
+    match view.offset().checked_add(view.length()) {
+        Some(end) if end <= held => Ok(()),
+        end => Err(ctx.data_err(format!(
+            "buffer view {} covers bytes {}..{} but buffer {b} holds {held}",
+            view.index(),
+            view.offset(),
+            end.map_or("overflow".into(), |e| e.to_string())
+        ))),
+    }
+}
+
+/// Checks the view `range` (offset, element size, stride, count) lies inside `view`.
+pub(crate) fn check_range(
+    ctx: &Ctx,
+    what: &str,
+    view: &gltf::buffer::View,
+    offset: usize,
+    elem: usize,
+    count: usize,
+    buffers: &[Vec<u8>],
+) -> Result<(), ImportError> {
+    check_view(ctx, view, buffers)?;
+    let stride = view.stride().unwrap_or(elem);
+    if stride < elem {
+        return Err(ctx.data_err(format!(
+            "{what}: buffer view {} has byteStride {stride}, smaller than the {elem}-byte element",
+            view.index()
+        )));
+    }
+    let end = count
+        .checked_sub(1)
+        .and_then(|n| n.checked_mul(stride))
+        .and_then(|x| x.checked_add(elem))
+        .and_then(|x| x.checked_add(offset));
+    match end {
+        Some(end) if end <= view.length() => Ok(()),
+        end => Err(ctx.data_err(format!(
+            "{what} reads bytes {offset}..{} but buffer view {} holds {}",
+            end.map_or("overflow".into(), |e| e.to_string()),
+            view.index(),
+            view.length()
+        ))),
+    }
+}
+
+fn type_name(d: Dimensions, t: DataType) -> String {
+    let d = match d {
+        Dimensions::Scalar => "SCALAR",
+        Dimensions::Vec2 => "VEC2",
+        Dimensions::Vec3 => "VEC3",
+        Dimensions::Vec4 => "VEC4",
+        Dimensions::Mat2 => "MAT2",
+        Dimensions::Mat3 => "MAT3",
+        Dimensions::Mat4 => "MAT4",
+    };
+    let t = match t {
+        DataType::I8 => "BYTE",
+        DataType::U8 => "UNSIGNED_BYTE",
+        DataType::I16 => "SHORT",
+        DataType::U16 => "UNSIGNED_SHORT",
+        DataType::U32 => "UNSIGNED_INT",
+        DataType::F32 => "FLOAT",
+    };
+    format!("{d} {t}")
+}
+
+/// Validates an accessor before the gltf reader sees it: its type, count, and every byte
+/// range (base view and sparse indices and values) inside its buffers.
+fn check_accessor(
+    ctx: &Ctx,
+    acc: &gltf::Accessor,
+    what: &str,
+    dims: Dimensions,
+    types: &[DataType],
+    buffers: &[Vec<u8>],
+) -> Result<(), ImportError> {
+    let i = acc.index();
+    let label = format!("accessor {i} ({what})");
+    if acc.dimensions() != dims || !types.contains(&acc.data_type()) {
+        let expected: Vec<String> = types.iter().map(|t| type_name(dims, *t)).collect();
+        return Err(ctx.data_err(format!(
+            "{label} is {}, expected {}",
+            type_name(acc.dimensions(), acc.data_type()),
+            expected.join(" or ")
+        )));
+    }
+    let count = acc.count();
+    if count == 0 {
+        return Err(ctx.data_err(format!("{label} has count 0")));
+    }
+    let elem = acc.size();
+    if let Some(view) = acc.view() {
+        check_range(ctx, &format!("accessor {i}"), &view, acc.offset(), elem, count, buffers)?;
+    }
+    if let Some(sparse) = acc.sparse() {
+        let n = sparse.count();
+        if n == 0 || n > count {
+            return Err(ctx.data_err(format!(
+                "{label} has sparse count {n}, expected 1..={count}"
+            )));
+        }
+        let idx = sparse.indices();
+        check_range(
+            ctx,
+            &format!("accessor {i} sparse indices"),
+            &idx.view(),
+            idx.offset(),
+            idx.index_type().size(),
+            n,
+            buffers,
+        )?;
+        let vals = sparse.values();
+        check_range(ctx, &format!("accessor {i} sparse values"), &vals.view(), vals.offset(), elem, n, buffers)?;
+    }
+    Ok(())
+}
+
+/// Collects a reader's items, or zeros (an accessor with neither view nor sparse data).
+fn collect_or_zeros<T: Clone>(iter: Option<impl Iterator<Item = T>>, count: usize, zero: T) -> Vec<T> {
+    match iter {
+        Some(it) => it.collect(),
+        None => vec![zero; count],
+    }
+}
+
+fn primitive_label(mesh: &gltf::Mesh, p: usize) -> String {
+    match mesh.name() {
+        Some(n) => format!("mesh {} (\"{n}\") primitive {p}", mesh.index()),
+        None => format!("mesh {} primitive {p}", mesh.index()),
+    }
+}
+
+/// One glTF primitive as a triangle-list `Mesh`; None (with a warning) when it cannot be drawn.
+pub(crate) fn read_primitive(
+    ctx: &mut Ctx,
+    mesh: &gltf::Mesh,
+    primitive: &gltf::Primitive,
+    buffers: &[Vec<u8>],
+    materials: &[Material],
+) -> Result<Option<Mesh>, ImportError> {
+    let p = primitive.index();
+    let label = primitive_label(mesh, p);
+    let pointer = format!("/meshes/{}/primitives/{p}", mesh.index());
+    let mode = primitive.mode();
+    if !matches!(mode, Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan) {
+        ctx.warn(
+            "primitive-mode-unsupported",
+            format!("{pointer}/mode"),
+            format!("{label} has mode {mode:?}; only triangles are drawn, so it is skipped"),
+        );
+        return Ok(None);
+    }
+    let Some(pos_acc) = primitive.get(&gltf::Semantic::Positions) else {
+        ctx.warn(
+            "primitive-no-positions",
+            format!("{pointer}/attributes"),
+            format!("{label} has no POSITION attribute and is skipped"),
+        );
+        return Ok(None);
+    };
+    let what = |s: &str| format!("{s} of {label}");
+    check_accessor(ctx, &pos_acc, &what("POSITION"), Dimensions::Vec3, &[DataType::F32], buffers)?;
+    let n = pos_acc.count();
+    let normal_acc = primitive.get(&gltf::Semantic::Normals);
+    let tangent_acc = primitive.get(&gltf::Semantic::Tangents);
+    let uv_types = [DataType::F32, DataType::U8, DataType::U16];
+    let uv0_acc = primitive.get(&gltf::Semantic::TexCoords(0));
+    let uv1_acc = primitive.get(&gltf::Semantic::TexCoords(1));
+    let checks: [(Option<&gltf::Accessor>, &str, Dimensions, &[DataType]); 4] = [
+        (normal_acc.as_ref(), "NORMAL", Dimensions::Vec3, &[DataType::F32]),
+        (tangent_acc.as_ref(), "TANGENT", Dimensions::Vec4, &[DataType::F32]),
+        (uv0_acc.as_ref(), "TEXCOORD_0", Dimensions::Vec2, &uv_types),
+        (uv1_acc.as_ref(), "TEXCOORD_1", Dimensions::Vec2, &uv_types),
+    ];
+    for (acc, name, dims, types) in checks {
+        if let Some(acc) = acc {
+            check_accessor(ctx, acc, &what(name), dims, types, buffers)?;
+            if acc.count() != n {
+                return Err(ctx.data_err(format!(
+                    "accessor {} ({}) has {} elements but POSITION has {n}",
+                    acc.index(),
+                    what(name),
+                    acc.count()
+                )));
+            }
+        }
+    }
+    if let Some(acc) = primitive.indices() {
+        check_accessor(
+            ctx,
+            &acc,
+            &what("indices"),
+            Dimensions::Scalar,
+            &[DataType::U8, DataType::U16, DataType::U32],
+            buffers,
+        )?;
+    }
+
+    let reader = primitive.reader(|b| buffers.get(b.index()).map(|d| d.as_slice()));
+    let positions = collect_or_zeros(reader.read_positions(), n, [0.0f32; 3]);
+    let mut normals = normal_acc.as_ref().map(|_| collect_or_zeros(reader.read_normals(), n, [0.0f32; 3]));
+    let file_tangents = tangent_acc.as_ref().map(|_| collect_or_zeros(reader.read_tangents(), n, [0.0f32; 4]));
+    let uv0 = match &uv0_acc {
+        Some(_) => collect_or_zeros(reader.read_tex_coords(0).map(|t| t.into_f32()), n, [0.0f32; 2]),
+        None => vec![[0.0; 2]; n],
+    };
+    let uv1 = uv1_acc.as_ref().map(|_| collect_or_zeros(reader.read_tex_coords(1).map(|t| t.into_f32()), n, [0.0f32; 2]));
+    let raw_indices: Vec<u32> = match primitive.indices() {
+        Some(acc) => collect_or_zeros(reader.read_indices().map(|i| i.into_u32()), acc.count(), 0u32),
+        None => (0..n as u32).collect(),
+    };
+
+    for (name, len) in [("POSITION", positions.len()), ("indices", raw_indices.len())] {
+        let expected = if name == "indices" { primitive.indices().map_or(n, |a| a.count()) } else { n };
+        if len != expected {
+            return Err(ctx.data_err(format!("{label}: {name} yielded {len} elements, expected {expected}")));
+        }
+    }
+    fn first_non_finite<const K: usize>(v: &[[f32; K]]) -> Option<(usize, [f32; K])> {
+        v.iter().enumerate().find(|(_, x)| x.iter().any(|c| !c.is_finite())).map(|(i, x)| (i, *x))
+    }
+    if let Some((i, v)) = first_non_finite(&positions) {
+        return Err(ctx.data_err(format!("{label}: POSITION {i} is not finite ({v:?})")));
+    }
+    if let Some((i, v)) = normals.as_deref().and_then(first_non_finite) {
+        return Err(ctx.data_err(format!("{label}: NORMAL {i} is not finite ({v:?})")));
+    }
+    if let Some((i, v)) = file_tangents.as_deref().and_then(first_non_finite) {
+        return Err(ctx.data_err(format!("{label}: TANGENT {i} is not finite ({v:?})")));
+    }
+    if let Some((i, v)) = first_non_finite(&uv0) {
+        return Err(ctx.data_err(format!("{label}: TEXCOORD_0 {i} is not finite ({v:?})")));
+    }
+    if let Some((i, v)) = uv1.as_deref().and_then(first_non_finite) {
+        return Err(ctx.data_err(format!("{label}: TEXCOORD_1 {i} is not finite ({v:?})")));
+    }
+    if let Some((i, &ix)) = raw_indices.iter().enumerate().find(|(_, &ix)| ix as usize >= n) {
+        return Err(ctx.data_err(format!(
+            "{label}: index {i} is {ix} but there are only {n} vertices"
+        )));
+    }
+
+    // Strips and fans become lists.
+    let mut indices = match mode {
+        Mode::TriangleStrip => {
+            let mut out = Vec::with_capacity(raw_indices.len().saturating_sub(2) * 3);
+            for k in 0..raw_indices.len().saturating_sub(2) {
+                let (a, b, c) = (raw_indices[k], raw_indices[k + 1], raw_indices[k + 2]);
+                if k % 2 == 0 {
+                    out.extend([a, b, c]);
+                } else {
+                    out.extend([b, a, c]);
+                }
+            }
+            out
+        }
+        Mode::TriangleFan => {
+            let mut out = Vec::with_capacity(raw_indices.len().saturating_sub(2) * 3);
+            for k in 1..raw_indices.len().saturating_sub(1) {
+                out.extend([raw_indices[0], raw_indices[k], raw_indices[k + 1]]);
+            }
+            out
+        }
+        _ => raw_indices,
+    };
+    if indices.len() % 3 != 0 {
+        ctx.warn(
+            "primitive-partial-triangle",
+            pointer.clone(),
+            format!("{label} has {} indices, not a multiple of 3; the last partial triangle is dropped", indices.len()),
+        );
+        indices.truncate(indices.len() / 3 * 3);
+    }
+
+    let normals = match normals.take() {
+        Some(n) => n,
+        None => area_weighted_normals(&positions, &indices),
+    };
+
+    let material = primitive.material().index();
+    let normal_mapped = material
+        .and_then(|m| materials.get(m))
+        .is_some_and(|m| m.layers.iter().any(|l| l.surface.normal.is_some()));
+    let mut mesh_out = Mesh {
+        name: if mesh.primitives().len() > 1 {
+            format!("{}#{p}", mesh.name().map_or_else(|| format!("mesh{}", mesh.index()), str::to_string))
+        } else {
+            mesh.name().map_or_else(|| format!("mesh{}", mesh.index()), str::to_string)
+        },
+        positions,
+        normals,
+        uv0,
+        uv1,
+        tangents: None,
+        indices,
+        material,
+    };
+    if normal_mapped {
+        match file_tangents {
+            Some(t) => mesh_out.tangents = Some(t),
+            None => {
+                if !mikktspace_tangents(&mut mesh_out) {
+                    ctx.diag(
+                        Severity::Warning,
+                        "tangents-failed",
+                        pointer,
+                        format!("{label}: MikkTSpace could not generate tangents; an arbitrary frame is used"),
+                    );
+                }
+            }
+        }
+    }
+    Ok(Some(mesh_out))
+}
+
+/// Area-weighted vertex normals (the unnormalised face cross product is twice the area).
+pub(crate) fn area_weighted_normals(positions: &[[f32; 3]], indices: &[u32]) -> Vec<[f32; 3]> {
+    let mut acc = vec![Vec3::ZERO; positions.len()];
+    for tri in indices.chunks_exact(3) {
+        let [a, b, c] = [tri[0] as usize, tri[1] as usize, tri[2] as usize];
+        let (pa, pb, pc) = (Vec3::from(positions[a]), Vec3::from(positions[b]), Vec3::from(positions[c]));
+        let n = (pb - pa).cross(pc - pa);
+        if n.is_finite() {
+            acc[a] += n;
+            acc[b] += n;
+            acc[c] += n;
+        }
+    }
+    acc.into_iter().map(|n| n.try_normalize().unwrap_or(Vec3::Z).to_array()).collect()
+}
+
+struct MikkGeometry<'a> {
+    mesh: &'a Mesh,
+    /// The non-degenerate triangles (indices into the mesh's triangle list): MikkTSpace
+    /// indexes out of bounds on some degenerate input.
+    faces: Vec<usize>,
+    corner_tangents: Vec<Option<[f32; 4]>>,
+}
+
+impl MikkGeometry<'_> {
+    fn vertex(&self, face: usize, vert: usize) -> usize {
+        self.mesh.indices[self.faces[face] * 3 + vert] as usize
+    }
+}
+
+impl mikktspace::Geometry for MikkGeometry<'_> {
+    fn num_faces(&self) -> usize {
+        self.faces.len()
+    }
+    fn num_vertices_of_face(&self, _face: usize) -> usize {
+        3
+    }
+    fn position(&self, face: usize, vert: usize) -> [f32; 3] {
+        self.mesh.positions[self.vertex(face, vert)]
+    }
+    fn normal(&self, face: usize, vert: usize) -> [f32; 3] {
+        self.mesh.normals[self.vertex(face, vert)]
+    }
+    fn tex_coord(&self, face: usize, vert: usize) -> [f32; 2] {
+        self.mesh.uv0[self.vertex(face, vert)]
+    }
+    fn set_tangent_encoded(&mut self, tangent: [f32; 4], face: usize, vert: usize) {
+        if let Some(&f) = self.faces.get(face) {
+            if let Some(t) = self.corner_tangents.get_mut(f * 3 + vert) {
+                *t = Some(tangent);
+            }
+        }
+    }
+}
+
+fn non_degenerate_faces(mesh: &Mesh) -> Vec<usize> {
+    mesh.indices
+        .chunks_exact(3)
+        .enumerate()
+        .filter(|(_, t)| {
+            if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
+                return false;
+            }
+            let p = |i: u32| Vec3::from(mesh.positions[i as usize]);
+            let area = (p(t[1]) - p(t[0])).cross(p(t[2]) - p(t[0])).length();
+            area.is_finite() && area > 0.0
+        })
+        .map(|(f, _)| f)
+        .collect()
+}
+
+/// A tangent orthogonal to `n`, for when MikkTSpace has nothing to go on.
+fn any_tangent(n: [f32; 3]) -> [f32; 4] {
+    let n = Vec3::from(n);
+    let t = n.any_orthonormal_vector();
+    [t.x, t.y, t.z, 1.0]
+}
+
+/// MikkTSpace tangents (from TEXCOORD_0). MikkTSpace works per triangle corner; a vertex
+/// whose corners disagree is split so that no tangent is averaged away.
+fn mikktspace_tangents(mesh: &mut Mesh) -> bool {
+    let corners = mesh.indices.len();
+    let faces = non_degenerate_faces(mesh);
+    let mut geo = MikkGeometry { mesh, faces, corner_tangents: vec![None; corners] };
+    let ok = !geo.faces.is_empty()
+        && std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| mikktspace::generate_tangents(&mut geo)))
+            .unwrap_or(false);
+    let corner_tangents = if ok { geo.corner_tangents } else { vec![None; corners] };
+    let vertex_count = mesh.positions.len();
+    let mut tangents: Vec<Option<[f32; 4]>> = vec![None; vertex_count];
+    {
+        let close = |a: &[f32; 4], b: &[f32; 4]| {
+            a[3] == b[3] && (0..3).all(|k| (a[k] - b[k]).abs() <= 1e-4)
+        };
+        let mut splits: Vec<Vec<(usize, [f32; 4])>> = vec![Vec::new(); vertex_count];
+        for (c, corner) in corner_tangents.iter().enumerate() {
+            let v = mesh.indices[c] as usize;
+            let t = match *corner {
+                Some(t) if t.iter().all(|x| x.is_finite()) => t,
+                _ => match tangents[v] {
+                    Some(existing) => existing,
+                    None => any_tangent(mesh.normals[v]),
+                },
+            };
+            match &tangents[v] {
+                None => tangents[v] = Some(t),
+                Some(existing) if close(existing, &t) => {}
+                Some(_) => {
+                    let new_index = match splits[v].iter().find(|(_, s)| close(s, &t)) {
+                        Some((idx, _)) => *idx,
+                        None => {
+                            let idx = mesh.positions.len();
+                            mesh.positions.push(mesh.positions[v]);
+                            mesh.normals.push(mesh.normals[v]);
+                            mesh.uv0.push(mesh.uv0[v]);
+                            if let Some(uv1) = mesh.uv1.as_mut() {
+                                uv1.push(uv1[v]);
+                            }
+                            tangents.push(Some(t));
+                            splits[v].push((idx, t));
+                            idx
+                        }
+                    };
+                    mesh.indices[c] = new_index as u32;
+                }
+            }
+        }
+    }
+    let normals = &mesh.normals;
+    mesh.tangents = Some(
+        tangents
+            .into_iter()
+            .enumerate()
+            .map(|(i, t)| t.unwrap_or_else(|| any_tangent(normals[i])))
+            .collect(),
+    );
+    ok
+}
+
+fn mat(m: Mat4) -> [[f32; 4]; 4] {
+    m.to_cols_array_2d()
+}
+
+/// Walks the default scene (or scene 0, or every root node) computing world transforms:
+/// an instance per drawn primitive, cameras, directional lights.
+pub(crate) fn walk_nodes(
+    ctx: &mut Ctx,
+    doc: &Document,
+    primitive_meshes: &[Vec<Option<usize>>],
+    scene: &mut Scene,
+) -> Result<(), ImportError> {
+    let node_count = doc.nodes().len();
+    let roots: Vec<usize> = match doc.default_scene().or_else(|| doc.scenes().next()) {
+        Some(s) => s.nodes().map(|n| n.index()).collect(),
+        None => {
+            let mut is_child = vec![false; node_count];
+            for node in doc.nodes() {
+                for c in node.children() {
+                    is_child[c.index()] = true;
+                }
+            }
+            (0..node_count).filter(|&i| !is_child[i]).collect()
+        }
+    };
+    let lights = doc
+        .extension_value("KHR_lights_punctual")
+        .and_then(|v| v.get("lights"))
+        .and_then(|v| v.as_array())
+        .cloned()
+        .unwrap_or_default();
+
+    let nodes: Vec<gltf::Node> = doc.nodes().collect();
+    let mut visited = vec![false; node_count];
+    let mut stack: Vec<(usize, Mat4)> = roots.iter().rev().map(|&r| (r, Mat4::IDENTITY)).collect();
+    while let Some((index, parent)) = stack.pop() {
+        if visited[index] {
+            ctx.warn(
+                "node-revisited",
+                format!("/nodes/{index}"),
+                format!("node {index} is reached twice (a cycle or a shared child); visited once"),
+            );
+            continue;
+        }
+        visited[index] = true;
+        let node = &nodes[index];
+        let local = Mat4::from_cols_array_2d(&node.transform().matrix());
+        let world = parent * local;
+        if let Some(mesh) = node.mesh() {
+            if let Some(slots) = primitive_meshes.get(mesh.index()) {
+                for slot in slots.iter().flatten() {
+                    scene.instances.push(Instance { mesh: *slot, transform: mat(world) });
+                }
+            }
+        }
+        if let Some(camera) = node.camera() {
+            let name = camera
+                .name()
+                .or(node.name())
+                .map_or_else(|| format!("camera{}", camera.index()), str::to_string);
+            let cj = &doc.as_json().cameras[camera.index()];
+            let consistent = match cj.type_ {
+                gltf::json::validation::Checked::Valid(gltf::json::camera::Type::Perspective) => cj.perspective.is_some(),
+                gltf::json::validation::Checked::Valid(gltf::json::camera::Type::Orthographic) => cj.orthographic.is_some(),
+                _ => false,
+            };
+            if !consistent {
+                return Err(ctx.invalid(format!(
+                    "/cameras/{}: the camera's type has no matching perspective/orthographic object",
+                    camera.index()
+                )));
+            }
+            match camera.projection() {
+                gltf::camera::Projection::Perspective(p) => scene.cameras.push(Camera {
+                    name,
+                    transform: mat(world),
+                    yfov: p.yfov(),
+                    znear: p.znear(),
+                    zfar: p.zfar(),
+                }),
+                gltf::camera::Projection::Orthographic(_) => ctx.warn(
+                    "camera-orthographic",
+                    format!("/cameras/{}", camera.index()),
+                    format!("camera {} (\"{name}\") is orthographic, which is not supported; skipped", camera.index()),
+                ),
+            }
+        }
+        if let Some(light_ref) = node.extension_value("KHR_lights_punctual") {
+            let pointer = format!("/nodes/{index}/extensions/KHR_lights_punctual");
+            let light = light_ref.get("light").and_then(|l| l.as_u64()).and_then(|l| lights.get(l as usize));
+            match light {
+                None => {
+                    return Err(ctx.invalid(format!("{pointer}: light {} does not exist", light_ref.get("light").map_or("(none)".into(), |v| v.to_string()))));
+                }
+                Some(l) => {
+                    let ty = l.get("type").and_then(|t| t.as_str()).unwrap_or("");
+                    if ty == "directional" {
+                        let color = crate::materials::f32_array::<3>(l.get("color")).unwrap_or([1.0; 3]);
+                        let intensity = l.get("intensity").and_then(|v| v.as_f64()).map_or(1.0, |v| v as f32);
+                        let dir = world.transform_vector3(Vec3::NEG_Z).try_normalize().unwrap_or(Vec3::NEG_Z);
+                        scene.lights.push(DirectionalLight {
+                            direction: dir.to_array(),
+                            color,
+                            intensity,
+                        });
+                    } else {
+                        ctx.warn(
+                            "light-unsupported",
+                            pointer,
+                            format!("{ty:?} lights are not supported yet (only directional); skipped"),
+                        );
+                    }
+                }
+            }
+        }
+        for child in node.children().collect::<Vec<_>>().into_iter().rev() {
+            stack.push((child.index(), world));
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,312 @@
+//! glTF 2.0 importer: reads `.gltf` / `.glb` files (buffers and images resolved here, never
+//! by `gltf::import`) and maps them onto the Lacquer scene and layered material model.
+//!
+//! Every input is validated before the gltf crate's reader touches it (byte ranges,
+//! element types, indices, finiteness); a panic anywhere below is caught and returned
+//! as [`ImportError::Panic`] as a last line of defence.
+
+mod error;
+mod geometry;
+mod glb;
+mod materials;
+mod textures;
+mod uri;
+
+use std::collections::HashMap;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::Path;
+
+use lacquer_schema::{ColorSpace, Diagnostic, Scene, Severity};
+
+pub use error::ImportError;
+
+/// The glTF extensions this importer implements. Any other one in `extensionsUsed` is a
+/// warning; any other one in `extensionsRequired` is an error. Adding support is one line
+/// here plus the mapping in `materials.rs` (or `geometry.rs` for scene-level ones).
+pub const SUPPORTED_EXTENSIONS: &[&str] = &[
+    "KHR_materials_clearcoat",
+    "KHR_texture_transform",
+    "KHR_materials_emissive_strength",
+    "KHR_materials_ior",
+    "KHR_materials_sheen",
+    "KHR_materials_unlit",
+    "KHR_lights_punctual",
+];
+
+/// What to read.
+#[derive(Clone, Debug)]
+pub struct ImportOptions {
+    /// false: materials only: no buffer or image is read, textures are listed without
+    /// pixels (width and height 0, stats None), no meshes or instances.
+    pub geometry: bool,
+    /// Follow buffer and image URIs that leave the asset's folder (or are absolute).
+    pub allow_outside_textures: bool,
+}
+
+impl Default for ImportOptions {
+    fn default() -> Self {
+        Self { geometry: true, allow_outside_textures: false }
+    }
+}
+
+/// Imports a `.gltf` or `.glb` file (recognised by content, not extension).
+pub fn load(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportError> {
+    let file = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|source| ImportError::Io { file: file.clone(), source })?;
+    let base_dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    load_bytes(&bytes, base_dir, &file, opts)
+}
+
+/// Imports glTF or GLB bytes; relative URIs resolve against `base_dir`; `source_name`
+/// names the input in errors and in `Scene::source`.
+pub fn load_bytes(
+    bytes: &[u8],
+    base_dir: &Path,
+    source_name: &str,
+    opts: &ImportOptions,
+) -> Result<Scene, ImportError> {
+    match catch_unwind(AssertUnwindSafe(|| import(bytes, base_dir, source_name, opts))) {
+        Ok(result) => result,
+        Err(payload) => {
+            let message = payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".into());
+            Err(ImportError::Panic { file: source_name.to_string(), message })
+        }
+    }
+}
+
+/// State shared by the import steps.
+pub(crate) struct Ctx<'a> {
+    pub file: String,
+    pub base_dir: &'a Path,
+    pub opts: &'a ImportOptions,
+    pub diagnostics: Vec<Diagnostic>,
+    /// (glTF texture, colour space) -> index in `Scene::textures`, in order of first use.
+    pub texture_slots: HashMap<(usize, ColorSpace), usize>,
+    pub texture_order: Vec<(usize, ColorSpace)>,
+}
+
+impl Ctx<'_> {
+    pub fn warn(&mut self, code: &str, location: impl Into<String>, message: impl Into<String>) {
+        self.diag(Severity::Warning, code, location, message);
+    }
+
+    pub fn diag(
+        &mut self,
+        severity: Severity,
+        code: &str,
+        location: impl Into<String>,
+        message: impl Into<String>,
+    ) {
+        self.diagnostics.push(Diagnostic {
+            severity,
+            code: code.into(),
+            location: location.into(),
+            message: message.into(),
+        });
+    }
+
+    pub fn data_err(&self, problem: impl Into<String>) -> ImportError {
+        ImportError::Data { file: self.file.clone(), problem: problem.into() }
+    }
+
+    pub fn invalid(&self, problem: impl Into<String>) -> ImportError {
+        ImportError::Invalid { file: self.file.clone(), problem: problem.into() }
+    }
+
+    /// Reads a buffer or image URI: a data URI or a file inside the asset's folder.
+    pub fn read_uri(&self, uri: &str, what: &str) -> Result<Vec<u8>, ImportError> {
+        let resource = |problem: String| ImportError::Resource {
+            file: self.file.clone(),
+            what: what.to_string(),
+            uri: shorten(uri),
+            problem,
+        };
+        if let Some(decoded) = uri::decode_data_uri(uri) {
+            return decoded.map_err(resource);
+        }
+        match uri::resolve_path(self.base_dir, uri, self.opts.allow_outside_textures) {
+            uri::Resolved::File(path) => std::fs::read(&path)
+                .map_err(|e| resource(format!("{} ({})", e, path.display()))),
+            uri::Resolved::Outside => Err(ImportError::OutsideAsset {
+                file: self.file.clone(),
+                what: what.to_string(),
+                uri: uri.to_string(),
+            }),
+            uri::Resolved::Unsupported(problem) => Err(resource(problem)),
+        }
+    }
+}
+
+/// Data URIs can be megabytes: keep messages short.
+pub(crate) fn shorten(uri: &str) -> String {
+    if uri.starts_with("data:") && uri.len() > 40 {
+        let mut end = 40;
+        while !uri.is_char_boundary(end) {
+            end -= 1;
+        }
+        format!("{}...", &uri[..end])
+    } else {
+        uri.to_string()
+    }
+}
+
+fn import(
+    bytes: &[u8],
+    base_dir: &Path,
+    source_name: &str,
+    opts: &ImportOptions,
+) -> Result<Scene, ImportError> {
+    let file = source_name.to_string();
+    let mut ctx = Ctx {
+        file: file.clone(),
+        base_dir,
+        opts,
+        diagnostics: Vec::new(),
+        texture_slots: HashMap::new(),
+        texture_order: Vec::new(),
+    };
+
+    // The container: GLB (checked by us) or JSON.
+    let (json_bytes, bin) = if bytes.starts_with(b"glTF") {
+        let chunks = glb::split(bytes).map_err(|problem| ImportError::Glb { file: file.clone(), problem })?;
+        (chunks.json, chunks.bin)
+    } else {
+        (bytes, None)
+    };
+    let json_bytes = json_bytes.strip_prefix(b"\xEF\xBB\xBF".as_slice()).unwrap_or(json_bytes);
+    let first = json_bytes.iter().copied().find(|b| !b.is_ascii_whitespace());
+    if first != Some(b'{') {
+        return Err(if bin.is_some() || bytes.starts_with(b"glTF") {
+            ImportError::Glb { file, problem: "the JSON chunk is not a JSON object".into() }
+        } else {
+            ImportError::NotGltf { file }
+        });
+    }
+    let gltf = gltf::Gltf::from_slice_without_validation(json_bytes)
+        .map_err(|e| ImportError::Json { file: file.clone(), problem: e.to_string() })?;
+
+    // Extensions: required ones we lack are errors, used ones we lack are warnings.
+    for ext in gltf.extensions_required() {
+        if !SUPPORTED_EXTENSIONS.contains(&ext) {
+            return Err(ImportError::UnsupportedRequiredExtension { file, extension: ext.to_string() });
+        }
+    }
+    for (i, ext) in gltf.extensions_used().enumerate() {
+        if !SUPPORTED_EXTENSIONS.contains(&ext) {
+            ctx.warn(
+                "unsupported-extension",
+                format!("/extensionsUsed/{i}"),
+                format!("extension {ext} is not supported; its data is ignored"),
+            );
+        }
+    }
+
+    // The specification's structural rules (indices, enums). The gltf crate refuses every
+    // required extension it was not compiled with; we checked those ourselves above.
+    {
+        use gltf::json::validation::{Error as VError, Validate};
+        let root = gltf.document.as_json();
+        // The crate's own validation indexes `accessors` with POSITION unchecked.
+        for (m, mesh) in root.meshes.iter().enumerate() {
+            for (p, prim) in mesh.primitives.iter().enumerate() {
+                for (semantic, index) in &prim.attributes {
+                    if index.value() >= root.accessors.len() {
+                        return Err(ImportError::Invalid {
+                            file,
+                            problem: format!(
+                                "/meshes/{m}/primitives/{p}/attributes: {semantic:?} names accessor {} but the file has {}",
+                                index.value(),
+                                root.accessors.len()
+                            ),
+                        });
+                    }
+                }
+            }
+        }
+        let mut problems = Vec::new();
+        let mut lenient = Vec::new();
+        root.validate(root, gltf::json::Path::new, &mut |path, err| {
+            let path = path();
+            if path.as_str().starts_with("extensionsRequired") && matches!(err, VError::Unsupported) {
+                return;
+            }
+            // POSITION min/max are required by the specification but nothing here needs
+            // them (bounds are computed from the data): a warning, not a refusal.
+            if matches!(err, VError::Missing) && path.as_str().ends_with("[\"POSITION\"]") {
+                return; // no POSITION: the primitive is skipped with a warning later
+            }
+            if matches!(err, VError::Missing)
+                && (path.as_str().ends_with(".min") || path.as_str().ends_with(".max"))
+            {
+                lenient.push(path.as_str().to_string());
+                return;
+            }
+            problems.push(format!("{path}: {err}"));
+        });
+        for path in lenient {
+            ctx.warn("accessor-bounds-missing", json_pointer(&path), format!("{path} is missing (required for POSITION)"));
+        }
+        if !problems.is_empty() {
+            let n = problems.len();
+            problems.truncate(5);
+            let more = if n > 5 { format!(" (and {} more)", n - 5) } else { String::new() };
+            return Err(ImportError::Invalid { file, problem: problems.join("; ") + &more });
+        }
+    }
+    let doc = &gltf.document;
+
+    let mut scene = Scene { source: file.clone(), ..Default::default() };
+
+    // Materials first: the meshes need to know which ones are normal-mapped.
+    for material in doc.materials() {
+        let m = materials::map_material(&mut ctx, doc, &material)?;
+        scene.materials.push(m);
+    }
+
+    let buffers = if opts.geometry { geometry::load_buffers(&ctx, doc, bin)? } else { Vec::new() };
+
+    let mut primitive_meshes: Vec<Vec<Option<usize>>> = Vec::new();
+    if opts.geometry {
+        for mesh in doc.meshes() {
+            let mut slots = Vec::new();
+            for primitive in mesh.primitives() {
+                let slot = match geometry::read_primitive(&mut ctx, &mesh, &primitive, &buffers, &scene.materials)? {
+                    Some(m) => {
+                        scene.meshes.push(m);
+                        Some(scene.meshes.len() - 1)
+                    }
+                    None => None,
+                };
+                slots.push(slot);
+            }
+            primitive_meshes.push(slots);
+        }
+    }
+
+    geometry::walk_nodes(&mut ctx, doc, &primitive_meshes, &mut scene)?;
+
+    scene.textures = textures::build_textures(&mut ctx, doc, &buffers)?;
+    scene.diagnostics = std::mem::take(&mut ctx.diagnostics);
+    Ok(scene)
+}
+
+/// The gltf crate's validation path ("meshes[0].primitives[1].attributes[\"POSITION\"].min")
+/// as a JSON pointer ("/meshes/0/primitives/1/attributes/POSITION/min").
+fn json_pointer(path: &str) -> String {
+    let mut out = String::new();
+    for part in path.split(['.', '[']) {
+        let part = part.trim_end_matches(']').trim_matches('"');
+        if !part.is_empty() {
+            out.push('/');
+            out.push_str(&part.replace('~', "~0").replace('/', "~1"));
+        }
+    }
+    out
+}

@@ -1,0 +1,349 @@
+//! glTF materials onto the layered model: core metallic-roughness as the substrate
+//! ("base"), KHR_materials_clearcoat as a layer over it, and the scalar extensions.
+
+use gltf::Document;
+use lacquer_schema::{
+    AlphaMode, Channels, ColorSpace, Layer, Macro, Material, Medium, Param, Severity, Specular, Surface,
+    TextureBinding, UvTransform,
+};
+use serde_json::{Map, Value};
+
+use crate::{Ctx, ImportError, SUPPORTED_EXTENSIONS};
+
+pub(crate) fn f32_array<const N: usize>(v: Option<&Value>) -> Option<[f32; N]> {
+    let a = v?.as_array()?;
+    if a.len() != N {
+        return None;
+    }
+    let mut out = [0.0f32; N];
+    for (o, x) in out.iter_mut().zip(a) {
+        *o = x.as_f64()? as f32;
+    }
+    Some(out)
+}
+
+/// A number from an extension object, with a warning when present but not a number.
+fn number(ctx: &mut Ctx, obj: &Value, key: &str, default: f32, pointer: &str) -> f32 {
+    match obj.get(key) {
+        None => default,
+        Some(v) => match v.as_f64() {
+            Some(x) if x.is_finite() => x as f32,
+            _ => {
+                ctx.warn(
+                    "extension-bad-value",
+                    format!("{pointer}/{key}"),
+                    format!("{key} is {v}, not a finite number; the default {default} is used"),
+                );
+                default
+            }
+        },
+    }
+}
+
+impl Ctx<'_> {
+    /// The scene texture for (glTF texture, colour space), allocated on first use.
+    fn texture_slot(&mut self, texture: usize, cs: ColorSpace) -> usize {
+        if let Some(&i) = self.texture_slots.get(&(texture, cs)) {
+            return i;
+        }
+        let i = self.texture_order.len();
+        self.texture_order.push((texture, cs));
+        self.texture_slots.insert((texture, cs), i);
+        i
+    }
+
+    /// A binding from a texture reference: its KHR_texture_transform, if any, is read
+    /// from the reference's `extensions` object.
+    #[allow(clippy::too_many_arguments)]
+    fn binding<T>(
+        &mut self,
+        texture: usize,
+        tex_coord: u32,
+        extensions: Option<&Map<String, Value>>,
+        cs: ColorSpace,
+        channels: Channels,
+        factor: T,
+        pointer: &str,
+    ) -> TextureBinding<T> {
+        let mut uv_set = tex_coord;
+        let mut uv_transform = None;
+        if let Some(tt) = extensions.and_then(|e| e.get("KHR_texture_transform")) {
+            let p = format!("{pointer}/extensions/KHR_texture_transform");
+            let mut t = UvTransform::default();
+            if let Some(v) = tt.get("offset") {
+                match f32_array::<2>(Some(v)) {
+                    Some(o) => t.offset = o,
+                    None => self.warn("extension-bad-value", format!("{p}/offset"), "offset is not two numbers; ignored"),
+                }
+            }
+            if let Some(v) = tt.get("scale") {
+                match f32_array::<2>(Some(v)) {
+                    Some(s) => t.scale = s,
+                    None => self.warn("extension-bad-value", format!("{p}/scale"), "scale is not two numbers; ignored"),
+                }
+            }
+            t.rotation = number(self, tt, "rotation", 0.0, &p);
+            if let Some(v) = tt.get("texCoord") {
+                match v.as_u64().and_then(|x| u32::try_from(x).ok()) {
+                    Some(tc) => uv_set = tc,
+                    None => self.warn("extension-bad-value", format!("{p}/texCoord"), "texCoord is not an unsigned integer; ignored"),
+                }
+            }
+            uv_transform = Some(t);
+        }
+        TextureBinding { texture: self.texture_slot(texture, cs), channels, factor, uv_set, uv_transform }
+    }
+
+    /// A binding from a raw JSON textureInfo (extensions the gltf crate does not parse);
+    /// `index` is checked against the document's textures here.
+    fn raw_binding<T>(
+        &mut self,
+        doc: &Document,
+        info: &Value,
+        cs: ColorSpace,
+        channels: Channels,
+        factor: T,
+        pointer: &str,
+    ) -> Result<TextureBinding<T>, ImportError> {
+        let count = doc.textures().len();
+        let index = info.get("index").and_then(|v| v.as_u64()).map(|v| v as usize);
+        let Some(index) = index.filter(|&i| i < count) else {
+            return Err(self.invalid(format!(
+                "{pointer}/index: texture {} does not exist (the file has {count})",
+                info.get("index").map_or("(missing)".into(), |v| v.to_string())
+            )));
+        };
+        let tex_coord = info.get("texCoord").and_then(|v| v.as_u64()).and_then(|v| u32::try_from(v).ok()).unwrap_or(0);
+        let ext = info.get("extensions").and_then(|e| e.as_object());
+        Ok(self.binding(index, tex_coord, ext, cs, channels, factor, pointer))
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn scalar_param(
+    ctx: &mut Ctx,
+    doc: &Document,
+    ext: &Value,
+    factor_key: &str,
+    default: f32,
+    texture_key: &str,
+    channels: Channels,
+    pointer: &str,
+) -> Result<Param<f32>, ImportError> {
+    let factor = number(ctx, ext, factor_key, default, pointer);
+    Ok(match ext.get(texture_key) {
+        Some(info) => Param::Texture(ctx.raw_binding(
+            doc,
+            info,
+            ColorSpace::Linear,
+            channels,
+            factor,
+            &format!("{pointer}/{texture_key}"),
+        )?),
+        None => Param::Constant(factor),
+    })
+}
+
+pub(crate) fn map_material(
+    ctx: &mut Ctx,
+    doc: &Document,
+    material: &gltf::Material,
+) -> Result<Material, ImportError> {
+    let index = material.index().unwrap_or(0);
+    let ptr = format!("/materials/{index}");
+    let pbr = material.pbr_metallic_roughness();
+    let exts = material.extensions().cloned().unwrap_or_default();
+    for name in exts.keys() {
+        if !SUPPORTED_EXTENSIONS.contains(&name.as_str()) {
+            ctx.diag(
+                Severity::Info,
+                "extension-ignored",
+                format!("{ptr}/extensions/{name}"),
+                format!("material {index}: {name} is not supported; ignored"),
+            );
+        }
+    }
+
+    let mut base = Layer { name: "base".into(), ..Default::default() };
+    let alpha = match material.alpha_mode() {
+        gltf::material::AlphaMode::Opaque => AlphaMode::Opaque,
+        gltf::material::AlphaMode::Mask => AlphaMode::Mask { cutoff: material.alpha_cutoff().unwrap_or(0.5) },
+        gltf::material::AlphaMode::Blend => AlphaMode::Blend,
+    };
+
+    // Base colour: RGB is the albedo, alpha the substrate's density (in OPAQUE mode glTF
+    // ignores alpha, so the density stays 1 and no alpha channel is sampled).
+    let bc = pbr.base_color_factor();
+    let rgb = [bc[0], bc[1], bc[2]];
+    let bc_ptr = format!("{ptr}/pbrMetallicRoughness/baseColorTexture");
+    let bc_tex = pbr.base_color_texture();
+    base.medium.albedo = match &bc_tex {
+        Some(info) => Param::Texture(ctx.binding(
+            info.texture().index(),
+            info.tex_coord(),
+            info.extensions(),
+            ColorSpace::Srgb,
+            Channels::Rgb,
+            rgb,
+            &bc_ptr,
+        )),
+        None => Param::Constant(rgb),
+    };
+    base.macro_.density = match (&alpha, &bc_tex) {
+        (AlphaMode::Opaque, _) => Param::Constant(1.0),
+        (_, Some(info)) => Param::Texture(ctx.binding(
+            info.texture().index(),
+            info.tex_coord(),
+            info.extensions(),
+            ColorSpace::Srgb,
+            Channels::A,
+            bc[3],
+            &bc_ptr,
+        )),
+        (_, None) => Param::Constant(bc[3]),
+    };
+
+    let mr_ptr = format!("{ptr}/pbrMetallicRoughness/metallicRoughnessTexture");
+    match pbr.metallic_roughness_texture() {
+        Some(info) => {
+            let (t, tc, e) = (info.texture().index(), info.tex_coord(), info.extensions());
+            base.medium.metalness = Param::Texture(ctx.binding(
+                t, tc, e, ColorSpace::Linear, Channels::B, pbr.metallic_factor(), &mr_ptr,
+            ));
+            base.surface.roughness = Param::Texture(ctx.binding(
+                t, tc, e, ColorSpace::Linear, Channels::G, pbr.roughness_factor(), &mr_ptr,
+            ));
+        }
+        None => {
+            base.medium.metalness = Param::Constant(pbr.metallic_factor());
+            base.surface.roughness = Param::Constant(pbr.roughness_factor());
+        }
+    }
+    if let Some(n) = material.normal_texture() {
+        base.surface.normal = Some(ctx.binding(
+            n.texture().index(),
+            n.tex_coord(),
+            n.extensions(),
+            ColorSpace::Linear,
+            Channels::Rgb,
+            n.scale(),
+            &format!("{ptr}/normalTexture"),
+        ));
+    }
+    let occlusion = material.occlusion_texture().map(|o| {
+        ctx.binding(
+            o.texture().index(),
+            o.tex_coord(),
+            o.extensions(),
+            ColorSpace::Linear,
+            Channels::R,
+            o.strength(),
+            &format!("{ptr}/occlusionTexture"),
+        )
+    });
+
+    // Emission, times KHR_materials_emissive_strength.
+    let strength = match exts.get("KHR_materials_emissive_strength") {
+        Some(e) => number(ctx, e, "emissiveStrength", 1.0, &format!("{ptr}/extensions/KHR_materials_emissive_strength")),
+        None => 1.0,
+    };
+    let ef = material.emissive_factor();
+    let ef = [ef[0] * strength, ef[1] * strength, ef[2] * strength];
+    let mut emission = match material.emissive_texture() {
+        Some(info) => Param::Texture(ctx.binding(
+            info.texture().index(),
+            info.tex_coord(),
+            info.extensions(),
+            ColorSpace::Srgb,
+            Channels::Rgb,
+            ef,
+            &format!("{ptr}/emissiveTexture"),
+        )),
+        None => Param::Constant(ef),
+    };
+
+    if let Some(e) = exts.get("KHR_materials_ior") {
+        base.medium.specular.ior = number(ctx, e, "ior", 1.5, &format!("{ptr}/extensions/KHR_materials_ior"));
+    }
+
+    if let Some(e) = exts.get("KHR_materials_sheen") {
+        let p = format!("{ptr}/extensions/KHR_materials_sheen");
+        let color = match e.get("sheenColorFactor") {
+            None => [0.0; 3],
+            Some(v) => f32_array::<3>(Some(v)).unwrap_or_else(|| {
+                ctx.warn("extension-bad-value", format!("{p}/sheenColorFactor"), "not three numbers; black is used");
+                [0.0; 3]
+            }),
+        };
+        base.medium.sheen.color = match e.get("sheenColorTexture") {
+            Some(info) => Param::Texture(ctx.raw_binding(
+                doc, info, ColorSpace::Srgb, Channels::Rgb, color, &format!("{p}/sheenColorTexture"),
+            )?),
+            None => Param::Constant(color),
+        };
+        base.medium.sheen.roughness =
+            scalar_param(ctx, doc, e, "sheenRoughnessFactor", 0.0, "sheenRoughnessTexture", Channels::A, &p)?;
+    }
+
+    if exts.contains_key("KHR_materials_unlit") {
+        // The model has no unlit shading: emit the base colour and reflect nothing.
+        emission = base.medium.albedo.clone();
+        if let Param::Texture(b) = &mut emission {
+            b.channels = Channels::Rgb;
+        }
+        base.medium.albedo = Param::Constant([0.0; 3]);
+        base.medium.metalness = Param::Constant(0.0);
+        base.medium.specular.strength = Param::Constant(0.0);
+        base.surface.roughness = Param::Constant(1.0);
+        ctx.diag(
+            Severity::Info,
+            "unlit-approximated",
+            format!("{ptr}/extensions/KHR_materials_unlit"),
+            format!("material {index}: unlit is mapped to emission of the base colour with no reflection"),
+        );
+    }
+
+    let mut layers = Vec::new();
+    if let Some(cc) = exts.get("KHR_materials_clearcoat") {
+        let p = format!("{ptr}/extensions/KHR_materials_clearcoat");
+        let factor = number(ctx, cc, "clearcoatFactor", 0.0, &p);
+        if factor > 0.0 || cc.get("clearcoatTexture").is_some() {
+            let density = scalar_param(ctx, doc, cc, "clearcoatFactor", 0.0, "clearcoatTexture", Channels::R, &p)?;
+            let roughness = scalar_param(
+                ctx, doc, cc, "clearcoatRoughnessFactor", 0.0, "clearcoatRoughnessTexture", Channels::G, &p,
+            )?;
+            let normal = match cc.get("clearcoatNormalTexture") {
+                Some(info) => {
+                    let scale = number(ctx, info, "scale", 1.0, &format!("{p}/clearcoatNormalTexture"));
+                    Some(ctx.raw_binding(
+                        doc, info, ColorSpace::Linear, Channels::Rgb, scale, &format!("{p}/clearcoatNormalTexture"),
+                    )?)
+                }
+                None => None,
+            };
+            layers.push(Layer {
+                name: "clearcoat".into(),
+                surface: Surface { normal, roughness, ..Default::default() },
+                macro_: Macro { density, thickness: Param::Constant(0.0) },
+                medium: Medium {
+                    albedo: Param::Constant([0.0; 3]),
+                    metalness: Param::Constant(0.0),
+                    transmittance: Param::Constant(1.0),
+                    specular: Specular { ior: 1.5, ..Default::default() },
+                    ..Default::default()
+                },
+                thin_film: None,
+            });
+        }
+    }
+    layers.push(base);
+
+    Ok(Material {
+        name: material.name().map_or_else(|| format!("material{index}"), str::to_string),
+        layers,
+        alpha,
+        double_sided: material.double_sided(),
+        emission,
+        occlusion,
+    })
+}

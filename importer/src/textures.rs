@@ -1,0 +1,186 @@
+//! Scene textures: one per (glTF texture, colour space) in use, decoded to linear RGBA
+//! f32 with statistics.
+
+use std::collections::HashMap;
+
+use gltf::texture::{MagFilter, MinFilter, WrappingMode};
+use gltf::Document;
+use lacquer_schema::{ColorSpace, Filter, Sampler, Texture, TextureInfo, TextureStats, Wrap};
+
+use crate::{Ctx, ImportError};
+
+/// The sRGB EOTF (IEC 61966-2-1), exact piecewise form.
+pub fn srgb_to_linear(c: f32) -> f32 {
+    if c <= 0.04045 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+/// Statistics over linear RGBA texels.
+pub fn compute_stats(pixels: &[[f32; 4]]) -> Option<TextureStats> {
+    if pixels.is_empty() {
+        return None;
+    }
+    let eps = TextureStats::EPSILON;
+    let mut min = [f32::INFINITY; 4];
+    let mut max = [f32::NEG_INFINITY; 4];
+    let mut monochrome = true;
+    for p in pixels {
+        for k in 0..4 {
+            min[k] = min[k].min(p[k]);
+            max[k] = max[k].max(p[k]);
+        }
+        if (p[0] - p[1]).abs() > eps || (p[1] - p[2]).abs() > eps {
+            monochrome = false;
+        }
+    }
+    let constant = (0..4).all(|k| max[k] - min[k] <= eps);
+    let black = (0..3).all(|k| max[k] <= eps);
+    Some(TextureStats { min, max, constant, black, monochrome })
+}
+
+fn wrap(w: WrappingMode) -> Wrap {
+    match w {
+        WrappingMode::ClampToEdge => Wrap::ClampToEdge,
+        WrappingMode::MirroredRepeat => Wrap::MirroredRepeat,
+        WrappingMode::Repeat => Wrap::Repeat,
+    }
+}
+
+fn sampler(s: gltf::texture::Sampler) -> Sampler {
+    let (min_filter, mipmaps) = match s.min_filter() {
+        None => (Filter::Linear, true),
+        Some(MinFilter::Nearest) => (Filter::Nearest, false),
+        Some(MinFilter::Linear) => (Filter::Linear, false),
+        Some(MinFilter::NearestMipmapNearest | MinFilter::NearestMipmapLinear) => (Filter::Nearest, true),
+        Some(MinFilter::LinearMipmapNearest | MinFilter::LinearMipmapLinear) => (Filter::Linear, true),
+    };
+    Sampler {
+        wrap_s: wrap(s.wrap_s()),
+        wrap_t: wrap(s.wrap_t()),
+        mag_filter: match s.mag_filter() {
+            Some(MagFilter::Nearest) => Filter::Nearest,
+            _ => Filter::Linear,
+        },
+        min_filter,
+        mipmaps,
+    }
+}
+
+struct Decoded {
+    width: u32,
+    height: u32,
+    /// Stored values in [0, 1], not yet colour-decoded.
+    pixels: Vec<[f32; 4]>,
+}
+
+fn decode_image(
+    ctx: &Ctx,
+    doc: &Document,
+    image: &gltf::Image,
+    source: &str,
+    buffers: &[Vec<u8>],
+) -> Result<Decoded, ImportError> {
+    let i = image.index();
+    let what = format!("image {i} ({source})");
+    let owned;
+    let bytes: &[u8] = match image_src(ctx, doc, image)? {
+        ImgSrc::View(view) => {
+            crate::geometry::check_range(ctx, &what, &view, 0, view.length(), 1, buffers)?;
+            let data = &buffers[view.buffer().index()];
+            &data[view.offset()..view.offset() + view.length()]
+        }
+        ImgSrc::Uri(uri) => {
+            owned = ctx.read_uri(uri, &format!("image {i}"))?;
+            &owned
+        }
+    };
+    let img = image::load_from_memory(bytes)
+        .map_err(|e| ImportError::Image { file: ctx.file.clone(), what: what.clone(), problem: e.to_string() })?;
+    let rgba = img.to_rgba32f();
+    let (width, height) = rgba.dimensions();
+    let pixels = rgba.pixels().map(|p| p.0).collect();
+    Ok(Decoded { width, height, pixels })
+}
+
+enum ImgSrc<'a> {
+    View(gltf::buffer::View<'a>),
+    Uri(&'a str),
+}
+
+/// The image's source, read from the JSON: `gltf::Image::source` unwraps a missing
+/// mimeType or uri.
+fn image_src<'a>(ctx: &Ctx, doc: &'a Document, image: &gltf::Image) -> Result<ImgSrc<'a>, ImportError> {
+    let i = image.index();
+    let json = doc.as_json().images.get(i).ok_or_else(|| ctx.invalid(format!("image {i} does not exist")))?;
+    if let Some(v) = json.buffer_view {
+        doc.views()
+            .nth(v.value())
+            .map(ImgSrc::View)
+            .ok_or_else(|| ctx.invalid(format!("/images/{i}/bufferView: buffer view {} does not exist", v.value())))
+    } else if let Some(uri) = json.uri.as_deref() {
+        Ok(ImgSrc::Uri(uri))
+    } else {
+        Err(ctx.invalid(format!("/images/{i}: image has neither uri nor bufferView")))
+    }
+}
+
+fn image_source(ctx: &Ctx, doc: &Document, image: &gltf::Image) -> Result<String, ImportError> {
+    Ok(match image_src(ctx, doc, image)? {
+        ImgSrc::View(view) => format!("bufferView {}", view.index()),
+        ImgSrc::Uri(uri) if uri.starts_with("data:") => "data:".into(),
+        ImgSrc::Uri(uri) => String::from_utf8_lossy(&crate::uri::percent_decode(uri)).into_owned(),
+    })
+}
+
+pub(crate) fn build_textures(
+    ctx: &mut Ctx,
+    doc: &Document,
+    buffers: &[Vec<u8>],
+) -> Result<Vec<Texture>, ImportError> {
+    let textures: Vec<gltf::Texture> = doc.textures().collect();
+    let mut cache: HashMap<usize, Decoded> = HashMap::new();
+    let mut out = Vec::new();
+    for &(t, cs) in &ctx.texture_order.clone() {
+        let texture = &textures[t];
+        let image = texture.source();
+        let source = image_source(ctx, doc, &image)?;
+        let name = texture
+            .name()
+            .or(image.name())
+            .map_or_else(|| source.clone(), str::to_string);
+        let mut info = TextureInfo {
+            name,
+            source: source.clone(),
+            width: 0,
+            height: 0,
+            color_space: cs,
+            sampler: sampler(texture.sampler()),
+            stats: None,
+        };
+        let mut pixels = Vec::new();
+        if ctx.opts.geometry {
+            let d = match cache.entry(image.index()) {
+                std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
+                std::collections::hash_map::Entry::Vacant(e) => {
+                    e.insert(decode_image(ctx, doc, &image, &source, buffers)?)
+                }
+            };
+            info.width = d.width;
+            info.height = d.height;
+            pixels = match cs {
+                ColorSpace::Linear => d.pixels.clone(),
+                ColorSpace::Srgb => d
+                    .pixels
+                    .iter()
+                    .map(|p| [srgb_to_linear(p[0]), srgb_to_linear(p[1]), srgb_to_linear(p[2]), p[3]])
+                    .collect(),
+            };
+            info.stats = compute_stats(&pixels);
+        }
+        out.push(Texture { info, pixels });
+    }
+    Ok(out)
+}

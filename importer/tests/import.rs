@@ -1,0 +1,532 @@
+mod common;
+
+use std::path::Path;
+
+use common::*;
+use lacquer_importer::{load, load_bytes, ImportError, ImportOptions};
+use lacquer_schema::{AlphaMode, Channels, ColorSpace, Filter, Param, Severity, Wrap};
+use serde_json::json;
+
+fn opts() -> ImportOptions {
+    ImportOptions::default()
+}
+
+fn err_of(r: Result<lacquer_schema::Scene, ImportError>) -> ImportError {
+    match r {
+        Ok(_) => panic!("expected an error"),
+        Err(e) => e,
+    }
+}
+
+fn assert_close(a: f32, b: f32, tol: f32) {
+    assert!((a - b).abs() <= tol, "{a} vs {b}");
+}
+
+#[test]
+fn quad_positions_indices_and_computed_normals() {
+    let dir = tempfile::tempdir().unwrap();
+    let (doc, bin) = quad_doc(vec![]);
+    let path = write_gltf(dir.path(), "quad", doc, &bin);
+    let scene = load(&path, &opts()).unwrap();
+    assert_eq!(scene.source, path.display().to_string());
+    assert_eq!(scene.meshes.len(), 1);
+    let m = &scene.meshes[0];
+    assert_eq!(m.name, "quad");
+    assert_eq!(m.positions.len(), 4);
+    assert_eq!(m.positions[2], [1.0, 1.0, 0.0]);
+    assert_eq!(m.indices, vec![0, 1, 2, 0, 2, 3]);
+    for n in &m.normals {
+        assert_close(n[2], 1.0, 1e-6);
+    }
+    assert_eq!(m.uv0[0], [0.0, 1.0]);
+    assert!(m.uv1.is_none());
+    assert!(m.tangents.is_none());
+    assert_eq!(m.material, None);
+    assert_eq!(scene.instances.len(), 1);
+    assert_eq!(scene.instances[0].transform, lacquer_schema::IDENTITY);
+    // Defaults when no material: a default material is not added.
+    assert!(scene.materials.is_empty());
+}
+
+#[test]
+fn area_weighted_normals_and_generated_indices() {
+    // Two triangles sharing vertex 0, unindexed would be 6 vertices: use no indices with
+    // 3 vertices, and one tilted big triangle in a second primitive.
+    let mut bin = Bin::default();
+    let pos = bin.floats(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0], "VEC3");
+    // Shared vertex 0 between a large triangle in the XY plane and a small one in XZ.
+    let pos2 = bin.floats(&[0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 1.0], "VEC3");
+    let idx2 = bin.u8_indices(&[0, 1, 2, 0, 3, 1]);
+    let doc = json!({
+        "asset": {"version": "2.0"},
+        "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": pos}}, {"attributes": {"POSITION": pos2}, "indices": idx2}]}],
+    });
+    let dir = tempfile::tempdir().unwrap();
+    let path = write_gltf(dir.path(), "n", doc, &bin);
+    let scene = load(&path, &opts()).unwrap();
+    assert_eq!(scene.meshes.len(), 2);
+    assert_eq!(scene.meshes[0].indices, vec![0, 1, 2]);
+    assert_eq!(scene.meshes[0].name, "mesh0#0");
+    // No scenes: root node 0 still instanced, once per primitive.
+    assert_eq!(scene.instances.len(), 2);
+    let n0 = scene.meshes[1].normals[0];
+    // Big triangle (area 50, normal +Z) dominates the small one (area 0.5, normal -Y... ).
+    let small = glam::Vec3::new(0.0, 0.0, 1.0).cross(glam::Vec3::new(10.0, 0.0, 0.0)) * 0.5;
+    let expected = (glam::Vec3::new(0.0, 0.0, 100.0) + small * 2.0).normalize();
+    assert_close(n0[0], expected.x, 1e-5);
+    assert_close(n0[1], expected.y, 1e-5);
+    assert_close(n0[2], expected.z, 1e-5);
+}
+
+#[test]
+fn two_level_hierarchy_and_camera() {
+    let (mut doc, bin) = quad_doc(vec![]);
+    doc["nodes"] = json!([
+        {"translation": [1.0, 0.0, 0.0], "children": [1, 2]},
+        {"translation": [0.0, 1.0, 0.0], "scale": [2.0, 2.0, 2.0], "mesh": 0},
+        {"translation": [0.0, 0.0, 5.0], "camera": 0},
+        {"camera": 1}
+    ]);
+    doc["cameras"] = json!([
+        {"type": "perspective", "name": "cam", "perspective": {"yfov": 0.8, "znear": 0.1, "zfar": 100.0}},
+        {"type": "orthographic", "orthographic": {"xmag": 1.0, "ymag": 1.0, "znear": 0.1, "zfar": 10.0}}
+    ]);
+    doc["scenes"] = json!([{"nodes": [0, 3]}]);
+    let dir = tempfile::tempdir().unwrap();
+    let path = write_gltf(dir.path(), "h", doc, &bin);
+    let scene = load(&path, &opts()).unwrap();
+    assert_eq!(scene.instances.len(), 1);
+    let t = scene.instances[0].transform;
+    assert_eq!(t[0], [2.0, 0.0, 0.0, 0.0]);
+    assert_eq!(t[1], [0.0, 2.0, 0.0, 0.0]);
+    assert_eq!(t[3], [1.0, 1.0, 0.0, 1.0]);
+    assert_eq!(scene.cameras.len(), 1);
+    let c = &scene.cameras[0];
+    assert_eq!(c.name, "cam");
+    assert_eq!(c.yfov, 0.8);
+    assert_eq!(c.znear, 0.1);
+    assert_eq!(c.zfar, Some(100.0));
+    assert_eq!(c.transform[3], [1.0, 0.0, 5.0, 1.0]);
+    assert!(scene
+        .diagnostics
+        .iter()
+        .any(|d| d.code == "camera-orthographic" && d.location == "/cameras/1" && d.severity == Severity::Warning));
+}
+
+fn textured_scene(dir: &Path, materials: serde_json::Value, images: serde_json::Value, textures: serde_json::Value) -> lacquer_schema::Scene {
+    let (mut doc, bin) = quad_doc(vec![json!({})]);
+    doc["materials"] = materials;
+    doc["images"] = images;
+    doc["textures"] = textures;
+    let path = write_gltf(dir, "t", doc, &bin);
+    load(&path, &opts()).unwrap()
+}
+
+#[test]
+fn srgb_and_linear_decode_of_one_texture() {
+    let dir = tempfile::tempdir().unwrap();
+    write_png(&dir.path().join("grey.png"), 2, 2, |_, _| [128, 128, 128, 255]);
+    let scene = textured_scene(
+        dir.path(),
+        json!([{"name": "m", "pbrMetallicRoughness": {
+            "baseColorFactor": [0.5, 0.6, 0.7, 1.0],
+            "baseColorTexture": {"index": 0},
+            "metallicRoughnessTexture": {"index": 0, "texCoord": 1},
+            "metallicFactor": 0.25, "roughnessFactor": 0.75
+        }}]),
+        json!([{"uri": "grey.png"}]),
+        json!([{"source": 0}]),
+    );
+    assert_eq!(scene.textures.len(), 2, "one texture per colour space in use");
+    let srgb = &scene.textures[0];
+    assert_eq!(srgb.info.color_space, ColorSpace::Srgb);
+    assert_eq!((srgb.info.width, srgb.info.height), (2, 2));
+    assert_eq!(srgb.info.source, "grey.png");
+    assert_close(srgb.pixels[0][0], 0.2158605, 1e-6);
+    assert_close(srgb.pixels[3][2], 0.2158605, 1e-6);
+    assert_eq!(srgb.pixels[0][3], 1.0);
+    let lin = &scene.textures[1];
+    assert_eq!(lin.info.color_space, ColorSpace::Linear);
+    assert_close(lin.pixels[0][1], 128.0 / 255.0, 1e-6);
+    // Default sampler.
+    assert_eq!(lin.info.sampler.wrap_s, Wrap::Repeat);
+    assert_eq!(lin.info.sampler.min_filter, Filter::Linear);
+    assert!(lin.info.sampler.mipmaps);
+    let stats = srgb.info.stats.unwrap();
+    assert!(stats.constant && stats.monochrome && !stats.black);
+    assert_close(stats.min[0], 0.2158605, 1e-6);
+
+    let m = &scene.materials[0];
+    assert_eq!(m.name, "m");
+    assert_eq!(m.layers.len(), 1);
+    let base = &m.layers[0];
+    assert_eq!(base.name, "base");
+    let albedo = base.medium.albedo.texture().unwrap();
+    assert_eq!((albedo.texture, albedo.channels, albedo.factor), (0, Channels::Rgb, [0.5, 0.6, 0.7]));
+    let metal = base.medium.metalness.texture().unwrap();
+    assert_eq!((metal.texture, metal.channels, metal.factor, metal.uv_set), (1, Channels::B, 0.25, 1));
+    let rough = base.surface.roughness.texture().unwrap();
+    assert_eq!((rough.texture, rough.channels, rough.factor), (1, Channels::G, 0.75));
+    // OPAQUE: alpha ignored.
+    assert_eq!(base.macro_.density, Param::Constant(1.0));
+    assert_eq!(base.medium.specular.ior, 1.5);
+    assert_eq!(m.alpha, AlphaMode::Opaque);
+}
+
+#[test]
+fn stats_black_monochrome_and_varying() {
+    let dir = tempfile::tempdir().unwrap();
+    write_png(&dir.path().join("black.png"), 4, 4, |_, _| [0, 0, 0, 255]);
+    write_png(&dir.path().join("grad.png"), 4, 4, |x, _| [(x * 60) as u8, (x * 60) as u8, (x * 60) as u8, 255]);
+    write_png(&dir.path().join("color.png"), 4, 4, |x, y| [(x * 60) as u8, (y * 60) as u8, 0, 255]);
+    let scene = textured_scene(
+        dir.path(),
+        json!([{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}, "occlusionTexture": {"index": 1, "strength": 0.5},
+               "emissiveTexture": {"index": 2}, "emissiveFactor": [1.0, 1.0, 1.0]}]),
+        json!([{"uri": "black.png"}, {"uri": "grad.png"}, {"uri": "color.png"}]),
+        json!([{"source": 0}, {"source": 1}, {"source": 2}]),
+    );
+    let black = scene.textures[0].info.stats.unwrap();
+    assert!(black.black && black.constant && black.monochrome);
+    let grad = scene.textures[1].info.stats.unwrap();
+    assert!(!grad.black && !grad.constant && grad.monochrome);
+    assert_close(grad.max[0], 180.0 / 255.0, 1e-6);
+    let color = scene.textures[2].info.stats.unwrap();
+    assert!(!color.black && !color.constant && !color.monochrome);
+    let occ = scene.materials[0].occlusion.as_ref().unwrap();
+    assert_eq!((occ.texture, occ.channels, occ.factor), (1, Channels::R, 0.5));
+    assert_eq!(scene.textures[1].info.color_space, ColorSpace::Linear);
+    assert_eq!(scene.textures[2].info.color_space, ColorSpace::Srgb);
+}
+
+#[test]
+fn sampler_mapping() {
+    let dir = tempfile::tempdir().unwrap();
+    write_png(&dir.path().join("a.png"), 1, 1, |_, _| [1, 2, 3, 4]);
+    let (mut doc, bin) = quad_doc(vec![json!({"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}})]);
+    doc["images"] = json!([{"uri": "a.png"}]);
+    doc["samplers"] = json!([{"magFilter": 9728, "minFilter": 9729, "wrapS": 33071, "wrapT": 33648}]);
+    doc["textures"] = json!([{"source": 0, "sampler": 0}]);
+    let path = write_gltf(dir.path(), "s", doc, &bin);
+    let scene = load(&path, &opts()).unwrap();
+    let s = scene.textures[0].info.sampler;
+    assert_eq!((s.wrap_s, s.wrap_t), (Wrap::ClampToEdge, Wrap::MirroredRepeat));
+    assert_eq!((s.mag_filter, s.min_filter, s.mipmaps), (Filter::Nearest, Filter::Linear, false));
+}
+
+#[test]
+fn tangents_for_normal_mapped_materials_only() {
+    let dir = tempfile::tempdir().unwrap();
+    write_png(&dir.path().join("n.png"), 2, 2, |_, _| [128, 128, 255, 255]);
+    let (mut doc, mut bin) = quad_doc(vec![json!({"normalTexture": {"index": 0, "scale": 0.7}}), json!({})]);
+    // A second mesh with material 1 (no normal map).
+    let pos = bin.floats(&QUAD_POSITIONS, "VEC3");
+    doc["meshes"].as_array_mut().unwrap().push(json!({"primitives": [{"attributes": {"POSITION": pos}, "material": 1}]}));
+    doc["nodes"] = json!([{"mesh": 0}, {"mesh": 1}]);
+    doc["scenes"] = json!([{"nodes": [0, 1]}]);
+    doc["images"] = json!([{"uri": "n.png"}]);
+    doc["textures"] = json!([{"source": 0}]);
+    let path = write_gltf(dir.path(), "tan", doc, &bin);
+    let scene = load(&path, &opts()).unwrap();
+    let m = &scene.meshes[0];
+    let t = m.tangents.as_ref().expect("tangents for a normal-mapped mesh");
+    assert_eq!(t.len(), m.positions.len());
+    for (t, n) in t.iter().zip(&m.normals) {
+        let tv = glam::Vec3::new(t[0], t[1], t[2]);
+        assert_close(tv.length(), 1.0, 1e-4);
+        assert_close(tv.dot(glam::Vec3::from(*n)), 0.0, 1e-4);
+        assert_eq!(t[3].abs(), 1.0);
+    }
+    // u increases along +X on this quad, so the tangent is +X.
+    assert_close(t[0][0], 1.0, 1e-4);
+    assert!(scene.meshes[1].tangents.is_none());
+    let normal = scene.materials[0].layers[0].surface.normal.as_ref().unwrap();
+    assert_eq!((normal.channels, normal.factor), (Channels::Rgb, 0.7));
+    assert_eq!(scene.textures[0].info.color_space, ColorSpace::Linear);
+}
+
+#[test]
+fn file_tangents_are_used() {
+    let dir = tempfile::tempdir().unwrap();
+    write_png(&dir.path().join("n.png"), 1, 1, |_, _| [128, 128, 255, 255]);
+    let (mut doc, mut bin) = quad_doc(vec![json!({"normalTexture": {"index": 0}})]);
+    let tan = bin.floats(&[0.0, 1.0, 0.0, -1.0].repeat(4), "VEC4");
+    doc["meshes"][0]["primitives"][0]["attributes"]["TANGENT"] = json!(tan);
+    doc["images"] = json!([{"uri": "n.png"}]);
+    doc["textures"] = json!([{"source": 0}]);
+    let path = write_gltf(dir.path(), "ft", doc, &bin);
+    let scene = load(&path, &opts()).unwrap();
+    assert_eq!(scene.meshes[0].tangents.as_ref().unwrap()[2], [0.0, 1.0, 0.0, -1.0]);
+}
+
+#[test]
+fn clearcoat_layer_over_base() {
+    let dir = tempfile::tempdir().unwrap();
+    write_png(&dir.path().join("c.png"), 1, 1, |_, _| [255, 200, 0, 255]);
+    let mut doc_materials = json!([{
+        "name": "coated",
+        "pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.1, 0.1, 0.5]},
+        "alphaMode": "MASK",
+        "doubleSided": true,
+        "extensions": {"KHR_materials_clearcoat": {
+            "clearcoatFactor": 0.8,
+            "clearcoatRoughnessFactor": 0.3,
+            "clearcoatRoughnessTexture": {"index": 0},
+            "clearcoatNormalTexture": {"index": 0, "scale": 0.5}
+        }}
+    }, {
+        "extensions": {"KHR_materials_clearcoat": {"clearcoatFactor": 0.0}}
+    }]);
+    let (mut doc, bin) = quad_doc(vec![json!({})]);
+    doc["materials"] = doc_materials.take();
+    doc["extensionsUsed"] = json!(["KHR_materials_clearcoat"]);
+    doc["images"] = json!([{"uri": "c.png"}]);
+    doc["textures"] = json!([{"source": 0}]);
+    let path = write_gltf(dir.path(), "cc", doc, &bin);
+    let scene = load(&path, &opts()).unwrap();
+    let m = &scene.materials[0];
+    assert_eq!(m.layers.len(), 2);
+    assert_eq!(m.layers[1].name, "base");
+    assert_eq!(m.alpha, AlphaMode::Mask { cutoff: 0.5 });
+    assert!(m.double_sided);
+    assert_eq!(m.layers[1].macro_.density, Param::Constant(0.5));
+    let cc = &m.layers[0];
+    assert_eq!(cc.name, "clearcoat");
+    assert_eq!(cc.macro_.density, Param::Constant(0.8));
+    assert_eq!(cc.macro_.thickness, Param::Constant(0.0));
+    let r = cc.surface.roughness.texture().unwrap();
+    assert_eq!((r.channels, r.factor), (Channels::G, 0.3));
+    let n = cc.surface.normal.as_ref().unwrap();
+    assert_eq!((n.channels, n.factor), (Channels::Rgb, 0.5));
+    assert_eq!(cc.medium.albedo, Param::Constant([0.0; 3]));
+    assert_eq!(cc.medium.metalness, Param::Constant(0.0));
+    assert_eq!(cc.medium.transmittance, Param::Constant(1.0));
+    assert_eq!(cc.medium.specular.ior, 1.5);
+    // The clearcoat normal map asks for tangents.
+    assert!(scene.meshes[0].tangents.is_some());
+    // Factor 0 without texture: no layer.
+    assert_eq!(scene.materials[1].layers.len(), 1);
+    assert!(scene.diagnostics.iter().all(|d| d.severity != Severity::Warning), "{:?}", scene.diagnostics);
+}
+
+#[test]
+fn texture_transform_ior_emissive_strength() {
+    let dir = tempfile::tempdir().unwrap();
+    write_png(&dir.path().join("e.png"), 1, 1, |_, _| [255, 255, 255, 255]);
+    let (mut doc, mut bin) = quad_doc(vec![json!({
+        "emissiveFactor": [1.0, 0.5, 0.25],
+        "emissiveTexture": {"index": 0, "extensions": {"KHR_texture_transform": {
+            "offset": [0.5, 0.25], "rotation": 1.5, "scale": [2.0, 3.0], "texCoord": 1
+        }}},
+        "extensions": {
+            "KHR_materials_emissive_strength": {"emissiveStrength": 4.0},
+            "KHR_materials_ior": {"ior": 1.33}
+        }
+    })]);
+    let uv1 = bin.floats(&QUAD_UVS, "VEC2");
+    doc["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_1"] = json!(uv1);
+    doc["extensionsUsed"] = json!(["KHR_texture_transform", "KHR_materials_emissive_strength", "KHR_materials_ior"]);
+    doc["extensionsRequired"] = json!(["KHR_texture_transform"]);
+    doc["images"] = json!([{"uri": "e.png"}]);
+    doc["textures"] = json!([{"source": 0}]);
+    let path = write_gltf(dir.path(), "tt", doc, &bin);
+    let scene = load(&path, &opts()).unwrap();
+    let m = &scene.materials[0];
+    let e = m.emission.texture().unwrap();
+    assert_eq!(e.factor, [4.0, 2.0, 1.0]);
+    assert_eq!(e.uv_set, 1);
+    let t = e.uv_transform.unwrap();
+    assert_eq!((t.offset, t.rotation, t.scale), ([0.5, 0.25], 1.5, [2.0, 3.0]));
+    assert_eq!(m.layers[0].medium.specular.ior, 1.33);
+    assert_eq!(scene.meshes[0].uv1.as_ref().unwrap()[0], [0.0, 1.0]);
+    assert!(scene.diagnostics.is_empty(), "{:?}", scene.diagnostics);
+}
+
+#[test]
+fn unsupported_extensions() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mut doc, bin) = quad_doc(vec![json!({"extensions": {"KHR_materials_volume": {"thicknessFactor": 1.0}}})]);
+    doc["extensionsUsed"] = json!(["KHR_materials_volume"]);
+    let path = write_gltf(dir.path(), "used", doc.clone(), &bin);
+    let scene = load(&path, &opts()).unwrap();
+    let d = scene.diagnostics.iter().find(|d| d.code == "unsupported-extension").unwrap();
+    assert_eq!((d.severity, d.location.as_str()), (Severity::Warning, "/extensionsUsed/0"));
+    assert!(scene.diagnostics.iter().any(|d| d.location == "/materials/0/extensions/KHR_materials_volume"));
+
+    doc["extensionsRequired"] = json!(["KHR_materials_volume"]);
+    let path = write_gltf(dir.path(), "required", doc, &bin);
+    let e = err_of(load(&path, &opts()));
+    assert!(matches!(e, ImportError::UnsupportedRequiredExtension { .. }));
+    let msg = e.to_string();
+    assert!(msg.contains("required.gltf") && msg.contains("KHR_materials_volume"), "{msg}");
+}
+
+#[test]
+fn glb_with_embedded_image_and_u8_uvs() {
+    let (mut doc, mut bin) = quad_doc(vec![json!({"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}})]);
+    let png = png_bytes(2, 1, |x, _| [if x == 0 { 255 } else { 0 }, 0, 0, 255]);
+    let view = bin.view(&png);
+    doc["images"] = json!([{"bufferView": view, "mimeType": "image/png"}]);
+    doc["textures"] = json!([{"source": 0}]);
+    // Normalised u8 UVs on TEXCOORD_1.
+    let uv_view = bin.view(&[0, 255, 255, 255, 255, 0, 0, 0]);
+    bin.accessors.push(json!({"bufferView": uv_view, "componentType": 5121, "normalized": true, "count": 4, "type": "VEC2"}));
+    doc["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_1"] = json!(bin.accessors.len() - 1);
+    let bytes = glb_bytes(doc, &bin);
+    // Recognised by content: a GLB named .gltf.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("binary.gltf");
+    std::fs::write(&path, &bytes).unwrap();
+    let scene = load(&path, &opts()).unwrap();
+    assert_eq!(scene.meshes[0].indices.len(), 6);
+    assert_eq!(scene.meshes[0].uv1.as_ref().unwrap()[0], [0.0, 1.0]);
+    let t = &scene.textures[0];
+    assert_eq!(t.info.source, format!("bufferView {view}"));
+    assert_eq!(t.pixels, vec![[1.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 1.0]]);
+}
+
+#[test]
+fn data_uris_and_percent_encoding_and_strips() {
+    use base64::Engine as _;
+    let dir = tempfile::tempdir().unwrap();
+    write_png(&dir.path().join("my tex.png"), 1, 1, |_, _| [0, 0, 0, 0]);
+    let mut bin = Bin::default();
+    let pos = bin.floats(&QUAD_POSITIONS, "VEC3");
+    let strip = bin.u32_indices(&[0, 1, 3, 2]);
+    let png = png_bytes(1, 1, |_, _| [255, 255, 255, 255]);
+    let b64 = base64::engine::general_purpose::STANDARD;
+    let doc = json!({
+        "asset": {"version": "2.0"},
+        "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [
+            {"attributes": {"POSITION": pos}, "indices": strip, "mode": 5, "material": 0},
+            {"attributes": {"POSITION": pos}, "mode": 1}
+        ]}],
+        "materials": [{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}, "emissiveTexture": {"index": 1}}],
+        "images": [{"uri": format!("data:image/png;base64,{}", b64.encode(&png))}, {"uri": "my%20tex.png"}],
+        "textures": [{"source": 0}, {"source": 1}],
+    });
+    let mut doc = finish(doc, &bin, None);
+    doc["buffers"][0]["uri"] = json!(format!("data:application/octet-stream;base64,{}", b64.encode(&bin.data)));
+    let bytes = serde_json::to_vec(&doc).unwrap();
+    let scene = load_bytes(&bytes, dir.path(), "mem.gltf", &opts()).unwrap();
+    assert_eq!(scene.source, "mem.gltf");
+    assert_eq!(scene.meshes.len(), 1, "the lines primitive is skipped");
+    assert_eq!(scene.meshes[0].indices, vec![0, 1, 3, 3, 1, 2]);
+    assert!(scene.diagnostics.iter().any(|d| d.code == "primitive-mode-unsupported" && d.location == "/meshes/0/primitives/1/mode"));
+    assert_eq!(scene.instances.len(), 1);
+    assert_eq!(scene.textures[0].info.source, "data:");
+    assert_eq!(scene.textures[0].pixels, vec![[1.0; 4]]);
+    assert_eq!(scene.textures[1].info.source, "my tex.png");
+    assert!(scene.textures[1].info.stats.unwrap().black);
+}
+
+#[test]
+fn materials_only_reads_no_buffer_or_image() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mut doc, bin) = quad_doc(vec![json!({"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}})]);
+    doc["images"] = json!([{"uri": "missing.png"}]);
+    doc["textures"] = json!([{"source": 0}]);
+    let doc = finish(doc, &bin, Some("missing.bin"));
+    let path = dir.path().join("m.gltf");
+    std::fs::write(&path, serde_json::to_vec(&doc).unwrap()).unwrap();
+    let o = ImportOptions { geometry: false, ..Default::default() };
+    let scene = load(&path, &o).unwrap();
+    assert!(scene.meshes.is_empty() && scene.instances.is_empty());
+    assert_eq!(scene.materials.len(), 1);
+    assert_eq!(scene.textures.len(), 1);
+    let t = &scene.textures[0];
+    assert_eq!((t.info.width, t.info.height, t.info.stats), (0, 0, None));
+    assert_eq!(t.info.source, "missing.png");
+    assert!(t.pixels.is_empty());
+    // With geometry the missing buffer is an error naming it.
+    let e = err_of(load(&path, &opts())).to_string();
+    assert!(e.contains("m.gltf") && e.contains("missing.bin"), "{e}");
+}
+
+#[test]
+fn outside_paths_are_refused_unless_allowed() {
+    let dir = tempfile::tempdir().unwrap();
+    let sub = dir.path().join("asset");
+    std::fs::create_dir(&sub).unwrap();
+    write_png(&dir.path().join("outside.png"), 1, 1, |_, _| [9, 9, 9, 255]);
+    let (mut doc, bin) = quad_doc(vec![json!({"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}})]);
+    doc["images"] = json!([{"uri": "textures/../../outside.png"}]);
+    doc["textures"] = json!([{"source": 0}]);
+    let path = write_gltf(&sub, "o", doc.clone(), &bin);
+    let e = err_of(load(&path, &opts()));
+    assert!(matches!(e, ImportError::OutsideAsset { .. }), "{e}");
+    let msg = e.to_string();
+    assert!(msg.contains("o.gltf") && msg.contains("textures/../../outside.png"), "{msg}");
+    let allow = ImportOptions { allow_outside_textures: true, ..Default::default() };
+    let scene = load(&path, &allow).unwrap();
+    assert_eq!(scene.textures[0].info.width, 1);
+
+    // Absolute paths too, and buffers as well as images.
+    let abs = dir.path().join("outside.png").display().to_string();
+    doc["images"] = json!([{"uri": abs}]);
+    let path = write_gltf(&sub, "abs", doc.clone(), &bin);
+    assert!(matches!(err_of(load(&path, &opts())), ImportError::OutsideAsset { .. }));
+    assert!(load(&path, &allow).is_ok());
+    let mut d = finish(doc, &bin, Some("../o.bin"));
+    d["images"] = json!([{"uri": "x.png"}]);
+    let path = sub.join("buf.gltf");
+    std::fs::write(&path, serde_json::to_vec(&d).unwrap()).unwrap();
+    let e = err_of(load(&path, &opts()));
+    assert!(matches!(e, ImportError::OutsideAsset { .. }) && e.to_string().contains("buffer 0"), "{e}");
+}
+
+#[test]
+fn blend_alpha_from_texture_and_unlit_and_sheen() {
+    let dir = tempfile::tempdir().unwrap();
+    write_png(&dir.path().join("a.png"), 1, 1, |_, _| [255, 255, 255, 128]);
+    let (mut doc, bin) = quad_doc(vec![
+        json!({"alphaMode": "BLEND", "pbrMetallicRoughness": {"baseColorFactor": [1.0, 1.0, 1.0, 0.5], "baseColorTexture": {"index": 0}}}),
+        json!({"extensions": {"KHR_materials_unlit": {}}, "pbrMetallicRoughness": {"baseColorFactor": [0.2, 0.3, 0.4, 1.0]}}),
+        json!({"extensions": {"KHR_materials_sheen": {"sheenColorFactor": [0.9, 0.8, 0.7], "sheenRoughnessFactor": 0.4, "sheenRoughnessTexture": {"index": 0}}}}),
+        json!({"alphaMode": "MASK", "alphaCutoff": 0.3}),
+    ]);
+    doc["images"] = json!([{"uri": "a.png"}]);
+    doc["textures"] = json!([{"source": 0}]);
+    doc["extensionsRequired"] = json!(["KHR_materials_unlit", "KHR_materials_sheen"]);
+    doc["extensionsUsed"] = json!(["KHR_materials_unlit", "KHR_materials_sheen"]);
+    let path = write_gltf(dir.path(), "b", doc, &bin);
+    let scene = load(&path, &opts()).unwrap();
+    let d = scene.materials[0].layers[0].macro_.density.texture().unwrap();
+    assert_eq!((d.channels, d.factor), (Channels::A, 0.5));
+    assert_eq!(scene.materials[0].alpha, AlphaMode::Blend);
+    assert_close(scene.textures[d.texture].pixels[0][3], 128.0 / 255.0, 1e-6);
+    let unlit = &scene.materials[1];
+    assert_eq!(unlit.emission, Param::Constant([0.2, 0.3, 0.4]));
+    assert_eq!(unlit.layers[0].medium.albedo, Param::Constant([0.0; 3]));
+    let sheen = &scene.materials[2].layers[0].medium.sheen;
+    assert_eq!(sheen.color, Param::Constant([0.9, 0.8, 0.7]));
+    let r = sheen.roughness.texture().unwrap();
+    assert_eq!((r.channels, r.factor), (Channels::A, 0.4));
+    assert_eq!(scene.materials[3].alpha, AlphaMode::Mask { cutoff: 0.3 });
+}
+
+#[test]
+fn directional_light() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mut doc, bin) = quad_doc(vec![]);
+    doc["extensionsUsed"] = json!(["KHR_lights_punctual"]);
+    doc["extensions"] = json!({"KHR_lights_punctual": {"lights": [
+        {"type": "directional", "color": [1.0, 0.5, 0.5], "intensity": 2.0},
+        {"type": "point"}
+    ]}});
+    // Rotated 90 degrees about X: -Z becomes +Y... (quaternion for +90 about X).
+    let s = std::f32::consts::FRAC_1_SQRT_2;
+    doc["nodes"] = json!([{"mesh": 0}, {"rotation": [s, 0.0, 0.0, s], "extensions": {"KHR_lights_punctual": {"light": 0}}},
+                          {"extensions": {"KHR_lights_punctual": {"light": 1}}}]);
+    doc["scenes"] = json!([{"nodes": [0, 1, 2]}]);
+    let path = write_gltf(dir.path(), "l", doc, &bin);
+    let scene = load(&path, &opts()).unwrap();
+    assert_eq!(scene.lights.len(), 1);
+    let l = &scene.lights[0];
+    assert_close(l.direction[1], 1.0, 1e-5);
+    assert_eq!(l.color, [2.0, 1.0, 1.0]);
+    assert_eq!(l.intensity, 2.0);
+    assert!(scene.diagnostics.iter().any(|d| d.code == "light-unsupported"));
+}

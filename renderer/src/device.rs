@@ -1,0 +1,107 @@
+//! Adapter selection and the device; the renderer's public entry point.
+
+use wgpu::{Backends, DeviceType};
+
+use crate::ibl::Ibl;
+use crate::{EnvironmentSource, RenderError};
+
+pub struct Renderer {
+    pub(crate) device: wgpu::Device,
+    pub(crate) queue: wgpu::Queue,
+    pub(crate) info: wgpu::AdapterInfo,
+    pub(crate) ibl: Option<(EnvironmentSource, Ibl)>,
+    pub(crate) layouts: crate::scene_gpu::Layouts,
+}
+
+const INSTALL_HINT: &str = "on a machine without a GPU install Mesa's lavapipe (Vulkan on the CPU): \
+     `apt-get install mesa-vulkan-drivers libvulkan1`";
+
+fn describe(info: &wgpu::AdapterInfo) -> String {
+    format!("{} ({:?}, {:?}, driver {} {})", info.name, info.backend, info.device_type, info.driver, info.driver_info)
+        .replace(" )", ")")
+}
+
+fn preference(t: DeviceType) -> u8 {
+    match t {
+        DeviceType::DiscreteGpu => 0,
+        DeviceType::IntegratedGpu => 1,
+        DeviceType::VirtualGpu => 2,
+        DeviceType::Other => 3,
+        DeviceType::Cpu => 4,
+    }
+}
+
+/// Does `wanted` (a backend name or a substring of the adapter's name) pick this adapter?
+fn matches(info: &wgpu::AdapterInfo, wanted: &str) -> bool {
+    let w = wanted.to_ascii_lowercase();
+    let backend = format!("{:?}", info.backend).to_ascii_lowercase();
+    backend == w || info.name.to_ascii_lowercase().contains(&w)
+}
+
+impl Renderer {
+    /// Opens the preferred adapter (a discrete GPU first, a CPU adapter last) or the one
+    /// `adapter` names.
+    pub fn new(adapter: Option<&str>) -> Result<Self, RenderError> {
+        // GL only when asked for: probing it without a display is noisy and it is the
+        // least capable backend. WGPU_BACKEND still overrides.
+        let wants_gl = adapter.is_some_and(|a| a.eq_ignore_ascii_case("gl"));
+        let backends = if wants_gl { Backends::GL } else { Backends::PRIMARY };
+        let instance = wgpu::Instance::new(
+            wgpu::InstanceDescriptor { backends, ..wgpu::InstanceDescriptor::new_without_display_handle() }.with_env(),
+        );
+        let mut adapters = pollster::block_on(instance.enumerate_adapters(Backends::all()));
+        let found: Vec<String> = adapters.iter().map(|a| describe(&a.get_info())).collect();
+        adapters.retain(|a| adapter.is_none_or(|w| matches(&a.get_info(), w)));
+        adapters.sort_by_key(|a| {
+            let info = a.get_info();
+            // Vulkan first among equals: it is the backend the goldens are made on.
+            (preference(info.device_type), info.backend != wgpu::Backend::Vulkan)
+        });
+        let Some(chosen) = adapters.into_iter().next() else {
+            let looked_for = match adapter {
+                Some(w) => format!("an adapter matching `{w}`"),
+                None => "any Vulkan, Metal, DX12 or GL adapter".to_string(),
+            };
+            let list = if found.is_empty() { "none".to_string() } else { found.join("; ") };
+            return Err(RenderError::NoAdapter(format!(
+                "no GPU adapter: looked for {looked_for}; found: {list}; {INSTALL_HINT}"
+            )));
+        };
+        let info = chosen.get_info();
+        let (device, queue) = pollster::block_on(chosen.request_device(&wgpu::DeviceDescriptor {
+            label: Some("lacquer"),
+            required_features: wgpu::Features::empty(),
+            required_limits: wgpu::Limits::default().using_resolution(chosen.limits()),
+            ..Default::default()
+        }))
+        .map_err(|e| RenderError::Device { adapter: describe(&info), message: e.to_string() })?;
+        let layouts = crate::scene_gpu::Layouts::new(&device);
+        Ok(Self { device, queue, info, ibl: None, layouts })
+    }
+
+    /// The adapter in words: name, backend, type and driver.
+    pub fn adapter_description(&self) -> String {
+        describe(&self.info)
+    }
+
+    /// Loads (or builds) the environment and precomputes its lighting; a second call
+    /// with the same source reuses what was computed.
+    pub fn set_environment(&mut self, source: &EnvironmentSource) -> Result<(), RenderError> {
+        if self.ibl.as_ref().is_some_and(|(s, _)| s == source) {
+            return Ok(());
+        }
+        let ibl = crate::ibl::Ibl::new(self, source)?;
+        self.ibl = Some((source.clone(), ibl));
+        Ok(())
+    }
+
+    /// Runs `f` with validation errors captured: wgpu reports them instead of panicking.
+    pub(crate) fn checked<T>(&self, what: &str, f: impl FnOnce() -> T) -> Result<T, RenderError> {
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let value = f();
+        match pollster::block_on(scope.pop()) {
+            None => Ok(value),
+            Some(e) => Err(RenderError::Gpu(format!("{what}: {e}"))),
+        }
+    }
+}

@@ -1,0 +1,254 @@
+//! Rendering frames and reading them back: two read-back buffers in flight, so the GPU
+//! renders frame n + 1 while the caller writes frame n.
+
+use glam::Vec3;
+
+use crate::scene_gpu::FrameUniforms;
+use crate::{turntable_view, GpuScene, RenderError, Renderer, COLOR_FORMAT, DEPTH_FORMAT, MSAA_SAMPLES};
+
+/// A linear, scene-referred RGBA frame, rows top to bottom.
+#[derive(Clone, Debug)]
+pub struct Frame {
+    pub width: u32,
+    pub height: u32,
+    pub rgba: Vec<half::f16>,
+}
+
+impl Frame {
+    /// Texels with a NaN, an infinity or a negative value in any channel.
+    pub fn invalid_texels(&self) -> usize {
+        self.rgba.chunks_exact(4).filter(|p| p.iter().any(|v| !v.is_finite() || v.to_f32() < 0.0)).count()
+    }
+}
+
+#[derive(Debug)]
+pub enum TurntableError<E> {
+    Render(RenderError),
+    /// The caller's sink refused a frame.
+    Sink(E),
+}
+
+struct Targets {
+    msaa: wgpu::TextureView,
+    depth: wgpu::TextureView,
+    resolve: wgpu::Texture,
+    readback: [wgpu::Buffer; 2],
+    padded_row: u32,
+}
+
+const BYTES_PER_TEXEL: u32 = 8;
+
+impl Renderer {
+    fn targets(&self, (w, h): (u32, u32)) -> Targets {
+        let size = wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 };
+        let tex = |label, format, samples, usage| {
+            self.device.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size,
+                mip_level_count: 1,
+                sample_count: samples,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+        };
+        let attach = wgpu::TextureUsages::RENDER_ATTACHMENT;
+        let padded_row = (w * BYTES_PER_TEXEL).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let buffer = || {
+            self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("readback"),
+                size: (padded_row * h) as u64,
+                usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+                mapped_at_creation: false,
+            })
+        };
+        Targets {
+            msaa: tex("colour", COLOR_FORMAT, MSAA_SAMPLES, attach).create_view(&Default::default()),
+            depth: tex("depth", DEPTH_FORMAT, MSAA_SAMPLES, attach).create_view(&Default::default()),
+            resolve: tex("resolved", COLOR_FORMAT, 1, attach | wgpu::TextureUsages::COPY_SRC),
+            readback: [buffer(), buffer()],
+            padded_row,
+        }
+    }
+
+    /// Records and submits frame `n`, copying it into `buffer`.
+    fn submit_frame(
+        &self,
+        scene: &GpuScene,
+        targets: &Targets,
+        buffer: &wgpu::Buffer,
+        (w, h): (u32, u32),
+        n: u32,
+        turntable: u32,
+    ) -> Result<(), RenderError> {
+        let ibl = &self.ibl.as_ref().ok_or_else(|| RenderError::Environment("no environment set".into()))?.1;
+        let view = turntable_view(scene.bounds, n, turntable, w as f32 / h as f32);
+        let uniforms = FrameUniforms {
+            view_proj: view.view_proj.to_cols_array_2d(),
+            inv_view_proj: view.view_proj.inverse().to_cols_array_2d(),
+            camera_pos: view.position.extend(1.0).to_array(),
+            light_dir: Vec3::from(scene.light.0).normalize().extend(0.0).to_array(),
+            light_color: Vec3::from(scene.light.1).extend(0.0).to_array(),
+            env: [crate::ibl::PREFILTER_MIPS as f32, 1.0, 0.0, 0.0],
+        };
+        // A uniform buffer per frame keeps frames in flight independent.
+        let frame_buffer = wgpu::util::DeviceExt::create_buffer_init(
+            &self.device,
+            &wgpu::util::BufferInitDescriptor {
+                label: Some("frame"),
+                contents: bytemuck::bytes_of(&uniforms),
+                usage: wgpu::BufferUsages::UNIFORM,
+            },
+        );
+        let clamp = self.device.create_sampler(&wgpu::SamplerDescriptor {
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            ..Default::default()
+        });
+        let env_sampler = self.device.create_sampler(&wgpu::SamplerDescriptor {
+            address_mode_u: wgpu::AddressMode::Repeat,
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            mipmap_filter: wgpu::MipmapFilterMode::Linear,
+            ..Default::default()
+        });
+        let frame_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("frame"),
+            layout: &self.layouts.frame,
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: frame_buffer.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&ibl.specular) },
+                wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::TextureView(&ibl.irradiance) },
+                wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&ibl.dfg) },
+                wgpu::BindGroupEntry { binding: 4, resource: wgpu::BindingResource::Sampler(&clamp) },
+                wgpu::BindGroupEntry { binding: 5, resource: wgpu::BindingResource::Sampler(&env_sampler) },
+            ],
+        });
+
+        // Opaque draws in scene order, then blended ones back to front.
+        let mut order: Vec<&crate::scene_gpu::Draw> = scene.draws.iter().filter(|d| !d.blended).collect();
+        let mut blended: Vec<_> = scene.draws.iter().filter(|d| d.blended).collect();
+        blended.sort_by(|a, b| {
+            let da = (a.center - view.position).length_squared();
+            let db = (b.center - view.position).length_squared();
+            db.total_cmp(&da)
+        });
+        order.extend(blended);
+
+        let mut encoder = self.device.create_command_encoder(&Default::default());
+        let resolve_view = targets.resolve.create_view(&Default::default());
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("main"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &targets.msaa,
+                    depth_slice: None,
+                    resolve_target: Some(&resolve_view),
+                    ops: wgpu::Operations { load: wgpu::LoadOp::Clear(wgpu::Color::BLACK), store: wgpu::StoreOp::Discard },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &targets.depth,
+                    depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Discard }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_bind_group(0, &frame_group, &[]);
+            pass.set_pipeline(&scene.background);
+            pass.draw(0..3, 0..1);
+            for d in order {
+                let mesh = &scene.meshes[d.mesh];
+                pass.set_pipeline(&scene.pipelines[d.pipeline]);
+                pass.set_bind_group(1, &scene.object_group, &[d.object_offset]);
+                if let Some(g) = d.material {
+                    pass.set_bind_group(2, &scene.material_groups[g], &[]);
+                }
+                pass.set_vertex_buffer(0, mesh.vertices.slice(..));
+                pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
+                pass.draw_indexed(0..mesh.index_count, 0, 0..1);
+            }
+        }
+        encoder.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo { texture: &targets.resolve, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All },
+            wgpu::TexelCopyBufferInfo {
+                buffer,
+                layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(targets.padded_row), rows_per_image: None },
+            },
+            wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
+        );
+        self.checked("frame", || self.queue.submit([encoder.finish()]))?;
+        Ok(())
+    }
+
+    /// Waits for `buffer` and copies its rows out.
+    fn read_frame(&self, targets: &Targets, buffer: &wgpu::Buffer, (w, h): (u32, u32)) -> Result<Frame, RenderError> {
+        let slice = buffer.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.device
+            .poll(wgpu::PollType::Wait { submission_index: None, timeout: None })
+            .map_err(|e| RenderError::Gpu(format!("waiting for the frame: {e}")))?;
+        rx.recv()
+            .map_err(|_| RenderError::Gpu("read-back was dropped".into()))?
+            .map_err(|e| RenderError::Gpu(format!("mapping the frame: {e}")))?;
+        let mut rgba = Vec::with_capacity((w * h * 4) as usize);
+        {
+            let data = slice.get_mapped_range().map_err(|e| RenderError::Gpu(format!("reading the frame: {e}")))?;
+            for row in 0..h {
+                let start = (row * targets.padded_row) as usize;
+                let bytes = &data[start..start + (w * BYTES_PER_TEXEL) as usize];
+                rgba.extend_from_slice(bytemuck::cast_slice::<u8, half::f16>(bytes));
+            }
+        }
+        buffer.unmap();
+        Ok(Frame { width: w, height: h, rgba })
+    }
+
+    /// Renders `frames` of a `turntable`-frame orbit, handing each to `sink` in order.
+    /// Frame n's picture depends only on n, never on which other frames are rendered.
+    pub fn render_turntable<E>(
+        &self,
+        scene: &GpuScene,
+        size: (u32, u32),
+        turntable: u32,
+        frames: std::ops::RangeInclusive<u32>,
+        mut sink: impl FnMut(u32, Frame) -> Result<(), E>,
+    ) -> Result<(), TurntableError<E>> {
+        let targets = self.targets(size);
+        let frames: Vec<u32> = frames.collect();
+        let mut pending: Option<(u32, usize)> = None;
+        for (i, &n) in frames.iter().enumerate() {
+            let slot = i % 2;
+            self.submit_frame(scene, &targets, &targets.readback[slot], size, n, turntable).map_err(TurntableError::Render)?;
+            if let Some((pn, ps)) = pending.take() {
+                let frame = self.read_frame(&targets, &targets.readback[ps], size).map_err(TurntableError::Render)?;
+                sink(pn, frame).map_err(TurntableError::Sink)?;
+            }
+            pending = Some((n, slot));
+        }
+        if let Some((pn, ps)) = pending {
+            let frame = self.read_frame(&targets, &targets.readback[ps], size).map_err(TurntableError::Render)?;
+            sink(pn, frame).map_err(TurntableError::Sink)?;
+        }
+        Ok(())
+    }
+
+    /// One frame, for tests and tools.
+    pub fn render_frame(&self, scene: &GpuScene, size: (u32, u32), n: u32, turntable: u32) -> Result<Frame, RenderError> {
+        let mut out = None;
+        self.render_turntable(scene, size, turntable, n..=n, |_, f| {
+            out = Some(f);
+            Ok::<(), ()>(())
+        })
+        .map_err(|e| match e {
+            TurntableError::Render(e) => e,
+            TurntableError::Sink(()) => RenderError::Gpu("unreachable".into()),
+        })?;
+        out.ok_or_else(|| RenderError::Gpu("no frame".into()))
+    }
+}

@@ -1,0 +1,44 @@
+//! The renderer: a headless wgpu device, image-based lighting computed once per
+//! environment on the GPU, one pipeline per distinct compiled material, turntable frames
+//! read back as linear half-float RGBA, and EXR output.
+
+mod camera;
+mod device;
+pub mod exr_out;
+mod frame;
+mod ibl;
+mod scene_gpu;
+
+use std::path::PathBuf;
+
+pub use camera::{turntable_view, View};
+pub use device::Renderer;
+pub use frame::{Frame, TurntableError};
+pub use scene_gpu::GpuScene;
+
+/// Colour target format: half float blends and resolves on every adapter.
+pub const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
+pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+pub const MSAA_SAMPLES: u32 = 4;
+
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error("{0}")]
+    NoAdapter(String),
+    #[error("could not create a device on {adapter}: {message}")]
+    Device { adapter: String, message: String },
+    #[error("{0}")]
+    Environment(String),
+    #[error("GPU error: {0}")]
+    Gpu(String),
+    #[error("{0}")]
+    Scene(String),
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum EnvironmentSource {
+    /// The built-in procedural studio.
+    Studio,
+    /// An equirectangular .hdr or .exr.
+    File(PathBuf),
+}

@@ -1,0 +1,471 @@
+//! A scene on the GPU: vertex and index buffers, textures, one pipeline per distinct
+//! compiled material, and the draws that use them.
+
+use std::collections::HashMap;
+
+use bytemuck::{Pod, Zeroable};
+use glam::{Mat3, Mat4, Vec3};
+use lacquer_compiler::{BlendMode, CompiledScene, FRAGMENT_ENTRY, PRELUDE, VERTEX_ENTRY};
+use lacquer_schema::{Filter, Scene, Texture, Wrap};
+use wgpu::util::DeviceExt;
+
+use crate::{RenderError, Renderer, COLOR_FORMAT, DEPTH_FORMAT, MSAA_SAMPLES};
+
+const BACKGROUND: &str = include_str!("shaders/background.wgsl");
+
+/// The prelude's `Frame` uniform, field for field.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+pub(crate) struct FrameUniforms {
+    pub view_proj: [[f32; 4]; 4],
+    pub inv_view_proj: [[f32; 4]; 4],
+    pub camera_pos: [f32; 4],
+    pub light_dir: [f32; 4],
+    pub light_color: [f32; 4],
+    pub env: [f32; 4],
+}
+
+/// The prelude's `Object` uniform; one per instance, at 256-byte dynamic offsets.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct ObjectUniforms {
+    model: [[f32; 4]; 4],
+    normal_matrix: [[f32; 4]; 4],
+}
+const OBJECT_STRIDE: u64 = 256;
+
+/// The prelude's `VertexIn`, interleaved.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct Vertex {
+    position: [f32; 3],
+    normal: [f32; 3],
+    uv0: [f32; 2],
+    uv1: [f32; 2],
+    tangent: [f32; 4],
+}
+
+const VERTEX_ATTRIBUTES: [wgpu::VertexAttribute; 5] =
+    wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x2, 3 => Float32x2, 4 => Float32x4];
+
+/// Bind group layouts shared by every pipeline: frame (group 0) and object (group 1).
+pub(crate) struct Layouts {
+    pub frame: wgpu::BindGroupLayout,
+    pub object: wgpu::BindGroupLayout,
+}
+
+fn layout_entry(binding: u32, ty: wgpu::BindingType) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry { binding, visibility: wgpu::ShaderStages::VERTEX_FRAGMENT, ty, count: None }
+}
+
+fn float_texture() -> wgpu::BindingType {
+    wgpu::BindingType::Texture {
+        sample_type: wgpu::TextureSampleType::Float { filterable: true },
+        view_dimension: wgpu::TextureViewDimension::D2,
+        multisampled: false,
+    }
+}
+
+impl Layouts {
+    pub fn new(device: &wgpu::Device) -> Self {
+        let uniform = |dynamic| wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: dynamic,
+            min_binding_size: None,
+        };
+        let filtering = wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering);
+        let frame = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("frame"),
+            entries: &[
+                layout_entry(0, uniform(false)),
+                layout_entry(1, float_texture()),
+                layout_entry(2, float_texture()),
+                layout_entry(3, float_texture()),
+                layout_entry(4, filtering),
+                layout_entry(5, filtering),
+            ],
+        });
+        let object = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("object"),
+            entries: &[layout_entry(0, uniform(true))],
+        });
+        Self { frame, object }
+    }
+}
+
+pub(crate) struct Draw {
+    pub pipeline: usize,
+    pub material: Option<usize>,
+    pub mesh: usize,
+    pub object_offset: u32,
+    pub blended: bool,
+    /// World-space centre, for back-to-front sorting of blended draws.
+    pub center: Vec3,
+}
+
+pub(crate) struct GpuMesh {
+    pub vertices: wgpu::Buffer,
+    pub indices: wgpu::Buffer,
+    pub index_count: u32,
+}
+
+pub struct GpuScene {
+    pub(crate) meshes: Vec<GpuMesh>,
+    pub(crate) pipelines: Vec<wgpu::RenderPipeline>,
+    pub(crate) background: wgpu::RenderPipeline,
+    pub(crate) material_groups: Vec<wgpu::BindGroup>,
+    /// Kept alive for `object_group`.
+    pub(crate) _objects: wgpu::Buffer,
+    pub(crate) object_group: wgpu::BindGroup,
+    pub(crate) draws: Vec<Draw>,
+    pub(crate) bounds: ([f32; 3], [f32; 3]),
+    pub(crate) light: ([f32; 3], [f32; 3]),
+    /// Distinct pipelines built (materials with equal shaders share one).
+    pub pipeline_count: usize,
+}
+
+fn upload_texture(r: &Renderer, t: &Texture) -> wgpu::TextureView {
+    let (w, h) = (t.info.width.max(1), t.info.height.max(1));
+    let mut levels = vec![t.pixels.clone()];
+    if t.info.sampler.mipmaps {
+        let (mut lw, mut lh) = (w as usize, h as usize);
+        while lw > 1 || lh > 1 {
+            let prev = levels.last().expect("level 0 exists");
+            let (nw, nh) = ((lw / 2).max(1), (lh / 2).max(1));
+            let mut next = vec![[0.0f32; 4]; nw * nh];
+            for y in 0..nh {
+                for x in 0..nw {
+                    let mut acc = [0.0f32; 4];
+                    for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                        let p = prev[(2 * y + dy).min(lh - 1) * lw + (2 * x + dx).min(lw - 1)];
+                        for c in 0..4 {
+                            acc[c] += p[c] * 0.25;
+                        }
+                    }
+                    next[y * nw + x] = acc;
+                }
+            }
+            levels.push(next);
+            (lw, lh) = (nw, nh);
+        }
+    }
+    let texture = r.device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(&t.info.name),
+        size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
+        mip_level_count: levels.len() as u32,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format: wgpu::TextureFormat::Rgba16Float,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    for (mip, level) in levels.iter().enumerate() {
+        let (lw, lh) = ((w >> mip).max(1), (h >> mip).max(1));
+        let mut half: Vec<half::f16> = level.iter().flatten().map(|&v| half::f16::from_f32(v)).collect();
+        // A texture the importer did not decode (no pixels) samples as white.
+        half.resize((lw * lh * 4) as usize, half::f16::ONE);
+        r.queue.write_texture(
+            wgpu::TexelCopyTextureInfo { texture: &texture, mip_level: mip as u32, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All },
+            bytemuck::cast_slice(&half),
+            wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(lw * 8), rows_per_image: None },
+            wgpu::Extent3d { width: lw, height: lh, depth_or_array_layers: 1 },
+        );
+    }
+    texture.create_view(&Default::default())
+}
+
+fn address(w: Wrap) -> wgpu::AddressMode {
+    match w {
+        Wrap::Repeat => wgpu::AddressMode::Repeat,
+        Wrap::MirroredRepeat => wgpu::AddressMode::MirrorRepeat,
+        Wrap::ClampToEdge => wgpu::AddressMode::ClampToEdge,
+    }
+}
+
+fn filter(f: Filter) -> wgpu::FilterMode {
+    match f {
+        Filter::Nearest => wgpu::FilterMode::Nearest,
+        Filter::Linear => wgpu::FilterMode::Linear,
+    }
+}
+
+impl Renderer {
+    fn material_pipeline(
+        &self,
+        wgsl: &str,
+        texture_count: usize,
+        blend: BlendMode,
+        double_sided: bool,
+    ) -> Result<(wgpu::RenderPipeline, Option<wgpu::BindGroupLayout>), RenderError> {
+        let device = &self.device;
+        let material_layout = (texture_count > 0).then(|| {
+            let entries: Vec<_> = (0..texture_count as u32)
+                .flat_map(|k| {
+                    [
+                        layout_entry(2 * k, float_texture()),
+                        layout_entry(2 * k + 1, wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering)),
+                    ]
+                })
+                .collect();
+            device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("material"), entries: &entries })
+        });
+        let groups = [Some(&self.layouts.frame), Some(&self.layouts.object), material_layout.as_ref()];
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("material"),
+            bind_group_layouts: if material_layout.is_some() { &groups } else { &groups[..2] },
+            immediate_size: 0,
+        });
+        let pipeline = self.checked("material pipeline", || {
+            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("material"),
+                source: wgpu::ShaderSource::Wgsl(wgsl.into()),
+            });
+            let blend_state = match blend {
+                BlendMode::Opaque => None,
+                BlendMode::PremultipliedAlpha => Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING),
+            };
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some("material"),
+                layout: Some(&layout),
+                vertex: wgpu::VertexState {
+                    module: &module,
+                    entry_point: Some(VERTEX_ENTRY),
+                    compilation_options: Default::default(),
+                    buffers: &[Some(wgpu::VertexBufferLayout {
+                        array_stride: std::mem::size_of::<Vertex>() as u64,
+                        step_mode: wgpu::VertexStepMode::Vertex,
+                        attributes: &VERTEX_ATTRIBUTES,
+                    })],
+                },
+                primitive: wgpu::PrimitiveState {
+                    cull_mode: if double_sided { None } else { Some(wgpu::Face::Back) },
+                    ..Default::default()
+                },
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: DEPTH_FORMAT,
+                    depth_write_enabled: Some(blend == BlendMode::Opaque),
+                    depth_compare: Some(wgpu::CompareFunction::Less),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: wgpu::MultisampleState { count: MSAA_SAMPLES, ..Default::default() },
+                fragment: Some(wgpu::FragmentState {
+                    module: &module,
+                    entry_point: Some(FRAGMENT_ENTRY),
+                    compilation_options: Default::default(),
+                    targets: &[Some(wgpu::ColorTargetState {
+                        format: COLOR_FORMAT,
+                        blend: blend_state,
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        })?;
+        Ok((pipeline, material_layout))
+    }
+
+    fn background_pipeline(&self) -> Result<wgpu::RenderPipeline, RenderError> {
+        let device = &self.device;
+        let source = format!("{PRELUDE}\n{BACKGROUND}");
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("background"),
+            bind_group_layouts: &[Some(&self.layouts.frame)],
+            immediate_size: 0,
+        });
+        self.checked("background pipeline", || {
+            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("background"),
+                source: wgpu::ShaderSource::Wgsl(source.into()),
+            });
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some("background"),
+                layout: Some(&layout),
+                vertex: wgpu::VertexState {
+                    module: &module,
+                    entry_point: Some("bg_vs"),
+                    compilation_options: Default::default(),
+                    buffers: &[],
+                },
+                primitive: Default::default(),
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: DEPTH_FORMAT,
+                    depth_write_enabled: Some(false),
+                    depth_compare: Some(wgpu::CompareFunction::Always),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: wgpu::MultisampleState { count: MSAA_SAMPLES, ..Default::default() },
+                fragment: Some(wgpu::FragmentState {
+                    module: &module,
+                    entry_point: Some("bg_fs"),
+                    compilation_options: Default::default(),
+                    targets: &[Some(wgpu::ColorTargetState {
+                        format: COLOR_FORMAT,
+                        blend: None,
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        })
+    }
+
+    /// Uploads geometry and textures and builds one pipeline per distinct material shader.
+    pub fn upload_scene(&self, scene: &Scene, compiled: &CompiledScene) -> Result<GpuScene, RenderError> {
+        let device = &self.device;
+        let bounds = scene.bounds().ok_or_else(|| RenderError::Scene("the scene has nothing to draw".into()))?;
+        let meshes: Vec<GpuMesh> = scene
+            .meshes
+            .iter()
+            .map(|m| {
+                let vertices: Vec<Vertex> = (0..m.positions.len())
+                    .map(|i| Vertex {
+                        position: m.positions[i],
+                        normal: m.normals.get(i).copied().unwrap_or([0.0, 1.0, 0.0]),
+                        uv0: m.uv0.get(i).copied().unwrap_or_default(),
+                        uv1: m.uv1.as_ref().and_then(|u| u.get(i).copied()).unwrap_or_default(),
+                        tangent: m.tangents.as_ref().and_then(|t| t.get(i).copied()).unwrap_or_default(),
+                    })
+                    .collect();
+                GpuMesh {
+                    vertices: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                        label: Some(&m.name),
+                        contents: bytemuck::cast_slice(&vertices),
+                        usage: wgpu::BufferUsages::VERTEX,
+                    }),
+                    indices: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                        label: Some(&m.name),
+                        contents: bytemuck::cast_slice(&m.indices),
+                        usage: wgpu::BufferUsages::INDEX,
+                    }),
+                    index_count: m.indices.len() as u32,
+                }
+            })
+            .collect();
+
+        let views: Vec<wgpu::TextureView> = scene.textures.iter().map(|t| upload_texture(self, t)).collect();
+        let samplers: Vec<wgpu::Sampler> = scene
+            .textures
+            .iter()
+            .map(|t| {
+                let s = t.info.sampler;
+                device.create_sampler(&wgpu::SamplerDescriptor {
+                    label: Some(&t.info.name),
+                    address_mode_u: address(s.wrap_s),
+                    address_mode_v: address(s.wrap_t),
+                    mag_filter: filter(s.mag_filter),
+                    min_filter: filter(s.min_filter),
+                    mipmap_filter: if s.mipmaps { wgpu::MipmapFilterMode::Linear } else { wgpu::MipmapFilterMode::Nearest },
+                    ..Default::default()
+                })
+            })
+            .collect();
+
+        // Pipelines by key; a bind group per material that samples textures.
+        let mut pipeline_index: HashMap<(String, BlendMode, bool), (usize, Option<wgpu::BindGroupLayout>)> = HashMap::new();
+        let mut pipelines = Vec::new();
+        let mut material_groups = Vec::new();
+        let mut material_slots = Vec::with_capacity(compiled.materials.len());
+        for cm in &compiled.materials {
+            let key = (cm.wgsl.clone(), cm.blend, cm.double_sided);
+            if !pipeline_index.contains_key(&key) {
+                let (p, layout) = self.material_pipeline(&cm.wgsl, cm.textures.len(), cm.blend, cm.double_sided)?;
+                pipelines.push(p);
+                pipeline_index.insert(key.clone(), (pipelines.len() - 1, layout));
+            }
+            let (pipeline, layout) = &pipeline_index[&key];
+            let group = match layout {
+                None => None,
+                Some(layout) => {
+                    let entries: Vec<_> = cm
+                        .textures
+                        .iter()
+                        .enumerate()
+                        .flat_map(|(k, &t)| {
+                            [
+                                wgpu::BindGroupEntry { binding: 2 * k as u32, resource: wgpu::BindingResource::TextureView(&views[t]) },
+                                wgpu::BindGroupEntry { binding: 2 * k as u32 + 1, resource: wgpu::BindingResource::Sampler(&samplers[t]) },
+                            ]
+                        })
+                        .collect();
+                    material_groups.push(device.create_bind_group(&wgpu::BindGroupDescriptor {
+                        label: Some(&cm.name),
+                        layout,
+                        entries: &entries,
+                    }));
+                    Some(material_groups.len() - 1)
+                }
+            };
+            material_slots.push((*pipeline, group, cm.blend == BlendMode::PremultipliedAlpha));
+        }
+
+        let mut objects = Vec::with_capacity(scene.instances.len());
+        let mut draws = Vec::with_capacity(scene.instances.len());
+        for inst in &scene.instances {
+            let model = Mat4::from_cols_array_2d(&inst.transform);
+            let normal = Mat4::from_mat3(Mat3::from_mat4(model).inverse().transpose());
+            objects.push(ObjectUniforms { model: model.to_cols_array_2d(), normal_matrix: normal.to_cols_array_2d() });
+            let mesh = &scene.meshes[inst.mesh];
+            let material = mesh.material.unwrap_or(compiled.materials.len() - 1).min(compiled.materials.len() - 1);
+            let (pipeline, group, blended) = material_slots[material];
+            let local_center = mesh.positions.iter().fold(Vec3::ZERO, |a, p| a + Vec3::from(*p))
+                / mesh.positions.len().max(1) as f32;
+            draws.push(Draw {
+                pipeline,
+                material: group,
+                mesh: inst.mesh,
+                object_offset: (objects.len() as u64 - 1) as u32 * OBJECT_STRIDE as u32,
+                blended,
+                center: model.transform_point3(local_center),
+            });
+        }
+        let mut object_bytes = vec![0u8; (objects.len().max(1) as u64 * OBJECT_STRIDE) as usize];
+        for (i, o) in objects.iter().enumerate() {
+            let at = i * OBJECT_STRIDE as usize;
+            object_bytes[at..at + std::mem::size_of::<ObjectUniforms>()].copy_from_slice(bytemuck::bytes_of(o));
+        }
+        let objects = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("objects"),
+            contents: &object_bytes,
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
+        let object_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("objects"),
+            layout: &self.layouts.object,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                    buffer: &objects,
+                    offset: 0,
+                    size: wgpu::BufferSize::new(std::mem::size_of::<ObjectUniforms>() as u64),
+                }),
+            }],
+        });
+        let light = match scene.lights.first() {
+            Some(l) => {
+                let towards = (-Vec3::from(l.direction)).normalize_or(Vec3::Y);
+                (towards.to_array(), (Vec3::from(l.color) * l.intensity).to_array())
+            }
+            None => (DEFAULT_LIGHT_DIRECTION, DEFAULT_LIGHT_COLOR),
+        };
+        Ok(GpuScene {
+            meshes,
+            pipeline_count: pipelines.len(),
+            pipelines,
+            background: self.background_pipeline()?,
+            material_groups,
+            _objects: objects,
+            object_group,
+            draws,
+            bounds,
+            light,
+        })
+    }
+}
+
+/// The built-in directional light: towards upper left front, a little warm.
+const DEFAULT_LIGHT_DIRECTION: [f32; 3] = [-0.5234, 0.7328, 0.4348];
+const DEFAULT_LIGHT_COLOR: [f32; 3] = [2.0, 1.9, 1.75];

@@ -1,0 +1,26 @@
+// The environment behind the scene, drawn first as a full-screen triangle.
+// Appended to the material prelude, whose Frame and environment bindings it reads.
+
+struct BackgroundOut {
+    @builtin(position) clip: vec4f,
+    @location(0) ndc: vec2f,
+}
+
+@vertex
+fn bg_vs(@builtin(vertex_index) i: u32) -> BackgroundOut {
+    let p = vec2f(f32((i << 1u) & 2u), f32(i & 2u)) * 2.0 - 1.0;
+    var out: BackgroundOut;
+    // Depth 1 (the far plane): anything drawn later covers it.
+    out.clip = vec4f(p, 1.0, 1.0);
+    out.ndc = p;
+    return out;
+}
+
+@fragment
+fn bg_fs(in: BackgroundOut) -> @location(0) vec4f {
+    let far = frame.inv_view_proj * vec4f(in.ndc, 1.0, 1.0);
+    let d = normalize(far.xyz / far.w - frame.camera_pos.xyz);
+    // Slightly blurred (mip 1) so the backdrop does not compete with the asset.
+    let c = textureSampleLevel(env_specular, env_sampler, dir_to_equirect(d), 1.0).rgb * frame.env.y;
+    return vec4f(c, 1.0);
+}

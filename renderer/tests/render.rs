@@ -1,0 +1,132 @@
+//! Real frames from the real device (lavapipe here, any adapter elsewhere).
+
+use lacquer_renderer::{EnvironmentSource, Frame, Renderer};
+use lacquer_schema::*;
+
+fn sphere(segments: u32, rings: u32) -> Mesh {
+    let mut m = Mesh { name: "sphere".into(), ..Default::default() };
+    for r in 0..=rings {
+        let theta = std::f32::consts::PI * r as f32 / rings as f32;
+        for s in 0..=segments {
+            let phi = std::f32::consts::TAU * s as f32 / segments as f32;
+            let n = [theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin()];
+            m.positions.push(n);
+            m.normals.push(n);
+            m.uv0.push([s as f32 / segments as f32, r as f32 / rings as f32]);
+        }
+    }
+    for r in 0..rings {
+        for s in 0..segments {
+            let a = r * (segments + 1) + s;
+            let b = a + segments + 1;
+            m.indices.extend([a, a + 1, b, a + 1, b + 1, b]);
+        }
+    }
+    m
+}
+
+fn scene(material: Material) -> Scene {
+    let mut mesh = sphere(48, 24);
+    mesh.material = Some(0);
+    Scene {
+        source: "test sphere".into(),
+        meshes: vec![mesh],
+        instances: vec![Instance { mesh: 0, transform: IDENTITY }],
+        materials: vec![material],
+        ..Default::default()
+    }
+}
+
+fn renderer() -> Renderer {
+    let mut r = Renderer::new(None).expect("a device (lavapipe on CPU machines)");
+    r.set_environment(&EnvironmentSource::Studio).unwrap();
+    r
+}
+
+fn render(r: &Renderer, scene: &Scene, n: u32) -> Frame {
+    let compiled = lacquer_compiler::compile_scene(scene).unwrap();
+    let gpu = r.upload_scene(scene, &compiled).unwrap();
+    r.render_frame(&gpu, (96, 64), n, 8).unwrap()
+}
+
+fn mean(f: &Frame, x0: u32, x1: u32, y0: u32, y1: u32) -> [f32; 3] {
+    let mut acc = [0.0f32; 3];
+    let mut count = 0.0;
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let p = &f.rgba[((y * f.width + x) * 4) as usize..][..3];
+            for c in 0..3 {
+                acc[c] += p[c].to_f32();
+            }
+            count += 1.0;
+        }
+    }
+    acc.map(|v| v / count)
+}
+
+#[test]
+fn a_lit_sphere_is_finite_coloured_and_deterministic() {
+    let r = renderer();
+    let mut m = Material { name: "red".into(), ..Default::default() };
+    m.layers[0].medium.albedo = Param::Constant([0.8, 0.1, 0.1]);
+    m.layers[0].surface.roughness = Param::Constant(0.5);
+    let s = scene(m);
+    let a = render(&r, &s, 0);
+    assert_eq!(a.invalid_texels(), 0);
+    let centre = mean(&a, 40, 56, 24, 40);
+    assert!(centre[0] > 2.0 * centre[1] && centre[0] > 0.05, "centre of a red sphere: {centre:?}");
+    let b = render(&r, &s, 0);
+    assert_eq!(a.rgba, b.rgba, "the same frame twice differs");
+}
+
+#[test]
+fn a_subset_of_the_turntable_matches_the_full_run() {
+    let r = renderer();
+    let s = scene(Material { name: "white".into(), ..Default::default() });
+    let compiled = lacquer_compiler::compile_scene(&s).unwrap();
+    let gpu = r.upload_scene(&s, &compiled).unwrap();
+    let mut full = Vec::new();
+    r.render_turntable(&gpu, (64, 48), 6, 0..=5, |_, f| {
+        full.push(f);
+        Ok::<(), ()>(())
+    })
+    .unwrap();
+    let mut part = Vec::new();
+    r.render_turntable(&gpu, (64, 48), 6, 3..=4, |n, f| {
+        part.push((n, f));
+        Ok::<(), ()>(())
+    })
+    .unwrap();
+    assert_eq!(part.len(), 2);
+    for (n, f) in part {
+        assert_eq!(f.rgba, full[n as usize].rgba, "frame {n}");
+    }
+}
+
+#[test]
+fn a_clearcoat_adds_a_sharp_highlight_over_a_rough_base() {
+    let r = renderer();
+    let mut base = Material { name: "rough".into(), ..Default::default() };
+    base.layers[0].medium.albedo = Param::Constant([0.2, 0.2, 0.2]);
+    base.layers[0].surface.roughness = Param::Constant(0.9);
+    let mut coated = base.clone();
+    coated.layers.insert(
+        0,
+        Layer {
+            name: "clearcoat".into(),
+            surface: Surface { roughness: Param::Constant(0.02), ..Default::default() },
+            medium: Medium { albedo: Param::Constant([0.0; 3]), transmittance: Param::Constant(1.0), ..Default::default() },
+            ..Default::default()
+        },
+    );
+    let plain = render(&r, &scene(base), 0);
+    let shiny = render(&r, &scene(coated), 0);
+    let peak = |f: &Frame| f.rgba.chunks(4).map(|p| p[0].to_f32() + p[1].to_f32() + p[2].to_f32()).fold(0.0, f32::max);
+    assert!(peak(&shiny) > 1.5 * peak(&plain), "coat peak {} vs base {}", peak(&shiny), peak(&plain));
+}
+
+#[test]
+fn an_adapter_that_does_not_exist_is_a_clear_error() {
+    let err = Renderer::new(Some("no-such-gpu-anywhere")).err().expect("no adapter matches").to_string();
+    assert!(err.contains("no-such-gpu-anywhere") && err.contains("mesa-vulkan-drivers"), "{err}");
+}

@@ -1,0 +1,405 @@
+//! The generalized layered material model of "Practical Multilayered Materials"
+//! (Drobot and Micciulla, SIGGRAPH 2017): a material is a stack of layers, outermost
+//! first, the last one being the substrate; every layer has the same three parts,
+//! surface (the interface), macro (the structure inside) and medium (the micro level).
+
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+/// A parameter is either a constant or a texture binding whose sample is multiplied by
+/// the binding's `factor`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(untagged)]
+pub enum Param<T> {
+    Constant(T),
+    Texture(TextureBinding<T>),
+}
+
+impl<T: Copy> Param<T> {
+    /// The constant, or the factor of a texture binding.
+    pub fn factor(&self) -> T {
+        match self {
+            Param::Constant(v) => *v,
+            Param::Texture(b) => b.factor,
+        }
+    }
+
+    pub fn texture(&self) -> Option<&TextureBinding<T>> {
+        match self {
+            Param::Constant(_) => None,
+            Param::Texture(b) => Some(b),
+        }
+    }
+}
+
+/// Which channels of a texture a parameter reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum Channels {
+    R,
+    G,
+    B,
+    A,
+    Rg,
+    Rgb,
+}
+
+impl Channels {
+    /// The WGSL swizzle that selects these channels.
+    pub fn swizzle(self) -> &'static str {
+        match self {
+            Channels::R => "r",
+            Channels::G => "g",
+            Channels::B => "b",
+            Channels::A => "a",
+            Channels::Rg => "rg",
+            Channels::Rgb => "rgb",
+        }
+    }
+}
+
+/// A texture read: `texture` indexes the document's (or scene's) texture list.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TextureBinding<T> {
+    pub texture: usize,
+    pub channels: Channels,
+    /// Multiplies the sample (glTF's factor, a normal map's scale, occlusion strength).
+    pub factor: T,
+    /// Which texture coordinate set (TEXCOORD_n).
+    #[serde(default)]
+    pub uv_set: u32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub uv_transform: Option<UvTransform>,
+}
+
+/// KHR_texture_transform's affine UV transform: scale, then rotate, then offset.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct UvTransform {
+    pub offset: [f32; 2],
+    /// Radians, counter-clockwise in UV space.
+    pub rotation: f32,
+    pub scale: [f32; 2],
+}
+
+impl Default for UvTransform {
+    fn default() -> Self {
+        Self { offset: [0.0, 0.0], rotation: 0.0, scale: [1.0, 1.0] }
+    }
+}
+
+/// How a material's coverage (the substrate's macro density) resolves on screen.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(tag = "mode", rename_all = "lowercase", deny_unknown_fields)]
+pub enum AlphaMode {
+    #[default]
+    Opaque,
+    /// Fragments whose density is below `cutoff` are discarded.
+    Mask { cutoff: f32 },
+    /// Density becomes premultiplied coverage in a blended pass.
+    Blend,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct Material {
+    pub name: String,
+    /// Outermost first; the last layer is the substrate.
+    pub layers: Vec<Layer>,
+    pub alpha: AlphaMode,
+    pub double_sided: bool,
+    /// Emitted radiance (linear, already multiplied by any emissive strength).
+    pub emission: Param<[f32; 3]>,
+    /// Ambient occlusion of indirect light; `factor` is the strength.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub occlusion: Option<TextureBinding<f32>>,
+}
+
+impl Default for Material {
+    fn default() -> Self {
+        Self {
+            name: String::new(),
+            layers: vec![Layer::default()],
+            alpha: AlphaMode::Opaque,
+            double_sided: false,
+            emission: Param::Constant([0.0; 3]),
+            occlusion: None,
+        }
+    }
+}
+
+impl Material {
+    /// The bottom layer, which nothing lies under.
+    pub fn substrate(&self) -> Option<&Layer> {
+        self.layers.last()
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct Layer {
+    /// What the layer is, for people: "base", "clearcoat", ...
+    pub name: String,
+    pub surface: Surface,
+    #[serde(rename = "macro")]
+    pub macro_: Macro,
+    pub medium: Medium,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub thin_film: Option<ThinFilm>,
+}
+
+impl Default for Layer {
+    fn default() -> Self {
+        Self {
+            name: "base".into(),
+            surface: Surface::default(),
+            macro_: Macro::default(),
+            medium: Medium::default(),
+            thin_film: None,
+        }
+    }
+}
+
+/// The geometric structure at the interface.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct Surface {
+    /// Tangent-space normal map (RGB); `factor` is the normal scale. None: the geometric normal.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub normal: Option<TextureBinding<f32>>,
+    /// Perceptual roughness in [0, 1] (GGX alpha = roughness squared).
+    pub roughness: Param<f32>,
+    pub anisotropy: Anisotropy,
+}
+
+impl Default for Surface {
+    fn default() -> Self {
+        Self { normal: None, roughness: Param::Constant(1.0), anisotropy: Anisotropy::default() }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct Anisotropy {
+    /// 0 is isotropic.
+    pub strength: Param<f32>,
+    /// Radians from the tangent, counter-clockwise.
+    pub rotation: f32,
+}
+
+impl Default for Anisotropy {
+    fn default() -> Self {
+        Self { strength: Param::Constant(0.0), rotation: 0.0 }
+    }
+}
+
+/// The structure inside the layer, from which its opacity follows (the talk's geometric
+/// opacity: the inverse of Smith-Schlick shadowing, driven by density and thickness).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct Macro {
+    /// Probability that a ray meets the layer at normal incidence, in [0, 1].
+    pub density: Param<f32>,
+    /// Thickness in scene units; 0 is a thin layer whose opacity is its density.
+    pub thickness: Param<f32>,
+}
+
+impl Default for Macro {
+    fn default() -> Self {
+        Self { density: Param::Constant(1.0), thickness: Param::Constant(0.0) }
+    }
+}
+
+/// The medium (micro level).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct Medium {
+    /// Diffuse albedo of a dielectric, the F0 colour of a metal (linear).
+    pub albedo: Param<[f32; 3]>,
+    pub metalness: Param<f32>,
+    pub specular: Specular,
+    pub sheen: Sheen,
+    /// How much of the diffuse energy passes through the interface (0 opaque, 1 clear).
+    pub transmittance: Param<f32>,
+    pub absorption: Absorption,
+    /// Lobe widening inside the medium, in roughness units per scene unit of distance.
+    pub scattering: Param<f32>,
+    pub dispersion: f32,
+}
+
+impl Default for Medium {
+    fn default() -> Self {
+        Self {
+            albedo: Param::Constant([1.0; 3]),
+            metalness: Param::Constant(0.0),
+            specular: Specular::default(),
+            sheen: Sheen::default(),
+            transmittance: Param::Constant(0.0),
+            absorption: Absorption::default(),
+            scattering: Param::Constant(0.0),
+            dispersion: 0.0,
+        }
+    }
+}
+
+/// Dielectric specular: F0 = ((ior - 1) / (ior + 1))^2 * color * strength, capped at 1.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct Specular {
+    pub ior: f32,
+    pub color: Param<[f32; 3]>,
+    pub strength: Param<f32>,
+}
+
+impl Default for Specular {
+    fn default() -> Self {
+        Self { ior: 1.5, color: Param::Constant([1.0; 3]), strength: Param::Constant(1.0) }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct Sheen {
+    pub color: Param<[f32; 3]>,
+    pub roughness: Param<f32>,
+}
+
+impl Default for Sheen {
+    fn default() -> Self {
+        Self { color: Param::Constant([0.0; 3]), roughness: Param::Constant(0.0) }
+    }
+}
+
+/// Beer-Lambert absorption given as the colour light keeps after `distance`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct Absorption {
+    pub color: [f32; 3],
+    /// Scene units; None is infinite (no absorption).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub distance: Option<f32>,
+}
+
+impl Default for Absorption {
+    fn default() -> Self {
+        Self { color: [1.0; 3], distance: None }
+    }
+}
+
+/// Thin-film interference on the layer's interface.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct ThinFilm {
+    pub intensity: Param<f32>,
+    pub ior: f32,
+    /// Nanometres.
+    pub thickness_min: f32,
+    pub thickness_max: f32,
+    /// Interpolates between min and max (glTF: the G channel).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub thickness: Option<TextureBinding<f32>>,
+}
+
+impl Default for ThinFilm {
+    fn default() -> Self {
+        Self {
+            intensity: Param::Constant(0.0),
+            ior: 1.3,
+            thickness_min: 100.0,
+            thickness_max: 400.0,
+            thickness: None,
+        }
+    }
+}
+
+/// How a texture's stored values become linear values.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum ColorSpace {
+    /// Colour data (base colour, emission, sheen colour, specular colour).
+    Srgb,
+    /// Data (normals, roughness, metalness, occlusion, factors).
+    #[default]
+    Linear,
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum Wrap {
+    #[default]
+    Repeat,
+    MirroredRepeat,
+    ClampToEdge,
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum Filter {
+    Nearest,
+    #[default]
+    Linear,
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct Sampler {
+    pub wrap_s: Wrap,
+    pub wrap_t: Wrap,
+    pub mag_filter: Filter,
+    pub min_filter: Filter,
+    pub mipmaps: bool,
+}
+
+/// What the importer measured over a decoded texture's linear values, so that the
+/// compiler can treat a constant texture as a constant.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TextureStats {
+    pub min: [f32; 4],
+    pub max: [f32; 4],
+    /// Every texel equal (within `TextureStats::EPSILON`) in every channel.
+    pub constant: bool,
+    /// RGB all below `EPSILON`.
+    pub black: bool,
+    /// R = G = B (within `EPSILON`) in every texel.
+    pub monochrome: bool,
+}
+
+impl TextureStats {
+    /// One 8-bit step: what "equal" means for the statistics.
+    pub const EPSILON: f32 = 1.0 / 255.0;
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TextureInfo {
+    pub name: String,
+    /// Where the image came from (a relative path, "data:" or "bufferView N").
+    pub source: String,
+    pub width: u32,
+    pub height: u32,
+    pub color_space: ColorSpace,
+    #[serde(default)]
+    pub sampler: Sampler,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stats: Option<TextureStats>,
+}
+
+/// The native material format and `lacquer inspect --json`'s output: materials in the
+/// model, with the textures their bindings index.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialDocument {
+    /// The format's version; readers refuse versions they do not know.
+    pub version: u32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<String>,
+    pub materials: Vec<Material>,
+    #[serde(default)]
+    pub textures: Vec<TextureInfo>,
+}
+
+impl MaterialDocument {
+    pub const VERSION: u32 = 1;
+}

@@ -1,0 +1,124 @@
+//! What an importer produces and every later stage reads: geometry, instances, the
+//! materials in the layered model, decoded textures, lights, cameras and diagnostics.
+
+use serde::{Deserialize, Serialize};
+
+use crate::material::{Material, TextureInfo};
+
+/// Column-major 4x4 matrix, as glTF stores it.
+pub type Mat4 = [[f32; 4]; 4];
+
+pub const IDENTITY: Mat4 =
+    [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
+
+/// One drawable: a triangle list with one material (a glTF primitive).
+#[derive(Clone, Debug, Default)]
+pub struct Mesh {
+    pub name: String,
+    pub positions: Vec<[f32; 3]>,
+    pub normals: Vec<[f32; 3]>,
+    /// TEXCOORD_0; zeros when the source has none.
+    pub uv0: Vec<[f32; 2]>,
+    pub uv1: Option<Vec<[f32; 2]>>,
+    /// xyz tangent, w handedness; present when a material of the mesh has a normal map.
+    pub tangents: Option<Vec<[f32; 4]>>,
+    pub indices: Vec<u32>,
+    /// Index into `Scene::materials`; None: the default material.
+    pub material: Option<usize>,
+}
+
+#[derive(Clone, Debug)]
+pub struct Instance {
+    pub mesh: usize,
+    /// Object to world.
+    pub transform: Mat4,
+}
+
+/// A decoded texture: RGBA, linear (sRGB already decoded), rows top to bottom.
+#[derive(Clone, Debug)]
+pub struct Texture {
+    pub info: TextureInfo,
+    pub pixels: Vec<[f32; 4]>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Camera {
+    pub name: String,
+    /// Camera to world; the camera looks down -Z with +Y up.
+    pub transform: Mat4,
+    /// Vertical field of view in radians.
+    pub yfov: f32,
+    pub znear: f32,
+    pub zfar: Option<f32>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct DirectionalLight {
+    /// Direction the light travels, in world space.
+    pub direction: [f32; 3],
+    /// Linear colour; the radiance scale is `color * intensity`.
+    pub color: [f32; 3],
+    /// Illuminance (lux, glTF) or the USD intensity, applied once by the renderer.
+    pub intensity: f32,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Severity {
+    Info,
+    Warning,
+    Error,
+}
+
+/// Something an importer noticed that did not stop it.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Diagnostic {
+    pub severity: Severity,
+    /// Stable code, e.g. "texture-missing-uv".
+    pub code: String,
+    /// JSON pointer (glTF) or prim path (USD).
+    pub location: String,
+    pub message: String,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct Scene {
+    /// The file it was read from.
+    pub source: String,
+    pub meshes: Vec<Mesh>,
+    pub instances: Vec<Instance>,
+    pub materials: Vec<Material>,
+    pub textures: Vec<Texture>,
+    pub lights: Vec<DirectionalLight>,
+    pub cameras: Vec<Camera>,
+    pub diagnostics: Vec<Diagnostic>,
+}
+
+impl Scene {
+    /// World-space axis-aligned bounds of every instance, or None for an empty scene.
+    pub fn bounds(&self) -> Option<([f32; 3], [f32; 3])> {
+        let mut lo = [f32::INFINITY; 3];
+        let mut hi = [f32::NEG_INFINITY; 3];
+        for inst in &self.instances {
+            let m = &inst.transform;
+            for p in &self.meshes[inst.mesh].positions {
+                for (axis, (l, h)) in lo.iter_mut().zip(hi.iter_mut()).enumerate() {
+                    let w = m[0][axis] * p[0] + m[1][axis] * p[1] + m[2][axis] * p[2] + m[3][axis];
+                    *l = l.min(w);
+                    *h = h.max(w);
+                }
+            }
+        }
+        (lo[0] <= hi[0]).then_some((lo, hi))
+    }
+
+    /// The materials as a document of the model (what `inspect --json` prints).
+    pub fn material_document(&self) -> crate::MaterialDocument {
+        crate::MaterialDocument {
+            version: crate::MaterialDocument::VERSION,
+            source: Some(self.source.clone()),
+            materials: self.materials.clone(),
+            textures: self.textures.iter().map(|t| t.info.clone()).collect(),
+        }
+    }
+}

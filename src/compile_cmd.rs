@@ -1,0 +1,61 @@
+//! `lacquer compile`: the specialised WGSL of every material and a JSON of its statistics.
+
+use std::path::Path;
+
+use serde::Serialize;
+
+use crate::error::{output_error, write_atomic, CliError};
+use crate::InputArgs;
+
+#[derive(Serialize)]
+struct MaterialStats<'a> {
+    material: &'a str,
+    shader: String,
+    /// Scene texture indices bound, in binding order.
+    textures: &'a [usize],
+    blend: lacquer_compiler::BlendMode,
+    naga_expressions: usize,
+    spirv_instructions: usize,
+    texture_samples: usize,
+}
+
+/// A file name from a material name: letters, digits, '-' and '_' kept.
+fn file_stem(index: usize, name: &str) -> String {
+    let clean: String =
+        name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).take(48).collect();
+    format!("{index:03}_{clean}")
+}
+
+pub fn run(asset: &Path, out: &Path, input: &InputArgs) -> Result<(), CliError> {
+    let scene = crate::render_cmd::load_scene(Some(asset), input)?;
+    // Everything compiles before anything is written: an error leaves no partial output.
+    let compiled = lacquer_compiler::compile_scene(&scene).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
+    std::fs::create_dir_all(out).map_err(|e| output_error(out, e))?;
+    let count = scene.materials.len().max(1);
+    let mut all = Vec::new();
+    // The default material (last) is written only when nothing else exists.
+    for (i, cm) in compiled.materials.iter().enumerate().take(count) {
+        let stem = file_stem(i, &cm.name);
+        let stats = MaterialStats {
+            material: &cm.name,
+            shader: format!("{stem}.wgsl"),
+            textures: &cm.textures,
+            blend: cm.blend,
+            naga_expressions: cm.stats.naga_expressions,
+            spirv_instructions: cm.stats.spirv_instructions,
+            texture_samples: cm.stats.texture_samples,
+        };
+        write_atomic(&out.join(&stats.shader), cm.wgsl.as_bytes())?;
+        let json = serde_json::to_string_pretty(&stats).expect("plain data serialises");
+        write_atomic(&out.join(format!("{stem}.json")), json.as_bytes())?;
+        println!(
+            "{:<40} {:>6} naga expressions {:>6} SPIR-V instructions {:>3} texture samples",
+            cm.name, stats.naga_expressions, stats.spirv_instructions, stats.texture_samples
+        );
+        all.push(stats);
+    }
+    let json = serde_json::to_string_pretty(&all).expect("plain data serialises");
+    write_atomic(&out.join("stats.json"), json.as_bytes())?;
+    eprintln!("{}: {} shaders written to {}", scene.source, all.len(), out.display());
+    Ok(())
+}

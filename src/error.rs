@@ -1,0 +1,76 @@
+//! One error type for the CLI, each kind with its own exit code (see the README).
+
+use std::fmt;
+
+/// Exit codes. 1 and 2 are the golden check's warning and failure (as idiff's).
+pub mod exit {
+    pub const OK: i32 = 0;
+    pub const GOLDEN_WARNING: i32 = 1;
+    pub const GOLDEN_FAILURE: i32 = 2;
+    pub const BAD_INPUT: i32 = 3;
+    pub const DEVICE: i32 = 4;
+    pub const OUTPUT: i32 = 5;
+    pub const TOOL: i32 = 6;
+    pub const USAGE: i32 = 64;
+}
+
+#[derive(Debug)]
+pub enum CliError {
+    /// The asset (or a file it references) cannot be read or makes no sense.
+    Input(String),
+    /// No GPU device or a failure on it.
+    Device(String),
+    /// Writing results failed.
+    Output(String),
+    /// An external tool (idiff) is missing or failed.
+    Tool(String),
+    /// Arguments that make no sense together.
+    Usage(String),
+}
+
+impl CliError {
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            CliError::Input(_) => exit::BAD_INPUT,
+            CliError::Device(_) => exit::DEVICE,
+            CliError::Output(_) => exit::OUTPUT,
+            CliError::Tool(_) => exit::TOOL,
+            CliError::Usage(_) => exit::USAGE,
+        }
+    }
+}
+
+impl fmt::Display for CliError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            CliError::Input(m) | CliError::Device(m) | CliError::Output(m) | CliError::Tool(m) | CliError::Usage(m) => {
+                f.write_str(m)
+            }
+        }
+    }
+}
+
+impl std::error::Error for CliError {}
+
+impl From<lacquer_importer::ImportError> for CliError {
+    fn from(e: lacquer_importer::ImportError) -> Self {
+        CliError::Input(e.to_string())
+    }
+}
+
+/// An I/O error on an output path, naming it.
+pub fn output_error(path: &std::path::Path, e: impl fmt::Display) -> CliError {
+    CliError::Output(format!("{}: {e}", path.display()))
+}
+
+/// Writes `bytes` to a temporary name beside `path`, then renames it into place, so a
+/// reader never sees a partial file.
+pub fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> Result<(), CliError> {
+    let tmp = lacquer_renderer::exr_out::temporary_path(path);
+    let result = std::fs::write(&tmp, bytes).and_then(|_| std::fs::rename(&tmp, path));
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(output_error(path, e));
+    }
+    Ok(())
+}

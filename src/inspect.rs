@@ -1,0 +1,100 @@
+//! `lacquer inspect`: the imported materials in the model, as text or as JSON that
+//! validates against schemas/lacquer-material.schema.json.
+
+use std::path::Path;
+
+use lacquer_schema::{AlphaMode, Param, Scene};
+
+use crate::error::CliError;
+use crate::InputArgs;
+
+fn scalar(p: &Param<f32>) -> String {
+    match p {
+        Param::Constant(v) => format!("{v}"),
+        Param::Texture(b) => format!("texture {}.{} x {}", b.texture, b.channels.swizzle(), b.factor),
+    }
+}
+
+fn color(p: &Param<[f32; 3]>) -> String {
+    match p {
+        Param::Constant(v) => format!("({}, {}, {})", v[0], v[1], v[2]),
+        Param::Texture(b) => format!("texture {}.{} x {:?}", b.texture, b.channels.swizzle(), b.factor),
+    }
+}
+
+fn print_text(scene: &Scene) {
+    println!("{}", scene.source);
+    let triangles: usize = scene.meshes.iter().map(|m| m.indices.len() / 3).sum();
+    println!(
+        "  {} meshes, {} instances, {} triangles, {} cameras",
+        scene.meshes.len(),
+        scene.instances.len(),
+        triangles,
+        scene.cameras.len()
+    );
+    for (i, m) in scene.materials.iter().enumerate() {
+        let alpha = match m.alpha {
+            AlphaMode::Opaque => "opaque".to_string(),
+            AlphaMode::Mask { cutoff } => format!("mask < {cutoff}"),
+            AlphaMode::Blend => "blend".to_string(),
+        };
+        println!("material {i} `{}`: {alpha}{}", m.name, if m.double_sided { ", double-sided" } else { "" });
+        for (j, l) in m.layers.iter().enumerate() {
+            println!(
+                "  layer {j} {:<10} roughness {}, density {}, albedo {}, metalness {}, ior {}, transmittance {}{}",
+                l.name,
+                scalar(&l.surface.roughness),
+                scalar(&l.macro_.density),
+                color(&l.medium.albedo),
+                scalar(&l.medium.metalness),
+                l.medium.specular.ior,
+                scalar(&l.medium.transmittance),
+                if l.surface.normal.is_some() { ", normal map" } else { "" }
+            );
+        }
+    }
+    for (i, t) in scene.textures.iter().enumerate() {
+        let stats = match t.info.stats {
+            None => "not decoded".to_string(),
+            Some(s) => {
+                let mut flags = Vec::new();
+                if s.constant {
+                    flags.push("constant");
+                }
+                if s.black {
+                    flags.push("black");
+                }
+                if s.monochrome {
+                    flags.push("monochrome");
+                }
+                format!("min {:?} max {:?} {}", s.min, s.max, flags.join(" "))
+            }
+        };
+        println!(
+            "texture {i} `{}` {}x{} {:?} from {}: {stats}",
+            t.info.name, t.info.width, t.info.height, t.info.color_space, t.info.source
+        );
+    }
+    for d in &scene.diagnostics {
+        println!("{:?} [{}] {}: {}", d.severity, d.code, d.location, d.message);
+    }
+}
+
+pub fn run(asset: &Path, json: bool, materials_only: bool, input: &InputArgs) -> Result<(), CliError> {
+    let opts = lacquer_importer::ImportOptions {
+        geometry: !materials_only,
+        allow_outside_textures: input.allow_outside_textures,
+    };
+    let scene = lacquer_importer::load(asset, &opts)?;
+    if json {
+        let text = serde_json::to_string_pretty(&scene.material_document())
+            .map_err(|e| CliError::Output(format!("serialising {}: {e}", asset.display())))?;
+        println!("{text}");
+        for d in &scene.diagnostics {
+            eprintln!("{}: {:?} [{}] {}: {}", scene.source, d.severity, d.code, d.location, d.message);
+        }
+    } else {
+        print_text(&scene);
+    }
+    Ok(())
+}

@@ -1,0 +1,218 @@
+//! `lacquer golden check` against the checked-in goldens, an altered golden and a
+//! missing one, with the real idiff. The renders need the renderer (lavapipe is enough).
+//! Outputs go to temporary folders; nothing here writes into samples/.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn lacquer() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_lacquer"));
+    c.current_dir(root());
+    c
+}
+
+fn have_idiff() -> bool {
+    let ok = Command::new("idiff").arg("--version").output().is_ok();
+    if !ok {
+        eprintln!("skipped: idiff is not on PATH (apt-get install openimageio-tools)");
+    }
+    ok
+}
+
+fn text(o: &Output) -> String {
+    format!("stdout:\n{}\nstderr:\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+}
+
+fn check(manifest: &Path, out: &Path, samples: &[&str]) -> Output {
+    let mut c = lacquer();
+    c.args(["golden", "check", "--manifest"]).arg(manifest).arg("--out").arg(out);
+    for s in samples {
+        c.args(["--sample", s]);
+    }
+    c.output().unwrap()
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let target = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_dir(&e.path(), &target);
+        } else {
+            std::fs::copy(e.path(), &target).unwrap();
+        }
+    }
+}
+
+/// A copy of samples/ (manifest, assets, goldens) in a temporary folder.
+fn samples_copy() -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    copy_dir(&root().join("samples"), dir.path());
+    dir
+}
+
+fn report(out: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap()
+}
+
+fn all_frames(r: &Value) -> Vec<&Value> {
+    r["samples"].as_array().unwrap().iter().flat_map(|s| s["frames"].as_array().unwrap()).collect()
+}
+
+#[test]
+fn checked_in_goldens_pass() {
+    if !have_idiff() {
+        return;
+    }
+    let out = tempfile::tempdir().unwrap();
+    let o = check(&root().join("samples/golden.toml"), out.path(), &[]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let r = report(out.path());
+    assert_eq!(r["status"], "pass");
+    let frames = all_frames(&r);
+    assert!(!frames.is_empty());
+    assert_eq!(r["totals"]["frames"].as_u64().unwrap() as usize, frames.len());
+    assert_eq!(r["totals"]["pass"], r["totals"]["frames"]);
+    for f in &frames {
+        assert_eq!(f["status"], "pass", "{f}");
+        assert_eq!(f["idiff_exit"], 0, "{f}");
+        let fig = &f["figures"];
+        for key in ["mean_error", "rms_error", "max_error"] {
+            assert!(fig[key].is_number(), "{key} missing in {f}");
+        }
+        assert!(fig["psnr"].is_number() || fig["psnr"].is_null(), "{f}");
+        assert!(f["bad_texels"]["texels"] == 0, "{f}");
+        for png in ["png_golden", "png_new", "png_diff"] {
+            let rel = f[png].as_str().unwrap_or_else(|| panic!("{png} missing in {f}"));
+            assert!(out.path().join(rel).is_file(), "{rel}");
+        }
+    }
+    let junit = std::fs::read_to_string(out.path().join("junit.xml")).unwrap();
+    assert_eq!(junit.matches("<testcase ").count(), frames.len(), "{junit}");
+    assert!(!junit.contains("<failure"), "{junit}");
+    let html = std::fs::read_to_string(out.path().join("index.html")).unwrap();
+    assert_eq!(html.matches("<tr class=").count(), frames.len());
+    assert!(html.contains("_diff.png") && html.contains("_golden.png") && html.contains("_new.png"));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(stdout.lines().filter(|l| l.starts_with("PASS ")).count(), frames.len(), "{stdout}");
+    assert!(stdout.contains("-> PASS"), "{stdout}");
+}
+
+type Rgba = (f32, f32, f32, f32);
+type Pixels = (usize, usize, Vec<Rgba>);
+
+/// Adds `amount` to a 24x24 block of the golden's first RGBA layer.
+fn brighten(path: &Path, amount: f32) {
+    use exr::prelude::*;
+    let img = read_first_rgba_layer_from_file(
+        path,
+        |res: Vec2<usize>, _: &RgbaChannels| -> Pixels { (res.width(), res.height(), vec![(0.0, 0.0, 0.0, 1.0); res.area()]) },
+        |px: &mut Pixels, pos: Vec2<usize>, v: Rgba| {
+            let w = px.0;
+            px.2[pos.y() * w + pos.x()] = v;
+        },
+    )
+    .unwrap();
+    let (w, h, mut data) = img.layer_data.channel_data.pixels;
+    for y in h / 3..h / 3 + 24 {
+        for x in w / 3..w / 3 + 24 {
+            let p = &mut data[y * w + x];
+            p.0 += amount;
+            p.1 += amount;
+            p.2 += amount;
+        }
+    }
+    std::fs::remove_file(path).unwrap();
+    write_rgba_file(path, w, h, |x, y| data[y * w + x]).unwrap();
+}
+
+fn first_sample_and_frame(manifest: &Path) -> (String, PathBuf) {
+    let text = std::fs::read_to_string(manifest).unwrap();
+    let doc: toml::Table = toml::from_str(&text).unwrap();
+    let name = doc["sample"].as_array().unwrap()[0]["name"].as_str().unwrap().to_string();
+    let dir = manifest.parent().unwrap().join("goldens").join(&name);
+    let mut frames: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e} (bless the goldens first)", dir.display()))
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "exr"))
+        .collect();
+    frames.sort();
+    (name, frames.remove(0))
+}
+
+#[test]
+fn an_altered_golden_fails_with_a_junit_failure() {
+    if !have_idiff() {
+        return;
+    }
+    let samples = samples_copy();
+    let manifest = samples.path().join("golden.toml");
+    let (name, golden) = first_sample_and_frame(&manifest);
+    brighten(&golden, 2.0);
+    let out = tempfile::tempdir().unwrap();
+    let o = check(&manifest, out.path(), &[&name]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let junit = std::fs::read_to_string(out.path().join("junit.xml")).unwrap();
+    assert_eq!(junit.matches("<failure").count(), 1, "{junit}");
+    assert!(junit.contains("mean ") && junit.contains("psnr"), "the failure carries idiff's figures: {junit}");
+    let r = report(out.path());
+    assert_eq!(r["status"], "fail");
+    assert_eq!(r["totals"]["fail"], 1);
+    let failed: Vec<&Value> = all_frames(&r).into_iter().filter(|f| f["status"] == "fail").collect();
+    assert!(failed[0]["figures"]["max_error"].as_f64().unwrap() > 1.0, "{}", failed[0]);
+    assert!(Path::new(failed[0]["diff"].as_str().unwrap()).is_file());
+    assert!(String::from_utf8_lossy(&o.stdout).contains("-> FAIL"), "{}", text(&o));
+}
+
+#[test]
+fn a_missing_golden_fails_with_the_bless_hint() {
+    if !have_idiff() {
+        return;
+    }
+    let samples = samples_copy();
+    let manifest = samples.path().join("golden.toml");
+    let (name, golden) = first_sample_and_frame(&manifest);
+    std::fs::remove_file(&golden).unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let o = check(&manifest, out.path(), &[&name]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("lacquer golden bless"), "{}", text(&o));
+    let junit = std::fs::read_to_string(out.path().join("junit.xml")).unwrap();
+    assert!(junit.contains("<failure") && junit.contains("golden bless"), "{junit}");
+}
+
+#[test]
+fn a_bad_manifest_is_bad_input_naming_the_file() {
+    if !have_idiff() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let manifest = dir.path().join("broken.toml");
+    std::fs::write(&manifest, "[[sample]]\nname = \"x\"\nasset = \"x.glb\"\nsize = \"8x8\"\nturntable = 2\nframes = 5\nfail = 0.1\n")
+        .unwrap();
+    let o = check(&manifest, &dir.path().join("out"), &[]);
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("broken.toml") && err.contains("frame 5"), "{err}");
+}
+
+#[test]
+fn no_idiff_on_path_says_how_to_install_it() {
+    let empty = tempfile::tempdir().unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let o = lacquer()
+        .env("PATH", empty.path())
+        .args(["golden", "check", "--manifest", "samples/golden.toml", "--out"])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(6), "{}", text(&o));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("apt-get install openimageio-tools"), "{}", text(&o));
+}
