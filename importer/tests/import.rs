@@ -526,7 +526,7 @@ fn directional_light() {
     assert_eq!(scene.lights.len(), 1);
     let l = &scene.lights[0];
     assert_close(l.direction[1], 1.0, 1e-5);
-    assert_eq!(l.color, [2.0, 1.0, 1.0]);
+    assert_eq!(l.color, [1.0, 0.5, 0.5]);
     assert_eq!(l.intensity, 2.0);
     assert!(scene.diagnostics.iter().any(|d| d.code == "light-unsupported"));
 }
