@@ -29,7 +29,8 @@ pub enum TurntableError<E> {
 }
 
 struct Targets {
-    msaa: wgpu::TextureView,
+    /// None when rendering without multisampling: the pass draws into `resolve`.
+    msaa: Option<wgpu::TextureView>,
     depth: wgpu::TextureView,
     resolve: wgpu::Texture,
     readback: [wgpu::Buffer; 2],
@@ -64,7 +65,8 @@ impl Renderer {
             })
         };
         Targets {
-            msaa: tex("colour", COLOR_FORMAT, MSAA_SAMPLES, attach).create_view(&Default::default()),
+            msaa: (MSAA_SAMPLES > 1)
+                .then(|| tex("colour", COLOR_FORMAT, MSAA_SAMPLES, attach).create_view(&Default::default())),
             depth: tex("depth", DEPTH_FORMAT, MSAA_SAMPLES, attach).create_view(&Default::default()),
             resolve: tex("resolved", COLOR_FORMAT, 1, attach | wgpu::TextureUsages::COPY_SRC),
             readback: [buffer(), buffer()],
@@ -142,10 +144,13 @@ impl Renderer {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("main"),
                 color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &targets.msaa,
+                    view: targets.msaa.as_ref().unwrap_or(&resolve_view),
                     depth_slice: None,
-                    resolve_target: Some(&resolve_view),
-                    ops: wgpu::Operations { load: wgpu::LoadOp::Clear(wgpu::Color::BLACK), store: wgpu::StoreOp::Discard },
+                    resolve_target: targets.msaa.is_some().then_some(&resolve_view),
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                        store: if targets.msaa.is_some() { wgpu::StoreOp::Discard } else { wgpu::StoreOp::Store },
+                    },
                 })],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                     view: &targets.depth,

@@ -1,0 +1,777 @@
+//! End-to-end tests of the `lacquer` command line: render (on the real device, tiny
+//! frames), bad inputs and their exit codes, usage errors, inspect against the JSON
+//! Schema, compile, and `lacquer schema`. Every output goes to a temporary folder.
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+use serde_json::{json, Value};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn lacquer() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_lacquer"));
+    c.current_dir(root());
+    c
+}
+
+fn run<I, S>(args: I) -> Output
+where
+    I: IntoIterator<Item = S>,
+    S: AsRef<std::ffi::OsStr>,
+{
+    lacquer().args(args).output().expect("the lacquer binary runs")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "exit {:?}\nstdout:\n{}\nstderr:\n{}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Every entry of a folder (names), sorted; empty when the folder does not exist.
+fn entries(dir: &Path) -> BTreeSet<String> {
+    match std::fs::read_dir(dir) {
+        Ok(rd) => rd.map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect(),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => BTreeSet::new(),
+        Err(e) => panic!("{}: {e}", dir.display()),
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// EXR frames
+// ---------------------------------------------------------------------------------------
+
+struct Frame {
+    width: usize,
+    height: usize,
+    rgba: Vec<[f32; 4]>,
+}
+
+fn read_exr(path: &Path) -> Frame {
+    use exr::prelude::*;
+    let image = read_first_rgba_layer_from_file(
+        path,
+        |resolution, _| (resolution.width(), vec![[f32::NAN; 4]; resolution.width() * resolution.height()]),
+        |(w, px): &mut (usize, Vec<[f32; 4]>), pos, (r, g, b, a): (f32, f32, f32, f32)| {
+            px[pos.y() * *w + pos.x()] = [r, g, b, a];
+        },
+    )
+    .unwrap_or_else(|e| panic!("{} is not a readable RGBA EXR: {e}", path.display()));
+    let size = image.layer_data.size;
+    Frame { width: size.width(), height: size.height(), rgba: image.layer_data.channel_data.pixels.1 }
+}
+
+/// The result of one full `render --turntable 4 --size 64x48` of the built-in sample,
+/// shared by the tests that need it (the folder is removed once decoded).
+struct FullRun {
+    output: Output,
+    files: BTreeSet<String>,
+    frames: Vec<Frame>,
+}
+
+const TURNTABLE: u32 = 4;
+const W: usize = 64;
+const H: usize = 48;
+
+fn frame_name(n: u32) -> String {
+    format!("frame_{n:04}.exr")
+}
+
+fn full_run() -> &'static FullRun {
+    static FULL: OnceLock<FullRun> = OnceLock::new();
+    FULL.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("frames");
+        let output = lacquer()
+            .args(["render", "--turntable", &TURNTABLE.to_string(), "--size", &format!("{W}x{H}"), "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let files = entries(&out);
+        let frames = (0..TURNTABLE)
+            .map(|n| out.join(frame_name(n)))
+            .filter(|p| p.exists())
+            .map(|p| read_exr(&p))
+            .collect();
+        FullRun { output, files, frames }
+    })
+}
+
+#[test]
+fn render_builtin_turntable_writes_exactly_the_frames() {
+    let run = full_run();
+    assert_eq!(run.output.status.code(), Some(0), "{}", text(&run.output));
+    let expected: BTreeSet<String> = (0..TURNTABLE).map(frame_name).collect();
+    assert_eq!(run.files, expected, "the output folder holds exactly the frames (no temporary files)");
+    assert_eq!(run.frames.len(), TURNTABLE as usize);
+    for (n, f) in run.frames.iter().enumerate() {
+        assert_eq!((f.width, f.height), (W, H), "frame {n} size");
+        assert_eq!(f.rgba.len(), W * H);
+        let mut lit = 0;
+        for (i, p) in f.rgba.iter().enumerate() {
+            for (c, v) in p[..3].iter().enumerate() {
+                assert!(v.is_finite() && *v >= 0.0, "frame {n} pixel {i} channel {c} is {v}");
+            }
+            if p[..3].iter().any(|&v| v > 1e-4) {
+                lit += 1;
+            }
+        }
+        assert!(lit > 0, "frame {n} is black");
+        // The sample fills part of the frame, against the studio: not one flat colour.
+        let first = f.rgba[0];
+        assert!(f.rgba.iter().any(|p| p[..3] != first[..3]), "frame {n} is a single colour {first:?}");
+    }
+    // A turntable: the frames differ from each other.
+    assert!(
+        run.frames[0].rgba.iter().zip(&run.frames[1].rgba).any(|(a, b)| a != b),
+        "frames 0 and 1 are identical: the camera did not orbit"
+    );
+}
+
+#[test]
+fn render_frame_range_matches_the_full_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("part");
+    let o = lacquer()
+        .args(["render", "--turntable", &TURNTABLE.to_string(), "--size", &format!("{W}x{H}"), "--frames", "1-2"])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let expected: BTreeSet<String> = [1, 2].into_iter().map(frame_name).collect();
+    assert_eq!(entries(&out), expected);
+    let full = full_run();
+    assert_eq!(full.output.status.code(), Some(0), "full run: {}", text(&full.output));
+    assert_eq!(full.frames.len(), TURNTABLE as usize);
+    for n in [1u32, 2] {
+        let part = read_exr(&out.join(frame_name(n)));
+        let whole = &full.frames[n as usize];
+        assert_eq!((part.width, part.height), (whole.width, whole.height), "frame {n}");
+        let differing = part
+            .rgba
+            .iter()
+            .zip(&whole.rgba)
+            .filter(|(a, b)| a.iter().zip(b.iter()).any(|(x, y)| x.to_bits() != y.to_bits()))
+            .count();
+        assert_eq!(differing, 0, "frame {n} of --frames 1-2 differs from the full run's in {differing} pixels");
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Fixtures: a valid one-triangle glTF (+ .bin), broken in one way each
+// ---------------------------------------------------------------------------------------
+
+const POSITIONS: [[f32; 3]; 3] = [[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [0.0, 1.0, 0.0]];
+const UVS: [[f32; 2]; 3] = [[0.0, 1.0], [1.0, 1.0], [0.5, 0.0]];
+
+/// The binary buffer: positions (36 bytes), UVs (24 bytes), u16 indices (6 + 2 padding).
+fn triangle_bin(positions: &[[f32; 3]; 3]) -> Vec<u8> {
+    let mut b = Vec::new();
+    for p in positions {
+        for c in p {
+            b.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for uv in UVS {
+        for c in uv {
+            b.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for i in [0u16, 1, 2] {
+        b.extend_from_slice(&i.to_le_bytes());
+    }
+    b.extend_from_slice(&[0, 0]);
+    b
+}
+
+/// The glTF JSON of the triangle; `buffer_uri` None for a GLB's BIN chunk.
+fn triangle_gltf(buffer_uri: Option<&str>, byte_length: usize) -> Value {
+    let mut buffer = json!({ "byteLength": byte_length });
+    if let Some(uri) = buffer_uri {
+        buffer["uri"] = json!(uri);
+    }
+    json!({
+        "asset": { "version": "2.0", "generator": "lacquer tests/cli.rs" },
+        "scene": 0,
+        "scenes": [{ "nodes": [0] }],
+        "nodes": [{ "mesh": 0, "name": "triangle" }],
+        "meshes": [{ "primitives": [{
+            "attributes": { "POSITION": 0, "TEXCOORD_0": 1 },
+            "indices": 2,
+            "material": 0
+        }] }],
+        "materials": [{
+            "name": "red plastic",
+            "pbrMetallicRoughness": { "baseColorFactor": [0.8, 0.1, 0.1, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.5 }
+        }],
+        "buffers": [buffer],
+        "bufferViews": [
+            { "buffer": 0, "byteOffset": 0, "byteLength": 36, "target": 34962 },
+            { "buffer": 0, "byteOffset": 36, "byteLength": 24, "target": 34962 },
+            { "buffer": 0, "byteOffset": 60, "byteLength": 6, "target": 34963 }
+        ],
+        "accessors": [
+            { "bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
+              "min": [-1.0, -1.0, 0.0], "max": [1.0, 1.0, 0.0] },
+            { "bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC2" },
+            { "bufferView": 2, "componentType": 5123, "count": 3, "type": "SCALAR" }
+        ]
+    })
+}
+
+/// Writes `name`.gltf + `name`.bin (the valid triangle, changed by `edit`) into `dir`.
+fn write_triangle(dir: &Path, name: &str, positions: &[[f32; 3]; 3], edit: impl FnOnce(&mut Value)) -> PathBuf {
+    let bin = triangle_bin(positions);
+    let bin_name = format!("{name}.bin");
+    let mut gltf = triangle_gltf(Some(&bin_name), bin.len());
+    edit(&mut gltf);
+    std::fs::write(dir.join(&bin_name), &bin).unwrap();
+    let path = dir.join(format!("{name}.gltf"));
+    std::fs::write(&path, serde_json::to_vec_pretty(&gltf).unwrap()).unwrap();
+    path
+}
+
+/// A GLB of the triangle: header, JSON chunk (space-padded), BIN chunk.
+fn triangle_glb() -> Vec<u8> {
+    let bin = triangle_bin(&POSITIONS);
+    let mut json = serde_json::to_vec(&triangle_gltf(None, bin.len())).unwrap();
+    while json.len() % 4 != 0 {
+        json.push(b' ');
+    }
+    let total = 12 + 8 + json.len() + 8 + bin.len();
+    let mut glb = Vec::new();
+    glb.extend_from_slice(b"glTF");
+    glb.extend_from_slice(&2u32.to_le_bytes());
+    glb.extend_from_slice(&(total as u32).to_le_bytes());
+    glb.extend_from_slice(&(json.len() as u32).to_le_bytes());
+    glb.extend_from_slice(b"JSON");
+    glb.extend_from_slice(&json);
+    glb.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+    glb.extend_from_slice(b"BIN\0");
+    glb.extend_from_slice(&bin);
+    assert_eq!(glb.len(), total);
+    glb
+}
+
+fn render_tiny(asset: &Path, out: &Path, extra: &[&str]) -> Output {
+    lacquer()
+        .arg("render")
+        .arg(asset)
+        .args(["--turntable", "1", "--size", "16x16", "--out"])
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+/// Renders `asset` and expects exit 3, the file and `problem` named on stderr, and no
+/// frame or temporary file in the output folder.
+fn expect_bad_input(asset: &Path, problems: &[&str]) {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let o = render_tiny(asset, &out, &[]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(3), "{}: {}", asset.display(), text(&o));
+    let file = asset.display().to_string();
+    assert!(err.contains(&file), "stderr does not name {file}: {}", text(&o));
+    for p in problems {
+        assert!(err.contains(p), "stderr does not say `{p}`: {}", text(&o));
+    }
+    let left = entries(&out);
+    assert!(left.is_empty(), "bad input {} left files in --out: {left:?}", asset.display());
+}
+
+#[test]
+fn the_valid_fixtures_render() {
+    // The fixtures below are broken copies of these: they must be valid to begin with.
+    let dir = tempfile::tempdir().unwrap();
+    let gltf = write_triangle(dir.path(), "ok", &POSITIONS, |_| {});
+    let glb = dir.path().join("ok.glb");
+    std::fs::write(&glb, triangle_glb()).unwrap();
+    for asset in [&gltf, &glb] {
+        let out = dir.path().join(format!("out_{}", asset.extension().unwrap().to_string_lossy()));
+        let o = render_tiny(asset, &out, &[]);
+        assert_eq!(o.status.code(), Some(0), "{}: {}", asset.display(), text(&o));
+        assert_eq!(entries(&out), BTreeSet::from([frame_name(0)]), "{}", asset.display());
+        let f = read_exr(&out.join(frame_name(0)));
+        assert_eq!((f.width, f.height), (16, 16));
+        let o = run([OsArg::from("inspect"), asset.into()]);
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+        assert!(String::from_utf8_lossy(&o.stdout).contains("`red plastic`"), "{}", text(&o));
+    }
+}
+
+type OsArg = std::ffi::OsString;
+
+#[test]
+fn missing_file_is_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    expect_bad_input(&dir.path().join("nowhere.gltf"), &["cannot read"]);
+}
+
+#[test]
+fn text_file_is_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("notes.gltf");
+    std::fs::write(&p, "these are my notes, not a glTF file\n").unwrap();
+    expect_bad_input(&p, &["not a glTF"]);
+}
+
+#[test]
+fn broken_json_is_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("cut.gltf");
+    std::fs::write(&p, r#"{"asset": {"version": "2.0""#).unwrap();
+    expect_bad_input(&p, &["invalid glTF JSON"]);
+}
+
+#[test]
+fn missing_buffer_file_is_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write_triangle(dir.path(), "tri", &POSITIONS, |g| g["buffers"][0]["uri"] = json!("gone.bin"));
+    expect_bad_input(&p, &["cannot read buffer", "gone.bin"]);
+}
+
+#[test]
+fn accessor_out_of_range_is_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    // 1000 VEC3 floats do not fit the 36-byte view.
+    let p = write_triangle(dir.path(), "tri", &POSITIONS, |g| g["accessors"][0]["count"] = json!(1000));
+    expect_bad_input(&p, &["accessor 0", "buffer view 0"]);
+}
+
+#[test]
+fn index_out_of_range_is_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    // Index 7 names a vertex the triangle does not have.
+    let p = write_triangle(dir.path(), "tri", &POSITIONS, |_| {});
+    let bin = dir.path().join("tri.bin");
+    let mut b = std::fs::read(&bin).unwrap();
+    b[62..64].copy_from_slice(&7u16.to_le_bytes());
+    std::fs::write(&bin, b).unwrap();
+    expect_bad_input(&p, &["index", "is 7", "3 vertices"]);
+}
+
+#[test]
+fn nan_position_is_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut positions = POSITIONS;
+    positions[1][1] = f32::NAN;
+    let p = write_triangle(dir.path(), "tri", &positions, |_| {});
+    expect_bad_input(&p, &["POSITION", "not finite"]);
+}
+
+#[test]
+fn glb_with_lying_chunk_length_is_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut glb = triangle_glb();
+    // The JSON chunk claims far more bytes than the file holds.
+    glb[12..16].copy_from_slice(&100_000u32.to_le_bytes());
+    let p = dir.path().join("liar.glb");
+    std::fs::write(&p, &glb).unwrap();
+    expect_bad_input(&p, &["broken GLB", "chunk 0", "100000"]);
+
+    // The BIN chunk's length runs past the end of the file.
+    let mut glb = triangle_glb();
+    let json_len = u32::from_le_bytes(glb[12..16].try_into().unwrap()) as usize;
+    let bin_header = 20 + json_len;
+    glb[bin_header..bin_header + 4].copy_from_slice(&4096u32.to_le_bytes());
+    let p = dir.path().join("liar_bin.glb");
+    std::fs::write(&p, &glb).unwrap();
+    expect_bad_input(&p, &["broken GLB", "chunk 1", "4096"]);
+}
+
+fn write_png(path: &Path) {
+    let img = image::RgbaImage::from_fn(4, 4, |x, y| image::Rgba([(x * 60) as u8, (y * 60) as u8, 128, 255]));
+    img.save(path).unwrap();
+}
+
+/// asset/tri.gltf whose base colour texture is `../outside.png` (next to asset/).
+fn outside_texture_fixture(dir: &Path) -> PathBuf {
+    let asset_dir = dir.join("asset");
+    std::fs::create_dir(&asset_dir).unwrap();
+    write_triangle(&asset_dir, "tri", &POSITIONS, |g| {
+        g["images"] = json!([{ "uri": "../outside.png" }]);
+        g["textures"] = json!([{ "source": 0 }]);
+        g["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"] = json!({ "index": 0 });
+    })
+}
+
+#[test]
+fn texture_outside_the_asset_folder_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = outside_texture_fixture(dir.path());
+    write_png(&dir.path().join("outside.png"));
+    expect_bad_input(&p, &["\"../outside.png\"", "outside the asset's folder"]);
+}
+
+#[test]
+fn texture_outside_the_asset_folder_is_read_when_allowed() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = outside_texture_fixture(dir.path());
+    write_png(&dir.path().join("outside.png"));
+    let out = dir.path().join("out");
+    let o = render_tiny(&p, &out, &["--allow-outside-textures"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert_eq!(entries(&out), BTreeSet::from([frame_name(0)]));
+    let f = read_exr(&out.join(frame_name(0)));
+    assert_eq!((f.width, f.height), (16, 16));
+
+    // inspect reads the texture's pixels: 4x4.
+    let o = lacquer().arg("inspect").arg(&p).args(["--json", "--allow-outside-textures"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let doc: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let t = &doc["textures"][0];
+    assert_eq!((t["width"].as_u64(), t["height"].as_u64()), (Some(4), Some(4)), "{doc}");
+
+    // Allowed but missing: still bad input, naming the path.
+    std::fs::remove_file(dir.path().join("outside.png")).unwrap();
+    let out = dir.path().join("out2");
+    let o = render_tiny(&p, &out, &["--allow-outside-textures"]);
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    assert!(stderr(&o).contains("outside.png"), "{}", text(&o));
+    assert!(entries(&out).is_empty(), "{:?}", entries(&out));
+}
+
+// ---------------------------------------------------------------------------------------
+// Usage and device errors
+// ---------------------------------------------------------------------------------------
+
+fn expect_usage(args: &[&str], mention: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let o = lacquer().arg("render").args(args).arg("--out").arg(&out).output().unwrap();
+    assert_eq!(o.status.code(), Some(64), "{args:?}: {}", text(&o));
+    assert!(stderr(&o).contains(mention), "{args:?}: stderr does not mention `{mention}`: {}", text(&o));
+    assert!(entries(&out).is_empty(), "{args:?} wrote {:?}", entries(&out));
+}
+
+#[test]
+fn zero_size_is_a_usage_error() {
+    expect_usage(&["--size", "0x5", "--turntable", "1"], "0x5");
+    expect_usage(&["--size", "64", "--turntable", "1"], "64");
+}
+
+#[test]
+fn frames_past_the_turntable_are_a_usage_error() {
+    expect_usage(&["--turntable", "4", "--frames", "5-9", "--size", "8x8"], "5-9");
+    expect_usage(&["--turntable", "4", "--frames", "4", "--size", "8x8"], "4");
+    expect_usage(&["--turntable", "0", "--size", "8x8"], "turntable");
+}
+
+#[test]
+fn reversed_frames_are_a_usage_error() {
+    expect_usage(&["--turntable", "4", "--frames", "3-1", "--size", "8x8"], "3-1");
+}
+
+#[test]
+fn unknown_adapter_is_a_device_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let o = lacquer()
+        .args(["render", "--turntable", "1", "--size", "8x8", "--adapter", "no-such-gpu", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(4), "{}", text(&o));
+    let err = stderr(&o);
+    assert!(err.contains("no-such-gpu"), "{}", text(&o));
+    assert!(err.contains("mesa-vulkan-drivers"), "{}", text(&o));
+    assert!(entries(&out).is_empty(), "{:?}", entries(&out));
+}
+
+#[test]
+fn unwritable_output_is_an_output_error() {
+    let dir = tempfile::tempdir().unwrap();
+    // --out is a regular file.
+    let file = dir.path().join("a_file");
+    std::fs::write(&file, "x").unwrap();
+    let o = lacquer().args(["render", "--turntable", "1", "--size", "8x8", "--out"]).arg(&file).output().unwrap();
+    assert_eq!(o.status.code(), Some(5), "{}", text(&o));
+    assert!(stderr(&o).contains(&file.display().to_string()), "{}", text(&o));
+    let o = lacquer().arg("compile").arg(root().join("samples/textured_normal.glb")).arg("--out").arg(&file).output().unwrap();
+    assert_eq!(o.status.code(), Some(5), "{}", text(&o));
+    assert!(stderr(&o).contains(&file.display().to_string()), "{}", text(&o));
+
+    // Frame 1's name is taken by a folder: frame 0 is written, frame 1 fails, no
+    // temporary file is left behind.
+    let out = dir.path().join("frames");
+    std::fs::create_dir_all(out.join(frame_name(1))).unwrap();
+    let o = lacquer().args(["render", "--turntable", "3", "--size", "8x8", "--out"]).arg(&out).output().unwrap();
+    assert_eq!(o.status.code(), Some(5), "{}", text(&o));
+    let blocked = out.join(frame_name(1)).display().to_string();
+    assert!(stderr(&o).contains(&blocked), "{}", text(&o));
+    let left = entries(&out);
+    assert!(left.iter().all(|f| !f.ends_with(".tmp")), "temporary files left: {left:?}");
+    assert!(!left.contains(&frame_name(2)), "frame 2 written after frame 1 failed: {left:?}");
+    if left.contains(&frame_name(0)) {
+        let f = read_exr(&out.join(frame_name(0)));
+        assert_eq!((f.width, f.height), (8, 8));
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// inspect and the JSON Schema
+// ---------------------------------------------------------------------------------------
+
+fn schema_path() -> PathBuf {
+    root().join("schemas/lacquer-material.schema.json")
+}
+
+fn validator() -> &'static jsonschema::Validator {
+    static V: OnceLock<jsonschema::Validator> = OnceLock::new();
+    V.get_or_init(|| {
+        let schema: Value = serde_json::from_str(&std::fs::read_to_string(schema_path()).unwrap()).unwrap();
+        jsonschema::validator_for(&schema).unwrap_or_else(|e| panic!("the schema does not compile: {e}"))
+    })
+}
+
+fn schema_errors(doc: &Value) -> Vec<String> {
+    validator().iter_errors(doc).map(|e| format!("{} at {}", e, e.instance_path)).collect()
+}
+
+/// The JSON chunk of a GLB.
+fn glb_json(path: &Path) -> Value {
+    let b = std::fs::read(path).unwrap();
+    assert_eq!(&b[..4], b"glTF", "{}", path.display());
+    let len = u32::from_le_bytes(b[12..16].try_into().unwrap()) as usize;
+    assert_eq!(&b[16..20], b"JSON");
+    serde_json::from_slice(&b[20..20 + len]).unwrap()
+}
+
+fn inspect_json(path: &Path, extra: &[&str]) -> Value {
+    let o = lacquer().arg("inspect").arg(path).arg("--json").args(extra).output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "inspect {}: {}", path.display(), text(&o));
+    serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("inspect {} --json: {e}\n{}", path.display(), text(&o)))
+}
+
+#[test]
+fn inspect_json_validates_and_keeps_the_clearcoat_factors() {
+    let path = root().join("samples/clearcoat_sweep.glb");
+    let doc = inspect_json(&path, &[]);
+    let errors = schema_errors(&doc);
+    assert!(errors.is_empty(), "inspect output breaks the schema: {errors:#?}");
+
+    // The check can fail: a roughness that is a string does not validate.
+    let mut broken = doc.clone();
+    broken["materials"][0]["layers"][0]["surface"]["roughness"] = json!("rough");
+    assert!(!validator().is_valid(&broken), "the schema accepts a string roughness");
+    let mut broken = doc.clone();
+    broken["materials"][0]["layers"][0]["surface"]["roughnes"] = json!(0.5);
+    assert!(!validator().is_valid(&broken), "the schema accepts an unknown field");
+
+    let file = glb_json(&path);
+    let file_materials = file["materials"].as_array().unwrap();
+    let materials = doc["materials"].as_array().unwrap();
+    assert_eq!(materials.len(), 5);
+    assert_eq!(file_materials.len(), 5);
+    for (m, fm) in materials.iter().zip(file_materials) {
+        assert_eq!(m["name"], fm["name"]);
+        let factor = fm["extensions"]["KHR_materials_clearcoat"]["clearcoatFactor"].as_f64().unwrap_or(0.0);
+        let layers = m["layers"].as_array().unwrap();
+        let coat = match layers.len() {
+            2 => Some(&layers[0]),
+            1 => None,
+            n => panic!("{} has {n} layers: {m}", m["name"]),
+        };
+        let density = coat.map_or(0.0, |c| c["macro"]["density"].as_f64().unwrap_or_else(|| panic!("{c}")));
+        assert!((density - factor).abs() < 1e-6, "{}: coat density {density}, clearcoatFactor {factor}", m["name"]);
+        if factor > 0.0 {
+            assert!(coat.is_some(), "{}: clearcoatFactor {factor} but no coat layer", m["name"]);
+        }
+    }
+}
+
+fn khronos_files() -> Vec<PathBuf> {
+    let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/assets/khronos-materials"));
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "gltf"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 10, "only {} files in {}", files.len(), dir.display());
+    files
+}
+
+#[test]
+fn inspect_materials_only_validates_on_the_khronos_files() {
+    let mut failures = Vec::new();
+    for path in khronos_files() {
+        let o = lacquer().arg("inspect").arg(&path).args(["--materials-only", "--json"]).output().unwrap();
+        if o.status.code() != Some(0) {
+            failures.push(format!("{}: {}", path.display(), text(&o)));
+            continue;
+        }
+        let doc: Value = match serde_json::from_slice(&o.stdout) {
+            Ok(d) => d,
+            Err(e) => {
+                failures.push(format!("{}: not JSON: {e}", path.display()));
+                continue;
+            }
+        };
+        let errors = schema_errors(&doc);
+        if !errors.is_empty() {
+            failures.push(format!("{}: {} schema errors, first: {:?}", path.display(), errors.len(), &errors[..errors.len().min(3)]));
+        }
+        let file: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        let n = file["materials"].as_array().map_or(0, Vec::len);
+        let got = doc["materials"].as_array().map_or(0, Vec::len);
+        if got != n {
+            failures.push(format!("{}: {got} materials, the file has {n}", path.display()));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n\n"));
+}
+
+/// `inspect` (text) lists `material {i} `{name}``, one per material of the file.
+fn check_text_inspect(path: &Path, file: &Value, extra: &[&str]) -> Result<(), String> {
+    let o = lacquer().arg("inspect").arg(path).args(extra).output().unwrap();
+    if o.status.code() != Some(0) {
+        return Err(format!("{}: {}", path.display(), text(&o)));
+    }
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    for (i, m) in file["materials"].as_array().into_iter().flatten().enumerate() {
+        let wanted = match m["name"].as_str() {
+            Some(name) => format!("material {i} `{name}`"),
+            None => format!("material {i} `"),
+        };
+        if !stdout.contains(&wanted) {
+            return Err(format!("{}: no line `{wanted}`:\n{stdout}", path.display()));
+        }
+    }
+    Ok(())
+}
+
+#[test]
+fn inspect_text_lists_every_material() {
+    let mut failures = Vec::new();
+    for name in ["metal_rough_grid.glb", "clearcoat_sweep.glb", "textured_normal.glb"] {
+        let path = root().join("samples").join(name);
+        if let Err(e) = check_text_inspect(&path, &glb_json(&path), &[]) {
+            failures.push(e);
+        }
+    }
+    for path in khronos_files() {
+        let file: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        if let Err(e) = check_text_inspect(&path, &file, &["--materials-only"]) {
+            failures.push(e);
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n\n"));
+}
+
+// ---------------------------------------------------------------------------------------
+// compile
+// ---------------------------------------------------------------------------------------
+
+struct Compiled {
+    stats: Vec<Value>,
+    wgsl: Vec<String>,
+}
+
+fn compile(asset: &str) -> Compiled {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("shaders");
+    let path = root().join("samples").join(asset);
+    let o = lacquer().arg("compile").arg(&path).arg("--out").arg(&out).output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "compile {asset}: {}", text(&o));
+    let n = glb_json(&path)["materials"].as_array().unwrap().len();
+    let files = entries(&out);
+    let wgsl: BTreeSet<_> = files.iter().filter(|f| f.ends_with(".wgsl")).cloned().collect();
+    let json: BTreeSet<_> = files.iter().filter(|f| f.ends_with(".json") && *f != "stats.json").cloned().collect();
+    assert_eq!(wgsl.len(), n, "{asset}: {n} materials, .wgsl files {wgsl:?}");
+    assert_eq!(json.len(), n, "{asset}: {n} materials, .json files {json:?}");
+    assert!(files.contains("stats.json"), "{files:?}");
+    assert_eq!(files.len(), 2 * n + 1, "{asset}: unexpected files (temporary?) in {files:?}");
+
+    let all: Value = serde_json::from_str(&std::fs::read_to_string(out.join("stats.json")).unwrap()).unwrap();
+    let all = all.as_array().expect("stats.json is an array").clone();
+    assert_eq!(all.len(), n);
+    let mut stats = Vec::new();
+    let mut shaders = Vec::new();
+    for s in &all {
+        let shader = s["shader"].as_str().unwrap_or_else(|| panic!("{s}"));
+        assert!(wgsl.contains(shader), "{shader} is not among {wgsl:?}");
+        let stem = shader.strip_suffix(".wgsl").unwrap();
+        let own: Value = serde_json::from_str(&std::fs::read_to_string(out.join(format!("{stem}.json"))).unwrap()).unwrap();
+        assert_eq!(&own, s, "{stem}.json differs from its entry in stats.json");
+        assert!(s["naga_expressions"].as_u64().unwrap() > 0, "{s}");
+        assert!(s["spirv_instructions"].as_u64().unwrap() > 0, "{s}");
+        let source = std::fs::read_to_string(out.join(shader)).unwrap();
+        assert!(source.contains("@fragment"), "{shader} has no fragment entry point");
+        stats.push(s.clone());
+        shaders.push(source);
+    }
+    Compiled { stats, wgsl: shaders }
+}
+
+/// The `texture_2d` bindings declared in @group(2).
+fn material_textures(wgsl: &str) -> usize {
+    wgsl.lines().filter(|l| l.contains("@group(2)") && l.contains("texture_2d")).count()
+}
+
+#[test]
+fn compile_textured_sample_binds_three_textures() {
+    let c = compile("textured_normal.glb");
+    assert_eq!(c.stats.len(), 1);
+    let s = &c.stats[0];
+    assert_eq!(s["texture_samples"], 3, "{s}");
+    assert_eq!(s["textures"].as_array().map(Vec::len), Some(3), "{s}");
+    assert_eq!(material_textures(&c.wgsl[0]), 3, "{}", c.wgsl[0]);
+}
+
+#[test]
+fn compile_constant_grid_binds_no_textures() {
+    let c = compile("metal_rough_grid.glb");
+    assert_eq!(c.stats.len(), 25);
+    for (s, wgsl) in c.stats.iter().zip(&c.wgsl) {
+        assert_eq!(s["texture_samples"], 0, "{s}");
+        assert!(!wgsl.contains("@group(2)"), "{} binds material textures", s["material"]);
+    }
+}
+
+#[test]
+fn compile_bad_input_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut positions = POSITIONS;
+    positions[0][0] = f32::INFINITY;
+    let p = write_triangle(dir.path(), "tri", &positions, |_| {});
+    let out = dir.path().join("shaders");
+    let o = lacquer().arg("compile").arg(&p).arg("--out").arg(&out).output().unwrap();
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    assert!(stderr(&o).contains(&p.display().to_string()), "{}", text(&o));
+    assert!(entries(&out).is_empty(), "{:?}", entries(&out));
+}
+
+// ---------------------------------------------------------------------------------------
+// schema
+// ---------------------------------------------------------------------------------------
+
+#[test]
+fn schema_prints_the_checked_in_file() {
+    let o = run(["schema"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let checked_in = std::fs::read(schema_path()).unwrap();
+    assert!(
+        o.stdout == checked_in,
+        "`lacquer schema` differs from {} ({} vs {} bytes)",
+        schema_path().display(),
+        o.stdout.len(),
+        checked_in.len()
+    );
+}
+
