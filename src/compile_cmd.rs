@@ -4,7 +4,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use crate::error::{output_error, write_atomic, CliError};
+use crate::error::{output_error, write_all_atomic, CliError};
 use crate::InputArgs;
 
 #[derive(Serialize)]
@@ -33,6 +33,7 @@ pub fn run(asset: &Path, out: &Path, input: &InputArgs) -> Result<(), CliError> 
     std::fs::create_dir_all(out).map_err(|e| output_error(out, e))?;
     let count = scene.materials.len().max(1);
     let mut all = Vec::new();
+    let mut files = Vec::new();
     // The default material (last) is written only when nothing else exists.
     for (i, cm) in compiled.materials.iter().enumerate().take(count) {
         let stem = file_stem(i, &cm.name);
@@ -45,17 +46,20 @@ pub fn run(asset: &Path, out: &Path, input: &InputArgs) -> Result<(), CliError> 
             spirv_instructions: cm.stats.spirv_instructions,
             texture_samples: cm.stats.texture_samples,
         };
-        write_atomic(&out.join(&stats.shader), cm.wgsl.as_bytes())?;
+        files.push((out.join(&stats.shader), cm.wgsl.clone().into_bytes()));
         let json = serde_json::to_string_pretty(&stats).expect("plain data serialises");
-        write_atomic(&out.join(format!("{stem}.json")), json.as_bytes())?;
-        println!(
-            "{:<40} {:>6} naga expressions {:>6} SPIR-V instructions {:>3} texture samples",
-            cm.name, stats.naga_expressions, stats.spirv_instructions, stats.texture_samples
-        );
+        files.push((out.join(format!("{stem}.json")), json.into_bytes()));
         all.push(stats);
     }
     let json = serde_json::to_string_pretty(&all).expect("plain data serialises");
-    write_atomic(&out.join("stats.json"), json.as_bytes())?;
+    files.push((out.join("stats.json"), json.into_bytes()));
+    write_all_atomic(&files)?;
+    for s in &all {
+        println!(
+            "{:<40} {:>6} naga expressions {:>6} SPIR-V instructions {:>3} texture samples",
+            s.material, s.naga_expressions, s.spirv_instructions, s.texture_samples
+        );
+    }
     eprintln!("{}: {} shaders written to {}", scene.source, all.len(), out.display());
     Ok(())
 }
