@@ -775,3 +775,58 @@ fn schema_prints_the_checked_in_file() {
     );
 }
 
+
+// ---------------------------------------------------------------------------------------
+// Environment lighting from a file
+// ---------------------------------------------------------------------------------------
+
+/// A uniform equirectangular environment of `value`, as EXR.
+fn write_uniform_env(path: &Path, value: f32) {
+    use exr::prelude::*;
+    let channels = SpecificChannels::rgba(|_: Vec2<usize>| (value, value, value, 1.0f32));
+    Image::from_channels((64, 32), channels).write().to_file(path).unwrap();
+}
+
+#[test]
+fn an_exr_environment_lights_the_scene_and_shows_behind_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let env = dir.path().join("grey.exr");
+    write_uniform_env(&env, 0.25);
+    let mut means = Vec::new();
+    for value in [0.25f32, 1.0] {
+        write_uniform_env(&env, value);
+        let out = dir.path().join(format!("frames-{value}"));
+        let o = lacquer()
+            .args(["render", "--turntable", "1", "--size", "32x32", "--env"])
+            .arg(&env)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+        let f = read_exr(&out.join(frame_name(0)));
+        // A corner shows the backdrop: the uniform environment itself.
+        let corner = f.rgba[0];
+        for c in &corner[..3] {
+            assert!((c - value).abs() < 0.01 * value.max(1.0), "backdrop {corner:?} for an environment of {value}");
+        }
+        let mean = f.rgba.iter().map(|p| p[0] + p[1] + p[2]).sum::<f32>() / f.rgba.len() as f32;
+        means.push(mean);
+    }
+    // Four times the light, (about) four times the picture: the default directional light
+    // adds a fixed part, so the ratio sits between 2 and 4.
+    let ratio = means[1] / means[0];
+    assert!(ratio > 2.0 && ratio <= 4.01, "brightness ratio {ratio} for 4x the environment");
+}
+
+#[test]
+fn an_environment_that_is_not_an_image_is_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let env = dir.path().join("studio.hdr");
+    std::fs::write(&env, "not radiance").unwrap();
+    let out = dir.path().join("out");
+    let o = lacquer().args(["render", "--turntable", "1", "--size", "16x16", "--env"]).arg(&env).arg("--out").arg(&out).output().unwrap();
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    assert!(stderr(&o).contains("studio.hdr"), "{}", text(&o));
+    assert!(entries(&out).is_empty());
+}

@@ -11,6 +11,8 @@ pub struct Renderer {
     pub(crate) info: wgpu::AdapterInfo,
     pub(crate) ibl: Option<(EnvironmentSource, Ibl)>,
     pub(crate) layouts: crate::scene_gpu::Layouts,
+    /// Validation errors outside an error scope, collected instead of panicking.
+    errors: std::sync::Arc<std::sync::Mutex<Vec<String>>>,
 }
 
 const INSTALL_HINT: &str = "on a machine without a GPU install Mesa's lavapipe (Vulkan on the CPU): \
@@ -75,8 +77,15 @@ impl Renderer {
             ..Default::default()
         }))
         .map_err(|e| RenderError::Device { adapter: describe(&info), message: e.to_string() })?;
+        let errors = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let sink = errors.clone();
+        device.on_uncaptured_error(std::sync::Arc::new(move |e: wgpu::Error| {
+            if let Ok(mut v) = sink.lock() {
+                v.push(e.to_string());
+            }
+        }));
         let layouts = crate::scene_gpu::Layouts::new(&device);
-        Ok(Self { device, queue, info, ibl: None, layouts })
+        Ok(Self { device, queue, info, ibl: None, layouts, errors })
     }
 
     /// The adapter in words: name, backend, type and driver.
@@ -93,6 +102,16 @@ impl Renderer {
         let ibl = crate::ibl::Ibl::new(self, source)?;
         self.ibl = Some((source.clone(), ibl));
         Ok(())
+    }
+
+    /// Fails with every validation error wgpu reported since the last call.
+    pub(crate) fn take_errors(&self, what: &str) -> Result<(), RenderError> {
+        let errors = std::mem::take(&mut *self.errors.lock().unwrap_or_else(|p| p.into_inner()));
+        if errors.is_empty() {
+            Ok(())
+        } else {
+            Err(RenderError::Gpu(format!("{what}: {}", errors.join("; "))))
+        }
     }
 
     /// Runs `f` with validation errors captured: wgpu reports them instead of panicking.

@@ -185,7 +185,7 @@ impl Renderer {
             wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
         );
         self.checked("frame", || self.queue.submit([encoder.finish()]))?;
-        Ok(())
+        self.take_errors("rendering the frame")
     }
 
     /// Waits for `buffer` and copies its rows out.

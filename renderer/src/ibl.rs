@@ -192,21 +192,7 @@ fn load_equirect(path: &Path) -> Result<(usize, usize, Vec<[f32; 4]>), RenderErr
     }
     let (mut w, mut h) = (w, h);
     while w > MAX_SOURCE_WIDTH {
-        let (nw, nh) = (w / 2, (h / 2).max(1));
-        let mut next = vec![[0.0f32; 4]; nw * nh];
-        for y in 0..nh {
-            for x in 0..nw {
-                let mut acc = [0.0f32; 4];
-                for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-                    let p = pixels[(2 * y + dy).min(h - 1) * w + 2 * x + dx];
-                    for c in 0..4 {
-                        acc[c] += p[c] * 0.25;
-                    }
-                }
-                next[y * nw + x] = acc;
-            }
-        }
-        (w, h, pixels) = (nw, nh, next);
+        (pixels, w, h) = crate::half_size(&pixels, w, h);
     }
     Ok((w, h, pixels))
 }
@@ -267,6 +253,7 @@ impl Ibl {
         let dfg = texture(device, "dfg", (DFG_SIZE, DFG_SIZE), 1);
         kernels.dispatch(device, &mut encoder, &kernels.dfg, [0.0, DFG_SAMPLES as f32, 0.0, 0.0], &dummy, &mip_view(&dfg, 0), (DFG_SIZE, DFG_SIZE));
         r.checked("IBL precomputation", || r.queue.submit([encoder.finish()]))?;
+        r.take_errors("IBL precomputation")?;
         Ok(Self {
             specular: specular.create_view(&Default::default()),
             irradiance: irradiance.create_view(&Default::default()),

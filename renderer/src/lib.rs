@@ -42,3 +42,22 @@ pub enum EnvironmentSource {
     /// An equirectangular .hdr or .exr.
     File(PathBuf),
 }
+
+/// One level down a box-filtered mip chain (2x2 texels to one; edges clamp).
+pub(crate) fn half_size(pixels: &[[f32; 4]], w: usize, h: usize) -> (Vec<[f32; 4]>, usize, usize) {
+    let (nw, nh) = ((w / 2).max(1), (h / 2).max(1));
+    let mut next = vec![[0.0f32; 4]; nw * nh];
+    for y in 0..nh {
+        for x in 0..nw {
+            let mut acc = [0.0f32; 4];
+            for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                let p = pixels[(2 * y + dy).min(h - 1) * w + (2 * x + dx).min(w - 1)];
+                for c in 0..4 {
+                    acc[c] += p[c] * 0.25;
+                }
+            }
+            next[y * nw + x] = acc;
+        }
+    }
+    (next, nw, nh)
+}

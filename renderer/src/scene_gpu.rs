@@ -125,26 +125,14 @@ pub struct GpuScene {
 }
 
 fn upload_texture(r: &Renderer, t: &Texture) -> wgpu::TextureView {
-    let (w, h) = (t.info.width.max(1), t.info.height.max(1));
-    let mut levels = vec![t.pixels.clone()];
+    // A texture the importer did not decode samples as white.
+    let decoded = t.pixels.len() == t.info.width as usize * t.info.height as usize && !t.pixels.is_empty();
+    let (w, h) = if decoded { (t.info.width, t.info.height) } else { (1, 1) };
+    let mut levels = vec![if decoded { t.pixels.clone() } else { vec![[1.0; 4]] }];
     if t.info.sampler.mipmaps {
         let (mut lw, mut lh) = (w as usize, h as usize);
         while lw > 1 || lh > 1 {
-            let prev = levels.last().expect("level 0 exists");
-            let (nw, nh) = ((lw / 2).max(1), (lh / 2).max(1));
-            let mut next = vec![[0.0f32; 4]; nw * nh];
-            for y in 0..nh {
-                for x in 0..nw {
-                    let mut acc = [0.0f32; 4];
-                    for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-                        let p = prev[(2 * y + dy).min(lh - 1) * lw + (2 * x + dx).min(lw - 1)];
-                        for c in 0..4 {
-                            acc[c] += p[c] * 0.25;
-                        }
-                    }
-                    next[y * nw + x] = acc;
-                }
-            }
+            let (next, nw, nh) = crate::half_size(levels.last().expect("level 0 exists"), lw, lh);
             levels.push(next);
             (lw, lh) = (nw, nh);
         }
@@ -161,9 +149,7 @@ fn upload_texture(r: &Renderer, t: &Texture) -> wgpu::TextureView {
     });
     for (mip, level) in levels.iter().enumerate() {
         let (lw, lh) = ((w >> mip).max(1), (h >> mip).max(1));
-        let mut half: Vec<half::f16> = level.iter().flatten().map(|&v| half::f16::from_f32(v)).collect();
-        // A texture the importer did not decode (no pixels) samples as white.
-        half.resize((lw * lh * 4) as usize, half::f16::ONE);
+        let half: Vec<half::f16> = level.iter().flatten().map(|&v| half::f16::from_f32(v)).collect();
         r.queue.write_texture(
             wgpu::TexelCopyTextureInfo { texture: &texture, mip_level: mip as u32, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All },
             bytemuck::cast_slice(&half),
@@ -346,6 +332,13 @@ impl Renderer {
             })
             .collect();
 
+        let max = self.device.limits().max_texture_dimension_2d;
+        if let Some(t) = scene.textures.iter().find(|t| t.info.width > max || t.info.height > max) {
+            return Err(RenderError::Scene(format!(
+                "texture `{}` is {}x{}; this device allows at most {max}x{max}",
+                t.info.name, t.info.width, t.info.height
+            )));
+        }
         let views: Vec<wgpu::TextureView> = scene.textures.iter().map(|t| upload_texture(self, t)).collect();
         let samplers: Vec<wgpu::Sampler> = scene
             .textures
@@ -451,11 +444,13 @@ impl Renderer {
             }
             None => (DEFAULT_LIGHT_DIRECTION, DEFAULT_LIGHT_COLOR),
         };
+        let background = self.background_pipeline()?;
+        self.take_errors("uploading the scene")?;
         Ok(GpuScene {
             meshes,
             pipeline_count: pipelines.len(),
             pipelines,
-            background: self.background_pipeline()?,
+            background,
             material_groups,
             _objects: objects,
             object_group,
