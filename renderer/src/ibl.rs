@@ -207,6 +207,7 @@ impl Ibl {
                 let (w, h, px) = load_equirect(p)?;
                 ((w as u32, h as u32), Some(px))
             }
+            EnvironmentSource::Uniform(c) => ((16, 8), Some(vec![[c[0], c[1], c[2], 1.0]; 16 * 8])),
         };
         let mips = mip_count(size.0, size.1);
         let src = texture(device, "environment", size, mips);

@@ -41,6 +41,8 @@ pub enum EnvironmentSource {
     Studio,
     /// An equirectangular .hdr or .exr.
     File(PathBuf),
+    /// The same linear radiance from every direction (white furnace tests).
+    Uniform([f32; 3]),
 }
 
 /// One level down a box-filtered mip chain (2x2 texels to one; edges clamp).

@@ -130,3 +130,78 @@ fn an_adapter_that_does_not_exist_is_a_clear_error() {
     let err = Renderer::new(Some("no-such-gpu-anywhere")).err().expect("no adapter matches").to_string();
     assert!(err.contains("no-such-gpu-anywhere") && err.contains("mesa-vulkan-drivers"), "{err}");
 }
+
+/// The directional light off: only the environment lights the scene.
+fn unlit(mut s: Scene) -> Scene {
+    s.lights = vec![DirectionalLight { direction: [0.0, -1.0, 0.0], color: [0.0; 3], intensity: 0.0 }];
+    s
+}
+
+/// Radiance range (min, max over RGB) of the sphere's pixels: those that differ from
+/// the backdrop's alpha-free background are not distinguishable in a furnace, so every
+/// pixel of the frame is checked.
+fn range(f: &Frame) -> (f32, f32) {
+    f.rgba.chunks(4).flat_map(|p| p[..3].iter().map(|v| v.to_f32())).fold((f32::MAX, f32::MIN), |(lo, hi), v| {
+        (lo.min(v), hi.max(v))
+    })
+}
+
+#[test]
+fn white_furnace_lossless_materials_return_the_environment() {
+    let mut r = Renderer::new(None).unwrap();
+    r.set_environment(&EnvironmentSource::Uniform([1.0; 3])).unwrap();
+    let mut worst = (f32::MAX, f32::MIN);
+    for roughness in [0.0, 0.1, 0.25, 0.5, 0.75, 1.0] {
+        // A white metal (F0 = 1), a white dielectric (all energy the specular lobe leaves
+        // goes to a white Lambertian) and the same under a full clearcoat.
+        let mut metal = Material { name: "white metal".into(), ..Default::default() };
+        metal.layers[0].medium.metalness = Param::Constant(1.0);
+        metal.layers[0].surface.roughness = Param::Constant(roughness);
+        let mut dielectric = Material { name: "white dielectric".into(), ..Default::default() };
+        dielectric.layers[0].surface.roughness = Param::Constant(roughness);
+        let mut coated = dielectric.clone();
+        coated.layers.insert(
+            0,
+            Layer {
+                name: "clearcoat".into(),
+                surface: Surface { roughness: Param::Constant(roughness), ..Default::default() },
+                medium: Medium { albedo: Param::Constant([0.0; 3]), transmittance: Param::Constant(1.0), ..Default::default() },
+                ..Default::default()
+            },
+        );
+        for m in [metal, dielectric, coated] {
+            let name = m.name.clone();
+            let f = render(&r, &unlit(scene(m)), 0);
+            let (lo, hi) = range(&f);
+            assert!(lo >= 0.97 && hi <= 1.01, "{name} at roughness {roughness}: radiance in [{lo}, {hi}]");
+            worst = (worst.0.min(lo), worst.1.max(hi));
+        }
+    }
+    eprintln!("white furnace: every pixel in [{}, {}]", worst.0, worst.1);
+}
+
+#[test]
+fn extreme_parameters_never_produce_nan_infinity_or_negative_values() {
+    let r = renderer();
+    for roughness in [0.0, 1e-6, 1.0] {
+        for ior in [1.0, 1.0001, 3.0] {
+            for metalness in [0.0, 1.0] {
+                for density in [0.0, 1.0] {
+                    let mut m = Material { name: "extreme".into(), alpha: AlphaMode::Blend, ..Default::default() };
+                    let l = &mut m.layers[0];
+                    l.surface.roughness = Param::Constant(roughness);
+                    l.medium.specular.ior = ior;
+                    l.medium.metalness = Param::Constant(metalness);
+                    l.macro_.density = Param::Constant(density);
+                    l.macro_.thickness = Param::Constant(1e6);
+                    let f = render(&r, &scene(m), 1);
+                    assert_eq!(
+                        f.invalid_texels(),
+                        0,
+                        "roughness {roughness} ior {ior} metalness {metalness} density {density}"
+                    );
+                }
+            }
+        }
+    }
+}

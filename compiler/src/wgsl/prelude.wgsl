@@ -139,14 +139,16 @@ fn shade_layer(l: LayerInputs, v: vec3f, occlusion: f32) -> LayerResult {
     // Split-sum DFG: E(v) = F0 * A + B; energy lost to single scattering comes back
     // as F0-tinted multiple scattering (Fdez-Aguera 2019).
     let dfg = textureSampleLevel(dfg_lut, clamp_sampler, vec2f(n_dot_v, roughness), 0.0).xy;
-    let e_single = f0 * dfg.x + vec3f(dfg.y);
     let energy = vec3f(1.0) + f0 * (1.0 / max(dfg.x + dfg.y, 1e-3) - 1.0);
+    // Directional albedo of the whole specular lobe; what it does not reflect is what
+    // the diffuse and the layers below can use, so no layer gains energy.
+    let e_spec = min((f0 * dfg.x + vec3f(dfg.y)) * energy, vec3f(1.0));
 
     let r = reflect(-v, n);
     let mip = roughness * (frame.env.x - 1.0);
     let prefiltered = textureSampleLevel(env_specular, env_sampler, dir_to_equirect(r), mip).rgb;
     let irradiance = textureSampleLevel(env_irradiance, env_sampler, dir_to_equirect(n), 0.0).rgb;
-    let ibl = (prefiltered * e_single * energy + diffuse_albedo * (vec3f(1.0) - e_single) * irradiance)
+    let ibl = (prefiltered * e_spec + diffuse_albedo * (vec3f(1.0) - e_spec) * irradiance)
         * (frame.env.y * occlusion);
 
     let ld = frame.light_dir.xyz;
@@ -164,7 +166,7 @@ fn shade_layer(l: LayerInputs, v: vec3f, occlusion: f32) -> LayerResult {
     let opacity = geometric_opacity(n_dot_v, l.density, l.thickness);
     var out: LayerResult;
     out.radiance = (ibl + direct) * opacity;
-    out.transmission = vec3f(1.0 - opacity) + opacity * (vec3f(1.0) - e_single) * l.transmittance;
+    out.transmission = vec3f(1.0 - opacity) + opacity * (vec3f(1.0) - e_spec) * l.transmittance;
     return out;
 }
 
