@@ -117,6 +117,18 @@ fn f0_dielectric(layer: &Layer, s: &mut Samples) -> Result<String, CompileError>
     Ok(expr)
 }
 
+/// Beer-Lambert coefficient from "the colour light keeps after `distance`":
+/// sigma = -ln(colour) / distance; no distance (infinite) is no absorption.
+fn absorption_coefficient(a: &lacquer_schema::Absorption) -> [f32; 3] {
+    // A colour channel of 0 would be an infinite coefficient: one in 10^4 is as dark as
+    // half-float output can show.
+    const DARKEST: f32 = 1e-4;
+    match a.distance {
+        Some(d) if d > 0.0 && d.is_finite() => a.color.map(|c| -(c.clamp(DARKEST, 1.0)).ln() / d),
+        _ => [0.0; 3],
+    }
+}
+
 /// The statements that fill `LayerInputs` for layer `i`.
 fn layer_inputs(i: usize, layer: &Layer, is_substrate: bool, alpha: AlphaMode, s: &mut Samples) -> Result<String, CompileError> {
     let mut out = String::new();
@@ -149,6 +161,8 @@ fn layer_inputs(i: usize, layer: &Layer, is_substrate: bool, alpha: AlphaMode, s
     let _ = writeln!(w, "    l{i}.metalness = clamp({}, 0.0, 1.0);", s.scalar(&layer.medium.metalness)?);
     let _ = writeln!(w, "    l{i}.f0_dielectric = {};", f0_dielectric(layer, s)?);
     let _ = writeln!(w, "    l{i}.transmittance = clamp({}, 0.0, 1.0);", s.scalar(&layer.medium.transmittance)?);
+    let _ = writeln!(w, "    l{i}.absorption = {};", vec3(absorption_coefficient(&layer.medium.absorption))?);
+    let _ = writeln!(w, "    l{i}.scattering = {};", s.scalar(&layer.medium.scattering)?);
     Ok(out)
 }
 
@@ -169,11 +183,18 @@ pub fn generate_wgsl(material: &Material, textures: &[TextureInfo]) -> Result<Ge
     let last = material.layers.len() - 1;
     for (i, layer) in material.layers.iter().enumerate() {
         body += &layer_inputs(i, layer, i == last, material.alpha, &mut s).map_err(named)?;
-        let _ = writeln!(body, "    let r{i} = shade_layer(l{i}, v, occlusion);");
         if i == 0 {
-            let _ = writeln!(body, "    var color = r0.radiance;\n    var throughput = r0.transmission;");
+            let _ = writeln!(body, "    let r0 = shade_layer(l0, v, occlusion, 0.0);");
+            let _ = writeln!(body, "    var color = r0.ibl + r0.direct;");
+            let _ = writeln!(body, "    var throughput = r0.transmission_ibl;");
+            let _ = writeln!(body, "    var throughput_direct = r0.transmission_direct;");
+            let _ = writeln!(body, "    var blur = r0.blur;");
         } else {
-            let _ = writeln!(body, "    color += throughput * r{i}.radiance;\n    throughput *= r{i}.transmission;");
+            let _ = writeln!(body, "    let r{i} = shade_layer(l{i}, v, occlusion, blur);");
+            let _ = writeln!(body, "    color += throughput * r{i}.ibl + throughput_direct * r{i}.direct;");
+            let _ = writeln!(body, "    throughput *= r{i}.transmission_ibl;");
+            let _ = writeln!(body, "    throughput_direct *= r{i}.transmission_direct;");
+            let _ = writeln!(body, "    blur = r{i}.blur;");
         }
     }
     let emission = s.color(&material.emission).map_err(named)?;

@@ -205,3 +205,59 @@ fn extreme_parameters_never_produce_nan_infinity_or_negative_values() {
         }
     }
 }
+
+/// A clear top layer of `thickness` over a white diffuse base.
+fn glazed(thickness: f32, absorption: [f32; 3], scattering: f32) -> Material {
+    let mut m = Material { name: format!("glazed {thickness}"), ..Default::default() };
+    m.layers[0].surface.roughness = Param::Constant(0.03);
+    m.layers[0].medium.specular.strength = Param::Constant(1.0);
+    m.layers.insert(
+        0,
+        Layer {
+            name: "glaze".into(),
+            surface: Surface { roughness: Param::Constant(0.03), ..Default::default() },
+            macro_: Macro { density: Param::Constant(1.0), thickness: Param::Constant(thickness) },
+            medium: Medium {
+                albedo: Param::Constant([0.0; 3]),
+                transmittance: Param::Constant(1.0),
+                absorption: Absorption { color: absorption, distance: Some(1.0) },
+                scattering: Param::Constant(scattering),
+                ..Default::default()
+            },
+            thin_film: None,
+        },
+    );
+    m
+}
+
+#[test]
+fn beer_lambert_absorption_darkens_and_tints_with_thickness() {
+    let r = renderer();
+    let centre = |m: Material| mean(&render(&r, &unlit(scene(m)), 0), 40, 56, 24, 40);
+    let tint = [1.0, 0.3, 0.3];
+    let thin = centre(glazed(0.0, tint, 0.0));
+    let mid = centre(glazed(0.3, tint, 0.0));
+    let thick = centre(glazed(1.0, tint, 0.0));
+    // Red passes, green and blue are absorbed more the thicker the layer.
+    assert!(thin[1] > mid[1] && mid[1] > thick[1], "green {thin:?} {mid:?} {thick:?}");
+    assert!(thick[0] > 2.0 * thick[1], "red tint {thick:?}");
+    let clear = centre(glazed(0.0, [1.0; 3], 0.0));
+    for c in 0..3 {
+        assert!((thin[c] - clear[c]).abs() < 1e-3, "a layer of thickness 0 absorbs nothing: {thin:?} vs {clear:?}");
+    }
+}
+
+#[test]
+fn medium_scattering_blurs_what_lies_below() {
+    let r = renderer();
+    // Sharpness: the brightest pixel of a mirror-like base under the studio's softboxes.
+    let peak = |m: Material| {
+        let mut s = scene(m);
+        s.materials[0].layers[1].medium.metalness = Param::Constant(1.0);
+        let f = render(&r, &unlit(s), 0);
+        f.rgba.chunks(4).map(|p| p[0].to_f32()).fold(0.0, f32::max)
+    };
+    let clear = peak(glazed(0.5, [1.0; 3], 0.0));
+    let scattering = peak(glazed(0.5, [1.0; 3], 1.0));
+    assert!(scattering < 0.8 * clear, "peak through a scattering glaze {scattering} vs clear {clear}");
+}

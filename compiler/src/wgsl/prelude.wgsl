@@ -77,13 +77,23 @@ struct LayerInputs {
     // Dielectric F0 before metalness (from IOR, specular colour and strength).
     f0_dielectric: vec3f,
     transmittance: f32,
+    // Beer-Lambert absorption coefficient per scene unit (0: clear).
+    absorption: vec3f,
+    // Lobe widening per scene unit travelled in the medium (roughness units).
+    scattering: f32,
 }
 
-// What a layer returns to the path: light it sends towards the eye, and how much
-// of what lies under it still reaches the eye.
+// What a layer returns to the path: light it sends towards the eye, split into the
+// image-based and the direct part because their paths through the layers above absorb
+// differently, and how much of what lies under it still reaches the eye on each path.
 struct LayerResult {
-    radiance: vec3f,
-    transmission: vec3f,
+    ibl: vec3f,
+    direct: vec3f,
+    transmission_ibl: vec3f,
+    transmission_direct: vec3f,
+    // Roughness the layers below are seen through: the blur above plus this medium's
+    // scattering over its thickness.
+    blur: f32,
 }
 
 fn dir_to_equirect(d: vec3f) -> vec2f {
@@ -126,12 +136,20 @@ fn geometric_opacity(n_dot_v: f32, density: f32, thickness: f32) -> f32 {
     return mix(density, 1.0, g);
 }
 
+// The talk's DirectAbsorption: Beer-Lambert along the view and the light path through
+// a layer of thickness d, the denominator clamped so grazing angles stay finite.
+fn direct_absorption(n_dot_v: f32, n_dot_l: f32, sigma: vec3f, d: f32) -> vec3f {
+    let denom = max(n_dot_l * n_dot_v, 0.001);
+    return exp(-sigma * (d * ((n_dot_l + n_dot_v) / denom)));
+}
+
 // One layer of the path: GGX specular (split-sum IBL + the directional light, with
 // multiple-scattering compensation) and Lambert diffuse of what the interface passes.
-fn shade_layer(l: LayerInputs, v: vec3f, occlusion: f32) -> LayerResult {
+// `blur` widens the lobes of a layer seen through scattering media above it.
+fn shade_layer(l: LayerInputs, v: vec3f, occlusion: f32, blur: f32) -> LayerResult {
     let n = l.normal;
     let n_dot_v = max(dot(n, v), MIN_COSINE);
-    let roughness = clamp(l.roughness, MIN_ROUGHNESS, 1.0);
+    let roughness = clamp(l.roughness + blur, MIN_ROUGHNESS, 1.0);
     let alpha = roughness * roughness;
     let f0 = mix(l.f0_dielectric, l.albedo, l.metalness);
     let diffuse_albedo = l.albedo * (1.0 - l.metalness) * (1.0 - l.transmittance);
@@ -153,6 +171,7 @@ fn shade_layer(l: LayerInputs, v: vec3f, occlusion: f32) -> LayerResult {
 
     let ld = frame.light_dir.xyz;
     let n_dot_l = dot(n, ld);
+    let thickness = max(l.thickness, 0.0);
     var direct = vec3f(0.0);
     if n_dot_l > 0.0 {
         let h = normalize(v + ld);
@@ -164,9 +183,16 @@ fn shade_layer(l: LayerInputs, v: vec3f, occlusion: f32) -> LayerResult {
     }
 
     let opacity = geometric_opacity(n_dot_v, l.density, l.thickness);
+    // Light that passes the interface crosses the medium twice: the image-based path
+    // re-uses the view path's absorption for the way in (the talk's optimisation).
+    let passed = opacity * (vec3f(1.0) - e_spec) * l.transmittance;
     var out: LayerResult;
-    out.radiance = (ibl + direct) * opacity;
-    out.transmission = vec3f(1.0 - opacity) + opacity * (vec3f(1.0) - e_spec) * l.transmittance;
+    out.ibl = ibl * opacity;
+    out.direct = direct * opacity;
+    out.transmission_ibl = vec3f(1.0 - opacity) + passed * direct_absorption(n_dot_v, n_dot_v, l.absorption, thickness);
+    out.transmission_direct =
+        vec3f(1.0 - opacity) + passed * direct_absorption(n_dot_v, max(n_dot_l, MIN_COSINE), l.absorption, thickness);
+    out.blur = blur + max(l.scattering, 0.0) * thickness;
     return out;
 }
 
