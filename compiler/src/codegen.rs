@@ -5,11 +5,13 @@ use std::fmt::Write;
 
 use lacquer_schema::{AlphaMode, Layer, Material, Param, TextureBinding, TextureInfo};
 
+use crate::features::{specialise, Features};
 use crate::{CompileError, PRELUDE};
 
 pub struct Generated {
     pub wgsl: String,
     pub textures: Vec<usize>,
+    pub features: Features,
 }
 
 /// Collects the texture reads of one material so each (texture, UV) pair is sampled
@@ -130,7 +132,15 @@ fn absorption_coefficient(a: &lacquer_schema::Absorption) -> [f32; 3] {
 }
 
 /// The statements that fill `LayerInputs` for layer `i`.
-fn layer_inputs(i: usize, layer: &Layer, is_substrate: bool, alpha: AlphaMode, s: &mut Samples) -> Result<String, CompileError> {
+fn layer_inputs(
+    i: usize,
+    layer: &Layer,
+    is_substrate: bool,
+    material: &Material,
+    features: &Features,
+    s: &mut Samples,
+) -> Result<String, CompileError> {
+    let alpha = material.alpha;
     let mut out = String::new();
     let w = &mut out;
     let _ = writeln!(w, "    // layer {i}: {}", layer.name);
@@ -163,11 +173,16 @@ fn layer_inputs(i: usize, layer: &Layer, is_substrate: bool, alpha: AlphaMode, s
     let _ = writeln!(w, "    l{i}.transmittance = clamp({}, 0.0, 1.0);", s.scalar(&layer.medium.transmittance)?);
     let _ = writeln!(w, "    l{i}.absorption = {};", vec3(absorption_coefficient(&layer.medium.absorption))?);
     let _ = writeln!(w, "    l{i}.scattering = {};", s.scalar(&layer.medium.scattering)?);
+    if features.sheen {
+        let _ = writeln!(w, "    l{i}.sheen_color = {};", s.color(&layer.medium.sheen.color)?);
+        let _ = writeln!(w, "    l{i}.sheen_roughness = {};", s.scalar(&layer.medium.sheen.roughness)?);
+    }
     Ok(out)
 }
 
 pub fn generate_wgsl(material: &Material, textures: &[TextureInfo]) -> Result<Generated, CompileError> {
     let mut s = Samples { material, textures, slots: Vec::new(), reads: Vec::new() };
+    let features = Features::of(material);
     if material.layers.is_empty() {
         return Err(s.error("has no layers".into()));
     }
@@ -182,7 +197,7 @@ pub fn generate_wgsl(material: &Material, textures: &[TextureInfo]) -> Result<Ge
     let mut body = String::new();
     let last = material.layers.len() - 1;
     for (i, layer) in material.layers.iter().enumerate() {
-        body += &layer_inputs(i, layer, i == last, material.alpha, &mut s).map_err(named)?;
+        body += &layer_inputs(i, layer, i == last, material, &features, &mut s).map_err(named)?;
         if i == 0 {
             let _ = writeln!(body, "    let r0 = shade_layer(l0, v, occlusion, 0.0);");
             let _ = writeln!(body, "    var color = r0.ibl + r0.direct;");
@@ -219,8 +234,9 @@ pub fn generate_wgsl(material: &Material, textures: &[TextureInfo]) -> Result<Ge
         AlphaMode::Blend => (String::new(), "vec4f(color, 1.0 - dot(throughput, vec3f(1.0 / 3.0)))".to_string()),
     };
 
-    let mut w = String::with_capacity(PRELUDE.len() + 4096);
-    w.push_str(PRELUDE);
+    let prelude = specialise(PRELUDE, &features).map_err(|message| s.error(format!("prelude: {message}")))?;
+    let mut w = String::with_capacity(prelude.len() + 4096);
+    w.push_str(&prelude);
     let _ = writeln!(w, "\n// ---- generated for material `{}` ----", material.name.replace('\n', " "));
     for (slot, _) in s.slots.iter().enumerate() {
         let _ = writeln!(w, "@group(2) @binding({}) var t{slot}: texture_2d<f32>;", 2 * slot);
@@ -241,5 +257,5 @@ pub fn generate_wgsl(material: &Material, textures: &[TextureInfo]) -> Result<Ge
     w.push_str(&body);
     let _ = writeln!(w, "    color += {emission};");
     let _ = writeln!(w, "    return {output};\n}}");
-    Ok(Generated { wgsl: w, textures: s.slots })
+    Ok(Generated { wgsl: w, textures: s.slots, features })
 }

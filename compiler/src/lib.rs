@@ -3,6 +3,7 @@
 //! by naga, with statistics (naga expressions, SPIR-V instructions, texture samples).
 
 mod codegen;
+mod features;
 mod stats;
 
 use std::collections::BTreeMap;
@@ -10,6 +11,7 @@ use std::collections::BTreeMap;
 use lacquer_schema::{AlphaMode, Material, Scene, TextureInfo};
 
 pub use codegen::generate_wgsl;
+pub use features::{specialise, Features};
 pub use stats::{analyze, ShaderStats};
 
 /// The WGSL every material shares with the renderer: bind groups 0 and 1, the vertex
@@ -48,6 +50,8 @@ pub struct CompiledMaterial {
     pub textures: Vec<usize>,
     pub blend: BlendMode,
     pub double_sided: bool,
+    /// The optional parts of the lighting model the shader contains.
+    pub features: Features,
     pub stats: ShaderStats,
 }
 
@@ -86,6 +90,7 @@ pub fn compile_material(material: &Material, textures: &[TextureInfo]) -> Result
         textures: generated.textures,
         blend,
         double_sided: material.double_sided,
+        features: generated.features,
         stats,
     })
 }

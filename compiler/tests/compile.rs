@@ -111,3 +111,15 @@ fn blend_and_mask_modes_shape_the_output() {
     assert!(c.wgsl.contains("discard"));
     assert_eq!(c.blend, BlendMode::Opaque);
 }
+
+#[test]
+fn sheen_code_is_emitted_only_for_materials_with_sheen() {
+    let plain = Material { name: "plain".into(), ..Default::default() };
+    let mut velvet = plain.clone();
+    velvet.layers[0].medium.sheen = Sheen { color: Param::Constant([0.8, 0.2, 0.3]), roughness: Param::Constant(0.5) };
+    let a = compile_material(&plain, &[]).unwrap();
+    let b = compile_material(&velvet, &[]).unwrap();
+    assert!(!a.wgsl.contains("d_charlie") && !a.features.sheen);
+    assert!(b.wgsl.contains("d_charlie") && b.features.sheen);
+    assert!(b.stats.spirv_instructions > a.stats.spirv_instructions, "{:?} vs {:?}", a.stats, b.stats);
+}

@@ -261,3 +261,36 @@ fn medium_scattering_blurs_what_lies_below() {
     let scattering = peak(glazed(0.5, [1.0; 3], 1.0));
     assert!(scattering < 0.8 * clear, "peak through a scattering glaze {scattering} vs clear {clear}");
 }
+
+#[test]
+fn sheen_lights_the_rim_and_gains_no_energy() {
+    let mut velvet = Material { name: "velvet".into(), ..Default::default() };
+    velvet.layers[0].medium.albedo = Param::Constant([0.05, 0.05, 0.05]);
+    velvet.layers[0].medium.sheen = Sheen { color: Param::Constant([1.0; 3]), roughness: Param::Constant(0.5) };
+    let mut bare = velvet.clone();
+    bare.layers[0].medium.sheen = Sheen::default();
+    let r = renderer();
+    let a = render(&r, &unlit(scene(velvet.clone())), 0);
+    let b = render(&r, &unlit(scene(bare)), 0);
+    // Sheen is strongest at grazing angles: compare the sphere's rim with its centre.
+    let gain = |x0, x1| {
+        let (w, wo) = (mean(&a, x0, x1, 30, 34), mean(&b, x0, x1, 30, 34));
+        w[0] - wo[0]
+    };
+    let (centre, frame) = (gain(46, 50), gain(0, 96));
+    assert!(centre > 0.0, "sheen adds light: {centre}");
+    let edge = (0..48u32)
+        .find(|&x| {
+            let (p, q) = (&a.rgba[((32 * a.width + x) * 4) as usize], &b.rgba[((32 * b.width + x) * 4) as usize]);
+            p != q
+        })
+        .expect("sheen changes some pixel of the middle row");
+    let rim = gain(edge, edge + 2);
+    assert!(rim > centre, "sheen at the rim {rim} vs the centre {centre} (frame {frame})");
+
+    let mut furnace = Renderer::new(None).unwrap();
+    furnace.set_environment(&EnvironmentSource::Uniform([1.0; 3])).unwrap();
+    velvet.layers[0].medium.albedo = Param::Constant([1.0; 3]);
+    let (lo, hi) = range(&render(&furnace, &unlit(scene(velvet)), 0));
+    assert!(hi <= 1.01, "white sheen over a white base reflects more than it receives: [{lo}, {hi}]");
+}

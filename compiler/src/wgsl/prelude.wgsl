@@ -1,7 +1,8 @@
 // Lacquer material shader prelude: the interface every generated material shares with
 // the renderer (bind groups 0 and 1, vertex layout) and the lighting model's functions.
-// The generated part after it declares group 2 (the material's textures) and
-// `fn material_eval`.
+// The generated part after it declares group 2 (the material's textures) and the
+// fragment entry point. Lines between `// #if FEATURE` and `// #endif` are kept only
+// for materials that use FEATURE (see `features.rs`).
 
 struct Frame {
     view_proj: mat4x4f,
@@ -81,6 +82,10 @@ struct LayerInputs {
     absorption: vec3f,
     // Lobe widening per scene unit travelled in the medium (roughness units).
     scattering: f32,
+// #if SHEEN
+    sheen_color: vec3f,
+    sheen_roughness: f32,
+// #endif
 }
 
 // What a layer returns to the path: light it sends towards the eye, split into the
@@ -136,6 +141,20 @@ fn geometric_opacity(n_dot_v: f32, density: f32, thickness: f32) -> f32 {
     return mix(density, 1.0, g);
 }
 
+// #if SHEEN
+// Charlie sheen distribution (Estevez and Kulla 2017), as KHR_materials_sheen.
+fn d_charlie(sheen_roughness: f32, n_dot_h: f32) -> f32 {
+    let inv_alpha = 1.0 / max(sheen_roughness * sheen_roughness, 1e-3);
+    let sin2 = max(1.0 - n_dot_h * n_dot_h, 0.0078125);
+    return (2.0 + inv_alpha) * pow(sin2, inv_alpha * 0.5) / (2.0 * PI);
+}
+
+// Neubelt and Pettineo's visibility for cloth.
+fn v_neubelt(n_dot_v: f32, n_dot_l: f32) -> f32 {
+    return clamp(1.0 / (4.0 * (n_dot_l + n_dot_v - n_dot_l * n_dot_v)), 0.0, 1.0);
+}
+// #endif
+
 // The talk's DirectAbsorption: Beer-Lambert along the view and the light path through
 // a layer of thickness d, the denominator clamped so grazing angles stay finite.
 fn direct_absorption(n_dot_v: f32, n_dot_l: f32, sigma: vec3f, d: f32) -> vec3f {
@@ -166,8 +185,16 @@ fn shade_layer(l: LayerInputs, v: vec3f, occlusion: f32, blur: f32) -> LayerResu
     let mip = roughness * (frame.env.x - 1.0);
     let prefiltered = textureSampleLevel(env_specular, env_sampler, dir_to_equirect(r), mip).rgb;
     let irradiance = textureSampleLevel(env_irradiance, env_sampler, dir_to_equirect(n), 0.0).rgb;
-    let ibl = (prefiltered * e_spec + diffuse_albedo * (vec3f(1.0) - e_spec) * irradiance)
+    var ibl = (prefiltered * e_spec + diffuse_albedo * (vec3f(1.0) - e_spec) * irradiance)
         * (frame.env.y * occlusion);
+// #if SHEEN
+    // The sheen lobe sits on top of the layer's other lobes and takes its directional
+    // albedo (DFG LUT channel b) from them, as KHR_materials_sheen's albedo scaling.
+    let sheen_roughness = clamp(l.sheen_roughness, MIN_ROUGHNESS, 1.0);
+    let e_sheen = textureSampleLevel(dfg_lut, clamp_sampler, vec2f(n_dot_v, sheen_roughness), 0.0).z;
+    let sheen_scale = 1.0 - max(l.sheen_color.r, max(l.sheen_color.g, l.sheen_color.b)) * e_sheen;
+    ibl = ibl * sheen_scale + l.sheen_color * e_sheen * irradiance * (frame.env.y * occlusion);
+// #endif
 
     let ld = frame.light_dir.xyz;
     let n_dot_l = dot(n, ld);
@@ -180,12 +207,19 @@ fn shade_layer(l: LayerInputs, v: vec3f, occlusion: f32, blur: f32) -> LayerResu
         let spec = f * (d_ggx(n_dot_h, alpha) * v_smith_ggx(n_dot_v, n_dot_l, alpha)) * energy;
         let diff = diffuse_albedo * (vec3f(1.0) - f) / PI;
         direct = (spec + diff) * frame.light_color.rgb * n_dot_l;
+// #if SHEEN
+        let sheen = l.sheen_color * (d_charlie(sheen_roughness, n_dot_h) * v_neubelt(n_dot_v, n_dot_l));
+        direct = direct * sheen_scale + sheen * frame.light_color.rgb * n_dot_l;
+// #endif
     }
 
     let opacity = geometric_opacity(n_dot_v, l.density, l.thickness);
     // Light that passes the interface crosses the medium twice: the image-based path
     // re-uses the view path's absorption for the way in (the talk's optimisation).
-    let passed = opacity * (vec3f(1.0) - e_spec) * l.transmittance;
+    var passed = opacity * (vec3f(1.0) - e_spec) * l.transmittance;
+// #if SHEEN
+    passed *= sheen_scale;
+// #endif
     var out: LayerResult;
     out.ibl = ibl * opacity;
     out.direct = direct * opacity;

@@ -156,7 +156,19 @@ fn v_smith_ggx(n_dot_v: f32, n_dot_l: f32, alpha: f32) -> f32 {
     return 0.5 / max(gv + gl, 1e-6);
 }
 
-// Split-sum DFG: x = N.V, y = perceptual roughness; r = scale A, g = bias B of F0.
+fn d_charlie(sheen_roughness: f32, n_dot_h: f32) -> f32 {
+    let inv_alpha = 1.0 / max(sheen_roughness * sheen_roughness, 1e-3);
+    let sin2 = max(1.0 - n_dot_h * n_dot_h, 0.0078125);
+    return (2.0 + inv_alpha) * pow(sin2, inv_alpha * 0.5) / (2.0 * PI);
+}
+
+fn v_neubelt(n_dot_v: f32, n_dot_l: f32) -> f32 {
+    return clamp(1.0 / (4.0 * (n_dot_l + n_dot_v - n_dot_l * n_dot_v)), 0.0, 1.0);
+}
+
+// Split-sum DFG: x = N.V, y = perceptual roughness; r = scale A, g = bias B of F0;
+// b = directional albedo of the Charlie sheen lobe at that sheen roughness (uniform
+// hemisphere sampling: the lobe is too wide for importance sampling to pay).
 @compute @workgroup_size(8, 8)
 fn dfg(@builtin(global_invocation_id) id: vec3u) {
     let size = textureDimensions(dst);
@@ -184,5 +196,15 @@ fn dfg(@builtin(global_invocation_id) id: vec3u) {
             b += fc * g;
         }
     }
-    textureStore(dst, id.xy, vec4f(a / f32(count), b / f32(count), 0.0, 1.0));
+    var sheen = 0.0;
+    for (var i = 0u; i < count; i++) {
+        let xi = hammersley(i, count);
+        let cos_theta = xi.y;
+        let sin_theta = sqrt(max(1.0 - cos_theta * cos_theta, 0.0));
+        let phi = 2.0 * PI * xi.x;
+        let l = vec3f(sin_theta * cos(phi), sin_theta * sin(phi), cos_theta);
+        let h = normalize(v + l);
+        sheen += d_charlie(uv.y, h.z) * v_neubelt(n_dot_v, l.z) * l.z * 2.0 * PI;
+    }
+    textureStore(dst, id.xy, vec4f(a / f32(count), b / f32(count), sheen / f32(count), 1.0));
 }

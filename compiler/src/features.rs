@@ -1,0 +1,78 @@
+//! Feature analysis: which optional parts of the lighting model a material uses. Each
+//! feature names a `// #if FEATURE` block of the prelude; a material's shader keeps only
+//! the blocks of the features it uses, so what it does not need is never emitted.
+
+use lacquer_schema::{Material, Param};
+
+/// The optional features of the prelude, by the name its `// #if` lines use.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize)]
+pub struct Features {
+    /// Some layer has a sheen lobe (colour not constant black).
+    pub sheen: bool,
+}
+
+impl Features {
+    pub fn of(material: &Material) -> Self {
+        let sheen = material.layers.iter().any(|l| match &l.medium.sheen.color {
+            Param::Constant(c) => c.iter().any(|&v| v > 0.0),
+            Param::Texture(b) => b.factor.iter().any(|&v| v > 0.0),
+        });
+        Features { sheen }
+    }
+
+    fn enabled(&self, name: &str) -> Option<bool> {
+        match name {
+            "SHEEN" => Some(self.sheen),
+            _ => None,
+        }
+    }
+}
+
+/// Keeps the lines of `source` whose enclosing `// #if NAME` blocks are all enabled.
+/// Blocks nest; an unknown feature name or an unbalanced block is an error.
+pub fn specialise(source: &str, features: &Features) -> Result<String, String> {
+    let mut out = String::with_capacity(source.len());
+    let mut stack: Vec<bool> = Vec::new();
+    for (n, line) in source.lines().enumerate() {
+        let t = line.trim();
+        if let Some(name) = t.strip_prefix("// #if ") {
+            let on = features.enabled(name.trim()).ok_or_else(|| format!("line {}: unknown feature `{name}`", n + 1))?;
+            stack.push(on);
+        } else if t == "// #endif" {
+            stack.pop().ok_or_else(|| format!("line {}: #endif without #if", n + 1))?;
+        } else if stack.iter().all(|&on| on) {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    if !stack.is_empty() {
+        return Err("unterminated #if block".into());
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn blocks_follow_the_features_and_nest() {
+        let src = "a\n// #if SHEEN\nb\n// #if SHEEN\nc\n// #endif\n// #endif\nd\n";
+        assert_eq!(specialise(src, &Features { sheen: false }).unwrap(), "a\nd\n");
+        assert_eq!(specialise(src, &Features { sheen: true }).unwrap(), "a\nb\nc\nd\n");
+    }
+
+    #[test]
+    fn unknown_and_unbalanced_blocks_are_errors() {
+        assert!(specialise("// #if NOPE\n// #endif\n", &Features::default()).is_err());
+        assert!(specialise("// #if SHEEN\n", &Features::default()).is_err());
+        assert!(specialise("// #endif\n", &Features::default()).is_err());
+    }
+
+    #[test]
+    fn the_prelude_specialises_for_every_feature_set() {
+        for sheen in [false, true] {
+            specialise(crate::PRELUDE, &Features { sheen }).unwrap();
+        }
+    }
+}
