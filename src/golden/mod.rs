@@ -1,0 +1,319 @@
+//! `lacquer golden check | bless`: render the samples of a manifest and compare every
+//! frame with its golden using OpenImageIO's real `idiff`.
+//!
+//! `check` writes, under `--out`: `<sample>/new/frame_NNNN.exr` (the renders),
+//! `<sample>/diff/frame_NNNN.exr` (idiff's scaled absolute difference),
+//! `<sample>/png/` (golden / new / diff pictures), `report.json`, `junit.xml` and
+//! `index.html`, prints one line per frame and the totals, and exits like idiff:
+//! 0 every frame passes, 1 a warning and no failure, 2 any failure.
+//!
+//! This file holds the commands and their orchestration; the parts live beside it:
+//! `manifest` (the manifest and its samples), `idiff` (running idiff and reading its
+//! output), `images` (reading EXRs back, PNGs) and `report` (report.json, junit.xml,
+//! index.html and the printed lines).
+
+mod idiff;
+mod images;
+mod manifest;
+mod report;
+
+use std::path::{Path, PathBuf};
+
+use crate::error::{exit, output_error, CliError};
+use crate::render_cmd::{self, frame_file_name, FrameRange, RenderArgs, RenderSession, Size};
+use crate::InputArgs;
+
+use idiff::{find_idiff, idiff_version, parse_idiff_output, run_idiff};
+use images::{exr_to_png, same_pixels, scan_exr};
+use manifest::{load_manifest, select, Sample};
+use report::{frame_line, totals_line, write_reports, FrameResult, Report, SampleResult, Status, Totals};
+
+#[derive(clap::Subcommand, Debug, Clone)]
+pub enum GoldenCommand {
+    /// Render the samples and compare every frame with its golden (exit 0 pass, 1 warn, 2 fail).
+    Check {
+        #[arg(long, default_value = "samples/golden.toml")]
+        manifest: PathBuf,
+        /// Where the renders, difference images and reports go.
+        #[arg(long, default_value = "out/golden")]
+        out: PathBuf,
+        /// Adapter to use: a substring of its name, or a backend (vulkan, metal, dx12, gl).
+        #[arg(long)]
+        adapter: Option<String>,
+        /// Only this sample (repeatable); all when none.
+        #[arg(long = "sample", value_name = "NAME")]
+        samples: Vec<String>,
+    },
+    /// Render the samples asked for (all when none) and rewrite their goldens, saying what changed.
+    Bless {
+        #[arg(long, default_value = "samples/golden.toml")]
+        manifest: PathBuf,
+        #[arg(long)]
+        adapter: Option<String>,
+        #[arg(long = "sample", value_name = "NAME")]
+        samples: Vec<String>,
+    },
+}
+
+pub fn run(cmd: GoldenCommand) -> Result<i32, CliError> {
+    match cmd {
+        GoldenCommand::Check { manifest, out, adapter, samples } => check(&manifest, &out, adapter.as_deref(), &samples),
+        GoldenCommand::Bless { manifest, adapter, samples } => bless(&manifest, adapter.as_deref(), &samples),
+    }
+}
+
+fn render_args(sample: &Sample, first: u32, last: u32, adapter: Option<&str>) -> RenderArgs {
+    RenderArgs {
+        turntable: sample.turntable,
+        size: Size { width: sample.width, height: sample.height },
+        frames: Some(FrameRange { first, last }),
+        env: None,
+        adapter: adapter.map(str::to_string),
+    }
+}
+
+/// Consecutive runs of frame numbers, as inclusive ranges.
+fn runs(frames: &[u32]) -> Vec<(u32, u32)> {
+    let mut out: Vec<(u32, u32)> = Vec::new();
+    for &f in frames {
+        match out.last_mut() {
+            Some((_, last)) if *last + 1 == f => *last = f,
+            _ => out.push((f, f)),
+        }
+    }
+    out
+}
+
+fn create_dir(dir: &Path) -> Result<(), CliError> {
+    std::fs::create_dir_all(dir).map_err(|e| output_error(dir, e))
+}
+
+fn remove_dir(dir: &Path) -> Result<(), CliError> {
+    std::fs::remove_dir_all(dir).map_err(|e| output_error(dir, e))
+}
+
+/// `<out>/<sample>/<kind>`: where `check` puts a sample's renders (`new`), idiff's
+/// difference images (`diff`) and the pictures (`png`).
+fn sample_dir(out: &Path, sample: &Sample, kind: &str) -> PathBuf {
+    out.join(&sample.name).join(kind)
+}
+
+/// Renders the sample's frames into `dir` (emptied of old frames first).
+fn render_sample(session: &mut RenderSession, sample: &Sample, dir: &Path, adapter: Option<&str>) -> Result<(), CliError> {
+    if dir.exists() {
+        remove_dir(dir)?;
+    }
+    create_dir(dir)?;
+    let scene = render_cmd::load_scene(Some(&sample.asset), &InputArgs::default())?;
+    for (first, last) in runs(&sample.frames) {
+        session.render_to_dir(&scene, &render_args(sample, first, last, adapter), dir, true)?;
+    }
+    Ok(())
+}
+
+fn compare_frame(idiff: &Path, sample: &Sample, frame: u32, out: &Path) -> Result<FrameResult, CliError> {
+    let name = frame_file_name(frame);
+    let stem = name.trim_end_matches(".exr");
+    let golden = sample.golden_dir.join(&name);
+    let new = sample_dir(out, sample, "new").join(&name);
+    let diff_dir = sample_dir(out, sample, "diff");
+    let png_dir = sample_dir(out, sample, "png");
+    create_dir(&diff_dir)?;
+    let mut r = FrameResult {
+        frame,
+        status: Status::Pass,
+        idiff_exit: None,
+        figures: None,
+        idiff: None,
+        messages: Vec::new(),
+        bad_texels: None,
+        golden: golden.clone(),
+        new: new.clone(),
+        diff: None,
+        png_golden: None,
+        png_new: None,
+        png_diff: None,
+    };
+    // The picture's path relative to `out` goes into the report.
+    let to_png = |src: &Path, kind: &str, gain: f32, r: &mut FrameResult| -> Option<String> {
+        let file = format!("{stem}_{kind}.png");
+        match exr_to_png(src, &png_dir.join(&file), gain) {
+            Ok(()) => Some(format!("{}/png/{file}", sample.name)),
+            Err(e) => {
+                r.messages.push(format!("no {kind} picture: {e}"));
+                None
+            }
+        }
+    };
+
+    if !new.is_file() {
+        r.fail(format!("the renderer wrote no {}", new.display()));
+        return Ok(r);
+    }
+    match scan_exr(&new) {
+        Ok(bad) => {
+            if bad.texels > 0 {
+                r.fail(format!(
+                    "{} texels of the new frame hold NaN ({}), infinite ({}) or negative ({}) values",
+                    bad.texels, bad.nan, bad.infinite, bad.negative
+                ));
+            }
+            r.bad_texels = Some(bad);
+        }
+        Err(e) => {
+            r.fail(format!("cannot read the new frame back: {e}"));
+        }
+    }
+    r.png_new = to_png(&new, "new", 1.0, &mut r);
+
+    if !golden.is_file() {
+        r.fail(format!(
+            "no golden {}: run `lacquer golden bless --sample {}` to create it (and review it)",
+            golden.display(),
+            sample.name
+        ));
+        return Ok(r);
+    }
+    r.png_golden = to_png(&golden, "golden", 1.0, &mut r);
+
+    let diff = diff_dir.join(&name);
+    let _ = std::fs::remove_file(&diff);
+    let (code, text) = run_idiff(idiff, &sample.thresholds, &golden, &new, &diff)?;
+    let parsed = parse_idiff_output(&text);
+    r.idiff_exit = code;
+    r.figures = parsed.worst();
+    let verdict = match code {
+        Some(0) => Status::Pass,
+        Some(1) => {
+            r.messages.push("idiff: WARNING (differences within the allowed share)".into());
+            Status::Warn
+        }
+        Some(2) => {
+            r.messages.push("idiff: FAILURE (differences beyond the thresholds)".into());
+            Status::Fail
+        }
+        Some(3) => {
+            r.messages.push("idiff: the images differ in size or channels".into());
+            Status::Fail
+        }
+        Some(4) => {
+            r.messages.push(format!("idiff: file error: {}", parsed.other.join(" ")));
+            Status::Fail
+        }
+        other => {
+            r.messages.push(format!("idiff ended with {other:?}: {}", text.trim()));
+            Status::Fail
+        }
+    };
+    r.status = r.status.max(verdict);
+    r.idiff = Some(parsed);
+    if diff.is_file() {
+        r.png_diff = to_png(&diff, "diff", 1.0, &mut r);
+        r.diff = Some(diff);
+    }
+    Ok(r)
+}
+
+pub fn check(manifest_path: &Path, out: &Path, adapter: Option<&str>, wanted: &[String]) -> Result<i32, CliError> {
+    let started = std::time::Instant::now();
+    let idiff = find_idiff()?;
+    let manifest = load_manifest(manifest_path)?;
+    let samples = select(&manifest, wanted)?;
+    create_dir(out)?;
+    let mut session = RenderSession::new(adapter, None)?;
+    let adapter_name = session.adapter();
+    eprintln!("adapter: {adapter_name}");
+    let mut results = Vec::new();
+    for sample in samples {
+        render_sample(&mut session, sample, &sample_dir(out, sample, "new"), adapter)?;
+        let mut frames = Vec::new();
+        for &f in &sample.frames {
+            let r = compare_frame(&idiff, sample, f, out)?;
+            println!("{}", frame_line(sample, &r));
+            frames.push(r);
+        }
+        results.push(SampleResult { sample: sample.clone(), frames });
+    }
+    let mut totals = Totals::default();
+    let mut status = Status::Pass;
+    for f in results.iter().flat_map(|s| &s.frames) {
+        totals.frames += 1;
+        match f.status {
+            Status::Pass => totals.pass += 1,
+            Status::Warn => totals.warn += 1,
+            Status::Fail => totals.fail += 1,
+        }
+        status = status.max(f.status);
+    }
+    let exit_code = match status {
+        Status::Pass => exit::OK,
+        Status::Warn => exit::GOLDEN_WARNING,
+        Status::Fail => exit::GOLDEN_FAILURE,
+    };
+    let report = Report {
+        manifest: manifest.path.clone(),
+        adapter: adapter_name,
+        idiff: idiff_version(&idiff),
+        status,
+        exit_code,
+        totals,
+        seconds: started.elapsed().as_secs_f64(),
+        samples: results,
+    };
+    write_reports(&report, out)?;
+    println!("{}", totals_line(&report, &out.join("index.html")));
+    Ok(exit_code)
+}
+
+pub fn bless(manifest_path: &Path, adapter: Option<&str>, wanted: &[String]) -> Result<i32, CliError> {
+    let manifest = load_manifest(manifest_path)?;
+    let samples = select(&manifest, wanted)?;
+    let mut session = RenderSession::new(adapter, None)?;
+    eprintln!("adapter: {}", session.adapter());
+    let (mut changed, mut created, mut same) = (0, 0, 0);
+    for sample in samples {
+        let dir = &sample.golden_dir;
+        create_dir(dir)?;
+        // Rendered beside the goldens so that each file is renamed into place.
+        let staging = dir.join(".bless-new");
+        render_sample(&mut session, sample, &staging, adapter)?;
+        for &f in &sample.frames {
+            let name = frame_file_name(f);
+            let new = staging.join(&name);
+            let golden = dir.join(&name);
+            let new_bytes = std::fs::read(&new).map_err(|e| output_error(&new, e))?;
+            let what = match std::fs::read(&golden) {
+                Ok(old) if old == new_bytes || same_pixels(&golden, &new) => {
+                    same += 1;
+                    "unchanged"
+                }
+                Ok(_) => {
+                    changed += 1;
+                    "CHANGED"
+                }
+                Err(_) => {
+                    created += 1;
+                    "new"
+                }
+            };
+            if what != "unchanged" {
+                std::fs::rename(&new, &golden).map_err(|e| output_error(&golden, e))?;
+            }
+            println!("{what:>9} {}", golden.display());
+        }
+        remove_dir(&staging)?;
+        // Frames the manifest no longer asks for are left alone, but named.
+        if let Ok(entries) = std::fs::read_dir(dir) {
+            let mut stale: Vec<String> = entries
+                .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
+                .filter(|n| n.ends_with(".exr") && !sample.frames.iter().any(|&f| &frame_file_name(f) == n))
+                .collect();
+            stale.sort();
+            for n in stale {
+                println!("    stale {} (not in the manifest; delete it if it is no longer wanted)", dir.join(n).display());
+            }
+        }
+    }
+    println!("bless: {changed} changed, {created} new, {same} unchanged");
+    Ok(exit::OK)
+}
