@@ -23,13 +23,23 @@ pub use error::ImportError;
 /// The glTF extensions this importer implements. Any other one in `extensionsUsed` is a
 /// warning; any other one in `extensionsRequired` is an error. Adding support is one line
 /// here plus the mapping in `materials.rs` (or `geometry.rs` for scene-level ones).
+///
+/// KHR_lights_punctual: directional lights only; point and spot lights are skipped with a
+/// warning ("light-unsupported") because the scene has no representation for them yet.
 pub const SUPPORTED_EXTENSIONS: &[&str] = &[
+    "KHR_materials_anisotropy",
     "KHR_materials_clearcoat",
-    "KHR_texture_transform",
+    "KHR_materials_diffuse_transmission",
+    "KHR_materials_dispersion",
     "KHR_materials_emissive_strength",
     "KHR_materials_ior",
+    "KHR_materials_iridescence",
     "KHR_materials_sheen",
+    "KHR_materials_specular",
+    "KHR_materials_transmission",
     "KHR_materials_unlit",
+    "KHR_materials_volume",
+    "KHR_texture_transform",
     "KHR_lights_punctual",
 ];
 

@@ -3,8 +3,8 @@
 
 use gltf::Document;
 use lacquer_schema::{
-    AlphaMode, Channels, ColorSpace, Layer, Macro, Material, Medium, Param, Severity, Specular, Surface,
-    TextureBinding, UvTransform,
+    AlphaMode, Anisotropy, Channels, ColorSpace, Layer, Macro, Material, Medium, Param, Severity, Specular, Surface,
+    TextureBinding, ThinFilm, UvTransform,
 };
 use serde_json::{Map, Value};
 
@@ -22,12 +22,13 @@ pub(crate) fn f32_array<const N: usize>(v: Option<&Value>) -> Option<[f32; N]> {
     Some(out)
 }
 
-/// A number from an extension object, with a warning when present but not a number.
+/// A number from an extension object, with a warning when present but not a finite
+/// number (also after the conversion to f32: 1e39 is not an f32).
 fn number(ctx: &mut Ctx, obj: &Value, key: &str, default: f32, pointer: &str) -> f32 {
     match obj.get(key) {
         None => default,
-        Some(v) => match v.as_f64() {
-            Some(x) if x.is_finite() => x as f32,
+        Some(v) => match v.as_f64().map(|x| x as f32) {
+            Some(x) if x.is_finite() => x,
             _ => {
                 ctx.warn(
                     "extension-bad-value",
@@ -38,6 +39,96 @@ fn number(ctx: &mut Ctx, obj: &Value, key: &str, default: f32, pointer: &str) ->
             }
         },
     }
+}
+
+/// Which material a value belongs to, for messages: `material 3 ("Glass")`.
+pub(crate) struct Who {
+    pub label: String,
+}
+
+/// A closed range a parameter must lie in (`hi` may be infinite).
+#[derive(Clone, Copy)]
+struct Range {
+    lo: f32,
+    hi: f32,
+}
+
+const UNIT: Range = Range { lo: 0.0, hi: 1.0 };
+const NON_NEGATIVE: Range = Range { lo: 0.0, hi: f32::INFINITY };
+const ANY: Range = Range { lo: f32::NEG_INFINITY, hi: f32::INFINITY };
+
+fn range_text(r: Range) -> String {
+    match (r.lo.is_finite(), r.hi.is_finite()) {
+        (true, true) => format!("[{}, {}]", r.lo, r.hi),
+        (true, false) => format!(">= {}", r.lo),
+        (false, true) => format!("<= {}", r.hi),
+        (false, false) => "any".into(),
+    }
+}
+
+/// Clamps `x` into `r`, warning ("parameter-out-of-range" at `location`) when it was not.
+fn clamp_warn(ctx: &mut Ctx, who: &Who, x: f32, r: Range, name: &str, location: &str) -> f32 {
+    if x >= r.lo && x <= r.hi {
+        return x;
+    }
+    let c = x.clamp(r.lo, r.hi);
+    ctx.warn(
+        "parameter-out-of-range",
+        location,
+        format!("{}: {name} is {x}, outside its range {}; clamped to {c}", who.label, range_text(r)),
+    );
+    c
+}
+
+/// A number in a range: absent is `default`, not a number is `default` with a warning,
+/// out of range is clamped with a warning.
+fn ranged(ctx: &mut Ctx, who: &Who, obj: &Value, key: &str, default: f32, r: Range, pointer: &str) -> f32 {
+    let x = number(ctx, obj, key, default, pointer);
+    clamp_warn(ctx, who, x, r, key, &format!("{pointer}/{key}"))
+}
+
+/// An RGB factor in a range, per component.
+#[allow(clippy::too_many_arguments)]
+fn ranged_color(
+    ctx: &mut Ctx,
+    who: &Who,
+    obj: &Value,
+    key: &str,
+    default: [f32; 3],
+    r: Range,
+    pointer: &str,
+) -> [f32; 3] {
+    let Some(v) = obj.get(key) else { return default };
+    let c = match f32_array::<3>(Some(v)) {
+        Some(c) if c.iter().all(|x| x.is_finite()) => c,
+        _ => {
+            ctx.warn(
+                "extension-bad-value",
+                format!("{pointer}/{key}"),
+                format!("{}: {key} is not three finite numbers; the default {default:?} is used", who.label),
+            );
+            return default;
+        }
+    };
+    let mut out = c;
+    let mut clamped = false;
+    for x in &mut out {
+        let y = x.clamp(r.lo, r.hi);
+        clamped |= y != *x;
+        *x = y;
+    }
+    if clamped {
+        ctx.warn(
+            "parameter-out-of-range",
+            format!("{pointer}/{key}"),
+            format!(
+                "{}: {key} is {c:?}, outside its range {} per component; clamped to {out:?}",
+                who.label,
+                range_text(r)
+            ),
+        );
+    }
+    out
 }
 
 impl Ctx<'_> {
@@ -119,24 +210,54 @@ impl Ctx<'_> {
     }
 }
 
+/// A scalar factor (in `r`) times an optional linear texture's `channels`.
 #[allow(clippy::too_many_arguments)]
 fn scalar_param(
     ctx: &mut Ctx,
     doc: &Document,
+    who: &Who,
     ext: &Value,
     factor_key: &str,
     default: f32,
+    r: Range,
     texture_key: &str,
     channels: Channels,
     pointer: &str,
 ) -> Result<Param<f32>, ImportError> {
-    let factor = number(ctx, ext, factor_key, default, pointer);
+    let factor = ranged(ctx, who, ext, factor_key, default, r, pointer);
     Ok(match ext.get(texture_key) {
         Some(info) => Param::Texture(ctx.raw_binding(
             doc,
             info,
             ColorSpace::Linear,
             channels,
+            factor,
+            &format!("{pointer}/{texture_key}"),
+        )?),
+        None => Param::Constant(factor),
+    })
+}
+
+/// An RGB factor (in `r` per component) times an optional sRGB texture's RGB.
+#[allow(clippy::too_many_arguments)]
+fn color_param(
+    ctx: &mut Ctx,
+    doc: &Document,
+    who: &Who,
+    ext: &Value,
+    factor_key: &str,
+    default: [f32; 3],
+    r: Range,
+    texture_key: &str,
+    pointer: &str,
+) -> Result<Param<[f32; 3]>, ImportError> {
+    let factor = ranged_color(ctx, who, ext, factor_key, default, r, pointer);
+    Ok(match ext.get(texture_key) {
+        Some(info) => Param::Texture(ctx.raw_binding(
+            doc,
+            info,
+            ColorSpace::Srgb,
+            Channels::Rgb,
             factor,
             &format!("{pointer}/{texture_key}"),
         )?),
@@ -151,6 +272,12 @@ pub(crate) fn map_material(
 ) -> Result<Material, ImportError> {
     let index = material.index().unwrap_or(0);
     let ptr = format!("/materials/{index}");
+    let who = Who {
+        label: match material.name() {
+            Some(n) => format!("material {index} ({n:?})"),
+            None => format!("material {index}"),
+        },
+    };
     let pbr = material.pbr_metallic_roughness();
     let exts = material.extensions().cloned().unwrap_or_default();
     for name in exts.keys() {
@@ -244,7 +371,15 @@ pub(crate) fn map_material(
 
     // Emission, times KHR_materials_emissive_strength.
     let strength = match exts.get("KHR_materials_emissive_strength") {
-        Some(e) => number(ctx, e, "emissiveStrength", 1.0, &format!("{ptr}/extensions/KHR_materials_emissive_strength")),
+        Some(e) => ranged(
+            ctx,
+            &who,
+            e,
+            "emissiveStrength",
+            1.0,
+            NON_NEGATIVE,
+            &format!("{ptr}/extensions/KHR_materials_emissive_strength"),
+        ),
         None => 1.0,
     };
     let ef = material.emissive_factor();
@@ -262,28 +397,7 @@ pub(crate) fn map_material(
         None => Param::Constant(ef),
     };
 
-    if let Some(e) = exts.get("KHR_materials_ior") {
-        base.medium.specular.ior = number(ctx, e, "ior", 1.5, &format!("{ptr}/extensions/KHR_materials_ior"));
-    }
-
-    if let Some(e) = exts.get("KHR_materials_sheen") {
-        let p = format!("{ptr}/extensions/KHR_materials_sheen");
-        let color = match e.get("sheenColorFactor") {
-            None => [0.0; 3],
-            Some(v) => f32_array::<3>(Some(v)).unwrap_or_else(|| {
-                ctx.warn("extension-bad-value", format!("{p}/sheenColorFactor"), "not three numbers; black is used");
-                [0.0; 3]
-            }),
-        };
-        base.medium.sheen.color = match e.get("sheenColorTexture") {
-            Some(info) => Param::Texture(ctx.raw_binding(
-                doc, info, ColorSpace::Srgb, Channels::Rgb, color, &format!("{p}/sheenColorTexture"),
-            )?),
-            None => Param::Constant(color),
-        };
-        base.medium.sheen.roughness =
-            scalar_param(ctx, doc, e, "sheenRoughnessFactor", 0.0, "sheenRoughnessTexture", Channels::A, &p)?;
-    }
+    map_extensions(ctx, doc, &who, &ptr, &exts, &mut base)?;
 
     if exts.contains_key("KHR_materials_unlit") {
         // The model has no unlit shading: emit the base colour and reflect nothing.
@@ -306,11 +420,10 @@ pub(crate) fn map_material(
     let mut layers = Vec::new();
     if let Some(cc) = exts.get("KHR_materials_clearcoat") {
         let p = format!("{ptr}/extensions/KHR_materials_clearcoat");
-        let factor = number(ctx, cc, "clearcoatFactor", 0.0, &p);
-        if factor > 0.0 || cc.get("clearcoatTexture").is_some() {
-            let density = scalar_param(ctx, doc, cc, "clearcoatFactor", 0.0, "clearcoatTexture", Channels::R, &p)?;
+        let density = scalar_param(ctx, doc, &who, cc, "clearcoatFactor", 0.0, UNIT, "clearcoatTexture", Channels::R, &p)?;
+        if density.factor() > 0.0 || density.texture().is_some() {
             let roughness = scalar_param(
-                ctx, doc, cc, "clearcoatRoughnessFactor", 0.0, "clearcoatRoughnessTexture", Channels::G, &p,
+                ctx, doc, &who, cc, "clearcoatRoughnessFactor", 0.0, UNIT, "clearcoatRoughnessTexture", Channels::G, &p,
             )?;
             let normal = match cc.get("clearcoatNormalTexture") {
                 Some(info) => {
@@ -346,4 +459,140 @@ pub(crate) fn map_material(
         emission,
         occlusion,
     })
+}
+
+/// The substrate's extensions (everything but clearcoat, emissive strength and unlit).
+fn map_extensions(
+    ctx: &mut Ctx,
+    doc: &Document,
+    who: &Who,
+    ptr: &str,
+    exts: &Map<String, Value>,
+    base: &mut Layer,
+) -> Result<(), ImportError> {
+    let pointer = |name: &str| format!("{ptr}/extensions/{name}");
+
+    if let Some(e) = exts.get("KHR_materials_ior") {
+        let p = pointer("KHR_materials_ior");
+        let ior = number(ctx, e, "ior", 1.5, &p);
+        // 0 is the specification's special value (F0 = 1, as ((0 - 1) / (0 + 1))^2 gives).
+        base.medium.specular.ior =
+            if ior == 0.0 { 0.0 } else { clamp_warn(ctx, who, ior, Range { lo: 1.0, hi: f32::INFINITY }, "ior", &format!("{p}/ior")) };
+    }
+
+    if let Some(e) = exts.get("KHR_materials_specular") {
+        let p = pointer("KHR_materials_specular");
+        base.medium.specular.strength =
+            scalar_param(ctx, doc, who, e, "specularFactor", 1.0, UNIT, "specularTexture", Channels::A, &p)?;
+        base.medium.specular.color =
+            color_param(ctx, doc, who, e, "specularColorFactor", [1.0; 3], NON_NEGATIVE, "specularColorTexture", &p)?;
+    }
+
+    if let Some(e) = exts.get("KHR_materials_sheen") {
+        let p = pointer("KHR_materials_sheen");
+        base.medium.sheen.color =
+            color_param(ctx, doc, who, e, "sheenColorFactor", [0.0; 3], UNIT, "sheenColorTexture", &p)?;
+        base.medium.sheen.roughness =
+            scalar_param(ctx, doc, who, e, "sheenRoughnessFactor", 0.0, UNIT, "sheenRoughnessTexture", Channels::A, &p)?;
+    }
+
+    if let Some(e) = exts.get("KHR_materials_transmission") {
+        let p = pointer("KHR_materials_transmission");
+        base.medium.transmittance =
+            scalar_param(ctx, doc, who, e, "transmissionFactor", 0.0, UNIT, "transmissionTexture", Channels::R, &p)?;
+    }
+
+    if let Some(e) = exts.get("KHR_materials_diffuse_transmission") {
+        let p = pointer("KHR_materials_diffuse_transmission");
+        base.medium.diffuse_transmission = scalar_param(
+            ctx, doc, who, e, "diffuseTransmissionFactor", 0.0, UNIT, "diffuseTransmissionTexture", Channels::A, &p,
+        )?;
+        base.medium.diffuse_transmission_color = color_param(
+            ctx, doc, who, e, "diffuseTransmissionColorFactor", [1.0; 3], UNIT, "diffuseTransmissionColorTexture", &p,
+        )?;
+    }
+
+    // Thickness 0 (the default) is thin-walled: transmission without a volume.
+    if let Some(e) = exts.get("KHR_materials_volume") {
+        let p = pointer("KHR_materials_volume");
+        base.macro_.thickness =
+            scalar_param(ctx, doc, who, e, "thicknessFactor", 0.0, NON_NEGATIVE, "thicknessTexture", Channels::G, &p)?;
+        base.medium.absorption.color = ranged_color(ctx, who, e, "attenuationColor", [1.0; 3], UNIT, &p);
+        base.medium.absorption.distance = match e.get("attenuationDistance") {
+            None => None,
+            Some(_) => {
+                let d = number(ctx, e, "attenuationDistance", f32::INFINITY, &p);
+                if d.is_infinite() {
+                    None // not a number: `number` warned and gave the default, infinity
+                } else if d <= 0.0 {
+                    // The range is open at 0: there is no nearest valid value to clamp to.
+                    ctx.warn(
+                        "parameter-out-of-range",
+                        format!("{p}/attenuationDistance"),
+                        format!(
+                            "{}: attenuationDistance is {d}, but it must be > 0; the default (infinite: no absorption) is used",
+                            who.label
+                        ),
+                    );
+                    None
+                } else {
+                    Some(d)
+                }
+            }
+        };
+        if !exts.contains_key("KHR_materials_transmission") && !exts.contains_key("KHR_materials_diffuse_transmission") {
+            ctx.diag(
+                Severity::Info,
+                "volume-without-transmission",
+                p,
+                format!("{}: KHR_materials_volume without transmission or diffuse transmission has no effect in glTF", who.label),
+            );
+        }
+    }
+
+    if let Some(e) = exts.get("KHR_materials_dispersion") {
+        let p = pointer("KHR_materials_dispersion");
+        base.medium.dispersion = ranged(ctx, who, e, "dispersion", 0.0, NON_NEGATIVE, &p);
+    }
+
+    if let Some(e) = exts.get("KHR_materials_iridescence") {
+        let p = pointer("KHR_materials_iridescence");
+        let intensity =
+            scalar_param(ctx, doc, who, e, "iridescenceFactor", 0.0, UNIT, "iridescenceTexture", Channels::R, &p)?;
+        let ior = ranged(ctx, who, e, "iridescenceIor", 1.3, Range { lo: 1.0, hi: f32::INFINITY }, &p);
+        let thickness_min = ranged(ctx, who, e, "iridescenceThicknessMinimum", 100.0, NON_NEGATIVE, &p);
+        let thickness_max = ranged(ctx, who, e, "iridescenceThicknessMaximum", 400.0, NON_NEGATIVE, &p);
+        let thickness = match e.get("iridescenceThicknessTexture") {
+            Some(info) => Some(ctx.raw_binding(
+                doc,
+                info,
+                ColorSpace::Linear,
+                Channels::G,
+                1.0,
+                &format!("{p}/iridescenceThicknessTexture"),
+            )?),
+            None => None,
+        };
+        base.thin_film = Some(ThinFilm { intensity, ior, thickness_min, thickness_max, thickness });
+    }
+
+    if let Some(e) = exts.get("KHR_materials_anisotropy") {
+        let p = pointer("KHR_materials_anisotropy");
+        let strength =
+            scalar_param(ctx, doc, who, e, "anisotropyStrength", 0.0, UNIT, "anisotropyTexture", Channels::B, &p)?;
+        let rotation = ranged(ctx, who, e, "anisotropyRotation", 0.0, ANY, &p);
+        let direction = match e.get("anisotropyTexture") {
+            Some(info) => Some(ctx.raw_binding(
+                doc,
+                info,
+                ColorSpace::Linear,
+                Channels::Rg,
+                1.0,
+                &format!("{p}/anisotropyTexture"),
+            )?),
+            None => None,
+        };
+        base.surface.anisotropy = Anisotropy { strength, rotation, direction };
+    }
+    Ok(())
 }

@@ -346,20 +346,20 @@ fn texture_transform_ior_emissive_strength() {
 #[test]
 fn unsupported_extensions() {
     let dir = tempfile::tempdir().unwrap();
-    let (mut doc, bin) = quad_doc(vec![json!({"extensions": {"KHR_materials_volume": {"thicknessFactor": 1.0}}})]);
-    doc["extensionsUsed"] = json!(["KHR_materials_volume"]);
+    let (mut doc, bin) = quad_doc(vec![json!({"extensions": {"KHR_materials_pbrSpecularGlossiness": {"diffuseFactor": [1.0, 1.0, 1.0, 1.0]}}})]);
+    doc["extensionsUsed"] = json!(["KHR_materials_pbrSpecularGlossiness"]);
     let path = write_gltf(dir.path(), "used", doc.clone(), &bin);
     let scene = load(&path, &opts()).unwrap();
     let d = scene.diagnostics.iter().find(|d| d.code == "unsupported-extension").unwrap();
     assert_eq!((d.severity, d.location.as_str()), (Severity::Warning, "/extensionsUsed/0"));
-    assert!(scene.diagnostics.iter().any(|d| d.location == "/materials/0/extensions/KHR_materials_volume"));
+    assert!(scene.diagnostics.iter().any(|d| d.location == "/materials/0/extensions/KHR_materials_pbrSpecularGlossiness"));
 
-    doc["extensionsRequired"] = json!(["KHR_materials_volume"]);
+    doc["extensionsRequired"] = json!(["KHR_materials_pbrSpecularGlossiness"]);
     let path = write_gltf(dir.path(), "required", doc, &bin);
     let e = err_of(load(&path, &opts()));
     assert!(matches!(e, ImportError::UnsupportedRequiredExtension { .. }));
     let msg = e.to_string();
-    assert!(msg.contains("required.gltf") && msg.contains("KHR_materials_volume"), "{msg}");
+    assert!(msg.contains("required.gltf") && msg.contains("KHR_materials_pbrSpecularGlossiness"), "{msg}");
 }
 
 #[test]

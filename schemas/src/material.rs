@@ -186,11 +186,17 @@ pub struct Anisotropy {
     pub strength: Param<f32>,
     /// Radians from the tangent, counter-clockwise.
     pub rotation: f32,
+    /// Direction texture (glTF anisotropyTexture, RG): the sample's RG, mapped from [0, 1]
+    /// to [-1, 1], is a direction in tangent-bitangent space, then rotated by `rotation`.
+    /// None: the tangent direction (1, 0). The texture's B channel, when there is one, is
+    /// bound through `strength`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub direction: Option<TextureBinding<f32>>,
 }
 
 impl Default for Anisotropy {
     fn default() -> Self {
-        Self { strength: Param::Constant(0.0), rotation: 0.0 }
+        Self { strength: Param::Constant(0.0), rotation: 0.0, direction: None }
     }
 }
 
@@ -226,6 +232,11 @@ pub struct Medium {
     /// Lobe widening inside the medium, in roughness units per scene unit of distance.
     pub scattering: Param<f32>,
     pub dispersion: f32,
+    /// Fraction of the diffuse (non-specular) light that passes through the surface
+    /// diffusely (Lambertian transmission), in [0, 1]; 0 is none.
+    pub diffuse_transmission: Param<f32>,
+    /// Colour (linear) of the diffusely transmitted light.
+    pub diffuse_transmission_color: Param<[f32; 3]>,
 }
 
 impl Default for Medium {
@@ -239,6 +250,8 @@ impl Default for Medium {
             absorption: Absorption::default(),
             scattering: Param::Constant(0.0),
             dispersion: 0.0,
+            diffuse_transmission: Param::Constant(0.0),
+            diffuse_transmission_color: Param::Constant([1.0; 3]),
         }
     }
 }
