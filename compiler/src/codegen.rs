@@ -198,20 +198,31 @@ pub fn generate_wgsl(material: &Material, textures: &[TextureInfo]) -> Result<Ge
     let last = material.layers.len() - 1;
     for (i, layer) in material.layers.iter().enumerate() {
         body += &layer_inputs(i, layer, i == last, material, &features, &mut s).map_err(named)?;
+        let blur_in = if i == 0 { "0.0".to_string() } else { format!("b{}", i - 1) };
+        let _ = writeln!(body, "    let s{i} = prepare_layer(l{i}, v, {blur_in});");
+        let _ = writeln!(body, "    let b{i} = layer_blur(l{i}, {blur_in});");
+    }
+    // The image-based pass, outermost layer first.
+    for i in 0..material.layers.len() {
+        let _ = writeln!(body, "    let i{i} = ibl_layer(s{i}, v, occlusion);");
         if i == 0 {
-            let _ = writeln!(body, "    let r0 = shade_layer(l0, v, occlusion, 0.0);");
-            let _ = writeln!(body, "    var color = r0.ibl + r0.direct;");
-            let _ = writeln!(body, "    var throughput = r0.transmission_ibl;");
-            let _ = writeln!(body, "    var throughput_direct = r0.transmission_direct;");
-            let _ = writeln!(body, "    var blur = r0.blur;");
+            let _ = writeln!(body, "    var color = i0.radiance;\n    var throughput = i0.transmission;");
         } else {
-            let _ = writeln!(body, "    let r{i} = shade_layer(l{i}, v, occlusion, blur);");
-            let _ = writeln!(body, "    color += throughput * r{i}.ibl + throughput_direct * r{i}.direct;");
-            let _ = writeln!(body, "    throughput *= r{i}.transmission_ibl;");
-            let _ = writeln!(body, "    throughput_direct *= r{i}.transmission_direct;");
-            let _ = writeln!(body, "    blur = r{i}.blur;");
+            let _ = writeln!(body, "    color += throughput * i{i}.radiance;\n    throughput *= i{i}.transmission;");
         }
     }
+    // The direct pass: loop over lights, loop over layers.
+    let _ = writeln!(body, "    for (var li = 0u; li < min(frame.light_count.x, MAX_LIGHTS); li++) {{");
+    let _ = writeln!(body, "        let light = light_sample(li, in.world_pos);");
+    let _ = writeln!(body, "        var t = vec3f(1.0);");
+    for i in 0..material.layers.len() {
+        let _ = writeln!(body, "        let d{i} = direct_layer(s{i}, v, light);");
+        let _ = writeln!(body, "        color += t * d{i}.radiance;");
+        if i != last {
+            let _ = writeln!(body, "        t *= d{i}.transmission;");
+        }
+    }
+    let _ = writeln!(body, "    }}");
     let emission = s.color(&material.emission).map_err(named)?;
     let occlusion = match &material.occlusion {
         None => "1.0".to_string(),

@@ -5,7 +5,7 @@ use glam::{Mat4, Vec3};
 use gltf::accessor::{DataType, Dimensions};
 use gltf::mesh::Mode;
 use gltf::Document;
-use lacquer_schema::{Camera, DirectionalLight, Instance, Material, Mesh, Scene, Severity};
+use lacquer_schema::{Camera, Instance, Light, LightKind, Material, Mesh, Scene, Severity};
 
 use crate::{Ctx, ImportError};
 
@@ -597,21 +597,43 @@ pub(crate) fn walk_nodes(
                 }
                 Some(l) => {
                     let ty = l.get("type").and_then(|t| t.as_str()).unwrap_or("");
-                    if ty == "directional" {
-                        let color = crate::materials::f32_array::<3>(l.get("color")).unwrap_or([1.0; 3]);
-                        let intensity = l.get("intensity").and_then(|v| v.as_f64()).map_or(1.0, |v| v as f32);
-                        let dir = world.transform_vector3(Vec3::NEG_Z).try_normalize().unwrap_or(Vec3::NEG_Z);
-                        scene.lights.push(DirectionalLight {
-                            direction: dir.to_array(),
-                            color,
-                            intensity,
-                        });
-                    } else {
-                        ctx.warn(
+                    let number = |key: &str| l.get(key).and_then(|v| v.as_f64()).map(|v| v as f32).filter(|v| v.is_finite());
+                    let spot = l.get("spot");
+                    let spot_angle = |key: &str, default: f32| {
+                        spot.and_then(|s| s.get(key)).and_then(|v| v.as_f64()).map_or(default, |v| v as f32)
+                    };
+                    let kind = match ty {
+                        "directional" => Some(LightKind::Directional),
+                        "point" => Some(LightKind::Point),
+                        "spot" => {
+                            // The spec: 0 <= inner < outer <= pi/2.
+                            let outer = spot_angle("outerConeAngle", std::f32::consts::FRAC_PI_4)
+                                .clamp(1e-4, std::f32::consts::FRAC_PI_2);
+                            let inner = spot_angle("innerConeAngle", 0.0).clamp(0.0, outer - 1e-4);
+                            Some(LightKind::Spot { inner_cone_angle: inner, outer_cone_angle: outer })
+                        }
+                        _ => None,
+                    };
+                    match kind {
+                        Some(kind) => {
+                            let color = crate::materials::f32_array::<3>(l.get("color")).unwrap_or([1.0; 3]);
+                            let intensity = number("intensity").unwrap_or(1.0).max(0.0);
+                            let dir = world.transform_vector3(Vec3::NEG_Z).try_normalize().unwrap_or(Vec3::NEG_Z);
+                            scene.lights.push(Light {
+                                name: l.get("name").and_then(|n| n.as_str()).unwrap_or_default().to_string(),
+                                kind,
+                                color,
+                                intensity,
+                                position: world.transform_point3(Vec3::ZERO).to_array(),
+                                direction: dir.to_array(),
+                                range: number("range").filter(|r| *r > 0.0),
+                            });
+                        }
+                        None => ctx.warn(
                             "light-unsupported",
                             pointer,
-                            format!("{ty:?} lights are not supported yet (only directional); skipped"),
-                        );
+                            format!("light type {ty:?} is not one of directional, point, spot; skipped"),
+                        ),
                     }
                 }
             }

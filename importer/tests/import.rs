@@ -4,7 +4,7 @@ use std::path::Path;
 
 use common::*;
 use lacquer_importer::{load, load_bytes, ImportError, ImportOptions};
-use lacquer_schema::{AlphaMode, Channels, ColorSpace, Filter, Param, Severity, Wrap};
+use lacquer_schema::{AlphaMode, Channels, ColorSpace, Filter, LightKind, Param, Severity, Wrap};
 use serde_json::json;
 
 fn opts() -> ImportOptions {
@@ -508,25 +508,34 @@ fn blend_alpha_from_texture_and_unlit_and_sheen() {
 }
 
 #[test]
-fn directional_light() {
+fn punctual_lights() {
     let dir = tempfile::tempdir().unwrap();
     let (mut doc, bin) = quad_doc(vec![]);
     doc["extensionsUsed"] = json!(["KHR_lights_punctual"]);
     doc["extensions"] = json!({"KHR_lights_punctual": {"lights": [
         {"type": "directional", "color": [1.0, 0.5, 0.5], "intensity": 2.0},
-        {"type": "point"}
+        {"type": "point", "intensity": 40.0, "range": 5.0},
+        {"type": "spot", "spot": {"innerConeAngle": 0.2, "outerConeAngle": 0.5}},
+        {"type": "area"}
     ]}});
-    // Rotated 90 degrees about X: -Z becomes +Y... (quaternion for +90 about X).
+    // Rotated 90 degrees about X: -Z becomes +Y (quaternion for +90 about X).
     let s = std::f32::consts::FRAC_1_SQRT_2;
     doc["nodes"] = json!([{"mesh": 0}, {"rotation": [s, 0.0, 0.0, s], "extensions": {"KHR_lights_punctual": {"light": 0}}},
-                          {"extensions": {"KHR_lights_punctual": {"light": 1}}}]);
-    doc["scenes"] = json!([{"nodes": [0, 1, 2]}]);
+                          {"translation": [1.0, 2.0, 3.0], "extensions": {"KHR_lights_punctual": {"light": 1}}},
+                          {"extensions": {"KHR_lights_punctual": {"light": 2}}},
+                          {"extensions": {"KHR_lights_punctual": {"light": 3}}}]);
+    doc["scenes"] = json!([{"nodes": [0, 1, 2, 3, 4]}]);
     let path = write_gltf(dir.path(), "l", doc, &bin);
     let scene = load(&path, &opts()).unwrap();
-    assert_eq!(scene.lights.len(), 1);
+    assert_eq!(scene.lights.len(), 3);
     let l = &scene.lights[0];
+    assert_eq!(l.kind, LightKind::Directional);
     assert_close(l.direction[1], 1.0, 1e-5);
     assert_eq!(l.color, [1.0, 0.5, 0.5]);
     assert_eq!(l.intensity, 2.0);
+    let p = &scene.lights[1];
+    assert_eq!((p.kind, p.position, p.intensity, p.range), (LightKind::Point, [1.0, 2.0, 3.0], 40.0, Some(5.0)));
+    assert_eq!(scene.lights[2].kind, LightKind::Spot { inner_cone_angle: 0.2, outer_cone_angle: 0.5 });
+    assert_eq!(scene.lights[2].direction, [0.0, 0.0, -1.0]);
     assert!(scene.diagnostics.iter().any(|d| d.code == "light-unsupported"));
 }

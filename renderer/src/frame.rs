@@ -1,9 +1,7 @@
 //! Rendering frames and reading them back: two read-back buffers in flight, so the GPU
 //! renders frame n + 1 while the caller writes frame n.
 
-use glam::Vec3;
-
-use crate::scene_gpu::FrameUniforms;
+use crate::scene_gpu::{FrameUniforms, LightUniform, MAX_LIGHTS};
 use crate::{turntable_view, GpuScene, RenderError, Renderer, COLOR_FORMAT, DEPTH_FORMAT, MSAA_SAMPLES};
 
 /// A linear, scene-referred RGBA frame, rows top to bottom.
@@ -86,13 +84,15 @@ impl Renderer {
     ) -> Result<(), RenderError> {
         let ibl = &self.ibl.as_ref().ok_or_else(|| RenderError::Environment("no environment set".into()))?.1;
         let view = turntable_view(scene.bounds, n, turntable, w as f32 / h as f32);
+        let mut lights = [LightUniform::default(); MAX_LIGHTS];
+        lights[..scene.lights.len()].copy_from_slice(&scene.lights);
         let uniforms = FrameUniforms {
             view_proj: view.view_proj.to_cols_array_2d(),
             inv_view_proj: view.view_proj.inverse().to_cols_array_2d(),
             camera_pos: view.position.extend(1.0).to_array(),
-            light_dir: Vec3::from(scene.light.0).normalize().extend(0.0).to_array(),
-            light_color: Vec3::from(scene.light.1).extend(0.0).to_array(),
             env: [crate::ibl::PREFILTER_MIPS as f32, 1.0, 0.0, 0.0],
+            light_count: [scene.lights.len() as u32, 0, 0, 0],
+            lights,
         };
         // A uniform buffer per frame keeps frames in flight independent.
         let frame_buffer = wgpu::util::DeviceExt::create_buffer_init(

@@ -6,12 +6,46 @@ use std::collections::HashMap;
 use bytemuck::{Pod, Zeroable};
 use glam::{Mat3, Mat4, Vec3};
 use lacquer_compiler::{BlendMode, CompiledScene, FRAGMENT_ENTRY, PRELUDE, VERTEX_ENTRY};
-use lacquer_schema::{Filter, Scene, Texture, Wrap};
+use lacquer_schema::{Filter, Light, LightKind, Scene, Texture, Wrap};
 use wgpu::util::DeviceExt;
 
 use crate::{RenderError, Renderer, COLOR_FORMAT, DEPTH_FORMAT, MSAA_SAMPLES};
 
 const BACKGROUND: &str = include_str!("shaders/background.wgsl");
+
+/// The prelude's `MAX_LIGHTS`.
+pub(crate) const MAX_LIGHTS: usize = 16;
+
+/// The prelude's `PunctualLight`, field for field.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable, Default)]
+pub(crate) struct LightUniform {
+    pub position: [f32; 4],
+    pub direction: [f32; 4],
+    pub color: [f32; 4],
+    pub cone: [f32; 4],
+}
+
+impl LightUniform {
+    fn new(l: &Light) -> Self {
+        let (kind, cone) = match l.kind {
+            LightKind::Directional => (0.0, [0.0; 4]),
+            LightKind::Point => (1.0, [0.0; 4]),
+            // KHR_lights_punctual: scale and offset so that cos(outer) -> 0, cos(inner) -> 1.
+            LightKind::Spot { inner_cone_angle, outer_cone_angle } => {
+                let scale = 1.0 / (inner_cone_angle.cos() - outer_cone_angle.cos()).max(1e-3);
+                (2.0, [scale, -outer_cone_angle.cos() * scale, 0.0, 0.0])
+            }
+        };
+        let direction = Vec3::from(l.direction).normalize_or(Vec3::NEG_Y);
+        LightUniform {
+            position: Vec3::from(l.position).extend(l.range.unwrap_or(0.0)).to_array(),
+            direction: direction.extend(kind).to_array(),
+            color: (Vec3::from(l.color) * l.intensity).extend(0.0).to_array(),
+            cone,
+        }
+    }
+}
 
 /// The prelude's `Frame` uniform, field for field.
 #[repr(C)]
@@ -20,9 +54,9 @@ pub(crate) struct FrameUniforms {
     pub view_proj: [[f32; 4]; 4],
     pub inv_view_proj: [[f32; 4]; 4],
     pub camera_pos: [f32; 4],
-    pub light_dir: [f32; 4],
-    pub light_color: [f32; 4],
     pub env: [f32; 4],
+    pub light_count: [u32; 4],
+    pub lights: [LightUniform; MAX_LIGHTS],
 }
 
 /// The prelude's `Object` uniform; one per instance, at 256-byte dynamic offsets.
@@ -119,7 +153,8 @@ pub struct GpuScene {
     pub(crate) object_group: wgpu::BindGroup,
     pub(crate) draws: Vec<Draw>,
     pub(crate) bounds: ([f32; 3], [f32; 3]),
-    pub(crate) light: ([f32; 3], [f32; 3]),
+    /// The scene's punctual lights, or the built-in one when it has none.
+    pub(crate) lights: Vec<LightUniform>,
     /// Distinct pipelines built (materials with equal shaders share one).
     pub pipeline_count: usize,
 }
@@ -437,12 +472,16 @@ impl Renderer {
                 }),
             }],
         });
-        let light = match scene.lights.first() {
-            Some(l) => {
-                let towards = (-Vec3::from(l.direction)).normalize_or(Vec3::Y);
-                (towards.to_array(), (Vec3::from(l.color) * l.intensity).to_array())
-            }
-            None => (DEFAULT_LIGHT_DIRECTION, DEFAULT_LIGHT_COLOR),
+        if scene.lights.len() > MAX_LIGHTS {
+            return Err(RenderError::Scene(format!(
+                "{} punctual lights; the renderer takes at most {MAX_LIGHTS}",
+                scene.lights.len()
+            )));
+        }
+        let lights = if scene.lights.is_empty() {
+            vec![LightUniform::new(&Light::directional(DEFAULT_LIGHT_TRAVEL, DEFAULT_LIGHT_COLOR, 1.0))]
+        } else {
+            scene.lights.iter().map(LightUniform::new).collect()
         };
         let background = self.background_pipeline()?;
         self.take_errors("uploading the scene")?;
@@ -456,11 +495,12 @@ impl Renderer {
             object_group,
             draws,
             bounds,
-            light,
+            lights,
         })
     }
 }
 
-/// The built-in directional light: towards upper left front, a little warm.
-const DEFAULT_LIGHT_DIRECTION: [f32; 3] = [-0.5234, 0.7328, 0.4348];
+/// The built-in directional light, used when a scene has none: from upper left front
+/// (it travels down, right and back), a little warm.
+const DEFAULT_LIGHT_TRAVEL: [f32; 3] = [0.5234, -0.7328, -0.4348];
 const DEFAULT_LIGHT_COLOR: [f32; 3] = [2.0, 1.9, 1.75];

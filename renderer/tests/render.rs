@@ -133,7 +133,7 @@ fn an_adapter_that_does_not_exist_is_a_clear_error() {
 
 /// The directional light off: only the environment lights the scene.
 fn unlit(mut s: Scene) -> Scene {
-    s.lights = vec![DirectionalLight { direction: [0.0, -1.0, 0.0], color: [0.0; 3], intensity: 0.0 }];
+    s.lights = vec![Light::directional([0.0, -1.0, 0.0], [0.0; 3], 0.0)];
     s
 }
 
@@ -293,4 +293,69 @@ fn sheen_lights_the_rim_and_gains_no_energy() {
     velvet.layers[0].medium.albedo = Param::Constant([1.0; 3]);
     let (lo, hi) = range(&render(&furnace, &unlit(scene(velvet)), 0));
     assert!(hi <= 1.01, "white sheen over a white base reflects more than it receives: [{lo}, {hi}]");
+}
+
+fn dark_renderer() -> Renderer {
+    let mut r = Renderer::new(None).unwrap();
+    r.set_environment(&EnvironmentSource::Uniform([0.0; 3])).unwrap();
+    r
+}
+
+fn point(position: [f32; 3], intensity: f32) -> Light {
+    Light { name: "point".into(), kind: LightKind::Point, color: [1.0; 3], intensity, position, direction: [0.0, 0.0, -1.0], range: None }
+}
+
+fn sum(f: &Frame) -> f32 {
+    f.rgba.chunks(4).map(|p| p[0].to_f32() + p[1].to_f32() + p[2].to_f32()).sum()
+}
+
+#[test]
+fn punctual_lights_add_up_loop_over_every_light_and_fall_off() {
+    let r = dark_renderer();
+    let mut m = Material { name: "grey".into(), ..Default::default() };
+    m.layers[0].medium.albedo = Param::Constant([0.5; 3]);
+    m.layers[0].surface.roughness = Param::Constant(0.6);
+    let lit = |lights: Vec<Light>| {
+        let mut s = scene(m.clone());
+        s.lights = lights;
+        render(&r, &s, 0)
+    };
+    let left = point([-3.0, 0.0, 1.0], 20.0);
+    let right = point([3.0, 0.0, 1.0], 20.0);
+    let (a, b, both) = (lit(vec![left.clone()]), lit(vec![right.clone()]), lit(vec![left.clone(), right.clone()]));
+    let (sa, sb, sab) = (sum(&a), sum(&b), sum(&both));
+    assert!(sa > 1.0 && sb > 1.0, "each light lights the sphere: {sa} {sb}");
+    assert!((sab - (sa + sb)).abs() < 0.01 * sab, "two lights {sab} vs the sum of each {}", sa + sb);
+    // The left light lights the left half.
+    assert!(mean(&a, 30, 44, 24, 40)[0] > 2.0 * mean(&a, 52, 66, 24, 40)[0]);
+    // Inverse square: twice as far, a quarter of the light (the sphere is small against 6 units).
+    let far = lit(vec![point([-6.0, 0.0, 2.0], 20.0)]);
+    let ratio = sum(&far) / sa;
+    assert!(ratio > 0.15 && ratio < 0.35, "twice the distance gives {ratio} of the light");
+    // A range that ends before the sphere: nothing.
+    let mut short = left.clone();
+    short.range = Some(1.0);
+    assert_eq!(sum(&lit(vec![short])), 0.0);
+}
+
+#[test]
+fn a_spot_light_lights_only_inside_its_cone() {
+    let r = dark_renderer();
+    let m = Material { name: "white".into(), ..Default::default() };
+    let spot = |direction: [f32; 3]| Light {
+        name: "spot".into(),
+        kind: LightKind::Spot { inner_cone_angle: 0.1, outer_cone_angle: 0.3 },
+        color: [1.0; 3],
+        intensity: 50.0,
+        position: [0.0, 0.0, 3.0],
+        direction,
+        range: None,
+    };
+    let mut s = scene(m);
+    s.lights = vec![spot([0.0, 0.0, -1.0])];
+    let at = render(&r, &s, 0);
+    s.lights = vec![spot([0.0, 0.0, 1.0])];
+    let away = render(&r, &s, 0);
+    assert!(sum(&at) > 1.0, "a spot aimed at the sphere lights it");
+    assert_eq!(sum(&away), 0.0, "a spot aimed away lights nothing");
 }

@@ -52,14 +52,49 @@ pub struct Camera {
     pub zfar: Option<f32>,
 }
 
+/// What kind of punctual light (KHR_lights_punctual, UsdLux distant / sphere).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "lowercase")]
+pub enum LightKind {
+    /// Parallel light along `Light::direction`; intensity in lux.
+    Directional,
+    /// From `Light::position` in every direction; intensity in candela.
+    Point,
+    /// A point light limited to a cone around `Light::direction`; angles in radians.
+    Spot { inner_cone_angle: f32, outer_cone_angle: f32 },
+}
+
+/// A punctual light in world space.
 #[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct DirectionalLight {
-    /// Direction the light travels, in world space.
-    pub direction: [f32; 3],
+pub struct Light {
+    pub name: String,
+    pub kind: LightKind,
     /// Linear colour; the radiance scale is `color * intensity`.
     pub color: [f32; 3],
-    /// Illuminance (lux, glTF) or the USD intensity, applied once by the renderer.
+    /// Illuminance (lux) for directional lights, luminous intensity (candela) otherwise,
+    /// applied once by the renderer.
     pub intensity: f32,
+    /// World position (point and spot).
+    pub position: [f32; 3],
+    /// Direction the light travels, world space (directional and spot).
+    pub direction: [f32; 3],
+    /// Distance where a point or spot light's influence ends; None: unlimited.
+    pub range: Option<f32>,
+}
+
+impl Light {
+    /// A directional light travelling along `direction`.
+    pub fn directional(direction: [f32; 3], color: [f32; 3], intensity: f32) -> Self {
+        Light {
+            name: String::new(),
+            kind: LightKind::Directional,
+            color,
+            intensity,
+            position: [0.0; 3],
+            direction,
+            range: None,
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -89,7 +124,7 @@ pub struct Scene {
     pub instances: Vec<Instance>,
     pub materials: Vec<Material>,
     pub textures: Vec<Texture>,
-    pub lights: Vec<DirectionalLight>,
+    pub lights: Vec<Light>,
     pub cameras: Vec<Camera>,
     pub diagnostics: Vec<Diagnostic>,
 }

@@ -4,16 +4,31 @@
 // fragment entry point. Lines between `// #if FEATURE` and `// #endif` are kept only
 // for materials that use FEATURE (see `features.rs`).
 
+const MAX_LIGHTS: u32 = 16u;
+const LIGHT_DIRECTIONAL: f32 = 0.0;
+const LIGHT_SPOT: f32 = 2.0;
+
+// A punctual light (KHR_lights_punctual).
+struct PunctualLight {
+    // xyz: world position; w: range (0: unlimited).
+    position: vec4f,
+    // xyz: direction the light travels; w: kind (0 directional, 1 point, 2 spot).
+    direction: vec4f,
+    // rgb: colour times intensity.
+    color: vec4f,
+    // x, y: spot cone scale and offset on cos(angle) (KHR_lights_punctual's formula).
+    cone: vec4f,
+}
+
 struct Frame {
     view_proj: mat4x4f,
     inv_view_proj: mat4x4f,
     camera_pos: vec4f,
-    // xyz: direction towards the light; w: unused.
-    light_dir: vec4f,
-    // rgb: radiance scale of the directional light.
-    light_color: vec4f,
     // x: number of pre-filtered specular mips; y: environment intensity.
     env: vec4f,
+    // x: lights in use.
+    light_count: vec4u,
+    lights: array<PunctualLight, MAX_LIGHTS>,
 }
 
 struct Object {
@@ -88,28 +103,49 @@ struct LayerInputs {
 // #endif
 }
 
-// What a layer returns to the path: light it sends towards the eye, split into the
-// image-based and the direct part because their paths through the layers above absorb
-// differently, and how much of what lies under it still reaches the eye on each path.
-struct LayerResult {
-    ibl: vec3f,
-    direct: vec3f,
-    transmission_ibl: vec3f,
-    transmission_direct: vec3f,
-    // Roughness the layers below are seen through: the blur above plus this medium's
-    // scattering over its thickness.
-    blur: f32,
+// A layer of the path, prepared once for the image-based and the direct pass.
+struct LayerShading {
+    n: vec3f,
+    n_dot_v: f32,
+    roughness: f32,
+    alpha: f32,
+    f0: vec3f,
+    diffuse_albedo: vec3f,
+    // Multiple-scattering compensation of the specular lobe.
+    energy: vec3f,
+    // Directional albedo of the whole specular lobe.
+    e_spec: vec3f,
+    opacity: f32,
+    // What crosses the interface towards the layers below, before absorption.
+    passed: vec3f,
+    thickness: f32,
+    absorption: vec3f,
+// #if SHEEN
+    sheen_color: vec3f,
+    sheen_roughness: f32,
+    e_sheen: f32,
+    // What the sheen lobe leaves to the layer's other lobes.
+    sheen_scale: f32,
+// #endif
+}
+
+// Light a layer sends towards the eye, and how much of what lies under it still
+// reaches the eye on the same path.
+struct Contribution {
+    radiance: vec3f,
+    transmission: vec3f,
+}
+
+// Where a punctual light's light arrives from, and how much arrives.
+struct LightSample {
+    l: vec3f,
+    radiance: vec3f,
 }
 
 fn dir_to_equirect(d: vec3f) -> vec2f {
     let u = atan2(d.x, -d.z) * (0.5 / PI) + 0.5;
     let v = acos(clamp(d.y, -1.0, 1.0)) / PI;
     return vec2f(u, v);
-}
-
-fn f0_from_ior(ior: f32) -> f32 {
-    let r = (ior - 1.0) / (ior + 1.0);
-    return r * r;
 }
 
 fn fresnel_schlick(f0: vec3f, cos_theta: f32) -> vec3f {
@@ -162,71 +198,113 @@ fn direct_absorption(n_dot_v: f32, n_dot_l: f32, sigma: vec3f, d: f32) -> vec3f 
     return exp(-sigma * (d * ((n_dot_l + n_dot_v) / denom)));
 }
 
-// One layer of the path: GGX specular (split-sum IBL + the directional light, with
-// multiple-scattering compensation) and Lambert diffuse of what the interface passes.
-// `blur` widens the lobes of a layer seen through scattering media above it.
-fn shade_layer(l: LayerInputs, v: vec3f, occlusion: f32, blur: f32) -> LayerResult {
-    let n = l.normal;
-    let n_dot_v = max(dot(n, v), MIN_COSINE);
-    let roughness = clamp(l.roughness + blur, MIN_ROUGHNESS, 1.0);
-    let alpha = roughness * roughness;
-    let f0 = mix(l.f0_dielectric, l.albedo, l.metalness);
-    let diffuse_albedo = l.albedo * (1.0 - l.metalness) * (1.0 - l.transmittance);
+// The roughness the layers below are seen through: the blur above plus this
+// medium's scattering over its thickness (the talk's accumulated scattering).
+fn layer_blur(l: LayerInputs, blur: f32) -> f32 {
+    return blur + max(l.scattering, 0.0) * max(l.thickness, 0.0);
+}
 
-    // Split-sum DFG: E(v) = F0 * A + B; energy lost to single scattering comes back
-    // as F0-tinted multiple scattering (Fdez-Aguera 2019).
-    let dfg = textureSampleLevel(dfg_lut, clamp_sampler, vec2f(n_dot_v, roughness), 0.0).xy;
-    let energy = vec3f(1.0) + f0 * (1.0 / max(dfg.x + dfg.y, 1e-3) - 1.0);
-    // Directional albedo of the whole specular lobe; what it does not reflect is what
-    // the diffuse and the layers below can use, so no layer gains energy.
-    let e_spec = min((f0 * dfg.x + vec3f(dfg.y)) * energy, vec3f(1.0));
-
-    let r = reflect(-v, n);
-    let mip = roughness * (frame.env.x - 1.0);
-    let prefiltered = textureSampleLevel(env_specular, env_sampler, dir_to_equirect(r), mip).rgb;
-    let irradiance = textureSampleLevel(env_irradiance, env_sampler, dir_to_equirect(n), 0.0).rgb;
-    var ibl = (prefiltered * e_spec + diffuse_albedo * (vec3f(1.0) - e_spec) * irradiance)
-        * (frame.env.y * occlusion);
+// Everything both passes need of a layer: GGX with multiple-scattering compensation
+// (split-sum DFG, Fdez-Aguera 2019), Lambert diffuse of what the interface does not
+// reflect, the talk's geometric opacity. `blur` widens the lobes of a layer seen
+// through scattering media above it.
+fn prepare_layer(l: LayerInputs, v: vec3f, blur: f32) -> LayerShading {
+    var s: LayerShading;
+    s.n = l.normal;
+    s.n_dot_v = max(dot(s.n, v), MIN_COSINE);
+    s.roughness = clamp(l.roughness + blur, MIN_ROUGHNESS, 1.0);
+    s.alpha = s.roughness * s.roughness;
+    s.f0 = mix(l.f0_dielectric, l.albedo, l.metalness);
+    s.diffuse_albedo = l.albedo * (1.0 - l.metalness) * (1.0 - l.transmittance);
+    let dfg = textureSampleLevel(dfg_lut, clamp_sampler, vec2f(s.n_dot_v, s.roughness), 0.0).xy;
+    s.energy = vec3f(1.0) + s.f0 * (1.0 / max(dfg.x + dfg.y, 1e-3) - 1.0);
+    // What the specular lobe does not reflect is what the diffuse and the layers
+    // below can use, so no layer gains energy.
+    s.e_spec = min((s.f0 * dfg.x + vec3f(dfg.y)) * s.energy, vec3f(1.0));
+    s.opacity = geometric_opacity(s.n_dot_v, l.density, l.thickness);
+    s.passed = s.opacity * (vec3f(1.0) - s.e_spec) * l.transmittance;
+    s.thickness = max(l.thickness, 0.0);
+    s.absorption = l.absorption;
 // #if SHEEN
     // The sheen lobe sits on top of the layer's other lobes and takes its directional
     // albedo (DFG LUT channel b) from them, as KHR_materials_sheen's albedo scaling.
-    let sheen_roughness = clamp(l.sheen_roughness, MIN_ROUGHNESS, 1.0);
-    let e_sheen = textureSampleLevel(dfg_lut, clamp_sampler, vec2f(n_dot_v, sheen_roughness), 0.0).z;
-    let sheen_scale = 1.0 - max(l.sheen_color.r, max(l.sheen_color.g, l.sheen_color.b)) * e_sheen;
-    ibl = ibl * sheen_scale + l.sheen_color * e_sheen * irradiance * (frame.env.y * occlusion);
+    s.sheen_color = l.sheen_color;
+    s.sheen_roughness = clamp(l.sheen_roughness, MIN_ROUGHNESS, 1.0);
+    s.e_sheen = textureSampleLevel(dfg_lut, clamp_sampler, vec2f(s.n_dot_v, s.sheen_roughness), 0.0).z;
+    s.sheen_scale = 1.0 - max(l.sheen_color.r, max(l.sheen_color.g, l.sheen_color.b)) * s.e_sheen;
+    s.passed *= s.sheen_scale;
 // #endif
+    return s;
+}
 
-    let ld = frame.light_dir.xyz;
-    let n_dot_l = dot(n, ld);
-    let thickness = max(l.thickness, 0.0);
-    var direct = vec3f(0.0);
-    if n_dot_l > 0.0 {
-        let h = normalize(v + ld);
-        let n_dot_h = max(dot(n, h), 0.0);
-        let f = fresnel_schlick(f0, max(dot(v, h), 0.0));
-        let spec = f * (d_ggx(n_dot_h, alpha) * v_smith_ggx(n_dot_v, n_dot_l, alpha)) * energy;
-        let diff = diffuse_albedo * (vec3f(1.0) - f) / PI;
-        direct = (spec + diff) * frame.light_color.rgb * n_dot_l;
+// The image-based pass of one layer: pre-filtered radiance at the lobe's roughness
+// and diffuse irradiance. Light reaching the layers below crosses the medium twice;
+// the way in re-uses the view path's absorption (the talk's optimisation).
+fn ibl_layer(s: LayerShading, v: vec3f, occlusion: f32) -> Contribution {
+    let r = reflect(-v, s.n);
+    let mip = s.roughness * (frame.env.x - 1.0);
+    let prefiltered = textureSampleLevel(env_specular, env_sampler, dir_to_equirect(r), mip).rgb;
+    let irradiance = textureSampleLevel(env_irradiance, env_sampler, dir_to_equirect(s.n), 0.0).rgb;
+    var radiance = prefiltered * s.e_spec + s.diffuse_albedo * (vec3f(1.0) - s.e_spec) * irradiance;
 // #if SHEEN
-        let sheen = l.sheen_color * (d_charlie(sheen_roughness, n_dot_h) * v_neubelt(n_dot_v, n_dot_l));
-        direct = direct * sheen_scale + sheen * frame.light_color.rgb * n_dot_l;
+    radiance = radiance * s.sheen_scale + s.sheen_color * s.e_sheen * irradiance;
 // #endif
+    var out: Contribution;
+    out.radiance = radiance * (frame.env.y * occlusion * s.opacity);
+    out.transmission =
+        vec3f(1.0 - s.opacity) + s.passed * direct_absorption(s.n_dot_v, s.n_dot_v, s.absorption, s.thickness);
+    return out;
+}
+
+// Light `i` at world position `p`: KHR_lights_punctual's inverse-square falloff with
+// its range window, and the spot cone's smooth edge.
+fn light_sample(i: u32, p: vec3f) -> LightSample {
+    let light = frame.lights[i];
+    var out: LightSample;
+    if light.direction.w == LIGHT_DIRECTIONAL {
+        out.l = -light.direction.xyz;
+        out.radiance = light.color.rgb;
+        return out;
     }
+    let to_light = light.position.xyz - p;
+    let d2 = max(dot(to_light, to_light), 1e-8);
+    out.l = to_light * inverseSqrt(d2);
+    var attenuation = 1.0 / d2;
+    if light.position.w > 0.0 {
+        let ratio = sqrt(d2) / light.position.w;
+        attenuation *= clamp(1.0 - ratio * ratio * ratio * ratio, 0.0, 1.0);
+    }
+    if light.direction.w == LIGHT_SPOT {
+        let cd = dot(light.direction.xyz, -out.l);
+        let a = clamp(cd * light.cone.x + light.cone.y, 0.0, 1.0);
+        attenuation *= a * a;
+    }
+    out.radiance = light.color.rgb * attenuation;
+    return out;
+}
 
-    let opacity = geometric_opacity(n_dot_v, l.density, l.thickness);
-    // Light that passes the interface crosses the medium twice: the image-based path
-    // re-uses the view path's absorption for the way in (the talk's optimisation).
-    var passed = opacity * (vec3f(1.0) - e_spec) * l.transmittance;
+// The direct pass of one layer for one light; light to and from the layers below is
+// absorbed along both paths (the talk's DirectAbsorption).
+fn direct_layer(s: LayerShading, v: vec3f, light: LightSample) -> Contribution {
+    let n_dot_l = dot(s.n, light.l);
+    var radiance = vec3f(0.0);
+    if n_dot_l > 0.0 {
+        let h = normalize(v + light.l);
+        let n_dot_h = max(dot(s.n, h), 0.0);
+        let f = fresnel_schlick(s.f0, max(dot(v, h), 0.0));
+        let spec = f * (d_ggx(n_dot_h, s.alpha) * v_smith_ggx(s.n_dot_v, n_dot_l, s.alpha)) * s.energy;
+        let diff = s.diffuse_albedo * (vec3f(1.0) - f) / PI;
+        radiance = spec + diff;
 // #if SHEEN
-    passed *= sheen_scale;
+        let sheen = s.sheen_color * (d_charlie(s.sheen_roughness, n_dot_h) * v_neubelt(s.n_dot_v, n_dot_l));
+        radiance = radiance * s.sheen_scale + sheen;
 // #endif
-    var out: LayerResult;
-    out.ibl = ibl * opacity;
-    out.direct = direct * opacity;
-    out.transmission_ibl = vec3f(1.0 - opacity) + passed * direct_absorption(n_dot_v, n_dot_v, l.absorption, thickness);
-    out.transmission_direct =
-        vec3f(1.0 - opacity) + passed * direct_absorption(n_dot_v, max(n_dot_l, MIN_COSINE), l.absorption, thickness);
-    out.blur = blur + max(l.scattering, 0.0) * thickness;
+        radiance *= light.radiance * (n_dot_l * s.opacity);
+    }
+    var out: Contribution;
+    out.radiance = radiance;
+    out.transmission = vec3f(1.0 - s.opacity)
+        + s.passed * direct_absorption(s.n_dot_v, max(n_dot_l, MIN_COSINE), s.absorption, s.thickness);
     return out;
 }
 
