@@ -173,6 +173,25 @@ fn layer_inputs(
     let _ = writeln!(w, "    l{i}.transmittance = clamp({}, 0.0, 1.0);", s.scalar(&layer.medium.transmittance)?);
     let _ = writeln!(w, "    l{i}.absorption = {};", vec3(absorption_coefficient(&layer.medium.absorption))?);
     let _ = writeln!(w, "    l{i}.scattering = {};", s.scalar(&layer.medium.scattering)?);
+    if features.anisotropy {
+        let a = &layer.surface.anisotropy;
+        let _ = writeln!(w, "    l{i}.anisotropy_strength = {};", s.scalar(&a.strength)?);
+        // Tangent-space direction: the texture's RG in [-1, 1], or the tangent; then
+        // rotated by `rotation` (counter-clockwise).
+        let d = match &a.direction {
+            None => "vec2f(1.0, 0.0)".to_string(),
+            Some(b) => format!("({}.rg * 2.0 - vec2f(1.0))", s.read(b)?),
+        };
+        let (c, sn) = (a.rotation.cos(), a.rotation.sin());
+        let _ = writeln!(
+            w,
+            "    l{i}.anisotropy_direction = anisotropy_direction(n, in.tangent, mat2x2f(vec2f({}, {}), vec2f({}, {})) * {d});",
+            lit(c)?,
+            lit(sn)?,
+            lit(-sn)?,
+            lit(c)?
+        );
+    }
     if features.sheen {
         let _ = writeln!(w, "    l{i}.sheen_color = {};", s.color(&layer.medium.sheen.color)?);
         let _ = writeln!(w, "    l{i}.sheen_roughness = {};", s.scalar(&layer.medium.sheen.roughness)?);

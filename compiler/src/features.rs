@@ -9,6 +9,8 @@ use lacquer_schema::{Material, Param};
 pub struct Features {
     /// Some layer has a sheen lobe (colour not constant black).
     pub sheen: bool,
+    /// Some layer's lobe is anisotropic (strength not constant 0).
+    pub anisotropy: bool,
 }
 
 impl Features {
@@ -17,12 +19,17 @@ impl Features {
             Param::Constant(c) => c.iter().any(|&v| v > 0.0),
             Param::Texture(b) => b.factor.iter().any(|&v| v > 0.0),
         });
-        Features { sheen }
+        let anisotropy = material.layers.iter().any(|l| match &l.surface.anisotropy.strength {
+            Param::Constant(v) => *v > 0.0,
+            Param::Texture(b) => b.factor > 0.0,
+        });
+        Features { sheen, anisotropy }
     }
 
     fn enabled(&self, name: &str) -> Option<bool> {
         match name {
             "SHEEN" => Some(self.sheen),
+            "ANISOTROPY" => Some(self.anisotropy),
             _ => None,
         }
     }
@@ -58,8 +65,9 @@ mod tests {
     #[test]
     fn blocks_follow_the_features_and_nest() {
         let src = "a\n// #if SHEEN\nb\n// #if SHEEN\nc\n// #endif\n// #endif\nd\n";
-        assert_eq!(specialise(src, &Features { sheen: false }).unwrap(), "a\nd\n");
-        assert_eq!(specialise(src, &Features { sheen: true }).unwrap(), "a\nb\nc\nd\n");
+        let sheen = |sheen| Features { sheen, ..Default::default() };
+        assert_eq!(specialise(src, &sheen(false)).unwrap(), "a\nd\n");
+        assert_eq!(specialise(src, &sheen(true)).unwrap(), "a\nb\nc\nd\n");
     }
 
     #[test]
@@ -72,7 +80,9 @@ mod tests {
     #[test]
     fn the_prelude_specialises_for_every_feature_set() {
         for sheen in [false, true] {
-            specialise(crate::PRELUDE, &Features { sheen }).unwrap();
+            for anisotropy in [false, true] {
+                specialise(crate::PRELUDE, &Features { sheen, anisotropy }).unwrap();
+            }
         }
     }
 }

@@ -5,6 +5,7 @@
 mod codegen;
 mod features;
 mod stats;
+pub mod thin_film;
 
 use std::collections::BTreeMap;
 

@@ -78,8 +78,8 @@ fn a_clearcoat_layer_adds_a_layer_evaluation() {
     clearcoat(&mut coated, 0.5);
     let a = compile_material(&plain, &[]).unwrap();
     let b = compile_material(&coated, &[]).unwrap();
-    assert_eq!(a.wgsl.matches("= shade_layer(l").count(), 1);
-    assert_eq!(b.wgsl.matches("= shade_layer(l").count(), 2);
+    assert_eq!(a.wgsl.matches("= prepare_layer(l").count(), 1);
+    assert_eq!(b.wgsl.matches("= prepare_layer(l").count(), 2);
     assert!(b.stats.naga_expressions > a.stats.naga_expressions, "{:?} vs {:?}", a.stats, b.stats);
 }
 
@@ -122,4 +122,16 @@ fn sheen_code_is_emitted_only_for_materials_with_sheen() {
     assert!(!a.wgsl.contains("d_charlie") && !a.features.sheen);
     assert!(b.wgsl.contains("d_charlie") && b.features.sheen);
     assert!(b.stats.spirv_instructions > a.stats.spirv_instructions, "{:?} vs {:?}", a.stats, b.stats);
+}
+
+#[test]
+fn anisotropy_code_is_emitted_only_for_anisotropic_materials() {
+    let plain = Material { name: "plain".into(), ..Default::default() };
+    let mut brushed = plain.clone();
+    brushed.layers[0].surface.anisotropy = Anisotropy { strength: Param::Constant(0.8), rotation: 0.5, direction: None };
+    let a = compile_material(&plain, &[]).unwrap();
+    let b = compile_material(&brushed, &[]).unwrap();
+    assert!(!a.wgsl.contains("d_ggx_anisotropic") && !a.features.anisotropy);
+    assert!(b.wgsl.contains("d_ggx_anisotropic") && b.features.anisotropy);
+    assert!(b.stats.spirv_instructions > a.stats.spirv_instructions);
 }

@@ -359,3 +359,49 @@ fn a_spot_light_lights_only_inside_its_cone() {
     assert!(sum(&at) > 1.0, "a spot aimed at the sphere lights it");
     assert_eq!(sum(&away), 0.0, "a spot aimed away lights nothing");
 }
+
+/// Spread (standard deviation, pixels) of the highlight along x and y: pixels brighter
+/// than half the peak, weighted by brightness.
+fn highlight_spread(f: &Frame) -> (f32, f32) {
+    let lum: Vec<f32> = f.rgba.chunks(4).map(|p| p[0].to_f32() + p[1].to_f32() + p[2].to_f32()).collect();
+    let peak = lum.iter().cloned().fold(0.0, f32::max);
+    let (mut w, mut mx, mut my, mut mxx, mut myy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for (i, &l) in lum.iter().enumerate() {
+        if l > 0.5 * peak {
+            let (x, y) = ((i as u32 % f.width) as f32, (i as u32 / f.width) as f32);
+            w += l;
+            mx += l * x;
+            my += l * y;
+            mxx += l * x * x;
+            myy += l * y * y;
+        }
+    }
+    let (mx, my) = (mx / w, my / w);
+    ((mxx / w - mx * mx).max(0.0).sqrt(), (myy / w - my * my).max(0.0).sqrt())
+}
+
+#[test]
+fn anisotropy_stretches_the_highlight_along_its_direction() {
+    let r = dark_renderer();
+    let brushed = |rotation: f32| {
+        let mut m = Material { name: "brushed".into(), ..Default::default() };
+        m.layers[0].medium.metalness = Param::Constant(1.0);
+        m.layers[0].surface.roughness = Param::Constant(0.3);
+        m.layers[0].surface.anisotropy = Anisotropy { strength: Param::Constant(0.9), rotation, direction: None };
+        let mut s = scene(m);
+        s.lights = vec![point([0.0, 0.0, 4.0], 30.0)];
+        render(&r, &s, 0)
+    };
+    let along = highlight_spread(&brushed(0.0));
+    let across = highlight_spread(&brushed(std::f32::consts::FRAC_PI_2));
+    let (ra, rb) = (along.0 / along.1, across.0 / across.1);
+    assert!(ra > 1.5 * rb, "x/y spread of the highlight: rotation 0 {along:?}, rotation 90 degrees {across:?}");
+    let mut furnace = Renderer::new(None).unwrap();
+    furnace.set_environment(&EnvironmentSource::Uniform([1.0; 3])).unwrap();
+    let mut m = Material { name: "white brushed".into(), ..Default::default() };
+    m.layers[0].medium.metalness = Param::Constant(1.0);
+    m.layers[0].surface.anisotropy = Anisotropy { strength: Param::Constant(1.0), rotation: 0.3, direction: None };
+    let f = render(&furnace, &unlit(scene(m)), 0);
+    let (lo, hi) = range(&f);
+    assert!(f.invalid_texels() == 0 && hi <= 1.01, "anisotropic white metal in a furnace: [{lo}, {hi}]");
+}

@@ -101,6 +101,11 @@ struct LayerInputs {
     sheen_color: vec3f,
     sheen_roughness: f32,
 // #endif
+// #if ANISOTROPY
+    anisotropy_strength: f32,
+    // World-space direction of the stretched highlight (KHR_materials_anisotropy).
+    anisotropy_direction: vec3f,
+// #endif
 }
 
 // A layer of the path, prepared once for the image-based and the direct pass.
@@ -126,6 +131,13 @@ struct LayerShading {
     e_sheen: f32,
     // What the sheen lobe leaves to the layer's other lobes.
     sheen_scale: f32,
+// #endif
+// #if ANISOTROPY
+    anisotropy: f32,
+    at: f32,
+    ab: f32,
+    aniso_t: vec3f,
+    aniso_b: vec3f,
 // #endif
 }
 
@@ -191,6 +203,35 @@ fn v_neubelt(n_dot_v: f32, n_dot_l: f32) -> f32 {
 }
 // #endif
 
+// #if ANISOTROPY
+// Anisotropic GGX (Burley 2012), as KHR_materials_anisotropy.
+fn d_ggx_anisotropic(n_dot_h: f32, t_dot_h: f32, b_dot_h: f32, at: f32, ab: f32) -> f32 {
+    let a2 = at * ab;
+    let f = vec3f(ab * t_dot_h, at * b_dot_h, a2 * n_dot_h);
+    let w2 = a2 / max(dot(f, f), 1e-12);
+    return a2 * w2 * w2 / PI;
+}
+
+fn v_smith_ggx_anisotropic(s: LayerShading, t_dot_v: f32, b_dot_v: f32, t_dot_l: f32, b_dot_l: f32, n_dot_l: f32) -> f32 {
+    let gv = n_dot_l * length(vec3f(s.at * t_dot_v, s.ab * b_dot_v, s.n_dot_v));
+    let gl = s.n_dot_v * length(vec3f(s.at * t_dot_l, s.ab * b_dot_l, n_dot_l));
+    return clamp(0.5 / max(gv + gl, 1e-6), 0.0, 1e4);
+}
+
+// The anisotropy direction in world space from the tangent frame and a tangent-space
+// direction; a mesh without tangents gets an arbitrary frame around the normal.
+fn anisotropy_direction(n: vec3f, t: vec4f, d: vec2f) -> vec3f {
+    var tangent = t.xyz - n * dot(n, t.xyz);
+    if dot(tangent, tangent) < 1e-12 {
+        let up = select(vec3f(0.0, 1.0, 0.0), vec3f(1.0, 0.0, 0.0), abs(n.y) > 0.99);
+        tangent = cross(up, n);
+    }
+    tangent = normalize(tangent);
+    let bitangent = cross(n, tangent) * select(1.0, -1.0, t.w < 0.0);
+    return normalize(tangent * d.x + bitangent * d.y);
+}
+// #endif
+
 // The talk's DirectAbsorption: Beer-Lambert along the view and the light path through
 // a layer of thickness d, the denominator clamped so grazing angles stay finite.
 fn direct_absorption(n_dot_v: f32, n_dot_l: f32, sigma: vec3f, d: f32) -> vec3f {
@@ -234,6 +275,15 @@ fn prepare_layer(l: LayerInputs, v: vec3f, blur: f32) -> LayerShading {
     s.sheen_scale = 1.0 - max(l.sheen_color.r, max(l.sheen_color.g, l.sheen_color.b)) * s.e_sheen;
     s.passed *= s.sheen_scale;
 // #endif
+// #if ANISOTROPY
+    // KHR_materials_anisotropy: the lobe stretches along the direction to
+    // mix(alpha, 1, strength^2) and keeps alpha across it.
+    s.anisotropy = clamp(l.anisotropy_strength, 0.0, 1.0);
+    s.at = mix(s.alpha, 1.0, s.anisotropy * s.anisotropy);
+    s.ab = s.alpha;
+    s.aniso_t = l.anisotropy_direction;
+    s.aniso_b = normalize(cross(s.n, s.aniso_t));
+// #endif
     return s;
 }
 
@@ -241,7 +291,19 @@ fn prepare_layer(l: LayerInputs, v: vec3f, blur: f32) -> LayerShading {
 // and diffuse irradiance. Light reaching the layers below crosses the medium twice;
 // the way in re-uses the view path's absorption (the talk's optimisation).
 fn ibl_layer(s: LayerShading, v: vec3f, occlusion: f32) -> Contribution {
-    let r = reflect(-v, s.n);
+    var r = reflect(-v, s.n);
+// #if ANISOTROPY
+    // The bent normal of the glTF sample renderer: the reflection leans along the
+    // stretched lobe, more the smoother and the more anisotropic the surface.
+    let aniso_tangent = cross(s.aniso_b, v);
+    let aniso_normal = cross(aniso_tangent, s.aniso_b);
+    let bend = 1.0 - s.anisotropy * (1.0 - s.roughness);
+    let bend2 = bend * bend;
+    let bent = mix(aniso_normal, s.n, bend2 * bend2);
+    if dot(bent, bent) > 1e-12 {
+        r = reflect(-v, normalize(bent));
+    }
+// #endif
     let mip = s.roughness * (frame.env.x - 1.0);
     let prefiltered = textureSampleLevel(env_specular, env_sampler, dir_to_equirect(r), mip).rgb;
     let irradiance = textureSampleLevel(env_irradiance, env_sampler, dir_to_equirect(s.n), 0.0).rgb;
@@ -292,7 +354,12 @@ fn direct_layer(s: LayerShading, v: vec3f, light: LightSample) -> Contribution {
         let h = normalize(v + light.l);
         let n_dot_h = max(dot(s.n, h), 0.0);
         let f = fresnel_schlick(s.f0, max(dot(v, h), 0.0));
-        let spec = f * (d_ggx(n_dot_h, s.alpha) * v_smith_ggx(s.n_dot_v, n_dot_l, s.alpha)) * s.energy;
+        var dv = d_ggx(n_dot_h, s.alpha) * v_smith_ggx(s.n_dot_v, n_dot_l, s.alpha);
+// #if ANISOTROPY
+        dv = d_ggx_anisotropic(n_dot_h, dot(s.aniso_t, h), dot(s.aniso_b, h), s.at, s.ab)
+            * v_smith_ggx_anisotropic(s, dot(s.aniso_t, v), dot(s.aniso_b, v), dot(s.aniso_t, light.l), dot(s.aniso_b, light.l), n_dot_l);
+// #endif
+        let spec = f * dv * s.energy;
         let diff = s.diffuse_albedo * (vec3f(1.0) - f) / PI;
         radiance = spec + diff;
 // #if SHEEN
