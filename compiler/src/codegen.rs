@@ -192,6 +192,29 @@ fn layer_inputs(
             lit(c)?
         );
     }
+    if features.thin_film {
+        match &layer.thin_film {
+            None => {
+                let _ = writeln!(w, "    l{i}.thin_film_intensity = 0.0;\n    l{i}.thin_film_thickness = 0.0;");
+            }
+            Some(f) => {
+                let _ = writeln!(w, "    l{i}.thin_film_intensity = {};", s.scalar(&f.intensity)?);
+                // KHR_materials_iridescence: the texture's G blends min..max; without
+                // one the film is at its maximum thickness.
+                let thickness = match &f.thickness {
+                    None => lit(f.thickness_max)?,
+                    Some(b) => format!(
+                        "mix({}, {}, {}.{})",
+                        lit(f.thickness_min)?,
+                        lit(f.thickness_max)?,
+                        s.read(b)?,
+                        b.channels.swizzle()
+                    ),
+                };
+                let _ = writeln!(w, "    l{i}.thin_film_thickness = {thickness};");
+            }
+        }
+    }
     if features.sheen {
         let _ = writeln!(w, "    l{i}.sheen_color = {};", s.color(&layer.medium.sheen.color)?);
         let _ = writeln!(w, "    l{i}.sheen_roughness = {};", s.scalar(&layer.medium.sheen.roughness)?);
@@ -271,6 +294,12 @@ pub fn generate_wgsl(material: &Material, textures: &[TextureInfo]) -> Result<Ge
     for (slot, _) in s.slots.iter().enumerate() {
         let _ = writeln!(w, "@group(2) @binding({}) var t{slot}: texture_2d<f32>;", 2 * slot);
         let _ = writeln!(w, "@group(2) @binding({}) var s{slot}: sampler;", 2 * slot + 1);
+    }
+    if features.thin_film {
+        // After the material's own textures: see `CompiledMaterial::thin_film_ior`.
+        let k = s.slots.len();
+        let _ = writeln!(w, "@group(2) @binding({}) var thin_film_lut: texture_2d<f32>;", 2 * k);
+        let _ = writeln!(w, "@group(2) @binding({}) var thin_film_sampler: sampler;", 2 * k + 1);
     }
     let _ = writeln!(w, "\n@fragment\nfn fs_main(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {{");
     let _ = writeln!(w, "    let v = normalize(frame.camera_pos.xyz - in.world_pos);");

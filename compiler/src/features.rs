@@ -11,6 +11,9 @@ pub struct Features {
     pub sheen: bool,
     /// Some layer's lobe is anisotropic (strength not constant 0).
     pub anisotropy: bool,
+    /// Some layer has a thin film of non-zero intensity; the shader then binds the
+    /// thin-film LUT of that film's IOR.
+    pub thin_film: bool,
 }
 
 impl Features {
@@ -23,13 +26,29 @@ impl Features {
             Param::Constant(v) => *v > 0.0,
             Param::Texture(b) => b.factor > 0.0,
         });
-        Features { sheen, anisotropy }
+        let thin_film = Self::thin_film_ior(material).is_some();
+        Features { sheen, anisotropy, thin_film }
+    }
+
+    /// The film IOR of the material's thin-film LUT: the first layer with a film of
+    /// non-zero intensity (one LUT per material; several films with different IORs in
+    /// one stack share the first one's).
+    pub fn thin_film_ior(material: &Material) -> Option<f32> {
+        material.layers.iter().find_map(|l| {
+            let f = l.thin_film.as_ref()?;
+            let on = match &f.intensity {
+                Param::Constant(v) => *v > 0.0,
+                Param::Texture(b) => b.factor > 0.0,
+            };
+            on.then_some(f.ior)
+        })
     }
 
     fn enabled(&self, name: &str) -> Option<bool> {
         match name {
             "SHEEN" => Some(self.sheen),
             "ANISOTROPY" => Some(self.anisotropy),
+            "THIN_FILM" => Some(self.thin_film),
             _ => None,
         }
     }
@@ -81,7 +100,9 @@ mod tests {
     fn the_prelude_specialises_for_every_feature_set() {
         for sheen in [false, true] {
             for anisotropy in [false, true] {
-                specialise(crate::PRELUDE, &Features { sheen, anisotropy }).unwrap();
+                for thin_film in [false, true] {
+                    specialise(crate::PRELUDE, &Features { sheen, anisotropy, thin_film }).unwrap();
+                }
             }
         }
     }

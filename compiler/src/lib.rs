@@ -53,6 +53,9 @@ pub struct CompiledMaterial {
     pub double_sided: bool,
     /// The optional parts of the lighting model the shader contains.
     pub features: Features,
+    /// Film IOR of the thin-film LUT (`thin_film::build_lut`) the shader samples; it is
+    /// bound right after the textures, at group 2, bindings 2k and 2k + 1.
+    pub thin_film_ior: Option<f32>,
     pub stats: ShaderStats,
 }
 
@@ -60,6 +63,11 @@ impl CompiledMaterial {
     /// Materials with the same shader and state share one pipeline.
     pub fn pipeline_key(&self) -> (&str, BlendMode, bool) {
         (&self.wgsl, self.blend, self.double_sided)
+    }
+
+    /// Bindings of group 2: the textures, then the thin-film LUT if any.
+    pub fn material_bindings(&self) -> usize {
+        self.textures.len() + usize::from(self.thin_film_ior.is_some())
     }
 }
 
@@ -92,6 +100,7 @@ pub fn compile_material(material: &Material, textures: &[TextureInfo]) -> Result
         blend,
         double_sided: material.double_sided,
         features: generated.features,
+        thin_film_ior: generated.features.thin_film.then(|| Features::thin_film_ior(material)).flatten(),
         stats,
     })
 }

@@ -13,6 +13,8 @@ pub struct Renderer {
     pub(crate) layouts: crate::scene_gpu::Layouts,
     /// Validation errors outside an error scope, collected instead of panicking.
     errors: std::sync::Arc<std::sync::Mutex<Vec<String>>>,
+    /// Thin-film LUTs by film IOR (bits), built once per process.
+    pub(crate) thin_film_luts: std::sync::Mutex<std::collections::HashMap<u32, wgpu::TextureView>>,
 }
 
 const INSTALL_HINT: &str = "on a machine without a GPU install Mesa's lavapipe (Vulkan on the CPU): \
@@ -85,7 +87,7 @@ impl Renderer {
             }
         }));
         let layouts = crate::scene_gpu::Layouts::new(&device);
-        Ok(Self { device, queue, info, ibl: None, layouts, errors })
+        Ok(Self { device, queue, info, ibl: None, layouts, errors, thin_film_luts: Default::default() })
     }
 
     /// The adapter in words: name, backend, type and driver.

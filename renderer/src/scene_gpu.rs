@@ -159,6 +159,31 @@ pub struct GpuScene {
     pub pipeline_count: usize,
 }
 
+/// Thin-film LUT resolution: thickness (0..2000 nm, 7.8 nm a texel) x cos theta.
+const THIN_FILM_LUT_SIZE: (u32, u32) = (256, 32);
+
+impl Renderer {
+    /// The thin-film LUT for `film_ior`, built on first use.
+    fn thin_film_lut(&self, film_ior: f32) -> wgpu::TextureView {
+        let mut luts = self.thin_film_luts.lock().unwrap_or_else(|p| p.into_inner());
+        luts.entry(film_ior.to_bits())
+            .or_insert_with(|| {
+                let lut = lacquer_compiler::thin_film::build_lut(THIN_FILM_LUT_SIZE.0, THIN_FILM_LUT_SIZE.1, film_ior);
+                let info = lacquer_schema::TextureInfo {
+                    name: format!("thin-film LUT, film IOR {film_ior}"),
+                    source: "thin_film::build_lut".into(),
+                    width: lut.width,
+                    height: lut.height,
+                    color_space: lacquer_schema::ColorSpace::Linear,
+                    sampler: Default::default(),
+                    stats: None,
+                };
+                upload_texture(self, &Texture { info, pixels: lut.rgba })
+            })
+            .clone()
+    }
+}
+
 fn upload_texture(r: &Renderer, t: &Texture) -> wgpu::TextureView {
     // A texture the importer did not decode samples as white.
     let decoded = t.pixels.len() == t.info.width as usize * t.info.height as usize && !t.pixels.is_empty();
@@ -289,7 +314,9 @@ impl Renderer {
 
     fn background_pipeline(&self) -> Result<wgpu::RenderPipeline, RenderError> {
         let device = &self.device;
-        let source = format!("{PRELUDE}\n{BACKGROUND}");
+        // The prelude without any optional feature: the backdrop only reads the frame.
+        let prelude = lacquer_compiler::specialise(PRELUDE, &Default::default()).map_err(RenderError::Gpu)?;
+        let source = format!("{prelude}\n{BACKGROUND}");
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("background"),
             bind_group_layouts: &[Some(&self.layouts.frame)],
@@ -392,6 +419,12 @@ impl Renderer {
             })
             .collect();
 
+        let lut_sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("thin-film LUT"),
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            ..Default::default()
+        });
         // Pipelines by key; a bind group per material that samples textures.
         let mut pipeline_index: HashMap<(String, BlendMode, bool), (usize, Option<wgpu::BindGroupLayout>)> = HashMap::new();
         let mut pipelines = Vec::new();
@@ -400,7 +433,7 @@ impl Renderer {
         for cm in &compiled.materials {
             let key = (cm.wgsl.clone(), cm.blend, cm.double_sided);
             if !pipeline_index.contains_key(&key) {
-                let (p, layout) = self.material_pipeline(&cm.wgsl, cm.textures.len(), cm.blend, cm.double_sided)?;
+                let (p, layout) = self.material_pipeline(&cm.wgsl, cm.material_bindings(), cm.blend, cm.double_sided)?;
                 pipelines.push(p);
                 pipeline_index.insert(key.clone(), (pipelines.len() - 1, layout));
             }
@@ -408,14 +441,20 @@ impl Renderer {
             let group = match layout {
                 None => None,
                 Some(layout) => {
-                    let entries: Vec<_> = cm
+                    let lut = cm.thin_film_ior.map(|ior| self.thin_film_lut(ior));
+                    let resources: Vec<(&wgpu::TextureView, &wgpu::Sampler)> = cm
                         .textures
                         .iter()
+                        .map(|&t| (&views[t], &samplers[t]))
+                        .chain(lut.as_ref().map(|l| (l, &lut_sampler)))
+                        .collect();
+                    let entries: Vec<_> = resources
+                        .iter()
                         .enumerate()
-                        .flat_map(|(k, &t)| {
+                        .flat_map(|(k, (view, sampler))| {
                             [
-                                wgpu::BindGroupEntry { binding: 2 * k as u32, resource: wgpu::BindingResource::TextureView(&views[t]) },
-                                wgpu::BindGroupEntry { binding: 2 * k as u32 + 1, resource: wgpu::BindingResource::Sampler(&samplers[t]) },
+                                wgpu::BindGroupEntry { binding: 2 * k as u32, resource: wgpu::BindingResource::TextureView(view) },
+                                wgpu::BindGroupEntry { binding: 2 * k as u32 + 1, resource: wgpu::BindingResource::Sampler(sampler) },
                             ]
                         })
                         .collect();

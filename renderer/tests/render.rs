@@ -405,3 +405,32 @@ fn anisotropy_stretches_the_highlight_along_its_direction() {
     let (lo, hi) = range(&f);
     assert!(f.invalid_texels() == 0 && hi <= 1.01, "anisotropic white metal in a furnace: [{lo}, {hi}]");
 }
+
+#[test]
+fn a_thin_film_shifts_the_hue_with_its_thickness() {
+    let r = renderer();
+    let filmed = |thickness: f32, intensity: f32| {
+        let mut m = Material { name: format!("film {thickness}"), ..Default::default() };
+        m.layers[0].medium.albedo = Param::Constant([0.1; 3]);
+        m.layers[0].surface.roughness = Param::Constant(0.2);
+        m.layers[0].thin_film = Some(ThinFilm {
+            intensity: Param::Constant(intensity),
+            ior: 1.3,
+            thickness_min: 0.0,
+            thickness_max: thickness,
+            thickness: None,
+        });
+        mean(&render(&r, &unlit(scene(m)), 0), 30, 66, 16, 48)
+    };
+    let bare = filmed(300.0, 0.0);
+    let thin = filmed(300.0, 1.0);
+    let thick = filmed(550.0, 1.0);
+    let chroma = |c: [f32; 3]| {
+        let m = (c[0] + c[1] + c[2]) / 3.0;
+        [c[0] / m, c[1] / m, c[2] / m]
+    };
+    let (a, b, c) = (chroma(bare), chroma(thin), chroma(thick));
+    let dist = |x: [f32; 3], y: [f32; 3]| ((x[0] - y[0]).powi(2) + (x[1] - y[1]).powi(2) + (x[2] - y[2]).powi(2)).sqrt();
+    assert!(dist(a, b) > 0.05, "a 300 nm film tints the reflection: {bare:?} -> {thin:?}");
+    assert!(dist(b, c) > 0.05, "300 and 550 nm films differ in hue: {thin:?} vs {thick:?}");
+}

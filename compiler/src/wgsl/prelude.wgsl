@@ -106,6 +106,11 @@ struct LayerInputs {
     // World-space direction of the stretched highlight (KHR_materials_anisotropy).
     anisotropy_direction: vec3f,
 // #endif
+// #if THIN_FILM
+    thin_film_intensity: f32,
+    // Nanometres.
+    thin_film_thickness: f32,
+// #endif
 }
 
 // A layer of the path, prepared once for the image-based and the direct pass.
@@ -131,6 +136,10 @@ struct LayerShading {
     e_sheen: f32,
     // What the sheen lobe leaves to the layer's other lobes.
     sheen_scale: f32,
+// #endif
+// #if THIN_FILM
+    thin_film_intensity: f32,
+    thin_film_thickness: f32,
 // #endif
 // #if ANISOTROPY
     anisotropy: f32,
@@ -232,6 +241,18 @@ fn anisotropy_direction(n: vec3f, t: vec4f, d: vec2f) -> vec3f {
 }
 // #endif
 
+// #if THIN_FILM
+// The talk's ApplyThinFilm: the LUT (thickness, cos theta) holds the film's colour minus
+// Schlick Fresnel of a reference substrate, plus 0.5; the offset is scaled by
+// 4 F0 (1 - F0) and the intensity. `thin_film_lut` is bound in the material's group.
+const THIN_FILM_MAX_NM: f32 = 2000.0;
+fn apply_thin_film(fresnel: vec3f, cos_theta: f32, thickness_nm: f32, intensity: f32, f0: vec3f) -> vec3f {
+    let uv = vec2f(thickness_nm / THIN_FILM_MAX_NM, clamp(cos_theta, 0.0, 1.0));
+    let offset = textureSampleLevel(thin_film_lut, thin_film_sampler, uv, 0.0).rgb - vec3f(0.5);
+    return clamp(offset * (intensity * 4.0) * f0 * (vec3f(1.0) - f0) + fresnel, vec3f(0.0), vec3f(1.0));
+}
+// #endif
+
 // The talk's DirectAbsorption: Beer-Lambert along the view and the light path through
 // a layer of thickness d, the denominator clamped so grazing angles stay finite.
 fn direct_absorption(n_dot_v: f32, n_dot_l: f32, sigma: vec3f, d: f32) -> vec3f {
@@ -262,6 +283,12 @@ fn prepare_layer(l: LayerInputs, v: vec3f, blur: f32) -> LayerShading {
     // What the specular lobe does not reflect is what the diffuse and the layers
     // below can use, so no layer gains energy.
     s.e_spec = min((s.f0 * dfg.x + vec3f(dfg.y)) * s.energy, vec3f(1.0));
+// #if THIN_FILM
+    s.thin_film_intensity = clamp(l.thin_film_intensity, 0.0, 1.0);
+    s.thin_film_thickness = max(l.thin_film_thickness, 0.0);
+    // The lobe's albedo takes the film's offset at the view angle.
+    s.e_spec = apply_thin_film(s.e_spec, s.n_dot_v, s.thin_film_thickness, s.thin_film_intensity, s.f0);
+// #endif
     s.opacity = geometric_opacity(s.n_dot_v, l.density, l.thickness);
     s.passed = s.opacity * (vec3f(1.0) - s.e_spec) * l.transmittance;
     s.thickness = max(l.thickness, 0.0);
@@ -353,7 +380,10 @@ fn direct_layer(s: LayerShading, v: vec3f, light: LightSample) -> Contribution {
     if n_dot_l > 0.0 {
         let h = normalize(v + light.l);
         let n_dot_h = max(dot(s.n, h), 0.0);
-        let f = fresnel_schlick(s.f0, max(dot(v, h), 0.0));
+        var f = fresnel_schlick(s.f0, max(dot(v, h), 0.0));
+// #if THIN_FILM
+        f = apply_thin_film(f, max(dot(v, h), 0.0), s.thin_film_thickness, s.thin_film_intensity, s.f0);
+// #endif
         var dv = d_ggx(n_dot_h, s.alpha) * v_smith_ggx(s.n_dot_v, n_dot_l, s.alpha);
 // #if ANISOTROPY
         dv = d_ggx_anisotropic(n_dot_h, dot(s.aniso_t, h), dot(s.aniso_b, h), s.at, s.ab)
