@@ -29,7 +29,7 @@ fn file_stem(index: usize, name: &str) -> String {
 pub fn run(asset: &Path, out: &Path, input: &InputArgs) -> Result<(), CliError> {
     let scene = crate::render_cmd::load_scene(Some(asset), input)?;
     // Everything compiles before anything is written: an error leaves no partial output.
-    let compiled = lacquer_compiler::compile_scene(&scene).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
+    let compiled = lacquer_compiler::compile_scene(&scene, &Default::default()).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
     std::fs::create_dir_all(out).map_err(|e| output_error(out, e))?;
     let count = scene.materials.len().max(1);
     let mut all = Vec::new();

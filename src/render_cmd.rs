@@ -145,7 +145,7 @@ impl RenderSession {
         progress: bool,
     ) -> Result<Vec<PathBuf>, CliError> {
         let frames = settings.frame_numbers()?;
-        let compiled = lacquer_compiler::compile_scene(scene).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
+        let compiled = lacquer_compiler::compile_scene(scene, &self.renderer.compile_options()).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
         let gpu = self
             .renderer
             .upload_scene(scene, &compiled)

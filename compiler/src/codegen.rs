@@ -6,7 +6,7 @@ use std::fmt::Write;
 use lacquer_schema::{AlphaMode, Layer, Material, Param, TextureBinding, TextureInfo};
 
 use crate::features::{specialise, Features};
-use crate::{CompileError, PRELUDE};
+use crate::{BlendMode, CompileError, PRELUDE};
 
 pub struct Generated {
     pub wgsl: String,
@@ -222,7 +222,7 @@ fn layer_inputs(
     Ok(out)
 }
 
-pub fn generate_wgsl(material: &Material, textures: &[TextureInfo]) -> Result<Generated, CompileError> {
+pub fn generate_wgsl(material: &Material, textures: &[TextureInfo], blend: BlendMode) -> Result<Generated, CompileError> {
     let mut s = Samples { material, textures, slots: Vec::new(), reads: Vec::new() };
     let features = Features::of(material);
     if material.layers.is_empty() {
@@ -273,22 +273,29 @@ pub fn generate_wgsl(material: &Material, textures: &[TextureInfo]) -> Result<Ge
             format!("1.0 + {} * ({t}.r - 1.0)", lit(b.factor).map_err(named)?)
         }
     };
-    let (mask, output) = match material.alpha {
-        AlphaMode::Opaque => (String::new(), "vec4f(color, 1.0)".to_string()),
+    let mask = match material.alpha {
         AlphaMode::Mask { cutoff } => {
             let substrate = &material.layers[last];
             let density = s.scalar(&substrate.macro_.density).map_err(named)?;
-            (
-                format!("    if {density} < {} {{\n        discard;\n    }}\n", lit(cutoff).map_err(named)?),
-                "vec4f(color, 1.0)".to_string(),
-            )
+            format!("    if {density} < {} {{\n        discard;\n    }}\n", lit(cutoff).map_err(named)?)
         }
-        // Premultiplied: the blend adds `color` and keeps (1 - alpha) of what lies behind.
-        AlphaMode::Blend => (String::new(), "vec4f(color, 1.0 - dot(throughput, vec3f(1.0 / 3.0)))".to_string()),
+        AlphaMode::Opaque | AlphaMode::Blend => String::new(),
     };
-
+    let (output_type, output) = match blend {
+        BlendMode::Opaque => ("@location(0) vec4f", "vec4f(color, 1.0)".to_string()),
+        // Premultiplied: the blend adds `color` and keeps (1 - alpha) of what lies behind.
+        BlendMode::PremultipliedAlpha => {
+            ("@location(0) vec4f", "vec4f(color, 1.0 - dot(throughput, vec3f(1.0 / 3.0)))".to_string())
+        }
+        // The blend adds `color` and multiplies what lies behind by `throughput`.
+        BlendMode::DualSource => ("FragmentOut", "FragmentOut(vec4f(color, 1.0), vec4f(throughput, 1.0))".to_string()),
+    };
     let prelude = specialise(PRELUDE, &features).map_err(|message| s.error(format!("prelude: {message}")))?;
     let mut w = String::with_capacity(prelude.len() + 4096);
+    if blend == BlendMode::DualSource {
+        // An `enable` must come before every declaration.
+        w.push_str("enable dual_source_blending;\n\n");
+    }
     w.push_str(&prelude);
     let _ = writeln!(w, "\n// ---- generated for material `{}` ----", material.name.replace('\n', " "));
     for (slot, _) in s.slots.iter().enumerate() {
@@ -301,7 +308,13 @@ pub fn generate_wgsl(material: &Material, textures: &[TextureInfo]) -> Result<Ge
         let _ = writeln!(w, "@group(2) @binding({}) var thin_film_lut: texture_2d<f32>;", 2 * k);
         let _ = writeln!(w, "@group(2) @binding({}) var thin_film_sampler: sampler;", 2 * k + 1);
     }
-    let _ = writeln!(w, "\n@fragment\nfn fs_main(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {{");
+    if blend == BlendMode::DualSource {
+        let _ = writeln!(
+            w,
+            "\nstruct FragmentOut {{\n    @location(0) @blend_src(0) color: vec4f,\n    @location(0) @blend_src(1) transmittance: vec4f,\n}}"
+        );
+    }
+    let _ = writeln!(w, "\n@fragment\nfn fs_main(in: VertexOut, @builtin(front_facing) front: bool) -> {output_type} {{");
     let _ = writeln!(w, "    let v = normalize(frame.camera_pos.xyz - in.world_pos);");
     if material.double_sided {
         let _ = writeln!(w, "    let n = select(-1.0, 1.0, front) * normalize(in.normal);");

@@ -31,14 +31,60 @@ pub enum CompileError {
     Invalid { material: String, message: String },
 }
 
-/// How the renderer composites a material's output.
+/// How the renderer composites a material's output: the talk's transmission paths.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum BlendMode {
     /// Depth-tested, written, not blended (opaque and alpha-masked materials).
     Opaque,
-    /// Premultiplied colour with scalar transmittance in alpha, drawn after opaques.
+    /// Hardware blend: premultiplied colour, scalar transmittance in alpha; drawn after
+    /// opaques, back to front.
     PremultipliedAlpha,
+    /// Hardware dual-source blend: the second output is the RGB transmittance that
+    /// multiplies what lies behind (coloured glass).
+    DualSource,
+}
+
+/// What the target device can do, as far as shaders care.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CompileOptions {
+    /// WGSL `dual_source_blending` (wgpu's DUAL_SOURCE_BLENDING): without it coloured
+    /// transmission falls back to scalar hardware blending.
+    pub dual_source_blending: bool,
+}
+
+impl Default for CompileOptions {
+    fn default() -> Self {
+        Self { dual_source_blending: true }
+    }
+}
+
+/// Is any layer's parameter possibly non-zero?
+fn may_be_nonzero(p: &lacquer_schema::Param<f32>) -> bool {
+    p.factor() > 0.0
+}
+
+/// The transmission path of a material. The substrate transmits when its
+/// transmittance can be non-zero; the light that passes is RGB when absorption is
+/// coloured, or when the layers' specular tints it (colour, metalness), and scalar
+/// otherwise.
+pub fn blend_mode(material: &Material, options: &CompileOptions) -> BlendMode {
+    let transmissive = material.substrate().is_some_and(|s| may_be_nonzero(&s.medium.transmittance));
+    if !transmissive && material.alpha != AlphaMode::Blend {
+        return BlendMode::Opaque;
+    }
+    let grey = |c: [f32; 3]| (c[0] - c[1]).abs() < 1e-3 && (c[1] - c[2]).abs() < 1e-3;
+    let coloured = transmissive
+        && material.layers.iter().any(|l| {
+            let absorbs = l.medium.absorption.distance.is_some() && !grey(l.medium.absorption.color);
+            let tinted = !grey(l.medium.specular.color.factor()) || l.medium.specular.color.texture().is_some();
+            absorbs || tinted || may_be_nonzero(&l.medium.metalness)
+        });
+    if coloured && options.dual_source_blending {
+        BlendMode::DualSource
+    } else {
+        BlendMode::PremultipliedAlpha
+    }
 }
 
 #[derive(Clone, Debug)]
@@ -86,13 +132,18 @@ impl CompiledScene {
 }
 
 pub fn compile_material(material: &Material, textures: &[TextureInfo]) -> Result<CompiledMaterial, CompileError> {
-    let generated = codegen::generate_wgsl(material, textures)?;
+    compile_material_for(material, textures, &CompileOptions::default())
+}
+
+pub fn compile_material_for(
+    material: &Material,
+    textures: &[TextureInfo],
+    options: &CompileOptions,
+) -> Result<CompiledMaterial, CompileError> {
+    let blend = blend_mode(material, options);
+    let generated = codegen::generate_wgsl(material, textures, blend)?;
     let stats = stats::analyze(&generated.wgsl)
         .map_err(|message| CompileError::Invalid { material: material.name.clone(), message })?;
-    let blend = match material.alpha {
-        AlphaMode::Blend => BlendMode::PremultipliedAlpha,
-        AlphaMode::Opaque | AlphaMode::Mask { .. } => BlendMode::Opaque,
-    };
     Ok(CompiledMaterial {
         name: material.name.clone(),
         wgsl: generated.wgsl,
@@ -105,7 +156,7 @@ pub fn compile_material(material: &Material, textures: &[TextureInfo]) -> Result
     })
 }
 
-pub fn compile_scene(scene: &Scene) -> Result<CompiledScene, CompileError> {
+pub fn compile_scene(scene: &Scene, options: &CompileOptions) -> Result<CompiledScene, CompileError> {
     let infos: Vec<TextureInfo> = scene.textures.iter().map(|t| t.info.clone()).collect();
     // Identical materials compile once.
     let mut cache: BTreeMap<String, CompiledMaterial> = BTreeMap::new();
@@ -117,7 +168,7 @@ pub fn compile_scene(scene: &Scene) -> Result<CompiledScene, CompileError> {
         let compiled = match cache.get(&key) {
             Some(c) => CompiledMaterial { name: m.name.clone(), ..c.clone() },
             None => {
-                let c = compile_material(m, &infos)?;
+                let c = compile_material_for(m, &infos, options)?;
                 cache.insert(key, c.clone());
                 c
             }

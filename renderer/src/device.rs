@@ -74,7 +74,9 @@ impl Renderer {
         let info = chosen.get_info();
         let (device, queue) = pollster::block_on(chosen.request_device(&wgpu::DeviceDescriptor {
             label: Some("lacquer"),
-            required_features: wgpu::Features::empty(),
+            // Dual-source blending is the coloured-glass path; without it the compiler
+            // falls back to scalar blending.
+            required_features: chosen.features() & wgpu::Features::DUAL_SOURCE_BLENDING,
             required_limits: wgpu::Limits::default().using_resolution(chosen.limits()),
             ..Default::default()
         }))
@@ -88,6 +90,13 @@ impl Renderer {
         }));
         let layouts = crate::scene_gpu::Layouts::new(&device);
         Ok(Self { device, queue, info, ibl: None, layouts, errors, thin_film_luts: Default::default() })
+    }
+
+    /// What the compiler may use on this device.
+    pub fn compile_options(&self) -> lacquer_compiler::CompileOptions {
+        lacquer_compiler::CompileOptions {
+            dual_source_blending: self.device.features().contains(wgpu::Features::DUAL_SOURCE_BLENDING),
+        }
     }
 
     /// The adapter in words: name, backend, type and driver.

@@ -269,6 +269,15 @@ impl Renderer {
             let blend_state = match blend {
                 BlendMode::Opaque => None,
                 BlendMode::PremultipliedAlpha => Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING),
+                // colour + transmittance * what lies behind; alpha stays covered.
+                BlendMode::DualSource => Some(wgpu::BlendState {
+                    color: wgpu::BlendComponent {
+                        src_factor: wgpu::BlendFactor::One,
+                        dst_factor: wgpu::BlendFactor::Src1,
+                        operation: wgpu::BlendOperation::Add,
+                    },
+                    alpha: wgpu::BlendComponent::REPLACE,
+                }),
             };
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some("material"),
@@ -466,7 +475,7 @@ impl Renderer {
                     Some(material_groups.len() - 1)
                 }
             };
-            material_slots.push((*pipeline, group, cm.blend == BlendMode::PremultipliedAlpha));
+            material_slots.push((*pipeline, group, cm.blend != BlendMode::Opaque));
         }
 
         let mut objects = Vec::with_capacity(scene.instances.len());

@@ -44,7 +44,7 @@ fn renderer() -> Renderer {
 }
 
 fn render(r: &Renderer, scene: &Scene, n: u32) -> Frame {
-    let compiled = lacquer_compiler::compile_scene(scene).unwrap();
+    let compiled = lacquer_compiler::compile_scene(scene, &r.compile_options()).unwrap();
     let gpu = r.upload_scene(scene, &compiled).unwrap();
     r.render_frame(&gpu, (96, 64), n, 8).unwrap()
 }
@@ -83,7 +83,7 @@ fn a_lit_sphere_is_finite_coloured_and_deterministic() {
 fn a_subset_of_the_turntable_matches_the_full_run() {
     let r = renderer();
     let s = scene(Material { name: "white".into(), ..Default::default() });
-    let compiled = lacquer_compiler::compile_scene(&s).unwrap();
+    let compiled = lacquer_compiler::compile_scene(&s, &r.compile_options()).unwrap();
     let gpu = r.upload_scene(&s, &compiled).unwrap();
     let mut full = Vec::new();
     r.render_turntable(&gpu, (64, 48), 6, 0..=5, |_, f| {
@@ -433,4 +433,40 @@ fn a_thin_film_shifts_the_hue_with_its_thickness() {
     let dist = |x: [f32; 3], y: [f32; 3]| ((x[0] - y[0]).powi(2) + (x[1] - y[1]).powi(2) + (x[2] - y[2]).powi(2)).sqrt();
     assert!(dist(a, b) > 0.05, "a 300 nm film tints the reflection: {bare:?} -> {thin:?}");
     assert!(dist(b, c) > 0.05, "300 and 550 nm films differ in hue: {thin:?} vs {thick:?}");
+}
+
+fn glass(absorption: [f32; 3]) -> Material {
+    let mut m = Material { name: "glass".into(), ..Default::default() };
+    let l = &mut m.layers[0];
+    l.surface.roughness = Param::Constant(0.0);
+    l.medium.transmittance = Param::Constant(1.0);
+    l.macro_.thickness = Param::Constant(0.5);
+    l.medium.absorption = Absorption { color: absorption, distance: Some(1.0) };
+    m
+}
+
+#[test]
+fn clear_glass_in_a_white_furnace_passes_what_it_does_not_reflect() {
+    let mut furnace = Renderer::new(None).unwrap();
+    furnace.set_environment(&EnvironmentSource::Uniform([1.0; 3])).unwrap();
+    let m = glass([1.0; 3]);
+    assert_eq!(lacquer_compiler::blend_mode(&m, &furnace.compile_options()), lacquer_compiler::BlendMode::PremultipliedAlpha);
+    let (lo, hi) = range(&render(&furnace, &unlit(scene(m)), 0));
+    assert!(lo >= 0.97 && hi <= 1.01, "clear glass in a furnace: [{lo}, {hi}]");
+}
+
+#[test]
+fn coloured_glass_tints_what_lies_behind_through_dual_source_blending() {
+    let mut furnace = Renderer::new(None).unwrap();
+    furnace.set_environment(&EnvironmentSource::Uniform([1.0; 3])).unwrap();
+    let options = furnace.compile_options();
+    let m = glass([1.0, 0.2, 0.2]);
+    let centre = mean(&render(&furnace, &unlit(scene(m.clone())), 0), 44, 52, 28, 36);
+    if options.dual_source_blending {
+        assert_eq!(lacquer_compiler::blend_mode(&m, &options), lacquer_compiler::BlendMode::DualSource);
+        assert!(centre[0] > 0.9 && centre[1] < 0.6 && centre[2] < 0.6, "red glass over white: {centre:?}");
+    } else {
+        // The scalar fallback can only darken.
+        assert!((centre[0] - centre[1]).abs() < 0.02, "scalar transmission is grey: {centre:?}");
+    }
 }
