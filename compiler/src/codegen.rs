@@ -224,7 +224,7 @@ fn layer_inputs(
 
 pub fn generate_wgsl(material: &Material, textures: &[TextureInfo], blend: BlendMode) -> Result<Generated, CompileError> {
     let mut s = Samples { material, textures, slots: Vec::new(), reads: Vec::new() };
-    let features = Features::of(material);
+    let features = Features { refraction: blend == BlendMode::Refraction, ..Features::of(material) };
     if material.layers.is_empty() {
         return Err(s.error("has no layers".into()));
     }
@@ -289,6 +289,24 @@ pub fn generate_wgsl(material: &Material, textures: &[TextureInfo], blend: Blend
         }
         // The blend adds `color` and multiplies what lies behind by `throughput`.
         BlendMode::DualSource => ("FragmentOut", "FragmentOut(vec4f(color, 1.0), vec4f(throughput, 1.0))".to_string()),
+        // What lies behind comes refracted from the copy of the opaque scene.
+        BlendMode::Refraction => ("@location(0) vec4f", "vec4f(color, 1.0)".to_string()),
+    };
+    let refraction = if blend == BlendMode::Refraction {
+        let substrate = &material.layers[last];
+        let ior = substrate.medium.specular.ior.max(1.0);
+        // KHR_materials_dispersion: the three channels refract with IORs spread by
+        // (ior - 1) * 0.025 * dispersion around the base IOR.
+        let spread = (ior - 1.0) * 0.025 * substrate.medium.dispersion.max(0.0);
+        format!(
+            "    color += throughput * refracted_background(in.world_pos, s{last}.n, v, vec3f({}, {}, {}), min(s{last}.roughness + max(l{last}.scattering, 0.0) * max(l{last}.thickness, 0.0), 1.0), {});\n",
+            lit(ior - spread).map_err(named)?,
+            lit(ior).map_err(named)?,
+            lit(ior + spread).map_err(named)?,
+            if spread > 0.0 { "true" } else { "false" }
+        )
+    } else {
+        String::new()
     };
     let prelude = specialise(PRELUDE, &features).map_err(|message| s.error(format!("prelude: {message}")))?;
     let mut w = String::with_capacity(prelude.len() + 4096);
@@ -327,6 +345,7 @@ pub fn generate_wgsl(material: &Material, textures: &[TextureInfo], blend: Blend
     w.push_str(&mask);
     let _ = writeln!(w, "    let occlusion = {occlusion};");
     w.push_str(&body);
+    w.push_str(&refraction);
     let _ = writeln!(w, "    color += {emission};");
     let _ = writeln!(w, "    return {output};\n}}");
     Ok(Generated { wgsl: w, textures: s.slots, features })

@@ -14,6 +14,8 @@ pub struct Features {
     /// Some layer has a thin film of non-zero intensity; the shader then binds the
     /// thin-film LUT of that film's IOR.
     pub thin_film: bool,
+    /// The material refracts the opaque scene (`BlendMode::Refraction`): group 3.
+    pub refraction: bool,
 }
 
 impl Features {
@@ -27,7 +29,7 @@ impl Features {
             Param::Texture(b) => b.factor > 0.0,
         });
         let thin_film = Self::thin_film_ior(material).is_some();
-        Features { sheen, anisotropy, thin_film }
+        Features { sheen, anisotropy, thin_film, refraction: false }
     }
 
     /// The film IOR of the material's thin-film LUT: the first layer with a film of
@@ -49,6 +51,7 @@ impl Features {
             "SHEEN" => Some(self.sheen),
             "ANISOTROPY" => Some(self.anisotropy),
             "THIN_FILM" => Some(self.thin_film),
+            "REFRACTION" => Some(self.refraction),
             _ => None,
         }
     }
@@ -101,7 +104,9 @@ mod tests {
         for sheen in [false, true] {
             for anisotropy in [false, true] {
                 for thin_film in [false, true] {
-                    specialise(crate::PRELUDE, &Features { sheen, anisotropy, thin_film }).unwrap();
+                    for refraction in [false, true] {
+                        specialise(crate::PRELUDE, &Features { sheen, anisotropy, thin_film, refraction }).unwrap();
+                    }
                 }
             }
         }

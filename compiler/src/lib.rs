@@ -9,7 +9,7 @@ pub mod thin_film;
 
 use std::collections::BTreeMap;
 
-use lacquer_schema::{AlphaMode, Material, Scene, TextureInfo};
+use lacquer_schema::{AlphaMode, Material, Scene, TextureInfo, TransmissionPath};
 
 pub use codegen::generate_wgsl;
 pub use features::{specialise, Features};
@@ -43,6 +43,9 @@ pub enum BlendMode {
     /// Hardware dual-source blend: the second output is the RGB transmittance that
     /// multiplies what lies behind (coloured glass).
     DualSource,
+    /// Screen-space refraction: drawn after a pre-filtered copy of the opaque scene is
+    /// made, which it samples along the refracted ray (group 3).
+    Refraction,
 }
 
 /// What the target device can do, as far as shaders care.
@@ -64,14 +67,25 @@ fn may_be_nonzero(p: &lacquer_schema::Param<f32>) -> bool {
     p.factor() > 0.0
 }
 
-/// The transmission path of a material. The substrate transmits when its
-/// transmittance can be non-zero; the light that passes is RGB when absorption is
-/// coloured, or when the layers' specular tints it (colour, metalness), and scalar
-/// otherwise.
+/// The transmission path of a material (the material's own choice unless `Auto`).
+/// Auto: a transmissive substrate with thickness refracts; light that passes is RGB when
+/// absorption is coloured or the layers' specular tints it (colour, metalness), which
+/// takes dual-source blending; the rest takes scalar hardware blending.
 pub fn blend_mode(material: &Material, options: &CompileOptions) -> BlendMode {
-    let transmissive = material.substrate().is_some_and(|s| may_be_nonzero(&s.medium.transmittance));
+    let substrate = material.substrate();
+    let transmissive = substrate.is_some_and(|s| may_be_nonzero(&s.medium.transmittance));
     if !transmissive && material.alpha != AlphaMode::Blend {
         return BlendMode::Opaque;
+    }
+    let dual = |b| if options.dual_source_blending { b } else { BlendMode::PremultipliedAlpha };
+    match material.transmission {
+        TransmissionPath::Blend => return BlendMode::PremultipliedAlpha,
+        TransmissionPath::DualSource => return dual(BlendMode::DualSource),
+        TransmissionPath::Refraction if transmissive => return BlendMode::Refraction,
+        _ => {}
+    }
+    if transmissive && substrate.is_some_and(|s| may_be_nonzero(&s.macro_.thickness)) {
+        return BlendMode::Refraction;
     }
     let grey = |c: [f32; 3]| (c[0] - c[1]).abs() < 1e-3 && (c[1] - c[2]).abs() < 1e-3;
     let coloured = transmissive
@@ -80,8 +94,8 @@ pub fn blend_mode(material: &Material, options: &CompileOptions) -> BlendMode {
             let tinted = !grey(l.medium.specular.color.factor()) || l.medium.specular.color.texture().is_some();
             absorbs || tinted || may_be_nonzero(&l.medium.metalness)
         });
-    if coloured && options.dual_source_blending {
-        BlendMode::DualSource
+    if coloured {
+        dual(BlendMode::DualSource)
     } else {
         BlendMode::PremultipliedAlpha
     }
@@ -116,6 +130,7 @@ impl CompiledMaterial {
         self.textures.len() + usize::from(self.thin_film_ior.is_some())
     }
 }
+
 
 /// Every material of a scene, plus the default material (last) for meshes without one.
 #[derive(Clone, Debug)]
@@ -163,7 +178,7 @@ pub fn compile_scene(scene: &Scene, options: &CompileOptions) -> Result<Compiled
     let default = Material { name: "default".into(), ..Default::default() };
     let mut materials = Vec::with_capacity(scene.materials.len() + 1);
     for m in scene.materials.iter().chain(std::iter::once(&default)) {
-        let key = serde_json::to_string(&(&m.layers, &m.alpha, &m.emission, &m.occlusion, m.double_sided))
+        let key = serde_json::to_string(&(&m.layers, &m.alpha, &m.emission, &m.occlusion, m.double_sided, m.transmission))
             .expect("the model serialises");
         let compiled = match cache.get(&key) {
             Some(c) => CompiledMaterial { name: m.name.clone(), ..c.clone() },

@@ -34,6 +34,10 @@ pub enum ImportError {
     /// An image could not be decoded.
     #[error("{file}: cannot decode {what}: {problem}")]
     Image { file: String, what: String, problem: String },
+    /// A native material document (lacquer_schema::MaterialDocument) that does not parse
+    /// or breaks the model's rules; `problem` starts with the JSON pointer.
+    #[error("{file}: invalid Lacquer material document: {problem}")]
+    Native { file: String, problem: String },
     /// Geometry data that lies: ranges outside buffers, indices out of range, NaN...
     #[error("{file}: {problem}")]
     Data { file: String, problem: String },
@@ -55,6 +59,7 @@ impl ImportError {
             | ImportError::OutsideAsset { file, .. }
             | ImportError::Resource { file, .. }
             | ImportError::Image { file, .. }
+            | ImportError::Native { file, .. }
             | ImportError::Data { file, .. }
             | ImportError::Panic { file, .. } => file,
         }

@@ -442,7 +442,7 @@ fn any_tangent(n: [f32; 3]) -> [f32; 4] {
 
 /// MikkTSpace tangents (from TEXCOORD_0). MikkTSpace works per triangle corner; a vertex
 /// whose corners disagree is split so that no tangent is averaged away.
-fn mikktspace_tangents(mesh: &mut Mesh) -> bool {
+pub(crate) fn mikktspace_tangents(mesh: &mut Mesh) -> bool {
     let corners = mesh.indices.len();
     let faces = non_degenerate_faces(mesh);
     let mut geo = MikkGeometry { mesh, faces, corner_tangents: vec![None; corners] };

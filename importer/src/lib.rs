@@ -8,7 +8,9 @@
 mod error;
 mod geometry;
 mod glb;
+mod layered;
 mod materials;
+mod native;
 mod textures;
 mod uri;
 
@@ -19,6 +21,8 @@ use std::path::Path;
 use lacquer_schema::{ColorSpace, Diagnostic, Scene, Severity};
 
 pub use error::ImportError;
+pub use layered::{LAYERED_EXTENSION, LAYERED_EXTENSION_VERSION};
+pub use native::{SPHERE_RADIUS, SPHERE_RINGS, SPHERE_SEGMENTS, SPHERE_SPACING};
 
 /// The glTF extensions this importer implements. Any other one in `extensionsUsed` is a
 /// warning; any other one in `extensionsRequired` is an error. Adding support is one line
@@ -41,6 +45,7 @@ pub const SUPPORTED_EXTENSIONS: &[&str] = &[
     "KHR_materials_volume",
     "KHR_texture_transform",
     "KHR_lights_punctual",
+    "LACQUER_materials_layered",
 ];
 
 /// What to read.
@@ -59,7 +64,10 @@ impl Default for ImportOptions {
     }
 }
 
-/// Imports a `.gltf` or `.glb` file (recognised by content, not extension).
+/// Imports a `.gltf` or `.glb` file, or a native material document (a JSON
+/// `lacquer_schema::MaterialDocument`: a top-level `version` and no `asset`), recognised
+/// by content, not extension. A native document becomes its materials and textures plus a
+/// preview UV sphere per material (see [`SPHERE_RADIUS`]).
 pub fn load(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportError> {
     let file = path.display().to_string();
     let bytes = std::fs::read(path).map_err(|source| ImportError::Io { file: file.clone(), source })?;
@@ -70,7 +78,8 @@ pub fn load(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportError> {
     load_bytes(&bytes, base_dir, &file, opts)
 }
 
-/// Imports glTF or GLB bytes; relative URIs resolve against `base_dir`; `source_name`
+/// Imports glTF or GLB bytes, or a native material document; relative URIs (and native
+/// texture sources) resolve against `base_dir`; `source_name`
 /// names the input in errors and in `Scene::source`.
 pub fn load_bytes(
     bytes: &[u8],
@@ -199,8 +208,20 @@ fn import(
             ImportError::NotGltf { file }
         });
     }
-    let gltf = gltf::Gltf::from_slice_without_validation(json_bytes)
-        .map_err(|e| ImportError::Json { file: file.clone(), problem: e.to_string() })?;
+    let gltf = match gltf::Gltf::from_slice_without_validation(json_bytes) {
+        Ok(g) => g,
+        Err(e) => {
+            // Not glTF: maybe a native material document (which has no `asset`).
+            if !bytes.starts_with(b"glTF") {
+                if let Ok(serde_json::Value::Object(obj)) = serde_json::from_slice(json_bytes) {
+                    if native::is_native(&obj) {
+                        return native::import(&mut ctx, obj);
+                    }
+                }
+            }
+            return Err(ImportError::Json { file: file.clone(), problem: e.to_string() });
+        }
+    };
 
     // Extensions: required ones we lack are errors, used ones we lack are warnings.
     for ext in gltf.extensions_required() {

@@ -8,6 +8,7 @@ use lacquer_schema::{
 };
 use serde_json::{Map, Value};
 
+use crate::layered::LAYERED_EXTENSION;
 use crate::{Ctx, ImportError, SUPPORTED_EXTENSIONS};
 
 pub(crate) fn f32_array<const N: usize>(v: Option<&Value>) -> Option<[f32; N]> {
@@ -48,16 +49,16 @@ pub(crate) struct Who {
 
 /// A closed range a parameter must lie in (`hi` may be infinite).
 #[derive(Clone, Copy)]
-struct Range {
-    lo: f32,
-    hi: f32,
+pub(crate) struct Range {
+    pub lo: f32,
+    pub hi: f32,
 }
 
-const UNIT: Range = Range { lo: 0.0, hi: 1.0 };
-const NON_NEGATIVE: Range = Range { lo: 0.0, hi: f32::INFINITY };
-const ANY: Range = Range { lo: f32::NEG_INFINITY, hi: f32::INFINITY };
+pub(crate) const UNIT: Range = Range { lo: 0.0, hi: 1.0 };
+pub(crate) const NON_NEGATIVE: Range = Range { lo: 0.0, hi: f32::INFINITY };
+pub(crate) const ANY: Range = Range { lo: f32::NEG_INFINITY, hi: f32::INFINITY };
 
-fn range_text(r: Range) -> String {
+pub(crate) fn range_text(r: Range) -> String {
     match (r.lo.is_finite(), r.hi.is_finite()) {
         (true, true) => format!("[{}, {}]", r.lo, r.hi),
         (true, false) => format!(">= {}", r.lo),
@@ -67,7 +68,7 @@ fn range_text(r: Range) -> String {
 }
 
 /// Clamps `x` into `r`, warning ("parameter-out-of-range" at `location`) when it was not.
-fn clamp_warn(ctx: &mut Ctx, who: &Who, x: f32, r: Range, name: &str, location: &str) -> f32 {
+pub(crate) fn clamp_warn(ctx: &mut Ctx, who: &Who, x: f32, r: Range, name: &str, location: &str) -> f32 {
     if x >= r.lo && x <= r.hi {
         return x;
     }
@@ -133,7 +134,7 @@ fn ranged_color(
 
 impl Ctx<'_> {
     /// The scene texture for (glTF texture, colour space), allocated on first use.
-    fn texture_slot(&mut self, texture: usize, cs: ColorSpace) -> usize {
+    pub(crate) fn texture_slot(&mut self, texture: usize, cs: ColorSpace) -> usize {
         if let Some(&i) = self.texture_slots.get(&(texture, cs)) {
             return i;
         }
@@ -278,7 +279,6 @@ pub(crate) fn map_material(
             None => format!("material {index}"),
         },
     };
-    let pbr = material.pbr_metallic_roughness();
     let exts = material.extensions().cloned().unwrap_or_default();
     for name in exts.keys() {
         if !SUPPORTED_EXTENSIONS.contains(&name.as_str()) {
@@ -297,66 +297,13 @@ pub(crate) fn map_material(
         gltf::material::AlphaMode::Mask => AlphaMode::Mask { cutoff: material.alpha_cutoff().unwrap_or(0.5) },
         gltf::material::AlphaMode::Blend => AlphaMode::Blend,
     };
-
-    // Base colour: RGB is the albedo, alpha the substrate's density (in OPAQUE mode glTF
-    // ignores alpha, so the density stays 1 and no alpha channel is sampled).
-    let bc = pbr.base_color_factor();
-    let rgb = [bc[0], bc[1], bc[2]];
-    let bc_ptr = format!("{ptr}/pbrMetallicRoughness/baseColorTexture");
-    let bc_tex = pbr.base_color_texture();
-    base.medium.albedo = match &bc_tex {
-        Some(info) => Param::Texture(ctx.binding(
-            info.texture().index(),
-            info.tex_coord(),
-            info.extensions(),
-            ColorSpace::Srgb,
-            Channels::Rgb,
-            rgb,
-            &bc_ptr,
-        )),
-        None => Param::Constant(rgb),
-    };
-    base.macro_.density = match (&alpha, &bc_tex) {
-        (AlphaMode::Opaque, _) => Param::Constant(1.0),
-        (_, Some(info)) => Param::Texture(ctx.binding(
-            info.texture().index(),
-            info.tex_coord(),
-            info.extensions(),
-            ColorSpace::Srgb,
-            Channels::A,
-            bc[3],
-            &bc_ptr,
-        )),
-        (_, None) => Param::Constant(bc[3]),
-    };
-
-    let mr_ptr = format!("{ptr}/pbrMetallicRoughness/metallicRoughnessTexture");
-    match pbr.metallic_roughness_texture() {
-        Some(info) => {
-            let (t, tc, e) = (info.texture().index(), info.tex_coord(), info.extensions());
-            base.medium.metalness = Param::Texture(ctx.binding(
-                t, tc, e, ColorSpace::Linear, Channels::B, pbr.metallic_factor(), &mr_ptr,
-            ));
-            base.surface.roughness = Param::Texture(ctx.binding(
-                t, tc, e, ColorSpace::Linear, Channels::G, pbr.roughness_factor(), &mr_ptr,
-            ));
-        }
-        None => {
-            base.medium.metalness = Param::Constant(pbr.metallic_factor());
-            base.surface.roughness = Param::Constant(pbr.roughness_factor());
-        }
+    // LACQUER_materials_layered replaces every layer the core material and the KHR
+    // extensions would give: their textures are not even bound (no scene texture for them).
+    let layered = exts.get(LAYERED_EXTENSION);
+    if layered.is_none() {
+        map_core_layer(ctx, material, &alpha, &ptr, &mut base);
     }
-    if let Some(n) = material.normal_texture() {
-        base.surface.normal = Some(ctx.binding(
-            n.texture().index(),
-            n.tex_coord(),
-            n.extensions(),
-            ColorSpace::Linear,
-            Channels::Rgb,
-            n.scale(),
-            &format!("{ptr}/normalTexture"),
-        ));
-    }
+
     let occlusion = material.occlusion_texture().map(|o| {
         ctx.binding(
             o.texture().index(),
@@ -397,59 +344,78 @@ pub(crate) fn map_material(
         None => Param::Constant(ef),
     };
 
-    map_extensions(ctx, doc, &who, &ptr, &exts, &mut base)?;
-
-    if exts.contains_key("KHR_materials_unlit") {
-        // The model has no unlit shading: emit the base colour and reflect nothing.
-        emission = base.medium.albedo.clone();
-        if let Param::Texture(b) = &mut emission {
-            b.channels = Channels::Rgb;
-        }
-        base.medium.albedo = Param::Constant([0.0; 3]);
-        base.medium.metalness = Param::Constant(0.0);
-        base.medium.specular.strength = Param::Constant(0.0);
-        base.surface.roughness = Param::Constant(1.0);
-        ctx.diag(
-            Severity::Info,
-            "unlit-approximated",
-            format!("{ptr}/extensions/KHR_materials_unlit"),
-            format!("material {index}: unlit is mapped to emission of the base colour with no reflection"),
-        );
-    }
-
-    let mut layers = Vec::new();
-    if let Some(cc) = exts.get("KHR_materials_clearcoat") {
-        let p = format!("{ptr}/extensions/KHR_materials_clearcoat");
-        let density = scalar_param(ctx, doc, &who, cc, "clearcoatFactor", 0.0, UNIT, "clearcoatTexture", Channels::R, &p)?;
-        if density.factor() > 0.0 || density.texture().is_some() {
-            let roughness = scalar_param(
-                ctx, doc, &who, cc, "clearcoatRoughnessFactor", 0.0, UNIT, "clearcoatRoughnessTexture", Channels::G, &p,
-            )?;
-            let normal = match cc.get("clearcoatNormalTexture") {
-                Some(info) => {
-                    let scale = number(ctx, info, "scale", 1.0, &format!("{p}/clearcoatNormalTexture"));
-                    Some(ctx.raw_binding(
-                        doc, info, ColorSpace::Linear, Channels::Rgb, scale, &format!("{p}/clearcoatNormalTexture"),
-                    )?)
+    let layers = match layered {
+        Some(ext) => {
+            for name in exts.keys() {
+                let overridden = name.starts_with("KHR_materials_") && name != "KHR_materials_emissive_strength";
+                if overridden {
+                    ctx.diag(
+                        Severity::Info,
+                        "extension-overridden",
+                        format!("{ptr}/extensions/{name}"),
+                        format!("{}: {name} is ignored: {LAYERED_EXTENSION} gives the layers", who.label),
+                    );
                 }
-                None => None,
-            };
-            layers.push(Layer {
-                name: "clearcoat".into(),
-                surface: Surface { normal, roughness, ..Default::default() },
-                macro_: Macro { density, thickness: Param::Constant(0.0) },
-                medium: Medium {
-                    albedo: Param::Constant([0.0; 3]),
-                    metalness: Param::Constant(0.0),
-                    transmittance: Param::Constant(1.0),
-                    specular: Specular { ior: 1.5, ..Default::default() },
-                    ..Default::default()
-                },
-                thin_film: None,
-            });
+            }
+            crate::layered::map_extension(ctx, doc, &who, &ptr, ext)?
         }
-    }
-    layers.push(base);
+        None => {
+            map_extensions(ctx, doc, &who, &ptr, &exts, &mut base)?;
+
+            if exts.contains_key("KHR_materials_unlit") {
+                // The model has no unlit shading: emit the base colour and reflect nothing.
+                emission = base.medium.albedo.clone();
+                if let Param::Texture(b) = &mut emission {
+                    b.channels = Channels::Rgb;
+                }
+                base.medium.albedo = Param::Constant([0.0; 3]);
+                base.medium.metalness = Param::Constant(0.0);
+                base.medium.specular.strength = Param::Constant(0.0);
+                base.surface.roughness = Param::Constant(1.0);
+                ctx.diag(
+                    Severity::Info,
+                    "unlit-approximated",
+                    format!("{ptr}/extensions/KHR_materials_unlit"),
+                    format!("material {index}: unlit is mapped to emission of the base colour with no reflection"),
+                );
+            }
+
+            let mut layers = Vec::new();
+            if let Some(cc) = exts.get("KHR_materials_clearcoat") {
+                let p = format!("{ptr}/extensions/KHR_materials_clearcoat");
+                let density = scalar_param(ctx, doc, &who, cc, "clearcoatFactor", 0.0, UNIT, "clearcoatTexture", Channels::R, &p)?;
+                if density.factor() > 0.0 || density.texture().is_some() {
+                    let roughness = scalar_param(
+                        ctx, doc, &who, cc, "clearcoatRoughnessFactor", 0.0, UNIT, "clearcoatRoughnessTexture", Channels::G, &p,
+                    )?;
+                    let normal = match cc.get("clearcoatNormalTexture") {
+                        Some(info) => {
+                            let scale = number(ctx, info, "scale", 1.0, &format!("{p}/clearcoatNormalTexture"));
+                            Some(ctx.raw_binding(
+                                doc, info, ColorSpace::Linear, Channels::Rgb, scale, &format!("{p}/clearcoatNormalTexture"),
+                            )?)
+                        }
+                        None => None,
+                    };
+                    layers.push(Layer {
+                        name: "clearcoat".into(),
+                        surface: Surface { normal, roughness, ..Default::default() },
+                        macro_: Macro { density, thickness: Param::Constant(0.0) },
+                        medium: Medium {
+                            albedo: Param::Constant([0.0; 3]),
+                            metalness: Param::Constant(0.0),
+                            transmittance: Param::Constant(1.0),
+                            specular: Specular { ior: 1.5, ..Default::default() },
+                            ..Default::default()
+                        },
+                        thin_film: None,
+                    });
+                }
+            }
+            layers.push(base);
+            layers
+        }
+    };
 
     Ok(Material {
         name: material.name().map_or_else(|| format!("material{index}"), str::to_string),
@@ -458,7 +424,73 @@ pub(crate) fn map_material(
         double_sided: material.double_sided(),
         emission,
         occlusion,
+        transmission: Default::default(),
     })
+}
+
+/// The core metallic-roughness parameters of the substrate: base colour (and its alpha as
+/// the density), metallic-roughness, normal map.
+fn map_core_layer(ctx: &mut Ctx, material: &gltf::Material, alpha: &AlphaMode, ptr: &str, base: &mut Layer) {
+    let pbr = material.pbr_metallic_roughness();
+    // Base colour: RGB is the albedo, alpha the substrate's density (in OPAQUE mode glTF
+    // ignores alpha, so the density stays 1 and no alpha channel is sampled).
+    let bc = pbr.base_color_factor();
+    let rgb = [bc[0], bc[1], bc[2]];
+    let bc_ptr = format!("{ptr}/pbrMetallicRoughness/baseColorTexture");
+    let bc_tex = pbr.base_color_texture();
+    base.medium.albedo = match &bc_tex {
+        Some(info) => Param::Texture(ctx.binding(
+            info.texture().index(),
+            info.tex_coord(),
+            info.extensions(),
+            ColorSpace::Srgb,
+            Channels::Rgb,
+            rgb,
+            &bc_ptr,
+        )),
+        None => Param::Constant(rgb),
+    };
+    base.macro_.density = match (alpha, &bc_tex) {
+        (AlphaMode::Opaque, _) => Param::Constant(1.0),
+        (_, Some(info)) => Param::Texture(ctx.binding(
+            info.texture().index(),
+            info.tex_coord(),
+            info.extensions(),
+            ColorSpace::Srgb,
+            Channels::A,
+            bc[3],
+            &bc_ptr,
+        )),
+        (_, None) => Param::Constant(bc[3]),
+    };
+
+    let mr_ptr = format!("{ptr}/pbrMetallicRoughness/metallicRoughnessTexture");
+    match pbr.metallic_roughness_texture() {
+        Some(info) => {
+            let (t, tc, e) = (info.texture().index(), info.tex_coord(), info.extensions());
+            base.medium.metalness = Param::Texture(ctx.binding(
+                t, tc, e, ColorSpace::Linear, Channels::B, pbr.metallic_factor(), &mr_ptr,
+            ));
+            base.surface.roughness = Param::Texture(ctx.binding(
+                t, tc, e, ColorSpace::Linear, Channels::G, pbr.roughness_factor(), &mr_ptr,
+            ));
+        }
+        None => {
+            base.medium.metalness = Param::Constant(pbr.metallic_factor());
+            base.surface.roughness = Param::Constant(pbr.roughness_factor());
+        }
+    }
+    if let Some(n) = material.normal_texture() {
+        base.surface.normal = Some(ctx.binding(
+            n.texture().index(),
+            n.tex_coord(),
+            n.extensions(),
+            ColorSpace::Linear,
+            Channels::Rgb,
+            n.scale(),
+            &format!("{ptr}/normalTexture"),
+        ));
+    }
 }
 
 /// The substrate's extensions (everything but clearcoat, emissive strength and unlit).

@@ -69,11 +69,11 @@ fn sampler(s: gltf::texture::Sampler) -> Sampler {
     }
 }
 
-struct Decoded {
-    width: u32,
-    height: u32,
+pub(crate) struct Decoded {
+    pub width: u32,
+    pub height: u32,
     /// Stored values in [0, 1], not yet colour-decoded.
-    pixels: Vec<[f32; 4]>,
+    pub pixels: Vec<[f32; 4]>,
 }
 
 fn decode_image(
@@ -97,12 +97,29 @@ fn decode_image(
             &owned
         }
     };
+    decode_bytes(ctx, bytes, &what)
+}
+
+/// Decodes an encoded image (PNG, JPEG, HDR) to RGBA f32 stored values.
+pub(crate) fn decode_bytes(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<Decoded, ImportError> {
     let img = image::load_from_memory(bytes)
-        .map_err(|e| ImportError::Image { file: ctx.file.clone(), what: what.clone(), problem: e.to_string() })?;
+        .map_err(|e| ImportError::Image { file: ctx.file.clone(), what: what.to_string(), problem: e.to_string() })?;
     let rgba = img.to_rgba32f();
     let (width, height) = rgba.dimensions();
     let pixels = rgba.pixels().map(|p| p.0).collect();
     Ok(Decoded { width, height, pixels })
+}
+
+/// The decoded stored values as linear values of colour space `cs`.
+pub(crate) fn linearize(d: &Decoded, cs: ColorSpace) -> Vec<[f32; 4]> {
+    match cs {
+        ColorSpace::Linear => d.pixels.clone(),
+        ColorSpace::Srgb => d
+            .pixels
+            .iter()
+            .map(|p| [srgb_to_linear(p[0]), srgb_to_linear(p[1]), srgb_to_linear(p[2]), p[3]])
+            .collect(),
+    }
 }
 
 enum ImgSrc<'a> {
@@ -170,14 +187,7 @@ pub(crate) fn build_textures(
             };
             info.width = d.width;
             info.height = d.height;
-            pixels = match cs {
-                ColorSpace::Linear => d.pixels.clone(),
-                ColorSpace::Srgb => d
-                    .pixels
-                    .iter()
-                    .map(|p| [srgb_to_linear(p[0]), srgb_to_linear(p[1]), srgb_to_linear(p[2]), p[3]])
-                    .collect(),
-            };
+            pixels = linearize(d, cs);
             info.stats = compute_stats(&pixels);
         }
         out.push(Texture { info, pixels });

@@ -6,6 +6,8 @@ use glam::{Mat4, Vec3};
 pub struct View {
     pub view_proj: Mat4,
     pub position: Vec3,
+    /// The projection's vertical scale, 1 / tan(fov / 2).
+    pub projection_y_scale: f32,
 }
 
 /// Vertical field of view of the turntable camera.
@@ -32,7 +34,7 @@ pub fn turntable_view(bounds: ([f32; 3], [f32; 3]), n: u32, frames: u32, aspect:
     let near = (distance - radius).max(distance * 1e-3);
     let far = distance + radius * 2.0;
     let proj = Mat4::perspective_rh(FOV_Y, aspect, near, far);
-    View { view_proj: proj * view, position }
+    View { view_proj: proj * view, position, projection_y_scale: 1.0 / (FOV_Y * 0.5).tan() }
 }
 
 #[cfg(test)]

@@ -15,6 +15,8 @@ pub struct Renderer {
     errors: std::sync::Arc<std::sync::Mutex<Vec<String>>>,
     /// Thin-film LUTs by film IOR (bits), built once per process.
     pub(crate) thin_film_luts: std::sync::Mutex<std::collections::HashMap<u32, wgpu::TextureView>>,
+    /// Compute kernels: IBL precomputation and the opaque scene's mip chain.
+    pub(crate) kernels: crate::ibl::Kernels,
 }
 
 const INSTALL_HINT: &str = "on a machine without a GPU install Mesa's lavapipe (Vulkan on the CPU): \
@@ -89,7 +91,8 @@ impl Renderer {
             }
         }));
         let layouts = crate::scene_gpu::Layouts::new(&device);
-        Ok(Self { device, queue, info, ibl: None, layouts, errors, thin_film_luts: Default::default() })
+        let kernels = crate::ibl::Kernels::new(&device);
+        Ok(Self { device, queue, info, ibl: None, layouts, errors, thin_film_luts: Default::default(), kernels })
     }
 
     /// What the compiler may use on this device.

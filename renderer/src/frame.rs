@@ -1,7 +1,9 @@
 //! Rendering frames and reading them back: two read-back buffers in flight, so the GPU
 //! renders frame n + 1 while the caller writes frame n.
 
-use crate::scene_gpu::{FrameUniforms, LightUniform, MAX_LIGHTS};
+use lacquer_compiler::BlendMode;
+
+use crate::scene_gpu::{Draw, FrameUniforms, LightUniform, MAX_LIGHTS};
 use crate::{turntable_view, GpuScene, RenderError, Renderer, COLOR_FORMAT, DEPTH_FORMAT, MSAA_SAMPLES};
 
 /// A linear, scene-referred RGBA frame, rows top to bottom.
@@ -27,12 +29,16 @@ pub enum TurntableError<E> {
 }
 
 struct Targets {
-    /// None when rendering without multisampling: the pass draws into `resolve`.
-    msaa: Option<wgpu::TextureView>,
+    msaa: wgpu::TextureView,
     depth: wgpu::TextureView,
     resolve: wgpu::Texture,
     readback: [wgpu::Buffer; 2],
     padded_row: u32,
+    /// The opaque scene's copy with its mip chain, for refracting materials.
+    scene_copy: wgpu::Texture,
+    scene_copy_mips: u32,
+    /// Group 3 of refracting materials: the copy, the depth buffer, a sampler.
+    refraction_group: wgpu::BindGroup,
 }
 
 const BYTES_PER_TEXEL: u32 = 8;
@@ -62,13 +68,48 @@ impl Renderer {
                 mapped_at_creation: false,
             })
         };
+        let depth = tex("depth", DEPTH_FORMAT, MSAA_SAMPLES, attach | wgpu::TextureUsages::TEXTURE_BINDING)
+            .create_view(&Default::default());
+        // Mips down to about 8 pixels: coarser ones would only smear the frame's edges in.
+        let scene_copy_mips = crate::ibl::mip_count(w, h).saturating_sub(3).max(1);
+        let scene_copy = self.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("opaque scene copy"),
+            size,
+            mip_level_count: scene_copy_mips,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: COLOR_FORMAT,
+            usage: attach | wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::STORAGE_BINDING,
+            view_formats: &[],
+        });
+        let sampler = self.device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("opaque scene copy"),
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            mipmap_filter: wgpu::MipmapFilterMode::Linear,
+            ..Default::default()
+        });
+        let refraction_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("refraction"),
+            layout: &self.layouts.refraction,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::TextureView(&scene_copy.create_view(&Default::default())),
+                },
+                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&depth) },
+                wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::Sampler(&sampler) },
+            ],
+        });
         Targets {
-            msaa: (MSAA_SAMPLES > 1)
-                .then(|| tex("colour", COLOR_FORMAT, MSAA_SAMPLES, attach).create_view(&Default::default())),
-            depth: tex("depth", DEPTH_FORMAT, MSAA_SAMPLES, attach).create_view(&Default::default()),
+            msaa: tex("colour", COLOR_FORMAT, MSAA_SAMPLES, attach).create_view(&Default::default()),
+            depth,
             resolve: tex("resolved", COLOR_FORMAT, 1, attach | wgpu::TextureUsages::COPY_SRC),
             readback: [buffer(), buffer()],
             padded_row,
+            scene_copy,
+            scene_copy_mips,
+            refraction_group,
         }
     }
 
@@ -91,6 +132,7 @@ impl Renderer {
             inv_view_proj: view.view_proj.inverse().to_cols_array_2d(),
             camera_pos: view.position.extend(1.0).to_array(),
             env: [crate::ibl::PREFILTER_MIPS as f32, 1.0, 0.0, 0.0],
+            viewport: [w as f32, h as f32, targets.scene_copy_mips as f32, view.projection_y_scale],
             light_count: [scene.lights.len() as u32, 0, 0, 0],
             lights,
         };
@@ -128,33 +170,55 @@ impl Renderer {
             ],
         });
 
-        // Opaque draws in scene order, then blended ones back to front.
-        let mut order: Vec<&crate::scene_gpu::Draw> = scene.draws.iter().filter(|d| !d.blended).collect();
-        let mut blended: Vec<_> = scene.draws.iter().filter(|d| d.blended).collect();
-        blended.sort_by(|a, b| {
+        // Opaque draws in scene order, then the transmissive ones back to front.
+        let opaque: Vec<&Draw> = scene.draws.iter().filter(|d| d.blend == BlendMode::Opaque).collect();
+        let mut transmissive: Vec<&Draw> = scene.draws.iter().filter(|d| d.blend != BlendMode::Opaque).collect();
+        transmissive.sort_by(|a, b| {
             let da = (a.center - view.position).length_squared();
             let db = (b.center - view.position).length_squared();
             db.total_cmp(&da)
         });
-        order.extend(blended);
+        // Refraction needs the opaque scene first, copied and pre-filtered: then the
+        // frame takes two passes; otherwise one.
+        let refracts = transmissive.iter().any(|d| d.blend == BlendMode::Refraction);
 
         let mut encoder = self.device.create_command_encoder(&Default::default());
         let resolve_view = targets.resolve.create_view(&Default::default());
+        let copy_view = crate::ibl::mip_view(&targets.scene_copy, 0);
+        let draw = |pass: &mut wgpu::RenderPass, d: &Draw| {
+            let mesh = &scene.meshes[d.mesh];
+            pass.set_pipeline(&scene.pipelines[d.pipeline]);
+            pass.set_bind_group(1, &scene.object_group, &[d.object_offset]);
+            match d.material {
+                Some(g) => pass.set_bind_group(2, &scene.material_groups[g], &[]),
+                None if d.blend == BlendMode::Refraction => pass.set_bind_group(2, &scene.empty_group, &[]),
+                None => {}
+            }
+            if d.blend == BlendMode::Refraction {
+                pass.set_bind_group(3, &targets.refraction_group, &[]);
+            }
+            pass.set_vertex_buffer(0, mesh.vertices.slice(..));
+            pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
+            pass.draw_indexed(0..mesh.index_count, 0, 0..1);
+        };
         {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("main"),
+                label: Some(if refracts { "opaque" } else { "main" }),
                 color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: targets.msaa.as_ref().unwrap_or(&resolve_view),
+                    view: &targets.msaa,
                     depth_slice: None,
-                    resolve_target: targets.msaa.is_some().then_some(&resolve_view),
+                    resolve_target: Some(if refracts { &copy_view } else { &resolve_view }),
                     ops: wgpu::Operations {
                         load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
-                        store: if targets.msaa.is_some() { wgpu::StoreOp::Discard } else { wgpu::StoreOp::Store },
+                        store: if refracts { wgpu::StoreOp::Store } else { wgpu::StoreOp::Discard },
                     },
                 })],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                     view: &targets.depth,
-                    depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Discard }),
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: if refracts { wgpu::StoreOp::Store } else { wgpu::StoreOp::Discard },
+                    }),
                     stencil_ops: None,
                 }),
                 timestamp_writes: None,
@@ -164,16 +228,50 @@ impl Renderer {
             pass.set_bind_group(0, &frame_group, &[]);
             pass.set_pipeline(&scene.background);
             pass.draw(0..3, 0..1);
-            for d in order {
-                let mesh = &scene.meshes[d.mesh];
-                pass.set_pipeline(&scene.pipelines[d.pipeline]);
-                pass.set_bind_group(1, &scene.object_group, &[d.object_offset]);
-                if let Some(g) = d.material {
-                    pass.set_bind_group(2, &scene.material_groups[g], &[]);
+            for d in &opaque {
+                draw(&mut pass, d);
+            }
+            if !refracts {
+                for d in &transmissive {
+                    draw(&mut pass, d);
                 }
-                pass.set_vertex_buffer(0, mesh.vertices.slice(..));
-                pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
-                pass.draw_indexed(0..mesh.index_count, 0, 0..1);
+            }
+        }
+        if refracts {
+            let (w, h) = (w as usize, h as usize);
+            for m in 1..targets.scene_copy_mips {
+                let dim = (((w >> m).max(1)) as u32, ((h >> m).max(1)) as u32);
+                self.kernels.dispatch(
+                    &self.device,
+                    &mut encoder,
+                    &self.kernels.downsample,
+                    [0.0; 4],
+                    &crate::ibl::mip_view(&targets.scene_copy, m - 1),
+                    &crate::ibl::mip_view(&targets.scene_copy, m),
+                    dim,
+                );
+            }
+            // The transmissive pass reads the depth buffer, so it only tests against it.
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("transmissive"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &targets.msaa,
+                    depth_slice: None,
+                    resolve_target: Some(&resolve_view),
+                    ops: wgpu::Operations { load: wgpu::LoadOp::Load, store: wgpu::StoreOp::Discard },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &targets.depth,
+                    depth_ops: None,
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_bind_group(0, &frame_group, &[]);
+            for d in &transmissive {
+                draw(&mut pass, d);
             }
         }
         encoder.copy_texture_to_buffer(

@@ -26,10 +26,10 @@ pub struct Ibl {
     pub dfg: wgpu::TextureView,
 }
 
-struct Kernels {
+pub(crate) struct Kernels {
     layout: wgpu::BindGroupLayout,
     studio: wgpu::ComputePipeline,
-    downsample: wgpu::ComputePipeline,
+    pub(crate) downsample: wgpu::ComputePipeline,
     prefilter: wgpu::ComputePipeline,
     irradiance: wgpu::ComputePipeline,
     dfg: wgpu::ComputePipeline,
@@ -49,16 +49,16 @@ fn texture(device: &wgpu::Device, label: &str, (w, h): (u32, u32), mips: u32) ->
     })
 }
 
-fn mip_view(t: &wgpu::Texture, mip: u32) -> wgpu::TextureView {
+pub(crate) fn mip_view(t: &wgpu::Texture, mip: u32) -> wgpu::TextureView {
     t.create_view(&wgpu::TextureViewDescriptor { base_mip_level: mip, mip_level_count: Some(1), ..Default::default() })
 }
 
-fn mip_count(w: u32, h: u32) -> u32 {
+pub(crate) fn mip_count(w: u32, h: u32) -> u32 {
     32 - w.max(h).leading_zeros()
 }
 
 impl Kernels {
-    fn new(device: &wgpu::Device) -> Self {
+    pub(crate) fn new(device: &wgpu::Device) -> Self {
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("ibl"),
             source: wgpu::ShaderSource::Wgsl(SHADER.into()),
@@ -127,7 +127,7 @@ impl Kernels {
 
     /// Records one dispatch covering `dst`.
     #[allow(clippy::too_many_arguments)]
-    fn dispatch(
+    pub(crate) fn dispatch(
         &self,
         device: &wgpu::Device,
         encoder: &mut wgpu::CommandEncoder,
@@ -200,7 +200,7 @@ fn load_equirect(path: &Path) -> Result<(usize, usize, Vec<[f32; 4]>), RenderErr
 impl Ibl {
     pub fn new(r: &Renderer, source: &EnvironmentSource) -> Result<Self, RenderError> {
         let device = &r.device;
-        let kernels = r.checked("IBL kernels", || Kernels::new(device))?;
+        let kernels = &r.kernels;
         let (size, pixels) = match source {
             EnvironmentSource::Studio => (PREFILTER_SIZE, None),
             EnvironmentSource::File(p) => {

@@ -55,6 +55,7 @@ pub(crate) struct FrameUniforms {
     pub inv_view_proj: [[f32; 4]; 4],
     pub camera_pos: [f32; 4],
     pub env: [f32; 4],
+    pub viewport: [f32; 4],
     pub light_count: [u32; 4],
     pub lights: [LightUniform; MAX_LIGHTS],
 }
@@ -86,6 +87,10 @@ const VERTEX_ATTRIBUTES: [wgpu::VertexAttribute; 5] =
 pub(crate) struct Layouts {
     pub frame: wgpu::BindGroupLayout,
     pub object: wgpu::BindGroupLayout,
+    /// Group 3 of refracting materials: the opaque scene's copy, its depth, a sampler.
+    pub refraction: wgpu::BindGroupLayout,
+    /// Group 2 of a refracting material that binds no texture.
+    pub empty: wgpu::BindGroupLayout,
 }
 
 fn layout_entry(binding: u32, ty: wgpu::BindingType) -> wgpu::BindGroupLayoutEntry {
@@ -123,7 +128,23 @@ impl Layouts {
             label: Some("object"),
             entries: &[layout_entry(0, uniform(true))],
         });
-        Self { frame, object }
+        let refraction = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("refraction"),
+            entries: &[
+                layout_entry(0, float_texture()),
+                layout_entry(
+                    1,
+                    wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Depth,
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: true,
+                    },
+                ),
+                layout_entry(2, filtering),
+            ],
+        });
+        let empty = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("no textures"), entries: &[] });
+        Self { frame, object, refraction, empty }
     }
 }
 
@@ -132,7 +153,7 @@ pub(crate) struct Draw {
     pub material: Option<usize>,
     pub mesh: usize,
     pub object_offset: u32,
-    pub blended: bool,
+    pub blend: BlendMode,
     /// World-space centre, for back-to-front sorting of blended draws.
     pub center: Vec3,
 }
@@ -152,6 +173,8 @@ pub struct GpuScene {
     pub(crate) _objects: wgpu::Buffer,
     pub(crate) object_group: wgpu::BindGroup,
     pub(crate) draws: Vec<Draw>,
+    /// Group 2 for refracting materials without textures.
+    pub(crate) empty_group: wgpu::BindGroup,
     pub(crate) bounds: ([f32; 3], [f32; 3]),
     /// The scene's punctual lights, or the built-in one when it has none.
     pub(crate) lights: Vec<LightUniform>,
@@ -255,10 +278,17 @@ impl Renderer {
                 .collect();
             device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("material"), entries: &entries })
         });
-        let groups = [Some(&self.layouts.frame), Some(&self.layouts.object), material_layout.as_ref()];
+        let refracts = blend == BlendMode::Refraction;
+        let groups = [
+            Some(&self.layouts.frame),
+            Some(&self.layouts.object),
+            Some(material_layout.as_ref().unwrap_or(&self.layouts.empty)),
+            Some(&self.layouts.refraction),
+        ];
+        let count = if refracts { 4 } else if material_layout.is_some() { 3 } else { 2 };
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("material"),
-            bind_group_layouts: if material_layout.is_some() { &groups } else { &groups[..2] },
+            bind_group_layouts: &groups[..count],
             immediate_size: 0,
         });
         let pipeline = self.checked("material pipeline", || {
@@ -267,7 +297,8 @@ impl Renderer {
                 source: wgpu::ShaderSource::Wgsl(wgsl.into()),
             });
             let blend_state = match blend {
-                BlendMode::Opaque => None,
+                // Refraction composites in the shader, from the copy of the opaque scene.
+                BlendMode::Opaque | BlendMode::Refraction => None,
                 BlendMode::PremultipliedAlpha => Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING),
                 // colour + transmittance * what lies behind; alpha stays covered.
                 BlendMode::DualSource => Some(wgpu::BlendState {
@@ -475,7 +506,7 @@ impl Renderer {
                     Some(material_groups.len() - 1)
                 }
             };
-            material_slots.push((*pipeline, group, cm.blend != BlendMode::Opaque));
+            material_slots.push((*pipeline, group, cm.blend));
         }
 
         let mut objects = Vec::with_capacity(scene.instances.len());
@@ -486,7 +517,7 @@ impl Renderer {
             objects.push(ObjectUniforms { model: model.to_cols_array_2d(), normal_matrix: normal.to_cols_array_2d() });
             let mesh = &scene.meshes[inst.mesh];
             let material = mesh.material.unwrap_or(compiled.materials.len() - 1).min(compiled.materials.len() - 1);
-            let (pipeline, group, blended) = material_slots[material];
+            let (pipeline, group, blend) = material_slots[material];
             let local_center = mesh.positions.iter().fold(Vec3::ZERO, |a, p| a + Vec3::from(*p))
                 / mesh.positions.len().max(1) as f32;
             draws.push(Draw {
@@ -494,7 +525,7 @@ impl Renderer {
                 material: group,
                 mesh: inst.mesh,
                 object_offset: (objects.len() as u64 - 1) as u32 * OBJECT_STRIDE as u32,
-                blended,
+                blend,
                 center: model.transform_point3(local_center),
             });
         }
@@ -532,6 +563,11 @@ impl Renderer {
             scene.lights.iter().map(LightUniform::new).collect()
         };
         let background = self.background_pipeline()?;
+        let empty_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("no textures"),
+            layout: &self.layouts.empty,
+            entries: &[],
+        });
         self.take_errors("uploading the scene")?;
         Ok(GpuScene {
             meshes,
@@ -544,6 +580,7 @@ impl Renderer {
             draws,
             bounds,
             lights,
+            empty_group,
         })
     }
 }

@@ -449,10 +449,11 @@ fn glass(absorption: [f32; 3]) -> Material {
 fn clear_glass_in_a_white_furnace_passes_what_it_does_not_reflect() {
     let mut furnace = Renderer::new(None).unwrap();
     furnace.set_environment(&EnvironmentSource::Uniform([1.0; 3])).unwrap();
-    let m = glass([1.0; 3]);
-    assert_eq!(lacquer_compiler::blend_mode(&m, &furnace.compile_options()), lacquer_compiler::BlendMode::PremultipliedAlpha);
-    let (lo, hi) = range(&render(&furnace, &unlit(scene(m)), 0));
-    assert!(lo >= 0.97 && hi <= 1.01, "clear glass in a furnace: [{lo}, {hi}]");
+    for path in [TransmissionPath::Blend, TransmissionPath::Refraction] {
+        let m = Material { transmission: path, ..glass([1.0; 3]) };
+        let (lo, hi) = range(&render(&furnace, &unlit(scene(m)), 0));
+        assert!(lo >= 0.97 && hi <= 1.01, "clear glass ({path:?}) in a furnace: [{lo}, {hi}]");
+    }
 }
 
 #[test]
@@ -460,7 +461,7 @@ fn coloured_glass_tints_what_lies_behind_through_dual_source_blending() {
     let mut furnace = Renderer::new(None).unwrap();
     furnace.set_environment(&EnvironmentSource::Uniform([1.0; 3])).unwrap();
     let options = furnace.compile_options();
-    let m = glass([1.0, 0.2, 0.2]);
+    let m = Material { transmission: TransmissionPath::DualSource, ..glass([1.0, 0.2, 0.2]) };
     let centre = mean(&render(&furnace, &unlit(scene(m.clone())), 0), 44, 52, 28, 36);
     if options.dual_source_blending {
         assert_eq!(lacquer_compiler::blend_mode(&m, &options), lacquer_compiler::BlendMode::DualSource);
@@ -469,4 +470,66 @@ fn coloured_glass_tints_what_lies_behind_through_dual_source_blending() {
         // The scalar fallback can only darken.
         assert!((centre[0] - centre[1]).abs() < 0.02, "scalar transmission is grey: {centre:?}");
     }
+}
+
+#[test]
+fn refraction_bends_and_scattering_blurs_the_scene_behind() {
+    // Darkness and one light on the red sphere behind: what the glass shows is that sphere.
+    let r = dark_renderer();
+    // A glass sphere in front of a textured-looking backdrop: the studio's softboxes.
+    let through = |ior: f32, scattering: f32| {
+        let mut m = glass([1.0; 3]);
+        m.transmission = TransmissionPath::Refraction;
+        m.layers[0].medium.specular.ior = ior;
+        m.layers[0].medium.scattering = Param::Constant(scattering);
+        let mut s = scene(m);
+        // A second, opaque sphere behind the glass gives the refraction something close.
+        let mut back = sphere(24, 12);
+        back.material = Some(1);
+        s.meshes.push(back);
+        let mut t = IDENTITY;
+        t[3] = [0.8, 0.3, -2.5, 1.0];
+        s.instances.push(Instance { mesh: 1, transform: t });
+        let mut red = Material { name: "red".into(), ..Default::default() };
+        red.layers[0].medium.albedo = Param::Constant([0.9, 0.05, 0.05]);
+        s.materials.push(red);
+        s.lights = vec![point([2.0, 2.0, 0.0], 30.0)];
+        render(&r, &s, 0)
+    };
+    let straight = through(1.0, 0.0);
+    let bent = through(1.5, 0.0);
+    let blurred = through(1.5, 2.0);
+    let dump = |f: &Frame, name: &str| {
+        let img = image::RgbImage::from_fn(f.width, f.height, |x, y| {
+            let i = ((y * f.width + x) * 4) as usize;
+            let c = |v: half::f16| (v.to_f32().clamp(0.0, 1.0).powf(1.0 / 2.2) * 255.0) as u8;
+            image::Rgb([c(f.rgba[i]), c(f.rgba[i + 1]), c(f.rgba[i + 2])])
+        });
+        if std::env::var("LACQUER_DUMP").is_ok() {
+            img.save(format!("/tmp/{name}.png")).unwrap();
+        }
+    };
+    dump(&straight, "straight");
+    dump(&bent, "bent");
+    dump(&blurred, "blurred");
+    assert_eq!(straight.invalid_texels() + bent.invalid_texels() + blurred.invalid_texels(), 0);
+    let differ = straight.rgba.iter().zip(&bent.rgba).filter(|(a, b)| (a.to_f32() - b.to_f32()).abs() > 0.02).count();
+    assert!(differ > 60, "IOR 1.5 moves what is seen through the glass: {differ} channels differ from IOR 1");
+    // Blur: inside the glass (where refraction changed the picture), neighbouring
+    // pixels differ less.
+    let inside = |i: usize| (0..3).any(|c| (straight.rgba[i + c].to_f32() - bent.rgba[i + c].to_f32()).abs() > 0.02);
+    let roughness = |f: &Frame| {
+        let mut acc = 0.0;
+        for y in 0..f.height {
+            for x in 0..f.width - 1 {
+                let i = ((y * f.width + x) * 4) as usize;
+                if inside(i) && inside(i + 4) {
+                    // Clamped: the light's highlight on the glass is the same in both.
+                    acc += (f.rgba[i].to_f32().min(1.0) - f.rgba[i + 4].to_f32().min(1.0)).abs();
+                }
+            }
+        }
+        acc
+    };
+    assert!(roughness(&blurred) < 0.9 * roughness(&bent), "scattering {} vs clear {}", roughness(&blurred), roughness(&bent));
 }

@@ -101,6 +101,22 @@ pub enum AlphaMode {
     Blend,
 }
 
+/// Which of the talk's three transmission paths renders a transmissive material.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum TransmissionPath {
+    /// Chosen from the material: a substrate with thickness refracts; coloured
+    /// transmission uses dual-source blending; the rest hardware blending.
+    #[default]
+    Auto,
+    /// Hardware blend, scalar transmittance (premultiplied alpha).
+    Blend,
+    /// Hardware dual-source blend, RGB transmittance.
+    DualSource,
+    /// Screen-space refraction of a pre-filtered copy of the opaque scene.
+    Refraction,
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct Material {
@@ -114,6 +130,8 @@ pub struct Material {
     /// Ambient occlusion of indirect light; `factor` is the strength.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub occlusion: Option<TextureBinding<f32>>,
+    /// How light through the substrate reaches the eye, when it transmits.
+    pub transmission: TransmissionPath,
 }
 
 impl Default for Material {
@@ -125,6 +143,7 @@ impl Default for Material {
             double_sided: false,
             emission: Param::Constant([0.0; 3]),
             occlusion: None,
+            transmission: TransmissionPath::Auto,
         }
     }
 }

@@ -26,6 +26,9 @@ struct Frame {
     camera_pos: vec4f,
     // x: number of pre-filtered specular mips; y: environment intensity.
     env: vec4f,
+    // x, y: frame size in pixels; z: mips of the opaque scene's copy; w: the
+    // projection's vertical scale (1 / tan(fov / 2)).
+    viewport: vec4f,
     // x: lights in use.
     light_count: vec4u,
     lights: array<PunctualLight, MAX_LIGHTS>,
@@ -404,6 +407,52 @@ fn direct_layer(s: LayerShading, v: vec3f, light: LightSample) -> Contribution {
         + s.passed * direct_absorption(s.n_dot_v, max(n_dot_l, MIN_COSINE), s.absorption, s.thickness);
     return out;
 }
+
+// #if REFRACTION
+@group(3) @binding(0) var scene_copy: texture_2d<f32>;
+@group(3) @binding(1) var scene_depth: texture_depth_multisampled_2d;
+@group(3) @binding(2) var scene_sampler: sampler;
+
+// Screen UV (y down) and clip w of a world position.
+fn screen_uv(p: vec3f) -> vec3f {
+    let c = frame.view_proj * vec4f(p, 1.0);
+    let ndc = c.xy / max(c.w, 1e-6);
+    return vec3f(ndc.x * 0.5 + 0.5, 0.5 - ndc.y * 0.5, c.w);
+}
+
+// The talk's screen-space refraction: the refracted ray is projected as far as the
+// opaque surface behind the fragment (depth-based ray projection), and the copy of the
+// opaque scene is read there at the mip whose texels match the scattering lobe's
+// footprint. With dispersion each channel refracts with its own IOR.
+fn refracted_background(p: vec3f, n: vec3f, v: vec3f, iors: vec3f, roughness: f32, dispersive: bool) -> vec3f {
+    let here = screen_uv(p);
+    let size = vec2f(textureDimensions(scene_depth));
+    let texel = clamp(vec2i(here.xy * size), vec2i(0), vec2i(size) - vec2i(1));
+    let depth = textureLoad(scene_depth, texel, 0);
+    let behind_h = frame.inv_view_proj * vec4f(here.x * 2.0 - 1.0, 1.0 - here.y * 2.0, depth, 1.0);
+    let distance = min(length(behind_h.xyz / behind_h.w - p), 1e4);
+    let alpha = roughness * roughness;
+    var out = vec3f(0.0);
+    let channels = select(1, 3, dispersive);
+    for (var c = 0; c < channels; c++) {
+        var d = refract(-v, n, 1.0 / max(iors[c], 1.0));
+        // refract gives zero under total internal reflection: go straight on.
+        if dot(d, d) < 1e-6 {
+            d = -v;
+        }
+        let hit = screen_uv(p + d * distance);
+        let footprint = alpha * distance * frame.viewport.y * 0.5 * frame.viewport.w / max(hit.z, 1e-4);
+        let lod = clamp(log2(max(footprint, 1.0)), 0.0, frame.viewport.z - 1.0);
+        let sample = textureSampleLevel(scene_copy, scene_sampler, clamp(hit.xy, vec2f(0.0), vec2f(1.0)), lod).rgb;
+        if dispersive {
+            out[c] = sample[c];
+        } else {
+            out = sample;
+        }
+    }
+    return out;
+}
+// #endif
 
 // Tangent-space normal from a normal map sample (already in [-1, 1]) and the
 // interpolated frame.

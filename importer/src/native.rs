@@ -1,0 +1,186 @@
+//! The native material document (lacquer_schema::MaterialDocument) as an asset: its
+//! materials (checked like the glTF extension's layers), its textures read from their
+//! `source` paths, and a preview sphere per material.
+
+use std::collections::HashMap;
+use std::f32::consts::PI;
+
+use lacquer_schema::{Instance, Material, MaterialDocument, Mesh, Scene, Texture, IDENTITY};
+use serde_json::{Map, Value};
+
+use crate::layered::{at, locate, Checker, Kind, Textures};
+use crate::materials::Who;
+use crate::{Ctx, ImportError};
+
+/// Preview sphere: radius, segments around (longitude) and rings (latitude).
+pub const SPHERE_RADIUS: f32 = 0.4;
+pub const SPHERE_SEGMENTS: u32 = 64;
+pub const SPHERE_RINGS: u32 = 32;
+/// Distance between neighbouring spheres along X.
+pub const SPHERE_SPACING: f32 = 1.0;
+
+/// A JSON object is a native document when it has a top-level `version` and no `asset`
+/// (which glTF requires).
+pub(crate) fn is_native(obj: &Map<String, Value>) -> bool {
+    obj.contains_key("version") && !obj.contains_key("asset")
+}
+
+fn native_err(ctx: &Ctx, problem: String) -> ImportError {
+    ImportError::Native { file: ctx.file.clone(), problem }
+}
+
+pub(crate) fn import(ctx: &mut Ctx, obj: Map<String, Value>) -> Result<Scene, ImportError> {
+    // The version first: a later version may have fields this reader does not know.
+    let version = obj.get("version").cloned().unwrap_or(Value::Null);
+    let version = serde_json::from_value::<u32>(version).map_err(|e| native_err(ctx, format!("/version: {e}")))?;
+    if version != MaterialDocument::VERSION {
+        return Err(native_err(
+            ctx,
+            format!("/version: unknown version {version} (this importer reads version {})", MaterialDocument::VERSION),
+        ));
+    }
+    let value = Value::Object(obj);
+    let mut doc: MaterialDocument = match serde_json::from_value(value.clone()) {
+        Ok(d) => d,
+        Err(e) => {
+            let (ptr, msg) = locate(Kind::Document, &value, "").unwrap_or((String::new(), e.to_string()));
+            return Err(native_err(ctx, at(&ptr, &msg)));
+        }
+    };
+    drop(value);
+
+    let count = doc.textures.len();
+    for (m, material) in doc.materials.iter_mut().enumerate() {
+        let ptr = format!("/materials/{m}");
+        if material.layers.is_empty() {
+            return Err(native_err(
+                ctx,
+                format!("{ptr}/layers: zero layers; a material needs at least one (the last is the substrate)"),
+            ));
+        }
+        let who = Who {
+            label: if material.name.is_empty() {
+                format!("material {m}")
+            } else {
+                format!("material {m} ({:?})", material.name)
+            },
+        };
+        let mut checker = Checker {
+            ctx: &mut *ctx,
+            who: &who,
+            textures: Textures::Native { count },
+            bad_code: "parameter-bad-value",
+            error: native_err,
+        };
+        for (l, layer) in material.layers.iter_mut().enumerate() {
+            checker.layer(layer, l, &format!("{ptr}/layers/{l}"))?;
+        }
+        checker.emission_occlusion(material, &ptr)?;
+        if material.name.is_empty() {
+            material.name = format!("material{m}");
+        }
+    }
+
+    let mut scene = Scene { source: ctx.file.clone(), ..Default::default() };
+
+    // Textures: read and decoded only with geometry, like glTF images.
+    let mut cache: HashMap<String, crate::textures::Decoded> = HashMap::new();
+    for (t, info) in doc.textures.iter().enumerate() {
+        let mut info = info.clone();
+        let mut pixels = Vec::new();
+        if ctx.opts.geometry {
+            if !cache.contains_key(&info.source) {
+                let what = format!("texture {t}");
+                let bytes = ctx.read_uri(&info.source, &what)?;
+                let decoded = crate::textures::decode_bytes(ctx, &bytes, &format!("{what} ({})", info.source))?;
+                cache.insert(info.source.clone(), decoded);
+            }
+            let d = &cache[&info.source];
+            if (info.width, info.height) != (0, 0) && (info.width, info.height) != (d.width, d.height) {
+                ctx.warn(
+                    "texture-size-mismatch",
+                    format!("/textures/{t}"),
+                    format!(
+                        "texture {t} ({:?}) says {}x{} but the image is {}x{}; the image's size is used",
+                        info.source, info.width, info.height, d.width, d.height
+                    ),
+                );
+            }
+            info.width = d.width;
+            info.height = d.height;
+            pixels = crate::textures::linearize(d, info.color_space);
+            info.stats = crate::textures::compute_stats(&pixels);
+        } else {
+            info.width = 0;
+            info.height = 0;
+            info.stats = None;
+        }
+        scene.textures.push(Texture { info, pixels });
+    }
+
+    if ctx.opts.geometry {
+        for (m, material) in doc.materials.iter().enumerate() {
+            let mut mesh = uv_sphere(SPHERE_RADIUS, SPHERE_SEGMENTS, SPHERE_RINGS);
+            mesh.name = format!("{} sphere", material.name);
+            mesh.material = Some(m);
+            if needs_tangents(material) && !crate::geometry::mikktspace_tangents(&mut mesh) {
+                ctx.warn(
+                    "tangents-failed",
+                    format!("/materials/{m}"),
+                    format!("preview sphere of material {m}: MikkTSpace could not generate tangents"),
+                );
+            }
+            scene.meshes.push(mesh);
+            let mut transform = IDENTITY;
+            transform[3][0] = m as f32 * SPHERE_SPACING;
+            scene.instances.push(Instance { mesh: m, transform });
+        }
+    }
+
+    scene.materials = doc.materials;
+    scene.diagnostics = std::mem::take(&mut ctx.diagnostics);
+    Ok(scene)
+}
+
+/// A layer with a normal map or anisotropy needs a tangent frame.
+fn needs_tangents(m: &Material) -> bool {
+    m.layers.iter().any(|l| {
+        let a = &l.surface.anisotropy;
+        l.surface.normal.is_some() || a.direction.is_some() || a.strength.factor() != 0.0
+    })
+}
+
+/// A UV sphere centred on the origin: `segments` around Y, `rings` from +Y (v = 0) to -Y
+/// (v = 1), u growing towards +X from +Z; a seam column of duplicated vertices at u = 1,
+/// counter-clockwise triangles seen from outside, no degenerate triangles at the poles.
+pub(crate) fn uv_sphere(radius: f32, segments: u32, rings: u32) -> Mesh {
+    let mut mesh = Mesh::default();
+    for i in 0..=rings {
+        let v = i as f32 / rings as f32;
+        let theta = v * PI;
+        for j in 0..=segments {
+            let u = j as f32 / segments as f32;
+            let phi = u * 2.0 * PI;
+            let n = [theta.sin() * phi.sin(), theta.cos(), theta.sin() * phi.cos()];
+            mesh.positions.push([n[0] * radius, n[1] * radius, n[2] * radius]);
+            mesh.normals.push(n);
+            mesh.uv0.push([u, v]);
+        }
+    }
+    let row = segments + 1;
+    for i in 0..rings {
+        for j in 0..segments {
+            let a = i * row + j; // (ring i, segment j)
+            let b = a + row; // below a
+            let c = b + 1;
+            let d = a + 1;
+            if i != rings - 1 {
+                mesh.indices.extend([a, b, c]);
+            }
+            if i != 0 {
+                mesh.indices.extend([a, c, d]);
+            }
+        }
+    }
+    mesh
+}
