@@ -327,9 +327,7 @@ pub(crate) fn read_primitive(
     };
 
     let material = primitive.material().index();
-    let normal_mapped = material
-        .and_then(|m| materials.get(m))
-        .is_some_and(|m| m.layers.iter().any(|l| l.surface.normal.is_some()));
+    let needs_tangents = material.and_then(|m| materials.get(m)).is_some_and(|m| m.needs_tangents());
     let mut mesh_out = Mesh {
         name: if mesh.primitives().len() > 1 {
             format!("{}#{p}", mesh.name().map_or_else(|| format!("mesh{}", mesh.index()), str::to_string))
@@ -344,7 +342,7 @@ pub(crate) fn read_primitive(
         indices,
         material,
     };
-    if normal_mapped {
+    if needs_tangents {
         match file_tangents {
             Some(t) => mesh_out.tangents = Some(t),
             None => {

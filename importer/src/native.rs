@@ -5,7 +5,7 @@
 use std::collections::HashMap;
 use std::f32::consts::PI;
 
-use lacquer_schema::{Instance, Material, MaterialDocument, Mesh, Scene, Texture, IDENTITY};
+use lacquer_schema::{Instance, MaterialDocument, Mesh, Scene, Texture, IDENTITY};
 use serde_json::{Map, Value};
 
 use crate::layered::{at, locate, Checker, Kind, Textures};
@@ -123,7 +123,7 @@ pub(crate) fn import(ctx: &mut Ctx, obj: Map<String, Value>) -> Result<Scene, Im
             let mut mesh = uv_sphere(SPHERE_RADIUS, SPHERE_SEGMENTS, SPHERE_RINGS);
             mesh.name = format!("{} sphere", material.name);
             mesh.material = Some(m);
-            if needs_tangents(material) && !crate::geometry::mikktspace_tangents(&mut mesh) {
+            if material.needs_tangents() && !crate::geometry::mikktspace_tangents(&mut mesh) {
                 ctx.warn(
                     "tangents-failed",
                     format!("/materials/{m}"),
@@ -140,14 +140,6 @@ pub(crate) fn import(ctx: &mut Ctx, obj: Map<String, Value>) -> Result<Scene, Im
     scene.materials = doc.materials;
     scene.diagnostics = std::mem::take(&mut ctx.diagnostics);
     Ok(scene)
-}
-
-/// A layer with a normal map or anisotropy needs a tangent frame.
-fn needs_tangents(m: &Material) -> bool {
-    m.layers.iter().any(|l| {
-        let a = &l.surface.anisotropy;
-        l.surface.normal.is_some() || a.direction.is_some() || a.strength.factor() != 0.0
-    })
 }
 
 /// A UV sphere centred on the origin: `segments` around Y, `rings` from +Y (v = 0) to -Y

@@ -153,6 +153,14 @@ impl Material {
     pub fn substrate(&self) -> Option<&Layer> {
         self.layers.last()
     }
+
+    /// Does shading need a tangent frame: a normal map or anisotropy on some layer?
+    pub fn needs_tangents(&self) -> bool {
+        self.layers.iter().any(|l| {
+            let a = &l.surface.anisotropy;
+            l.surface.normal.is_some() || a.direction.is_some() || a.strength.factor() != 0.0
+        })
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
