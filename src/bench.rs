@@ -13,8 +13,8 @@ use crate::render_cmd::{frame_file_name, Size};
 
 #[derive(clap::Args, Debug)]
 pub struct BenchArgs {
-    /// Asset to render; default: the built-in metallic x roughness grid.
-    pub asset: Option<PathBuf>,
+    /// Assets to render, one after the other; default: the built-in metallic x roughness grid.
+    pub assets: Vec<PathBuf>,
     #[arg(long, default_value_t = 36)]
     pub turntable: u32,
     #[arg(long, default_value = "512x512")]
@@ -45,23 +45,32 @@ struct Summary {
     runs: Vec<Run>,
 }
 
-/// Peak resident memory of the largest child waited for so far (Linux: KiB).
-fn children_peak_rss_mib() -> f64 {
-    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
-    // SAFETY: getrusage only writes into the struct we pass.
-    let ok = unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut usage) } == 0;
-    if ok {
-        usage.ru_maxrss as f64 / 1024.0
-    } else {
-        f64::NAN
+impl Summary {
+    fn median(&self, f: impl Fn(&Run) -> f64) -> f64 {
+        let mut v: Vec<f64> = self.runs.iter().map(f).collect();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
     }
 }
 
-fn one_run(args: &BenchArgs, out: &std::path::Path) -> Result<Run, CliError> {
+/// Reaps `pid` if it has exited: its exit code (or None if killed by a signal) and its
+/// own peak resident memory in MiB (Linux reports KiB).
+fn try_reap(pid: u32) -> Option<(Option<i32>, f64)> {
+    let mut status = 0;
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: wait4 only writes into the two values we pass.
+    let r = unsafe { libc::wait4(pid as libc::pid_t, &mut status, libc::WNOHANG, &mut usage) };
+    (r == pid as libc::pid_t).then(|| {
+        let code = libc::WIFEXITED(status).then(|| libc::WEXITSTATUS(status));
+        (code, usage.ru_maxrss as f64 / 1024.0)
+    })
+}
+
+fn one_run(args: &BenchArgs, asset: Option<&PathBuf>, out: &std::path::Path) -> Result<Run, CliError> {
     let exe = std::env::current_exe().map_err(|e| CliError::Tool(format!("cannot find my own executable: {e}")))?;
     let mut cmd = Command::new(exe);
     cmd.arg("render");
-    if let Some(a) = &args.asset {
+    if let Some(a) = asset {
         cmd.arg(a);
     }
     cmd.args(["--turntable", &args.turntable.to_string()])
@@ -75,14 +84,15 @@ fn one_run(args: &BenchArgs, out: &std::path::Path) -> Result<Run, CliError> {
     }
     let start = Instant::now();
     let mut child = cmd.spawn().map_err(|e| CliError::Tool(format!("cannot start the renderer: {e}")))?;
+    let pid = child.id();
     // Frames are renamed into place when complete, so existence means written.
     let mut seen = Vec::with_capacity(args.turntable as usize);
-    let status = loop {
+    let (code, peak_rss_mib) = loop {
         while (seen.len() as u32) < args.turntable && out.join(frame_file_name(seen.len() as u32)).exists() {
             seen.push(start.elapsed().as_secs_f64());
         }
-        if let Some(status) = child.try_wait().map_err(|e| CliError::Tool(e.to_string()))? {
-            break status;
+        if let Some(done) = try_reap(pid) {
+            break done;
         }
         std::thread::sleep(Duration::from_millis(1));
     };
@@ -90,18 +100,18 @@ fn one_run(args: &BenchArgs, out: &std::path::Path) -> Result<Run, CliError> {
     while (seen.len() as u32) < args.turntable && out.join(frame_file_name(seen.len() as u32)).exists() {
         seen.push(total_s);
     }
-    if !status.success() {
+    if code != Some(0) {
         let mut err = String::new();
         if let Some(mut e) = child.stderr.take() {
             use std::io::Read;
             let _ = e.read_to_string(&mut err);
         }
-        return Err(CliError::Tool(format!("the render failed ({status}): {}", err.trim())));
+        return Err(CliError::Tool(format!("the render failed (exit {code:?}): {}", err.trim())));
     }
     let first = seen.first().copied().unwrap_or(total_s);
     let last = seen.last().copied().unwrap_or(total_s);
     let sustained_fps = if seen.len() > 1 { (seen.len() - 1) as f64 / (last - first).max(1e-9) } else { f64::NAN };
-    Ok(Run { first_frame_s: first, total_s, sustained_fps, peak_rss_mib: children_peak_rss_mib() })
+    Ok(Run { first_frame_s: first, total_s, sustained_fps, peak_rss_mib })
 }
 
 fn spread(values: impl Iterator<Item = f64>) -> String {
@@ -110,33 +120,51 @@ fn spread(values: impl Iterator<Item = f64>) -> String {
     format!("{:.3} / {:.3} / {:.3}", v[0], v[v.len() / 2], v[v.len() - 1])
 }
 
-pub fn run(args: &BenchArgs) -> Result<(), CliError> {
-    if args.runs == 0 || args.turntable == 0 {
-        return Err(CliError::Usage("--runs and --turntable must be at least 1".into()));
-    }
+fn bench_asset(args: &BenchArgs, asset: Option<&PathBuf>) -> Result<Summary, CliError> {
+    let name = asset.map(|p| p.display().to_string()).unwrap_or_else(|| "built-in sample".into());
     let mut runs = Vec::new();
     for i in 0..args.runs {
         let dir = std::env::temp_dir().join(format!("lacquer-bench-{}-{i}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
-        let result = one_run(args, &dir);
+        let result = one_run(args, asset, &dir);
         let _ = std::fs::remove_dir_all(&dir);
         runs.push(result?);
-        eprintln!("run {}/{} done", i + 1, args.runs);
+        eprintln!("{name}: run {}/{} done", i + 1, args.runs);
     }
-    let summary = Summary {
-        asset: args.asset.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "built-in sample".into()),
-        size: format!("{}x{}", args.size.width, args.size.height),
-        frames: args.turntable,
-        runs,
-    };
+    Ok(Summary { asset: name, size: format!("{}x{}", args.size.width, args.size.height), frames: args.turntable, runs })
+}
+
+pub fn run(args: &BenchArgs) -> Result<(), CliError> {
+    if args.runs == 0 || args.turntable < 2 {
+        return Err(CliError::Usage("--runs must be at least 1 and --turntable at least 2".into()));
+    }
+    let assets: Vec<Option<&PathBuf>> = if args.assets.is_empty() { vec![None] } else { args.assets.iter().map(Some).collect() };
+    let summaries = assets.into_iter().map(|a| bench_asset(args, a)).collect::<Result<Vec<_>, _>>()?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&summary).expect("plain data serialises"));
-    } else {
+        println!("{}", serde_json::to_string_pretty(&summaries).expect("plain data serialises"));
+        return Ok(());
+    }
+    if let [summary] = summaries.as_slice() {
         println!("{} at {}, {} frames, {} runs (min / median / max)", summary.asset, summary.size, summary.frames, summary.runs.len());
         println!("  first EXR on disk after   {} s", spread(summary.runs.iter().map(|r| r.first_frame_s)));
         println!("  sustained frames / s      {}", spread(summary.runs.iter().map(|r| r.sustained_fps)));
         println!("  whole run                 {} s", spread(summary.runs.iter().map(|r| r.total_s)));
         println!("  peak memory (largest run) {:.0} MiB", summary.runs.iter().map(|r| r.peak_rss_mib).fold(0.0, f64::max));
+        return Ok(());
+    }
+    // Several assets: one row each (medians), frame time relative to the first.
+    let base = 1000.0 / summaries[0].median(|r| r.sustained_fps);
+    println!("| asset | frame ms (median) | x first | first EXR s | peak MiB |");
+    println!("| --- | --- | --- | --- | --- |");
+    for s in &summaries {
+        let ms = 1000.0 / s.median(|r| r.sustained_fps);
+        println!(
+            "| {} | {ms:.1} | {:.2} | {:.2} | {:.0} |",
+            s.asset,
+            ms / base,
+            s.median(|r| r.first_frame_s),
+            s.runs.iter().map(|r| r.peak_rss_mib).fold(0.0, f64::max)
+        );
     }
     Ok(())
 }
