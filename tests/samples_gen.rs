@@ -9,24 +9,17 @@ use std::collections::BTreeSet;
 use lacquer_schema::{Layer, Param};
 use serde_json::Value;
 
-const FILES: [&str; 16] = [
-    "metal_rough_grid.glb",
-    "clearcoat_sweep.glb",
-    "textured_normal.glb",
-    "ext_iridescence.glb",
-    "ext_transmission.glb",
-    "ext_volume.glb",
-    "ext_ior.glb",
-    "ext_specular.glb",
-    "ext_sheen.glb",
-    "ext_anisotropy.glb",
-    "ext_dispersion.glb",
-    "ext_diffuse_transmission.glb",
-    "ext_emissive_strength.glb",
-    "ext_texture_transform.glb",
-    "ext_lights_punctual.glb",
-    "talk_materials.glb",
-];
+/// The checked-in samples: every .glb in samples/ (the generator's own list is checked
+/// against this set below, so neither can drift).
+fn files() -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(root().join("samples"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| n.ends_with(".glb"))
+        .collect();
+    v.sort();
+    v
+}
 
 /// The most a sample may weigh.
 const MAX_BYTES: usize = 120_000;
@@ -48,7 +41,7 @@ fn checked_in_samples_match_the_generator() {
     let dir = tempfile::tempdir().unwrap();
     let out = lacquer().arg("generate-samples").arg(dir.path()).output().unwrap();
     assert!(out.status.success(), "generate-samples failed: {}", String::from_utf8_lossy(&out.stderr));
-    for name in FILES {
+    for name in &files() {
         let fresh = std::fs::read(dir.path().join(name)).unwrap();
         let checked_in = std::fs::read(root().join("samples").join(name))
             .unwrap_or_else(|e| panic!("samples/{name}: {e} (run `cargo run -- generate-samples samples`)"));
@@ -62,16 +55,14 @@ fn checked_in_samples_match_the_generator() {
     // Deterministic: a second run writes the same bytes.
     let again = tempfile::tempdir().unwrap();
     assert!(lacquer().arg("generate-samples").arg(again.path()).status().unwrap().success());
-    for name in FILES {
+    for name in &files() {
         assert_eq!(std::fs::read(dir.path().join(name)).unwrap(), std::fs::read(again.path().join(name)).unwrap(), "{name}");
     }
-    // The generator writes nothing the list above does not know about.
+    // The generator writes exactly the checked-in set.
     let mut written: Vec<String> =
         std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
     written.sort();
-    let mut listed: Vec<String> = FILES.iter().map(|s| s.to_string()).collect();
-    listed.sort();
-    assert_eq!(written, listed);
+    assert_eq!(written, files());
 }
 
 /// A checked-in sample's JSON chunk and BIN chunk, checking the GLB container on the way.
@@ -120,7 +111,7 @@ fn swept_extension(file: &str) -> Option<String> {
 
 #[test]
 fn every_sample_is_glb_and_lists_the_extensions_it_uses() {
-    for name in FILES {
+    for name in &files() {
         let (doc, bin) = glb(name);
         assert_eq!(doc["asset"]["version"], "2.0", "{name}");
         for v in doc["bufferViews"].as_array().unwrap() {
@@ -638,7 +629,7 @@ fn lights_sample_has_a_point_a_spot_and_a_directional_light() {
 /// Every sample imports without a warning or an error.
 #[test]
 fn samples_import_without_warnings() {
-    for name in FILES {
+    for name in &files() {
         let scene = lacquer_importer::load(&root().join("samples").join(name), &Default::default())
             .unwrap_or_else(|e| panic!("{name}: {e}"));
         let bad: Vec<String> = scene

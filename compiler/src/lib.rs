@@ -17,7 +17,11 @@ pub use stats::{analyze, ShaderStats};
 
 /// The WGSL every material shares with the renderer: bind groups 0 and 1, the vertex
 /// stage and the lighting functions.
-pub const PRELUDE: &str = include_str!("wgsl/prelude.wgsl");
+pub const PRELUDE: &str = concat!(include_str!("wgsl/prelude.wgsl"), "\n", include_str!("wgsl/brdf.wgsl"));
+
+/// The BRDF terms alone (part of the prelude), for the renderer's LUT precomputation,
+/// which must integrate what the shading evaluates.
+pub const BRDF: &str = include_str!("wgsl/brdf.wgsl");
 
 /// Entry points of every generated module.
 pub const VERTEX_ENTRY: &str = "vs_main";

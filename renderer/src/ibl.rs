@@ -59,9 +59,15 @@ pub(crate) fn mip_count(w: u32, h: u32) -> u32 {
 
 impl Kernels {
     pub(crate) fn new(device: &wgpu::Device) -> Self {
+        // The sheen LUT integrates the Charlie lobe: the BRDF with its sheen block.
+        let brdf = lacquer_compiler::specialise(
+            lacquer_compiler::BRDF,
+            &lacquer_compiler::Features { sheen: true, ..Default::default() },
+        )
+        .expect("the BRDF's feature blocks are balanced (a compiler test checks)");
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("ibl"),
-            source: wgpu::ShaderSource::Wgsl(SHADER.into()),
+            source: wgpu::ShaderSource::Wgsl(format!("{brdf}\n{SHADER}").into()),
         });
         let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
             binding,

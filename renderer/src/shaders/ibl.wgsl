@@ -1,8 +1,9 @@
 // Image-based lighting precomputation, run once per environment: the procedural
 // studio, the source mip chain, GGX pre-filtered specular mips, diffuse irradiance
 // and the split-sum DFG LUT. Every output is an equirectangular (or LUT) rgba16float.
+// The BRDF terms (d_ggx, v_smith_ggx, d_charlie, ...) come from the compiler's brdf.wgsl,
+// prepended by ibl.rs.
 
-const PI: f32 = 3.14159265358979;
 
 struct Params {
     // x: roughness of the mip being filtered; y: sample count; z: source mip count;
@@ -21,9 +22,6 @@ fn equirect_to_dir(uv: vec2f) -> vec3f {
     return vec3f(sin(theta) * sin(phi), cos(theta), -sin(theta) * cos(phi));
 }
 
-fn dir_to_equirect(d: vec3f) -> vec2f {
-    return vec2f(atan2(d.x, -d.z) * (0.5 / PI) + 0.5, acos(clamp(d.y, -1.0, 1.0)) / PI);
-}
 
 fn texel_uv(id: vec2u) -> vec2f {
     let size = textureDimensions(dst);
@@ -47,11 +45,6 @@ fn importance_sample_ggx(xi: vec2f, alpha: f32) -> vec3f {
     return vec3f(sin_theta * cos(phi), sin_theta * sin(phi), cos_theta);
 }
 
-fn d_ggx(n_dot_h: f32, alpha: f32) -> f32 {
-    let a2 = alpha * alpha;
-    let d = n_dot_h * n_dot_h * (a2 - 1.0) + 1.0;
-    return a2 / (PI * d * d);
-}
 
 // A soft rectangular light on the sphere: azimuth/elevation centre and half sizes (radians).
 fn softbox(d: vec3f, azimuth: f32, elevation: f32, half_w: f32, half_h: f32) -> f32 {
@@ -149,22 +142,8 @@ fn irradiance(@builtin(global_invocation_id) id: vec3u) {
     textureStore(dst, id.xy, vec4f(sum / f32(count), 1.0));
 }
 
-fn v_smith_ggx(n_dot_v: f32, n_dot_l: f32, alpha: f32) -> f32 {
-    let a2 = alpha * alpha;
-    let gv = n_dot_l * sqrt(n_dot_v * n_dot_v * (1.0 - a2) + a2);
-    let gl = n_dot_v * sqrt(n_dot_l * n_dot_l * (1.0 - a2) + a2);
-    return 0.5 / max(gv + gl, 1e-6);
-}
 
-fn d_charlie(sheen_roughness: f32, n_dot_h: f32) -> f32 {
-    let inv_alpha = 1.0 / max(sheen_roughness * sheen_roughness, 1e-3);
-    let sin2 = max(1.0 - n_dot_h * n_dot_h, 0.0078125);
-    return (2.0 + inv_alpha) * pow(sin2, inv_alpha * 0.5) / (2.0 * PI);
-}
 
-fn v_neubelt(n_dot_v: f32, n_dot_l: f32) -> f32 {
-    return clamp(1.0 / (4.0 * (n_dot_l + n_dot_v - n_dot_l * n_dot_v)), 0.0, 1.0);
-}
 
 // Split-sum DFG: x = N.V, y = perceptual roughness; r = scale A, g = bias B of F0;
 // b = directional albedo of the Charlie sheen lobe at that sheen roughness (uniform
