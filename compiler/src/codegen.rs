@@ -215,6 +215,11 @@ fn layer_inputs(
             }
         }
     }
+    if features.diffuse_transmission {
+        let m = &layer.medium;
+        let _ = writeln!(w, "    l{i}.diffuse_transmission = {};", s.scalar(&m.diffuse_transmission)?);
+        let _ = writeln!(w, "    l{i}.diffuse_transmission_color = {};", s.color(&m.diffuse_transmission_color)?);
+    }
     if features.sheen {
         let _ = writeln!(w, "    l{i}.sheen_color = {};", s.color(&layer.medium.sheen.color)?);
         let _ = writeln!(w, "    l{i}.sheen_roughness = {};", s.scalar(&layer.medium.sheen.roughness)?);

@@ -16,6 +16,8 @@ pub struct Features {
     pub thin_film: bool,
     /// The material refracts the opaque scene (`BlendMode::Refraction`): group 3.
     pub refraction: bool,
+    /// Some layer passes part of its diffuse light through (factor not constant 0).
+    pub diffuse_transmission: bool,
 }
 
 impl Features {
@@ -29,7 +31,8 @@ impl Features {
             Param::Texture(b) => b.factor > 0.0,
         });
         let thin_film = Self::thin_film_ior(material).is_some();
-        Features { sheen, anisotropy, thin_film, refraction: false }
+        let diffuse_transmission = material.layers.iter().any(|l| l.medium.diffuse_transmission.factor() > 0.0);
+        Features { sheen, anisotropy, thin_film, refraction: false, diffuse_transmission }
     }
 
     /// The film IOR of the material's thin-film LUT: the first layer with a film of
@@ -52,6 +55,7 @@ impl Features {
             "ANISOTROPY" => Some(self.anisotropy),
             "THIN_FILM" => Some(self.thin_film),
             "REFRACTION" => Some(self.refraction),
+            "DIFFUSE_TRANSMISSION" => Some(self.diffuse_transmission),
             _ => None,
         }
     }
@@ -105,7 +109,10 @@ mod tests {
             for anisotropy in [false, true] {
                 for thin_film in [false, true] {
                     for refraction in [false, true] {
-                        specialise(crate::PRELUDE, &Features { sheen, anisotropy, thin_film, refraction }).unwrap();
+                        for diffuse_transmission in [false, true] {
+                            let f = Features { sheen, anisotropy, thin_film, refraction, diffuse_transmission };
+                            specialise(crate::PRELUDE, &f).unwrap();
+                        }
                     }
                 }
             }

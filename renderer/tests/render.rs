@@ -533,3 +533,28 @@ fn refraction_bends_and_scattering_blurs_the_scene_behind() {
     };
     assert!(roughness(&blurred) < 0.9 * roughness(&bent), "scattering {} vs clear {}", roughness(&blurred), roughness(&bent));
 }
+
+#[test]
+fn diffuse_transmission_lets_light_from_behind_through() {
+    let r = dark_renderer();
+    let leaf = |dt: f32| {
+        let mut m = Material { name: "leaf".into(), ..Default::default() };
+        m.layers[0].medium.albedo = Param::Constant([0.8; 3]);
+        m.layers[0].medium.diffuse_transmission = Param::Constant(dt);
+        m.layers[0].medium.diffuse_transmission_color = Param::Constant([0.2, 1.0, 0.2]);
+        let mut s = scene(m);
+        // The camera looks down -Z at frame 0: this light shines towards it, from behind.
+        s.lights = vec![Light::directional([0.0, 0.0, 1.0], [1.0; 3], 3.0)];
+        mean(&render(&r, &s, 0), 40, 56, 24, 40)
+    };
+    let (opaque, translucent) = (leaf(0.0), leaf(1.0));
+    assert!(opaque[1] < 0.01, "no light reaches the front without transmission: {opaque:?}");
+    assert!(translucent[1] > 0.1 && translucent[1] > 3.0 * translucent[0], "green light through: {translucent:?}");
+
+    let mut furnace = Renderer::new(None).unwrap();
+    furnace.set_environment(&EnvironmentSource::Uniform([1.0; 3])).unwrap();
+    let mut white = Material { name: "white translucent".into(), ..Default::default() };
+    white.layers[0].medium.diffuse_transmission = Param::Constant(0.5);
+    let (lo, hi) = range(&render(&furnace, &unlit(scene(white)), 0));
+    assert!(lo >= 0.97 && hi <= 1.01, "white diffuse transmission in a furnace: [{lo}, {hi}]");
+}

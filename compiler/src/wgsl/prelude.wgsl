@@ -113,6 +113,10 @@ struct LayerInputs {
     // Nanometres.
     thin_film_thickness: f32,
 // #endif
+// #if DIFFUSE_TRANSMISSION
+    diffuse_transmission: f32,
+    diffuse_transmission_color: vec3f,
+// #endif
 }
 
 // A layer of the path, prepared once for the image-based and the direct pass.
@@ -142,6 +146,12 @@ struct LayerShading {
 // #if THIN_FILM
     thin_film_intensity: f32,
     thin_film_thickness: f32,
+// #endif
+// #if DIFFUSE_TRANSMISSION
+    // KHR_materials_diffuse_transmission: this share of the diffuse lobe is a
+    // Lambertian BTDF, lit from behind the surface and tinted.
+    diffuse_transmission: f32,
+    diffuse_transmission_color: vec3f,
 // #endif
 // #if ANISOTROPY
     anisotropy: f32,
@@ -269,6 +279,10 @@ fn prepare_layer(l: LayerInputs, v: vec3f, blur: f32) -> LayerShading {
     s.sheen_scale = 1.0 - max(l.sheen_color.r, max(l.sheen_color.g, l.sheen_color.b)) * s.e_sheen;
     s.passed *= s.sheen_scale;
 // #endif
+// #if DIFFUSE_TRANSMISSION
+    s.diffuse_transmission = clamp(l.diffuse_transmission, 0.0, 1.0);
+    s.diffuse_transmission_color = clamp(l.diffuse_transmission_color, vec3f(0.0), vec3f(1.0));
+// #endif
 // #if ANISOTROPY
     // KHR_materials_anisotropy: the lobe stretches along the direction to
     // mix(alpha, 1, strength^2) and keeps alpha across it.
@@ -301,7 +315,12 @@ fn ibl_layer(s: LayerShading, v: vec3f, occlusion: f32) -> Contribution {
     let mip = s.roughness * (frame.env.x - 1.0);
     let prefiltered = textureSampleLevel(env_specular, env_sampler, dir_to_equirect(r), mip).rgb;
     let irradiance = textureSampleLevel(env_irradiance, env_sampler, dir_to_equirect(s.n), 0.0).rgb;
-    var radiance = prefiltered * s.e_spec + s.diffuse_albedo * (vec3f(1.0) - s.e_spec) * irradiance;
+    var diffuse_light = irradiance;
+// #if DIFFUSE_TRANSMISSION
+    let behind = textureSampleLevel(env_irradiance, env_sampler, dir_to_equirect(-s.n), 0.0).rgb;
+    diffuse_light = mix(irradiance, behind * s.diffuse_transmission_color, s.diffuse_transmission);
+// #endif
+    var radiance = prefiltered * s.e_spec + s.diffuse_albedo * (vec3f(1.0) - s.e_spec) * diffuse_light;
 // #if SHEEN
     radiance = radiance * s.sheen_scale + s.sheen_color * s.e_sheen * irradiance;
 // #endif
@@ -363,8 +382,18 @@ fn direct_layer(s: LayerShading, v: vec3f, light: LightSample) -> Contribution {
         let sheen = s.sheen_color * (d_charlie(s.sheen_roughness, n_dot_h) * v_neubelt(s.n_dot_v, n_dot_l));
         radiance = radiance * s.sheen_scale + sheen;
 // #endif
+// #if DIFFUSE_TRANSMISSION
+        radiance -= s.diffuse_albedo * (vec3f(1.0) - f) / PI * s.diffuse_transmission;
+// #endif
         radiance *= light.radiance * (n_dot_l * s.opacity);
     }
+// #if DIFFUSE_TRANSMISSION
+    if n_dot_l < 0.0 {
+        // Light from behind passes the surface diffusely (thin-walled, Lambertian).
+        let btdf = s.diffuse_albedo * s.diffuse_transmission * s.diffuse_transmission_color / PI;
+        radiance += btdf * light.radiance * (-n_dot_l * s.opacity);
+    }
+// #endif
     var out: Contribution;
     out.radiance = radiance;
     out.transmission = vec3f(1.0 - s.opacity)
