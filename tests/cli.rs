@@ -830,3 +830,21 @@ fn an_environment_that_is_not_an_image_is_bad_input() {
     assert!(stderr(&o).contains("studio.hdr"), "{}", text(&o));
     assert!(entries(&out).is_empty());
 }
+
+#[test]
+fn native_material_documents_validate_against_the_schema() {
+    // The documented example, and every talk material's layers written as a document.
+    let example: Value = serde_json::from_str(
+        &std::fs::read_to_string(root().join("importer/tests/data/material-document.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(schema_errors(&example), Vec::<String>::new());
+    let o = run(["inspect", "samples/talk_materials.glb", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let doc: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(schema_errors(&doc), Vec::<String>::new());
+    // The schema refuses what the importer refuses: an unknown field in a layer.
+    let mut broken = example.clone();
+    broken["materials"][0]["layers"][0]["medium"]["albedoo"] = serde_json::json!([1, 1, 1]);
+    assert!(!schema_errors(&broken).is_empty(), "a misspelt field passes the schema");
+}

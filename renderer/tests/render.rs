@@ -194,6 +194,15 @@ fn extreme_parameters_never_produce_nan_infinity_or_negative_values() {
                     l.medium.metalness = Param::Constant(metalness);
                     l.macro_.density = Param::Constant(density);
                     l.macro_.thickness = Param::Constant(1e6);
+                    // Huge absorption, full transmission, films at both ends of the LUT.
+                    l.medium.transmittance = Param::Constant(density);
+                    l.medium.absorption = Absorption { color: [0.0, 1.0, 1e-9], distance: Some(1e-6) };
+                    l.medium.scattering = Param::Constant(1e3);
+                    l.thin_film = Some(ThinFilm {
+                        intensity: Param::Constant(1.0),
+                        thickness_max: if metalness > 0.5 { 2000.0 } else { 0.0 },
+                        ..Default::default()
+                    });
                     let f = render(&r, &scene(m), 1);
                     assert_eq!(
                         f.invalid_texels(),
