@@ -85,7 +85,21 @@ pub fn run(asset: &Path, json: bool, materials_only: bool, input: &InputArgs) ->
         geometry: !materials_only,
         allow_outside_textures: input.allow_outside_textures,
     };
-    let scene = lacquer_importer::load(asset, &opts)?;
+    let mut scene = match lacquer_importer::load(asset, &opts) {
+        // A file shipped without its buffers or images (material definitions, say) still
+        // shows its materials: read them alone and say what could not be read.
+        Err(e @ lacquer_importer::ImportError::Resource { .. }) if !materials_only => {
+            let mut scene = lacquer_importer::load(asset, &lacquer_importer::ImportOptions { geometry: false, ..opts })?;
+            scene.diagnostics.push(lacquer_schema::Diagnostic {
+                severity: lacquer_schema::Severity::Warning,
+                code: "resources-missing".into(),
+                location: String::new(),
+                message: format!("{e}; materials only: no geometry, textures not decoded"),
+            });
+            scene
+        }
+        other => other?,
+    };
     if json {
         let text = serde_json::to_string_pretty(&scene.material_document())
             .map_err(|e| CliError::Output(format!("serialising {}: {e}", asset.display())))?;

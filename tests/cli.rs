@@ -610,11 +610,19 @@ fn khronos_files() -> Vec<PathBuf> {
 #[test]
 fn inspect_materials_only_validates_on_the_khronos_files() {
     let mut failures = Vec::new();
-    for path in khronos_files() {
-        let o = lacquer().arg("inspect").arg(&path).args(["--materials-only", "--json"]).output().unwrap();
+    // With --materials-only, and without it: the files have no buffers, so inspect falls
+    // back to their materials and warns.
+    for (path, flags) in khronos_files()
+        .into_iter()
+        .flat_map(|p| [(p.clone(), vec!["--materials-only", "--json"]), (p, vec!["--json"])])
+    {
+        let o = lacquer().arg("inspect").arg(&path).args(&flags).output().unwrap();
         if o.status.code() != Some(0) {
-            failures.push(format!("{}: {}", path.display(), text(&o)));
+            failures.push(format!("{} {flags:?}: {}", path.display(), text(&o)));
             continue;
+        }
+        if flags.len() == 1 && !stderr(&o).contains("resources-missing") {
+            failures.push(format!("{}: no warning that the buffers are missing: {}", path.display(), text(&o)));
         }
         let doc: Value = match serde_json::from_slice(&o.stdout) {
             Ok(d) => d,
