@@ -10,6 +10,8 @@ use crate::InputArgs;
 #[derive(Serialize)]
 struct MaterialStats<'a> {
     material: &'a str,
+    /// Materials with the same variant share one shader and pipeline.
+    variant: String,
     shader: String,
     /// Scene texture indices bound, in binding order.
     textures: &'a [usize],
@@ -39,6 +41,7 @@ pub fn run(asset: &Path, out: &Path, input: &InputArgs) -> Result<(), CliError> 
         let stem = file_stem(i, &cm.name);
         let stats = MaterialStats {
             material: &cm.name,
+            variant: format!("{:016x}", cm.variant),
             shader: format!("{stem}.wgsl"),
             textures: &cm.textures,
             blend: cm.blend,

@@ -85,7 +85,7 @@ pub fn run(asset: &Path, json: bool, materials_only: bool, input: &InputArgs) ->
         geometry: !materials_only,
         allow_outside_textures: input.allow_outside_textures,
     };
-    let mut scene = match lacquer_importer::load(asset, &opts) {
+    let scene = match lacquer_importer::load(asset, &opts) {
         // A file shipped without its buffers or images (material definitions, say) still
         // shows its materials: read them alone and say what could not be read.
         Err(e @ lacquer_importer::ImportError::Resource { .. }) if !materials_only => {

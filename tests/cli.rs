@@ -748,8 +748,12 @@ fn compile_constant_grid_binds_no_textures() {
     assert_eq!(c.stats.len(), 25);
     for (s, wgsl) in c.stats.iter().zip(&c.wgsl) {
         assert_eq!(s["texture_samples"], 0, "{s}");
-        assert!(!wgsl.contains("@group(2)"), "{} binds material textures", s["material"]);
+        assert_eq!(material_textures(wgsl), 0, "{} binds material textures", s["material"]);
     }
+    // 25 materials that differ only in values: one variant, its values in a uniform.
+    let variants: std::collections::BTreeSet<String> = c.stats.iter().map(|s| s["variant"].to_string()).collect();
+    assert_eq!(variants.len(), 1, "{variants:?}");
+    assert!(c.wgsl.iter().all(|w| w.contains("var<uniform> params")));
 }
 
 #[test]

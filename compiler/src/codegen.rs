@@ -12,6 +12,18 @@ pub struct Generated {
     pub wgsl: String,
     pub textures: Vec<usize>,
     pub features: Features,
+    /// The material's values, when they are read from its uniform (shared variants).
+    pub params: Vec<[f32; 4]>,
+}
+
+/// Where a material's values go in its shader.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Constants {
+    /// Every value a literal: the shader is this material's alone.
+    Inline,
+    /// Every value read from the material's uniform: materials that differ only in
+    /// values share the shader (and the pipeline).
+    Uniform,
 }
 
 /// Collects the texture reads of one material so each (texture, UV) pair is sampled
@@ -23,9 +35,34 @@ struct Samples<'a> {
     slots: Vec<usize>,
     /// (slot, uv expression) per sample variable.
     reads: Vec<(usize, String)>,
+    /// Some: values go to the material's uniform, one vec4 each.
+    params: Option<Vec<[f32; 4]>>,
 }
 
 impl<'a> Samples<'a> {
+    /// A material value: a literal, or a slot of the material's uniform.
+    fn num(&mut self, v: f32) -> Result<String, CompileError> {
+        let text = lit(v)?;
+        Ok(match &mut self.params {
+            None => text,
+            Some(p) => {
+                p.push([v, 0.0, 0.0, 0.0]);
+                format!("params.v[{}].x", p.len() - 1)
+            }
+        })
+    }
+
+    fn vec3c(&mut self, v: [f32; 3]) -> Result<String, CompileError> {
+        let text = vec3(v)?;
+        Ok(match &mut self.params {
+            None => text,
+            Some(p) => {
+                p.push([v[0], v[1], v[2], 0.0]);
+                format!("params.v[{}].xyz", p.len() - 1)
+            }
+        })
+    }
+
     fn error(&self, message: String) -> CompileError {
         CompileError::Material { material: self.material.name.clone(), message }
     }
@@ -51,11 +88,11 @@ impl<'a> Samples<'a> {
             None => base.to_string(),
             Some(t) => format!(
                 "uv_transform({base}, vec2f({}, {}), {}, vec2f({}, {}))",
-                lit(t.offset[0])?,
-                lit(t.offset[1])?,
-                lit(t.rotation)?,
-                lit(t.scale[0])?,
-                lit(t.scale[1])?
+                self.num(t.offset[0])?,
+                self.num(t.offset[1])?,
+                self.num(t.rotation)?,
+                self.num(t.scale[0])?,
+                self.num(t.scale[1])?
             ),
         };
         let key = (slot, uv);
@@ -71,22 +108,22 @@ impl<'a> Samples<'a> {
 
     fn scalar(&mut self, p: &Param<f32>) -> Result<String, CompileError> {
         match p {
-            Param::Constant(v) => lit(*v),
+            Param::Constant(v) => self.num(*v),
             Param::Texture(b) => {
                 let t = self.read(b)?;
-                Ok(format!("({t}.{} * {})", b.channels.swizzle(), lit(b.factor)?))
+                Ok(format!("({t}.{} * {})", b.channels.swizzle(), self.num(b.factor)?))
             }
         }
     }
 
     fn color(&mut self, p: &Param<[f32; 3]>) -> Result<String, CompileError> {
         match p {
-            Param::Constant(v) => vec3(*v),
+            Param::Constant(v) => self.vec3c(*v),
             Param::Texture(b) => {
                 let t = self.read(b)?;
                 let sw = b.channels.swizzle();
                 let value = if sw.len() == 1 { format!("vec3f({t}.{sw})") } else { format!("{t}.rgb") };
-                Ok(format!("({value} * {})", vec3(b.factor)?))
+                Ok(format!("({value} * {})", self.vec3c(b.factor)?))
             }
         }
     }
@@ -109,12 +146,12 @@ fn f0_dielectric(layer: &Layer, s: &mut Samples) -> Result<String, CompileError>
     let spec = &layer.medium.specular;
     let base = ((spec.ior - 1.0) / (spec.ior + 1.0)).powi(2);
     let expr = match (&spec.color, &spec.strength) {
-        (Param::Constant(c), Param::Constant(k)) => vec3([
+        (Param::Constant(c), Param::Constant(k)) => s.vec3c([
             (base * c[0] * k).min(1.0),
             (base * c[1] * k).min(1.0),
             (base * c[2] * k).min(1.0),
         ])?,
-        (c, k) => format!("min({} * ({} * {}), vec3f(1.0))", lit(base)?, s.color(c)?, s.scalar(k)?),
+        (c, k) => format!("min({} * ({} * {}), vec3f(1.0))", s.num(base)?, s.color(c)?, s.scalar(k)?),
     };
     Ok(expr)
 }
@@ -154,7 +191,7 @@ fn layer_inputs(
             let _ = writeln!(
                 w,
                 "    l{i}.normal = perturb_normal(n, in.tangent, {t}.rgb * 2.0 - vec3f(1.0), {});",
-                lit(b.factor)?
+                s.num(b.factor)?
             );
         }
     }
@@ -171,7 +208,7 @@ fn layer_inputs(
     let _ = writeln!(w, "    l{i}.metalness = clamp({}, 0.0, 1.0);", s.scalar(&layer.medium.metalness)?);
     let _ = writeln!(w, "    l{i}.f0_dielectric = {};", f0_dielectric(layer, s)?);
     let _ = writeln!(w, "    l{i}.transmittance = clamp({}, 0.0, 1.0);", s.scalar(&layer.medium.transmittance)?);
-    let _ = writeln!(w, "    l{i}.absorption = {};", vec3(absorption_coefficient(&layer.medium.absorption))?);
+    let _ = writeln!(w, "    l{i}.absorption = {};", s.vec3c(absorption_coefficient(&layer.medium.absorption))?);
     let _ = writeln!(w, "    l{i}.scattering = {};", s.scalar(&layer.medium.scattering)?);
     if features.anisotropy {
         let a = &layer.surface.anisotropy;
@@ -186,10 +223,10 @@ fn layer_inputs(
         let _ = writeln!(
             w,
             "    l{i}.anisotropy_direction = anisotropy_direction(n, in.tangent, mat2x2f(vec2f({}, {}), vec2f({}, {})) * {d});",
-            lit(c)?,
-            lit(sn)?,
-            lit(-sn)?,
-            lit(c)?
+            s.num(c)?,
+            s.num(sn)?,
+            s.num(-sn)?,
+            s.num(c)?
         );
     }
     if features.thin_film {
@@ -202,11 +239,11 @@ fn layer_inputs(
                 // KHR_materials_iridescence: the texture's G blends min..max; without
                 // one the film is at its maximum thickness.
                 let thickness = match &f.thickness {
-                    None => lit(f.thickness_max)?,
+                    None => s.num(f.thickness_max)?,
                     Some(b) => format!(
                         "mix({}, {}, {}.{})",
-                        lit(f.thickness_min)?,
-                        lit(f.thickness_max)?,
+                        s.num(f.thickness_min)?,
+                        s.num(f.thickness_max)?,
                         s.read(b)?,
                         b.channels.swizzle()
                     ),
@@ -227,8 +264,14 @@ fn layer_inputs(
     Ok(out)
 }
 
-pub fn generate_wgsl(material: &Material, textures: &[TextureInfo], blend: BlendMode) -> Result<Generated, CompileError> {
-    let mut s = Samples { material, textures, slots: Vec::new(), reads: Vec::new() };
+pub fn generate_wgsl(
+    material: &Material,
+    textures: &[TextureInfo],
+    blend: BlendMode,
+    constants: Constants,
+) -> Result<Generated, CompileError> {
+    let params = (constants == Constants::Uniform).then(Vec::new);
+    let mut s = Samples { material, textures, slots: Vec::new(), reads: Vec::new(), params };
     let features = Features { refraction: blend == BlendMode::Refraction, ..Features::of(material) };
     if material.layers.is_empty() {
         return Err(s.error("has no layers".into()));
@@ -275,14 +318,14 @@ pub fn generate_wgsl(material: &Material, textures: &[TextureInfo], blend: Blend
         None => "1.0".to_string(),
         Some(b) => {
             let t = s.read(b).map_err(named)?;
-            format!("1.0 + {} * ({t}.r - 1.0)", lit(b.factor).map_err(named)?)
+            format!("1.0 + {} * ({t}.r - 1.0)", s.num(b.factor).map_err(named)?)
         }
     };
     let mask = match material.alpha {
         AlphaMode::Mask { cutoff } => {
             let substrate = &material.layers[last];
             let density = s.scalar(&substrate.macro_.density).map_err(named)?;
-            format!("    if {density} < {} {{\n        discard;\n    }}\n", lit(cutoff).map_err(named)?)
+            format!("    if {density} < {} {{\n        discard;\n    }}\n", s.num(cutoff).map_err(named)?)
         }
         AlphaMode::Opaque | AlphaMode::Blend => String::new(),
     };
@@ -305,9 +348,9 @@ pub fn generate_wgsl(material: &Material, textures: &[TextureInfo], blend: Blend
         let spread = (ior - 1.0) * 0.025 * substrate.medium.dispersion.max(0.0);
         format!(
             "    color += throughput * refracted_background(in.world_pos, s{last}.n, v, vec3f({}, {}, {}), min(s{last}.roughness + max(l{last}.scattering, 0.0) * max(l{last}.thickness, 0.0), 1.0), {});\n",
-            lit(ior - spread).map_err(named)?,
-            lit(ior).map_err(named)?,
-            lit(ior + spread).map_err(named)?,
+            s.num(ior - spread).map_err(named)?,
+            s.num(ior).map_err(named)?,
+            s.num(ior + spread).map_err(named)?,
             if spread > 0.0 { "true" } else { "false" }
         )
     } else {
@@ -320,7 +363,12 @@ pub fn generate_wgsl(material: &Material, textures: &[TextureInfo], blend: Blend
         w.push_str("enable dual_source_blending;\n\n");
     }
     w.push_str(&prelude);
-    let _ = writeln!(w, "\n// ---- generated for material `{}` ----", material.name.replace('\n', " "));
+    // A shared variant's text must not depend on which material it was made from.
+    if s.params.is_none() {
+        let _ = writeln!(w, "\n// ---- generated for material `{}` ----", material.name.replace('\n', " "));
+    } else {
+        let _ = writeln!(w, "\n// ---- generated for a variant shared by materials that differ only in values ----");
+    }
     for (slot, _) in s.slots.iter().enumerate() {
         let _ = writeln!(w, "@group(2) @binding({}) var t{slot}: texture_2d<f32>;", 2 * slot);
         let _ = writeln!(w, "@group(2) @binding({}) var s{slot}: sampler;", 2 * slot + 1);
@@ -330,6 +378,13 @@ pub fn generate_wgsl(material: &Material, textures: &[TextureInfo], blend: Blend
         let k = s.slots.len();
         let _ = writeln!(w, "@group(2) @binding({}) var thin_film_lut: texture_2d<f32>;", 2 * k);
         let _ = writeln!(w, "@group(2) @binding({}) var thin_film_sampler: sampler;", 2 * k + 1);
+    }
+    let params = s.params.take().unwrap_or_default();
+    if !params.is_empty() {
+        // After the textures and the LUT: see `CompiledMaterial::material_bindings`.
+        let binding = 2 * (s.slots.len() + usize::from(features.thin_film));
+        let _ = writeln!(w, "struct MaterialParams {{\n    v: array<vec4f, {}>,\n}}", params.len());
+        let _ = writeln!(w, "@group(2) @binding({binding}) var<uniform> params: MaterialParams;");
     }
     if blend == BlendMode::DualSource {
         let _ = writeln!(
@@ -353,5 +408,5 @@ pub fn generate_wgsl(material: &Material, textures: &[TextureInfo], blend: Blend
     w.push_str(&refraction);
     let _ = writeln!(w, "    color += {emission};");
     let _ = writeln!(w, "    return {output};\n}}");
-    Ok(Generated { wgsl: w, textures: s.slots, features })
+    Ok(Generated { wgsl: w, textures: s.slots, features, params })
 }

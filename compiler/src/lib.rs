@@ -11,7 +11,7 @@ use std::collections::BTreeMap;
 
 use lacquer_schema::{AlphaMode, Material, Scene, TextureInfo, TransmissionPath};
 
-pub use codegen::generate_wgsl;
+pub use codegen::{generate_wgsl, Constants};
 pub use features::{specialise, Features};
 pub use stats::{analyze, ShaderStats};
 
@@ -120,6 +120,11 @@ pub struct CompiledMaterial {
     /// Film IOR of the thin-film LUT (`thin_film::build_lut`) the shader samples; it is
     /// bound right after the textures, at group 2, bindings 2k and 2k + 1.
     pub thin_film_ior: Option<f32>,
+    /// The material's values when its shader reads them from a uniform (a variant
+    /// shared with other materials), bound after the LUT; empty when they are inlined.
+    pub params: Vec<[f32; 4]>,
+    /// Hash of what decides the pipeline: materials with equal keys share one.
+    pub variant: u64,
     pub stats: ShaderStats,
 }
 
@@ -129,7 +134,8 @@ impl CompiledMaterial {
         (&self.wgsl, self.blend, self.double_sided)
     }
 
-    /// Bindings of group 2: the textures, then the thin-film LUT if any.
+    /// Texture and sampler pairs of group 2: the textures, then the thin-film LUT if any;
+    /// the material's uniform (if `params` is not empty) follows at binding 2 x this.
     pub fn material_bindings(&self) -> usize {
         self.textures.len() + usize::from(self.thin_film_ior.is_some())
     }
@@ -150,17 +156,25 @@ impl CompiledScene {
     }
 }
 
+/// The material's own shader, every value inlined.
 pub fn compile_material(material: &Material, textures: &[TextureInfo]) -> Result<CompiledMaterial, CompileError> {
-    compile_material_for(material, textures, &CompileOptions::default())
+    compile_material_for(material, textures, &CompileOptions::default(), Constants::Inline)
 }
 
 pub fn compile_material_for(
     material: &Material,
     textures: &[TextureInfo],
     options: &CompileOptions,
+    constants: Constants,
 ) -> Result<CompiledMaterial, CompileError> {
     let blend = blend_mode(material, options);
-    let generated = codegen::generate_wgsl(material, textures, blend)?;
+    let generated = codegen::generate_wgsl(material, textures, blend, constants)?;
+    let variant = {
+        use std::hash::{Hash, Hasher};
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        (&generated.wgsl, blend, material.double_sided).hash(&mut h);
+        h.finish()
+    };
     let stats = stats::analyze(&generated.wgsl)
         .map_err(|message| CompileError::Invalid { material: material.name.clone(), message })?;
     Ok(CompiledMaterial {
@@ -171,28 +185,31 @@ pub fn compile_material_for(
         double_sided: material.double_sided,
         features: generated.features,
         thin_film_ior: generated.features.thin_film.then(|| Features::thin_film_ior(material)).flatten(),
+        params: generated.params,
+        variant,
         stats,
     })
 }
 
+/// Every material of the scene. Materials whose shaders differ only in values share a
+/// variant: one shader reading the values from each material's uniform, so one pipeline
+/// (a pipeline costs a driver compile: ~0.1 s each on lavapipe). A material alone in its
+/// variant keeps its own shader with every value inlined.
 pub fn compile_scene(scene: &Scene, options: &CompileOptions) -> Result<CompiledScene, CompileError> {
     let infos: Vec<TextureInfo> = scene.textures.iter().map(|t| t.info.clone()).collect();
-    // Identical materials compile once.
-    let mut cache: BTreeMap<String, CompiledMaterial> = BTreeMap::new();
     let default = Material { name: "default".into(), ..Default::default() };
-    let mut materials = Vec::with_capacity(scene.materials.len() + 1);
-    for m in scene.materials.iter().chain(std::iter::once(&default)) {
-        let key = serde_json::to_string(&(&m.layers, &m.alpha, &m.emission, &m.occlusion, m.double_sided, m.transmission))
-            .expect("the model serialises");
-        let compiled = match cache.get(&key) {
-            Some(c) => CompiledMaterial { name: m.name.clone(), ..c.clone() },
-            None => {
-                let c = compile_material_for(m, &infos, options)?;
-                cache.insert(key, c.clone());
-                c
-            }
-        };
-        materials.push(compiled);
+    let all: Vec<&Material> = scene.materials.iter().chain(std::iter::once(&default)).collect();
+    let mut shared = Vec::with_capacity(all.len());
+    let mut members: BTreeMap<u64, usize> = BTreeMap::new();
+    for m in &all {
+        let c = compile_material_for(m, &infos, options, Constants::Uniform)?;
+        *members.entry(c.variant).or_default() += 1;
+        shared.push(c);
     }
+    let materials = all
+        .iter()
+        .zip(shared)
+        .map(|(m, c)| if members[&c.variant] > 1 { Ok(c) } else { compile_material_for(m, &infos, options, Constants::Inline) })
+        .collect::<Result<Vec<_>, _>>()?;
     Ok(CompiledScene { materials })
 }

@@ -263,12 +263,13 @@ impl Renderer {
         &self,
         wgsl: &str,
         texture_count: usize,
+        uniform: bool,
         blend: BlendMode,
         double_sided: bool,
     ) -> Result<(wgpu::RenderPipeline, Option<wgpu::BindGroupLayout>), RenderError> {
         let device = &self.device;
-        let material_layout = (texture_count > 0).then(|| {
-            let entries: Vec<_> = (0..texture_count as u32)
+        let material_layout = (texture_count > 0 || uniform).then(|| {
+            let mut entries: Vec<_> = (0..texture_count as u32)
                 .flat_map(|k| {
                     [
                         layout_entry(2 * k, float_texture()),
@@ -276,6 +277,14 @@ impl Renderer {
                     ]
                 })
                 .collect();
+            if uniform {
+                let ty = wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                };
+                entries.push(layout_entry(2 * texture_count as u32, ty));
+            }
             device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("material"), entries: &entries })
         });
         let refracts = blend == BlendMode::Refraction;
@@ -473,7 +482,8 @@ impl Renderer {
         for cm in &compiled.materials {
             let key = (cm.wgsl.clone(), cm.blend, cm.double_sided);
             if !pipeline_index.contains_key(&key) {
-                let (p, layout) = self.material_pipeline(&cm.wgsl, cm.material_bindings(), cm.blend, cm.double_sided)?;
+                let (p, layout) =
+                    self.material_pipeline(&cm.wgsl, cm.material_bindings(), !cm.params.is_empty(), cm.blend, cm.double_sided)?;
                 pipelines.push(p);
                 pipeline_index.insert(key.clone(), (pipelines.len() - 1, layout));
             }
@@ -488,7 +498,14 @@ impl Renderer {
                         .map(|&t| (&views[t], &samplers[t]))
                         .chain(lut.as_ref().map(|l| (l, &lut_sampler)))
                         .collect();
-                    let entries: Vec<_> = resources
+                    let params = (!cm.params.is_empty()).then(|| {
+                        device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                            label: Some(&cm.name),
+                            contents: bytemuck::cast_slice(&cm.params),
+                            usage: wgpu::BufferUsages::UNIFORM,
+                        })
+                    });
+                    let mut entries: Vec<_> = resources
                         .iter()
                         .enumerate()
                         .flat_map(|(k, (view, sampler))| {
@@ -498,6 +515,12 @@ impl Renderer {
                             ]
                         })
                         .collect();
+                    if let Some(buffer) = &params {
+                        entries.push(wgpu::BindGroupEntry {
+                            binding: 2 * resources.len() as u32,
+                            resource: buffer.as_entire_binding(),
+                        });
+                    }
                     material_groups.push(device.create_bind_group(&wgpu::BindGroupDescriptor {
                         label: Some(&cm.name),
                         layout,

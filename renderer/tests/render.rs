@@ -567,3 +567,42 @@ fn diffuse_transmission_lets_light_from_behind_through() {
     let (lo, hi) = range(&render(&furnace, &unlit(scene(white)), 0));
     assert!(lo >= 0.97 && hi <= 1.01, "white diffuse transmission in a furnace: [{lo}, {hi}]");
 }
+
+#[test]
+fn materials_that_differ_only_in_values_share_one_pipeline() {
+    // 100 materials in 5 feature sets: plain, clearcoat, sheen, anisotropic, thin film.
+    let r = renderer();
+    let mut s = scene(Material::default());
+    s.materials.clear();
+    s.instances.clear();
+    let base_mesh = s.meshes[0].clone();
+    s.meshes.clear();
+    for i in 0..100 {
+        let v = (i / 5) as f32 / 20.0;
+        let mut m = Material { name: format!("material {i}"), ..Default::default() };
+        m.layers[0].surface.roughness = Param::Constant(0.1 + 0.8 * v);
+        m.layers[0].medium.albedo = Param::Constant([v, 0.5, 1.0 - v]);
+        match i % 5 {
+            0 => {}
+            1 => m.layers.insert(0, Layer { name: "clearcoat".into(), macro_: Macro { density: Param::Constant(0.2 + v * 0.5), ..Default::default() }, medium: Medium { transmittance: Param::Constant(1.0), ..Default::default() }, ..Default::default() }),
+            2 => m.layers[0].medium.sheen = Sheen { color: Param::Constant([0.5 + v * 0.4; 3]), roughness: Param::Constant(0.5) },
+            3 => m.layers[0].surface.anisotropy = Anisotropy { strength: Param::Constant(0.3 + v * 0.5), rotation: v, direction: None },
+            _ => m.layers[0].thin_film = Some(ThinFilm { intensity: Param::Constant(1.0), thickness_max: 200.0 + 400.0 * v, ..Default::default() }),
+        }
+        s.materials.push(m);
+        let mut mesh = base_mesh.clone();
+        mesh.material = Some(i);
+        s.meshes.push(mesh);
+        let mut t = IDENTITY;
+        t[3] = [(i % 10) as f32 * 2.5, (i / 10) as f32 * 2.5, 0.0, 1.0];
+        s.instances.push(Instance { mesh: i, transform: t });
+    }
+    let compiled = lacquer_compiler::compile_scene(&s, &r.compile_options()).unwrap();
+    let gpu = r.upload_scene(&s, &compiled).unwrap();
+    // The default material (for meshes without one) is a plain one: it joins that variant.
+    assert_eq!(gpu.pipeline_count, 5);
+    let variants: std::collections::BTreeSet<u64> = compiled.materials[..100].iter().map(|c| c.variant).collect();
+    assert_eq!(variants.len(), 5);
+    let f = r.render_frame(&gpu, (96, 64), 0, 8).unwrap();
+    assert_eq!(f.invalid_texels(), 0);
+}
