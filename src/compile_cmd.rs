@@ -12,6 +12,8 @@ struct MaterialStats<'a> {
     material: &'a str,
     /// Materials with the same variant share one shader and pipeline.
     variant: String,
+    /// Optimisation passes that changed the material.
+    passes: &'a [&'static str],
     shader: String,
     /// Scene texture indices bound, in binding order.
     textures: &'a [usize],
@@ -28,10 +30,11 @@ fn file_stem(index: usize, name: &str) -> String {
     format!("{index:03}_{clean}")
 }
 
-pub fn run(asset: &Path, out: &Path, input: &InputArgs) -> Result<(), CliError> {
+pub fn run(asset: &Path, out: &Path, optimize: bool, input: &InputArgs) -> Result<(), CliError> {
     let scene = crate::render_cmd::load_scene(Some(asset), input)?;
     // Everything compiles before anything is written: an error leaves no partial output.
-    let compiled = lacquer_compiler::compile_scene(&scene, &Default::default()).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
+    let options = lacquer_compiler::CompileOptions { optimize, ..Default::default() };
+    let compiled = lacquer_compiler::compile_scene(&scene, &options).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
     std::fs::create_dir_all(out).map_err(|e| output_error(out, e))?;
     let count = scene.materials.len().max(1);
     let mut all = Vec::new();
@@ -42,6 +45,7 @@ pub fn run(asset: &Path, out: &Path, input: &InputArgs) -> Result<(), CliError> 
         let stats = MaterialStats {
             material: &cm.name,
             variant: format!("{:016x}", cm.variant),
+            passes: &cm.passes,
             shader: format!("{stem}.wgsl"),
             textures: &cm.textures,
             blend: cm.blend,

@@ -49,6 +49,9 @@ enum Command {
         asset: PathBuf,
         #[arg(long)]
         out: PathBuf,
+        /// Skip the optimisation passes (to compare against them).
+        #[arg(long)]
+        no_optimize: bool,
         #[command(flatten)]
         input: InputArgs,
     },
@@ -81,7 +84,9 @@ fn run(cli: Cli) -> Result<i32, CliError> {
         Command::Inspect { asset, json, materials_only, input } => {
             inspect::run(&asset, json, materials_only, &input).map(|_| exit::OK)
         }
-        Command::Compile { asset, out, input } => compile_cmd::run(&asset, &out, &input).map(|_| exit::OK),
+        Command::Compile { asset, out, no_optimize, input } => {
+            compile_cmd::run(&asset, &out, !no_optimize, &input).map(|_| exit::OK)
+        }
         Command::Render { asset, settings, out, input } => {
             render_cmd::run(asset.as_deref(), &settings, &out, &input).map(|_| exit::OK)
         }

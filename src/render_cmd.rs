@@ -69,6 +69,9 @@ pub struct RenderArgs {
     /// Adapter to use: a substring of its name, or a backend (vulkan, metal, dx12, gl).
     #[arg(long)]
     pub adapter: Option<String>,
+    /// Skip the compiler's optimisation passes (to compare against them).
+    #[arg(long)]
+    pub no_optimize: bool,
 }
 
 impl RenderArgs {
@@ -145,7 +148,8 @@ impl RenderSession {
         progress: bool,
     ) -> Result<Vec<PathBuf>, CliError> {
         let frames = settings.frame_numbers()?;
-        let compiled = lacquer_compiler::compile_scene(scene, &self.renderer.compile_options()).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
+        let options = lacquer_compiler::CompileOptions { optimize: !settings.no_optimize, ..self.renderer.compile_options() };
+        let compiled = lacquer_compiler::compile_scene(scene, &options).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
         let gpu = self
             .renderer
             .upload_scene(scene, &compiled)

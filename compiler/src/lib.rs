@@ -4,6 +4,7 @@
 
 mod codegen;
 mod features;
+pub mod passes;
 mod stats;
 pub mod thin_film;
 
@@ -58,11 +59,13 @@ pub struct CompileOptions {
     /// WGSL `dual_source_blending` (wgpu's DUAL_SOURCE_BLENDING): without it coloured
     /// transmission falls back to scalar hardware blending.
     pub dual_source_blending: bool,
+    /// Run the optimisation passes (`passes::PASSES`) before generating code.
+    pub optimize: bool,
 }
 
 impl Default for CompileOptions {
     fn default() -> Self {
-        Self { dual_source_blending: true }
+        Self { dual_source_blending: true, optimize: true }
     }
 }
 
@@ -125,6 +128,8 @@ pub struct CompiledMaterial {
     pub params: Vec<[f32; 4]>,
     /// Hash of what decides the pipeline: materials with equal keys share one.
     pub variant: u64,
+    /// The optimisation passes that changed the material, in order.
+    pub passes: Vec<&'static str>,
     pub stats: ShaderStats,
 }
 
@@ -167,6 +172,9 @@ pub fn compile_material_for(
     options: &CompileOptions,
     constants: Constants,
 ) -> Result<CompiledMaterial, CompileError> {
+    let mut optimized = material.clone();
+    let passes = if options.optimize { passes::optimize(&mut optimized, textures) } else { Vec::new() };
+    let material = &optimized;
     let blend = blend_mode(material, options);
     let generated = codegen::generate_wgsl(material, textures, blend, constants)?;
     let variant = {
@@ -187,6 +195,7 @@ pub fn compile_material_for(
         thin_film_ior: generated.features.thin_film.then(|| Features::thin_film_ior(material)).flatten(),
         params: generated.params,
         variant,
+        passes,
         stats,
     })
 }

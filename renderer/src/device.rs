@@ -99,6 +99,7 @@ impl Renderer {
     pub fn compile_options(&self) -> lacquer_compiler::CompileOptions {
         lacquer_compiler::CompileOptions {
             dual_source_blending: self.device.features().contains(wgpu::Features::DUAL_SOURCE_BLENDING),
+            ..Default::default()
         }
     }
 

@@ -69,6 +69,7 @@ fn render_args(sample: &Sample, first: u32, last: u32, adapter: Option<&str>) ->
         frames: Some(FrameRange { first, last }),
         env: None,
         adapter: adapter.map(str::to_string),
+        no_optimize: false,
     }
 }
 
