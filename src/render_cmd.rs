@@ -153,7 +153,11 @@ impl RenderSession {
         let gpu = self
             .renderer
             .upload_scene(scene, &compiled)
-            .map_err(|e| CliError::Device(format!("{}: {e}", scene.source)))?;
+            .map_err(|e| match e {
+                // What the scene asks for that this renderer cannot give: the asset's problem.
+                lacquer_renderer::RenderError::Scene(m) => CliError::Input(format!("{}: {m}", scene.source)),
+                other => CliError::Device(format!("{}: {other}", scene.source)),
+            })?;
         std::fs::create_dir_all(out).map_err(|e| output_error(out, e))?;
         let bar = progress_bar(progress, frames.clone().count() as u64);
         let mut written = Vec::new();
