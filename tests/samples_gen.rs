@@ -300,7 +300,7 @@ fn talk_glasses_take_the_three_transmission_paths() {
     let scene = lacquer_importer::load(&root().join("samples/talk_materials.glb"), &Default::default()).unwrap();
     let path = |name: &str| {
         let m = scene.materials.iter().find(|m| m.name == name).unwrap_or_else(|| panic!("no {name}"));
-        let mode = lacquer_compiler::blend_mode(m, &lacquer_compiler::CompileOptions { dual_source_blending: true });
+        let mode = lacquer_compiler::blend_mode(m, &lacquer_compiler::CompileOptions { dual_source_blending: true, ..Default::default() });
         serde_json::to_value(mode).unwrap().as_str().unwrap().to_string()
     };
     assert_eq!(path("glass hw blend"), "premultiplied_alpha");
