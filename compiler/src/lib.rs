@@ -172,6 +172,19 @@ pub fn compile_material_for(
     options: &CompileOptions,
     constants: Constants,
 ) -> Result<CompiledMaterial, CompileError> {
+    let mut c = generate(material, textures, options, constants)?;
+    c.stats = stats::analyze(&c.wgsl).map_err(|message| CompileError::Invalid { material: c.name.clone(), message })?;
+    Ok(c)
+}
+
+/// The passes, the blend path and the shader text; `stats` left empty (naga's validation
+/// is the expensive part, done once per distinct shader).
+fn generate(
+    material: &Material,
+    textures: &[TextureInfo],
+    options: &CompileOptions,
+    constants: Constants,
+) -> Result<CompiledMaterial, CompileError> {
     let mut optimized = material.clone();
     let passes = if options.optimize { passes::optimize(&mut optimized, textures) } else { Vec::new() };
     let material = &optimized;
@@ -183,8 +196,6 @@ pub fn compile_material_for(
         (&generated.wgsl, blend, material.double_sided).hash(&mut h);
         h.finish()
     };
-    let stats = stats::analyze(&generated.wgsl)
-        .map_err(|message| CompileError::Invalid { material: material.name.clone(), message })?;
     Ok(CompiledMaterial {
         name: material.name.clone(),
         wgsl: generated.wgsl,
@@ -196,7 +207,7 @@ pub fn compile_material_for(
         params: generated.params,
         variant,
         passes,
-        stats,
+        stats: ShaderStats::default(),
     })
 }
 
@@ -211,14 +222,24 @@ pub fn compile_scene(scene: &Scene, options: &CompileOptions) -> Result<Compiled
     let mut shared = Vec::with_capacity(all.len());
     let mut members: BTreeMap<u64, usize> = BTreeMap::new();
     for m in &all {
-        let c = compile_material_for(m, &infos, options, Constants::Uniform)?;
+        let c = generate(m, &infos, options, Constants::Uniform)?;
         *members.entry(c.variant).or_default() += 1;
         shared.push(c);
     }
-    let materials = all
-        .iter()
-        .zip(shared)
-        .map(|(m, c)| if members[&c.variant] > 1 { Ok(c) } else { compile_material_for(m, &infos, options, Constants::Inline) })
-        .collect::<Result<Vec<_>, _>>()?;
+    // One naga validation per distinct shader.
+    let mut analysed: BTreeMap<u64, ShaderStats> = BTreeMap::new();
+    let mut materials = Vec::with_capacity(all.len());
+    for (m, c) in all.iter().zip(shared) {
+        let mut c = if members[&c.variant] > 1 { c } else { generate(m, &infos, options, Constants::Inline)? };
+        c.stats = match analysed.get(&c.variant) {
+            Some(s) => *s,
+            None => {
+                let s = stats::analyze(&c.wgsl).map_err(|message| CompileError::Invalid { material: c.name.clone(), message })?;
+                analysed.insert(c.variant, s);
+                s
+            }
+        };
+        materials.push(c);
+    }
     Ok(CompiledScene { materials })
 }

@@ -39,6 +39,9 @@ struct Targets {
     scene_copy_mips: u32,
     /// Group 3 of refracting materials: the copy, the depth buffer, a sampler.
     refraction_group: wgpu::BindGroup,
+    /// The frame group's samplers: LUTs (clamped) and the environment (wrapping in u).
+    clamp_sampler: wgpu::Sampler,
+    env_sampler: wgpu::Sampler,
 }
 
 const BYTES_PER_TEXEL: u32 = 8;
@@ -110,6 +113,18 @@ impl Renderer {
             scene_copy,
             scene_copy_mips,
             refraction_group,
+            clamp_sampler: self.device.create_sampler(&wgpu::SamplerDescriptor {
+                mag_filter: wgpu::FilterMode::Linear,
+                min_filter: wgpu::FilterMode::Linear,
+                ..Default::default()
+            }),
+            env_sampler: self.device.create_sampler(&wgpu::SamplerDescriptor {
+                address_mode_u: wgpu::AddressMode::Repeat,
+                mag_filter: wgpu::FilterMode::Linear,
+                min_filter: wgpu::FilterMode::Linear,
+                mipmap_filter: wgpu::MipmapFilterMode::Linear,
+                ..Default::default()
+            }),
         }
     }
 
@@ -145,18 +160,6 @@ impl Renderer {
                 usage: wgpu::BufferUsages::UNIFORM,
             },
         );
-        let clamp = self.device.create_sampler(&wgpu::SamplerDescriptor {
-            mag_filter: wgpu::FilterMode::Linear,
-            min_filter: wgpu::FilterMode::Linear,
-            ..Default::default()
-        });
-        let env_sampler = self.device.create_sampler(&wgpu::SamplerDescriptor {
-            address_mode_u: wgpu::AddressMode::Repeat,
-            mag_filter: wgpu::FilterMode::Linear,
-            min_filter: wgpu::FilterMode::Linear,
-            mipmap_filter: wgpu::MipmapFilterMode::Linear,
-            ..Default::default()
-        });
         let frame_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("frame"),
             layout: &self.layouts.frame,
@@ -165,8 +168,8 @@ impl Renderer {
                 wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&ibl.specular) },
                 wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::TextureView(&ibl.irradiance) },
                 wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&ibl.dfg) },
-                wgpu::BindGroupEntry { binding: 4, resource: wgpu::BindingResource::Sampler(&clamp) },
-                wgpu::BindGroupEntry { binding: 5, resource: wgpu::BindingResource::Sampler(&env_sampler) },
+                wgpu::BindGroupEntry { binding: 4, resource: wgpu::BindingResource::Sampler(&targets.clamp_sampler) },
+                wgpu::BindGroupEntry { binding: 5, resource: wgpu::BindingResource::Sampler(&targets.env_sampler) },
             ],
         });
 
