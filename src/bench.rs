@@ -68,6 +68,7 @@ fn try_reap(pid: u32) -> Option<(Option<i32>, f64)> {
 
 fn one_run(args: &BenchArgs, asset: Option<&PathBuf>, out: &std::path::Path) -> Result<Run, CliError> {
     let exe = std::env::current_exe().map_err(|e| CliError::Tool(format!("cannot find my own executable: {e}")))?;
+    let log = out.with_extension("stderr.log");
     let mut cmd = Command::new(exe);
     cmd.arg("render");
     if let Some(a) = asset {
@@ -78,12 +79,13 @@ fn one_run(args: &BenchArgs, asset: Option<&PathBuf>, out: &std::path::Path) -> 
         .arg("--out")
         .arg(out)
         .stdout(Stdio::null())
-        .stderr(Stdio::piped());
+        // A file, not a pipe: a child that says a lot must not block on a full pipe.
+        .stderr(std::fs::File::create(&log).map_err(|e| crate::error::output_error(&log, e))?);
     if let Some(a) = &args.adapter {
         cmd.args(["--adapter", a]);
     }
     let start = Instant::now();
-    let mut child = cmd.spawn().map_err(|e| CliError::Tool(format!("cannot start the renderer: {e}")))?;
+    let child = cmd.spawn().map_err(|e| CliError::Tool(format!("cannot start the renderer: {e}")))?;
     let pid = child.id();
     // Frames are renamed into place when complete, so existence means written.
     let mut seen = Vec::with_capacity(args.turntable as usize);
@@ -100,12 +102,9 @@ fn one_run(args: &BenchArgs, asset: Option<&PathBuf>, out: &std::path::Path) -> 
     while (seen.len() as u32) < args.turntable && out.join(frame_file_name(seen.len() as u32)).exists() {
         seen.push(total_s);
     }
+    let err = std::fs::read_to_string(&log).unwrap_or_default();
+    let _ = std::fs::remove_file(&log);
     if code != Some(0) {
-        let mut err = String::new();
-        if let Some(mut e) = child.stderr.take() {
-            use std::io::Read;
-            let _ = e.read_to_string(&mut err);
-        }
         return Err(CliError::Tool(format!("the render failed (exit {code:?}): {}", err.trim())));
     }
     let first = seen.first().copied().unwrap_or(total_s);

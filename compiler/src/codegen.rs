@@ -146,12 +146,11 @@ fn f0_dielectric(layer: &Layer, s: &mut Samples) -> Result<String, CompileError>
     let spec = &layer.medium.specular;
     let base = ((spec.ior - 1.0) / (spec.ior + 1.0)).powi(2);
     let expr = match (&spec.color, &spec.strength) {
-        (Param::Constant(c), Param::Constant(k)) => s.vec3c([
-            (base * c[0] * k).min(1.0),
-            (base * c[1] * k).min(1.0),
-            (base * c[2] * k).min(1.0),
-        ])?,
-        (c, k) => format!("min({} * ({} * {}), vec3f(1.0))", s.num(base)?, s.color(c)?, s.scalar(k)?),
+        // KHR_materials_specular: min(F0(ior) * colour, 1) * strength.
+        (Param::Constant(c), Param::Constant(k)) => {
+            s.vec3c([(base * c[0]).min(1.0) * k, (base * c[1]).min(1.0) * k, (base * c[2]).min(1.0) * k])?
+        }
+        (c, k) => format!("(min({} * {}, vec3f(1.0)) * {})", s.num(base)?, s.color(c)?, s.scalar(k)?),
     };
     Ok(expr)
 }

@@ -134,18 +134,12 @@ pub struct CompiledMaterial {
 }
 
 impl CompiledMaterial {
-    /// Materials with the same shader and state share one pipeline.
-    pub fn pipeline_key(&self) -> (&str, BlendMode, bool) {
-        (&self.wgsl, self.blend, self.double_sided)
-    }
-
     /// Texture and sampler pairs of group 2: the textures, then the thin-film LUT if any;
     /// the material's uniform (if `params` is not empty) follows at binding 2 x this.
     pub fn material_bindings(&self) -> usize {
         self.textures.len() + usize::from(self.thin_film_ior.is_some())
     }
 }
-
 
 /// Every material of a scene, plus the default material (last) for meshes without one.
 #[derive(Clone, Debug)]
@@ -154,10 +148,16 @@ pub struct CompiledScene {
 }
 
 impl CompiledScene {
+    /// The index of the compiled material a mesh with `material` uses (the default
+    /// material, last, when it has none or one out of range).
+    pub fn index_for_mesh(&self, material: Option<usize>) -> usize {
+        let default = self.materials.len() - 1;
+        material.unwrap_or(default).min(default)
+    }
+
     /// The compiled material a mesh with `material` uses.
     pub fn for_mesh(&self, material: Option<usize>) -> &CompiledMaterial {
-        let default = self.materials.len() - 1;
-        &self.materials[material.unwrap_or(default).min(default)]
+        &self.materials[self.index_for_mesh(material)]
     }
 }
 
@@ -203,7 +203,7 @@ fn generate(
         blend,
         double_sided: material.double_sided,
         features: generated.features,
-        thin_film_ior: generated.features.thin_film.then(|| Features::thin_film_ior(material)).flatten(),
+        thin_film_ior: Features::thin_film_ior(material),
         params: generated.params,
         variant,
         passes,

@@ -106,8 +106,12 @@ pub fn remove_transparent_layers(material: &mut Material, _: &[TextureInfo]) -> 
 }
 
 /// Nothing below a layer that is fully opaque (density 1) and passes no light
-/// (transmittance 0), both constant, is ever seen: it becomes the substrate. Exact.
+/// (transmittance 0), both constant, is ever seen: it becomes the substrate. Exact. Only
+/// for opaque materials: a masked or blended one keeps its coverage in the substrate.
 pub fn remove_hidden_layers(material: &mut Material, _: &[TextureInfo]) -> bool {
+    if material.alpha != lacquer_schema::AlphaMode::Opaque {
+        return false;
+    }
     let opaque = material.layers.iter().position(|l| {
         constant(&l.macro_.density) == Some(1.0) && constant(&l.medium.transmittance) == Some(0.0)
     });

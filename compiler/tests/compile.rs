@@ -135,3 +135,68 @@ fn anisotropy_code_is_emitted_only_for_anisotropic_materials() {
     assert!(b.wgsl.contains("d_ggx_anisotropic") && b.features.anisotropy);
     assert!(b.stats.spirv_instructions > a.stats.spirv_instructions);
 }
+
+/// A material that turns on exactly the features asked for.
+fn with_features(sheen: bool, anisotropy: bool, thin_film: bool, diffuse_transmission: bool, refraction: bool) -> Material {
+    let mut m = Material { name: "features".into(), ..Default::default() };
+    let l = &mut m.layers[0];
+    if sheen {
+        l.medium.sheen = Sheen { color: Param::Constant([0.5; 3]), roughness: Param::Constant(0.4) };
+    }
+    if anisotropy {
+        l.surface.anisotropy.strength = Param::Constant(0.5);
+    }
+    if thin_film {
+        l.thin_film = Some(ThinFilm { intensity: Param::Constant(1.0), ..Default::default() });
+    }
+    if diffuse_transmission {
+        l.medium.diffuse_transmission = Param::Constant(0.5);
+    }
+    if refraction {
+        l.medium.transmittance = Param::Constant(1.0);
+        l.macro_.thickness = Param::Constant(0.1);
+    }
+    m
+}
+
+#[test]
+fn every_feature_set_generates_valid_wgsl() {
+    for bits in 0..32u32 {
+        let on = |b: u32| bits & (1 << b) != 0;
+        let m = with_features(on(0), on(1), on(2), on(3), on(4));
+        let c = compile_material(&m, &[]).unwrap_or_else(|e| panic!("feature set {bits:05b}: {e}"));
+        let f = c.features;
+        assert_eq!(
+            (f.sheen, f.anisotropy, f.thin_film, f.diffuse_transmission, f.refraction),
+            (on(0), on(1), on(2), on(3), on(4)),
+            "feature set {bits:05b}"
+        );
+    }
+}
+
+#[test]
+fn the_shader_and_the_lut_agree_on_the_film_thickness_range() {
+    let expected = format!("const THIN_FILM_MAX_NM: f32 = {:?};", lacquer_compiler::thin_film::THICKNESS_MAX_NM);
+    assert!(lacquer_compiler::PRELUDE.contains(&expected), "the prelude lacks `{expected}`");
+}
+
+#[test]
+fn hidden_layers_stay_when_the_substrate_holds_the_coverage() {
+    use lacquer_compiler::passes::remove_hidden_layers;
+    let mut m = Material { name: "masked".into(), alpha: AlphaMode::Mask { cutoff: 0.5 }, ..Default::default() };
+    m.layers.insert(0, Layer { name: "paint".into(), ..Default::default() });
+    assert!(!remove_hidden_layers(&mut m.clone(), &[]), "a masked material keeps its cut-out substrate");
+    m.alpha = AlphaMode::Opaque;
+    assert!(remove_hidden_layers(&mut m, &[]));
+    assert_eq!(m.layers.len(), 1);
+}
+
+#[test]
+fn specular_strength_scales_the_capped_f0() {
+    // KHR_materials_specular: min(F0(ior) * colour, 1) * strength. With ior 3 (F0 0.25) and
+    // colour 8 the cap holds, and strength 0.5 halves it.
+    let mut m = Material { name: "specular".into(), ..Default::default() };
+    m.layers[0].medium.specular = Specular { ior: 3.0, color: Param::Constant([8.0; 3]), strength: Param::Constant(0.5) };
+    let c = compile_material(&m, &[]).unwrap();
+    assert!(c.wgsl.contains("l0.f0_dielectric = vec3f(0.5, 0.5, 0.5);"), "{}", c.wgsl.lines().find(|l| l.contains("f0_dielectric =")).unwrap_or(""));
+}

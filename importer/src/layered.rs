@@ -380,6 +380,10 @@ impl Checker<'_, '_> {
         match p {
             Param::Constant(x) => self.number(x, default, r, name, ptr),
             Param::Texture(b) => {
+                if matches!(b.channels, Channels::Rg | Channels::Rgb) {
+                    let problem = format!("{ptr}/channels: {name} is one value; read one channel (r, g, b or a)");
+                    return Err((self.error)(self.ctx, problem));
+                }
                 self.number(&mut b.factor, default, r, &format!("{name}.factor"), &format!("{ptr}/factor"));
                 self.texture(b, ColorSpace::Linear, name, ptr)?;
             }
@@ -391,6 +395,10 @@ impl Checker<'_, '_> {
         match p {
             Param::Constant(c) => self.rgb(c, default, r, name, ptr),
             Param::Texture(b) => {
+                if b.channels == Channels::Rg {
+                    let problem = format!("{ptr}/channels: {name} is a colour; read rgb or one channel");
+                    return Err((self.error)(self.ctx, problem));
+                }
                 self.rgb(&mut b.factor, default, r, &format!("{name}.factor"), &format!("{ptr}/factor"));
                 self.texture(b, ColorSpace::Srgb, name, ptr)?;
             }

@@ -28,8 +28,8 @@ pub use native::{SPHERE_RADIUS, SPHERE_RINGS, SPHERE_SEGMENTS, SPHERE_SPACING};
 /// warning; any other one in `extensionsRequired` is an error. Adding support is one line
 /// here plus the mapping in `materials.rs` (or `geometry.rs` for scene-level ones).
 ///
-/// KHR_lights_punctual: directional lights only; point and spot lights are skipped with a
-/// warning ("light-unsupported") because the scene has no representation for them yet.
+/// KHR_lights_punctual: directional, point and spot lights; other types are skipped with a
+/// warning ("light-unsupported").
 pub const SUPPORTED_EXTENSIONS: &[&str] = &[
     "KHR_materials_anisotropy",
     "KHR_materials_clearcoat",

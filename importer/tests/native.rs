@@ -552,3 +552,13 @@ fn a_model_field_the_locator_does_not_list_is_still_located() {
     let e = native_err(json!({"version": 1, "materials": [{"transmission": "sideways", "layers": [{}]}]}), dir.path());
     assert!(e.contains("/materials/0/transmission: unknown variant `sideways`"), "{e}");
 }
+
+#[test]
+fn a_scalar_bound_to_several_channels_is_refused_with_its_pointer() {
+    let doc = serde_json::json!({"version": 1, "textures": [{"name": "t", "source": "t.png", "width": 0, "height": 0, "color_space": "linear"}],
+        "materials": [{"name": "m", "layers": [{"surface": {"roughness": {"texture": 0, "channels": "rgb", "factor": 1.0}}}]}]});
+    let bytes = serde_json::to_vec(&doc).unwrap();
+    let opts = lacquer_importer::ImportOptions { geometry: false, ..Default::default() };
+    let err = lacquer_importer::load_bytes(&bytes, std::path::Path::new("."), "m.json", &opts).unwrap_err().to_string();
+    assert!(err.contains("m.json") && err.contains("/materials/0/layers/0/surface/roughness/channels"), "{err}");
+}

@@ -182,8 +182,6 @@ pub struct GpuScene {
     pub pipeline_count: usize,
 }
 
-/// Thin-film LUT resolution: thickness (0..2000 nm, 7.8 nm a texel) x cos theta.
-const THIN_FILM_LUT_SIZE: (u32, u32) = (256, 32);
 
 impl Renderer {
     /// The thin-film LUT for `film_ior`, built on first use.
@@ -191,7 +189,8 @@ impl Renderer {
         let mut luts = self.thin_film_luts.lock().unwrap_or_else(|p| p.into_inner());
         luts.entry(film_ior.to_bits())
             .or_insert_with(|| {
-                let lut = lacquer_compiler::thin_film::build_lut(THIN_FILM_LUT_SIZE.0, THIN_FILM_LUT_SIZE.1, film_ior);
+                use lacquer_compiler::thin_film::{build_lut, DEFAULT_LUT_HEIGHT, DEFAULT_LUT_WIDTH};
+                let lut = build_lut(DEFAULT_LUT_WIDTH, DEFAULT_LUT_HEIGHT, film_ior);
                 let info = lacquer_schema::TextureInfo {
                     name: format!("thin-film LUT, film IOR {film_ior}"),
                     source: "thin_film::build_lut".into(),
@@ -475,17 +474,17 @@ impl Renderer {
             ..Default::default()
         });
         // Pipelines by key; a bind group per material that samples textures.
-        let mut pipeline_index: HashMap<(String, BlendMode, bool), (usize, Option<wgpu::BindGroupLayout>)> = HashMap::new();
+        let mut pipeline_index: HashMap<u64, (usize, Option<wgpu::BindGroupLayout>)> = HashMap::new();
         let mut pipelines = Vec::new();
         let mut material_groups = Vec::new();
         let mut material_slots = Vec::with_capacity(compiled.materials.len());
         for cm in &compiled.materials {
-            let key = (cm.wgsl.clone(), cm.blend, cm.double_sided);
+            let key = cm.variant;
             if !pipeline_index.contains_key(&key) {
                 let (p, layout) =
                     self.material_pipeline(&cm.wgsl, cm.material_bindings(), !cm.params.is_empty(), cm.blend, cm.double_sided)?;
                 pipelines.push(p);
-                pipeline_index.insert(key.clone(), (pipelines.len() - 1, layout));
+                pipeline_index.insert(key, (pipelines.len() - 1, layout));
             }
             let (pipeline, layout) = &pipeline_index[&key];
             let group = match layout {
@@ -539,7 +538,7 @@ impl Renderer {
             let normal = Mat4::from_mat3(Mat3::from_mat4(model).inverse().transpose());
             objects.push(ObjectUniforms { model: model.to_cols_array_2d(), normal_matrix: normal.to_cols_array_2d() });
             let mesh = &scene.meshes[inst.mesh];
-            let material = mesh.material.unwrap_or(compiled.materials.len() - 1).min(compiled.materials.len() - 1);
+            let material = compiled.index_for_mesh(mesh.material);
             let (pipeline, group, blend) = material_slots[material];
             let local_center = mesh.positions.iter().fold(Vec3::ZERO, |a, p| a + Vec3::from(*p))
                 / mesh.positions.len().max(1) as f32;

@@ -222,6 +222,7 @@ fn anisotropy_direction(n: vec3f, t: vec4f, d: vec2f) -> vec3f {
 // The talk's ApplyThinFilm: the LUT (thickness, cos theta) holds the film's colour minus
 // Schlick Fresnel of a reference substrate, plus 0.5; the offset is scaled by
 // 4 F0 (1 - F0) and the intensity. `thin_film_lut` is bound in the material's group.
+// Equal to thin_film::THICKNESS_MAX_NM (a test checks).
 const THIN_FILM_MAX_NM: f32 = 2000.0;
 fn apply_thin_film(fresnel: vec3f, cos_theta: f32, thickness_nm: f32, intensity: f32, f0: vec3f) -> vec3f {
     let uv = vec2f(thickness_nm / THIN_FILM_MAX_NM, clamp(cos_theta, 0.0, 1.0));
@@ -376,14 +377,15 @@ fn direct_layer(s: LayerShading, v: vec3f, light: LightSample) -> Contribution {
             * v_smith_ggx_anisotropic(s, dot(s.aniso_t, v), dot(s.aniso_b, v), dot(s.aniso_t, light.l), dot(s.aniso_b, light.l), n_dot_l);
 // #endif
         let spec = f * dv * s.energy;
-        let diff = s.diffuse_albedo * (vec3f(1.0) - f) / PI;
+        var diff = s.diffuse_albedo * (vec3f(1.0) - f) / PI;
+// #if DIFFUSE_TRANSMISSION
+        // The transmitted share of the diffuse lobe is lit from behind (below).
+        diff *= 1.0 - s.diffuse_transmission;
+// #endif
         radiance = spec + diff;
 // #if SHEEN
         let sheen = s.sheen_color * (d_charlie(s.sheen_roughness, n_dot_h) * v_neubelt(s.n_dot_v, n_dot_l));
         radiance = radiance * s.sheen_scale + sheen;
-// #endif
-// #if DIFFUSE_TRANSMISSION
-        radiance -= s.diffuse_albedo * (vec3f(1.0) - f) / PI * s.diffuse_transmission;
 // #endif
         radiance *= light.radiance * (n_dot_l * s.opacity);
     }
