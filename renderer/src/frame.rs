@@ -39,15 +39,16 @@ struct Targets {
     scene_copy_mips: u32,
     /// Group 3 of refracting materials: the copy, the depth buffer, a sampler.
     refraction_group: wgpu::BindGroup,
-    /// The frame group's samplers: LUTs (clamped) and the environment (wrapping in u).
-    clamp_sampler: wgpu::Sampler,
-    env_sampler: wgpu::Sampler,
+    /// The frame uniform and group of each read-back slot: a frame in flight keeps its own.
+    frame_buffers: [wgpu::Buffer; 2],
+    frame_groups: [wgpu::BindGroup; 2],
 }
 
 const BYTES_PER_TEXEL: u32 = 8;
 
 impl Renderer {
-    fn targets(&self, (w, h): (u32, u32)) -> Targets {
+    fn targets(&self, (w, h): (u32, u32)) -> Result<Targets, RenderError> {
+        let ibl = &self.ibl.as_ref().ok_or_else(|| RenderError::Environment("no environment set".into()))?.1;
         let size = wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 };
         let tex = |label, format, samples, usage| {
             self.device.create_texture(&wgpu::TextureDescriptor {
@@ -104,7 +105,44 @@ impl Renderer {
                 wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::Sampler(&sampler) },
             ],
         });
-        Targets {
+        // The frame group's samplers: LUTs (clamped) and the environment (wrapping in u).
+        let clamp_sampler = self.device.create_sampler(&wgpu::SamplerDescriptor {
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            ..Default::default()
+        });
+        let env_sampler = self.device.create_sampler(&wgpu::SamplerDescriptor {
+            address_mode_u: wgpu::AddressMode::Repeat,
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            mipmap_filter: wgpu::MipmapFilterMode::Linear,
+            ..Default::default()
+        });
+        let frame_buffer = || {
+            self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("frame"),
+                size: std::mem::size_of::<FrameUniforms>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        };
+        let frame_buffers = [frame_buffer(), frame_buffer()];
+        let frame_group = |buffer: &wgpu::Buffer| {
+            self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("frame"),
+                layout: &self.layouts.frame,
+                entries: &[
+                    wgpu::BindGroupEntry { binding: 0, resource: buffer.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&ibl.specular) },
+                    wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::TextureView(&ibl.irradiance) },
+                    wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&ibl.dfg) },
+                    wgpu::BindGroupEntry { binding: 4, resource: wgpu::BindingResource::Sampler(&clamp_sampler) },
+                    wgpu::BindGroupEntry { binding: 5, resource: wgpu::BindingResource::Sampler(&env_sampler) },
+                ],
+            })
+        };
+        let frame_groups = [frame_group(&frame_buffers[0]), frame_group(&frame_buffers[1])];
+        Ok(Targets {
             msaa: tex("colour", COLOR_FORMAT, MSAA_SAMPLES, attach).create_view(&Default::default()),
             depth,
             resolve: tex("resolved", COLOR_FORMAT, 1, attach | wgpu::TextureUsages::COPY_SRC),
@@ -113,19 +151,9 @@ impl Renderer {
             scene_copy,
             scene_copy_mips,
             refraction_group,
-            clamp_sampler: self.device.create_sampler(&wgpu::SamplerDescriptor {
-                mag_filter: wgpu::FilterMode::Linear,
-                min_filter: wgpu::FilterMode::Linear,
-                ..Default::default()
-            }),
-            env_sampler: self.device.create_sampler(&wgpu::SamplerDescriptor {
-                address_mode_u: wgpu::AddressMode::Repeat,
-                mag_filter: wgpu::FilterMode::Linear,
-                min_filter: wgpu::FilterMode::Linear,
-                mipmap_filter: wgpu::MipmapFilterMode::Linear,
-                ..Default::default()
-            }),
-        }
+            frame_buffers,
+            frame_groups,
+        })
     }
 
     /// Records and submits frame `n`, copying it into `buffer`.
@@ -133,12 +161,12 @@ impl Renderer {
         &self,
         scene: &GpuScene,
         targets: &Targets,
-        buffer: &wgpu::Buffer,
+        slot: usize,
         (w, h): (u32, u32),
         n: u32,
         turntable: u32,
     ) -> Result<(), RenderError> {
-        let ibl = &self.ibl.as_ref().ok_or_else(|| RenderError::Environment("no environment set".into()))?.1;
+        let buffer = &targets.readback[slot];
         let view = turntable_view(scene.bounds, n, turntable, w as f32 / h as f32);
         let mut lights = [LightUniform::default(); MAX_LIGHTS];
         lights[..scene.lights.len()].copy_from_slice(&scene.lights);
@@ -151,27 +179,9 @@ impl Renderer {
             light_count: [scene.lights.len() as u32, 0, 0, 0],
             lights,
         };
-        // A uniform buffer per frame keeps frames in flight independent.
-        let frame_buffer = wgpu::util::DeviceExt::create_buffer_init(
-            &self.device,
-            &wgpu::util::BufferInitDescriptor {
-                label: Some("frame"),
-                contents: bytemuck::bytes_of(&uniforms),
-                usage: wgpu::BufferUsages::UNIFORM,
-            },
-        );
-        let frame_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("frame"),
-            layout: &self.layouts.frame,
-            entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: frame_buffer.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&ibl.specular) },
-                wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::TextureView(&ibl.irradiance) },
-                wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&ibl.dfg) },
-                wgpu::BindGroupEntry { binding: 4, resource: wgpu::BindingResource::Sampler(&targets.clamp_sampler) },
-                wgpu::BindGroupEntry { binding: 5, resource: wgpu::BindingResource::Sampler(&targets.env_sampler) },
-            ],
-        });
+        // Slot `slot`'s previous frame was read back before this one was asked for.
+        self.queue.write_buffer(&targets.frame_buffers[slot], 0, bytemuck::bytes_of(&uniforms));
+        let frame_group = &targets.frame_groups[slot];
 
         // Opaque draws in scene order, then the transmissive ones back to front.
         let opaque: Vec<&Draw> = scene.draws.iter().filter(|d| d.blend == BlendMode::Opaque).collect();
@@ -228,7 +238,7 @@ impl Renderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_bind_group(0, &frame_group, &[]);
+            pass.set_bind_group(0, frame_group, &[]);
             pass.set_pipeline(&scene.background);
             pass.draw(0..3, 0..1);
             for d in &opaque {
@@ -272,7 +282,7 @@ impl Renderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_bind_group(0, &frame_group, &[]);
+            pass.set_bind_group(0, frame_group, &[]);
             for d in &transmissive {
                 draw(&mut pass, d);
             }
@@ -325,12 +335,12 @@ impl Renderer {
         frames: std::ops::RangeInclusive<u32>,
         mut sink: impl FnMut(u32, Frame) -> Result<(), E>,
     ) -> Result<(), TurntableError<E>> {
-        let targets = self.targets(size);
+        let targets = self.targets(size).map_err(TurntableError::Render)?;
         let frames: Vec<u32> = frames.collect();
         let mut pending: Option<(u32, usize)> = None;
         for (i, &n) in frames.iter().enumerate() {
             let slot = i % 2;
-            self.submit_frame(scene, &targets, &targets.readback[slot], size, n, turntable).map_err(TurntableError::Render)?;
+            self.submit_frame(scene, &targets, slot, size, n, turntable).map_err(TurntableError::Render)?;
             if let Some((pn, ps)) = pending.take() {
                 let frame = self.read_frame(&targets, &targets.readback[ps], size).map_err(TurntableError::Render)?;
                 sink(pn, frame).map_err(TurntableError::Sink)?;
