@@ -37,6 +37,8 @@ struct Targets {
     /// The opaque scene's copy with its mip chain, for refracting materials.
     scene_copy: wgpu::Texture,
     scene_copy_mips: u32,
+    /// The downsample of each mip of the copy after the first: bind group and size.
+    scene_copy_chain: Vec<(wgpu::BindGroup, (u32, u32))>,
     /// Group 3 of refracting materials: the copy, the depth buffer, a sampler.
     refraction_group: wgpu::BindGroup,
     /// The frame uniform and group of each read-back slot: a frame in flight keeps its own.
@@ -148,6 +150,14 @@ impl Renderer {
             resolve: tex("resolved", COLOR_FORMAT, 1, attach | wgpu::TextureUsages::COPY_SRC),
             readback: [buffer(), buffer()],
             padded_row,
+            scene_copy_chain: (1..scene_copy_mips)
+                .map(|m| {
+                    let src = crate::ibl::mip_view(&scene_copy, m - 1);
+                    let dst = crate::ibl::mip_view(&scene_copy, m);
+                    let bind = self.kernels.bind(&self.device, [0.0; 4], &src, &dst);
+                    (bind, ((w >> m).max(1), (h >> m).max(1)))
+                })
+                .collect(),
             scene_copy,
             scene_copy_mips,
             refraction_group,
@@ -251,18 +261,8 @@ impl Renderer {
             }
         }
         if refracts {
-            let (w, h) = (w as usize, h as usize);
-            for m in 1..targets.scene_copy_mips {
-                let dim = (((w >> m).max(1)) as u32, ((h >> m).max(1)) as u32);
-                self.kernels.dispatch(
-                    &self.device,
-                    &mut encoder,
-                    &self.kernels.downsample,
-                    [0.0; 4],
-                    &crate::ibl::mip_view(&targets.scene_copy, m - 1),
-                    &crate::ibl::mip_view(&targets.scene_copy, m),
-                    dim,
-                );
+            for (bind, size) in &targets.scene_copy_chain {
+                crate::ibl::Kernels::record(&mut encoder, &self.kernels.downsample, bind, *size);
             }
             // The transmissive pass reads the depth buffer, so it only tests against it.
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {

@@ -141,14 +141,26 @@ impl Kernels {
         params: [f32; 4],
         src: &wgpu::TextureView,
         dst: &wgpu::TextureView,
-        (w, h): (u32, u32),
+        size: (u32, u32),
     ) {
+        let bind = self.bind(device, params, src, dst);
+        Self::record(encoder, pipeline, &bind, size);
+    }
+
+    /// The bind group of a dispatch, for dispatches recorded again and again.
+    pub(crate) fn bind(
+        &self,
+        device: &wgpu::Device,
+        params: [f32; 4],
+        src: &wgpu::TextureView,
+        dst: &wgpu::TextureView,
+    ) -> wgpu::BindGroup {
         let buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("ibl params"),
             contents: bytemuck::cast_slice(&params),
             usage: wgpu::BufferUsages::UNIFORM,
         });
-        let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("ibl"),
             layout: &self.layout,
             entries: &[
@@ -157,11 +169,20 @@ impl Kernels {
                 wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::Sampler(&self.sampler) },
                 wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(dst) },
             ],
-        });
+        })
+    }
+
+    /// Records one dispatch of `pipeline` covering a `w` x `h` target.
+    pub(crate) fn record(
+        encoder: &mut wgpu::CommandEncoder,
+        pipeline: &wgpu::ComputePipeline,
+        bind: &wgpu::BindGroup,
+        (w, h): (u32, u32),
+    ) {
         // One pass per dispatch: a pass may not read one mip of a texture while writing another.
         let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: None, timestamp_writes: None });
         pass.set_pipeline(pipeline);
-        pass.set_bind_group(0, &bind, &[]);
+        pass.set_bind_group(0, bind, &[]);
         pass.dispatch_workgroups(w.div_ceil(8), h.div_ceil(8), 1);
     }
 }
