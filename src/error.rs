@@ -54,7 +54,12 @@ impl std::error::Error for CliError {}
 
 impl From<lacquer_importer::ImportError> for CliError {
     fn from(e: lacquer_importer::ImportError) -> Self {
-        CliError::Input(e.to_string())
+        // Python / usd-core missing, or the USD bridge crashing: the tool's code, not the input's.
+        if e.is_tool_failure() {
+            CliError::Tool(e.to_string())
+        } else {
+            CliError::Input(e.to_string())
+        }
     }
 }
 

@@ -41,12 +41,31 @@ pub enum ImportError {
     /// Geometry data that lies: ranges outside buffers, indices out of range, NaN...
     #[error("{file}: {problem}")]
     Data { file: String, problem: String },
+    /// USD needs Python with usd-core and this machine has neither (the message says what
+    /// to install).
+    #[error("{file}: cannot read USD: {problem}")]
+    UsdToolMissing { file: String, problem: String },
+    /// The USD bridge crashed, timed out or broke the protocol.
+    #[error("{file}: the USD bridge failed: {problem}")]
+    UsdBridge { file: String, problem: String },
+    /// usd-core cannot open the stage (its own message), or a variant selection does not exist.
+    #[error("{file}: USD cannot open the stage: {problem}")]
+    UsdStage { file: String, problem: String },
+    /// The stage opens but its content breaks the model's rules.
+    #[error("{file}: invalid USD content: {problem}")]
+    UsdContent { file: String, problem: String },
     /// The gltf crate (or another dependency) panicked on this input.
     #[error("{file}: internal parser panic: {message}")]
     Panic { file: String, message: String },
 }
 
 impl ImportError {
+    /// An external tool (Python, usd-core, the bridge) is missing or failed, rather than
+    /// the input being bad.
+    pub fn is_tool_failure(&self) -> bool {
+        matches!(self, ImportError::UsdToolMissing { .. } | ImportError::UsdBridge { .. })
+    }
+
     /// The file the error is about.
     pub fn file(&self) -> &str {
         match self {
@@ -61,6 +80,10 @@ impl ImportError {
             | ImportError::Image { file, .. }
             | ImportError::Native { file, .. }
             | ImportError::Data { file, .. }
+            | ImportError::UsdToolMissing { file, .. }
+            | ImportError::UsdBridge { file, .. }
+            | ImportError::UsdStage { file, .. }
+            | ImportError::UsdContent { file, .. }
             | ImportError::Panic { file, .. } => file,
         }
     }

@@ -1,5 +1,7 @@
 //! glTF 2.0 importer: reads `.gltf` / `.glb` files (buffers and images resolved here, never
 //! by `gltf::import`) and maps them onto the Lacquer scene and layered material model.
+//! USD stages (`.usd`, `.usda`, `.usdc`, `.usdz`) go through usd-core in a Python bridge
+//! (see [`usd`]).
 //!
 //! Every input is validated before the gltf crate's reader touches it (byte ranges,
 //! element types, indices, finiteness); a panic anywhere below is caught and returned
@@ -13,6 +15,7 @@ mod materials;
 mod native;
 mod textures;
 mod uri;
+pub mod usd;
 
 use std::collections::HashMap;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -64,11 +67,57 @@ impl Default for ImportOptions {
     }
 }
 
-/// Imports a `.gltf` or `.glb` file, or a native material document (a JSON
+/// USD-only settings; `load` uses the process-wide ones ([`set_usd_options`]).
+#[derive(Clone, Debug)]
+pub struct UsdOptions {
+    /// Variant selections (set, variant) applied to every prim that has the set.
+    pub variants: Vec<(String, String)>,
+    /// How long one stage may take in the bridge before it is killed.
+    pub timeout: std::time::Duration,
+}
+
+impl Default for UsdOptions {
+    fn default() -> Self {
+        Self { variants: Vec::new(), timeout: std::time::Duration::from_secs(300) }
+    }
+}
+
+static USD_OPTIONS: std::sync::RwLock<Option<UsdOptions>> = std::sync::RwLock::new(None);
+
+/// Sets the USD options `load` uses from now on (the CLI's `--variant`).
+pub fn set_usd_options(o: UsdOptions) {
+    *USD_OPTIONS.write().unwrap_or_else(|p| p.into_inner()) = Some(o);
+}
+
+fn usd_options() -> UsdOptions {
+    USD_OPTIONS.read().unwrap_or_else(|p| p.into_inner()).clone().unwrap_or_default()
+}
+
+/// Imports a USD stage with explicit USD options.
+pub fn load_usd(path: &Path, opts: &ImportOptions, usd_opts: &UsdOptions) -> Result<Scene, ImportError> {
+    let file = path.display().to_string();
+    match catch_unwind(AssertUnwindSafe(|| usd::import(path, opts, usd_opts))) {
+        Ok(result) => result,
+        Err(payload) => {
+            let message = payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".into());
+            Err(ImportError::Panic { file, message })
+        }
+    }
+}
+
+/// Imports a USD stage (by extension: .usd, .usda, .usdc, .usdz; see [`usd`]), a `.gltf`
+/// or `.glb` file, or a native material document (a JSON
 /// `lacquer_schema::MaterialDocument`: a top-level `version` and no `asset`), recognised
 /// by content, not extension. A native document becomes its materials and textures plus a
 /// preview UV sphere per material (see [`SPHERE_RADIUS`]).
 pub fn load(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportError> {
+    if usd::is_usd_path(path) {
+        return load_usd(path, opts, &usd_options());
+    }
     let file = path.display().to_string();
     let bytes = std::fs::read(path).map_err(|source| ImportError::Io { file: file.clone(), source })?;
     let base_dir = match path.parent() {

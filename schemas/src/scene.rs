@@ -127,6 +127,9 @@ pub struct Scene {
     pub lights: Vec<Light>,
     pub cameras: Vec<Camera>,
     pub diagnostics: Vec<Diagnostic>,
+    /// An equirectangular environment the asset asks for (a USD dome light's texture);
+    /// None: whatever the renderer is given.
+    pub environment: Option<std::path::PathBuf>,
 }
 
 impl Scene {

@@ -1,0 +1,892 @@
+//! USD shading networks (as the bridge describes them) onto the layered model:
+//! UsdPreviewSurface with UsdUVTexture / UsdTransform2d / UsdPrimvarReader_float2,
+//! OpenPBR Surface and Standard Surface read as plain prims of the mtlx render context
+//! (with ND_image_* textures), and the project's own `lacquer_layered` shader
+//! (schemas/usd/). The table is docs/usd-mapping.md.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use lacquer_schema::{
+    AlphaMode, Channels, ColorSpace, Layer, Macro, Material, Medium, Param, Sampler, Severity, Specular, Surface,
+    TextureBinding, TextureInfo, ThinFilm, TransmissionPath, UvTransform, Wrap,
+};
+use serde_json::Value;
+
+use crate::materials::{clamp_warn, Range, Who, ANY, NON_NEGATIVE, UNIT};
+use crate::{Ctx, ImportError};
+
+/// A texture in use: what the scene's texture list will hold.
+pub(crate) struct TexSlot {
+    pub info: TextureInfo,
+    pub pixels: Vec<[f32; 4]>,
+}
+
+/// Everything material mapping needs besides the shader description.
+pub(crate) struct Shading<'b> {
+    /// (resolved path, colour space, sampler) -> index in `slots`.
+    pub slot_of: HashMap<(String, ColorSpace, Sampler), usize>,
+    pub slots: Vec<TexSlot>,
+    /// Decoded images by resolved path (None: could not be read).
+    pub decoded: HashMap<String, Option<crate::textures::Decoded>>,
+    /// Bytes of files inside packages (.usdz), sent by the bridge.
+    pub package_files: HashMap<String, &'b [u8]>,
+    /// Lengths in the stage's units times this are metres.
+    pub meters_per_unit: f32,
+    /// Texture coordinate primvar name -> UV set (st is 0).
+    pub uv_sets: HashMap<String, u32>,
+}
+
+fn f32v(v: &Value) -> Option<f32> {
+    match v {
+        Value::Number(n) => n.as_f64().map(|x| x as f32),
+        Value::Bool(b) => Some(*b as u8 as f32),
+        Value::Array(a) if a.len() == 1 => f32v(&a[0]),
+        _ => None,
+    }
+    .filter(|x| x.is_finite())
+}
+
+fn vec_n<const N: usize>(v: &Value) -> Option<[f32; N]> {
+    let a = v.as_array()?;
+    if a.len() < N {
+        return None;
+    }
+    let mut out = [0.0; N];
+    for (o, x) in out.iter_mut().zip(a) {
+        *o = f32v(x)?;
+    }
+    Some(out)
+}
+
+/// A shader's input: its value and what it connects to.
+#[derive(Clone, Copy)]
+pub(crate) struct Input<'a>(pub Option<&'a Value>);
+
+impl<'a> Input<'a> {
+    fn value(&self) -> Option<&'a Value> {
+        self.0?.get("value")
+    }
+    fn connect(&self) -> Option<(&'a str, &'a Value)> {
+        let c = self.0?.get("connect")?;
+        Some((c.get("output")?.as_str()?, c.get("shader")?))
+    }
+    fn scalar(&self) -> Option<f32> {
+        self.value().and_then(f32v)
+    }
+    fn color(&self) -> Option<[f32; 3]> {
+        let v = self.value()?;
+        vec_n::<3>(v).or_else(|| f32v(v).map(|x| [x; 3]))
+    }
+    fn token(&self) -> Option<&'a str> {
+        self.value()?.as_str()
+    }
+}
+
+pub(crate) fn input<'a>(shader: &'a Value, name: &str) -> Input<'a> {
+    Input(shader.get("inputs").and_then(|i| i.get(name)))
+}
+
+fn shader_id(shader: &Value) -> &str {
+    shader.get("id").and_then(Value::as_str).unwrap_or("")
+}
+
+fn shader_path(shader: &Value) -> String {
+    shader.get("path").and_then(Value::as_str).unwrap_or("").to_string()
+}
+
+/// What a texture read resolved to.
+enum Tex {
+    Bound { texture: usize, channels: Channels, scale: [f32; 4], bias: [f32; 4], uv_set: u32, uv: Option<UvTransform> },
+    /// The file is missing or unreadable: the fallback (already per channel) applies.
+    Fallback([f32; 4]),
+}
+
+/// The role of a parameter: colour inputs read `auto` textures as sRGB.
+#[derive(Clone, Copy, PartialEq)]
+enum Role {
+    Color,
+    Data,
+}
+
+pub(crate) struct Mapper<'c, 'a, 'b> {
+    pub ctx: &'c mut Ctx<'a>,
+    pub sh: &'c mut Shading<'b>,
+}
+
+fn channels_of(output: &str) -> Option<Channels> {
+    Some(match output {
+        "r" => Channels::R,
+        "g" => Channels::G,
+        "b" => Channels::B,
+        "a" => Channels::A,
+        "rg" => Channels::Rg,
+        "rgb" | "out" | "result" => Channels::Rgb,
+        _ => return None,
+    })
+}
+
+fn channel_index(c: Channels) -> usize {
+    match c {
+        Channels::R | Channels::Rg | Channels::Rgb => 0,
+        Channels::G => 1,
+        Channels::B => 2,
+        Channels::A => 3,
+    }
+}
+
+fn wrap_of(token: Option<&str>) -> (Wrap, bool) {
+    match token.unwrap_or("useMetadata") {
+        "repeat" | "periodic" | "useMetadata" => (Wrap::Repeat, true),
+        "mirror" => (Wrap::MirroredRepeat, true),
+        "clamp" => (Wrap::ClampToEdge, true),
+        _ => (Wrap::ClampToEdge, false), // "black" / "constant": no such sampler mode
+    }
+}
+
+impl Mapper<'_, '_, '_> {
+    fn warn(&mut self, code: &str, location: impl Into<String>, message: impl Into<String>) {
+        self.ctx.warn(code, location, message);
+    }
+
+    fn info(&mut self, code: &str, location: impl Into<String>, message: impl Into<String>) {
+        self.ctx.diag(Severity::Info, code, location, message);
+    }
+
+    /// The UV set and transform an `st` / `texcoord` input gives.
+    fn uv_source(&mut self, st: Input, loc: &str) -> (u32, Option<UvTransform>) {
+        let Some((_, src)) = st.connect() else { return (0, None) };
+        match shader_id(src) {
+            "UsdPrimvarReader_float2" | "ND_texcoord_vector2" | "ND_geompropvalue_vector2" => {
+                (self.uv_set_of(src), None)
+            }
+            "UsdTransform2d" => {
+                let (set, _) = self.uv_source(input(src, "in"), loc);
+                let deg = input(src, "rotation").scalar().unwrap_or(0.0);
+                let s = input(src, "scale").value().and_then(vec_n::<2>).unwrap_or([1.0, 1.0]);
+                let t = input(src, "translation").value().and_then(vec_n::<2>).unwrap_or([0.0, 0.0]);
+                // USD: st' = R(theta) S st + t, v up. In glTF's uv (v' = 1 - v) that is
+                // uv' = R(-theta) S uv + o with o = (tx - sy sin, 1 - ty - sy cos), and
+                // R(-theta) of maths is KHR_texture_transform's rotation theta.
+                let th = deg.to_radians();
+                let offset = [t[0] - s[1] * th.sin(), 1.0 - t[1] - s[1] * th.cos()];
+                (set, Some(UvTransform { offset, rotation: th, scale: s }))
+            }
+            other => {
+                self.warn(
+                    "uv-source-unsupported",
+                    shader_path(src),
+                    format!("{loc}: texture coordinates from a {other:?} shader are not supported; UV set 0 is used"),
+                );
+                (0, None)
+            }
+        }
+    }
+
+    fn uv_set_of(&mut self, reader: &Value) -> u32 {
+        let name = input(reader, "varname").token().or_else(|| input(reader, "geomprop").token());
+        let index = input(reader, "index").scalar();
+        match (name, index) {
+            // The first primvar name read is UV set 0, a second one set 1 (the meshes order
+            // their texture coordinates by the same map).
+            (Some(n), _) => match self.sh.uv_sets.get(n) {
+                Some(&s) => s,
+                None => {
+                    let s = self.sh.uv_sets.len().min(1) as u32;
+                    if self.sh.uv_sets.len() >= 2 {
+                        self.warn("uv-set-extra", n, format!("texture coordinates {n:?}: only two sets are supported; set 1 is used"));
+                    }
+                    self.sh.uv_sets.insert(n.to_string(), s);
+                    s
+                }
+            },
+            (None, Some(i)) => (i as u32).min(1),
+            (None, None) => 0,
+        }
+    }
+
+    /// A texture node (UsdUVTexture, ND_image_*, ND_tiledimage_*) read through `output`.
+    fn texture(&mut self, output: &str, node: &Value, role: Role, loc: &str) -> Option<Tex> {
+        let id = shader_id(node);
+        let path = shader_path(node);
+        let mtlx = id.starts_with("ND_image_") || id.starts_with("ND_tiledimage_");
+        if id != "UsdUVTexture" && !mtlx {
+            return None;
+        }
+        let channels = if mtlx {
+            let ty = id.trim_start_matches("ND_image_").trim_start_matches("ND_tiledimage_");
+            match ty {
+                "float" => Channels::R,
+                "vector2" => Channels::Rg,
+                _ => Channels::Rgb,
+            }
+        } else {
+            match channels_of(output) {
+                Some(c) => c,
+                None => {
+                    self.warn("texture-output-unknown", &path, format!("{loc}: output {output:?} of UsdUVTexture is not r, g, b, a or rgb; rgb is read"));
+                    Channels::Rgb
+                }
+            }
+        };
+        let (scale, bias, fallback) = if mtlx {
+            let d = input(node, "default");
+            let f = d.value().and_then(vec_n::<4>).or_else(|| d.color().map(|c| [c[0], c[1], c[2], 1.0])).unwrap_or([0.0, 0.0, 0.0, 1.0]);
+            ([1.0; 4], [0.0; 4], f)
+        } else {
+            let four = |name: &str, d: [f32; 4]| input(node, name).value().and_then(vec_n::<4>).unwrap_or(d);
+            (four("scale", [1.0; 4]), four("bias", [0.0; 4]), four("fallback", [0.0, 0.0, 0.0, 1.0]))
+        };
+        let (ws, wt) = if mtlx { ("uaddressmode", "vaddressmode") } else { ("wrapS", "wrapT") };
+        let (wrap_s, ok_s) = wrap_of(input(node, ws).token());
+        let (wrap_t, ok_t) = wrap_of(input(node, wt).token());
+        if !ok_s || !ok_t {
+            self.warn("texture-wrap-approximated", &path, format!("{loc}: wrap mode black/constant has no sampler equivalent; clamp is used"));
+        }
+        let (uv_set, mut uv) = self.uv_source(input(node, if mtlx { "texcoord" } else { "st" }), loc);
+        if mtlx && id.starts_with("ND_tiledimage_") {
+            let tiling = input(node, "uvtiling").value().and_then(vec_n::<2>).unwrap_or([1.0, 1.0]);
+            let t = uv.get_or_insert_with(UvTransform::default);
+            t.scale = [t.scale[0] * tiling[0], t.scale[1] * tiling[1]];
+        }
+        let file = input(node, "file").value();
+        let resolved = file.and_then(|f| f.get("resolved")).and_then(Value::as_str).unwrap_or("");
+        let authored = file.and_then(|f| f.get("asset")).and_then(Value::as_str).unwrap_or("");
+        let ch = channel_index(channels);
+        let fallback_value = [fallback[ch], fallback[(ch + 1).min(3)], fallback[(ch + 2).min(3)], fallback[3]];
+        if resolved.is_empty() {
+            self.warn(
+                "texture-missing",
+                &path,
+                if authored.is_empty() {
+                    format!("{loc}: the texture has no file; its fallback {fallback:?} is used")
+                } else {
+                    format!("{loc}: texture file @{authored}@ does not resolve; its fallback {fallback:?} is used")
+                },
+            );
+            return Some(Tex::Fallback(fallback_value));
+        }
+        let cs_token = input(node, if mtlx { "colorspace" } else { "sourceColorSpace" }).token().unwrap_or("auto");
+        let lower = resolved.to_ascii_lowercase();
+        let float_image = lower.ends_with(".exr") || lower.ends_with(".hdr") || lower.ends_with(".exr]") || lower.ends_with(".hdr]");
+        let color_space = match cs_token {
+            "raw" | "lin_rec709" | "lin_srgb" => ColorSpace::Linear,
+            "sRGB" | "srgb_texture" => ColorSpace::Srgb,
+            _ if float_image => ColorSpace::Linear,
+            _ if role == Role::Color => ColorSpace::Srgb,
+            _ => ColorSpace::Linear,
+        };
+        let sampler = Sampler { wrap_s, wrap_t, ..Default::default() };
+        match self.slot(resolved, color_space, sampler, &path) {
+            Ok(Some(texture)) => Some(Tex::Bound { texture, channels, scale, bias, uv_set, uv }),
+            Ok(None) => Some(Tex::Fallback(fallback_value)),
+            Err(e) => {
+                // Outside the asset's folder: refused like glTF; recorded, fallback used.
+                self.ctx.diag(Severity::Error, "texture-refused", &path, format!("{loc}: {e}"));
+                Some(Tex::Fallback(fallback_value))
+            }
+        }
+    }
+
+    /// The scene texture for (file, colour space, sampler); Ok(None) when it cannot be read
+    /// (a warning says why).
+    fn slot(&mut self, resolved: &str, cs: ColorSpace, sampler: Sampler, loc: &str) -> Result<Option<usize>, String> {
+        let key = (resolved.to_string(), cs, sampler);
+        if let Some(&i) = self.sh.slot_of.get(&key) {
+            return Ok(Some(i));
+        }
+        let packaged = resolved.contains('[') && resolved.ends_with(']');
+        if !packaged && !self.ctx.opts.allow_outside_textures {
+            let base = std::fs::canonicalize(self.ctx.base_dir).unwrap_or_else(|_| self.ctx.base_dir.to_path_buf());
+            let target = std::fs::canonicalize(resolved).unwrap_or_else(|_| Path::new(resolved).to_path_buf());
+            if !target.starts_with(&base) {
+                return Err(format!(
+                    "texture {resolved:?} is outside the asset's folder (refused; --allow-outside-textures permits it)"
+                ));
+            }
+        }
+        let name = resolved.rsplit(['/', '[']).next().unwrap_or(resolved).trim_end_matches(']').to_string();
+        let mut info = TextureInfo {
+            name: name.clone(),
+            source: resolved.to_string(),
+            width: 0,
+            height: 0,
+            color_space: cs,
+            sampler,
+            stats: None,
+        };
+        let mut pixels = Vec::new();
+        if self.ctx.opts.geometry {
+            if !self.sh.decoded.contains_key(resolved) {
+                let d = self.decode(resolved, packaged, loc);
+                self.sh.decoded.insert(resolved.to_string(), d);
+            }
+            let Some(d) = self.sh.decoded.get(resolved).and_then(|d| d.as_ref()) else { return Ok(None) };
+            info.width = d.width;
+            info.height = d.height;
+            pixels = crate::textures::linearize(d, cs);
+            info.stats = crate::textures::compute_stats(&pixels);
+        }
+        let i = self.sh.slots.len();
+        self.sh.slots.push(TexSlot { info, pixels });
+        self.sh.slot_of.insert(key, i);
+        Ok(Some(i))
+    }
+
+    fn decode(&mut self, resolved: &str, packaged: bool, loc: &str) -> Option<crate::textures::Decoded> {
+        let bytes = if packaged {
+            match self.sh.package_files.get(resolved) {
+                Some(b) => b.to_vec(),
+                None => {
+                    self.warn("texture-unreadable", loc, format!("{resolved}: not in the package; the fallback is used"));
+                    return None;
+                }
+            }
+        } else {
+            match std::fs::read(resolved) {
+                Ok(b) => b,
+                Err(e) => {
+                    self.warn("texture-unreadable", loc, format!("cannot read {resolved}: {e}; the fallback is used"));
+                    return None;
+                }
+            }
+        };
+        match super::decode_image(self.ctx, &bytes, resolved) {
+            Ok(d) => Some(d),
+            Err(e) => {
+                self.warn("texture-unreadable", loc, format!("{e}; the fallback is used"));
+                None
+            }
+        }
+    }
+
+    /// Follows ND_extract / ND_convert / ND_dot pass-throughs to the texture behind them.
+    fn texture_through(&mut self, inp: Input, role: Role, loc: &str) -> Option<Tex> {
+        let (output, node) = inp.connect()?;
+        let id = shader_id(node);
+        if id.starts_with("ND_extract_") {
+            let index = input(node, "index").scalar().unwrap_or(0.0) as usize;
+            let tex = self.texture_through(input(node, "in"), role, loc)?;
+            return Some(match tex {
+                Tex::Bound { texture, scale, bias, uv_set, uv, .. } => Tex::Bound {
+                    texture,
+                    channels: [Channels::R, Channels::G, Channels::B, Channels::A][index.min(3)],
+                    scale,
+                    bias,
+                    uv_set,
+                    uv,
+                },
+                f => f,
+            });
+        }
+        if id.starts_with("ND_convert_") || id.starts_with("ND_dot_") {
+            return self.texture_through(input(node, "in"), role, loc);
+        }
+        match self.texture(output, node, role, loc) {
+            Some(t) => Some(t),
+            None => {
+                self.warn(
+                    "connection-unsupported",
+                    shader_path(node),
+                    format!("{loc} connects to a {id:?} shader, which is not a texture; its value or default is used"),
+                );
+                None
+            }
+        }
+    }
+
+    /// A scalar parameter: a constant (clamped to `r`) or a texture channel times its scale.
+    pub fn scalar(&mut self, who: &Who, inp: Input, default: f32, r: Range, name: &str, loc: &str) -> Param<f32> {
+        let value = inp.scalar().unwrap_or(default);
+        let value = clamp_warn(self.ctx, who, value, r, name, loc);
+        match self.texture_through(inp, Role::Data, loc) {
+            Some(Tex::Bound { texture, channels, scale, bias, uv_set, uv }) => {
+                let (channels, ch) = match channels {
+                    Channels::Rgb | Channels::Rg => {
+                        self.warn("texture-channels-approximated", loc, format!("{}: {name} reads a multi-channel output; its R channel is used", who.label));
+                        (Channels::R, 0)
+                    }
+                    c => (c, channel_index(c)),
+                };
+                if bias[ch] != 0.0 {
+                    self.warn("texture-bias-ignored", loc, format!("{}: {name}'s texture bias {} is not representable; ignored", who.label, bias[ch]));
+                }
+                Param::Texture(TextureBinding { texture, channels, factor: scale[ch], uv_set, uv_transform: uv })
+            }
+            Some(Tex::Fallback(f)) => Param::Constant(clamp_warn(self.ctx, who, f[0], r, name, loc)),
+            None => Param::Constant(value),
+        }
+    }
+
+    /// A colour parameter (RGB).
+    pub fn color(&mut self, who: &Who, inp: Input, default: [f32; 3], r: Range, name: &str, loc: &str) -> Param<[f32; 3]> {
+        let c = inp.color().unwrap_or(default);
+        let c = c.map(|x| clamp_warn(self.ctx, who, x, r, name, loc));
+        match self.texture_through(inp, Role::Color, loc) {
+            Some(Tex::Bound { texture, channels, scale, bias, uv_set, uv }) => {
+                if bias[..3].iter().any(|&b| b != 0.0) {
+                    self.warn("texture-bias-ignored", loc, format!("{}: {name}'s texture bias {:?} is not representable; ignored", who.label, &bias[..3]));
+                }
+                if channels != Channels::Rgb {
+                    self.warn("texture-channels-approximated", loc, format!("{}: {name} reads one channel; rgb is used", who.label));
+                }
+                Param::Texture(TextureBinding {
+                    texture,
+                    channels: Channels::Rgb,
+                    factor: [scale[0], scale[1], scale[2]],
+                    uv_set,
+                    uv_transform: uv,
+                })
+            }
+            Some(Tex::Fallback(f)) => Param::Constant([f[0], f[1], f[2]]),
+            None => Param::Constant(c),
+        }
+    }
+
+    /// A normal map: only a texture means anything. USD encodes n = tex * scale + bias;
+    /// the model's binding is the usual (2, -1) encoding with `factor` scaling xy.
+    fn normal(&mut self, who: &Who, inp: Input, loc: &str) -> Option<TextureBinding<f32>> {
+        match self.texture_through(inp, Role::Data, loc)? {
+            Tex::Bound { texture, scale, bias, uv_set, uv, .. } => {
+                let (s, b) = if scale == [1.0; 4] && bias == [0.0; 4] {
+                    // Unscaled: a [0, 1] image read as [0, 1]; the model decodes it anyway.
+                    self.warn("normal-encoding", loc, format!("{}: normal texture has scale 1 and bias 0 (not the usual 2 and -1); decoded as a [0, 1] normal map", who.label));
+                    (2.0, -1.0)
+                } else {
+                    (scale[0], bias[0])
+                };
+                let factor = s / 2.0;
+                let expected_bias = -factor;
+                if (b - expected_bias).abs() > 1e-3 || (scale[2] - 2.0).abs() > 1e-3 && scale != [1.0; 4] {
+                    self.warn(
+                        "normal-encoding-approximated",
+                        loc,
+                        format!("{}: normal texture scale {:?} bias {:?} is not (2s, 2s, 2) / (-s, -s, -1); read as strength {factor}", who.label, &scale[..3], &bias[..3]),
+                    );
+                }
+                Some(TextureBinding { texture, channels: Channels::Rgb, factor, uv_set, uv_transform: uv })
+            }
+            Tex::Fallback(_) => None,
+        }
+    }
+
+    fn occlusion(&mut self, who: &Who, inp: Input, loc: &str) -> Option<TextureBinding<f32>> {
+        match self.scalar(who, inp, 1.0, UNIT, "occlusion", loc) {
+            Param::Texture(b) => Some(b),
+            Param::Constant(c) => {
+                if c < 1.0 {
+                    self.info("occlusion-constant", loc, format!("{}: constant occlusion {c} is not representable; ignored", who.label));
+                }
+                None
+            }
+        }
+    }
+}
+
+fn coat_layer(density: Param<f32>, roughness: Param<f32>, ior: f32) -> Layer {
+    Layer {
+        name: "clearcoat".into(),
+        surface: Surface { normal: None, roughness, ..Default::default() },
+        macro_: Macro { density, thickness: Param::Constant(0.0) },
+        medium: Medium {
+            albedo: Param::Constant([0.0; 3]),
+            metalness: Param::Constant(0.0),
+            transmittance: Param::Constant(1.0),
+            specular: Specular { ior, ..Default::default() },
+            ..Default::default()
+        },
+        thin_film: None,
+    }
+}
+
+fn live(p: &Param<f32>) -> bool {
+    p.texture().is_some() || p.factor() > 0.0
+}
+
+fn mul_color(p: Param<[f32; 3]>, w: f32) -> Param<[f32; 3]> {
+    match p {
+        Param::Constant(c) => Param::Constant(c.map(|x| x * w)),
+        Param::Texture(mut b) => {
+            b.factor = b.factor.map(|x| x * w);
+            Param::Texture(b)
+        }
+    }
+}
+
+/// One material description from the bridge onto the model.
+pub(crate) fn map_material(m: &mut Mapper, desc: &Value, index: usize) -> Result<Material, ImportError> {
+    let path = desc.get("path").and_then(Value::as_str).unwrap_or("").to_string();
+    let name = desc.get("name").and_then(Value::as_str).unwrap_or("").to_string();
+    let who = Who { label: format!("material {index} ({path})") };
+    let mut material = Material { name: if name.is_empty() { format!("material{index}") } else { name }, ..Default::default() };
+    let Some(shader) = desc.get("shader").filter(|s| !s.is_null()) else {
+        return Ok(material); // the bridge warned: no surface
+    };
+    let sp = shader_path(shader);
+    match shader_id(shader) {
+        "UsdPreviewSurface" => preview_surface(m, &who, shader, &sp, &mut material),
+        "ND_open_pbr_surface_surfaceshader" => open_pbr(m, &who, shader, &sp, &mut material),
+        "ND_standard_surface_surfaceshader" => standard_surface(m, &who, shader, &sp, &mut material),
+        "lacquer_layered" => layered(m, &who, shader, &sp, &mut material)?,
+        other => m.warn(
+            "shader-unsupported",
+            &sp,
+            format!("{}: surface shader {other:?} is not UsdPreviewSurface, OpenPBR, Standard Surface or lacquer_layered; the default material is used", who.label),
+        ),
+    }
+    Ok(material)
+}
+
+fn preview_surface(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material) {
+    let loc = |n: &str| format!("{sp}.inputs:{n}");
+    let mut base = Layer { name: "base".into(), ..Default::default() };
+    base.medium.albedo = m.color(who, input(s, "diffuseColor"), [0.18; 3], UNIT, "diffuseColor", &loc("diffuseColor"));
+    base.surface.roughness = m.scalar(who, input(s, "roughness"), 0.5, UNIT, "roughness", &loc("roughness"));
+    let ior = input(s, "ior").scalar().unwrap_or(1.5);
+    base.medium.specular.ior = clamp_warn(m.ctx, who, ior, Range { lo: 1.0, hi: f32::INFINITY }, "ior", &loc("ior"));
+    let spec_workflow = input(s, "useSpecularWorkflow").scalar().unwrap_or(0.0) != 0.0;
+    if spec_workflow {
+        // F0 is specularColor itself: ior 0 gives ((0 - 1) / (0 + 1))^2 = 1 times the colour.
+        base.medium.metalness = Param::Constant(0.0);
+        base.medium.specular.color = m.color(who, input(s, "specularColor"), [0.0; 3], UNIT, "specularColor", &loc("specularColor"));
+        base.medium.specular.ior = 0.0;
+        m.info("specular-workflow", loc("useSpecularWorkflow"), format!("{}: specular workflow: F0 = specularColor (ior 0 in the model)", who.label));
+    } else {
+        base.medium.metalness = m.scalar(who, input(s, "metallic"), 0.0, UNIT, "metallic", &loc("metallic"));
+    }
+    base.surface.normal = m.normal(who, input(s, "normal"), &loc("normal"));
+    out.occlusion = m.occlusion(who, input(s, "occlusion"), &loc("occlusion"));
+    out.emission = m.color(who, input(s, "emissiveColor"), [0.0; 3], NON_NEGATIVE, "emissiveColor", &loc("emissiveColor"));
+    let opacity = m.scalar(who, input(s, "opacity"), 1.0, UNIT, "opacity", &loc("opacity"));
+    let threshold = input(s, "opacityThreshold").scalar().unwrap_or(0.0);
+    let threshold = clamp_warn(m.ctx, who, threshold, UNIT, "opacityThreshold", &loc("opacityThreshold"));
+    let mode = input(s, "opacityMode").token().unwrap_or("transparent");
+    let partial = opacity.texture().is_some() || opacity.factor() < 1.0;
+    out.alpha = if threshold > 0.0 {
+        AlphaMode::Mask { cutoff: threshold }
+    } else if partial {
+        if mode == "presence" {
+            m.info("opacity-presence", loc("opacityMode"), format!("{}: opacityMode presence: coverage, blended", who.label));
+        }
+        AlphaMode::Blend
+    } else {
+        AlphaMode::Opaque
+    };
+    if out.alpha != AlphaMode::Opaque {
+        base.macro_.density = opacity;
+    }
+    if let Some(d) = input(s, "displacement").0 {
+        if d.get("connect").is_some() || input(s, "displacement").scalar().unwrap_or(0.0) != 0.0 {
+            m.warn("displacement-ignored", loc("displacement"), format!("{}: displacement is not supported; ignored", who.label));
+        }
+    }
+    let mut layers = Vec::new();
+    let cc = m.scalar(who, input(s, "clearcoat"), 0.0, UNIT, "clearcoat", &loc("clearcoat"));
+    if live(&cc) {
+        let ccr = m.scalar(who, input(s, "clearcoatRoughness"), 0.01, UNIT, "clearcoatRoughness", &loc("clearcoatRoughness"));
+        // The spec: the clearcoat shares the base normal and the one ior.
+        let mut coat = coat_layer(cc, ccr, base.medium.specular.ior.max(1.0));
+        coat.surface.normal = base.surface.normal.clone();
+        layers.push(coat);
+    }
+    layers.push(base);
+    out.layers = layers;
+}
+
+/// OpenPBR Surface and Standard Surface share this shape; `names` picks the inputs.
+struct Family {
+    base_weight: (&'static str, f32),
+    base_color: (&'static str, [f32; 3]),
+    metalness: &'static str,
+    specular_weight: (&'static str, f32),
+    specular_color: &'static str,
+    specular_roughness: (&'static str, f32),
+    specular_ior: &'static str,
+    anisotropy: &'static str,
+    rotation: Option<&'static str>,
+    transmission: &'static str,
+    transmission_color: &'static str,
+    transmission_depth: &'static str,
+    subsurface: &'static str,
+    subsurface_color: (&'static str, [f32; 3]),
+    coat: &'static str,
+    coat_color: &'static str,
+    coat_roughness: (&'static str, f32),
+    coat_ior: (&'static str, f32),
+    sheen: &'static str,
+    sheen_color: &'static str,
+    sheen_roughness: (&'static str, f32),
+    thin_film_weight: Option<&'static str>,
+    thin_film_thickness: (&'static str, f32, f32), // name, default, to nanometres
+    thin_film_ior: (&'static str, f32),
+    emission: (&'static str, f32),
+    emission_color: &'static str,
+    opacity: &'static str,
+    thin_walled: &'static str,
+}
+
+const OPEN_PBR: Family = Family {
+    base_weight: ("base_weight", 1.0),
+    base_color: ("base_color", [0.8; 3]),
+    metalness: "base_metalness",
+    specular_weight: ("specular_weight", 1.0),
+    specular_color: "specular_color",
+    specular_roughness: ("specular_roughness", 0.3),
+    specular_ior: "specular_ior",
+    anisotropy: "specular_roughness_anisotropy",
+    rotation: None,
+    transmission: "transmission_weight",
+    transmission_color: "transmission_color",
+    transmission_depth: "transmission_depth",
+    subsurface: "subsurface_weight",
+    subsurface_color: ("subsurface_color", [0.8; 3]),
+    coat: "coat_weight",
+    coat_color: "coat_color",
+    coat_roughness: ("coat_roughness", 0.0),
+    coat_ior: ("coat_ior", 1.6),
+    sheen: "fuzz_weight",
+    sheen_color: "fuzz_color",
+    sheen_roughness: ("fuzz_roughness", 0.5),
+    thin_film_weight: Some("thin_film_weight"),
+    thin_film_thickness: ("thin_film_thickness", 0.5, 1000.0),
+    thin_film_ior: ("thin_film_ior", 1.4),
+    emission: ("emission_luminance", 0.0),
+    emission_color: "emission_color",
+    opacity: "geometry_opacity",
+    thin_walled: "geometry_thin_walled",
+};
+
+const STANDARD_SURFACE: Family = Family {
+    base_weight: ("base", 0.8),
+    base_color: ("base_color", [1.0; 3]),
+    metalness: "metalness",
+    specular_weight: ("specular", 1.0),
+    specular_color: "specular_color",
+    specular_roughness: ("specular_roughness", 0.2),
+    specular_ior: "specular_IOR",
+    anisotropy: "specular_anisotropy",
+    rotation: Some("specular_rotation"),
+    transmission: "transmission",
+    transmission_color: "transmission_color",
+    transmission_depth: "transmission_depth",
+    subsurface: "subsurface",
+    subsurface_color: ("subsurface_color", [1.0; 3]),
+    coat: "coat",
+    coat_color: "coat_color",
+    coat_roughness: ("coat_roughness", 0.1),
+    coat_ior: ("coat_IOR", 1.5),
+    sheen: "sheen",
+    sheen_color: "sheen_color",
+    sheen_roughness: ("sheen_roughness", 0.3),
+    thin_film_weight: None,
+    thin_film_thickness: ("thin_film_thickness", 0.0, 1.0),
+    thin_film_ior: ("thin_film_IOR", 1.5),
+    emission: ("emission", 0.0),
+    emission_color: "emission_color",
+    opacity: "opacity",
+    thin_walled: "thin_walled",
+};
+
+fn open_pbr(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material) {
+    surface_family(m, who, s, sp, out, &OPEN_PBR, true);
+}
+
+fn standard_surface(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material) {
+    surface_family(m, who, s, sp, out, &STANDARD_SURFACE, false);
+}
+
+fn surface_family(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material, f: &Family, openpbr: bool) {
+    let loc = |n: &str| format!("{sp}.inputs:{n}");
+    let mpu = m.sh.meters_per_unit;
+    let mut base = Layer { name: "base".into(), ..Default::default() };
+    let bw = m.scalar(who, input(s, f.base_weight.0), f.base_weight.1, UNIT, f.base_weight.0, &loc(f.base_weight.0));
+    let bc = m.color(who, input(s, f.base_color.0), f.base_color.1, UNIT, f.base_color.0, &loc(f.base_color.0));
+    if bw.texture().is_some() {
+        m.warn("weight-texture-approximated", loc(f.base_weight.0), format!("{}: a texture on {} is not representable; its factor is used", who.label, f.base_weight.0));
+    }
+    base.medium.albedo = mul_color(bc, bw.factor());
+    base.medium.metalness = m.scalar(who, input(s, f.metalness), 0.0, UNIT, f.metalness, &loc(f.metalness));
+    base.medium.specular.strength = m.scalar(who, input(s, f.specular_weight.0), f.specular_weight.1, UNIT, f.specular_weight.0, &loc(f.specular_weight.0));
+    base.medium.specular.color = m.color(who, input(s, f.specular_color), [1.0; 3], NON_NEGATIVE, f.specular_color, &loc(f.specular_color));
+    base.surface.roughness = m.scalar(who, input(s, f.specular_roughness.0), f.specular_roughness.1, UNIT, f.specular_roughness.0, &loc(f.specular_roughness.0));
+    let ior = input(s, f.specular_ior).scalar().unwrap_or(1.5);
+    base.medium.specular.ior = clamp_warn(m.ctx, who, ior, Range { lo: 1.0, hi: f32::INFINITY }, f.specular_ior, &loc(f.specular_ior));
+    base.surface.anisotropy.strength = m.scalar(who, input(s, f.anisotropy), 0.0, UNIT, f.anisotropy, &loc(f.anisotropy));
+    if let Some(r) = f.rotation {
+        // Standard Surface: rotation in [0, 1] is half a turn.
+        base.surface.anisotropy.rotation = input(s, r).scalar().unwrap_or(0.0) * std::f32::consts::PI;
+    }
+    base.medium.transmittance = m.scalar(who, input(s, f.transmission), 0.0, UNIT, f.transmission, &loc(f.transmission));
+    if live(&base.medium.transmittance) {
+        let tc = input(s, f.transmission_color).color().unwrap_or([1.0; 3]);
+        let depth = input(s, f.transmission_depth).scalar().unwrap_or(0.0);
+        base.medium.absorption.color = tc.map(|x| x.clamp(0.0, 1.0));
+        base.medium.absorption.distance = (depth > 0.0).then_some(depth * mpu);
+        let thin = input(s, f.thin_walled).scalar().unwrap_or(0.0) != 0.0;
+        if !thin {
+            m.info("transmission-thickness-unknown", loc(f.transmission), format!("{}: {} has no thickness; the layer is treated as thin-walled", who.label, f.transmission));
+        }
+        if depth <= 0.0 && tc != [1.0; 3] {
+            // Depth 0: the colour tints directly (as glTF's transmission tint).
+            base.medium.albedo = Param::Constant(tc);
+        }
+    }
+    let sss = m.scalar(who, input(s, f.subsurface), 0.0, UNIT, f.subsurface, &loc(f.subsurface));
+    if live(&sss) {
+        base.medium.diffuse_transmission = sss;
+        base.medium.diffuse_transmission_color = m.color(who, input(s, f.subsurface_color.0), f.subsurface_color.1, UNIT, f.subsurface_color.0, &loc(f.subsurface_color.0));
+        m.info("subsurface-approximated", loc(f.subsurface), format!("{}: subsurface is approximated by diffuse transmission", who.label));
+    }
+    // Thin film on the base, under the coat.
+    let tf_thick = input(s, f.thin_film_thickness.0).scalar().unwrap_or(f.thin_film_thickness.1) * f.thin_film_thickness.2;
+    let tf_weight = match f.thin_film_weight {
+        Some(w) => m.scalar(who, input(s, w), 0.0, UNIT, w, &loc(w)),
+        None => Param::Constant(if tf_thick > 0.0 { 1.0 } else { 0.0 }),
+    };
+    if live(&tf_weight) && tf_thick > 0.0 {
+        let tf_ior = input(s, f.thin_film_ior.0).scalar().unwrap_or(f.thin_film_ior.1).max(1.0);
+        base.thin_film = Some(ThinFilm { intensity: tf_weight, ior: tf_ior, thickness_min: tf_thick, thickness_max: tf_thick, thickness: None });
+    }
+    base.surface.normal = m.normal(who, input(s, "normal"), &loc("normal"));
+    let em = input(s, f.emission.0).scalar().unwrap_or(f.emission.1).max(0.0);
+    if em > 0.0 {
+        let ec = m.color(who, input(s, f.emission_color), [1.0; 3], NON_NEGATIVE, f.emission_color, &loc(f.emission_color));
+        out.emission = mul_color(ec, em);
+    }
+    let op = input(s, f.opacity);
+    let opacity = if openpbr {
+        m.scalar(who, op, 1.0, UNIT, f.opacity, &loc(f.opacity))
+    } else {
+        // Standard Surface: colour opacity; its mean.
+        Param::Constant(op.color().map_or(1.0, |c| (c[0] + c[1] + c[2]) / 3.0).clamp(0.0, 1.0))
+    };
+    if live(&opacity) && (opacity.texture().is_some() || opacity.factor() < 1.0) {
+        out.alpha = AlphaMode::Blend;
+        base.macro_.density = opacity;
+    }
+    out.double_sided = input(s, f.thin_walled).scalar().unwrap_or(0.0) != 0.0;
+
+    let mut layers = Vec::new();
+    let sheen = m.scalar(who, input(s, f.sheen), 0.0, UNIT, f.sheen, &loc(f.sheen));
+    if live(&sheen) {
+        // A fuzz / sheen layer on top: clear, no specular, only its sheen lobe.
+        let sc = m.color(who, input(s, f.sheen_color), [1.0; 3], UNIT, f.sheen_color, &loc(f.sheen_color));
+        let sr = m.scalar(who, input(s, f.sheen_roughness.0), f.sheen_roughness.1, UNIT, f.sheen_roughness.0, &loc(f.sheen_roughness.0));
+        let mut layer = coat_layer(Param::Constant(1.0), Param::Constant(1.0), 1.5);
+        layer.name = if openpbr { "fuzz".into() } else { "sheen".into() };
+        layer.medium.specular.strength = Param::Constant(0.0);
+        layer.medium.sheen.color = mul_color(sc, sheen.factor());
+        layer.medium.sheen.roughness = sr;
+        layers.push(layer);
+    }
+    let coat = m.scalar(who, input(s, f.coat), 0.0, UNIT, f.coat, &loc(f.coat));
+    if live(&coat) {
+        let cr = m.scalar(who, input(s, f.coat_roughness.0), f.coat_roughness.1, UNIT, f.coat_roughness.0, &loc(f.coat_roughness.0));
+        let cior = input(s, f.coat_ior.0).scalar().unwrap_or(f.coat_ior.1).max(1.0);
+        let cc = input(s, f.coat_color).color().unwrap_or([1.0; 3]);
+        if cc != [1.0; 3] {
+            m.warn("coat-color-ignored", loc(f.coat_color), format!("{}: a tinted coat ({cc:?}) is not representable on a thin layer; untinted", who.label));
+        }
+        let mut layer = coat_layer(coat, cr, cior);
+        layer.name = "coat".into();
+        layers.push(layer);
+    }
+    if openpbr && !layers.is_empty() && layers[0].name == "fuzz" && layers.len() == 2 {
+        // fuzz over coat over base: already in that order.
+    }
+    layers.push(base);
+    out.layers = layers;
+}
+
+/// The project's own schema: `LacquerLayerAPI:<name>` instances, outermost first.
+fn layered(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material) -> Result<(), ImportError> {
+    let names: Vec<String> = s
+        .get("layers")
+        .and_then(Value::as_array)
+        .map(|a| a.iter().filter_map(|v| v.as_str().map(str::to_string)).collect())
+        .unwrap_or_default();
+    if names.is_empty() {
+        return Err(ImportError::UsdContent {
+            file: m.ctx.file.clone(),
+            problem: format!("{sp}: lacquer_layered shader applies no LacquerLayerAPI instance (a material needs at least one layer)"),
+        });
+    }
+    let mpu = m.sh.meters_per_unit;
+    let loc = |n: &str| format!("{sp}.inputs:{n}");
+    let mut layers = Vec::new();
+    for name in &names {
+        let p = |k: &str| format!("layer:{name}:{k}");
+        let inp = |k: &str| input(s, &p(k));
+        let mut l = Layer { name: name.clone(), ..Default::default() };
+        l.surface.roughness = m.scalar(who, inp("roughness"), 1.0, UNIT, &p("roughness"), &loc(&p("roughness")));
+        l.surface.normal = m.normal(who, inp("normal"), &loc(&p("normal")));
+        l.surface.anisotropy.strength = m.scalar(who, inp("anisotropy"), 0.0, UNIT, &p("anisotropy"), &loc(&p("anisotropy")));
+        l.surface.anisotropy.rotation = inp("anisotropyRotation").scalar().unwrap_or(0.0);
+        l.macro_.density = m.scalar(who, inp("density"), 1.0, UNIT, &p("density"), &loc(&p("density")));
+        l.macro_.thickness = match m.scalar(who, inp("thickness"), 0.0, NON_NEGATIVE, &p("thickness"), &loc(&p("thickness"))) {
+            Param::Constant(t) => Param::Constant(t * mpu),
+            Param::Texture(mut b) => {
+                b.factor *= mpu;
+                Param::Texture(b)
+            }
+        };
+        l.medium.albedo = m.color(who, inp("albedo"), [1.0; 3], UNIT, &p("albedo"), &loc(&p("albedo")));
+        l.medium.metalness = m.scalar(who, inp("metalness"), 0.0, UNIT, &p("metalness"), &loc(&p("metalness")));
+        let ior = inp("ior").scalar().unwrap_or(1.5);
+        l.medium.specular.ior = if ior == 0.0 { 0.0 } else { clamp_warn(m.ctx, who, ior, Range { lo: 1.0, hi: f32::INFINITY }, &p("ior"), &loc(&p("ior"))) };
+        l.medium.specular.color = m.color(who, inp("specularColor"), [1.0; 3], NON_NEGATIVE, &p("specularColor"), &loc(&p("specularColor")));
+        l.medium.specular.strength = m.scalar(who, inp("specularStrength"), 1.0, UNIT, &p("specularStrength"), &loc(&p("specularStrength")));
+        l.medium.sheen.color = m.color(who, inp("sheenColor"), [0.0; 3], UNIT, &p("sheenColor"), &loc(&p("sheenColor")));
+        l.medium.sheen.roughness = m.scalar(who, inp("sheenRoughness"), 0.0, UNIT, &p("sheenRoughness"), &loc(&p("sheenRoughness")));
+        l.medium.transmittance = m.scalar(who, inp("transmittance"), 0.0, UNIT, &p("transmittance"), &loc(&p("transmittance")));
+        l.medium.absorption.color = inp("absorptionColor").color().unwrap_or([1.0; 3]).map(|x| x.clamp(0.0, 1.0));
+        let d = inp("absorptionDistance").scalar().unwrap_or(0.0);
+        l.medium.absorption.distance = (d > 0.0).then_some(d * mpu);
+        let sc = inp("scattering").scalar().unwrap_or(0.0);
+        l.medium.scattering = Param::Constant(clamp_warn(m.ctx, who, sc, NON_NEGATIVE, &p("scattering"), &loc(&p("scattering"))) / mpu);
+        l.medium.dispersion = clamp_warn(m.ctx, who, inp("dispersion").scalar().unwrap_or(0.0), NON_NEGATIVE, &p("dispersion"), &loc(&p("dispersion")));
+        l.medium.diffuse_transmission = m.scalar(who, inp("diffuseTransmission"), 0.0, UNIT, &p("diffuseTransmission"), &loc(&p("diffuseTransmission")));
+        l.medium.diffuse_transmission_color = m.color(who, inp("diffuseTransmissionColor"), [1.0; 3], UNIT, &p("diffuseTransmissionColor"), &loc(&p("diffuseTransmissionColor")));
+        let tf = m.scalar(who, inp("thinFilmIntensity"), 0.0, UNIT, &p("thinFilmIntensity"), &loc(&p("thinFilmIntensity")));
+        if live(&tf) {
+            let thickness = match m.scalar(who, inp("thinFilmThickness"), 1.0, UNIT, &p("thinFilmThickness"), &loc(&p("thinFilmThickness"))) {
+                Param::Texture(b) => Some(b),
+                Param::Constant(_) => None,
+            };
+            l.thin_film = Some(ThinFilm {
+                intensity: tf,
+                ior: inp("thinFilmIor").scalar().unwrap_or(1.3).max(1.0),
+                thickness_min: inp("thinFilmThicknessMin").scalar().unwrap_or(100.0).max(0.0),
+                thickness_max: inp("thinFilmThicknessMax").scalar().unwrap_or(400.0).max(0.0),
+                thickness,
+            });
+        }
+        layers.push(l);
+    }
+    out.layers = layers;
+    out.emission = m.color(who, input(s, "emission"), [0.0; 3], NON_NEGATIVE, "emission", &loc("emission"));
+    out.occlusion = m.occlusion(who, input(s, "occlusion"), &loc("occlusion"));
+    let cutoff = input(s, "alphaCutoff").scalar().unwrap_or(0.5);
+    out.alpha = match input(s, "alphaMode").token().unwrap_or("opaque") {
+        "opaque" => AlphaMode::Opaque,
+        "mask" => AlphaMode::Mask { cutoff: clamp_warn(m.ctx, who, cutoff, UNIT, "alphaCutoff", &loc("alphaCutoff")) },
+        "blend" => AlphaMode::Blend,
+        other => {
+            m.warn("parameter-bad-value", loc("alphaMode"), format!("{}: alphaMode {other:?} is not opaque, mask or blend; opaque is used", who.label));
+            AlphaMode::Opaque
+        }
+    };
+    out.transmission = match input(s, "transmissionPath").token().unwrap_or("auto") {
+        "auto" => TransmissionPath::Auto,
+        "blend" => TransmissionPath::Blend,
+        "dual_source" => TransmissionPath::DualSource,
+        "refraction" => TransmissionPath::Refraction,
+        other => {
+            m.warn("parameter-bad-value", loc("transmissionPath"), format!("{}: transmissionPath {other:?} is unknown; auto is used", who.label));
+            TransmissionPath::Auto
+        }
+    };
+    out.double_sided = input(s, "doubleSided").scalar().unwrap_or(0.0) != 0.0;
+    let _ = ANY;
+    Ok(())
+}

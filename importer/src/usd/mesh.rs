@@ -1,0 +1,318 @@
+//! UsdGeom.Mesh arrays onto triangle-list `Mesh`es: validation, fan triangulation of
+//! n-gons, primvar interpolations (constant, uniform, vertex, varying, faceVarying; indexed
+//! or not) flattened, GeomSubsets split into their own meshes, v flipped to glTF's origin.
+
+use glam::Vec3;
+use lacquer_schema::Mesh;
+
+/// A primvar's values with how they map onto the mesh.
+pub(crate) struct Primvar<'a, const K: usize> {
+    pub name: &'static str,
+    pub interpolation: Interp,
+    pub values: &'a [[f32; K]],
+    pub indices: Option<&'a [i32]>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum Interp {
+    Constant,
+    Uniform,
+    Vertex,
+    FaceVarying,
+}
+
+impl Interp {
+    pub fn parse(s: &str) -> Option<Interp> {
+        Some(match s {
+            "constant" => Interp::Constant,
+            "uniform" => Interp::Uniform,
+            "vertex" | "varying" => Interp::Vertex,
+            "faceVarying" => Interp::FaceVarying,
+            _ => return None,
+        })
+    }
+}
+
+pub(crate) struct Topology<'a> {
+    pub points: &'a [[f32; 3]],
+    pub counts: &'a [i32],
+    pub indices: &'a [i32],
+    pub left_handed: bool,
+}
+
+/// Checks the topology; Err names the first problem.
+pub(crate) fn check_topology(t: &Topology) -> Result<(), String> {
+    let mut sum: usize = 0;
+    for (f, &c) in t.counts.iter().enumerate() {
+        if c < 0 {
+            return Err(format!("faceVertexCounts[{f}] is {c}"));
+        }
+        sum += c as usize;
+    }
+    if sum != t.indices.len() {
+        return Err(format!(
+            "faceVertexCounts add up to {sum} but faceVertexIndices has {} entries",
+            t.indices.len()
+        ));
+    }
+    let n = t.points.len();
+    if let Some((i, &ix)) = t.indices.iter().enumerate().find(|(_, &ix)| ix < 0 || ix as usize >= n) {
+        return Err(format!("faceVertexIndices[{i}] is {ix} but there are {n} points"));
+    }
+    if let Some((i, p)) = t.points.iter().enumerate().find(|(_, p)| p.iter().any(|c| !c.is_finite())) {
+        return Err(format!("points[{i}] is not finite ({p:?})"));
+    }
+    Ok(())
+}
+
+/// How many elements a primvar of `interp` needs; Err when it has too few.
+pub(crate) fn check_primvar<const K: usize>(pv: &Primvar<K>, t: &Topology) -> Result<(), String> {
+    let needed = match pv.interpolation {
+        Interp::Constant => 1,
+        Interp::Uniform => t.counts.len(),
+        Interp::Vertex => t.points.len(),
+        Interp::FaceVarying => t.indices.len(),
+    };
+    let have = pv.indices.map_or(pv.values.len(), |i| i.len());
+    if have < needed {
+        return Err(format!(
+            "{} has {have} {} for {:?} interpolation, which needs {needed}",
+            pv.name,
+            if pv.indices.is_some() { "indices" } else { "values" },
+            pv.interpolation
+        ));
+    }
+    if let Some(idx) = pv.indices {
+        let n = pv.values.len();
+        if let Some((i, &v)) = idx.iter().enumerate().find(|(_, &v)| v < 0 || v as usize >= n) {
+            return Err(format!("{} indices[{i}] is {v} but there are {n} values", pv.name));
+        }
+    }
+    if let Some((i, v)) = pv.values.iter().enumerate().find(|(_, v)| v.iter().any(|c| !c.is_finite())) {
+        return Err(format!("{} value {i} is not finite ({v:?})", pv.name));
+    }
+    Ok(())
+}
+
+#[inline]
+fn fetch<const K: usize>(pv: &Primvar<K>, face: usize, corner: usize, point: usize) -> [f32; K] {
+    let e = match pv.interpolation {
+        Interp::Constant => 0,
+        Interp::Uniform => face,
+        Interp::Vertex => point,
+        Interp::FaceVarying => corner,
+    };
+    let e = match pv.indices {
+        Some(idx) => idx[e] as usize,
+        None => e,
+    };
+    pv.values[e]
+}
+
+/// One group of faces with its material (a GeomSubset, or the faces no subset takes).
+pub(crate) struct Group {
+    pub name: String,
+    pub material: Option<usize>,
+}
+
+/// Builds one `Mesh` per non-empty group. `face_group[f]` is f's group index.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn build(
+    t: &Topology,
+    normals: Option<&Primvar<3>>,
+    uvs: &[Primvar<2>],
+    face_group: Option<&[u32]>,
+    groups: &[Group],
+    skipped_faces: &mut usize,
+) -> Vec<Mesh> {
+    let per_point = normals.is_none_or(|n| n.interpolation != Interp::FaceVarying && n.interpolation != Interp::Uniform)
+        && uvs.iter().all(|u| u.interpolation != Interp::FaceVarying && u.interpolation != Interp::Uniform);
+    // Face offsets, and triangles per group (as corner numbers).
+    let mut tris: Vec<Vec<u32>> = vec![Vec::new(); groups.len().max(1)];
+    let mut offset = 0usize;
+    for (f, &c) in t.counts.iter().enumerate() {
+        let c = c as usize;
+        if c < 3 {
+            *skipped_faces += 1;
+            offset += c;
+            continue;
+        }
+        let g = face_group.map_or(0, |fg| fg[f] as usize);
+        let out = &mut tris[g];
+        let o = offset as u32;
+        for k in 1..c - 1 {
+            let (b, cc) = (o + k as u32, o + k as u32 + 1);
+            if t.left_handed {
+                out.extend([o, cc, b]);
+            } else {
+                out.extend([o, b, cc]);
+            }
+        }
+        offset += c;
+    }
+
+    // Vertex attributes, either per point (indices through faceVertexIndices) or per corner.
+    let (positions, vnormals, vuv0, vuv1, corner_to_vertex): (Vec<[f32; 3]>, Option<Vec<[f32; 3]>>, Vec<[f32; 2]>, Option<Vec<[f32; 2]>>, Vec<u32>);
+    let flip = |uv: [f32; 2]| [uv[0], 1.0 - uv[1]];
+    if per_point {
+        positions = t.points.to_vec();
+        vnormals = normals.map(|n| (0..t.points.len()).map(|p| fetch(n, 0, 0, p)).collect());
+        vuv0 = match uvs.first() {
+            Some(u) => (0..t.points.len()).map(|p| flip(fetch(u, 0, 0, p))).collect(),
+            None => vec![[0.0; 2]; t.points.len()],
+        };
+        vuv1 = uvs.get(1).map(|u| (0..t.points.len()).map(|p| flip(fetch(u, 0, 0, p))).collect());
+        corner_to_vertex = t.indices.iter().map(|&i| i as u32).collect();
+    } else {
+        let n = t.indices.len();
+        let mut face_of = Vec::with_capacity(n);
+        for (f, &c) in t.counts.iter().enumerate() {
+            face_of.extend(std::iter::repeat_n(f, c as usize));
+        }
+        positions = t.indices.iter().map(|&i| t.points[i as usize]).collect();
+        vnormals = normals.map(|nv| (0..n).map(|c| fetch(nv, face_of[c], c, t.indices[c] as usize)).collect());
+        vuv0 = match uvs.first() {
+            Some(u) => (0..n).map(|c| flip(fetch(u, face_of[c], c, t.indices[c] as usize))).collect(),
+            None => vec![[0.0; 2]; n],
+        };
+        vuv1 = uvs.get(1).map(|u| (0..n).map(|c| flip(fetch(u, face_of[c], c, t.indices[c] as usize))).collect());
+        corner_to_vertex = (0..n as u32).collect();
+    }
+    // Normals when none are authored: smooth, area-weighted over the points, so that
+    // per-corner vertices of one point agree.
+    let vnormals = match vnormals {
+        Some(n) => n,
+        None => {
+            let all: Vec<u32> = tris.iter().flatten().map(|&c| t.indices[c as usize] as u32).collect();
+            let point_normals = crate::geometry::area_weighted_normals(t.points, &all);
+            if per_point {
+                point_normals
+            } else {
+                t.indices.iter().map(|&i| point_normals[i as usize]).collect()
+            }
+        }
+    };
+    let vnormals: Vec<[f32; 3]> = vnormals
+        .into_iter()
+        .map(|n| Vec3::from(n).try_normalize().unwrap_or(Vec3::Y).to_array())
+        .collect();
+
+    let mut out = Vec::new();
+    let single = tris.len() == 1;
+    for (g, corners) in tris.into_iter().enumerate() {
+        if corners.is_empty() {
+            continue;
+        }
+        let indices: Vec<u32> = corners.iter().map(|&c| corner_to_vertex[c as usize]).collect();
+        let (name, material) = groups.get(g).map_or((String::new(), None), |gr| (gr.name.clone(), gr.material));
+        if single {
+            out.push(Mesh {
+                name,
+                positions: positions.clone(),
+                normals: vnormals.clone(),
+                uv0: vuv0.clone(),
+                uv1: vuv1.clone(),
+                tangents: None,
+                indices,
+                material,
+            });
+            continue;
+        }
+        // Compact: only the vertices this group uses.
+        let mut remap = vec![u32::MAX; positions.len()];
+        let mut m = Mesh { name, material, ..Default::default() };
+        let mut uv1 = vuv1.as_ref().map(|_| Vec::new());
+        m.indices = indices
+            .iter()
+            .map(|&v| {
+                let slot = &mut remap[v as usize];
+                if *slot == u32::MAX {
+                    *slot = m.positions.len() as u32;
+                    m.positions.push(positions[v as usize]);
+                    m.normals.push(vnormals[v as usize]);
+                    m.uv0.push(vuv0[v as usize]);
+                    if let (Some(dst), Some(src)) = (uv1.as_mut(), vuv1.as_ref()) {
+                        dst.push(src[v as usize]);
+                    }
+                }
+                *slot
+            })
+            .collect();
+        m.uv1 = uv1;
+        out.push(m);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn quad_and_pentagon() -> (Vec<[f32; 3]>, Vec<i32>, Vec<i32>) {
+        let pts = vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [2.0, 0.0, 0.0],
+            [2.5, 0.5, 0.0],
+            [2.0, 1.0, 0.0],
+        ];
+        (pts, vec![4, 5], vec![0, 1, 2, 3, 1, 4, 5, 6, 2])
+    }
+
+    #[test]
+    fn fans_ngons_and_flattens_face_varying_indexed() {
+        let (pts, counts, idx) = quad_and_pentagon();
+        let t = Topology { points: &pts, counts: &counts, indices: &idx, left_handed: false };
+        check_topology(&t).unwrap();
+        let st_vals = [[0.0, 0.0], [1.0, 1.0]];
+        let st_idx = [0, 1, 0, 1, 0, 1, 0, 1, 0];
+        let st = Primvar { name: "st", interpolation: Interp::FaceVarying, values: &st_vals, indices: Some(&st_idx) };
+        check_primvar(&st, &t).unwrap();
+        let mut skipped = 0;
+        let meshes = build(&t, None, std::slice::from_ref(&st), None, &[Group { name: "m".into(), material: Some(3) }], &mut skipped);
+        assert_eq!(meshes.len(), 1);
+        let m = &meshes[0];
+        assert_eq!(m.indices.len(), (2 + 3) * 3, "a quad is 2 triangles, a pentagon 3");
+        assert_eq!(m.positions.len(), 9, "per corner");
+        assert_eq!(m.uv0[1], [1.0, 0.0], "v flipped: (1, 1) -> (1, 0)");
+        assert_eq!(m.uv0[2], [0.0, 1.0]);
+        assert_eq!(&m.indices[..6], &[0, 1, 2, 0, 2, 3]);
+        assert_eq!(&m.indices[6..9], &[4, 5, 6]);
+        assert!(m.normals.iter().all(|n| (n[2] - 1.0).abs() < 1e-6), "flat +Z normals");
+        assert_eq!(m.material, Some(3));
+    }
+
+    #[test]
+    fn left_handed_reverses_winding_and_subsets_split() {
+        let (pts, counts, idx) = quad_and_pentagon();
+        let t = Topology { points: &pts, counts: &counts, indices: &idx, left_handed: true };
+        let groups = [
+            Group { name: "rest".into(), material: Some(0) },
+            Group { name: "pent".into(), material: Some(1) },
+        ];
+        let mut skipped = 0;
+        let meshes = build(&t, None, &[], Some(&[0, 1]), &groups, &mut skipped);
+        assert_eq!(meshes.len(), 2);
+        assert_eq!(meshes[0].indices, vec![0, 2, 1, 0, 3, 2]);
+        assert_eq!(meshes[0].positions.len(), 4, "compacted to the quad's points");
+        assert_eq!(meshes[1].indices.len(), 9);
+        assert_eq!(meshes[1].positions.len(), 5);
+        assert_eq!(meshes[1].material, Some(1));
+        assert!(meshes[0].normals.iter().all(|n| n[2] < -0.99), "left-handed: -Z is the front");
+    }
+
+    #[test]
+    fn bad_topology_is_named() {
+        let pts = [[0.0f32; 3]; 3];
+        let t = Topology { points: &pts, counts: &[3], indices: &[0, 1, 7], left_handed: false };
+        assert_eq!(check_topology(&t).unwrap_err(), "faceVertexIndices[2] is 7 but there are 3 points");
+        let t = Topology { points: &pts, counts: &[4], indices: &[0, 1, 2], left_handed: false };
+        assert!(check_topology(&t).unwrap_err().contains("add up to 4"));
+        let t = Topology { points: &pts, counts: &[3], indices: &[0, 1, 2], left_handed: false };
+        let n = [[0.0f32, 0.0, 1.0]];
+        let pv = Primvar { name: "normals", interpolation: Interp::Vertex, values: &n, indices: None };
+        assert!(check_primvar(&pv, &t).unwrap_err().contains("needs 3"));
+    }
+}

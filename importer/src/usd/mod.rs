@@ -1,0 +1,518 @@
+//! USD stages (.usd, .usda, .usdc, .usdz) through Pixar's usd-core, run by a Python bridge
+//! (`importer/usd_bridge/lacquer_usd_bridge.py`, embedded) that serves a whole batch:
+//! one process per importing process, restarted if it dies. The bridge composes the stage
+//! (references, payloads, variants, instancing) and sends the meshes' arrays as binary;
+//! triangulation, primvar flattening, transforms and material mapping happen here.
+
+pub mod client;
+pub(crate) mod materials;
+pub(crate) mod mesh;
+
+use std::collections::HashMap;
+use std::path::Path;
+use std::sync::Mutex;
+use std::time::Duration;
+
+use glam::{Mat4, Vec3};
+use lacquer_schema::{Camera, Instance, Light, LightKind, Scene, Severity, Texture};
+use serde_json::{json, Value};
+
+use crate::{Ctx, ImportError, ImportOptions, UsdOptions};
+use client::{Bridge, BridgeFailure};
+
+/// The extensions routed to USD.
+pub const USD_EXTENSIONS: &[&str] = &["usd", "usda", "usdc", "usdz"];
+
+/// Is `path` a USD stage (by extension)?
+pub fn is_usd_path(path: &Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| USD_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
+}
+
+static BRIDGE: Mutex<Option<Bridge>> = Mutex::new(None);
+
+/// How long the bridge may take to start (Python and usd-core's plugins load).
+const START_TIMEOUT: Duration = Duration::from_secs(60);
+
+fn failure(file: &str, f: BridgeFailure) -> ImportError {
+    match f {
+        BridgeFailure::ToolMissing(problem) => ImportError::UsdToolMissing { file: file.to_string(), problem },
+        BridgeFailure::Bridge(problem) => ImportError::UsdBridge { file: file.to_string(), problem },
+        BridgeFailure::Stage { kind, message } => match kind.as_str() {
+            "stage" | "variant" => ImportError::UsdStage { file: file.to_string(), problem: message },
+            _ => ImportError::UsdBridge { file: file.to_string(), problem: message },
+        },
+    }
+}
+
+/// Sends one request to the shared bridge, starting it when needed. A bridge that failed
+/// (crash, timeout, broken frame) is dropped, so the next request starts a fresh one.
+pub fn bridge_request(file: &str, req: &Value, timeout: Duration) -> Result<(Value, Vec<u8>), ImportError> {
+    let mut guard = BRIDGE.lock().unwrap_or_else(|p| p.into_inner());
+    if guard.as_mut().is_some_and(|b| !b.alive()) {
+        *guard = None;
+    }
+    if guard.is_none() {
+        *guard = Some(Bridge::start(START_TIMEOUT.max(timeout)).map_err(|f| failure(file, f))?);
+    }
+    let bridge = guard.as_mut().expect("started above");
+    match bridge.request(req, timeout) {
+        Ok(r) => Ok(r),
+        Err(f @ BridgeFailure::Stage { .. }) => Err(failure(file, f)),
+        Err(f) => {
+            *guard = None;
+            Err(failure(file, f))
+        }
+    }
+}
+
+/// The shared bridge's process id, starting it when needed (tests kill it).
+pub fn bridge_pid() -> Result<u32, ImportError> {
+    let mut guard = BRIDGE.lock().unwrap_or_else(|p| p.into_inner());
+    if guard.as_mut().is_none_or(|b| !b.alive()) {
+        *guard = Some(Bridge::start(START_TIMEOUT).map_err(|f| failure("(bridge)", f))?);
+    }
+    Ok(guard.as_ref().expect("started").pid())
+}
+
+/// Stops the shared bridge (the next request starts a new one).
+pub fn stop_bridge() {
+    *BRIDGE.lock().unwrap_or_else(|p| p.into_inner()) = None;
+}
+
+/// Decodes PNG / JPEG / HDR through the image crate, EXR through the exr crate.
+pub(crate) fn decode_image(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<crate::textures::Decoded, ImportError> {
+    if bytes.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
+        return decode_exr(bytes).map_err(|problem| ImportError::Image {
+            file: ctx.file.clone(),
+            what: what.to_string(),
+            problem,
+        });
+    }
+    // TGA has no magic number: the file's extension names the format.
+    let name = what.trim_end_matches(']');
+    let name = name.rsplit(['[', '/']).next().unwrap_or(name);
+    if let Ok(format) = image::ImageFormat::from_path(name) {
+        if image::guess_format(bytes).is_err() {
+            let img = image::load_from_memory_with_format(bytes, format).map_err(|e| ImportError::Image {
+                file: ctx.file.clone(),
+                what: what.to_string(),
+                problem: e.to_string(),
+            })?;
+            let rgba = img.to_rgba32f();
+            let (width, height) = rgba.dimensions();
+            return Ok(crate::textures::Decoded { width, height, pixels: rgba.pixels().map(|p| p.0).collect() });
+        }
+    }
+    crate::textures::decode_bytes(ctx, bytes, what)
+}
+
+fn decode_exr(bytes: &[u8]) -> Result<crate::textures::Decoded, String> {
+    use exr::prelude::*;
+    struct Px {
+        w: usize,
+        data: Vec<[f32; 4]>,
+    }
+    let image = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .rgba_channels(
+            |res, _| Px { w: res.width(), data: vec![[0.0, 0.0, 0.0, 1.0]; res.width() * res.height()] },
+            |px: &mut Px, pos: Vec2<usize>, (r, g, b, a): (f32, f32, f32, f32)| {
+                px.data[pos.y() * px.w + pos.x()] = [r, g, b, a];
+            },
+        )
+        .first_valid_layer()
+        .all_attributes()
+        .from_buffered(std::io::Cursor::new(bytes))
+        .map_err(|e| format!("EXR: {e}"))?;
+    let size = image.layer_data.size;
+    Ok(crate::textures::Decoded {
+        width: size.width() as u32,
+        height: size.height() as u32,
+        pixels: image.layer_data.channel_data.pixels.data,
+    })
+}
+
+/// The response's arrays, checked against the blob.
+struct Arrays<'b> {
+    blob: &'b [u8],
+    list: Vec<(String, usize, usize)>,
+}
+
+impl<'b> Arrays<'b> {
+    fn new(header: &Value, blob: &'b [u8]) -> Result<Self, String> {
+        let mut list = Vec::new();
+        for (i, a) in header.get("arrays").and_then(Value::as_array).into_iter().flatten().enumerate() {
+            let dtype = a.get("dtype").and_then(Value::as_str).unwrap_or("").to_string();
+            let offset = a.get("offset").and_then(Value::as_u64).unwrap_or(u64::MAX) as usize;
+            let count = a.get("count").and_then(Value::as_u64).unwrap_or(u64::MAX) as usize;
+            let size = match dtype.as_str() {
+                "f32" | "i32" => 4,
+                "u8" => 1,
+                _ => return Err(format!("array {i} has dtype {dtype:?}")),
+            };
+            let end = count.checked_mul(size).and_then(|n| n.checked_add(offset));
+            if end.is_none_or(|e| e > blob.len()) {
+                return Err(format!("array {i} ({count} x {dtype} at {offset}) overruns the {}-byte blob", blob.len()));
+            }
+            list.push((dtype, offset, count));
+        }
+        Ok(Arrays { blob, list })
+    }
+
+    fn bytes(&self, v: Option<&Value>, dtype: &str) -> Result<Option<&'b [u8]>, String> {
+        let Some(i) = v.and_then(Value::as_u64) else { return Ok(None) };
+        let (dt, off, count) = self.list.get(i as usize).ok_or_else(|| format!("array {i} does not exist"))?;
+        if dt != dtype {
+            return Err(format!("array {i} is {dt}, expected {dtype}"));
+        }
+        let size = if dtype == "u8" { 1 } else { 4 };
+        Ok(Some(&self.blob[*off..*off + count * size]))
+    }
+
+    fn f32s<const K: usize>(&self, v: Option<&Value>) -> Result<Option<Vec<[f32; K]>>, String> {
+        let Some(b) = self.bytes(v, "f32")? else { return Ok(None) };
+        if b.len() % (4 * K) != 0 {
+            return Err(format!("an array of {} floats is not a multiple of {K}", b.len() / 4));
+        }
+        Ok(Some(
+            b.chunks_exact(4 * K)
+                .map(|c| std::array::from_fn(|k| f32::from_le_bytes([c[4 * k], c[4 * k + 1], c[4 * k + 2], c[4 * k + 3]])))
+                .collect(),
+        ))
+    }
+
+    fn i32s(&self, v: Option<&Value>) -> Result<Option<Vec<i32>>, String> {
+        Ok(self.bytes(v, "i32")?.map(|b| b.chunks_exact(4).map(|c| i32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect()))
+    }
+}
+
+fn matrix(v: &Value) -> Option<Mat4> {
+    let a = v.as_array()?;
+    if a.len() != 16 {
+        return None;
+    }
+    let mut m = [0.0f32; 16];
+    for (o, x) in m.iter_mut().zip(a) {
+        *o = x.as_f64()? as f32;
+    }
+    // USD's row-vector matrices, row by row, are glam's column-major columns.
+    let m = Mat4::from_cols_array(&m);
+    m.is_finite().then_some(m)
+}
+
+/// Imports a USD stage.
+pub(crate) fn import(path: &Path, opts: &ImportOptions, usd_opts: &UsdOptions) -> Result<Scene, ImportError> {
+    let file = path.display().to_string();
+    // Read errors (missing file, a directory) the same way as for glTF, before the bridge.
+    match std::fs::metadata(path) {
+        Ok(m) if m.is_file() => {}
+        Ok(_) => return Err(ImportError::Io { file, source: std::io::Error::other("not a file") }),
+        Err(source) => return Err(ImportError::Io { file, source }),
+    }
+    let abs = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+    let req = json!({
+        "op": "import",
+        "path": abs.display().to_string(),
+        "variants": usd_opts.variants.iter().map(|(s, v)| json!([s, v])).collect::<Vec<_>>(),
+        "geometry": opts.geometry,
+    });
+    let (header, blob) = bridge_request(&file, &req, usd_opts.timeout)?;
+    let base_dir = abs.parent().map_or_else(|| Path::new(".").to_path_buf(), Path::to_path_buf);
+    let mut ctx = Ctx {
+        file: file.clone(),
+        base_dir: &base_dir,
+        opts,
+        diagnostics: Vec::new(),
+        texture_slots: HashMap::new(),
+        texture_order: Vec::new(),
+    };
+    let bad = |problem: String| ImportError::UsdBridge { file: file.clone(), problem: format!("malformed response: {problem}") };
+    let arrays = Arrays::new(&header, &blob).map_err(bad)?;
+
+    for d in header.get("diagnostics").and_then(Value::as_array).into_iter().flatten() {
+        let s = |i: usize| d.get(i).and_then(Value::as_str).unwrap_or("").to_string();
+        let severity = match s(0).as_str() {
+            "info" => Severity::Info,
+            "error" => Severity::Error,
+            _ => Severity::Warning,
+        };
+        ctx.diag(severity, &s(1), s(2), s(3));
+    }
+
+    // Stage metadata: Y up, metres.
+    let mpu = header.get("meters_per_unit").and_then(Value::as_f64).filter(|m| m.is_finite() && *m > 0.0).unwrap_or(0.01) as f32;
+    let up = header.get("up_axis").and_then(Value::as_str).unwrap_or("Y");
+    let rotate = match up {
+        "Z" => Mat4::from_rotation_x(-std::f32::consts::FRAC_PI_2),
+        _ => Mat4::IDENTITY,
+    };
+    let root = Mat4::from_scale(Vec3::splat(mpu)) * rotate;
+
+    let mut package_files = HashMap::new();
+    if let Some(obj) = header.get("package_files").and_then(Value::as_object) {
+        for (k, v) in obj {
+            if let Some(b) = arrays.bytes(Some(v), "u8").map_err(bad)? {
+                package_files.insert(k.clone(), b);
+            }
+        }
+    }
+    let mut shading = materials::Shading {
+        slot_of: HashMap::new(),
+        slots: Vec::new(),
+        decoded: HashMap::new(),
+        package_files,
+        meters_per_unit: mpu,
+        uv_sets: HashMap::new(),
+    };
+    let mut scene = Scene { source: file.clone(), ..Default::default() };
+    for (i, desc) in header.get("materials").and_then(Value::as_array).into_iter().flatten().enumerate() {
+        let mut mapper = materials::Mapper { ctx: &mut ctx, sh: &mut shading };
+        scene.materials.push(materials::map_material(&mut mapper, desc, i)?);
+    }
+
+    if opts.geometry {
+        for mesh in header.get("meshes").and_then(Value::as_array).into_iter().flatten() {
+            read_mesh(&mut ctx, &arrays, mesh, root, &shading.uv_sets, &mut scene).map_err(bad)?;
+        }
+        for light in header.get("lights").and_then(Value::as_array).into_iter().flatten() {
+            read_light(&mut ctx, light, root, mpu, &mut scene);
+        }
+        for cam in header.get("cameras").and_then(Value::as_array).into_iter().flatten() {
+            read_camera(&mut ctx, cam, root, mpu, &mut scene);
+        }
+    }
+    scene.textures = shading.slots.into_iter().map(|s| Texture { info: s.info, pixels: s.pixels }).collect();
+    scene.diagnostics = std::mem::take(&mut ctx.diagnostics);
+    Ok(scene)
+}
+
+fn read_mesh(
+    ctx: &mut Ctx,
+    arrays: &Arrays,
+    mesh: &Value,
+    root: Mat4,
+    uv_sets: &HashMap<String, u32>,
+    scene: &mut Scene,
+) -> Result<(), String> {
+    let path = mesh.get("path").and_then(Value::as_str).unwrap_or("").to_string();
+    let name = mesh.get("name").and_then(Value::as_str).unwrap_or("mesh").to_string();
+    let points = arrays.f32s::<3>(mesh.get("points"))?.unwrap_or_default();
+    let counts = arrays.i32s(mesh.get("face_counts"))?.unwrap_or_default();
+    let indices = arrays.i32s(mesh.get("face_indices"))?.unwrap_or_default();
+    if points.is_empty() || counts.is_empty() {
+        ctx.warn("mesh-empty", &path, format!("mesh {path} has no points or faces; skipped"));
+        return Ok(());
+    }
+    let topo = mesh::Topology {
+        points: &points,
+        counts: &counts,
+        indices: &indices,
+        left_handed: mesh.get("orientation").and_then(Value::as_str) == Some("leftHanded"),
+    };
+    if let Err(problem) = mesh::check_topology(&topo) {
+        ctx.diag(Severity::Error, "mesh-invalid", &path, format!("mesh {path}: {problem}; skipped"));
+        return Ok(());
+    }
+    if let Some(s) = mesh.get("subdivision").and_then(Value::as_str) {
+        ctx.diag(Severity::Info, "subdivision-not-applied", &path, format!("mesh {path} is a {s} subdivision surface; its control cage is drawn"));
+    }
+    let interp = |pv: &Value| pv.get("interpolation").and_then(Value::as_str).and_then(mesh::Interp::parse);
+    let normal_data = match mesh.get("normals") {
+        Some(pv) => match (interp(pv), arrays.f32s::<3>(pv.get("values"))?, arrays.i32s(pv.get("indices"))?) {
+            (Some(i), Some(v), idx) => Some((i, v, idx)),
+            _ => None,
+        },
+        None => None,
+    };
+    let mut uv_data = Vec::new();
+    for pv in mesh.get("uvs").and_then(Value::as_array).into_iter().flatten() {
+        let pname = pv.get("name").and_then(Value::as_str).unwrap_or("st").to_string();
+        if let (Some(i), Some(v)) = (interp(pv), arrays.f32s::<2>(pv.get("values"))?) {
+            uv_data.push((pname, i, v, arrays.i32s(pv.get("indices"))?));
+        }
+    }
+    // The UV set a material reads by primvar name (materials.rs decides: first name 0).
+    // (The bridge lists st first; a stable sort keeps that among names no material reads.)
+    uv_data.sort_by_key(|(n, ..)| uv_sets.get(n).copied().unwrap_or(2));
+    let mut normals = normal_data.as_ref().map(|(i, v, idx)| mesh::Primvar { name: "normals", interpolation: *i, values: v, indices: idx.as_deref() });
+    if let Some(n) = &normals {
+        if let Err(problem) = mesh::check_primvar(n, &topo) {
+            ctx.warn("primvar-invalid", &path, format!("mesh {path}: {problem}; normals are computed instead"));
+            normals = None;
+        }
+    }
+    let mut uvs = Vec::new();
+    for (pname, i, v, idx) in &uv_data {
+        let pv = mesh::Primvar { name: "st", interpolation: *i, values: v, indices: idx.as_deref() };
+        match mesh::check_primvar(&pv, &topo) {
+            Ok(()) => uvs.push(pv),
+            Err(problem) => ctx.warn("primvar-invalid", &path, format!("mesh {path}: primvars:{pname}: {problem}; ignored")),
+        }
+    }
+
+    // GeomSubsets: group 0 is the faces no subset takes (the mesh's own material).
+    let material = mesh.get("material").and_then(Value::as_u64).map(|m| m as usize);
+    let mut groups = vec![mesh::Group { name: name.clone(), material }];
+    let mut face_group: Option<Vec<u32>> = None;
+    for sub in mesh.get("subsets").and_then(Value::as_array).into_iter().flatten() {
+        let sname = sub.get("name").and_then(Value::as_str).unwrap_or("subset");
+        let Some(faces) = arrays.i32s(sub.get("indices"))? else { continue };
+        let fg = face_group.get_or_insert_with(|| vec![0; counts.len()]);
+        let g = groups.len() as u32;
+        let mut bad = 0;
+        for &f in &faces {
+            match fg.get_mut(f as usize) {
+                Some(slot) if f >= 0 => *slot = g,
+                _ => bad += 1,
+            }
+        }
+        if bad > 0 {
+            ctx.warn("subset-invalid", format!("{path}/{sname}"), format!("GeomSubset {sname} of {path}: {bad} face indices out of range; ignored"));
+        }
+        groups.push(mesh::Group {
+            name: format!("{name}/{sname}"),
+            material: sub.get("material").and_then(Value::as_u64).map(|m| m as usize),
+        });
+    }
+    let mut skipped = 0;
+    let built = mesh::build(&topo, normals.as_ref(), &uvs, face_group.as_deref(), &groups, &mut skipped);
+    if skipped > 0 {
+        ctx.warn("mesh-degenerate-faces", &path, format!("mesh {path}: {skipped} faces with fewer than 3 vertices skipped"));
+    }
+    let transforms: Vec<Mat4> = mesh
+        .get("transforms")
+        .and_then(Value::as_array)
+        .into_iter()
+        .flatten()
+        .filter_map(matrix)
+        .map(|m| root * m)
+        .collect();
+    let double_sided = mesh.get("double_sided").and_then(Value::as_bool).unwrap_or(false);
+    for mut m in built {
+        if let Some(mi) = m.material {
+            if double_sided {
+                if let Some(mat) = scene.materials.get_mut(mi) {
+                    mat.double_sided = true;
+                }
+            }
+            if scene.materials.get(mi).is_some_and(|mat| mat.needs_tangents()) && !crate::geometry::mikktspace_tangents(&mut m) {
+                ctx.warn("tangents-failed", &path, format!("mesh {path}: MikkTSpace could not generate tangents; an arbitrary frame is used"));
+            }
+        }
+        scene.meshes.push(m);
+        let index = scene.meshes.len() - 1;
+        for t in &transforms {
+            scene.instances.push(Instance { mesh: index, transform: t.to_cols_array_2d() });
+        }
+    }
+    Ok(())
+}
+
+fn read_light(ctx: &mut Ctx, l: &Value, root: Mat4, mpu: f32, scene: &mut Scene) {
+    let path = l.get("path").and_then(Value::as_str).unwrap_or("").to_string();
+    let ty = l.get("type").and_then(Value::as_str).unwrap_or("");
+    let Some(local) = l.get("transform").and_then(matrix) else { return };
+    let world = root * local;
+    let num = |k: &str, d: f32| l.get(k).and_then(Value::as_f64).map_or(d, |x| x as f32);
+    let radiance = num("intensity", 1.0) * 2f32.powf(num("exposure", 0.0));
+    let color = l.get("color").map_or([1.0; 3], |c| {
+        let a = c.as_array().map(|a| a.iter().filter_map(Value::as_f64).map(|x| x as f32).collect::<Vec<_>>()).unwrap_or_default();
+        if a.len() == 3 { [a[0], a[1], a[2]] } else { [1.0; 3] }
+    });
+    let normalize = l.get("normalize").and_then(Value::as_bool).unwrap_or(false);
+    // Lengths in metres: the root scale applies to the light's own size.
+    let scale = world.transform_vector3(Vec3::X).length().max(1e-12);
+    let _ = mpu;
+    let position = world.transform_point3(Vec3::ZERO).to_array();
+    let direction = world.transform_vector3(Vec3::NEG_Z).try_normalize().unwrap_or(Vec3::NEG_Y).to_array();
+    let base = Light { name: path.clone(), kind: LightKind::Directional, color, intensity: 0.0, position, direction, range: None };
+    let approx = |ctx: &mut Ctx, what: &str| {
+        ctx.diag(Severity::Info, "light-approximated", &path, format!("{ty} {path} is approximated by a {what} light"));
+    };
+    let light = match ty {
+        "DistantLight" => Some(Light { intensity: radiance, ..base }),
+        "SphereLight" => {
+            let r = num("radius", 0.5) * scale;
+            let area = if normalize { 1.0 } else { std::f32::consts::PI * r * r };
+            approx(ctx, "point");
+            Some(Light { kind: LightKind::Point, intensity: radiance * area, ..base })
+        }
+        "RectLight" | "DiskLight" => {
+            let area = if normalize {
+                1.0
+            } else if ty == "RectLight" {
+                num("width", 1.0) * num("height", 1.0) * scale * scale
+            } else {
+                std::f32::consts::PI * (num("radius", 0.5) * scale).powi(2)
+            };
+            approx(ctx, "spot (hemisphere)");
+            Some(Light {
+                kind: LightKind::Spot { inner_cone_angle: 0.0, outer_cone_angle: std::f32::consts::FRAC_PI_2 },
+                intensity: radiance * area,
+                ..base
+            })
+        }
+        "DomeLight" => {
+            let tex = l.get("texture").filter(|t| !t.is_null());
+            let resolved = tex.and_then(|t| t.get("resolved")).and_then(Value::as_str).unwrap_or("");
+            let authored = tex.and_then(|t| t.get("asset")).and_then(Value::as_str).unwrap_or("");
+            if resolved.is_empty() {
+                if authored.is_empty() {
+                    ctx.diag(Severity::Info, "dome-light-untextured", &path, format!("dome light {path} has no texture; the default environment is used"));
+                } else {
+                    ctx.warn("dome-light-texture-missing", &path, format!("dome light {path}: texture @{authored}@ does not resolve"));
+                }
+            } else if resolved.contains('[') {
+                ctx.warn("dome-light-texture-packaged", &path, format!("dome light {path}: a texture inside a package ({resolved}) cannot be an environment yet"));
+            } else if scene.environment.is_none() {
+                scene.environment = Some(std::path::PathBuf::from(resolved));
+                if radiance != 1.0 {
+                    ctx.diag(Severity::Info, "dome-light-intensity", &path, format!("dome light {path}: intensity x 2^exposure = {radiance} is not applied to the environment"));
+                }
+            } else {
+                ctx.warn("dome-light-extra", &path, format!("dome light {path}: only the first dome light becomes the environment"));
+            }
+            None
+        }
+        other => {
+            ctx.warn("light-unsupported", &path, format!("light {path} of type {other} is not supported; skipped"));
+            None
+        }
+    };
+    if let Some(mut light) = light {
+        light.color = light.color.map(|c| c.max(0.0));
+        light.intensity = light.intensity.max(0.0);
+        scene.lights.push(light);
+    }
+}
+
+fn read_camera(ctx: &mut Ctx, c: &Value, root: Mat4, mpu: f32, scene: &mut Scene) {
+    let path = c.get("path").and_then(Value::as_str).unwrap_or("").to_string();
+    if c.get("projection").and_then(Value::as_str) == Some("Orthographic") {
+        ctx.warn("camera-orthographic", &path, format!("camera {path} is orthographic, which is not supported; skipped"));
+        return;
+    }
+    let Some(local) = c.get("transform").and_then(matrix) else { return };
+    let world = root * local;
+    // A rigid transform: the stage's scale is taken out of the camera.
+    let (_, rotation, translation) = world.to_scale_rotation_translation();
+    let num = |k: &str| c.get(k).and_then(Value::as_f64).map(|x| x as f32);
+    let aperture = num("vertical_aperture").unwrap_or(15.2908);
+    let focal = num("focal_length").unwrap_or(50.0);
+    if focal <= 0.0 || aperture <= 0.0 {
+        ctx.warn("camera-invalid", &path, format!("camera {path}: focal length {focal} / aperture {aperture}; skipped"));
+        return;
+    }
+    let scale = world.transform_vector3(Vec3::X).length();
+    let _ = mpu;
+    scene.cameras.push(Camera {
+        name: path,
+        transform: Mat4::from_rotation_translation(rotation, translation).to_cols_array_2d(),
+        yfov: 2.0 * (aperture / (2.0 * focal)).atan(),
+        znear: num("near").unwrap_or(1.0) * scale,
+        zfar: num("far").map(|f| f * scale).filter(|f| f.is_finite()),
+    });
+}

@@ -1,0 +1,782 @@
+//! USD through the real usd-core bridge: the usd-wg assets, synthetic stages for each
+//! feature, and the bridge's failure modes (crash, timeout, bad stage).
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use lacquer_importer::usd::client::Bridge;
+use lacquer_importer::{load, load_usd, ImportError, ImportOptions, UsdOptions};
+use lacquer_schema::{AlphaMode, Channels, ColorSpace, Param, Scene, Severity, Wrap};
+
+const WG: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/assets/usd-wg");
+
+fn wg(rel: &str) -> PathBuf {
+    Path::new(WG).join(rel)
+}
+
+fn opts() -> ImportOptions {
+    ImportOptions::default()
+}
+
+fn tris(s: &Scene) -> usize {
+    s.meshes.iter().map(|m| m.indices.len() / 3).sum()
+}
+
+fn material<'a>(s: &'a Scene, name: &str) -> &'a lacquer_schema::Material {
+    s.materials.iter().find(|m| m.name == name).unwrap_or_else(|| {
+        panic!("no material {name}; have {:?}", s.materials.iter().map(|m| &m.name).collect::<Vec<_>>())
+    })
+}
+
+fn has_diag(s: &Scene, code: &str, needle: &str) -> bool {
+    s.diagnostics.iter().any(|d| d.code == code && (d.message.contains(needle) || d.location.contains(needle)))
+}
+
+/// Writes a .usda into a fresh temporary folder.
+fn stage(text: &str) -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("stage.usda");
+    std::fs::write(&path, text).unwrap();
+    (dir, path)
+}
+
+fn close(a: f32, b: f32) -> bool {
+    (a - b).abs() < 1e-4
+}
+
+// ---------------------------------------------------------------------------------------
+// The usd-wg assets.
+
+#[test]
+fn every_usd_wg_asset_imports_or_names_what_is_missing() {
+    let mut files = Vec::new();
+    fn walk(d: &Path, out: &mut Vec<PathBuf>) {
+        for e in std::fs::read_dir(d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                walk(&p, out);
+            } else if lacquer_importer::usd::is_usd_path(&p) {
+                out.push(p);
+            }
+        }
+    }
+    walk(Path::new(WG), &mut files);
+    files.sort();
+    assert!(files.len() >= 30, "{} USD files under {WG}", files.len());
+    for f in &files {
+        let t = Instant::now();
+        let scene = load(f, &opts()).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        assert!(t.elapsed() < Duration::from_secs(60), "{} took {:?}", f.display(), t.elapsed());
+        // Nothing drawn must be explained by a diagnostic naming what is missing.
+        if scene.meshes.is_empty() {
+            assert!(!scene.diagnostics.is_empty(), "{}: no meshes and no diagnostic", f.display());
+        }
+        for d in &scene.diagnostics {
+            assert!(!d.code.is_empty() && !d.message.is_empty(), "{}: {d:?}", f.display());
+        }
+        for m in &scene.meshes {
+            assert!(m.indices.len() % 3 == 0 && m.indices.iter().all(|&i| (i as usize) < m.positions.len()));
+            assert_eq!(m.normals.len(), m.positions.len());
+            assert_eq!(m.uv0.len(), m.positions.len());
+            assert!(m.material.is_none_or(|i| i < scene.materials.len()));
+        }
+    }
+}
+
+#[test]
+fn teapot_payload_and_variants() {
+    let s = load(&wg("full_assets/Teapot/Teapot.usd"), &opts()).unwrap();
+    assert_eq!(s.meshes.len(), 1);
+    assert_eq!(tris(&s), 2472, "the Utah teapot's 1236 quads, fanned");
+    let s = load(&wg("full_assets/Teapot/DrawModes.usd"), &opts()).unwrap();
+    assert_eq!(s.meshes.len(), 35);
+    assert_eq!(s.cameras.len(), 1);
+}
+
+#[test]
+fn materialx_references_are_reported_not_fatal() {
+    let s = load(&wg("test_assets/MaterialXTest/basic.usda"), &opts()).unwrap();
+    assert!(has_diag(&s, "composition-error", "usd_preview_surface_plastic.mtlx"), "{:#?}", s.diagnostics);
+    assert!(has_diag(&s, "gprim-unsupported", "Sphere"), "{:#?}", s.diagnostics);
+}
+
+#[test]
+fn roughness_test_usdz_z_up_constants_and_packaged_textures() {
+    let s = load(&wg("test_assets/RoughnessTest/RoughnessTest.usdz"), &opts()).unwrap();
+    assert_eq!(s.materials.len(), 6);
+    let r = |n: &str| material(&s, n).layers.last().unwrap().surface.roughness.clone();
+    assert_eq!(r("Const000"), Param::Constant(0.0));
+    assert!(close(r("Const033").factor(), 0.33));
+    assert!(close(r("Const066").factor(), 0.66));
+    assert!(r("Tex033").texture().is_some(), "{:?}", r("Tex033"));
+    assert!(close(material(&s, "Const033").layers[0].medium.metalness.factor(), 0.6));
+    // TGA textures inside the package, read through Ar and decoded.
+    assert!(!s.textures.is_empty());
+    for t in &s.textures {
+        assert!(t.info.source.contains(".usdz["), "{}", t.info.source);
+        assert!(t.info.width > 0 && t.info.stats.is_some(), "{:?}", t.info);
+    }
+}
+
+#[test]
+fn texture_transform_test_matches_the_gltf_it_came_from() {
+    let s = load(&wg("test_assets/TextureTransformTest/TextureTransformTest.usd"), &opts()).unwrap();
+    let uv = |n: &str| match &material(&s, n).layers.last().unwrap().medium.albedo {
+        Param::Texture(b) => b.uv_transform.expect("a transform"),
+        p => panic!("{n}: {p:?}"),
+    };
+    // UsdTransform2d (v up) converted to glTF's uv: the source's KHR_texture_transform.
+    let t = uv("Offset_U_53148");
+    assert!(close(t.offset[0], 0.5) && close(t.offset[1], 0.0), "{t:?}");
+    let t = uv("Offset_V_53152");
+    assert!(close(t.offset[0], 0.0) && close(t.offset[1], 0.5), "{t:?}");
+    let t = uv("Rotation_53154");
+    assert!(close(t.rotation, 22.5f32.to_radians()) && t.offset[0].abs() < 1e-4 && t.offset[1].abs() < 1e-4, "{t:?}");
+    let t = uv("Scale_53156");
+    assert!(close(t.scale[0], 1.5) && t.offset[1].abs() < 1e-4, "{t:?}");
+    let b = material(&s, "Offset_U_53148").layers.last().unwrap().medium.albedo.texture().unwrap().clone();
+    let info = &s.textures[b.texture].info;
+    assert_eq!((info.sampler.wrap_s, info.sampler.wrap_t), (Wrap::ClampToEdge, Wrap::ClampToEdge));
+    assert_eq!(info.color_space, ColorSpace::Srgb, "auto on diffuseColor of a PNG is sRGB");
+}
+
+#[test]
+fn normals_bias_and_scale_usda_and_usdz_agree() {
+    let a = load(&wg("test_assets/NormalsTextureBiasAndScale/NormalsTextureBiasAndScale.usda"), &opts()).unwrap();
+    let z = load(&wg("test_assets/NormalsTextureBiasAndScale/NormalsTextureBiasAndScale.usdz"), &opts()).unwrap();
+    assert_eq!(a.materials, z.materials, "the same materials from the loose files and the package");
+    let n = a.materials.iter().filter(|m| m.layers.last().unwrap().surface.normal.is_some()).count();
+    assert_eq!(n, 3);
+    assert!(has_diag(&a, "normal-encoding-approximated", "RNormalsReversedX0BiasZ"));
+    assert!(z.textures.iter().all(|t| t.info.width > 0));
+}
+
+#[test]
+fn standard_shader_ball_scene_and_its_material_variants() {
+    let path = wg("full_assets/StandardShaderBall/standard_shader_ball_scene.usda");
+    let s = load(&path, &opts()).unwrap();
+    assert_eq!(s.cameras.len(), 1);
+    assert_eq!(s.lights.len(), 5, "the rect lights of scene_lights=on");
+    // metersPerUnit 0.01: the ball (about 30 cm tall in centimetres) is in metres here.
+    let (lo, hi) = s.bounds().unwrap();
+    assert!(hi[1] - lo[1] < 10.0 && hi[1] - lo[1] > 0.1, "{lo:?} {hi:?}");
+
+    let ball = |s: &Scene| -> Option<String> {
+        let m = s.meshes.iter().find(|m| m.name == "material_surface").expect("material_surface");
+        m.material.map(|i| s.materials[i].name.clone())
+    };
+    assert_eq!(ball(&s), None, "the authored selection is none");
+    for (variant, expect) in [
+        ("usdpreview_copper", Some("copper")),
+        ("usdpreview_glass", Some("glass")),
+        ("usdpreview_plastic", Some("plastic")),
+        ("uvgrid", Some("uvgrid")),
+        ("mtlx_gold", None),
+    ] {
+        let u = UsdOptions { variants: vec![("example_material".into(), variant.into())], ..Default::default() };
+        let v = load_usd(&path, &opts(), &u).unwrap_or_else(|e| panic!("{variant}: {e}"));
+        assert_eq!(ball(&v).as_deref(), expect, "{variant}");
+        if expect.is_none() {
+            // usd-core has no MaterialX file format: the binding's target is missing, said so.
+            assert!(has_diag(&v, "material-binding-unresolved", "mtlx/gold"), "{:#?}", v.diagnostics);
+        }
+    }
+    let copper = load_usd(&path, &opts(), &UsdOptions { variants: vec![("example_material".into(), "usdpreview_copper".into())], ..Default::default() }).unwrap();
+    let c = material(&copper, "copper");
+    assert!(c.layers.last().unwrap().medium.metalness.factor() > 0.5, "{c:?}");
+    // The mtlx render context (OpenPBR by the authored selection), not the preview surface
+    // beside it (roughness 1, full specular).
+    let neutral = material(&s, "neutral").layers.last().unwrap();
+    assert_eq!(neutral.medium.specular.strength, Param::Constant(0.0), "{neutral:?}");
+    assert_eq!(neutral.surface.roughness, Param::Constant(0.0), "{neutral:?}");
+
+    let bad = UsdOptions { variants: vec![("example_material".into(), "chrome".into())], ..Default::default() };
+    let e = load_usd(&path, &opts(), &bad).unwrap_err();
+    assert!(matches!(e, ImportError::UsdStage { .. }) && e.to_string().contains("chrome") && e.to_string().contains("mtlx_gold"), "{e}");
+    let none = UsdOptions { variants: vec![("no_such_set".into(), "x".into())], ..Default::default() };
+    assert!(load_usd(&path, &opts(), &none).unwrap_err().to_string().contains("no_such_set"));
+}
+
+// ---------------------------------------------------------------------------------------
+// Synthetic stages, one feature each.
+
+#[test]
+fn up_axis_z_and_meters_per_unit() {
+    let (_d, p) = stage(
+        r#"#usda 1.0
+(
+    upAxis = "Z"
+    metersPerUnit = 0.01
+)
+def Xform "root" {
+    double3 xformOp:translate = (0, 0, 100)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+    def Mesh "tri" {
+        int[] faceVertexCounts = [3]
+        int[] faceVertexIndices = [0, 1, 2]
+        point3f[] points = [(0, 0, 0), (100, 0, 0), (0, 100, 0)]
+    }
+}
+def Camera "cam" {
+    float focalLength = 50
+    float verticalAperture = 24
+    double3 xformOp:translate = (0, -500, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+"#,
+    );
+    let s = load(&p, &opts()).unwrap();
+    assert_eq!(s.instances.len(), 1);
+    let (lo, hi) = s.bounds().unwrap();
+    // Z up in centimetres -> Y up in metres: z = 100 cm is y = 1 m; USD y = 100 is z = -1.
+    assert!(close(lo[1], 1.0) && close(hi[1], 1.0), "{lo:?} {hi:?}");
+    assert!(close(hi[0], 1.0) && close(lo[2], -1.0), "{lo:?} {hi:?}");
+    let cam = &s.cameras[0];
+    assert!(close(cam.transform[3][2], 5.0), "{:?}", cam.transform);
+    assert!(close(cam.yfov, 2.0 * (12.0f32 / 50.0).atan()));
+    // Rigid: no scale left in the camera.
+    assert!(close(cam.transform[0][0].hypot(cam.transform[0][1]).hypot(cam.transform[0][2]), 1.0));
+}
+
+const NGON: &str = r#"#usda 1.0
+(
+    metersPerUnit = 1
+)
+def Mesh "m" (
+    prepend apiSchemas = ["MaterialBindingAPI"]
+)
+{
+    int[] faceVertexCounts = [4, 5, 3]
+    int[] faceVertexIndices = [0, 1, 2, 3, 1, 4, 5, 6, 2, 7, 8, 9]
+    point3f[] points = [(0,0,0), (1,0,0), (1,1,0), (0,1,0), (2,0,0), (2.5,0.5,0), (2,1,0), (3,0,0), (4,0,0), (3,1,0)]
+    texCoord2f[] primvars:st = [(0, 0), (1, 1), (0.5, 0.25)] (
+        interpolation = "faceVarying"
+    )
+    int[] primvars:st:indices = [0, 1, 2, 0, 1, 2, 0, 1, 2, 0, 1, 2]
+    normal3f[] primvars:normals = [(0, 0, 1)] (
+        interpolation = "constant"
+    )
+    rel material:binding = </Looks/Red>
+    def GeomSubset "blue" (
+        prepend apiSchemas = ["MaterialBindingAPI"]
+    )
+    {
+        uniform token elementType = "face"
+        uniform token familyName = "materialBind"
+        int[] indices = [1]
+        rel material:binding = </Looks/Blue>
+    }
+}
+def Scope "Looks" {
+    def Material "Red" {
+        token outputs:surface.connect = </Looks/Red/S.outputs:surface>
+        def Shader "S" {
+            uniform token info:id = "UsdPreviewSurface"
+            color3f inputs:diffuseColor = (1, 0, 0)
+            token outputs:surface
+        }
+    }
+    def Material "Blue" {
+        token outputs:surface.connect = </Looks/Blue/S.outputs:surface>
+        def Shader "S" {
+            uniform token info:id = "UsdPreviewSurface"
+            color3f inputs:diffuseColor = (0, 0, 1)
+            token outputs:surface
+        }
+    }
+}
+"#;
+
+#[test]
+fn ngons_face_varying_indexed_st_and_geom_subsets() {
+    let (_d, p) = stage(NGON);
+    let s = load(&p, &opts()).unwrap();
+    assert_eq!(s.meshes.len(), 2, "the subset's face is its own mesh");
+    let red = s.meshes.iter().find(|m| m.material.is_some_and(|i| s.materials[i].name == "Red")).unwrap();
+    let blue = s.meshes.iter().find(|m| m.material.is_some_and(|i| s.materials[i].name == "Blue")).unwrap();
+    assert_eq!(red.indices.len() / 3, 2 + 1, "quad (2) + triangle (1)");
+    assert_eq!(blue.indices.len() / 3, 3, "the pentagon fanned");
+    assert_eq!(blue.positions.len(), 5, "per-corner vertices, compacted to the pentagon's");
+    // faceVarying indexed st, v flipped: the pentagon's corners 4..8 take st indices
+    // 1, 2, 0, 1, 2: point 4 (2, 0, 0) is corner 5, st 2 = (0.5, 0.25) -> uv (0.5, 0.75).
+    let uv_at = |p: [f32; 3]| blue.uv0[blue.positions.iter().position(|q| *q == p).unwrap()];
+    assert_eq!(uv_at([1.0, 0.0, 0.0]), [1.0, 0.0]);
+    assert_eq!(uv_at([2.0, 0.0, 0.0]), [0.5, 0.75]);
+    assert_eq!(uv_at([2.5, 0.5, 0.0]), [0.0, 1.0]);
+    assert!(red.normals.iter().chain(&blue.normals).all(|n| *n == [0.0, 0.0, 1.0]));
+    assert_eq!(material(&s, "Blue").layers[0].medium.albedo, Param::Constant([0.0, 0.0, 1.0]));
+}
+
+#[test]
+fn bad_topology_is_a_diagnostic_naming_the_prim() {
+    let text = NGON.replace("[0, 1, 2, 3, 1, 4, 5, 6, 2, 7, 8, 9]", "[0, 1, 2, 3, 1, 4, 5, 6, 2, 7, 8, 42]");
+    let (_d, p) = stage(&text);
+    let s = load(&p, &opts()).unwrap();
+    assert!(s.meshes.is_empty());
+    let d = s.diagnostics.iter().find(|d| d.code == "mesh-invalid").expect("mesh-invalid");
+    assert_eq!(d.severity, Severity::Error);
+    assert_eq!(d.location, "/m");
+    assert!(d.message.contains("faceVertexIndices[11] is 42 but there are 10 points"), "{}", d.message);
+}
+
+#[test]
+fn instancing_and_point_instancers() {
+    let (_d, p) = stage(
+        r#"#usda 1.0
+(
+    metersPerUnit = 1
+)
+def Xform "proto" (active = false) {
+    def Mesh "tri" {
+        int[] faceVertexCounts = [3]
+        int[] faceVertexIndices = [0, 1, 2]
+        point3f[] points = [(0,0,0), (1,0,0), (0,1,0)]
+    }
+}
+def Xform "a" (
+    instanceable = true
+    prepend references = </protoSrc>
+) {
+    double3 xformOp:translate = (10, 0, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+def Xform "b" (
+    instanceable = true
+    prepend references = </protoSrc>
+) {
+    double3 xformOp:translate = (20, 0, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+over "protoSrc" {
+    def Mesh "quad" {
+        int[] faceVertexCounts = [4]
+        int[] faceVertexIndices = [0, 1, 2, 3]
+        point3f[] points = [(0,0,0), (1,0,0), (1,1,0), (0,1,0)]
+    }
+}
+def PointInstancer "pi" {
+    point3f[] positions = [(0, 5, 0), (0, 6, 0), (0, 7, 0)]
+    int[] protoIndices = [0, 0, 0]
+    rel prototypes = [</pi/Protos/p0>]
+    def Scope "Protos" {
+        def Xform "p0" {
+            def Mesh "tri" {
+                int[] faceVertexCounts = [3]
+                int[] faceVertexIndices = [0, 1, 2]
+                point3f[] points = [(0,0,0), (1,0,0), (0,1,0)]
+            }
+        }
+    }
+}
+"#,
+    );
+    let s = load(&p, &opts()).unwrap();
+    assert_eq!(s.meshes.len(), 2, "one shared prototype quad and one instanced triangle: {:?}", s.meshes.iter().map(|m| &m.name).collect::<Vec<_>>());
+    let quad = s.meshes.iter().position(|m| m.indices.len() == 6).unwrap();
+    let tri = s.meshes.iter().position(|m| m.indices.len() == 3).unwrap();
+    let xs: Vec<f32> = s.instances.iter().filter(|i| i.mesh == quad).map(|i| i.transform[3][0]).collect();
+    assert_eq!(xs, vec![10.0, 20.0]);
+    let ys: Vec<f32> = s.instances.iter().filter(|i| i.mesh == tri).map(|i| i.transform[3][1]).collect();
+    assert_eq!(ys, vec![5.0, 6.0, 7.0], "the point instancer's three instances; its prototype is not drawn by itself");
+}
+
+#[test]
+fn preview_surface_inputs_and_textures() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut img = image::RgbaImage::new(4, 2);
+    for (x, _, p) in img.enumerate_pixels_mut() {
+        *p = image::Rgba([x as u8 * 60, 128, 255, 255]);
+    }
+    img.save(dir.path().join("tex.png")).unwrap();
+    let text = r#"#usda 1.0
+(
+    metersPerUnit = 1
+)
+def Material "M" {
+    token outputs:surface.connect = </M/S.outputs:surface>
+    def Shader "S" {
+        uniform token info:id = "UsdPreviewSurface"
+        color3f inputs:diffuseColor.connect = </M/T.outputs:rgb>
+        float inputs:roughness.connect = </M/T.outputs:g>
+        float inputs:metallic = 1.5
+        float inputs:clearcoat = 0.5
+        float inputs:clearcoatRoughness = 0.2
+        float inputs:opacity = 0.4
+        float inputs:ior = 1.33
+        color3f inputs:emissiveColor = (2, 1, 0)
+        normal3f inputs:normal.connect = </M/N.outputs:rgb>
+        token outputs:surface
+    }
+    def Shader "T" {
+        uniform token info:id = "UsdUVTexture"
+        asset inputs:file = @tex.png@
+        float4 inputs:scale = (0.5, 0.5, 0.5, 1)
+        token inputs:wrapS = "mirror"
+        token inputs:wrapT = "clamp"
+        token inputs:sourceColorSpace = "raw"
+        float2 inputs:st.connect = </M/R.outputs:result>
+        float3 outputs:rgb
+        float outputs:g
+    }
+    def Shader "N" {
+        uniform token info:id = "UsdUVTexture"
+        asset inputs:file = @tex.png@
+        float4 inputs:scale = (2, 2, 2, 1)
+        float4 inputs:bias = (-1, -1, -1, 0)
+        float2 inputs:st.connect = </M/R.outputs:result>
+        float3 outputs:rgb
+    }
+    def Shader "R" {
+        uniform token info:id = "UsdPrimvarReader_float2"
+        token inputs:varname = "st"
+        float2 outputs:result
+    }
+    def Material "Missing" {
+        token outputs:surface.connect = </M/Missing/S.outputs:surface>
+        def Shader "S" {
+            uniform token info:id = "UsdPreviewSurface"
+            float inputs:roughness.connect = </M/Missing/T.outputs:r>
+            token outputs:surface
+        }
+        def Shader "T" {
+            uniform token info:id = "UsdUVTexture"
+            asset inputs:file = @nope.png@
+            float4 inputs:fallback = (0.25, 0, 0, 1)
+            float outputs:r
+        }
+    }
+}
+def Mesh "a" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    int[] faceVertexCounts = [3]
+    int[] faceVertexIndices = [0, 1, 2]
+    point3f[] points = [(0,0,0), (1,0,0), (0,1,0)]
+    texCoord2f[] primvars:st = [(0,0), (1,0), (0,1)] (interpolation = "vertex")
+    rel material:binding = </M>
+}
+def Mesh "b" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    int[] faceVertexCounts = [3]
+    int[] faceVertexIndices = [0, 1, 2]
+    point3f[] points = [(0,0,0), (1,0,0), (0,1,0)]
+    rel material:binding = </M/Missing>
+}
+"#;
+    let p = dir.path().join("m.usda");
+    std::fs::write(&p, text).unwrap();
+    let s = load(&p, &opts()).unwrap();
+    let m = material(&s, "M");
+    assert_eq!(m.layers.len(), 2);
+    let (coat, base) = (&m.layers[0], &m.layers[1]);
+    assert_eq!(coat.macro_.density, Param::Constant(0.5));
+    assert!(close(coat.surface.roughness.factor(), 0.2));
+    assert!(coat.surface.normal.is_some(), "the clearcoat shares the base normal");
+    assert!(close(coat.medium.specular.ior, 1.33) && close(base.medium.specular.ior, 1.33));
+    let alb = base.medium.albedo.texture().expect("albedo texture");
+    assert_eq!((alb.channels, alb.factor), (Channels::Rgb, [0.5, 0.5, 0.5]));
+    let rough = base.surface.roughness.texture().expect("roughness texture");
+    assert_eq!((rough.channels, rough.factor), (Channels::G, 0.5));
+    assert_eq!(base.medium.metalness, Param::Constant(1.0), "1.5 clamped");
+    assert!(has_diag(&s, "parameter-out-of-range", "metallic"));
+    assert_eq!(base.macro_.density, Param::Constant(0.4));
+    assert_eq!(m.alpha, AlphaMode::Blend);
+    assert_eq!(m.emission, Param::Constant([2.0, 1.0, 0.0]));
+    let n = base.surface.normal.as_ref().expect("normal map");
+    assert!(close(n.factor, 1.0), "scale 2 bias -1 is the model's own encoding");
+    let t = &s.textures[alb.texture];
+    assert_eq!((t.info.width, t.info.height), (4, 2));
+    assert_eq!(t.info.color_space, ColorSpace::Linear, "sourceColorSpace raw");
+    assert_eq!((t.info.sampler.wrap_s, t.info.sampler.wrap_t), (Wrap::MirroredRepeat, Wrap::ClampToEdge));
+    assert!(close(t.pixels[1][0], 60.0 / 255.0), "raw: stored values");
+    let missing = material(&s, "Missing");
+    assert_eq!(missing.layers[0].surface.roughness, Param::Constant(0.25), "the fallback's r");
+    assert!(has_diag(&s, "texture-missing", "nope.png"), "{:#?}", s.diagnostics);
+}
+
+#[test]
+fn open_pbr_and_standard_surface_from_the_mtlx_context() {
+    let (_d, p) = stage(
+        r#"#usda 1.0
+(
+    metersPerUnit = 0.01
+)
+def Material "Open" {
+    token outputs:mtlx:surface.connect = </Open/S.outputs:out>
+    token outputs:surface.connect = </Open/P.outputs:surface>
+    def Shader "P" {
+        uniform token info:id = "UsdPreviewSurface"
+        color3f inputs:diffuseColor = (0, 1, 0)
+        token outputs:surface
+    }
+    def Shader "S" {
+        uniform token info:id = "ND_open_pbr_surface_surfaceshader"
+        color3f inputs:base_color = (0.5, 0.25, 1)
+        float inputs:base_weight = 0.5
+        float inputs:base_metalness = 0.25
+        float inputs:specular_roughness = 0.4
+        float inputs:specular_ior = 1.7
+        float inputs:coat_weight = 1
+        float inputs:coat_roughness = 0.1
+        float inputs:fuzz_weight = 0.5
+        color3f inputs:fuzz_color = (1, 0, 0)
+        float inputs:thin_film_weight = 1
+        float inputs:thin_film_thickness = 0.6
+        float inputs:transmission_weight = 0.8
+        color3f inputs:transmission_color = (1, 0.5, 0.5)
+        float inputs:transmission_depth = 10
+        float inputs:emission_luminance = 100
+        color3f inputs:emission_color = (1, 1, 0)
+        token outputs:out
+    }
+}
+def Material "Std" {
+    token outputs:mtlx:surface.connect = </Std/S.outputs:out>
+    def Shader "S" {
+        uniform token info:id = "ND_standard_surface_surfaceshader"
+        float inputs:base = 1
+        color3f inputs:base_color = (0.2, 0.3, 0.4)
+        float inputs:metalness = 1
+        float inputs:specular_roughness = 0.15
+        float inputs:coat = 0.5
+        float inputs:thin_film_thickness = 500
+        float inputs:thin_film_IOR = 1.3
+        token outputs:out
+    }
+}
+def Mesh "a" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    int[] faceVertexCounts = [3]
+    int[] faceVertexIndices = [0, 1, 2]
+    point3f[] points = [(0,0,0), (1,0,0), (0,1,0)]
+    rel material:binding = </Open>
+}
+def Mesh "b" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    int[] faceVertexCounts = [3]
+    int[] faceVertexIndices = [0, 1, 2]
+    point3f[] points = [(0,0,0), (1,0,0), (0,1,0)]
+    rel material:binding = </Std>
+}
+"#,
+    );
+    let s = load(&p, &opts()).unwrap();
+    let o = material(&s, "Open");
+    let names: Vec<&str> = o.layers.iter().map(|l| l.name.as_str()).collect();
+    assert_eq!(names, ["fuzz", "coat", "base"], "fuzz over coat over base");
+    let base = &o.layers[2];
+    assert_eq!(base.medium.albedo, Param::Constant([0.25, 0.125, 0.5]), "the mtlx shader, not the preview one");
+    assert!(close(base.medium.metalness.factor(), 0.25) && close(base.surface.roughness.factor(), 0.4));
+    assert!(close(base.medium.specular.ior, 1.7));
+    assert!(close(o.layers[1].medium.specular.ior, 1.6), "OpenPBR's coat IOR default");
+    assert_eq!(o.layers[0].medium.sheen.color, Param::Constant([0.5, 0.0, 0.0]));
+    let tf = base.thin_film.as_ref().unwrap();
+    assert!(close(tf.thickness_min, 600.0), "micrometres to nanometres: {tf:?}");
+    assert!(close(base.medium.transmittance.factor(), 0.8));
+    assert!(close(base.medium.absorption.distance.unwrap(), 0.1), "10 cm in metres");
+    assert_eq!(o.emission, Param::Constant([100.0, 100.0, 0.0]));
+    let st = material(&s, "Std");
+    assert_eq!(st.layers.iter().map(|l| l.name.as_str()).collect::<Vec<_>>(), ["coat", "base"]);
+    let b = &st.layers[1];
+    assert_eq!(b.medium.albedo, Param::Constant([0.2, 0.3, 0.4]));
+    assert_eq!(b.medium.metalness, Param::Constant(1.0));
+    let tf = b.thin_film.as_ref().unwrap();
+    assert!(close(tf.thickness_min, 500.0) && close(tf.ior, 1.3), "nanometres as they are: {tf:?}");
+}
+
+#[test]
+fn the_layered_schema_authored_in_usda() {
+    let (_d, p) = stage(
+        r#"#usda 1.0
+(
+    metersPerUnit = 0.01
+)
+def Material "Car" {
+    token outputs:surface.connect = </Car/L.outputs:surface>
+    def Shader "L" (
+        prepend apiSchemas = ["LacquerLayeredAPI", "LacquerLayerAPI:clearcoat", "LacquerLayerAPI:flakes", "LacquerLayerAPI:base"]
+    ) {
+        uniform token info:id = "lacquer_layered"
+        float inputs:layer:clearcoat:roughness = 0.05
+        float inputs:layer:clearcoat:transmittance = 1
+        color3f inputs:layer:clearcoat:albedo = (0, 0, 0)
+        float inputs:layer:clearcoat:thickness = 0.2
+        float inputs:layer:flakes:density = 0.3
+        float inputs:layer:flakes:metalness = 1
+        float inputs:layer:flakes:roughness = 0.4
+        color3f inputs:layer:base:albedo = (0.6, 0, 0)
+        float inputs:layer:base:thinFilmIntensity = 1
+        float inputs:layer:base:thinFilmThicknessMax = 700
+        token inputs:alphaMode = "mask"
+        float inputs:alphaCutoff = 0.3
+        token inputs:transmissionPath = "refraction"
+        token outputs:surface
+    }
+}
+def Mesh "a" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    int[] faceVertexCounts = [3]
+    int[] faceVertexIndices = [0, 1, 2]
+    point3f[] points = [(0,0,0), (1,0,0), (0,1,0)]
+    rel material:binding = </Car>
+}
+"#,
+    );
+    let s = load(&p, &opts()).unwrap();
+    let m = material(&s, "Car");
+    assert_eq!(m.layers.iter().map(|l| l.name.as_str()).collect::<Vec<_>>(), ["clearcoat", "flakes", "base"]);
+    assert!(close(m.layers[0].surface.roughness.factor(), 0.05));
+    assert!(close(m.layers[0].macro_.thickness.factor(), 0.002), "0.2 cm in metres");
+    assert!(close(m.layers[1].macro_.density.factor(), 0.3));
+    assert_eq!(m.layers[1].medium.metalness, Param::Constant(1.0));
+    assert_eq!(m.layers[2].medium.albedo, Param::Constant([0.6, 0.0, 0.0]));
+    assert_eq!(m.layers[2].surface.roughness, Param::Constant(1.0), "the schema's default");
+    let tf = m.layers[2].thin_film.as_ref().unwrap();
+    assert_eq!((tf.thickness_min, tf.thickness_max, tf.ior), (100.0, 700.0, 1.3));
+    assert_eq!(m.alpha, AlphaMode::Mask { cutoff: 0.3 });
+    assert_eq!(m.transmission, lacquer_schema::TransmissionPath::Refraction);
+}
+
+#[test]
+fn the_codeless_schema_registers_in_usd_core() {
+    // usd-core itself, with the schema's folder on PXR_PLUGINPATH_NAME: the API schemas
+    // exist and give the model's defaults.
+    let python = lacquer_importer::usd::client::python_candidates().into_iter().next().unwrap();
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../schemas/usd");
+    let out = std::process::Command::new(python)
+        .env("PXR_PLUGINPATH_NAME", dir)
+        .arg("-c")
+        .arg(
+            "from pxr import Usd\n\
+             r = Usd.SchemaRegistry()\n\
+             d = r.FindAppliedAPIPrimDefinition('LacquerLayerAPI')\n\
+             s = Usd.Stage.CreateInMemory(); p = s.DefinePrim('/S', 'Shader')\n\
+             p.ApplyAPI('LacquerLayerAPI', 'base'); p.ApplyAPI('LacquerLayeredAPI')\n\
+             print(Usd.SchemaRegistry.IsMultipleApplyAPISchema('LacquerLayerAPI'), d is not None,\n\
+                   p.GetAttribute('inputs:layer:base:ior').Get(), p.GetAttribute('inputs:alphaMode').Get())\n",
+        )
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(text.trim(), "True True 1.5 opaque", "stderr: {}", String::from_utf8_lossy(&out.stderr));
+}
+
+#[test]
+fn lights_and_dome_environment() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("sky.hdr"), b"not really").unwrap();
+    let text = r#"#usda 1.0
+(
+    metersPerUnit = 1
+)
+def DistantLight "sun" {
+    float inputs:intensity = 3
+    float inputs:exposure = 1
+    color3f inputs:color = (1, 0.5, 0.25)
+    float3 xformOp:rotateXYZ = (-90, 0, 0)
+    uniform token[] xformOpOrder = ["xformOp:rotateXYZ"]
+}
+def SphereLight "bulb" {
+    float inputs:intensity = 10
+    float inputs:radius = 0.5
+    double3 xformOp:translate = (1, 2, 3)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+def RectLight "panel" {
+    float inputs:intensity = 2
+    float inputs:width = 2
+    float inputs:height = 3
+}
+def DomeLight "dome" {
+    asset inputs:texture:file = @sky.hdr@
+}
+def CylinderLight "tube" {
+}
+"#;
+    let p = dir.path().join("l.usda");
+    std::fs::write(&p, text).unwrap();
+    let s = load(&p, &opts()).unwrap();
+    assert_eq!(s.lights.len(), 3);
+    let sun = &s.lights[0];
+    assert_eq!(sun.kind, lacquer_schema::LightKind::Directional);
+    assert!(close(sun.intensity, 6.0), "intensity x 2^exposure");
+    assert_eq!(sun.color, [1.0, 0.5, 0.25]);
+    assert!(close(sun.direction[1], -1.0), "rotated -90 about X: shining down {:?}", sun.direction);
+    let bulb = &s.lights[1];
+    assert_eq!(bulb.kind, lacquer_schema::LightKind::Point);
+    assert_eq!(bulb.position, [1.0, 2.0, 3.0]);
+    assert!(close(bulb.intensity, 10.0 * std::f32::consts::PI * 0.25));
+    assert!(close(s.lights[2].intensity, 12.0));
+    assert_eq!(s.environment.as_deref(), Some(dir.path().join("sky.hdr").canonicalize().unwrap().as_path()));
+    assert!(has_diag(&s, "light-unsupported", "CylinderLight"));
+}
+
+// ---------------------------------------------------------------------------------------
+// Failures: bad stages, a crashing or hanging bridge.
+
+#[test]
+fn a_stage_usd_cannot_open_gives_usds_message() {
+    let (_d, p) = stage("#usda 1.0\ndef Xform \"a\" {\n    float x = \n");
+    let e = load(&p, &opts()).unwrap_err();
+    let text = e.to_string();
+    assert!(matches!(e, ImportError::UsdStage { .. }), "{e:?}");
+    assert!(text.starts_with(&p.display().to_string()), "{text}");
+    assert!(text.contains("stage.usda:3:5: Expected }"), "USD's own message: {text}");
+    assert!(!text.contains("pxrInternal"), "without the C++ noise: {text}");
+
+    let dir = tempfile::tempdir().unwrap();
+    let c = dir.path().join("garbage.usdc");
+    std::fs::write(&c, b"PXR-USDC not really a crate file at all").unwrap();
+    let e = load(&c, &opts()).unwrap_err();
+    assert!(matches!(e, ImportError::UsdStage { .. }) && e.to_string().contains("garbage.usdc"), "{e}");
+
+    let e = load(Path::new("/no/such/stage.usda"), &opts()).unwrap_err();
+    assert!(matches!(e, ImportError::Io { .. }) && e.to_string().contains("/no/such/stage.usda"), "{e}");
+}
+
+#[test]
+fn a_bridge_that_crashes_mid_request_is_an_error_not_a_hang() {
+    let mut b = Bridge::start(Duration::from_secs(60)).unwrap();
+    let t = Instant::now();
+    let e = b.request(&serde_json::json!({"op": "crash"}), Duration::from_secs(60)).unwrap_err();
+    assert!(t.elapsed() < Duration::from_secs(10));
+    let text = format!("{e:?}");
+    assert!(text.contains("closed its output") && text.contains("exit status: 3"), "{text}");
+
+    // Killed from outside while it works on a request.
+    let mut b = Bridge::start(Duration::from_secs(60)).unwrap();
+    let pid = b.pid();
+    let killer = std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_millis(300));
+        std::process::Command::new("kill").arg("-9").arg(pid.to_string()).status().unwrap();
+    });
+    let t = Instant::now();
+    let e = b.request(&serde_json::json!({"op": "sleep", "seconds": 60}), Duration::from_secs(120)).unwrap_err();
+    killer.join().unwrap();
+    assert!(t.elapsed() < Duration::from_secs(10), "{:?}", t.elapsed());
+    assert!(format!("{e:?}").contains("signal: 9"), "{e:?}");
+    assert!(!b.alive());
+}
+
+#[test]
+fn a_request_past_its_timeout_kills_the_bridge() {
+    let mut b = Bridge::start(Duration::from_secs(60)).unwrap();
+    let t = Instant::now();
+    let e = b.request(&serde_json::json!({"op": "sleep", "seconds": 60}), Duration::from_millis(500)).unwrap_err();
+    assert!(t.elapsed() < Duration::from_secs(5), "{:?}", t.elapsed());
+    assert!(format!("{e:?}").contains("did not answer a request within 0.5 s"), "{e:?}");
+    assert!(!b.alive(), "killed");
+}
+
+#[test]
+fn one_bridge_serves_a_batch() {
+    let (_d, p) = stage(NGON);
+    load(&p, &opts()).unwrap();
+    let pid = lacquer_importer::usd::bridge_pid().unwrap();
+    for _ in 0..3 {
+        load(&p, &opts()).unwrap();
+    }
+    assert_eq!(lacquer_importer::usd::bridge_pid().unwrap(), pid, "the same process");
+}
+
+#[test]
+fn materials_only_reads_no_geometry() {
+    let s = load(&wg("test_assets/TextureTransformTest/TextureTransformTest.usd"), &ImportOptions { geometry: false, ..Default::default() }).unwrap();
+    assert!(s.meshes.is_empty() && s.instances.is_empty());
+    assert_eq!(s.materials.len(), 9);
+    assert!(s.textures.iter().all(|t| t.info.width == 0 && t.info.stats.is_none()));
+}

@@ -1,0 +1,545 @@
+# Lacquer's USD bridge: reads USD stages with Pixar's usd-core and sends them to the Rust
+# importer (lacquer-importer, importer/src/usd/). Embedded in the binary and run as
+# `python -u -c <this file>`; one process serves a whole batch of assets.
+#
+# Protocol (version PROTOCOL below), every frame is a little-endian u32 byte length then
+# the bytes:
+#   bridge -> hello frame: JSON {"bridge": "lacquer-usd", "protocol": N, "usd": "0.26.11"}
+#             or {"bridge": "lacquer-usd", "protocol": N, "error": "no-pxr", "message": ...}
+#   client -> request frame: JSON {"op": "import", "path": ..., "variants": [[set, name]...],
+#             "geometry": bool} or {"op": "quit"} (test-only ops: "sleep", "crash")
+#   bridge -> response frame: u32 header length, header JSON, then one blob of
+#             little-endian arrays; the header's "arrays" name each as
+#             {"dtype": "f32"|"f64"|"i32"|"u8", "offset": bytes, "count": elements}.
+# Heavy arrays cross as the Vt arrays' own buffers (memoryview), never as JSON.
+
+import json
+import os
+import re
+import struct
+import sys
+import time
+
+PROTOCOL = 1
+
+_out = sys.stdout.buffer
+_in = sys.stdin.buffer
+
+
+def send(payload):
+    _out.write(struct.pack("<I", len(payload)))
+    _out.write(payload)
+    _out.flush()
+
+
+def recv():
+    head = _in.read(4)
+    if len(head) < 4:
+        return None
+    (n,) = struct.unpack("<I", head)
+    data = _in.read(n)
+    if len(data) < n:
+        return None
+    return json.loads(data.decode("utf-8"))
+
+
+try:
+    from pxr import Usd, UsdGeom, UsdShade, UsdLux, Sdf, Gf, Vt, Tf
+except Exception as e:  # no usd-core in this Python
+    send(json.dumps({"bridge": "lacquer-usd", "protocol": PROTOCOL, "error": "no-pxr",
+                     "message": "%s: %s" % (type(e).__name__, e)}).encode())
+    sys.exit(0)
+
+
+class Blob:
+    """The response's binary part: arrays appended one after another, 8-byte aligned."""
+
+    def __init__(self):
+        self.parts = []
+        self.size = 0
+        self.arrays = []
+
+    def add(self, data, dtype, count):
+        pad = (-self.size) % 8
+        if pad:
+            self.parts.append(b"\0" * pad)
+            self.size += pad
+        mv = memoryview(data).cast("B")
+        self.arrays.append({"dtype": dtype, "offset": self.size, "count": count})
+        self.parts.append(mv)
+        self.size += mv.nbytes
+        return len(self.arrays) - 1
+
+
+FORMATS = {"f": ("f32", 4), "d": ("f64", 8), "i": ("i32", 4), "e": ("f16", 2)}
+
+
+def vt_array(blob, arr, comps):
+    """A Vt array (VtVec3fArray, VtIntArray, ...) into the blob; None when empty."""
+    if arr is None or len(arr) == 0:
+        return None
+    mv = memoryview(arr)
+    fmt = mv.format
+    if fmt not in FORMATS:
+        raise ValueError("array format %r not supported" % fmt)
+    dtype, size = FORMATS[fmt]
+    if dtype == "f16" or dtype == "f64":
+        # Half and double arrays become f32 through Vt's own conversion.
+        conv = {2: Vt.Vec2fArray, 3: Vt.Vec3fArray, 1: Vt.FloatArray}[comps]
+        arr = conv(arr) if comps != 1 else Vt.FloatArray([float(x) for x in arr])
+        mv = memoryview(arr)
+        dtype = "f32"
+    return blob.add(mv, dtype, len(arr) * comps)
+
+
+# Asset paths inside packages (.usdz): the bridge sends their bytes, read through Ar.
+PACKAGE_ASSETS = {}
+
+
+def jsonable(v):
+    if v is None:
+        return None
+    if isinstance(v, (bool, int, float, str)):
+        if isinstance(v, float) and (v != v or v in (float("inf"), float("-inf"))):
+            return str(v)
+        return v
+    if isinstance(v, Sdf.AssetPath):
+        if "[" in v.resolvedPath:
+            PACKAGE_ASSETS.setdefault(v.resolvedPath, None)
+        return {"asset": v.path, "resolved": v.resolvedPath}
+    if hasattr(v, "__len__") and not isinstance(v, (bytes, dict)):
+        try:
+            return [jsonable(x) for x in v]
+        except TypeError:
+            pass
+    return str(v)
+
+
+def describe_shader(shader, depth, seen, diags):
+    """A shader and, recursively, what its inputs connect to."""
+    prim = shader.GetPrim()
+    path = str(prim.GetPath())
+    sid = shader.GetShaderId() or ""
+    out = {"path": path, "id": str(sid), "inputs": {}}
+    if depth > 12 or path in seen:
+        diags.append(["warning", "shader-network-cycle", path, "shader network too deep or cyclic; cut here"])
+        return out
+    seen = seen | {path}
+    for inp in shader.GetInputs():
+        name = inp.GetBaseName()
+        entry = {}
+        val = inp.Get()
+        if val is not None:
+            entry["value"] = jsonable(val)
+        if inp.HasConnectedSource():
+            # Through node graphs and interface inputs to what produces the value.
+            for attr in inp.GetValueProducingAttributes(False):
+                src_prim = attr.GetPrim()
+                if UsdShade.Output.IsOutput(attr) and src_prim.IsA(UsdShade.Shader):
+                    entry["connect"] = {
+                        "output": UsdShade.Output(attr).GetBaseName(),
+                        "shader": describe_shader(UsdShade.Shader(src_prim), depth + 1, seen, diags),
+                    }
+                else:
+                    v = attr.Get()
+                    if v is not None:
+                        entry["value"] = jsonable(v)
+                break
+        out["inputs"][name] = entry
+    return out
+
+
+def layered_inputs(prim):
+    """The Lacquer layered schema: the LacquerLayerAPI instances in apiSchemas order."""
+    layers = []
+    for s in prim.GetAppliedSchemas():
+        if s.startswith("LacquerLayerAPI:"):
+            layers.append(s.split(":", 1)[1])
+    if not layers:
+        # The schema plugin may be missing in whoever wrote it: read the authored list op.
+        op = prim.GetMetadata("apiSchemas")
+        if op is not None:
+            for s in op.GetAddedOrExplicitItems():
+                if s.startswith("LacquerLayerAPI:"):
+                    layers.append(s.split(":", 1)[1])
+    return layers
+
+
+def describe_material(mat, diags):
+    mpath = str(mat.GetPath())
+    shader = None
+    context = None
+    # ComputeSurfaceSource(ctx) falls back to the universal output: ask each context's own
+    # output first (usd-core has no MaterialX plugin; the mtlx shaders are plain prims).
+    for ctx in ("lacquer", "mtlx", ""):
+        output = mat.GetSurfaceOutput(ctx)
+        if not output or not output.HasConnectedSource():
+            continue
+        src = mat.ComputeSurfaceSource(ctx)
+        if src and src[0]:
+            shader = src[0]
+            context = ctx or "universal"
+            break
+    out = {"path": mpath, "name": mat.GetPrim().GetName(), "context": context, "shader": None}
+    if shader is None:
+        diags.append(["warning", "material-no-surface", mpath,
+                      "material has no surface shader in the lacquer, mtlx or universal render context"])
+        return out
+    desc = describe_shader(shader, 0, frozenset(), diags)
+    if desc["id"] == "lacquer_layered":
+        desc["layers"] = layered_inputs(shader.GetPrim())
+    out["shader"] = desc
+    return out
+
+
+def mat_rows(m):
+    return [m[i][j] for i in range(4) for j in range(4)]
+
+
+def select_variants(stage, selections, diags):
+    """Sets each (set, name) on every prim that has the variant set, in the session layer;
+    repeated, since a selection can bring in prims with further variant sets."""
+    if not selections:
+        return
+    stage.SetEditTarget(stage.GetSessionLayer())
+    found = {s: False for s, _ in selections}
+    for _ in range(8):
+        changed = False
+        for prim in stage.Traverse(Usd.TraverseInstanceProxies(Usd.PrimAllPrimsPredicate)):
+            vsets = prim.GetVariantSets()
+            names = vsets.GetNames()
+            for s, v in selections:
+                if s in names:
+                    found[s] = True
+                    vs = vsets.GetVariantSet(s)
+                    if v not in vs.GetVariantNames():
+                        raise BridgeError("variant", "%s has variant set %r but no variant %r (it has: %s)"
+                                          % (prim.GetPath(), s, v, ", ".join(vs.GetVariantNames())))
+                    if vs.GetVariantSelection() != v:
+                        vs.SetVariantSelection(v)
+                        changed = True
+        if not changed:
+            break
+    for s, ok in found.items():
+        if not ok:
+            raise BridgeError("variant", "no prim has a variant set named %r" % s)
+
+
+def tf_message(e):
+    """USD's own words from a Tf.ErrorException, without the C++ function and file."""
+    text = str(e).strip()
+    out = []
+    for line in text.splitlines():
+        line = line.strip()
+        m = re.match(r"Error in '[^']*' at line \d+ in file [^:]* : '(.*)'?$", line)
+        if m:
+            line = m.group(1).rstrip("'")
+        if line:
+            out.append(line)
+    return "; ".join(out) or text
+
+
+class BridgeError(Exception):
+    def __init__(self, kind, message):
+        Exception.__init__(self, message)
+        self.kind = kind
+
+
+def primvar_info(blob, pv, comps):
+    if not pv or not pv.HasValue():
+        return None
+    vals = pv.Get()
+    if vals is None or len(vals) == 0:
+        return None
+    info = {"interpolation": str(pv.GetInterpolation()), "values": vt_array(blob, vals, comps), "count": len(vals)}
+    if pv.IsIndexed():
+        idx = pv.GetIndices()
+        if idx is not None and len(idx):
+            info["indices"] = vt_array(blob, idx, 1)
+    return info
+
+
+def import_stage(req):
+    PACKAGE_ASSETS.clear()
+    path = req["path"]
+    diags = []
+    try:
+        root = Sdf.Layer.FindOrOpen(path)
+    except Tf.ErrorException as e:
+        raise BridgeError("stage", tf_message(e))
+    if root is None:
+        raise BridgeError("stage", "USD could not open the layer")
+    try:
+        stage = Usd.Stage.Open(root, Usd.Stage.LoadAll)
+    except Tf.ErrorException as e:
+        raise BridgeError("stage", tf_message(e))
+    if stage is None:
+        raise BridgeError("stage", "USD could not open the stage")
+    select_variants(stage, req.get("variants") or [], diags)
+
+    # Composition errors: references and payloads that do not resolve are reported.
+    for err in stage.GetCompositionErrors() if hasattr(stage, "GetCompositionErrors") else []:
+        diags.append(["warning", "composition-error", str(err.rootSite.path) if hasattr(err, "rootSite") else "",
+                      str(err).strip()])
+
+    blob = Blob()
+    geometry = bool(req.get("geometry", True))
+    header = {
+        "up_axis": str(UsdGeom.GetStageUpAxis(stage)),
+        "meters_per_unit": UsdGeom.GetStageMetersPerUnit(stage),
+        "default_prim": str(stage.GetDefaultPrim().GetPath()) if stage.GetDefaultPrim() else None,
+        "materials": [],
+        "meshes": [],
+        "lights": [],
+        "cameras": [],
+        "diagnostics": diags,
+    }
+    materials = {}
+
+    def material_index(mat):
+        if not mat:
+            return None
+        p = str(mat.GetPath())
+        if p not in materials:
+            materials[p] = len(header["materials"])
+            header["materials"].append(describe_material(mat, diags))
+        return materials[p]
+
+    time_code = Usd.TimeCode.Default()
+    if stage.HasAuthoredTimeCodeRange():
+        time_code = Usd.TimeCode(stage.GetStartTimeCode())
+    xcache = UsdGeom.XformCache(time_code)
+    meshes = {}  # mesh key -> index in header["meshes"]
+    bbox_purposes = [UsdGeom.Tokens.default_, UsdGeom.Tokens.render]
+
+    def unresolved_binding(prim):
+        # A binding (here or on an ancestor) whose target is not a Material on the stage.
+        p = prim
+        while p and not p.IsPseudoRoot():
+            rel = UsdShade.MaterialBindingAPI(p).GetDirectBindingRel()
+            targets = rel.GetTargets() if rel else []
+            if targets:
+                diags.append(["warning", "material-binding-unresolved", str(prim.GetPath()),
+                              "%s binds %s (via %s), which is not a Material on the stage; the default material is used"
+                              % (prim.GetPath(), targets[0], p.GetPath())])
+                return
+            p = p.GetParent()
+
+    def add_mesh(prim, key, world_rows_list):
+        if key in meshes:
+            header["meshes"][meshes[key]]["transforms"].extend(world_rows_list)
+            return
+        mesh = UsdGeom.Mesh(prim)
+        mpath = str(prim.GetPath())
+        entry = {"path": key, "name": prim.GetName(), "transforms": list(world_rows_list)}
+        binding = UsdShade.MaterialBindingAPI(prim)
+        mat, _rel = binding.ComputeBoundMaterial()
+        if not mat:
+            unresolved_binding(prim)
+        entry["material"] = material_index(mat)
+        subsets = []
+        for sub in binding.GetMaterialBindSubsets():
+            smat, _ = UsdShade.MaterialBindingAPI(sub.GetPrim()).ComputeBoundMaterial()
+            if not smat:
+                unresolved_binding(sub.GetPrim())
+            ind = sub.GetIndicesAttr().Get(time_code)
+            et = sub.GetElementTypeAttr().Get()
+            if et and et != "face":
+                diags.append(["warning", "subset-element-type", str(sub.GetPath()),
+                              "GeomSubset elementType %s is not face; skipped" % et])
+                continue
+            subsets.append({"name": sub.GetPrim().GetName(), "material": material_index(smat),
+                            "indices": vt_array(blob, ind, 1) if ind is not None and len(ind) else None})
+        entry["subsets"] = subsets
+        if geometry:
+            scheme = mesh.GetSubdivisionSchemeAttr().Get()
+            if scheme and scheme != "none":
+                entry["subdivision"] = str(scheme)
+            entry["orientation"] = str(mesh.GetOrientationAttr().Get() or "rightHanded")
+            entry["double_sided"] = bool(mesh.GetDoubleSidedAttr().Get())
+            pts = mesh.GetPointsAttr().Get(time_code)
+            fvc = mesh.GetFaceVertexCountsAttr().Get(time_code)
+            fvi = mesh.GetFaceVertexIndicesAttr().Get(time_code)
+            entry["points"] = vt_array(blob, pts, 3)
+            entry["point_count"] = len(pts) if pts is not None else 0
+            entry["face_counts"] = vt_array(blob, fvc, 1)
+            entry["face_indices"] = vt_array(blob, fvi, 1)
+            api = UsdGeom.PrimvarsAPI(prim)
+            npv = api.GetPrimvar("normals")
+            if npv and npv.HasAuthoredValue():
+                entry["normals"] = primvar_info(blob, npv, 3)
+            else:
+                nattr = mesh.GetNormalsAttr()
+                nv = nattr.Get(time_code)
+                if nv is not None and len(nv):
+                    entry["normals"] = {"interpolation": str(mesh.GetNormalsInterpolation()),
+                                        "values": vt_array(blob, nv, 3), "count": len(nv)}
+            # Texture coordinates: st first, then any other float2 primvars (uv1 for the second).
+            uv_names = []
+            for pv in api.GetPrimvarsWithValues():
+                tn = pv.GetTypeName()
+                if tn in (Sdf.ValueTypeNames.TexCoord2fArray, Sdf.ValueTypeNames.Float2Array,
+                          Sdf.ValueTypeNames.TexCoord2dArray, Sdf.ValueTypeNames.Double2Array,
+                          Sdf.ValueTypeNames.TexCoord2hArray, Sdf.ValueTypeNames.Half2Array):
+                    uv_names.append(pv.GetPrimvarName())
+            uv_names.sort(key=lambda n: (n != "st", n))
+            entry["uvs"] = []
+            for n in uv_names[:2]:
+                info = primvar_info(blob, api.GetPrimvar(n), 2)
+                if info:
+                    info["name"] = str(n)
+                    entry["uvs"].append(info)
+            if len(uv_names) > 2:
+                diags.append(["info", "primvar-ignored", mpath,
+                              "only two texture coordinate primvars are read (%s); ignored: %s"
+                              % (", ".join(uv_names[:2]), ", ".join(uv_names[2:]))])
+        meshes[key] = len(header["meshes"])
+        header["meshes"].append(entry)
+
+    def light_entry(prim, world):
+        t = prim.GetTypeName()
+        api = UsdLux.LightAPI(prim)
+        intensity = api.GetIntensityAttr().Get(time_code)
+        exposure = api.GetExposureAttr().Get(time_code)
+        color = api.GetColorAttr().Get(time_code)
+        e = {"path": str(prim.GetPath()), "type": str(t), "transform": mat_rows(world),
+             "intensity": float(intensity if intensity is not None else 1.0),
+             "exposure": float(exposure or 0.0),
+             "color": list(color) if color is not None else [1, 1, 1],
+             "normalize": bool(api.GetNormalizeAttr().Get(time_code) or False)}
+        if t == "SphereLight":
+            e["radius"] = float(UsdLux.SphereLight(prim).GetRadiusAttr().Get(time_code) or 0.5)
+        elif t == "RectLight":
+            r = UsdLux.RectLight(prim)
+            e["width"] = float(r.GetWidthAttr().Get(time_code) or 1.0)
+            e["height"] = float(r.GetHeightAttr().Get(time_code) or 1.0)
+        elif t == "DistantLight":
+            e["angle"] = float(UsdLux.DistantLight(prim).GetAngleAttr().Get(time_code) or 0.53)
+        elif t == "DomeLight":
+            f = UsdLux.DomeLight(prim).GetTextureFileAttr().Get(time_code)
+            e["texture"] = jsonable(f) if f is not None else None
+        return e
+
+    pred = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
+    def point_instancer(prim):
+        pi = UsdGeom.PointInstancer(prim)
+        protos = pi.GetPrototypesRel().GetTargets()
+        ind = pi.GetProtoIndicesAttr().Get(time_code)
+        if not protos or ind is None:
+            return
+        xfs = pi.ComputeInstanceTransformsAtTime(time_code, time_code)
+        inst_world = xcache.GetLocalToWorldTransform(prim)
+        by_proto = {}
+        for k, pidx in enumerate(ind):
+            if 0 <= pidx < len(protos) and k < len(xfs):
+                by_proto.setdefault(pidx, []).append(xfs[k] * inst_world)
+            else:
+                diags.append(["warning", "instancer-bad-index", str(prim.GetPath()),
+                              "instance %d has prototype index %d of %d" % (k, pidx, len(protos))])
+                break
+        for pidx, worlds in by_proto.items():
+            proto = stage.GetPrimAtPath(protos[pidx])
+            if not proto:
+                diags.append(["warning", "instancer-prototype-missing", str(prim.GetPath()),
+                              "prototype %s does not exist" % protos[pidx]])
+                continue
+            parent = proto.GetParent()
+            for sub in Usd.PrimRange(proto, pred):
+                if sub.IsA(UsdGeom.Mesh):
+                    rel = xcache.ComputeRelativeTransform(sub, parent)[0]
+                    key = str(sub.GetPrimInPrototype().GetPath()) if sub.IsInstanceProxy() else str(sub.GetPath())
+                    add_mesh(sub, key, [mat_rows(rel * w) for w in worlds])
+
+    it = iter(Usd.PrimRange(stage.GetPseudoRoot(), pred))
+    for prim in it:
+        img = UsdGeom.Imageable(prim)
+        if img:
+            vis = img.GetVisibilityAttr().Get(time_code)
+            purpose = img.GetPurposeAttr().Get()
+            if vis == UsdGeom.Tokens.invisible or purpose in (UsdGeom.Tokens.guide, UsdGeom.Tokens.proxy):
+                it.PruneChildren()
+                continue
+        if prim.IsA(UsdGeom.PointInstancer):
+            it.PruneChildren()
+            if geometry:
+                point_instancer(prim)
+            continue
+        if prim.IsA(UsdGeom.Mesh):
+            world = xcache.GetLocalToWorldTransform(prim)
+            key = str(prim.GetPrimInPrototype().GetPath()) if prim.IsInstanceProxy() else str(prim.GetPath())
+            add_mesh(prim, key, [mat_rows(world)])
+        elif prim.IsA(UsdGeom.Gprim) and geometry:
+            diags.append(["info", "gprim-unsupported", str(prim.GetPath()),
+                          "%s is not a Mesh; only UsdGeom.Mesh is drawn" % prim.GetTypeName()])
+        elif prim.IsA(UsdGeom.Camera):
+            cam = UsdGeom.Camera(prim).GetCamera(time_code)
+            header["cameras"].append({"path": str(prim.GetPath()),
+                                      "transform": mat_rows(xcache.GetLocalToWorldTransform(prim)),
+                                      "vertical_aperture": cam.verticalAperture, "focal_length": cam.focalLength,
+                                      "near": cam.clippingRange.min, "far": cam.clippingRange.max,
+                                      "projection": str(cam.projection)})
+        elif prim.HasAPI(UsdLux.LightAPI):
+            header["lights"].append(light_entry(prim, xcache.GetLocalToWorldTransform(prim)))
+
+    if not header["meshes"]:
+        diags.append(["info", "stage-no-meshes", header["default_prim"] or "/",
+                      "the composed stage defines no UsdGeom.Mesh (prims under an `over` are not defined: "
+                      "a layer meant to be referenced or sublayered draws nothing alone)"])
+    packaged = {}
+    from pxr import Ar
+    resolver = Ar.GetResolver()
+    for resolved in list(PACKAGE_ASSETS):
+        try:
+            asset = resolver.OpenAsset(Ar.ResolvedPath(resolved))
+            data = asset.GetBuffer() if asset else None
+        except Exception as e:
+            data = None
+        if data is None:
+            diags.append(["warning", "package-asset-unreadable", resolved, "cannot read %s from its package" % resolved])
+            continue
+        packaged[resolved] = blob.add(memoryview(data), "u8", len(data))
+    header["package_files"] = packaged
+    header["arrays"] = blob.arrays
+    return header, blob
+
+
+def main():
+    send(json.dumps({"bridge": "lacquer-usd", "protocol": PROTOCOL, "usd": ".".join(map(str, Usd.GetVersion()))}).encode())
+    while True:
+        req = recv()
+        if req is None or req.get("op") == "quit":
+            return
+        op = req.get("op")
+        blob = Blob()
+        try:
+            if op == "import":
+                header, blob = import_stage(req)
+            elif op == "sleep":  # tests: a request that never answers in time
+                time.sleep(float(req.get("seconds", 60)))
+                header = {"arrays": []}
+            elif op == "crash":  # tests: the bridge dies mid-request
+                os._exit(3)
+            else:
+                header = {"error": {"kind": "protocol", "message": "unknown op %r" % op}, "arrays": []}
+        except BridgeError as e:
+            header = {"error": {"kind": e.kind, "message": str(e)}, "arrays": []}
+            blob = Blob()
+        except Tf.ErrorException as e:
+            header = {"error": {"kind": "stage", "message": tf_message(e)}, "arrays": []}
+            blob = Blob()
+        except Exception as e:
+            import traceback
+            header = {"error": {"kind": "bridge", "message": "%s: %s\n%s" % (type(e).__name__, e, traceback.format_exc())},
+                      "arrays": []}
+            blob = Blob()
+        hbytes = json.dumps(header).encode("utf-8")
+        total = 4 + len(hbytes) + blob.size
+        _out.write(struct.pack("<I", total))
+        _out.write(struct.pack("<I", len(hbytes)))
+        _out.write(hbytes)
+        for p in blob.parts:
+            _out.write(p)
+        _out.flush()
+
+
+main()
