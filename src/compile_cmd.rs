@@ -20,6 +20,7 @@ struct MaterialStats<'a> {
     blend: lacquer_compiler::BlendMode,
     naga_expressions: usize,
     spirv_instructions: usize,
+    fragment_instructions: usize,
     texture_samples: usize,
 }
 
@@ -51,6 +52,7 @@ pub fn run(asset: &Path, out: &Path, optimize: bool, input: &InputArgs) -> Resul
             blend: cm.blend,
             naga_expressions: cm.stats.naga_expressions,
             spirv_instructions: cm.stats.spirv_instructions,
+            fragment_instructions: cm.stats.fragment_instructions,
             texture_samples: cm.stats.texture_samples,
         };
         files.push((out.join(&stats.shader), cm.wgsl.clone().into_bytes()));

@@ -69,9 +69,14 @@ pub struct RenderArgs {
     /// Adapter to use: a substring of its name, or a backend (vulkan, metal, dx12, gl).
     #[arg(long)]
     pub adapter: Option<String>,
-    /// Skip the compiler's optimisation passes (to compare against them).
+    /// Skip the compiler's optimisation passes: every material gets the uber-shader with
+    /// every feature (to compare against them).
     #[arg(long)]
     pub no_optimize: bool,
+    /// Light a scene without punctual lights by the environment alone (default: the
+    /// built-in directional light).
+    #[arg(long)]
+    pub no_default_light: bool,
 }
 
 impl RenderArgs {
@@ -122,7 +127,11 @@ pub struct RenderSession {
 
 impl RenderSession {
     pub fn new(adapter: Option<&str>, env: Option<&Path>) -> Result<Self, CliError> {
-        let mut renderer = Renderer::new(adapter).map_err(|e| CliError::Device(e.to_string()))?;
+        let renderer = Renderer::new(adapter).map_err(|e| CliError::Device(e.to_string()))?;
+        Self::with_renderer(renderer, env)
+    }
+
+    fn with_renderer(mut renderer: Renderer, env: Option<&Path>) -> Result<Self, CliError> {
         let source = match env {
             Some(p) => EnvironmentSource::File(p.to_path_buf()),
             None => EnvironmentSource::Studio,
@@ -148,7 +157,9 @@ impl RenderSession {
         progress: bool,
     ) -> Result<Vec<PathBuf>, CliError> {
         let frames = settings.frame_numbers()?;
-        let options = lacquer_compiler::CompileOptions { optimize: !settings.no_optimize, ..self.renderer.compile_options() };
+        self.renderer.set_default_light(!settings.no_default_light);
+        let options =
+            lacquer_compiler::CompileOptions { optimize: !settings.no_optimize, ..self.renderer.compile_options(scene) };
         let compiled = lacquer_compiler::compile_scene(scene, &options).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
         let gpu = self
             .renderer

@@ -5,8 +5,9 @@ use std::fmt::Write;
 
 use lacquer_schema::{AlphaMode, Layer, Material, Param, TextureBinding, TextureInfo};
 
-use crate::features::{specialise, Features};
-use crate::{BlendMode, CompileError, PRELUDE};
+use crate::features::{specialise, Features, LayerFeatures};
+use crate::passes::Plan;
+use crate::{BlendMode, CompileError, LAYER_TEMPLATE, PRELUDE};
 
 pub struct Generated {
     pub wgsl: String,
@@ -173,7 +174,7 @@ fn layer_inputs(
     layer: &Layer,
     is_substrate: bool,
     material: &Material,
-    features: &Features,
+    features: &LayerFeatures,
     s: &mut Samples,
 ) -> Result<String, CompileError> {
     let alpha = material.alpha;
@@ -189,7 +190,7 @@ fn layer_inputs(
             let t = s.read(b)?;
             let _ = writeln!(
                 w,
-                "    l{i}.normal = perturb_normal(n, in.tangent, {t}.rgb * 2.0 - vec3f(1.0), {});",
+                "    l{i}.normal = perturb_normal(n, tangent, {t}.rgb * 2.0 - vec3f(1.0), {});",
                 s.num(b.factor)?
             );
         }
@@ -206,9 +207,16 @@ fn layer_inputs(
     let _ = writeln!(w, "    l{i}.albedo = {};", s.color(&layer.medium.albedo)?);
     let _ = writeln!(w, "    l{i}.metalness = clamp({}, 0.0, 1.0);", s.scalar(&layer.medium.metalness)?);
     let _ = writeln!(w, "    l{i}.f0_dielectric = {};", f0_dielectric(layer, s)?);
-    let _ = writeln!(w, "    l{i}.transmittance = clamp({}, 0.0, 1.0);", s.scalar(&layer.medium.transmittance)?);
-    let _ = writeln!(w, "    l{i}.absorption = {};", s.vec3c(absorption_coefficient(&layer.medium.absorption))?);
-    let _ = writeln!(w, "    l{i}.scattering = {};", s.scalar(&layer.medium.scattering)?);
+    // Only what this layer's instance of the layer functions reads.
+    if features.transmission || features.diffuse {
+        let _ = writeln!(w, "    l{i}.transmittance = clamp({}, 0.0, 1.0);", s.scalar(&layer.medium.transmittance)?);
+    }
+    if features.absorption {
+        let _ = writeln!(w, "    l{i}.absorption = {};", s.vec3c(absorption_coefficient(&layer.medium.absorption))?);
+    }
+    if features.blur {
+        let _ = writeln!(w, "    l{i}.scattering = {};", s.scalar(&layer.medium.scattering)?);
+    }
     if features.anisotropy {
         let a = &layer.surface.anisotropy;
         let _ = writeln!(w, "    l{i}.anisotropy_strength = {};", s.scalar(&a.strength)?);
@@ -221,7 +229,7 @@ fn layer_inputs(
         let (c, sn) = (a.rotation.cos(), a.rotation.sin());
         let _ = writeln!(
             w,
-            "    l{i}.anisotropy_direction = anisotropy_direction(n, in.tangent, mat2x2f(vec2f({}, {}), vec2f({}, {})) * {d});",
+            "    l{i}.anisotropy_direction = anisotropy_direction(n, tangent, mat2x2f(vec2f({}, {}), vec2f({}, {})) * {d});",
             s.num(c)?,
             s.num(sn)?,
             s.num(-sn)?,
@@ -263,15 +271,100 @@ fn layer_inputs(
     Ok(out)
 }
 
+/// Splits layer `i`'s input statements into those that stay and the (field, literal)
+/// pairs of those whose value is a literal expression.
+fn split_literals(i: usize, statements: &str) -> (String, Vec<(String, String)>) {
+    let prefix = format!("    l{i}.");
+    let mut kept = String::new();
+    let mut folded = Vec::new();
+    for line in statements.lines() {
+        let literal = line
+            .strip_prefix(&prefix)
+            .and_then(|rest| rest.strip_suffix(';'))
+            .and_then(|rest| rest.split_once(" = "))
+            .filter(|(_, value)| is_literal(value));
+        match literal {
+            Some((field, value)) => folded.push((field.to_string(), value.to_string())),
+            None => {
+                kept.push_str(line);
+                kept.push('\n');
+            }
+        }
+    }
+    (kept, folded)
+}
+
+/// Numbers, vectors of numbers and the built-ins naga evaluates at compile time: no
+/// variable, uniform or sample.
+fn is_literal(expr: &str) -> bool {
+    let mut chars = expr.chars().peekable();
+    let mut prev_digit = false;
+    while let Some(c) = chars.next() {
+        if c.is_ascii_alphabetic() || c == '_' {
+            let mut word = String::from(c);
+            while let Some(&d) = chars.peek() {
+                if d.is_ascii_alphanumeric() || d == '_' {
+                    word.push(d);
+                    chars.next();
+                } else {
+                    break;
+                }
+            }
+            // `e` of an exponent follows a digit.
+            let exponent = prev_digit && word.starts_with('e') && word[1..].chars().all(|d| d.is_ascii_digit());
+            if !exponent && !matches!(word.as_str(), "vec3f" | "clamp" | "min" | "max") {
+                return false;
+            }
+            prev_digit = word.ends_with(|d: char| d.is_ascii_digit());
+        } else {
+            if !(c.is_ascii_digit() || " .,()-+*".contains(c)) {
+                return false;
+            }
+            prev_digit = c.is_ascii_digit();
+        }
+    }
+    true
+}
+
+/// `code` with every read of input `field` (`l.field`, whole word) replaced by `value`.
+fn substitute_field(code: &str, field: &str, value: &str) -> String {
+    let pattern = format!("l.{field}");
+    let mut out = String::with_capacity(code.len());
+    let mut rest = code;
+    while let Some(at) = rest.find(&pattern) {
+        let before = rest[..at].chars().next_back();
+        let after = rest[at + pattern.len()..].chars().next();
+        let word = |c: Option<char>| c.is_some_and(|c| c.is_ascii_alphanumeric() || c == '_' || c == '.');
+        out.push_str(&rest[..at]);
+        if word(before) || after.is_some_and(|c| c.is_ascii_alphanumeric() || c == '_') {
+            out.push_str(&pattern);
+        } else {
+            out.push('(');
+            out.push_str(value);
+            out.push(')');
+        }
+        rest = &rest[at + pattern.len()..];
+    }
+    out.push_str(rest);
+    out
+}
+
+/// The relative IOR of a layer's interface: its medium's over the one above.
+fn eta(layer: &Layer, above: f32) -> f32 {
+    layer.medium.specular.ior.max(1.0) / above
+}
+
 pub fn generate_wgsl(
-    material: &Material,
+    plan: &Plan,
     textures: &[TextureInfo],
     blend: BlendMode,
     constants: Constants,
 ) -> Result<Generated, CompileError> {
+    let material = &plan.material;
     let params = (constants == Constants::Uniform).then(Vec::new);
     let mut s = Samples { material, textures, slots: Vec::new(), reads: Vec::new(), params };
-    let features = Features { refraction: blend == BlendMode::Refraction, ..Features::of(material) };
+    let features =
+        Features { refraction: blend == BlendMode::Refraction, ..plan.features.with_layers(&plan.layers) };
     if material.layers.is_empty() {
         return Err(s.error("has no layers".into()));
     }
@@ -282,36 +375,75 @@ pub fn generate_wgsl(
         other => other,
     };
 
-    // Body first: it decides which textures are sampled.
+    // Body first: it decides which textures are sampled. `v{i}` is the view direction
+    // layer i sees: bent by the layers above that refract.
     let mut body = String::new();
     let last = material.layers.len() - 1;
-    for (i, layer) in material.layers.iter().enumerate() {
-        body += &layer_inputs(i, layer, i == last, material, &features, &mut s).map_err(named)?;
+    let mut above = 1.0f32;
+    let mut view = "v".to_string();
+    let mut views = Vec::new();
+    // (layer, eta) of each interface that bends what lies below it.
+    let mut bends: Vec<Option<f32>> = Vec::new();
+    // Per layer, the inputs whose value is a literal: written into that layer's
+    // functions instead of passed (constant folding across the call).
+    let mut literals: Vec<Vec<(String, String)>> = Vec::new();
+    for (i, (layer, lf)) in material.layers.iter().zip(&plan.layers).enumerate() {
+        let statements = layer_inputs(i, layer, i == last, material, lf, &mut s).map_err(named)?;
+        if features.inline_inputs {
+            let (assignments, folded) = split_literals(i, &statements);
+            body += &assignments;
+            literals.push(folded);
+        } else {
+            body += &statements;
+            literals.push(Vec::new());
+        }
         let blur_in = if i == 0 { "0.0".to_string() } else { format!("b{}", i - 1) };
-        let _ = writeln!(body, "    let s{i} = prepare_layer(l{i}, v, {blur_in});");
-        let _ = writeln!(body, "    let b{i} = layer_blur(l{i}, {blur_in});");
+        let _ = writeln!(body, "    let s{i} = prepare_layer_{i}(l{i}, {view}, {blur_in});");
+        if lf.blur {
+            let _ = writeln!(body, "    let b{i} = layer_blur(l{i}, {blur_in});");
+        } else {
+            let _ = writeln!(body, "    let b{i} = {blur_in};");
+        }
+        views.push(view.clone());
+        let e = eta(layer, above);
+        let bend = (lf.refraction && i != last && e != 1.0).then_some(e);
+        if let Some(e) = bend {
+            let _ = writeln!(body, "    let v{} = refract_into({view}, s{i}.n, {});", i + 1, s.num(e).map_err(named)?);
+            view = format!("v{}", i + 1);
+            above = layer.medium.specular.ior.max(1.0);
+        }
+        bends.push(bend);
     }
     // The image-based pass, outermost layer first.
     for i in 0..material.layers.len() {
-        let _ = writeln!(body, "    let i{i} = ibl_layer(s{i}, v, occlusion);");
+        let _ = writeln!(body, "    let i{i} = ibl_layer_{i}(s{i}, v, occlusion);");
         if i == 0 {
             let _ = writeln!(body, "    var color = i0.radiance;\n    var throughput = i0.transmission;");
         } else {
-            let _ = writeln!(body, "    color += throughput * i{i}.radiance;\n    throughput *= i{i}.transmission;");
+            let _ = writeln!(body, "    color += throughput * i{i}.radiance;");
+            // An opaque material's output ignores what its substrate passes.
+            if i != last || blend != BlendMode::Opaque {
+                let _ = writeln!(body, "    throughput *= i{i}.transmission;");
+            }
         }
     }
     // The direct pass: loop over lights, loop over layers.
-    let _ = writeln!(body, "    for (var li = 0u; li < min(frame.light_count.x, MAX_LIGHTS); li++) {{");
-    let _ = writeln!(body, "        let light = light_sample(li, in.world_pos);");
-    let _ = writeln!(body, "        var t = vec3f(1.0);");
-    for i in 0..material.layers.len() {
-        let _ = writeln!(body, "        let d{i} = direct_layer(s{i}, v, light);");
-        let _ = writeln!(body, "        color += t * d{i}.radiance;");
-        if i != last {
-            let _ = writeln!(body, "        t *= d{i}.transmission;");
+    if features.lights {
+        let _ = writeln!(body, "    for (var li = 0u; li < min(frame.light_count.x, MAX_LIGHTS); li++) {{");
+        let _ = writeln!(body, "        var light = light_sample(li, in.world_pos);");
+        let _ = writeln!(body, "        var t = Transmission(1.0);");
+        for i in 0..material.layers.len() {
+            let _ = writeln!(body, "        let d{i} = direct_layer_{i}(s{i}, {}, light);", views[i]);
+            let _ = writeln!(body, "        color += t * d{i}.radiance;");
+            if i != last {
+                let _ = writeln!(body, "        t *= d{i}.transmission;");
+            }
+            if let Some(e) = bends[i] {
+                let _ = writeln!(body, "        light.l = refract_into(light.l, s{i}.n, {});", s.num(e).map_err(named)?);
+            }
         }
+        let _ = writeln!(body, "    }}");
     }
-    let _ = writeln!(body, "    }}");
     let emission = s.color(&material.emission).map_err(named)?;
     let occlusion = match &material.occlusion {
         None => "1.0".to_string(),
@@ -332,10 +464,10 @@ pub fn generate_wgsl(
         BlendMode::Opaque => ("@location(0) vec4f", "vec4f(color, 1.0)".to_string()),
         // Premultiplied: the blend adds `color` and keeps (1 - alpha) of what lies behind.
         BlendMode::PremultipliedAlpha => {
-            ("@location(0) vec4f", "vec4f(color, 1.0 - dot(throughput, vec3f(1.0 / 3.0)))".to_string())
+            ("@location(0) vec4f", "vec4f(color, 1.0 - transmission_mean(throughput))".to_string())
         }
         // The blend adds `color` and multiplies what lies behind by `throughput`.
-        BlendMode::DualSource => ("FragmentOut", "FragmentOut(vec4f(color, 1.0), vec4f(throughput, 1.0))".to_string()),
+        BlendMode::DualSource => ("FragmentOut", "FragmentOut(vec4f(color, 1.0), vec4f(vec3f(throughput), 1.0))".to_string()),
         // What lies behind comes refracted from the copy of the opaque scene.
         BlendMode::Refraction => ("@location(0) vec4f", "vec4f(color, 1.0)".to_string()),
     };
@@ -345,8 +477,14 @@ pub fn generate_wgsl(
         // KHR_materials_dispersion: the three channels refract with IORs spread by
         // (ior - 1) * 0.025 * dispersion around the base IOR.
         let spread = (ior - 1.0) * 0.025 * substrate.medium.dispersion.max(0.0);
+        // The substrate's own scattering blurs what it refracts.
+        let roughness = if plan.layers[last].blur {
+            format!("min(s{last}.roughness + b{last} - {}, 1.0)", if last == 0 { "0.0".to_string() } else { format!("b{}", last - 1) })
+        } else {
+            format!("s{last}.roughness")
+        };
         format!(
-            "    color += throughput * refracted_background(in.world_pos, s{last}.n, v, vec3f({}, {}, {}), min(s{last}.roughness + max(l{last}.scattering, 0.0) * max(l{last}.thickness, 0.0), 1.0), {});\n",
+            "    color += throughput * refracted_background(in.world_pos, s{last}.n, v, vec3f({}, {}, {}), {roughness}, {});\n",
             s.num(ior - spread).map_err(named)?,
             s.num(ior).map_err(named)?,
             s.num(ior + spread).map_err(named)?,
@@ -357,11 +495,22 @@ pub fn generate_wgsl(
     };
     let prelude = specialise(PRELUDE, &features).map_err(|message| s.error(format!("prelude: {message}")))?;
     let mut w = String::with_capacity(prelude.len() + 4096);
+    let mut layer_functions = String::new();
+    for (i, lf) in plan.layers.iter().enumerate() {
+        let mut code = specialise(LAYER_TEMPLATE, &features.for_layer(lf))
+            .map_err(|message| s.error(format!("layer template: {message}")))?;
+        for (field, value) in &literals[i] {
+            code = substitute_field(&code, field, value);
+        }
+        let _ = writeln!(layer_functions, "// ---- layer {i} ----");
+        layer_functions.push_str(&code.replace("_L(", &format!("_{i}(")));
+    }
     if blend == BlendMode::DualSource {
         // An `enable` must come before every declaration.
         w.push_str("enable dual_source_blending;\n\n");
     }
     w.push_str(&prelude);
+    w.push_str(&layer_functions);
     // A shared variant's text must not depend on which material it was made from.
     if s.params.is_none() {
         let _ = writeln!(w, "\n// ---- generated for material `{}` ----", material.name.replace('\n', " "));
@@ -393,6 +542,9 @@ pub fn generate_wgsl(
     }
     let _ = writeln!(w, "\n@fragment\nfn fs_main(in: VertexOut, @builtin(front_facing) front: bool) -> {output_type} {{");
     let _ = writeln!(w, "    let v = normalize(frame.camera_pos.xyz - in.world_pos);");
+    if features.tangents {
+        let _ = writeln!(w, "    let tangent = in.tangent;");
+    }
     if material.double_sided {
         let _ = writeln!(w, "    let n = select(-1.0, 1.0, front) * normalize(in.normal);");
     } else {
@@ -408,4 +560,28 @@ pub fn generate_wgsl(
     let _ = writeln!(w, "    color += {emission};");
     let _ = writeln!(w, "    return {output};\n}}");
     Ok(Generated { wgsl: w, textures: s.slots, features, params })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn literals_are_numbers_vectors_and_constant_built_ins() {
+        assert!(is_literal("0.5"));
+        assert!(is_literal("clamp(1e-5, 0.0, 1.0)"));
+        assert!(is_literal("vec3f(0.04, 0.04, 0.04)"));
+        assert!(!is_literal("params.v[3].x"));
+        assert!(!is_literal("(tex0.g * 1.0)"));
+        assert!(!is_literal("n"));
+    }
+
+    #[test]
+    fn fields_are_substituted_as_whole_words() {
+        let code = "a = l.diffuse_transmission; b = l.diffuse_transmission_color; c = ll.diffuse_transmission;";
+        assert_eq!(
+            substitute_field(code, "diffuse_transmission", "0.0"),
+            "a = (0.0); b = l.diffuse_transmission_color; c = ll.diffuse_transmission;"
+        );
+    }
 }

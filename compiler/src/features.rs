@@ -1,75 +1,190 @@
-//! Feature analysis: which optional parts of the lighting model a material uses. Each
-//! feature names a `// #if FEATURE` block of the prelude; a material's shader keeps only
-//! the blocks of the features it uses, so what it does not need is never emitted.
+//! Features: which optional parts of the lighting model a shader contains. Each names a
+//! `// #if FEATURE` block of the prelude or of the layer template; a shader keeps only the
+//! blocks of its features, so what a material does not need is never emitted. The
+//! unoptimised shader has every feature; the passes (`passes.rs`) turn them off.
 
-use lacquer_schema::{Material, Param};
+use serde::Serialize;
 
-/// The optional features of the prelude, by the name its `// #if` lines use.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize)]
-pub struct Features {
-    /// Some layer has a sheen lobe (colour not constant black).
+/// What one layer's instance of the layer functions (`wgsl/layer.wgsl`) contains.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+pub struct LayerFeatures {
+    /// The Lambertian diffuse lobe.
+    pub diffuse: bool,
+    /// The GGX lobe (off: a Lambertian lobe of the same directional albedo).
+    pub specular: bool,
     pub sheen: bool,
-    /// Some layer's lobe is anisotropic (strength not constant 0).
     pub anisotropy: bool,
-    /// Some layer has a thin film of non-zero intensity; the shader then binds the
-    /// thin-film LUT of that film's IOR.
     pub thin_film: bool,
+    pub diffuse_transmission: bool,
+    /// The layers below are shaded with the view and light directions bent by this
+    /// layer's interface (refraction between layers).
+    pub refraction: bool,
+    /// This layer's scattering blurs the layers seen through it.
+    pub blur: bool,
+    /// Light crosses this layer's medium to the layers below (off: only what it does not
+    /// cover passes).
+    pub transmission: bool,
+    /// Beer-Lambert absorption in this layer's medium.
+    pub absorption: bool,
+    /// The layer covers only part of what is under it (density < 1): the talk's
+    /// geometric opacity.
+    pub coverage: bool,
+}
+
+impl LayerFeatures {
+    pub const ALL: LayerFeatures = LayerFeatures {
+        diffuse: true,
+        specular: true,
+        sheen: true,
+        anisotropy: true,
+        thin_film: true,
+        diffuse_transmission: true,
+        refraction: true,
+        blur: true,
+        transmission: true,
+        absorption: true,
+        coverage: true,
+    };
+}
+
+/// What a whole shader contains: the union of its layers' features, plus what is
+/// decided for the material or the scene.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize)]
+pub struct Features {
+    pub diffuse: bool,
+    pub specular: bool,
+    /// Some layer has a sheen lobe.
+    pub sheen: bool,
+    /// Some layer's lobe is anisotropic.
+    pub anisotropy: bool,
+    /// Some layer has a thin film; the shader then binds the thin-film LUT.
+    pub thin_film: bool,
+    /// Some layer passes part of its diffuse light through.
+    pub diffuse_transmission: bool,
+    pub transmission: bool,
+    pub absorption: bool,
+    pub coverage: bool,
     /// The material refracts the opaque scene (`BlendMode::Refraction`): group 3.
     pub refraction: bool,
-    /// Some layer passes part of its diffuse light through (factor not constant 0).
-    pub diffuse_transmission: bool,
+    /// The refracted background is read at a mip that follows roughness and scattering.
+    pub blurry_refraction: bool,
+    /// The vertex stage passes the tangent frame (normal maps, anisotropy).
+    pub tangents: bool,
+    /// What the layers pass to those below is RGB (else one channel).
+    pub rgb_transmission: bool,
+    /// Punctual lights: the light loop.
+    pub lights: bool,
+    /// Inputs of literal value are written into each layer's functions instead of
+    /// passed to them (not a `// #if` block: code generation's choice).
+    pub inline_inputs: bool,
 }
 
 impl Features {
-    pub fn of(material: &Material) -> Self {
-        let sheen = material.layers.iter().any(|l| match &l.medium.sheen.color {
-            Param::Constant(c) => c.iter().any(|&v| v > 0.0),
-            Param::Texture(b) => b.factor.iter().any(|&v| v > 0.0),
-        });
-        let anisotropy = material.layers.iter().any(|l| match &l.surface.anisotropy.strength {
-            Param::Constant(v) => *v > 0.0,
-            Param::Texture(b) => b.factor > 0.0,
-        });
-        let thin_film = Self::thin_film_ior(material).is_some();
-        let diffuse_transmission = material.layers.iter().any(|l| l.medium.diffuse_transmission.factor() > 0.0);
-        Features { sheen, anisotropy, thin_film, refraction: false, diffuse_transmission }
+    /// Everything: the unoptimised uber-shader's material-level features (refraction
+    /// follows the blend path, not the optimisation).
+    pub const ALL: Features = Features {
+        diffuse: true,
+        specular: true,
+        sheen: true,
+        anisotropy: true,
+        thin_film: true,
+        diffuse_transmission: true,
+        transmission: true,
+        absorption: true,
+        coverage: true,
+        refraction: false,
+        blurry_refraction: true,
+        tangents: true,
+        rgb_transmission: true,
+        lights: true,
+        inline_inputs: false,
+    };
+
+    /// The material's features with the layer-level ones replaced by `layer`'s: what a
+    /// layer's instance of the layer template is specialised for.
+    pub fn for_layer(&self, layer: &LayerFeatures) -> Features {
+        Features {
+            diffuse: layer.diffuse,
+            specular: layer.specular,
+            sheen: layer.sheen,
+            anisotropy: layer.anisotropy,
+            thin_film: layer.thin_film,
+            diffuse_transmission: layer.diffuse_transmission,
+            transmission: layer.transmission,
+            absorption: layer.absorption,
+            coverage: layer.coverage,
+            ..*self
+        }
     }
 
-    /// The film IOR of the material's thin-film LUT: the first layer with a film of
-    /// non-zero intensity (one LUT per material; several films with different IORs in
-    /// one stack share the first one's).
-    pub fn thin_film_ior(material: &Material) -> Option<f32> {
-        material.layers.iter().find_map(|l| {
-            let f = l.thin_film.as_ref()?;
-            let on = match &f.intensity {
-                Param::Constant(v) => *v > 0.0,
-                Param::Texture(b) => b.factor > 0.0,
-            };
-            on.then_some(f.ior)
-        })
+    /// The material-level features with the layer-level ones the union of `layers`'.
+    pub fn with_layers(&self, layers: &[LayerFeatures]) -> Features {
+        let any = |f: fn(&LayerFeatures) -> bool| layers.iter().any(f);
+        Features {
+            diffuse: any(|l| l.diffuse),
+            specular: any(|l| l.specular),
+            sheen: any(|l| l.sheen),
+            anisotropy: any(|l| l.anisotropy),
+            thin_film: any(|l| l.thin_film),
+            diffuse_transmission: any(|l| l.diffuse_transmission),
+            transmission: any(|l| l.transmission),
+            absorption: any(|l| l.absorption),
+            coverage: any(|l| l.coverage),
+            ..*self
+        }
     }
 
     fn enabled(&self, name: &str) -> Option<bool> {
         match name {
+            "DIFFUSE" => Some(self.diffuse),
+            "SPECULAR" => Some(self.specular),
             "SHEEN" => Some(self.sheen),
             "ANISOTROPY" => Some(self.anisotropy),
             "THIN_FILM" => Some(self.thin_film),
-            "REFRACTION" => Some(self.refraction),
             "DIFFUSE_TRANSMISSION" => Some(self.diffuse_transmission),
+            "REFRACTION" => Some(self.refraction),
+            "BLURRY_REFRACTION" => Some(self.blurry_refraction),
+            "TANGENTS" => Some(self.tangents),
+            "RGB_TRANSMISSION" => Some(self.rgb_transmission),
+            "LIGHTS" => Some(self.lights),
+            "TRANSMISSION" => Some(self.transmission),
+            "ABSORPTION" => Some(self.absorption),
+            "COVERAGE" => Some(self.coverage),
             _ => None,
+        }
+    }
+
+    /// A condition of `// #if`: features, each optionally negated with `!`, joined by
+    /// `||` or by `&&` (not both).
+    fn condition(&self, text: &str) -> Option<bool> {
+        let term = |t: &str| {
+            let t = t.trim();
+            match t.strip_prefix('!') {
+                Some(name) => self.enabled(name.trim()).map(|v| !v),
+                None => self.enabled(t),
+            }
+        };
+        if text.contains("||") && text.contains("&&") {
+            return None;
+        }
+        if text.contains("||") {
+            text.split("||").map(term).try_fold(false, |acc, v| v.map(|v| acc || v))
+        } else {
+            text.split("&&").map(term).try_fold(true, |acc, v| v.map(|v| acc && v))
         }
     }
 }
 
-/// Keeps the lines of `source` whose enclosing `// #if NAME` blocks are all enabled.
-/// Blocks nest; an unknown feature name or an unbalanced block is an error.
+/// Keeps the lines of `source` whose enclosing `// #if CONDITION` blocks all hold.
+/// Blocks nest; an unknown feature name, a malformed condition or an unbalanced block is
+/// an error.
 pub fn specialise(source: &str, features: &Features) -> Result<String, String> {
     let mut out = String::with_capacity(source.len());
     let mut stack: Vec<bool> = Vec::new();
     for (n, line) in source.lines().enumerate() {
         let t = line.trim();
-        if let Some(name) = t.strip_prefix("// #if ") {
-            let on = features.enabled(name.trim()).ok_or_else(|| format!("line {}: unknown feature `{name}`", n + 1))?;
+        if let Some(cond) = t.strip_prefix("// #if ") {
+            let on = features.condition(cond).ok_or_else(|| format!("line {}: bad condition `{cond}`", n + 1))?;
             stack.push(on);
         } else if t == "// #endif" {
             stack.pop().ok_or_else(|| format!("line {}: #endif without #if", n + 1))?;
@@ -97,25 +212,48 @@ mod tests {
     }
 
     #[test]
+    fn conditions_negate_and_combine() {
+        let f = Features { sheen: true, ..Default::default() };
+        let keep = |cond: &str| specialise(&format!("// #if {cond}\nx\n// #endif\n"), &f).unwrap() == "x\n";
+        assert!(keep("SHEEN"));
+        assert!(!keep("!SHEEN"));
+        assert!(keep("!SPECULAR"));
+        assert!(keep("SPECULAR || SHEEN"));
+        assert!(!keep("SPECULAR && SHEEN"));
+        assert!(keep("!SPECULAR && SHEEN"));
+    }
+
+    #[test]
     fn unknown_and_unbalanced_blocks_are_errors() {
         assert!(specialise("// #if NOPE\n// #endif\n", &Features::default()).is_err());
+        assert!(specialise("// #if SHEEN || DIFFUSE && SPECULAR\n// #endif\n", &Features::default()).is_err());
         assert!(specialise("// #if SHEEN\n", &Features::default()).is_err());
         assert!(specialise("// #endif\n", &Features::default()).is_err());
     }
 
     #[test]
-    fn the_prelude_specialises_for_every_feature_set() {
-        for sheen in [false, true] {
-            for anisotropy in [false, true] {
-                for thin_film in [false, true] {
-                    for refraction in [false, true] {
-                        for diffuse_transmission in [false, true] {
-                            let f = Features { sheen, anisotropy, thin_film, refraction, diffuse_transmission };
-                            specialise(crate::PRELUDE, &f).unwrap();
-                        }
-                    }
-                }
-            }
+    fn the_prelude_and_the_layer_template_specialise_for_every_feature_set() {
+        for bits in 0u32..(1 << 14) {
+            let b = |i: u32| bits & (1 << i) != 0;
+            let f = Features {
+                diffuse: b(0),
+                specular: b(1),
+                sheen: b(2),
+                anisotropy: b(3),
+                thin_film: b(4),
+                diffuse_transmission: b(5),
+                refraction: b(6),
+                blurry_refraction: b(7),
+                tangents: b(8),
+                rgb_transmission: b(9),
+                lights: b(10),
+                transmission: b(11),
+                absorption: b(12),
+                coverage: b(13),
+                inline_inputs: false,
+            };
+            specialise(crate::PRELUDE, &f).unwrap();
+            specialise(crate::LAYER_TEMPLATE, &f).unwrap();
         }
     }
 }

@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 use lacquer_schema::{AlphaMode, Material, Scene, TextureInfo, TransmissionPath};
 
 pub use codegen::{generate_wgsl, Constants};
-pub use features::{specialise, Features};
+pub use features::{specialise, Features, LayerFeatures};
 pub use stats::{analyze, ShaderStats};
 
 /// The WGSL every material shares with the renderer: bind groups 0 and 1, the vertex
@@ -23,6 +23,9 @@ pub const PRELUDE: &str = concat!(include_str!("wgsl/prelude.wgsl"), "\n", inclu
 /// The BRDF terms alone (part of the prelude), for the renderer's LUT precomputation,
 /// which must integrate what the shading evaluates.
 pub const BRDF: &str = include_str!("wgsl/brdf.wgsl");
+
+/// The lighting of one layer, instantiated per layer (see `wgsl/layer.wgsl`).
+pub const LAYER_TEMPLATE: &str = include_str!("wgsl/layer.wgsl");
 
 /// Entry points of every generated module.
 pub const VERTEX_ENTRY: &str = "vs_main";
@@ -59,13 +62,16 @@ pub struct CompileOptions {
     /// WGSL `dual_source_blending` (wgpu's DUAL_SOURCE_BLENDING): without it coloured
     /// transmission falls back to scalar hardware blending.
     pub dual_source_blending: bool,
-    /// Run the optimisation passes (`passes::PASSES`) before generating code.
+    /// Run the optimisation passes (`passes::PASSES`) before generating code; without
+    /// them every material gets the uber-shader: every feature, in every layer.
     pub optimize: bool,
+    /// The scene has punctual lights (false: the light loop is left out when optimising).
+    pub lights: bool,
 }
 
 impl Default for CompileOptions {
     fn default() -> Self {
-        Self { dual_source_blending: true, optimize: true }
+        Self { dual_source_blending: true, optimize: true, lights: true }
     }
 }
 
@@ -75,10 +81,10 @@ fn may_be_nonzero(p: &lacquer_schema::Param<f32>) -> bool {
 }
 
 /// The transmission path of a material (the material's own choice unless `Auto`).
-/// Auto: a transmissive substrate with thickness refracts; light that passes is RGB when
-/// absorption is coloured or the layers' specular tints it (colour, metalness), which
-/// takes dual-source blending; the rest takes scalar hardware blending.
-pub fn blend_mode(material: &Material, options: &CompileOptions) -> BlendMode {
+/// Auto: a transmissive substrate with thickness refracts; a blended material whose
+/// transmission is RGB takes dual-source blending, one whose transmission is one
+/// channel (`passes::monochrome_specular_single_channel`) the hardware blend.
+pub fn blend_mode(material: &Material, options: &CompileOptions, rgb_transmission: bool) -> BlendMode {
     let substrate = material.substrate();
     let transmissive = substrate.is_some_and(|s| may_be_nonzero(&s.medium.transmittance));
     if !transmissive && material.alpha != AlphaMode::Blend {
@@ -94,18 +100,19 @@ pub fn blend_mode(material: &Material, options: &CompileOptions) -> BlendMode {
     if transmissive && substrate.is_some_and(|s| may_be_nonzero(&s.macro_.thickness)) {
         return BlendMode::Refraction;
     }
-    let grey = |c: [f32; 3]| (c[0] - c[1]).abs() < 1e-3 && (c[1] - c[2]).abs() < 1e-3;
-    let coloured = transmissive
-        && material.layers.iter().any(|l| {
-            let absorbs = l.medium.absorption.distance.is_some() && !grey(l.medium.absorption.color);
-            let tinted = !grey(l.medium.specular.color.factor()) || l.medium.specular.color.texture().is_some();
-            absorbs || tinted || may_be_nonzero(&l.medium.metalness)
-        });
-    if coloured {
+    if rgb_transmission {
         dual(BlendMode::DualSource)
     } else {
         BlendMode::PremultipliedAlpha
     }
+}
+
+/// The film IOR of a material's thin-film LUT: the first layer's with a film of non-zero
+/// intensity (one LUT per material), else the first film's, else 1.5 (the uber-shader
+/// binds a LUT whatever the material).
+fn thin_film_ior(material: &Material) -> f32 {
+    let films = || material.layers.iter().filter_map(|l| l.thin_film.as_ref());
+    films().find(|f| f.intensity.factor() > 0.0).or_else(|| films().next()).map_or(1.5, |f| f.ior)
 }
 
 #[derive(Clone, Debug)]
@@ -185,11 +192,12 @@ fn generate(
     options: &CompileOptions,
     constants: Constants,
 ) -> Result<CompiledMaterial, CompileError> {
-    let mut optimized = material.clone();
-    let passes = if options.optimize { passes::optimize(&mut optimized, textures) } else { Vec::new() };
-    let material = &optimized;
-    let blend = blend_mode(material, options);
-    let generated = codegen::generate_wgsl(material, textures, blend, constants)?;
+    let mut plan = passes::Plan::everything(material);
+    let cx = passes::Context { textures, lights: options.lights };
+    let passes = if options.optimize { passes::optimize(&mut plan, &cx) } else { Vec::new() };
+    let blend = blend_mode(&plan.material, options, plan.features.rgb_transmission);
+    let generated = codegen::generate_wgsl(&plan, textures, blend, constants)?;
+    let material = &plan.material;
     let variant = {
         use std::hash::{Hash, Hasher};
         let mut h = std::collections::hash_map::DefaultHasher::new();
@@ -203,7 +211,7 @@ fn generate(
         blend,
         double_sided: material.double_sided,
         features: generated.features,
-        thin_film_ior: Features::thin_film_ior(material),
+        thin_film_ior: generated.features.thin_film.then(|| thin_film_ior(material)),
         params: generated.params,
         variant,
         passes,

@@ -7,8 +7,13 @@ use serde::Serialize;
 pub struct ShaderStats {
     /// Expressions in the fragment entry point and every function it can call.
     pub naga_expressions: usize,
-    /// Instructions of the whole module in naga's SPIR-V output.
+    /// Instructions of the whole module in naga's SPIR-V output, after functions nothing
+    /// calls are removed (as a driver's compiler removes them).
     pub spirv_instructions: usize,
+    /// Instructions in the bodies of the fragment stage's functions (the entry point and
+    /// everything it calls), without declarations, names, decorations or the vertex
+    /// stage: the closest portable stand-in for the talk's fragment ALU count.
+    pub fragment_instructions: usize,
     /// Texture sample expressions in the fragment entry point.
     pub texture_samples: usize,
 }
@@ -23,7 +28,12 @@ fn validate(source: &str) -> Result<(naga::Module, naga::valid::ModuleInfo), Str
 
 /// Validates `source` and measures it.
 pub fn analyze(source: &str) -> Result<ShaderStats, String> {
-    let (module, info) = validate(source)?;
+    let (mut module, _) = validate(source)?;
+    // Only what the entry points can reach is measured.
+    naga::compact::compact(&mut module, naga::compact::KeepUnused::No);
+    let info = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
+        .validate(&module)
+        .map_err(|e| format!("after compaction: {}", e.emit_to_string(source)))?;
     let fragment = module
         .entry_points
         .iter()
@@ -37,23 +47,57 @@ pub fn analyze(source: &str) -> Result<ShaderStats, String> {
         .count();
     let naga_expressions = fragment.function.expressions.len()
         + module.functions.iter().map(|(_, f)| f.expressions.len()).sum::<usize>();
-    let words = naga::back::spv::write_vec(&module, &info, &naga::back::spv::Options::default(), None)
+    let options = naga::back::spv::Options::default();
+    let words = naga::back::spv::write_vec(&module, &info, &options, None).map_err(|e| format!("SPIR-V backend: {e}"))?;
+    let fragment_only = naga::back::spv::PipelineOptions {
+        shader_stage: naga::ShaderStage::Fragment,
+        entry_point: crate::FRAGMENT_ENTRY.to_string(),
+    };
+    let fragment_words = naga::back::spv::write_vec(&module, &info, &options, Some(&fragment_only))
         .map_err(|e| format!("SPIR-V backend: {e}"))?;
-    Ok(ShaderStats { naga_expressions, spirv_instructions: count_spirv_instructions(&words), texture_samples })
+    Ok(ShaderStats {
+        naga_expressions,
+        spirv_instructions: instructions(&words).count(),
+        fragment_instructions: function_body_instructions(&fragment_words),
+        texture_samples,
+    })
 }
 
-/// Each SPIR-V instruction starts with a word whose high half is its word count.
-fn count_spirv_instructions(words: &[u32]) -> usize {
+/// (opcode, word count) of each instruction: the high half of its first word is its
+/// length, the low half its opcode.
+fn instructions(words: &[u32]) -> impl Iterator<Item = u16> + '_ {
     const HEADER_WORDS: usize = 5;
     let mut i = HEADER_WORDS;
-    let mut count = 0;
-    while i < words.len() {
-        let len = (words[i] >> 16) as usize;
+    std::iter::from_fn(move || {
+        let w = *words.get(i)?;
+        let len = (w >> 16) as usize;
         if len == 0 {
-            break;
+            return None;
         }
         i += len;
-        count += 1;
+        Some((w & 0xffff) as u16)
+    })
+}
+
+/// Instructions between OpFunction and OpFunctionEnd, the two excluded, as are labels
+/// and variable declarations (not work).
+fn function_body_instructions(words: &[u32]) -> usize {
+    const OP_FUNCTION: u16 = 54;
+    const OP_FUNCTION_PARAMETER: u16 = 55;
+    const OP_FUNCTION_END: u16 = 56;
+    const OP_VARIABLE: u16 = 59;
+    const OP_LABEL: u16 = 248;
+    let mut inside = false;
+    let mut count = 0;
+    for op in instructions(words) {
+        match op {
+            OP_FUNCTION => inside = true,
+            OP_FUNCTION_END => inside = false,
+            OP_FUNCTION_PARAMETER | OP_VARIABLE | OP_LABEL => {}
+            _ if inside => count += 1,
+            _ => {}
+        }
     }
     count
 }
+

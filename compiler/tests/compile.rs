@@ -78,8 +78,8 @@ fn a_clearcoat_layer_adds_a_layer_evaluation() {
     clearcoat(&mut coated, 0.5);
     let a = compile_material(&plain, &[]).unwrap();
     let b = compile_material(&coated, &[]).unwrap();
-    assert_eq!(a.wgsl.matches("= prepare_layer(l").count(), 1);
-    assert_eq!(b.wgsl.matches("= prepare_layer(l").count(), 2);
+    assert_eq!(a.wgsl.matches("fn prepare_layer_").count(), 1);
+    assert_eq!(b.wgsl.matches("fn prepare_layer_").count(), 2);
     assert!(b.stats.naga_expressions > a.stats.naga_expressions, "{:?} vs {:?}", a.stats, b.stats);
 }
 
@@ -182,13 +182,16 @@ fn the_shader_and_the_lut_agree_on_the_film_thickness_range() {
 
 #[test]
 fn hidden_layers_stay_when_the_substrate_holds_the_coverage() {
-    use lacquer_compiler::passes::remove_hidden_layers;
+    use lacquer_compiler::passes::{remove_hidden_layers, Context, Plan};
+    let cx = Context { textures: &[], lights: true };
     let mut m = Material { name: "masked".into(), alpha: AlphaMode::Mask { cutoff: 0.5 }, ..Default::default() };
     m.layers.insert(0, Layer { name: "paint".into(), ..Default::default() });
-    assert!(!remove_hidden_layers(&mut m.clone(), &[]), "a masked material keeps its cut-out substrate");
+    assert!(!remove_hidden_layers(&mut Plan::everything(&m), &cx), "a masked material keeps its cut-out substrate");
     m.alpha = AlphaMode::Opaque;
-    assert!(remove_hidden_layers(&mut m, &[]));
-    assert_eq!(m.layers.len(), 1);
+    let mut plan = Plan::everything(&m);
+    assert!(remove_hidden_layers(&mut plan, &cx));
+    assert_eq!((plan.material.layers.len(), plan.layers.len()), (1, 1));
+    assert!(!plan.layers[0].refraction, "the new substrate refracts nothing below it");
 }
 
 #[test]

@@ -17,6 +17,9 @@ pub struct Renderer {
     pub(crate) thin_film_luts: std::sync::Mutex<std::collections::HashMap<u32, wgpu::TextureView>>,
     /// Compute kernels: IBL precomputation and the opaque scene's mip chain.
     pub(crate) kernels: crate::ibl::Kernels,
+    /// Lights a scene without punctual lights of its own (the built-in one by default;
+    /// none: the environment alone).
+    pub(crate) default_light: bool,
 }
 
 const INSTALL_HINT: &str = "on a machine without a GPU install Mesa's lavapipe (Vulkan on the CPU): \
@@ -92,15 +95,33 @@ impl Renderer {
         }));
         let layouts = crate::scene_gpu::Layouts::new(&device);
         let kernels = crate::ibl::Kernels::new(&device);
-        Ok(Self { device, queue, info, ibl: None, layouts, errors, thin_film_luts: Default::default(), kernels })
+        Ok(Self {
+            device,
+            queue,
+            info,
+            ibl: None,
+            layouts,
+            errors,
+            thin_film_luts: Default::default(),
+            kernels,
+            default_light: true,
+        })
     }
 
-    /// What the compiler may use on this device.
-    pub fn compile_options(&self) -> lacquer_compiler::CompileOptions {
+    /// What the compiler may use on this device for `scene`: a scene lit by no
+    /// punctual light needs no light loop.
+    pub fn compile_options(&self, scene: &lacquer_schema::Scene) -> lacquer_compiler::CompileOptions {
         lacquer_compiler::CompileOptions {
             dual_source_blending: self.device.features().contains(wgpu::Features::DUAL_SOURCE_BLENDING),
+            lights: !scene.lights.is_empty() || self.default_light,
             ..Default::default()
         }
+    }
+
+    /// Whether a scene without punctual lights gets the built-in directional light (the
+    /// default) or is lit by the environment alone.
+    pub fn set_default_light(&mut self, on: bool) {
+        self.default_light = on;
     }
 
     /// The adapter in words: name, backend, type and driver.

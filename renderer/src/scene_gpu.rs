@@ -579,7 +579,7 @@ impl Renderer {
                 scene.lights.len()
             )));
         }
-        let lights = if scene.lights.is_empty() {
+        let lights = if scene.lights.is_empty() && self.default_light {
             vec![LightUniform::new(&Light::directional(DEFAULT_LIGHT_TRAVEL, DEFAULT_LIGHT_COLOR, 1.0))]
         } else {
             scene.lights.iter().map(LightUniform::new).collect()

@@ -44,7 +44,7 @@ fn renderer() -> Renderer {
 }
 
 fn render(r: &Renderer, scene: &Scene, n: u32) -> Frame {
-    let compiled = lacquer_compiler::compile_scene(scene, &r.compile_options()).unwrap();
+    let compiled = lacquer_compiler::compile_scene(scene, &r.compile_options(scene)).unwrap();
     let gpu = r.upload_scene(scene, &compiled).unwrap();
     r.render_frame(&gpu, (96, 64), n, 8).unwrap()
 }
@@ -83,7 +83,7 @@ fn a_lit_sphere_is_finite_coloured_and_deterministic() {
 fn a_subset_of_the_turntable_matches_the_full_run() {
     let r = renderer();
     let s = scene(Material { name: "white".into(), ..Default::default() });
-    let compiled = lacquer_compiler::compile_scene(&s, &r.compile_options()).unwrap();
+    let compiled = lacquer_compiler::compile_scene(&s, &r.compile_options(&s)).unwrap();
     let gpu = r.upload_scene(&s, &compiled).unwrap();
     let mut full = Vec::new();
     r.render_turntable(&gpu, (64, 48), 6, 0..=5, |_, f| {
@@ -469,11 +469,11 @@ fn clear_glass_in_a_white_furnace_passes_what_it_does_not_reflect() {
 fn coloured_glass_tints_what_lies_behind_through_dual_source_blending() {
     let mut furnace = Renderer::new(None).unwrap();
     furnace.set_environment(&EnvironmentSource::Uniform([1.0; 3])).unwrap();
-    let options = furnace.compile_options();
     let m = Material { transmission: TransmissionPath::DualSource, ..glass([1.0, 0.2, 0.2]) };
+    let options = furnace.compile_options(&scene(m.clone()));
     let centre = mean(&render(&furnace, &unlit(scene(m.clone())), 0), 44, 52, 28, 36);
     if options.dual_source_blending {
-        assert_eq!(lacquer_compiler::blend_mode(&m, &options), lacquer_compiler::BlendMode::DualSource);
+        assert_eq!(lacquer_compiler::blend_mode(&m, &options, true), lacquer_compiler::BlendMode::DualSource);
         assert!(centre[0] > 0.9 && centre[1] < 0.6 && centre[2] < 0.6, "red glass over white: {centre:?}");
     } else {
         // The scalar fallback can only darken.
@@ -597,7 +597,7 @@ fn materials_that_differ_only_in_values_share_one_pipeline() {
         t[3] = [(i % 10) as f32 * 2.5, (i / 10) as f32 * 2.5, 0.0, 1.0];
         s.instances.push(Instance { mesh: i, transform: t });
     }
-    let compiled = lacquer_compiler::compile_scene(&s, &r.compile_options()).unwrap();
+    let compiled = lacquer_compiler::compile_scene(&s, &r.compile_options(&s)).unwrap();
     let gpu = r.upload_scene(&s, &compiled).unwrap();
     // The default material (for meshes without one) is a plain one: it joins that variant.
     assert_eq!(gpu.pipeline_count, 5);

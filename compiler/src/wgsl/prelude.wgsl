@@ -53,7 +53,9 @@ struct VertexIn {
     @location(1) normal: vec3f,
     @location(2) uv0: vec2f,
     @location(3) uv1: vec2f,
+// #if TANGENTS
     @location(4) tangent: vec4f,
+// #endif
 }
 
 struct VertexOut {
@@ -62,7 +64,9 @@ struct VertexOut {
     @location(1) normal: vec3f,
     @location(2) uv0: vec2f,
     @location(3) uv1: vec2f,
+// #if TANGENTS
     @location(4) tangent: vec4f,
+// #endif
 }
 
 @vertex
@@ -74,7 +78,9 @@ fn vs_main(v: VertexIn) -> VertexOut {
     out.normal = (object.normal_matrix * vec4f(v.normal, 0.0)).xyz;
     out.uv0 = v.uv0;
     out.uv1 = v.uv1;
+// #if TANGENTS
     out.tangent = vec4f((object.model * vec4f(v.tangent.xyz, 0.0)).xyz, v.tangent.w);
+// #endif
     return out;
 }
 
@@ -83,6 +89,27 @@ fn vs_main(v: VertexIn) -> VertexOut {
 const MIN_ROUGHNESS: f32 = 0.03;
 // Cosines are clamped to this so that 1 / (N.V) stays finite at grazing angles.
 const MIN_COSINE: f32 = 1e-4;
+
+// What a layer passes to the layers below: RGB, or one channel when every layer's
+// transmission is grey (the talk's "single channel transmission").
+// #if RGB_TRANSMISSION
+alias Transmission = vec3f;
+fn transmission_of(c: vec3f) -> Transmission {
+    return c;
+}
+fn transmission_mean(t: Transmission) -> f32 {
+    return dot(t, vec3f(1.0 / 3.0));
+}
+// #endif
+// #if !RGB_TRANSMISSION
+alias Transmission = f32;
+fn transmission_of(c: vec3f) -> Transmission {
+    return c.g;
+}
+fn transmission_mean(t: Transmission) -> f32 {
+    return t;
+}
+// #endif
 
 // Values a layer's parameters take at this fragment.
 struct LayerInputs {
@@ -133,9 +160,9 @@ struct LayerShading {
     e_spec: vec3f,
     opacity: f32,
     // What crosses the interface towards the layers below, before absorption.
-    passed: vec3f,
+    passed: Transmission,
     thickness: f32,
-    absorption: vec3f,
+    absorption: Transmission,
 // #if SHEEN
     sheen_color: vec3f,
     sheen_roughness: f32,
@@ -166,7 +193,7 @@ struct LayerShading {
 // reaches the eye on the same path.
 struct Contribution {
     radiance: vec3f,
-    transmission: vec3f,
+    transmission: Transmission,
 }
 
 // Where a punctual light's light arrives from, and how much arrives.
@@ -233,7 +260,7 @@ fn apply_thin_film(fresnel: vec3f, cos_theta: f32, thickness_nm: f32, intensity:
 
 // The talk's DirectAbsorption: Beer-Lambert along the view and the light path through
 // a layer of thickness d, the denominator clamped so grazing angles stay finite.
-fn direct_absorption(n_dot_v: f32, n_dot_l: f32, sigma: vec3f, d: f32) -> vec3f {
+fn direct_absorption(n_dot_v: f32, n_dot_l: f32, sigma: Transmission, d: f32) -> Transmission {
     let denom = max(n_dot_l * n_dot_v, 0.001);
     return exp(-sigma * (d * ((n_dot_l + n_dot_v) / denom)));
 }
@@ -244,92 +271,12 @@ fn layer_blur(l: LayerInputs, blur: f32) -> f32 {
     return blur + max(l.scattering, 0.0) * max(l.thickness, 0.0);
 }
 
-// Everything both passes need of a layer: GGX with multiple-scattering compensation
-// (split-sum DFG, Fdez-Aguera 2019), Lambert diffuse of what the interface does not
-// reflect, the talk's geometric opacity. `blur` widens the lobes of a layer seen
-// through scattering media above it.
-fn prepare_layer(l: LayerInputs, v: vec3f, blur: f32) -> LayerShading {
-    var s: LayerShading;
-    s.n = l.normal;
-    s.n_dot_v = max(dot(s.n, v), MIN_COSINE);
-    s.roughness = clamp(l.roughness + blur, MIN_ROUGHNESS, 1.0);
-    s.alpha = s.roughness * s.roughness;
-    s.f0 = mix(l.f0_dielectric, l.albedo, l.metalness);
-    s.diffuse_albedo = l.albedo * (1.0 - l.metalness) * (1.0 - l.transmittance);
-    let dfg = textureSampleLevel(dfg_lut, clamp_sampler, vec2f(s.n_dot_v, s.roughness), 0.0).xy;
-    s.energy = vec3f(1.0) + s.f0 * (1.0 / max(dfg.x + dfg.y, 1e-3) - 1.0);
-    // What the specular lobe does not reflect is what the diffuse and the layers
-    // below can use, so no layer gains energy.
-    s.e_spec = min((s.f0 * dfg.x + vec3f(dfg.y)) * s.energy, vec3f(1.0));
-// #if THIN_FILM
-    s.thin_film_intensity = clamp(l.thin_film_intensity, 0.0, 1.0);
-    s.thin_film_thickness = max(l.thin_film_thickness, 0.0);
-    // The lobe's albedo takes the film's offset at the view angle.
-    s.e_spec = apply_thin_film(s.e_spec, s.n_dot_v, s.thin_film_thickness, s.thin_film_intensity, s.f0);
-// #endif
-    s.opacity = geometric_opacity(s.n_dot_v, l.density, l.thickness);
-    s.passed = s.opacity * (vec3f(1.0) - s.e_spec) * l.transmittance;
-    s.thickness = max(l.thickness, 0.0);
-    s.absorption = l.absorption;
-// #if SHEEN
-    // The sheen lobe sits on top of the layer's other lobes and takes its directional
-    // albedo (DFG LUT channel b) from them, as KHR_materials_sheen's albedo scaling.
-    s.sheen_color = l.sheen_color;
-    s.sheen_roughness = clamp(l.sheen_roughness, MIN_ROUGHNESS, 1.0);
-    s.e_sheen = textureSampleLevel(dfg_lut, clamp_sampler, vec2f(s.n_dot_v, s.sheen_roughness), 0.0).z;
-    s.sheen_scale = 1.0 - max(l.sheen_color.r, max(l.sheen_color.g, l.sheen_color.b)) * s.e_sheen;
-    s.passed *= s.sheen_scale;
-// #endif
-// #if DIFFUSE_TRANSMISSION
-    s.diffuse_transmission = clamp(l.diffuse_transmission, 0.0, 1.0);
-    s.diffuse_transmission_color = clamp(l.diffuse_transmission_color, vec3f(0.0), vec3f(1.0));
-// #endif
-// #if ANISOTROPY
-    // KHR_materials_anisotropy: the lobe stretches along the direction to
-    // mix(alpha, 1, strength^2) and keeps alpha across it.
-    s.anisotropy = clamp(l.anisotropy_strength, 0.0, 1.0);
-    s.at = mix(s.alpha, 1.0, s.anisotropy * s.anisotropy);
-    s.ab = s.alpha;
-    s.aniso_t = l.anisotropy_direction;
-    s.aniso_b = normalize(cross(s.n, s.aniso_t));
-// #endif
-    return s;
-}
-
-// The image-based pass of one layer: pre-filtered radiance at the lobe's roughness
-// and diffuse irradiance. Light reaching the layers below crosses the medium twice;
-// the way in re-uses the view path's absorption (the talk's optimisation).
-fn ibl_layer(s: LayerShading, v: vec3f, occlusion: f32) -> Contribution {
-    var r = reflect(-v, s.n);
-// #if ANISOTROPY
-    // The bent normal of the glTF sample renderer: the reflection leans along the
-    // stretched lobe, more the smoother and the more anisotropic the surface.
-    let aniso_tangent = cross(s.aniso_b, v);
-    let aniso_normal = cross(aniso_tangent, s.aniso_b);
-    let bend = 1.0 - s.anisotropy * (1.0 - s.roughness);
-    let bend2 = bend * bend;
-    let bent = mix(aniso_normal, s.n, bend2 * bend2);
-    if dot(bent, bent) > 1e-12 {
-        r = reflect(-v, normalize(bent));
-    }
-// #endif
-    let mip = s.roughness * (frame.env.x - 1.0);
-    let prefiltered = textureSampleLevel(env_specular, env_sampler, dir_to_equirect(r), mip).rgb;
-    let irradiance = textureSampleLevel(env_irradiance, env_sampler, dir_to_equirect(s.n), 0.0).rgb;
-    var diffuse_light = irradiance;
-// #if DIFFUSE_TRANSMISSION
-    let behind = textureSampleLevel(env_irradiance, env_sampler, dir_to_equirect(-s.n), 0.0).rgb;
-    diffuse_light = mix(irradiance, behind * s.diffuse_transmission_color, s.diffuse_transmission);
-// #endif
-    var radiance = prefiltered * s.e_spec + s.diffuse_albedo * (vec3f(1.0) - s.e_spec) * diffuse_light;
-// #if SHEEN
-    radiance = radiance * s.sheen_scale + s.sheen_color * s.e_sheen * irradiance;
-// #endif
-    var out: Contribution;
-    out.radiance = radiance * (frame.env.y * occlusion * s.opacity);
-    out.transmission =
-        vec3f(1.0 - s.opacity) + s.passed * direct_absorption(s.n_dot_v, s.n_dot_v, s.absorption, s.thickness);
-    return out;
+// Refraction between layers: a direction on the outside of an interface (towards
+// the eye or the light) bent by Snell's law into the medium below it, of relative IOR
+// `eta` (below over above). Total internal reflection cannot happen going in.
+fn refract_into(d: vec3f, n: vec3f, eta: f32) -> vec3f {
+    let t = refract(-d, n, 1.0 / eta);
+    return select(-t, d, dot(t, t) < 1e-6);
 }
 
 // Light `i` at world position `p`: KHR_lights_punctual's inverse-square falloff with
@@ -356,50 +303,6 @@ fn light_sample(i: u32, p: vec3f) -> LightSample {
         attenuation *= a * a;
     }
     out.radiance = light.color.rgb * attenuation;
-    return out;
-}
-
-// The direct pass of one layer for one light; light to and from the layers below is
-// absorbed along both paths (the talk's DirectAbsorption).
-fn direct_layer(s: LayerShading, v: vec3f, light: LightSample) -> Contribution {
-    let n_dot_l = dot(s.n, light.l);
-    var radiance = vec3f(0.0);
-    if n_dot_l > 0.0 {
-        let h = normalize(v + light.l);
-        let n_dot_h = max(dot(s.n, h), 0.0);
-        var f = fresnel_schlick(s.f0, max(dot(v, h), 0.0));
-// #if THIN_FILM
-        f = apply_thin_film(f, max(dot(v, h), 0.0), s.thin_film_thickness, s.thin_film_intensity, s.f0);
-// #endif
-        var dv = d_ggx(n_dot_h, s.alpha) * v_smith_ggx(s.n_dot_v, n_dot_l, s.alpha);
-// #if ANISOTROPY
-        dv = d_ggx_anisotropic(n_dot_h, dot(s.aniso_t, h), dot(s.aniso_b, h), s.at, s.ab)
-            * v_smith_ggx_anisotropic(s, dot(s.aniso_t, v), dot(s.aniso_b, v), dot(s.aniso_t, light.l), dot(s.aniso_b, light.l), n_dot_l);
-// #endif
-        let spec = f * dv * s.energy;
-        var diff = s.diffuse_albedo * (vec3f(1.0) - f) / PI;
-// #if DIFFUSE_TRANSMISSION
-        // The transmitted share of the diffuse lobe is lit from behind (below).
-        diff *= 1.0 - s.diffuse_transmission;
-// #endif
-        radiance = spec + diff;
-// #if SHEEN
-        let sheen = s.sheen_color * (d_charlie(s.sheen_roughness, n_dot_h) * v_neubelt(s.n_dot_v, n_dot_l));
-        radiance = radiance * s.sheen_scale + sheen;
-// #endif
-        radiance *= light.radiance * (n_dot_l * s.opacity);
-    }
-// #if DIFFUSE_TRANSMISSION
-    if n_dot_l < 0.0 {
-        // Light from behind passes the surface diffusely (thin-walled, Lambertian).
-        let btdf = s.diffuse_albedo * s.diffuse_transmission * s.diffuse_transmission_color / PI;
-        radiance += btdf * light.radiance * (-n_dot_l * s.opacity);
-    }
-// #endif
-    var out: Contribution;
-    out.radiance = radiance;
-    out.transmission = vec3f(1.0 - s.opacity)
-        + s.passed * direct_absorption(s.n_dot_v, max(n_dot_l, MIN_COSINE), s.absorption, s.thickness);
     return out;
 }
 
@@ -436,8 +339,11 @@ fn refracted_background(p: vec3f, n: vec3f, v: vec3f, iors: vec3f, roughness: f3
             d = -v;
         }
         let hit = screen_uv(p + d * distance);
+        var lod = 0.0;
+// #if BLURRY_REFRACTION
         let footprint = alpha * distance * frame.viewport.y * 0.5 * frame.viewport.w / max(hit.z, 1e-4);
-        let lod = clamp(log2(max(footprint, 1.0)), 0.0, frame.viewport.z - 1.0);
+        lod = clamp(log2(max(footprint, 1.0)), 0.0, frame.viewport.z - 1.0);
+// #endif
         let sample = textureSampleLevel(scene_copy, scene_sampler, clamp(hit.xy, vec2f(0.0), vec2f(1.0)), lod).rgb;
         if dispersive {
             out[c] = sample[c];
