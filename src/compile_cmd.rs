@@ -1,11 +1,23 @@
-//! `lacquer compile`: the specialised WGSL of every material and a JSON of its statistics.
+//! `lacquer compile`: the specialised WGSL of every material and its statistics, as files
+//! (--out), as the talk's table (--stats) or as JSON (--json), with full-screen frame
+//! times measured on the device for the last two.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 use serde::Serialize;
 
 use crate::error::{output_error, write_all_atomic, CliError};
 use crate::InputArgs;
+
+pub struct CompileArgs {
+    pub out: Option<PathBuf>,
+    pub stats: bool,
+    pub json: bool,
+    pub optimize: bool,
+    pub timing_frames: u32,
+    pub adapter: Option<String>,
+}
 
 #[derive(Serialize)]
 struct MaterialStats<'a> {
@@ -22,6 +34,11 @@ struct MaterialStats<'a> {
     spirv_instructions: usize,
     fragment_instructions: usize,
     texture_samples: usize,
+    /// Generating and validating the shader (once per variant).
+    compile_ms: f64,
+    /// Full-screen frame time on the device (None when not measured).
+    frame_ms_1080p: Option<f64>,
+    frame_ms_512: Option<f64>,
 }
 
 /// A file name from a material name: letters, digits, '-' and '_' kept.
@@ -31,18 +48,67 @@ fn file_stem(index: usize, name: &str) -> String {
     format!("{index:03}_{clean}")
 }
 
-pub fn run(asset: &Path, out: &Path, optimize: bool, input: &InputArgs) -> Result<(), CliError> {
+/// The frame times of every material at 1920x1080 and 512x512, and how they were
+/// measured.
+struct Timings {
+    per_material: Vec<(f64, f64)>,
+    gpu_timestamps: bool,
+    adapter: String,
+    pipelines_ms: f64,
+    pipelines: usize,
+}
+
+fn measure(
+    scene: &lacquer_schema::Scene,
+    compiled: &lacquer_compiler::CompiledScene,
+    count: usize,
+    args: &CompileArgs,
+) -> Result<Timings, CliError> {
+    let mut renderer =
+        lacquer_renderer::Renderer::new(args.adapter.as_deref()).map_err(|e| CliError::Device(e.to_string()))?;
+    renderer
+        .set_environment(&lacquer_renderer::EnvironmentSource::Studio)
+        .map_err(|e| CliError::Device(e.to_string()))?;
+    let device = |e: lacquer_renderer::RenderError| CliError::Device(format!("{}: {e}", scene.source));
+    // The whole scene's pipelines, as a render builds them.
+    let start = Instant::now();
+    let gpu = renderer.upload_scene(scene, compiled).map_err(device)?;
+    let pipelines_ms = start.elapsed().as_secs_f64() * 1e3;
+    let bar = crate::render_cmd::progress_bar(true, count as u64);
+    let mut per_material = Vec::new();
+    let mut gpu_timestamps = true;
+    for i in 0..count {
+        let material = (i < scene.materials.len()).then_some(i);
+        let big = renderer.fullscreen_frame_time(scene, compiled, material, (1920, 1080), args.timing_frames).map_err(device)?;
+        let small = renderer.fullscreen_frame_time(scene, compiled, material, (512, 512), args.timing_frames).map_err(device)?;
+        gpu_timestamps &= big.gpu_timestamps && small.gpu_timestamps;
+        per_material.push((big.ms, small.ms));
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    Ok(Timings { per_material, gpu_timestamps, adapter: renderer.adapter_description(), pipelines_ms, pipelines: gpu.pipeline_count })
+}
+
+pub fn run(asset: &Path, args: &CompileArgs, input: &InputArgs) -> Result<(), CliError> {
+    if args.out.is_none() && !args.stats && !args.json {
+        return Err(CliError::Usage("compile needs --out DIR, --stats or --json".into()));
+    }
     let scene = crate::render_cmd::load_scene(Some(asset), input)?;
     // Everything compiles before anything is written: an error leaves no partial output.
-    let options = lacquer_compiler::CompileOptions { optimize, ..Default::default() };
+    let options = lacquer_compiler::CompileOptions {
+        optimize: args.optimize,
+        lights: true,
+        ..Default::default()
+    };
     let compiled = lacquer_compiler::compile_scene(&scene, &options).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
-    std::fs::create_dir_all(out).map_err(|e| output_error(out, e))?;
+    // The default material (last) is reported only when nothing else exists.
     let count = scene.materials.len().max(1);
+    let timings = if args.stats || args.json { Some(measure(&scene, &compiled, count, args)?) } else { None };
     let mut all = Vec::new();
     let mut files = Vec::new();
-    // The default material (last) is written only when nothing else exists.
     for (i, cm) in compiled.materials.iter().enumerate().take(count) {
         let stem = file_stem(i, &cm.name);
+        let times = timings.as_ref().map(|t| t.per_material[i]);
         let stats = MaterialStats {
             material: &cm.name,
             variant: format!("{:016x}", cm.variant),
@@ -54,21 +120,63 @@ pub fn run(asset: &Path, out: &Path, optimize: bool, input: &InputArgs) -> Resul
             spirv_instructions: cm.stats.spirv_instructions,
             fragment_instructions: cm.stats.fragment_instructions,
             texture_samples: cm.stats.texture_samples,
+            compile_ms: cm.compile_ms,
+            frame_ms_1080p: times.map(|t| t.0),
+            frame_ms_512: times.map(|t| t.1),
         };
-        files.push((out.join(&stats.shader), cm.wgsl.clone().into_bytes()));
-        let json = serde_json::to_string_pretty(&stats).expect("plain data serialises");
-        files.push((out.join(format!("{stem}.json")), json.into_bytes()));
+        if let Some(out) = &args.out {
+            files.push((out.join(&stats.shader), cm.wgsl.clone().into_bytes()));
+            let json = serde_json::to_string_pretty(&stats).expect("plain data serialises");
+            files.push((out.join(format!("{stem}.json")), json.into_bytes()));
+        }
         all.push(stats);
     }
     let json = serde_json::to_string_pretty(&all).expect("plain data serialises");
-    files.push((out.join("stats.json"), json.into_bytes()));
-    write_all_atomic(&files)?;
-    for s in &all {
-        println!(
-            "{:<40} {:>6} naga expressions {:>6} SPIR-V instructions {:>3} texture samples",
-            s.material, s.naga_expressions, s.spirv_instructions, s.texture_samples
+    if let Some(out) = &args.out {
+        std::fs::create_dir_all(out).map_err(|e| output_error(out, e))?;
+        files.push((out.join("stats.json"), json.clone().into_bytes()));
+        write_all_atomic(&files)?;
+        eprintln!("{}: {} shaders written to {}", scene.source, all.len(), out.display());
+    }
+    if args.json {
+        println!("{json}");
+    }
+    if args.stats {
+        print_table(&all);
+    }
+    if let Some(t) = &timings {
+        eprintln!(
+            "{}: frame times on {} ({}); {} pipelines built in {:.0} ms",
+            scene.source,
+            t.adapter,
+            if t.gpu_timestamps { "GPU timestamps" } else { "wall clock: the device has no timestamp queries" },
+            t.pipelines,
+            t.pipelines_ms
         );
     }
-    eprintln!("{}: {} shaders written to {}", scene.source, all.len(), out.display());
     Ok(())
+}
+
+/// The talk's table: one row per material.
+fn print_table(all: &[MaterialStats]) {
+    println!(
+        "{:<36} {:<16} {:>6} {:>6} {:>6} {:>4} {:>9} {:>9} {:>8}  passes",
+        "material", "variant", "naga", "spirv", "frag", "tex", "ms 1080p", "ms 512", "compile"
+    );
+    for s in all {
+        let ms = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.2}"));
+        println!(
+            "{:<36} {:<16} {:>6} {:>6} {:>6} {:>4} {:>9} {:>9} {:>6.1}ms  {}",
+            s.material.chars().take(36).collect::<String>(),
+            s.variant,
+            s.naga_expressions,
+            s.spirv_instructions,
+            s.fragment_instructions,
+            s.texture_samples,
+            ms(s.frame_ms_1080p),
+            ms(s.frame_ms_512),
+            s.compile_ms,
+            s.passes.join(", ")
+        );
+    }
 }

@@ -138,6 +138,9 @@ pub struct CompiledMaterial {
     /// The optimisation passes that changed the material, in order.
     pub passes: Vec<&'static str>,
     pub stats: ShaderStats,
+    /// Generating and validating its shader, in milliseconds (a shader shared by several
+    /// materials is validated once: the time is the first one's).
+    pub compile_ms: f64,
 }
 
 impl CompiledMaterial {
@@ -179,8 +182,10 @@ pub fn compile_material_for(
     options: &CompileOptions,
     constants: Constants,
 ) -> Result<CompiledMaterial, CompileError> {
+    let start = std::time::Instant::now();
     let mut c = generate(material, textures, options, constants)?;
     c.stats = stats::analyze(&c.wgsl).map_err(|message| CompileError::Invalid { material: c.name.clone(), message })?;
+    c.compile_ms = start.elapsed().as_secs_f64() * 1e3;
     Ok(c)
 }
 
@@ -216,6 +221,7 @@ fn generate(
         variant,
         passes,
         stats: ShaderStats::default(),
+        compile_ms: 0.0,
     })
 }
 
@@ -235,18 +241,28 @@ pub fn compile_scene(scene: &Scene, options: &CompileOptions) -> Result<Compiled
         shared.push(c);
     }
     // One naga validation per distinct shader.
-    let mut analysed: BTreeMap<u64, ShaderStats> = BTreeMap::new();
+    let mut analysed: BTreeMap<u64, (ShaderStats, f64)> = BTreeMap::new();
     let mut materials = Vec::with_capacity(all.len());
     for (m, c) in all.iter().zip(shared) {
-        let mut c = if members[&c.variant] > 1 { c } else { generate(m, &infos, options, Constants::Inline)? };
-        c.stats = match analysed.get(&c.variant) {
+        let start = std::time::Instant::now();
+        // Unoptimised, every material keeps reading its values from its uniform, as an
+        // uber-shader does: no value is known to the driver's compiler either.
+        let mut c = if members[&c.variant] > 1 || !options.optimize {
+            c
+        } else {
+            generate(m, &infos, options, Constants::Inline)?
+        };
+        let (stats, ms) = match analysed.get(&c.variant) {
             Some(s) => *s,
             None => {
                 let s = stats::analyze(&c.wgsl).map_err(|message| CompileError::Invalid { material: c.name.clone(), message })?;
-                analysed.insert(c.variant, s);
-                s
+                let ms = start.elapsed().as_secs_f64() * 1e3;
+                analysed.insert(c.variant, (s, ms));
+                (s, ms)
             }
         };
+        c.stats = stats;
+        c.compile_ms = ms;
         materials.push(c);
     }
     Ok(CompiledScene { materials })

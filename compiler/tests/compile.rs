@@ -200,6 +200,11 @@ fn specular_strength_scales_the_capped_f0() {
     // colour 8 the cap holds, and strength 0.5 halves it.
     let mut m = Material { name: "specular".into(), ..Default::default() };
     m.layers[0].medium.specular = Specular { ior: 3.0, color: Param::Constant([8.0; 3]), strength: Param::Constant(0.5) };
-    let c = compile_material(&m, &[]).unwrap();
+    // Unoptimised, the value is assigned to the layer's inputs; optimised, it is written
+    // into the layer's functions.
+    let options = lacquer_compiler::CompileOptions { optimize: false, ..Default::default() };
+    let c = lacquer_compiler::compile_material_for(&m, &[], &options, lacquer_compiler::Constants::Inline).unwrap();
     assert!(c.wgsl.contains("l0.f0_dielectric = vec3f(0.5, 0.5, 0.5);"), "{}", c.wgsl.lines().find(|l| l.contains("f0_dielectric =")).unwrap_or(""));
+    let c = compile_material(&m, &[]).unwrap();
+    assert!(c.wgsl.contains("mix((vec3f(0.5, 0.5, 0.5)),"), "{}", c.wgsl.lines().find(|l| l.contains("s.f0 =")).unwrap_or(""));
 }

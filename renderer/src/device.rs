@@ -20,6 +20,23 @@ pub struct Renderer {
     /// Lights a scene without punctual lights of its own (the built-in one by default;
     /// none: the environment alone).
     pub(crate) default_light: bool,
+    /// GPU time per render pass, summed over the frames read back since the last
+    /// `take_pass_times` (empty without timestamp queries).
+    pub(crate) pass_times: std::sync::Mutex<Vec<PassTime>>,
+}
+
+/// The GPU time of one render pass (or the work between two), over several frames.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct PassTime {
+    pub pass: &'static str,
+    pub frames: u32,
+    pub total_ms: f64,
+}
+
+impl PassTime {
+    pub fn mean_ms(&self) -> f64 {
+        self.total_ms / self.frames.max(1) as f64
+    }
 }
 
 const INSTALL_HINT: &str = "on a machine without a GPU install Mesa's lavapipe (Vulkan on the CPU): \
@@ -81,7 +98,9 @@ impl Renderer {
             label: Some("lacquer"),
             // Dual-source blending is the coloured-glass path; without it the compiler
             // falls back to scalar blending.
-            required_features: chosen.features() & wgpu::Features::DUAL_SOURCE_BLENDING,
+            // Timestamp queries, where the adapter has them, time each render pass.
+            required_features: chosen.features()
+                & (wgpu::Features::DUAL_SOURCE_BLENDING | wgpu::Features::TIMESTAMP_QUERY),
             required_limits: wgpu::Limits::default().using_resolution(chosen.limits()),
             ..Default::default()
         }))
@@ -105,6 +124,7 @@ impl Renderer {
             thin_film_luts: Default::default(),
             kernels,
             default_light: true,
+            pass_times: Default::default(),
         })
     }
 
@@ -115,6 +135,27 @@ impl Renderer {
             dual_source_blending: self.device.features().contains(wgpu::Features::DUAL_SOURCE_BLENDING),
             lights: !scene.lights.is_empty() || self.default_light,
             ..Default::default()
+        }
+    }
+
+    /// Timestamp queries are there: `take_pass_times` reports GPU time per pass.
+    pub fn has_timestamps(&self) -> bool {
+        self.device.features().contains(wgpu::Features::TIMESTAMP_QUERY)
+    }
+
+    /// The passes run since the last call, each with its GPU time, in the order they run.
+    pub fn take_pass_times(&self) -> Vec<PassTime> {
+        std::mem::take(&mut *self.pass_times.lock().unwrap_or_else(|p| p.into_inner()))
+    }
+
+    pub(crate) fn add_pass_time(&self, pass: &'static str, ms: f64) {
+        let mut times = self.pass_times.lock().unwrap_or_else(|p| p.into_inner());
+        match times.iter_mut().find(|t| t.pass == pass) {
+            Some(t) => {
+                t.frames += 1;
+                t.total_ms += ms;
+            }
+            None => times.push(PassTime { pass, frames: 1, total_ms: ms }),
         }
     }
 

@@ -44,6 +44,19 @@ struct Targets {
     /// The frame uniform and group of each read-back slot: a frame in flight keeps its own.
     frame_buffers: [wgpu::Buffer; 2],
     frame_groups: [wgpu::BindGroup; 2],
+    /// Timestamp queries of each slot's frame, where the device has them.
+    timestamps: Option<Timestamps>,
+    /// Whether each slot's frame took the two-pass (refracting) path.
+    refracted: [std::sync::Mutex<bool>; 2],
+}
+
+/// Begin and end of each of the frame's two render passes.
+const TIMESTAMPS: u32 = 4;
+
+struct Timestamps {
+    queries: [wgpu::QuerySet; 2],
+    resolve: wgpu::Buffer,
+    readback: [wgpu::Buffer; 2],
 }
 
 const BYTES_PER_TEXEL: u32 = 8;
@@ -144,7 +157,37 @@ impl Renderer {
             })
         };
         let frame_groups = [frame_group(&frame_buffers[0]), frame_group(&frame_buffers[1])];
+        let timestamps = self.has_timestamps().then(|| {
+            let bytes = TIMESTAMPS as u64 * 8;
+            let queries = || {
+                self.device.create_query_set(&wgpu::QuerySetDescriptor {
+                    label: Some("pass timestamps"),
+                    ty: wgpu::QueryType::Timestamp,
+                    count: TIMESTAMPS,
+                })
+            };
+            let readback = || {
+                self.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("timestamp readback"),
+                    size: bytes,
+                    usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+                    mapped_at_creation: false,
+                })
+            };
+            Timestamps {
+                queries: [queries(), queries()],
+                resolve: self.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("timestamp resolve"),
+                    size: bytes,
+                    usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                    mapped_at_creation: false,
+                }),
+                readback: [readback(), readback()],
+            }
+        });
         Ok(Targets {
+            timestamps,
+            refracted: Default::default(),
             msaa: tex("colour", COLOR_FORMAT, MSAA_SAMPLES, attach).create_view(&Default::default()),
             depth,
             resolve: tex("resolved", COLOR_FORMAT, 1, attach | wgpu::TextureUsages::COPY_SRC),
@@ -177,7 +220,7 @@ impl Renderer {
         turntable: u32,
     ) -> Result<(), RenderError> {
         let buffer = &targets.readback[slot];
-        let view = turntable_view(scene.bounds, n, turntable, w as f32 / h as f32);
+        let view = scene.view_override.unwrap_or_else(|| turntable_view(scene.bounds, n, turntable, w as f32 / h as f32));
         let mut lights = [LightUniform::default(); MAX_LIGHTS];
         lights[..scene.lights.len()].copy_from_slice(&scene.lights);
         let uniforms = FrameUniforms {
@@ -244,7 +287,11 @@ impl Renderer {
                     }),
                     stencil_ops: None,
                 }),
-                timestamp_writes: None,
+                timestamp_writes: targets.timestamps.as_ref().map(|t| wgpu::RenderPassTimestampWrites {
+                    query_set: &t.queries[slot],
+                    beginning_of_pass_write_index: Some(0),
+                    end_of_pass_write_index: Some(1),
+                }),
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
@@ -278,7 +325,11 @@ impl Renderer {
                     depth_ops: None,
                     stencil_ops: None,
                 }),
-                timestamp_writes: None,
+                timestamp_writes: targets.timestamps.as_ref().map(|t| wgpu::RenderPassTimestampWrites {
+                    query_set: &t.queries[slot],
+                    beginning_of_pass_write_index: Some(2),
+                    end_of_pass_write_index: Some(3),
+                }),
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
@@ -295,8 +346,50 @@ impl Renderer {
             },
             wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
         );
+        if let Some(t) = &targets.timestamps {
+            let used = if refracts { TIMESTAMPS } else { 2 };
+            encoder.resolve_query_set(&t.queries[slot], 0..used, &t.resolve, 0);
+            encoder.copy_buffer_to_buffer(&t.resolve, 0, &t.readback[slot], 0, used as u64 * 8);
+        }
         self.checked("frame", || self.queue.submit([encoder.finish()]))?;
-        self.take_errors("rendering the frame")
+        self.take_errors("rendering the frame")?;
+        // Which passes this slot's timestamps cover, for `read_pass_times`.
+        *targets.refracted[slot].lock().unwrap_or_else(|p| p.into_inner()) = refracts;
+        Ok(())
+    }
+
+    /// Adds the GPU time of the passes of `slot`'s frame (already waited for) to
+    /// `pass_times`: the passes run, named, and for a refracting frame the opaque copy's
+    /// mip chain between its two passes.
+    fn read_pass_times(&self, targets: &Targets, slot: usize) -> Result<(), RenderError> {
+        let Some(t) = &targets.timestamps else { return Ok(()) };
+        let refracts = *targets.refracted[slot].lock().unwrap_or_else(|p| p.into_inner());
+        let slice = t.readback[slot].slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.device
+            .poll(wgpu::PollType::Wait { submission_index: None, timeout: None })
+            .map_err(|e| RenderError::Gpu(format!("waiting for the timestamps: {e}")))?;
+        rx.recv()
+            .map_err(|_| RenderError::Gpu("timestamp read-back was dropped".into()))?
+            .map_err(|e| RenderError::Gpu(format!("mapping the timestamps: {e}")))?;
+        let ticks: Vec<u64> = {
+            let data = slice.get_mapped_range().map_err(|e| RenderError::Gpu(format!("reading the timestamps: {e}")))?;
+            bytemuck::cast_slice::<u8, u64>(&data).to_vec()
+        };
+        t.readback[slot].unmap();
+        let period_ms = self.queue.get_timestamp_period() as f64 * 1e-6;
+        let ms = |a: usize, b: usize| ticks[b].saturating_sub(ticks[a]) as f64 * period_ms;
+        if refracts {
+            self.add_pass_time("opaque", ms(0, 1));
+            self.add_pass_time("opaque copy mips", ms(1, 2));
+            self.add_pass_time("transmissive", ms(2, 3));
+        } else {
+            self.add_pass_time("main", ms(0, 1));
+        }
+        Ok(())
     }
 
     /// Waits for `buffer` and copies its rows out.
@@ -322,6 +415,8 @@ impl Renderer {
             }
         }
         buffer.unmap();
+        let slot = if std::ptr::eq(buffer, &targets.readback[0]) { 0 } else { 1 };
+        self.read_pass_times(targets, slot)?;
         Ok(Frame { width: w, height: h, rgba })
     }
 

@@ -8,13 +8,15 @@ pub mod exr_out;
 mod frame;
 mod ibl;
 mod scene_gpu;
+mod timing;
 
 use std::path::PathBuf;
 
 pub use camera::{turntable_view, View};
-pub use device::Renderer;
+pub use device::{PassTime, Renderer};
 pub use frame::{Frame, TurntableError};
 pub use scene_gpu::GpuScene;
+pub use timing::FrameTime;
 
 /// Colour target format: half float blends and resolves on every adapter.
 pub const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;

@@ -180,6 +180,8 @@ pub struct GpuScene {
     pub(crate) lights: Vec<LightUniform>,
     /// Distinct pipelines built (materials with equal shaders share one).
     pub pipeline_count: usize,
+    /// A fixed view instead of the turntable's (full-screen timing).
+    pub(crate) view_override: Option<crate::View>,
 }
 
 
@@ -603,6 +605,7 @@ impl Renderer {
             bounds,
             lights,
             empty_group,
+            view_override: None,
         })
     }
 }
