@@ -681,6 +681,14 @@ def RectLight "panel" {
     float inputs:width = 2
     float inputs:height = 3
 }
+def SphereLight "spot" (
+    prepend apiSchemas = ["ShapingAPI"]
+) {
+    float inputs:intensity = 5
+    bool inputs:normalize = 1
+    float inputs:shaping:cone:angle = 30
+    float inputs:shaping:cone:softness = 0.5
+}
 def DomeLight "dome" {
     asset inputs:texture:file = @sky.hdr@
 }
@@ -690,7 +698,14 @@ def CylinderLight "tube" {
     let p = dir.path().join("l.usda");
     std::fs::write(&p, text).unwrap();
     let s = load(&p, &opts()).unwrap();
-    assert_eq!(s.lights.len(), 3);
+    assert_eq!(s.lights.len(), 4);
+    match s.lights[3].kind {
+        lacquer_schema::LightKind::Spot { inner_cone_angle, outer_cone_angle } => {
+            assert!(close(outer_cone_angle, 30f32.to_radians()) && close(inner_cone_angle, 15f32.to_radians()));
+        }
+        k => panic!("ShapingAPI's cone makes a spot: {k:?}"),
+    }
+    assert!(close(s.lights[3].intensity, 5.0), "normalize: the radiance as it is");
     let sun = &s.lights[0];
     assert_eq!(sun.kind, lacquer_schema::LightKind::Directional);
     assert!(close(sun.intensity, 6.0), "intensity x 2^exposure");

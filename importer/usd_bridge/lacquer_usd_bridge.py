@@ -24,6 +24,21 @@ PROTOCOL = 1
 
 _out = sys.stdout.buffer
 _in = sys.stdin.buffer
+_out_fd = sys.stdout.fileno()
+try:
+    # Linux: a 1 MiB pipe (F_SETPIPE_SZ) instead of 64 KiB; the mesh arrays are megabytes.
+    import fcntl
+    fcntl.fcntl(_out_fd, 1031, 1 << 20)
+except Exception:
+    pass
+
+
+def write_all(data):
+    """Writes a buffer straight to the pipe, without copying it into Python's buffer."""
+    mv = memoryview(data).cast("B")
+    while len(mv):
+        n = os.write(_out_fd, mv)
+        mv = mv[n:]
 
 
 def send(payload):
@@ -407,6 +422,12 @@ def import_stage(req):
              "exposure": float(exposure or 0.0),
              "color": list(color) if color is not None else [1, 1, 1],
              "normalize": bool(api.GetNormalizeAttr().Get(time_code) or False)}
+        if prim.HasAPI(UsdLux.ShapingAPI):
+            sh = UsdLux.ShapingAPI(prim)
+            angle = sh.GetShapingConeAngleAttr().Get(time_code)
+            if angle is not None and angle < 180:
+                e["cone_angle"] = float(angle)
+                e["cone_softness"] = float(sh.GetShapingConeSoftnessAttr().Get(time_code) or 0.0)
         if t == "SphereLight":
             e["radius"] = float(UsdLux.SphereLight(prim).GetRadiusAttr().Get(time_code) or 0.5)
         elif t == "RectLight":
@@ -534,12 +555,10 @@ def main():
             blob = Blob()
         hbytes = json.dumps(header).encode("utf-8")
         total = 4 + len(hbytes) + blob.size
-        _out.write(struct.pack("<I", total))
-        _out.write(struct.pack("<I", len(hbytes)))
-        _out.write(hbytes)
-        for p in blob.parts:
-            _out.write(p)
         _out.flush()
+        write_all(struct.pack("<II", total, len(hbytes)) + hbytes)
+        for p in blob.parts:
+            write_all(p)
 
 
 main()

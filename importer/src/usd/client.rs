@@ -54,6 +54,24 @@ pub fn python_candidates() -> Vec<PathBuf> {
 
 struct Frame(Result<Vec<u8>, String>);
 
+/// A response's binary part: the arrays, in the frame they came in.
+pub struct Blob {
+    frame: Vec<u8>,
+    start: usize,
+}
+
+impl std::fmt::Debug for Blob {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Blob({} bytes)", self.frame.len() - self.start)
+    }
+}
+
+impl Blob {
+    pub fn bytes(&self) -> &[u8] {
+        &self.frame[self.start..]
+    }
+}
+
 pub struct Bridge {
     child: Child,
     stdin: ChildStdin,
@@ -229,14 +247,14 @@ impl Bridge {
 
     /// Sends one request and waits at most `timeout` for its response: the header JSON
     /// and the blob its arrays live in.
-    pub fn request(&mut self, req: &Value, timeout: Duration) -> Result<(Value, Vec<u8>), BridgeFailure> {
+    pub fn request(&mut self, req: &Value, timeout: Duration) -> Result<(Value, Blob), BridgeFailure> {
         let body = serde_json::to_vec(req).expect("request serialises");
         let mut frame = (body.len() as u32).to_le_bytes().to_vec();
         frame.extend_from_slice(&body);
         if let Err(e) = self.stdin.write_all(&frame).and_then(|_| self.stdin.flush()) {
             return Err(self.fail(format!("cannot write to the USD bridge: {e}")));
         }
-        let mut bytes = self.receive(timeout, "a request")?;
+        let bytes = self.receive(timeout, "a request")?;
         if bytes.len() < 4 {
             return Err(self.fail("the USD bridge sent a response without a header".into()));
         }
@@ -253,8 +271,8 @@ impl Bridge {
             let message = err.get("message").and_then(Value::as_str).unwrap_or("").to_string();
             return Err(BridgeFailure::Stage { kind, message });
         }
-        bytes.drain(..4 + hlen);
-        Ok((header, bytes))
+        // The blob stays where it is in the frame (no 26 MB memmove for a 1M-triangle mesh).
+        Ok((header, Blob { frame: bytes, start: 4 + hlen }))
     }
 
     /// Whether the child is still running.

@@ -192,7 +192,13 @@ impl Mapper<'_, '_, '_> {
             (Some(n), _) => match self.sh.uv_sets.get(n) {
                 Some(&s) => s,
                 None => {
-                    let s = self.sh.uv_sets.len().min(1) as u32;
+                    // st is set 0 and st1 set 1 by name; any other name takes 0 while no
+                    // name has it, then 1.
+                    let s = match n {
+                        "st" => 0,
+                        "st1" => 1,
+                        _ => self.sh.uv_sets.values().any(|&v| v == 0) as u32,
+                    };
                     if self.sh.uv_sets.len() >= 2 {
                         self.warn("uv-set-extra", n, format!("texture coordinates {n:?}: only two sets are supported; set 1 is used"));
                     }
@@ -822,6 +828,10 @@ fn layered(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material) -
         l.surface.normal = m.normal(who, inp("normal"), &loc(&p("normal")));
         l.surface.anisotropy.strength = m.scalar(who, inp("anisotropy"), 0.0, UNIT, &p("anisotropy"), &loc(&p("anisotropy")));
         l.surface.anisotropy.rotation = inp("anisotropyRotation").scalar().unwrap_or(0.0);
+        l.surface.anisotropy.direction = match m.texture_through(inp("anisotropyDirection"), Role::Data, &loc(&p("anisotropyDirection"))) {
+            Some(Tex::Bound { texture, scale, uv_set, uv, .. }) => Some(TextureBinding { texture, channels: Channels::Rg, factor: scale[0], uv_set, uv_transform: uv }),
+            _ => None,
+        };
         l.macro_.density = m.scalar(who, inp("density"), 1.0, UNIT, &p("density"), &loc(&p("density")));
         l.macro_.thickness = match m.scalar(who, inp("thickness"), 0.0, NON_NEGATIVE, &p("thickness"), &loc(&p("thickness"))) {
             Param::Constant(t) => Param::Constant(t * mpu),

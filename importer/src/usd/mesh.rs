@@ -129,6 +129,9 @@ pub(crate) fn build(
         && uvs.iter().all(|u| u.interpolation != Interp::FaceVarying && u.interpolation != Interp::Uniform);
     // Face offsets, and triangles per group (as corner numbers).
     let mut tris: Vec<Vec<u32>> = vec![Vec::new(); groups.len().max(1)];
+    if let [only] = tris.as_mut_slice() {
+        only.reserve(t.indices.len().saturating_sub(2 * t.counts.len()) * 3);
+    }
     let mut offset = 0usize;
     for (f, &c) in t.counts.iter().enumerate() {
         let c = c as usize;
@@ -198,26 +201,23 @@ pub(crate) fn build(
         .collect();
 
     let mut out = Vec::new();
-    let single = tris.len() == 1;
+    if tris.len() == 1 {
+        // One group: the vertex arrays move into the mesh as they are.
+        let corners = tris.pop().unwrap_or_default();
+        if corners.is_empty() {
+            return out;
+        }
+        let indices: Vec<u32> = corners.iter().map(|&c| corner_to_vertex[c as usize]).collect();
+        let (name, material) = groups.first().map_or((String::new(), None), |gr| (gr.name.clone(), gr.material));
+        out.push(Mesh { name, positions, normals: vnormals, uv0: vuv0, uv1: vuv1, tangents: None, indices, material });
+        return out;
+    }
     for (g, corners) in tris.into_iter().enumerate() {
         if corners.is_empty() {
             continue;
         }
         let indices: Vec<u32> = corners.iter().map(|&c| corner_to_vertex[c as usize]).collect();
         let (name, material) = groups.get(g).map_or((String::new(), None), |gr| (gr.name.clone(), gr.material));
-        if single {
-            out.push(Mesh {
-                name,
-                positions: positions.clone(),
-                normals: vnormals.clone(),
-                uv0: vuv0.clone(),
-                uv1: vuv1.clone(),
-                tangents: None,
-                indices,
-                material,
-            });
-            continue;
-        }
         // Compact: only the vertices this group uses.
         let mut remap = vec![u32::MAX; positions.len()];
         let mut m = Mesh { name, material, ..Default::default() };
@@ -295,7 +295,9 @@ mod tests {
         let mut skipped = 0;
         let meshes = build(&t, None, &[], Some(&[0, 1]), &groups, &mut skipped);
         assert_eq!(meshes.len(), 2);
-        assert_eq!(meshes[0].indices, vec![0, 2, 1, 0, 3, 2]);
+        // Corners 0, 2, 1 then 0, 3, 2 (reversed), renumbered in first-use order.
+        assert_eq!(meshes[0].indices, vec![0, 1, 2, 0, 3, 1]);
+        assert_eq!(meshes[0].positions[1], pts[2]);
         assert_eq!(meshes[0].positions.len(), 4, "compacted to the quad's points");
         assert_eq!(meshes[1].indices.len(), 9);
         assert_eq!(meshes[1].positions.len(), 5);

@@ -18,7 +18,7 @@ use lacquer_schema::{Camera, Instance, Light, LightKind, Scene, Severity, Textur
 use serde_json::{json, Value};
 
 use crate::{Ctx, ImportError, ImportOptions, UsdOptions};
-use client::{Bridge, BridgeFailure};
+use client::{Blob, Bridge, BridgeFailure};
 
 /// The extensions routed to USD.
 pub const USD_EXTENSIONS: &[&str] = &["usd", "usda", "usdc", "usdz"];
@@ -48,7 +48,7 @@ fn failure(file: &str, f: BridgeFailure) -> ImportError {
 
 /// Sends one request to the shared bridge, starting it when needed. A bridge that failed
 /// (crash, timeout, broken frame) is dropped, so the next request starts a fresh one.
-pub fn bridge_request(file: &str, req: &Value, timeout: Duration) -> Result<(Value, Vec<u8>), ImportError> {
+pub fn bridge_request(file: &str, req: &Value, timeout: Duration) -> Result<(Value, Blob), ImportError> {
     let mut guard = BRIDGE.lock().unwrap_or_else(|p| p.into_inner());
     if guard.as_mut().is_some_and(|b| !b.alive()) {
         *guard = None;
@@ -230,7 +230,7 @@ pub(crate) fn import(path: &Path, opts: &ImportOptions, usd_opts: &UsdOptions) -
         texture_order: Vec::new(),
     };
     let bad = |problem: String| ImportError::UsdBridge { file: file.clone(), problem: format!("malformed response: {problem}") };
-    let arrays = Arrays::new(&header, &blob).map_err(bad)?;
+    let arrays = Arrays::new(&header, blob.bytes()).map_err(bad)?;
 
     for d in header.get("diagnostics").and_then(Value::as_array).into_iter().flatten() {
         let s = |i: usize| d.get(i).and_then(Value::as_str).unwrap_or("").to_string();
@@ -437,8 +437,20 @@ fn read_light(ctx: &mut Ctx, l: &Value, root: Mat4, mpu: f32, scene: &mut Scene)
         "SphereLight" => {
             let r = num("radius", 0.5) * scale;
             let area = if normalize { 1.0 } else { std::f32::consts::PI * r * r };
-            approx(ctx, "point");
-            Some(Light { kind: LightKind::Point, intensity: radiance * area, ..base })
+            match l.get("cone_angle").and_then(Value::as_f64) {
+                // ShapingAPI's cone: a spot light (softness: the share of the cone that fades).
+                Some(angle) => {
+                    let outer = (angle as f32).to_radians().clamp(1e-4, std::f32::consts::FRAC_PI_2);
+                    let softness = num("cone_softness", 0.0).clamp(0.0, 1.0);
+                    let inner = (outer * (1.0 - softness)).min(outer - 1e-4).max(0.0);
+                    approx(ctx, "spot");
+                    Some(Light { kind: LightKind::Spot { inner_cone_angle: inner, outer_cone_angle: outer }, intensity: radiance * area, ..base })
+                }
+                None => {
+                    approx(ctx, "point");
+                    Some(Light { kind: LightKind::Point, intensity: radiance * area, ..base })
+                }
+            }
         }
         "RectLight" | "DiskLight" => {
             let area = if normalize {
