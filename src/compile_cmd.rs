@@ -15,6 +15,7 @@ pub struct CompileArgs {
     pub stats: bool,
     pub json: bool,
     pub optimize: bool,
+    pub skip_passes: u64,
     pub timing_frames: u32,
     pub adapter: Option<String>,
 }
@@ -97,7 +98,7 @@ pub fn run(asset: &Path, args: &CompileArgs, input: &InputArgs) -> Result<(), Cl
     // Everything compiles before anything is written: an error leaves no partial output.
     let options = lacquer_compiler::CompileOptions {
         optimize: args.optimize,
-        lights: true,
+        skip_passes: args.skip_passes,
         ..Default::default()
     };
     let compiled = lacquer_compiler::compile_scene(&scene, &options).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;

@@ -77,6 +77,9 @@ pub struct RenderArgs {
     /// built-in directional light).
     #[arg(long)]
     pub no_default_light: bool,
+    /// Do not run the optimisation pass NAME (repeatable), to see what it does.
+    #[arg(long = "skip-pass", value_name = "NAME")]
+    pub skip_passes: Vec<String>,
 }
 
 impl RenderArgs {
@@ -147,6 +150,11 @@ impl RenderSession {
         self.renderer.adapter_description()
     }
 
+    /// The render passes run since the last call, with their GPU time.
+    pub fn pass_times(&self) -> Vec<lacquer_renderer::PassTime> {
+        self.renderer.take_pass_times()
+    }
+
     /// Renders the selected frames of `scene`'s turntable into `out`, each written to a
     /// temporary name and renamed; returns the written files in frame order.
     pub fn render_to_dir(
@@ -158,8 +166,11 @@ impl RenderSession {
     ) -> Result<Vec<PathBuf>, CliError> {
         let frames = settings.frame_numbers()?;
         self.renderer.set_default_light(!settings.no_default_light);
-        let options =
-            lacquer_compiler::CompileOptions { optimize: !settings.no_optimize, ..self.renderer.compile_options(scene) };
+        let options = lacquer_compiler::CompileOptions {
+            optimize: !settings.no_optimize,
+            skip_passes: lacquer_compiler::passes::mask(&settings.skip_passes).map_err(CliError::Usage)?,
+            ..self.renderer.compile_options(scene)
+        };
         let compiled = lacquer_compiler::compile_scene(scene, &options).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
         let gpu = self
             .renderer
@@ -208,6 +219,14 @@ pub fn run(asset: Option<&Path>, settings: &RenderArgs, out: &Path, input: &Inpu
     let mut session = RenderSession::new(settings.adapter.as_deref(), settings.env.as_deref())?;
     eprintln!("adapter: {}", session.adapter());
     let files = session.render_to_dir(&scene, settings, out, true)?;
+    // Render statistics: the passes the scene needed, each with its GPU time.
+    let passes = session.pass_times();
+    if passes.is_empty() {
+        eprintln!("render passes: not timed (the device has no timestamp queries)");
+    }
+    for p in &passes {
+        eprintln!("render pass {:<18} {:>4} frames, {:8.2} ms per frame (GPU)", p.pass, p.frames, p.mean_ms());
+    }
     eprintln!("{}: {} frames written to {}", scene.source, files.len(), out.display());
     Ok(())
 }

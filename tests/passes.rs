@@ -21,13 +21,14 @@ fn document(dir: &Path, material: Value, textures: Value) -> PathBuf {
     path
 }
 
-/// `lacquer compile`'s statistics of the document's material.
-fn stats(doc: &Path, optimize: bool) -> Value {
-    let out = doc.parent().unwrap().join(if optimize { "shader-opt" } else { "shader-naive" });
+/// `lacquer compile`'s statistics of the document's material, with every pass or with
+/// every pass but `skip`.
+fn stats(doc: &Path, skip: Option<&str>) -> Value {
+    let out = doc.parent().unwrap().join(if skip.is_none() { "shader-opt" } else { "shader-skip" });
     let mut c = lacquer();
     c.arg("compile").arg(doc).arg("--out").arg(&out);
-    if !optimize {
-        c.arg("--no-optimize");
+    if let Some(pass) = skip {
+        c.args(["--skip-pass", pass]);
     }
     let o = c.output().unwrap();
     assert!(o.status.success(), "compile: {}", String::from_utf8_lossy(&o.stderr));
@@ -35,12 +36,13 @@ fn stats(doc: &Path, optimize: bool) -> Value {
     all[0].clone()
 }
 
-fn render(doc: &Path, optimize: bool) -> PathBuf {
-    let out = doc.parent().unwrap().join(if optimize { "frames-opt" } else { "frames-naive" });
+fn render(doc: &Path, skip: Option<&str>, extra: &[&str]) -> PathBuf {
+    let out = doc.parent().unwrap().join(if skip.is_none() { "frames-opt" } else { "frames-skip" });
     let mut c = lacquer();
     c.arg("render").arg(doc).args(["--turntable", "4", "--frames", "1", "--size", "96x96", "--out"]).arg(&out);
-    if !optimize {
-        c.arg("--no-optimize");
+    c.args(extra);
+    if let Some(pass) = skip {
+        c.args(["--skip-pass", pass]);
     }
     let o = c.output().unwrap();
     assert!(o.status.success(), "render: {}", String::from_utf8_lossy(&o.stderr));
@@ -49,27 +51,71 @@ fn render(doc: &Path, optimize: bool) -> PathBuf {
 
 /// idiff's verdict on two frames with `-fail` at `tolerance` (absolute, any pixel).
 fn idiff_passes(a: &Path, b: &Path, tolerance: f32) -> (bool, String) {
+    idiff_within(a, b, tolerance, 0.0, tolerance)
+}
+
+/// idiff's verdict: at most `percent` % of the pixels differ by more than `fail`, and
+/// none by more than `hard`.
+fn idiff_within(a: &Path, b: &Path, fail: f32, percent: f32, hard: f32) -> (bool, String) {
     let o = Command::new("idiff")
-        .args(["-a", "-abs", "-fail", &tolerance.to_string(), "-failpercent", "0"])
+        .args(["-a", "-abs", "-fail", &fail.to_string(), "-failpercent", &percent.to_string(), "-hardfail", &hard.to_string()])
         .arg(a)
         .arg(b)
         .output()
         .expect("idiff (openimageio-tools; scripts/setup installs it)");
-    (o.status.code() == Some(0), String::from_utf8_lossy(&o.stdout).into_owned())
+    // idiff: 0 all within `fail`; 1 (WARNING) some over `fail` but no more than `percent`
+    // % and none over `hard`; 2 failure.
+    let ok = match o.status.code() {
+        Some(0) => true,
+        Some(1) => percent > 0.0,
+        _ => false,
+    };
+    (ok, String::from_utf8_lossy(&o.stdout).into_owned())
 }
 
-/// The pass ran, the shader shrank in `measure` (a field of `compile`'s statistics), and
-/// the picture stayed within `tolerance`.
+/// The pass ran, the shader with it is smaller in `measure` (a field of `compile`'s
+/// statistics) than with every pass but it, and the two pictures are within `tolerance`.
 fn check(doc: &Path, pass: &str, measure: &str, tolerance: f32) -> (Value, Value) {
-    let (opt, naive) = (stats(doc, true), stats(doc, false));
+    check_with(doc, pass, measure, tolerance, &[])
+}
+
+fn check_with(doc: &Path, pass: &str, measure: &str, tolerance: f32, render_args: &[&str]) -> (Value, Value) {
+    check_within(doc, pass, Some(measure), (tolerance, 0.0, tolerance), render_args)
+}
+
+/// As `check`, with idiff's (fail, failpercent, hardfail) and no size check without a
+/// measure.
+fn check_within(
+    doc: &Path,
+    pass: &str,
+    measure: Option<&str>,
+    (fail, percent, hard): (f32, f32, f32),
+    render_args: &[&str],
+) -> (Value, Value) {
+    let (opt, without) = (stats(doc, None), stats(doc, Some(pass)));
     let applied: Vec<String> = serde_json::from_value(opt["passes"].clone()).unwrap();
     assert!(applied.iter().any(|p| p == pass), "{pass} did not run: {applied:?}");
-    assert_eq!(naive["passes"], json!([]));
-    let (o, n) = (opt[measure].as_u64().unwrap(), naive[measure].as_u64().unwrap());
-    assert!(o < n, "{pass}: {measure} {o} optimised vs {n} naive");
-    let (same, report) = idiff_passes(&render(doc, true), &render(doc, false), tolerance);
-    assert!(same, "{pass}: optimised and naive renders differ beyond {tolerance}:\n{report}");
-    (opt, naive)
+    let skipped: Vec<String> = serde_json::from_value(without["passes"].clone()).unwrap();
+    assert!(!skipped.iter().any(|p| p == pass), "--skip-pass {pass} still ran it");
+    if let Some(measure) = measure {
+        let (o, n) = (opt[measure].as_u64().unwrap(), without[measure].as_u64().unwrap());
+        assert!(o < n, "{pass}: {measure} {o} with the pass vs {n} without");
+    }
+    let (same, report) =
+        idiff_within(&render(doc, None, render_args), &render(doc, Some(pass), render_args), fail, percent, hard);
+    assert!(same, "{pass}: renders with and without the pass differ beyond {fail} ({percent} %, hard {hard}):\n{report}");
+    (opt, without)
+}
+
+/// The largest absolute difference idiff reports between the renders with and without
+/// `pass` (for the approximate passes, whose tolerance is a measurement).
+fn max_error(doc: &Path, pass: &str) -> f32 {
+    // A zero tolerance makes idiff print its statistics.
+    let (_, report) = idiff_passes(&render(doc, None, &[]), &render(doc, Some(pass), &[]), 0.0);
+    report
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("Max error").map(|r| r.trim_start_matches([' ', '=']).split_whitespace().next().unwrap().parse::<f32>().unwrap()))
+        .unwrap_or_else(|| panic!("no max error in idiff's report:\n{report}"))
 }
 
 fn base(albedo: Value) -> Value {
@@ -93,8 +139,8 @@ fn fold_constant_textures() {
     // The fold's error is at most half an 8-bit step of the texture (TextureStats::EPSILON / 2).
     // Two texture fetches fewer (the literal constants that replace them cost about as
     // many SPIR-V instructions as the samples did).
-    let (opt, naive) = check(&doc, "fold-constant-textures", "texture_samples", 0.01);
-    assert_eq!((opt["texture_samples"].as_u64(), naive["texture_samples"].as_u64()), (Some(0), Some(2)));
+    let (opt, without) = check(&doc, "fold-constant-textures", "texture_samples", 0.01);
+    assert_eq!((opt["texture_samples"].as_u64(), without["texture_samples"].as_u64()), (Some(0), Some(2)));
 }
 
 #[test]
@@ -104,7 +150,7 @@ fn remove_transparent_layers() {
                        "medium": {"albedo": [0, 0, 0], "transmittance": 1.0}});
     let doc = document(dir.path(), json!({"name": "ghost", "layers": [ghost, base(json!([0.6, 0.2, 0.1]))]}), json!([]));
     // Exact: a thin layer of density 0 contributes nothing and passes everything.
-    check(&doc, "remove-transparent-layers", "spirv_instructions", 1e-3);
+    check(&doc, "remove-transparent-layers", "fragment_instructions", 1e-3);
 }
 
 #[test]
@@ -114,5 +160,126 @@ fn remove_hidden_layers() {
                        "medium": {"albedo": [0.1, 0.3, 0.7]}});
     let doc = document(dir.path(), json!({"name": "painted over", "layers": [paint, base(json!([0.9, 0.9, 0.1]))]}), json!([]));
     // Exact: an opaque layer that passes no light hides what is under it.
-    check(&doc, "remove-hidden-layers", "spirv_instructions", 1e-3);
+    check(&doc, "remove-hidden-layers", "fragment_instructions", 1e-3);
+}
+
+fn dir_of(doc: &Path) -> &Path {
+    doc.parent().unwrap()
+}
+
+fn coat(extra: Value) -> Value {
+    let mut c = json!({"name": "coat", "surface": {"roughness": 0.1}, "macro": {"density": 1.0, "thickness": 0.05},
+                       "medium": {"albedo": [0.4, 0.4, 0.4], "transmittance": 1.0}});
+    merge(&mut c, extra);
+    c
+}
+
+fn merge(a: &mut Value, b: Value) {
+    match (a, b) {
+        (Value::Object(a), Value::Object(b)) => {
+            for (k, v) in b {
+                merge(a.entry(k).or_insert(Value::Null), v);
+            }
+        }
+        (a, b) => *a = b,
+    }
+}
+
+fn one_material(dir: &Path, name: &str, layers: Vec<Value>, extra: Value) -> PathBuf {
+    let mut m = json!({"name": name, "layers": layers});
+    merge(&mut m, extra);
+    document(dir, m, json!([]))
+}
+
+#[test]
+fn monochrome_specular_single_channel() {
+    let dir = tempfile::tempdir().unwrap();
+    // Grey glass, blended: one channel of transmission, the hardware blend instead of
+    // dual-source. Exact.
+    let glass = json!({"name": "glass", "surface": {"roughness": 0.1}, "medium": {"albedo": [0.0, 0.0, 0.0], "transmittance": 0.7}});
+    let doc = one_material(dir.path(), "grey glass", vec![glass], json!({"alpha": {"mode": "blend"}}));
+    // Scalar and vector operations count the same in SPIR-V: what shrinks is their width
+    // (the talk's VGPRs) and the blend.
+    let (opt, without) = check_within(&doc, "monochrome-specular-single-channel", None, (2e-3, 0.0, 2e-3), &[]);
+    assert_eq!(opt["blend"], json!("premultiplied_alpha"));
+    assert_ne!(without["blend"], json!("premultiplied_alpha"), "{without}");
+    let shader = |dir: &str| std::fs::read_to_string(dir_of(&doc).join(dir).join("000_grey_glass.wgsl")).unwrap();
+    assert!(shader("shader-opt").contains("alias Transmission = f32;"));
+    assert!(shader("shader-skip").contains("alias Transmission = vec3f;"));
+}
+
+#[test]
+fn transmission_one_no_diffuse() {
+    let dir = tempfile::tempdir().unwrap();
+    // A clear coat of transmittance 1 has no diffuse, whatever its albedo. Exact at 1.
+    let doc = one_material(dir.path(), "clear coat", vec![coat(json!({})), base(json!([0.6, 0.2, 0.1]))], json!({}));
+    check(&doc, "transmission-one-no-diffuse", "fragment_instructions", 1e-3);
+}
+
+#[test]
+fn thin_layer_no_refraction() {
+    let dir = tempfile::tempdir().unwrap();
+    // A coat of thickness 0.05 (under THIN_LAYER) does not bend the base's view; the base
+    // is then shaded at the outside angle. Measured: the largest difference is at the
+    // grazing rim, where the refracted cosine differs most.
+    let doc = one_material(dir.path(), "thin coat", vec![coat(json!({})), base(json!([0.6, 0.2, 0.1]))], json!({}));
+    // Measured: at most 3 % of the pixels differ by more than 0.03, none by more than 0.6
+    // (the highlight, at 5.7, moves by 9 %).
+    check_within(&doc, "thin-layer-no-refraction", Some("fragment_instructions"), (0.03, 3.0, 0.6), &[]);
+    let err = max_error(&doc, "thin-layer-no-refraction");
+    eprintln!("thin-layer-no-refraction: max error {err}");
+}
+
+#[test]
+fn rough_bottom_no_specular() {
+    let dir = tempfile::tempdir().unwrap();
+    // A dielectric substrate at roughness 0.9 (ROUGH_SPECULAR): its direct specular in
+    // closed form at alpha = 1.
+    let mut rough = base(json!([0.5, 0.5, 0.5]));
+    rough["surface"]["roughness"] = json!(0.9);
+    let doc = one_material(dir.path(), "rough plaster", vec![rough], json!({}));
+    check(&doc, "rough-bottom-no-specular", "fragment_instructions", 0.05);
+    let err = max_error(&doc, "rough-bottom-no-specular");
+    eprintln!("rough-bottom-no-specular: max error {err}");
+}
+
+#[test]
+fn no_scattering_no_blur() {
+    let dir = tempfile::tempdir().unwrap();
+    // Layers that do not scatter blur nothing below them. Exact.
+    let doc = one_material(dir.path(), "clear over base", vec![coat(json!({})), base(json!([0.6, 0.2, 0.1]))], json!({}));
+    check(&doc, "no-scattering-no-blur", "fragment_instructions", 1e-3);
+}
+
+#[test]
+fn black_albedo_no_diffuse() {
+    let dir = tempfile::tempdir().unwrap();
+    // A black, half-transmitting tint: no diffuse lobe. Exact (albedo 0).
+    let tint = coat(json!({"medium": {"albedo": [0.0, 0.0, 0.0], "transmittance": 0.5}}));
+    let doc = one_material(dir.path(), "smoked coat", vec![tint, base(json!([0.6, 0.2, 0.1]))], json!({}));
+    check(&doc, "black-albedo-no-diffuse", "fragment_instructions", 1e-3);
+}
+
+#[test]
+fn feature_passes_are_exact() {
+    let dir = tempfile::tempdir().unwrap();
+    let doc = one_material(dir.path(), "plain", vec![base(json!([0.6, 0.2, 0.1]))], json!({}));
+    for pass in ["no-sheen", "no-thin-film", "no-diffuse-transmission", "full-density-no-coverage", "inline-constant-inputs"] {
+        check(&doc, pass, "fragment_instructions", 1e-3);
+    }
+    // Exact in exact arithmetic; in floats the anisotropic lobe at strength 0 differs
+    // from the isotropic one in a few pixels by up to 0.7 %.
+    check_within(&doc, "isotropic-no-anisotropy", Some("fragment_instructions"), (1e-3, 0.1, 1e-2), &[]);
+}
+
+#[test]
+fn no_lights_no_light_loop() {
+    let dir = tempfile::tempdir().unwrap();
+    // Lit by the environment alone: no light loop. Exact. (compile assumes lights, so
+    // the shaders are compared in the compiler's tests; here the pictures.)
+    let doc = one_material(dir.path(), "unlit", vec![base(json!([0.6, 0.2, 0.1]))], json!({}));
+    let a = render(&doc, None, &["--no-default-light"]);
+    let b = render(&doc, Some("no-lights-no-light-loop"), &["--no-default-light"]);
+    let (same, report) = idiff_passes(&a, &b, 1e-3);
+    assert!(same, "{report}");
 }

@@ -439,7 +439,7 @@ pub fn generate_wgsl(
                 let _ = writeln!(body, "        t *= d{i}.transmission;");
             }
             if let Some(e) = bends[i] {
-                let _ = writeln!(body, "        light.l = refract_into(light.l, s{i}.n, {});", s.num(e).map_err(named)?);
+                let _ = writeln!(body, "        light = refract_light(light, s{i}.n, {});", s.num(e).map_err(named)?);
             }
         }
         let _ = writeln!(body, "    }}");

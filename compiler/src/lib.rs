@@ -67,11 +67,13 @@ pub struct CompileOptions {
     pub optimize: bool,
     /// The scene has punctual lights (false: the light loop is left out when optimising).
     pub lights: bool,
+    /// Passes not to run, bit i for `passes::PASSES[i]` (see `passes::mask`).
+    pub skip_passes: u64,
 }
 
 impl Default for CompileOptions {
     fn default() -> Self {
-        Self { dual_source_blending: true, optimize: true, lights: true }
+        Self { dual_source_blending: true, optimize: true, lights: true, skip_passes: 0 }
     }
 }
 
@@ -199,7 +201,7 @@ fn generate(
 ) -> Result<CompiledMaterial, CompileError> {
     let mut plan = passes::Plan::everything(material);
     let cx = passes::Context { textures, lights: options.lights };
-    let passes = if options.optimize { passes::optimize(&mut plan, &cx) } else { Vec::new() };
+    let passes = if options.optimize { passes::optimize(&mut plan, &cx, options.skip_passes) } else { Vec::new() };
     let blend = blend_mode(&plan.material, options, plan.features.rgb_transmission);
     let generated = codegen::generate_wgsl(&plan, textures, blend, constants)?;
     let material = &plan.material;

@@ -97,9 +97,30 @@ pub const PASSES: &[Pass] = &[
     Pass { name: "no-lights-no-light-loop", run: |p, cx| !cx.lights && std::mem::replace(&mut p.features.lights, false) },
 ];
 
-/// Runs every pass; the names of those that changed the plan.
-pub fn optimize(plan: &mut Plan, cx: &Context) -> Vec<&'static str> {
-    PASSES.iter().filter_map(|p| (p.run)(plan, cx).then_some(p.name)).collect()
+/// Runs every pass but those in `skip` (see `mask`); the names of those that changed the
+/// plan.
+pub fn optimize(plan: &mut Plan, cx: &Context, skip: u64) -> Vec<&'static str> {
+    PASSES
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| skip & (1 << i) == 0)
+        .filter_map(|(_, p)| (p.run)(plan, cx).then_some(p.name))
+        .collect()
+}
+
+/// The `CompileOptions::skip_passes` mask of the passes named; an unknown name is an
+/// error listing the known ones.
+pub fn mask<S: AsRef<str>>(names: &[S]) -> Result<u64, String> {
+    names.iter().try_fold(0u64, |m, name| {
+        let name = name.as_ref();
+        match PASSES.iter().position(|p| p.name == name) {
+            Some(i) => Ok(m | 1 << i),
+            None => Err(format!(
+                "no pass named {name:?}; the passes: {}",
+                PASSES.iter().map(|p| p.name).collect::<Vec<_>>().join(", ")
+            )),
+        }
+    })
 }
 
 // The "~" of the talk's passes, each with the error it allows.

@@ -208,3 +208,14 @@ fn specular_strength_scales_the_capped_f0() {
     let c = compile_material(&m, &[]).unwrap();
     assert!(c.wgsl.contains("mix((vec3f(0.5, 0.5, 0.5)),"), "{}", c.wgsl.lines().find(|l| l.contains("s.f0 =")).unwrap_or(""));
 }
+
+#[test]
+fn a_scene_without_lights_has_no_light_loop() {
+    let m = Material { name: "unlit".into(), ..Default::default() };
+    let lit = lacquer_compiler::compile_material(&m, &[]).unwrap();
+    let options = lacquer_compiler::CompileOptions { lights: false, ..Default::default() };
+    let unlit = lacquer_compiler::compile_material_for(&m, &[], &options, lacquer_compiler::Constants::Inline).unwrap();
+    assert!(unlit.passes.contains(&"no-lights-no-light-loop"));
+    assert!(lit.wgsl.contains("light_sample(li") && !unlit.wgsl.contains("light_sample(li"));
+    assert!(unlit.stats.fragment_instructions < lit.stats.fragment_instructions);
+}

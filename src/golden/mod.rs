@@ -71,6 +71,7 @@ fn render_args(sample: &Sample, first: u32, last: u32, adapter: Option<&str>) ->
         adapter: adapter.map(str::to_string),
         no_optimize: false,
         no_default_light: false,
+        skip_passes: Vec::new(),
     }
 }
 

@@ -279,6 +279,16 @@ fn refract_into(d: vec3f, n: vec3f, eta: f32) -> vec3f {
     return select(-t, d, dot(t, t) < 1e-6);
 }
 
+// A light as the layers below an interface see it: its direction refracted, and its
+// radiance scaled so that the irradiance it brings stays that of the outside angle (a
+// parallel beam lights the same area above and below a flat interface).
+fn refract_light(light: LightSample, n: vec3f, eta: f32) -> LightSample {
+    var out: LightSample;
+    out.l = refract_into(light.l, n, eta);
+    out.radiance = light.radiance * (max(dot(n, light.l), 0.0) / max(dot(n, out.l), MIN_COSINE));
+    return out;
+}
+
 // Light `i` at world position `p`: KHR_lights_punctual's inverse-square falloff with
 // its range window, and the spot cone's smooth edge.
 fn light_sample(i: u32, p: vec3f) -> LightSample {
