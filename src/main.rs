@@ -28,6 +28,24 @@ pub struct InputArgs {
     /// Allow texture and buffer paths that leave the asset's folder.
     #[arg(long)]
     pub allow_outside_textures: bool,
+    /// USD variant selection (repeatable): every prim with variant set SET selects NAME.
+    #[arg(long = "variant", value_name = "SET=NAME", value_parser = parse_variant)]
+    pub variants: Vec<(String, String)>,
+}
+
+fn parse_variant(s: &str) -> Result<(String, String), String> {
+    match s.split_once('=') {
+        Some((set, name)) if !set.is_empty() && !name.is_empty() => Ok((set.to_string(), name.to_string())),
+        _ => Err(format!("{s:?} is not SET=NAME")),
+    }
+}
+
+/// Hands the USD options of the command line to the importer (its `load` reads them).
+fn usd_options(input: &InputArgs) {
+    lacquer_importer::set_usd_options(lacquer_importer::UsdOptions {
+        variants: input.variants.clone(),
+        ..Default::default()
+    });
 }
 
 #[derive(Subcommand)]
@@ -44,14 +62,33 @@ enum Command {
         #[command(flatten)]
         input: InputArgs,
     },
-    /// Write the specialised WGSL of every material and its statistics.
+    /// Compile every material to its specialised WGSL: write the shaders and their
+    /// statistics (--out), print the talk's table (--stats) or JSON (--json).
     Compile {
         asset: PathBuf,
+        /// Folder for the shaders and stats.json.
         #[arg(long)]
-        out: PathBuf,
-        /// Skip the optimisation passes (to compare against them).
+        out: Option<PathBuf>,
+        /// Print per material: variant, passes, naga expressions, SPIR-V instructions,
+        /// texture samples and full-screen frame time at 1920x1080 and 512x512 on the device.
+        #[arg(long)]
+        stats: bool,
+        /// Print the statistics (with the frame times) as a JSON list, one object per material.
+        #[arg(long)]
+        json: bool,
+        /// Skip the optimisation passes: every material gets the uber-shader with every
+        /// feature (to compare against them).
         #[arg(long)]
         no_optimize: bool,
+        /// Do not run the optimisation pass NAME (repeatable), to see what it does.
+        #[arg(long = "skip-pass", value_name = "NAME")]
+        skip_passes: Vec<String>,
+        /// Frames averaged per frame time.
+        #[arg(long, default_value_t = 3)]
+        timing_frames: u32,
+        /// Adapter for the frame times: a substring of its name, or a backend.
+        #[arg(long)]
+        adapter: Option<String>,
         #[command(flatten)]
         input: InputArgs,
     },
@@ -82,12 +119,24 @@ enum Command {
 fn run(cli: Cli) -> Result<i32, CliError> {
     match cli.command {
         Command::Inspect { asset, json, materials_only, input } => {
+            usd_options(&input);
             inspect::run(&asset, json, materials_only, &input).map(|_| exit::OK)
         }
-        Command::Compile { asset, out, no_optimize, input } => {
-            compile_cmd::run(&asset, &out, !no_optimize, &input).map(|_| exit::OK)
+        Command::Compile { asset, out, stats, json, no_optimize, skip_passes, timing_frames, adapter, input } => {
+            usd_options(&input);
+            let args = compile_cmd::CompileArgs {
+                out,
+                stats,
+                json,
+                optimize: !no_optimize,
+                skip_passes: lacquer_compiler::passes::mask(&skip_passes).map_err(CliError::Usage)?,
+                timing_frames,
+                adapter,
+            };
+            compile_cmd::run(&asset, &args, &input).map(|_| exit::OK)
         }
         Command::Render { asset, settings, out, input } => {
+            usd_options(&input);
             render_cmd::run(asset.as_deref(), &settings, &out, &input).map(|_| exit::OK)
         }
         Command::Golden { action } => golden::run(action),
