@@ -8,6 +8,7 @@ mod golden;
 mod inspect;
 mod render_cmd;
 mod samples_gen;
+mod samples_usd;
 
 use std::path::PathBuf;
 

@@ -45,12 +45,19 @@ pub const SAMPLE_FILES: [&str; 16] = [
 #[cfg(test)]
 const MAX_SAMPLE_BYTES: usize = 120_000;
 
-/// Writes every sample into `dir` (created when missing).
+/// Writes every sample into `dir` (created when missing), and each also as USD into
+/// `dir/usd/` (crate::samples_usd).
 pub fn write_all(dir: &Path) -> Result<(), CliError> {
     std::fs::create_dir_all(dir).map_err(|e| output_error(dir, e))?;
-    for (name, bytes) in build_all()? {
-        let path = dir.join(name);
-        let tmp = dir.join(format!(".{name}.tmp"));
+    let all = build_all()?;
+    let usd = crate::samples_usd::build_all(&all)?;
+    let files = all.into_iter().map(|(n, b)| (n.to_string(), b)).chain(usd.into_iter().map(|(n, b)| (format!("usd/{n}"), b)));
+    for (name, bytes) in files {
+        let path = dir.join(&name);
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent).map_err(|e| output_error(parent, e))?;
+        }
+        let tmp = path.with_file_name(format!(".{}.tmp", path.file_name().unwrap_or_default().to_string_lossy()));
         std::fs::write(&tmp, &bytes).map_err(|e| output_error(&tmp, e))?;
         std::fs::rename(&tmp, &path).map_err(|e| output_error(&path, e))?;
         eprintln!("wrote {} ({} bytes)", path.display(), bytes.len());

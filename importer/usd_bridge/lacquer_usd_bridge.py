@@ -195,7 +195,9 @@ def describe_material(mat, diags):
             shader = src[0]
             context = ctx or "universal"
             break
-    out = {"path": mpath, "name": mat.GetPrim().GetName(), "context": context, "shader": None}
+    prim = mat.GetPrim()
+    display = prim.GetDisplayName() if hasattr(prim, "GetDisplayName") else ""
+    out = {"path": mpath, "name": display or prim.GetName(), "context": context, "shader": None}
     if shader is None:
         diags.append(["warning", "material-no-surface", mpath,
                       "material has no surface shader in the lacquer, mtlx or universal render context"])

@@ -1,0 +1,151 @@
+//! USD end to end through the `lacquer` command line: inspect, compile and render take USD
+//! stages; `--variant`; exit codes of USD failures; and the cross-format check: every
+//! sample the generator writes as glTF is also written as USD, and the two render within
+//! a stated idiff tolerance of each other.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn lacquer() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_lacquer"));
+    c.current_dir(root());
+    c
+}
+
+fn text(o: &Output) -> String {
+    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+}
+
+fn ball() -> PathBuf {
+    root().join("../shared/assets/usd-wg/full_assets/StandardShaderBall/standard_shader_ball_scene.usda")
+}
+
+fn render(asset: &Path, out: &Path, extra: &[&str]) -> PathBuf {
+    let o = lacquer()
+        .arg("render")
+        .arg(asset)
+        .args(["--turntable", "4", "--frames", "1", "--size", "96x96", "--out"])
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "render {}: {}", asset.display(), text(&o));
+    out.join("frame_0001.exr")
+}
+
+fn have_idiff() -> bool {
+    let ok = Command::new("idiff").arg("--version").output().is_ok();
+    if !ok {
+        eprintln!("skipped: idiff is not on PATH (apt-get install openimageio-tools)");
+    }
+    ok
+}
+
+/// idiff -abs with `-fail tol -failpercent pct` (and the same warning bar): (passed, idiff's report).
+fn idiff(a: &Path, b: &Path, tol: f32, pct: f32) -> (bool, String) {
+    let o = Command::new("idiff")
+        .args(["-a", "-abs", "-fail", &tol.to_string(), "-failpercent", &pct.to_string()])
+        .args(["-warn", &tol.to_string(), "-warnpercent", &pct.to_string()])
+        .arg(a)
+        .arg(b)
+        .output()
+        .unwrap();
+    (o.status.code() == Some(0), String::from_utf8_lossy(&o.stdout).into_owned())
+}
+
+#[test]
+fn inspect_and_compile_take_usd() {
+    let o = lacquer().arg("inspect").arg("--json").arg(ball()).output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let doc: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let names: Vec<&str> = doc["materials"].as_array().unwrap().iter().map(|m| m["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["neutral", "sss_bars", "ground"], "{names:?}");
+
+    let out = tempfile::tempdir().unwrap();
+    let o = lacquer().arg("compile").arg(ball()).arg("--out").arg(out.path()).output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let stats: Value = serde_json::from_str(&std::fs::read_to_string(out.path().join("stats.json")).unwrap()).unwrap();
+    assert_eq!(stats.as_array().unwrap().len(), 3);
+}
+
+#[test]
+fn the_shader_ball_renders_with_each_material_variant() {
+    let variants = [
+        "mtlx_bubblegum",
+        "mtlx_glass",
+        "mtlx_gold",
+        "mtlx_plastic",
+        "none",
+        "usdpreview_copper",
+        "usdpreview_glass",
+        "usdpreview_plastic",
+        "uvgrid",
+    ];
+    let dir = tempfile::tempdir().unwrap();
+    let mut frames = Vec::new();
+    for v in variants {
+        let frame = render(&ball(), &dir.path().join(v), &["--variant", &format!("example_material={v}")]);
+        frames.push(std::fs::read(frame).unwrap());
+    }
+    // The preview variants bind real materials: their frames differ from each other.
+    assert_ne!(frames[5], frames[7], "copper and plastic render alike");
+    assert_ne!(frames[5], frames[4], "copper and none render alike");
+    let o = lacquer().arg("inspect").arg(ball()).args(["--variant", "example_material=chrome"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    assert!(text(&o).contains("no variant 'chrome'") && text(&o).contains("usdpreview_copper"), "{}", text(&o));
+    let o = lacquer().arg("inspect").arg(ball()).args(["--variant", "chrome"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(64), "{}", text(&o));
+}
+
+#[test]
+fn usd_failures_have_their_exit_codes() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.usda");
+    std::fs::write(&bad, "#usda 1.0\ndef Xform \"a\" {\n").unwrap();
+    let o = lacquer().arg("inspect").arg(&bad).output().unwrap();
+    assert_eq!(o.status.code(), Some(3), "a stage USD cannot open is bad input: {}", text(&o));
+    assert!(text(&o).contains("bad.usda") && text(&o).contains("USD cannot open the stage"), "{}", text(&o));
+
+    let o = lacquer().env("LACQUER_PYTHON", dir.path().join("no-python")).arg("inspect").arg(&bad).output().unwrap();
+    assert_eq!(o.status.code(), Some(6), "no Python is a missing tool: {}", text(&o));
+    assert!(text(&o).contains("usd-core==26.11"), "{}", text(&o));
+}
+
+/// The cross-format tolerance: every pixel within 0.002 (a few half-float steps), except
+/// talk_materials, where 3% of the pixels may differ by more than 0.02: USD's texture
+/// coordinates have v up, and v -> 1 - v -> 1 - (1 - v) in f32 is not exact, so the
+/// glittering specular of its normal-mapped carbon spheres lands on other pixels (measured
+/// at 128x128: mean error 1.7e-4, 0.4% of the pixels over 0.02).
+const CROSS_FORMAT: &[(&str, f32, f32)] = &[
+    ("metal_rough_grid", 0.002, 0.0),
+    ("clearcoat_sweep", 0.002, 0.0),
+    ("textured_normal", 0.002, 0.0),
+    ("ext_texture_transform", 0.002, 0.0),
+    ("ext_transmission", 0.002, 0.0),
+    ("ext_lights_punctual", 0.002, 0.0),
+    ("talk_materials", 0.02, 3.0),
+];
+
+#[test]
+fn samples_render_alike_as_gltf_and_usd() {
+    if !have_idiff() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let o = lacquer().arg("generate-samples").arg(dir.path()).output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    for (name, tol, pct) in CROSS_FORMAT {
+        let usd = dir.path().join("usd").join(format!("{name}.usda"));
+        assert!(usd.exists(), "the generator wrote {}", usd.display());
+        let a = render(&dir.path().join(format!("{name}.glb")), &dir.path().join("frames").join(name).join("gltf"), &[]);
+        let b = render(&usd, &dir.path().join("frames").join(name).join("usd"), &[]);
+        let (ok, report) = idiff(&a, &b, *tol, *pct);
+        assert!(ok, "{name}: glTF and USD renders differ beyond {tol} ({pct}%):\n{report}");
+    }
+}
