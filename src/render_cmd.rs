@@ -216,7 +216,11 @@ pub fn progress_bar(enabled: bool, len: u64) -> indicatif::ProgressBar {
 pub fn run(asset: Option<&Path>, settings: &RenderArgs, out: &Path, input: &InputArgs) -> Result<(), CliError> {
     settings.frame_numbers()?;
     let scene = load_scene(asset, input)?;
-    let mut session = RenderSession::new(settings.adapter.as_deref(), settings.env.as_deref())?;
+    // A USD dome light's equirectangular texture is the environment unless --env is given.
+    let dome = scene.environment.as_deref().filter(|p| {
+        p.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("hdr") || e.eq_ignore_ascii_case("exr"))
+    });
+    let mut session = RenderSession::new(settings.adapter.as_deref(), settings.env.as_deref().or(dome))?;
     eprintln!("adapter: {}", session.adapter());
     let files = session.render_to_dir(&scene, settings, out, true)?;
     // Render statistics: the passes the scene needed, each with its GPU time.

@@ -149,3 +149,38 @@ fn samples_render_alike_as_gltf_and_usd() {
         assert!(ok, "{name}: glTF and USD renders differ beyond {tol} ({pct}%):\n{report}");
     }
 }
+
+#[test]
+fn a_dome_lights_texture_is_the_environment() {
+    let dir = tempfile::tempdir().unwrap();
+    // A small equirectangular HDR: warm above, blue below.
+    let (w, h) = (32usize, 16usize);
+    let px: Vec<image::Rgb<f32>> =
+        (0..w * h).map(|i| if i / w < h / 2 { image::Rgb([4.0, 2.0, 0.5]) } else { image::Rgb([0.1, 0.2, 1.0]) }).collect();
+    let f = std::fs::File::create(dir.path().join("sky.hdr")).unwrap();
+    image::codecs::hdr::HdrEncoder::new(f).encode(&px, w, h).unwrap();
+    let stage = |dome: bool| {
+        format!(
+            r#"#usda 1.0
+(
+    metersPerUnit = 1
+)
+def Mesh "ball" {{
+    int[] faceVertexCounts = [3, 3, 3, 3]
+    int[] faceVertexIndices = [0, 1, 2, 0, 2, 3, 0, 3, 1, 1, 3, 2]
+    point3f[] points = [(0, 1, 0), (-1, -0.5, 0.6), (1, -0.5, 0.6), (0, -0.5, -1)]
+}}
+{}
+"#,
+            if dome { "def DomeLight \"dome\" {\n    asset inputs:texture:file = @sky.hdr@\n}" } else { "" }
+        )
+    };
+    std::fs::write(dir.path().join("dome.usda"), stage(true)).unwrap();
+    std::fs::write(dir.path().join("plain.usda"), stage(false)).unwrap();
+    let with_dome = std::fs::read(render(&dir.path().join("dome.usda"), &dir.path().join("a"), &[])).unwrap();
+    let sky = dir.path().join("sky.hdr");
+    let explicit = std::fs::read(render(&dir.path().join("plain.usda"), &dir.path().join("b"), &["--env", sky.to_str().unwrap()])).unwrap();
+    let studio = std::fs::read(render(&dir.path().join("plain.usda"), &dir.path().join("c"), &[])).unwrap();
+    assert_eq!(with_dome, explicit, "the dome's texture is the environment, as --env gives it");
+    assert_ne!(with_dome, studio, "and not the built-in studio");
+}
