@@ -10,6 +10,7 @@
 //! - lacquer: `lacquer_importer::load` in this process with a cold bridge (the bridge
 //!   process started, the stage opened, the arrays sent, triangulated and mapped), and
 //!   with the bridge already running (a batch's second asset).
+//!
 //! Two variants: every primvar per vertex (one vertex per point), and st faceVarying
 //! and indexed (one vertex per face corner, the common DCC export).
 

@@ -220,6 +220,8 @@ def select_variants(stage, selections, diags):
         return
     stage.SetEditTarget(stage.GetSessionLayer())
     found = {s: False for s, _ in selections}
+    selected = {s: False for s, _ in selections}
+    lacking = {}
     for _ in range(8):
         changed = False
         for prim in stage.Traverse(Usd.TraverseInstanceProxies(Usd.PrimAllPrimsPredicate)):
@@ -230,16 +232,24 @@ def select_variants(stage, selections, diags):
                     found[s] = True
                     vs = vsets.GetVariantSet(s)
                     if v not in vs.GetVariantNames():
-                        raise BridgeError("variant", "%s has variant set %r but no variant %r (it has: %s)"
-                                          % (prim.GetPath(), s, v, ", ".join(vs.GetVariantNames())))
+                        lacking.setdefault((s, v), (str(prim.GetPath()), list(vs.GetVariantNames())))
+                        continue
+                    selected[s] = True
                     if vs.GetVariantSelection() != v:
                         vs.SetVariantSelection(v)
                         changed = True
         if not changed:
             break
-    for s, ok in found.items():
-        if not ok:
+    for s, v in selections:
+        if not found[s]:
             raise BridgeError("variant", "no prim has a variant set named %r" % s)
+        where = lacking.get((s, v))
+        if where and not selected[s]:
+            raise BridgeError("variant", "%s has variant set %r but no variant %r (it has: %s)"
+                              % (where[0], s, v, ", ".join(where[1])))
+        if where:
+            diags.append(["warning", "variant-missing", where[0],
+                          "variant set %r here has no variant %r; its own selection is kept" % (s, v)])
 
 
 def tf_message(e):

@@ -155,7 +155,11 @@ pub(crate) fn build(
     }
 
     // Vertex attributes, either per point (indices through faceVertexIndices) or per corner.
-    let (positions, vnormals, vuv0, vuv1, corner_to_vertex): (Vec<[f32; 3]>, Option<Vec<[f32; 3]>>, Vec<[f32; 2]>, Option<Vec<[f32; 2]>>, Vec<u32>);
+    let positions: Vec<[f32; 3]>;
+    let vnormals: Option<Vec<[f32; 3]>>;
+    let vuv0: Vec<[f32; 2]>;
+    let vuv1: Option<Vec<[f32; 2]>>;
+    let corner_to_vertex: Vec<u32>;
     let flip = |uv: [f32; 2]| [uv[0], 1.0 - uv[1]];
     if per_point {
         positions = t.points.to_vec();
