@@ -52,7 +52,8 @@ fn file_stem(index: usize, name: &str) -> String {
 /// The frame times of every material at 1920x1080 and 512x512, and how they were
 /// measured.
 struct Timings {
-    per_material: Vec<(f64, f64)>,
+    /// None with `--timing-frames 0`.
+    per_material: Vec<Option<(f64, f64)>>,
     gpu_timestamps: bool,
     adapter: String,
     pipelines_ms: f64,
@@ -79,11 +80,15 @@ fn measure(
     let mut per_material = Vec::new();
     let mut gpu_timestamps = true;
     for i in 0..count {
+        if args.timing_frames == 0 {
+            per_material.push(None);
+            continue;
+        }
         let material = (i < scene.materials.len()).then_some(i);
         let big = renderer.fullscreen_frame_time(scene, compiled, material, (1920, 1080), args.timing_frames).map_err(device)?;
         let small = renderer.fullscreen_frame_time(scene, compiled, material, (512, 512), args.timing_frames).map_err(device)?;
         gpu_timestamps &= big.gpu_timestamps && small.gpu_timestamps;
-        per_material.push((big.ms, small.ms));
+        per_material.push(Some((big.ms, small.ms)));
         bar.inc(1);
     }
     bar.finish_and_clear();
@@ -100,7 +105,9 @@ pub fn run(asset: &Path, args: &CompileArgs, input: &InputArgs) -> Result<(), Cl
         optimize: args.optimize,
         skip_passes: args.skip_passes,
         ..Default::default()
-    };
+    }
+    // As `render` lights it (the built-in light when the scene has none).
+    .with_lights_of(&scene, true);
     let compiled = lacquer_compiler::compile_scene(&scene, &options).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
     // The default material (last) is reported only when nothing else exists.
     let count = scene.materials.len().max(1);
@@ -109,7 +116,7 @@ pub fn run(asset: &Path, args: &CompileArgs, input: &InputArgs) -> Result<(), Cl
     let mut files = Vec::new();
     for (i, cm) in compiled.materials.iter().enumerate().take(count) {
         let stem = file_stem(i, &cm.name);
-        let times = timings.as_ref().map(|t| t.per_material[i]);
+        let times = timings.as_ref().and_then(|t| t.per_material[i]);
         let stats = MaterialStats {
             material: &cm.name,
             variant: format!("{:016x}", cm.variant),
@@ -146,13 +153,16 @@ pub fn run(asset: &Path, args: &CompileArgs, input: &InputArgs) -> Result<(), Cl
         print_table(&all);
     }
     if let Some(t) = &timings {
+        let how = if args.timing_frames == 0 {
+            "not measured"
+        } else if t.gpu_timestamps {
+            "GPU timestamps"
+        } else {
+            "wall clock: the device has no timestamp queries"
+        };
         eprintln!(
-            "{}: frame times on {} ({}); {} pipelines built in {:.0} ms",
-            scene.source,
-            t.adapter,
-            if t.gpu_timestamps { "GPU timestamps" } else { "wall clock: the device has no timestamp queries" },
-            t.pipelines,
-            t.pipelines_ms
+            "{}: on {}: scene uploaded ({} pipelines, textures, LUTs) in {:.0} ms; frame times: {how}",
+            scene.source, t.adapter, t.pipelines, t.pipelines_ms
         );
     }
     Ok(())

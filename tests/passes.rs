@@ -264,7 +264,7 @@ fn black_albedo_no_diffuse() {
 fn feature_passes_are_exact() {
     let dir = tempfile::tempdir().unwrap();
     let doc = one_material(dir.path(), "plain", vec![base(json!([0.6, 0.2, 0.1]))], json!({}));
-    for pass in ["no-sheen", "no-thin-film", "no-diffuse-transmission", "full-density-no-coverage", "inline-constant-inputs"] {
+    for pass in ["no-sheen", "no-thin-film", "no-diffuse-transmission", "full-density-no-coverage", "inline-constant-inputs", "directional-lights-only"] {
         check(&doc, pass, "fragment_instructions", 1e-3);
     }
     // Exact in exact arithmetic; in floats the anisotropic lobe at strength 0 differs

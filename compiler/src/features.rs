@@ -74,6 +74,8 @@ pub struct Features {
     pub rgb_transmission: bool,
     /// Punctual lights: the light loop.
     pub lights: bool,
+    /// Point or spot lights (their falloff and cone), not only directional ones.
+    pub positional_lights: bool,
     /// Inputs of literal value are written into each layer's functions instead of
     /// passed to them (not a `// #if` block: code generation's choice).
     pub inline_inputs: bool,
@@ -97,6 +99,7 @@ impl Features {
         tangents: true,
         rgb_transmission: true,
         lights: true,
+        positional_lights: true,
         inline_inputs: false,
     };
 
@@ -147,6 +150,7 @@ impl Features {
             "TANGENTS" => Some(self.tangents),
             "RGB_TRANSMISSION" => Some(self.rgb_transmission),
             "LIGHTS" => Some(self.lights),
+            "POSITIONAL_LIGHTS" => Some(self.positional_lights),
             "TRANSMISSION" => Some(self.transmission),
             "ABSORPTION" => Some(self.absorption),
             "COVERAGE" => Some(self.coverage),
@@ -233,7 +237,7 @@ mod tests {
 
     #[test]
     fn the_prelude_and_the_layer_template_specialise_for_every_feature_set() {
-        for bits in 0u32..(1 << 14) {
+        for bits in 0u32..(1 << 15) {
             let b = |i: u32| bits & (1 << i) != 0;
             let f = Features {
                 diffuse: b(0),
@@ -250,6 +254,7 @@ mod tests {
                 transmission: b(11),
                 absorption: b(12),
                 coverage: b(13),
+                positional_lights: b(14),
                 inline_inputs: false,
             };
             specialise(crate::PRELUDE, &f).unwrap();

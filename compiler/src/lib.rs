@@ -67,13 +67,27 @@ pub struct CompileOptions {
     pub optimize: bool,
     /// The scene has punctual lights (false: the light loop is left out when optimising).
     pub lights: bool,
+    /// Some of them are point or spot lights (false: only the directional code is kept).
+    pub positional_lights: bool,
     /// Passes not to run, bit i for `passes::PASSES[i]` (see `passes::mask`).
     pub skip_passes: u64,
 }
 
 impl Default for CompileOptions {
     fn default() -> Self {
-        Self { dual_source_blending: true, optimize: true, lights: true, skip_passes: 0 }
+        Self { dual_source_blending: true, optimize: true, lights: true, positional_lights: true, skip_passes: 0 }
+    }
+}
+
+impl CompileOptions {
+    /// These options with the scene's lights: its own, or (when it has none and
+    /// `default_light`) the renderer's built-in directional one.
+    pub fn with_lights_of(self, scene: &Scene, default_light: bool) -> Self {
+        CompileOptions {
+            lights: !scene.lights.is_empty() || default_light,
+            positional_lights: scene.lights.iter().any(|l| l.kind != lacquer_schema::LightKind::Directional),
+            ..self
+        }
     }
 }
 
@@ -200,7 +214,7 @@ fn generate(
     constants: Constants,
 ) -> Result<CompiledMaterial, CompileError> {
     let mut plan = passes::Plan::everything(material);
-    let cx = passes::Context { textures, lights: options.lights };
+    let cx = passes::Context { textures, lights: options.lights, positional_lights: options.positional_lights };
     let passes = if options.optimize { passes::optimize(&mut plan, &cx, options.skip_passes) } else { Vec::new() };
     let blend = blend_mode(&plan.material, options, plan.features.rgb_transmission);
     let generated = codegen::generate_wgsl(&plan, textures, blend, constants)?;

@@ -61,8 +61,10 @@ impl Plan {
 /// What the passes may consult besides the plan.
 pub struct Context<'a> {
     pub textures: &'a [TextureInfo],
-    /// The scene has punctual lights (the renderer adds none of its own).
+    /// The scene has punctual lights (its own, or the renderer's built-in one).
     pub lights: bool,
+    /// Some of them are point or spot lights.
+    pub positional_lights: bool,
 }
 
 /// A named pass.
@@ -95,6 +97,10 @@ pub const PASSES: &[Pass] = &[
     Pass { name: "inline-constant-inputs", run: |p, _| !std::mem::replace(&mut p.features.inline_inputs, true) },
     // What the scene does not need.
     Pass { name: "no-lights-no-light-loop", run: |p, cx| !cx.lights && std::mem::replace(&mut p.features.lights, false) },
+    Pass {
+        name: "directional-lights-only",
+        run: |p, cx| cx.lights && !cx.positional_lights && std::mem::replace(&mut p.features.positional_lights, false),
+    },
 ];
 
 /// Runs every pass but those in `skip` (see `mask`); the names of those that changed the

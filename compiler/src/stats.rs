@@ -47,7 +47,9 @@ pub fn analyze(source: &str) -> Result<ShaderStats, String> {
         .count();
     let naga_expressions = fragment.function.expressions.len()
         + module.functions.iter().map(|(_, f)| f.expressions.len()).sum::<usize>();
-    let options = naga::back::spv::Options::default();
+    // Without debug names, in every build profile, so counts do not depend on it.
+    let mut options = naga::back::spv::Options::default();
+    options.flags.remove(naga::back::spv::WriterFlags::DEBUG);
     let words = naga::back::spv::write_vec(&module, &info, &options, None).map_err(|e| format!("SPIR-V backend: {e}"))?;
     let fragment_only = naga::back::spv::PipelineOptions {
         shader_stage: naga::ShaderStage::Fragment,

@@ -183,7 +183,7 @@ fn the_shader_and_the_lut_agree_on_the_film_thickness_range() {
 #[test]
 fn hidden_layers_stay_when_the_substrate_holds_the_coverage() {
     use lacquer_compiler::passes::{remove_hidden_layers, Context, Plan};
-    let cx = Context { textures: &[], lights: true };
+    let cx = Context { textures: &[], lights: true, positional_lights: true };
     let mut m = Material { name: "masked".into(), alpha: AlphaMode::Mask { cutoff: 0.5 }, ..Default::default() };
     m.layers.insert(0, Layer { name: "paint".into(), ..Default::default() });
     assert!(!remove_hidden_layers(&mut Plan::everything(&m), &cx), "a masked material keeps its cut-out substrate");

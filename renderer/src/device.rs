@@ -133,9 +133,9 @@ impl Renderer {
     pub fn compile_options(&self, scene: &lacquer_schema::Scene) -> lacquer_compiler::CompileOptions {
         lacquer_compiler::CompileOptions {
             dual_source_blending: self.device.features().contains(wgpu::Features::DUAL_SOURCE_BLENDING),
-            lights: !scene.lights.is_empty() || self.default_light,
             ..Default::default()
         }
+        .with_lights_of(scene, self.default_light)
     }
 
     /// Timestamp queries are there: `take_pass_times` reports GPU time per pass.

@@ -294,6 +294,13 @@ fn refract_light(light: LightSample, n: vec3f, eta: f32) -> LightSample {
 fn light_sample(i: u32, p: vec3f) -> LightSample {
     let light = frame.lights[i];
     var out: LightSample;
+// #if !POSITIONAL_LIGHTS
+    // The scene's lights are all directional.
+    out.l = -light.direction.xyz;
+    out.radiance = light.color.rgb;
+    return out;
+// #endif
+// #if POSITIONAL_LIGHTS
     if light.direction.w == LIGHT_DIRECTIONAL {
         out.l = -light.direction.xyz;
         out.radiance = light.color.rgb;
@@ -314,6 +321,7 @@ fn light_sample(i: u32, p: vec3f) -> LightSample {
     }
     out.radiance = light.color.rgb * attenuation;
     return out;
+// #endif
 }
 
 // #if REFRACTION
