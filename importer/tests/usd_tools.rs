@@ -32,6 +32,28 @@ fn no_python_and_no_usd_core_say_what_to_install() {
     assert!(text.contains("cannot import pxr") && text.contains(&python.display().to_string()), "{text}");
     assert!(text.contains("scripts/setup") && text.contains(".venv/bin/pip install usd-core==26.11"), "{text}");
 
+    // A bridge that speaks another protocol is refused, naming both versions.
+    let fake = dir.path().join("fake-python");
+    std::fs::write(
+        &fake,
+        "#!/usr/bin/env python3\nimport json, struct, sys\nb = json.dumps({'bridge': 'lacquer-usd', 'protocol': 99}).encode()\nsys.stdout.buffer.write(struct.pack('<I', len(b)) + b)\nsys.stdout.flush()\nsys.stdin.read()\n",
+    )
+    .unwrap();
+    std::fs::set_permissions(&fake, std::os::unix::fs::PermissionsExt::from_mode(0o755)).unwrap();
+    std::env::set_var("LACQUER_PYTHON", &fake);
+    usd::stop_bridge();
+    let e = load(&p, &ImportOptions::default()).unwrap_err();
+    assert!(matches!(e, ImportError::UsdBridge { .. }), "{e:?}");
+    assert!(e.to_string().contains("speaks protocol 99, this lacquer speaks 1"), "{e}");
+
+    // One that dies before its hello: an error with its stderr, not a hang.
+    std::fs::write(&fake, "#!/bin/sh\necho 'Fatal Python error: broken install' >&2\nexit 1\n").unwrap();
+    usd::stop_bridge();
+    let t = std::time::Instant::now();
+    let e = load(&p, &ImportOptions::default()).unwrap_err();
+    assert!(t.elapsed() < std::time::Duration::from_secs(10));
+    assert!(e.to_string().contains("broken install") && e.to_string().contains("handshake"), "{e}");
+
     // The project's venv again: works.
     std::env::set_var("LACQUER_PYTHON", Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python"));
     load(&p, &ImportOptions::default()).unwrap();
