@@ -320,6 +320,14 @@ fn read_mesh(
         ctx.diag(Severity::Info, "subdivision-not-applied", &path, format!("mesh {path} is a {s} subdivision surface; its control cage is drawn"));
     }
     let interp = |pv: &Value| pv.get("interpolation").and_then(Value::as_str).and_then(mesh::Interp::parse);
+    for (what, pv) in mesh.get("normals").into_iter().map(|n| ("normals", n)).chain(
+        mesh.get("uvs").and_then(Value::as_array).into_iter().flatten().map(|u| ("texture coordinates", u)),
+    ) {
+        if interp(pv).is_none() {
+            let i = pv.get("interpolation").and_then(Value::as_str).unwrap_or("(none)");
+            ctx.warn("primvar-invalid", &path, format!("mesh {path}: {what} have interpolation {i:?}, which USD does not define; ignored"));
+        }
+    }
     let normal_data = match mesh.get("normals") {
         Some(pv) => match (interp(pv), arrays.f32s::<3>(pv.get("values"))?, arrays.i32s(pv.get("indices"))?) {
             (Some(i), Some(v), idx) => Some((i, v, idx)),
@@ -354,7 +362,9 @@ fn read_mesh(
     }
 
     // GeomSubsets: group 0 is the faces no subset takes (the mesh's own material).
-    let material = mesh.get("material").and_then(Value::as_u64).map(|m| m as usize);
+    let n_materials = scene.materials.len();
+    let material_of = |v: Option<&Value>| v.and_then(Value::as_u64).map(|m| m as usize).filter(|&m| m < n_materials);
+    let material = material_of(mesh.get("material"));
     let mut groups = vec![mesh::Group { name: name.clone(), material }];
     let mut face_group: Option<Vec<u32>> = None;
     for sub in mesh.get("subsets").and_then(Value::as_array).into_iter().flatten() {
@@ -374,7 +384,7 @@ fn read_mesh(
         }
         groups.push(mesh::Group {
             name: format!("{name}/{sname}"),
-            material: sub.get("material").and_then(Value::as_u64).map(|m| m as usize),
+            material: material_of(sub.get("material")),
         });
     }
     let mut skipped = 0;
