@@ -738,6 +738,10 @@ fn a_stage_usd_cannot_open_gives_usds_message() {
     std::fs::write(&c, b"PXR-USDC not really a crate file at all").unwrap();
     let e = load(&c, &opts()).unwrap_err();
     assert!(matches!(e, ImportError::UsdStage { .. }) && e.to_string().contains("garbage.usdc"), "{e}");
+    let z = dir.path().join("noise.usdz");
+    std::fs::write(&z, (0..5000u32).map(|i| (i.wrapping_mul(2654435761) >> 13) as u8).collect::<Vec<u8>>()).unwrap();
+    let e = load(&z, &opts()).unwrap_err();
+    assert!(e.to_string().contains("noise.usdz: USD cannot open the stage: "), "{e}");
 
     let e = load(Path::new("/no/such/stage.usda"), &opts()).unwrap_err();
     assert!(matches!(e, ImportError::Io { .. }) && e.to_string().contains("/no/such/stage.usda"), "{e}");

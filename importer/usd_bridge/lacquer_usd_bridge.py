@@ -295,7 +295,7 @@ def import_stage(req):
     except Tf.ErrorException as e:
         raise BridgeError("stage", tf_message(e))
     if root is None:
-        raise BridgeError("stage", "USD could not open the layer")
+        raise BridgeError("stage", "usd-core could not read it as a usda, usdc or usdz layer (Sdf.Layer.FindOrOpen gave nothing)")
     try:
         stage = Usd.Stage.Open(root, Usd.Stage.LoadAll)
     except Tf.ErrorException as e:
