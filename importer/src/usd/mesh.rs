@@ -94,6 +94,21 @@ pub(crate) fn check_primvar<const K: usize>(pv: &Primvar<K>, t: &Topology) -> Re
     Ok(())
 }
 
+/// The index of the value a corner reads (after interpolation and the primvar's indices).
+#[inline]
+fn element<const K: usize>(pv: &Primvar<K>, face: usize, corner: usize, point: usize) -> u32 {
+    let e = match pv.interpolation {
+        Interp::Constant => 0,
+        Interp::Uniform => face,
+        Interp::Vertex => point,
+        Interp::FaceVarying => corner,
+    };
+    match pv.indices {
+        Some(idx) => idx[e] as u32,
+        None => e as u32,
+    }
+}
+
 #[inline]
 fn fetch<const K: usize>(pv: &Primvar<K>, face: usize, corner: usize, point: usize) -> [f32; K] {
     let e = match pv.interpolation {
@@ -160,6 +175,8 @@ pub(crate) fn build(
     let vuv0: Vec<[f32; 2]>;
     let vuv1: Option<Vec<[f32; 2]>>;
     let corner_to_vertex: Vec<u32>;
+    // Per corner: each vertex's point (None: the vertices are the points).
+    let vertex_point: Option<Vec<u32>>;
     let flip = |uv: [f32; 2]| [uv[0], 1.0 - uv[1]];
     if per_point {
         positions = t.points.to_vec();
@@ -170,20 +187,51 @@ pub(crate) fn build(
         };
         vuv1 = uvs.get(1).map(|u| (0..t.points.len()).map(|p| flip(fetch(u, 0, 0, p))).collect());
         corner_to_vertex = t.indices.iter().map(|&i| i as u32).collect();
+        vertex_point = None;
     } else {
+        // One vertex per distinct (point, normal value, uv0 value, uv1 value): corners that
+        // agree share it (an indexed faceVarying st splits only along its seams). Corners of
+        // a point are found through a chain per point, no hashing.
         let n = t.indices.len();
-        let mut face_of = Vec::with_capacity(n);
-        for (f, &c) in t.counts.iter().enumerate() {
-            face_of.extend(std::iter::repeat_n(f, c as usize));
+        let np = t.points.len();
+        let mut head = vec![u32::MAX; np];
+        let mut next: Vec<u32> = Vec::with_capacity(np + np / 4);
+        let mut keys: Vec<[u32; 3]> = Vec::with_capacity(np + np / 4);
+        let mut vpoint: Vec<u32> = Vec::with_capacity(np + np / 4);
+        let mut c2v = Vec::with_capacity(n);
+        let mut corner = 0usize;
+        for (f, &count) in t.counts.iter().enumerate() {
+            for _ in 0..count {
+                let p = t.indices[corner] as usize;
+                let key = [
+                    normals.map_or(0, |pv| element(pv, f, corner, p)),
+                    uvs.first().map_or(0, |pv| element(pv, f, corner, p)),
+                    uvs.get(1).map_or(0, |pv| element(pv, f, corner, p)),
+                ];
+                let mut v = head[p];
+                while v != u32::MAX && keys[v as usize] != key {
+                    v = next[v as usize];
+                }
+                if v == u32::MAX {
+                    v = keys.len() as u32;
+                    keys.push(key);
+                    vpoint.push(p as u32);
+                    next.push(head[p]);
+                    head[p] = v;
+                }
+                c2v.push(v);
+                corner += 1;
+            }
         }
-        positions = t.indices.iter().map(|&i| t.points[i as usize]).collect();
-        vnormals = normals.map(|nv| (0..n).map(|c| fetch(nv, face_of[c], c, t.indices[c] as usize)).collect());
+        positions = vpoint.iter().map(|&p| t.points[p as usize]).collect();
+        vnormals = normals.map(|pv| keys.iter().map(|k| pv.values[k[0] as usize]).collect());
         vuv0 = match uvs.first() {
-            Some(u) => (0..n).map(|c| flip(fetch(u, face_of[c], c, t.indices[c] as usize))).collect(),
-            None => vec![[0.0; 2]; n],
+            Some(pv) => keys.iter().map(|k| flip(pv.values[k[1] as usize])).collect(),
+            None => vec![[0.0; 2]; keys.len()],
         };
-        vuv1 = uvs.get(1).map(|u| (0..n).map(|c| flip(fetch(u, face_of[c], c, t.indices[c] as usize))).collect());
-        corner_to_vertex = (0..n as u32).collect();
+        vuv1 = uvs.get(1).map(|pv| keys.iter().map(|k| flip(pv.values[k[2] as usize])).collect());
+        corner_to_vertex = c2v;
+        vertex_point = Some(vpoint);
     }
     // Normals when none are authored: smooth, area-weighted over the points, so that
     // per-corner vertices of one point agree.
@@ -192,10 +240,9 @@ pub(crate) fn build(
         None => {
             let all: Vec<u32> = tris.iter().flatten().map(|&c| t.indices[c as usize] as u32).collect();
             let point_normals = crate::geometry::area_weighted_normals(t.points, &all);
-            if per_point {
-                point_normals
-            } else {
-                t.indices.iter().map(|&i| point_normals[i as usize]).collect()
+            match &vertex_point {
+                None => point_normals,
+                Some(vp) => vp.iter().map(|&p| point_normals[p as usize]).collect(),
             }
         }
     };
@@ -279,7 +326,7 @@ mod tests {
         assert_eq!(meshes.len(), 1);
         let m = &meshes[0];
         assert_eq!(m.indices.len(), (2 + 3) * 3, "a quad is 2 triangles, a pentagon 3");
-        assert_eq!(m.positions.len(), 9, "per corner");
+        assert_eq!(m.positions.len(), 8, "per distinct (point, st): corner 8 shares corner 2's vertex");
         assert_eq!(m.uv0[1], [1.0, 0.0], "v flipped: (1, 1) -> (1, 0)");
         assert_eq!(m.uv0[2], [0.0, 1.0]);
         assert_eq!(&m.indices[..6], &[0, 1, 2, 0, 2, 3]);
