@@ -88,8 +88,22 @@ fn teapot_payload_and_variants() {
     let s = load(&wg("full_assets/Teapot/Teapot.usd"), &opts()).unwrap();
     assert_eq!(s.meshes.len(), 1);
     assert_eq!(tris(&s), 2472, "the Utah teapot's 1236 quads, fanned");
+    // The Ceramic material reads displayColor through a primvar reader: the mesh's colour,
+    // lime green by the authored shadingVariant, blue by another selection.
+    let albedo = |s: &Scene| s.meshes[0].material.map(|i| s.materials[i].layers[0].medium.albedo.clone()).unwrap();
+    assert_eq!(albedo(&s), Param::Constant([0.325, 0.825, 0.0]));
+    let blue = UsdOptions { variants: vec![("shadingVariant".into(), "CeramicBlue".into())], ..Default::default() };
+    let b = load_usd(&wg("full_assets/Teapot/Teapot.usd"), &opts(), &blue).unwrap();
+    assert_eq!(albedo(&b), Param::Constant([0.013679987, 0.19873393, 0.912]));
     let s = load(&wg("full_assets/Teapot/DrawModes.usd"), &opts()).unwrap();
     assert_eq!(s.meshes.len(), 35);
+    let colours: std::collections::BTreeSet<String> = s
+        .meshes
+        .iter()
+        .filter_map(|m| m.material)
+        .map(|i| format!("{:?}", s.materials[i].layers.last().unwrap().medium.albedo))
+        .collect();
+    assert!(colours.len() >= 6, "the ceramic teapots' displayColors: {colours:?}");
     assert_eq!(s.cameras.len(), 1);
 }
 

@@ -392,6 +392,12 @@ def import_stage(req):
             entry["face_counts"] = vt_array(blob, fvc, 1)
             entry["face_indices"] = vt_array(blob, fvi, 1)
             api = UsdGeom.PrimvarsAPI(prim)
+            # displayColor, when it is one colour: what a primvar reader in the material reads.
+            dpv = api.GetPrimvar("displayColor")
+            if dpv and dpv.HasValue():
+                dc = dpv.ComputeFlattened(time_code)
+                if dc is not None and len(dc) >= 1 and (len(dc) == 1 or dpv.GetInterpolation() == "constant"):
+                    entry["display_color"] = [float(dc[0][0]), float(dc[0][1]), float(dc[0][2])]
             npv = api.GetPrimvar("normals")
             if npv and npv.HasAuthoredValue():
                 entry["normals"] = primvar_info(blob, npv, 3)

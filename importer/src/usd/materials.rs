@@ -35,6 +35,10 @@ pub(crate) struct Shading<'b> {
     pub meters_per_unit: f32,
     /// Texture coordinate primvar name -> UV set (st is 0).
     pub uv_sets: HashMap<String, u32>,
+    /// The material being mapped, and the materials whose substrate albedo is the mesh's
+    /// `displayColor` (a UsdPrimvarReader in the network): each mesh gets a copy with its colour.
+    pub current: usize,
+    pub display_color: std::collections::HashSet<usize>,
 }
 
 fn f32v(v: &Value) -> Option<f32> {
@@ -428,6 +432,21 @@ impl Mapper<'_, '_, '_> {
     pub fn color(&mut self, who: &Who, inp: Input, default: [f32; 3], r: Range, name: &str, loc: &str) -> Param<[f32; 3]> {
         let c = inp.color().unwrap_or(default);
         let c = c.map(|x| clamp_warn(self.ctx, who, x, r, name, loc));
+        if let Some((_, node)) = inp.connect() {
+            let id = shader_id(node);
+            let reader = id.starts_with("UsdPrimvarReader_float") || id.starts_with("ND_geompropvalue_color");
+            let var = input(node, "varname").token().or_else(|| input(node, "geomprop").token());
+            if reader && var == Some("displayColor") {
+                if matches!(name, "diffuseColor" | "base_color") {
+                    self.sh.display_color.insert(self.sh.current);
+                    self.info("display-color", loc, format!("{}: {name} is each mesh's displayColor (a copy of the material per colour)", who.label));
+                } else {
+                    self.warn("connection-unsupported", loc, format!("{}: {name} reads displayColor, which only the base colour takes; its value is used", who.label));
+                }
+                let fallback = input(node, "fallback").color().unwrap_or(c);
+                return Param::Constant(fallback);
+            }
+        }
         match self.texture_through(inp, Role::Color, loc) {
             Some(Tex::Bound { texture, channels, scale, bias, uv_set, uv }) => {
                 if bias[..3].iter().any(|&b| b != 0.0) {

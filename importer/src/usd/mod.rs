@@ -266,16 +266,42 @@ pub(crate) fn import(path: &Path, opts: &ImportOptions, usd_opts: &UsdOptions) -
         package_files,
         meters_per_unit: mpu,
         uv_sets: HashMap::new(),
+        current: 0,
+        display_color: Default::default(),
     };
     let mut scene = Scene { source: file.clone(), ..Default::default() };
     for (i, desc) in header.get("materials").and_then(Value::as_array).into_iter().flatten().enumerate() {
+        shading.current = i;
         let mut mapper = materials::Mapper { ctx: &mut ctx, sh: &mut shading };
         scene.materials.push(materials::map_material(&mut mapper, desc, i)?);
     }
 
     if opts.geometry {
+        let mut tinted = HashMap::new();
         for mesh in header.get("meshes").and_then(Value::as_array).into_iter().flatten() {
+            let first = scene.meshes.len();
             read_mesh(&mut ctx, &arrays, mesh, root, &shading.uv_sets, &mut scene).map_err(bad)?;
+            // A material that reads displayColor: this mesh's copy, with its colour.
+            let color = mesh.get("display_color").and_then(|c| {
+                let a: Vec<f32> = c.as_array()?.iter().filter_map(Value::as_f64).map(|x| x as f32).collect();
+                (a.len() == 3 && a.iter().all(|x| x.is_finite())).then(|| [a[0], a[1], a[2]].map(|x| x.clamp(0.0, 1.0)))
+            });
+            for m in &mut scene.meshes[first..] {
+                let (Some(mi), Some(c)) = (m.material, color) else { continue };
+                if !shading.display_color.contains(&mi) {
+                    continue;
+                }
+                let key = (mi, c.map(f32::to_bits));
+                let copy = *tinted.entry(key).or_insert_with(|| {
+                    let mut mat = scene.materials[mi].clone();
+                    if let Some(base) = mat.layers.last_mut() {
+                        base.medium.albedo = lacquer_schema::Param::Constant(c);
+                    }
+                    scene.materials.push(mat);
+                    scene.materials.len() - 1
+                });
+                m.material = Some(copy);
+            }
         }
         for light in header.get("lights").and_then(Value::as_array).into_iter().flatten() {
             read_light(&mut ctx, light, root, mpu, &mut scene);
