@@ -142,97 +142,110 @@ pub(crate) fn build(
 ) -> Vec<Mesh> {
     let per_point = normals.is_none_or(|n| n.interpolation != Interp::FaceVarying && n.interpolation != Interp::Uniform)
         && uvs.iter().all(|u| u.interpolation != Interp::FaceVarying && u.interpolation != Interp::Uniform);
-    // Face offsets, and triangles per group (as corner numbers).
-    let mut tris: Vec<Vec<u32>> = vec![Vec::new(); groups.len().max(1)];
-    if let [only] = tris.as_mut_slice() {
-        only.reserve(t.indices.len().saturating_sub(2 * t.counts.len()) * 3);
-    }
-    let mut offset = 0usize;
-    for (f, &c) in t.counts.iter().enumerate() {
-        let c = c as usize;
-        if c < 3 {
-            *skipped_faces += 1;
-            offset += c;
-            continue;
-        }
-        let g = face_group.map_or(0, |fg| fg[f] as usize);
-        let out = &mut tris[g];
-        let o = offset as u32;
-        for k in 1..c - 1 {
-            let (b, cc) = (o + k as u32, o + k as u32 + 1);
-            if t.left_handed {
-                out.extend([o, cc, b]);
-            } else {
-                out.extend([o, b, cc]);
+    // Triangles per group (as corner numbers), on a second thread while this one builds the
+    // vertices: the two only meet in the index buffer.
+    #[allow(clippy::type_complexity)]
+    let ((mut tris, skipped), (positions, vnormals, vuv0, vuv1, corner_to_vertex, vertex_point)): (
+        (Vec<Vec<u32>>, usize),
+        (Vec<[f32; 3]>, Option<Vec<[f32; 3]>>, Vec<[f32; 2]>, Option<Vec<[f32; 2]>>, Vec<u32>, Option<Vec<u32>>),
+    ) = std::thread::scope(|scope| {
+        let triangulate = scope.spawn(|| {
+            let mut skipped = 0usize;
+            let mut tris: Vec<Vec<u32>> = vec![Vec::new(); groups.len().max(1)];
+            if let [only] = tris.as_mut_slice() {
+                only.reserve(t.indices.len().saturating_sub(2 * t.counts.len()) * 3);
             }
-        }
-        offset += c;
-    }
-
-    // Vertex attributes, either per point (indices through faceVertexIndices) or per corner.
-    let positions: Vec<[f32; 3]>;
-    let vnormals: Option<Vec<[f32; 3]>>;
-    let vuv0: Vec<[f32; 2]>;
-    let vuv1: Option<Vec<[f32; 2]>>;
-    let corner_to_vertex: Vec<u32>;
-    // Per corner: each vertex's point (None: the vertices are the points).
-    let vertex_point: Option<Vec<u32>>;
-    let flip = |uv: [f32; 2]| [uv[0], 1.0 - uv[1]];
-    if per_point {
-        positions = t.points.to_vec();
-        vnormals = normals.map(|n| (0..t.points.len()).map(|p| fetch(n, 0, 0, p)).collect());
-        vuv0 = match uvs.first() {
-            Some(u) => (0..t.points.len()).map(|p| flip(fetch(u, 0, 0, p))).collect(),
-            None => vec![[0.0; 2]; t.points.len()],
-        };
-        vuv1 = uvs.get(1).map(|u| (0..t.points.len()).map(|p| flip(fetch(u, 0, 0, p))).collect());
-        corner_to_vertex = t.indices.iter().map(|&i| i as u32).collect();
-        vertex_point = None;
-    } else {
-        // One vertex per distinct (point, normal value, uv0 value, uv1 value): corners that
-        // agree share it (an indexed faceVarying st splits only along its seams). Corners of
-        // a point are found through a chain per point, no hashing.
-        let n = t.indices.len();
-        let np = t.points.len();
-        let mut head = vec![u32::MAX; np];
-        let mut next: Vec<u32> = Vec::with_capacity(np + np / 4);
-        let mut keys: Vec<[u32; 3]> = Vec::with_capacity(np + np / 4);
-        let mut vpoint: Vec<u32> = Vec::with_capacity(np + np / 4);
-        let mut c2v = Vec::with_capacity(n);
-        let mut corner = 0usize;
-        for (f, &count) in t.counts.iter().enumerate() {
-            for _ in 0..count {
-                let p = t.indices[corner] as usize;
-                let key = [
-                    normals.map_or(0, |pv| element(pv, f, corner, p)),
-                    uvs.first().map_or(0, |pv| element(pv, f, corner, p)),
-                    uvs.get(1).map_or(0, |pv| element(pv, f, corner, p)),
-                ];
-                let mut v = head[p];
-                while v != u32::MAX && keys[v as usize] != key {
-                    v = next[v as usize];
+            let mut offset = 0usize;
+            for (f, &c) in t.counts.iter().enumerate() {
+                let c = c as usize;
+                if c < 3 {
+                    skipped += 1;
+                    offset += c;
+                    continue;
                 }
-                if v == u32::MAX {
-                    v = keys.len() as u32;
-                    keys.push(key);
-                    vpoint.push(p as u32);
-                    next.push(head[p]);
-                    head[p] = v;
+                let g = face_group.map_or(0, |fg| fg[f] as usize);
+                let out = &mut tris[g];
+                let o = offset as u32;
+                for k in 1..c - 1 {
+                    let (b, cc) = (o + k as u32, o + k as u32 + 1);
+                    if t.left_handed {
+                        out.extend([o, cc, b]);
+                    } else {
+                        out.extend([o, b, cc]);
+                    }
                 }
-                c2v.push(v);
-                corner += 1;
+                offset += c;
             }
+            (tris, skipped)
+        });
+        // Vertex attributes, either per point (indices through faceVertexIndices) or per corner.
+        let positions: Vec<[f32; 3]>;
+        let vnormals: Option<Vec<[f32; 3]>>;
+        let vuv0: Vec<[f32; 2]>;
+        let vuv1: Option<Vec<[f32; 2]>>;
+        let corner_to_vertex: Vec<u32>;
+        // Per corner: each vertex's point (None: the vertices are the points).
+        let vertex_point: Option<Vec<u32>>;
+        let flip = |uv: [f32; 2]| [uv[0], 1.0 - uv[1]];
+        if per_point {
+            positions = t.points.to_vec();
+            vnormals = normals.map(|n| (0..t.points.len()).map(|p| fetch(n, 0, 0, p)).collect());
+            vuv0 = match uvs.first() {
+                Some(u) => (0..t.points.len()).map(|p| flip(fetch(u, 0, 0, p))).collect(),
+                None => vec![[0.0; 2]; t.points.len()],
+            };
+            vuv1 = uvs.get(1).map(|u| (0..t.points.len()).map(|p| flip(fetch(u, 0, 0, p))).collect());
+            corner_to_vertex = t.indices.iter().map(|&i| i as u32).collect();
+            vertex_point = None;
+        } else {
+            // One vertex per distinct (point, normal value, uv0 value, uv1 value): corners that
+            // agree share it (an indexed faceVarying st splits only along its seams). Corners of
+            // a point are found through a chain per point, no hashing.
+            let n = t.indices.len();
+            let np = t.points.len();
+            let mut head = vec![u32::MAX; np];
+            let mut next: Vec<u32> = Vec::with_capacity(np + np / 4);
+            let mut keys: Vec<[u32; 3]> = Vec::with_capacity(np + np / 4);
+            let mut vpoint: Vec<u32> = Vec::with_capacity(np + np / 4);
+            let mut c2v = Vec::with_capacity(n);
+            let mut corner = 0usize;
+            for (f, &count) in t.counts.iter().enumerate() {
+                for _ in 0..count {
+                    let p = t.indices[corner] as usize;
+                    let key = [
+                        normals.map_or(0, |pv| element(pv, f, corner, p)),
+                        uvs.first().map_or(0, |pv| element(pv, f, corner, p)),
+                        uvs.get(1).map_or(0, |pv| element(pv, f, corner, p)),
+                    ];
+                    let mut v = head[p];
+                    while v != u32::MAX && keys[v as usize] != key {
+                        v = next[v as usize];
+                    }
+                    if v == u32::MAX {
+                        v = keys.len() as u32;
+                        keys.push(key);
+                        vpoint.push(p as u32);
+                        next.push(head[p]);
+                        head[p] = v;
+                    }
+                    c2v.push(v);
+                    corner += 1;
+                }
+            }
+            positions = vpoint.iter().map(|&p| t.points[p as usize]).collect();
+            vnormals = normals.map(|pv| keys.iter().map(|k| pv.values[k[0] as usize]).collect());
+            vuv0 = match uvs.first() {
+                Some(pv) => keys.iter().map(|k| flip(pv.values[k[1] as usize])).collect(),
+                None => vec![[0.0; 2]; keys.len()],
+            };
+            vuv1 = uvs.get(1).map(|pv| keys.iter().map(|k| flip(pv.values[k[2] as usize])).collect());
+            corner_to_vertex = c2v;
+            vertex_point = Some(vpoint);
         }
-        positions = vpoint.iter().map(|&p| t.points[p as usize]).collect();
-        vnormals = normals.map(|pv| keys.iter().map(|k| pv.values[k[0] as usize]).collect());
-        vuv0 = match uvs.first() {
-            Some(pv) => keys.iter().map(|k| flip(pv.values[k[1] as usize])).collect(),
-            None => vec![[0.0; 2]; keys.len()],
-        };
-        vuv1 = uvs.get(1).map(|pv| keys.iter().map(|k| flip(pv.values[k[2] as usize])).collect());
-        corner_to_vertex = c2v;
-        vertex_point = Some(vpoint);
-    }
+        let (tris, skipped) = triangulate.join().unwrap_or_else(|p| std::panic::resume_unwind(p));
+        ((tris, skipped), (positions, vnormals, vuv0, vuv1, corner_to_vertex, vertex_point))
+    });
+    *skipped_faces += skipped;
     // Normals when none are authored: smooth, area-weighted over the points, so that
     // per-corner vertices of one point agree.
     let vnormals = match vnormals {

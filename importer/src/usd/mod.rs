@@ -325,9 +325,39 @@ fn read_mesh(
 ) -> Result<(), String> {
     let path = mesh.get("path").and_then(Value::as_str).unwrap_or("").to_string();
     let name = mesh.get("name").and_then(Value::as_str).unwrap_or("mesh").to_string();
-    let points = arrays.f32s::<3>(mesh.get("points"))?.unwrap_or_default();
-    let counts = arrays.i32s(mesh.get("face_counts"))?.unwrap_or_default();
-    let indices = arrays.i32s(mesh.get("face_indices"))?.unwrap_or_default();
+    let interp = |pv: &Value| pv.get("interpolation").and_then(Value::as_str).and_then(mesh::Interp::parse);
+    // The topology's arrays on a second thread while this one reads the primvars'.
+    type Pv<const K: usize> = (mesh::Interp, Vec<[f32; K]>, Option<Vec<i32>>);
+    type Primvars = (Option<Pv<3>>, Vec<(String, Pv<2>)>);
+    let (topology, primvars) = std::thread::scope(|scope| {
+        let topology = scope.spawn(|| -> Result<_, String> {
+            Ok((
+                arrays.f32s::<3>(mesh.get("points"))?.unwrap_or_default(),
+                arrays.i32s(mesh.get("face_counts"))?.unwrap_or_default(),
+                arrays.i32s(mesh.get("face_indices"))?.unwrap_or_default(),
+            ))
+        });
+        let primvars = (|| -> Result<Primvars, String> {
+            let normal_data = match mesh.get("normals") {
+                Some(pv) => match (interp(pv), arrays.f32s::<3>(pv.get("values"))?, arrays.i32s(pv.get("indices"))?) {
+                    (Some(i), Some(v), idx) => Some((i, v, idx)),
+                    _ => None,
+                },
+                None => None,
+            };
+            let mut uv_data = Vec::new();
+            for pv in mesh.get("uvs").and_then(Value::as_array).into_iter().flatten() {
+                let pname = pv.get("name").and_then(Value::as_str).unwrap_or("st").to_string();
+                if let (Some(i), Some(v)) = (interp(pv), arrays.f32s::<2>(pv.get("values"))?) {
+                    uv_data.push((pname, (i, v, arrays.i32s(pv.get("indices"))?)));
+                }
+            }
+            Ok((normal_data, uv_data))
+        })();
+        (topology.join().unwrap_or_else(|p| std::panic::resume_unwind(p)), primvars)
+    });
+    let (points, counts, indices) = topology?;
+    let (normal_data, mut uv_data) = primvars?;
     if points.is_empty() || counts.is_empty() {
         ctx.warn("mesh-empty", &path, format!("mesh {path} has no points or faces; skipped"));
         return Ok(());
@@ -345,27 +375,12 @@ fn read_mesh(
     if let Some(s) = mesh.get("subdivision").and_then(Value::as_str) {
         ctx.diag(Severity::Info, "subdivision-not-applied", &path, format!("mesh {path} is a {s} subdivision surface; its control cage is drawn"));
     }
-    let interp = |pv: &Value| pv.get("interpolation").and_then(Value::as_str).and_then(mesh::Interp::parse);
     for (what, pv) in mesh.get("normals").into_iter().map(|n| ("normals", n)).chain(
         mesh.get("uvs").and_then(Value::as_array).into_iter().flatten().map(|u| ("texture coordinates", u)),
     ) {
         if interp(pv).is_none() {
             let i = pv.get("interpolation").and_then(Value::as_str).unwrap_or("(none)");
             ctx.warn("primvar-invalid", &path, format!("mesh {path}: {what} have interpolation {i:?}, which USD does not define; ignored"));
-        }
-    }
-    let normal_data = match mesh.get("normals") {
-        Some(pv) => match (interp(pv), arrays.f32s::<3>(pv.get("values"))?, arrays.i32s(pv.get("indices"))?) {
-            (Some(i), Some(v), idx) => Some((i, v, idx)),
-            _ => None,
-        },
-        None => None,
-    };
-    let mut uv_data = Vec::new();
-    for pv in mesh.get("uvs").and_then(Value::as_array).into_iter().flatten() {
-        let pname = pv.get("name").and_then(Value::as_str).unwrap_or("st").to_string();
-        if let (Some(i), Some(v)) = (interp(pv), arrays.f32s::<2>(pv.get("values"))?) {
-            uv_data.push((pname, i, v, arrays.i32s(pv.get("indices"))?));
         }
     }
     // The UV set a material reads by primvar name (materials.rs decides: first name 0).
@@ -379,7 +394,7 @@ fn read_mesh(
         }
     }
     let mut uvs = Vec::new();
-    for (pname, i, v, idx) in &uv_data {
+    for (pname, (i, v, idx)) in &uv_data {
         let pv = mesh::Primvar { name: "st", interpolation: *i, values: v, indices: idx.as_deref() };
         match mesh::check_primvar(&pv, &topo) {
             Ok(()) => uvs.push(pv),
