@@ -84,7 +84,7 @@ enum Command {
         /// Do not run the optimisation pass NAME (repeatable), to see what it does.
         #[arg(long = "skip-pass", value_name = "NAME")]
         skip_passes: Vec<String>,
-        /// Frames averaged per frame time.
+        /// Frames averaged per frame time (0: no frame times; pipeline creation is still timed).
         #[arg(long, default_value_t = 3)]
         timing_frames: u32,
         /// Adapter for the frame times: a substring of its name, or a backend.

@@ -750,9 +750,19 @@ fn compile_constant_grid_binds_no_textures() {
         assert_eq!(s["texture_samples"], 0, "{s}");
         assert_eq!(material_textures(wgsl), 0, "{} binds material textures", s["material"]);
     }
-    // 25 materials that differ only in values: one variant, its values in a uniform.
-    let variants: std::collections::BTreeSet<String> = c.stats.iter().map(|s| s["variant"].to_string()).collect();
-    assert_eq!(variants.len(), 1, "{variants:?}");
+    // 25 materials that differ only in values share variants, their values in a uniform;
+    // the passes split them only where a value removes code: the metals' diffuse lobe
+    // (black-albedo-no-diffuse) and the roughest dielectrics' direct GGX
+    // (rough-bottom-no-specular).
+    let mut members: std::collections::BTreeMap<String, usize> = Default::default();
+    for s in &c.stats {
+        *members.entry(s["variant"].to_string()).or_default() += 1;
+    }
+    // 19 dielectrics and metals in between, 5 metals, and the one dielectric at roughness 1
+    // (which shares its variant with the default material, not listed).
+    let mut counts: Vec<usize> = members.values().copied().collect();
+    counts.sort();
+    assert_eq!(counts, [1, 5, 19], "{members:?}");
     assert!(c.wgsl.iter().all(|w| w.contains("var<uniform> params")));
 }
 

@@ -58,11 +58,15 @@ fn checked_in_samples_match_the_generator() {
     for name in &files() {
         assert_eq!(std::fs::read(dir.path().join(name)).unwrap(), std::fs::read(again.path().join(name)).unwrap(), "{name}");
     }
-    // The generator writes exactly the checked-in set.
+    // The generator writes exactly the checked-in set, and their USD versions under usd/
+    // (generated, not checked in: see tests/usd_cli.rs).
     let mut written: Vec<String> =
         std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
     written.sort();
-    assert_eq!(written, files());
+    let mut expected = files();
+    expected.push("usd".into());
+    expected.sort();
+    assert_eq!(written, expected);
 }
 
 /// A checked-in sample's JSON chunk and BIN chunk, checking the GLB container on the way.
@@ -298,9 +302,11 @@ fn talk_materials_import_as_written() {
 #[test]
 fn talk_glasses_take_the_three_transmission_paths() {
     let scene = lacquer_importer::load(&root().join("samples/talk_materials.glb"), &Default::default()).unwrap();
+    let infos: Vec<_> = scene.textures.iter().map(|t| t.info.clone()).collect();
     let path = |name: &str| {
         let m = scene.materials.iter().find(|m| m.name == name).unwrap_or_else(|| panic!("no {name}"));
-        let mode = lacquer_compiler::blend_mode(m, &lacquer_compiler::CompileOptions { dual_source_blending: true, ..Default::default() });
+        // After the passes: the grey glass's one channel of transmission takes the hardware blend.
+        let mode = lacquer_compiler::compile_material(m, &infos).unwrap().blend;
         serde_json::to_value(mode).unwrap().as_str().unwrap().to_string()
     };
     assert_eq!(path("glass hw blend"), "premultiplied_alpha");
