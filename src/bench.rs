@@ -27,6 +27,14 @@ pub struct BenchArgs {
     /// Print the results as JSON.
     #[arg(long)]
     pub json: bool,
+    /// The compiler's benchmark instead (the talk's table): every material of the asset
+    /// (default samples/talk_materials.glb) optimised against the uber-shader, full-screen
+    /// frame times, and pipeline creation over every sample.
+    #[arg(long)]
+    pub compiler: bool,
+    /// Frames averaged per full-screen time (--compiler).
+    #[arg(long, default_value_t = 4)]
+    pub frames: u32,
 }
 
 #[derive(Serialize)]
@@ -136,6 +144,12 @@ fn bench_asset(args: &BenchArgs, asset: Option<&PathBuf>) -> Result<Summary, Cli
 pub fn run(args: &BenchArgs) -> Result<(), CliError> {
     if args.runs == 0 || args.turntable < 2 {
         return Err(CliError::Usage("--runs must be at least 1 and --turntable at least 2".into()));
+    }
+    if args.compiler {
+        if args.assets.len() > 1 {
+            return Err(CliError::Usage("bench --compiler takes one asset".into()));
+        }
+        return crate::bench_compiler::run(args.assets.first().map(PathBuf::as_path), args.runs, args.frames, args.adapter.as_deref(), args.json);
     }
     let assets: Vec<Option<&PathBuf>> = if args.assets.is_empty() { vec![None] } else { args.assets.iter().map(Some).collect() };
     let summaries = assets.into_iter().map(|a| bench_asset(args, a)).collect::<Result<Vec<_>, _>>()?;

@@ -2,6 +2,7 @@
 //! (importer -> compiler -> renderer -> golden).
 
 mod bench;
+mod bench_compiler;
 mod compile_cmd;
 mod error;
 mod golden;

@@ -296,8 +296,11 @@ impl Renderer {
                 multiview_mask: None,
             });
             pass.set_bind_group(0, frame_group, &[]);
-            pass.set_pipeline(&scene.background);
-            pass.draw(0..3, 0..1);
+            // A full-screen timing covers the frame with its quad: no background under it.
+            if scene.view_override.is_none() {
+                pass.set_pipeline(&scene.background);
+                pass.draw(0..3, 0..1);
+            }
             for d in &opaque {
                 draw(&mut pass, d);
             }

@@ -15,7 +15,8 @@ pub struct FrameTime {
     pub gpu_timestamps: bool,
 }
 
-/// A quad in clip space (the view is the identity) facing the camera at +Z.
+/// A quad in clip space (the view is the identity) facing the camera at +Z; the
+/// environment background is not drawn under it, so the time is the material's.
 fn fullscreen_quad(material: Option<usize>) -> Mesh {
     Mesh {
         name: "full-screen quad".into(),

@@ -1,0 +1,166 @@
+//! `lacquer bench --compiler`: the talk's table. Every material of an asset compiled with
+//! the passes and as the uber-shader (`--no-optimize`), measured on the device: SPIR-V
+//! instructions, and full-screen frame time (GPU timestamps), the two shaders timed
+//! alternately so that drift in the machine's load falls on both; then the scene upload
+//! (pipelines, textures, LUTs) and first frame of every sample, the pipelines' creation.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::error::CliError;
+
+#[derive(Serialize)]
+pub struct MaterialRow {
+    material: String,
+    passes: Vec<&'static str>,
+    spirv_optimized: usize,
+    spirv_naive: usize,
+    fragment_optimized: usize,
+    fragment_naive: usize,
+    compile_ms_optimized: f64,
+    compile_ms_naive: f64,
+    /// Medians over the runs.
+    frame_ms_1080p_optimized: f64,
+    frame_ms_1080p_naive: f64,
+    frame_ms_512_optimized: f64,
+    frame_ms_512_naive: f64,
+}
+
+#[derive(Serialize)]
+pub struct SampleSetup {
+    asset: String,
+    pipelines: usize,
+    upload_ms: f64,
+    /// The first 64x64 frame after the upload: the driver compiles pipelines on first use.
+    first_frame_ms: f64,
+}
+
+#[derive(Serialize)]
+pub struct CompilerBench {
+    adapter: String,
+    gpu_timestamps: bool,
+    runs: u32,
+    frames: u32,
+    materials: Vec<MaterialRow>,
+    samples: Vec<SampleSetup>,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+pub fn run(asset: Option<&Path>, runs: u32, frames: u32, adapter: Option<&str>, json: bool) -> Result<(), CliError> {
+    let default = PathBuf::from("samples/talk_materials.glb");
+    let asset = asset.unwrap_or(&default);
+    let input = crate::InputArgs::default();
+    let scene = crate::render_cmd::load_scene(Some(asset), &input)?;
+    let mut renderer = lacquer_renderer::Renderer::new(adapter).map_err(|e| CliError::Device(e.to_string()))?;
+    renderer
+        .set_environment(&lacquer_renderer::EnvironmentSource::Studio)
+        .map_err(|e| CliError::Device(e.to_string()))?;
+    let device = |e: lacquer_renderer::RenderError| CliError::Device(format!("{}: {e}", scene.source));
+    let compile = |optimize| {
+        let options = lacquer_compiler::CompileOptions { optimize, ..renderer.compile_options(&scene) };
+        lacquer_compiler::compile_scene(&scene, &options).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))
+    };
+    let (optimized, naive) = (compile(true)?, compile(false)?);
+    let bar = crate::render_cmd::progress_bar(true, (scene.materials.len() as u64) * runs as u64);
+    let mut rows = Vec::new();
+    let mut gpu_timestamps = true;
+    for (i, m) in scene.materials.iter().enumerate() {
+        let mut times: [Vec<f64>; 4] = Default::default();
+        for _ in 0..runs {
+            for (k, (compiled, size)) in
+                [(&optimized, (1920, 1080)), (&naive, (1920, 1080)), (&optimized, (512, 512)), (&naive, (512, 512))]
+                    .into_iter()
+                    .enumerate()
+            {
+                let t = renderer.fullscreen_frame_time(&scene, compiled, Some(i), size, frames).map_err(device)?;
+                gpu_timestamps &= t.gpu_timestamps;
+                times[k].push(t.ms);
+            }
+            bar.inc(1);
+        }
+        let (o, n) = (&optimized.materials[i], &naive.materials[i]);
+        let [a, b, c, d] = times;
+        rows.push(MaterialRow {
+            material: m.name.clone(),
+            passes: o.passes.clone(),
+            spirv_optimized: o.stats.spirv_instructions,
+            spirv_naive: n.stats.spirv_instructions,
+            fragment_optimized: o.stats.fragment_instructions,
+            fragment_naive: n.stats.fragment_instructions,
+            compile_ms_optimized: o.compile_ms,
+            compile_ms_naive: n.compile_ms,
+            frame_ms_1080p_optimized: median(a),
+            frame_ms_1080p_naive: median(b),
+            frame_ms_512_optimized: median(c),
+            frame_ms_512_naive: median(d),
+        });
+    }
+    bar.finish_and_clear();
+    // Pipeline creation over the whole sample set, in this process (the environment is
+    // already made): upload, then the first frame, where the driver compiles.
+    let mut samples = Vec::new();
+    let mut names: Vec<PathBuf> = std::fs::read_dir("samples")
+        .map_err(|e| CliError::Input(format!("samples: {e}")))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "glb"))
+        .collect();
+    names.sort();
+    for path in names {
+        let s = crate::render_cmd::load_scene(Some(&path), &input)?;
+        let options = renderer.compile_options(&s);
+        let compiled = lacquer_compiler::compile_scene(&s, &options).map_err(|e| CliError::Input(format!("{}: {e}", s.source)))?;
+        let start = Instant::now();
+        let gpu = renderer.upload_scene(&s, &compiled).map_err(device)?;
+        let upload_ms = start.elapsed().as_secs_f64() * 1e3;
+        let start = Instant::now();
+        renderer.render_frame(&gpu, (64, 64), 0, 1).map_err(device)?;
+        let first_frame_ms = start.elapsed().as_secs_f64() * 1e3;
+        renderer.take_pass_times();
+        samples.push(SampleSetup { asset: s.source.clone(), pipelines: gpu.pipeline_count, upload_ms, first_frame_ms });
+    }
+    let bench = CompilerBench { adapter: renderer.adapter_description(), gpu_timestamps, runs, frames, materials: rows, samples };
+    if json {
+        println!("{}", serde_json::to_string_pretty(&bench).expect("plain data serialises"));
+        return Ok(());
+    }
+    print_tables(&bench);
+    Ok(())
+}
+
+fn print_tables(b: &CompilerBench) {
+    println!(
+        "{} runs x {} frames on {} ({}), medians; optimised / naive (ratio)\n",
+        b.runs,
+        b.frames,
+        b.adapter,
+        if b.gpu_timestamps { "GPU timestamps" } else { "wall clock" }
+    );
+    println!("| material | SPIR-V | fragment instructions | ms 1920x1080 | ms 512x512 | compile ms |");
+    println!("| --- | --- | --- | --- | --- | --- |");
+    let pair = |o: f64, n: f64, digits: usize| format!("{o:.digits$} / {n:.digits$} ({:.2})", o / n);
+    for r in &b.materials {
+        println!(
+            "| {} | {} | {} | {} | {} | {:.1} / {:.1} |",
+            r.material,
+            pair(r.spirv_optimized as f64, r.spirv_naive as f64, 0),
+            pair(r.fragment_optimized as f64, r.fragment_naive as f64, 0),
+            pair(r.frame_ms_1080p_optimized, r.frame_ms_1080p_naive, 1),
+            pair(r.frame_ms_512_optimized, r.frame_ms_512_naive, 2),
+            r.compile_ms_optimized,
+            r.compile_ms_naive
+        );
+    }
+    println!("\n| sample | pipelines | upload ms | first frame ms |");
+    println!("| --- | --- | --- | --- |");
+    for s in &b.samples {
+        println!("| {} | {} | {:.0} | {:.0} |", s.asset, s.pipelines, s.upload_ms, s.first_frame_ms);
+    }
+    let (p, u, f) = b.samples.iter().fold((0, 0.0, 0.0), |(p, u, f), s| (p + s.pipelines, u + s.upload_ms, f + s.first_frame_ms));
+    println!("| all {} samples | {p} | {u:.0} | {f:.0} |", b.samples.len());
+}
