@@ -400,7 +400,7 @@ pub fn generate_wgsl(
         let blur_in = if i == 0 { "0.0".to_string() } else { format!("b{}", i - 1) };
         let _ = writeln!(body, "    let s{i} = prepare_layer_{i}(l{i}, {view}, {blur_in});");
         if lf.blur {
-            let _ = writeln!(body, "    let b{i} = layer_blur(l{i}, {blur_in});");
+            let _ = writeln!(body, "    let b{i} = layer_blur_{i}(l{i}, {blur_in});");
         } else {
             let _ = writeln!(body, "    let b{i} = {blur_in};");
         }

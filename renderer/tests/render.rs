@@ -599,8 +599,10 @@ fn materials_that_differ_only_in_values_share_one_pipeline() {
     }
     let compiled = lacquer_compiler::compile_scene(&s, &r.compile_options(&s)).unwrap();
     let gpu = r.upload_scene(&s, &compiled).unwrap();
-    // The default material (for meshes without one) is a plain one: it joins that variant.
-    assert_eq!(gpu.pipeline_count, 5);
+    // Plus the default material's (for meshes without one): a dielectric of roughness 1,
+    // whose direct specular takes the closed form (rough-bottom-no-specular).
+    assert_eq!(gpu.pipeline_count, 6);
+    assert!(compiled.materials[100].passes.contains(&"rough-bottom-no-specular"));
     let variants: std::collections::BTreeSet<u64> = compiled.materials[..100].iter().map(|c| c.variant).collect();
     assert_eq!(variants.len(), 5);
     let f = r.render_frame(&gpu, (96, 64), 0, 8).unwrap();

@@ -3,6 +3,12 @@
 // `features.rs`), as a GPU compiler inlines them anyway: each layer pays only for its
 // own lobes.
 
+// The roughness the layers below are seen through: the blur above plus this
+// medium's scattering over its thickness (the talk's accumulated scattering).
+fn layer_blur_L(l: LayerInputs, blur: f32) -> f32 {
+    return blur + max(l.scattering, 0.0) * max(l.thickness, 0.0);
+}
+
 // Everything both passes need of a layer: GGX with multiple-scattering compensation
 // (split-sum DFG, Fdez-Aguera 2019), Lambert diffuse of what the interface does not
 // reflect, the talk's geometric opacity. `blur` widens the lobes of a layer seen

@@ -265,11 +265,6 @@ fn direct_absorption(n_dot_v: f32, n_dot_l: f32, sigma: Transmission, d: f32) ->
     return exp(-sigma * (d * ((n_dot_l + n_dot_v) / denom)));
 }
 
-// The roughness the layers below are seen through: the blur above plus this
-// medium's scattering over its thickness (the talk's accumulated scattering).
-fn layer_blur(l: LayerInputs, blur: f32) -> f32 {
-    return blur + max(l.scattering, 0.0) * max(l.thickness, 0.0);
-}
 
 // Refraction between layers: a direction on the outside of an interface (towards
 // the eye or the light) bent by Snell's law into the medium below it, of relative IOR
