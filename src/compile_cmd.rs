@@ -18,6 +18,8 @@ pub struct CompileArgs {
     pub skip_passes: u64,
     pub timing_frames: u32,
     pub adapter: Option<String>,
+    /// A scene without lights is lit by the built-in light (as `render` does by default).
+    pub default_light: bool,
 }
 
 #[derive(Serialize)]
@@ -60,17 +62,24 @@ struct Timings {
     pipelines: usize,
 }
 
-fn measure(
-    scene: &lacquer_schema::Scene,
-    compiled: &lacquer_compiler::CompiledScene,
-    count: usize,
-    args: &CompileArgs,
-) -> Result<Timings, CliError> {
+/// The device the frame times are measured on, with the built-in studio.
+fn timing_renderer(args: &CompileArgs) -> Result<lacquer_renderer::Renderer, CliError> {
     let mut renderer =
         lacquer_renderer::Renderer::new(args.adapter.as_deref()).map_err(|e| CliError::Device(e.to_string()))?;
     renderer
         .set_environment(&lacquer_renderer::EnvironmentSource::Studio)
         .map_err(|e| CliError::Device(e.to_string()))?;
+    renderer.set_default_light(args.default_light);
+    Ok(renderer)
+}
+
+fn measure(
+    renderer: &lacquer_renderer::Renderer,
+    scene: &lacquer_schema::Scene,
+    compiled: &lacquer_compiler::CompiledScene,
+    count: usize,
+    args: &CompileArgs,
+) -> Result<Timings, CliError> {
     let device = |e: lacquer_renderer::RenderError| CliError::Device(format!("{}: {e}", scene.source));
     // The whole scene's pipelines, as a render builds them.
     let start = Instant::now();
@@ -100,18 +109,23 @@ pub fn run(asset: &Path, args: &CompileArgs, input: &InputArgs) -> Result<(), Cl
         return Err(CliError::Usage("compile needs --out DIR, --stats or --json".into()));
     }
     let scene = crate::render_cmd::load_scene(Some(asset), input)?;
+    let timed = args.stats || args.json;
+    let renderer = if timed { Some(timing_renderer(args)?) } else { None };
     // Everything compiles before anything is written: an error leaves no partial output.
-    let options = lacquer_compiler::CompileOptions {
-        optimize: args.optimize,
-        skip_passes: args.skip_passes,
-        ..Default::default()
-    }
-    // As `render` lights it (the built-in light when the scene has none).
-    .with_lights_of(&scene, true);
+    // With a device, for it (dual-source blending where it has it); without, for one
+    // that has everything. Lit as `render` lights it.
+    let base = match &renderer {
+        Some(r) => r.compile_options(&scene),
+        None => lacquer_compiler::CompileOptions::default().with_lights_of(&scene, args.default_light),
+    };
+    let options = lacquer_compiler::CompileOptions { optimize: args.optimize, skip_passes: args.skip_passes, ..base };
     let compiled = lacquer_compiler::compile_scene(&scene, &options).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
     // The default material (last) is reported only when nothing else exists.
     let count = scene.materials.len().max(1);
-    let timings = if args.stats || args.json { Some(measure(&scene, &compiled, count, args)?) } else { None };
+    let timings = match &renderer {
+        Some(r) => Some(measure(r, &scene, &compiled, count, args)?),
+        None => None,
+    };
     let mut all = Vec::new();
     let mut files = Vec::new();
     for (i, cm) in compiled.materials.iter().enumerate().take(count) {

@@ -91,6 +91,10 @@ enum Command {
         /// Adapter for the frame times: a substring of its name, or a backend.
         #[arg(long)]
         adapter: Option<String>,
+        /// Compile a scene without lights for the environment alone, as `render
+        /// --no-default-light` renders it (no light loop).
+        #[arg(long)]
+        no_default_light: bool,
         #[command(flatten)]
         input: InputArgs,
     },
@@ -124,7 +128,18 @@ fn run(cli: Cli) -> Result<i32, CliError> {
             usd_options(&input);
             inspect::run(&asset, json, materials_only, &input).map(|_| exit::OK)
         }
-        Command::Compile { asset, out, stats, json, no_optimize, skip_passes, timing_frames, adapter, input } => {
+        Command::Compile {
+            asset,
+            out,
+            stats,
+            json,
+            no_optimize,
+            skip_passes,
+            timing_frames,
+            adapter,
+            no_default_light,
+            input,
+        } => {
             usd_options(&input);
             let args = compile_cmd::CompileArgs {
                 out,
@@ -134,6 +149,7 @@ fn run(cli: Cli) -> Result<i32, CliError> {
                 skip_passes: lacquer_compiler::passes::mask(&skip_passes).map_err(CliError::Usage)?,
                 timing_frames,
                 adapter,
+                default_light: !no_default_light,
             };
             compile_cmd::run(&asset, &args, &input).map(|_| exit::OK)
         }

@@ -24,9 +24,13 @@ fn document(dir: &Path, material: Value, textures: Value) -> PathBuf {
 /// `lacquer compile`'s statistics of the document's material, with every pass or with
 /// every pass but `skip`.
 fn stats(doc: &Path, skip: Option<&str>) -> Value {
+    stats_with(doc, skip, &[])
+}
+
+fn stats_with(doc: &Path, skip: Option<&str>, extra: &[&str]) -> Value {
     let out = doc.parent().unwrap().join(if skip.is_none() { "shader-opt" } else { "shader-skip" });
     let mut c = lacquer();
-    c.arg("compile").arg(doc).arg("--out").arg(&out);
+    c.arg("compile").arg(doc).arg("--out").arg(&out).args(extra);
     if let Some(pass) = skip {
         c.args(["--skip-pass", pass]);
     }
@@ -227,7 +231,7 @@ fn thin_layer_no_refraction() {
     // (the highlight, at 5.7, moves by 9 %).
     check_within(&doc, "thin-layer-no-refraction", Some("fragment_instructions"), (0.03, 3.0, 0.6), &[]);
     let err = max_error(&doc, "thin-layer-no-refraction");
-    eprintln!("thin-layer-no-refraction: max error {err}");
+    assert!(err > 0.0 && err < 0.6, "thin-layer-no-refraction: max error {err}");
 }
 
 #[test]
@@ -239,8 +243,9 @@ fn rough_bottom_no_specular() {
     rough["surface"]["roughness"] = json!(0.9);
     let doc = one_material(dir.path(), "rough plaster", vec![rough], json!({}));
     check(&doc, "rough-bottom-no-specular", "fragment_instructions", 0.05);
+    // Measured 0.009 on a highlight of 1.37 (README).
     let err = max_error(&doc, "rough-bottom-no-specular");
-    eprintln!("rough-bottom-no-specular: max error {err}");
+    assert!(err < 0.02, "rough-bottom-no-specular: max error {err}");
 }
 
 #[test]
@@ -249,6 +254,15 @@ fn no_scattering_no_blur() {
     // Layers that do not scatter blur nothing below them. Exact.
     let doc = one_material(dir.path(), "clear over base", vec![coat(json!({})), base(json!([0.6, 0.2, 0.1]))], json!({}));
     check(&doc, "no-scattering-no-blur", "fragment_instructions", 1e-3);
+    // A smooth refracting glass that does not scatter reads the refracted scene at mip 0
+    // (SMOOTH_REFRACTION): the footprint's level of detail is not computed.
+    let glass = json!({"name": "glass", "surface": {"roughness": 0.02}, "macro": {"density": 1.0, "thickness": 0.5},
+                       "medium": {"albedo": [0.0, 0.0, 0.0], "transmittance": 1.0}});
+    let doc = one_material(dir.path(), "clear glass", vec![glass], json!({}));
+    let (opt, without) = check(&doc, "no-scattering-no-blur", "fragment_instructions", 1e-3);
+    assert_eq!(opt["blend"], json!("refraction"));
+    let shader = |dir: &str| std::fs::read_to_string(dir_of(&doc).join(dir).join("000_clear_glass.wgsl")).unwrap();
+    assert!(!shader("shader-opt").contains("let footprint") && shader("shader-skip").contains("let footprint"), "{without}");
 }
 
 #[test]
@@ -275,9 +289,11 @@ fn feature_passes_are_exact() {
 #[test]
 fn no_lights_no_light_loop() {
     let dir = tempfile::tempdir().unwrap();
-    // Lit by the environment alone: no light loop. Exact. (compile assumes lights, so
-    // the shaders are compared in the compiler's tests; here the pictures.)
+    // Lit by the environment alone: no light loop. Exact.
     let doc = one_material(dir.path(), "unlit", vec![base(json!([0.6, 0.2, 0.1]))], json!({}));
+    let (with, without) = (stats_with(&doc, None, &["--no-default-light"]), stats_with(&doc, Some("no-lights-no-light-loop"), &["--no-default-light"]));
+    assert!(with["passes"].as_array().unwrap().contains(&json!("no-lights-no-light-loop")), "{with}");
+    assert!(with["fragment_instructions"].as_u64() < without["fragment_instructions"].as_u64());
     let a = render(&doc, None, &["--no-default-light"]);
     let b = render(&doc, Some("no-lights-no-light-loop"), &["--no-default-light"]);
     let (same, report) = idiff_passes(&a, &b, 1e-3);

@@ -406,7 +406,9 @@ pub fn generate_wgsl(
         }
         views.push(view.clone());
         let e = eta(layer, above);
-        let bend = (lf.refraction && i != last && e != 1.0).then_some(e);
+        // A layer that covers nothing (constant density 0) bends nothing either.
+        let covers = !matches!(layer.macro_.density, Param::Constant(d) if d <= 0.0);
+        let bend = (lf.refraction && covers && i != last && e != 1.0).then_some(e);
         if let Some(e) = bend {
             let _ = writeln!(body, "    let v{} = refract_into({view}, s{i}.n, {});", i + 1, s.num(e).map_err(named)?);
             view = format!("v{}", i + 1);

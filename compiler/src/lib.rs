@@ -251,23 +251,26 @@ pub fn compile_scene(scene: &Scene, options: &CompileOptions) -> Result<Compiled
     let all: Vec<&Material> = scene.materials.iter().chain(std::iter::once(&default)).collect();
     let mut shared = Vec::with_capacity(all.len());
     let mut members: BTreeMap<u64, usize> = BTreeMap::new();
+    let mut generated_ms = Vec::with_capacity(all.len());
     for m in &all {
+        let start = std::time::Instant::now();
         let c = generate(m, &infos, options, Constants::Uniform)?;
+        generated_ms.push(start.elapsed().as_secs_f64() * 1e3);
         *members.entry(c.variant).or_default() += 1;
         shared.push(c);
     }
     // One naga validation per distinct shader.
     let mut analysed: BTreeMap<u64, (ShaderStats, f64)> = BTreeMap::new();
     let mut materials = Vec::with_capacity(all.len());
-    for (m, c) in all.iter().zip(shared) {
+    for ((m, c), generated_ms) in all.iter().zip(shared).zip(generated_ms) {
         let start = std::time::Instant::now();
         // Unoptimised, every material keeps reading its values from its uniform, as an
         // uber-shader does: no value is known to the driver's compiler either.
-        let mut c = if members[&c.variant] > 1 || !options.optimize {
-            c
-        } else {
-            generate(m, &infos, options, Constants::Inline)?
-        };
+        let regenerate = members[&c.variant] == 1 && options.optimize;
+        let mut c = if regenerate { generate(m, &infos, options, Constants::Inline)? } else { c };
+        // Each material's time: generating its final shader, then validating it.
+        let generate_ms = if regenerate { start.elapsed().as_secs_f64() * 1e3 } else { generated_ms };
+        let start = std::time::Instant::now();
         let (stats, ms) = match analysed.get(&c.variant) {
             Some(s) => *s,
             None => {
@@ -278,7 +281,7 @@ pub fn compile_scene(scene: &Scene, options: &CompileOptions) -> Result<Compiled
             }
         };
         c.stats = stats;
-        c.compile_ms = ms;
+        c.compile_ms = generate_ms + ms;
         materials.push(c);
     }
     Ok(CompiledScene { materials })

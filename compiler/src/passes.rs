@@ -147,8 +147,9 @@ pub const THIN_LAYER: f32 = 0.1;
 /// D or V per light; the image-based term is unchanged. Exact at roughness 1; at 0.9 the
 /// error is what `tests/passes.rs` measures.
 pub const ROUGH_SPECULAR: f32 = 0.9;
-/// Scattering at most this, over a layer at most 1 thick, widens the lobes below by at
-/// most this much roughness: no blur.
+/// A layer whose scattering times thickness (the roughness it adds to what is seen
+/// through it) is at most this blurs nothing: the lobes below lose at most this much
+/// roughness.
 pub const SCATTERING_ZERO: f32 = 1e-3;
 /// A refracting substrate at most this rough, under layers that do not scatter, reads
 /// the refracted scene at mip 0: its footprint is below half a pixel at 512 lines for a
@@ -231,14 +232,12 @@ pub fn transmission_one_no_diffuse(plan: &mut Plan, cx: &Context) -> bool {
 }
 
 /// The talk's "thin top layer -> no refraction between layers" (any layer, not only the
-/// top: see `THIN_LAYER`). A layer whose IOR is 1 bends nothing: exact.
+/// top: see `THIN_LAYER`). (An interface of relative IOR 1 is not bent by the code
+/// generator in the first place.)
 pub fn thin_layer_no_refraction(plan: &mut Plan, cx: &Context) -> bool {
     plan.layer_off(
         |f| &mut f.refraction,
-        |_, l| {
-            l.medium.specular.ior <= 1.0
-                || range(&l.macro_.thickness, cx.textures).is_some_and(|(_, hi)| hi <= THIN_LAYER)
-        },
+        |_, l| range(&l.macro_.thickness, cx.textures).is_some_and(|(_, hi)| hi <= THIN_LAYER),
     )
 }
 
@@ -270,7 +269,11 @@ pub fn rough_bottom_no_specular(plan: &mut Plan, cx: &Context) -> bool {
 /// refracting substrate is smooth, the refracted scene is read at mip 0
 /// (`SMOOTH_REFRACTION`).
 pub fn no_scattering_no_blur(plan: &mut Plan, cx: &Context) -> bool {
-    let flat = |l: &Layer| range(&l.medium.scattering, cx.textures).is_some_and(|(_, hi)| hi <= SCATTERING_ZERO);
+    let flat = |l: &Layer| {
+        let scattering = range(&l.medium.scattering, cx.textures).map(|(_, hi)| hi.max(0.0));
+        let thickness = range(&l.macro_.thickness, cx.textures).map(|(_, hi)| hi.max(0.0));
+        scattering.zip(thickness).is_some_and(|(s, t)| s * t <= SCATTERING_ZERO)
+    };
     let mut changed = plan.layer_off(|f| &mut f.blur, |_, l| flat(l));
     let smooth = plan
         .material

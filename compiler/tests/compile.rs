@@ -219,3 +219,30 @@ fn a_scene_without_lights_has_no_light_loop() {
     assert!(lit.wgsl.contains("light_sample(li") && !unlit.wgsl.contains("light_sample(li"));
     assert!(unlit.stats.fragment_instructions < lit.stats.fragment_instructions);
 }
+
+#[test]
+fn thick_layers_bend_what_lies_below_even_through_a_layer_of_ior_1() {
+    // Below a coat of IOR 1.5, a spacer of IOR 1 is an interface of relative IOR 1/1.5: it
+    // bends the view back, with or without the passes (both layers too thick to skip it).
+    let layer = |name: &str, ior: f32| Layer {
+        name: name.into(),
+        macro_: Macro { density: Param::Constant(1.0), thickness: Param::Constant(0.5) },
+        medium: Medium {
+            transmittance: Param::Constant(1.0),
+            specular: Specular { ior, ..Default::default() },
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let mut m = Material { name: "stack".into(), ..Default::default() };
+    m.layers.insert(0, layer("spacer", 1.0));
+    m.layers.insert(0, layer("coat", 1.5));
+    let c = compile_material(&m, &[]).unwrap();
+    assert_eq!(c.wgsl.matches("= refract_into(v").count(), 2, "{}", c.wgsl);
+    // A coat that covers nothing bends nothing, and the spacer of IOR 1 under it is then
+    // an interface of relative IOR 1: no bend at all.
+    m.layers[0].macro_.density = Param::Constant(0.0);
+    let options = lacquer_compiler::CompileOptions { optimize: false, ..Default::default() };
+    let c = lacquer_compiler::compile_material_for(&m, &[], &options, lacquer_compiler::Constants::Inline).unwrap();
+    assert_eq!(c.wgsl.matches("= refract_into(v").count(), 0, "{}", c.wgsl);
+}

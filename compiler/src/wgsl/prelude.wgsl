@@ -268,7 +268,8 @@ fn direct_absorption(n_dot_v: f32, n_dot_l: f32, sigma: Transmission, d: f32) ->
 
 // Refraction between layers: a direction on the outside of an interface (towards
 // the eye or the light) bent by Snell's law into the medium below it, of relative IOR
-// `eta` (below over above). Total internal reflection cannot happen going in.
+// `eta` (below over above). Under total internal reflection (eta < 1 past the critical
+// angle) the direction is kept.
 fn refract_into(d: vec3f, n: vec3f, eta: f32) -> vec3f {
     let t = refract(-d, n, 1.0 / eta);
     return select(-t, d, dot(t, t) < 1e-6);
@@ -277,7 +278,12 @@ fn refract_into(d: vec3f, n: vec3f, eta: f32) -> vec3f {
 // A light as the layers below an interface see it: its direction refracted, and its
 // radiance scaled so that the irradiance it brings stays that of the outside angle (a
 // parallel beam lights the same area above and below a flat interface).
+// A light behind the interface reaches the layers below from behind (diffuse
+// transmission), not through it: it passes unchanged.
 fn refract_light(light: LightSample, n: vec3f, eta: f32) -> LightSample {
+    if dot(n, light.l) <= 0.0 {
+        return light;
+    }
     var out: LightSample;
     out.l = refract_into(light.l, n, eta);
     out.radiance = light.radiance * (max(dot(n, light.l), 0.0) / max(dot(n, out.l), MIN_COSINE));
