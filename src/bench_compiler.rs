@@ -72,13 +72,16 @@ pub fn run(asset: Option<&Path>, runs: u32, frames: u32, adapter: Option<&str>, 
     let mut gpu_timestamps = true;
     for (i, m) in scene.materials.iter().enumerate() {
         let mut times: [Vec<f64>; 4] = Default::default();
+        let quads = [
+            renderer.fullscreen_scene(&scene, &optimized, Some(i)).map_err(device)?,
+            renderer.fullscreen_scene(&scene, &naive, Some(i)).map_err(device)?,
+        ];
         for _ in 0..runs {
-            for (k, (compiled, size)) in
-                [(&optimized, (1920, 1080)), (&naive, (1920, 1080)), (&optimized, (512, 512)), (&naive, (512, 512))]
-                    .into_iter()
-                    .enumerate()
+            for (k, (quad, size)) in [(&quads[0], (1920, 1080)), (&quads[1], (1920, 1080)), (&quads[0], (512, 512)), (&quads[1], (512, 512))]
+                .into_iter()
+                .enumerate()
             {
-                let t = renderer.fullscreen_frame_time(&scene, compiled, Some(i), size, frames).map_err(device)?;
+                let t = renderer.frame_time(quad, size, frames).map_err(device)?;
                 gpu_timestamps &= t.gpu_timestamps;
                 times[k].push(t.ms);
             }

@@ -94,8 +94,9 @@ fn measure(
             continue;
         }
         let material = (i < scene.materials.len()).then_some(i);
-        let big = renderer.fullscreen_frame_time(scene, compiled, material, (1920, 1080), args.timing_frames).map_err(device)?;
-        let small = renderer.fullscreen_frame_time(scene, compiled, material, (512, 512), args.timing_frames).map_err(device)?;
+        let quad = renderer.fullscreen_scene(scene, compiled, material).map_err(device)?;
+        let big = renderer.frame_time(&quad, (1920, 1080), args.timing_frames).map_err(device)?;
+        let small = renderer.frame_time(&quad, (512, 512), args.timing_frames).map_err(device)?;
         gpu_timestamps &= big.gpu_timestamps && small.gpu_timestamps;
         per_material.push(Some((big.ms, small.ms)));
         bar.inc(1);

@@ -81,10 +81,7 @@ fn print_text(scene: &Scene) {
 }
 
 pub fn run(asset: &Path, json: bool, materials_only: bool, input: &InputArgs) -> Result<(), CliError> {
-    let opts = lacquer_importer::ImportOptions {
-        geometry: !materials_only,
-        allow_outside_textures: input.allow_outside_textures,
-    };
+    let opts = lacquer_importer::ImportOptions { geometry: !materials_only, ..input.import_options() };
     let scene = match lacquer_importer::load(asset, &opts) {
         // A file shipped without its buffers or images (material definitions, say) still
         // shows its materials: read them alone and say what could not be read.

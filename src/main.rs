@@ -42,12 +42,15 @@ fn parse_variant(s: &str) -> Result<(String, String), String> {
     }
 }
 
-/// Hands the USD options of the command line to the importer (its `load` reads them).
-fn usd_options(input: &InputArgs) {
-    lacquer_importer::set_usd_options(lacquer_importer::UsdOptions {
-        variants: input.variants.clone(),
-        ..Default::default()
-    });
+impl InputArgs {
+    /// The importer's options these arguments ask for.
+    pub fn import_options(&self) -> lacquer_importer::ImportOptions {
+        lacquer_importer::ImportOptions {
+            allow_outside_textures: self.allow_outside_textures,
+            usd: lacquer_importer::UsdOptions { variants: self.variants.clone(), ..Default::default() },
+            ..Default::default()
+        }
+    }
 }
 
 #[derive(Subcommand)]
@@ -125,7 +128,6 @@ enum Command {
 fn run(cli: Cli) -> Result<i32, CliError> {
     match cli.command {
         Command::Inspect { asset, json, materials_only, input } => {
-            usd_options(&input);
             inspect::run(&asset, json, materials_only, &input).map(|_| exit::OK)
         }
         Command::Compile {
@@ -140,7 +142,6 @@ fn run(cli: Cli) -> Result<i32, CliError> {
             no_default_light,
             input,
         } => {
-            usd_options(&input);
             let args = compile_cmd::CompileArgs {
                 out,
                 stats,
@@ -154,7 +155,6 @@ fn run(cli: Cli) -> Result<i32, CliError> {
             compile_cmd::run(&asset, &args, &input).map(|_| exit::OK)
         }
         Command::Render { asset, settings, out, input } => {
-            usd_options(&input);
             render_cmd::run(asset.as_deref(), &settings, &out, &input).map(|_| exit::OK)
         }
         Command::Golden { action } => golden::run(action),

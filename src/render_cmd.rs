@@ -104,10 +104,7 @@ impl RenderArgs {
 
 /// Reads an asset, or the built-in sample when None.
 pub fn load_scene(asset: Option<&Path>, input: &InputArgs) -> Result<Scene, CliError> {
-    let opts = lacquer_importer::ImportOptions {
-        allow_outside_textures: input.allow_outside_textures,
-        ..Default::default()
-    };
+    let opts = input.import_options();
     let scene = match asset {
         Some(path) => lacquer_importer::load(path, &opts)?,
         None => lacquer_importer::load_bytes(BUILTIN_SAMPLE, Path::new("."), BUILTIN_NAME, &opts)?,
@@ -130,11 +127,7 @@ pub struct RenderSession {
 
 impl RenderSession {
     pub fn new(adapter: Option<&str>, env: Option<&Path>) -> Result<Self, CliError> {
-        let renderer = Renderer::new(adapter).map_err(|e| CliError::Device(e.to_string()))?;
-        Self::with_renderer(renderer, env)
-    }
-
-    fn with_renderer(mut renderer: Renderer, env: Option<&Path>) -> Result<Self, CliError> {
+        let mut renderer = Renderer::new(adapter).map_err(|e| CliError::Device(e.to_string()))?;
         let source = match env {
             Some(p) => EnvironmentSource::File(p.to_path_buf()),
             None => EnvironmentSource::Studio,

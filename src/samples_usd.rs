@@ -8,7 +8,7 @@
 use std::fmt::Write as _;
 
 use lacquer_schema::{
-    AlphaMode, Channels, ColorSpace, Light, LightKind, Material, Param, Scene, TextureBinding, TransmissionPath, Wrap,
+    AlphaMode, ColorSpace, Light, LightKind, Material, Param, Scene, TextureBinding, TransmissionPath, Wrap,
 };
 
 use crate::error::CliError;
@@ -39,17 +39,6 @@ fn wrap_token(w: Wrap) -> &'static str {
         Wrap::Repeat => "repeat",
         Wrap::MirroredRepeat => "mirror",
         Wrap::ClampToEdge => "clamp",
-    }
-}
-
-fn output_of(c: Channels) -> &'static str {
-    match c {
-        Channels::R => "r",
-        Channels::G => "g",
-        Channels::B => "b",
-        Channels::A => "a",
-        Channels::Rg => "rg",
-        Channels::Rgb => "rgb",
     }
 }
 
@@ -107,7 +96,7 @@ impl Writer<'_> {
             let _ = writeln!(o, "            float2 inputs:translation = ({}, {})", f(t[0]), f(t[1]));
             let _ = writeln!(o, "            float2 outputs:result\n        }}");
         }
-        format!("{mat}/{node}.outputs:{}", output_of(b.channels))
+        format!("{mat}/{node}.outputs:{}", b.channels.swizzle())
     }
 
     /// Writes `decl name = value` or `decl name.connect = <...>` into `inputs`.

@@ -163,7 +163,7 @@ fn range(p: &Param<f32>, textures: &[TextureInfo]) -> Option<(f32, f32)> {
         Param::Constant(v) => Some((*v, *v)),
         Param::Texture(b) => {
             let stats = textures.get(b.texture)?.stats?;
-            let c = b.channels.swizzle().chars().next().map(|c| "rgba".find(c).unwrap_or(0)).unwrap_or(0);
+            let c = b.channels.first();
             let (lo, hi) = (stats.min[c] * b.factor, stats.max[c] * b.factor);
             Some((lo.min(hi), lo.max(hi)))
         }
@@ -178,8 +178,7 @@ fn color_max(p: &Param<[f32; 3]>, textures: &[TextureInfo]) -> Option<f32> {
         Param::Texture(b) => {
             let stats = textures.get(b.texture)?.stats?;
             let texel = if b.channels.swizzle().len() == 1 {
-                let c = "rgba".find(b.channels.swizzle()).unwrap_or(0);
-                [stats.max[c]; 3]
+                [stats.max[b.channels.first()]; 3]
             } else {
                 [stats.max[0], stats.max[1], stats.max[2]]
             };
@@ -340,23 +339,14 @@ pub fn opaque_medium_no_transmission(plan: &mut Plan, cx: &Context) -> bool {
 /// A clear medium (no absorption distance, or a white colour) needs no Beer-Lambert
 /// term; nor does one that passes nothing. Exact.
 pub fn no_absorption(plan: &mut Plan, _: &Context) -> bool {
+    let passes_nothing: Vec<bool> = plan.layers.iter().map(|f| !f.transmission).collect();
     plan.layer_off(
         |f| &mut f.absorption,
-        |_, l| {
+        |i, l| {
             let a = &l.medium.absorption;
-            a.distance.is_none() || a.color.iter().all(|&c| c >= 1.0)
+            passes_nothing[i] || a.distance.is_none() || a.color.iter().all(|&c| c >= 1.0)
         },
-    ) | {
-        // What does not cross the medium is not absorbed in it.
-        let mut changed = false;
-        for f in &mut plan.layers {
-            if !f.transmission && f.absorption {
-                f.absorption = false;
-                changed = true;
-            }
-        }
-        changed
-    }
+    )
 }
 
 /// A layer of density 1 covers everything under it whatever the angle (geometric

@@ -59,15 +59,17 @@ pub struct ImportOptions {
     pub geometry: bool,
     /// Follow buffer and image URIs that leave the asset's folder (or are absolute).
     pub allow_outside_textures: bool,
+    /// For USD stages only.
+    pub usd: UsdOptions,
 }
 
 impl Default for ImportOptions {
     fn default() -> Self {
-        Self { geometry: true, allow_outside_textures: false }
+        Self { geometry: true, allow_outside_textures: false, usd: UsdOptions::default() }
     }
 }
 
-/// USD-only settings; `load` uses the process-wide ones ([`set_usd_options`]).
+/// USD-only settings.
 #[derive(Clone, Debug)]
 pub struct UsdOptions {
     /// Variant selections (set, variant) applied to every prim that has the set.
@@ -82,31 +84,16 @@ impl Default for UsdOptions {
     }
 }
 
-static USD_OPTIONS: std::sync::RwLock<Option<UsdOptions>> = std::sync::RwLock::new(None);
-
-/// Sets the USD options `load` uses from now on (the CLI's `--variant`).
-pub fn set_usd_options(o: UsdOptions) {
-    *USD_OPTIONS.write().unwrap_or_else(|p| p.into_inner()) = Some(o);
-}
-
-fn usd_options() -> UsdOptions {
-    USD_OPTIONS.read().unwrap_or_else(|p| p.into_inner()).clone().unwrap_or_default()
-}
-
-/// Imports a USD stage with explicit USD options.
-pub fn load_usd(path: &Path, opts: &ImportOptions, usd_opts: &UsdOptions) -> Result<Scene, ImportError> {
-    let file = path.display().to_string();
-    match catch_unwind(AssertUnwindSafe(|| usd::import(path, opts, usd_opts))) {
-        Ok(result) => result,
-        Err(payload) => {
-            let message = payload
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| payload.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "unknown panic".into());
-            Err(ImportError::Panic { file, message })
-        }
-    }
+/// Runs an import, turning a panic below it into [`ImportError::Panic`] about `file`.
+fn guarded(file: &str, import: impl FnOnce() -> Result<Scene, ImportError>) -> Result<Scene, ImportError> {
+    catch_unwind(AssertUnwindSafe(import)).unwrap_or_else(|payload| {
+        let message = payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown panic".into());
+        Err(ImportError::Panic { file: file.to_string(), message })
+    })
 }
 
 /// Imports a USD stage (by extension: .usd, .usda, .usdc, .usdz; see [`usd`]), a `.gltf`
@@ -116,7 +103,7 @@ pub fn load_usd(path: &Path, opts: &ImportOptions, usd_opts: &UsdOptions) -> Res
 /// preview UV sphere per material (see [`SPHERE_RADIUS`]).
 pub fn load(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportError> {
     if usd::is_usd_path(path) {
-        return load_usd(path, opts, &usd_options());
+        return guarded(&path.display().to_string(), || usd::import(path, opts));
     }
     let file = path.display().to_string();
     let bytes = std::fs::read(path).map_err(|source| ImportError::Io { file: file.clone(), source })?;
@@ -136,17 +123,7 @@ pub fn load_bytes(
     source_name: &str,
     opts: &ImportOptions,
 ) -> Result<Scene, ImportError> {
-    match catch_unwind(AssertUnwindSafe(|| import(bytes, base_dir, source_name, opts))) {
-        Ok(result) => result,
-        Err(payload) => {
-            let message = payload
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| payload.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "unknown panic".into());
-            Err(ImportError::Panic { file: source_name.to_string(), message })
-        }
-    }
+    guarded(source_name, || import(bytes, base_dir, source_name, opts))
 }
 
 /// State shared by the import steps.

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use lacquer_importer::usd::client::Bridge;
-use lacquer_importer::{load, load_usd, ImportError, ImportOptions, UsdOptions};
+use lacquer_importer::{load, ImportError, ImportOptions, UsdOptions};
 use lacquer_schema::{AlphaMode, Channels, ColorSpace, Param, Scene, Severity, Wrap};
 
 const WG: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/assets/usd-wg");
@@ -93,7 +93,7 @@ fn teapot_payload_and_variants() {
     let albedo = |s: &Scene| s.meshes[0].material.map(|i| s.materials[i].layers[0].medium.albedo.clone()).unwrap();
     assert_eq!(albedo(&s), Param::Constant([0.325, 0.825, 0.0]));
     let blue = UsdOptions { variants: vec![("shadingVariant".into(), "CeramicBlue".into())], ..Default::default() };
-    let b = load_usd(&wg("full_assets/Teapot/Teapot.usd"), &opts(), &blue).unwrap();
+    let b = load(&wg("full_assets/Teapot/Teapot.usd"), &ImportOptions { usd: blue, ..opts() }).unwrap();
     assert_eq!(albedo(&b), Param::Constant([0.013679987, 0.19873393, 0.912]));
     let s = load(&wg("full_assets/Teapot/DrawModes.usd"), &opts()).unwrap();
     assert_eq!(s.meshes.len(), 35);
@@ -188,14 +188,14 @@ fn standard_shader_ball_scene_and_its_material_variants() {
         ("mtlx_gold", None),
     ] {
         let u = UsdOptions { variants: vec![("example_material".into(), variant.into())], ..Default::default() };
-        let v = load_usd(&path, &opts(), &u).unwrap_or_else(|e| panic!("{variant}: {e}"));
+        let v = load(&path, &ImportOptions { usd: u, ..opts() }).unwrap_or_else(|e| panic!("{variant}: {e}"));
         assert_eq!(ball(&v).as_deref(), expect, "{variant}");
         if expect.is_none() {
             // usd-core has no MaterialX file format: the binding's target is missing, said so.
             assert!(has_diag(&v, "material-binding-unresolved", "mtlx/gold"), "{:#?}", v.diagnostics);
         }
     }
-    let copper = load_usd(&path, &opts(), &UsdOptions { variants: vec![("example_material".into(), "usdpreview_copper".into())], ..Default::default() }).unwrap();
+    let copper = load(&path, &ImportOptions { usd: UsdOptions { variants: vec![("example_material".into(), "usdpreview_copper".into())], ..Default::default() }, ..opts() }).unwrap();
     let c = material(&copper, "copper");
     assert!(c.layers.last().unwrap().medium.metalness.factor() > 0.5, "{c:?}");
     // The mtlx render context (OpenPBR by the authored selection), not the preview surface
@@ -205,10 +205,10 @@ fn standard_shader_ball_scene_and_its_material_variants() {
     assert_eq!(neutral.surface.roughness, Param::Constant(0.0), "{neutral:?}");
 
     let bad = UsdOptions { variants: vec![("example_material".into(), "chrome".into())], ..Default::default() };
-    let e = load_usd(&path, &opts(), &bad).unwrap_err();
+    let e = load(&path, &ImportOptions { usd: bad, ..opts() }).unwrap_err();
     assert!(matches!(e, ImportError::UsdStage { .. }) && e.to_string().contains("chrome") && e.to_string().contains("mtlx_gold"), "{e}");
     let none = UsdOptions { variants: vec![("no_such_set".into(), "x".into())], ..Default::default() };
-    assert!(load_usd(&path, &opts(), &none).unwrap_err().to_string().contains("no_such_set"));
+    assert!(load(&path, &ImportOptions { usd: none, ..opts() }).unwrap_err().to_string().contains("no_such_set"));
 }
 
 // ---------------------------------------------------------------------------------------

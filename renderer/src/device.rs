@@ -26,7 +26,7 @@ pub struct Renderer {
 }
 
 /// The GPU time of one render pass (or the work between two), over several frames.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct PassTime {
     pub pass: &'static str,
     pub frames: u32,

@@ -46,8 +46,6 @@ struct Targets {
     frame_groups: [wgpu::BindGroup; 2],
     /// Timestamp queries of each slot's frame, where the device has them.
     timestamps: Option<Timestamps>,
-    /// Whether each slot's frame took the two-pass (refracting) path.
-    refracted: [std::sync::Mutex<bool>; 2],
 }
 
 /// Begin and end of each of the frame's two render passes.
@@ -57,6 +55,17 @@ struct Timestamps {
     queries: [wgpu::QuerySet; 2],
     resolve: wgpu::Buffer,
     readback: [wgpu::Buffer; 2],
+}
+
+impl Targets {
+    /// Slot `slot`'s timestamps around a render pass, at queries `first` and `first + 1`.
+    fn pass_timestamps(&self, slot: usize, first: u32) -> Option<wgpu::RenderPassTimestampWrites<'_>> {
+        self.timestamps.as_ref().map(|t| wgpu::RenderPassTimestampWrites {
+            query_set: &t.queries[slot],
+            beginning_of_pass_write_index: Some(first),
+            end_of_pass_write_index: Some(first + 1),
+        })
+    }
 }
 
 const BYTES_PER_TEXEL: u32 = 8;
@@ -187,7 +196,6 @@ impl Renderer {
         });
         Ok(Targets {
             timestamps,
-            refracted: Default::default(),
             msaa: tex("colour", COLOR_FORMAT, MSAA_SAMPLES, attach).create_view(&Default::default()),
             depth,
             resolve: tex("resolved", COLOR_FORMAT, 1, attach | wgpu::TextureUsages::COPY_SRC),
@@ -209,7 +217,8 @@ impl Renderer {
         })
     }
 
-    /// Records and submits frame `n`, copying it into `buffer`.
+    /// Records and submits frame `n` into read-back slot `slot`; whether it took the
+    /// two-pass (refracting) path, which its timestamps then cover.
     fn submit_frame(
         &self,
         scene: &GpuScene,
@@ -218,7 +227,7 @@ impl Renderer {
         (w, h): (u32, u32),
         n: u32,
         turntable: u32,
-    ) -> Result<(), RenderError> {
+    ) -> Result<bool, RenderError> {
         let buffer = &targets.readback[slot];
         let view = scene.view_override.unwrap_or_else(|| turntable_view(scene.bounds, n, turntable, w as f32 / h as f32));
         let mut lights = [LightUniform::default(); MAX_LIGHTS];
@@ -287,11 +296,7 @@ impl Renderer {
                     }),
                     stencil_ops: None,
                 }),
-                timestamp_writes: targets.timestamps.as_ref().map(|t| wgpu::RenderPassTimestampWrites {
-                    query_set: &t.queries[slot],
-                    beginning_of_pass_write_index: Some(0),
-                    end_of_pass_write_index: Some(1),
-                }),
+                timestamp_writes: targets.pass_timestamps(slot, 0),
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
@@ -328,11 +333,7 @@ impl Renderer {
                     depth_ops: None,
                     stencil_ops: None,
                 }),
-                timestamp_writes: targets.timestamps.as_ref().map(|t| wgpu::RenderPassTimestampWrites {
-                    query_set: &t.queries[slot],
-                    beginning_of_pass_write_index: Some(2),
-                    end_of_pass_write_index: Some(3),
-                }),
+                timestamp_writes: targets.pass_timestamps(slot, 2),
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
@@ -356,30 +357,31 @@ impl Renderer {
         }
         self.checked("frame", || self.queue.submit([encoder.finish()]))?;
         self.take_errors("rendering the frame")?;
-        // Which passes this slot's timestamps cover, for `read_pass_times`.
-        *targets.refracted[slot].lock().unwrap_or_else(|p| p.into_inner()) = refracts;
-        Ok(())
+        Ok(refracts)
+    }
+
+    /// Maps `buffer` for reading and waits until it is ready; `what` names it in errors.
+    fn map_and_wait(&self, buffer: &wgpu::Buffer, what: &str) -> Result<(), RenderError> {
+        let (tx, rx) = std::sync::mpsc::channel();
+        buffer.slice(..).map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.device
+            .poll(wgpu::PollType::Wait { submission_index: None, timeout: None })
+            .map_err(|e| RenderError::Gpu(format!("waiting for the {what}: {e}")))?;
+        rx.recv()
+            .map_err(|_| RenderError::Gpu(format!("{what} read-back was dropped")))?
+            .map_err(|e| RenderError::Gpu(format!("mapping the {what}: {e}")))
     }
 
     /// Adds the GPU time of the passes of `slot`'s frame (already waited for) to
     /// `pass_times`: the passes run, named, and for a refracting frame the opaque copy's
     /// mip chain between its two passes.
-    fn read_pass_times(&self, targets: &Targets, slot: usize) -> Result<(), RenderError> {
+    fn read_pass_times(&self, targets: &Targets, slot: usize, refracts: bool) -> Result<(), RenderError> {
         let Some(t) = &targets.timestamps else { return Ok(()) };
-        let refracts = *targets.refracted[slot].lock().unwrap_or_else(|p| p.into_inner());
-        let slice = t.readback[slot].slice(..);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        self.device
-            .poll(wgpu::PollType::Wait { submission_index: None, timeout: None })
-            .map_err(|e| RenderError::Gpu(format!("waiting for the timestamps: {e}")))?;
-        rx.recv()
-            .map_err(|_| RenderError::Gpu("timestamp read-back was dropped".into()))?
-            .map_err(|e| RenderError::Gpu(format!("mapping the timestamps: {e}")))?;
+        self.map_and_wait(&t.readback[slot], "timestamps")?;
         let ticks: Vec<u64> = {
-            let data = slice.get_mapped_range().map_err(|e| RenderError::Gpu(format!("reading the timestamps: {e}")))?;
+            let data = t.readback[slot].slice(..).get_mapped_range().map_err(|e| RenderError::Gpu(format!("reading the timestamps: {e}")))?;
             bytemuck::cast_slice::<u8, u64>(&data).to_vec()
         };
         t.readback[slot].unmap();
@@ -395,22 +397,14 @@ impl Renderer {
         Ok(())
     }
 
-    /// Waits for `buffer` and copies its rows out.
-    fn read_frame(&self, targets: &Targets, buffer: &wgpu::Buffer, (w, h): (u32, u32)) -> Result<Frame, RenderError> {
-        let slice = buffer.slice(..);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        self.device
-            .poll(wgpu::PollType::Wait { submission_index: None, timeout: None })
-            .map_err(|e| RenderError::Gpu(format!("waiting for the frame: {e}")))?;
-        rx.recv()
-            .map_err(|_| RenderError::Gpu("read-back was dropped".into()))?
-            .map_err(|e| RenderError::Gpu(format!("mapping the frame: {e}")))?;
+    /// Waits for slot `slot`'s frame (submitted by `submit_frame`, which said whether it
+    /// `refracts`) and copies its rows out.
+    fn read_frame(&self, targets: &Targets, slot: usize, refracts: bool, (w, h): (u32, u32)) -> Result<Frame, RenderError> {
+        let buffer = &targets.readback[slot];
+        self.map_and_wait(buffer, "frame")?;
         let mut rgba = Vec::with_capacity((w * h * 4) as usize);
         {
-            let data = slice.get_mapped_range().map_err(|e| RenderError::Gpu(format!("reading the frame: {e}")))?;
+            let data = buffer.slice(..).get_mapped_range().map_err(|e| RenderError::Gpu(format!("reading the frame: {e}")))?;
             for row in 0..h {
                 let start = (row * targets.padded_row) as usize;
                 let bytes = &data[start..start + (w * BYTES_PER_TEXEL) as usize];
@@ -418,8 +412,7 @@ impl Renderer {
             }
         }
         buffer.unmap();
-        let slot = if std::ptr::eq(buffer, &targets.readback[0]) { 0 } else { 1 };
-        self.read_pass_times(targets, slot)?;
+        self.read_pass_times(targets, slot, refracts)?;
         Ok(Frame { width: w, height: h, rgba })
     }
 
@@ -435,18 +428,19 @@ impl Renderer {
     ) -> Result<(), TurntableError<E>> {
         let targets = self.targets(size).map_err(TurntableError::Render)?;
         let frames: Vec<u32> = frames.collect();
-        let mut pending: Option<(u32, usize)> = None;
+        // (frame, slot, refracts) of the frame in flight.
+        let mut pending: Option<(u32, usize, bool)> = None;
         for (i, &n) in frames.iter().enumerate() {
             let slot = i % 2;
-            self.submit_frame(scene, &targets, slot, size, n, turntable).map_err(TurntableError::Render)?;
-            if let Some((pn, ps)) = pending.take() {
-                let frame = self.read_frame(&targets, &targets.readback[ps], size).map_err(TurntableError::Render)?;
+            let refracts = self.submit_frame(scene, &targets, slot, size, n, turntable).map_err(TurntableError::Render)?;
+            if let Some((pn, ps, pr)) = pending.take() {
+                let frame = self.read_frame(&targets, ps, pr, size).map_err(TurntableError::Render)?;
                 sink(pn, frame).map_err(TurntableError::Sink)?;
             }
-            pending = Some((n, slot));
+            pending = Some((n, slot, refracts));
         }
-        if let Some((pn, ps)) = pending {
-            let frame = self.read_frame(&targets, &targets.readback[ps], size).map_err(TurntableError::Render)?;
+        if let Some((pn, ps, pr)) = pending {
+            let frame = self.read_frame(&targets, ps, pr, size).map_err(TurntableError::Render)?;
             sink(pn, frame).map_err(TurntableError::Sink)?;
         }
         Ok(())

@@ -31,17 +31,15 @@ fn fullscreen_quad(material: Option<usize>) -> Mesh {
 }
 
 impl Renderer {
-    /// The mean time of `frames` frames of size `size` whose every pixel is shaded by
-    /// `material` of `scene` (None: the default material), after one warm-up frame.
-    /// `compiled` is `scene`'s compiled materials.
-    pub fn fullscreen_frame_time(
+    /// A scene whose every pixel is shaded by `material` of `scene` (None: the default
+    /// material), for `frame_time`; `compiled` is `scene`'s compiled materials. Upload it
+    /// once and time it at every size.
+    pub fn fullscreen_scene(
         &self,
         scene: &Scene,
         compiled: &CompiledScene,
         material: Option<usize>,
-        size: (u32, u32),
-        frames: u32,
-    ) -> Result<FrameTime, RenderError> {
+    ) -> Result<crate::GpuScene, RenderError> {
         let quad = Scene {
             source: format!("{} (full-screen)", scene.source),
             meshes: vec![fullscreen_quad(material)],
@@ -57,11 +55,17 @@ impl Renderer {
             position: glam::Vec3::new(0.0, 0.0, 2.0),
             projection_y_scale: 1.0,
         });
+        Ok(gpu)
+    }
+
+    /// The mean time of `frames` frames of `scene` (a `fullscreen_scene`) at `size`, after
+    /// one warm-up frame.
+    pub fn frame_time(&self, gpu: &crate::GpuScene, size: (u32, u32), frames: u32) -> Result<FrameTime, RenderError> {
         let frames = frames.max(1);
-        self.render_frame(&gpu, size, 0, 1)?;
+        self.render_frame(gpu, size, 0, 1)?;
         self.take_pass_times();
         let start = std::time::Instant::now();
-        self.render_turntable(&gpu, size, 1, 0..=frames - 1, |_, _| Ok::<(), ()>(())).map_err(|e| match e {
+        self.render_turntable(gpu, size, 1, 0..=frames - 1, |_, _| Ok::<(), ()>(())).map_err(|e| match e {
             crate::TurntableError::Render(e) => e,
             crate::TurntableError::Sink(()) => RenderError::Gpu("unreachable".into()),
         })?;

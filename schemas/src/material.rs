@@ -56,6 +56,16 @@ impl Channels {
             Channels::Rgb => "rgb",
         }
     }
+
+    /// The texel channel (0 r .. 3 a) of the first component these channels read.
+    pub fn first(self) -> usize {
+        match self {
+            Channels::R | Channels::Rg | Channels::Rgb => 0,
+            Channels::G => 1,
+            Channels::B => 2,
+            Channels::A => 3,
+        }
+    }
 }
 
 /// A texture read: `texture` indexes the document's (or scene's) texture list.

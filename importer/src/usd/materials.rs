@@ -130,15 +130,6 @@ fn channels_of(output: &str) -> Option<Channels> {
     })
 }
 
-fn channel_index(c: Channels) -> usize {
-    match c {
-        Channels::R | Channels::Rg | Channels::Rgb => 0,
-        Channels::G => 1,
-        Channels::B => 2,
-        Channels::A => 3,
-    }
-}
-
 fn wrap_of(token: Option<&str>) -> (Wrap, bool) {
     match token.unwrap_or("useMetadata") {
         "repeat" | "periodic" | "useMetadata" => (Wrap::Repeat, true),
@@ -262,7 +253,7 @@ impl Mapper<'_, '_, '_> {
         let file = input(node, "file").value();
         let resolved = file.and_then(|f| f.get("resolved")).and_then(Value::as_str).unwrap_or("");
         let authored = file.and_then(|f| f.get("asset")).and_then(Value::as_str).unwrap_or("");
-        let ch = channel_index(channels);
+        let ch = channels.first();
         let fallback_value = [fallback[ch], fallback[(ch + 1).min(3)], fallback[(ch + 2).min(3)], fallback[3]];
         if resolved.is_empty() {
             self.warn(
@@ -416,7 +407,7 @@ impl Mapper<'_, '_, '_> {
                         self.warn("texture-channels-approximated", loc, format!("{}: {name} reads a multi-channel output; its R channel is used", who.label));
                         (Channels::R, 0)
                     }
-                    c => (c, channel_index(c)),
+                    c => (c, c.first()),
                 };
                 if bias[ch] != 0.0 {
                     self.warn("texture-bias-ignored", loc, format!("{}: {name}'s texture bias {} is not representable; ignored", who.label, bias[ch]));

@@ -17,7 +17,7 @@ use glam::{Mat4, Vec3};
 use lacquer_schema::{Camera, Instance, Light, LightKind, Scene, Severity, Texture};
 use serde_json::{json, Value};
 
-use crate::{Ctx, ImportError, ImportOptions, UsdOptions};
+use crate::{Ctx, ImportError, ImportOptions};
 use client::{Blob, Bridge, BridgeFailure};
 
 /// The extensions routed to USD.
@@ -204,7 +204,8 @@ fn matrix(v: &Value) -> Option<Mat4> {
 }
 
 /// Imports a USD stage.
-pub(crate) fn import(path: &Path, opts: &ImportOptions, usd_opts: &UsdOptions) -> Result<Scene, ImportError> {
+pub(crate) fn import(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportError> {
+    let usd_opts = &opts.usd;
     let file = path.display().to_string();
     // Read errors (missing file, a directory) the same way as for glTF, before the bridge.
     match std::fs::metadata(path) {
