@@ -35,6 +35,10 @@ pub struct BenchArgs {
     /// Frames averaged per full-screen time (--compiler).
     #[arg(long, default_value_t = 4)]
     pub frames: u32,
+    /// Samples per pixel of the full-screen frames (--compiler): 1 (as the talk timed its
+    /// shaders) or 4 (as `render` draws, multisampled).
+    #[arg(long, default_value_t = lacquer_renderer::TIMING_SAMPLES, value_parser = crate::compile_cmd::parse_timing_samples)]
+    pub timing_samples: u32,
 }
 
 #[derive(Serialize)]
@@ -149,7 +153,7 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
         if args.assets.len() > 1 {
             return Err(CliError::Usage("bench --compiler takes one asset".into()));
         }
-        return crate::bench_compiler::run(args.assets.first().map(PathBuf::as_path), args.runs, args.frames, args.adapter.as_deref(), args.json);
+        return crate::bench_compiler::run(args);
     }
     let assets: Vec<Option<&PathBuf>> = if args.assets.is_empty() { vec![None] } else { args.assets.iter().map(Some).collect() };
     let summaries = assets.into_iter().map(|a| bench_asset(args, a)).collect::<Result<Vec<_>, _>>()?;

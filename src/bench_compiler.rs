@@ -4,7 +4,7 @@
 //! alternately so that drift in the machine's load falls on both; then the scene upload
 //! (pipelines, textures, LUTs) and first frame of every sample, the pipelines' creation.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use serde::Serialize;
@@ -43,6 +43,8 @@ pub struct CompilerBench {
     gpu_timestamps: bool,
     runs: u32,
     frames: u32,
+    /// Samples per pixel of the full-screen frames.
+    timing_samples: u32,
     materials: Vec<MaterialRow>,
     samples: Vec<SampleSetup>,
 }
@@ -52,29 +54,33 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-pub fn run(asset: Option<&Path>, runs: u32, frames: u32, adapter: Option<&str>, json: bool) -> Result<(), CliError> {
+pub fn run(args: &crate::bench::BenchArgs) -> Result<(), CliError> {
+    let (runs, frames, samples) = (args.runs, args.frames, args.timing_samples);
     let default = PathBuf::from("samples/talk_materials.glb");
-    let asset = asset.unwrap_or(&default);
+    let asset = args.assets.first().unwrap_or(&default);
     let input = crate::InputArgs::default();
     let scene = crate::render_cmd::load_scene(Some(asset), &input)?;
-    let mut renderer = lacquer_renderer::Renderer::new(adapter).map_err(|e| CliError::Device(e.to_string()))?;
+    let mut renderer = lacquer_renderer::Renderer::new(args.adapter.as_deref()).map_err(|e| CliError::Device(e.to_string()))?;
     renderer
         .set_environment(&lacquer_renderer::EnvironmentSource::Studio)
         .map_err(|e| CliError::Device(e.to_string()))?;
     let device = |e: lacquer_renderer::RenderError| CliError::Device(format!("{}: {e}", scene.source));
-    let compile = |optimize| {
-        let options = lacquer_compiler::CompileOptions { optimize, ..renderer.compile_options(&scene) };
+    // The shaders as `render` builds them (their statistics), and as the timed frames
+    // take them: the same but for the depth buffer refraction reads at one sample.
+    let compile = |optimize, multisampled| {
+        let options = lacquer_compiler::CompileOptions { optimize, multisampled, ..renderer.compile_options(&scene) };
         lacquer_compiler::compile_scene(&scene, &options).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))
     };
-    let (optimized, naive) = (compile(true)?, compile(false)?);
+    let (optimized, naive) = (compile(true, true)?, compile(false, true)?);
+    let (timed_optimized, timed_naive) = (compile(true, samples > 1)?, compile(false, samples > 1)?);
     let bar = crate::render_cmd::progress_bar(true, (scene.materials.len() as u64) * runs as u64);
     let mut rows = Vec::new();
     let mut gpu_timestamps = true;
     for (i, m) in scene.materials.iter().enumerate() {
         let mut times: [Vec<f64>; 4] = Default::default();
         let quads = [
-            renderer.fullscreen_scene(&scene, &optimized, Some(i)).map_err(device)?,
-            renderer.fullscreen_scene(&scene, &naive, Some(i)).map_err(device)?,
+            renderer.fullscreen_scene(&scene, &timed_optimized, Some(i), samples).map_err(device)?,
+            renderer.fullscreen_scene(&scene, &timed_naive, Some(i), samples).map_err(device)?,
         ];
         for _ in 0..runs {
             for (k, (quad, size)) in [(&quads[0], (1920, 1080)), (&quads[1], (1920, 1080)), (&quads[0], (512, 512)), (&quads[1], (512, 512))]
@@ -107,7 +113,7 @@ pub fn run(asset: Option<&Path>, runs: u32, frames: u32, adapter: Option<&str>, 
     bar.finish_and_clear();
     // Pipeline creation over the whole sample set, in this process (the environment is
     // already made): upload, then the first frame, where the driver compiles.
-    let mut samples = Vec::new();
+    let mut setups = Vec::new();
     let mut names: Vec<PathBuf> = std::fs::read_dir("samples")
         .map_err(|e| CliError::Input(format!("samples: {e}")))?
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -125,10 +131,18 @@ pub fn run(asset: Option<&Path>, runs: u32, frames: u32, adapter: Option<&str>, 
         renderer.render_frame(&gpu, (64, 64), 0, 1).map_err(device)?;
         let first_frame_ms = start.elapsed().as_secs_f64() * 1e3;
         renderer.take_pass_times();
-        samples.push(SampleSetup { asset: s.source.clone(), pipelines: gpu.pipeline_count, upload_ms, first_frame_ms });
+        setups.push(SampleSetup { asset: s.source.clone(), pipelines: gpu.pipeline_count, upload_ms, first_frame_ms });
     }
-    let bench = CompilerBench { adapter: renderer.adapter_description(), gpu_timestamps, runs, frames, materials: rows, samples };
-    if json {
+    let bench = CompilerBench {
+        adapter: renderer.adapter_description(),
+        gpu_timestamps,
+        runs,
+        frames,
+        timing_samples: samples,
+        materials: rows,
+        samples: setups,
+    };
+    if args.json {
         println!("{}", serde_json::to_string_pretty(&bench).expect("plain data serialises"));
         return Ok(());
     }
@@ -138,9 +152,10 @@ pub fn run(asset: Option<&Path>, runs: u32, frames: u32, adapter: Option<&str>, 
 
 fn print_tables(b: &CompilerBench) {
     println!(
-        "{} runs x {} frames on {} ({}), medians; optimised / naive (ratio)\n",
+        "{} runs x {} frames of {} sample(s) per pixel on {} ({}), medians; optimised / naive (ratio)\n",
         b.runs,
         b.frames,
+        b.timing_samples,
         b.adapter,
         if b.gpu_timestamps { "GPU timestamps" } else { "wall clock" }
     );

@@ -17,6 +17,8 @@ pub struct CompileArgs {
     pub optimize: bool,
     pub skip_passes: u64,
     pub timing_frames: u32,
+    /// Samples per pixel of the timed frames.
+    pub timing_samples: u32,
     pub adapter: Option<String>,
     /// A scene without lights is lit by the built-in light (as `render` does by default).
     pub default_light: bool,
@@ -62,6 +64,15 @@ struct Timings {
     pipelines: usize,
 }
 
+/// `--timing-samples`: the sample counts every device draws.
+pub fn parse_timing_samples(s: &str) -> Result<u32, String> {
+    match s {
+        "1" => Ok(1),
+        "4" => Ok(4),
+        _ => Err(format!("`{s}`: 1 or 4 samples per pixel (what every device draws)")),
+    }
+}
+
 /// The device the frame times are measured on, with the built-in studio.
 fn timing_renderer(args: &CompileArgs) -> Result<lacquer_renderer::Renderer, CliError> {
     let mut renderer =
@@ -77,6 +88,7 @@ fn measure(
     renderer: &lacquer_renderer::Renderer,
     scene: &lacquer_schema::Scene,
     compiled: &lacquer_compiler::CompiledScene,
+    options: &lacquer_compiler::CompileOptions,
     count: usize,
     args: &CompileArgs,
 ) -> Result<Timings, CliError> {
@@ -85,6 +97,10 @@ fn measure(
     let start = Instant::now();
     let gpu = renderer.upload_scene(scene, compiled).map_err(device)?;
     let pipelines_ms = start.elapsed().as_secs_f64() * 1e3;
+    // The timed frames' shaders: the same, but for the depth buffer refraction reads
+    // when they take one sample per pixel.
+    let timing_options = lacquer_compiler::CompileOptions { multisampled: args.timing_samples > 1, ..*options };
+    let timed = lacquer_compiler::compile_scene(scene, &timing_options).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
     let bar = crate::render_cmd::progress_bar(true, count as u64);
     let mut per_material = Vec::new();
     let mut gpu_timestamps = true;
@@ -94,7 +110,7 @@ fn measure(
             continue;
         }
         let material = (i < scene.materials.len()).then_some(i);
-        let quad = renderer.fullscreen_scene(scene, compiled, material).map_err(device)?;
+        let quad = renderer.fullscreen_scene(scene, &timed, material, args.timing_samples).map_err(device)?;
         let big = renderer.frame_time(&quad, (1920, 1080), args.timing_frames).map_err(device)?;
         let small = renderer.frame_time(&quad, (512, 512), args.timing_frames).map_err(device)?;
         gpu_timestamps &= big.gpu_timestamps && small.gpu_timestamps;
@@ -124,7 +140,7 @@ pub fn run(asset: &Path, args: &CompileArgs, input: &InputArgs) -> Result<(), Cl
     // The default material (last) is reported only when nothing else exists.
     let count = scene.materials.len().max(1);
     let timings = match &renderer {
-        Some(r) => Some(measure(r, &scene, &compiled, count, args)?),
+        Some(r) => Some(measure(r, &scene, &compiled, &options, count, args)?),
         None => None,
     };
     let mut all = Vec::new();
@@ -176,8 +192,8 @@ pub fn run(asset: &Path, args: &CompileArgs, input: &InputArgs) -> Result<(), Cl
             "wall clock: the device has no timestamp queries"
         };
         eprintln!(
-            "{}: on {}: scene uploaded ({} pipelines, textures, LUTs) in {:.0} ms; frame times: {how}",
-            scene.source, t.adapter, t.pipelines, t.pipelines_ms
+            "{}: on {}: scene uploaded ({} pipelines, textures, LUTs) in {:.0} ms; frame times: {how}, {} sample(s) per pixel",
+            scene.source, t.adapter, t.pipelines, t.pipelines_ms, args.timing_samples
         );
     }
     Ok(())

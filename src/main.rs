@@ -91,6 +91,10 @@ enum Command {
         /// Frames averaged per frame time (0: no frame times; pipeline creation is still timed).
         #[arg(long, default_value_t = 3)]
         timing_frames: u32,
+        /// Samples per pixel of the timed frames: 1 (as the talk timed its shaders) or 4
+        /// (as `render` draws, multisampled).
+        #[arg(long, default_value_t = lacquer_renderer::TIMING_SAMPLES, value_parser = compile_cmd::parse_timing_samples)]
+        timing_samples: u32,
         /// Adapter for the frame times: a substring of its name, or a backend.
         #[arg(long)]
         adapter: Option<String>,
@@ -138,6 +142,7 @@ fn run(cli: Cli) -> Result<i32, CliError> {
             no_optimize,
             skip_passes,
             timing_frames,
+            timing_samples,
             adapter,
             no_default_light,
             input,
@@ -149,6 +154,7 @@ fn run(cli: Cli) -> Result<i32, CliError> {
                 optimize: !no_optimize,
                 skip_passes: lacquer_compiler::passes::mask(&skip_passes).map_err(CliError::Usage)?,
                 timing_frames,
+                timing_samples,
                 adapter,
                 default_light: !no_default_light,
             };

@@ -870,3 +870,25 @@ fn native_material_documents_validate_against_the_schema() {
     broken["materials"][0]["layers"][0]["medium"]["albedoo"] = serde_json::json!([1, 1, 1]);
     assert!(!schema_errors(&broken).is_empty(), "a misspelt field passes the schema");
 }
+
+#[test]
+fn compile_json_times_every_material_full_screen_at_one_and_at_four_samples() {
+    // ext_volume refracts: its timed shaders read a single-sampled depth buffer at one
+    // sample per pixel, a multisampled one at four.
+    for samples in ["1", "4"] {
+        let o = run(["compile", "samples/ext_volume.glb", "--json", "--timing-frames", "1", "--timing-samples", samples]);
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+        assert!(stderr(&o).contains(&format!("{samples} sample(s) per pixel")), "{}", stderr(&o));
+        let all: Value = serde_json::from_slice(&o.stdout).unwrap();
+        let all = all.as_array().expect("a list of materials");
+        assert!(all.len() >= 2, "{all:?}");
+        for m in all {
+            let (big, small) = (m["frame_ms_1080p"].as_f64().unwrap(), m["frame_ms_512"].as_f64().unwrap());
+            // 1920x1080 is 7.9 times the pixels of 512x512.
+            assert!(small > 0.0 && big > 2.0 * small, "{}: {big} ms at 1920x1080, {small} ms at 512x512", m["material"]);
+        }
+    }
+    let o = run(["compile", "samples/ext_volume.glb", "--json", "--timing-samples", "2"]);
+    assert_eq!(o.status.code(), Some(64), "{}", text(&o));
+    assert!(stderr(&o).contains("1 or 4 samples per pixel"), "{}", stderr(&o));
+}

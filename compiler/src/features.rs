@@ -79,6 +79,9 @@ pub struct Features {
     /// Inputs of literal value are written into each layer's functions instead of
     /// passed to them (not a `// #if` block: code generation's choice).
     pub inline_inputs: bool,
+    /// The render target has several samples per pixel, so refraction reads a
+    /// multisampled depth buffer: the renderer's choice, not the material's.
+    pub multisampled: bool,
 }
 
 impl Features {
@@ -101,6 +104,7 @@ impl Features {
         lights: true,
         positional_lights: true,
         inline_inputs: false,
+        multisampled: true,
     };
 
     /// The material's features with the layer-level ones replaced by `layer`'s: what a
@@ -154,6 +158,7 @@ impl Features {
             "TRANSMISSION" => Some(self.transmission),
             "ABSORPTION" => Some(self.absorption),
             "COVERAGE" => Some(self.coverage),
+            "MULTISAMPLED" => Some(self.multisampled),
             _ => None,
         }
     }
@@ -237,7 +242,7 @@ mod tests {
 
     #[test]
     fn the_prelude_and_the_layer_template_specialise_for_every_feature_set() {
-        for bits in 0u32..(1 << 15) {
+        for bits in 0u32..(1 << 16) {
             let b = |i: u32| bits & (1 << i) != 0;
             let f = Features {
                 diffuse: b(0),
@@ -256,6 +261,7 @@ mod tests {
                 coverage: b(13),
                 positional_lights: b(14),
                 inline_inputs: false,
+                multisampled: b(15),
             };
             specialise(crate::PRELUDE, &f).unwrap();
             specialise(crate::LAYER_TEMPLATE, &f).unwrap();

@@ -71,11 +71,20 @@ pub struct CompileOptions {
     pub positional_lights: bool,
     /// Passes not to run, bit i for `passes::PASSES[i]` (see `passes::mask`).
     pub skip_passes: u64,
+    /// The render target has several samples per pixel (`Features::multisampled`).
+    pub multisampled: bool,
 }
 
 impl Default for CompileOptions {
     fn default() -> Self {
-        Self { dual_source_blending: true, optimize: true, lights: true, positional_lights: true, skip_passes: 0 }
+        Self {
+            dual_source_blending: true,
+            optimize: true,
+            lights: true,
+            positional_lights: true,
+            skip_passes: 0,
+            multisampled: true,
+        }
     }
 }
 
@@ -216,6 +225,7 @@ fn generate(
     let mut plan = passes::Plan::everything(material);
     let cx = passes::Context { textures, lights: options.lights, positional_lights: options.positional_lights };
     let passes = if options.optimize { passes::optimize(&mut plan, &cx, options.skip_passes) } else { Vec::new() };
+    plan.features.multisampled = options.multisampled;
     let blend = blend_mode(&plan.material, options, plan.features.rgb_transmission);
     let generated = codegen::generate_wgsl(&plan, textures, blend, constants)?;
     let material = &plan.material;

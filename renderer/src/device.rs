@@ -133,6 +133,7 @@ impl Renderer {
     pub fn compile_options(&self, scene: &lacquer_schema::Scene) -> lacquer_compiler::CompileOptions {
         lacquer_compiler::CompileOptions {
             dual_source_blending: self.device.features().contains(wgpu::Features::DUAL_SOURCE_BLENDING),
+            multisampled: crate::MSAA_SAMPLES > 1,
             ..Default::default()
         }
         .with_lights_of(scene, self.default_light)

@@ -4,7 +4,7 @@
 use lacquer_compiler::BlendMode;
 
 use crate::scene_gpu::{Draw, FrameUniforms, LightUniform, MAX_LIGHTS};
-use crate::{turntable_view, GpuScene, RenderError, Renderer, COLOR_FORMAT, DEPTH_FORMAT, MSAA_SAMPLES};
+use crate::{turntable_view, GpuScene, RenderError, Renderer, COLOR_FORMAT, DEPTH_FORMAT};
 
 /// A linear, scene-referred RGBA frame, rows top to bottom.
 #[derive(Clone, Debug)]
@@ -29,7 +29,9 @@ pub enum TurntableError<E> {
 }
 
 struct Targets {
-    msaa: wgpu::TextureView,
+    /// The multisampled colour target, resolved at the end of each pass; None for one
+    /// sample per pixel, drawn straight into `resolve` (or the opaque copy).
+    msaa: Option<wgpu::TextureView>,
     depth: wgpu::TextureView,
     resolve: wgpu::Texture,
     readback: [wgpu::Buffer; 2],
@@ -71,7 +73,7 @@ impl Targets {
 const BYTES_PER_TEXEL: u32 = 8;
 
 impl Renderer {
-    fn targets(&self, (w, h): (u32, u32)) -> Result<Targets, RenderError> {
+    fn targets(&self, (w, h): (u32, u32), samples: u32) -> Result<Targets, RenderError> {
         let ibl = &self.ibl.as_ref().ok_or_else(|| RenderError::Environment("no environment set".into()))?.1;
         let size = wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 };
         let tex = |label, format, samples, usage| {
@@ -96,7 +98,7 @@ impl Renderer {
                 mapped_at_creation: false,
             })
         };
-        let depth = tex("depth", DEPTH_FORMAT, MSAA_SAMPLES, attach | wgpu::TextureUsages::TEXTURE_BINDING)
+        let depth = tex("depth", DEPTH_FORMAT, samples, attach | wgpu::TextureUsages::TEXTURE_BINDING)
             .create_view(&Default::default());
         // Mips down to about 8 pixels: coarser ones would only smear the frame's edges in.
         let scene_copy_mips = crate::ibl::mip_count(w, h).saturating_sub(3).max(1);
@@ -119,7 +121,7 @@ impl Renderer {
         });
         let refraction_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("refraction"),
-            layout: &self.layouts.refraction,
+            layout: self.layouts.refraction(samples),
             entries: &[
                 wgpu::BindGroupEntry {
                     binding: 0,
@@ -196,7 +198,7 @@ impl Renderer {
         });
         Ok(Targets {
             timestamps,
-            msaa: tex("colour", COLOR_FORMAT, MSAA_SAMPLES, attach).create_view(&Default::default()),
+            msaa: (samples > 1).then(|| tex("colour", COLOR_FORMAT, samples, attach).create_view(&Default::default())),
             depth,
             resolve: tex("resolved", COLOR_FORMAT, 1, attach | wgpu::TextureUsages::COPY_SRC),
             readback: [buffer(), buffer()],
@@ -260,6 +262,22 @@ impl Renderer {
         let mut encoder = self.device.create_command_encoder(&Default::default());
         let resolve_view = targets.resolve.create_view(&Default::default());
         let copy_view = crate::ibl::mip_view(&targets.scene_copy, 0);
+        // Draw to the multisampled target and resolve into `target` (keeping the samples
+        // when a later pass loads them), or straight into `target`.
+        let colour = |target, load, keep: bool| match &targets.msaa {
+            Some(msaa) => wgpu::RenderPassColorAttachment {
+                view: msaa,
+                depth_slice: None,
+                resolve_target: Some(target),
+                ops: wgpu::Operations { load, store: if keep { wgpu::StoreOp::Store } else { wgpu::StoreOp::Discard } },
+            },
+            None => wgpu::RenderPassColorAttachment {
+                view: target,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations { load, store: wgpu::StoreOp::Store },
+            },
+        };
         let draw = |pass: &mut wgpu::RenderPass, d: &Draw| {
             let mesh = &scene.meshes[d.mesh];
             pass.set_pipeline(&scene.pipelines[d.pipeline]);
@@ -279,15 +297,11 @@ impl Renderer {
         {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some(if refracts { "opaque" } else { "main" }),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &targets.msaa,
-                    depth_slice: None,
-                    resolve_target: Some(if refracts { &copy_view } else { &resolve_view }),
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
-                        store: if refracts { wgpu::StoreOp::Store } else { wgpu::StoreOp::Discard },
-                    },
-                })],
+                color_attachments: &[Some(colour(
+                    if refracts { &copy_view } else { &resolve_view },
+                    wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                    refracts,
+                ))],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                     view: &targets.depth,
                     depth_ops: Some(wgpu::Operations {
@@ -322,12 +336,7 @@ impl Renderer {
             // The transmissive pass reads the depth buffer, so it only tests against it.
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("transmissive"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &targets.msaa,
-                    depth_slice: None,
-                    resolve_target: Some(&resolve_view),
-                    ops: wgpu::Operations { load: wgpu::LoadOp::Load, store: wgpu::StoreOp::Discard },
-                })],
+                color_attachments: &[Some(colour(&resolve_view, wgpu::LoadOp::Load, false))],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                     view: &targets.depth,
                     depth_ops: None,
@@ -426,7 +435,7 @@ impl Renderer {
         frames: std::ops::RangeInclusive<u32>,
         mut sink: impl FnMut(u32, Frame) -> Result<(), E>,
     ) -> Result<(), TurntableError<E>> {
-        let targets = self.targets(size).map_err(TurntableError::Render)?;
+        let targets = self.targets(size, scene.samples).map_err(TurntableError::Render)?;
         let frames: Vec<u32> = frames.collect();
         // (frame, slot, refracts) of the frame in flight.
         let mut pending: Option<(u32, usize, bool)> = None;

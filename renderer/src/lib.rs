@@ -16,7 +16,7 @@ pub use camera::{turntable_view, View};
 pub use device::{PassTime, Renderer};
 pub use frame::{Frame, TurntableError};
 pub use scene_gpu::GpuScene;
-pub use timing::FrameTime;
+pub use timing::{FrameTime, TIMING_SAMPLES};
 
 /// Colour target format: half float blends and resolves on every adapter.
 pub const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;

@@ -87,8 +87,9 @@ const VERTEX_ATTRIBUTES: [wgpu::VertexAttribute; 5] =
 pub(crate) struct Layouts {
     pub frame: wgpu::BindGroupLayout,
     pub object: wgpu::BindGroupLayout,
-    /// Group 3 of refracting materials: the opaque scene's copy, its depth, a sampler.
-    pub refraction: wgpu::BindGroupLayout,
+    /// Group 3 of refracting materials: the opaque scene's copy, its depth, a sampler;
+    /// for one sample per pixel, then for several (`Layouts::refraction`).
+    refraction: [wgpu::BindGroupLayout; 2],
     /// Group 2 of a refracting material that binds no texture.
     pub empty: wgpu::BindGroupLayout,
 }
@@ -128,23 +129,31 @@ impl Layouts {
             label: Some("object"),
             entries: &[layout_entry(0, uniform(true))],
         });
-        let refraction = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("refraction"),
-            entries: &[
-                layout_entry(0, float_texture()),
-                layout_entry(
-                    1,
-                    wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Depth,
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: true,
-                    },
-                ),
-                layout_entry(2, filtering),
-            ],
-        });
+        let refraction = |multisampled| {
+            device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("refraction"),
+                entries: &[
+                    layout_entry(0, float_texture()),
+                    layout_entry(
+                        1,
+                        wgpu::BindingType::Texture {
+                            sample_type: wgpu::TextureSampleType::Depth,
+                            view_dimension: wgpu::TextureViewDimension::D2,
+                            multisampled,
+                        },
+                    ),
+                    layout_entry(2, filtering),
+                ],
+            })
+        };
         let empty = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("no textures"), entries: &[] });
-        Self { frame, object, refraction, empty }
+        Self { frame, object, refraction: [refraction(false), refraction(true)], empty }
+    }
+
+    /// Group 3 of refracting materials for a target of `samples` per pixel: the depth
+    /// buffer they read is multisampled or not.
+    pub fn refraction(&self, samples: u32) -> &wgpu::BindGroupLayout {
+        &self.refraction[usize::from(samples > 1)]
     }
 }
 
@@ -182,6 +191,8 @@ pub struct GpuScene {
     pub pipeline_count: usize,
     /// A fixed view instead of the turntable's (full-screen timing).
     pub(crate) view_override: Option<crate::View>,
+    /// Samples per pixel of the targets its pipelines draw to.
+    pub(crate) samples: u32,
 }
 
 
@@ -267,6 +278,7 @@ impl Renderer {
         uniform: bool,
         blend: BlendMode,
         double_sided: bool,
+        samples: u32,
     ) -> Result<(wgpu::RenderPipeline, Option<wgpu::BindGroupLayout>), RenderError> {
         let device = &self.device;
         let material_layout = (texture_count > 0 || uniform).then(|| {
@@ -293,7 +305,7 @@ impl Renderer {
             Some(&self.layouts.frame),
             Some(&self.layouts.object),
             Some(material_layout.as_ref().unwrap_or(&self.layouts.empty)),
-            Some(&self.layouts.refraction),
+            Some(self.layouts.refraction(samples)),
         ];
         let count = if refracts { 4 } else if material_layout.is_some() { 3 } else { 2 };
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -344,7 +356,7 @@ impl Renderer {
                     stencil: Default::default(),
                     bias: Default::default(),
                 }),
-                multisample: wgpu::MultisampleState { count: MSAA_SAMPLES, ..Default::default() },
+                multisample: wgpu::MultisampleState { count: samples, ..Default::default() },
                 fragment: Some(wgpu::FragmentState {
                     module: &module,
                     entry_point: Some(FRAGMENT_ENTRY),
@@ -362,7 +374,7 @@ impl Renderer {
         Ok((pipeline, material_layout))
     }
 
-    fn background_pipeline(&self) -> Result<wgpu::RenderPipeline, RenderError> {
+    fn background_pipeline(&self, samples: u32) -> Result<wgpu::RenderPipeline, RenderError> {
         let device = &self.device;
         // The prelude without any optional feature: the backdrop only reads the frame.
         let prelude = lacquer_compiler::specialise(PRELUDE, &Default::default()).map_err(RenderError::Gpu)?;
@@ -394,7 +406,7 @@ impl Renderer {
                     stencil: Default::default(),
                     bias: Default::default(),
                 }),
-                multisample: wgpu::MultisampleState { count: MSAA_SAMPLES, ..Default::default() },
+                multisample: wgpu::MultisampleState { count: samples, ..Default::default() },
                 fragment: Some(wgpu::FragmentState {
                     module: &module,
                     entry_point: Some("bg_fs"),
@@ -411,9 +423,24 @@ impl Renderer {
         })
     }
 
-    /// Uploads geometry and textures and builds one pipeline per distinct material shader.
+    /// Uploads geometry and textures and builds one pipeline per distinct material shader,
+    /// for frames of `MSAA_SAMPLES` per pixel; `compiled` is compiled with
+    /// `compile_options`.
     pub fn upload_scene(&self, scene: &Scene, compiled: &CompiledScene) -> Result<GpuScene, RenderError> {
+        self.upload_scene_sampled(scene, compiled, MSAA_SAMPLES)
+    }
+
+    /// `upload_scene` for frames of `samples` per pixel; `compiled` is compiled with
+    /// `multisampled` set to `samples > 1`.
+    pub(crate) fn upload_scene_sampled(&self, scene: &Scene, compiled: &CompiledScene, samples: u32) -> Result<GpuScene, RenderError> {
         let device = &self.device;
+        if let Some(cm) = compiled.materials.iter().find(|cm| cm.features.multisampled != (samples > 1)) {
+            return Err(RenderError::Scene(format!(
+                "material `{}` was compiled for {} target, the frames have {samples} sample(s) per pixel",
+                cm.name,
+                if cm.features.multisampled { "a multisampled" } else { "a single-sampled" }
+            )));
+        }
         let bounds = scene.bounds().ok_or_else(|| RenderError::Scene("the scene has nothing to draw".into()))?;
         let meshes: Vec<GpuMesh> = scene
             .meshes
@@ -484,7 +511,7 @@ impl Renderer {
             let key = cm.variant;
             if !pipeline_index.contains_key(&key) {
                 let (p, layout) =
-                    self.material_pipeline(&cm.wgsl, cm.material_bindings(), !cm.params.is_empty(), cm.blend, cm.double_sided)?;
+                    self.material_pipeline(&cm.wgsl, cm.material_bindings(), !cm.params.is_empty(), cm.blend, cm.double_sided, samples)?;
                 pipelines.push(p);
                 pipeline_index.insert(key, (pipelines.len() - 1, layout));
             }
@@ -586,7 +613,7 @@ impl Renderer {
         } else {
             scene.lights.iter().map(LightUniform::new).collect()
         };
-        let background = self.background_pipeline()?;
+        let background = self.background_pipeline(samples)?;
         let empty_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("no textures"),
             layout: &self.layouts.empty,
@@ -606,6 +633,7 @@ impl Renderer {
             lights,
             empty_group,
             view_override: None,
+            samples,
         })
     }
 }

@@ -30,15 +30,23 @@ fn fullscreen_quad(material: Option<usize>) -> Mesh {
     }
 }
 
+/// Samples per pixel of a full-screen timing, by default: one, as the talk timed its
+/// shaders. A quad over the whole frame has no edge for multisampling to smooth, and
+/// the multisampled target's clear and resolve cost every material the same (on
+/// lavapipe, 60 ms of a 1920x1080 frame at 4 samples).
+pub const TIMING_SAMPLES: u32 = 1;
+
 impl Renderer {
     /// A scene whose every pixel is shaded by `material` of `scene` (None: the default
-    /// material), for `frame_time`; `compiled` is `scene`'s compiled materials. Upload it
-    /// once and time it at every size.
+    /// material), for `frame_time` at `samples` per pixel; `compiled` is `scene`'s
+    /// materials compiled with `multisampled` set to `samples > 1`. Upload it once and
+    /// time it at every size.
     pub fn fullscreen_scene(
         &self,
         scene: &Scene,
         compiled: &CompiledScene,
         material: Option<usize>,
+        samples: u32,
     ) -> Result<crate::GpuScene, RenderError> {
         let quad = Scene {
             source: format!("{} (full-screen)", scene.source),
@@ -49,7 +57,10 @@ impl Renderer {
             lights: scene.lights.clone(),
             ..Default::default()
         };
-        let mut gpu = self.upload_scene(&quad, compiled)?;
+        if samples != 1 && samples != 4 {
+            return Err(RenderError::Scene(format!("{samples} samples per pixel: 1 or 4 (what every device draws)")));
+        }
+        let mut gpu = self.upload_scene_sampled(&quad, compiled, samples)?;
         gpu.view_override = Some(View {
             view_proj: glam::Mat4::IDENTITY,
             position: glam::Vec3::new(0.0, 0.0, 2.0),

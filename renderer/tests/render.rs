@@ -608,3 +608,35 @@ fn materials_that_differ_only_in_values_share_one_pipeline() {
     let f = r.render_frame(&gpu, (96, 64), 0, 8).unwrap();
     assert_eq!(f.invalid_texels(), 0);
 }
+
+#[test]
+fn a_full_screen_timing_frame_is_the_same_picture_at_one_sample_as_at_four() {
+    // A quad over the whole frame has no edge to multisample: the timing's single-sampled
+    // frame shades what the multisampled one does, for an opaque and a refracting material.
+    let r = renderer();
+    let mut refracting = glass([0.9, 0.6, 0.4]);
+    refracting.transmission = TransmissionPath::Refraction;
+    refracting.layers[0].medium.scattering = Param::Constant(0.5);
+    let mut s = scene(Material { name: "rough red".into(), ..Default::default() });
+    s.materials[0].layers[0].medium.albedo = Param::Constant([0.8, 0.1, 0.1]);
+    s.materials[0].layers[0].surface.roughness = Param::Constant(0.4);
+    s.materials.push(refracting);
+    let options = r.compile_options(&s);
+    for material in [0, 1] {
+        let mut frames = Vec::new();
+        for samples in [1, 4] {
+            let compiled = lacquer_compiler::compile_scene(&s, &lacquer_compiler::CompileOptions { multisampled: samples > 1, ..options }).unwrap();
+            let gpu = r.fullscreen_scene(&s, &compiled, Some(material), samples).unwrap();
+            frames.push(r.render_frame(&gpu, (64, 48), 0, 1).unwrap());
+        }
+        let worst = frames[0].rgba.iter().zip(&frames[1].rgba).map(|(a, b)| (a.to_f32() - b.to_f32()).abs()).fold(0.0, f32::max);
+        assert_eq!(frames[0].invalid_texels(), 0);
+        assert!(mean(&frames[0], 0, 64, 0, 48).iter().sum::<f32>() > 0.05, "material {material} shades the frame");
+        assert!(worst < 2e-3, "material {material}: 1 and 4 samples differ by up to {worst}");
+    }
+    // Shaders compiled for the other sample count are refused, naming the material.
+    let multisampled = lacquer_compiler::compile_scene(&s, &options).unwrap();
+    let err = r.fullscreen_scene(&s, &multisampled, Some(1), 1).err().expect("a multisampled shader on a single-sampled frame");
+    assert!(err.to_string().contains("compiled for a multisampled target"), "{err}");
+    assert!(r.fullscreen_scene(&s, &multisampled, Some(1), 3).is_err(), "3 samples per pixel");
+}

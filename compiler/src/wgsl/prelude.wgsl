@@ -327,7 +327,12 @@ fn light_sample(i: u32, p: vec3f) -> LightSample {
 
 // #if REFRACTION
 @group(3) @binding(0) var scene_copy: texture_2d<f32>;
+// #if MULTISAMPLED
 @group(3) @binding(1) var scene_depth: texture_depth_multisampled_2d;
+// #endif
+// #if !MULTISAMPLED
+@group(3) @binding(1) var scene_depth: texture_depth_2d;
+// #endif
 @group(3) @binding(2) var scene_sampler: sampler;
 
 // Screen UV (y down) and clip w of a world position.
