@@ -35,8 +35,8 @@ pub struct BenchArgs {
     /// Frames averaged per full-screen time (--compiler).
     #[arg(long, default_value_t = 4)]
     pub frames: u32,
-    /// Samples per pixel of the full-screen frames (--compiler): 1 (as the talk timed its
-    /// shaders) or 4 (as `render` draws, multisampled).
+    /// Samples per pixel of the full-screen frames (--compiler): 1 (a full-screen quad has
+    /// no edge to multisample) or 4 (as `render` draws).
     #[arg(long, default_value_t = lacquer_renderer::TIMING_SAMPLES, value_parser = crate::compile_cmd::parse_timing_samples)]
     pub timing_samples: u32,
 }

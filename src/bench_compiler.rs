@@ -66,13 +66,14 @@ pub fn run(args: &crate::bench::BenchArgs) -> Result<(), CliError> {
         .map_err(|e| CliError::Device(e.to_string()))?;
     let device = |e: lacquer_renderer::RenderError| CliError::Device(format!("{}: {e}", scene.source));
     // The shaders as `render` builds them (their statistics), and as the timed frames
-    // take them: the same but for the depth buffer refraction reads at one sample.
-    let compile = |optimize, multisampled| {
-        let options = lacquer_compiler::CompileOptions { optimize, multisampled, ..renderer.compile_options(&scene) };
-        lacquer_compiler::compile_scene(&scene, &options).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))
+    // take them (refraction's depth buffer may differ).
+    let options = |optimize| lacquer_compiler::CompileOptions { optimize, ..renderer.compile_options(&scene) };
+    let compile = |optimize| {
+        lacquer_compiler::compile_scene(&scene, &options(optimize)).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))
     };
-    let (optimized, naive) = (compile(true, true)?, compile(false, true)?);
-    let (timed_optimized, timed_naive) = (compile(true, samples > 1)?, compile(false, samples > 1)?);
+    let (optimized, naive) = (compile(true)?, compile(false)?);
+    let timed_optimized = crate::compile_cmd::timing_shaders(&scene, &optimized, &options(true), samples)?;
+    let timed_naive = crate::compile_cmd::timing_shaders(&scene, &naive, &options(false), samples)?;
     let bar = crate::render_cmd::progress_bar(true, (scene.materials.len() as u64) * runs as u64);
     let mut rows = Vec::new();
     let mut gpu_timestamps = true;

@@ -44,6 +44,8 @@ struct MaterialStats<'a> {
     /// Full-screen frame time on the device (None when not measured).
     frame_ms_1080p: Option<f64>,
     frame_ms_512: Option<f64>,
+    /// Samples per pixel of the timed frames (None when not measured).
+    frame_samples: Option<u32>,
 }
 
 /// A file name from a material name: letters, digits, '-' and '_' kept.
@@ -64,13 +66,29 @@ struct Timings {
     pipelines: usize,
 }
 
-/// `--timing-samples`: the sample counts every device draws.
+/// `--timing-samples`: a count every device draws (`lacquer_renderer::check_samples`).
 pub fn parse_timing_samples(s: &str) -> Result<u32, String> {
-    match s {
-        "1" => Ok(1),
-        "4" => Ok(4),
-        _ => Err(format!("`{s}`: 1 or 4 samples per pixel (what every device draws)")),
+    let samples: u32 = s.parse().map_err(|_| format!("`{s}` is not a number of samples"))?;
+    lacquer_renderer::check_samples(samples).map(|()| samples)
+}
+
+/// The shaders of frames timed at `samples` per pixel: `compiled` (compiled with
+/// `options`), or, where a refracting shader reads the depth buffer of another sample
+/// count, the scene compiled again for it.
+pub fn timing_shaders<'a>(
+    scene: &lacquer_schema::Scene,
+    compiled: &'a lacquer_compiler::CompiledScene,
+    options: &lacquer_compiler::CompileOptions,
+    samples: u32,
+) -> Result<std::borrow::Cow<'a, lacquer_compiler::CompiledScene>, CliError> {
+    let refracts = compiled.materials.iter().any(|m| m.blend == lacquer_compiler::BlendMode::Refraction);
+    if options.multisampled == (samples > 1) || !refracts {
+        return Ok(std::borrow::Cow::Borrowed(compiled));
     }
+    let options = lacquer_compiler::CompileOptions { multisampled: samples > 1, ..*options };
+    lacquer_compiler::compile_scene(scene, &options)
+        .map(std::borrow::Cow::Owned)
+        .map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))
 }
 
 /// The device the frame times are measured on, with the built-in studio.
@@ -97,10 +115,7 @@ fn measure(
     let start = Instant::now();
     let gpu = renderer.upload_scene(scene, compiled).map_err(device)?;
     let pipelines_ms = start.elapsed().as_secs_f64() * 1e3;
-    // The timed frames' shaders: the same, but for the depth buffer refraction reads
-    // when they take one sample per pixel.
-    let timing_options = lacquer_compiler::CompileOptions { multisampled: args.timing_samples > 1, ..*options };
-    let timed = lacquer_compiler::compile_scene(scene, &timing_options).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
+    let timed = timing_shaders(scene, compiled, options, args.timing_samples)?;
     let bar = crate::render_cmd::progress_bar(true, count as u64);
     let mut per_material = Vec::new();
     let mut gpu_timestamps = true;
@@ -110,7 +125,7 @@ fn measure(
             continue;
         }
         let material = (i < scene.materials.len()).then_some(i);
-        let quad = renderer.fullscreen_scene(scene, &timed, material, args.timing_samples).map_err(device)?;
+        let quad = renderer.fullscreen_scene(scene, timed.as_ref(), material, args.timing_samples).map_err(device)?;
         let big = renderer.frame_time(&quad, (1920, 1080), args.timing_frames).map_err(device)?;
         let small = renderer.frame_time(&quad, (512, 512), args.timing_frames).map_err(device)?;
         gpu_timestamps &= big.gpu_timestamps && small.gpu_timestamps;
@@ -162,6 +177,7 @@ pub fn run(asset: &Path, args: &CompileArgs, input: &InputArgs) -> Result<(), Cl
             compile_ms: cm.compile_ms,
             frame_ms_1080p: times.map(|t| t.0),
             frame_ms_512: times.map(|t| t.1),
+            frame_samples: times.map(|_| args.timing_samples),
         };
         if let Some(out) = &args.out {
             files.push((out.join(&stats.shader), cm.wgsl.clone().into_bytes()));

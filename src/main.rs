@@ -91,8 +91,8 @@ enum Command {
         /// Frames averaged per frame time (0: no frame times; pipeline creation is still timed).
         #[arg(long, default_value_t = 3)]
         timing_frames: u32,
-        /// Samples per pixel of the timed frames: 1 (as the talk timed its shaders) or 4
-        /// (as `render` draws, multisampled).
+        /// Samples per pixel of the timed frames: 1 (a full-screen quad has no edge to
+        /// multisample) or 4 (as `render` draws).
         #[arg(long, default_value_t = lacquer_renderer::TIMING_SAMPLES, value_parser = compile_cmd::parse_timing_samples)]
         timing_samples: u32,
         /// Adapter for the frame times: a substring of its name, or a backend.

@@ -80,7 +80,9 @@ pub struct Features {
     /// passed to them (not a `// #if` block: code generation's choice).
     pub inline_inputs: bool,
     /// The render target has several samples per pixel, so refraction reads a
-    /// multisampled depth buffer: the renderer's choice, not the material's.
+    /// multisampled depth buffer: the renderer's choice, not the material's (set from
+    /// `CompileOptions::multisampled`; `ALL` and the options default to the renderer's
+    /// 4x, `Features::default()`, for shaders that never refract, to one sample).
     pub multisampled: bool,
 }
 

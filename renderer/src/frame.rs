@@ -30,7 +30,7 @@ pub enum TurntableError<E> {
 
 struct Targets {
     /// The multisampled colour target, resolved at the end of each pass; None for one
-    /// sample per pixel, drawn straight into `resolve` (or the opaque copy).
+    /// sample per pixel, drawn straight into `resolve`.
     msaa: Option<wgpu::TextureView>,
     depth: wgpu::TextureView,
     resolve: wgpu::Texture,
@@ -109,7 +109,10 @@ impl Renderer {
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
             format: COLOR_FORMAT,
-            usage: attach | wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::STORAGE_BINDING,
+            usage: attach
+                | wgpu::TextureUsages::TEXTURE_BINDING
+                | wgpu::TextureUsages::STORAGE_BINDING
+                | wgpu::TextureUsages::COPY_DST,
             view_formats: &[],
         });
         let sampler = self.device.create_sampler(&wgpu::SamplerDescriptor {
@@ -297,8 +300,11 @@ impl Renderer {
         {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some(if refracts { "opaque" } else { "main" }),
+                // Multisampled, the opaque scene resolves into the copy and its samples
+                // stay for the transmissive pass; single-sampled, it is drawn into the
+                // frame and copied after the pass.
                 color_attachments: &[Some(colour(
-                    if refracts { &copy_view } else { &resolve_view },
+                    if refracts && targets.msaa.is_some() { &copy_view } else { &resolve_view },
                     wgpu::LoadOp::Clear(wgpu::Color::BLACK),
                     refracts,
                 ))],
@@ -330,6 +336,13 @@ impl Renderer {
             }
         }
         if refracts {
+            if targets.msaa.is_none() {
+                encoder.copy_texture_to_texture(
+                    targets.resolve.as_image_copy(),
+                    targets.scene_copy.as_image_copy(),
+                    wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
+                );
+            }
             for (bind, size) in &targets.scene_copy_chain {
                 crate::ibl::Kernels::record(&mut encoder, &self.kernels.downsample, bind, *size);
             }

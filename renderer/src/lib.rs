@@ -23,6 +23,14 @@ pub const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 pub const MSAA_SAMPLES: u32 = 4;
 
+/// Samples per pixel a frame may take: 1 or 4, the counts every WebGPU device draws.
+pub fn check_samples(samples: u32) -> Result<(), String> {
+    match samples {
+        1 | 4 => Ok(()),
+        _ => Err(format!("{samples} samples per pixel: 1 or 4 (what every device draws)")),
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {
     #[error("{0}")]

@@ -89,7 +89,7 @@ pub(crate) struct Layouts {
     pub object: wgpu::BindGroupLayout,
     /// Group 3 of refracting materials: the opaque scene's copy, its depth, a sampler;
     /// for one sample per pixel, then for several (`Layouts::refraction`).
-    refraction: [wgpu::BindGroupLayout; 2],
+    refraction_by_samples: [wgpu::BindGroupLayout; 2],
     /// Group 2 of a refracting material that binds no texture.
     pub empty: wgpu::BindGroupLayout,
 }
@@ -147,13 +147,13 @@ impl Layouts {
             })
         };
         let empty = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("no textures"), entries: &[] });
-        Self { frame, object, refraction: [refraction(false), refraction(true)], empty }
+        Self { frame, object, refraction_by_samples: [refraction(false), refraction(true)], empty }
     }
 
     /// Group 3 of refracting materials for a target of `samples` per pixel: the depth
     /// buffer they read is multisampled or not.
     pub fn refraction(&self, samples: u32) -> &wgpu::BindGroupLayout {
-        &self.refraction[usize::from(samples > 1)]
+        &self.refraction_by_samples[usize::from(samples > 1)]
     }
 }
 
@@ -430,11 +430,14 @@ impl Renderer {
         self.upload_scene_sampled(scene, compiled, MSAA_SAMPLES)
     }
 
-    /// `upload_scene` for frames of `samples` per pixel; `compiled` is compiled with
-    /// `multisampled` set to `samples > 1`.
-    pub(crate) fn upload_scene_sampled(&self, scene: &Scene, compiled: &CompiledScene, samples: u32) -> Result<GpuScene, RenderError> {
+    /// `upload_scene` for frames of `samples` per pixel (`check_samples`); `compiled` is
+    /// compiled with `multisampled` set to `samples > 1`.
+    pub fn upload_scene_sampled(&self, scene: &Scene, compiled: &CompiledScene, samples: u32) -> Result<GpuScene, RenderError> {
         let device = &self.device;
-        if let Some(cm) = compiled.materials.iter().find(|cm| cm.features.multisampled != (samples > 1)) {
+        crate::check_samples(samples).map_err(RenderError::Scene)?;
+        // Only a refracting shader reads the depth buffer, so only its text depends on it.
+        let refracting = |cm: &&lacquer_compiler::CompiledMaterial| cm.blend == BlendMode::Refraction;
+        if let Some(cm) = compiled.materials.iter().filter(refracting).find(|cm| cm.features.multisampled != (samples > 1)) {
             return Err(RenderError::Scene(format!(
                 "material `{}` was compiled for {} target, the frames have {samples} sample(s) per pixel",
                 cm.name,

@@ -30,10 +30,11 @@ fn fullscreen_quad(material: Option<usize>) -> Mesh {
     }
 }
 
-/// Samples per pixel of a full-screen timing, by default: one, as the talk timed its
-/// shaders. A quad over the whole frame has no edge for multisampling to smooth, and
-/// the multisampled target's clear and resolve cost every material the same (on
-/// lavapipe, 60 ms of a 1920x1080 frame at 4 samples).
+/// Samples per pixel of a full-screen timing, by default: one. A quad over the whole
+/// frame has no edge for multisampling to smooth, so four samples would only add a cost
+/// every material shares: four samples of colour and depth kept per pixel, and the
+/// resolve (on lavapipe, about 60 ms of a 1920x1080 frame). The talk's column is
+/// "fullscreen render time" without a sample count; it too kept a fixed pass apart.
 pub const TIMING_SAMPLES: u32 = 1;
 
 impl Renderer {
@@ -57,9 +58,6 @@ impl Renderer {
             lights: scene.lights.clone(),
             ..Default::default()
         };
-        if samples != 1 && samples != 4 {
-            return Err(RenderError::Scene(format!("{samples} samples per pixel: 1 or 4 (what every device draws)")));
-        }
         let mut gpu = self.upload_scene_sampled(&quad, compiled, samples)?;
         gpu.view_override = Some(View {
             view_proj: glam::Mat4::IDENTITY,

@@ -481,30 +481,32 @@ fn coloured_glass_tints_what_lies_behind_through_dual_source_blending() {
     }
 }
 
+/// A refracting glass sphere with an opaque red sphere behind it, lit by one light.
+fn glass_before_red_sphere(ior: f32, scattering: f32) -> Scene {
+    let mut m = glass([1.0; 3]);
+    m.transmission = TransmissionPath::Refraction;
+    m.layers[0].medium.specular.ior = ior;
+    m.layers[0].medium.scattering = Param::Constant(scattering);
+    let mut s = scene(m);
+    // A second, opaque sphere behind the glass gives the refraction something close.
+    let mut back = sphere(24, 12);
+    back.material = Some(1);
+    s.meshes.push(back);
+    let mut t = IDENTITY;
+    t[3] = [0.8, 0.3, -2.5, 1.0];
+    s.instances.push(Instance { mesh: 1, transform: t });
+    let mut red = Material { name: "red".into(), ..Default::default() };
+    red.layers[0].medium.albedo = Param::Constant([0.9, 0.05, 0.05]);
+    s.materials.push(red);
+    s.lights = vec![point([2.0, 2.0, 0.0], 30.0)];
+    s
+}
+
 #[test]
 fn refraction_bends_and_scattering_blurs_the_scene_behind() {
     // Darkness and one light on the red sphere behind: what the glass shows is that sphere.
     let r = dark_renderer();
-    // A glass sphere in front of a textured-looking backdrop: the studio's softboxes.
-    let through = |ior: f32, scattering: f32| {
-        let mut m = glass([1.0; 3]);
-        m.transmission = TransmissionPath::Refraction;
-        m.layers[0].medium.specular.ior = ior;
-        m.layers[0].medium.scattering = Param::Constant(scattering);
-        let mut s = scene(m);
-        // A second, opaque sphere behind the glass gives the refraction something close.
-        let mut back = sphere(24, 12);
-        back.material = Some(1);
-        s.meshes.push(back);
-        let mut t = IDENTITY;
-        t[3] = [0.8, 0.3, -2.5, 1.0];
-        s.instances.push(Instance { mesh: 1, transform: t });
-        let mut red = Material { name: "red".into(), ..Default::default() };
-        red.layers[0].medium.albedo = Param::Constant([0.9, 0.05, 0.05]);
-        s.materials.push(red);
-        s.lights = vec![point([2.0, 2.0, 0.0], 30.0)];
-        render(&r, &s, 0)
-    };
+    let through = |ior: f32, scattering: f32| render(&r, &glass_before_red_sphere(ior, scattering), 0);
     let straight = through(1.0, 0.0);
     let bent = through(1.5, 0.0);
     let blurred = through(1.5, 2.0);
@@ -639,4 +641,32 @@ fn a_full_screen_timing_frame_is_the_same_picture_at_one_sample_as_at_four() {
     let err = r.fullscreen_scene(&s, &multisampled, Some(1), 1).err().expect("a multisampled shader on a single-sampled frame");
     assert!(err.to_string().contains("compiled for a multisampled target"), "{err}");
     assert!(r.fullscreen_scene(&s, &multisampled, Some(1), 3).is_err(), "3 samples per pixel");
+}
+
+#[test]
+fn a_refracting_scene_renders_alike_at_one_sample_and_at_four() {
+    // At one sample the opaque scene is drawn into the frame and copied for refraction;
+    // at four it is resolved into the copy. Only edges may differ.
+    let r = dark_renderer();
+    let s = glass_before_red_sphere(1.5, 0.3);
+    let frames: Vec<Frame> = [1, 4]
+        .into_iter()
+        .map(|samples| {
+            let options = lacquer_compiler::CompileOptions { multisampled: samples > 1, ..r.compile_options(&s) };
+            let compiled = lacquer_compiler::compile_scene(&s, &options).unwrap();
+            let gpu = r.upload_scene_sampled(&s, &compiled, samples).unwrap();
+            r.render_frame(&gpu, (96, 64), 0, 8).unwrap()
+        })
+        .collect();
+    let (one, four) = (&frames[0], &frames[1]);
+    assert_eq!(one.invalid_texels(), 0);
+    // The red sphere seen through the glass agrees, and the sphere is there at one sample.
+    let (a, b) = (mean(one, 48, 56, 16, 24), mean(four, 48, 56, 16, 24));
+    assert!(a[0] > 0.5 && a[0] > 4.0 * a[1], "the red sphere shows through the glass at one sample: {a:?}");
+    assert!((0..3).all(|c| (a[c] - b[c]).abs() < 0.01 + 0.05 * b[c]), "seen through the glass: {a:?} at 1 sample, {b:?} at 4");
+    // Clamped: the glass's near-delta highlight of the point light is one pixel in the
+    // thousands, and the two frames give it differently.
+    let close = |p: &[half::f16], q: &[half::f16]| (0..3).all(|c| (p[c].to_f32().min(1.0) - q[c].to_f32().min(1.0)).abs() <= 0.05);
+    let differ = one.rgba.chunks(4).zip(four.rgba.chunks(4)).filter(|(p, q)| !close(p, q)).count();
+    assert!(differ * 100 < 96 * 64 * 8, "{differ} of {} pixels differ (more than the edges)", 96 * 64);
 }
