@@ -80,6 +80,23 @@ pub struct RenderArgs {
     /// Do not run the optimisation pass NAME (repeatable), to see what it does.
     #[arg(long = "skip-pass", value_name = "NAME")]
     pub skip_passes: Vec<String>,
+    /// Also render the AOV NAME (repeatable) into each EXR: `normal` (N.X, N.Y, N.Z:
+    /// world-space, facing the camera) or `depth` (Z: distance along the view axis).
+    #[arg(long = "aov", value_name = "NAME")]
+    pub aovs: Vec<AovName>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum AovName {
+    Normal,
+    Depth,
+}
+
+impl RenderArgs {
+    /// The AOVs asked for; none: the AOV pass is not run.
+    pub fn aovs(&self) -> lacquer_renderer::Aovs {
+        lacquer_renderer::Aovs { normal: self.aovs.contains(&AovName::Normal), depth: self.aovs.contains(&AovName::Depth) }
+    }
 }
 
 impl RenderArgs {
@@ -159,6 +176,7 @@ impl RenderSession {
     ) -> Result<Vec<PathBuf>, CliError> {
         let frames = settings.frame_numbers()?;
         self.renderer.set_default_light(!settings.no_default_light);
+        self.renderer.set_aovs(settings.aovs());
         let options = lacquer_compiler::CompileOptions {
             optimize: !settings.no_optimize,
             skip_passes: lacquer_compiler::passes::mask(&settings.skip_passes).map_err(CliError::Usage)?,

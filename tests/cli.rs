@@ -894,3 +894,32 @@ fn compile_json_times_every_material_full_screen_at_one_and_at_four_samples() {
     assert_eq!(o.status.code(), Some(64), "{}", text(&o));
     assert!(stderr(&o).contains("1 or 4 (what every device draws)"), "{}", stderr(&o));
 }
+
+/// The channel names of an EXR's first part.
+fn exr_channels(path: &Path) -> Vec<String> {
+    let meta = exr::meta::MetaData::read_from_file(path, false).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    meta.headers[0].channels.list.iter().map(|c| c.name.to_string()).collect()
+}
+
+#[test]
+fn render_writes_the_aovs_asked_for_and_no_others() {
+    let dir = tempfile::tempdir().unwrap();
+    let frame = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let o = lacquer().args(["render", "--turntable", "4", "--frames", "1-1", "--size", "48x32", "--out"]).arg(&out).args(extra).output().unwrap();
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+        (out.join("frame_0001.exr"), stderr(&o))
+    };
+    let (plain, log) = frame("plain", &[]);
+    assert_eq!(exr_channels(&plain), ["A", "B", "G", "R"]);
+    assert!(!log.contains("render pass aov"), "{log}");
+    let (depth, _) = frame("depth", &["--aov", "depth"]);
+    assert_eq!(exr_channels(&depth), ["A", "B", "G", "R", "Z"]);
+    let (both, log) = frame("both", &["--aov", "depth", "--aov", "normal"]);
+    assert_eq!(exr_channels(&both), ["A", "B", "G", "N.X", "N.Y", "N.Z", "R", "Z"]);
+    assert!(log.contains("render pass aov") || log.contains("not timed"), "{log}");
+    // The beauty is the same with or without AOVs.
+    assert_eq!(read_exr(&plain).rgba, read_exr(&both).rgba, "asking for AOVs changed the beauty");
+    let o = run(["render", "--out", "/tmp/never", "--aov", "albedo"]);
+    assert_eq!(o.status.code(), Some(64), "{}", text(&o));
+}

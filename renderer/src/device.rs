@@ -20,6 +20,8 @@ pub struct Renderer {
     /// Lights a scene without punctual lights of its own (the built-in one by default;
     /// none: the environment alone).
     pub(crate) default_light: bool,
+    /// The AOVs scenes uploaded from now on also render.
+    pub(crate) aovs: crate::Aovs,
     /// GPU time per render pass, summed over the frames read back since the last
     /// `take_pass_times` (empty without timestamp queries).
     pub(crate) pass_times: std::sync::Mutex<Vec<PassTime>>,
@@ -124,6 +126,7 @@ impl Renderer {
             thin_film_luts: Default::default(),
             kernels,
             default_light: true,
+            aovs: Default::default(),
             pass_times: Default::default(),
         })
     }
@@ -158,6 +161,12 @@ impl Renderer {
             }
             None => times.push(PassTime { pass, frames: 1, total_ms: ms }),
         }
+    }
+
+    /// The AOVs the scenes uploaded from now on render next to the beauty (none by
+    /// default: then no AOV pass runs and nothing is read back for them).
+    pub fn set_aovs(&mut self, aovs: crate::Aovs) {
+        self.aovs = aovs;
     }
 
     /// Whether a scene without punctual lights gets the built-in directional light (the

@@ -1,4 +1,4 @@
-//! Linear half-float RGBA frames as EXR, written under a temporary name and renamed so
+//! Linear half-float RGBA frames, with the AOVs asked for, as EXR, written under a temporary name and renamed so
 //! that no partial file is ever left under the final name.
 
 use std::path::{Path, PathBuf};
@@ -23,15 +23,21 @@ pub fn write_exr_atomic(path: &Path, frame: &Frame) -> std::io::Result<()> {
 }
 
 fn write_exr(path: &Path, frame: &Frame) -> std::io::Result<()> {
-    let w = frame.width as usize;
-    let channels = SpecificChannels::rgba(|Vec2(x, y): Vec2<usize>| {
-        let p = &frame.rgba[(y * w + x) * 4..][..4];
-        (p[0], p[1], p[2], p[3])
-    });
+    let texels = (frame.width * frame.height) as usize;
+    let plane = |v: &[half::f16], c: usize| FlatSamples::F16((0..texels).map(|i| v[i * 4 + c]).collect());
+    let mut channels: Vec<AnyChannel<FlatSamples>> =
+        ["R", "G", "B", "A"].iter().enumerate().map(|(c, name)| AnyChannel::new(*name, plane(&frame.rgba, c))).collect();
+    if let Some(n) = &frame.aovs.normal {
+        channels.extend(["N.X", "N.Y", "N.Z"].iter().enumerate().map(|(c, name)| AnyChannel::new(*name, plane(n, c))));
+    }
+    if let Some(z) = &frame.aovs.depth {
+        channels.push(AnyChannel::new("Z", FlatSamples::F32(z.clone())));
+    }
     // Scan lines and ZIP: small goldens, and fast enough not to hold the turntable back.
     let encoding = Encoding { compression: Compression::ZIP16, blocks: Blocks::ScanLines, line_order: LineOrder::Increasing };
-    let image = Image::from_encoded_channels((w, frame.height as usize), encoding, channels);
-    image.write().non_parallel().to_file(path).map_err(|e| match e {
+    let size = (frame.width as usize, frame.height as usize);
+    let layer = Layer::new(size, LayerAttributes::default(), encoding, AnyChannels::sort(SmallVec::from_vec(channels)));
+    Image::from_layer(layer).write().non_parallel().to_file(path).map_err(|e| match e {
         exr::error::Error::Io(io) => io,
         other => std::io::Error::other(other.to_string()),
     })

@@ -12,6 +12,8 @@ pub struct Frame {
     pub width: u32,
     pub height: u32,
     pub rgba: Vec<half::f16>,
+    /// The AOVs asked for (`Renderer::set_aovs`).
+    pub aovs: crate::AovPlanes,
 }
 
 impl Frame {
@@ -33,9 +35,12 @@ struct Targets {
     /// sample per pixel, drawn straight into `resolve`.
     msaa: Option<wgpu::TextureView>,
     depth: wgpu::TextureView,
-    resolve: wgpu::Texture,
-    readback: [wgpu::Buffer; 2],
-    padded_row: u32,
+    /// The frame: the beauty, resolved.
+    resolve: Plane,
+    /// The AOV pass's planes (only the AOVs asked for) and its own depth buffer.
+    normal: Option<Plane>,
+    view_depth: Option<Plane>,
+    aov_depth: Option<wgpu::TextureView>,
     /// The opaque scene's copy with its mip chain, for refracting materials.
     scene_copy: wgpu::Texture,
     scene_copy_mips: u32,
@@ -50,8 +55,36 @@ struct Targets {
     timestamps: Option<Timestamps>,
 }
 
-/// Begin and end of each of the frame's two render passes.
-const TIMESTAMPS: u32 = 4;
+/// Begin and end of each of the frame's render passes: at most opaque, transmissive
+/// and AOV.
+const TIMESTAMPS: u32 = 6;
+
+/// A single-sampled texture read back through one buffer per slot.
+struct Plane {
+    texture: wgpu::Texture,
+    readback: [wgpu::Buffer; 2],
+    bytes_per_texel: u32,
+    /// Bytes per row in the buffers (copies align rows to 256 bytes).
+    padded_row: u32,
+}
+
+impl Plane {
+    fn view(&self) -> wgpu::TextureView {
+        self.texture.create_view(&Default::default())
+    }
+
+    fn record_copy(&self, encoder: &mut wgpu::CommandEncoder, slot: usize) {
+        let size = self.texture.size();
+        encoder.copy_texture_to_buffer(
+            self.texture.as_image_copy(),
+            wgpu::TexelCopyBufferInfo {
+                buffer: &self.readback[slot],
+                layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(self.padded_row), rows_per_image: None },
+            },
+            size,
+        );
+    }
+}
 
 struct Timestamps {
     queries: [wgpu::QuerySet; 2],
@@ -70,10 +103,50 @@ impl Targets {
     }
 }
 
-const BYTES_PER_TEXEL: u32 = 8;
-
 impl Renderer {
-    fn targets(&self, (w, h): (u32, u32), samples: u32) -> Result<Targets, RenderError> {
+    /// A plane of `format` (`bytes_per_texel`) at `size`, usable as `usage` too.
+    fn plane(&self, label: &str, format: wgpu::TextureFormat, bytes_per_texel: u32, (w, h): (u32, u32), usage: wgpu::TextureUsages) -> Plane {
+        let texture = self.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some(label),
+            size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format,
+            usage: usage | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[],
+        });
+        let padded_row = (w * bytes_per_texel).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let buffer = || {
+            self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: (padded_row * h) as u64,
+                usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+                mapped_at_creation: false,
+            })
+        };
+        Plane { texture, readback: [buffer(), buffer()], bytes_per_texel, padded_row }
+    }
+
+    /// Waits for slot `slot`'s copy of `plane` and returns its rows, unpadded.
+    fn read_plane(&self, plane: &Plane, slot: usize, what: &str) -> Result<Vec<u8>, RenderError> {
+        let buffer = &plane.readback[slot];
+        self.map_and_wait(buffer, what)?;
+        let size = plane.texture.size();
+        let row = (size.width * plane.bytes_per_texel) as usize;
+        let mut bytes = Vec::with_capacity(row * size.height as usize);
+        {
+            let data = buffer.slice(..).get_mapped_range().map_err(|e| RenderError::Gpu(format!("reading the {what}: {e}")))?;
+            for y in 0..size.height {
+                let start = (y * plane.padded_row) as usize;
+                bytes.extend_from_slice(&data[start..start + row]);
+            }
+        }
+        buffer.unmap();
+        Ok(bytes)
+    }
+
+    fn targets(&self, (w, h): (u32, u32), samples: u32, aovs: crate::Aovs) -> Result<Targets, RenderError> {
         let ibl = &self.ibl.as_ref().ok_or_else(|| RenderError::Environment("no environment set".into()))?.1;
         let size = wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 };
         let tex = |label, format, samples, usage| {
@@ -89,15 +162,6 @@ impl Renderer {
             })
         };
         let attach = wgpu::TextureUsages::RENDER_ATTACHMENT;
-        let padded_row = (w * BYTES_PER_TEXEL).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-        let buffer = || {
-            self.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("readback"),
-                size: (padded_row * h) as u64,
-                usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-                mapped_at_creation: false,
-            })
-        };
         let depth = tex("depth", DEPTH_FORMAT, samples, attach | wgpu::TextureUsages::TEXTURE_BINDING)
             .create_view(&Default::default());
         // Mips down to about 8 pixels: coarser ones would only smear the frame's edges in.
@@ -203,9 +267,10 @@ impl Renderer {
             timestamps,
             msaa: (samples > 1).then(|| tex("colour", COLOR_FORMAT, samples, attach).create_view(&Default::default())),
             depth,
-            resolve: tex("resolved", COLOR_FORMAT, 1, attach | wgpu::TextureUsages::COPY_SRC),
-            readback: [buffer(), buffer()],
-            padded_row,
+            resolve: self.plane("frame", COLOR_FORMAT, 8, (w, h), attach),
+            normal: aovs.normal.then(|| self.plane("normal AOV", crate::aov::NORMAL_FORMAT, 8, (w, h), attach)),
+            view_depth: aovs.depth.then(|| self.plane("depth AOV", crate::aov::DEPTH_FORMAT, 4, (w, h), attach)),
+            aov_depth: aovs.any().then(|| tex("AOV depth buffer", DEPTH_FORMAT, 1, attach).create_view(&Default::default())),
             scene_copy_chain: (1..scene_copy_mips)
                 .map(|m| {
                     let src = crate::ibl::mip_view(&scene_copy, m - 1);
@@ -233,7 +298,6 @@ impl Renderer {
         n: u32,
         turntable: u32,
     ) -> Result<bool, RenderError> {
-        let buffer = &targets.readback[slot];
         let view = scene.view_override.unwrap_or_else(|| turntable_view(scene.bounds, n, turntable, w as f32 / h as f32));
         let mut lights = [LightUniform::default(); MAX_LIGHTS];
         lights[..scene.lights.len()].copy_from_slice(&scene.lights);
@@ -263,7 +327,7 @@ impl Renderer {
         let refracts = transmissive.iter().any(|d| d.blend == BlendMode::Refraction);
 
         let mut encoder = self.device.create_command_encoder(&Default::default());
-        let resolve_view = targets.resolve.create_view(&Default::default());
+        let resolve_view = targets.resolve.view();
         let copy_view = crate::ibl::mip_view(&targets.scene_copy, 0);
         // Draw to the multisampled target and resolve into `target` (keeping the samples
         // when a later pass loads them), or straight into `target`.
@@ -338,7 +402,7 @@ impl Renderer {
         if refracts {
             if targets.msaa.is_none() {
                 encoder.copy_texture_to_texture(
-                    targets.resolve.as_image_copy(),
+                    targets.resolve.texture.as_image_copy(),
                     targets.scene_copy.as_image_copy(),
                     wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
                 );
@@ -364,16 +428,49 @@ impl Renderer {
                 draw(&mut pass, d);
             }
         }
-        encoder.copy_texture_to_buffer(
-            wgpu::TexelCopyTextureInfo { texture: &targets.resolve, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All },
-            wgpu::TexelCopyBufferInfo {
-                buffer,
-                layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(targets.padded_row), rows_per_image: None },
-            },
-            wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
-        );
+        // The AOVs: the nearest surface of every draw, transmissive ones included.
+        let aov_first = if refracts { 4 } else { 2 };
+        if let Some(aov_depth) = &targets.aov_depth {
+            let (normal, depth) = (targets.normal.as_ref().map(Plane::view), targets.view_depth.as_ref().map(Plane::view));
+            fn clear(view: &wgpu::TextureView, value: f64) -> wgpu::RenderPassColorAttachment<'_> {
+                wgpu::RenderPassColorAttachment {
+                    view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color { r: value, g: 0.0, b: 0.0, a: 0.0 }),
+                        store: wgpu::StoreOp::Store,
+                    },
+                }
+            }
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("aov"),
+                color_attachments: &[normal.as_ref().map(|v| clear(v, 0.0)), depth.as_ref().map(|v| clear(v, f64::INFINITY))],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: aov_depth,
+                    depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Discard }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: targets.pass_timestamps(slot, aov_first),
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_bind_group(0, frame_group, &[]);
+            for d in &scene.draws {
+                let Some(pipeline) = &scene.aov_pipelines[usize::from(d.double_sided)] else { continue };
+                let mesh = &scene.meshes[d.mesh];
+                pass.set_pipeline(pipeline);
+                pass.set_bind_group(1, &scene.object_group, &[d.object_offset]);
+                pass.set_vertex_buffer(0, mesh.vertices.slice(..));
+                pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
+                pass.draw_indexed(0..mesh.index_count, 0, 0..1);
+            }
+        }
+        for plane in [Some(&targets.resolve), targets.normal.as_ref(), targets.view_depth.as_ref()].into_iter().flatten() {
+            plane.record_copy(&mut encoder, slot);
+        }
         if let Some(t) = &targets.timestamps {
-            let used = if refracts { TIMESTAMPS } else { 2 };
+            let used = aov_first + if targets.aov_depth.is_some() { 2 } else { 0 };
             encoder.resolve_query_set(&t.queries[slot], 0..used, &t.resolve, 0);
             encoder.copy_buffer_to_buffer(&t.resolve, 0, &t.readback[slot], 0, used as u64 * 8);
         }
@@ -400,6 +497,7 @@ impl Renderer {
     /// `pass_times`: the passes run, named, and for a refracting frame the opaque copy's
     /// mip chain between its two passes.
     fn read_pass_times(&self, targets: &Targets, slot: usize, refracts: bool) -> Result<(), RenderError> {
+        let aov_first = if refracts { 4 } else { 2 };
         let Some(t) = &targets.timestamps else { return Ok(()) };
         self.map_and_wait(&t.readback[slot], "timestamps")?;
         let ticks: Vec<u64> = {
@@ -416,26 +514,22 @@ impl Renderer {
         } else {
             self.add_pass_time("main", ms(0, 1));
         }
+        if targets.aov_depth.is_some() {
+            self.add_pass_time("aov", ms(aov_first, aov_first + 1));
+        }
         Ok(())
     }
 
     /// Waits for slot `slot`'s frame (submitted by `submit_frame`, which said whether it
     /// `refracts`) and copies its rows out.
     fn read_frame(&self, targets: &Targets, slot: usize, refracts: bool, (w, h): (u32, u32)) -> Result<Frame, RenderError> {
-        let buffer = &targets.readback[slot];
-        self.map_and_wait(buffer, "frame")?;
-        let mut rgba = Vec::with_capacity((w * h * 4) as usize);
-        {
-            let data = buffer.slice(..).get_mapped_range().map_err(|e| RenderError::Gpu(format!("reading the frame: {e}")))?;
-            for row in 0..h {
-                let start = (row * targets.padded_row) as usize;
-                let bytes = &data[start..start + (w * BYTES_PER_TEXEL) as usize];
-                rgba.extend_from_slice(bytemuck::cast_slice::<u8, half::f16>(bytes));
-            }
-        }
-        buffer.unmap();
+        let rgba = bytemuck::pod_collect_to_vec(&self.read_plane(&targets.resolve, slot, "frame")?);
+        let aovs = crate::AovPlanes {
+            normal: targets.normal.as_ref().map(|p| self.read_plane(p, slot, "normal AOV")).transpose()?.map(|b| bytemuck::pod_collect_to_vec(&b)),
+            depth: targets.view_depth.as_ref().map(|p| self.read_plane(p, slot, "depth AOV")).transpose()?.map(|b| bytemuck::pod_collect_to_vec(&b)),
+        };
         self.read_pass_times(targets, slot, refracts)?;
-        Ok(Frame { width: w, height: h, rgba })
+        Ok(Frame { width: w, height: h, rgba, aovs })
     }
 
     /// Renders `frames` of a `turntable`-frame orbit, handing each to `sink` in order.
@@ -448,7 +542,7 @@ impl Renderer {
         frames: std::ops::RangeInclusive<u32>,
         mut sink: impl FnMut(u32, Frame) -> Result<(), E>,
     ) -> Result<(), TurntableError<E>> {
-        let targets = self.targets(size, scene.samples).map_err(TurntableError::Render)?;
+        let targets = self.targets(size, scene.samples, scene.aovs).map_err(TurntableError::Render)?;
         let frames: Vec<u32> = frames.collect();
         // (frame, slot, refracts) of the frame in flight.
         let mut pending: Option<(u32, usize, bool)> = None;

@@ -2,6 +2,7 @@
 //! environment on the GPU, one pipeline per distinct compiled material, turntable frames
 //! read back as linear half-float RGBA, and EXR output.
 
+mod aov;
 mod camera;
 mod device;
 pub mod exr_out;
@@ -12,6 +13,7 @@ mod timing;
 
 use std::path::PathBuf;
 
+pub use aov::{AovPlanes, Aovs};
 pub use camera::{turntable_view, View};
 pub use device::{PassTime, Renderer};
 pub use frame::{Frame, TurntableError};

@@ -12,6 +12,7 @@ use wgpu::util::DeviceExt;
 use crate::{RenderError, Renderer, COLOR_FORMAT, DEPTH_FORMAT, MSAA_SAMPLES};
 
 const BACKGROUND: &str = include_str!("shaders/background.wgsl");
+const AOV: &str = include_str!("shaders/aov.wgsl");
 
 /// The prelude's `MAX_LIGHTS`.
 pub(crate) const MAX_LIGHTS: usize = 16;
@@ -82,6 +83,39 @@ struct Vertex {
 
 const VERTEX_ATTRIBUTES: [wgpu::VertexAttribute; 5] =
     wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x2, 3 => Float32x2, 4 => Float32x4];
+
+const MESH_BUFFERS: [Option<wgpu::VertexBufferLayout<'static>>; 1] = [Some(wgpu::VertexBufferLayout {
+    array_stride: std::mem::size_of::<Vertex>() as u64,
+    step_mode: wgpu::VertexStepMode::Vertex,
+    attributes: &VERTEX_ATTRIBUTES,
+})];
+
+/// The vertex stage (the prelude's), culling and depth test of a pipeline that draws the
+/// scene's meshes.
+fn mesh_stages(
+    module: &wgpu::ShaderModule,
+    double_sided: bool,
+    depth_write: bool,
+) -> (wgpu::VertexState<'_>, wgpu::PrimitiveState, wgpu::DepthStencilState) {
+    let vertex = wgpu::VertexState {
+        module,
+        entry_point: Some(VERTEX_ENTRY),
+        compilation_options: Default::default(),
+        buffers: &MESH_BUFFERS,
+    };
+    let primitive = wgpu::PrimitiveState {
+        cull_mode: if double_sided { None } else { Some(wgpu::Face::Back) },
+        ..Default::default()
+    };
+    let depth = wgpu::DepthStencilState {
+        format: DEPTH_FORMAT,
+        depth_write_enabled: Some(depth_write),
+        depth_compare: Some(wgpu::CompareFunction::Less),
+        stencil: Default::default(),
+        bias: Default::default(),
+    };
+    (vertex, primitive, depth)
+}
 
 /// Bind group layouts shared by every pipeline: frame (group 0) and object (group 1).
 pub(crate) struct Layouts {
@@ -163,6 +197,7 @@ pub(crate) struct Draw {
     pub mesh: usize,
     pub object_offset: u32,
     pub blend: BlendMode,
+    pub double_sided: bool,
     /// World-space centre, for back-to-front sorting of blended draws.
     pub center: Vec3,
 }
@@ -193,6 +228,10 @@ pub struct GpuScene {
     pub(crate) view_override: Option<crate::View>,
     /// Samples per pixel of the targets its pipelines draw to.
     pub(crate) samples: u32,
+    /// The AOVs its frames also render, and their pipelines (culling back faces, then
+    /// double-sided), each only if some draw needs it and some AOV is asked for.
+    pub(crate) aovs: crate::Aovs,
+    pub(crate) aov_pipelines: [Option<wgpu::RenderPipeline>; 2],
 }
 
 
@@ -332,30 +371,13 @@ impl Renderer {
                     alpha: wgpu::BlendComponent::REPLACE,
                 }),
             };
+            let (vertex, primitive, depth_stencil) = mesh_stages(&module, double_sided, blend == BlendMode::Opaque);
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some("material"),
                 layout: Some(&layout),
-                vertex: wgpu::VertexState {
-                    module: &module,
-                    entry_point: Some(VERTEX_ENTRY),
-                    compilation_options: Default::default(),
-                    buffers: &[Some(wgpu::VertexBufferLayout {
-                        array_stride: std::mem::size_of::<Vertex>() as u64,
-                        step_mode: wgpu::VertexStepMode::Vertex,
-                        attributes: &VERTEX_ATTRIBUTES,
-                    })],
-                },
-                primitive: wgpu::PrimitiveState {
-                    cull_mode: if double_sided { None } else { Some(wgpu::Face::Back) },
-                    ..Default::default()
-                },
-                depth_stencil: Some(wgpu::DepthStencilState {
-                    format: DEPTH_FORMAT,
-                    depth_write_enabled: Some(blend == BlendMode::Opaque),
-                    depth_compare: Some(wgpu::CompareFunction::Less),
-                    stencil: Default::default(),
-                    bias: Default::default(),
-                }),
+                vertex,
+                primitive,
+                depth_stencil: Some(depth_stencil),
                 multisample: wgpu::MultisampleState { count: samples, ..Default::default() },
                 fragment: Some(wgpu::FragmentState {
                     module: &module,
@@ -416,6 +438,46 @@ impl Renderer {
                         blend: None,
                         write_mask: wgpu::ColorWrites::ALL,
                     })],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        })
+    }
+
+    /// The AOV pass's pipeline: the prelude's vertex stage, one colour target per AOV
+    /// asked for, its own single-sampled depth buffer (AOVs are not antialiased).
+    fn aov_pipeline(&self, aovs: crate::Aovs, double_sided: bool) -> Result<wgpu::RenderPipeline, RenderError> {
+        let device = &self.device;
+        let prelude = lacquer_compiler::specialise(PRELUDE, &Default::default()).map_err(RenderError::Gpu)?;
+        let source = format!("{prelude}\n{AOV}");
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("aov"),
+            bind_group_layouts: &[Some(&self.layouts.frame), Some(&self.layouts.object)],
+            immediate_size: 0,
+        });
+        let target = |format| Some(wgpu::ColorTargetState { format, blend: None, write_mask: wgpu::ColorWrites::ALL });
+        self.checked("aov pipeline", || {
+            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("aov"),
+                source: wgpu::ShaderSource::Wgsl(source.into()),
+            });
+            let (vertex, primitive, depth_stencil) = mesh_stages(&module, double_sided, true);
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some("aov"),
+                layout: Some(&layout),
+                vertex,
+                primitive,
+                depth_stencil: Some(depth_stencil),
+                multisample: Default::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &module,
+                    entry_point: Some("aov_fs"),
+                    compilation_options: Default::default(),
+                    targets: &[
+                        if aovs.normal { target(crate::aov::NORMAL_FORMAT) } else { None },
+                        if aovs.depth { target(crate::aov::DEPTH_FORMAT) } else { None },
+                    ],
                 }),
                 multiview_mask: None,
                 cache: None,
@@ -560,7 +622,7 @@ impl Renderer {
                     Some(material_groups.len() - 1)
                 }
             };
-            material_slots.push((*pipeline, group, cm.blend));
+            material_slots.push((*pipeline, group, cm.blend, cm.double_sided));
         }
 
         let mut objects = Vec::with_capacity(scene.instances.len());
@@ -571,7 +633,7 @@ impl Renderer {
             objects.push(ObjectUniforms { model: model.to_cols_array_2d(), normal_matrix: normal.to_cols_array_2d() });
             let mesh = &scene.meshes[inst.mesh];
             let material = compiled.index_for_mesh(mesh.material);
-            let (pipeline, group, blend) = material_slots[material];
+            let (pipeline, group, blend, double_sided) = material_slots[material];
             let local_center = mesh.positions.iter().fold(Vec3::ZERO, |a, p| a + Vec3::from(*p))
                 / mesh.positions.len().max(1) as f32;
             draws.push(Draw {
@@ -580,6 +642,7 @@ impl Renderer {
                 mesh: inst.mesh,
                 object_offset: (objects.len() as u64 - 1) as u32 * OBJECT_STRIDE as u32,
                 blend,
+                double_sided,
                 center: model.transform_point3(local_center),
             });
         }
@@ -617,6 +680,12 @@ impl Renderer {
             scene.lights.iter().map(LightUniform::new).collect()
         };
         let background = self.background_pipeline(samples)?;
+        let aovs = self.aovs;
+        let aov_pipeline = |double_sided| -> Result<_, RenderError> {
+            let needed = aovs.any() && draws.iter().any(|d| d.double_sided == double_sided);
+            needed.then(|| self.aov_pipeline(aovs, double_sided)).transpose()
+        };
+        let aov_pipelines = [aov_pipeline(false)?, aov_pipeline(true)?];
         let empty_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("no textures"),
             layout: &self.layouts.empty,
@@ -637,6 +706,8 @@ impl Renderer {
             empty_group,
             view_override: None,
             samples,
+            aovs,
+            aov_pipelines,
         })
     }
 }

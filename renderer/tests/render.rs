@@ -670,3 +670,38 @@ fn a_refracting_scene_renders_alike_at_one_sample_and_at_four() {
     let differ = one.rgba.chunks(4).zip(four.rgba.chunks(4)).filter(|(p, q)| !close(p, q)).count();
     assert!(differ * 100 < 96 * 64 * 8, "{differ} of {} pixels differ (more than the edges)", 96 * 64);
 }
+
+#[test]
+fn aovs_render_only_when_asked_for_and_give_the_nearest_surface() {
+    let mut r = renderer();
+    let s = scene(Material { name: "white".into(), ..Default::default() });
+    let plain = render(&r, &s, 0);
+    assert!(plain.aovs.normal.is_none() && plain.aovs.depth.is_none(), "AOVs nobody asked for");
+    assert!(r.take_pass_times().iter().all(|p| p.pass != "aov"), "an AOV pass nobody asked for ran");
+
+    r.set_aovs(lacquer_renderer::Aovs { normal: true, depth: true });
+    let f = render(&r, &s, 0);
+    assert_eq!(f.rgba, plain.rgba, "asking for AOVs changed the beauty");
+    if r.has_timestamps() {
+        assert!(r.take_pass_times().iter().any(|p| p.pass == "aov"), "the AOV pass is not in the render statistics");
+    }
+    let (normal, depth) = (f.aovs.normal.as_ref().unwrap(), f.aovs.depth.as_ref().unwrap());
+    let view = lacquer_renderer::turntable_view(s.bounds().unwrap(), 0, 8, 96.0 / 64.0);
+    let camera = view.position;
+    // The unit sphere at the origin: its nearest point is |camera| - 1 away at the centre,
+    // and faces the camera.
+    let centre = (32 * 96 + 48) as usize;
+    let distance = camera.length();
+    assert!((depth[centre] - (distance - 1.0)).abs() < 0.02 * distance, "depth at the centre {} for a camera {distance} away", depth[centre]);
+    let n = glam::Vec3::new(normal[centre * 4].to_f32(), normal[centre * 4 + 1].to_f32(), normal[centre * 4 + 2].to_f32());
+    assert!(n.dot(camera.normalize()) > 0.98, "normal at the centre {n} for a camera at {camera}");
+    assert_eq!(normal[centre * 4 + 3].to_f32(), 1.0);
+    // A corner sees nothing: infinitely far, no normal.
+    assert!(depth[0].is_infinite() && normal[3].to_f32() == 0.0, "corner: depth {} alpha {}", depth[0], normal[3]);
+    // Every hit lies on the sphere's near half: from |camera| - 1 to the silhouette.
+    let far = (distance * distance - 1.0).sqrt() * 1.02;
+    assert!(depth.iter().filter(|d| d.is_finite()).all(|&d| d > distance - 1.05 && d < far), "a depth off the sphere");
+    let hits = depth.iter().filter(|d| d.is_finite()).count();
+    let covered = normal.chunks(4).filter(|p| p[3].to_f32() == 1.0).count();
+    assert_eq!(hits, covered, "depth and normal disagree on what is hit");
+}

@@ -72,6 +72,7 @@ fn render_args(sample: &Sample, first: u32, last: u32, adapter: Option<&str>) ->
         no_optimize: false,
         no_default_light: false,
         skip_passes: Vec::new(),
+        aovs: Vec::new(),
     }
 }
 
