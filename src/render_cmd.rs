@@ -177,6 +177,12 @@ impl RenderSession {
         let frames = settings.frame_numbers()?;
         self.renderer.set_default_light(!settings.no_default_light);
         self.renderer.set_aovs(settings.aovs());
+        if settings.aovs().any() {
+            // The AOV pass draws every surface whole: an alpha mask's holes are not cut.
+            for m in scene.materials.iter().filter(|m| matches!(m.alpha, lacquer_schema::AlphaMode::Mask { .. })) {
+                eprintln!("{}: warning: material `{}` is alpha-masked; the AOVs ignore the mask", scene.source, m.name);
+            }
+        }
         let options = lacquer_compiler::CompileOptions {
             optimize: !settings.no_optimize,
             skip_passes: lacquer_compiler::passes::mask(&settings.skip_passes).map_err(CliError::Usage)?,

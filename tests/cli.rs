@@ -917,9 +917,43 @@ fn render_writes_the_aovs_asked_for_and_no_others() {
     assert_eq!(exr_channels(&depth), ["A", "B", "G", "R", "Z"]);
     let (both, log) = frame("both", &["--aov", "depth", "--aov", "normal"]);
     assert_eq!(exr_channels(&both), ["A", "B", "G", "N.X", "N.Y", "N.Z", "R", "Z"]);
+    // Z is 32-bit float: infinity where nothing is hit (the corners), finite on the grid.
+    use exr::prelude::{ReadChannels, ReadLayers};
+    let image = exr::prelude::read().no_deep_data().largest_resolution_level().all_channels().first_valid_layer().all_attributes().from_file(&both).unwrap();
+    let z = image.layer_data.channel_data.list.iter().find(|c| c.name.to_string() == "Z").unwrap();
+    let exr::prelude::FlatSamples::F32(z) = &z.sample_data else { panic!("Z is not 32-bit float") };
+    assert!(z[0].is_infinite() && z.iter().any(|d| d.is_finite() && *d > 0.0), "Z: {:?}", &z[..8]);
     assert!(log.contains("render pass aov") || log.contains("not timed"), "{log}");
     // The beauty is the same with or without AOVs.
     assert_eq!(read_exr(&plain).rgba, read_exr(&both).rgba, "asking for AOVs changed the beauty");
     let o = run(["render", "--out", "/tmp/never", "--aov", "albedo"]);
     assert_eq!(o.status.code(), Some(64), "{}", text(&o));
+}
+
+#[test]
+fn aovs_of_an_alpha_masked_material_come_with_a_warning() {
+    // One triangle, its material alpha-masked: the AOVs do not cut the mask, and say so.
+    let dir = tempfile::tempdir().unwrap();
+    let asset = dir.path().join("masked.gltf");
+    let gltf = json!({
+        "asset": { "version": "2.0" },
+        "buffers": [{ "byteLength": 36, "uri": "data:application/octet-stream;base64,AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAA" }],
+        "bufferViews": [{ "buffer": 0, "byteLength": 36 }],
+        "accessors": [{ "bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 0], "max": [1, 1, 0] }],
+        "materials": [{ "name": "leaf", "alphaMode": "MASK", "alphaCutoff": 0.5 }],
+        "meshes": [{ "primitives": [{ "attributes": { "POSITION": 0 }, "material": 0 }] }],
+        "nodes": [{ "mesh": 0 }],
+        "scenes": [{ "nodes": [0] }],
+        "scene": 0
+    });
+    std::fs::write(&asset, serde_json::to_vec(&gltf).unwrap()).unwrap();
+    let render = |extra: &[&str]| {
+        let out = dir.path().join(format!("out{}", extra.len()));
+        let o = lacquer().arg("render").arg(&asset).args(["--turntable", "1", "--size", "16x16", "--out"]).arg(&out).args(extra).output().unwrap();
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+        stderr(&o)
+    };
+    let warning = "material `leaf` is alpha-masked; the AOVs ignore the mask";
+    assert!(!render(&[]).contains(warning));
+    assert!(render(&["--aov", "depth"]).contains(warning));
 }

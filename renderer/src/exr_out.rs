@@ -1,5 +1,5 @@
-//! Linear half-float RGBA frames, with the AOVs asked for, as EXR, written under a temporary name and renamed so
-//! that no partial file is ever left under the final name.
+//! Linear half-float RGBA frames, with the AOVs asked for, as EXR, written under a
+//! temporary name and renamed so that no partial file is ever left under the final name.
 
 use std::path::{Path, PathBuf};
 

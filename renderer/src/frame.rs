@@ -39,8 +39,8 @@ struct Targets {
     resolve: Plane,
     /// The AOV pass's planes (only the AOVs asked for) and its own depth buffer.
     normal: Option<Plane>,
-    view_depth: Option<Plane>,
-    aov_depth: Option<wgpu::TextureView>,
+    z: Option<Plane>,
+    aov_depth_buffer: Option<wgpu::TextureView>,
     /// The opaque scene's copy with its mip chain, for refracting materials.
     scene_copy: wgpu::Texture,
     scene_copy_mips: u32,
@@ -58,6 +58,23 @@ struct Targets {
 /// Begin and end of each of the frame's render passes: at most opaque, transmissive
 /// and AOV.
 const TIMESTAMPS: u32 = 6;
+
+/// A frame on its way: whether it took the two-pass (refracting) path, which its
+/// timestamps then cover, and the submission to wait for.
+struct Submitted {
+    refracts: bool,
+    index: wgpu::SubmissionIndex,
+}
+
+/// The first of the AOV pass's two timestamp queries: after the one or two passes of
+/// the beauty.
+fn aov_first_query(refracts: bool) -> u32 {
+    if refracts {
+        4
+    } else {
+        2
+    }
+}
 
 /// A single-sampled texture read back through one buffer per slot.
 struct Plane {
@@ -104,8 +121,9 @@ impl Targets {
 }
 
 impl Renderer {
-    /// A plane of `format` (`bytes_per_texel`) at `size`, usable as `usage` too.
-    fn plane(&self, label: &str, format: wgpu::TextureFormat, bytes_per_texel: u32, (w, h): (u32, u32), usage: wgpu::TextureUsages) -> Plane {
+    /// A plane of `format` (a colour format) at `size`, usable as `usage` too.
+    fn plane(&self, label: &str, format: wgpu::TextureFormat, (w, h): (u32, u32), usage: wgpu::TextureUsages) -> Plane {
+        let bytes_per_texel = format.block_copy_size(None).unwrap_or(4);
         let texture = self.device.create_texture(&wgpu::TextureDescriptor {
             label: Some(label),
             size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
@@ -128,22 +146,24 @@ impl Renderer {
         Plane { texture, readback: [buffer(), buffer()], bytes_per_texel, padded_row }
     }
 
-    /// Waits for slot `slot`'s copy of `plane` and returns its rows, unpadded.
-    fn read_plane(&self, plane: &Plane, slot: usize, what: &str) -> Result<Vec<u8>, RenderError> {
+    /// Waits for slot `slot`'s copy of `plane` (made by submission `index`) and returns
+    /// its rows, unpadded, as `T`s (the texel's components).
+    fn read_plane<T: bytemuck::Pod>(&self, plane: &Plane, slot: usize, index: &wgpu::SubmissionIndex, what: &str) -> Result<Vec<T>, RenderError> {
         let buffer = &plane.readback[slot];
-        self.map_and_wait(buffer, what)?;
+        self.map_and_wait(buffer, index, what)?;
         let size = plane.texture.size();
         let row = (size.width * plane.bytes_per_texel) as usize;
-        let mut bytes = Vec::with_capacity(row * size.height as usize);
+        let mut texels = Vec::with_capacity(row / std::mem::size_of::<T>() * size.height as usize);
         {
             let data = buffer.slice(..).get_mapped_range().map_err(|e| RenderError::Gpu(format!("reading the {what}: {e}")))?;
             for y in 0..size.height {
+                // Rows start 256-byte aligned in a mapping aligned at least as much.
                 let start = (y * plane.padded_row) as usize;
-                bytes.extend_from_slice(&data[start..start + row]);
+                texels.extend_from_slice(bytemuck::cast_slice::<u8, T>(&data[start..start + row]));
             }
         }
         buffer.unmap();
-        Ok(bytes)
+        Ok(texels)
     }
 
     fn targets(&self, (w, h): (u32, u32), samples: u32, aovs: crate::Aovs) -> Result<Targets, RenderError> {
@@ -267,10 +287,10 @@ impl Renderer {
             timestamps,
             msaa: (samples > 1).then(|| tex("colour", COLOR_FORMAT, samples, attach).create_view(&Default::default())),
             depth,
-            resolve: self.plane("frame", COLOR_FORMAT, 8, (w, h), attach),
-            normal: aovs.normal.then(|| self.plane("normal AOV", crate::aov::NORMAL_FORMAT, 8, (w, h), attach)),
-            view_depth: aovs.depth.then(|| self.plane("depth AOV", crate::aov::DEPTH_FORMAT, 4, (w, h), attach)),
-            aov_depth: aovs.any().then(|| tex("AOV depth buffer", DEPTH_FORMAT, 1, attach).create_view(&Default::default())),
+            resolve: self.plane("frame", COLOR_FORMAT, (w, h), attach),
+            normal: aovs.normal.then(|| self.plane("normal AOV", crate::aov::NORMAL_FORMAT, (w, h), attach)),
+            z: aovs.depth.then(|| self.plane("depth AOV", crate::aov::Z_FORMAT, (w, h), attach)),
+            aov_depth_buffer: aovs.any().then(|| tex("AOV depth buffer", DEPTH_FORMAT, 1, attach).create_view(&Default::default())),
             scene_copy_chain: (1..scene_copy_mips)
                 .map(|m| {
                     let src = crate::ibl::mip_view(&scene_copy, m - 1);
@@ -287,8 +307,7 @@ impl Renderer {
         })
     }
 
-    /// Records and submits frame `n` into read-back slot `slot`; whether it took the
-    /// two-pass (refracting) path, which its timestamps then cover.
+    /// Records and submits frame `n` into read-back slot `slot`.
     fn submit_frame(
         &self,
         scene: &GpuScene,
@@ -297,7 +316,7 @@ impl Renderer {
         (w, h): (u32, u32),
         n: u32,
         turntable: u32,
-    ) -> Result<bool, RenderError> {
+    ) -> Result<Submitted, RenderError> {
         let view = scene.view_override.unwrap_or_else(|| turntable_view(scene.bounds, n, turntable, w as f32 / h as f32));
         let mut lights = [LightUniform::default(); MAX_LIGHTS];
         lights[..scene.lights.len()].copy_from_slice(&scene.lights);
@@ -345,10 +364,16 @@ impl Renderer {
                 ops: wgpu::Operations { load, store: wgpu::StoreOp::Store },
             },
         };
-        let draw = |pass: &mut wgpu::RenderPass, d: &Draw| {
+        // A draw's object uniform and mesh, its pipeline and other groups already set.
+        let draw_mesh = |pass: &mut wgpu::RenderPass, d: &Draw| {
             let mesh = &scene.meshes[d.mesh];
-            pass.set_pipeline(&scene.pipelines[d.pipeline]);
             pass.set_bind_group(1, &scene.object_group, &[d.object_offset]);
+            pass.set_vertex_buffer(0, mesh.vertices.slice(..));
+            pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
+            pass.draw_indexed(0..mesh.index_count, 0, 0..1);
+        };
+        let draw = |pass: &mut wgpu::RenderPass, d: &Draw| {
+            pass.set_pipeline(&scene.pipelines[d.pipeline]);
             match d.material {
                 Some(g) => pass.set_bind_group(2, &scene.material_groups[g], &[]),
                 None if d.blend == BlendMode::Refraction => pass.set_bind_group(2, &scene.empty_group, &[]),
@@ -357,9 +382,7 @@ impl Renderer {
             if d.blend == BlendMode::Refraction {
                 pass.set_bind_group(3, &targets.refraction_group, &[]);
             }
-            pass.set_vertex_buffer(0, mesh.vertices.slice(..));
-            pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
-            pass.draw_indexed(0..mesh.index_count, 0, 0..1);
+            draw_mesh(pass, d);
         };
         {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -429,9 +452,9 @@ impl Renderer {
             }
         }
         // The AOVs: the nearest surface of every draw, transmissive ones included.
-        let aov_first = if refracts { 4 } else { 2 };
-        if let Some(aov_depth) = &targets.aov_depth {
-            let (normal, depth) = (targets.normal.as_ref().map(Plane::view), targets.view_depth.as_ref().map(Plane::view));
+        let aov_first = aov_first_query(refracts);
+        if let Some(aov_depth_buffer) = &targets.aov_depth_buffer {
+            let (normal, z) = (targets.normal.as_ref().map(Plane::view), targets.z.as_ref().map(Plane::view));
             fn clear(view: &wgpu::TextureView, value: f64) -> wgpu::RenderPassColorAttachment<'_> {
                 wgpu::RenderPassColorAttachment {
                     view,
@@ -445,9 +468,11 @@ impl Renderer {
             }
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("aov"),
-                color_attachments: &[normal.as_ref().map(|v| clear(v, 0.0)), depth.as_ref().map(|v| clear(v, f64::INFINITY))],
+                // Z is cleared to 0, which no hit has (it lies beyond the near plane), and
+                // read back as infinity: not every backend takes an infinite clear value.
+                color_attachments: &[normal.as_ref().map(|v| clear(v, 0.0)), z.as_ref().map(|v| clear(v, 0.0))],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: aov_depth,
+                    view: aov_depth_buffer,
                     depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Discard }),
                     stencil_ops: None,
                 }),
@@ -458,35 +483,32 @@ impl Renderer {
             pass.set_bind_group(0, frame_group, &[]);
             for d in &scene.draws {
                 let Some(pipeline) = &scene.aov_pipelines[usize::from(d.double_sided)] else { continue };
-                let mesh = &scene.meshes[d.mesh];
                 pass.set_pipeline(pipeline);
-                pass.set_bind_group(1, &scene.object_group, &[d.object_offset]);
-                pass.set_vertex_buffer(0, mesh.vertices.slice(..));
-                pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
-                pass.draw_indexed(0..mesh.index_count, 0, 0..1);
+                draw_mesh(&mut pass, d);
             }
         }
-        for plane in [Some(&targets.resolve), targets.normal.as_ref(), targets.view_depth.as_ref()].into_iter().flatten() {
+        for plane in [Some(&targets.resolve), targets.normal.as_ref(), targets.z.as_ref()].into_iter().flatten() {
             plane.record_copy(&mut encoder, slot);
         }
         if let Some(t) = &targets.timestamps {
-            let used = aov_first + if targets.aov_depth.is_some() { 2 } else { 0 };
+            let used = aov_first + if targets.aov_depth_buffer.is_some() { 2 } else { 0 };
             encoder.resolve_query_set(&t.queries[slot], 0..used, &t.resolve, 0);
             encoder.copy_buffer_to_buffer(&t.resolve, 0, &t.readback[slot], 0, used as u64 * 8);
         }
-        self.checked("frame", || self.queue.submit([encoder.finish()]))?;
+        let index = self.checked("frame", || self.queue.submit([encoder.finish()]))?;
         self.take_errors("rendering the frame")?;
-        Ok(refracts)
+        Ok(Submitted { refracts, index })
     }
 
-    /// Maps `buffer` for reading and waits until it is ready; `what` names it in errors.
-    fn map_and_wait(&self, buffer: &wgpu::Buffer, what: &str) -> Result<(), RenderError> {
+    /// Maps `buffer` for reading and waits for submission `index`, which last wrote it,
+    /// and not for later ones (the next frame renders meanwhile); `what` names it in errors.
+    fn map_and_wait(&self, buffer: &wgpu::Buffer, index: &wgpu::SubmissionIndex, what: &str) -> Result<(), RenderError> {
         let (tx, rx) = std::sync::mpsc::channel();
         buffer.slice(..).map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
         });
         self.device
-            .poll(wgpu::PollType::Wait { submission_index: None, timeout: None })
+            .poll(wgpu::PollType::Wait { submission_index: Some(index.clone()), timeout: None })
             .map_err(|e| RenderError::Gpu(format!("waiting for the {what}: {e}")))?;
         rx.recv()
             .map_err(|_| RenderError::Gpu(format!("{what} read-back was dropped")))?
@@ -496,10 +518,10 @@ impl Renderer {
     /// Adds the GPU time of the passes of `slot`'s frame (already waited for) to
     /// `pass_times`: the passes run, named, and for a refracting frame the opaque copy's
     /// mip chain between its two passes.
-    fn read_pass_times(&self, targets: &Targets, slot: usize, refracts: bool) -> Result<(), RenderError> {
-        let aov_first = if refracts { 4 } else { 2 };
+    fn read_pass_times(&self, targets: &Targets, slot: usize, frame: &Submitted) -> Result<(), RenderError> {
         let Some(t) = &targets.timestamps else { return Ok(()) };
-        self.map_and_wait(&t.readback[slot], "timestamps")?;
+        let (refracts, aov_first) = (frame.refracts, aov_first_query(frame.refracts));
+        self.map_and_wait(&t.readback[slot], &frame.index, "timestamps")?;
         let ticks: Vec<u64> = {
             let data = t.readback[slot].slice(..).get_mapped_range().map_err(|e| RenderError::Gpu(format!("reading the timestamps: {e}")))?;
             bytemuck::cast_slice::<u8, u64>(&data).to_vec()
@@ -514,21 +536,22 @@ impl Renderer {
         } else {
             self.add_pass_time("main", ms(0, 1));
         }
-        if targets.aov_depth.is_some() {
-            self.add_pass_time("aov", ms(aov_first, aov_first + 1));
+        if targets.aov_depth_buffer.is_some() {
+            self.add_pass_time("aov", ms(aov_first as usize, aov_first as usize + 1));
         }
         Ok(())
     }
 
     /// Waits for slot `slot`'s frame (submitted by `submit_frame`, which said whether it
     /// `refracts`) and copies its rows out.
-    fn read_frame(&self, targets: &Targets, slot: usize, refracts: bool, (w, h): (u32, u32)) -> Result<Frame, RenderError> {
-        let rgba = bytemuck::pod_collect_to_vec(&self.read_plane(&targets.resolve, slot, "frame")?);
+    fn read_frame(&self, targets: &Targets, slot: usize, frame: &Submitted, (w, h): (u32, u32)) -> Result<Frame, RenderError> {
+        let rgba = self.read_plane(&targets.resolve, slot, &frame.index, "frame")?;
+        let z: Option<Vec<f32>> = targets.z.as_ref().map(|p| self.read_plane(p, slot, &frame.index, "depth AOV")).transpose()?;
         let aovs = crate::AovPlanes {
-            normal: targets.normal.as_ref().map(|p| self.read_plane(p, slot, "normal AOV")).transpose()?.map(|b| bytemuck::pod_collect_to_vec(&b)),
-            depth: targets.view_depth.as_ref().map(|p| self.read_plane(p, slot, "depth AOV")).transpose()?.map(|b| bytemuck::pod_collect_to_vec(&b)),
+            normal: targets.normal.as_ref().map(|p| self.read_plane(p, slot, &frame.index, "normal AOV")).transpose()?,
+            depth: z.map(|z| z.into_iter().map(|d| if d == 0.0 { f32::INFINITY } else { d }).collect()),
         };
-        self.read_pass_times(targets, slot, refracts)?;
+        self.read_pass_times(targets, slot, frame)?;
         Ok(Frame { width: w, height: h, rgba, aovs })
     }
 
@@ -544,19 +567,19 @@ impl Renderer {
     ) -> Result<(), TurntableError<E>> {
         let targets = self.targets(size, scene.samples, scene.aovs).map_err(TurntableError::Render)?;
         let frames: Vec<u32> = frames.collect();
-        // (frame, slot, refracts) of the frame in flight.
-        let mut pending: Option<(u32, usize, bool)> = None;
+        // (frame, slot, submission) of the frame in flight.
+        let mut pending: Option<(u32, usize, Submitted)> = None;
         for (i, &n) in frames.iter().enumerate() {
             let slot = i % 2;
-            let refracts = self.submit_frame(scene, &targets, slot, size, n, turntable).map_err(TurntableError::Render)?;
-            if let Some((pn, ps, pr)) = pending.take() {
-                let frame = self.read_frame(&targets, ps, pr, size).map_err(TurntableError::Render)?;
+            let submitted = self.submit_frame(scene, &targets, slot, size, n, turntable).map_err(TurntableError::Render)?;
+            if let Some((pn, ps, sub)) = pending.take() {
+                let frame = self.read_frame(&targets, ps, &sub, size).map_err(TurntableError::Render)?;
                 sink(pn, frame).map_err(TurntableError::Sink)?;
             }
-            pending = Some((n, slot, refracts));
+            pending = Some((n, slot, submitted));
         }
-        if let Some((pn, ps, pr)) = pending {
-            let frame = self.read_frame(&targets, ps, pr, size).map_err(TurntableError::Render)?;
+        if let Some((pn, ps, sub)) = pending {
+            let frame = self.read_frame(&targets, ps, &sub, size).map_err(TurntableError::Render)?;
             sink(pn, frame).map_err(TurntableError::Sink)?;
         }
         Ok(())

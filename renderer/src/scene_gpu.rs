@@ -445,10 +445,14 @@ impl Renderer {
         })
     }
 
-    /// The AOV pass's pipeline: the prelude's vertex stage, one colour target per AOV
-    /// asked for, its own single-sampled depth buffer (AOVs are not antialiased).
-    fn aov_pipeline(&self, aovs: crate::Aovs, double_sided: bool) -> Result<wgpu::RenderPipeline, RenderError> {
+    /// The AOV pass's pipelines, culling back faces and double-sided, each only where
+    /// `needed`: the prelude's vertex stage, one colour target per AOV asked for, their own
+    /// single-sampled depth buffer (AOVs are not antialiased).
+    fn aov_pipelines(&self, aovs: crate::Aovs, needed: [bool; 2]) -> Result<[Option<wgpu::RenderPipeline>; 2], RenderError> {
         let device = &self.device;
+        if !aovs.any() || needed == [false; 2] {
+            return Ok([None, None]);
+        }
         let prelude = lacquer_compiler::specialise(PRELUDE, &Default::default()).map_err(RenderError::Gpu)?;
         let source = format!("{prelude}\n{AOV}");
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -457,44 +461,53 @@ impl Renderer {
             immediate_size: 0,
         });
         let target = |format| Some(wgpu::ColorTargetState { format, blend: None, write_mask: wgpu::ColorWrites::ALL });
-        self.checked("aov pipeline", || {
-            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("aov"),
-                source: wgpu::ShaderSource::Wgsl(source.into()),
-            });
-            let (vertex, primitive, depth_stencil) = mesh_stages(&module, double_sided, true);
-            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some("aov"),
-                layout: Some(&layout),
-                vertex,
-                primitive,
-                depth_stencil: Some(depth_stencil),
-                multisample: Default::default(),
-                fragment: Some(wgpu::FragmentState {
-                    module: &module,
-                    entry_point: Some("aov_fs"),
-                    compilation_options: Default::default(),
-                    targets: &[
-                        if aovs.normal { target(crate::aov::NORMAL_FORMAT) } else { None },
-                        if aovs.depth { target(crate::aov::DEPTH_FORMAT) } else { None },
-                    ],
-                }),
-                multiview_mask: None,
-                cache: None,
+        let targets = [
+            if aovs.normal { target(crate::aov::NORMAL_FORMAT) } else { None },
+            if aovs.depth { target(crate::aov::Z_FORMAT) } else { None },
+        ];
+        let module = self.checked("aov shader", || {
+            device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some("aov"), source: wgpu::ShaderSource::Wgsl(source.into()) })
+        })?;
+        let pipeline = |double_sided: bool| {
+            self.checked("aov pipeline", || {
+                let (vertex, primitive, depth_stencil) = mesh_stages(&module, double_sided, true);
+                device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                    label: Some("aov"),
+                    layout: Some(&layout),
+                    vertex,
+                    primitive,
+                    depth_stencil: Some(depth_stencil),
+                    multisample: Default::default(),
+                    fragment: Some(wgpu::FragmentState {
+                        module: &module,
+                        entry_point: Some("aov_fs"),
+                        compilation_options: Default::default(),
+                        targets: &targets,
+                    }),
+                    multiview_mask: None,
+                    cache: None,
+                })
             })
-        })
+        };
+        Ok([needed[0].then(|| pipeline(false)).transpose()?, needed[1].then(|| pipeline(true)).transpose()?])
     }
 
     /// Uploads geometry and textures and builds one pipeline per distinct material shader,
     /// for frames of `MSAA_SAMPLES` per pixel; `compiled` is compiled with
-    /// `compile_options`.
+    /// `compile_options`, with the AOVs of `set_aovs`.
     pub fn upload_scene(&self, scene: &Scene, compiled: &CompiledScene) -> Result<GpuScene, RenderError> {
-        self.upload_scene_sampled(scene, compiled, MSAA_SAMPLES)
+        self.upload_scene_for(scene, compiled, MSAA_SAMPLES, self.aovs)
     }
 
-    /// `upload_scene` for frames of `samples` per pixel (`check_samples`); `compiled` is
-    /// compiled with `multisampled` set to `samples > 1`.
-    pub fn upload_scene_sampled(&self, scene: &Scene, compiled: &CompiledScene, samples: u32) -> Result<GpuScene, RenderError> {
+    /// `upload_scene` for frames of `samples` per pixel (`check_samples`) that also render
+    /// `aovs`; `compiled` is compiled with `multisampled` set to `samples > 1`.
+    pub fn upload_scene_for(
+        &self,
+        scene: &Scene,
+        compiled: &CompiledScene,
+        samples: u32,
+        aovs: crate::Aovs,
+    ) -> Result<GpuScene, RenderError> {
         let device = &self.device;
         crate::check_samples(samples).map_err(RenderError::Scene)?;
         // Only a refracting shader reads the depth buffer, so only its text depends on it.
@@ -680,12 +693,8 @@ impl Renderer {
             scene.lights.iter().map(LightUniform::new).collect()
         };
         let background = self.background_pipeline(samples)?;
-        let aovs = self.aovs;
-        let aov_pipeline = |double_sided| -> Result<_, RenderError> {
-            let needed = aovs.any() && draws.iter().any(|d| d.double_sided == double_sided);
-            needed.then(|| self.aov_pipeline(aovs, double_sided)).transpose()
-        };
-        let aov_pipelines = [aov_pipeline(false)?, aov_pipeline(true)?];
+        let sidedness_used = [false, true].map(|double_sided| draws.iter().any(|d| d.double_sided == double_sided));
+        let aov_pipelines = self.aov_pipelines(aovs, sidedness_used)?;
         let empty_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("no textures"),
             layout: &self.layouts.empty,

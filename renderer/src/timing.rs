@@ -58,7 +58,8 @@ impl Renderer {
             lights: scene.lights.clone(),
             ..Default::default()
         };
-        let mut gpu = self.upload_scene_sampled(&quad, compiled, samples)?;
+        // The material alone: no AOV pass in its time.
+        let mut gpu = self.upload_scene_for(&quad, compiled, samples, Default::default())?;
         gpu.view_override = Some(View {
             view_proj: glam::Mat4::IDENTITY,
             position: glam::Vec3::new(0.0, 0.0, 2.0),

@@ -654,7 +654,7 @@ fn a_refracting_scene_renders_alike_at_one_sample_and_at_four() {
         .map(|samples| {
             let options = lacquer_compiler::CompileOptions { multisampled: samples > 1, ..r.compile_options(&s) };
             let compiled = lacquer_compiler::compile_scene(&s, &options).unwrap();
-            let gpu = r.upload_scene_sampled(&s, &compiled, samples).unwrap();
+            let gpu = r.upload_scene_for(&s, &compiled, samples, Default::default()).unwrap();
             r.render_frame(&gpu, (96, 64), 0, 8).unwrap()
         })
         .collect();
@@ -674,34 +674,54 @@ fn a_refracting_scene_renders_alike_at_one_sample_and_at_four() {
 #[test]
 fn aovs_render_only_when_asked_for_and_give_the_nearest_surface() {
     let mut r = renderer();
-    let s = scene(Material { name: "white".into(), ..Default::default() });
-    let plain = render(&r, &s, 0);
+    let mut s = scene(Material { name: "white".into(), ..Default::default() });
+    // Finely tessellated, so that the mesh is the unit sphere to 5e-4.
+    s.meshes[0] = Mesh { material: Some(0), ..sphere(192, 96) };
+    // 100 pixels: rows of the read-back are padded (400 and 800 bytes are not 256-aligned).
+    let size = (100, 64);
+    let frame = |r: &Renderer| {
+        let compiled = lacquer_compiler::compile_scene(&s, &r.compile_options(&s)).unwrap();
+        r.render_frame(&r.upload_scene(&s, &compiled).unwrap(), size, 0, 8).unwrap()
+    };
+    let plain = frame(&r);
     assert!(plain.aovs.normal.is_none() && plain.aovs.depth.is_none(), "AOVs nobody asked for");
-    assert!(r.take_pass_times().iter().all(|p| p.pass != "aov"), "an AOV pass nobody asked for ran");
+    if r.has_timestamps() {
+        let passes = r.take_pass_times();
+        assert!(!passes.is_empty() && passes.iter().all(|p| p.pass != "aov"), "an AOV pass nobody asked for ran: {passes:?}");
+    }
 
     r.set_aovs(lacquer_renderer::Aovs { normal: true, depth: true });
-    let f = render(&r, &s, 0);
+    let f = frame(&r);
     assert_eq!(f.rgba, plain.rgba, "asking for AOVs changed the beauty");
     if r.has_timestamps() {
         assert!(r.take_pass_times().iter().any(|p| p.pass == "aov"), "the AOV pass is not in the render statistics");
     }
     let (normal, depth) = (f.aovs.normal.as_ref().unwrap(), f.aovs.depth.as_ref().unwrap());
-    let view = lacquer_renderer::turntable_view(s.bounds().unwrap(), 0, 8, 96.0 / 64.0);
-    let camera = view.position;
-    // The unit sphere at the origin: its nearest point is |camera| - 1 away at the centre,
-    // and faces the camera.
-    let centre = (32 * 96 + 48) as usize;
-    let distance = camera.length();
-    assert!((depth[centre] - (distance - 1.0)).abs() < 0.02 * distance, "depth at the centre {} for a camera {distance} away", depth[centre]);
-    let n = glam::Vec3::new(normal[centre * 4].to_f32(), normal[centre * 4 + 1].to_f32(), normal[centre * 4 + 2].to_f32());
-    assert!(n.dot(camera.normalize()) > 0.98, "normal at the centre {n} for a camera at {camera}");
-    assert_eq!(normal[centre * 4 + 3].to_f32(), 1.0);
+    assert_eq!((normal.len(), depth.len()), (100 * 64 * 4, 100 * 64));
+    let view = lacquer_renderer::turntable_view(s.bounds().unwrap(), 0, 8, 100.0 / 64.0);
+    let (camera, inverse) = (view.position, view.view_proj.inverse());
+    let forward = -camera.normalize();
+    // Each pixel against the ray through its centre hitting the unit sphere: Z is the
+    // distance along the view axis (not along the ray), N the sphere's normal there.
+    let mut checked = 0;
+    for (x, y) in [(50, 32), (58, 36), (41, 25), (62, 30)] {
+        let ndc = glam::Vec2::new((x as f32 + 0.5) / 50.0 - 1.0, 1.0 - (y as f32 + 0.5) / 32.0);
+        let far = inverse.project_point3(ndc.extend(1.0));
+        let d = (far - camera).normalize();
+        let (b, c) = (camera.dot(d), camera.length_squared() - 1.0);
+        let t = -b - (b * b - c).sqrt();
+        let hit = camera + t * d;
+        let expected = (hit - camera).dot(forward);
+        let i = (y * 100 + x) as usize;
+        assert!((depth[i] - expected).abs() < 2e-3, "pixel ({x}, {y}): Z {} for {expected} (along the ray {t})", depth[i]);
+        let n = glam::Vec3::new(normal[i * 4].to_f32(), normal[i * 4 + 1].to_f32(), normal[i * 4 + 2].to_f32());
+        assert!(n.dot(hit) > 0.995 && normal[i * 4 + 3].to_f32() == 1.0, "pixel ({x}, {y}): N {n} for {hit}");
+        checked += usize::from(t - expected > 0.01);
+    }
+    assert!(checked >= 2, "the pixels do not tell distance along the view axis from distance along the ray");
     // A corner sees nothing: infinitely far, no normal.
     assert!(depth[0].is_infinite() && normal[3].to_f32() == 0.0, "corner: depth {} alpha {}", depth[0], normal[3]);
-    // Every hit lies on the sphere's near half: from |camera| - 1 to the silhouette.
-    let far = (distance * distance - 1.0).sqrt() * 1.02;
-    assert!(depth.iter().filter(|d| d.is_finite()).all(|&d| d > distance - 1.05 && d < far), "a depth off the sphere");
     let hits = depth.iter().filter(|d| d.is_finite()).count();
     let covered = normal.chunks(4).filter(|p| p[3].to_f32() == 1.0).count();
-    assert_eq!(hits, covered, "depth and normal disagree on what is hit");
+    assert!(hits > 500 && hits == covered, "depth ({hits} hits) and normal ({covered}) disagree on what is hit");
 }
