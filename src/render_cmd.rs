@@ -80,8 +80,8 @@ pub struct RenderArgs {
     /// Do not run the optimisation pass NAME (repeatable), to see what it does.
     #[arg(long = "skip-pass", value_name = "NAME")]
     pub skip_passes: Vec<String>,
-    /// Also render the AOV NAME (repeatable) into each EXR: `normal` (N.X, N.Y, N.Z:
-    /// world-space, facing the camera) or `depth` (Z: distance along the view axis).
+    /// Also render the AOV NAME (repeatable) into each EXR: `normal` (N.X, N.Y, N.Z: the
+    /// world-space vertex normal) or `depth` (Z: distance along the view axis).
     #[arg(long = "aov", value_name = "NAME")]
     pub aovs: Vec<AovName>,
 }
