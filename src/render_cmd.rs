@@ -81,7 +81,7 @@ pub struct RenderArgs {
     #[arg(long = "skip-pass", value_name = "NAME")]
     pub skip_passes: Vec<String>,
     /// Also render the AOV NAME (repeatable) into each EXR: `normal` (N.X, N.Y, N.Z: the
-    /// world-space vertex normal) or `depth` (Z: distance along the view axis).
+    /// world-space shading normal) or `depth` (Z: distance along the view axis).
     #[arg(long = "aov", value_name = "NAME")]
     pub aovs: Vec<AovName>,
 }
@@ -177,12 +177,6 @@ impl RenderSession {
         let frames = settings.frame_numbers()?;
         self.renderer.set_default_light(!settings.no_default_light);
         self.renderer.set_aovs(settings.aovs());
-        if settings.aovs().any() {
-            // The AOV pass draws every surface whole: an alpha mask's holes are not cut.
-            for m in scene.materials.iter().filter(|m| matches!(m.alpha, lacquer_schema::AlphaMode::Mask { .. })) {
-                eprintln!("{}: warning: material `{}` is alpha-masked; the AOVs ignore the mask", scene.source, m.name);
-            }
-        }
         let options = lacquer_compiler::CompileOptions {
             optimize: !settings.no_optimize,
             skip_passes: lacquer_compiler::passes::mask(&settings.skip_passes).map_err(CliError::Usage)?,

@@ -918,10 +918,7 @@ fn render_writes_the_aovs_asked_for_and_no_others() {
     let (both, log) = frame("both", &["--aov", "depth", "--aov", "normal"]);
     assert_eq!(exr_channels(&both), ["A", "B", "G", "N.X", "N.Y", "N.Z", "R", "Z"]);
     // Z is 32-bit float: infinity where nothing is hit (the corners), finite on the grid.
-    use exr::prelude::{ReadChannels, ReadLayers};
-    let image = exr::prelude::read().no_deep_data().largest_resolution_level().all_channels().first_valid_layer().all_attributes().from_file(&both).unwrap();
-    let z = image.layer_data.channel_data.list.iter().find(|c| c.name.to_string() == "Z").unwrap();
-    let exr::prelude::FlatSamples::F32(z) = &z.sample_data else { panic!("Z is not 32-bit float") };
+    let z = exr_z(&both);
     assert!(z[0].is_infinite() && z.iter().any(|d| d.is_finite() && *d > 0.0), "Z: {:?}", &z[..8]);
     assert!(log.contains("render pass aov") || log.contains("not timed"), "{log}");
     // The beauty is the same with or without AOVs.
@@ -930,30 +927,41 @@ fn render_writes_the_aovs_asked_for_and_no_others() {
     assert_eq!(o.status.code(), Some(64), "{}", text(&o));
 }
 
+/// The Z AOV of an EXR.
+fn exr_z(path: &Path) -> Vec<f32> {
+    use exr::prelude::{ReadChannels, ReadLayers};
+    let image = exr::prelude::read().no_deep_data().largest_resolution_level().all_channels().first_valid_layer().all_attributes().from_file(path).unwrap();
+    let z = image.layer_data.channel_data.list.iter().find(|c| c.name.to_string() == "Z").expect("a Z channel");
+    let exr::prelude::FlatSamples::F32(z) = &z.sample_data else { panic!("Z is not 32-bit float") };
+    z.clone()
+}
+
 #[test]
-fn aovs_of_an_alpha_masked_material_come_with_a_warning() {
-    // One triangle, its material alpha-masked: the AOVs do not cut the mask, and say so.
+fn the_aovs_of_an_alpha_masked_material_have_its_holes() {
+    // One triangle facing the camera, alpha-masked: below the cutoff it is not there, in the
+    // beauty or in Z; above, Z has it.
     let dir = tempfile::tempdir().unwrap();
-    let asset = dir.path().join("masked.gltf");
-    let gltf = json!({
-        "asset": { "version": "2.0" },
-        "buffers": [{ "byteLength": 36, "uri": "data:application/octet-stream;base64,AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAA" }],
-        "bufferViews": [{ "buffer": 0, "byteLength": 36 }],
-        "accessors": [{ "bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 0], "max": [1, 1, 0] }],
-        "materials": [{ "name": "leaf", "alphaMode": "MASK", "alphaCutoff": 0.5 }],
-        "meshes": [{ "primitives": [{ "attributes": { "POSITION": 0 }, "material": 0 }] }],
-        "nodes": [{ "mesh": 0 }],
-        "scenes": [{ "nodes": [0] }],
-        "scene": 0
-    });
-    std::fs::write(&asset, serde_json::to_vec(&gltf).unwrap()).unwrap();
-    let render = |extra: &[&str]| {
-        let out = dir.path().join(format!("out{}", extra.len()));
-        let o = lacquer().arg("render").arg(&asset).args(["--turntable", "1", "--size", "16x16", "--out"]).arg(&out).args(extra).output().unwrap();
+    let z_of = |alpha: f32| {
+        let asset = dir.path().join(format!("masked{alpha}.gltf"));
+        let gltf = json!({
+            "asset": { "version": "2.0" },
+            "buffers": [{ "byteLength": 36, "uri": "data:application/octet-stream;base64,AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAA" }],
+            "bufferViews": [{ "buffer": 0, "byteLength": 36 }],
+            "accessors": [{ "bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 0], "max": [1, 1, 0] }],
+            "materials": [{ "name": "leaf", "alphaMode": "MASK", "alphaCutoff": 0.5, "doubleSided": true,
+                            "pbrMetallicRoughness": { "baseColorFactor": [0.2, 0.8, 0.2, alpha] } }],
+            "meshes": [{ "primitives": [{ "attributes": { "POSITION": 0 }, "material": 0 }] }],
+            "nodes": [{ "mesh": 0 }],
+            "scenes": [{ "nodes": [0] }],
+            "scene": 0
+        });
+        std::fs::write(&asset, serde_json::to_vec(&gltf).unwrap()).unwrap();
+        let out = dir.path().join(format!("out{alpha}"));
+        let o = lacquer().arg("render").arg(&asset).args(["--turntable", "1", "--size", "16x16", "--aov", "depth", "--out"]).arg(&out).output().unwrap();
         assert_eq!(o.status.code(), Some(0), "{}", text(&o));
-        stderr(&o)
+        exr_z(&out.join("frame_0000.exr"))
     };
-    let warning = "material `leaf` is alpha-masked; the AOVs ignore the mask";
-    assert!(!render(&[]).contains(warning));
-    assert!(render(&["--aov", "depth"]).contains(warning));
+    let hits = |z: &[f32]| z.iter().filter(|d| d.is_finite()).count();
+    assert!(hits(&z_of(1.0)) > 20, "the kept triangle is in Z");
+    assert_eq!(hits(&z_of(0.2)), 0, "the masked-out triangle is in Z");
 }

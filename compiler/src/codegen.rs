@@ -495,6 +495,15 @@ pub fn generate_wgsl(
     } else {
         String::new()
     };
+    // The AOV pass's normal: the top layer's shading normal, its normal map applied.
+    let aov_normal = match (&material.layers[0].surface.normal, features.aovs) {
+        (_, false) => String::new(),
+        (None, true) => "n".to_string(),
+        (Some(b), true) => {
+            let t = s.read(b).map_err(named)?;
+            format!("perturb_normal(n, tangent, {t}.rgb * 2.0 - vec3f(1.0), {})", s.num(b.factor).map_err(named)?)
+        }
+    };
     let prelude = specialise(PRELUDE, &features).map_err(|message| s.error(format!("prelude: {message}")))?;
     let mut w = String::with_capacity(prelude.len() + 4096);
     let mut layer_functions = String::new();
@@ -542,20 +551,28 @@ pub fn generate_wgsl(
             "\nstruct FragmentOut {{\n    @location(0) @blend_src(0) color: vec4f,\n    @location(0) @blend_src(1) transmittance: vec4f,\n}}"
         );
     }
-    let _ = writeln!(w, "\n@fragment\nfn fs_main(in: VertexOut, @builtin(front_facing) front: bool) -> {output_type} {{");
-    let _ = writeln!(w, "    let v = normalize(frame.camera_pos.xyz - in.world_pos);");
+    // What both entry points start with: the frame, the textures, the alpha mask.
+    let mut prologue = String::new();
+    let _ = writeln!(prologue, "    let v = normalize(frame.camera_pos.xyz - in.world_pos);");
     if features.tangents {
-        let _ = writeln!(w, "    let tangent = in.tangent;");
+        let _ = writeln!(prologue, "    let tangent = in.tangent;");
     }
     if material.double_sided {
-        let _ = writeln!(w, "    let n = select(-1.0, 1.0, front) * normalize(in.normal);");
+        let _ = writeln!(prologue, "    let n = select(-1.0, 1.0, front) * normalize(in.normal);");
     } else {
-        let _ = writeln!(w, "    let n = normalize(in.normal);");
+        let _ = writeln!(prologue, "    let n = normalize(in.normal);");
     }
     for (i, (slot, uv)) in s.reads.iter().enumerate() {
-        let _ = writeln!(w, "    let tex{i} = textureSample(t{slot}, s{slot}, {uv});");
+        let _ = writeln!(prologue, "    let tex{i} = textureSample(t{slot}, s{slot}, {uv});");
     }
-    w.push_str(&mask);
+    prologue.push_str(&mask);
+    if features.aovs {
+        let _ = writeln!(w, "\n@fragment\nfn aov_fs(in: VertexOut, @builtin(front_facing) front: bool) -> Aov {{");
+        w.push_str(&prologue);
+        let _ = writeln!(w, "    return aov_of(in.world_pos, {aov_normal});\n}}");
+    }
+    let _ = writeln!(w, "\n@fragment\nfn fs_main(in: VertexOut, @builtin(front_facing) front: bool) -> {output_type} {{");
+    w.push_str(&prologue);
     let _ = writeln!(w, "    let occlusion = {occlusion};");
     w.push_str(&body);
     w.push_str(&refraction);

@@ -84,6 +84,9 @@ pub struct Features {
     /// `CompileOptions::multisampled`; `ALL` and the options default to the renderer's
     /// 4x, `Features::default()`, for shaders that never refract, to one sample).
     pub multisampled: bool,
+    /// The shader also has the AOV pass's entry point (`aov_fs`): asked for by the
+    /// render, not the material.
+    pub aovs: bool,
 }
 
 impl Features {
@@ -107,6 +110,7 @@ impl Features {
         positional_lights: true,
         inline_inputs: false,
         multisampled: true,
+        aovs: false,
     };
 
     /// The material's features with the layer-level ones replaced by `layer`'s: what a
@@ -161,6 +165,7 @@ impl Features {
             "ABSORPTION" => Some(self.absorption),
             "COVERAGE" => Some(self.coverage),
             "MULTISAMPLED" => Some(self.multisampled),
+            "AOVS" => Some(self.aovs),
             _ => None,
         }
     }
@@ -244,7 +249,7 @@ mod tests {
 
     #[test]
     fn the_prelude_and_the_layer_template_specialise_for_every_feature_set() {
-        for bits in 0u32..(1 << 16) {
+        for bits in 0u32..(1 << 17) {
             let b = |i: u32| bits & (1 << i) != 0;
             let f = Features {
                 diffuse: b(0),
@@ -264,6 +269,7 @@ mod tests {
                 positional_lights: b(14),
                 inline_inputs: false,
                 multisampled: b(15),
+                aovs: b(16),
             };
             specialise(crate::PRELUDE, &f).unwrap();
             specialise(crate::LAYER_TEMPLATE, &f).unwrap();

@@ -30,6 +30,8 @@ pub const LAYER_TEMPLATE: &str = include_str!("wgsl/layer.wgsl");
 /// Entry points of every generated module.
 pub const VERTEX_ENTRY: &str = "vs_main";
 pub const FRAGMENT_ENTRY: &str = "fs_main";
+/// The AOV pass's entry point, in shaders compiled with `CompileOptions::aovs`.
+pub const AOV_ENTRY: &str = "aov_fs";
 
 #[derive(Debug, thiserror::Error)]
 pub enum CompileError {
@@ -73,6 +75,8 @@ pub struct CompileOptions {
     pub skip_passes: u64,
     /// The render target has several samples per pixel (`Features::multisampled`).
     pub multisampled: bool,
+    /// The render asks for AOVs: each shader gets the AOV pass's entry point too.
+    pub aovs: bool,
 }
 
 impl Default for CompileOptions {
@@ -84,6 +88,7 @@ impl Default for CompileOptions {
             positional_lights: true,
             skip_passes: 0,
             multisampled: true,
+            aovs: false,
         }
     }
 }
@@ -226,6 +231,7 @@ fn generate(
     let cx = passes::Context { textures, lights: options.lights, positional_lights: options.positional_lights };
     let passes = if options.optimize { passes::optimize(&mut plan, &cx, options.skip_passes) } else { Vec::new() };
     plan.features.multisampled = options.multisampled;
+    plan.features.aovs = options.aovs;
     let blend = blend_mode(&plan.material, options, plan.features.rgb_transmission);
     let generated = codegen::generate_wgsl(&plan, textures, blend, constants)?;
     let material = &plan.material;

@@ -137,6 +137,7 @@ impl Renderer {
         lacquer_compiler::CompileOptions {
             dual_source_blending: self.device.features().contains(wgpu::Features::DUAL_SOURCE_BLENDING),
             multisampled: crate::MSAA_SAMPLES > 1,
+            aovs: self.aovs.any(),
             ..Default::default()
         }
         .with_lights_of(scene, self.default_light)

@@ -482,8 +482,10 @@ impl Renderer {
             });
             pass.set_bind_group(0, frame_group, &[]);
             for d in &scene.draws {
-                let Some(pipeline) = &scene.aov_pipelines[usize::from(d.double_sided)] else { continue };
-                pass.set_pipeline(pipeline);
+                pass.set_pipeline(&scene.aov_pipelines[d.pipeline]);
+                if let Some(g) = d.material {
+                    pass.set_bind_group(2, &scene.material_groups[g], &[]);
+                }
                 draw_mesh(&mut pass, d);
             }
         }

@@ -5,14 +5,13 @@ use std::collections::HashMap;
 
 use bytemuck::{Pod, Zeroable};
 use glam::{Mat3, Mat4, Vec3};
-use lacquer_compiler::{BlendMode, CompiledScene, FRAGMENT_ENTRY, PRELUDE, VERTEX_ENTRY};
+use lacquer_compiler::{BlendMode, CompiledScene, AOV_ENTRY, FRAGMENT_ENTRY, PRELUDE, VERTEX_ENTRY};
 use lacquer_schema::{Filter, Light, LightKind, Scene, Texture, Wrap};
 use wgpu::util::DeviceExt;
 
 use crate::{RenderError, Renderer, COLOR_FORMAT, DEPTH_FORMAT, MSAA_SAMPLES};
 
 const BACKGROUND: &str = include_str!("shaders/background.wgsl");
-const AOV: &str = include_str!("shaders/aov.wgsl");
 
 /// The prelude's `MAX_LIGHTS`.
 pub(crate) const MAX_LIGHTS: usize = 16;
@@ -197,7 +196,6 @@ pub(crate) struct Draw {
     pub mesh: usize,
     pub object_offset: u32,
     pub blend: BlendMode,
-    pub double_sided: bool,
     /// World-space centre, for back-to-front sorting of blended draws.
     pub center: Vec3,
 }
@@ -228,10 +226,10 @@ pub struct GpuScene {
     pub(crate) view_override: Option<crate::View>,
     /// Samples per pixel of the targets its pipelines draw to.
     pub(crate) samples: u32,
-    /// The AOVs its frames also render, and their pipelines (culling back faces, then
-    /// double-sided), each only if some draw needs it and some AOV is asked for.
+    /// The AOVs its frames also render, and the AOV pipeline of each of `pipelines`
+    /// (empty when none are asked for).
     pub(crate) aovs: crate::Aovs,
-    pub(crate) aov_pipelines: [Option<wgpu::RenderPipeline>; 2],
+    pub(crate) aov_pipelines: Vec<wgpu::RenderPipeline>,
 }
 
 
@@ -445,19 +443,21 @@ impl Renderer {
         })
     }
 
-    /// The AOV pass's pipelines, culling back faces and double-sided, each only where
-    /// `needed`: the prelude's vertex stage, one colour target per AOV asked for, their own
-    /// single-sampled depth buffer (AOVs are not antialiased).
-    fn aov_pipelines(&self, aovs: crate::Aovs, needed: [bool; 2]) -> Result<[Option<wgpu::RenderPipeline>; 2], RenderError> {
+    /// The AOV pass's pipeline of a material shader compiled with `aovs` (its `aov_fs`
+    /// entry point: the mask and normal map applied), one colour target per AOV asked
+    /// for, drawn into its own single-sampled depth buffer (AOVs are not antialiased).
+    fn aov_pipeline(
+        &self,
+        wgsl: &str,
+        material_layout: Option<&wgpu::BindGroupLayout>,
+        double_sided: bool,
+        aovs: crate::Aovs,
+    ) -> Result<wgpu::RenderPipeline, RenderError> {
         let device = &self.device;
-        if !aovs.any() || needed == [false; 2] {
-            return Ok([None, None]);
-        }
-        let prelude = lacquer_compiler::specialise(PRELUDE, &Default::default()).map_err(RenderError::Gpu)?;
-        let source = format!("{prelude}\n{AOV}");
+        let groups = [Some(&self.layouts.frame), Some(&self.layouts.object), material_layout];
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("aov"),
-            bind_group_layouts: &[Some(&self.layouts.frame), Some(&self.layouts.object)],
+            bind_group_layouts: &groups[..if material_layout.is_some() { 3 } else { 2 }],
             immediate_size: 0,
         });
         let target = |format| Some(wgpu::ColorTargetState { format, blend: None, write_mask: wgpu::ColorWrites::ALL });
@@ -465,31 +465,29 @@ impl Renderer {
             if aovs.normal { target(crate::aov::NORMAL_FORMAT) } else { None },
             if aovs.depth { target(crate::aov::Z_FORMAT) } else { None },
         ];
-        let module = self.checked("aov shader", || {
-            device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some("aov"), source: wgpu::ShaderSource::Wgsl(source.into()) })
-        })?;
-        let pipeline = |double_sided: bool| {
-            self.checked("aov pipeline", || {
-                let (vertex, primitive, depth_stencil) = mesh_stages(&module, double_sided, true);
-                device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                    label: Some("aov"),
-                    layout: Some(&layout),
-                    vertex,
-                    primitive,
-                    depth_stencil: Some(depth_stencil),
-                    multisample: Default::default(),
-                    fragment: Some(wgpu::FragmentState {
-                        module: &module,
-                        entry_point: Some("aov_fs"),
-                        compilation_options: Default::default(),
-                        targets: &targets,
-                    }),
-                    multiview_mask: None,
-                    cache: None,
-                })
+        self.checked("aov pipeline", || {
+            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("aov"),
+                source: wgpu::ShaderSource::Wgsl(wgsl.into()),
+            });
+            let (vertex, primitive, depth_stencil) = mesh_stages(&module, double_sided, true);
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some("aov"),
+                layout: Some(&layout),
+                vertex,
+                primitive,
+                depth_stencil: Some(depth_stencil),
+                multisample: Default::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &module,
+                    entry_point: Some(AOV_ENTRY),
+                    compilation_options: Default::default(),
+                    targets: &targets,
+                }),
+                multiview_mask: None,
+                cache: None,
             })
-        };
-        Ok([needed[0].then(|| pipeline(false)).transpose()?, needed[1].then(|| pipeline(true)).transpose()?])
+        })
     }
 
     /// Uploads geometry and textures and builds one pipeline per distinct material shader,
@@ -510,6 +508,9 @@ impl Renderer {
     ) -> Result<GpuScene, RenderError> {
         let device = &self.device;
         crate::check_samples(samples).map_err(RenderError::Scene)?;
+        if let Some(cm) = compiled.materials.iter().find(|cm| aovs.any() && !cm.features.aovs) {
+            return Err(RenderError::Scene(format!("material `{}` was compiled without the AOV entry point", cm.name)));
+        }
         // Only a refracting shader reads the depth buffer, so only its text depends on it.
         let refracting = |cm: &&lacquer_compiler::CompiledMaterial| cm.blend == BlendMode::Refraction;
         if let Some(cm) = compiled.materials.iter().filter(refracting).find(|cm| cm.features.multisampled != (samples > 1)) {
@@ -583,6 +584,7 @@ impl Renderer {
         // Pipelines by key; a bind group per material that samples textures.
         let mut pipeline_index: HashMap<u64, (usize, Option<wgpu::BindGroupLayout>)> = HashMap::new();
         let mut pipelines = Vec::new();
+        let mut aov_pipelines = Vec::new();
         let mut material_groups = Vec::new();
         let mut material_slots = Vec::with_capacity(compiled.materials.len());
         for cm in &compiled.materials {
@@ -591,6 +593,9 @@ impl Renderer {
                 let (p, layout) =
                     self.material_pipeline(&cm.wgsl, cm.material_bindings(), !cm.params.is_empty(), cm.blend, cm.double_sided, samples)?;
                 pipelines.push(p);
+                if aovs.any() {
+                    aov_pipelines.push(self.aov_pipeline(&cm.wgsl, layout.as_ref(), cm.double_sided, aovs)?);
+                }
                 pipeline_index.insert(key, (pipelines.len() - 1, layout));
             }
             let (pipeline, layout) = &pipeline_index[&key];
@@ -635,7 +640,7 @@ impl Renderer {
                     Some(material_groups.len() - 1)
                 }
             };
-            material_slots.push((*pipeline, group, cm.blend, cm.double_sided));
+            material_slots.push((*pipeline, group, cm.blend));
         }
 
         let mut objects = Vec::with_capacity(scene.instances.len());
@@ -646,7 +651,7 @@ impl Renderer {
             objects.push(ObjectUniforms { model: model.to_cols_array_2d(), normal_matrix: normal.to_cols_array_2d() });
             let mesh = &scene.meshes[inst.mesh];
             let material = compiled.index_for_mesh(mesh.material);
-            let (pipeline, group, blend, double_sided) = material_slots[material];
+            let (pipeline, group, blend) = material_slots[material];
             let local_center = mesh.positions.iter().fold(Vec3::ZERO, |a, p| a + Vec3::from(*p))
                 / mesh.positions.len().max(1) as f32;
             draws.push(Draw {
@@ -655,7 +660,6 @@ impl Renderer {
                 mesh: inst.mesh,
                 object_offset: (objects.len() as u64 - 1) as u32 * OBJECT_STRIDE as u32,
                 blend,
-                double_sided,
                 center: model.transform_point3(local_center),
             });
         }
@@ -693,8 +697,6 @@ impl Renderer {
             scene.lights.iter().map(LightUniform::new).collect()
         };
         let background = self.background_pipeline(samples)?;
-        let sidedness_used = [false, true].map(|double_sided| draws.iter().any(|d| d.double_sided == double_sided));
-        let aov_pipelines = self.aov_pipelines(aovs, sidedness_used)?;
         let empty_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("no textures"),
             layout: &self.layouts.empty,

@@ -325,6 +325,26 @@ fn light_sample(i: u32, p: vec3f) -> LightSample {
 // #endif
 }
 
+// #if AOVS
+// What the AOV pass writes for the nearest surface.
+struct Aov {
+    // World-space shading normal; alpha 1 where a surface is hit.
+    @location(0) normal: vec4f,
+    // Distance from the camera along its view axis.
+    @location(1) depth: f32,
+}
+
+fn aov_of(world_pos: vec3f, n: vec3f) -> Aov {
+    var out: Aov;
+    out.normal = vec4f(n, 1.0);
+    // The view axis: the ray through the centre of the frame.
+    let far = frame.inv_view_proj * vec4f(0.0, 0.0, 1.0, 1.0);
+    let forward = normalize(far.xyz / far.w - frame.camera_pos.xyz);
+    out.depth = dot(world_pos - frame.camera_pos.xyz, forward);
+    return out;
+}
+// #endif
+
 // #if REFRACTION
 @group(3) @binding(0) var scene_copy: texture_2d<f32>;
 // #if MULTISAMPLED
