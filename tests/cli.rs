@@ -965,3 +965,18 @@ fn the_aovs_of_an_alpha_masked_material_have_its_holes() {
     assert!(hits(&z_of(1.0)) > 20, "the kept triangle is in Z");
     assert_eq!(hits(&z_of(0.2)), 0, "the masked-out triangle is in Z");
 }
+
+#[test]
+fn aovs_render_for_every_transmission_path() {
+    // The talk's materials blend, blend dual-source and refract: each shader's AOV entry
+    // point builds beside its own.
+    let dir = tempfile::tempdir().unwrap();
+    let o = lacquer()
+        .args(["render", "samples/talk_materials.glb", "--turntable", "4", "--frames", "0-0", "--size", "48x48", "--aov", "depth", "--aov", "normal", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let z = exr_z(&dir.path().join("frame_0000.exr"));
+    assert!(z.iter().filter(|d| d.is_finite()).count() > 200, "the talk's materials are in Z");
+}
