@@ -28,3 +28,27 @@ fn the_normal_aov_follows_the_normal_map() {
     let differ = covered.iter().filter(|&&i| bent[i].truncate().dot(plain[i].truncate()) < 0.995).count();
     assert!(differ * 4 > covered.len(), "the normal map bends {differ} of {} normals", covered.len());
 }
+
+#[test]
+fn every_sample_compiles_with_the_aov_entry_point_and_its_own_statistics_unchanged() {
+    // naga validates each whole module, aov_fs included, without a device.
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("samples");
+    let mut samples: Vec<_> = std::fs::read_dir(&dir).unwrap().filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.extension().is_some_and(|x| x == "glb")).collect();
+    samples.sort();
+    assert!(samples.len() >= 16);
+    for path in samples {
+        let scene = lacquer_importer::load(&path, &Default::default()).unwrap();
+        for optimize in [true, false] {
+            let options = lacquer_compiler::CompileOptions { optimize, ..Default::default() }.with_lights_of(&scene, true);
+            let plain = lacquer_compiler::compile_scene(&scene, &options).unwrap();
+            let aovs = lacquer_compiler::compile_scene(&scene, &lacquer_compiler::CompileOptions { aovs: true, ..options })
+                .unwrap_or_else(|e| panic!("{} with AOVs: {e}", path.display()));
+            for (a, b) in plain.materials.iter().zip(&aovs.materials) {
+                assert!(b.wgsl.contains("fn aov_fs(") && !a.wgsl.contains("fn aov_fs("), "{}: {}", path.display(), a.name);
+                assert_eq!(a.blend, b.blend);
+                let (sa, sb) = (a.stats, b.stats);
+                assert_eq!(sa, sb, "{}: {}: the material's own shader changed", path.display(), a.name);
+            }
+        }
+    }
+}

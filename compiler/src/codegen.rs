@@ -168,7 +168,8 @@ fn absorption_coefficient(a: &lacquer_schema::Absorption) -> [f32; 3] {
     }
 }
 
-/// The statements that fill `LayerInputs` for layer `i`.
+/// The statements that fill `LayerInputs` for layer `i`, and its shading normal's
+/// expression.
 fn layer_inputs(
     i: usize,
     layer: &Layer,
@@ -176,25 +177,17 @@ fn layer_inputs(
     material: &Material,
     features: &LayerFeatures,
     s: &mut Samples,
-) -> Result<String, CompileError> {
+) -> Result<(String, String), CompileError> {
     let alpha = material.alpha;
     let mut out = String::new();
     let w = &mut out;
     let _ = writeln!(w, "    // layer {i}: {}", layer.name);
     let _ = writeln!(w, "    var l{i}: LayerInputs;");
-    match &layer.surface.normal {
-        None => {
-            let _ = writeln!(w, "    l{i}.normal = n;");
-        }
-        Some(b) => {
-            let t = s.read(b)?;
-            let _ = writeln!(
-                w,
-                "    l{i}.normal = perturb_normal(n, tangent, {t}.rgb * 2.0 - vec3f(1.0), {});",
-                s.num(b.factor)?
-            );
-        }
-    }
+    let normal = match &layer.surface.normal {
+        None => "n".to_string(),
+        Some(b) => format!("perturb_normal(n, tangent, {}.rgb * 2.0 - vec3f(1.0), {})", s.read(b)?, s.num(b.factor)?),
+    };
+    let _ = writeln!(w, "    l{i}.normal = {normal};");
     let _ = writeln!(w, "    l{i}.roughness = {};", s.scalar(&layer.surface.roughness)?);
     // The substrate's density is the material's coverage: opaque and masked
     // fragments that survive are fully covered.
@@ -268,7 +261,7 @@ fn layer_inputs(
         let _ = writeln!(w, "    l{i}.sheen_color = {};", s.color(&layer.medium.sheen.color)?);
         let _ = writeln!(w, "    l{i}.sheen_roughness = {};", s.scalar(&layer.medium.sheen.roughness)?);
     }
-    Ok(out)
+    Ok((out, normal))
 }
 
 /// Splits layer `i`'s input statements into those that stay and the (field, literal)
@@ -387,8 +380,13 @@ pub fn generate_wgsl(
     // Per layer, the inputs whose value is a literal: written into that layer's
     // functions instead of passed (constant folding across the call).
     let mut literals: Vec<Vec<(String, String)>> = Vec::new();
+    // The top layer's shading normal, for the AOV pass.
+    let mut top_normal = String::new();
     for (i, (layer, lf)) in material.layers.iter().zip(&plan.layers).enumerate() {
-        let statements = layer_inputs(i, layer, i == last, material, lf, &mut s).map_err(named)?;
+        let (statements, normal) = layer_inputs(i, layer, i == last, material, lf, &mut s).map_err(named)?;
+        if i == 0 {
+            top_normal = normal;
+        }
         if features.inline_inputs {
             let (assignments, folded) = split_literals(i, &statements);
             body += &assignments;
@@ -495,15 +493,6 @@ pub fn generate_wgsl(
     } else {
         String::new()
     };
-    // The AOV pass's normal: the top layer's shading normal, its normal map applied.
-    let aov_normal = match (&material.layers[0].surface.normal, features.aovs) {
-        (_, false) => String::new(),
-        (None, true) => "n".to_string(),
-        (Some(b), true) => {
-            let t = s.read(b).map_err(named)?;
-            format!("perturb_normal(n, tangent, {t}.rgb * 2.0 - vec3f(1.0), {})", s.num(b.factor).map_err(named)?)
-        }
-    };
     let prelude = specialise(PRELUDE, &features).map_err(|message| s.error(format!("prelude: {message}")))?;
     let mut w = String::with_capacity(prelude.len() + 4096);
     let mut layer_functions = String::new();
@@ -566,11 +555,6 @@ pub fn generate_wgsl(
         let _ = writeln!(prologue, "    let tex{i} = textureSample(t{slot}, s{slot}, {uv});");
     }
     prologue.push_str(&mask);
-    if features.aovs {
-        let _ = writeln!(w, "\n@fragment\nfn aov_fs(in: VertexOut, @builtin(front_facing) front: bool) -> Aov {{");
-        w.push_str(&prologue);
-        let _ = writeln!(w, "    return aov_of(in.world_pos, {aov_normal});\n}}");
-    }
     let _ = writeln!(w, "\n@fragment\nfn fs_main(in: VertexOut, @builtin(front_facing) front: bool) -> {output_type} {{");
     w.push_str(&prologue);
     let _ = writeln!(w, "    let occlusion = {occlusion};");
@@ -578,6 +562,11 @@ pub fn generate_wgsl(
     w.push_str(&refraction);
     let _ = writeln!(w, "    color += {emission};");
     let _ = writeln!(w, "    return {output};\n}}");
+    if features.aovs {
+        let _ = writeln!(w, "\n@fragment\nfn aov_fs(in: VertexOut, @builtin(front_facing) front: bool) -> Aov {{");
+        w.push_str(&prologue);
+        let _ = writeln!(w, "    return aov_of(in.world_pos, {top_normal});\n}}");
+    }
     Ok(Generated { wgsl: w, textures: s.slots, features, params })
 }
 

@@ -8,7 +8,8 @@ pub struct ShaderStats {
     /// Expressions in the fragment entry point and every function it can call.
     pub naga_expressions: usize,
     /// Instructions of the whole module in naga's SPIR-V output, after functions nothing
-    /// calls are removed (as a driver's compiler removes them).
+    /// calls are removed (as a driver's compiler removes them), and the AOV entry point
+    /// of a module compiled with AOVs (its pipeline is another).
     pub spirv_instructions: usize,
     /// Instructions in the bodies of the fragment stage's functions (the entry point and
     /// everything it calls), without declarations, names, decorations or the vertex
@@ -29,6 +30,8 @@ fn validate(source: &str) -> Result<(naga::Module, naga::valid::ModuleInfo), Str
 /// Validates `source` and measures it.
 pub fn analyze(source: &str) -> Result<ShaderStats, String> {
     let (mut module, _) = validate(source)?;
+    // The material's own shader: a module compiled with AOVs loses their entry point.
+    module.entry_points.retain(|e| e.stage != naga::ShaderStage::Fragment || e.name == crate::FRAGMENT_ENTRY);
     // Only what the entry points can reach is measured.
     naga::compact::compact(&mut module, naga::compact::KeepUnused::No);
     let info = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
