@@ -59,9 +59,7 @@ struct Summary {
 
 impl Summary {
     fn median(&self, f: impl Fn(&Run) -> f64) -> f64 {
-        let mut v: Vec<f64> = self.runs.iter().map(f).collect();
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
+        crate::bench_compiler::median(self.runs.iter().map(f).collect())
     }
 }
 

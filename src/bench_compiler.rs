@@ -49,7 +49,7 @@ pub struct CompilerBench {
     samples: Vec<SampleSetup>,
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
+pub(crate) fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
 }
@@ -60,10 +60,7 @@ pub fn run(args: &crate::bench::BenchArgs) -> Result<(), CliError> {
     let asset = args.assets.first().unwrap_or(&default);
     let input = crate::InputArgs::default();
     let scene = crate::render_cmd::load_scene(Some(asset), &input)?;
-    let mut renderer = lacquer_renderer::Renderer::new(args.adapter.as_deref()).map_err(|e| CliError::Device(e.to_string()))?;
-    renderer
-        .set_environment(&lacquer_renderer::EnvironmentSource::Studio)
-        .map_err(|e| CliError::Device(e.to_string()))?;
+    let renderer = crate::compile_cmd::timing_renderer(args.adapter.as_deref(), true)?;
     let device = |e: lacquer_renderer::RenderError| CliError::Device(format!("{}: {e}", scene.source));
     // The shaders as `render` builds them (their statistics), and as the timed frames
     // take them (refraction's depth buffer may differ).

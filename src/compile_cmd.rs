@@ -92,13 +92,12 @@ pub fn timing_shaders<'a>(
 }
 
 /// The device the frame times are measured on, with the built-in studio.
-fn timing_renderer(args: &CompileArgs) -> Result<lacquer_renderer::Renderer, CliError> {
-    let mut renderer =
-        lacquer_renderer::Renderer::new(args.adapter.as_deref()).map_err(|e| CliError::Device(e.to_string()))?;
+pub fn timing_renderer(adapter: Option<&str>, default_light: bool) -> Result<lacquer_renderer::Renderer, CliError> {
+    let mut renderer = lacquer_renderer::Renderer::new(adapter).map_err(|e| CliError::Device(e.to_string()))?;
     renderer
         .set_environment(&lacquer_renderer::EnvironmentSource::Studio)
         .map_err(|e| CliError::Device(e.to_string()))?;
-    renderer.set_default_light(args.default_light);
+    renderer.set_default_light(default_light);
     Ok(renderer)
 }
 
@@ -115,7 +114,9 @@ fn measure(
     let start = Instant::now();
     let gpu = renderer.upload_scene(scene, compiled).map_err(device)?;
     let pipelines_ms = start.elapsed().as_secs_f64() * 1e3;
-    let timed = timing_shaders(scene, compiled, options, args.timing_samples)?;
+    // With no frames to time, the timed shaders are not needed either.
+    let timed =
+        if args.timing_frames == 0 { std::borrow::Cow::Borrowed(compiled) } else { timing_shaders(scene, compiled, options, args.timing_samples)? };
     let bar = crate::render_cmd::progress_bar(true, count as u64);
     let mut per_material = Vec::new();
     let mut gpu_timestamps = true;
@@ -142,7 +143,7 @@ pub fn run(asset: &Path, args: &CompileArgs, input: &InputArgs) -> Result<(), Cl
     }
     let scene = crate::render_cmd::load_scene(Some(asset), input)?;
     let timed = args.stats || args.json;
-    let renderer = if timed { Some(timing_renderer(args)?) } else { None };
+    let renderer = if timed { Some(timing_renderer(args.adapter.as_deref(), args.default_light)?) } else { None };
     // Everything compiles before anything is written: an error leaves no partial output.
     // With a device, for it (dual-source blending where it has it); without, for one
     // that has everything. Lit as `render` lights it.

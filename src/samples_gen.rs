@@ -382,7 +382,7 @@ const TEX: u32 = 64;
 /// Tiles per texture side (the base colour checker and the metalness pattern).
 const TILES: u32 = 8;
 
-fn png(img: image::DynamicImage) -> Result<Vec<u8>, CliError> {
+pub(crate) fn png(img: image::DynamicImage) -> Result<Vec<u8>, CliError> {
     let mut out = std::io::Cursor::new(Vec::new());
     img.write_to(&mut out, image::ImageFormat::Png)
         .map_err(|e| CliError::Output(format!("encoding a sample PNG: {e}")))?;

@@ -26,13 +26,6 @@ fn v3(v: [f32; 3]) -> String {
     format!("({}, {}, {})", f(v[0]), f(v[1]), f(v[2]))
 }
 
-fn linear_to_srgb(c: f32) -> f32 {
-    if c <= 0.0031308 {
-        c * 12.92
-    } else {
-        1.055 * c.powf(1.0 / 2.4) - 0.055
-    }
-}
 
 fn wrap_token(w: Wrap) -> &'static str {
     match w {
@@ -269,17 +262,14 @@ pub fn write(scene: &Scene, stem: &str) -> Result<Vec<File>, CliError> {
         let (w, h) = (t.info.width, t.info.height);
         let img = image::RgbaImage::from_fn(w, h, |x, y| {
             let p = t.pixels[(y * w + x) as usize];
-            let enc = |c: f32| match t.info.color_space {
-                ColorSpace::Srgb => linear_to_srgb(c),
-                ColorSpace::Linear => c,
-            };
             let b = |c: f32| (c.clamp(0.0, 1.0) * 255.0).round() as u8;
-            image::Rgba([b(enc(p[0])), b(enc(p[1])), b(enc(p[2])), b(p[3])])
+            let enc = |c: f32| match t.info.color_space {
+                ColorSpace::Srgb => crate::golden::images::srgb_encode(c),
+                ColorSpace::Linear => b(c),
+            };
+            image::Rgba([enc(p[0]), enc(p[1]), enc(p[2]), b(p[3])])
         });
-        let mut bytes = Vec::new();
-        image::DynamicImage::ImageRgba8(img)
-            .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
-            .map_err(|e| CliError::Output(format!("{stem}: texture {i}: {e}")))?;
+        let bytes = crate::samples_gen::png(image::DynamicImage::ImageRgba8(img))?;
         let name = format!("{stem}_tex/{i}.png");
         png_names.push(format!("./{name}"));
         files.push((name, bytes));

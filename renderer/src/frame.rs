@@ -455,22 +455,19 @@ impl Renderer {
         let aov_first = aov_first_query(refracts);
         if let Some(aov_depth_buffer) = &targets.aov_depth_buffer {
             let (normal, z) = (targets.normal.as_ref().map(Plane::view), targets.z.as_ref().map(Plane::view));
-            fn clear(view: &wgpu::TextureView, value: f64) -> wgpu::RenderPassColorAttachment<'_> {
+            fn cleared(view: &wgpu::TextureView) -> wgpu::RenderPassColorAttachment<'_> {
                 wgpu::RenderPassColorAttachment {
                     view,
                     depth_slice: None,
                     resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color { r: value, g: 0.0, b: 0.0, a: 0.0 }),
-                        store: wgpu::StoreOp::Store,
-                    },
+                    ops: wgpu::Operations { load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT), store: wgpu::StoreOp::Store },
                 }
             }
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("aov"),
                 // Z is cleared to 0, which no hit has (it lies beyond the near plane), and
                 // read back as infinity: not every backend takes an infinite clear value.
-                color_attachments: &[normal.as_ref().map(|v| clear(v, 0.0)), z.as_ref().map(|v| clear(v, 0.0))],
+                color_attachments: &[normal.as_ref().map(cleared), z.as_ref().map(cleared)],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                     view: aov_depth_buffer,
                     depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Discard }),
@@ -544,14 +541,16 @@ impl Renderer {
         Ok(())
     }
 
-    /// Waits for slot `slot`'s frame (submitted by `submit_frame`, which said whether it
-    /// `refracts`) and copies its rows out.
+    /// Waits for slot `slot`'s frame (`frame`, from `submit_frame`) and copies its rows
+    /// and AOVs out.
     fn read_frame(&self, targets: &Targets, slot: usize, frame: &Submitted, (w, h): (u32, u32)) -> Result<Frame, RenderError> {
         let rgba = self.read_plane(&targets.resolve, slot, &frame.index, "frame")?;
-        let z: Option<Vec<f32>> = targets.z.as_ref().map(|p| self.read_plane(p, slot, &frame.index, "depth AOV")).transpose()?;
+        let mut depth: Option<Vec<f32>> = targets.z.as_ref().map(|p| self.read_plane(p, slot, &frame.index, "depth AOV")).transpose()?;
+        // Cleared to 0: nothing was hit there.
+        depth.iter_mut().flatten().filter(|d| **d == 0.0).for_each(|d| *d = f32::INFINITY);
         let aovs = crate::AovPlanes {
             normal: targets.normal.as_ref().map(|p| self.read_plane(p, slot, &frame.index, "normal AOV")).transpose()?,
-            depth: z.map(|z| z.into_iter().map(|d| if d == 0.0 { f32::INFINITY } else { d }).collect()),
+            depth,
         };
         self.read_pass_times(targets, slot, frame)?;
         Ok(Frame { width: w, height: h, rgba, aovs })

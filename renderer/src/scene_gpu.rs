@@ -310,7 +310,7 @@ fn filter(f: Filter) -> wgpu::FilterMode {
 impl Renderer {
     fn material_pipeline(
         &self,
-        wgsl: &str,
+        module: &wgpu::ShaderModule,
         texture_count: usize,
         uniform: bool,
         blend: BlendMode,
@@ -351,10 +351,6 @@ impl Renderer {
             immediate_size: 0,
         });
         let pipeline = self.checked("material pipeline", || {
-            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("material"),
-                source: wgpu::ShaderSource::Wgsl(wgsl.into()),
-            });
             let blend_state = match blend {
                 // Refraction composites in the shader, from the copy of the opaque scene.
                 BlendMode::Opaque | BlendMode::Refraction => None,
@@ -369,7 +365,7 @@ impl Renderer {
                     alpha: wgpu::BlendComponent::REPLACE,
                 }),
             };
-            let (vertex, primitive, depth_stencil) = mesh_stages(&module, double_sided, blend == BlendMode::Opaque);
+            let (vertex, primitive, depth_stencil) = mesh_stages(module, double_sided, blend == BlendMode::Opaque);
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some("material"),
                 layout: Some(&layout),
@@ -378,7 +374,7 @@ impl Renderer {
                 depth_stencil: Some(depth_stencil),
                 multisample: wgpu::MultisampleState { count: samples, ..Default::default() },
                 fragment: Some(wgpu::FragmentState {
-                    module: &module,
+                    module,
                     entry_point: Some(FRAGMENT_ENTRY),
                     compilation_options: Default::default(),
                     targets: &[Some(wgpu::ColorTargetState {
@@ -448,7 +444,7 @@ impl Renderer {
     /// for, drawn into its own single-sampled depth buffer (AOVs are not antialiased).
     fn aov_pipeline(
         &self,
-        wgsl: &str,
+        module: &wgpu::ShaderModule,
         material_layout: Option<&wgpu::BindGroupLayout>,
         double_sided: bool,
         aovs: crate::Aovs,
@@ -466,11 +462,7 @@ impl Renderer {
             if aovs.depth { target(crate::aov::Z_FORMAT) } else { None },
         ];
         self.checked("aov pipeline", || {
-            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("aov"),
-                source: wgpu::ShaderSource::Wgsl(wgsl.into()),
-            });
-            let (vertex, primitive, depth_stencil) = mesh_stages(&module, double_sided, true);
+            let (vertex, primitive, depth_stencil) = mesh_stages(module, double_sided, true);
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some("aov"),
                 layout: Some(&layout),
@@ -479,7 +471,7 @@ impl Renderer {
                 depth_stencil: Some(depth_stencil),
                 multisample: Default::default(),
                 fragment: Some(wgpu::FragmentState {
-                    module: &module,
+                    module,
                     entry_point: Some(AOV_ENTRY),
                     compilation_options: Default::default(),
                     targets: &targets,
@@ -590,11 +582,18 @@ impl Renderer {
         for cm in &compiled.materials {
             let key = cm.variant;
             if !pipeline_index.contains_key(&key) {
+                // One module (wgpu parses and validates it once) for both entry points.
+                let module = self.checked("material shader", || {
+                    device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                        label: Some(&cm.name),
+                        source: wgpu::ShaderSource::Wgsl(cm.wgsl.as_str().into()),
+                    })
+                })?;
                 let (p, layout) =
-                    self.material_pipeline(&cm.wgsl, cm.material_bindings(), !cm.params.is_empty(), cm.blend, cm.double_sided, samples)?;
+                    self.material_pipeline(&module, cm.material_bindings(), !cm.params.is_empty(), cm.blend, cm.double_sided, samples)?;
                 pipelines.push(p);
                 if aovs.any() {
-                    aov_pipelines.push(self.aov_pipeline(&cm.wgsl, layout.as_ref(), cm.double_sided, aovs)?);
+                    aov_pipelines.push(self.aov_pipeline(&module, layout.as_ref(), cm.double_sided, aovs)?);
                 }
                 pipeline_index.insert(key, (pipelines.len() - 1, layout));
             }

@@ -77,7 +77,7 @@ pub(super) fn same_pixels(a: &Path, b: &Path) -> bool {
         })
 }
 
-fn srgb_encode(v: f32) -> u8 {
+pub(crate) fn srgb_encode(v: f32) -> u8 {
     let v = if v.is_finite() { v.clamp(0.0, 1.0) } else { 0.0 };
     let s = if v <= 0.003_130_8 { 12.92 * v } else { 1.055 * v.powf(1.0 / 2.4) - 0.055 };
     (s * 255.0 + 0.5) as u8

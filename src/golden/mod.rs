@@ -13,7 +13,7 @@
 //! index.html and the printed lines).
 
 mod idiff;
-mod images;
+pub(crate) mod images;
 mod manifest;
 mod report;
 

@@ -111,17 +111,7 @@ fn element<const K: usize>(pv: &Primvar<K>, face: usize, corner: usize, point: u
 
 #[inline]
 fn fetch<const K: usize>(pv: &Primvar<K>, face: usize, corner: usize, point: usize) -> [f32; K] {
-    let e = match pv.interpolation {
-        Interp::Constant => 0,
-        Interp::Uniform => face,
-        Interp::Vertex => point,
-        Interp::FaceVarying => corner,
-    };
-    let e = match pv.indices {
-        Some(idx) => idx[e] as usize,
-        None => e,
-    };
-    pv.values[e]
+    pv.values[element(pv, face, corner, point) as usize]
 }
 
 /// One group of faces with its material (a GeomSubset, or the faces no subset takes).
