@@ -1,7 +1,7 @@
 //! USD end to end through the `lacquer` command line: inspect, compile and render take USD
-//! stages; `--variant`; exit codes of USD failures; and the cross-format check: every
-//! sample the generator writes as glTF is also written as USD, and the two render within
-//! a stated idiff tolerance of each other.
+//! stages; `--variant`; exit codes of USD failures; and the cross-format check: the
+//! generator writes the samples as USD too, and the glTF and USD renders of seven of them
+//! (`CROSS_FORMAT`) agree within a stated idiff tolerance.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -39,12 +39,10 @@ fn render(asset: &Path, out: &Path, extra: &[&str]) -> PathBuf {
     out.join("frame_0001.exr")
 }
 
-fn have_idiff() -> bool {
-    let ok = Command::new("idiff").arg("--version").output().is_ok();
-    if !ok {
-        eprintln!("skipped: idiff is not on PATH (apt-get install openimageio-tools)");
-    }
-    ok
+/// idiff is installed by `scripts/setup`: without it the cross-format check fails rather
+/// than passing unchecked.
+fn require_idiff() {
+    assert!(Command::new("idiff").arg("--version").output().is_ok(), "idiff is not on PATH (apt-get install openimageio-tools)");
 }
 
 /// idiff -abs with `-fail tol -failpercent pct` (and the same warning bar): (passed, idiff's report).
@@ -134,9 +132,7 @@ const CROSS_FORMAT: &[(&str, f32, f32)] = &[
 
 #[test]
 fn samples_render_alike_as_gltf_and_usd() {
-    if !have_idiff() {
-        return;
-    }
+    require_idiff();
     let dir = tempfile::tempdir().unwrap();
     let o = lacquer().arg("generate-samples").arg(dir.path()).output().unwrap();
     assert!(o.status.success(), "{}", text(&o));
