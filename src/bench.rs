@@ -39,6 +39,8 @@ pub struct BenchArgs {
     /// no edge to multisample) or 4 (as `render` draws).
     #[arg(long, default_value_t = lacquer_renderer::TIMING_SAMPLES, value_parser = crate::compile_cmd::parse_timing_samples)]
     pub timing_samples: u32,
+    #[command(flatten)]
+    pub input: crate::InputArgs,
 }
 
 #[derive(Serialize)]
@@ -94,6 +96,7 @@ fn one_run(args: &BenchArgs, asset: Option<&PathBuf>, out: &std::path::Path) -> 
     if let Some(a) = &args.adapter {
         cmd.args(["--adapter", a]);
     }
+    cmd.args(args.input.to_args());
     let start = Instant::now();
     let child = cmd.spawn().map_err(|e| CliError::Tool(format!("cannot start the renderer: {e}")))?;
     let pid = child.id();

@@ -58,8 +58,7 @@ pub fn run(args: &crate::bench::BenchArgs) -> Result<(), CliError> {
     let (runs, frames, samples) = (args.runs, args.frames, args.timing_samples);
     let default = PathBuf::from("samples/talk_materials.glb");
     let asset = args.assets.first().unwrap_or(&default);
-    let input = crate::InputArgs::default();
-    let scene = crate::render_cmd::load_scene(Some(asset), &input)?;
+    let scene = crate::render_cmd::load_scene(Some(asset), &args.input)?;
     let renderer = crate::compile_cmd::timing_renderer(args.adapter.as_deref(), true)?;
     let device = |e: lacquer_renderer::RenderError| CliError::Device(format!("{}: {e}", scene.source));
     // The shaders as `render` builds them (their statistics), and as the timed frames
@@ -119,7 +118,7 @@ pub fn run(args: &crate::bench::BenchArgs) -> Result<(), CliError> {
         .collect();
     names.sort();
     for path in names {
-        let s = crate::render_cmd::load_scene(Some(&path), &input)?;
+        let s = crate::render_cmd::load_scene(Some(&path), &args.input)?;
         let options = renderer.compile_options(&s);
         let compiled = lacquer_compiler::compile_scene(&s, &options).map_err(|e| CliError::Input(format!("{}: {e}", s.source)))?;
         let start = Instant::now();

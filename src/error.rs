@@ -12,6 +12,8 @@ pub mod exit {
     pub const OUTPUT: i32 = 5;
     pub const TOOL: i32 = 6;
     pub const USAGE: i32 = 64;
+    /// A bug: Rust's own code for a panicking main.
+    pub const PANIC: i32 = 101;
 }
 
 #[derive(Debug)]

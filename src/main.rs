@@ -7,6 +7,7 @@ mod compile_cmd;
 mod error;
 mod golden;
 mod inspect;
+mod interrupt;
 mod render_cmd;
 mod samples_gen;
 mod samples_usd;
@@ -33,6 +34,21 @@ pub struct InputArgs {
     /// USD variant selection (repeatable): every prim with variant set SET selects NAME.
     #[arg(long = "variant", value_name = "SET=NAME", value_parser = parse_variant)]
     pub variants: Vec<(String, String)>,
+    /// Seconds one USD stage may take in the bridge (usd-core composing and reading it)
+    /// before the bridge is killed and the import fails (default 300).
+    #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
+    pub usd_timeout: Option<std::time::Duration>,
+    /// Seconds the USD bridge may take to start (Python importing usd-core) before it is
+    /// killed and the import fails (default 15).
+    #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
+    pub usd_handshake_timeout: Option<std::time::Duration>,
+}
+
+fn parse_seconds(s: &str) -> Result<std::time::Duration, String> {
+    match s.parse::<f64>() {
+        Ok(x) if x > 0.0 && x <= 1e7 => Ok(std::time::Duration::from_secs_f64(x)),
+        _ => Err(format!("{s:?} is not a number of seconds above 0")),
+    }
 }
 
 fn parse_variant(s: &str) -> Result<(String, String), String> {
@@ -45,11 +61,33 @@ fn parse_variant(s: &str) -> Result<(String, String), String> {
 impl InputArgs {
     /// The importer's options these arguments ask for.
     pub fn import_options(&self) -> lacquer_importer::ImportOptions {
+        let defaults = lacquer_importer::UsdOptions::default();
         lacquer_importer::ImportOptions {
             allow_outside_textures: self.allow_outside_textures,
-            usd: lacquer_importer::UsdOptions { variants: self.variants.clone(), ..Default::default() },
+            usd: lacquer_importer::UsdOptions {
+                variants: self.variants.clone(),
+                timeout: self.usd_timeout.unwrap_or(defaults.timeout),
+                handshake_timeout: self.usd_handshake_timeout.unwrap_or(defaults.handshake_timeout),
+            },
             ..Default::default()
         }
+    }
+
+    /// The same options as command-line arguments (for a child `lacquer`).
+    pub fn to_args(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        if self.allow_outside_textures {
+            out.push("--allow-outside-textures".to_string());
+        }
+        for (set, name) in &self.variants {
+            out.extend(["--variant".to_string(), format!("{set}={name}")]);
+        }
+        for (flag, t) in [("--usd-timeout", self.usd_timeout), ("--usd-handshake-timeout", self.usd_handshake_timeout)] {
+            if let Some(t) = t {
+                out.extend([flag.to_string(), t.as_secs_f64().to_string()]);
+            }
+        }
+        out
     }
 }
 
@@ -182,12 +220,17 @@ fn main() {
             std::process::exit(code);
         }
     };
-    let code = match run(cli) {
-        Ok(code) => code,
-        Err(e) => {
+    interrupt::install();
+    // A panic (already reported by the panic hook) still shuts the bridge down.
+    let code = match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(cli))) {
+        Ok(Ok(code)) => code,
+        Ok(Err(e)) => {
             eprintln!("error: {e}");
             e.exit_code()
         }
+        Err(_) => exit::PANIC,
     };
+    // The bridge lives in a static, which exit never drops: it is ended here, on every path.
+    lacquer_importer::usd::shutdown();
     std::process::exit(code);
 }

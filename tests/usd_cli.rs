@@ -113,6 +113,28 @@ fn usd_failures_have_their_exit_codes() {
     let o = lacquer().env("LACQUER_PYTHON", dir.path().join("no-python")).arg("inspect").arg(&bad).output().unwrap();
     assert_eq!(o.status.code(), Some(6), "no Python is a missing tool: {}", text(&o));
     assert!(text(&o).contains("usd-core==26.11"), "{}", text(&o));
+
+    // A texture outside the stage's folder: bad input, as in glTF.
+    let sub = dir.path().join("asset");
+    std::fs::create_dir(&sub).unwrap();
+    image::RgbaImage::from_pixel(1, 1, image::Rgba([9, 9, 9, 255])).save(dir.path().join("outside.png")).unwrap();
+    let stage = sub.join("outside.usda");
+    let texture = "def Shader \"T\" {\n        uniform token info:id = \"UsdUVTexture\"\n        asset inputs:file = @../outside.png@\n        float3 outputs:rgb\n    }";
+    let surface = "def Shader \"S\" {\n        uniform token info:id = \"UsdPreviewSurface\"\n        color3f inputs:diffuseColor.connect = </M/T.outputs:rgb>\n        token outputs:surface\n    }";
+    let mesh = "def Mesh \"a\" (prepend apiSchemas = [\"MaterialBindingAPI\"]) {\n    int[] faceVertexCounts = [3]\n    int[] faceVertexIndices = [0, 1, 2]\n    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]\n    rel material:binding = </M>\n}";
+    let text_of = format!("#usda 1.0\ndef Material \"M\" {{\n    token outputs:surface.connect = </M/S.outputs:surface>\n    {surface}\n    {texture}\n}}\n{mesh}\n");
+    std::fs::write(&stage, text_of).unwrap();
+    let refused = format!("{}: /M/T.inputs:file refers to \"../outside.png\", which is outside the asset's folder", stage.display());
+    let out = dir.path().join("out");
+    let render = ["render", "--turntable", "1", "--size", "16x16", "--out", out.to_str().unwrap()];
+    for args in [&["inspect"][..], &render] {
+        let o = lacquer().args(args).arg(&stage).output().unwrap();
+        assert_eq!(o.status.code(), Some(3), "{args:?}: {}", text(&o));
+        assert!(text(&o).contains(&refused), "{args:?}: {}", text(&o));
+    }
+    assert!(std::fs::read_dir(&out).map_or(true, |mut d| d.next().is_none()), "nothing rendered");
+    let o = lacquer().arg("inspect").arg(&stage).arg("--allow-outside-textures").output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
 }
 
 /// The cross-format tolerance: every pixel within 0.002 (a few half-float steps), except

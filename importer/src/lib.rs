@@ -76,11 +76,17 @@ pub struct UsdOptions {
     pub variants: Vec<(String, String)>,
     /// How long one stage may take in the bridge before it is killed.
     pub timeout: std::time::Duration,
+    /// How long the bridge may take to start (Python importing usd-core) before it is killed.
+    pub handshake_timeout: std::time::Duration,
 }
 
 impl Default for UsdOptions {
     fn default() -> Self {
-        Self { variants: Vec::new(), timeout: std::time::Duration::from_secs(300) }
+        Self {
+            variants: Vec::new(),
+            timeout: std::time::Duration::from_secs(300),
+            handshake_timeout: usd::client::HANDSHAKE_TIMEOUT,
+        }
     }
 }
 

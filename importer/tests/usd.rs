@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use lacquer_importer::usd::client::Bridge;
+use lacquer_importer::usd::client::{Bridge, BridgeOptions};
 use lacquer_importer::{load, ImportError, ImportOptions, UsdOptions};
 use lacquer_schema::{AlphaMode, Channels, ColorSpace, Param, Scene, Severity, Wrap};
 
@@ -40,6 +40,11 @@ fn stage(text: &str) -> (tempfile::TempDir, PathBuf) {
     (dir, path)
 }
 
+/// A bridge that takes the test-only requests (sleep, crash).
+fn test_ops() -> BridgeOptions {
+    BridgeOptions { test_ops: true, ..Default::default() }
+}
+
 fn close(a: f32, b: f32) -> bool {
     (a - b).abs() < 1e-4
 }
@@ -63,9 +68,20 @@ fn every_usd_wg_asset_imports_or_names_what_is_missing() {
     walk(Path::new(WG), &mut files);
     files.sort();
     assert!(files.len() >= 30, "{} USD files under {WG}", files.len());
+    let mut outside = 0;
     for f in &files {
         let t = Instant::now();
-        let scene = load(f, &opts()).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        let scene = match load(f, &opts()) {
+            // A layer opened alone whose textures lie beside its parent (layers/ next to
+            // maps/): refused, naming the file, and readable when allowed.
+            Err(e @ ImportError::OutsideAsset { .. }) => {
+                assert!(e.to_string().starts_with(&f.display().to_string()), "{e}");
+                outside += 1;
+                load(f, &ImportOptions { allow_outside_textures: true, ..opts() })
+            }
+            other => other,
+        }
+        .unwrap_or_else(|e| panic!("{e}"));
         assert!(t.elapsed() < Duration::from_secs(60), "{} took {:?}", f.display(), t.elapsed());
         // Nothing drawn must be explained by a diagnostic naming what is missing.
         if scene.meshes.is_empty() {
@@ -81,6 +97,7 @@ fn every_usd_wg_asset_imports_or_names_what_is_missing() {
             assert!(m.material.is_none_or(|i| i < scene.materials.len()));
         }
     }
+    assert_eq!(outside, 1, "StandardShaderBall/layers/shaderball.usda reads ../maps");
 }
 
 #[test]
@@ -763,7 +780,7 @@ fn a_stage_usd_cannot_open_gives_usds_message() {
 
 #[test]
 fn a_bridge_that_crashes_mid_request_is_an_error_not_a_hang() {
-    let mut b = Bridge::start(Duration::from_secs(60)).unwrap();
+    let mut b = Bridge::start(&test_ops()).unwrap();
     let t = Instant::now();
     let e = b.request(&serde_json::json!({"op": "crash"}), Duration::from_secs(60)).unwrap_err();
     assert!(t.elapsed() < Duration::from_secs(10));
@@ -771,7 +788,7 @@ fn a_bridge_that_crashes_mid_request_is_an_error_not_a_hang() {
     assert!(text.contains("closed its output") && text.contains("exit status: 3"), "{text}");
 
     // Killed from outside while it works on a request.
-    let mut b = Bridge::start(Duration::from_secs(60)).unwrap();
+    let mut b = Bridge::start(&test_ops()).unwrap();
     let pid = b.pid();
     let killer = std::thread::spawn(move || {
         std::thread::sleep(Duration::from_millis(300));
@@ -787,11 +804,11 @@ fn a_bridge_that_crashes_mid_request_is_an_error_not_a_hang() {
 
 #[test]
 fn a_request_past_its_timeout_kills_the_bridge() {
-    let mut b = Bridge::start(Duration::from_secs(60)).unwrap();
+    let mut b = Bridge::start(&test_ops()).unwrap();
     let t = Instant::now();
     let e = b.request(&serde_json::json!({"op": "sleep", "seconds": 60}), Duration::from_millis(500)).unwrap_err();
     assert!(t.elapsed() < Duration::from_secs(5), "{:?}", t.elapsed());
-    assert!(format!("{e:?}").contains("did not answer a request within 0.5 s"), "{e:?}");
+    assert!(format!("{e:?}").contains("did not answer a request within 0.5 s (--usd-timeout sets the limit); it was killed"), "{e:?}");
     assert!(!b.alive(), "killed");
 }
 
@@ -812,4 +829,102 @@ fn materials_only_reads_no_geometry() {
     assert!(s.meshes.is_empty() && s.instances.is_empty());
     assert_eq!(s.materials.len(), 9);
     assert!(s.textures.iter().all(|t| t.info.width == 0 && t.info.stats.is_none()));
+}
+
+#[test]
+fn test_only_requests_need_the_switch() {
+    use lacquer_importer::usd::client::{python_candidates, BRIDGE_SOURCE, FRAME_MAGIC, TEST_OPS_ENV};
+    use std::io::{Read, Write};
+    // This side: without the switch only imports are sent.
+    let mut b = Bridge::start(&BridgeOptions { test_ops: false, ..Default::default() }).unwrap();
+    assert!(b.schema_registered, "usd-core read the layered schema before its folder was removed");
+    let e = b.request(&serde_json::json!({"op": "sleep", "seconds": 60}), Duration::from_secs(60)).unwrap_err();
+    assert!(format!("{e:?}").contains("is test-only (LACQUER_BRIDGE_TEST_OPS=1 enables it)"), "{e:?}");
+    assert!(b.alive());
+
+    // The bridge's side: without LACQUER_BRIDGE_TEST_OPS=1 it answers them as unknown ops at
+    // once (here over --stdio, the protocol where descriptors cannot be passed).
+    let dir = tempfile::tempdir().unwrap();
+    let script = dir.path().join("bridge.py");
+    std::fs::write(&script, BRIDGE_SOURCE).unwrap();
+    let mut child = std::process::Command::new(&python_candidates()[0])
+        .arg("-I")
+        .arg(&script)
+        .arg("--stdio")
+        .env_remove(TEST_OPS_ENV)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let (mut to, mut from) = (child.stdin.take().unwrap(), child.stdout.take().unwrap());
+    let mut read_frame = || {
+        let mut head = [0u8; 8];
+        from.read_exact(&mut head).unwrap();
+        assert_eq!(head[..4], FRAME_MAGIC);
+        let mut body = vec![0; u32::from_le_bytes(head[4..].try_into().unwrap()) as usize];
+        from.read_exact(&mut body).unwrap();
+        body
+    };
+    let hello: serde_json::Value = serde_json::from_slice(&read_frame()).unwrap();
+    assert_eq!(hello["protocol"], 2, "{hello}");
+    for op in ["sleep", "crash"] {
+        let body = serde_json::to_vec(&serde_json::json!({"op": op, "seconds": 60})).unwrap();
+        to.write_all(&[&FRAME_MAGIC[..], &(body.len() as u32).to_le_bytes(), &body].concat()).unwrap();
+        to.flush().unwrap();
+        let t = Instant::now();
+        let response = read_frame();
+        assert!(t.elapsed() < Duration::from_secs(10), "{op}: {:?}", t.elapsed());
+        let hlen = u32::from_le_bytes(response[..4].try_into().unwrap()) as usize;
+        let header: serde_json::Value = serde_json::from_slice(&response[4..4 + hlen]).unwrap();
+        assert_eq!(header["error"]["message"], format!("unknown op '{op}'"), "{header}");
+    }
+    drop(to);
+    assert!(child.wait().unwrap().success(), "it quits at the end of its input");
+}
+
+#[test]
+fn a_texture_outside_the_folder_is_refused_like_gltfs() {
+    let dir = tempfile::tempdir().unwrap();
+    let sub = dir.path().join("asset");
+    std::fs::create_dir(&sub).unwrap();
+    image::RgbaImage::from_pixel(1, 1, image::Rgba([9, 9, 9, 255])).save(dir.path().join("outside.png")).unwrap();
+    let text = r#"#usda 1.0
+def Material "M" {
+    token outputs:surface.connect = </M/S.outputs:surface>
+    def Shader "S" {
+        uniform token info:id = "UsdPreviewSurface"
+        color3f inputs:diffuseColor.connect = </M/T.outputs:rgb>
+        token outputs:surface
+    }
+    def Shader "T" {
+        uniform token info:id = "UsdUVTexture"
+        asset inputs:file = @../outside.png@
+        float3 outputs:rgb
+    }
+}
+def Mesh "a" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    int[] faceVertexCounts = [3]
+    int[] faceVertexIndices = [0, 1, 2]
+    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]
+    rel material:binding = </M>
+}
+"#;
+    let p = sub.join("stage.usda");
+    std::fs::write(&p, text).unwrap();
+    let e = load(&p, &opts()).unwrap_err();
+    assert!(matches!(e, ImportError::OutsideAsset { .. }), "{e:?}");
+    assert_eq!(
+        e.to_string(),
+        format!("{}: /M/T.inputs:file refers to \"../outside.png\", which is outside the asset's folder (refused; allow_outside_textures permits it)", p.display())
+    );
+    let allowed = load(&p, &ImportOptions { allow_outside_textures: true, ..opts() }).unwrap();
+    assert_eq!(allowed.textures[0].info.width, 1);
+    // Materials only reads no image: the refusal is a diagnostic.
+    let s = load(&p, &ImportOptions { geometry: false, ..opts() }).unwrap();
+    assert!(
+        s.diagnostics.iter().any(|d| d.code == "texture-refused" && d.severity == Severity::Error),
+        "{:?}",
+        s.diagnostics
+    );
 }

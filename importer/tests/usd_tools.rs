@@ -36,7 +36,7 @@ fn no_python_and_no_usd_core_say_what_to_install() {
     let fake = dir.path().join("fake-python");
     std::fs::write(
         &fake,
-        "#!/usr/bin/env python3\nimport json, struct, sys\nb = json.dumps({'bridge': 'lacquer-usd', 'protocol': 99}).encode()\nsys.stdout.buffer.write(struct.pack('<I', len(b)) + b)\nsys.stdout.flush()\nsys.stdin.read()\n",
+        "#!/usr/bin/env python3\nimport json, os, struct, time\nb = json.dumps({'bridge': 'lacquer-usd', 'protocol': 99}).encode()\nos.write(4, b'LQUB' + struct.pack('<I', len(b)) + b)\ntime.sleep(30)\n",
     )
     .unwrap();
     std::fs::set_permissions(&fake, std::os::unix::fs::PermissionsExt::from_mode(0o755)).unwrap();
@@ -44,7 +44,7 @@ fn no_python_and_no_usd_core_say_what_to_install() {
     usd::stop_bridge();
     let e = load(&p, &ImportOptions::default()).unwrap_err();
     assert!(matches!(e, ImportError::UsdBridge { .. }), "{e:?}");
-    assert!(e.to_string().contains("speaks protocol 99, this lacquer speaks 1"), "{e}");
+    assert!(e.to_string().contains("speaks protocol 99, this lacquer speaks 2"), "{e}");
 
     // One that dies before its hello: an error with its stderr, not a hang.
     std::fs::write(&fake, "#!/bin/sh\necho 'Fatal Python error: broken install' >&2\nexit 1\n").unwrap();

@@ -1,18 +1,29 @@
 # Lacquer's USD bridge: reads USD stages with Pixar's usd-core and sends them to the Rust
-# importer (lacquer-importer, importer/src/usd/). Embedded in the binary and run as
-# `python -u -c <this file>`; one process serves a whole batch of assets.
+# importer (lacquer-importer, importer/src/usd/). Embedded in the binary, written to a
+# private temporary folder (mode 0700, also the working directory; removed once the hello
+# is sent) and run isolated, as `python -I lacquer_usd_bridge.py --fds 3 4 --max-frame N`:
+# nothing from the caller's working directory, the script's folder or the user's
+# site-packages is importable, and PYTHONPATH's entries are put back below, after the
+# standard library. One process serves a whole batch of assets.
 #
-# Protocol (version PROTOCOL below), every frame is a little-endian u32 byte length then
-# the bytes:
-#   bridge -> hello frame: JSON {"bridge": "lacquer-usd", "protocol": N, "usd": "0.26.11"}
+# Protocol (version PROTOCOL below) on its own pipes: requests on fd 3, responses on fd 4
+# (`--stdio` where descriptors cannot be passed: then stdin / stdout, moved off fd 1 first);
+# fd 1 is the caller's stderr pipe, so nothing printed (TF_DEBUG, a plugin) can corrupt it.
+# Every frame is the magic word b"LQUB", a little-endian u32 byte length (at most
+# --max-frame), then the bytes:
+#   bridge -> hello frame: JSON {"bridge": "lacquer-usd", "protocol": N, "usd": "0.26.11",
+#             "schema": whether usd-core registered the layered model's schema}
 #             or {"bridge": "lacquer-usd", "protocol": N, "error": "no-pxr", "message": ...}
 #   client -> request frame: JSON {"op": "import", "path": ..., "variants": [[set, name]...],
-#             "geometry": bool} or {"op": "quit"} (test-only ops: "sleep", "crash")
+#             "geometry": bool} or {"op": "quit"}; with LACQUER_BRIDGE_TEST_OPS=1 in the
+#             environment only, the test-only ops "sleep" and "crash" (and every import
+#             first sleeps LACQUER_BRIDGE_TEST_IMPORT_SLEEP seconds)
 #   bridge -> response frame: u32 header length, header JSON, then one blob of
 #             little-endian arrays; the header's "arrays" name each as
 #             {"dtype": "f32"|"f64"|"i32"|"u8", "offset": bytes, "count": elements}.
 # Heavy arrays cross as the Vt arrays' own buffers (memoryview), never as JSON.
 
+# The standard library first, before PYTHONPATH joins sys.path.
 import json
 import os
 import re
@@ -20,17 +31,56 @@ import struct
 import sys
 import time
 
-PROTOCOL = 1
+PROTOCOL = 2
+MAGIC = b"LQUB"
+TEST_OPS = os.environ.get("LACQUER_BRIDGE_TEST_OPS") == "1"
 
-_out = sys.stdout.buffer
-_in = sys.stdin.buffer
-_out_fd = sys.stdout.fileno()
+
+def _arguments(argv):
+    fds, max_frame = None, (2 << 30)
+    i = 1
+    while i < len(argv):
+        if argv[i] == "--fds":
+            fds = (int(argv[i + 1]), int(argv[i + 2]))
+            i += 3
+        elif argv[i] == "--max-frame":
+            max_frame = int(argv[i + 1])
+            i += 2
+        else:  # --stdio
+            i += 1
+    return fds, max_frame
+
+
+_fds, MAX_FRAME = _arguments(sys.argv)
+if _fds is not None:
+    _in = os.fdopen(_fds[0], "rb", buffering=0)
+    _out_fd = _fds[1]
+else:
+    # The protocol on stdin / stdout: the response side moves to a private descriptor and
+    # fd 1 becomes stderr, so that later prints cannot reach the protocol either.
+    _in = sys.stdin.buffer
+    _out_fd = os.dup(1)
+    os.dup2(2, 1)
 try:
     # Linux: a 1 MiB pipe (F_SETPIPE_SZ) instead of 64 KiB; the mesh arrays are megabytes.
     import fcntl
     fcntl.fcntl(_out_fd, 1031, 1 << 20)
 except Exception:
     pass
+
+
+def _pythonpath():
+    """-I leaves PYTHONPATH out of sys.path, and a studio's USD install may need it: its
+    (absolute) entries go after the standard library, so that no file on it can stand in for
+    json or os, and before site-packages, so that its pxr wins as it would without -I."""
+    entries = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p and os.path.isabs(p)]
+    sites = [i for i, p in enumerate(sys.path)
+             if os.path.basename(p.rstrip("/\\")) in ("site-packages", "dist-packages")]
+    at = sites[0] if sites else len(sys.path)
+    sys.path[at:at] = [p for p in entries if p not in sys.path]
+
+
+_pythonpath()
 
 
 def write_all(data):
@@ -42,18 +92,29 @@ def write_all(data):
 
 
 def send(payload):
-    _out.write(struct.pack("<I", len(payload)))
-    _out.write(payload)
-    _out.flush()
+    write_all(MAGIC + struct.pack("<I", len(payload)) + payload)
+
+
+def read_exactly(n):
+    parts, left = [], n
+    while left:
+        chunk = _in.read(left)
+        if not chunk:
+            return None
+        parts.append(chunk)
+        left -= len(chunk)
+    return b"".join(parts)
 
 
 def recv():
-    head = _in.read(4)
-    if len(head) < 4:
+    head = read_exactly(8)
+    if head is None or head[:4] != MAGIC:
         return None
-    (n,) = struct.unpack("<I", head)
-    data = _in.read(n)
-    if len(data) < n:
+    (n,) = struct.unpack("<I", head[4:])
+    if n > MAX_FRAME:
+        return None
+    data = read_exactly(n)
+    if data is None:
         return None
     return json.loads(data.decode("utf-8"))
 
@@ -542,8 +603,20 @@ def import_stage(req):
     return header, blob
 
 
+def schema_registered():
+    """Loads usd-core's schema registry now, while the plugin's folder still exists (it is
+    removed after the hello): does it know the layered model's API schema?"""
+    try:
+        return bool(Usd.SchemaRegistry().FindAppliedAPIPrimDefinition("LacquerLayerAPI"))
+    except Exception:
+        return False
+
+
 def main():
-    send(json.dumps({"bridge": "lacquer-usd", "protocol": PROTOCOL, "usd": ".".join(map(str, Usd.GetVersion()))}).encode())
+    hello = {"bridge": "lacquer-usd", "protocol": PROTOCOL, "usd": ".".join(map(str, Usd.GetVersion())),
+             "schema": schema_registered()}
+    send(json.dumps(hello).encode())
+    import_sleep = float(os.environ.get("LACQUER_BRIDGE_TEST_IMPORT_SLEEP") or 0) if TEST_OPS else 0
     while True:
         req = recv()
         if req is None or req.get("op") == "quit":
@@ -552,11 +625,13 @@ def main():
         blob = Blob()
         try:
             if op == "import":
+                if import_sleep > 0:  # tests only: a slow stage
+                    time.sleep(import_sleep)
                 header, blob = import_stage(req)
-            elif op == "sleep":  # tests: a request that never answers in time
+            elif op == "sleep" and TEST_OPS:  # tests: a request that never answers in time
                 time.sleep(float(req.get("seconds", 60)))
                 header = {"arrays": []}
-            elif op == "crash":  # tests: the bridge dies mid-request
+            elif op == "crash" and TEST_OPS:  # tests: the bridge dies mid-request
                 os._exit(3)
             else:
                 header = {"error": {"kind": "protocol", "message": "unknown op %r" % op}, "arrays": []}
@@ -573,8 +648,13 @@ def main():
             blob = Blob()
         hbytes = json.dumps(header).encode("utf-8")
         total = 4 + len(hbytes) + blob.size
-        _out.flush()
-        write_all(struct.pack("<II", total, len(hbytes)) + hbytes)
+        if total > MAX_FRAME:
+            header = {"error": {"kind": "stage", "message": "the stage's arrays come to %d bytes, over the bridge's frame limit of %d"
+                                % (total, MAX_FRAME)}, "arrays": []}
+            hbytes = json.dumps(header).encode("utf-8")
+            blob = Blob()
+            total = 4 + len(hbytes)
+        write_all(MAGIC + struct.pack("<II", total, len(hbytes)) + hbytes)
         for p in blob.parts:
             write_all(p)
 

@@ -39,6 +39,9 @@ pub(crate) struct Shading<'b> {
     /// `displayColor` (a UsdPrimvarReader in the network): each mesh gets a copy with its colour.
     pub current: usize,
     pub display_color: std::collections::HashSet<usize>,
+    /// The first texture refused for leaving the asset's folder: the import fails with it,
+    /// as glTF's does (exit 3).
+    pub refused: Option<ImportError>,
 }
 
 fn f32v(v: &Value) -> Option<f32> {
@@ -281,8 +284,16 @@ impl Mapper<'_, '_, '_> {
         match self.slot(resolved, color_space, sampler, &path) {
             Ok(Some(texture)) => Some(Tex::Bound { texture, channels, scale, bias, uv_set, uv }),
             Ok(None) => Some(Tex::Fallback(fallback_value)),
+            Err(_) if self.ctx.opts.geometry => {
+                // Outside the asset's folder: the import is refused, as glTF's is.
+                let uri = if authored.is_empty() { resolved } else { authored };
+                let what = format!("{path}.inputs:file");
+                let file = self.ctx.file.clone();
+                self.sh.refused.get_or_insert(ImportError::OutsideAsset { file, what, uri: uri.to_string() });
+                Some(Tex::Fallback(fallback_value))
+            }
             Err(e) => {
-                // Outside the asset's folder: refused like glTF; recorded, fallback used.
+                // Materials only: nothing is read, the refusal is reported.
                 self.ctx.diag(Severity::Error, "texture-refused", &path, format!("{loc}: {e}"));
                 Some(Tex::Fallback(fallback_value))
             }

@@ -11,14 +11,13 @@ pub(crate) mod mesh;
 use std::collections::HashMap;
 use std::path::Path;
 use std::sync::Mutex;
-use std::time::Duration;
 
 use glam::{Mat4, Vec3};
 use lacquer_schema::{Camera, Instance, Light, LightKind, Scene, Severity, Texture};
 use serde_json::{json, Value};
 
-use crate::{Ctx, ImportError, ImportOptions};
-use client::{Blob, Bridge, BridgeFailure};
+use crate::{Ctx, ImportError, ImportOptions, UsdOptions};
+use client::{Blob, Bridge, BridgeFailure, BridgeOptions};
 
 /// The extensions routed to USD.
 pub const USD_EXTENSIONS: &[&str] = &["usd", "usda", "usdc", "usdz"];
@@ -32,9 +31,6 @@ pub fn is_usd_path(path: &Path) -> bool {
 
 static BRIDGE: Mutex<Option<Bridge>> = Mutex::new(None);
 
-/// How long the bridge may take to start (Python and usd-core's plugins load).
-const START_TIMEOUT: Duration = Duration::from_secs(60);
-
 fn failure(file: &str, f: BridgeFailure) -> ImportError {
     match f {
         BridgeFailure::ToolMissing(problem) => ImportError::UsdToolMissing { file: file.to_string(), problem },
@@ -46,18 +42,22 @@ fn failure(file: &str, f: BridgeFailure) -> ImportError {
     }
 }
 
+fn bridge_options(opts: &UsdOptions) -> BridgeOptions {
+    BridgeOptions { handshake_timeout: opts.handshake_timeout, ..Default::default() }
+}
+
 /// Sends one request to the shared bridge, starting it when needed. A bridge that failed
 /// (crash, timeout, broken frame) is dropped, so the next request starts a fresh one.
-pub fn bridge_request(file: &str, req: &Value, timeout: Duration) -> Result<(Value, Blob), ImportError> {
+pub fn bridge_request(file: &str, req: &Value, opts: &UsdOptions) -> Result<(Value, Blob), ImportError> {
     let mut guard = BRIDGE.lock().unwrap_or_else(|p| p.into_inner());
     if guard.as_mut().is_some_and(|b| !b.alive()) {
         *guard = None;
     }
     if guard.is_none() {
-        *guard = Some(Bridge::start(START_TIMEOUT.max(timeout)).map_err(|f| failure(file, f))?);
+        *guard = Some(Bridge::start(&bridge_options(opts)).map_err(|f| failure(file, f))?);
     }
     let bridge = guard.as_mut().expect("started above");
-    match bridge.request(req, timeout) {
+    match bridge.request(req, opts.timeout) {
         Ok(r) => Ok(r),
         Err(f @ BridgeFailure::Stage { .. }) => Err(failure(file, f)),
         Err(f) => {
@@ -71,7 +71,7 @@ pub fn bridge_request(file: &str, req: &Value, timeout: Duration) -> Result<(Val
 pub fn bridge_pid() -> Result<u32, ImportError> {
     let mut guard = BRIDGE.lock().unwrap_or_else(|p| p.into_inner());
     if guard.as_mut().is_none_or(|b| !b.alive()) {
-        *guard = Some(Bridge::start(START_TIMEOUT).map_err(|f| failure("(bridge)", f))?);
+        *guard = Some(Bridge::start(&BridgeOptions::default()).map_err(|f| failure("(bridge)", f))?);
     }
     Ok(guard.as_ref().expect("started").pid())
 }
@@ -79,6 +79,19 @@ pub fn bridge_pid() -> Result<u32, ImportError> {
 /// Stops the shared bridge (the next request starts a new one).
 pub fn stop_bridge() {
     *BRIDGE.lock().unwrap_or_else(|p| p.into_inner()) = None;
+}
+
+/// Ends every bridge of this process and removes its temporary folder: what a program
+/// calls before it exits (statics are never dropped), and what a signal handler calls.
+/// Never blocks: a bridge busy with a request on another thread has its process group
+/// killed instead of being asked to quit.
+pub fn shutdown() {
+    match BRIDGE.try_lock() {
+        Ok(mut guard) => *guard = None,
+        Err(std::sync::TryLockError::Poisoned(p)) => *p.into_inner() = None,
+        Err(std::sync::TryLockError::WouldBlock) => {}
+    }
+    client::kill_all();
 }
 
 /// Decodes PNG / JPEG / HDR through the image crate, EXR through the exr crate.
@@ -220,7 +233,7 @@ pub(crate) fn import(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportE
         "variants": usd_opts.variants.iter().map(|(s, v)| json!([s, v])).collect::<Vec<_>>(),
         "geometry": opts.geometry,
     });
-    let (header, blob) = bridge_request(&file, &req, usd_opts.timeout)?;
+    let (header, blob) = bridge_request(&file, &req, usd_opts)?;
     let base_dir = abs.parent().map_or_else(|| Path::new(".").to_path_buf(), Path::to_path_buf);
     let mut ctx = Ctx {
         file: file.clone(),
@@ -269,12 +282,16 @@ pub(crate) fn import(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportE
         uv_sets: HashMap::new(),
         current: 0,
         display_color: Default::default(),
+        refused: None,
     };
     let mut scene = Scene { source: file.clone(), ..Default::default() };
     for (i, desc) in header.get("materials").and_then(Value::as_array).into_iter().flatten().enumerate() {
         shading.current = i;
         let mut mapper = materials::Mapper { ctx: &mut ctx, sh: &mut shading };
         scene.materials.push(materials::map_material(&mut mapper, desc, i)?);
+    }
+    if let Some(e) = shading.refused.take() {
+        return Err(e);
     }
 
     if opts.geometry {
