@@ -106,6 +106,8 @@ fn run(mut cmd: Command) -> Run {
     let (out, err) = (dir.path().join("out"), dir.path().join("err"));
     cmd.stdout(std::fs::File::create(&out).unwrap()).stderr(std::fs::File::create(&err).unwrap());
     let t = Instant::now();
+    // Reaped by wait4 below, which also gives its peak memory.
+    #[allow(clippy::zombie_processes)]
     let child = cmd.spawn().unwrap();
     let (status, peak_mib) = wait4(child.id());
     let wall = t.elapsed();

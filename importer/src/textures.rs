@@ -102,8 +102,21 @@ fn decode_image(
 
 /// Decodes an encoded image (PNG, JPEG, HDR) to RGBA f32 stored values.
 pub(crate) fn decode_bytes(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<Decoded, ImportError> {
-    let img = image::load_from_memory(bytes)
-        .map_err(|e| ImportError::Image { file: ctx.file.clone(), what: what.to_string(), problem: e.to_string() })?;
+    decode_raster(bytes, None)
+        .map_err(|problem| ImportError::Image { file: ctx.file.clone(), what: what.to_string(), problem })
+}
+
+/// The image crate's decoding (of `format`, else the format the bytes show), the header's
+/// size checked against the limits first: decoders allocate from it.
+pub(crate) fn decode_raster(bytes: &[u8], format: Option<image::ImageFormat>) -> Result<Decoded, String> {
+    let format = match format {
+        Some(f) => f,
+        None => image::guess_format(bytes).map_err(|e| e.to_string())?,
+    };
+    let reader = || image::ImageReader::with_format(std::io::Cursor::new(bytes), format);
+    let (w, h) = reader().into_dimensions().map_err(|e| e.to_string())?;
+    lacquer_schema::limits::check_image_size(w as u64, h as u64)?;
+    let img = reader().decode().map_err(|e| e.to_string())?;
     let rgba = img.to_rgba32f();
     let (width, height) = rgba.dimensions();
     let pixels = rgba.pixels().map(|p| p.0).collect();

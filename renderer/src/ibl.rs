@@ -191,8 +191,15 @@ impl Kernels {
 fn load_equirect(path: &Path) -> Result<(usize, usize, Vec<[f32; 4]>), RenderError> {
     let err = |m: String| RenderError::Environment(format!("{}: {m}", path.display()));
     let ext = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
+    // The size from the header first: the decoders allocate from it before reading a pixel.
+    let limit = |w: usize, h: usize| lacquer_schema::limits::check_image_size(w as u64, h as u64).map_err(&err);
     let (w, h, mut pixels) = match ext.as_str() {
         "exr" => {
+            let meta = exr::meta::MetaData::read_from_file(path, false)
+                .map_err(|e| err(format!("not a readable EXR: {e}")))?;
+            for header in &meta.headers {
+                limit(header.layer_size.width(), header.layer_size.height())?;
+            }
             let image = exr::prelude::read_first_rgba_layer_from_file(
                 path,
                 |res, _| (res.0, res.1, vec![[0.0f32; 4]; res.0 * res.1]),
@@ -202,6 +209,8 @@ fn load_equirect(path: &Path) -> Result<(usize, usize, Vec<[f32; 4]>), RenderErr
             image.layer_data.channel_data.pixels
         }
         "hdr" => {
+            let (w, h) = image::image_dimensions(path).map_err(|e| err(format!("not a readable Radiance HDR: {e}")))?;
+            limit(w as usize, h as usize)?;
             let image = image::open(path).map_err(|e| err(format!("not a readable Radiance HDR: {e}")))?.to_rgba32f();
             let (w, h) = (image.width() as usize, image.height() as usize);
             (w, h, image.pixels().map(|p| p.0).collect())

@@ -1,5 +1,6 @@
 //! The one thing every Lacquer stage shares: the layered material model and the scene.
 
+pub mod limits;
 pub mod material;
 pub mod scene;
 

@@ -98,6 +98,10 @@ pub fn python_candidates() -> Vec<PathBuf> {
 
 struct Frame(Result<Vec<u8>, String>);
 
+/// This side's ends of the protocol: where requests go, where responses come from.
+type Requests = Box<dyn Write + Send>;
+type Responses = Box<dyn Read + Send>;
+
 /// A response's binary part: the arrays, in the frame they came in.
 pub struct Blob {
     frame: Vec<u8>,
@@ -118,7 +122,7 @@ impl Blob {
 
 pub struct Bridge {
     child: Child,
-    requests: Box<dyn Write + Send>,
+    requests: Requests,
     frames: Receiver<Frame>,
     stderr: Arc<Mutex<Vec<u8>>>,
     max_frame_bytes: usize,
@@ -233,7 +237,7 @@ fn spawn(cmd: Command) -> std::io::Result<Child> {
 #[cfg(unix)]
 fn protocol_pipes(
     cmd: &mut Command,
-) -> std::io::Result<(Box<dyn Write + Send>, Box<dyn Read + Send>, Vec<std::os::fd::OwnedFd>)> {
+) -> std::io::Result<(Requests, Responses, Vec<std::os::fd::OwnedFd>)> {
     use std::os::fd::{AsRawFd, OwnedFd};
     use std::os::unix::process::CommandExt;
     let (req_r, req_w) = std::io::pipe()?;
@@ -407,7 +411,7 @@ impl Bridge {
         #[cfg(not(unix))]
         let mut child = child;
         #[cfg(not(unix))]
-        let (requests, mut responses): (Box<dyn Write + Send>, Box<dyn Read + Send>) =
+        let (requests, mut responses): (Requests, Responses) =
             (Box::new(child.stdin.take().expect("piped stdin")), Box::new(child.stdout.take().expect("piped stdout")));
 
         let stderr = Arc::new(Mutex::new(Vec::new()));

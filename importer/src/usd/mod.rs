@@ -94,35 +94,47 @@ pub fn shutdown() {
     client::kill_all();
 }
 
-/// Decodes PNG / JPEG / HDR through the image crate, EXR through the exr crate.
+/// Decodes PNG / JPEG / HDR / TGA through the image crate, EXR through the exr crate.
 pub(crate) fn decode_image(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<crate::textures::Decoded, ImportError> {
+    decode(bytes, what).map_err(|problem| ImportError::Image { file: ctx.file.clone(), what: what.to_string(), problem })
+}
+
+/// Decodes a texture file's bytes as USD textures are: EXR (by its magic number) through the
+/// exr crate; TGA, which has no magic number, by `name`'s extension; PNG, JPEG and HDR through
+/// the image crate. Every header's size is checked against `lacquer_schema::limits` before a
+/// pixel is decoded. Gives width, height and the RGBA stored values.
+pub fn decode_texture(bytes: &[u8], name: &str) -> Result<(u32, u32, Vec<[f32; 4]>), String> {
+    decode(bytes, name).map(|d| (d.width, d.height, d.pixels))
+}
+
+fn decode(bytes: &[u8], what: &str) -> Result<crate::textures::Decoded, String> {
     if bytes.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
-        return decode_exr(bytes).map_err(|problem| ImportError::Image {
-            file: ctx.file.clone(),
-            what: what.to_string(),
-            problem,
-        });
+        return decode_exr(bytes);
     }
-    // TGA has no magic number: the file's extension names the format.
     let name = what.trim_end_matches(']');
     let name = name.rsplit(['[', '/']).next().unwrap_or(name);
-    if let Ok(format) = image::ImageFormat::from_path(name) {
-        if image::guess_format(bytes).is_err() {
-            let img = image::load_from_memory_with_format(bytes, format).map_err(|e| ImportError::Image {
-                file: ctx.file.clone(),
-                what: what.to_string(),
-                problem: e.to_string(),
-            })?;
-            let rgba = img.to_rgba32f();
-            let (width, height) = rgba.dimensions();
-            return Ok(crate::textures::Decoded { width, height, pixels: rgba.pixels().map(|p| p.0).collect() });
+    match image::ImageFormat::from_path(name) {
+        Ok(format) if image::guess_format(bytes).is_err() => crate::textures::decode_raster(bytes, Some(format)),
+        _ => crate::textures::decode_raster(bytes, None),
+    }
+}
+
+/// The size of the EXR's largest layer, from its header, checked against the limits:
+/// exr allocates from the header before it reads a pixel.
+fn check_exr_header(read: impl std::io::Read + std::io::Seek) -> Result<(), String> {
+    let meta = exr::meta::MetaData::read_from_buffered(read, false).map_err(|e| format!("EXR: {e}"))?;
+    for h in &meta.headers {
+        lacquer_schema::limits::check_image_size(h.layer_size.width() as u64, h.layer_size.height() as u64)?;
+        if h.chunk_count > lacquer_schema::limits::MAX_IMAGE_PIXELS as usize / 16 {
+            return Err(format!("EXR: its header declares {} chunks", h.chunk_count));
         }
     }
-    crate::textures::decode_bytes(ctx, bytes, what)
+    Ok(())
 }
 
 fn decode_exr(bytes: &[u8]) -> Result<crate::textures::Decoded, String> {
     use exr::prelude::*;
+    check_exr_header(std::io::Cursor::new(bytes))?;
     struct Px {
         w: usize,
         data: Vec<[f32; 4]>,
@@ -131,7 +143,8 @@ fn decode_exr(bytes: &[u8]) -> Result<crate::textures::Decoded, String> {
         .no_deep_data()
         .largest_resolution_level()
         .rgba_channels(
-            |res, _| Px { w: res.width(), data: vec![[0.0, 0.0, 0.0, 1.0]; res.width() * res.height()] },
+            // Zeroed (pages untouched until written): every pixel is set, alpha defaulting to 1.
+            |res, _| Px { w: res.width(), data: vec![[0.0; 4]; res.width() * res.height()] },
             |px: &mut Px, pos: Vec2<usize>, (r, g, b, a): (f32, f32, f32, f32)| {
                 px.data[pos.y() * px.w + pos.x()] = [r, g, b, a];
             },

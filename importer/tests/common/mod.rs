@@ -128,12 +128,16 @@ pub fn write_gltf(dir: &Path, name: &str, doc: Value, bin: &Bin) -> PathBuf {
 
 /// A GLB with the bin as its BIN chunk.
 pub fn glb_bytes(doc: Value, bin: &Bin) -> Vec<u8> {
-    let doc = finish(doc, bin, None);
-    let mut json = serde_json::to_vec(&doc).unwrap();
+    glb_raw(&finish(doc, bin, None), &bin.data)
+}
+
+/// A GLB of this JSON and BIN chunk as they are, padded, lengths right.
+pub fn glb_raw(doc: &Value, data: &[u8]) -> Vec<u8> {
+    let mut json = serde_json::to_vec(doc).unwrap();
     while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }
-    let mut data = bin.data.clone();
+    let mut data = data.to_vec();
     while !data.len().is_multiple_of(4) {
         data.push(0);
     }
