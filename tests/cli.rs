@@ -980,3 +980,17 @@ fn aovs_render_for_every_transmission_path() {
     let z = exr_z(&dir.path().join("frame_0000.exr"));
     assert!(z.iter().filter(|d| d.is_finite()).count() > 200, "the talk's materials are in Z");
 }
+
+#[test]
+fn an_environment_whose_header_claims_too_many_pixels_is_refused_before_decoding() {
+    // 2097152 x 128 in its header (4 GiB as f32 texels), 32 KB on disk.
+    let huge = root().join("importer/tests/data/fuzz/exr-data-window-2097152-wide.exr");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let env = huge.to_str().unwrap();
+    let o = render_tiny(&root().join("samples/ext_texture_transform.glb"), &out, &["--env", env]);
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    let err = stderr(&o);
+    assert!(err.contains(env) && err.contains("2097152x128 pixels, over the limit of 16384 on a side"), "{err}");
+    assert!(entries(&out).is_empty(), "{:?}", entries(&out));
+}
