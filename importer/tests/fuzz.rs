@@ -108,7 +108,9 @@ fn run_case(target: Target, bytes: &[u8], base: &Path) -> Result<String, String>
             match load_bytes(bytes, base, SOURCE, &opts) {
                 Ok(_) => Ok("imported".into()),
                 Err(ImportError::Panic { message, .. }) => Err(format!("panic: {message}")),
-                Err(e) if !e.to_string().starts_with(SOURCE) => Err(format!("an error that does not name the file: {e}")),
+                Err(e) if !e.to_string().starts_with(SOURCE) => {
+                    Err(format!("an error that does not name the file: {e}"))
+                }
                 Err(e) => Ok(e.to_string()),
             }
         }
@@ -148,21 +150,22 @@ impl Runner {
         let (jobs, rx) = mpsc::channel::<(Target, Vec<u8>)>();
         let (tx, results) = mpsc::channel();
         let worker = std::thread::Builder::new().name(WORKER.into());
-        worker.spawn(move || {
-            for (target, bytes) in rx {
-                let before = LIVE.load(Ordering::Relaxed);
-                PEAK.store(before, Ordering::Relaxed);
-                LARGEST.store(0, Ordering::Relaxed);
-                let r = std::panic::catch_unwind(|| run_case(target, &bytes, &dir)).unwrap_or_else(|_| {
-                    Err(format!("panic: {}", PANIC.with(|p| p.borrow_mut().take()).unwrap_or_default()))
-                });
-                let peak = PEAK.load(Ordering::Relaxed).saturating_sub(before);
-                if tx.send((r, peak, LARGEST.load(Ordering::Relaxed))).is_err() {
-                    break;
+        worker
+            .spawn(move || {
+                for (target, bytes) in rx {
+                    let before = LIVE.load(Ordering::Relaxed);
+                    PEAK.store(before, Ordering::Relaxed);
+                    LARGEST.store(0, Ordering::Relaxed);
+                    let r = std::panic::catch_unwind(|| run_case(target, &bytes, &dir)).unwrap_or_else(|_| {
+                        Err(format!("panic: {}", PANIC.with(|p| p.borrow_mut().take()).unwrap_or_default()))
+                    });
+                    let peak = PEAK.load(Ordering::Relaxed).saturating_sub(before);
+                    if tx.send((r, peak, LARGEST.load(Ordering::Relaxed))).is_err() {
+                        break;
+                    }
                 }
-            }
-        })
-        .unwrap();
+            })
+            .unwrap();
         Runner { jobs, results, limit, _base: base }
     }
 
@@ -197,7 +200,10 @@ fn seeds() -> Vec<(Target, Vec<u8>)> {
         .filter(|p| p.extension().is_some_and(|e| e == "glb"))
         .collect();
     files.extend(
-        std::fs::read_dir(root().join("importer/tests/data")).unwrap().map(|e| e.unwrap().path()).filter(|p| p.is_file()),
+        std::fs::read_dir(root().join("importer/tests/data"))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.is_file()),
     );
     for d in std::fs::read_dir(root().join("samples/goldens")).unwrap() {
         files.extend(std::fs::read_dir(d.unwrap().path()).unwrap().map(|e| e.unwrap().path()));
@@ -261,7 +267,13 @@ fn fuzz(seed: u64, cases: usize, until: Option<Instant>, limit: Duration) -> Rep
 }
 
 fn print(report: &Report, wall: Duration) {
-    println!("{} cases in {:.1} s ({:.0}/s); {} findings", report.cases, wall.as_secs_f64(), report.cases as f64 / wall.as_secs_f64(), report.findings.len());
+    println!(
+        "{} cases in {:.1} s ({:.0}/s); {} findings",
+        report.cases,
+        wall.as_secs_f64(),
+        report.cases as f64 / wall.as_secs_f64(),
+        report.findings.len()
+    );
     let mut top: Vec<_> = report.outcomes.iter().collect();
     top.sort_by(|a, b| b.1.cmp(a.1));
     for (k, n) in top.iter().take(25) {
@@ -311,10 +323,16 @@ fn every_fuzz_finding_is_now_a_clean_error() {
     let runner = Runner::new(Duration::from_secs(10));
     for f in &files {
         let expect_file = PathBuf::from(format!("{}.expect", f.display()));
-        let expect = std::fs::read_to_string(&expect_file).unwrap_or_else(|_| panic!("{} has no {}", f.display(), expect_file.display()));
+        let expect = std::fs::read_to_string(&expect_file)
+            .unwrap_or_else(|_| panic!("{} has no {}", f.display(), expect_file.display()));
         let outcome = runner.check(Target::of(f), &std::fs::read(f).unwrap());
         match outcome {
-            Ok(message) => assert!(message.contains(expect.trim()), "{}: {message:?} does not say {:?}", f.display(), expect.trim()),
+            Ok(message) => assert!(
+                message.contains(expect.trim()),
+                "{}: {message:?} does not say {:?}",
+                f.display(),
+                expect.trim()
+            ),
             Err(problem) => panic!("{}: {problem}", f.display()),
         }
     }

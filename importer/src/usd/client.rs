@@ -235,9 +235,7 @@ fn spawn(cmd: Command) -> std::io::Result<Child> {
 /// The protocol's pipes on unix: requests on the child's fd 3, responses from its fd 4.
 /// Returns this side's ends and the child's (to close once it is spawned).
 #[cfg(unix)]
-fn protocol_pipes(
-    cmd: &mut Command,
-) -> std::io::Result<(Requests, Responses, Vec<std::os::fd::OwnedFd>)> {
+fn protocol_pipes(cmd: &mut Command) -> std::io::Result<(Requests, Responses, Vec<std::os::fd::OwnedFd>)> {
     use std::os::fd::{AsRawFd, OwnedFd};
     use std::os::unix::process::CommandExt;
     let (req_r, req_w) = std::io::pipe()?;

@@ -40,9 +40,36 @@ const INTERESTING_U32: &[u32] =
     &[0, 1, 2, 3, 4, 7, 8, 12, 16, 255, 256, 4096, 65535, 65536, 0x7fff_ffff, 0x8000_0000, 0xffff_fff0, 0xffff_ffff];
 
 const INTERESTING_NUMBERS: &[f64] = &[
-    0.0, -0.0, 1.0, -1.0, 2.0, 3.0, 4.0, 0.5, 255.0, 256.0, 65535.0, 65536.0, 2147483647.0, 2147483648.0, 4294967295.0,
-    4294967296.0, 9007199254740993.0, -2147483648.0, 1e38, 3.5e38, 1e308, -1e308, 1e-45, 5126.0, 5125.0, 5123.0, 5121.0,
-    5120.0, 5122.0, 5124.0,
+    0.0,
+    -0.0,
+    1.0,
+    -1.0,
+    2.0,
+    3.0,
+    4.0,
+    0.5,
+    255.0,
+    256.0,
+    65535.0,
+    65536.0,
+    2147483647.0,
+    2147483648.0,
+    4294967295.0,
+    4294967296.0,
+    9007199254740993.0,
+    -2147483648.0,
+    1e38,
+    3.5e38,
+    1e308,
+    -1e308,
+    1e-45,
+    5126.0,
+    5125.0,
+    5123.0,
+    5121.0,
+    5120.0,
+    5122.0,
+    5124.0,
 ];
 
 const INTERESTING_STRINGS: &[&str] = &[
@@ -303,7 +330,8 @@ pub fn mutate_gltf(rng: &mut Rng, seed: &[u8]) -> Vec<u8> {
         for _ in 0..rounds {
             mutate_json(rng, &mut json);
         }
-        if rng.chance(2) { serde_json::to_vec(&json) } else { serde_json::to_vec_pretty(&json) }.expect("JSON serialises")
+        if rng.chance(2) { serde_json::to_vec(&json) } else { serde_json::to_vec_pretty(&json) }
+            .expect("JSON serialises")
     } else {
         let mut out = seed.to_vec();
         for _ in 0..rounds {
@@ -326,7 +354,9 @@ fn exr_attributes(bytes: &[u8]) -> Vec<(String, String, usize, std::ops::Range<u
             break;
         }
         let Some((ty, size_at)) = cstr(next) else { break };
-        let Some(size) = bytes.get(size_at..size_at + 4).map(|b| i32::from_le_bytes([b[0], b[1], b[2], b[3]])) else { break };
+        let Some(size) = bytes.get(size_at..size_at + 4).map(|b| i32::from_le_bytes([b[0], b[1], b[2], b[3]])) else {
+            break;
+        };
         let start = size_at + 4;
         let end = start + size.max(0) as usize;
         if end > bytes.len() {
