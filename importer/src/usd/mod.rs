@@ -11,14 +11,13 @@ pub(crate) mod mesh;
 use std::collections::HashMap;
 use std::path::Path;
 use std::sync::Mutex;
-use std::time::Duration;
 
 use glam::{Mat4, Vec3};
 use lacquer_schema::{Camera, Instance, Light, LightKind, Scene, Severity, Texture};
 use serde_json::{json, Value};
 
-use crate::{Ctx, ImportError, ImportOptions};
-use client::{Blob, Bridge, BridgeFailure};
+use crate::{Ctx, ImportError, ImportOptions, UsdOptions};
+use client::{Blob, Bridge, BridgeFailure, BridgeOptions};
 
 /// The extensions routed to USD.
 pub const USD_EXTENSIONS: &[&str] = &["usd", "usda", "usdc", "usdz"];
@@ -32,9 +31,6 @@ pub fn is_usd_path(path: &Path) -> bool {
 
 static BRIDGE: Mutex<Option<Bridge>> = Mutex::new(None);
 
-/// How long the bridge may take to start (Python and usd-core's plugins load).
-const START_TIMEOUT: Duration = Duration::from_secs(60);
-
 fn failure(file: &str, f: BridgeFailure) -> ImportError {
     match f {
         BridgeFailure::ToolMissing(problem) => ImportError::UsdToolMissing { file: file.to_string(), problem },
@@ -46,18 +42,22 @@ fn failure(file: &str, f: BridgeFailure) -> ImportError {
     }
 }
 
+fn bridge_options(opts: &UsdOptions) -> BridgeOptions {
+    BridgeOptions { handshake_timeout: opts.handshake_timeout, ..Default::default() }
+}
+
 /// Sends one request to the shared bridge, starting it when needed. A bridge that failed
 /// (crash, timeout, broken frame) is dropped, so the next request starts a fresh one.
-pub fn bridge_request(file: &str, req: &Value, timeout: Duration) -> Result<(Value, Blob), ImportError> {
+pub fn bridge_request(file: &str, req: &Value, opts: &UsdOptions) -> Result<(Value, Blob), ImportError> {
     let mut guard = BRIDGE.lock().unwrap_or_else(|p| p.into_inner());
     if guard.as_mut().is_some_and(|b| !b.alive()) {
         *guard = None;
     }
     if guard.is_none() {
-        *guard = Some(Bridge::start(START_TIMEOUT.max(timeout)).map_err(|f| failure(file, f))?);
+        *guard = Some(Bridge::start(&bridge_options(opts)).map_err(|f| failure(file, f))?);
     }
     let bridge = guard.as_mut().expect("started above");
-    match bridge.request(req, timeout) {
+    match bridge.request(req, opts.timeout) {
         Ok(r) => Ok(r),
         Err(f @ BridgeFailure::Stage { .. }) => Err(failure(file, f)),
         Err(f) => {
@@ -71,7 +71,7 @@ pub fn bridge_request(file: &str, req: &Value, timeout: Duration) -> Result<(Val
 pub fn bridge_pid() -> Result<u32, ImportError> {
     let mut guard = BRIDGE.lock().unwrap_or_else(|p| p.into_inner());
     if guard.as_mut().is_none_or(|b| !b.alive()) {
-        *guard = Some(Bridge::start(START_TIMEOUT).map_err(|f| failure("(bridge)", f))?);
+        *guard = Some(Bridge::start(&BridgeOptions::default()).map_err(|f| failure("(bridge)", f))?);
     }
     Ok(guard.as_ref().expect("started").pid())
 }
@@ -81,35 +81,60 @@ pub fn stop_bridge() {
     *BRIDGE.lock().unwrap_or_else(|p| p.into_inner()) = None;
 }
 
-/// Decodes PNG / JPEG / HDR through the image crate, EXR through the exr crate.
-pub(crate) fn decode_image(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<crate::textures::Decoded, ImportError> {
-    if bytes.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
-        return decode_exr(bytes).map_err(|problem| ImportError::Image {
-            file: ctx.file.clone(),
-            what: what.to_string(),
-            problem,
-        });
+/// Ends every bridge of this process and removes its temporary folder: what a program
+/// calls before it exits (statics are never dropped), and what a signal handler calls.
+/// Never blocks: a bridge busy with a request on another thread has its process group
+/// killed instead of being asked to quit.
+pub fn shutdown() {
+    match BRIDGE.try_lock() {
+        Ok(mut guard) => *guard = None,
+        Err(std::sync::TryLockError::Poisoned(p)) => *p.into_inner() = None,
+        Err(std::sync::TryLockError::WouldBlock) => {}
     }
-    // TGA has no magic number: the file's extension names the format.
+    client::kill_all();
+}
+
+/// Decodes PNG / JPEG / HDR / TGA through the image crate, EXR through the exr crate.
+pub(crate) fn decode_image(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<crate::textures::Decoded, ImportError> {
+    decode(bytes, what).map_err(|problem| ImportError::Image { file: ctx.file.clone(), what: what.to_string(), problem })
+}
+
+/// Decodes a texture file's bytes as USD textures are: EXR (by its magic number) through the
+/// exr crate; TGA, which has no magic number, by `name`'s extension; PNG, JPEG and HDR through
+/// the image crate. Every header's size is checked against `lacquer_schema::limits` before a
+/// pixel is decoded. Gives width, height and the RGBA stored values.
+pub fn decode_texture(bytes: &[u8], name: &str) -> Result<(u32, u32, Vec<[f32; 4]>), String> {
+    decode(bytes, name).map(|d| (d.width, d.height, d.pixels))
+}
+
+fn decode(bytes: &[u8], what: &str) -> Result<crate::textures::Decoded, String> {
+    if bytes.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
+        return decode_exr(bytes);
+    }
     let name = what.trim_end_matches(']');
     let name = name.rsplit(['[', '/']).next().unwrap_or(name);
-    if let Ok(format) = image::ImageFormat::from_path(name) {
-        if image::guess_format(bytes).is_err() {
-            let img = image::load_from_memory_with_format(bytes, format).map_err(|e| ImportError::Image {
-                file: ctx.file.clone(),
-                what: what.to_string(),
-                problem: e.to_string(),
-            })?;
-            let rgba = img.to_rgba32f();
-            let (width, height) = rgba.dimensions();
-            return Ok(crate::textures::Decoded { width, height, pixels: rgba.pixels().map(|p| p.0).collect() });
+    match image::ImageFormat::from_path(name) {
+        Ok(format) if image::guess_format(bytes).is_err() => crate::textures::decode_raster(bytes, Some(format)),
+        _ => crate::textures::decode_raster(bytes, None),
+    }
+}
+
+/// The size of the EXR's largest layer, from its header, checked against the limits:
+/// exr allocates from the header before it reads a pixel.
+fn check_exr_header(read: impl std::io::Read + std::io::Seek) -> Result<(), String> {
+    let meta = exr::meta::MetaData::read_from_buffered(read, false).map_err(|e| format!("EXR: {e}"))?;
+    for h in &meta.headers {
+        lacquer_schema::limits::check_image_size(h.layer_size.width() as u64, h.layer_size.height() as u64)?;
+        if h.chunk_count > lacquer_schema::limits::MAX_IMAGE_PIXELS as usize / 16 {
+            return Err(format!("EXR: its header declares {} chunks", h.chunk_count));
         }
     }
-    crate::textures::decode_bytes(ctx, bytes, what)
+    Ok(())
 }
 
 fn decode_exr(bytes: &[u8]) -> Result<crate::textures::Decoded, String> {
     use exr::prelude::*;
+    check_exr_header(std::io::Cursor::new(bytes))?;
     struct Px {
         w: usize,
         data: Vec<[f32; 4]>,
@@ -118,7 +143,8 @@ fn decode_exr(bytes: &[u8]) -> Result<crate::textures::Decoded, String> {
         .no_deep_data()
         .largest_resolution_level()
         .rgba_channels(
-            |res, _| Px { w: res.width(), data: vec![[0.0, 0.0, 0.0, 1.0]; res.width() * res.height()] },
+            // Zeroed (pages untouched until written): every pixel is set, alpha defaulting to 1.
+            |res, _| Px { w: res.width(), data: vec![[0.0; 4]; res.width() * res.height()] },
             |px: &mut Px, pos: Vec2<usize>, (r, g, b, a): (f32, f32, f32, f32)| {
                 px.data[pos.y() * px.w + pos.x()] = [r, g, b, a];
             },
@@ -220,7 +246,7 @@ pub(crate) fn import(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportE
         "variants": usd_opts.variants.iter().map(|(s, v)| json!([s, v])).collect::<Vec<_>>(),
         "geometry": opts.geometry,
     });
-    let (header, blob) = bridge_request(&file, &req, usd_opts.timeout)?;
+    let (header, blob) = bridge_request(&file, &req, usd_opts)?;
     let base_dir = abs.parent().map_or_else(|| Path::new(".").to_path_buf(), Path::to_path_buf);
     let mut ctx = Ctx {
         file: file.clone(),
@@ -269,12 +295,16 @@ pub(crate) fn import(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportE
         uv_sets: HashMap::new(),
         current: 0,
         display_color: Default::default(),
+        refused: None,
     };
     let mut scene = Scene { source: file.clone(), ..Default::default() };
     for (i, desc) in header.get("materials").and_then(Value::as_array).into_iter().flatten().enumerate() {
         shading.current = i;
         let mut mapper = materials::Mapper { ctx: &mut ctx, sh: &mut shading };
         scene.materials.push(materials::map_material(&mut mapper, desc, i)?);
+    }
+    if let Some(e) = shading.refused.take() {
+        return Err(e);
     }
 
     if opts.geometry {
