@@ -13,8 +13,8 @@ pub struct Renderer {
     pub(crate) layouts: crate::scene_gpu::Layouts,
     /// Validation errors outside an error scope, collected instead of panicking.
     errors: std::sync::Arc<std::sync::Mutex<Vec<String>>>,
-    /// Thin-film LUTs by film IOR (bits), built once per process.
-    pub(crate) thin_film_luts: std::sync::Mutex<std::collections::HashMap<u32, wgpu::TextureView>>,
+    /// Thin-film LUTs by film IOR (bits) and size, built once per process.
+    pub(crate) thin_film_luts: std::sync::Mutex<std::collections::HashMap<(u32, u32, u32), wgpu::TextureView>>,
     /// Compute kernels: IBL precomputation and the opaque scene's mip chain.
     pub(crate) kernels: crate::ibl::Kernels,
     /// Lights a scene without punctual lights of its own (the built-in one by default;
@@ -22,6 +22,12 @@ pub struct Renderer {
     pub(crate) default_light: bool,
     /// The AOVs scenes uploaded from now on also render.
     pub(crate) aovs: crate::Aovs,
+    /// What scenes uploaded from now on draw behind them.
+    pub(crate) background: crate::Background,
+    /// What the environment's lighting is precomputed with.
+    pub(crate) ibl_settings: crate::IblSettings,
+    /// Texels (thickness, cos) of the thin-film LUTs built from now on.
+    pub(crate) thin_film_lut_size: (u32, u32),
     /// GPU time per render pass, summed over the frames read back since the last
     /// `take_pass_times` (empty without timestamp queries).
     pub(crate) pass_times: std::sync::Mutex<Vec<PassTime>>,
@@ -127,6 +133,9 @@ impl Renderer {
             kernels,
             default_light: true,
             aovs: Default::default(),
+            background: Default::default(),
+            ibl_settings: Default::default(),
+            thin_film_lut_size: (lacquer_compiler::thin_film::DEFAULT_LUT_WIDTH, lacquer_compiler::thin_film::DEFAULT_LUT_HEIGHT),
             pass_times: Default::default(),
         })
     }
@@ -170,6 +179,22 @@ impl Renderer {
         self.aovs = aovs;
     }
 
+    /// What the scenes uploaded from now on draw behind them (the blurred backdrop by default).
+    pub fn set_background(&mut self, background: crate::Background) {
+        self.background = background;
+    }
+
+    /// The quality of the image-based lighting's precomputation; the next
+    /// `set_environment` recomputes it when it changed.
+    pub fn set_ibl_settings(&mut self, settings: crate::IblSettings) {
+        self.ibl_settings = settings;
+    }
+
+    /// Texels (thickness, cos theta) of the thin-film LUTs built from now on.
+    pub fn set_thin_film_lut_size(&mut self, size: (u32, u32)) {
+        self.thin_film_lut_size = size;
+    }
+
     /// Whether a scene without punctual lights gets the built-in directional light (the
     /// default) or is lit by the environment alone.
     pub fn set_default_light(&mut self, on: bool) {
@@ -184,10 +209,10 @@ impl Renderer {
     /// Loads (or builds) the environment and precomputes its lighting; a second call
     /// with the same source reuses what was computed.
     pub fn set_environment(&mut self, source: &EnvironmentSource) -> Result<(), RenderError> {
-        if self.ibl.as_ref().is_some_and(|(s, _)| s == source) {
+        if self.ibl.as_ref().is_some_and(|(s, ibl)| s == source && ibl.requested == self.ibl_settings) {
             return Ok(());
         }
-        let ibl = crate::ibl::Ibl::new(self, source)?;
+        let ibl = crate::ibl::Ibl::new(self, source, self.ibl_settings)?;
         self.ibl = Some((source.clone(), ibl));
         Ok(())
     }

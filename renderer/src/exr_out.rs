@@ -24,18 +24,48 @@ pub fn write_exr_atomic(path: &Path, frame: &Frame) -> std::io::Result<()> {
 
 fn write_exr(path: &Path, frame: &Frame) -> std::io::Result<()> {
     let texels = (frame.width * frame.height) as usize;
-    let plane = |v: &[half::f16], c: usize| FlatSamples::F16((0..texels).map(|i| v[i * 4 + c]).collect());
-    let mut channels: Vec<AnyChannel<FlatSamples>> =
-        ["R", "G", "B", "A"].iter().enumerate().map(|(c, name)| AnyChannel::new(*name, plane(&frame.rgba, c))).collect();
+    let plane = |v: &[half::f16], c: usize| Plane::F16((0..texels).map(|i| v[i * 4 + c]).collect());
+    let mut planes: Vec<(String, Plane)> =
+        ["R", "G", "B", "A"].iter().enumerate().map(|(c, name)| (name.to_string(), plane(&frame.rgba, c))).collect();
     if let Some(n) = &frame.aovs.normal {
-        channels.extend(["N.X", "N.Y", "N.Z"].iter().enumerate().map(|(c, name)| AnyChannel::new(*name, plane(n, c))));
+        planes.extend(["N.X", "N.Y", "N.Z"].iter().enumerate().map(|(c, name)| (name.to_string(), plane(n, c))));
     }
     if let Some(z) = &frame.aovs.depth {
-        channels.push(AnyChannel::new("Z", FlatSamples::F32(z.clone())));
+        planes.push(("Z".into(), Plane::F32(z.clone())));
     }
+    write_planes(path, (frame.width, frame.height), planes)
+}
+
+/// One channel of an image, rows top to bottom.
+pub enum Plane {
+    F16(Vec<half::f16>),
+    F32(Vec<f32>),
+}
+
+/// Named channels of a `size` image as an EXR, under a temporary name and renamed.
+pub fn write_planes_atomic(path: &Path, size: (u32, u32), planes: Vec<(String, Plane)>) -> std::io::Result<()> {
+    let tmp = temporary_path(path);
+    let result = write_planes(&tmp, size, planes).and_then(|_| std::fs::rename(&tmp, path));
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+fn write_planes(path: &Path, size: (u32, u32), planes: Vec<(String, Plane)>) -> std::io::Result<()> {
+    let channels: Vec<AnyChannel<FlatSamples>> = planes
+        .into_iter()
+        .map(|(name, p)| {
+            let samples = match p {
+                Plane::F16(v) => FlatSamples::F16(v),
+                Plane::F32(v) => FlatSamples::F32(v),
+            };
+            AnyChannel::new(name.as_str(), samples)
+        })
+        .collect();
     // Scan lines and ZIP: small goldens, and fast enough not to hold the turntable back.
     let encoding = Encoding { compression: Compression::ZIP16, blocks: Blocks::ScanLines, line_order: LineOrder::Increasing };
-    let size = (frame.width as usize, frame.height as usize);
+    let size = (size.0 as usize, size.1 as usize);
     let layer = Layer::new(size, LayerAttributes::default(), encoding, AnyChannels::sort(SmallVec::from_vec(channels)));
     Image::from_layer(layer).write().non_parallel().to_file(path).map_err(|e| match e {
         exr::error::Error::Io(io) => io,

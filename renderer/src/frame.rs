@@ -324,7 +324,7 @@ impl Renderer {
             view_proj: view.view_proj.to_cols_array_2d(),
             inv_view_proj: view.view_proj.inverse().to_cols_array_2d(),
             camera_pos: view.position.extend(1.0).to_array(),
-            env: [crate::ibl::PREFILTER_MIPS as f32, 1.0, 0.0, 0.0],
+            env: [self.ibl.as_ref().map_or(1, |(_, i)| i.settings.prefilter_mips) as f32, 1.0, 0.0, 0.0],
             viewport: [w as f32, h as f32, targets.scene_copy_mips as f32, view.projection_y_scale],
             light_count: [scene.lights.len() as u32, 0, 0, 0],
             lights,

@@ -1,26 +1,39 @@
 //! Image-based lighting, computed once per environment on the GPU: the source mip chain,
 //! GGX pre-filtered specular mips, diffuse irradiance and the split-sum DFG LUT.
 
-use std::path::Path;
-
 use wgpu::util::DeviceExt;
 
 use crate::{EnvironmentSource, RenderError, Renderer};
 
 const SHADER: &str = include_str!("shaders/ibl.wgsl");
 const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
-/// Pre-filtered specular: mip m holds roughness m / (PREFILTER_MIPS - 1).
-pub const PREFILTER_MIPS: u32 = 6;
-const PREFILTER_SIZE: (u32, u32) = (512, 256);
-const PREFILTER_SAMPLES: u32 = 96;
+const PREFILTER_SIZE: (u32, u32) = (lacquer_schema::environment::STUDIO_SIZE.0 as u32, lacquer_schema::environment::STUDIO_SIZE.1 as u32);
 const IRRADIANCE_SIZE: (u32, u32) = (64, 32);
-const IRRADIANCE_SAMPLES: u32 = 512;
-const DFG_SIZE: u32 = 64;
-const DFG_SAMPLES: u32 = 512;
-/// Largest environment width kept; larger files are box-filtered down on load.
-const MAX_SOURCE_WIDTH: usize = 4096;
+
+/// What the image-based lighting is precomputed with: the real-time path's quality
+/// settings that trade precomputation (and the lookups' accuracy) for time.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct IblSettings {
+    /// Pre-filtered specular mips: mip m holds roughness m / (mips - 1).
+    pub prefilter_mips: u32,
+    /// GGX samples per texel of each pre-filtered mip after the first.
+    pub prefilter_samples: u32,
+    pub irradiance_samples: u32,
+    /// Texels per side of the DFG (and sheen albedo) LUT, and its samples per texel.
+    pub dfg_size: u32,
+    pub dfg_samples: u32,
+}
+
+impl Default for IblSettings {
+    fn default() -> Self {
+        Self { prefilter_mips: 6, prefilter_samples: 96, irradiance_samples: 512, dfg_size: 64, dfg_samples: 512 }
+    }
+}
 
 pub struct Ibl {
+    /// The settings asked for, and those used (the mips capped at the chain's length).
+    pub requested: IblSettings,
+    pub settings: IblSettings,
     pub specular: wgpu::TextureView,
     pub irradiance: wgpu::TextureView,
     pub dfg: wgpu::TextureView,
@@ -28,7 +41,6 @@ pub struct Ibl {
 
 pub(crate) struct Kernels {
     layout: wgpu::BindGroupLayout,
-    studio: wgpu::ComputePipeline,
     pub(crate) downsample: wgpu::ComputePipeline,
     prefilter: wgpu::ComputePipeline,
     irradiance: wgpu::ComputePipeline,
@@ -121,7 +133,6 @@ impl Kernels {
             ..Default::default()
         });
         Self {
-            studio: kernel("studio"),
             downsample: kernel("downsample"),
             prefilter: kernel("prefilter"),
             irradiance: kernel("irradiance"),
@@ -187,82 +198,40 @@ impl Kernels {
     }
 }
 
-/// Reads an equirectangular .hdr or .exr as linear RGBA, clamped into half-float range.
-fn load_equirect(path: &Path) -> Result<(usize, usize, Vec<[f32; 4]>), RenderError> {
-    let err = |m: String| RenderError::Environment(format!("{}: {m}", path.display()));
-    let ext = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
-    let (w, h, mut pixels) = match ext.as_str() {
-        "exr" => {
-            let image = exr::prelude::read_first_rgba_layer_from_file(
-                path,
-                |res, _| (res.0, res.1, vec![[0.0f32; 4]; res.0 * res.1]),
-                |(w, _, px), pos, (r, g, b, a): (f32, f32, f32, f32)| px[pos.1 * *w + pos.0] = [r, g, b, a],
-            )
-            .map_err(|e| err(format!("not a readable EXR: {e}")))?;
-            image.layer_data.channel_data.pixels
-        }
-        "hdr" => {
-            let image = image::open(path).map_err(|e| err(format!("not a readable Radiance HDR: {e}")))?.to_rgba32f();
-            let (w, h) = (image.width() as usize, image.height() as usize);
-            (w, h, image.pixels().map(|p| p.0).collect())
-        }
-        _ => return Err(err("environment must be an equirectangular .hdr or .exr".into())),
-    };
-    if w < 8 || h < 4 {
-        return Err(err(format!("{w}x{h} is too small for an environment")));
-    }
-    for p in &mut pixels {
-        for c in p.iter_mut() {
-            *c = if c.is_finite() { c.clamp(0.0, 65000.0) } else { 0.0 };
-        }
-        p[3] = 1.0;
-    }
-    let (mut w, mut h) = (w, h);
-    while w > MAX_SOURCE_WIDTH {
-        (pixels, w, h) = crate::half_size(&pixels, w, h);
-    }
-    Ok((w, h, pixels))
-}
-
 impl Ibl {
-    pub fn new(r: &Renderer, source: &EnvironmentSource) -> Result<Self, RenderError> {
+    pub fn new(r: &Renderer, source: &EnvironmentSource, settings: IblSettings) -> Result<Self, RenderError> {
+        if settings.prefilter_mips < 2 || settings.prefilter_samples == 0 || settings.dfg_size == 0 || settings.dfg_samples == 0 {
+            return Err(RenderError::Scene(format!("IBL settings {settings:?}: at least 2 mips, 1 sample and a 1x1 LUT")));
+        }
+        let prefilter_mips = settings.prefilter_mips.min(mip_count(PREFILTER_SIZE.0, PREFILTER_SIZE.1));
         let device = &r.device;
         let kernels = &r.kernels;
-        let (size, pixels) = match source {
-            EnvironmentSource::Studio => (PREFILTER_SIZE, None),
-            EnvironmentSource::File(p) => {
-                let (w, h, px) = load_equirect(p)?;
-                ((w as u32, h as u32), Some(px))
-            }
-            EnvironmentSource::Uniform(c) => ((16, 8), Some(vec![[c[0], c[1], c[2], 1.0]; 16 * 8])),
-        };
+        // Every source, the built-in studio too, is an image made on the CPU (one
+        // definition that the reference renderer reads as well).
+        let image = source.equirect().map_err(RenderError::Environment)?;
+        let size = (image.width as u32, image.height as u32);
         let mips = mip_count(size.0, size.1);
         let src = texture(device, "environment", size, mips);
         let mut encoder = device.create_command_encoder(&Default::default());
         let dummy = texture(device, "none", (1, 1), 1).create_view(&Default::default());
-        match pixels {
-            None => kernels.dispatch(device, &mut encoder, &kernels.studio, [0.0; 4], &dummy, &mip_view(&src, 0), size),
-            Some(px) => {
-                let half: Vec<half::f16> = px.iter().flatten().map(|&v| half::f16::from_f32(v)).collect();
-                r.queue.write_texture(
-                    wgpu::TexelCopyTextureInfo { texture: &src, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All },
-                    bytemuck::cast_slice(&half),
-                    wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(size.0 * 8), rows_per_image: None },
-                    wgpu::Extent3d { width: size.0, height: size.1, depth_or_array_layers: 1 },
-                );
-            }
-        }
+        let half: Vec<half::f16> = image.pixels.iter().flatten().map(|&v| half::f16::from_f32(v)).collect();
+        r.queue.write_texture(
+            wgpu::TexelCopyTextureInfo { texture: &src, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All },
+            bytemuck::cast_slice(&half),
+            wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(size.0 * 8), rows_per_image: None },
+            wgpu::Extent3d { width: size.0, height: size.1, depth_or_array_layers: 1 },
+        );
         for m in 1..mips {
             let dim = ((size.0 >> m).max(1), (size.1 >> m).max(1));
             kernels.dispatch(device, &mut encoder, &kernels.downsample, [0.0; 4], &mip_view(&src, m - 1), &mip_view(&src, m), dim);
         }
         let src_all = src.create_view(&Default::default());
 
-        let specular = texture(device, "pre-filtered specular", PREFILTER_SIZE, PREFILTER_MIPS);
-        for m in 0..PREFILTER_MIPS {
-            let roughness = m as f32 / (PREFILTER_MIPS - 1) as f32;
+        let specular = texture(device, "pre-filtered specular", PREFILTER_SIZE, prefilter_mips);
+        for m in 0..prefilter_mips {
+            let roughness = m as f32 / (prefilter_mips - 1) as f32;
             // Roughness 0 is a mirror: one sample along the reflection.
-            let samples = if m == 0 { 1 } else { PREFILTER_SAMPLES };
+            let samples = if m == 0 { 1 } else { settings.prefilter_samples };
             let dim = (PREFILTER_SIZE.0 >> m, PREFILTER_SIZE.1 >> m);
             let params = [roughness, samples as f32, mips as f32, size.0 as f32];
             kernels.dispatch(device, &mut encoder, &kernels.prefilter, params, &src_all, &mip_view(&specular, m), dim);
@@ -273,16 +242,19 @@ impl Ibl {
             device,
             &mut encoder,
             &kernels.irradiance,
-            [lod, IRRADIANCE_SAMPLES as f32, mips as f32, size.0 as f32],
+            [lod, settings.irradiance_samples as f32, mips as f32, size.0 as f32],
             &src_all,
             &mip_view(&irradiance, 0),
             IRRADIANCE_SIZE,
         );
-        let dfg = texture(device, "dfg", (DFG_SIZE, DFG_SIZE), 1);
-        kernels.dispatch(device, &mut encoder, &kernels.dfg, [0.0, DFG_SAMPLES as f32, 0.0, 0.0], &dummy, &mip_view(&dfg, 0), (DFG_SIZE, DFG_SIZE));
+        let n = settings.dfg_size;
+        let dfg = texture(device, "dfg", (n, n), 1);
+        kernels.dispatch(device, &mut encoder, &kernels.dfg, [0.0, settings.dfg_samples as f32, 0.0, 0.0], &dummy, &mip_view(&dfg, 0), (n, n));
         r.checked("IBL precomputation", || r.queue.submit([encoder.finish()]))?;
         r.take_errors("IBL precomputation")?;
         Ok(Self {
+            requested: settings,
+            settings: IblSettings { prefilter_mips, ..settings },
             specular: specular.create_view(&Default::default()),
             irradiance: irradiance.create_view(&Default::default()),
             dfg: dfg.create_view(&Default::default()),

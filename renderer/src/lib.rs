@@ -3,7 +3,6 @@
 //! read back as linear half-float RGBA, and EXR output.
 
 mod aov;
-mod camera;
 mod device;
 pub mod exr_out;
 mod frame;
@@ -11,12 +10,12 @@ mod ibl;
 mod scene_gpu;
 mod timing;
 
-use std::path::PathBuf;
-
 pub use aov::{AovPlanes, Aovs};
-pub use camera::{turntable_view, View};
+pub use lacquer_schema::camera::{turntable_view, View};
+pub use lacquer_schema::environment::EnvironmentSource;
 pub use device::{PassTime, Renderer};
 pub use frame::{Frame, TurntableError};
+pub use ibl::IblSettings;
 pub use scene_gpu::GpuScene;
 pub use timing::{FrameTime, TIMING_SAMPLES};
 
@@ -24,6 +23,27 @@ pub use timing::{FrameTime, TIMING_SAMPLES};
 pub const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 pub const MSAA_SAMPLES: u32 = 4;
+
+/// What is drawn behind the scene.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Background {
+    /// The environment slightly blurred (its first pre-filtered mip), so the backdrop
+    /// does not compete with the asset.
+    #[default]
+    Backdrop,
+    /// The environment itself, sharp: what the reference renderer sees, for measuring.
+    Environment,
+}
+
+impl Background {
+    /// The pre-filtered environment's mip the background shader reads.
+    pub(crate) fn lod(self) -> f64 {
+        match self {
+            Background::Backdrop => 1.0,
+            Background::Environment => 0.0,
+        }
+    }
+}
 
 /// Samples per pixel a frame may take: 1 or 4, the counts every WebGPU device draws.
 pub fn check_samples(samples: u32) -> Result<(), String> {
@@ -45,33 +65,4 @@ pub enum RenderError {
     Gpu(String),
     #[error("{0}")]
     Scene(String),
-}
-
-#[derive(Clone, Debug, PartialEq)]
-pub enum EnvironmentSource {
-    /// The built-in procedural studio.
-    Studio,
-    /// An equirectangular .hdr or .exr.
-    File(PathBuf),
-    /// The same linear radiance from every direction (white furnace tests).
-    Uniform([f32; 3]),
-}
-
-/// One level down a box-filtered mip chain (2x2 texels to one; edges clamp).
-pub(crate) fn half_size(pixels: &[[f32; 4]], w: usize, h: usize) -> (Vec<[f32; 4]>, usize, usize) {
-    let (nw, nh) = ((w / 2).max(1), (h / 2).max(1));
-    let mut next = vec![[0.0f32; 4]; nw * nh];
-    for y in 0..nh {
-        for x in 0..nw {
-            let mut acc = [0.0f32; 4];
-            for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-                let p = pixels[(2 * y + dy).min(h - 1) * w + (2 * x + dx).min(w - 1)];
-                for c in 0..4 {
-                    acc[c] += p[c] * 0.25;
-                }
-            }
-            next[y * nw + x] = acc;
-        }
-    }
-    (next, nw, nh)
 }

@@ -237,10 +237,10 @@ impl Renderer {
     /// The thin-film LUT for `film_ior`, built on first use.
     fn thin_film_lut(&self, film_ior: f32) -> wgpu::TextureView {
         let mut luts = self.thin_film_luts.lock().unwrap_or_else(|p| p.into_inner());
-        luts.entry(film_ior.to_bits())
+        let (w, h) = self.thin_film_lut_size;
+        luts.entry((film_ior.to_bits(), w, h))
             .or_insert_with(|| {
-                use lacquer_compiler::thin_film::{build_lut, DEFAULT_LUT_HEIGHT, DEFAULT_LUT_WIDTH};
-                let lut = build_lut(DEFAULT_LUT_WIDTH, DEFAULT_LUT_HEIGHT, film_ior);
+                let lut = lacquer_compiler::thin_film::build_lut(w, h, film_ior);
                 let info = lacquer_schema::TextureInfo {
                     name: format!("thin-film LUT, film IOR {film_ior}"),
                     source: "thin_film::build_lut".into(),
@@ -264,7 +264,7 @@ fn upload_texture(r: &Renderer, t: &Texture) -> wgpu::TextureView {
     if t.info.sampler.mipmaps {
         let (mut lw, mut lh) = (w as usize, h as usize);
         while lw > 1 || lh > 1 {
-            let (next, nw, nh) = crate::half_size(levels.last().expect("level 0 exists"), lw, lh);
+            let (next, nw, nh) = lacquer_schema::environment::half_size(levels.last().expect("level 0 exists"), lw, lh);
             levels.push(next);
             (lw, lh) = (nw, nh);
         }
@@ -426,7 +426,10 @@ impl Renderer {
                 fragment: Some(wgpu::FragmentState {
                     module: &module,
                     entry_point: Some("bg_fs"),
-                    compilation_options: Default::default(),
+                    compilation_options: wgpu::PipelineCompilationOptions {
+                        constants: &[("BACKGROUND_LOD", self.background.lod())],
+                        ..Default::default()
+                    },
                     targets: &[Some(wgpu::ColorTargetState {
                         format: COLOR_FORMAT,
                         blend: None,
@@ -690,11 +693,7 @@ impl Renderer {
                 scene.lights.len()
             )));
         }
-        let lights = if scene.lights.is_empty() && self.default_light {
-            vec![LightUniform::new(&Light::directional(DEFAULT_LIGHT_TRAVEL, DEFAULT_LIGHT_COLOR, 1.0))]
-        } else {
-            scene.lights.iter().map(LightUniform::new).collect()
-        };
+        let lights = scene.lights_or_default(self.default_light).iter().map(LightUniform::new).collect();
         let background = self.background_pipeline(samples)?;
         let empty_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("no textures"),
@@ -721,8 +720,3 @@ impl Renderer {
         })
     }
 }
-
-/// The built-in directional light, used when a scene has none: from upper left front
-/// (it travels down, right and back), a little warm.
-const DEFAULT_LIGHT_TRAVEL: [f32; 3] = [0.5234, -0.7328, -0.4348];
-const DEFAULT_LIGHT_COLOR: [f32; 3] = [2.0, 1.9, 1.75];

@@ -1,5 +1,7 @@
 //! The one thing every Lacquer stage shares: the layered material model and the scene.
 
+pub mod camera;
+pub mod environment;
 pub mod material;
 pub mod scene;
 

@@ -132,7 +132,22 @@ pub struct Scene {
     pub environment: Option<std::path::PathBuf>,
 }
 
+/// The built-in directional light that lights a scene without lights of its own: from
+/// upper left front (it travels down, right and back), a little warm.
+pub const DEFAULT_LIGHT_TRAVEL: [f32; 3] = [0.5234, -0.7328, -0.4348];
+pub const DEFAULT_LIGHT_COLOR: [f32; 3] = [2.0, 1.9, 1.75];
+
 impl Scene {
+    /// The lights that light the scene: its own, or, when it has none and `default_light`,
+    /// the built-in directional light (every renderer lights a scene the same way).
+    pub fn lights_or_default(&self, default_light: bool) -> Vec<Light> {
+        if self.lights.is_empty() && default_light {
+            vec![Light::directional(DEFAULT_LIGHT_TRAVEL, DEFAULT_LIGHT_COLOR, 1.0)]
+        } else {
+            self.lights.clone()
+        }
+    }
+
     /// World-space axis-aligned bounds of every instance, or None for an empty scene.
     pub fn bounds(&self) -> Option<([f32; 3], [f32; 3])> {
         let mut lo = [f32::INFINITY; 3];

@@ -1,6 +1,5 @@
-// Image-based lighting precomputation, run once per environment: the procedural
-// studio, the source mip chain, GGX pre-filtered specular mips, diffuse irradiance
-// and the split-sum DFG LUT. Every output is an equirectangular (or LUT) rgba16float.
+// Image-based lighting precomputation, run once per environment: the source mip chain,
+// GGX pre-filtered specular mips, diffuse irradiance and the split-sum DFG LUT. Every output is an equirectangular (or LUT) rgba16float.
 // The BRDF terms (d_ggx, v_smith_ggx, d_charlie, ...) come from the compiler's brdf.wgsl,
 // prepended by ibl.rs.
 
@@ -45,35 +44,6 @@ fn importance_sample_ggx(xi: vec2f, alpha: f32) -> vec3f {
     return vec3f(sin_theta * cos(phi), sin_theta * sin(phi), cos_theta);
 }
 
-
-// A soft rectangular light on the sphere: azimuth/elevation centre and half sizes (radians).
-fn softbox(d: vec3f, azimuth: f32, elevation: f32, half_w: f32, half_h: f32) -> f32 {
-    let az = atan2(d.x, -d.z);
-    let el = asin(clamp(d.y, -1.0, 1.0));
-    var da = abs(az - azimuth);
-    da = min(da, 2.0 * PI - da);
-    let de = abs(el - elevation);
-    let edge = 0.04;
-    return (1.0 - smoothstep(half_w - edge, half_w + edge, da)) * (1.0 - smoothstep(half_h - edge, half_h + edge, de));
-}
-
-// The built-in studio: a grey room with a warm key softbox, a cool fill, a top strip
-// and a dim floor, so that metals, coats and roughness all read.
-@compute @workgroup_size(8, 8)
-fn studio(@builtin(global_invocation_id) id: vec3u) {
-    let size = textureDimensions(dst);
-    if id.x >= size.x || id.y >= size.y {
-        return;
-    }
-    let d = equirect_to_dir(texel_uv(id.xy));
-    let wall = mix(vec3f(0.18, 0.18, 0.19), vec3f(0.45, 0.46, 0.48), smoothstep(-0.1, 0.9, d.y));
-    let floor = vec3f(0.06, 0.055, 0.05) * (1.0 + 0.5 * smoothstep(-1.0, -0.2, d.y));
-    var c = select(wall, floor, d.y < 0.0);
-    c += vec3f(9.0, 8.2, 7.0) * softbox(d, 2.4, 0.55, 0.45, 0.3);
-    c += vec3f(1.6, 2.0, 2.6) * softbox(d, -2.0, 0.25, 0.6, 0.35);
-    c += vec3f(4.0, 4.0, 4.0) * softbox(d, 0.6, 1.25, 0.9, 0.08);
-    textureStore(dst, id.xy, vec4f(c, 1.0));
-}
 
 // One level of the source chain: a 2x2 box of the level above.
 @compute @workgroup_size(8, 8)

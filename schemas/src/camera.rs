@@ -1,4 +1,5 @@
-//! The turntable camera: an orbit around the scene's bounds.
+//! The turntable camera: an orbit around the scene's bounds. One definition for every
+//! renderer of a scene (the real-time path and the reference), so both see the same frame.
 
 use glam::{Mat4, Vec3};
 
