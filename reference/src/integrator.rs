@@ -160,7 +160,7 @@ impl Context<'_> {
             // The balance heuristic over the strategies that make a path: the walk's own
             // exit (density `pdf`), the connection at the top, and for a body's chain the
             // light-side connection (`ratio` times the top's density).
-            let light_side = |c: &Connection| matches!(c, Connection::BodyUp { .. });
+            let light_side = |c: &Connection| matches!(c, Connection::FromLight { .. });
             let mut connect = |w: Rgb, c: Connection, rng: &mut Rng| {
                 for &(dir, li, vis) in &lights {
                     if vis {

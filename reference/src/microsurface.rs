@@ -143,7 +143,12 @@ impl Micro {
         if wo.z >= 0.0 {
             return 0.0;
         }
-        let mut h = -(wi + wo * e).normalize_or_zero();
+        // Relative IOR 1 transmits straight on: a delta, no density.
+        let sum = wi + wo * e;
+        if (e - 1.0).abs() < 1e-4 || sum.length_squared() < 1e-8 {
+            return 0.0;
+        }
+        let mut h = -sum.normalize();
         h *= h.z.signum();
         let (ci, co) = (wi.dot(h), wo.dot(h));
         if ci <= 0.0 || co >= 0.0 {
@@ -474,7 +479,11 @@ impl Micro {
             }
             fr.f(c, e) * (0.25 * self.d_wi(a, h) / c)
         } else {
-            let mut wh = -(wi + wo * e).normalize_or_zero();
+            let sum = wi + wo * e;
+            if (e - 1.0).abs() < 1e-4 || sum.length_squared() < 1e-8 {
+                return Rgb::ZERO;
+            }
+            let mut wh = -sum.normalize();
             wh *= if wi_out {
                 wh.z.signum()
             } else {

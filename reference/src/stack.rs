@@ -96,17 +96,19 @@ pub enum Connection {
     /// Interface transmission of `layer` from below, for a path travelling along `u`;
     /// `chain` when the path's last scattering was a body below (see `Chain`).
     Transmit { layer: usize, u: Vec3, chain: Option<Chain> },
-    /// The body of `layer` scattering up from light that came in from the top: the
+    /// A scattering under the topmost covered layer, seen from `v`: the body of `layer`
+    /// (Lambertian, up) or, `at_interface`, its interface's reflection from above. The
     /// light's path down to it is sampled from the light's side (through the interfaces
-    /// above, smooth ones too), so a coat over a diffuse base is lit directly.
-    BodyUp { layer: usize, v: Vec3, covered: u64 },
+    /// above, smooth ones too), so a base under a clear coat is lit directly. `covered`:
+    /// the walk's coverage choices above (bit i: layer i covered).
+    FromLight { layer: usize, v: Vec3, covered: u64, at_interface: bool },
     /// The substrate's diffuse transmission out of the back of a thin-walled surface.
     Back,
 }
 
 /// A path whose last scattering is a body (Lambertian, up) under the topmost covered
 /// layer, with only transmissions between: made by three strategies (the walk's own
-/// exit, the connection at the top interface, and `Connection::BodyUp`), weighed by the
+/// exit, the connection at the top interface, and `Connection::FromLight`), weighed by the
 /// balance heuristic over their densities of the chain of directions. `below`: the
 /// body's density of its direction times the walk's densities of the transmissions up
 /// to (not including) the top interface; `above`: the densities of sampling those
@@ -289,7 +291,9 @@ impl Stack<'_> {
                 let ratio = chain.map_or(0.0, |c| finite_ratio(c.above * m.transmission_pdf(ll, wi, eta), c.below));
                 Found { f: t * (1.0 - Self::sheen_q(ly, ll.z)), pdf: m.transmission_pdf(wi, ll, eta), ratio }
             }
-            Connection::BodyUp { layer, v, covered } => self.body_up(layer, v, covered, l, rng).unwrap_or(none),
+            Connection::FromLight { layer, v, covered, at_interface } => {
+                self.from_light(layer, v, covered, at_interface, l, rng).unwrap_or(none)
+            }
             Connection::Back => {
                 let ly = self.layers.last().expect("a stack has layers");
                 let cos = -l.dot(self.n);
@@ -305,9 +309,10 @@ impl Stack<'_> {
         }
     }
 
-    /// `Connection::BodyUp`: light from `l` sampled down through the covered layers above
-    /// `layer` (their sheen, interface, body and medium), to the body's Lambertian lobe.
-    fn body_up(&self, layer: usize, v: Vec3, covered: u64, l: Vec3, rng: &mut Rng) -> Option<Found> {
+    /// `Connection::FromLight`: light from `l` sampled down through the covered layers
+    /// above `layer` (their sheen, interface, body and medium), to the body's Lambertian
+    /// lobe or the interface's reflection.
+    fn from_light(&self, layer: usize, v: Vec3, covered: u64, at_interface: bool, l: Vec3, rng: &mut Rng) -> Option<Found> {
         if l.dot(self.n) <= 0.0 || v.dot(self.n) <= 0.0 {
             return None;
         }
@@ -323,6 +328,9 @@ impl Stack<'_> {
             }
             let ly = &self.layers[i];
             w *= 1.0 - Self::sheen_q(ly, travel.dot(ly.normal));
+            if i == layer && at_interface {
+                break;
+            }
             let f = Frame::new(ly.normal, ly.tangent);
             let a = f.local(-travel);
             if a.z <= 0.0 || ly.metalness >= 1.0 {
@@ -361,6 +369,24 @@ impl Stack<'_> {
         }
         let ly = &self.layers[layer];
         let u = -travel;
+        if at_interface {
+            let fr = Frame::new(ly.normal, ly.tangent);
+            let (vl, ul) = (fr.local(v), fr.local(u));
+            if vl.z <= 0.0 || ul.z <= 0.0 {
+                return None;
+            }
+            let m = Self::micro(ly);
+            let eta = ly.ior / n_above;
+            let mut out = Rgb::ZERO;
+            if ly.metalness > 0.0 {
+                out += m.conductor_eval(vl, ul, &Self::conductor(ly), rng) * ly.metalness;
+            }
+            if ly.metalness < 1.0 {
+                out += m.dielectric_eval(vl, ul, eta, &Self::dielectric(ly), rng) * (1.0 - ly.metalness);
+            }
+            let p_vertex = m.reflection_pdf(vl, ul);
+            return Some(Found { f: out * w, pdf: pdf_exit, ratio: finite_ratio(p_above, p_vertex * p_below) });
+        }
         let cos = u.dot(ly.normal);
         if cos <= 0.0 {
             return None;
@@ -583,7 +609,12 @@ impl Walk<'_, '_> {
                 Connection::Transmit { layer: i, u: self.d, chain: self.chain }
             };
             connect(self.w, c, rng);
+        } else if down && i < 64 {
+            let covered = (0..i).filter(|&j| self.covered[j] == Some(true)).fold(0u64, |m, j| m | 1 << j);
+            connect(self.w, Connection::FromLight { layer: i, v: -self.d, covered, at_interface: true }, rng);
         }
+        // A reflection from above under the topmost layer starts a chain.
+        let starts_chain = down && !topmost && i < 64;
         // Only a transmission up keeps a chain (see `Chain`).
         let chain = self.chain.take();
         let f = Frame::new(l.normal, l.tangent);
@@ -602,6 +633,9 @@ impl Walk<'_, '_> {
             if down {
                 self.last_pdf = m.reflection_pdf(wi_side, wo);
                 self.last_ratio = 0.0;
+                if starts_chain {
+                    self.chain = Some(Chain { below: self.last_pdf, above: 1.0 });
+                }
             }
         } else {
             let eta = l.ior / n_above;
@@ -614,6 +648,9 @@ impl Walk<'_, '_> {
             if down {
                 self.last_pdf = m.reflection_pdf(wi, wo);
                 self.last_ratio = 0.0;
+                if starts_chain && !transmitted {
+                    self.chain = Some(Chain { below: self.last_pdf, above: 1.0 });
+                }
             } else if transmitted {
                 self.last_pdf = m.transmission_pdf(wi, wo, eta);
                 let back = m.transmission_pdf(wo, wi, eta);
@@ -676,7 +713,7 @@ impl Walk<'_, '_> {
         }
         if down && i < 64 {
             let covered = (0..i).filter(|&j| self.covered[j] == Some(true)).fold(0u64, |m, j| m | 1 << j);
-            connect(self.w, Connection::BodyUp { layer: i, v: -self.d, covered }, rng);
+            connect(self.w, Connection::FromLight { layer: i, v: -self.d, covered, at_interface: false }, rng);
         }
         // Lambertian, about the layer's normal on the side it leaves by.
         let transmit = rng.f() < l.diffuse_transmission;
