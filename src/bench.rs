@@ -17,8 +17,9 @@ pub struct BenchArgs {
     pub assets: Vec<PathBuf>,
     #[arg(long, default_value_t = 36)]
     pub turntable: u32,
-    #[arg(long, default_value = "512x512")]
-    pub size: Size,
+    /// Frame size (default 512x512; 256x256 with --accuracy).
+    #[arg(long)]
+    pub size: Option<Size>,
     /// Repetitions; each figure is reported as min / median / max.
     #[arg(long, default_value_t = 3)]
     pub runs: u32,
@@ -39,6 +40,28 @@ pub struct BenchArgs {
     /// no edge to multisample) or 4 (as `render` draws).
     #[arg(long, default_value_t = lacquer_renderer::TIMING_SAMPLES, value_parser = crate::compile_cmd::parse_timing_samples)]
     pub timing_samples: u32,
+    /// Run time against error instead: every quality setting of the real-time path
+    /// against the reference renderer (default: every sample in samples/).
+    #[arg(long)]
+    pub accuracy: bool,
+    /// --accuracy: samples per pixel of the reference.
+    #[arg(long, default_value_t = 512)]
+    pub spp: u32,
+    /// --accuracy: where converged references are kept, by a hash of scene and settings.
+    #[arg(long, default_value = "out/reference-cache")]
+    pub cache: PathBuf,
+    /// --accuracy: measure only these settings (repeatable; default all).
+    #[arg(long = "setting", value_name = "NAME")]
+    pub settings: Vec<String>,
+    /// --accuracy: folder for accuracy.json and the plot accuracy.svg.
+    #[arg(long, default_value = "out/accuracy")]
+    pub out: PathBuf,
+}
+
+impl BenchArgs {
+    fn size(&self) -> Size {
+        self.size.unwrap_or(if self.accuracy { Size { width: 256, height: 256 } } else { Size { width: 512, height: 512 } })
+    }
 }
 
 #[derive(Serialize)]
@@ -85,7 +108,7 @@ fn one_run(args: &BenchArgs, asset: Option<&PathBuf>, out: &std::path::Path) -> 
         cmd.arg(a);
     }
     cmd.args(["--turntable", &args.turntable.to_string()])
-        .args(["--size", &format!("{}x{}", args.size.width, args.size.height)])
+        .args(["--size", &format!("{}x{}", args.size().width, args.size().height)])
         .arg("--out")
         .arg(out)
         .stdout(Stdio::null())
@@ -140,10 +163,25 @@ fn bench_asset(args: &BenchArgs, asset: Option<&PathBuf>) -> Result<Summary, Cli
         runs.push(result?);
         eprintln!("{name}: run {}/{} done", i + 1, args.runs);
     }
-    Ok(Summary { asset: name, size: format!("{}x{}", args.size.width, args.size.height), frames: args.turntable, runs })
+    Ok(Summary { asset: name, size: format!("{}x{}", args.size().width, args.size().height), frames: args.turntable, runs })
 }
 
 pub fn run(args: &BenchArgs) -> Result<(), CliError> {
+    if args.accuracy {
+        if args.compiler {
+            return Err(CliError::Usage("--accuracy and --compiler are two benchmarks: give one".into()));
+        }
+        return crate::bench_accuracy::run(&crate::bench_accuracy::AccuracyArgs {
+            assets: &args.assets,
+            size: args.size(),
+            spp: args.spp,
+            cache: &args.cache,
+            settings: &args.settings,
+            adapter: args.adapter.as_deref(),
+            json: args.json,
+            out: &args.out,
+        });
+    }
     if args.runs == 0 || args.turntable < 2 {
         return Err(CliError::Usage("--runs must be at least 1 and --turntable at least 2".into()));
     }

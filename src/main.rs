@@ -2,10 +2,12 @@
 //! (importer -> compiler -> renderer -> golden).
 
 mod bench;
+mod bench_accuracy;
 mod bench_compiler;
 mod compile_cmd;
 mod error;
 mod golden;
+mod image_metrics;
 mod inspect;
 mod render_cmd;
 mod samples_gen;

@@ -84,6 +84,36 @@ pub struct RenderArgs {
     /// world-space shading normal) or `depth` (Z: distance along the view axis).
     #[arg(long = "aov", value_name = "NAME")]
     pub aovs: Vec<AovName>,
+    /// What the real-time path draws behind the scene: `backdrop` (the environment
+    /// slightly blurred, for presentation) or `env` (the environment itself, sharp, as
+    /// the reference renderer sees it: for measuring).
+    #[arg(long, value_enum, default_value_t = BackgroundName::Backdrop)]
+    pub background: BackgroundName,
+    /// Render with the CPU reference renderer (path tracing of the layered model)
+    /// instead of the real-time path; its EXRs add `variance.R/G/B` (the variance of each
+    /// pixel's mean) and `coverage` (the share of camera rays that met the scene).
+    #[arg(long)]
+    pub reference: bool,
+    /// Reference: samples per pixel (the most, with --noise); default 64.
+    #[arg(long, value_name = "N")]
+    pub spp: Option<u32>,
+    /// Reference: stop once the mean standard error of the pixels' display values
+    /// (sRGB, clamped to [0, 1]) is at most X.
+    #[arg(long, value_name = "X")]
+    pub noise: Option<f32>,
+    /// Reference: random seed (renders with different seeds are independent).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Reference: one bounce, lights and environment unoccluded (no light between
+    /// objects), what a rasteriser without global illumination can see.
+    #[arg(long)]
+    pub one_bounce: bool,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum BackgroundName {
+    Backdrop,
+    Env,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -177,6 +207,10 @@ impl RenderSession {
         let frames = settings.frame_numbers()?;
         self.renderer.set_default_light(!settings.no_default_light);
         self.renderer.set_aovs(settings.aovs());
+        self.renderer.set_background(match settings.background {
+            BackgroundName::Backdrop => lacquer_renderer::Background::Backdrop,
+            BackgroundName::Env => lacquer_renderer::Background::Environment,
+        });
         let options = lacquer_compiler::CompileOptions {
             optimize: !settings.no_optimize,
             skip_passes: lacquer_compiler::passes::mask(&settings.skip_passes).map_err(CliError::Usage)?,
@@ -224,14 +258,127 @@ pub fn progress_bar(enabled: bool, len: u64) -> indicatif::ProgressBar {
     bar
 }
 
-pub fn run(asset: Option<&Path>, settings: &RenderArgs, out: &Path, input: &InputArgs) -> Result<(), CliError> {
-    settings.frame_numbers()?;
-    let scene = load_scene(asset, input)?;
-    // A USD dome light's equirectangular texture is the environment unless --env is given.
+/// The environment a render of `scene` uses: --env, else a USD dome light's
+/// equirectangular texture, else the built-in studio.
+pub fn environment_source(scene: &Scene, env: Option<&Path>) -> EnvironmentSource {
     let dome = scene.environment.as_deref().filter(|p| {
         p.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("hdr") || e.eq_ignore_ascii_case("exr"))
     });
-    let mut session = RenderSession::new(settings.adapter.as_deref(), settings.env.as_deref().or(dome))?;
+    match env.or(dome) {
+        Some(p) => EnvironmentSource::File(p.to_path_buf()),
+        None => EnvironmentSource::Studio,
+    }
+}
+
+/// Samples per pixel of a reference render without --spp.
+pub const DEFAULT_SPP: u32 = 64;
+
+/// The reference renderer's settings these arguments ask for.
+pub fn reference_settings(settings: &RenderArgs) -> Result<lacquer_reference::Settings, CliError> {
+    let s = lacquer_reference::Settings {
+        spp: settings.spp.unwrap_or(DEFAULT_SPP),
+        noise: settings.noise,
+        seed: settings.seed,
+        inter_object: !settings.one_bounce,
+    };
+    s.check().map_err(|e| CliError::Usage(e.to_string()))?;
+    Ok(s)
+}
+
+/// The flags only one of the two renderers reads, refused on the other.
+fn check_renderer_flags(settings: &RenderArgs) -> Result<(), CliError> {
+    let (flags, other) = if settings.reference {
+        let realtime = [
+            (settings.no_optimize, "--no-optimize"),
+            (!settings.skip_passes.is_empty(), "--skip-pass"),
+            (!settings.aovs.is_empty(), "--aov"),
+            (settings.adapter.is_some(), "--adapter"),
+            (settings.background != BackgroundName::Backdrop, "--background"),
+        ];
+        (realtime.to_vec(), "is a setting of the real-time path, not of --reference")
+    } else {
+        let reference = [
+            (settings.spp.is_some(), "--spp"),
+            (settings.noise.is_some(), "--noise"),
+            (settings.seed != 0, "--seed"),
+            (settings.one_bounce, "--one-bounce"),
+        ];
+        (reference.to_vec(), "is a setting of the reference renderer: add --reference")
+    };
+    match flags.iter().find(|(set, _)| *set) {
+        Some((_, flag)) => Err(CliError::Usage(format!("{flag} {other}"))),
+        None => Ok(()),
+    }
+}
+
+/// Renders the selected frames with the reference renderer into `out`.
+pub fn render_reference_to_dir(scene: &Scene, settings: &RenderArgs, out: &Path, progress: bool) -> Result<Vec<PathBuf>, CliError> {
+    let frames = settings.frame_numbers()?;
+    let reference = reference_settings(settings)?;
+    lacquer_reference::check_scene(scene).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
+    let env = environment_source(scene, settings.env.as_deref()).equirect().map_err(CliError::Input)?;
+    let lights = scene.lights_or_default(!settings.no_default_light);
+    let bounds = scene.bounds().ok_or_else(|| CliError::Input(format!("{}: the scene has nothing to draw", scene.source)))?;
+    std::fs::create_dir_all(out).map_err(|e| output_error(out, e))?;
+    let (w, h) = (settings.size.width, settings.size.height);
+    let count = frames.clone().count() as u64;
+    let bar = progress_bar(progress, count * u64::from(reference.spp));
+    let mut written = Vec::new();
+    for (i, n) in frames.enumerate() {
+        let view = lacquer_schema::camera::turntable_view(bounds, n, settings.turntable, w as f32 / h as f32);
+        let base = i as u64 * u64::from(reference.spp);
+        let image = lacquer_reference::render(scene, &lights, &env, &view, (w, h), &reference, &mut |done, noise| {
+            bar.set_position(base + u64::from(done));
+            bar.set_message(format!("frame {n}: noise {noise:.4}"));
+        })
+        .map_err(|e| match e {
+            lacquer_reference::ReferenceError::Settings(m) => CliError::Usage(m),
+            other => CliError::Input(format!("{}: {other}", scene.source)),
+        })?;
+        let path = out.join(frame_file_name(n));
+        write_reference_exr(&path, &image).map_err(|e| output_error(&path, e))?;
+        eprintln!("{}: frame {n}: {} samples per pixel, noise {:.4}", scene.source, image.spp, image.noise);
+        written.push(path);
+    }
+    bar.finish_and_clear();
+    Ok(written)
+}
+
+/// A reference frame as an EXR: RGBA (alpha 1, as the real-time frames), the variance
+/// of each pixel's mean and the coverage, all 32-bit float.
+pub fn write_reference_exr(path: &Path, image: &lacquer_reference::Image) -> std::io::Result<()> {
+    use lacquer_renderer::exr_out::Plane;
+    let channel = |c: usize| Plane::F32(image.rgb.iter().map(|p| p[c]).collect());
+    let variance = |c: usize| Plane::F32(image.variance.iter().map(|p| p[c]).collect());
+    let planes = vec![
+        ("R".to_string(), channel(0)),
+        ("G".to_string(), channel(1)),
+        ("B".to_string(), channel(2)),
+        ("A".to_string(), Plane::F32(vec![1.0; image.rgb.len()])),
+        ("variance.R".to_string(), variance(0)),
+        ("variance.G".to_string(), variance(1)),
+        ("variance.B".to_string(), variance(2)),
+        ("coverage".to_string(), Plane::F32(image.coverage.clone())),
+    ];
+    lacquer_renderer::exr_out::write_planes_atomic(path, (image.width, image.height), planes)
+}
+
+pub fn run(asset: Option<&Path>, settings: &RenderArgs, out: &Path, input: &InputArgs) -> Result<(), CliError> {
+    settings.frame_numbers()?;
+    check_renderer_flags(settings)?;
+    if settings.reference {
+        reference_settings(settings)?;
+        let scene = load_scene(asset, input)?;
+        let files = render_reference_to_dir(&scene, settings, out, true)?;
+        eprintln!("{}: {} reference frames written to {}", scene.source, files.len(), out.display());
+        return Ok(());
+    }
+    let scene = load_scene(asset, input)?;
+    let env_path = match environment_source(&scene, settings.env.as_deref()) {
+        EnvironmentSource::File(p) => Some(p),
+        _ => None,
+    };
+    let mut session = RenderSession::new(settings.adapter.as_deref(), env_path.as_deref())?;
     eprintln!("adapter: {}", session.adapter());
     let files = session.render_to_dir(&scene, settings, out, true)?;
     // Render statistics: the passes the scene needed, each with its GPU time.

@@ -980,3 +980,64 @@ fn aovs_render_for_every_transmission_path() {
     let z = exr_z(&dir.path().join("frame_0000.exr"));
     assert!(z.iter().filter(|d| d.is_finite()).count() > 200, "the talk's materials are in Z");
 }
+
+// ---------------------------------------------------------------------------------------
+// The reference renderer and the accuracy benchmark on the command line
+// ---------------------------------------------------------------------------------------
+
+#[test]
+fn render_reference_writes_the_mean_its_variance_and_coverage() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ref");
+    let o = lacquer()
+        .args(["render", "--reference", "--spp", "4", "--turntable", "4", "--frames", "1-1", "--size", "24x16", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let path = out.join(frame_name(1));
+    let channels = exr_channels(&path);
+    for c in ["R", "G", "B", "A", "variance.R", "variance.G", "variance.B", "coverage"] {
+        assert!(channels.iter().any(|x| x == c), "{c} missing from {channels:?}");
+    }
+    let f = read_exr(&path);
+    assert_eq!((f.width, f.height), (24, 16));
+    assert!(f.rgba.iter().all(|p| p.iter().all(|v| v.is_finite() && *v >= 0.0)));
+    assert!(f.rgba.iter().any(|p| p[0] > 0.0), "a black reference frame");
+}
+
+#[test]
+fn reference_settings_that_cannot_be_honoured_are_usage_errors_naming_the_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x");
+    let cases: [(&[&str], &str); 5] = [
+        (&["--reference", "--spp", "0"], "--spp"),
+        (&["--reference", "--spp", "100", "--noise", "0.01"], "--noise"),
+        (&["--reference", "--noise", "1.5"], "--noise"),
+        (&["--spp", "8"], "--spp"),
+        (&["--reference", "--aov", "depth"], "--aov"),
+    ];
+    for (args, flag) in cases {
+        let o = lacquer().args(["render", "--size", "8x8", "--out"]).arg(&out).args(args).output().unwrap();
+        assert_eq!(o.status.code(), Some(64), "{args:?}: {}", text(&o));
+        assert!(stderr(&o).contains(flag), "{args:?} does not name {flag}: {}", text(&o));
+    }
+    assert!(entries(&out).is_empty(), "a refused render wrote {:?}", entries(&out));
+}
+
+#[test]
+fn the_reference_refuses_what_it_cannot_represent_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x");
+    let o = lacquer().args(["render", "samples/ext_iridescence.glb", "--reference", "--spp", "1", "--size", "8x8", "--out"]).arg(&out).output().unwrap();
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    assert!(stderr(&o).contains("thin-film") && stderr(&o).contains("ext_iridescence.glb"), "{}", text(&o));
+    assert!(entries(&out).is_empty());
+}
+
+#[test]
+fn bench_accuracy_refuses_an_unknown_setting() {
+    let o = run(["bench", "--accuracy", "--setting", "msaa-3"]);
+    assert_eq!(o.status.code(), Some(64), "{}", text(&o));
+    assert!(stderr(&o).contains("--setting msaa-3") && stderr(&o).contains("msaa-1"), "{}", text(&o));
+}

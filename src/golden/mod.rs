@@ -73,6 +73,12 @@ fn render_args(sample: &Sample, first: u32, last: u32, adapter: Option<&str>) ->
         no_default_light: false,
         skip_passes: Vec::new(),
         aovs: Vec::new(),
+        background: render_cmd::BackgroundName::Backdrop,
+        reference: false,
+        spp: None,
+        noise: None,
+        seed: 0,
+        one_bounce: false,
     }
 }
 
