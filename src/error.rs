@@ -2,10 +2,12 @@
 
 use std::fmt;
 
-/// Exit codes. 1 and 2 are the golden check's warning and failure (as idiff's).
+/// Exit codes. 1 and 2 are the golden check's warning and failure (as idiff's); 1 is also
+/// a batch with a failed asset and a farm plan with frames missing.
 pub mod exit {
     pub const OK: i32 = 0;
     pub const GOLDEN_WARNING: i32 = 1;
+    pub const BATCH_FAILURE: i32 = 1;
     pub const GOLDEN_FAILURE: i32 = 2;
     pub const BAD_INPUT: i32 = 3;
     pub const DEVICE: i32 = 4;

@@ -1,15 +1,19 @@
 //! `lacquer`: the command line that wires the stages together
 //! (importer -> compiler -> renderer -> golden).
 
+mod batch;
 mod bench;
 mod bench_compiler;
 mod compile_cmd;
 mod error;
+mod farm;
 mod golden;
 mod inspect;
+mod preview;
 mod render_cmd;
 mod samples_gen;
 mod samples_usd;
+mod turntables;
 
 use std::path::PathBuf;
 
@@ -25,7 +29,8 @@ struct Cli {
 }
 
 /// Options every command that reads an asset shares.
-#[derive(clap::Args, Clone, Debug, Default)]
+#[derive(clap::Args, Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
 pub struct InputArgs {
     /// Allow texture and buffer paths that leave the asset's folder.
     #[arg(long)]
@@ -35,7 +40,7 @@ pub struct InputArgs {
     pub variants: Vec<(String, String)>,
 }
 
-fn parse_variant(s: &str) -> Result<(String, String), String> {
+pub(crate) fn parse_variant(s: &str) -> Result<(String, String), String> {
     match s.split_once('=') {
         Some((set, name)) if !set.is_empty() && !name.is_empty() => Ok((set.to_string(), name.to_string())),
         _ => Err(format!("{s:?} is not SET=NAME")),
@@ -105,15 +110,38 @@ enum Command {
         #[command(flatten)]
         input: InputArgs,
     },
-    /// Render a turntable of EXR frames (the built-in sample without ASSET).
+    /// Render turntables of EXR frames: of each ASSET (the built-in sample without one),
+    /// or of every asset of a --manifest, in one process. Frames already complete are
+    /// not rendered again (unless --force).
     Render {
-        asset: Option<PathBuf>,
+        assets: Vec<PathBuf>,
         #[command(flatten)]
         settings: render_cmd::RenderArgs,
+        /// Output folder; for several assets a template with {stem} (the asset's file
+        /// stem) or {name} (its manifest name), e.g. 'renders/{stem}'.
         #[arg(long)]
-        out: PathBuf,
+        out: Option<String>,
+        /// A turntables.toml: the assets and their settings (docs/turntables.md); the
+        /// command line's settings are its defaults' defaults.
+        #[arg(long, conflicts_with = "assets")]
+        manifest: Option<PathBuf>,
+        /// Render every selected frame, even those already complete.
+        #[arg(long)]
+        force: bool,
+        /// Print the summary as JSON on stdout.
+        #[arg(long)]
+        json: bool,
         #[command(flatten)]
         input: InputArgs,
+    },
+    /// Review turntables: a labelled contact sheet PNG and a movie (MP4 through ffmpeg,
+    /// an animated PNG without it) of a folder of frames, or of a batch's folders.
+    Preview(preview::PreviewArgs),
+    /// Render farms: plan a manifest's turntables as tasks for an engine, run one task,
+    /// verify the results.
+    Farm {
+        #[command(subcommand)]
+        action: farm::FarmCommand,
     },
     /// Golden-image checks of the samples with idiff.
     Golden {
@@ -160,9 +188,11 @@ fn run(cli: Cli) -> Result<i32, CliError> {
             };
             compile_cmd::run(&asset, &args, &input).map(|_| exit::OK)
         }
-        Command::Render { asset, settings, out, input } => {
-            render_cmd::run(asset.as_deref(), &settings, &out, &input).map(|_| exit::OK)
+        Command::Render { assets, settings, out, manifest, force, json, input } => {
+            batch::run(batch::RenderCommand { assets, manifest, settings, out, input, force, json })
         }
+        Command::Preview(args) => preview::run(&args).map(|_| exit::OK),
+        Command::Farm { action } => farm::run(action),
         Command::Golden { action } => golden::run(action),
         Command::Bench(args) => bench::run(&args).map(|_| exit::OK),
         Command::Schema => {
@@ -182,6 +212,10 @@ fn main() {
             std::process::exit(code);
         }
     };
+    // A farm task sizes lavapipe's threads before any device is opened.
+    if let Command::Farm { action } = &cli.command {
+        farm::size_threads(action);
+    }
     let code = match run(cli) {
         Ok(code) => code,
         Err(e) => {

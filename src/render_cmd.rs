@@ -6,6 +6,8 @@ use std::str::FromStr;
 
 use lacquer_renderer::{EnvironmentSource, Renderer};
 use lacquer_schema::Scene;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 
 use crate::error::{output_error, CliError};
 use crate::InputArgs;
@@ -14,7 +16,8 @@ use crate::InputArgs;
 pub const BUILTIN_SAMPLE: &[u8] = include_bytes!("../samples/metal_rough_grid.glb");
 pub const BUILTIN_NAME: &str = "built-in sample (samples/metal_rough_grid.glb)";
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
 pub struct Size {
     pub width: u32,
     pub height: u32,
@@ -32,8 +35,22 @@ impl FromStr for Size {
     }
 }
 
+impl TryFrom<String> for Size {
+    type Error = String;
+    fn try_from(s: String) -> Result<Self, String> {
+        s.parse()
+    }
+}
+
+impl From<Size> for String {
+    fn from(s: Size) -> String {
+        format!("{}x{}", s.width, s.height)
+    }
+}
+
 /// An inclusive range of frame numbers, `A-B` or `A`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
 pub struct FrameRange {
     pub first: u32,
     pub last: u32,
@@ -52,22 +69,56 @@ impl FromStr for FrameRange {
     }
 }
 
-#[derive(clap::Args, Clone, Debug)]
+impl TryFrom<String> for FrameRange {
+    type Error = String;
+    fn try_from(s: String) -> Result<Self, String> {
+        s.parse()
+    }
+}
+
+impl From<FrameRange> for String {
+    fn from(r: FrameRange) -> String {
+        r.to_string()
+    }
+}
+
+impl std::fmt::Display for FrameRange {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}-{}", self.first, self.last)
+    }
+}
+
+impl FrameRange {
+    pub fn frames(&self) -> std::ops::RangeInclusive<u32> {
+        self.first..=self.last
+    }
+}
+
+/// How a turntable is rendered: the command line's flags, a manifest entry's settings and
+/// a farm plan's jobs are this one type.
+#[derive(clap::Args, Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
 pub struct RenderArgs {
     /// Frames in the whole orbit.
     #[arg(long, default_value_t = 36)]
     pub turntable: u32,
     /// Frame size, WxH.
     #[arg(long, default_value = "512x512")]
+    #[schemars(with = "String")]
     pub size: Size,
     /// Render only frames A-B of the turntable (inclusive), identical to a full run's.
     #[arg(long)]
+    #[schemars(with = "Option<String>")]
     pub frames: Option<FrameRange>,
     /// Equirectangular environment (.hdr or .exr); default: the built-in studio.
     #[arg(long)]
     pub env: Option<PathBuf>,
+    /// Exposure in stops: the linear output is scaled by 2^EV (colour, not alpha or AOVs).
+    #[arg(long, value_name = "EV", default_value_t = 0.0, allow_negative_numbers = true)]
+    pub exposure: f32,
     /// Adapter to use: a substring of its name, or a backend (vulkan, metal, dx12, gl).
     #[arg(long)]
+    #[serde(skip)]
     pub adapter: Option<String>,
     /// Skip the compiler's optimisation passes: every material gets the uber-shader with
     /// every feature (to compare against them).
@@ -79,14 +130,35 @@ pub struct RenderArgs {
     pub no_default_light: bool,
     /// Do not run the optimisation pass NAME (repeatable), to see what it does.
     #[arg(long = "skip-pass", value_name = "NAME")]
+    #[serde(rename = "skip_pass")]
     pub skip_passes: Vec<String>,
     /// Also render the AOV NAME (repeatable) into each EXR: `normal` (N.X, N.Y, N.Z: the
     /// world-space shading normal) or `depth` (Z: distance along the view axis).
     #[arg(long = "aov", value_name = "NAME")]
+    #[serde(rename = "aov")]
     pub aovs: Vec<AovName>,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+impl Default for RenderArgs {
+    /// The command line's defaults.
+    fn default() -> Self {
+        RenderArgs {
+            turntable: 36,
+            size: Size { width: 512, height: 512 },
+            frames: None,
+            env: None,
+            exposure: 0.0,
+            adapter: None,
+            no_optimize: false,
+            no_default_light: false,
+            skip_passes: Vec::new(),
+            aovs: Vec::new(),
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "lowercase")]
 pub enum AovName {
     Normal,
     Depth,
@@ -137,6 +209,31 @@ pub fn frame_file_name(n: u32) -> String {
     format!("frame_{n:04}.exr")
 }
 
+/// The EXR header attribute that holds what a frame was rendered with (`batch::fingerprint`).
+pub const SETTINGS_ATTRIBUTE: &str = "lacquerRender";
+
+/// A scene's environment: the one asked for, else a USD dome light's equirectangular
+/// texture, else (None) the built-in studio.
+pub fn environment_of<'a>(settings: &'a RenderArgs, scene: &'a Scene) -> Option<&'a Path> {
+    let dome = scene.environment.as_deref().filter(|p| {
+        p.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("hdr") || e.eq_ignore_ascii_case("exr"))
+    });
+    settings.env.as_deref().or(dome)
+}
+
+/// Scales a frame's colour (not alpha, not the AOVs) by 2^`ev`, once, as it is written.
+pub fn apply_exposure(frame: &mut lacquer_renderer::Frame, ev: f32) {
+    if ev == 0.0 {
+        return;
+    }
+    let scale = ev.exp2();
+    for px in frame.rgba.chunks_exact_mut(4) {
+        for c in &mut px[..3] {
+            *c = half::f16::from_f32(c.to_f32() * scale);
+        }
+    }
+}
+
 /// A device with its environment lighting precomputed, reused across assets.
 pub struct RenderSession {
     renderer: Renderer,
@@ -144,16 +241,38 @@ pub struct RenderSession {
 
 impl RenderSession {
     pub fn new(adapter: Option<&str>, env: Option<&Path>) -> Result<Self, CliError> {
-        let mut renderer = Renderer::new(adapter).map_err(|e| CliError::Device(e.to_string()))?;
+        let mut session = Self::open(adapter)?;
+        session.set_environment(env)?;
+        Ok(session)
+    }
+
+    /// The device alone; `set_environment` before rendering.
+    pub fn open(adapter: Option<&str>) -> Result<Self, CliError> {
+        let renderer = Renderer::new(adapter).map_err(|e| CliError::Device(e.to_string()))?;
+        Ok(Self { renderer })
+    }
+
+    /// Lights what is rendered next by `env` (None: the built-in studio); the same
+    /// environment again reuses its precomputed lighting.
+    pub fn set_environment(&mut self, env: Option<&Path>) -> Result<(), CliError> {
         let source = match env {
             Some(p) => EnvironmentSource::File(p.to_path_buf()),
             None => EnvironmentSource::Studio,
         };
-        renderer.set_environment(&source).map_err(|e| match e {
+        self.renderer.set_environment(&source).map_err(|e| match e {
             lacquer_renderer::RenderError::Environment(m) => CliError::Input(m),
             other => CliError::Device(other.to_string()),
-        })?;
-        Ok(Self { renderer })
+        })
+    }
+
+    /// Keeps wgpu's pipeline cache in `dir` (where the backend has one): read now,
+    /// written by `save_pipeline_cache`. Returns the cache file.
+    pub fn use_pipeline_cache(&mut self, dir: &Path) -> Option<PathBuf> {
+        self.renderer.use_pipeline_cache(dir)
+    }
+
+    pub fn save_pipeline_cache(&self) -> Result<(), CliError> {
+        self.renderer.save_pipeline_cache().map_err(|e| CliError::Output(format!("the pipeline cache: {e}")))
     }
 
     pub fn adapter(&self) -> String {
@@ -174,7 +293,22 @@ impl RenderSession {
         out: &Path,
         progress: bool,
     ) -> Result<Vec<PathBuf>, CliError> {
-        let frames = settings.frame_numbers()?;
+        let frames: Vec<u32> = settings.frame_numbers()?.collect();
+        self.render_frames(scene, settings, out, &frames, progress, None)
+    }
+
+    /// Renders `frames` (ascending, each within the turntable) of `scene` into `out`;
+    /// `notes` goes into each EXR's header as `SETTINGS_ATTRIBUTE`.
+    pub fn render_frames(
+        &mut self,
+        scene: &Scene,
+        settings: &RenderArgs,
+        out: &Path,
+        frames: &[u32],
+        progress: bool,
+        notes: Option<&str>,
+    ) -> Result<Vec<PathBuf>, CliError> {
+        settings.frame_numbers()?;
         self.renderer.set_default_light(!settings.no_default_light);
         self.renderer.set_aovs(settings.aovs());
         let options = lacquer_compiler::CompileOptions {
@@ -192,23 +326,28 @@ impl RenderSession {
                 other => CliError::Device(format!("{}: {other}", scene.source)),
             })?;
         std::fs::create_dir_all(out).map_err(|e| output_error(out, e))?;
-        let bar = progress_bar(progress, frames.clone().count() as u64);
+        let bar = progress_bar(progress, frames.len() as u64);
         let mut written = Vec::new();
         let size = (settings.size.width, settings.size.height);
-        // The renderer pipelines frames: frame n+1 renders while frame n is written.
-        let result = self.renderer.render_turntable(&gpu, size, settings.turntable, frames, |n, frame| {
-            let path = out.join(frame_file_name(n));
-            lacquer_renderer::exr_out::write_exr_atomic(&path, &frame).map_err(|e| output_error(&path, e))?;
-            written.push(path);
-            bar.inc(1);
-            Ok::<(), CliError>(())
-        });
-        bar.finish_and_clear();
-        match result {
-            Ok(()) => Ok(written),
-            Err(lacquer_renderer::TurntableError::Sink(e)) => Err(e),
-            Err(lacquer_renderer::TurntableError::Render(e)) => Err(CliError::Device(format!("{}: {e}", scene.source))),
+        let attributes: Vec<(&str, &str)> = notes.map(|n| (SETTINGS_ATTRIBUTE, n)).into_iter().collect();
+        for (first, last) in crate::batch::runs(frames) {
+            // The renderer pipelines frames: frame n+1 renders while frame n is written.
+            let result = self.renderer.render_turntable(&gpu, size, settings.turntable, first..=last, |n, mut frame| {
+                let path = out.join(frame_file_name(n));
+                apply_exposure(&mut frame, settings.exposure);
+                lacquer_renderer::exr_out::write_exr_atomic_with(&path, &frame, &attributes).map_err(|e| output_error(&path, e))?;
+                written.push(path);
+                bar.inc(1);
+                Ok::<(), CliError>(())
+            });
+            match result {
+                Ok(()) => {}
+                Err(lacquer_renderer::TurntableError::Sink(e)) => return Err(e),
+                Err(lacquer_renderer::TurntableError::Render(e)) => return Err(CliError::Device(format!("{}: {e}", scene.source))),
+            }
         }
+        bar.finish_and_clear();
+        Ok(written)
     }
 }
 
@@ -224,17 +363,8 @@ pub fn progress_bar(enabled: bool, len: u64) -> indicatif::ProgressBar {
     bar
 }
 
-pub fn run(asset: Option<&Path>, settings: &RenderArgs, out: &Path, input: &InputArgs) -> Result<(), CliError> {
-    settings.frame_numbers()?;
-    let scene = load_scene(asset, input)?;
-    // A USD dome light's equirectangular texture is the environment unless --env is given.
-    let dome = scene.environment.as_deref().filter(|p| {
-        p.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("hdr") || e.eq_ignore_ascii_case("exr"))
-    });
-    let mut session = RenderSession::new(settings.adapter.as_deref(), settings.env.as_deref().or(dome))?;
-    eprintln!("adapter: {}", session.adapter());
-    let files = session.render_to_dir(&scene, settings, out, true)?;
-    // Render statistics: the passes the scene needed, each with its GPU time.
+/// Prints the render passes `session` ran since the last call, each with its GPU time.
+pub fn print_pass_times(session: &RenderSession) {
     let passes = session.pass_times();
     if passes.is_empty() {
         eprintln!("render passes: not timed (the device has no timestamp queries)");
@@ -242,6 +372,4 @@ pub fn run(asset: Option<&Path>, settings: &RenderArgs, out: &Path, input: &Inpu
     for p in &passes {
         eprintln!("render pass {:<18} {:>4} frames, {:8.2} ms per frame (GPU)", p.pass, p.frames, p.mean_ms());
     }
-    eprintln!("{}: {} frames written to {}", scene.source, files.len(), out.display());
-    Ok(())
 }

@@ -25,6 +25,8 @@ pub struct Renderer {
     /// GPU time per render pass, summed over the frames read back since the last
     /// `take_pass_times` (empty without timestamp queries).
     pub(crate) pass_times: std::sync::Mutex<Vec<PassTime>>,
+    /// wgpu's pipeline cache and the file it is kept in (`use_pipeline_cache`).
+    pub(crate) pipeline_cache: Option<(wgpu::PipelineCache, std::path::PathBuf)>,
 }
 
 /// The GPU time of one render pass (or the work between two), over several frames.
@@ -101,8 +103,9 @@ impl Renderer {
             // Dual-source blending is the coloured-glass path; without it the compiler
             // falls back to scalar blending.
             // Timestamp queries, where the adapter has them, time each render pass.
+            // A pipeline cache, where the backend has one, is kept between runs.
             required_features: chosen.features()
-                & (wgpu::Features::DUAL_SOURCE_BLENDING | wgpu::Features::TIMESTAMP_QUERY),
+                & (wgpu::Features::DUAL_SOURCE_BLENDING | wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::PIPELINE_CACHE),
             required_limits: wgpu::Limits::default().using_resolution(chosen.limits()),
             ..Default::default()
         }))
@@ -128,6 +131,7 @@ impl Renderer {
             default_light: true,
             aovs: Default::default(),
             pass_times: Default::default(),
+            pipeline_cache: None,
         })
     }
 

@@ -14,15 +14,21 @@ pub fn temporary_path(path: &Path) -> PathBuf {
 }
 
 pub fn write_exr_atomic(path: &Path, frame: &Frame) -> std::io::Result<()> {
+    write_exr_atomic_with(path, frame, &[])
+}
+
+/// `write_exr_atomic` with text attributes in the header (name, value), such as what
+/// the frame was rendered with.
+pub fn write_exr_atomic_with(path: &Path, frame: &Frame, attributes: &[(&str, &str)]) -> std::io::Result<()> {
     let tmp = temporary_path(path);
-    let result = write_exr(&tmp, frame).and_then(|_| std::fs::rename(&tmp, path));
+    let result = write_exr(&tmp, frame, attributes).and_then(|_| std::fs::rename(&tmp, path));
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
     result
 }
 
-fn write_exr(path: &Path, frame: &Frame) -> std::io::Result<()> {
+fn write_exr(path: &Path, frame: &Frame, attributes: &[(&str, &str)]) -> std::io::Result<()> {
     let texels = (frame.width * frame.height) as usize;
     let plane = |v: &[half::f16], c: usize| FlatSamples::F16((0..texels).map(|i| v[i * 4 + c]).collect());
     let mut channels: Vec<AnyChannel<FlatSamples>> =
@@ -36,7 +42,11 @@ fn write_exr(path: &Path, frame: &Frame) -> std::io::Result<()> {
     // Scan lines and ZIP: small goldens, and fast enough not to hold the turntable back.
     let encoding = Encoding { compression: Compression::ZIP16, blocks: Blocks::ScanLines, line_order: LineOrder::Increasing };
     let size = (frame.width as usize, frame.height as usize);
-    let layer = Layer::new(size, LayerAttributes::default(), encoding, AnyChannels::sort(SmallVec::from_vec(channels)));
+    let mut header = LayerAttributes::default();
+    for (name, value) in attributes {
+        header.other.insert(Text::from(*name), AttributeValue::Text(Text::from(*value)));
+    }
+    let layer = Layer::new(size, header, encoding, AnyChannels::sort(SmallVec::from_vec(channels)));
     Image::from_layer(layer).write().non_parallel().to_file(path).map_err(|e| match e {
         exr::error::Error::Io(io) => io,
         other => std::io::Error::other(other.to_string()),

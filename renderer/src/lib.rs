@@ -8,6 +8,7 @@ mod device;
 pub mod exr_out;
 mod frame;
 mod ibl;
+mod pipeline_cache;
 mod scene_gpu;
 mod timing;
 

@@ -384,7 +384,7 @@ impl Renderer {
                     })],
                 }),
                 multiview_mask: None,
-                cache: None,
+                cache: self.pipeline_cache(),
             })
         })?;
         Ok((pipeline, material_layout))
@@ -434,7 +434,7 @@ impl Renderer {
                     })],
                 }),
                 multiview_mask: None,
-                cache: None,
+                cache: self.pipeline_cache(),
             })
         })
     }
@@ -477,7 +477,7 @@ impl Renderer {
                     targets: &targets,
                 }),
                 multiview_mask: None,
-                cache: None,
+                cache: self.pipeline_cache(),
             })
         })
     }

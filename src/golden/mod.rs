@@ -19,6 +19,7 @@ mod report;
 
 use std::path::{Path, PathBuf};
 
+use crate::batch::runs;
 use crate::error::{exit, output_error, CliError};
 use crate::render_cmd::{self, frame_file_name, FrameRange, RenderArgs, RenderSession, Size};
 use crate::InputArgs;
@@ -67,25 +68,9 @@ fn render_args(sample: &Sample, first: u32, last: u32, adapter: Option<&str>) ->
         turntable: sample.turntable,
         size: Size { width: sample.width, height: sample.height },
         frames: Some(FrameRange { first, last }),
-        env: None,
         adapter: adapter.map(str::to_string),
-        no_optimize: false,
-        no_default_light: false,
-        skip_passes: Vec::new(),
-        aovs: Vec::new(),
+        ..Default::default()
     }
-}
-
-/// Consecutive runs of frame numbers, as inclusive ranges.
-fn runs(frames: &[u32]) -> Vec<(u32, u32)> {
-    let mut out: Vec<(u32, u32)> = Vec::new();
-    for &f in frames {
-        match out.last_mut() {
-            Some((_, last)) if *last + 1 == f => *last = f,
-            _ => out.push((f, f)),
-        }
-    }
-    out
 }
 
 fn create_dir(dir: &Path) -> Result<(), CliError> {
