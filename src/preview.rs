@@ -70,17 +70,8 @@ struct Linear {
 }
 
 fn read_linear(path: &Path) -> Result<Linear, CliError> {
-    use exr::prelude::*;
-    let image = read_first_rgba_layer_from_file(
-        path,
-        |res: Vec2<usize>, _: &RgbaChannels| (res.width(), res.height(), vec![[0f32; 3]; res.area()]),
-        |px: &mut (usize, usize, Vec<[f32; 3]>), pos: Vec2<usize>, (r, g, b, _a): (f32, f32, f32, f32)| {
-            let w = px.0;
-            px.2[pos.y() * w + pos.x()] = [r, g, b];
-        },
-    )
-    .map_err(|e| CliError::Input(format!("{}: not a readable RGB EXR: {e}", path.display())))?;
-    let (width, height, rgb) = image.layer_data.channel_data.pixels;
+    let (width, height, rgb) =
+        crate::golden::images::read_rgb(path).map_err(|e| CliError::Input(format!("not a readable RGB EXR: {e}")))?;
     Ok(Linear { width, height, rgb })
 }
 

@@ -63,8 +63,15 @@ fn every_engines_job_files_match_their_goldens() {
         let jobs = plan(dir.path(), engine, 2, &["--lacquer", LACQUER_ON_THE_FARM, "--cpus", "2"]);
         let p = read_plan(&jobs);
         // sheen: 0-4 in 3 tasks; textured_normal: 1-4 in 2.
-        let tasks: Vec<(String, u64, u64)> =
-            p["tasks"].as_array().unwrap().iter().map(|t| (t["job"].as_str().unwrap().into(), t["first"].as_u64().unwrap(), t["last"].as_u64().unwrap())).collect();
+        let tasks: Vec<(String, u64, u64)> = p["tasks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| {
+                let part = &t["parts"][0];
+                (part["job"].as_str().unwrap().into(), part["first"].as_u64().unwrap(), part["last"].as_u64().unwrap())
+            })
+            .collect();
         let want: Vec<(String, u64, u64)> =
             [("sheen", 0, 1), ("sheen", 2, 3), ("sheen", 4, 4), ("textured_normal", 1, 2), ("textured_normal", 3, 4)].iter().map(|(j, a, b)| (j.to_string(), *a, *b)).collect();
         assert_eq!(tasks, want, "{engine}");
@@ -198,14 +205,14 @@ fn task_and_verify_refuse_bad_plans_and_indices() {
     // Overlapping and gapped plans: refused by both, naming the tasks (exit 3).
     let good = std::fs::read_to_string(&plan_path).unwrap();
     let mut broken: serde_json::Value = serde_json::from_str(&good).unwrap();
-    broken["tasks"][1]["first"] = serde_json::json!(1);
+    broken["tasks"][1]["parts"][0]["first"] = serde_json::json!(1);
     std::fs::write(&plan_path, serde_json::to_string(&broken).unwrap()).unwrap();
     for args in [&["task", p, "0"][..], &["verify", p]] {
         let o = farm(args, &[]);
         assert_eq!(o.status.code(), Some(3), "{}", text(&o));
         assert!(stderr(&o).contains("tasks 0 and 1 overlap: both render frame 1 of `sheen`"), "{}", text(&o));
     }
-    broken["tasks"][1]["first"] = serde_json::json!(3);
+    broken["tasks"][1]["parts"][0]["first"] = serde_json::json!(3);
     std::fs::write(&plan_path, serde_json::to_string(&broken).unwrap()).unwrap();
     for args in [&["task", p, "0"][..], &["verify", p]] {
         let o = farm(args, &[]);

@@ -69,7 +69,8 @@ pub fn resubmit_command(plan: &Plan, tasks: &[usize]) -> String {
     // Per job, its tasks' frame ranges.
     let by_job = || {
         plan.jobs.iter().filter_map(|j| {
-            let ranges: Vec<String> = picked.iter().filter(|t| t.job == j.name).map(|t| format!("{}-{}", t.first, t.last)).collect();
+            let ranges: Vec<String> =
+                picked.iter().flat_map(|t| &t.parts).filter(|p| p.job == j.name).map(|p| format!("{}-{}", p.first, p.last)).collect();
             (!ranges.is_empty()).then_some((j.name.as_str(), ranges))
         })
     };

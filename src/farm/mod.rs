@@ -25,9 +25,13 @@ pub enum FarmCommand {
         manifest: PathBuf,
         #[arg(long, value_enum)]
         engine: Engine,
-        /// Frames per task (clamped to each turntable).
+        /// Frames per task (clamped to each turntable, unless --pack).
         #[arg(long, default_value_t = 8)]
         chunk: u32,
+        /// Let a task run on into the next turntable, so small turntables share a task
+        /// (engines with task indices: slurm, k8s, parallel).
+        #[arg(long)]
+        pack: bool,
         /// The job folder: plan, job files, logs.
         #[arg(long = "out", value_name = "JOBDIR")]
         job_dir: PathBuf,
@@ -73,8 +77,8 @@ pub enum FarmCommand {
 
 pub fn run(cmd: FarmCommand) -> Result<i32, CliError> {
     match cmd {
-        FarmCommand::Plan { manifest, engine, chunk, job_dir, cpus, lacquer, frames_out, image } => {
-            plan_cmd(&manifest, engine, chunk, &job_dir, cpus, lacquer, frames_out.as_deref(), &image).map(|_| exit::OK)
+        FarmCommand::Plan { manifest, engine, chunk, pack, job_dir, cpus, lacquer, frames_out, image } => {
+            plan_cmd(&manifest, engine, (chunk, pack), &job_dir, cpus, lacquer, frames_out.as_deref(), &image).map(|_| exit::OK)
         }
         FarmCommand::Task { plan, index, job, frames, force, adapter } => task_cmd(&plan, index, job.zip(frames), force, adapter),
         FarmCommand::Verify { plan, json } => verify_cmd(&plan, json),
@@ -93,7 +97,7 @@ fn absolute(p: &Path) -> PathBuf {
 fn plan_cmd(
     manifest: &Path,
     engine: Engine,
-    chunk: u32,
+    (chunk, pack): (u32, bool),
     job_dir: &Path,
     cpus: u32,
     lacquer: Option<PathBuf>,
@@ -102,6 +106,9 @@ fn plan_cmd(
 ) -> Result<(), CliError> {
     if chunk == 0 || cpus == 0 {
         return Err(CliError::Usage("--chunk and --cpus must be at least 1".into()));
+    }
+    if pack && matches!(engine, Engine::Openjd | Engine::Deadline) {
+        return Err(CliError::Usage("--pack is for engines with task indices (slurm, k8s, parallel): OpenJD and Deadline chunk each turntable's frames themselves".into()));
     }
     let manifest = absolute(manifest);
     let mut jobs = crate::turntables::load(&manifest, &RenderArgs::default(), &InputArgs::default(), frames_out)?;
@@ -117,7 +124,7 @@ fn plan_cmd(
     };
     std::fs::create_dir_all(job_dir.join("logs")).map_err(|e| output_error(job_dir, e))?;
     let job_dir = absolute(job_dir);
-    let plan = Plan::new(manifest, lacquer, engine, chunk, cpus, job_dir.clone(), jobs)?;
+    let plan = Plan::new(manifest, lacquer, engine, chunk, pack, cpus, job_dir.clone(), jobs)?;
     plan.check().map_err(CliError::Input)?;
     let mut files = vec![(job_dir.join("plan.json"), serde_json::to_string_pretty(&plan).expect("plain data serialises").into_bytes())];
     files.extend(engines::job_files(&plan, image).into_iter().map(|(name, text)| (job_dir.join(name), text.into_bytes())));
@@ -183,7 +190,8 @@ pub fn size_threads(cmd: &FarmCommand) {
 
 fn task_cmd(path: &Path, index: Option<usize>, range: Option<(String, FrameRange)>, force: bool, adapter: Option<String>) -> Result<i32, CliError> {
     let plan = plan::load(path)?;
-    let (mut job, what) = match range {
+    // (job, frames) of each part the task renders.
+    let (parts, what): (Vec<(&batch::Job, FrameRange)>, String) = match range {
         Some((name, frames)) => {
             let job = plan.job(&name).ok_or_else(|| {
                 let names: Vec<&str> = plan.jobs.iter().map(|j| j.name.as_str()).collect();
@@ -197,7 +205,7 @@ fn task_cmd(path: &Path, index: Option<usize>, range: Option<(String, FrameRange
                     selected.end()
                 )));
             }
-            (job.clone(), (frames, format!("`{name}` frames {frames}")))
+            (vec![(job, frames)], format!("`{name}` frames {frames}"))
         }
         None => {
             let (index, from) = match index {
@@ -212,21 +220,37 @@ fn task_cmd(path: &Path, index: Option<usize>, range: Option<(String, FrameRange
                     plan.tasks.len().saturating_sub(1)
                 )));
             };
-            let job = plan.job(&task.job).expect("checked by plan::load").clone();
-            let frames = FrameRange { first: task.first, last: task.last };
-            (job, (frames, format!("task {index} (from {from}): `{}` frames {frames}", task.job)))
+            let parts: Vec<(&batch::Job, FrameRange)> = task
+                .parts
+                .iter()
+                .map(|p| (plan.job(&p.job).expect("checked by plan::load"), FrameRange { first: p.first, last: p.last }))
+                .collect();
+            let names: Vec<String> = parts.iter().map(|(j, f)| format!("`{}` frames {f}", j.name)).collect();
+            (parts, format!("task {index} (from {from}): {}", names.join(", ")))
         }
     };
-    eprintln!("{}", what.1);
-    job.render.frames = Some(what.0);
+    eprintln!("{what}");
+    let jobs: Vec<batch::Job> = parts
+        .into_iter()
+        .map(|(job, frames)| {
+            let mut job = job.clone();
+            job.render.frames = Some(frames);
+            job
+        })
+        .collect();
     let opts = batch::Options { adapter, force, progress: false };
-    let (mut summary, _) = batch::run_jobs(std::slice::from_ref(&job), &opts)?;
-    let report = summary.assets.remove(0);
-    if let Some(e) = report.failure {
-        return Err(e);
+    let (summary, _) = batch::run_jobs(&jobs, &opts)?;
+    let mut failure = None;
+    for r in summary.assets {
+        eprintln!("{}: {} frames rendered, {} already complete", r.name, r.rendered, r.up_to_date);
+        failure = failure.or(r.failure);
     }
-    eprintln!("{}: {} frames rendered, {} already complete, in {:.2} s", job.name, report.rendered, report.up_to_date, summary.seconds);
-    Ok(exit::OK)
+    eprintln!("task done in {:.2} s", summary.seconds);
+    // A part that failed fails the task, so the engine shows it and can run it again.
+    match failure {
+        Some(e) => Err(e),
+        None => Ok(exit::OK),
+    }
 }
 
 /// One job's frames that are not complete.
@@ -273,9 +297,9 @@ fn verify_cmd(path: &Path, json: bool) -> Result<i32, CliError> {
                 state => Some(FrameProblem { frame: n, path: job.frame_path(n), problem: state.describe() }),
             })
             .collect();
-        for t in plan.tasks.iter().filter(|t| t.job == job.name) {
-            if problems.iter().any(|p| (t.first..=t.last).contains(&p.frame)) {
-                rerun.push(t.index);
+        for (index, part) in plan.parts().filter(|(_, p)| p.job == job.name) {
+            if problems.iter().any(|p| (part.first..=part.last).contains(&p.frame)) && !rerun.contains(&index) {
+                rerun.push(index);
             }
         }
         let missing: Vec<u32> = problems.iter().map(|p| p.frame).collect();
@@ -283,6 +307,7 @@ fn verify_cmd(path: &Path, json: bool) -> Result<i32, CliError> {
     }
     let frames = jobs.iter().map(|j| j.frames).sum();
     let missing = jobs.iter().map(|j| j.problems.len()).sum();
+    rerun.sort_unstable();
     let resubmit = (!rerun.is_empty()).then(|| engines::resubmit_command(&plan, &rerun));
     let v = Verification { plan: path.to_path_buf(), complete: missing == 0, frames, missing, jobs, tasks_to_rerun: rerun, resubmit };
     if json {

@@ -35,12 +35,20 @@ pub enum Engine {
     Parallel,
 }
 
-/// One task: frames `first..=last` of one job.
+/// One task: a contiguous frame range of each of one or more jobs.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Task {
     /// The task's index: its place in `tasks`, the engine's array index.
     pub index: usize,
+    /// What it renders, in order: one part, unless the plan packs turntables.
+    pub parts: Vec<Part>,
+}
+
+/// Frames `first..=last` of one job.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Part {
     /// The job's `name`.
     pub job: String,
     pub first: u32,
@@ -57,8 +65,11 @@ pub struct Plan {
     /// The lacquer executable every task runs.
     pub lacquer: PathBuf,
     pub engine: Engine,
-    /// Frames per task; a turntable's last task may have fewer.
+    /// Frames per task; a turntable's last task may have fewer (unless `pack`).
     pub chunk: u32,
+    /// Tasks run `chunk` frames of the turntables one after the other, crossing from one
+    /// turntable to the next; otherwise each task is one turntable's chunk, clamped to it.
+    pub pack: bool,
     /// CPUs each task asks the engine for (lavapipe's threads).
     pub cpus: u32,
     /// The folder of the plan, the engine's job files and the logs.
@@ -68,24 +79,49 @@ pub struct Plan {
 }
 
 impl Plan {
-    /// Tasks of `chunk` frames over each job's selected frames, in job order.
+    /// Tasks of `chunk` frames over each job's selected frames, in job order; `pack`:
+    /// over all the jobs' frames one after the other.
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         manifest: PathBuf,
         lacquer: PathBuf,
         engine: Engine,
         chunk: u32,
+        pack: bool,
         cpus: u32,
         job_dir: PathBuf,
         jobs: Vec<Job>,
     ) -> Result<Plan, CliError> {
-        let mut tasks = Vec::new();
+        let chunk_len = chunk.max(1) as usize;
+        let mut tasks: Vec<Task> = Vec::new();
+        let mut current: Vec<Part> = Vec::new();
+        let mut count = 0;
         for job in &jobs {
-            let frames = job.frames()?;
-            for part in frames.chunks(chunk.max(1) as usize) {
-                tasks.push(Task { index: tasks.len(), job: job.name.clone(), first: part[0], last: part[part.len() - 1] });
+            for n in job.frames()? {
+                match current.last_mut() {
+                    Some(p) if p.job == job.name && p.last + 1 == n => p.last = n,
+                    _ => current.push(Part { job: job.name.clone(), first: n, last: n }),
+                }
+                count += 1;
+                if count == chunk_len {
+                    tasks.push(Task { index: tasks.len(), parts: std::mem::take(&mut current) });
+                    count = 0;
+                }
+            }
+            if !pack && !current.is_empty() {
+                tasks.push(Task { index: tasks.len(), parts: std::mem::take(&mut current) });
+                count = 0;
             }
         }
-        Ok(Plan { version: PLAN_VERSION, manifest, lacquer, engine, chunk, cpus, job_dir, jobs, tasks })
+        if !current.is_empty() {
+            tasks.push(Task { index: tasks.len(), parts: current });
+        }
+        Ok(Plan { version: PLAN_VERSION, manifest, lacquer, engine, chunk, pack, cpus, job_dir, jobs, tasks })
+    }
+
+    /// Every part of every task, with its task's index.
+    pub fn parts(&self) -> impl Iterator<Item = (usize, &Part)> {
+        self.tasks.iter().flat_map(|t| t.parts.iter().map(move |p| (t.index, p)))
     }
 
     pub fn job(&self, name: &str) -> Option<&Job> {
@@ -104,31 +140,35 @@ impl Plan {
             if t.index != i {
                 return Err(format!("task {i} says it is task {}", t.index));
             }
-            if self.job(&t.job).is_none() {
-                return Err(format!("task {i} renders `{}`, which is not among the plan's jobs", t.job));
+            if t.parts.is_empty() {
+                return Err(format!("task {i} renders nothing"));
             }
-            if t.first > t.last {
-                return Err(format!("task {i}: frame {} is after {}", t.first, t.last));
+            for p in &t.parts {
+                if self.job(&p.job).is_none() {
+                    return Err(format!("task {i} renders `{}`, which is not among the plan's jobs", p.job));
+                }
+                if p.first > p.last {
+                    return Err(format!("task {i}: frame {} is after {}", p.first, p.last));
+                }
             }
         }
         for job in &self.jobs {
             let selected = job.render.frame_numbers().map_err(|e| format!("job `{}`: {e}", job.name))?;
             let mut owner: std::collections::HashMap<u32, usize> = Default::default();
-            for t in self.tasks.iter().filter(|t| t.job == job.name) {
-                if !selected.contains(&t.first) || !selected.contains(&t.last) {
+            for (index, p) in self.parts().filter(|(_, p)| p.job == job.name) {
+                if !selected.contains(&p.first) || !selected.contains(&p.last) {
                     return Err(format!(
-                        "task {}: frames {}-{} leave `{}`'s frames {}-{}",
-                        t.index,
-                        t.first,
-                        t.last,
+                        "task {index}: frames {}-{} leave `{}`'s frames {}-{}",
+                        p.first,
+                        p.last,
                         job.name,
                         selected.start(),
                         selected.end()
                     ));
                 }
-                for n in t.first..=t.last {
-                    if let Some(other) = owner.insert(n, t.index) {
-                        return Err(format!("tasks {other} and {} overlap: both render frame {n} of `{}`", t.index, job.name));
+                for n in p.first..=p.last {
+                    if let Some(other) = owner.insert(n, index) {
+                        return Err(format!("tasks {other} and {index} overlap: both render frame {n} of `{}`", job.name));
                     }
                 }
             }
@@ -173,31 +213,44 @@ mod tests {
         Job { name: name.into(), asset: None, out: PathBuf::from("out").join(name), render, input: InputArgs::default() }
     }
 
+    fn plan_of(jobs: Vec<Job>, chunk: u32, pack: bool) -> Plan {
+        Plan::new("m.toml".into(), "lacquer".into(), Engine::Slurm, chunk, pack, 2, "jobs".into(), jobs).unwrap()
+    }
+
     fn plan(jobs: Vec<Job>, chunk: u32) -> Plan {
-        Plan::new("m.toml".into(), "lacquer".into(), Engine::Slurm, chunk, 2, "jobs".into(), jobs).unwrap()
+        plan_of(jobs, chunk, false)
+    }
+
+    fn ranges(p: &Plan) -> Vec<Vec<(&str, u32, u32)>> {
+        p.tasks.iter().map(|t| t.parts.iter().map(|q| (q.job.as_str(), q.first, q.last)).collect()).collect()
     }
 
     #[test]
-    fn chunks_are_clamped_to_each_turntable() {
+    fn chunks_are_clamped_to_each_turntable_unless_packed() {
         let p = plan(vec![job("a", 10, None), job("b", 36, Some((30, 35)))], 4);
-        let ranges: Vec<(&str, u32, u32)> = p.tasks.iter().map(|t| (t.job.as_str(), t.first, t.last)).collect();
-        assert_eq!(ranges, vec![("a", 0, 3), ("a", 4, 7), ("a", 8, 9), ("b", 30, 33), ("b", 34, 35)]);
+        assert_eq!(
+            ranges(&p),
+            vec![vec![("a", 0, 3)], vec![("a", 4, 7)], vec![("a", 8, 9)], vec![("b", 30, 33)], vec![("b", 34, 35)]]
+        );
         assert!(p.tasks.iter().enumerate().all(|(i, t)| t.index == i));
+        p.check().unwrap();
+        let p = plan_of(vec![job("a", 10, None), job("b", 36, Some((30, 35))), job("c", 2, None)], 8, true);
+        assert_eq!(ranges(&p), vec![vec![("a", 0, 7)], vec![("a", 8, 9), ("b", 30, 35)], vec![("c", 0, 1)]]);
         p.check().unwrap();
     }
 
     #[test]
     fn overlaps_gaps_and_strays_are_refused() {
         let mut p = plan(vec![job("a", 10, None)], 4);
-        p.tasks[1].last = 8;
+        p.tasks[1].parts[0].last = 8;
         assert!(p.check().unwrap_err().contains("tasks 1 and 2 overlap: both render frame 8"), "{:?}", p.check());
-        p.tasks[1].last = 6;
+        p.tasks[1].parts[0].last = 6;
         assert!(p.check().unwrap_err().contains("frames 7 of `a` are in no task"), "{:?}", p.check());
         let mut p = plan(vec![job("a", 10, None)], 4);
-        p.tasks[2].last = 10;
+        p.tasks[2].parts[0].last = 10;
         assert!(p.check().unwrap_err().contains("task 2: frames 8-10 leave `a`'s frames 0-9"), "{:?}", p.check());
         let mut p = plan(vec![job("a", 10, None)], 4);
-        p.tasks[0].job = "z".into();
+        p.tasks[0].parts[0].job = "z".into();
         assert!(p.check().unwrap_err().contains("not among the plan's jobs"));
         let mut p = plan(vec![job("a", 10, None)], 4);
         p.tasks.swap(0, 1);
@@ -226,7 +279,7 @@ mod tests {
         let errors: Vec<String> = validator.iter_errors(&doc).map(|e| e.to_string()).collect();
         assert!(errors.is_empty(), "{errors:?}");
         let mut broken = doc.clone();
-        broken["tasks"][0]["first"] = serde_json::json!("zero");
+        broken["tasks"][0]["parts"][0]["first"] = serde_json::json!("zero");
         assert!(!validator.is_valid(&broken));
     }
 }

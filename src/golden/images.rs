@@ -83,8 +83,8 @@ pub(crate) fn srgb_encode(v: f32) -> u8 {
     (s * 255.0 + 0.5) as u8
 }
 
-/// Converts an EXR's first RGB(A) layer to an sRGB PNG (clamped to [0, 1], `gain` first).
-pub fn exr_to_png(exr_path: &Path, png_path: &Path, gain: f32) -> Result<(), String> {
+/// An EXR's first RGB(A) layer: width, height and linear RGB, rows top to bottom.
+pub(crate) fn read_rgb(exr_path: &Path) -> Result<(usize, usize, Vec<[f32; 3]>), String> {
     use exr::prelude::*;
     let image = read_first_rgba_layer_from_file(
         exr_path,
@@ -95,7 +95,12 @@ pub fn exr_to_png(exr_path: &Path, png_path: &Path, gain: f32) -> Result<(), Str
         },
     )
     .map_err(|e| format!("{}: {e}", exr_path.display()))?;
-    let (w, h, data) = image.layer_data.channel_data.pixels;
+    Ok(image.layer_data.channel_data.pixels)
+}
+
+/// Converts an EXR's first RGB(A) layer to an sRGB PNG (clamped to [0, 1], `gain` first).
+pub fn exr_to_png(exr_path: &Path, png_path: &Path, gain: f32) -> Result<(), String> {
+    let (w, h, data) = read_rgb(exr_path)?;
     let img = image::RgbImage::from_fn(w as u32, h as u32, |x, y| {
         let p = data[y as usize * w + x as usize];
         image::Rgb(p.map(|c| srgb_encode(c * gain)))

@@ -12,8 +12,6 @@ pub fn root() -> PathBuf {
 pub fn lacquer() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_lacquer"));
     c.current_dir(root());
-    // Each test keeps its own pipeline cache: nothing is shared with the user's.
-    c.env("LACQUER_CACHE_DIR", std::env::temp_dir().join(format!("lacquer-test-cache-{}", std::process::id())));
     c
 }
 
