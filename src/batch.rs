@@ -101,7 +101,7 @@ pub fn frame_state(job: &Job, n: u32, fingerprint: &str) -> FrameState {
         return FrameState::Stale(format!("{}x{}, not {w}x{h}", layer.size.width(), layer.size.height()));
     }
     match layer.attributes.other.get(&Text::from(SETTINGS_ATTRIBUTE)) {
-        Some(AttributeValue::Text(t)) if t.to_string() == fingerprint => {}
+        Some(AttributeValue::Text(t)) if *t == *fingerprint => {}
         _ => return FrameState::Stale("rendered with other settings".into()),
     }
     let nan: u64 = layer
@@ -264,7 +264,8 @@ fn render_loaded(session: &mut RenderSession, job: &Job, loaded: Loaded, opts: &
         let Some(scene) = scene else { return Ok(()) };
         session.set_environment(render_cmd::environment_of(&job.render, &scene))?;
         remove_stale_temporaries(&job.out, &loaded.todo);
-        let written = session.render_frames(&scene, &job.render, &job.out, &loaded.todo, opts.progress, Some(&job.fingerprint()))?;
+        let written =
+            session.render_frames(&scene, &job.render, &job.out, &loaded.todo, opts.progress, Some(&job.fingerprint()))?;
         report.rendered = written.len();
         report.frames_rendered = ranges_text(&loaded.todo);
         report.status = Status::Rendered;
@@ -312,7 +313,9 @@ pub fn run_jobs(jobs: &[Job], opts: &Options) -> Result<(Summary, RenderSession)
             let done = reports.len() + 1;
             match (&report.status, &report.error) {
                 (Status::Failed, Some(e)) => eprintln!("[{done}/{}] {}: FAILED: {e}", jobs.len(), job.name),
-                (Status::UpToDate, _) => eprintln!("[{done}/{}] {}: {} frames up to date", jobs.len(), job.name, report.up_to_date),
+                (Status::UpToDate, _) => {
+                    eprintln!("[{done}/{}] {}: {} frames up to date", jobs.len(), job.name, report.up_to_date)
+                }
                 _ => eprintln!(
                     "[{done}/{}] {}: {} frames rendered ({} up to date) in {:.2} s",
                     jobs.len(),
@@ -347,7 +350,10 @@ pub fn run_jobs(jobs: &[Job], opts: &Options) -> Result<(Summary, RenderSession)
 /// The summary as a table on stderr.
 pub fn print_summary(s: &Summary) {
     let width = s.assets.iter().map(|r| r.name.len()).max().unwrap_or(5).max(5);
-    eprintln!("{:<width$}  {:<10}  {:>8}  {:>10}  {:>7}  {:>9}", "asset", "status", "rendered", "up to date", "load s", "render s");
+    eprintln!(
+        "{:<width$}  {:<10}  {:>8}  {:>10}  {:>7}  {:>9}",
+        "asset", "status", "rendered", "up to date", "load s", "render s"
+    );
     for r in &s.assets {
         let status = match r.status {
             Status::Rendered => "rendered",
@@ -501,7 +507,8 @@ mod tests {
 
     #[test]
     fn the_fingerprint_ignores_the_frame_selection_only() {
-        let a = Job { name: "a".into(), asset: None, out: "o".into(), render: RenderArgs::default(), input: InputArgs::default() };
+        let a =
+            Job { name: "a".into(), asset: None, out: "o".into(), render: RenderArgs::default(), input: InputArgs::default() };
         let mut b = a.clone();
         b.render.frames = Some(render_cmd::FrameRange { first: 2, last: 3 });
         b.render.adapter = Some("vulkan".into());

@@ -251,7 +251,13 @@ fn write_mp4(ffmpeg: &Path, path: &Path, frames: &[Picture], fps: u32) -> Result
 }
 
 /// One turntable's movie in `out` (`<stem>.mp4` or `<stem>.png`); returns its path.
-fn write_movie(args: &PreviewArgs, out: &Path, stem: &str, frames: &[PathBuf], ffmpeg: Option<&Path>) -> Result<Option<PathBuf>, CliError> {
+fn write_movie(
+    args: &PreviewArgs,
+    out: &Path,
+    stem: &str,
+    frames: &[PathBuf],
+    ffmpeg: Option<&Path>,
+) -> Result<Option<PathBuf>, CliError> {
     let gain = args.exposure.exp2();
     let kind = match (args.movie, ffmpeg) {
         (Movie::None, _) => return Ok(None),
@@ -307,11 +313,16 @@ pub fn run(args: &PreviewArgs) -> Result<(), CliError> {
     let frames = frames_in(dir);
     // One turntable, or a batch: every sub-folder that holds frames, by name.
     let turntables: Vec<(String, Vec<PathBuf>)> = if !frames.is_empty() {
-        let name = dir.canonicalize().ok().and_then(|d| d.file_name().map(|n| n.to_string_lossy().into_owned())).unwrap_or_default();
+        let name =
+            dir.canonicalize().ok().and_then(|d| d.file_name().map(|n| n.to_string_lossy().into_owned())).unwrap_or_default();
         vec![(name, frames)]
     } else {
-        let mut subs: Vec<PathBuf> =
-            std::fs::read_dir(dir).map_err(|e| CliError::Input(format!("{}: {e}", dir.display())))?.flatten().map(|e| e.path()).filter(|p| p.is_dir()).collect();
+        let mut subs: Vec<PathBuf> = std::fs::read_dir(dir)
+            .map_err(|e| CliError::Input(format!("{}: {e}", dir.display())))?
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.is_dir())
+            .collect();
         subs.sort();
         subs.into_iter()
             .filter(|p| p != &out)

@@ -149,7 +149,9 @@ pub fn parse(text: &str, path: &Path, render: &RenderArgs, input: &InputArgs, ou
         if d.get_ref().path.is_some() || d.get_ref().name.is_some() {
             return Err(at(d.span().start, "[defaults] cannot set `path` or `name`: they belong to an [[asset]]".into()));
         }
-        d.get_ref().apply(&base, &mut base_render, &mut base_input).map_err(|m| at(d.span().start, format!("[defaults]: {m}")))?;
+        d.get_ref()
+            .apply(&base, &mut base_render, &mut base_input)
+            .map_err(|m| at(d.span().start, format!("[defaults]: {m}")))?;
     }
     let template_of = |e: &Entry| -> Option<(String, bool)> {
         match (out, &e.out, file.defaults.as_ref().and_then(|d| d.get_ref().out.clone()), &file.out) {
@@ -168,7 +170,10 @@ pub fn parse(text: &str, path: &Path, render: &RenderArgs, input: &InputArgs, ou
         let asset = base.join(asset_path.get_ref());
         let label = e.name.clone().unwrap_or_else(|| asset_path.get_ref().clone());
         if !asset.exists() {
-            return Err(at(asset_path.span().start, format!("asset `{}`: no such file ({})", asset_path.get_ref(), asset.display())));
+            return Err(at(
+                asset_path.span().start,
+                format!("asset `{}`: no such file ({})", asset_path.get_ref(), asset.display()),
+            ));
         }
         let name = e.name.clone().unwrap_or_else(|| stem(Some(&asset)));
         if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c)) {
@@ -243,7 +248,8 @@ aov = ["depth"]
     fn problems_name_the_manifest_and_the_line() {
         let dir = tempfile::tempdir().unwrap();
         let file = dir.path().join("turntables.toml").display().to_string();
-        let e = parse_in(dir.path(), "out = \"r/{name}\"\n[[asset]]\npath = \"a.glb\"\n\n[[asset]]\npath = \"missing.glb\"\n").unwrap_err();
+        let e = parse_in(dir.path(), "out = \"r/{name}\"\n[[asset]]\npath = \"a.glb\"\n\n[[asset]]\npath = \"missing.glb\"\n")
+            .unwrap_err();
         assert!(e.starts_with(&format!("{file}:6: asset `missing.glb`: no such file")), "{e}");
         let e = parse_in(dir.path(), "out = \"r/{name}\"\n[[asset]]\npath = \"a.glb\"\ncolour = 3\n").unwrap_err();
         assert!(e.starts_with(&format!("{file}:4: ")) && e.contains("colour"), "{e}");
@@ -251,7 +257,8 @@ aov = ["depth"]
         assert!(e.starts_with(&format!("{file}:2: ")), "{e}");
         let e = parse_in(dir.path(), "out = \"r/{name}\"\n[[asset]]\npath = \"a.glb\"\nsize = \"8y8\"\n").unwrap_err();
         assert!(e.contains("asset `a.glb`: size `8y8`"), "{e}");
-        let e = parse_in(dir.path(), "out = \"r/{name}\"\n[[asset]]\npath = \"a.glb\"\nturntable = 4\nframes = \"2-5\"\n").unwrap_err();
+        let e = parse_in(dir.path(), "out = \"r/{name}\"\n[[asset]]\npath = \"a.glb\"\nturntable = 4\nframes = \"2-5\"\n")
+            .unwrap_err();
         assert!(e.contains("leaves a turntable of 4 frames"), "{e}");
         let e = parse_in(dir.path(), "out = \"r\"\n[[asset]]\npath = \"a.glb\"\n[[asset]]\npath = \"b.usda\"\n").unwrap_err();
         assert!(e.contains("would both write into"), "{e}");

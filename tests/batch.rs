@@ -24,15 +24,23 @@ fn a_batch_renders_every_asset_and_reports_the_one_that_fails() {
         .unwrap();
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     let s = json_stdout(&o);
-    assert_eq!((s["rendered"].as_u64(), s["failed"].as_u64(), s["frames_rendered"].as_u64()), (Some(2), Some(1), Some(6)), "{s:#}");
-    let by_name = |n: &str| s["assets"].as_array().unwrap().iter().find(|a| a["name"] == n).unwrap_or_else(|| panic!("{n}: {s:#}")).clone();
+    assert_eq!(
+        (s["rendered"].as_u64(), s["failed"].as_u64(), s["frames_rendered"].as_u64()),
+        (Some(2), Some(1), Some(6)),
+        "{s:#}"
+    );
+    let by_name =
+        |n: &str| s["assets"].as_array().unwrap().iter().find(|a| a["name"] == n).unwrap_or_else(|| panic!("{n}: {s:#}")).clone();
     let failed = by_name("broken");
     assert_eq!(failed["status"], "failed");
     assert_eq!(failed["exit_code"], 3);
     assert!(failed["error"].as_str().unwrap().contains("broken.glb"), "{failed:#}");
     for name in ["ext_sheen", "textured_normal"] {
         let a = by_name(name);
-        assert_eq!((a["status"].as_str(), a["rendered"].as_u64(), a["frames_rendered"].as_str()), (Some("rendered"), Some(3), Some("0-2")));
+        assert_eq!(
+            (a["status"].as_str(), a["rendered"].as_u64(), a["frames_rendered"].as_str()),
+            (Some("rendered"), Some(3), Some("0-2"))
+        );
         let frames = entries(&dir.path().join("out").join(name));
         assert_eq!(frames, (0..3).map(frame_name).collect(), "{name}");
         assert_eq!(exr_channels(&dir.path().join("out").join(name).join(frame_name(1))).0, (24, 16));
@@ -88,7 +96,10 @@ exposure = -1
     let bad = dir.path().join("bad.toml");
     std::fs::write(
         &bad,
-        format!("out = \"bad/{{name}}\"\n[[asset]]\npath = \"{}/samples/ext_sheen.glb\"\n\n[[asset]]\npath = \"nowhere.glb\"\n", root.display()),
+        format!(
+            "out = \"bad/{{name}}\"\n[[asset]]\npath = \"{}/samples/ext_sheen.glb\"\n\n[[asset]]\npath = \"nowhere.glb\"\n",
+            root.display()
+        ),
     )
     .unwrap();
     let o = lacquer().arg("render").arg("--manifest").arg(&bad).output().unwrap();
@@ -114,7 +125,12 @@ fn rgba(path: &Path) -> Vec<[f32; 4]> {
 fn exposure_scales_the_linear_colour_once() {
     let dir = tempfile::tempdir().unwrap();
     let render = |out: &Path, extra: &[&str]| {
-        let o = lacquer().args(["render", "--turntable", "2", "--frames", "0", "--size", "24x24", "--json", "--out"]).arg(out).args(extra).output().unwrap();
+        let o = lacquer()
+            .args(["render", "--turntable", "2", "--frames", "0", "--size", "24x24", "--json", "--out"])
+            .arg(out)
+            .args(extra)
+            .output()
+            .unwrap();
         assert_eq!(o.status.code(), Some(0), "{}", text(&o));
         json_stdout(&o)
     };
@@ -157,7 +173,13 @@ fn a_run_killed_mid_way_resumes_with_only_the_missing_frames_and_matches_an_unin
     let dir = tempfile::tempdir().unwrap();
     let (killed, whole) = (dir.path().join("killed"), dir.path().join("whole"));
     let args = ["render", "--turntable", "40", "--size", "96x96", "--json", "--out"];
-    let mut child = lacquer().args(args).arg(&killed).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null()).spawn().unwrap();
+    let mut child = lacquer()
+        .args(args)
+        .arg(&killed)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
     let start = Instant::now();
     while entries(&killed).iter().filter(|n| n.ends_with(".exr")).count() < 3 {
         assert!(child.try_wait().unwrap().is_none(), "the render ended before it could be killed");
@@ -193,14 +215,28 @@ fn a_run_killed_mid_way_resumes_with_only_the_missing_frames_and_matches_an_unin
     assert_same_frames(&killed, &whole, 0..FRAMES);
 
     // --force renders every frame again.
-    let o = lacquer().args(["render", "--turntable", "40", "--frames", "0-1", "--size", "96x96", "--json", "--force", "--out"]).arg(&killed).output().unwrap();
+    let o = lacquer()
+        .args(["render", "--turntable", "40", "--frames", "0-1", "--size", "96x96", "--json", "--force", "--out"])
+        .arg(&killed)
+        .output()
+        .unwrap();
     assert_eq!(json_stdout(&o)["assets"][0]["rendered"], 2, "{}", text(&o));
 }
 
 /// ffprobe's view of a movie: (frames, width, height).
 fn probe(movie: &Path) -> (u64, u64, u64) {
     let o = std::process::Command::new("ffprobe")
-        .args(["-v", "error", "-count_frames", "-select_streams", "v:0", "-show_entries", "stream=nb_read_frames,width,height,codec_name", "-of", "json"])
+        .args([
+            "-v",
+            "error",
+            "-count_frames",
+            "-select_streams",
+            "v:0",
+            "-show_entries",
+            "stream=nb_read_frames,width,height,codec_name",
+            "-of",
+            "json",
+        ])
         .arg(movie)
         .output()
         .expect("ffprobe runs (scripts/setup installs ffmpeg)");
@@ -218,7 +254,17 @@ fn preview_writes_a_contact_sheet_and_a_movie_that_decode() {
     let batch = dir.path().join("batch");
     let template = format!("{}/{{stem}}", batch.display());
     let o = lacquer()
-        .args(["render", "samples/ext_sheen.glb", "samples/ext_iridescence.glb", "--turntable", "5", "--size", "48x32", "--out", &template])
+        .args([
+            "render",
+            "samples/ext_sheen.glb",
+            "samples/ext_iridescence.glb",
+            "--turntable",
+            "5",
+            "--size",
+            "48x32",
+            "--out",
+            &template,
+        ])
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
@@ -234,7 +280,14 @@ fn preview_writes_a_contact_sheet_and_a_movie_that_decode() {
 
     // A batch: one cell per asset, one movie each; --movie apng needs no ffmpeg.
     let out = dir.path().join("review");
-    let o = lacquer().arg("preview").arg(&batch).arg("--out").arg(&out).args(["--view", "filmic", "--movie", "apng"]).output().unwrap();
+    let o = lacquer()
+        .arg("preview")
+        .arg(&batch)
+        .arg("--out")
+        .arg(&out)
+        .args(["--view", "filmic", "--movie", "apng"])
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     let sheet = image::open(out.join("contact_sheet.png")).unwrap().to_rgb8();
     assert_eq!(sheet.dimensions(), (4 + 2 * (48 + 4), 22 + 4 + (32 + 22 + 4)));

@@ -248,7 +248,7 @@ fn write_triangle(dir: &Path, name: &str, positions: &[[f32; 3]; 3], edit: impl 
 fn triangle_glb() -> Vec<u8> {
     let bin = triangle_bin(&POSITIONS);
     let mut json = serde_json::to_vec(&triangle_gltf(None, bin.len())).unwrap();
-    while json.len() % 4 != 0 {
+    while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }
     let total = 12 + 8 + json.len() + 8 + bin.len();

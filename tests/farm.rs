@@ -73,7 +73,10 @@ fn every_engines_job_files_match_their_goldens() {
             })
             .collect();
         let want: Vec<(String, u64, u64)> =
-            [("sheen", 0, 1), ("sheen", 2, 3), ("sheen", 4, 4), ("textured_normal", 1, 2), ("textured_normal", 3, 4)].iter().map(|(j, a, b)| (j.to_string(), *a, *b)).collect();
+            [("sheen", 0, 1), ("sheen", 2, 3), ("sheen", 4, 4), ("textured_normal", 1, 2), ("textured_normal", 3, 4)]
+                .iter()
+                .map(|(j, a, b)| (j.to_string(), *a, *b))
+                .collect();
         assert_eq!(tasks, want, "{engine}");
         for name in walk(&jobs) {
             if name == "plan.json" {
@@ -85,7 +88,8 @@ fn every_engines_job_files_match_their_goldens() {
                 std::fs::create_dir_all(golden.parent().unwrap()).unwrap();
                 std::fs::write(&golden, &text).unwrap();
             }
-            let want = std::fs::read_to_string(&golden).unwrap_or_else(|e| panic!("{}: {e} (LACQUER_BLESS_JOBS=1 writes it)", golden.display()));
+            let want = std::fs::read_to_string(&golden)
+                .unwrap_or_else(|e| panic!("{}: {e} (LACQUER_BLESS_JOBS=1 writes it)", golden.display()));
             assert!(text == want, "{engine}/{name} differs from {}:\n{text}", golden.display());
         }
     }
@@ -112,11 +116,19 @@ fn walk(dir: &Path) -> Vec<String> {
 fn the_kubernetes_job_passes_its_schema() {
     let dir = tempfile::tempdir().unwrap();
     let jobs = plan(dir.path(), "k8s", 2, &[]);
-    let o = Command::new(venv_tool("kubernetes-validate")).args(["--strict", "-k", "1.33.0"]).arg(jobs.join("job.yaml")).output().unwrap();
+    let o = Command::new(venv_tool("kubernetes-validate"))
+        .args(["--strict", "-k", "1.33.0"])
+        .arg(jobs.join("job.yaml"))
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", text(&o));
     // It does check: a field the schema lacks is refused.
     let broken = dir.path().join("broken.yaml");
-    std::fs::write(&broken, std::fs::read_to_string(jobs.join("job.yaml")).unwrap().replace("completionMode:", "completionMood:")).unwrap();
+    std::fs::write(
+        &broken,
+        std::fs::read_to_string(jobs.join("job.yaml")).unwrap().replace("completionMode:", "completionMood:"),
+    )
+    .unwrap();
     let o = Command::new(venv_tool("kubernetes-validate")).args(["--strict", "-k", "1.33.0"]).arg(&broken).output().unwrap();
     assert!(!o.status.success(), "{}", text(&o));
 }
@@ -128,17 +140,32 @@ fn openjd_checks_and_runs_the_template_chunked_by_frame_range() {
     let template = jobs.join("template.json");
     let o = Command::new(venv_tool("openjd")).arg("check").arg(&template).output().unwrap();
     assert!(o.status.success(), "{}", text(&o));
-    let o = Command::new(venv_tool("openjd")).arg("run").arg(&template).env("LACQUER_CACHE_DIR", dir.path().join("cache")).output().unwrap();
+    let o = Command::new(venv_tool("openjd"))
+        .arg("run")
+        .arg(&template)
+        .env("LACQUER_CACHE_DIR", dir.path().join("cache"))
+        .output()
+        .unwrap();
     let log = text(&o);
     assert!(o.status.success(), "{log}");
     // Each chunk ran as one task with its frame range.
-    for chunk in ["`sheen` frames 0-1", "`sheen` frames 2-3", "`sheen` frames 4-4", "`textured_normal` frames 1-2", "`textured_normal` frames 3-4"] {
+    for chunk in [
+        "`sheen` frames 0-1",
+        "`sheen` frames 2-3",
+        "`sheen` frames 4-4",
+        "`textured_normal` frames 1-2",
+        "`textured_normal` frames 3-4",
+    ] {
         assert!(log.contains(chunk), "no `{chunk}` in:\n{log}");
     }
     assert!(log.contains("all 9 frames complete"), "{log}");
     // The same frames as one process renders them.
     let single = dir.path().join("single");
-    let o = lacquer().args(["render", "samples/ext_sheen.glb", "--turntable", "5", "--size", "24x16", "--out"]).arg(&single).output().unwrap();
+    let o = lacquer()
+        .args(["render", "samples/ext_sheen.glb", "--turntable", "5", "--size", "24x16", "--out"])
+        .arg(&single)
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     assert_same_frames(&dir.path().join("renders/sheen"), &single, 0..5);
 }
@@ -160,7 +187,11 @@ fn task_and_verify_refuse_bad_plans_and_indices() {
     let plan_path = jobs.join("plan.json");
     let farm = |args: &[&str], envs: &[(&str, &str)]| {
         let mut c = lacquer();
-        c.args(["farm"]).args(args).env_remove("SLURM_ARRAY_TASK_ID").env_remove("JOB_COMPLETION_INDEX").env_remove("PARALLEL_SEQ");
+        c.args(["farm"])
+            .args(args)
+            .env_remove("SLURM_ARRAY_TASK_ID")
+            .env_remove("JOB_COMPLETION_INDEX")
+            .env_remove("PARALLEL_SEQ");
         for (k, v) in envs {
             c.env(k, v);
         }
@@ -198,7 +229,10 @@ fn task_and_verify_refuse_bad_plans_and_indices() {
     let o = farm(&["verify", p, "--json"], &[]);
     let v = json_stdout(&o);
     assert_eq!(v["tasks_to_rerun"], serde_json::json!([0, 2, 3]), "{v:#}");
-    assert_eq!(v["resubmit"].as_str().unwrap(), format!("sbatch --array=0,2,3 {}", jobs.canonicalize().unwrap().join("job.sbatch").display()));
+    assert_eq!(
+        v["resubmit"].as_str().unwrap(),
+        format!("sbatch --array=0,2,3 {}", jobs.canonicalize().unwrap().join("job.sbatch").display())
+    );
     let o = farm(&["task", p, "--job", "sheen", "--frames", "9-9"], &[]);
     assert_eq!(o.status.code(), Some(64), "{}", text(&o));
 
@@ -229,5 +263,8 @@ fn task_and_verify_refuse_bad_plans_and_indices() {
 fn farm_schema_prints_the_checked_in_file() {
     let o = lacquer().args(["farm", "schema"]).output().unwrap();
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
-    assert_eq!(String::from_utf8(o.stdout).unwrap(), std::fs::read_to_string(root().join("schemas/lacquer-farm-plan.schema.json")).unwrap());
+    assert_eq!(
+        String::from_utf8(o.stdout).unwrap(),
+        std::fs::read_to_string(root().join("schemas/lacquer-farm-plan.schema.json")).unwrap()
+    );
 }

@@ -98,7 +98,13 @@ fn slurm_renders_a_plan_as_a_job_array_verifies_it_and_repairs_a_deleted_frame()
     )
     .unwrap();
     let jobs = work.path().join("jobs");
-    let o = lacquer().args(["farm", "plan"]).arg(&m).args(["--engine", "slurm", "--chunk", "2", "--cpus", "1", "--out"]).arg(&jobs).output().unwrap();
+    let o = lacquer()
+        .args(["farm", "plan"])
+        .arg(&m)
+        .args(["--engine", "slurm", "--chunk", "2", "--cpus", "1", "--out"])
+        .arg(&jobs)
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
 
     // The array of 4 tasks and the verify job after it.
@@ -109,7 +115,12 @@ fn slurm_renders_a_plan_as_a_job_array_verifies_it_and_repairs_a_deleted_frame()
     assert_eq!(ids.len(), 2, "{}", text(&o));
     let (array, verify) = (ids[0].as_str(), ids[1].as_str());
     cluster.wait(&[array, verify]);
-    assert_eq!(cluster.states(array), vec!["COMPLETED"; 4], "{}", std::fs::read_to_string(jobs.join("logs/task-0.log")).unwrap_or_default());
+    assert_eq!(
+        cluster.states(array),
+        vec!["COMPLETED"; 4],
+        "{}",
+        std::fs::read_to_string(jobs.join("logs/task-0.log")).unwrap_or_default()
+    );
     assert_eq!(cluster.states(verify), vec!["COMPLETED"]);
     let verify_log = std::fs::read_to_string(jobs.join("logs/verify.log")).unwrap();
     assert!(verify_log.contains("all 8 frames complete"), "{verify_log}");
@@ -134,7 +145,11 @@ fn slurm_renders_a_plan_as_a_job_array_verifies_it_and_repairs_a_deleted_frame()
     assert!(stderr(&o).contains("volume: 1 of 4 frames missing: 1"), "{}", text(&o));
     let resubmit = String::from_utf8_lossy(&o.stdout).trim().to_string();
     assert_eq!(resubmit, format!("sbatch --array=2 {}", jobs.canonicalize().unwrap().join("job.sbatch").display()));
-    let o = cluster.shell(&format!("LACQUER_CACHE_DIR='{}' {}", cache.display(), resubmit.replacen("sbatch ", "sbatch --parsable ", 1)));
+    let o = cluster.shell(&format!(
+        "LACQUER_CACHE_DIR='{}' {}",
+        cache.display(),
+        resubmit.replacen("sbatch ", "sbatch --parsable ", 1)
+    ));
     assert!(o.status.success(), "{}", text(&o));
     let again = String::from_utf8_lossy(&o.stdout).trim().to_string();
     cluster.wait(&[&again]);

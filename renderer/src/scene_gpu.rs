@@ -491,6 +491,8 @@ impl Renderer {
 
     /// `upload_scene` for frames of `samples` per pixel (`check_samples`) that also render
     /// `aovs`; `compiled` is compiled with `multisampled` set to `samples > 1`.
+    // The pipeline is built between the lookup and the insert, with `?` on the way.
+    #[allow(clippy::map_entry)]
     pub fn upload_scene_for(
         &self,
         scene: &Scene,

@@ -54,7 +54,9 @@ pub fn submit_command(plan: &Plan) -> String {
     let dir = plan.job_dir.display().to_string();
     match plan.engine {
         Engine::Slurm => sh(&format!("{dir}/submit.sh")),
-        Engine::Openjd => format!("openjd run {}   (Deadline Cloud: deadline bundle submit {})", sh(&format!("{dir}/template.json")), sh(&dir)),
+        Engine::Openjd => {
+            format!("openjd run {}   (Deadline Cloud: deadline bundle submit {})", sh(&format!("{dir}/template.json")), sh(&dir))
+        }
         Engine::Deadline => sh(&format!("{dir}/deadline/submit.sh")),
         Engine::K8s => format!("kubectl apply -f {}", sh(&format!("{dir}/job.yaml"))),
         Engine::Parallel => sh(&format!("{dir}/parallel.sh")),
@@ -69,8 +71,12 @@ pub fn resubmit_command(plan: &Plan, tasks: &[usize]) -> String {
     // Per job, its tasks' frame ranges.
     let by_job = || {
         plan.jobs.iter().filter_map(|j| {
-            let ranges: Vec<String> =
-                picked.iter().flat_map(|t| &t.parts).filter(|p| p.job == j.name).map(|p| format!("{}-{}", p.first, p.last)).collect();
+            let ranges: Vec<String> = picked
+                .iter()
+                .flat_map(|t| &t.parts)
+                .filter(|p| p.job == j.name)
+                .map(|p| format!("{}-{}", p.first, p.last))
+                .collect();
             (!ranges.is_empty()).then_some((j.name.as_str(), ranges))
         })
     };
@@ -79,7 +85,12 @@ pub fn resubmit_command(plan: &Plan, tasks: &[usize]) -> String {
         Engine::Openjd => by_job()
             .map(|(name, ranges)| {
                 let tasks: Vec<String> = ranges.iter().map(|r| format!("{{\"Frame\":\"{r}\"}}")).collect();
-                format!("openjd run {} --step {} --tasks {}", sh(&format!("{dir}/template.json")), sh(name), sh(&format!("[{}]", tasks.join(","))))
+                format!(
+                    "openjd run {} --step {} --tasks {}",
+                    sh(&format!("{dir}/template.json")),
+                    sh(name),
+                    sh(&format!("[{}]", tasks.join(",")))
+                )
             })
             .collect::<Vec<_>>()
             .join(" && "),
@@ -137,7 +148,12 @@ fn slurm(plan: &Plan) -> Vec<(String, String)> {
     writeln!(submit, "# prints both job IDs. Arguments go to the array's sbatch (e.g. --partition=render).").unwrap();
     writeln!(submit, "set -eu").unwrap();
     writeln!(submit, "array=$(sbatch --parsable \"$@\" {})", sh(&format!("{dir}/job.sbatch"))).unwrap();
-    writeln!(submit, "verify=$(sbatch --parsable --dependency=afterany:\"${{array%%;*}}\" {})", sh(&format!("{dir}/verify.sbatch"))).unwrap();
+    writeln!(
+        submit,
+        "verify=$(sbatch --parsable --dependency=afterany:\"${{array%%;*}}\" {})",
+        sh(&format!("{dir}/verify.sbatch"))
+    )
+    .unwrap();
     writeln!(submit, "echo \"$array $verify\"").unwrap();
     vec![("job.sbatch".into(), array), ("verify.sbatch".into(), verify), ("submit.sh".into(), submit)]
 }
@@ -210,7 +226,12 @@ fn deadline(plan: &Plan) -> Vec<(String, String)> {
     ));
     files.push((
         "deadline/verify.plugin_info.job".into(),
-        format!("Executable={}\nArguments=farm verify {}\nStartupDirectory={}\n", lacquer(plan), sh(&plan_path(plan)), plan.job_dir.display()),
+        format!(
+            "Executable={}\nArguments=farm verify {}\nStartupDirectory={}\n",
+            lacquer(plan),
+            sh(&plan_path(plan)),
+            plan.job_dir.display()
+        ),
     ));
     let d = plan.job_dir.join("deadline").display().to_string();
     let mut submit = String::new();
@@ -220,10 +241,15 @@ fn deadline(plan: &Plan) -> Vec<(String, String)> {
     writeln!(submit, "d={}", sh(&d)).unwrap();
     writeln!(submit, "ids=\"\"").unwrap();
     writeln!(submit, "for job in {}; do", plan.jobs.iter().map(|j| sh(&j.name)).collect::<Vec<_>>().join(" ")).unwrap();
-    writeln!(submit, "  id=$(deadlinecommand \"$d/$job.job_info.job\" \"$d/$job.plugin_info.job\" | sed -n 's/^JobID=//p')").unwrap();
+    writeln!(submit, "  id=$(deadlinecommand \"$d/$job.job_info.job\" \"$d/$job.plugin_info.job\" | sed -n 's/^JobID=//p')")
+        .unwrap();
     writeln!(submit, "  ids=\"${{ids:+$ids,}}$id\"").unwrap();
     writeln!(submit, "done").unwrap();
-    writeln!(submit, "{{ cat \"$d/verify.job_info.job\"; echo \"JobDependencies=$ids\"; }} > \"$d/verify.submitted.job_info.job\"").unwrap();
+    writeln!(
+        submit,
+        "{{ cat \"$d/verify.job_info.job\"; echo \"JobDependencies=$ids\"; }} > \"$d/verify.submitted.job_info.job\""
+    )
+    .unwrap();
     writeln!(submit, "deadlinecommand \"$d/verify.submitted.job_info.job\" \"$d/verify.plugin_info.job\"").unwrap();
     files.push(("deadline/submit.sh".into(), submit));
     files

@@ -126,7 +126,8 @@ fn plan_cmd(
     let job_dir = absolute(job_dir);
     let plan = Plan::new(manifest, lacquer, engine, chunk, pack, cpus, job_dir.clone(), jobs)?;
     plan.check().map_err(CliError::Input)?;
-    let mut files = vec![(job_dir.join("plan.json"), serde_json::to_string_pretty(&plan).expect("plain data serialises").into_bytes())];
+    let mut files =
+        vec![(job_dir.join("plan.json"), serde_json::to_string_pretty(&plan).expect("plain data serialises").into_bytes())];
     files.extend(engines::job_files(&plan, image).into_iter().map(|(name, text)| (job_dir.join(name), text.into_bytes())));
     if let Some(dir) = files.iter().filter_map(|(p, _)| p.parent()).find(|d| !d.exists()) {
         std::fs::create_dir_all(dir).map_err(|e| output_error(dir, e))?;
@@ -138,7 +139,12 @@ fn plan_cmd(
             let _ = std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o755));
         }
     }
-    eprintln!("{}: {} turntables, {} tasks of up to {chunk} frames", plan.job_dir.join("plan.json").display(), plan.jobs.len(), plan.tasks.len());
+    eprintln!(
+        "{}: {} turntables, {} tasks of up to {chunk} frames",
+        plan.job_dir.join("plan.json").display(),
+        plan.jobs.len(),
+        plan.tasks.len()
+    );
     for (path, _) in &files[1..] {
         eprintln!("  {}", path.display());
     }
@@ -188,7 +194,13 @@ pub fn size_threads(cmd: &FarmCommand) {
     }
 }
 
-fn task_cmd(path: &Path, index: Option<usize>, range: Option<(String, FrameRange)>, force: bool, adapter: Option<String>) -> Result<i32, CliError> {
+fn task_cmd(
+    path: &Path,
+    index: Option<usize>,
+    range: Option<(String, FrameRange)>,
+    force: bool,
+    adapter: Option<String>,
+) -> Result<i32, CliError> {
     let plan = plan::load(path)?;
     // (job, frames) of each part the task renders.
     let (parts, what): (Vec<(&batch::Job, FrameRange)>, String) = match range {
@@ -309,7 +321,8 @@ fn verify_cmd(path: &Path, json: bool) -> Result<i32, CliError> {
     let missing = jobs.iter().map(|j| j.problems.len()).sum();
     rerun.sort_unstable();
     let resubmit = (!rerun.is_empty()).then(|| engines::resubmit_command(&plan, &rerun));
-    let v = Verification { plan: path.to_path_buf(), complete: missing == 0, frames, missing, jobs, tasks_to_rerun: rerun, resubmit };
+    let v =
+        Verification { plan: path.to_path_buf(), complete: missing == 0, frames, missing, jobs, tasks_to_rerun: rerun, resubmit };
     if json {
         println!("{}", serde_json::to_string_pretty(&v).expect("plain data serialises"));
     }
@@ -329,7 +342,12 @@ fn verify_cmd(path: &Path, json: bool) -> Result<i32, CliError> {
             Ok(exit::OK)
         }
         Some(cmd) => {
-            eprintln!("{} of {} frames missing, in tasks {}; render only them with:", v.missing, v.frames, list(&v.tasks_to_rerun));
+            eprintln!(
+                "{} of {} frames missing, in tasks {}; render only them with:",
+                v.missing,
+                v.frames,
+                list(&v.tasks_to_rerun)
+            );
             // The command alone on stdout (unless --json), for scripts.
             if !json {
                 println!("{cmd}");

@@ -205,11 +205,8 @@ mod tests {
     use crate::InputArgs;
 
     fn job(name: &str, turntable: u32, frames: Option<(u32, u32)>) -> Job {
-        let render = RenderArgs {
-            turntable,
-            frames: frames.map(|(first, last)| FrameRange { first, last }),
-            ..Default::default()
-        };
+        let render =
+            RenderArgs { turntable, frames: frames.map(|(first, last)| FrameRange { first, last }), ..Default::default() };
         Job { name: name.into(), asset: None, out: PathBuf::from("out").join(name), render, input: InputArgs::default() }
     }
 

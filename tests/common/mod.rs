@@ -45,8 +45,10 @@ pub fn frame_name(n: u32) -> String {
     format!("frame_{n:04}.exr")
 }
 
-/// Every channel of an EXR's first layer: (name, samples as bits), and its size.
-pub fn exr_channels(path: &Path) -> ((usize, usize), Vec<(String, Vec<u32>)>) {
+/// An EXR's first layer: its size, and every channel as (name, samples as bits).
+pub type Channels = ((usize, usize), Vec<(String, Vec<u32>)>);
+
+pub fn exr_channels(path: &Path) -> Channels {
     use exr::prelude::*;
     let image = read_all_flat_layers_from_file(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let layer = &image.layer_data[0];
