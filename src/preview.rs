@@ -75,16 +75,28 @@ fn read_linear(path: &Path) -> Result<Linear, CliError> {
     Ok(Linear { width, height, rgb })
 }
 
-/// Display value of one scene-linear channel.
+/// Steps of the sRGB curve's table: finer than an 8-bit step everywhere (the curve's
+/// steepest slope, 12.92, makes one table step 0.8 of an 8-bit step).
+const SRGB_STEPS: usize = 4096;
+
+/// The sRGB curve over [0, 1] in `SRGB_STEPS` steps, built once.
+fn srgb_table() -> &'static [u8; SRGB_STEPS + 1] {
+    static TABLE: std::sync::OnceLock<[u8; SRGB_STEPS + 1]> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| std::array::from_fn(|i| srgb_encode(i as f32 / SRGB_STEPS as f32)))
+}
+
+/// Display value of one scene-linear channel: the view's curve to [0, 1], then sRGB.
 fn display(v: f32, view: View, gain: f32) -> u8 {
     let v = v * gain;
-    match view {
-        View::Srgb => srgb_encode(v),
+    let t = match view {
+        View::Srgb => v,
         View::Filmic => {
             let v = v.max(0.0);
-            srgb_encode((v * (2.51 * v + 0.03)) / (v * (2.43 * v + 0.59) + 0.14))
+            (v * (2.51 * v + 0.03)) / (v * (2.43 * v + 0.59) + 0.14)
         }
-    }
+    };
+    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 };
+    srgb_table()[(t * SRGB_STEPS as f32 + 0.5) as usize]
 }
 
 /// `frame` scaled down to `width` (area average, in linear light) and through the view.
@@ -251,11 +263,13 @@ fn write_mp4(ffmpeg: &Path, path: &Path, frames: &[Picture], fps: u32) -> Result
 }
 
 /// One turntable's movie in `out` (`<stem>.mp4` or `<stem>.png`); returns its path.
+/// `read` holds frames already read (by index), which are not read again.
 fn write_movie(
     args: &PreviewArgs,
     out: &Path,
     stem: &str,
     frames: &[PathBuf],
+    mut read: Vec<Option<Linear>>,
     ffmpeg: Option<&Path>,
 ) -> Result<Option<PathBuf>, CliError> {
     let gain = args.exposure.exp2();
@@ -265,8 +279,11 @@ fn write_movie(
         (Movie::Auto, None) | (Movie::Apng, _) => Movie::Apng,
     };
     let mut pictures = Vec::with_capacity(frames.len());
-    for f in frames {
-        let linear = read_linear(f)?;
+    for (i, f) in frames.iter().enumerate() {
+        let linear = match read.get_mut(i).and_then(Option::take) {
+            Some(l) => l,
+            None => read_linear(f)?,
+        };
         if let Some(first) = pictures.first() {
             let first: &Picture = first;
             if (first.width, first.height) != (linear.width, linear.height) {
@@ -337,6 +354,8 @@ pub fn run(args: &PreviewArgs) -> Result<(), CliError> {
     let batch = turntables.len() > 1 || frames_in(dir).is_empty();
     // The sheet: every frame of one turntable, or each asset's first frame.
     let mut cells = Vec::new();
+    // A single turntable's frames, kept for its movie.
+    let mut kept: Vec<Option<Linear>> = Vec::new();
     for (name, frames) in &turntables {
         let shown: &[PathBuf] = if batch { &frames[..1] } else { frames };
         for f in shown {
@@ -347,6 +366,10 @@ pub fn run(args: &PreviewArgs) -> Result<(), CliError> {
                 f.file_stem().map(|s| s.to_string_lossy().replace("frame_", "frame ")).unwrap_or_default()
             };
             cells.push((label, to_picture(&linear, args.thumb as usize, args.view, gain)));
+            // Kept for the movie unless that is much memory (32 Mpixel in all, 384 MB).
+            if !batch && linear.width * linear.height * frames.len() <= 1 << 25 {
+                kept.push(Some(linear));
+            }
         }
     }
     let title = format!("{}  view: {view}  exposure {:+}", dir.display(), args.exposure);
@@ -355,7 +378,7 @@ pub fn run(args: &PreviewArgs) -> Result<(), CliError> {
     eprintln!("{}: {} cells, view {view}", sheet_path.display(), cells.len());
     for (name, frames) in &turntables {
         let stem = if batch { name.as_str() } else { "turntable" };
-        if let Some(movie) = write_movie(args, &out, stem, frames, ffmpeg.as_deref())? {
+        if let Some(movie) = write_movie(args, &out, stem, frames, std::mem::take(&mut kept), ffmpeg.as_deref())? {
             eprintln!("{}: {} frames at {} fps", movie.display(), frames.len(), args.fps);
         }
     }
