@@ -173,10 +173,22 @@ def Mesh "ball" {{
     };
     std::fs::write(dir.path().join("dome.usda"), stage(true)).unwrap();
     std::fs::write(dir.path().join("plain.usda"), stage(false)).unwrap();
-    let with_dome = std::fs::read(render(&dir.path().join("dome.usda"), &dir.path().join("a"), &[])).unwrap();
+    // Pixels, not bytes: each frame's header names what it was rendered with.
+    let pixels = |p: PathBuf| -> Vec<Vec<u16>> {
+        let image = exr::prelude::read_all_flat_layers_from_file(&p).unwrap();
+        let channels = &image.layer_data[0].channel_data.list;
+        channels
+            .iter()
+            .map(|c| match &c.sample_data {
+                exr::prelude::FlatSamples::F16(v) => v.iter().map(|s| s.to_bits()).collect(),
+                other => panic!("{}: not half float: {other:?}", p.display()),
+            })
+            .collect()
+    };
+    let with_dome = pixels(render(&dir.path().join("dome.usda"), &dir.path().join("a"), &[]));
     let sky = dir.path().join("sky.hdr");
-    let explicit = std::fs::read(render(&dir.path().join("plain.usda"), &dir.path().join("b"), &["--env", sky.to_str().unwrap()])).unwrap();
-    let studio = std::fs::read(render(&dir.path().join("plain.usda"), &dir.path().join("c"), &[])).unwrap();
+    let explicit = pixels(render(&dir.path().join("plain.usda"), &dir.path().join("b"), &["--env", sky.to_str().unwrap()]));
+    let studio = pixels(render(&dir.path().join("plain.usda"), &dir.path().join("c"), &[]));
     assert_eq!(with_dome, explicit, "the dome's texture is the environment, as --env gives it");
     assert_ne!(with_dome, studio, "and not the built-in studio");
 }
