@@ -384,7 +384,7 @@ impl Renderer {
                     })],
                 }),
                 multiview_mask: None,
-                cache: None,
+                cache: self.pipeline_cache(),
             })
         })?;
         Ok((pipeline, material_layout))
@@ -437,7 +437,7 @@ impl Renderer {
                     })],
                 }),
                 multiview_mask: None,
-                cache: None,
+                cache: self.pipeline_cache(),
             })
         })
     }
@@ -480,7 +480,7 @@ impl Renderer {
                     targets: &targets,
                 }),
                 multiview_mask: None,
-                cache: None,
+                cache: self.pipeline_cache(),
             })
         })
     }
@@ -494,6 +494,8 @@ impl Renderer {
 
     /// `upload_scene` for frames of `samples` per pixel (`check_samples`) that also render
     /// `aovs`; `compiled` is compiled with `multisampled` set to `samples > 1`.
+    // The pipeline is built between the lookup and the insert, with `?` on the way.
+    #[allow(clippy::map_entry)]
     pub fn upload_scene_for(
         &self,
         scene: &Scene,
