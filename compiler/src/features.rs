@@ -87,6 +87,10 @@ pub struct Features {
     /// The shader also has the AOV pass's entry point (`aov_fs`): asked for by the
     /// render, not the material.
     pub aovs: bool,
+    /// The specular lobe's multiple-scattering compensation (split-sum DFG energy):
+    /// always on (`CompileOptions::multiple_scattering`); off only to measure what it
+    /// does (the white furnace then loses energy).
+    pub multiple_scattering: bool,
 }
 
 impl Features {
@@ -111,6 +115,7 @@ impl Features {
         inline_inputs: false,
         multisampled: true,
         aovs: false,
+        multiple_scattering: true,
     };
 
     /// The material's features with the layer-level ones replaced by `layer`'s: what a
@@ -166,6 +171,7 @@ impl Features {
             "COVERAGE" => Some(self.coverage),
             "MULTISAMPLED" => Some(self.multisampled),
             "AOVS" => Some(self.aovs),
+            "MULTIPLE_SCATTERING" => Some(self.multiple_scattering),
             _ => None,
         }
     }
@@ -251,7 +257,7 @@ mod tests {
     fn the_prelude_and_the_layer_template_specialise_for_every_feature_set() {
         // `specialise` checks every condition's names and every block's balance whatever
         // the values, so the extremes stand for every feature set.
-        for bits in [0u32, (1 << 17) - 1] {
+        for bits in [0u32, (1 << 18) - 1] {
             let b = |i: u32| bits & (1 << i) != 0;
             let f = Features {
                 diffuse: b(0),
@@ -272,6 +278,7 @@ mod tests {
                 inline_inputs: false,
                 multisampled: b(15),
                 aovs: b(16),
+                multiple_scattering: b(17),
             };
             specialise(crate::PRELUDE, &f).unwrap();
             specialise(crate::LAYER_TEMPLATE, &f).unwrap();

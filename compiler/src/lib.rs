@@ -77,6 +77,9 @@ pub struct CompileOptions {
     pub multisampled: bool,
     /// The render asks for AOVs: each shader gets the AOV pass's entry point too.
     pub aovs: bool,
+    /// The specular lobe's multiple-scattering compensation (`Features::multiple_scattering`);
+    /// false only to measure it (the white-furnace test).
+    pub multiple_scattering: bool,
 }
 
 impl Default for CompileOptions {
@@ -89,6 +92,7 @@ impl Default for CompileOptions {
             skip_passes: 0,
             multisampled: true,
             aovs: false,
+            multiple_scattering: true,
         }
     }
 }
@@ -232,6 +236,7 @@ fn generate(
     let passes = if options.optimize { passes::optimize(&mut plan, &cx, options.skip_passes) } else { Vec::new() };
     plan.features.multisampled = options.multisampled;
     plan.features.aovs = options.aovs;
+    plan.features.multiple_scattering = options.multiple_scattering;
     let blend = blend_mode(&plan.material, options, plan.features.rgb_transmission);
     let generated = codegen::generate_wgsl(&plan, textures, blend, constants)?;
     let material = &plan.material;

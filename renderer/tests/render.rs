@@ -44,7 +44,11 @@ fn renderer() -> Renderer {
 }
 
 fn render(r: &Renderer, scene: &Scene, n: u32) -> Frame {
-    let compiled = lacquer_compiler::compile_scene(scene, &r.compile_options(scene)).unwrap();
+    render_with(r, scene, n, &r.compile_options(scene))
+}
+
+fn render_with(r: &Renderer, scene: &Scene, n: u32, options: &lacquer_compiler::CompileOptions) -> Frame {
+    let compiled = lacquer_compiler::compile_scene(scene, options).unwrap();
     let gpu = r.upload_scene(scene, &compiled).unwrap();
     r.render_frame(&gpu, (96, 64), n, 8).unwrap()
 }
@@ -146,38 +150,62 @@ fn range(f: &Frame) -> (f32, f32) {
     })
 }
 
+/// A white metal (F0 = 1), a white dielectric (all energy the specular lobe leaves goes to
+/// a white Lambertian) and the same under a full clearcoat, at `roughness`.
+fn lossless_materials(roughness: f32) -> [Material; 3] {
+    let mut metal = Material { name: "white metal".into(), ..Default::default() };
+    metal.layers[0].medium.metalness = Param::Constant(1.0);
+    metal.layers[0].surface.roughness = Param::Constant(roughness);
+    let mut dielectric = Material { name: "white dielectric".into(), ..Default::default() };
+    dielectric.layers[0].surface.roughness = Param::Constant(roughness);
+    let mut coated = dielectric.clone();
+    coated.name = "white dielectric under a clearcoat".into();
+    coated.layers.insert(
+        0,
+        Layer {
+            name: "clearcoat".into(),
+            surface: Surface { roughness: Param::Constant(roughness), ..Default::default() },
+            medium: Medium { albedo: Param::Constant([0.0; 3]), transmittance: Param::Constant(1.0), ..Default::default() },
+            ..Default::default()
+        },
+    );
+    [metal, dielectric, coated]
+}
+
+/// The README's bound: every pixel of every lossless material in [0.9995, 1.0] (on
+/// lavapipe the lowest is 1 - 2^-11, one half-float step under 1).
+const FURNACE: (f32, f32) = (0.9995, 1.0);
+
 #[test]
 fn white_furnace_lossless_materials_return_the_environment() {
     let mut r = Renderer::new(None).unwrap();
     r.set_environment(&EnvironmentSource::Uniform([1.0; 3])).unwrap();
     let mut worst = (f32::MAX, f32::MIN);
     for roughness in [0.0, 0.1, 0.25, 0.5, 0.75, 1.0] {
-        // A white metal (F0 = 1), a white dielectric (all energy the specular lobe leaves
-        // goes to a white Lambertian) and the same under a full clearcoat.
-        let mut metal = Material { name: "white metal".into(), ..Default::default() };
-        metal.layers[0].medium.metalness = Param::Constant(1.0);
-        metal.layers[0].surface.roughness = Param::Constant(roughness);
-        let mut dielectric = Material { name: "white dielectric".into(), ..Default::default() };
-        dielectric.layers[0].surface.roughness = Param::Constant(roughness);
-        let mut coated = dielectric.clone();
-        coated.layers.insert(
-            0,
-            Layer {
-                name: "clearcoat".into(),
-                surface: Surface { roughness: Param::Constant(roughness), ..Default::default() },
-                medium: Medium { albedo: Param::Constant([0.0; 3]), transmittance: Param::Constant(1.0), ..Default::default() },
-                ..Default::default()
-            },
-        );
-        for m in [metal, dielectric, coated] {
+        for m in lossless_materials(roughness) {
             let name = m.name.clone();
             let f = render(&r, &unlit(scene(m)), 0);
             let (lo, hi) = range(&f);
-            assert!(lo >= 0.97 && hi <= 1.01, "{name} at roughness {roughness}: radiance in [{lo}, {hi}]");
+            assert!(lo >= FURNACE.0 && hi <= FURNACE.1, "{name} at roughness {roughness}: radiance in [{lo}, {hi}]");
             worst = (worst.0.min(lo), worst.1.max(hi));
         }
     }
     eprintln!("white furnace: every pixel in [{}, {}]", worst.0, worst.1);
+}
+
+#[test]
+fn without_multiple_scattering_compensation_the_white_furnace_fails() {
+    let mut r = Renderer::new(None).unwrap();
+    r.set_environment(&EnvironmentSource::Uniform([1.0; 3])).unwrap();
+    let [metal, ..] = lossless_materials(0.1);
+    let s = unlit(scene(metal));
+    let options = lacquer_compiler::CompileOptions { multiple_scattering: false, ..r.compile_options(&s) };
+    let (lo, hi) = range(&render_with(&r, &s, 0, &options));
+    eprintln!("white metal at roughness 0.1 without compensation: [{lo}, {hi}]");
+    // The README: white metal drops to 0.943 at roughness 0.1, under the furnace's bound.
+    assert!(lo < FURNACE.0 && (lo - 0.943).abs() < 0.01, "white metal at roughness 0.1 without compensation: [{lo}, {hi}]");
+    let (lo_on, _) = range(&render(&r, &s, 0));
+    assert!(lo_on >= FURNACE.0, "with the compensation: {lo_on}");
 }
 
 #[test]

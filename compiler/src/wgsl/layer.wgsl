@@ -25,7 +25,12 @@ fn prepare_layer_L(l: LayerInputs, v: vec3f, blur: f32) -> LayerShading {
     s.diffuse_albedo = l.albedo * (1.0 - l.metalness) * (1.0 - l.transmittance);
 // #endif
     let dfg = textureSampleLevel(dfg_lut, clamp_sampler, vec2f(s.n_dot_v, s.roughness), 0.0).xy;
+// #if MULTIPLE_SCATTERING
     s.energy = vec3f(1.0) + s.f0 * (1.0 / max(dfg.x + dfg.y, 1e-3) - 1.0);
+// #endif
+// #if !MULTIPLE_SCATTERING
+    s.energy = vec3f(1.0);
+// #endif
     // What the specular lobe does not reflect is what the diffuse and the layers
     // below can use, so no layer gains energy.
     s.e_spec = min((s.f0 * dfg.x + vec3f(dfg.y)) * s.energy, vec3f(1.0));
