@@ -140,11 +140,68 @@ fn fold_constant_textures() {
         json!({"name": "constant textures", "layers": [layer]}),
         json!([texture("albedo", "srgb"), texture("rough", "linear")]),
     );
-    // The fold's error is at most half an 8-bit step of the texture (TextureStats::EPSILON / 2).
-    // Two texture fetches fewer (the literal constants that replace them cost about as
-    // many SPIR-V instructions as the samples did).
+    // The fold is exact in the parameter (see the next test); the render without it reads
+    // the texels through a half-float texture. Two texture fetches fewer (the literal
+    // constants that replace them cost about as many SPIR-V instructions as the samples did).
     let (opt, without) = check(&doc, "fold-constant-textures", "texture_samples", 0.01);
     assert_eq!((opt["texture_samples"].as_u64(), without["texture_samples"].as_u64()), (Some(0), Some(2)));
+}
+
+#[test]
+fn constant_textures_are_decided_on_their_codes_and_folded_exactly() {
+    use lacquer_compiler::{compile_material_for, CompileOptions, Constants};
+    let dir = tempfile::tempdir().unwrap();
+    let halves = |a: u8, b: u8| image::RgbaImage::from_fn(8, 8, |x, _| image::Rgba([if x < 4 { a } else { b }; 4]));
+    // sRGB codes 10 and 11: 0.0003 apart once decoded (under a tolerance of one 8-bit
+    // step), one code apart as stored. Linear codes 200 and 201: one step apart.
+    halves(10, 11).save(dir.path().join("dark.png")).unwrap();
+    halves(200, 201).save(dir.path().join("bright.png")).unwrap();
+    image::RgbaImage::from_pixel(8, 8, image::Rgba([200, 120, 40, 255])).save(dir.path().join("flat.png")).unwrap();
+    // Every code, for the bound on the unfolded render's half-float texels.
+    image::RgbaImage::from_fn(256, 1, |x, _| image::Rgba([x as u8; 4])).save(dir.path().join("ramp.png")).unwrap();
+    let texture = |name: &str, space: &str| json!({"name": name, "source": format!("{name}.png"), "width": 0, "height": 0, "color_space": space});
+    let albedo = |t: usize| base(json!({"texture": t, "channels": "rgb", "factor": [1.0, 0.9, 0.8]}));
+    let mut rough = base(json!([0.5, 0.5, 0.5]));
+    rough["surface"]["roughness"] = json!({"texture": 1, "channels": "g", "factor": 0.5});
+    let mut ramp = albedo(3);
+    ramp["surface"]["roughness"] = json!({"texture": 4, "channels": "r", "factor": 1.0});
+    let doc = dir.path().join("material.json");
+    let materials = json!([
+        {"name": "dark", "layers": [albedo(0)]},
+        {"name": "bright", "layers": [rough]},
+        {"name": "flat", "layers": [albedo(2)]},
+        {"name": "ramp", "layers": [ramp]},
+    ]);
+    let textures = json!([
+        texture("dark", "srgb"), texture("bright", "linear"), texture("flat", "srgb"), texture("ramp", "srgb"), texture("ramp", "linear"),
+    ]);
+    std::fs::write(&doc, serde_json::to_string(&json!({"version": 1, "materials": materials, "textures": textures})).unwrap()).unwrap();
+    let scene = lacquer_importer::load(&doc, &Default::default()).unwrap();
+    let infos: Vec<_> = scene.textures.iter().map(|t| t.info.clone()).collect();
+    let compile = |m: usize| compile_material_for(&scene.materials[m], &infos, &CompileOptions::default(), Constants::Inline).unwrap();
+    for (m, t) in [(0, 0), (1, 1)] {
+        let stats = infos[t].stats.unwrap();
+        assert!(!stats.constant, "{}: {stats:?}", infos[t].name);
+        let c = compile(m);
+        assert!(!c.passes.contains(&"fold-constant-textures") && c.textures == [t], "{}: {:?}", c.name, c.passes);
+    }
+    // Exactly constant: folded to factor times the decoded texel.
+    assert!(infos[2].stats.unwrap().constant);
+    let c = compile(2);
+    assert!(c.passes.contains(&"fold-constant-textures") && c.textures.is_empty(), "{:?}", c.passes);
+    let texel = scene.textures[2].pixels[0];
+    let folded = format!("vec3f({:?}, {:?}, {:?})", texel[0], 0.9 * texel[1], 0.8 * texel[2]);
+    assert!(c.wgsl.contains(&folded), "{folded} not in the shader");
+    // The render without the fold reads every 8-bit code, sRGB or linear, as a half
+    // float at most half an 8-bit step from the decoded value: with the factor, factor
+    // times half a step from the folded constant.
+    for t in [3, 4] {
+        assert_eq!(scene.textures[t].pixels.len(), 256);
+        for (code, p) in scene.textures[t].pixels.iter().enumerate() {
+            let err = (half::f16::from_f32(p[0]).to_f32() - p[0]).abs();
+            assert!(err <= 0.5 / 255.0, "code {code} of {}: {} as a half float is {err} off", infos[t].name, p[0]);
+        }
+    }
 }
 
 #[test]
@@ -298,4 +355,215 @@ fn no_lights_no_light_loop() {
     let b = render(&doc, Some("no-lights-no-light-loop"), &["--no-default-light"]);
     let (same, report) = idiff_passes(&a, &b, 1e-3);
     assert!(same, "{report}");
+}
+
+#[test]
+fn opaque_medium_no_transmission() {
+    let dir = tempfile::tempdir().unwrap();
+    // Paint over half the base (density 0.5) whose medium passes nothing: only what it
+    // does not cover reaches the base. Exact.
+    let paint = json!({"name": "half paint", "surface": {"roughness": 0.3}, "macro": {"density": 0.5},
+                       "medium": {"albedo": [0.1, 0.3, 0.7], "transmittance": 0.0}});
+    let doc = one_material(dir.path(), "half painted", vec![paint, base(json!([0.9, 0.9, 0.1]))], json!({}));
+    check(&doc, "opaque-medium-no-transmission", "fragment_instructions", 1e-3);
+}
+
+#[test]
+fn no_absorption() {
+    let dir = tempfile::tempdir().unwrap();
+    // A clear coat with no absorption distance: no Beer-Lambert term. Exact.
+    let doc = one_material(dir.path(), "clear coat", vec![coat(json!({})), base(json!([0.6, 0.2, 0.1]))], json!({}));
+    check(&doc, "no-absorption", "fragment_instructions", 1e-3);
+}
+
+#[test]
+fn no_normal_map_no_tangents() {
+    let dir = tempfile::tempdir().unwrap();
+    // No normal map and no anisotropy: the vertex stage passes no tangent frame. Exact.
+    let doc = one_material(dir.path(), "plain", vec![base(json!([0.6, 0.2, 0.1]))], json!({}));
+    check(&doc, "no-normal-map-no-tangents", "spirv_instructions", 1e-3);
+}
+
+/// A texture of measured statistics that no pass can fold or take as black, grey or in
+/// any one range.
+fn varying_texture(color_space: lacquer_schema::ColorSpace) -> lacquer_schema::TextureInfo {
+    lacquer_schema::TextureInfo {
+        name: "varying".into(),
+        source: "varying.png".into(),
+        width: 8,
+        height: 8,
+        color_space,
+        sampler: Default::default(),
+        stats: Some(lacquer_schema::TextureStats {
+            min: [0.2, 0.1, 0.3, 0.2],
+            max: [0.8, 0.7, 0.9, 0.8],
+            constant: false,
+            black: false,
+            monochrome: false,
+        }),
+    }
+}
+
+#[test]
+fn no_pass_fires_where_its_feature_is_in_use() {
+    use lacquer_compiler::{compile_material_for, compile_scene, CompileOptions, CompiledMaterial, Constants};
+    use lacquer_schema::{ColorSpace, Material, Scene};
+    let material = |name: &str, layers: Vec<Value>, extra: Value| -> Material {
+        let mut m = json!({"name": name, "layers": layers});
+        merge(&mut m, extra);
+        serde_json::from_value(m).unwrap()
+    };
+    let textures = vec![varying_texture(ColorSpace::Srgb), varying_texture(ColorSpace::Linear)];
+    let compile = |m: &Material| compile_material_for(m, &textures, &CompileOptions::default(), Constants::Inline).unwrap();
+    let plain = || base(json!([0.6, 0.2, 0.1]));
+    let with = |extra: Value| {
+        let mut l = plain();
+        merge(&mut l, extra);
+        l
+    };
+    let has = |text: &'static str| move |c: &CompiledMaterial| c.wgsl.contains(text);
+    type Check = Box<dyn Fn(&CompiledMaterial) -> bool>;
+    // (pass, what uses the feature, the material, how its shader shows the feature). One
+    // layer where a pass works per layer: it may rightly fire on another layer.
+    let cases: Vec<(&str, &str, Material, Check)> = vec![
+        (
+            "fold-constant-textures",
+            "an albedo texture whose texels differ",
+            material("textured", vec![with(json!({"medium": {"albedo": {"texture": 0, "channels": "rgb", "factor": [1.0, 1.0, 1.0]}}}))], json!({})),
+            Box::new(|c| c.textures == [0] && c.stats.texture_samples > 0),
+        ),
+        (
+            "remove-transparent-layers",
+            "a thin coat of density 0.5",
+            material("half coat", vec![coat(json!({"macro": {"density": 0.5, "thickness": 0.0}})), plain()], json!({})),
+            Box::new(has("prepare_layer_1(")),
+        ),
+        (
+            "remove-hidden-layers",
+            "a dense layer that passes light (transmittance 0.5)",
+            material("tinted", vec![coat(json!({"medium": {"transmittance": 0.5}})), plain()], json!({})),
+            Box::new(has("prepare_layer_1(")),
+        ),
+        (
+            "monochrome-specular-single-channel",
+            "blended glass of coloured specular",
+            material(
+                "coloured glass",
+                vec![json!({"name": "glass", "surface": {"roughness": 0.1}, "medium": {"albedo": [0.0, 0.0, 0.0], "transmittance": 0.7, "specular": {"color": [1.0, 0.5, 0.2]}}})],
+                json!({"alpha": {"mode": "blend"}}),
+            ),
+            Box::new(|c| c.features.rgb_transmission && c.wgsl.contains("alias Transmission = vec3f;")),
+        ),
+        (
+            "transmission-one-no-diffuse",
+            "transmittance 0.5",
+            material("half clear", vec![with(json!({"medium": {"transmittance": 0.5}}))], json!({})),
+            Box::new(|c| c.features.diffuse),
+        ),
+        (
+            "thin-layer-no-refraction",
+            "a coat 0.5 thick (over THIN_LAYER)",
+            material("thick coat", vec![coat(json!({"macro": {"thickness": 0.5}})), plain()], json!({})),
+            Box::new(has("refract_light(")),
+        ),
+        (
+            "rough-bottom-no-specular",
+            "a substrate of roughness 0.5",
+            material("satin", vec![with(json!({"surface": {"roughness": 0.5}}))], json!({})),
+            Box::new(|c| c.features.specular),
+        ),
+        (
+            "no-scattering-no-blur",
+            "a layer that scatters (0.5 over thickness 0.5)",
+            material("frosted", vec![with(json!({"macro": {"thickness": 0.5}, "medium": {"scattering": 0.5}}))], json!({})),
+            Box::new(has("layer_blur_0(")),
+        ),
+        (
+            "black-albedo-no-diffuse",
+            "albedo 0.6",
+            material("red", vec![plain()], json!({})),
+            Box::new(|c| c.features.diffuse),
+        ),
+        (
+            "isotropic-no-anisotropy",
+            "anisotropy strength 0.5",
+            material("brushed", vec![with(json!({"surface": {"anisotropy": {"strength": 0.5}}}))], json!({})),
+            Box::new(|c| c.features.anisotropy),
+        ),
+        (
+            "no-sheen",
+            "a sheen colour",
+            material("velvet", vec![with(json!({"medium": {"sheen": {"color": [0.5, 0.5, 0.5], "roughness": 0.5}}}))], json!({})),
+            Box::new(|c| c.features.sheen),
+        ),
+        (
+            "no-thin-film",
+            "a film of intensity 1",
+            material("soap", vec![with(json!({"thin_film": {"intensity": 1.0}}))], json!({})),
+            Box::new(|c| c.features.thin_film && c.thin_film_ior.is_some()),
+        ),
+        (
+            "no-diffuse-transmission",
+            "diffuse transmission 0.5",
+            material("leaf", vec![with(json!({"medium": {"diffuse_transmission": 0.5}}))], json!({})),
+            Box::new(|c| c.features.diffuse_transmission),
+        ),
+        (
+            "opaque-medium-no-transmission",
+            "transmittance 0.5",
+            material("half clear", vec![with(json!({"medium": {"transmittance": 0.5}}))], json!({})),
+            Box::new(|c| c.features.transmission),
+        ),
+        (
+            "no-absorption",
+            "a clear medium absorbing over distance 1",
+            material("tinted glass", vec![with(json!({"medium": {"transmittance": 1.0, "absorption": {"color": [0.5, 0.8, 0.9], "distance": 1.0}}}))], json!({})),
+            Box::new(|c| c.features.absorption),
+        ),
+        (
+            "full-density-no-coverage",
+            "a blended layer of density 0.5",
+            material("veil", vec![with(json!({"macro": {"density": 0.5}}))], json!({"alpha": {"mode": "blend"}})),
+            Box::new(|c| c.features.coverage),
+        ),
+        (
+            "no-normal-map-no-tangents",
+            "a normal map",
+            material("bumpy", vec![with(json!({"surface": {"normal": {"texture": 1, "channels": "rgb", "factor": 1.0}}}))], json!({})),
+            Box::new(|c| c.features.tangents),
+        ),
+        (
+            "no-lights-no-light-loop",
+            "a scene with lights (the options' default)",
+            material("red", vec![plain()], json!({})),
+            Box::new(|c| c.features.lights),
+        ),
+        (
+            "directional-lights-only",
+            "a scene with point lights (the options' default)",
+            material("red", vec![plain()], json!({})),
+            Box::new(|c| c.features.positional_lights),
+        ),
+    ];
+    let mut named: Vec<&str> = cases.iter().map(|c| c.0).collect();
+    for (pass, what, m, feature) in &cases {
+        let c = compile(m);
+        assert!(!c.passes.contains(pass), "{pass} fired on {what}: {:?}", c.passes);
+        assert!(feature(&c), "{pass}: the shader of {what} lost the feature (passes {:?})", c.passes);
+    }
+    // Inlining needs a literal input: none where two blended materials share a variant
+    // and read every value from their uniform.
+    let blended = |albedo: Value| material("glaze", vec![with(json!({"medium": {"albedo": albedo}}))], json!({"alpha": {"mode": "blend"}}));
+    let scene = Scene { materials: vec![blended(json!([0.6, 0.2, 0.1])), blended(json!([0.1, 0.2, 0.6]))], ..Default::default() };
+    let compiled = compile_scene(&scene, &CompileOptions::default()).unwrap();
+    let (a, b) = (&compiled.materials[0], &compiled.materials[1]);
+    assert_eq!(a.variant, b.variant, "the two share a variant");
+    assert!(!a.passes.contains(&"inline-constant-inputs"), "{:?}", a.passes);
+    assert!(!a.features.inline_inputs && a.wgsl.contains("l0.roughness = params.v["), "inputs read from the uniform");
+    named.push("inline-constant-inputs");
+    // Every pass has its negative case.
+    named.sort();
+    let mut all: Vec<&str> = lacquer_compiler::passes::PASSES.iter().map(|p| p.name).collect();
+    all.sort();
+    assert_eq!(named, all);
 }

@@ -356,7 +356,7 @@ pub fn generate_wgsl(
     let material = &plan.material;
     let params = (constants == Constants::Uniform).then(Vec::new);
     let mut s = Samples { material, textures, slots: Vec::new(), reads: Vec::new(), params };
-    let features =
+    let mut features =
         Features { refraction: blend == BlendMode::Refraction, ..plan.features.with_layers(&plan.layers) };
     if material.layers.is_empty() {
         return Err(s.error("has no layers".into()));
@@ -427,6 +427,8 @@ pub fn generate_wgsl(
             }
         }
     }
+    // Inlining that found no literal input wrote nothing into the layer functions.
+    features.inline_inputs &= literals.iter().any(|l| !l.is_empty());
     // The direct pass: loop over lights, loop over layers.
     if features.lights {
         let _ = writeln!(body, "    for (var li = 0u; li < min(frame.light_count.x, MAX_LIGHTS); li++) {{");

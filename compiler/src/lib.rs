@@ -239,6 +239,11 @@ fn generate(
     plan.features.multiple_scattering = options.multiple_scattering;
     let blend = blend_mode(&plan.material, options, plan.features.rgb_transmission);
     let generated = codegen::generate_wgsl(&plan, textures, blend, constants)?;
+    let mut passes = passes;
+    if !generated.features.inline_inputs {
+        // Every input came from a texture or the variant's uniform: nothing was inlined.
+        passes.retain(|&p| p != passes::INLINE_CONSTANT_INPUTS);
+    }
     let material = &plan.material;
     let variant = {
         use std::hash::{Hash, Hasher};

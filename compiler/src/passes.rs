@@ -94,7 +94,7 @@ pub const PASSES: &[Pass] = &[
     Pass { name: "no-absorption", run: no_absorption },
     Pass { name: "full-density-no-coverage", run: full_density_no_coverage },
     Pass { name: "no-normal-map-no-tangents", run: no_normal_map_no_tangents },
-    Pass { name: "inline-constant-inputs", run: |p, _| !std::mem::replace(&mut p.features.inline_inputs, true) },
+    Pass { name: INLINE_CONSTANT_INPUTS, run: |p, _| !std::mem::replace(&mut p.features.inline_inputs, true) },
     // What the scene does not need.
     Pass { name: "no-lights-no-light-loop", run: |p, cx| !cx.lights && std::mem::replace(&mut p.features.lights, false) },
     Pass {
@@ -102,6 +102,11 @@ pub const PASSES: &[Pass] = &[
         run: |p, cx| cx.lights && !cx.positional_lights && std::mem::replace(&mut p.features.positional_lights, false),
     },
 ];
+
+/// Literal inputs written into the layer functions. Code generation decides which inputs
+/// are literals: where none is (every input a texture or a slot of the variant's uniform),
+/// the compiled material does not list the pass.
+pub const INLINE_CONSTANT_INPUTS: &str = "inline-constant-inputs";
 
 /// Runs every pass but those in `skip` (see `mask`); the names of those that changed the
 /// plan.
@@ -366,11 +371,9 @@ pub fn no_normal_map_no_tangents(plan: &mut Plan, _: &Context) -> bool {
 }
 
 /// The constant a texture binding reads, when the importer found the texture constant:
-/// every texel equal within `TextureStats::EPSILON` (one 8-bit step), which is then the
-/// largest error the fold makes.
+/// every texel stores the same value, so `min` (= `max`) is what each holds, exactly.
 fn constant_of(stats: &TextureStats, channels: Channels) -> [f32; 3] {
-    // The midpoint of the measured range: at most EPSILON / 2 from any texel.
-    let v = |c: usize| 0.5 * (stats.min[c] + stats.max[c]);
+    let v = |c: usize| stats.min[c];
     match channels {
         Channels::R => [v(0); 3],
         Channels::G => [v(1); 3],
@@ -400,7 +403,10 @@ fn fold_color(p: &mut Param<[f32; 3]>, textures: &[TextureInfo]) -> bool {
     true
 }
 
-/// A texture whose every texel is the same is a constant: no binding, no sample.
+/// A texture whose every texel stores the same value is a constant, factor times that
+/// value: no binding, no sample. Exact in the parameter; the render without the fold reads
+/// the value through the renderer's half-float texture, at most factor times half an
+/// 8-bit step away.
 /// (Normal maps, anisotropy directions and the occlusion are left alone: a constant normal
 /// map still tilts the normal.)
 pub fn fold_constant_textures(material: &mut Material, textures: &[TextureInfo]) -> bool {

@@ -108,8 +108,7 @@ pub(crate) fn import(ctx: &mut Ctx, obj: Map<String, Value>) -> Result<Scene, Im
             }
             info.width = d.width;
             info.height = d.height;
-            pixels = crate::textures::linearize(d, info.color_space);
-            info.stats = crate::textures::compute_stats(&pixels);
+            (pixels, info.stats) = crate::textures::texels(d, info.color_space);
         } else {
             info.width = 0;
             info.height = 0;

@@ -18,26 +18,29 @@ pub fn srgb_to_linear(c: f32) -> f32 {
     }
 }
 
-/// Statistics over linear RGBA texels.
-pub fn compute_stats(pixels: &[[f32; 4]]) -> Option<TextureStats> {
-    if pixels.is_empty() {
-        return None;
-    }
-    let eps = TextureStats::EPSILON;
+/// A decoded image's texels as linear values of colour space `cs`, with their
+/// statistics: the range over the linear values; constancy, monochrome and black decided
+/// on the stored values (for 8-bit images the codes themselves: equal means the same
+/// code, so a folded constant is exactly what every texel holds).
+pub(crate) fn texels(d: &Decoded, cs: ColorSpace) -> (Vec<[f32; 4]>, Option<TextureStats>) {
+    let linear = linearize(d, cs);
+    let stats = compute_stats(&d.pixels, &linear);
+    (linear, stats)
+}
+
+fn compute_stats(stored: &[[f32; 4]], linear: &[[f32; 4]]) -> Option<TextureStats> {
+    let first = *stored.first()?;
     let mut min = [f32::INFINITY; 4];
     let mut max = [f32::NEG_INFINITY; 4];
-    let mut monochrome = true;
-    for p in pixels {
+    for p in linear {
         for k in 0..4 {
             min[k] = min[k].min(p[k]);
             max[k] = max[k].max(p[k]);
         }
-        if (p[0] - p[1]).abs() > eps || (p[1] - p[2]).abs() > eps {
-            monochrome = false;
-        }
     }
-    let constant = (0..4).all(|k| max[k] - min[k] <= eps);
-    let black = (0..3).all(|k| max[k] <= eps);
+    let constant = stored.iter().all(|p| *p == first);
+    let monochrome = stored.iter().all(|p| p[0] == p[1] && p[1] == p[2]);
+    let black = stored.iter().all(|p| p[..3] == [0.0; 3]);
     Some(TextureStats { min, max, constant, black, monochrome })
 }
 
@@ -111,7 +114,7 @@ pub(crate) fn decode_bytes(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<Decode
 }
 
 /// The decoded stored values as linear values of colour space `cs`.
-pub(crate) fn linearize(d: &Decoded, cs: ColorSpace) -> Vec<[f32; 4]> {
+fn linearize(d: &Decoded, cs: ColorSpace) -> Vec<[f32; 4]> {
     match cs {
         ColorSpace::Linear => d.pixels.clone(),
         ColorSpace::Srgb => d
@@ -187,8 +190,7 @@ pub(crate) fn build_textures(
             };
             info.width = d.width;
             info.height = d.height;
-            pixels = linearize(d, cs);
-            info.stats = compute_stats(&pixels);
+            (pixels, info.stats) = texels(d, cs);
         }
         out.push(Texture { info, pixels });
     }

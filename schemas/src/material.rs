@@ -401,24 +401,21 @@ pub struct Sampler {
     pub mipmaps: bool,
 }
 
-/// What the importer measured over a decoded texture's linear values, so that the
-/// compiler can treat a constant texture as a constant.
+/// What the importer measured over a decoded texture, so that the compiler can treat a
+/// constant texture as a constant. The range is of the linear values; the flags are
+/// decided on the stored values (an 8-bit image's codes), exactly: "equal" is the same
+/// code, never a tolerance.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TextureStats {
     pub min: [f32; 4],
     pub max: [f32; 4],
-    /// Every texel equal (within `TextureStats::EPSILON`) in every channel.
+    /// Every texel stores the same value in every channel (then `min` = `max`).
     pub constant: bool,
-    /// RGB all below `EPSILON`.
+    /// Every texel stores 0 in R, G and B.
     pub black: bool,
-    /// R = G = B (within `EPSILON`) in every texel.
+    /// Every texel stores R = G = B.
     pub monochrome: bool,
-}
-
-impl TextureStats {
-    /// One 8-bit step: what "equal" means for the statistics.
-    pub const EPSILON: f32 = 1.0 / 255.0;
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]

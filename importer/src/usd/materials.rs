@@ -325,8 +325,7 @@ impl Mapper<'_, '_, '_> {
             let Some(d) = self.sh.decoded.get(resolved).and_then(|d| d.as_ref()) else { return Ok(None) };
             info.width = d.width;
             info.height = d.height;
-            pixels = crate::textures::linearize(d, cs);
-            info.stats = crate::textures::compute_stats(&pixels);
+            (pixels, info.stats) = crate::textures::texels(d, cs);
         }
         let i = self.sh.slots.len();
         self.sh.slots.push(TexSlot { info, pixels });
