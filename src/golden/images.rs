@@ -6,20 +6,48 @@ use std::path::Path;
 use serde::Serialize;
 
 /// Texels with a NaN, an infinity or (in colour channels) a negative value.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct BadTexels {
     pub nan: u64,
     pub infinite: u64,
     pub negative: u64,
     /// Texels with any of the three.
     pub texels: u64,
+    /// The first bad value, in the order texels are stored (rows top to bottom).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub first: Option<BadValue>,
 }
 
-/// Colour channels must be >= 0 and finite; data AOVs (normals, positions, depth,
-/// motion) may be negative, and depth may be infinite; nothing may be NaN.
-fn is_colour_channel(layer: Option<&str>, channel: &str) -> bool {
-    let full = format!("{}.{channel}", layer.unwrap_or("")).to_ascii_lowercase();
-    !["normal", "position", "depth", "motion", ".z", ".p."].iter().any(|k| full.contains(k))
+/// Where a bad value is.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct BadValue {
+    pub x: usize,
+    pub y: usize,
+    /// The full channel name ("R", "N.X").
+    pub channel: String,
+    pub value: f32,
+}
+
+impl BadTexels {
+    /// "3 texels of {what} hold NaN (1), infinite (1) or negative (2) values; the first
+    /// at pixel (0, 0), channel R: NaN".
+    pub fn describe(&self, what: &str) -> String {
+        let first = self.first.as_ref().map_or(String::new(), |b| {
+            format!("; the first at pixel ({}, {}), channel {}: {}", b.x, b.y, b.channel, b.value)
+        });
+        format!(
+            "{} texels of {what} hold NaN ({}), infinite ({}) or negative ({}) values{first}",
+            self.texels, self.nan, self.infinite, self.negative
+        )
+    }
+}
+
+/// Colour channels, by the exact names OpenEXR gives them (`R`, `G`, `B`, `A`, alone or
+/// as a layer's: `diffuse.R`), must be finite and >= 0. Every other channel is data
+/// (`N.X`, `Z`, positions, motion): negative values are legal there, and depth is
+/// infinite where nothing is hit; nothing may be NaN.
+fn is_colour_channel(channel: &str) -> bool {
+    matches!(channel.rsplit('.').next(), Some("R" | "G" | "B" | "A"))
 }
 
 /// Scans every layer and channel of an EXR.
@@ -29,10 +57,15 @@ pub fn scan_exr(path: &Path) -> Result<BadTexels, String> {
     let mut bad = BadTexels::default();
     for layer in &image.layer_data {
         let n = layer.size.area();
+        let width = layer.size.width().max(1);
         let mut flagged = vec![false; n];
         let lname = layer.attributes.layer_name.as_ref().map(|t| t.to_string());
         for ch in &layer.channel_data.list {
-            let colour = is_colour_channel(lname.as_deref(), &ch.name.to_string());
+            let full = match &lname {
+                Some(l) => format!("{l}.{}", ch.name),
+                None => ch.name.to_string(),
+            };
+            let colour = is_colour_channel(&full);
             let mut visit = |i: usize, v: f32| {
                 let (is_nan, is_inf, is_neg) = (v.is_nan(), v.is_infinite() && colour, colour && v < 0.0);
                 bad.nan += is_nan as u64;
@@ -40,6 +73,10 @@ pub fn scan_exr(path: &Path) -> Result<BadTexels, String> {
                 bad.negative += (is_neg && !is_inf) as u64;
                 if is_nan || is_inf || is_neg {
                     flagged[i] = true;
+                    let earlier = bad.first.as_ref().is_some_and(|b| b.y * width + b.x <= i);
+                    if !earlier {
+                        bad.first = Some(BadValue { x: i % width, y: i / width, channel: full.clone(), value: v });
+                    }
                 }
             };
             match &ch.sample_data {
@@ -133,15 +170,58 @@ mod tests {
         })
         .unwrap();
         let bad = scan_exr(&p).unwrap();
-        assert_eq!(bad, BadTexels { nan: 1, infinite: 1, negative: 2, texels: 3 });
-        assert!(!is_colour_channel(Some("normal"), "R"));
-        assert!(!is_colour_channel(None, "depth.Z"));
-        assert!(is_colour_channel(None, "G"));
-        assert!(is_colour_channel(Some("albedo"), "B"));
+        let first = bad.first.clone().unwrap();
+        assert_eq!((first.x, first.y, first.channel.as_str()), (0, 0, "R"));
+        assert!(first.value.is_nan());
+        assert_eq!((bad.nan, bad.infinite, bad.negative, bad.texels), (1, 1, 2, 3));
+        assert!(bad.describe("x.exr").contains("the first at pixel (0, 0), channel R: NaN"), "{}", bad.describe("x"));
         let png = dir.path().join("x/bad.png");
         exr_to_png(&p, &png, 1.0).unwrap();
         let img = image::open(&png).unwrap().to_rgb8();
         assert_eq!(img.get_pixel(3, 1).0, [188, 188, 188]);
         assert_eq!(img.get_pixel(0, 0).0, [0, 0, 0]);
+    }
+
+    #[test]
+    fn colour_channels_are_r_g_b_a_by_exact_name() {
+        for channel in ["R", "G", "B", "A", "albedo.B", "diffuse.R"] {
+            assert!(is_colour_channel(channel), "{channel}");
+        }
+        // Data: the renderer's normal and depth AOVs, and names that only contain a
+        // colour letter.
+        for channel in ["N.X", "N.Y", "N.Z", "Z", "depth.Z", "RGB", "r", "R.X", "Red"] {
+            assert!(!is_colour_channel(channel), "{channel}");
+        }
+    }
+
+    /// An EXR with the renderer's channels: RGBA half, N.X N.Y N.Z half and Z float.
+    fn write_aov_exr(path: &Path, n_x: f32, z: f32) {
+        use exr::prelude::*;
+        let size = (2, 1);
+        let h = |v: f32| FlatSamples::F16(vec![half::f16::from_f32(v); 2]);
+        let channels = SmallVec::from_vec(vec![
+            AnyChannel::new("A", h(1.0)),
+            AnyChannel::new("B", h(0.5)),
+            AnyChannel::new("G", h(0.5)),
+            AnyChannel::new("N.X", h(n_x)),
+            AnyChannel::new("N.Y", h(0.0)),
+            AnyChannel::new("N.Z", h(0.0)),
+            AnyChannel::new("R", h(0.5)),
+            AnyChannel::new("Z", FlatSamples::F32(vec![z; 2])),
+        ]);
+        let layer = Layer::new(size, LayerAttributes::default(), Encoding::FAST_LOSSLESS, AnyChannels::sort(channels));
+        Image::from_layer(layer).write().to_file(path).unwrap();
+    }
+
+    #[test]
+    fn negative_normals_and_infinite_depth_are_not_bad_but_nan_is() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("aov.exr");
+        write_aov_exr(&p, -1.0, f32::INFINITY);
+        assert_eq!(scan_exr(&p).unwrap(), BadTexels::default());
+        write_aov_exr(&p, f32::NAN, 2.0);
+        let bad = scan_exr(&p).unwrap();
+        assert_eq!((bad.nan, bad.texels), (2, 2));
+        assert_eq!(bad.first.unwrap().channel, "N.X");
     }
 }

@@ -157,10 +157,7 @@ fn compare_frame(idiff: &Path, sample: &Sample, frame: u32, out: &Path) -> Resul
     match scan_exr(&new) {
         Ok(bad) => {
             if bad.texels > 0 {
-                r.fail(format!(
-                    "{} texels of the new frame hold NaN ({}), infinite ({}) or negative ({}) values",
-                    bad.texels, bad.nan, bad.infinite, bad.negative
-                ));
+                r.fail(bad.describe("the new frame"));
             }
             r.bad_texels = Some(bad);
         }
@@ -274,13 +271,33 @@ pub fn bless(manifest_path: &Path, adapter: Option<&str>, wanted: &[String]) -> 
     let samples = select(&manifest, wanted)?;
     let mut session = RenderSession::new(adapter, None)?;
     eprintln!("adapter: {}", session.adapter());
+    // Every sample is rendered beside its goldens (so that each file is renamed into
+    // place) and every frame scanned before any golden is touched: a frame with NaN,
+    // infinity or a negative colour is refused, and then nothing is blessed.
+    let mut staged = Vec::new();
+    for &sample in &samples {
+        create_dir(&sample.golden_dir)?;
+        let staging = sample.golden_dir.join(".bless-new");
+        staged.push(staging.clone());
+        if let Err(e) = render_sample(&mut session, sample, &staging, adapter) {
+            remove_staging(&staged);
+            return Err(e);
+        }
+    }
+    let refused = refused_frames(samples.iter().zip(&staged).flat_map(|(sample, staging)| {
+        sample.frames.iter().map(move |&f| staging.join(frame_file_name(f)))
+    }));
+    if !refused.is_empty() {
+        remove_staging(&staged);
+        for line in &refused {
+            eprintln!("error: {line}");
+        }
+        eprintln!("bless: refused, {} frames hold bad values; no golden was changed", refused.len());
+        return Ok(exit::GOLDEN_FAILURE);
+    }
     let (mut changed, mut created, mut same) = (0, 0, 0);
-    for sample in samples {
+    for (sample, staging) in samples.iter().zip(&staged) {
         let dir = &sample.golden_dir;
-        create_dir(dir)?;
-        // Rendered beside the goldens so that each file is renamed into place.
-        let staging = dir.join(".bless-new");
-        render_sample(&mut session, sample, &staging, adapter)?;
         for &f in &sample.frames {
             let name = frame_file_name(f);
             let new = staging.join(&name);
@@ -305,7 +322,7 @@ pub fn bless(manifest_path: &Path, adapter: Option<&str>, wanted: &[String]) -> 
             }
             println!("{what:>9} {}", golden.display());
         }
-        remove_dir(&staging)?;
+        remove_dir(staging)?;
         // Frames the manifest no longer asks for are left alone, but named.
         if let Ok(entries) = std::fs::read_dir(dir) {
             let mut stale: Vec<String> = entries
@@ -320,4 +337,44 @@ pub fn bless(manifest_path: &Path, adapter: Option<&str>, wanted: &[String]) -> 
     }
     println!("bless: {changed} changed, {created} new, {same} unchanged");
     Ok(exit::OK)
+}
+
+/// What is wrong with each frame that must not become a golden: missing, unreadable, or
+/// holding NaN, infinity or negative colour (as `check` scans new frames).
+fn refused_frames(frames: impl IntoIterator<Item = PathBuf>) -> Vec<String> {
+    frames
+        .into_iter()
+        .filter_map(|frame| match scan_exr(&frame) {
+            Ok(bad) if bad.texels == 0 => None,
+            Ok(bad) => Some(bad.describe(&frame.display().to_string())),
+            Err(e) => Some(format!("{}: cannot read the render back: {e}", frame.display())),
+        })
+        .collect()
+}
+
+fn remove_staging(staged: &[PathBuf]) {
+    for dir in staged {
+        // Best effort: the staging folders are bless's own scratch space.
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bless_refuses_frames_with_bad_values_naming_frame_and_pixel() {
+        let dir = tempfile::tempdir().unwrap();
+        let good = dir.path().join("frame_0000.exr");
+        let bad = dir.path().join("frame_0002.exr");
+        exr::prelude::write_rgba_file(&good, 4, 2, |_, _| (0.5, 0.5, 0.5, 1.0)).unwrap();
+        exr::prelude::write_rgba_file(&bad, 4, 2, |x, y| if (x, y) == (3, 1) { (0.5, -0.25, 0.5, 1.0) } else { (0.5, 0.5, 0.5, 1.0) })
+            .unwrap();
+        assert!(refused_frames([good.clone()]).is_empty());
+        let refused = refused_frames([good, bad.clone(), dir.path().join("frame_0004.exr")]);
+        assert_eq!(refused.len(), 2, "{refused:?}");
+        assert!(refused[0].contains(&bad.display().to_string()) && refused[0].contains("pixel (3, 1), channel G: -0.25"), "{refused:?}");
+        assert!(refused[1].contains("frame_0004.exr") && refused[1].contains("cannot read"), "{refused:?}");
+    }
 }
