@@ -4,9 +4,9 @@
 /// The AOVs a render writes next to the beauty, as channels of the same EXR.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub struct Aovs {
-    /// `N.X`, `N.Y`, `N.Z`: the world-space normal of the nearest surface, facing the
-    /// camera (interpolated vertex normals: normal maps are not applied); 0 where nothing
-    /// is hit.
+    /// `N.X`, `N.Y`, `N.Z`: the world-space shading normal of the nearest surface (its
+    /// top layer's normal map applied, flipped on the back faces of double-sided
+    /// materials); 0 where nothing is hit.
     pub normal: bool,
     /// `Z`: distance from the camera along its view axis, in scene units; infinity where
     /// nothing is hit.
