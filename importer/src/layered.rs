@@ -1,8 +1,8 @@
 //! Layers written in the model itself: the vendor glTF extension `LACQUER_materials_layered`
 //! and the native material document share the parsing (serde of the model's types, with
-//! the JSON pointer of whatever serde refused) and the checks (ranges clamped with
-//! `parameter-out-of-range` warnings, texture indices checked, and for glTF remapped onto
-//! scene textures by the parameter's colour-space role).
+//! the JSON pointer of whatever serde refused) and the checks (texture indices checked,
+//! and for glTF remapped onto scene textures by the parameter's colour-space role; the
+//! ranges are the sanitize step's, as for every importer).
 
 use gltf::Document;
 use lacquer_schema::{
@@ -11,7 +11,8 @@ use lacquer_schema::{
 };
 use serde_json::Value;
 
-use crate::materials::{clamp_warn, range_text, Range, Who, ANY, NON_NEGATIVE, UNIT};
+use lacquer_schema::ranges::{Field, LAYER_PARAMETERS, MATERIAL_PARAMETERS, THIN_FILM_PARAMETERS};
+
 use crate::{Ctx, ImportError};
 
 /// The vendor extension's name, as it appears in `extensions` and `extensionsUsed`.
@@ -267,70 +268,20 @@ pub(crate) enum Textures {
     Native { count: usize },
 }
 
-/// Walks layers (and a native material's emission and occlusion): non-finite numbers
-/// become the model's default (`bad_code` warning), out-of-range ones are clamped
-/// (`parameter-out-of-range`), texture indices are checked (an error naming the
-/// pointer) and, for glTF, remapped.
+/// Walks layers (and a native material's own parameters) by the model's parameter
+/// tables: texture indices are checked (an error naming the pointer) and, for glTF,
+/// remapped; each binding reads channels its parameter can take. Values are left as read:
+/// the sanitize step checks them.
 pub(crate) struct Checker<'c, 'a> {
     pub ctx: &'c mut Ctx<'a>,
-    pub who: &'c Who,
     pub textures: Textures,
-    pub bad_code: &'static str,
     /// Wraps a problem ("pointer: message") into the error of the input's kind.
     pub error: fn(&Ctx, String) -> ImportError,
 }
 
-const IOR: Range = Range { lo: 1.0, hi: f32::INFINITY };
-
 impl Checker<'_, '_> {
-    fn not_finite(&mut self, x: f32, default: f32, name: &str, ptr: &str) -> f32 {
-        if x.is_finite() {
-            return x;
-        }
-        self.ctx.warn(
-            self.bad_code,
-            ptr,
-            format!("{}: {name} is {x}, not a finite number; the default {default} is used", self.who.label),
-        );
-        default
-    }
-
-    fn number(&mut self, x: &mut f32, default: f32, r: Range, name: &str, ptr: &str) {
-        let v = self.not_finite(*x, default, name, ptr);
-        *x = clamp_warn(self.ctx, self.who, v, r, name, ptr);
-    }
-
-    fn rgb(&mut self, c: &mut [f32; 3], default: [f32; 3], r: Range, name: &str, ptr: &str) {
-        if c.iter().any(|x| !x.is_finite()) {
-            self.ctx.warn(
-                self.bad_code,
-                ptr,
-                format!("{}: {name} is {c:?}, not three finite numbers; the default {default:?} is used", self.who.label),
-            );
-            *c = default;
-        }
-        let before = *c;
-        let mut clamped = false;
-        for x in c.iter_mut() {
-            let y = x.clamp(r.lo, r.hi);
-            clamped |= y != *x;
-            *x = y;
-        }
-        if clamped {
-            self.ctx.warn(
-                "parameter-out-of-range",
-                ptr,
-                format!(
-                    "{}: {name} is {before:?}, outside its range {} per component; clamped to {c:?}",
-                    self.who.label,
-                    range_text(r)
-                ),
-            );
-        }
-    }
-
-    /// The texture index (checked, and remapped for glTF) and the UV transform (finite).
-    fn texture<T>(&mut self, b: &mut TextureBinding<T>, cs: ColorSpace, name: &str, ptr: &str) -> Result<(), ImportError> {
+    /// The texture index (checked, and remapped for glTF).
+    fn texture<T>(&mut self, b: &mut TextureBinding<T>, cs: ColorSpace, ptr: &str) -> Result<(), ImportError> {
         let count = match self.textures {
             Textures::Gltf { count } | Textures::Native { count } => count,
         };
@@ -341,153 +292,56 @@ impl Checker<'_, '_> {
         if let Textures::Gltf { .. } = self.textures {
             b.texture = self.ctx.texture_slot(b.texture, cs);
         }
-        if let Some(t) = &mut b.uv_transform {
-            let p = format!("{ptr}/uv_transform");
-            let mut rotation = t.rotation;
-            self.number(&mut rotation, 0.0, ANY, &format!("{name}.uv_transform.rotation"), &format!("{p}/rotation"));
-            t.rotation = rotation;
-            for (key, v, default) in [("offset", &mut t.offset, [0.0; 2]), ("scale", &mut t.scale, [1.0; 2])] {
-                if v.iter().any(|x| !x.is_finite()) {
-                    self.ctx.warn(
-                        self.bad_code,
-                        format!("{p}/{key}"),
-                        format!("{}: {name}.uv_transform.{key} is {v:?}, not finite; the default {default:?} is used", self.who.label),
-                    );
-                    *v = default;
+        Ok(())
+    }
+
+    fn field<T>(&mut self, x: &mut T, f: &Field<T>, ptr: &str) -> Result<(), ImportError> {
+        match f {
+            Field::Scalar(_, get) => {
+                if let Param::Texture(b) = get(x) {
+                    if matches!(b.channels, Channels::Rg | Channels::Rgb) {
+                        let problem = format!("{ptr}/channels: the parameter is one value; read one channel (r, g, b or a)");
+                        return Err((self.error)(self.ctx, problem));
+                    }
+                    self.texture(b, ColorSpace::Linear, ptr)?;
                 }
             }
-        }
-        Ok(())
-    }
-
-    /// A bare binding (a normal map, a direction texture): its factor is any finite number.
-    fn binding(
-        &mut self,
-        b: &mut Option<TextureBinding<f32>>,
-        default: f32,
-        r: Range,
-        name: &str,
-        ptr: &str,
-    ) -> Result<(), ImportError> {
-        if let Some(b) = b {
-            self.number(&mut b.factor, default, r, &format!("{name}.factor"), &format!("{ptr}/factor"));
-            self.texture(b, ColorSpace::Linear, name, ptr)?;
-        }
-        Ok(())
-    }
-
-    fn scalar(&mut self, p: &mut Param<f32>, default: f32, r: Range, name: &str, ptr: &str) -> Result<(), ImportError> {
-        match p {
-            Param::Constant(x) => self.number(x, default, r, name, ptr),
-            Param::Texture(b) => {
-                if matches!(b.channels, Channels::Rg | Channels::Rgb) {
-                    let problem = format!("{ptr}/channels: {name} is one value; read one channel (r, g, b or a)");
-                    return Err((self.error)(self.ctx, problem));
+            Field::Color(_, get) => {
+                if let Param::Texture(b) = get(x) {
+                    if b.channels == Channels::Rg {
+                        let problem = format!("{ptr}/channels: the parameter is a colour; read rgb or one channel");
+                        return Err((self.error)(self.ctx, problem));
+                    }
+                    self.texture(b, ColorSpace::Srgb, ptr)?;
                 }
-                self.number(&mut b.factor, default, r, &format!("{name}.factor"), &format!("{ptr}/factor"));
-                self.texture(b, ColorSpace::Linear, name, ptr)?;
             }
-        }
-        Ok(())
-    }
-
-    fn color(&mut self, p: &mut Param<[f32; 3]>, default: [f32; 3], r: Range, name: &str, ptr: &str) -> Result<(), ImportError> {
-        match p {
-            Param::Constant(c) => self.rgb(c, default, r, name, ptr),
-            Param::Texture(b) => {
-                if b.channels == Channels::Rg {
-                    let problem = format!("{ptr}/channels: {name} is a colour; read rgb or one channel");
-                    return Err((self.error)(self.ctx, problem));
+            Field::Binding(_, get) => {
+                if let Some(b) = get(x) {
+                    self.texture(b, ColorSpace::Linear, ptr)?;
                 }
-                self.rgb(&mut b.factor, default, r, &format!("{name}.factor"), &format!("{ptr}/factor"));
-                self.texture(b, ColorSpace::Srgb, name, ptr)?;
+            }
+            Field::Number(..) | Field::Rgb(..) | Field::Ior(..) | Field::Distance(_) => {}
+        }
+        Ok(())
+    }
+
+    /// Every binding of one layer; `ptr` is the layer's pointer.
+    pub fn layer(&mut self, layer: &mut Layer, ptr: &str) -> Result<(), ImportError> {
+        for p in LAYER_PARAMETERS {
+            self.field(layer, &p.field, &format!("{ptr}/{}", p.path))?;
+        }
+        if let Some(film) = &mut layer.thin_film {
+            for p in THIN_FILM_PARAMETERS {
+                self.field(film, &p.field, &format!("{ptr}/thin_film/{}", p.path))?;
             }
         }
         Ok(())
     }
 
-    /// Every parameter of one layer; `ptr` is the layer's pointer, `l` its index.
-    pub fn layer(&mut self, layer: &mut Layer, l: usize, ptr: &str) -> Result<(), ImportError> {
-        let d = Layer::default();
-        let who = format!("layer {l} ({:?})", layer.name);
-        let n = |field: &str| format!("{who} {field}");
-        let p = |field: &str| format!("{ptr}/{field}");
-
-        let s = &mut layer.surface;
-        self.binding(&mut s.normal, 1.0, ANY, &n("surface.normal"), &p("surface/normal"))?;
-        self.scalar(&mut s.roughness, d.surface.roughness.factor(), UNIT, &n("surface.roughness"), &p("surface/roughness"))?;
-        let a = &mut s.anisotropy;
-        self.scalar(&mut a.strength, 0.0, UNIT, &n("surface.anisotropy.strength"), &p("surface/anisotropy/strength"))?;
-        self.number(&mut a.rotation, 0.0, ANY, &n("surface.anisotropy.rotation"), &p("surface/anisotropy/rotation"));
-        self.binding(&mut a.direction, 1.0, ANY, &n("surface.anisotropy.direction"), &p("surface/anisotropy/direction"))?;
-
-        let m = &mut layer.macro_;
-        self.scalar(&mut m.density, 1.0, UNIT, &n("macro.density"), &p("macro/density"))?;
-        self.scalar(&mut m.thickness, 0.0, NON_NEGATIVE, &n("macro.thickness"), &p("macro/thickness"))?;
-
-        let md = &d.medium;
-        let me = &mut layer.medium;
-        self.color(&mut me.albedo, md.albedo.factor(), UNIT, &n("medium.albedo"), &p("medium/albedo"))?;
-        self.scalar(&mut me.metalness, 0.0, UNIT, &n("medium.metalness"), &p("medium/metalness"))?;
-        // 0 is KHR_materials_ior's special value (F0 = 1), kept as the glTF mapping keeps it.
-        if me.specular.ior != 0.0 {
-            self.number(&mut me.specular.ior, md.specular.ior, IOR, &n("medium.specular.ior"), &p("medium/specular/ior"));
-        }
-        self.color(&mut me.specular.color, [1.0; 3], NON_NEGATIVE, &n("medium.specular.color"), &p("medium/specular/color"))?;
-        self.scalar(&mut me.specular.strength, 1.0, UNIT, &n("medium.specular.strength"), &p("medium/specular/strength"))?;
-        self.color(&mut me.sheen.color, [0.0; 3], UNIT, &n("medium.sheen.color"), &p("medium/sheen/color"))?;
-        self.scalar(&mut me.sheen.roughness, 0.0, UNIT, &n("medium.sheen.roughness"), &p("medium/sheen/roughness"))?;
-        self.scalar(&mut me.transmittance, 0.0, UNIT, &n("medium.transmittance"), &p("medium/transmittance"))?;
-        self.rgb(&mut me.absorption.color, [1.0; 3], UNIT, &n("medium.absorption.color"), &p("medium/absorption/color"));
-        if let Some(dist) = me.absorption.distance {
-            if !dist.is_finite() || dist <= 0.0 {
-                // The range is open at 0: there is no nearest valid value to clamp to.
-                self.ctx.warn(
-                    "parameter-out-of-range",
-                    p("medium/absorption/distance"),
-                    format!(
-                        "{}: {} is {dist}, but it must be finite and > 0; the default (none: no absorption) is used",
-                        self.who.label,
-                        n("medium.absorption.distance")
-                    ),
-                );
-                me.absorption.distance = None;
-            }
-        }
-        self.scalar(&mut me.scattering, 0.0, NON_NEGATIVE, &n("medium.scattering"), &p("medium/scattering"))?;
-        self.number(&mut me.dispersion, 0.0, NON_NEGATIVE, &n("medium.dispersion"), &p("medium/dispersion"));
-        self.scalar(
-            &mut me.diffuse_transmission,
-            0.0,
-            UNIT,
-            &n("medium.diffuse_transmission"),
-            &p("medium/diffuse_transmission"),
-        )?;
-        self.color(
-            &mut me.diffuse_transmission_color,
-            [1.0; 3],
-            UNIT,
-            &n("medium.diffuse_transmission_color"),
-            &p("medium/diffuse_transmission_color"),
-        )?;
-
-        if let Some(tf) = &mut layer.thin_film {
-            let td = ThinFilm::default();
-            self.scalar(&mut tf.intensity, 0.0, UNIT, &n("thin_film.intensity"), &p("thin_film/intensity"))?;
-            self.number(&mut tf.ior, td.ior, IOR, &n("thin_film.ior"), &p("thin_film/ior"));
-            self.number(&mut tf.thickness_min, td.thickness_min, NON_NEGATIVE, &n("thin_film.thickness_min"), &p("thin_film/thickness_min"));
-            self.number(&mut tf.thickness_max, td.thickness_max, NON_NEGATIVE, &n("thin_film.thickness_max"), &p("thin_film/thickness_max"));
-            self.binding(&mut tf.thickness, 1.0, ANY, &n("thin_film.thickness"), &p("thin_film/thickness"))?;
-        }
-        Ok(())
-    }
-
-    /// A native material's own parameters: emission (sRGB role, >= 0) and occlusion.
-    pub fn emission_occlusion(&mut self, m: &mut Material, ptr: &str) -> Result<(), ImportError> {
-        self.color(&mut m.emission, [0.0; 3], NON_NEGATIVE, "emission", &format!("{ptr}/emission"))?;
-        self.binding(&mut m.occlusion, 1.0, UNIT, "occlusion", &format!("{ptr}/occlusion"))?;
-        if let AlphaMode::Mask { cutoff } = &mut m.alpha {
-            self.number(cutoff, 0.5, UNIT, "alpha.cutoff", &format!("{ptr}/alpha/cutoff"));
+    /// A native material's own bindings (emission, occlusion).
+    pub fn material(&mut self, m: &mut Material, ptr: &str) -> Result<(), ImportError> {
+        for p in MATERIAL_PARAMETERS {
+            self.field(m, &p.field, &format!("{ptr}/{}", p.path))?;
         }
         Ok(())
     }
@@ -501,7 +355,6 @@ impl Checker<'_, '_> {
 pub(crate) fn map_extension(
     ctx: &mut Ctx,
     doc: &Document,
-    who: &Who,
     material_ptr: &str,
     ext: &Value,
 ) -> Result<Vec<Layer>, ImportError> {
@@ -552,15 +405,10 @@ pub(crate) fn map_extension(
             }
         }
     }
-    let mut checker = Checker {
-        ctx,
-        who,
-        textures: Textures::Gltf { count: doc.textures().len() },
-        bad_code: "extension-bad-value",
-        error: |ctx, problem| ctx.invalid(problem),
-    };
+    let mut checker =
+        Checker { ctx, textures: Textures::Gltf { count: doc.textures().len() }, error: |ctx, problem| ctx.invalid(problem) };
     for (i, layer) in layers.iter_mut().enumerate() {
-        checker.layer(layer, i, &format!("{layers_ptr}/{i}"))?;
+        checker.layer(layer, &format!("{layers_ptr}/{i}"))?;
     }
     Ok(layers)
 }

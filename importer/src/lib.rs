@@ -21,7 +21,7 @@ use std::collections::HashMap;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 
-use lacquer_schema::{ColorSpace, Diagnostic, Scene, Severity};
+use lacquer_schema::{ColorSpace, Diagnostic, Material, Origins, Scene, Severity};
 
 pub use error::ImportError;
 pub use layered::{LAYERED_EXTENSION, LAYERED_EXTENSION_VERSION};
@@ -155,6 +155,13 @@ impl Ctx<'_> {
             location: location.into(),
             message: message.into(),
         });
+    }
+
+    /// The material brought into the model's ranges (`lacquer_schema::sanitize_material`),
+    /// its warnings kept: every importer runs this on every material it maps.
+    pub fn sanitized(&mut self, mut material: Material, origins: &Origins) -> Material {
+        self.diagnostics.extend(lacquer_schema::sanitize_material(&mut material, origins));
+        material
     }
 
     pub fn data_err(&self, problem: impl Into<String>) -> ImportError {
@@ -323,8 +330,8 @@ fn import(
 
     // Materials first: the meshes need to know which ones are normal-mapped.
     for material in doc.materials() {
-        let m = materials::map_material(&mut ctx, doc, &material)?;
-        scene.materials.push(m);
+        let (m, origins) = materials::map_material(&mut ctx, doc, &material)?;
+        scene.materials.push(ctx.sanitized(m, &origins));
     }
 
     let buffers = if opts.geometry { geometry::load_buffers(&ctx, doc, bin)? } else { Vec::new() };

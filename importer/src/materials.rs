@@ -2,9 +2,10 @@
 //! ("base"), KHR_materials_clearcoat as a layer over it, and the scalar extensions.
 
 use gltf::Document;
+use lacquer_schema::ranges::{check_number, Range, Scalar};
 use lacquer_schema::{
-    AlphaMode, Anisotropy, Channels, ColorSpace, Layer, Macro, Material, Medium, Param, Severity, Specular, Surface,
-    TextureBinding, ThinFilm, UvTransform,
+    AlphaMode, Anisotropy, Channels, ColorSpace, Layer, Macro, Material, Medium, Origins, Param, Severity, Specular,
+    Surface, TextureBinding, ThinFilm, UvTransform,
 };
 use serde_json::{Map, Value};
 
@@ -47,60 +48,11 @@ pub(crate) struct Who {
     pub label: String,
 }
 
-/// A closed range a parameter must lie in (`hi` may be infinite).
-#[derive(Clone, Copy)]
-pub(crate) struct Range {
-    pub lo: f32,
-    pub hi: f32,
-}
-
-pub(crate) const UNIT: Range = Range { lo: 0.0, hi: 1.0 };
-pub(crate) const NON_NEGATIVE: Range = Range { lo: 0.0, hi: f32::INFINITY };
-pub(crate) const ANY: Range = Range { lo: f32::NEG_INFINITY, hi: f32::INFINITY };
-
-pub(crate) fn range_text(r: Range) -> String {
-    match (r.lo.is_finite(), r.hi.is_finite()) {
-        (true, true) => format!("[{}, {}]", r.lo, r.hi),
-        (true, false) => format!(">= {}", r.lo),
-        (false, true) => format!("<= {}", r.hi),
-        (false, false) => "any".into(),
-    }
-}
-
-/// Clamps `x` into `r`, warning ("parameter-out-of-range" at `location`) when it was not.
-pub(crate) fn clamp_warn(ctx: &mut Ctx, who: &Who, x: f32, r: Range, name: &str, location: &str) -> f32 {
-    if x >= r.lo && x <= r.hi {
-        return x;
-    }
-    let c = x.clamp(r.lo, r.hi);
-    ctx.warn(
-        "parameter-out-of-range",
-        location,
-        format!("{}: {name} is {x}, outside its range {}; clamped to {c}", who.label, range_text(r)),
-    );
-    c
-}
-
-/// A number in a range: absent is `default`, not a number is `default` with a warning,
-/// out of range is clamped with a warning.
-fn ranged(ctx: &mut Ctx, who: &Who, obj: &Value, key: &str, default: f32, r: Range, pointer: &str) -> f32 {
-    let x = number(ctx, obj, key, default, pointer);
-    clamp_warn(ctx, who, x, r, key, &format!("{pointer}/{key}"))
-}
-
-/// An RGB factor in a range, per component.
-#[allow(clippy::too_many_arguments)]
-fn ranged_color(
-    ctx: &mut Ctx,
-    who: &Who,
-    obj: &Value,
-    key: &str,
-    default: [f32; 3],
-    r: Range,
-    pointer: &str,
-) -> [f32; 3] {
+/// Three finite numbers from an extension object, as read (the sanitize step checks
+/// their range); a warning and the default when present but not three finite numbers.
+fn rgb(ctx: &mut Ctx, who: &Who, obj: &Value, key: &str, default: [f32; 3], pointer: &str) -> [f32; 3] {
     let Some(v) = obj.get(key) else { return default };
-    let c = match f32_array::<3>(Some(v)) {
+    match f32_array::<3>(Some(v)) {
         Some(c) if c.iter().all(|x| x.is_finite()) => c,
         _ => {
             ctx.warn(
@@ -108,28 +60,74 @@ fn ranged_color(
                 format!("{pointer}/{key}"),
                 format!("{}: {key} is not three finite numbers; the default {default:?} is used", who.label),
             );
-            return default;
+            default
         }
-    };
-    let mut out = c;
-    let mut clamped = false;
-    for x in &mut out {
-        let y = x.clamp(r.lo, r.hi);
-        clamped |= y != *x;
-        *x = y;
     }
-    if clamped {
-        ctx.warn(
-            "parameter-out-of-range",
-            format!("{pointer}/{key}"),
-            format!(
-                "{}: {key} is {c:?}, outside its range {} per component; clamped to {out:?}",
-                who.label,
-                range_text(r)
-            ),
-        );
+}
+
+/// Where glTF keeps each parameter of the substrate: (model path under the layer, JSON
+/// pointer under the material, the name the specification gives it).
+const BASE_ORIGINS: &[(&str, &str, &str)] = &[
+    ("medium/albedo", "pbrMetallicRoughness/baseColorFactor", "baseColorFactor"),
+    ("macro/density", "pbrMetallicRoughness/baseColorFactor", "baseColorFactor alpha"),
+    ("medium/metalness", "pbrMetallicRoughness/metallicFactor", "metallicFactor"),
+    ("surface/roughness", "pbrMetallicRoughness/roughnessFactor", "roughnessFactor"),
+    ("surface/normal", "normalTexture/scale", "normalTexture.scale"),
+    ("medium/specular/ior", "extensions/KHR_materials_ior/ior", "ior"),
+    ("medium/specular/strength", "extensions/KHR_materials_specular/specularFactor", "specularFactor"),
+    ("medium/specular/color", "extensions/KHR_materials_specular/specularColorFactor", "specularColorFactor"),
+    ("medium/sheen/color", "extensions/KHR_materials_sheen/sheenColorFactor", "sheenColorFactor"),
+    ("medium/sheen/roughness", "extensions/KHR_materials_sheen/sheenRoughnessFactor", "sheenRoughnessFactor"),
+    ("medium/transmittance", "extensions/KHR_materials_transmission/transmissionFactor", "transmissionFactor"),
+    (
+        "medium/diffuse_transmission",
+        "extensions/KHR_materials_diffuse_transmission/diffuseTransmissionFactor",
+        "diffuseTransmissionFactor",
+    ),
+    (
+        "medium/diffuse_transmission_color",
+        "extensions/KHR_materials_diffuse_transmission/diffuseTransmissionColorFactor",
+        "diffuseTransmissionColorFactor",
+    ),
+    ("macro/thickness", "extensions/KHR_materials_volume/thicknessFactor", "thicknessFactor"),
+    ("medium/absorption/color", "extensions/KHR_materials_volume/attenuationColor", "attenuationColor"),
+    ("medium/absorption/distance", "extensions/KHR_materials_volume/attenuationDistance", "attenuationDistance"),
+    ("medium/dispersion", "extensions/KHR_materials_dispersion/dispersion", "dispersion"),
+    ("thin_film/intensity", "extensions/KHR_materials_iridescence/iridescenceFactor", "iridescenceFactor"),
+    ("thin_film/ior", "extensions/KHR_materials_iridescence/iridescenceIor", "iridescenceIor"),
+    (
+        "thin_film/thickness_min",
+        "extensions/KHR_materials_iridescence/iridescenceThicknessMinimum",
+        "iridescenceThicknessMinimum",
+    ),
+    (
+        "thin_film/thickness_max",
+        "extensions/KHR_materials_iridescence/iridescenceThicknessMaximum",
+        "iridescenceThicknessMaximum",
+    ),
+    ("surface/anisotropy/strength", "extensions/KHR_materials_anisotropy/anisotropyStrength", "anisotropyStrength"),
+    ("surface/anisotropy/rotation", "extensions/KHR_materials_anisotropy/anisotropyRotation", "anisotropyRotation"),
+];
+
+/// The same for the layer KHR_materials_clearcoat adds.
+const CLEARCOAT_ORIGINS: &[(&str, &str, &str)] = &[
+    ("macro/density", "extensions/KHR_materials_clearcoat/clearcoatFactor", "clearcoatFactor"),
+    ("surface/roughness", "extensions/KHR_materials_clearcoat/clearcoatRoughnessFactor", "clearcoatRoughnessFactor"),
+    ("surface/normal", "extensions/KHR_materials_clearcoat/clearcoatNormalTexture/scale", "clearcoatNormalTexture.scale"),
+];
+
+/// And for the material's own parameters.
+const MATERIAL_ORIGINS: &[(&str, &str, &str)] = &[
+    ("emission", "emissiveFactor", "emissiveFactor"),
+    ("occlusion", "occlusionTexture/strength", "occlusionTexture.strength"),
+    ("alpha/cutoff", "alphaCutoff", "alphaCutoff"),
+];
+
+/// Records a table's origins for the part at model path `prefix` of material `ptr`.
+fn record(origins: &mut Origins, prefix: &str, ptr: &str, table: &[(&str, &str, &str)]) {
+    for (path, pointer, name) in table {
+        origins.set(format!("{prefix}{path}"), format!("{ptr}/{pointer}"), *name);
     }
-    out
 }
 
 impl Ctx<'_> {
@@ -211,21 +209,19 @@ impl Ctx<'_> {
     }
 }
 
-/// A scalar factor (in `r`) times an optional linear texture's `channels`.
+/// A scalar factor, as read, times an optional linear texture's `channels`.
 #[allow(clippy::too_many_arguments)]
 fn scalar_param(
     ctx: &mut Ctx,
     doc: &Document,
-    who: &Who,
     ext: &Value,
     factor_key: &str,
     default: f32,
-    r: Range,
     texture_key: &str,
     channels: Channels,
     pointer: &str,
 ) -> Result<Param<f32>, ImportError> {
-    let factor = ranged(ctx, who, ext, factor_key, default, r, pointer);
+    let factor = number(ctx, ext, factor_key, default, pointer);
     Ok(match ext.get(texture_key) {
         Some(info) => Param::Texture(ctx.raw_binding(
             doc,
@@ -239,7 +235,7 @@ fn scalar_param(
     })
 }
 
-/// An RGB factor (in `r` per component) times an optional sRGB texture's RGB.
+/// An RGB factor, as read, times an optional sRGB texture's RGB.
 #[allow(clippy::too_many_arguments)]
 fn color_param(
     ctx: &mut Ctx,
@@ -248,11 +244,10 @@ fn color_param(
     ext: &Value,
     factor_key: &str,
     default: [f32; 3],
-    r: Range,
     texture_key: &str,
     pointer: &str,
 ) -> Result<Param<[f32; 3]>, ImportError> {
-    let factor = ranged_color(ctx, who, ext, factor_key, default, r, pointer);
+    let factor = rgb(ctx, who, ext, factor_key, default, pointer);
     Ok(match ext.get(texture_key) {
         Some(info) => Param::Texture(ctx.raw_binding(
             doc,
@@ -270,7 +265,7 @@ pub(crate) fn map_material(
     ctx: &mut Ctx,
     doc: &Document,
     material: &gltf::Material,
-) -> Result<Material, ImportError> {
+) -> Result<(Material, Origins), ImportError> {
     let index = material.index().unwrap_or(0);
     let ptr = format!("/materials/{index}");
     let who = Who {
@@ -318,15 +313,16 @@ pub(crate) fn map_material(
 
     // Emission, times KHR_materials_emissive_strength.
     let strength = match exts.get("KHR_materials_emissive_strength") {
-        Some(e) => ranged(
-            ctx,
-            &who,
-            e,
-            "emissiveStrength",
-            1.0,
-            NON_NEGATIVE,
-            &format!("{ptr}/extensions/KHR_materials_emissive_strength"),
-        ),
+        Some(e) => {
+            // A rule of the extension (>= 0): the model has no emissive strength, only the
+            // emission it multiplies.
+            let p = format!("{ptr}/extensions/KHR_materials_emissive_strength");
+            let mut x = number(ctx, e, "emissiveStrength", 1.0, &p);
+            let rule = Scalar { range: Range::NON_NEGATIVE, default: 1.0 };
+            let d = check_number(&mut x, rule, &who.label, "emissiveStrength", &format!("{p}/emissiveStrength"));
+            ctx.diagnostics.extend(d);
+            x
+        }
         None => 1.0,
     };
     let ef = material.emissive_factor();
@@ -357,7 +353,7 @@ pub(crate) fn map_material(
                     );
                 }
             }
-            crate::layered::map_extension(ctx, doc, &who, &ptr, ext)?
+            crate::layered::map_extension(ctx, doc, &ptr, ext)?
         }
         None => {
             map_extensions(ctx, doc, &who, &ptr, &exts, &mut base)?;
@@ -383,10 +379,10 @@ pub(crate) fn map_material(
             let mut layers = Vec::new();
             if let Some(cc) = exts.get("KHR_materials_clearcoat") {
                 let p = format!("{ptr}/extensions/KHR_materials_clearcoat");
-                let density = scalar_param(ctx, doc, &who, cc, "clearcoatFactor", 0.0, UNIT, "clearcoatTexture", Channels::R, &p)?;
+                let density = scalar_param(ctx, doc, cc, "clearcoatFactor", 0.0, "clearcoatTexture", Channels::R, &p)?;
                 if density.factor() > 0.0 || density.texture().is_some() {
                     let roughness = scalar_param(
-                        ctx, doc, &who, cc, "clearcoatRoughnessFactor", 0.0, UNIT, "clearcoatRoughnessTexture", Channels::G, &p,
+                        ctx, doc, cc, "clearcoatRoughnessFactor", 0.0, "clearcoatRoughnessTexture", Channels::G, &p,
                     )?;
                     let normal = match cc.get("clearcoatNormalTexture") {
                         Some(info) => {
@@ -417,7 +413,22 @@ pub(crate) fn map_material(
         }
     };
 
-    Ok(Material {
+    let mut origins = Origins::new(who.label, &ptr);
+    record(&mut origins, "", &ptr, MATERIAL_ORIGINS);
+    match layered {
+        Some(_) => origins.written("layers", format!("{ptr}/extensions/{LAYERED_EXTENSION}/layers")),
+        None => {
+            if exts.contains_key("KHR_materials_unlit") {
+                origins.set("emission", format!("{ptr}/pbrMetallicRoughness/baseColorFactor"), "baseColorFactor");
+            }
+            let base = layers.len() - 1;
+            if base == 1 {
+                record(&mut origins, "layers/0/", &ptr, CLEARCOAT_ORIGINS);
+            }
+            record(&mut origins, &format!("layers/{base}/"), &ptr, BASE_ORIGINS);
+        }
+    }
+    let m = Material {
         name: material.name().map_or_else(|| format!("material{index}"), str::to_string),
         layers,
         alpha,
@@ -425,7 +436,8 @@ pub(crate) fn map_material(
         emission,
         occlusion,
         transmission: Default::default(),
-    })
+    };
+    Ok((m, origins))
 }
 
 /// The core metallic-roughness parameters of the substrate: base colour (and its alpha as
@@ -435,7 +447,7 @@ fn map_core_layer(ctx: &mut Ctx, material: &gltf::Material, alpha: &AlphaMode, p
     // Base colour: RGB is the albedo, alpha the substrate's density (in OPAQUE mode glTF
     // ignores alpha, so the density stays 1 and no alpha channel is sampled).
     let bc = pbr.base_color_factor();
-    let rgb = [bc[0], bc[1], bc[2]];
+    let color = [bc[0], bc[1], bc[2]];
     let bc_ptr = format!("{ptr}/pbrMetallicRoughness/baseColorTexture");
     let bc_tex = pbr.base_color_texture();
     base.medium.albedo = match &bc_tex {
@@ -445,10 +457,10 @@ fn map_core_layer(ctx: &mut Ctx, material: &gltf::Material, alpha: &AlphaMode, p
             info.extensions(),
             ColorSpace::Srgb,
             Channels::Rgb,
-            rgb,
+            color,
             &bc_ptr,
         )),
-        None => Param::Constant(rgb),
+        None => Param::Constant(color),
     };
     base.macro_.density = match (alpha, &bc_tex) {
         (AlphaMode::Opaque, _) => Param::Constant(1.0),
@@ -506,41 +518,37 @@ fn map_extensions(
 
     if let Some(e) = exts.get("KHR_materials_ior") {
         let p = pointer("KHR_materials_ior");
-        let ior = number(ctx, e, "ior", 1.5, &p);
-        // 0 is the specification's special value (F0 = 1, as ((0 - 1) / (0 + 1))^2 gives).
-        base.medium.specular.ior =
-            if ior == 0.0 { 0.0 } else { clamp_warn(ctx, who, ior, Range { lo: 1.0, hi: f32::INFINITY }, "ior", &format!("{p}/ior")) };
+        // The model's IOR has the specification's range: >= 1, or the special 0 (F0 = 1).
+        base.medium.specular.ior = number(ctx, e, "ior", 1.5, &p);
     }
 
     if let Some(e) = exts.get("KHR_materials_specular") {
         let p = pointer("KHR_materials_specular");
         base.medium.specular.strength =
-            scalar_param(ctx, doc, who, e, "specularFactor", 1.0, UNIT, "specularTexture", Channels::A, &p)?;
+            scalar_param(ctx, doc, e, "specularFactor", 1.0, "specularTexture", Channels::A, &p)?;
         base.medium.specular.color =
-            color_param(ctx, doc, who, e, "specularColorFactor", [1.0; 3], NON_NEGATIVE, "specularColorTexture", &p)?;
+            color_param(ctx, doc, who, e, "specularColorFactor", [1.0; 3], "specularColorTexture", &p)?;
     }
 
     if let Some(e) = exts.get("KHR_materials_sheen") {
         let p = pointer("KHR_materials_sheen");
         base.medium.sheen.color =
-            color_param(ctx, doc, who, e, "sheenColorFactor", [0.0; 3], UNIT, "sheenColorTexture", &p)?;
+            color_param(ctx, doc, who, e, "sheenColorFactor", [0.0; 3], "sheenColorTexture", &p)?;
         base.medium.sheen.roughness =
-            scalar_param(ctx, doc, who, e, "sheenRoughnessFactor", 0.0, UNIT, "sheenRoughnessTexture", Channels::A, &p)?;
+            scalar_param(ctx, doc, e, "sheenRoughnessFactor", 0.0, "sheenRoughnessTexture", Channels::A, &p)?;
     }
 
     if let Some(e) = exts.get("KHR_materials_transmission") {
         let p = pointer("KHR_materials_transmission");
         base.medium.transmittance =
-            scalar_param(ctx, doc, who, e, "transmissionFactor", 0.0, UNIT, "transmissionTexture", Channels::R, &p)?;
+            scalar_param(ctx, doc, e, "transmissionFactor", 0.0, "transmissionTexture", Channels::R, &p)?;
     }
 
     if let Some(e) = exts.get("KHR_materials_diffuse_transmission") {
         let p = pointer("KHR_materials_diffuse_transmission");
-        base.medium.diffuse_transmission = scalar_param(
-            ctx, doc, who, e, "diffuseTransmissionFactor", 0.0, UNIT, "diffuseTransmissionTexture", Channels::A, &p,
+        base.medium.diffuse_transmission = scalar_param(ctx, doc, e, "diffuseTransmissionFactor", 0.0, "diffuseTransmissionTexture", Channels::A, &p,
         )?;
-        base.medium.diffuse_transmission_color = color_param(
-            ctx, doc, who, e, "diffuseTransmissionColorFactor", [1.0; 3], UNIT, "diffuseTransmissionColorTexture", &p,
+        base.medium.diffuse_transmission_color = color_param(ctx, doc, who, e, "diffuseTransmissionColorFactor", [1.0; 3], "diffuseTransmissionColorTexture", &p,
         )?;
     }
 
@@ -548,29 +556,13 @@ fn map_extensions(
     if let Some(e) = exts.get("KHR_materials_volume") {
         let p = pointer("KHR_materials_volume");
         base.macro_.thickness =
-            scalar_param(ctx, doc, who, e, "thicknessFactor", 0.0, NON_NEGATIVE, "thicknessTexture", Channels::G, &p)?;
-        base.medium.absorption.color = ranged_color(ctx, who, e, "attenuationColor", [1.0; 3], UNIT, &p);
+            scalar_param(ctx, doc, e, "thicknessFactor", 0.0, "thicknessTexture", Channels::G, &p)?;
+        base.medium.absorption.color = rgb(ctx, who, e, "attenuationColor", [1.0; 3], &p);
+        // Absent is infinite (no absorption); a value is taken as read (the sanitize step
+        // refuses one <= 0), and one that is not a number is infinite too (`number` warned).
         base.medium.absorption.distance = match e.get("attenuationDistance") {
             None => None,
-            Some(_) => {
-                let d = number(ctx, e, "attenuationDistance", f32::INFINITY, &p);
-                if d.is_infinite() {
-                    None // not a number: `number` warned and gave the default, infinity
-                } else if d <= 0.0 {
-                    // The range is open at 0: there is no nearest valid value to clamp to.
-                    ctx.warn(
-                        "parameter-out-of-range",
-                        format!("{p}/attenuationDistance"),
-                        format!(
-                            "{}: attenuationDistance is {d}, but it must be > 0; the default (infinite: no absorption) is used",
-                            who.label
-                        ),
-                    );
-                    None
-                } else {
-                    Some(d)
-                }
-            }
+            Some(_) => Some(number(ctx, e, "attenuationDistance", f32::INFINITY, &p)).filter(|d| d.is_finite()),
         };
         if !exts.contains_key("KHR_materials_transmission") && !exts.contains_key("KHR_materials_diffuse_transmission") {
             ctx.diag(
@@ -584,16 +576,16 @@ fn map_extensions(
 
     if let Some(e) = exts.get("KHR_materials_dispersion") {
         let p = pointer("KHR_materials_dispersion");
-        base.medium.dispersion = ranged(ctx, who, e, "dispersion", 0.0, NON_NEGATIVE, &p);
+        base.medium.dispersion = number(ctx, e, "dispersion", 0.0, &p);
     }
 
     if let Some(e) = exts.get("KHR_materials_iridescence") {
         let p = pointer("KHR_materials_iridescence");
         let intensity =
-            scalar_param(ctx, doc, who, e, "iridescenceFactor", 0.0, UNIT, "iridescenceTexture", Channels::R, &p)?;
-        let ior = ranged(ctx, who, e, "iridescenceIor", 1.3, Range { lo: 1.0, hi: f32::INFINITY }, &p);
-        let thickness_min = ranged(ctx, who, e, "iridescenceThicknessMinimum", 100.0, NON_NEGATIVE, &p);
-        let thickness_max = ranged(ctx, who, e, "iridescenceThicknessMaximum", 400.0, NON_NEGATIVE, &p);
+            scalar_param(ctx, doc, e, "iridescenceFactor", 0.0, "iridescenceTexture", Channels::R, &p)?;
+        let ior = number(ctx, e, "iridescenceIor", 1.3, &p);
+        let thickness_min = number(ctx, e, "iridescenceThicknessMinimum", 100.0, &p);
+        let thickness_max = number(ctx, e, "iridescenceThicknessMaximum", 400.0, &p);
         let thickness = match e.get("iridescenceThicknessTexture") {
             Some(info) => Some(ctx.raw_binding(
                 doc,
@@ -611,8 +603,8 @@ fn map_extensions(
     if let Some(e) = exts.get("KHR_materials_anisotropy") {
         let p = pointer("KHR_materials_anisotropy");
         let strength =
-            scalar_param(ctx, doc, who, e, "anisotropyStrength", 0.0, UNIT, "anisotropyTexture", Channels::B, &p)?;
-        let rotation = ranged(ctx, who, e, "anisotropyRotation", 0.0, ANY, &p);
+            scalar_param(ctx, doc, e, "anisotropyStrength", 0.0, "anisotropyTexture", Channels::B, &p)?;
+        let rotation = number(ctx, e, "anisotropyRotation", 0.0, &p);
         let direction = match e.get("anisotropyTexture") {
             Some(info) => Some(ctx.raw_binding(
                 doc,

@@ -5,11 +5,10 @@
 use std::collections::HashMap;
 use std::f32::consts::PI;
 
-use lacquer_schema::{Instance, MaterialDocument, Mesh, Scene, Texture, IDENTITY};
+use lacquer_schema::{Instance, MaterialDocument, Mesh, Origins, Scene, Texture, IDENTITY};
 use serde_json::{Map, Value};
 
 use crate::layered::{at, locate, Checker, Kind, Textures};
-use crate::materials::Who;
 use crate::{Ctx, ImportError};
 
 /// Preview sphere: radius, segments around (longitude) and rings (latitude).
@@ -58,24 +57,16 @@ pub(crate) fn import(ctx: &mut Ctx, obj: Map<String, Value>) -> Result<Scene, Im
                 format!("{ptr}/layers: zero layers; a material needs at least one (the last is the substrate)"),
             ));
         }
-        let who = Who {
-            label: if material.name.is_empty() {
-                format!("material {m}")
-            } else {
-                format!("material {m} ({:?})", material.name)
-            },
-        };
-        let mut checker = Checker {
-            ctx: &mut *ctx,
-            who: &who,
-            textures: Textures::Native { count },
-            bad_code: "parameter-bad-value",
-            error: native_err,
-        };
+        let label =
+            if material.name.is_empty() { format!("material {m}") } else { format!("material {m} ({:?})", material.name) };
+        let mut checker = Checker { ctx: &mut *ctx, textures: Textures::Native { count }, error: native_err };
         for (l, layer) in material.layers.iter_mut().enumerate() {
-            checker.layer(layer, l, &format!("{ptr}/layers/{l}"))?;
+            checker.layer(layer, &format!("{ptr}/layers/{l}"))?;
         }
-        checker.emission_occlusion(material, &ptr)?;
+        checker.material(material, &ptr)?;
+        let mut origins = Origins::new(label, &ptr);
+        origins.written("", &ptr);
+        *material = ctx.sanitized(std::mem::take(material), &origins);
         if material.name.is_empty() {
             material.name = format!("material{m}");
         }

@@ -1,9 +1,11 @@
 //! The one thing every Lacquer stage shares: the layered material model and the scene.
 
 pub mod material;
+pub mod ranges;
 pub mod scene;
 
 pub use material::*;
+pub use ranges::{sanitize_material, Origin, Origins};
 pub use scene::*;
 
 /// Where the checked-in JSON Schema of [`MaterialDocument`] lives, relative to this crate.

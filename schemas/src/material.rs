@@ -6,6 +6,8 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
+use crate::ranges as r;
+
 /// A parameter is either a constant or a texture binding whose sample is multiplied by
 /// the binding's `factor`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -151,7 +153,7 @@ impl Default for Material {
             layers: vec![Layer::default()],
             alpha: AlphaMode::Opaque,
             double_sided: false,
-            emission: Param::Constant([0.0; 3]),
+            emission: Param::Constant(r::EMISSION.default),
             occlusion: None,
             transmission: TransmissionPath::Auto,
         }
@@ -212,7 +214,7 @@ pub struct Surface {
 
 impl Default for Surface {
     fn default() -> Self {
-        Self { normal: None, roughness: Param::Constant(1.0), anisotropy: Anisotropy::default() }
+        Self { normal: None, roughness: Param::Constant(r::ROUGHNESS.default), anisotropy: Anisotropy::default() }
     }
 }
 
@@ -233,7 +235,11 @@ pub struct Anisotropy {
 
 impl Default for Anisotropy {
     fn default() -> Self {
-        Self { strength: Param::Constant(0.0), rotation: 0.0, direction: None }
+        Self {
+            strength: Param::Constant(r::ANISOTROPY_STRENGTH.default),
+            rotation: r::ANISOTROPY_ROTATION.default,
+            direction: None,
+        }
     }
 }
 
@@ -250,7 +256,7 @@ pub struct Macro {
 
 impl Default for Macro {
     fn default() -> Self {
-        Self { density: Param::Constant(1.0), thickness: Param::Constant(0.0) }
+        Self { density: Param::Constant(r::DENSITY.default), thickness: Param::Constant(r::THICKNESS.default) }
     }
 }
 
@@ -279,16 +285,16 @@ pub struct Medium {
 impl Default for Medium {
     fn default() -> Self {
         Self {
-            albedo: Param::Constant([1.0; 3]),
-            metalness: Param::Constant(0.0),
+            albedo: Param::Constant(r::ALBEDO.default),
+            metalness: Param::Constant(r::METALNESS.default),
             specular: Specular::default(),
             sheen: Sheen::default(),
-            transmittance: Param::Constant(0.0),
+            transmittance: Param::Constant(r::TRANSMITTANCE.default),
             absorption: Absorption::default(),
-            scattering: Param::Constant(0.0),
-            dispersion: 0.0,
-            diffuse_transmission: Param::Constant(0.0),
-            diffuse_transmission_color: Param::Constant([1.0; 3]),
+            scattering: Param::Constant(r::SCATTERING.default),
+            dispersion: r::DISPERSION.default,
+            diffuse_transmission: Param::Constant(r::DIFFUSE_TRANSMISSION.default),
+            diffuse_transmission_color: Param::Constant(r::DIFFUSE_TRANSMISSION_COLOR.default),
         }
     }
 }
@@ -304,7 +310,11 @@ pub struct Specular {
 
 impl Default for Specular {
     fn default() -> Self {
-        Self { ior: 1.5, color: Param::Constant([1.0; 3]), strength: Param::Constant(1.0) }
+        Self {
+            ior: r::IOR,
+            color: Param::Constant(r::SPECULAR_COLOR.default),
+            strength: Param::Constant(r::SPECULAR_STRENGTH.default),
+        }
     }
 }
 
@@ -317,7 +327,7 @@ pub struct Sheen {
 
 impl Default for Sheen {
     fn default() -> Self {
-        Self { color: Param::Constant([0.0; 3]), roughness: Param::Constant(0.0) }
+        Self { color: Param::Constant(r::SHEEN_COLOR.default), roughness: Param::Constant(r::SHEEN_ROUGHNESS.default) }
     }
 }
 
@@ -333,7 +343,7 @@ pub struct Absorption {
 
 impl Default for Absorption {
     fn default() -> Self {
-        Self { color: [1.0; 3], distance: None }
+        Self { color: r::ABSORPTION_COLOR.default, distance: None }
     }
 }
 
@@ -354,10 +364,10 @@ pub struct ThinFilm {
 impl Default for ThinFilm {
     fn default() -> Self {
         Self {
-            intensity: Param::Constant(0.0),
-            ior: 1.3,
-            thickness_min: 100.0,
-            thickness_max: 400.0,
+            intensity: Param::Constant(r::THIN_FILM_INTENSITY.default),
+            ior: r::THIN_FILM_IOR.default,
+            thickness_min: r::THIN_FILM_THICKNESS_MIN.default,
+            thickness_max: r::THIN_FILM_THICKNESS_MAX.default,
             thickness: None,
         }
     }

@@ -13,7 +13,10 @@ use lacquer_schema::{
 };
 use serde_json::Value;
 
-use crate::materials::{clamp_warn, Range, Who, ANY, NON_NEGATIVE, UNIT};
+use lacquer_schema::ranges::{check_number, check_rgb, Color, Range, Scalar};
+use lacquer_schema::Origins;
+
+use crate::materials::Who;
 use crate::{Ctx, ImportError};
 
 /// A texture in use: what the scene's texture list will hold.
@@ -395,10 +398,10 @@ impl Mapper<'_, '_, '_> {
         }
     }
 
-    /// A scalar parameter: a constant (clamped to `r`) or a texture channel times its scale.
-    pub fn scalar(&mut self, who: &Who, inp: Input, default: f32, r: Range, name: &str, loc: &str) -> Param<f32> {
+    /// A scalar parameter, as read (the sanitize step checks its range): a constant or a
+    /// texture channel times its scale.
+    pub fn scalar(&mut self, who: &Who, inp: Input, default: f32, name: &str, loc: &str) -> Param<f32> {
         let value = inp.scalar().unwrap_or(default);
-        let value = clamp_warn(self.ctx, who, value, r, name, loc);
         match self.texture_through(inp, Role::Data, loc) {
             Some(Tex::Bound { texture, channels, scale, bias, uv_set, uv }) => {
                 let (channels, ch) = match channels {
@@ -413,15 +416,45 @@ impl Mapper<'_, '_, '_> {
                 }
                 Param::Texture(TextureBinding { texture, channels, factor: scale[ch], uv_set, uv_transform: uv })
             }
-            Some(Tex::Fallback(f)) => Param::Constant(clamp_warn(self.ctx, who, f[0], r, name, loc)),
+            Some(Tex::Fallback(f)) => Param::Constant(f[0]),
             None => Param::Constant(value),
         }
     }
 
-    /// A colour parameter (RGB).
-    pub fn color(&mut self, who: &Who, inp: Input, default: [f32; 3], r: Range, name: &str, loc: &str) -> Param<[f32; 3]> {
+    /// A scalar under a rule of the shader's own that the model does not have (a range
+    /// it lacks, or an input that becomes part of a product): checked here, warned about
+    /// as the sanitize step warns.
+    fn ruled_scalar(&mut self, who: &Who, inp: Input, rule: Scalar, name: &str, loc: &str) -> Param<f32> {
+        let mut p = self.scalar(who, inp, rule.default, name, loc);
+        let x = match &mut p {
+            Param::Constant(x) => x,
+            Param::Texture(b) => &mut b.factor,
+        };
+        self.ctx.diagnostics.extend(check_number(x, rule, &who.label, name, loc));
+        p
+    }
+
+    /// As `ruled_scalar` for a colour.
+    fn ruled_color(&mut self, who: &Who, inp: Input, rule: Color, name: &str, loc: &str) -> Param<[f32; 3]> {
+        let mut p = self.color(who, inp, rule.default, name, loc);
+        let c = match &mut p {
+            Param::Constant(c) => c,
+            Param::Texture(b) => &mut b.factor,
+        };
+        self.ctx.diagnostics.extend(check_rgb(c, rule, &who.label, name, loc));
+        p
+    }
+
+    /// A plain number under a rule of the shader's own.
+    fn ruled_number(&mut self, who: &Who, inp: Input, rule: Scalar, name: &str, loc: &str) -> f32 {
+        let mut x = inp.scalar().unwrap_or(rule.default);
+        self.ctx.diagnostics.extend(check_number(&mut x, rule, &who.label, name, loc));
+        x
+    }
+
+    /// A colour parameter (RGB), as read.
+    pub fn color(&mut self, who: &Who, inp: Input, default: [f32; 3], name: &str, loc: &str) -> Param<[f32; 3]> {
         let c = inp.color().unwrap_or(default);
-        let c = c.map(|x| clamp_warn(self.ctx, who, x, r, name, loc));
         if let Some((_, node)) = inp.connect() {
             let id = shader_id(node);
             let reader = id.starts_with("UsdPrimvarReader_float") || id.starts_with("ND_geompropvalue_color");
@@ -486,7 +519,7 @@ impl Mapper<'_, '_, '_> {
     }
 
     fn occlusion(&mut self, who: &Who, inp: Input, loc: &str) -> Option<TextureBinding<f32>> {
-        match self.scalar(who, inp, 1.0, UNIT, "occlusion", loc) {
+        match self.scalar(who, inp, 1.0, "occlusion", loc) {
             Param::Texture(b) => Some(b),
             Param::Constant(c) => {
                 if c < 1.0 {
@@ -528,53 +561,80 @@ fn mul_color(p: Param<[f32; 3]>, w: f32) -> Param<[f32; 3]> {
     }
 }
 
-/// One material description from the bridge onto the model.
-pub(crate) fn map_material(m: &mut Mapper, desc: &Value, index: usize) -> Result<Material, ImportError> {
+/// One material description from the bridge onto the model, and where each of its
+/// parameters was read (for the sanitize step's warnings).
+pub(crate) fn map_material(m: &mut Mapper, desc: &Value, index: usize) -> Result<(Material, Origins), ImportError> {
     let path = desc.get("path").and_then(Value::as_str).unwrap_or("").to_string();
     let name = desc.get("name").and_then(Value::as_str).unwrap_or("").to_string();
     let who = Who { label: format!("material {index} ({path})") };
     let mut material = Material { name: if name.is_empty() { format!("material{index}") } else { name }, ..Default::default() };
+    let mut origins = Origins::new(who.label.clone(), &path);
     let Some(shader) = desc.get("shader").filter(|s| !s.is_null()) else {
-        return Ok(material); // the bridge warned: no surface
+        return Ok((material, origins)); // the bridge warned: no surface
     };
     let sp = shader_path(shader);
+    origins.location = sp.clone();
     match shader_id(shader) {
-        "UsdPreviewSurface" => preview_surface(m, &who, shader, &sp, &mut material),
-        "ND_open_pbr_surface_surfaceshader" => open_pbr(m, &who, shader, &sp, &mut material),
-        "ND_standard_surface_surfaceshader" => standard_surface(m, &who, shader, &sp, &mut material),
-        "lacquer_layered" => layered(m, &who, shader, &sp, &mut material)?,
+        "UsdPreviewSurface" => preview_surface(m, &who, shader, &sp, &mut material, &mut origins),
+        "ND_open_pbr_surface_surfaceshader" => open_pbr(m, &who, shader, &sp, &mut material, &mut origins),
+        "ND_standard_surface_surfaceshader" => standard_surface(m, &who, shader, &sp, &mut material, &mut origins),
+        "lacquer_layered" => layered(m, &who, shader, &sp, &mut material, &mut origins)?,
         other => m.warn(
             "shader-unsupported",
             &sp,
             format!("{}: surface shader {other:?} is not UsdPreviewSurface, OpenPBR, Standard Surface or lacquer_layered; the default material is used", who.label),
         ),
     }
-    Ok(material)
+    Ok((material, origins))
 }
 
-fn preview_surface(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material) {
+/// Records that the parameters at (model path under `prefix`, input name) were read
+/// from `sp`'s inputs.
+fn record(origins: &mut Origins, prefix: &str, sp: &str, table: &[(&str, &str)]) {
+    for (path, input) in table {
+        origins.set(format!("{prefix}{path}"), format!("{sp}.inputs:{input}"), *input);
+    }
+}
+
+/// Where UsdPreviewSurface keeps each parameter: (model path, input).
+const PREVIEW_BASE: &[(&str, &str)] = &[
+    ("medium/albedo", "diffuseColor"),
+    ("surface/roughness", "roughness"),
+    ("medium/specular/ior", "ior"),
+    ("medium/specular/color", "specularColor"),
+    ("medium/metalness", "metallic"),
+    ("surface/normal", "normal"),
+    ("macro/density", "opacity"),
+];
+const PREVIEW_COAT: &[(&str, &str)] =
+    &[("macro/density", "clearcoat"), ("surface/roughness", "clearcoatRoughness"), ("surface/normal", "normal")];
+const PREVIEW_MATERIAL: &[(&str, &str)] =
+    &[("emission", "emissiveColor"), ("occlusion", "occlusion"), ("alpha/cutoff", "opacityThreshold")];
+
+fn preview_surface(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material, origins: &mut Origins) {
     let loc = |n: &str| format!("{sp}.inputs:{n}");
     let mut base = Layer { name: "base".into(), ..Default::default() };
-    base.medium.albedo = m.color(who, input(s, "diffuseColor"), [0.18; 3], UNIT, "diffuseColor", &loc("diffuseColor"));
-    base.surface.roughness = m.scalar(who, input(s, "roughness"), 0.5, UNIT, "roughness", &loc("roughness"));
-    let ior = input(s, "ior").scalar().unwrap_or(1.5);
-    base.medium.specular.ior = clamp_warn(m.ctx, who, ior, Range { lo: 1.0, hi: f32::INFINITY }, "ior", &loc("ior"));
+    base.medium.albedo = m.color(who, input(s, "diffuseColor"), [0.18; 3], "diffuseColor", &loc("diffuseColor"));
+    base.surface.roughness = m.scalar(who, input(s, "roughness"), 0.5, "roughness", &loc("roughness"));
+    // The specification's IOR has no special 0 (F0 = 1) as the model's has.
+    let ior = m.ruled_number(who, input(s, "ior"), Scalar { range: Range::IOR, default: 1.5 }, "ior", &loc("ior"));
+    base.medium.specular.ior = ior;
     let spec_workflow = input(s, "useSpecularWorkflow").scalar().unwrap_or(0.0) != 0.0;
     if spec_workflow {
         // F0 is specularColor itself: ior 0 gives ((0 - 1) / (0 + 1))^2 = 1 times the colour.
         base.medium.metalness = Param::Constant(0.0);
-        base.medium.specular.color = m.color(who, input(s, "specularColor"), [0.0; 3], UNIT, "specularColor", &loc("specularColor"));
+        base.medium.specular.color = m.color(who, input(s, "specularColor"), [0.0; 3], "specularColor", &loc("specularColor"));
         base.medium.specular.ior = 0.0;
         m.info("specular-workflow", loc("useSpecularWorkflow"), format!("{}: specular workflow: F0 = specularColor (ior 0 in the model)", who.label));
     } else {
-        base.medium.metalness = m.scalar(who, input(s, "metallic"), 0.0, UNIT, "metallic", &loc("metallic"));
+        base.medium.metalness = m.scalar(who, input(s, "metallic"), 0.0, "metallic", &loc("metallic"));
     }
     base.surface.normal = m.normal(who, input(s, "normal"), &loc("normal"));
     out.occlusion = m.occlusion(who, input(s, "occlusion"), &loc("occlusion"));
-    out.emission = m.color(who, input(s, "emissiveColor"), [0.0; 3], NON_NEGATIVE, "emissiveColor", &loc("emissiveColor"));
-    let opacity = m.scalar(who, input(s, "opacity"), 1.0, UNIT, "opacity", &loc("opacity"));
-    let threshold = input(s, "opacityThreshold").scalar().unwrap_or(0.0);
-    let threshold = clamp_warn(m.ctx, who, threshold, UNIT, "opacityThreshold", &loc("opacityThreshold"));
+    out.emission = m.color(who, input(s, "emissiveColor"), [0.0; 3], "emissiveColor", &loc("emissiveColor"));
+    let opacity = m.scalar(who, input(s, "opacity"), 1.0, "opacity", &loc("opacity"));
+    // The threshold decides the alpha mode: checked here against the specification's [0, 1].
+    let threshold = m.ruled_number(who, input(s, "opacityThreshold"), Scalar { range: Range::UNIT, default: 0.0 }, "opacityThreshold", &loc("opacityThreshold"));
     let mode = input(s, "opacityMode").token().unwrap_or("transparent");
     let partial = opacity.texture().is_some() || opacity.factor() < 1.0;
     out.alpha = if threshold > 0.0 {
@@ -596,14 +656,17 @@ fn preview_surface(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Mat
         }
     }
     let mut layers = Vec::new();
-    let cc = m.scalar(who, input(s, "clearcoat"), 0.0, UNIT, "clearcoat", &loc("clearcoat"));
+    let cc = m.scalar(who, input(s, "clearcoat"), 0.0, "clearcoat", &loc("clearcoat"));
     if live(&cc) {
-        let ccr = m.scalar(who, input(s, "clearcoatRoughness"), 0.01, UNIT, "clearcoatRoughness", &loc("clearcoatRoughness"));
+        let ccr = m.scalar(who, input(s, "clearcoatRoughness"), 0.01, "clearcoatRoughness", &loc("clearcoatRoughness"));
         // The spec: the clearcoat shares the base normal and the one ior.
         let mut coat = coat_layer(cc, ccr, base.medium.specular.ior.max(1.0));
         coat.surface.normal = base.surface.normal.clone();
         layers.push(coat);
+        record(origins, "layers/0/", sp, PREVIEW_COAT);
     }
+    record(origins, &format!("layers/{}/", layers.len()), sp, PREVIEW_BASE);
+    record(origins, "", sp, PREVIEW_MATERIAL);
     layers.push(base);
     out.layers = layers;
 }
@@ -702,41 +765,62 @@ const STANDARD_SURFACE: Family = Family {
     thin_walled: "thin_walled",
 };
 
-fn open_pbr(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material) {
-    surface_family(m, who, s, sp, out, &OPEN_PBR, true);
+fn open_pbr(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material, origins: &mut Origins) {
+    surface_family(m, who, s, sp, out, &OPEN_PBR, true, origins);
 }
 
-fn standard_surface(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material) {
-    surface_family(m, who, s, sp, out, &STANDARD_SURFACE, false);
+fn standard_surface(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material, origins: &mut Origins) {
+    surface_family(m, who, s, sp, out, &STANDARD_SURFACE, false, origins);
 }
 
-fn surface_family(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material, f: &Family, openpbr: bool) {
+/// A weight or colour of the family's own range [0, 1] that becomes part of a product.
+const UNIT_WEIGHT: Scalar = Scalar { range: Range::UNIT, default: 0.0 };
+
+#[allow(clippy::too_many_arguments)]
+fn surface_family(
+    m: &mut Mapper,
+    who: &Who,
+    s: &Value,
+    sp: &str,
+    out: &mut Material,
+    f: &Family,
+    openpbr: bool,
+    origins: &mut Origins,
+) {
     let loc = |n: &str| format!("{sp}.inputs:{n}");
     let mpu = m.sh.meters_per_unit;
     let mut base = Layer { name: "base".into(), ..Default::default() };
-    let bw = m.scalar(who, input(s, f.base_weight.0), f.base_weight.1, UNIT, f.base_weight.0, &loc(f.base_weight.0));
-    let bc = m.color(who, input(s, f.base_color.0), f.base_color.1, UNIT, f.base_color.0, &loc(f.base_color.0));
+    // The albedo is weight times colour: both are checked here, as the family's inputs.
+    let weight = Scalar { default: f.base_weight.1, ..UNIT_WEIGHT };
+    let bw = m.ruled_scalar(who, input(s, f.base_weight.0), weight, f.base_weight.0, &loc(f.base_weight.0));
+    let color = Color { range: Range::UNIT, default: f.base_color.1 };
+    let bc = m.ruled_color(who, input(s, f.base_color.0), color, f.base_color.0, &loc(f.base_color.0));
     if bw.texture().is_some() {
         m.warn("weight-texture-approximated", loc(f.base_weight.0), format!("{}: a texture on {} is not representable; its factor is used", who.label, f.base_weight.0));
     }
     base.medium.albedo = mul_color(bc, bw.factor());
-    base.medium.metalness = m.scalar(who, input(s, f.metalness), 0.0, UNIT, f.metalness, &loc(f.metalness));
-    base.medium.specular.strength = m.scalar(who, input(s, f.specular_weight.0), f.specular_weight.1, UNIT, f.specular_weight.0, &loc(f.specular_weight.0));
-    base.medium.specular.color = m.color(who, input(s, f.specular_color), [1.0; 3], NON_NEGATIVE, f.specular_color, &loc(f.specular_color));
-    base.surface.roughness = m.scalar(who, input(s, f.specular_roughness.0), f.specular_roughness.1, UNIT, f.specular_roughness.0, &loc(f.specular_roughness.0));
-    let ior = input(s, f.specular_ior).scalar().unwrap_or(1.5);
-    base.medium.specular.ior = clamp_warn(m.ctx, who, ior, Range { lo: 1.0, hi: f32::INFINITY }, f.specular_ior, &loc(f.specular_ior));
-    base.surface.anisotropy.strength = m.scalar(who, input(s, f.anisotropy), 0.0, UNIT, f.anisotropy, &loc(f.anisotropy));
+    base.medium.metalness = m.scalar(who, input(s, f.metalness), 0.0, f.metalness, &loc(f.metalness));
+    base.medium.specular.strength = m.scalar(who, input(s, f.specular_weight.0), f.specular_weight.1, f.specular_weight.0, &loc(f.specular_weight.0));
+    base.medium.specular.color = m.color(who, input(s, f.specular_color), [1.0; 3], f.specular_color, &loc(f.specular_color));
+    base.surface.roughness = m.scalar(who, input(s, f.specular_roughness.0), f.specular_roughness.1, f.specular_roughness.0, &loc(f.specular_roughness.0));
+    // The family's IORs have no special 0 (F0 = 1) as the model's has.
+    let ior = Scalar { range: Range::IOR, default: 1.5 };
+    base.medium.specular.ior = m.ruled_number(who, input(s, f.specular_ior), ior, f.specular_ior, &loc(f.specular_ior));
+    base.surface.anisotropy.strength = m.scalar(who, input(s, f.anisotropy), 0.0, f.anisotropy, &loc(f.anisotropy));
     if let Some(r) = f.rotation {
         // Standard Surface: rotation in [0, 1] is half a turn.
         base.surface.anisotropy.rotation = input(s, r).scalar().unwrap_or(0.0) * std::f32::consts::PI;
     }
-    base.medium.transmittance = m.scalar(who, input(s, f.transmission), 0.0, UNIT, f.transmission, &loc(f.transmission));
+    base.medium.transmittance = m.scalar(who, input(s, f.transmission), 0.0, f.transmission, &loc(f.transmission));
     if live(&base.medium.transmittance) {
-        let tc = input(s, f.transmission_color).color().unwrap_or([1.0; 3]);
+        // The colour is the absorption's and, without a depth, the albedo's: checked here.
+        let tint = Color { range: Range::UNIT, default: [1.0; 3] };
+        let mut tc = input(s, f.transmission_color).color().unwrap_or([1.0; 3]);
+        m.ctx.diagnostics.extend(check_rgb(&mut tc, tint, &who.label, f.transmission_color, &loc(f.transmission_color)));
         let depth = input(s, f.transmission_depth).scalar().unwrap_or(0.0);
-        base.medium.absorption.color = tc.map(|x| x.clamp(0.0, 1.0));
-        base.medium.absorption.distance = (depth > 0.0).then_some(depth * mpu);
+        base.medium.absorption.color = tc;
+        // Depth 0 is no absorption; any other is the model's distance, as read.
+        base.medium.absorption.distance = (depth != 0.0).then_some(depth * mpu);
         let thin = input(s, f.thin_walled).scalar().unwrap_or(0.0) != 0.0;
         if !thin {
             m.info("transmission-thickness-unknown", loc(f.transmission), format!("{}: {} has no thickness; the layer is treated as thin-walled", who.label, f.transmission));
@@ -746,34 +830,37 @@ fn surface_family(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Mate
             base.medium.albedo = Param::Constant(tc);
         }
     }
-    let sss = m.scalar(who, input(s, f.subsurface), 0.0, UNIT, f.subsurface, &loc(f.subsurface));
+    let sss = m.scalar(who, input(s, f.subsurface), 0.0, f.subsurface, &loc(f.subsurface));
     if live(&sss) {
         base.medium.diffuse_transmission = sss;
-        base.medium.diffuse_transmission_color = m.color(who, input(s, f.subsurface_color.0), f.subsurface_color.1, UNIT, f.subsurface_color.0, &loc(f.subsurface_color.0));
+        base.medium.diffuse_transmission_color = m.color(who, input(s, f.subsurface_color.0), f.subsurface_color.1, f.subsurface_color.0, &loc(f.subsurface_color.0));
         m.info("subsurface-approximated", loc(f.subsurface), format!("{}: subsurface is approximated by diffuse transmission", who.label));
     }
     // Thin film on the base, under the coat.
     let tf_thick = input(s, f.thin_film_thickness.0).scalar().unwrap_or(f.thin_film_thickness.1) * f.thin_film_thickness.2;
     let tf_weight = match f.thin_film_weight {
-        Some(w) => m.scalar(who, input(s, w), 0.0, UNIT, w, &loc(w)),
+        Some(w) => m.scalar(who, input(s, w), 0.0, w, &loc(w)),
         None => Param::Constant(if tf_thick > 0.0 { 1.0 } else { 0.0 }),
     };
     if live(&tf_weight) && tf_thick > 0.0 {
-        let tf_ior = input(s, f.thin_film_ior.0).scalar().unwrap_or(f.thin_film_ior.1).max(1.0);
+        let tf_ior = input(s, f.thin_film_ior.0).scalar().unwrap_or(f.thin_film_ior.1);
         base.thin_film = Some(ThinFilm { intensity: tf_weight, ior: tf_ior, thickness_min: tf_thick, thickness_max: tf_thick, thickness: None });
     }
     base.surface.normal = m.normal(who, input(s, "normal"), &loc("normal"));
-    let em = input(s, f.emission.0).scalar().unwrap_or(f.emission.1).max(0.0);
+    // Emission is luminance times colour: both checked here.
+    let luminance = Scalar { range: Range::NON_NEGATIVE, default: f.emission.1 };
+    let em = m.ruled_number(who, input(s, f.emission.0), luminance, f.emission.0, &loc(f.emission.0));
     if em > 0.0 {
-        let ec = m.color(who, input(s, f.emission_color), [1.0; 3], NON_NEGATIVE, f.emission_color, &loc(f.emission_color));
+        let color = Color { range: Range::NON_NEGATIVE, default: [1.0; 3] };
+        let ec = m.ruled_color(who, input(s, f.emission_color), color, f.emission_color, &loc(f.emission_color));
         out.emission = mul_color(ec, em);
     }
     let op = input(s, f.opacity);
     let opacity = if openpbr {
-        m.scalar(who, op, 1.0, UNIT, f.opacity, &loc(f.opacity))
+        m.scalar(who, op, 1.0, f.opacity, &loc(f.opacity))
     } else {
         // Standard Surface: colour opacity; its mean.
-        Param::Constant(op.color().map_or(1.0, |c| (c[0] + c[1] + c[2]) / 3.0).clamp(0.0, 1.0))
+        Param::Constant(op.color().map_or(1.0, |c| (c[0] + c[1] + c[2]) / 3.0))
     };
     if live(&opacity) && (opacity.texture().is_some() || opacity.factor() < 1.0) {
         out.alpha = AlphaMode::Blend;
@@ -782,39 +869,98 @@ fn surface_family(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Mate
     out.double_sided = input(s, f.thin_walled).scalar().unwrap_or(0.0) != 0.0;
 
     let mut layers = Vec::new();
-    let sheen = m.scalar(who, input(s, f.sheen), 0.0, UNIT, f.sheen, &loc(f.sheen));
+    // The sheen colour is weight times colour: both checked here.
+    let sheen = m.ruled_scalar(who, input(s, f.sheen), UNIT_WEIGHT, f.sheen, &loc(f.sheen));
     if live(&sheen) {
         // A fuzz / sheen layer on top: clear, no specular, only its sheen lobe.
-        let sc = m.color(who, input(s, f.sheen_color), [1.0; 3], UNIT, f.sheen_color, &loc(f.sheen_color));
-        let sr = m.scalar(who, input(s, f.sheen_roughness.0), f.sheen_roughness.1, UNIT, f.sheen_roughness.0, &loc(f.sheen_roughness.0));
+        let color = Color { range: Range::UNIT, default: [1.0; 3] };
+        let sc = m.ruled_color(who, input(s, f.sheen_color), color, f.sheen_color, &loc(f.sheen_color));
+        let sr = m.scalar(who, input(s, f.sheen_roughness.0), f.sheen_roughness.1, f.sheen_roughness.0, &loc(f.sheen_roughness.0));
         let mut layer = coat_layer(Param::Constant(1.0), Param::Constant(1.0), 1.5);
         layer.name = if openpbr { "fuzz".into() } else { "sheen".into() };
         layer.medium.specular.strength = Param::Constant(0.0);
         layer.medium.sheen.color = mul_color(sc, sheen.factor());
         layer.medium.sheen.roughness = sr;
+        origins.set(format!("layers/{}/medium/sheen/roughness", layers.len()), loc(f.sheen_roughness.0), f.sheen_roughness.0);
         layers.push(layer);
     }
-    let coat = m.scalar(who, input(s, f.coat), 0.0, UNIT, f.coat, &loc(f.coat));
+    let coat = m.scalar(who, input(s, f.coat), 0.0, f.coat, &loc(f.coat));
     if live(&coat) {
-        let cr = m.scalar(who, input(s, f.coat_roughness.0), f.coat_roughness.1, UNIT, f.coat_roughness.0, &loc(f.coat_roughness.0));
-        let cior = input(s, f.coat_ior.0).scalar().unwrap_or(f.coat_ior.1).max(1.0);
+        let cr = m.scalar(who, input(s, f.coat_roughness.0), f.coat_roughness.1, f.coat_roughness.0, &loc(f.coat_roughness.0));
+        let coat_ior = Scalar { range: Range::IOR, default: f.coat_ior.1 };
+        let cior = m.ruled_number(who, input(s, f.coat_ior.0), coat_ior, f.coat_ior.0, &loc(f.coat_ior.0));
         let cc = input(s, f.coat_color).color().unwrap_or([1.0; 3]);
         if cc != [1.0; 3] {
             m.warn("coat-color-ignored", loc(f.coat_color), format!("{}: a tinted coat ({cc:?}) is not representable on a thin layer; untinted", who.label));
         }
         let mut layer = coat_layer(coat, cr, cior);
         layer.name = "coat".into();
+        let l = layers.len();
+        origins.set(format!("layers/{l}/macro/density"), loc(f.coat), f.coat);
+        origins.set(format!("layers/{l}/surface/roughness"), loc(f.coat_roughness.0), f.coat_roughness.0);
         layers.push(layer);
     }
-    if openpbr && !layers.is_empty() && layers[0].name == "fuzz" && layers.len() == 2 {
-        // fuzz over coat over base: already in that order.
+    // fuzz over coat over base.
+    let b = format!("layers/{}/", layers.len());
+    let mut base_inputs = vec![
+        ("medium/metalness", f.metalness),
+        ("medium/specular/strength", f.specular_weight.0),
+        ("medium/specular/color", f.specular_color),
+        ("surface/roughness", f.specular_roughness.0),
+        ("surface/anisotropy/strength", f.anisotropy),
+        ("medium/transmittance", f.transmission),
+        ("medium/absorption/distance", f.transmission_depth),
+        ("medium/diffuse_transmission", f.subsurface),
+        ("medium/diffuse_transmission_color", f.subsurface_color.0),
+        ("thin_film/ior", f.thin_film_ior.0),
+        ("thin_film/thickness_min", f.thin_film_thickness.0),
+        ("thin_film/thickness_max", f.thin_film_thickness.0),
+        ("surface/normal", "normal"),
+        ("macro/density", f.opacity),
+    ];
+    if let Some(w) = f.thin_film_weight {
+        base_inputs.push(("thin_film/intensity", w));
     }
+    record(origins, &b, sp, &base_inputs);
     layers.push(base);
     out.layers = layers;
 }
 
-/// The project's own schema: `LacquerLayerAPI:<name>` instances, outermost first.
-fn layered(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material) -> Result<(), ImportError> {
+/// Where the project's own schema keeps each parameter of a layer: (model path, the
+/// input's name after `layer:<name>:`).
+const LAYERED_INPUTS: &[(&str, &str)] = &[
+    ("surface/roughness", "roughness"),
+    ("surface/normal", "normal"),
+    ("surface/anisotropy/strength", "anisotropy"),
+    ("surface/anisotropy/rotation", "anisotropyRotation"),
+    ("surface/anisotropy/direction", "anisotropyDirection"),
+    ("macro/density", "density"),
+    ("macro/thickness", "thickness"),
+    ("medium/albedo", "albedo"),
+    ("medium/metalness", "metalness"),
+    ("medium/specular/ior", "ior"),
+    ("medium/specular/color", "specularColor"),
+    ("medium/specular/strength", "specularStrength"),
+    ("medium/sheen/color", "sheenColor"),
+    ("medium/sheen/roughness", "sheenRoughness"),
+    ("medium/transmittance", "transmittance"),
+    ("medium/absorption/color", "absorptionColor"),
+    ("medium/absorption/distance", "absorptionDistance"),
+    ("medium/scattering", "scattering"),
+    ("medium/dispersion", "dispersion"),
+    ("medium/diffuse_transmission", "diffuseTransmission"),
+    ("medium/diffuse_transmission_color", "diffuseTransmissionColor"),
+    ("thin_film/intensity", "thinFilmIntensity"),
+    ("thin_film/ior", "thinFilmIor"),
+    ("thin_film/thickness_min", "thinFilmThicknessMin"),
+    ("thin_film/thickness_max", "thinFilmThicknessMax"),
+    ("thin_film/thickness", "thinFilmThickness"),
+];
+const LAYERED_MATERIAL: &[(&str, &str)] = &[("emission", "emission"), ("occlusion", "occlusion"), ("alpha/cutoff", "alphaCutoff")];
+
+/// The project's own schema: `LacquerLayerAPI:<name>` instances, outermost first. Every
+/// input is the model's own parameter, taken as read (lengths scaled to metres).
+fn layered(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material, origins: &mut Origins) -> Result<(), ImportError> {
     let names: Vec<String> = s
         .get("layers")
         .and_then(Value::as_array)
@@ -829,66 +975,68 @@ fn layered(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material) -
     let mpu = m.sh.meters_per_unit;
     let loc = |n: &str| format!("{sp}.inputs:{n}");
     let mut layers = Vec::new();
-    for name in &names {
+    for (i, name) in names.iter().enumerate() {
         let p = |k: &str| format!("layer:{name}:{k}");
         let inp = |k: &str| input(s, &p(k));
         let mut l = Layer { name: name.clone(), ..Default::default() };
-        l.surface.roughness = m.scalar(who, inp("roughness"), 1.0, UNIT, &p("roughness"), &loc(&p("roughness")));
+        l.surface.roughness = m.scalar(who, inp("roughness"), 1.0, &p("roughness"), &loc(&p("roughness")));
         l.surface.normal = m.normal(who, inp("normal"), &loc(&p("normal")));
-        l.surface.anisotropy.strength = m.scalar(who, inp("anisotropy"), 0.0, UNIT, &p("anisotropy"), &loc(&p("anisotropy")));
+        l.surface.anisotropy.strength = m.scalar(who, inp("anisotropy"), 0.0, &p("anisotropy"), &loc(&p("anisotropy")));
         l.surface.anisotropy.rotation = inp("anisotropyRotation").scalar().unwrap_or(0.0);
         l.surface.anisotropy.direction = match m.texture_through(inp("anisotropyDirection"), Role::Data, &loc(&p("anisotropyDirection"))) {
             Some(Tex::Bound { texture, scale, uv_set, uv, .. }) => Some(TextureBinding { texture, channels: Channels::Rg, factor: scale[0], uv_set, uv_transform: uv }),
             _ => None,
         };
-        l.macro_.density = m.scalar(who, inp("density"), 1.0, UNIT, &p("density"), &loc(&p("density")));
-        l.macro_.thickness = match m.scalar(who, inp("thickness"), 0.0, NON_NEGATIVE, &p("thickness"), &loc(&p("thickness"))) {
+        l.macro_.density = m.scalar(who, inp("density"), 1.0, &p("density"), &loc(&p("density")));
+        l.macro_.thickness = match m.scalar(who, inp("thickness"), 0.0, &p("thickness"), &loc(&p("thickness"))) {
             Param::Constant(t) => Param::Constant(t * mpu),
             Param::Texture(mut b) => {
                 b.factor *= mpu;
                 Param::Texture(b)
             }
         };
-        l.medium.albedo = m.color(who, inp("albedo"), [1.0; 3], UNIT, &p("albedo"), &loc(&p("albedo")));
-        l.medium.metalness = m.scalar(who, inp("metalness"), 0.0, UNIT, &p("metalness"), &loc(&p("metalness")));
-        let ior = inp("ior").scalar().unwrap_or(1.5);
-        l.medium.specular.ior = if ior == 0.0 { 0.0 } else { clamp_warn(m.ctx, who, ior, Range { lo: 1.0, hi: f32::INFINITY }, &p("ior"), &loc(&p("ior"))) };
-        l.medium.specular.color = m.color(who, inp("specularColor"), [1.0; 3], NON_NEGATIVE, &p("specularColor"), &loc(&p("specularColor")));
-        l.medium.specular.strength = m.scalar(who, inp("specularStrength"), 1.0, UNIT, &p("specularStrength"), &loc(&p("specularStrength")));
-        l.medium.sheen.color = m.color(who, inp("sheenColor"), [0.0; 3], UNIT, &p("sheenColor"), &loc(&p("sheenColor")));
-        l.medium.sheen.roughness = m.scalar(who, inp("sheenRoughness"), 0.0, UNIT, &p("sheenRoughness"), &loc(&p("sheenRoughness")));
-        l.medium.transmittance = m.scalar(who, inp("transmittance"), 0.0, UNIT, &p("transmittance"), &loc(&p("transmittance")));
-        l.medium.absorption.color = inp("absorptionColor").color().unwrap_or([1.0; 3]).map(|x| x.clamp(0.0, 1.0));
+        l.medium.albedo = m.color(who, inp("albedo"), [1.0; 3], &p("albedo"), &loc(&p("albedo")));
+        l.medium.metalness = m.scalar(who, inp("metalness"), 0.0, &p("metalness"), &loc(&p("metalness")));
+        l.medium.specular.ior = inp("ior").scalar().unwrap_or(1.5);
+        l.medium.specular.color = m.color(who, inp("specularColor"), [1.0; 3], &p("specularColor"), &loc(&p("specularColor")));
+        l.medium.specular.strength = m.scalar(who, inp("specularStrength"), 1.0, &p("specularStrength"), &loc(&p("specularStrength")));
+        l.medium.sheen.color = m.color(who, inp("sheenColor"), [0.0; 3], &p("sheenColor"), &loc(&p("sheenColor")));
+        l.medium.sheen.roughness = m.scalar(who, inp("sheenRoughness"), 0.0, &p("sheenRoughness"), &loc(&p("sheenRoughness")));
+        l.medium.transmittance = m.scalar(who, inp("transmittance"), 0.0, &p("transmittance"), &loc(&p("transmittance")));
+        l.medium.absorption.color = inp("absorptionColor").color().unwrap_or([1.0; 3]);
+        // 0 (the schema's default) is no absorption.
         let d = inp("absorptionDistance").scalar().unwrap_or(0.0);
-        l.medium.absorption.distance = (d > 0.0).then_some(d * mpu);
-        let sc = inp("scattering").scalar().unwrap_or(0.0);
-        l.medium.scattering = Param::Constant(clamp_warn(m.ctx, who, sc, NON_NEGATIVE, &p("scattering"), &loc(&p("scattering"))) / mpu);
-        l.medium.dispersion = clamp_warn(m.ctx, who, inp("dispersion").scalar().unwrap_or(0.0), NON_NEGATIVE, &p("dispersion"), &loc(&p("dispersion")));
-        l.medium.diffuse_transmission = m.scalar(who, inp("diffuseTransmission"), 0.0, UNIT, &p("diffuseTransmission"), &loc(&p("diffuseTransmission")));
-        l.medium.diffuse_transmission_color = m.color(who, inp("diffuseTransmissionColor"), [1.0; 3], UNIT, &p("diffuseTransmissionColor"), &loc(&p("diffuseTransmissionColor")));
-        let tf = m.scalar(who, inp("thinFilmIntensity"), 0.0, UNIT, &p("thinFilmIntensity"), &loc(&p("thinFilmIntensity")));
+        l.medium.absorption.distance = (d != 0.0).then_some(d * mpu);
+        l.medium.scattering = Param::Constant(inp("scattering").scalar().unwrap_or(0.0) / mpu);
+        l.medium.dispersion = inp("dispersion").scalar().unwrap_or(0.0);
+        l.medium.diffuse_transmission = m.scalar(who, inp("diffuseTransmission"), 0.0, &p("diffuseTransmission"), &loc(&p("diffuseTransmission")));
+        l.medium.diffuse_transmission_color = m.color(who, inp("diffuseTransmissionColor"), [1.0; 3], &p("diffuseTransmissionColor"), &loc(&p("diffuseTransmissionColor")));
+        let tf = m.scalar(who, inp("thinFilmIntensity"), 0.0, &p("thinFilmIntensity"), &loc(&p("thinFilmIntensity")));
         if live(&tf) {
-            let thickness = match m.scalar(who, inp("thinFilmThickness"), 1.0, UNIT, &p("thinFilmThickness"), &loc(&p("thinFilmThickness"))) {
+            let thickness = match m.scalar(who, inp("thinFilmThickness"), 1.0, &p("thinFilmThickness"), &loc(&p("thinFilmThickness"))) {
                 Param::Texture(b) => Some(b),
                 Param::Constant(_) => None,
             };
             l.thin_film = Some(ThinFilm {
                 intensity: tf,
-                ior: inp("thinFilmIor").scalar().unwrap_or(1.3).max(1.0),
-                thickness_min: inp("thinFilmThicknessMin").scalar().unwrap_or(100.0).max(0.0),
-                thickness_max: inp("thinFilmThicknessMax").scalar().unwrap_or(400.0).max(0.0),
+                ior: inp("thinFilmIor").scalar().unwrap_or(1.3),
+                thickness_min: inp("thinFilmThicknessMin").scalar().unwrap_or(100.0),
+                thickness_max: inp("thinFilmThicknessMax").scalar().unwrap_or(400.0),
                 thickness,
             });
+        }
+        for (path, k) in LAYERED_INPUTS {
+            origins.set(format!("layers/{i}/{path}"), loc(&p(k)), p(k));
         }
         layers.push(l);
     }
     out.layers = layers;
-    out.emission = m.color(who, input(s, "emission"), [0.0; 3], NON_NEGATIVE, "emission", &loc("emission"));
+    out.emission = m.color(who, input(s, "emission"), [0.0; 3], "emission", &loc("emission"));
     out.occlusion = m.occlusion(who, input(s, "occlusion"), &loc("occlusion"));
     let cutoff = input(s, "alphaCutoff").scalar().unwrap_or(0.5);
     out.alpha = match input(s, "alphaMode").token().unwrap_or("opaque") {
         "opaque" => AlphaMode::Opaque,
-        "mask" => AlphaMode::Mask { cutoff: clamp_warn(m.ctx, who, cutoff, UNIT, "alphaCutoff", &loc("alphaCutoff")) },
+        "mask" => AlphaMode::Mask { cutoff },
         "blend" => AlphaMode::Blend,
         other => {
             m.warn("parameter-bad-value", loc("alphaMode"), format!("{}: alphaMode {other:?} is not opaque, mask or blend; opaque is used", who.label));
@@ -906,6 +1054,6 @@ fn layered(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material) -
         }
     };
     out.double_sided = input(s, "doubleSided").scalar().unwrap_or(0.0) != 0.0;
-    let _ = ANY;
+    record(origins, "", sp, LAYERED_MATERIAL);
     Ok(())
 }

@@ -274,7 +274,8 @@ pub(crate) fn import(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportE
     for (i, desc) in header.get("materials").and_then(Value::as_array).into_iter().flatten().enumerate() {
         shading.current = i;
         let mut mapper = materials::Mapper { ctx: &mut ctx, sh: &mut shading };
-        scene.materials.push(materials::map_material(&mut mapper, desc, i)?);
+        let (material, origins) = materials::map_material(&mut mapper, desc, i)?;
+        scene.materials.push(mapper.ctx.sanitized(material, &origins));
     }
 
     if opts.geometry {
