@@ -210,7 +210,9 @@ fn grey(p: &Param<[f32; 3]>, textures: &[TextureInfo]) -> bool {
 /// every layer passes down is grey when its specular colour is, it is not metal, it has
 /// no thin film and its absorption is grey; a layer that transmits nothing passes only
 /// `1 - opacity`, grey whatever its colour. Then one channel carries it, and a blended
-/// material takes the hardware blend instead of dual-source. Exact.
+/// material takes the hardware blend instead of dual-source. Exact for grey inputs; a
+/// constant colour whose channels differ by under 1e-3 counts as grey (`grey`), and its
+/// green channel carries what passes.
 pub fn monochrome_specular_single_channel(plan: &mut Plan, cx: &Context) -> bool {
     let grey_transmission = plan.material.layers.iter().zip(&plan.layers).all(|(l, f)| {
         let m = &l.medium;

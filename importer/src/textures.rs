@@ -75,7 +75,8 @@ fn sampler(s: gltf::texture::Sampler) -> Sampler {
 pub(crate) struct Decoded {
     pub width: u32,
     pub height: u32,
-    /// Stored values in [0, 1], not yet colour-decoded.
+    /// Stored values (an 8- or 16-bit image's codes over their maximum, an HDR image's
+    /// floats), not yet colour-decoded.
     pub pixels: Vec<[f32; 4]>,
 }
 

@@ -23,7 +23,7 @@ fn assert_clamped(m: &Material) {
 
 /// The scene's warnings: exactly one "parameter-out-of-range" per (location, name in the
 /// message), and nothing else of the range checks.
-fn assert_warned(scene: &Scene, material: &str, expected: &[(&str, &str)]) {
+fn assert_warned(scene: &Scene, material: &str, expected: &[(String, &str)]) {
     let ranged: Vec<&Diagnostic> = scene
         .diagnostics
         .iter()
@@ -50,6 +50,18 @@ fn gltf(materials: serde_json::Value) -> Scene {
     load_bytes(&serde_json::to_vec(&doc).unwrap(), Path::new("."), "ranges.gltf", &opts).unwrap()
 }
 
+/// The three warnings of a format that writes the model's own layer at `p`.
+fn model_shaped(p: &str) -> Vec<(String, &'static str)> {
+    [("medium/metalness", "medium.metalness"), ("thin_film/ior", "thin_film.ior"), ("medium/absorption/color", "medium.absorption.color")]
+        .map(|(f, name)| (format!("{p}/{f}"), name))
+        .to_vec()
+}
+
+/// The three warnings of a format that names them `names` after `prefix`.
+fn named(prefix: &str, names: [&'static str; 3]) -> Vec<(String, &'static str)> {
+    names.map(|n| (format!("{prefix}{n}"), n)).to_vec()
+}
+
 /// The model's own layer with the three values, as the vendor extension and the native
 /// format write it.
 fn model_layer() -> serde_json::Value {
@@ -70,31 +82,19 @@ fn gltf_core_and_extensions() {
     }]));
     assert_clamped(&scene.materials[0]);
     let p = "/materials/0";
-    assert_warned(
-        &scene,
-        "material 0 (\"Wild\")",
-        &[
-            (&format!("{p}/pbrMetallicRoughness/metallicFactor"), "metallicFactor"),
-            (&format!("{p}/extensions/KHR_materials_iridescence/iridescenceIor"), "iridescenceIor"),
-            (&format!("{p}/extensions/KHR_materials_volume/attenuationColor"), "attenuationColor"),
-        ],
-    );
+    let expected = [
+        (format!("{p}/pbrMetallicRoughness/metallicFactor"), "metallicFactor"),
+        (format!("{p}/extensions/KHR_materials_iridescence/iridescenceIor"), "iridescenceIor"),
+        (format!("{p}/extensions/KHR_materials_volume/attenuationColor"), "attenuationColor"),
+    ];
+    assert_warned(&scene, "material 0 (\"Wild\")", &expected);
 }
 
 #[test]
 fn gltf_vendor_extension() {
     let scene = gltf(json!([{"name": "Wild", "extensions": {"LACQUER_materials_layered": {"version": 1, "layers": [model_layer()]}}}]));
     assert_clamped(&scene.materials[0]);
-    let p = "/materials/0/extensions/LACQUER_materials_layered/layers/0";
-    assert_warned(
-        &scene,
-        "material 0 (\"Wild\")",
-        &[
-            (&format!("{p}/medium/metalness"), "medium.metalness"),
-            (&format!("{p}/thin_film/ior"), "thin_film.ior"),
-            (&format!("{p}/medium/absorption/color"), "medium.absorption.color"),
-        ],
-    );
+    assert_warned(&scene, "material 0 (\"Wild\")", &model_shaped("/materials/0/extensions/LACQUER_materials_layered/layers/0"));
 }
 
 #[test]
@@ -105,16 +105,7 @@ fn native_document() {
     std::fs::write(&path, serde_json::to_vec(&doc).unwrap()).unwrap();
     let scene = load(&path, &ImportOptions { geometry: false, ..Default::default() }).unwrap();
     assert_clamped(&scene.materials[0]);
-    let p = "/materials/0/layers/0";
-    assert_warned(
-        &scene,
-        "material 0 (\"Wild\")",
-        &[
-            (&format!("{p}/medium/metalness"), "medium.metalness"),
-            (&format!("{p}/thin_film/ior"), "thin_film.ior"),
-            (&format!("{p}/medium/absorption/color"), "medium.absorption.color"),
-        ],
-    );
+    assert_warned(&scene, "material 0 (\"Wild\")", &model_shaped("/materials/0/layers/0"));
 }
 
 /// A stage with one material bound to a triangle, its surface shader `shader`.
@@ -155,16 +146,8 @@ fn usd_layered_schema() {
         "token outputs:surface.connect = </Wild/L.outputs:surface>",
     );
     assert_clamped(&scene.materials[0]);
-    let p = "/Wild/L.inputs:layer:base:";
-    assert_warned(
-        &scene,
-        "material 0 (/Wild)",
-        &[
-            (&format!("{p}metalness"), "layer:base:metalness"),
-            (&format!("{p}thinFilmIor"), "layer:base:thinFilmIor"),
-            (&format!("{p}absorptionColor"), "layer:base:absorptionColor"),
-        ],
-    );
+    let names = ["layer:base:metalness", "layer:base:thinFilmIor", "layer:base:absorptionColor"];
+    assert_warned(&scene, "material 0 (/Wild)", &named("/Wild/L.inputs:", names));
 }
 
 #[test]
@@ -184,14 +167,6 @@ fn usd_open_pbr() {
         "token outputs:mtlx:surface.connect = </Wild/S.outputs:out>",
     );
     assert_clamped(&scene.materials[0]);
-    let p = "/Wild/S.inputs:";
-    assert_warned(
-        &scene,
-        "material 0 (/Wild)",
-        &[
-            (&format!("{p}base_metalness"), "base_metalness"),
-            (&format!("{p}thin_film_ior"), "thin_film_ior"),
-            (&format!("{p}transmission_color"), "transmission_color"),
-        ],
-    );
+    let names = ["base_metalness", "thin_film_ior", "transmission_color"];
+    assert_warned(&scene, "material 0 (/Wild)", &named("/Wild/S.inputs:", names));
 }
