@@ -4,9 +4,11 @@ pub mod camera;
 pub mod environment;
 pub mod limits;
 pub mod material;
+pub mod ranges;
 pub mod scene;
 
 pub use material::*;
+pub use ranges::{sanitize_material, Origin, Origins};
 pub use scene::*;
 
 /// Where the checked-in JSON Schema of [`MaterialDocument`] lives, relative to this crate.
