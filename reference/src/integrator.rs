@@ -165,14 +165,18 @@ impl Context<'_> {
                 for &(dir, li, vis) in &lights {
                     if vis {
                         let found = stack.eval(c, dir, rng);
-                        let share = if light_side(&c) { found.ratio } else { 1.0 } / (1.0 + found.ratio);
+                        let share =
+                            if light_side(&c) { found.ratio } else { 1.0 } / (1.0 + found.ratio);
                         direct += w * found.f * li * share;
                     }
                 }
                 if env_light != Rgb::ZERO && !matches!(c, Connection::Back) {
                     let found = stack.eval(c, env_dir, rng);
                     let mine = if light_side(&c) { found.ratio } else { 1.0 };
-                    direct += w * found.f * env_light * (env_pdf * mine / (found.pdf + env_pdf * (1.0 + found.ratio)));
+                    direct += w
+                        * found.f
+                        * env_light
+                        * (env_pdf * mine / (found.pdf + env_pdf * (1.0 + found.ratio)));
                 }
             };
             let exit = stack.walk(d, from_top, rng, &mut connect);
@@ -184,7 +188,12 @@ impl Context<'_> {
                     mis_pdf = None;
                     continue;
                 }
-                Exit::Top { d: nd, w, pdf, ratio } => {
+                Exit::Top {
+                    d: nd,
+                    w,
+                    pdf,
+                    ratio,
+                } => {
                     throughput *= w;
                     d = nd;
                     o = top;

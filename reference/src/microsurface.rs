@@ -662,7 +662,10 @@ mod reciprocity_tests {
     /// light's side relies on.
     #[test]
     fn transmission_is_reciprocal_up_to_eta_squared() {
-        let white = Dielectric { tint: Rgb::ONE, strength: 1.0 };
+        let white = Dielectric {
+            tint: Rgb::ONE,
+            strength: 1.0,
+        };
         let m = Micro { ax: 0.3, ay: 0.3 };
         let eta = 1.5;
         let l = Vec3::new(0.5, 0.1, 0.86).normalize();

@@ -95,13 +95,22 @@ pub enum Connection {
     Reflect { layer: usize, v: Vec3 },
     /// Interface transmission of `layer` from below, for a path travelling along `u`;
     /// `chain` when the path's last scattering was a body below (see `Chain`).
-    Transmit { layer: usize, u: Vec3, chain: Option<Chain> },
+    Transmit {
+        layer: usize,
+        u: Vec3,
+        chain: Option<Chain>,
+    },
     /// A scattering under the topmost covered layer, seen from `v`: the body of `layer`
     /// (Lambertian, up) or, `at_interface`, its interface's reflection from above. The
     /// light's path down to it is sampled from the light's side (through the interfaces
     /// above, smooth ones too), so a base under a clear coat is lit directly. `covered`:
     /// the walk's coverage choices above (bit i: layer i covered).
-    FromLight { layer: usize, v: Vec3, covered: u64, at_interface: bool },
+    FromLight {
+        layer: usize,
+        v: Vec3,
+        covered: u64,
+        at_interface: bool,
+    },
     /// The substrate's diffuse transmission out of the back of a thin-walled surface.
     Back,
 }
@@ -240,7 +249,11 @@ impl Stack<'_> {
     /// A connection's BSDF x cos towards the world direction `l`, with the densities
     /// that multiple importance sampling weighs it by.
     pub fn eval(&self, c: Connection, l: Vec3, rng: &mut Rng) -> Found {
-        let none = Found { f: Rgb::ZERO, pdf: 0.0, ratio: 0.0 };
+        let none = Found {
+            f: Rgb::ZERO,
+            pdf: 0.0,
+            ratio: 0.0,
+        };
         let found = |f: Rgb, pdf: f32| Found { f, pdf, ratio: 0.0 };
         match c {
             Connection::Sheen { layer, v } => {
@@ -251,7 +264,8 @@ impl Stack<'_> {
                     return none;
                 }
                 let h = (v + l).normalize_or_zero();
-                let f = sheen::brdf_cos(ly.sheen_roughness, nv, nl, n.dot(h)) * sheen::energy_scale(ly.sheen_roughness, nv);
+                let f = sheen::brdf_cos(ly.sheen_roughness, nv, nl, n.dot(h))
+                    * sheen::energy_scale(ly.sheen_roughness, nv);
                 found(ly.sheen_color * f, nl / std::f32::consts::PI)
             }
             Connection::Reflect { layer, v } => {
@@ -271,9 +285,13 @@ impl Stack<'_> {
                     out += m.conductor_eval(vl, ll, &Self::conductor(ly), rng) * ly.metalness;
                 }
                 if ly.metalness < 1.0 {
-                    out += m.dielectric_eval(vl, ll, eta, &Self::dielectric(ly), rng) * (1.0 - ly.metalness);
+                    out += m.dielectric_eval(vl, ll, eta, &Self::dielectric(ly), rng)
+                        * (1.0 - ly.metalness);
                 }
-                found(out * (1.0 - Self::sheen_q(ly, ll.z)), m.reflection_pdf(vl, ll))
+                found(
+                    out * (1.0 - Self::sheen_q(ly, ll.z)),
+                    m.reflection_pdf(vl, ll),
+                )
             }
             Connection::Transmit { layer, u, chain } => {
                 let ly = &self.layers[layer];
@@ -287,20 +305,34 @@ impl Stack<'_> {
                 }
                 let m = Self::micro(ly);
                 let eta = ly.ior / self.n_above_top(layer);
-                let t = m.dielectric_eval(wi, ll, eta, &Self::dielectric(ly), rng) * (1.0 - ly.metalness);
-                let ratio = chain.map_or(0.0, |c| finite_ratio(c.above * m.transmission_pdf(ll, wi, eta), c.below));
-                Found { f: t * (1.0 - Self::sheen_q(ly, ll.z)), pdf: m.transmission_pdf(wi, ll, eta), ratio }
+                let t = m.dielectric_eval(wi, ll, eta, &Self::dielectric(ly), rng)
+                    * (1.0 - ly.metalness);
+                let ratio = chain.map_or(0.0, |c| {
+                    finite_ratio(c.above * m.transmission_pdf(ll, wi, eta), c.below)
+                });
+                Found {
+                    f: t * (1.0 - Self::sheen_q(ly, ll.z)),
+                    pdf: m.transmission_pdf(wi, ll, eta),
+                    ratio,
+                }
             }
-            Connection::FromLight { layer, v, covered, at_interface } => {
-                self.from_light(layer, v, covered, at_interface, l, rng).unwrap_or(none)
-            }
+            Connection::FromLight {
+                layer,
+                v,
+                covered,
+                at_interface,
+            } => self
+                .from_light(layer, v, covered, at_interface, l, rng)
+                .unwrap_or(none),
             Connection::Back => {
                 let ly = self.layers.last().expect("a stack has layers");
                 let cos = -l.dot(self.n);
                 if cos <= 0.0 {
                     return none;
                 }
-                let mut t = ly.albedo * ly.diffuse_transmission_color * (ly.diffuse_transmission * cos / std::f32::consts::PI);
+                let mut t = ly.albedo
+                    * ly.diffuse_transmission_color
+                    * (ly.diffuse_transmission * cos / std::f32::consts::PI);
                 if ly.thickness > 0.0 {
                     t *= (-ly.sigma * (ly.thickness / cos)).exp();
                 }
@@ -312,7 +344,15 @@ impl Stack<'_> {
     /// `Connection::FromLight`: light from `l` sampled down through the covered layers
     /// above `layer` (their sheen, interface, body and medium), to the body's Lambertian
     /// lobe or the interface's reflection.
-    fn from_light(&self, layer: usize, v: Vec3, covered: u64, at_interface: bool, l: Vec3, rng: &mut Rng) -> Option<Found> {
+    fn from_light(
+        &self,
+        layer: usize,
+        v: Vec3,
+        covered: u64,
+        at_interface: bool,
+        l: Vec3,
+        rng: &mut Rng,
+    ) -> Option<Found> {
         if l.dot(self.n) <= 0.0 || v.dot(self.n) <= 0.0 {
             return None;
         }
@@ -382,10 +422,15 @@ impl Stack<'_> {
                 out += m.conductor_eval(vl, ul, &Self::conductor(ly), rng) * ly.metalness;
             }
             if ly.metalness < 1.0 {
-                out += m.dielectric_eval(vl, ul, eta, &Self::dielectric(ly), rng) * (1.0 - ly.metalness);
+                out += m.dielectric_eval(vl, ul, eta, &Self::dielectric(ly), rng)
+                    * (1.0 - ly.metalness);
             }
             let p_vertex = m.reflection_pdf(vl, ul);
-            return Some(Found { f: out * w, pdf: pdf_exit, ratio: finite_ratio(p_above, p_vertex * p_below) });
+            return Some(Found {
+                f: out * w,
+                pdf: pdf_exit,
+                ratio: finite_ratio(p_above, p_vertex * p_below),
+            });
         }
         let cos = u.dot(ly.normal);
         if cos <= 0.0 {
@@ -393,7 +438,11 @@ impl Stack<'_> {
         }
         let p_body = cos / std::f32::consts::PI;
         let f = ly.albedo * ((1.0 - ly.diffuse_transmission) * cos / std::f32::consts::PI) * w;
-        Some(Found { f, pdf: pdf_exit, ratio: finite_ratio(p_above, p_body * p_below) })
+        Some(Found {
+            f,
+            pdf: pdf_exit,
+            ratio: finite_ratio(p_above, p_body * p_below),
+        })
     }
 
     /// IOR above the topmost covered layer's interface: air (every layer above is a hole).
@@ -604,14 +653,32 @@ impl Walk<'_, '_> {
         let topmost = self.topmost(i);
         if topmost {
             let c = if down {
-                Connection::Reflect { layer: i, v: -self.d }
+                Connection::Reflect {
+                    layer: i,
+                    v: -self.d,
+                }
             } else {
-                Connection::Transmit { layer: i, u: self.d, chain: self.chain }
+                Connection::Transmit {
+                    layer: i,
+                    u: self.d,
+                    chain: self.chain,
+                }
             };
             connect(self.w, c, rng);
         } else if down && i < 64 {
-            let covered = (0..i).filter(|&j| self.covered[j] == Some(true)).fold(0u64, |m, j| m | 1 << j);
-            connect(self.w, Connection::FromLight { layer: i, v: -self.d, covered, at_interface: true }, rng);
+            let covered = (0..i)
+                .filter(|&j| self.covered[j] == Some(true))
+                .fold(0u64, |m, j| m | 1 << j);
+            connect(
+                self.w,
+                Connection::FromLight {
+                    layer: i,
+                    v: -self.d,
+                    covered,
+                    at_interface: true,
+                },
+                rng,
+            );
         }
         // A reflection from above under the topmost layer starts a chain.
         let starts_chain = down && !topmost && i < 64;
@@ -634,7 +701,10 @@ impl Walk<'_, '_> {
                 self.last_pdf = m.reflection_pdf(wi_side, wo);
                 self.last_ratio = 0.0;
                 if starts_chain {
-                    self.chain = Some(Chain { below: self.last_pdf, above: 1.0 });
+                    self.chain = Some(Chain {
+                        below: self.last_pdf,
+                        above: 1.0,
+                    });
                 }
             }
         } else {
@@ -649,7 +719,10 @@ impl Walk<'_, '_> {
                 self.last_pdf = m.reflection_pdf(wi, wo);
                 self.last_ratio = 0.0;
                 if starts_chain && !transmitted {
-                    self.chain = Some(Chain { below: self.last_pdf, above: 1.0 });
+                    self.chain = Some(Chain {
+                        below: self.last_pdf,
+                        above: 1.0,
+                    });
                 }
             } else if transmitted {
                 self.last_pdf = m.transmission_pdf(wi, wo, eta);
@@ -712,8 +785,19 @@ impl Walk<'_, '_> {
             connect(self.w, Connection::Back, rng);
         }
         if down && i < 64 {
-            let covered = (0..i).filter(|&j| self.covered[j] == Some(true)).fold(0u64, |m, j| m | 1 << j);
-            connect(self.w, Connection::FromLight { layer: i, v: -self.d, covered, at_interface: false }, rng);
+            let covered = (0..i)
+                .filter(|&j| self.covered[j] == Some(true))
+                .fold(0u64, |m, j| m | 1 << j);
+            connect(
+                self.w,
+                Connection::FromLight {
+                    layer: i,
+                    v: -self.d,
+                    covered,
+                    at_interface: false,
+                },
+                rng,
+            );
         }
         // Lambertian, about the layer's normal on the side it leaves by.
         let transmit = rng.f() < l.diffuse_transmission;
@@ -731,7 +815,10 @@ impl Walk<'_, '_> {
         if down && up && i < 64 {
             // A chain starts: the body's density of its direction.
             let p = self.d.dot(l.normal).max(0.0) / std::f32::consts::PI;
-            self.chain = Some(Chain { below: p, above: 1.0 });
+            self.chain = Some(Chain {
+                below: p,
+                above: 1.0,
+            });
         }
         match (down, up) {
             (true, true) | (false, true) => At::Iface(i, false),

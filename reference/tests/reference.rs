@@ -179,7 +179,10 @@ fn white_furnace_within_half_a_percent() {
     for m in cases {
         let name = m.name.clone();
         let scene = scene_of(vec![sphere([0.0; 3], 1.0, 0)], vec![m]);
-        let seed = std::env::var("LACQUER_FURNACE_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
+        let seed = std::env::var("LACQUER_FURNACE_SEED")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(1);
         let image = render_scene(&scene, &env, &[], 64, &settings(512, seed));
         let covered: Vec<usize> = (0..image.rgb.len())
             .filter(|&i| image.coverage[i] == 1.0)
@@ -193,7 +196,11 @@ fn white_furnace_within_half_a_percent() {
             / n;
         // The standard error of that mean, from the pixels' own variance estimates.
         // The channels of a white furnace are one estimate: a pixel's variance is theirs.
-        let se = covered.iter().map(|&i| image.variance[i].iter().map(|&v| f64::from(v)).sum::<f64>() / 3.0).sum::<f64>().sqrt()
+        let se = covered
+            .iter()
+            .map(|&i| image.variance[i].iter().map(|&v| f64::from(v)).sum::<f64>() / 3.0)
+            .sum::<f64>()
+            .sqrt()
             / covered.len() as f64;
         eprintln!(
             "{name}: mean {mean:.4} (standard error {se:.4}) over {} pixels",
