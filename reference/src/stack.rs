@@ -726,6 +726,11 @@ impl Walk<'_, '_> {
                 }
             } else if transmitted {
                 self.last_pdf = m.transmission_pdf(wi, wo, eta);
+                if topmost && (eta - 1.0).abs() < 1e-4 {
+                    // Relative IOR 1 passes light straight on: no connection can make
+                    // this path, the walk's own exit takes it all.
+                    self.last_pdf = 1e30;
+                }
                 let back = m.transmission_pdf(wo, wi, eta);
                 if let Some(mut c) = chain {
                     if topmost {
