@@ -14,7 +14,7 @@ mod layered;
 mod materials;
 mod native;
 mod textures;
-mod uri;
+pub mod uri;
 pub mod usd;
 
 use std::collections::HashMap;
@@ -25,7 +25,7 @@ use lacquer_schema::{ColorSpace, Diagnostic, Scene, Severity};
 
 pub use error::ImportError;
 pub use layered::{LAYERED_EXTENSION, LAYERED_EXTENSION_VERSION};
-pub use native::{SPHERE_RADIUS, SPHERE_RINGS, SPHERE_SEGMENTS, SPHERE_SPACING};
+pub use native::{is_native, SPHERE_RADIUS, SPHERE_RINGS, SPHERE_SEGMENTS, SPHERE_SPACING};
 
 /// The glTF extensions this importer implements. Any other one in `extensionsUsed` is a
 /// warning; any other one in `extensionsRequired` is an error. Adding support is one line

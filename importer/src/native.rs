@@ -21,7 +21,8 @@ pub const SPHERE_SPACING: f32 = 1.0;
 
 /// A JSON object is a native document when it has a top-level `version` and no `asset`
 /// (which glTF requires).
-pub(crate) fn is_native(obj: &Map<String, Value>) -> bool {
+/// A native material document rather than glTF: a top-level `version` and no `asset`.
+pub fn is_native(obj: &Map<String, Value>) -> bool {
     obj.contains_key("version") && !obj.contains_key("asset")
 }
 

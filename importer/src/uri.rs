@@ -1,12 +1,13 @@
 //! URIs of buffers and images: `data:` URIs and relative paths, percent-decoded, kept
-//! inside the asset's folder unless the caller allows otherwise.
+//! inside the asset's folder unless the caller allows otherwise. Public so that the
+//! validator resolves them exactly as the importer does.
 
 use std::path::{Component, Path, PathBuf};
 
 use base64::Engine as _;
 
 /// Percent-decoding (RFC 3986); invalid escapes are kept as written.
-pub(crate) fn percent_decode(s: &str) -> Vec<u8> {
+pub fn percent_decode(s: &str) -> Vec<u8> {
     let b = s.as_bytes();
     let mut out = Vec::with_capacity(b.len());
     let mut i = 0;
@@ -26,7 +27,7 @@ pub(crate) fn percent_decode(s: &str) -> Vec<u8> {
 }
 
 /// Decodes a `data:` URI's payload; None when `uri` is not a data URI.
-pub(crate) fn decode_data_uri(uri: &str) -> Option<Result<Vec<u8>, String>> {
+pub fn decode_data_uri(uri: &str) -> Option<Result<Vec<u8>, String>> {
     let rest = uri.strip_prefix("data:")?;
     let Some((header, payload)) = rest.split_once(',') else {
         return Some(Err("data URI has no ',' before its payload".into()));
@@ -46,14 +47,14 @@ pub(crate) fn decode_data_uri(uri: &str) -> Option<Result<Vec<u8>, String>> {
 }
 
 /// Where a relative URI points, or why it may not be followed.
-pub(crate) enum Resolved {
+pub enum Resolved {
     File(PathBuf),
     Outside,
     Unsupported(String),
 }
 
 /// Resolves a (non-data) URI against the asset's folder.
-pub(crate) fn resolve_path(base_dir: &Path, uri: &str, allow_outside: bool) -> Resolved {
+pub fn resolve_path(base_dir: &Path, uri: &str, allow_outside: bool) -> Resolved {
     // A scheme ("http:", "file:") is something we do not fetch.
     if let Some(colon) = uri.find(':') {
         let scheme = &uri[..colon];

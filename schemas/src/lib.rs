@@ -1,5 +1,6 @@
 //! The one thing every Lacquer stage shares: the layered material model and the scene.
 
+pub mod codes;
 pub mod material;
 pub mod scene;
 
@@ -77,6 +78,12 @@ mod tests {
                     black: false,
                     monochrome: true,
                 }),
+            }],
+            diagnostics: vec![Diagnostic {
+                severity: Severity::Warning,
+                code: "parameter-out-of-range".into(),
+                location: "/materials/0".into(),
+                message: "clamped".into(),
             }],
         };
         let text = serde_json::to_string(&doc).unwrap();

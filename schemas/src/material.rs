@@ -448,6 +448,10 @@ pub struct MaterialDocument {
     pub materials: Vec<Material>,
     #[serde(default)]
     pub textures: Vec<TextureInfo>,
+    /// What the importer noticed (`inspect --json`); a native document may leave it out,
+    /// and its importer ignores it.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub diagnostics: Vec<crate::Diagnostic>,
 }
 
 impl MaterialDocument {

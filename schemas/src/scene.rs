@@ -97,19 +97,56 @@ impl Light {
     }
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+/// How bad an issue is, most severe first (glTF-Validator's order: 0 error .. 3 hint).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Severity {
-    Info,
-    Warning,
     Error,
+    Warning,
+    Info,
+    Hint,
+}
+
+impl Severity {
+    pub const ALL: [Severity; 4] = [Severity::Error, Severity::Warning, Severity::Info, Severity::Hint];
+
+    /// glTF-Validator's number: 0 error, 1 warning, 2 information, 3 hint.
+    pub fn number(self) -> u8 {
+        self as u8
+    }
+
+    pub fn from_number(n: u64) -> Option<Severity> {
+        Severity::ALL.get(usize::try_from(n).ok()?).copied()
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Severity::Error => "error",
+            Severity::Warning => "warning",
+            Severity::Info => "info",
+            Severity::Hint => "hint",
+        }
+    }
+
+    /// A name (error, warning, info or information, hint) or glTF-Validator's number.
+    pub fn parse(s: &str) -> Option<Severity> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "error" | "0" => Some(Severity::Error),
+            "warning" | "warn" | "1" => Some(Severity::Warning),
+            "info" | "information" | "2" => Some(Severity::Info),
+            "hint" | "3" => Some(Severity::Hint),
+            _ => None,
+        }
+    }
 }
 
 /// Something an importer noticed that did not stop it.
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
 pub struct Diagnostic {
     pub severity: Severity,
-    /// Stable code, e.g. "texture-missing-uv".
+    /// Stable code: a rule of `lacquer_schema::codes`, or an importer code that
+    /// `codes::IMPORTER_CODES` maps onto one (e.g. "parameter-out-of-range").
     pub code: String,
     /// JSON pointer (glTF) or prim path (USD).
     pub location: String,
@@ -157,6 +194,7 @@ impl Scene {
             source: Some(self.source.clone()),
             materials: self.materials.clone(),
             textures: self.textures.iter().map(|t| t.info.clone()).collect(),
+            diagnostics: self.diagnostics.clone(),
         }
     }
 }
