@@ -1,0 +1,183 @@
+//! `lacquer validate`: everything wrong with an asset, in the file's own terms and in the
+//! layered model's, as one [`report::Report`] that every output format reads.
+//!
+//! Stages, each a small set of checks over what that stage already produces:
+//! - glTF spec layer ([`gltf`]): the GLB container, the JSON, the schema and references,
+//!   extensions, the node hierarchy, buffers, views and accessor data, on the raw bytes;
+//! - the importer ([`import`]): its refusal, or its diagnostics mapped onto the code table;
+//! - extension points for phase 2: USD (UsdValidation through the bridge; reported as a
+//!   skipped check until then), material and texture plausibility on the imported scene,
+//!   and renderability through [`Options::scene_check`], a callback the CLI supplies (this
+//!   crate does not depend on the renderer).
+//!
+//! Every asset's checks run under `catch_unwind`: a crash is `LQ_INTERNAL_ERROR` for that
+//! asset and the other inputs still run.
+
+pub mod config;
+pub mod format;
+mod gltf;
+mod import;
+pub mod report;
+pub mod spans;
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::Path;
+
+use lacquer_importer::{ImportOptions, UsdOptions};
+use lacquer_schema::codes;
+use lacquer_schema::Scene;
+
+use report::{CheckRun, Issue, RawAsset};
+
+/// The validator's version (the report's `validatorVersion`).
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// A check over the imported scene, run after the importer (phase 2: renderability).
+pub type SceneCheck = dyn Fn(&Path, &Scene) -> Vec<Issue> + Sync;
+
+/// How to validate.
+#[derive(Default)]
+pub struct Options<'a> {
+    /// Follow buffer and image URIs that leave the asset's folder.
+    pub allow_outside: bool,
+    /// false: no buffer or image is read (a fast structural pass).
+    pub no_resources: bool,
+    pub usd: UsdOptions,
+    pub scene_check: Option<&'a SceneCheck>,
+}
+
+/// The file formats `validate` reads, by extension.
+pub const EXTENSIONS: &[&str] = &["gltf", "glb", "usd", "usda", "usdc", "usdz", "json"];
+
+fn mime_type(path: &Path, bytes: Option<&[u8]>) -> &'static str {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    if bytes.is_some_and(|b| b.starts_with(b"glTF")) {
+        return "model/gltf-binary";
+    }
+    match ext.as_str() {
+        "gltf" => "model/gltf+json",
+        "glb" => "model/gltf-binary",
+        "usda" => "model/vnd.usda",
+        "usd" | "usdc" => "model/vnd.usd",
+        "usdz" => "model/vnd.usdz+zip",
+        "json" => "application/json",
+        _ => "application/octet-stream",
+    }
+}
+
+/// Validates one asset. `uri` names it in the report. Never panics.
+pub fn validate(path: &Path, uri: &str, opts: &Options) -> RawAsset {
+    match catch_unwind(AssertUnwindSafe(|| validate_unguarded(path, uri, opts))) {
+        Ok(raw) => raw,
+        Err(payload) => {
+            let why = payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".into());
+            RawAsset {
+                uri: uri.to_string(),
+                mime_type: mime_type(path, None).to_string(),
+                issues: vec![Issue::new(
+                    &codes::LQ_INTERNAL_ERROR,
+                    "validate",
+                    format!("{uri}: a check crashed: {why}"),
+                )],
+                unreadable: true,
+                ..Default::default()
+            }
+        }
+    }
+}
+
+const USD_CHECK: &str = "usd.validation";
+
+fn validate_unguarded(path: &Path, uri: &str, opts: &Options) -> RawAsset {
+    let mut raw = RawAsset {
+        uri: uri.to_string(),
+        mime_type: mime_type(path, None).to_string(),
+        ..Default::default()
+    };
+    let import_opts = ImportOptions {
+        geometry: !opts.no_resources,
+        allow_outside_textures: opts.allow_outside,
+        usd: opts.usd.clone(),
+    };
+    let scene = if lacquer_importer::usd::is_usd_path(path) {
+        raw.checks.push(CheckRun {
+            name: USD_CHECK.into(),
+            skipped: Some("UsdValidation is not run yet (phase 2 of the validator)".into()),
+        });
+        raw.issues.push(Issue::new(&codes::LQ_CHECK_SKIPPED, USD_CHECK, "UsdValidation's validators are not run on USD stages yet; only the importer's checks ran."));
+        raw.checks.push(CheckRun {
+            name: import::CHECK.into(),
+            skipped: None,
+        });
+        import::run(path, &import_opts, true, false, &mut raw)
+    } else {
+        let bytes = match std::fs::metadata(path).and_then(|m| {
+            if m.is_file() {
+                std::fs::read(path)
+            } else {
+                Err(std::io::Error::other("not a regular file"))
+            }
+        }) {
+            Ok(b) => b,
+            Err(e) => {
+                raw.issues.push(Issue {
+                    pointer: Some(String::new()),
+                    ..Issue::new(&codes::IO_ERROR, "read", format!("{uri}: cannot read: {e}"))
+                });
+                raw.unreadable = true;
+                return raw;
+            }
+        };
+        raw.mime_type = mime_type(path, Some(&bytes)).to_string();
+        let glb = raw.mime_type == "model/gltf-binary";
+        let (parsed, bin) = gltf::parse(&bytes, glb, &mut raw);
+        match parsed {
+            gltf::Parsed::Broken => {
+                raw.checks.push(CheckRun {
+                    name: import::CHECK.into(),
+                    skipped: Some("the document could not be read".into()),
+                });
+                None
+            }
+            gltf::Parsed::Native => {
+                raw.mime_type = "application/vnd.lacquer.material+json".into();
+                raw.checks.push(CheckRun {
+                    name: import::CHECK.into(),
+                    skipped: None,
+                });
+                import::run(path, &import_opts, false, false, &mut raw)
+            }
+            gltf::Parsed::Gltf(root) => {
+                if raw.mime_type == "application/json" {
+                    raw.mime_type = "model/gltf+json".into();
+                }
+                let base_dir = match path.parent() {
+                    Some(p) if !p.as_os_str().is_empty() => p,
+                    _ => Path::new("."),
+                };
+                let place = gltf::data::Place {
+                    base_dir,
+                    allow_outside: opts.allow_outside,
+                };
+                gltf::check(&root, bin, &place, !opts.no_resources, &mut raw);
+                raw.checks.push(CheckRun {
+                    name: import::CHECK.into(),
+                    skipped: None,
+                });
+                import::run(path, &import_opts, false, true, &mut raw)
+            }
+        }
+    };
+    if let (Some(check), Some(scene)) = (opts.scene_check, scene.as_ref()) {
+        raw.issues.extend(check(path, scene));
+    }
+    raw
+}
