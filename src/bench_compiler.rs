@@ -71,7 +71,7 @@ pub fn run(args: &crate::bench::BenchArgs) -> Result<(), CliError> {
     let (optimized, naive) = (compile(true)?, compile(false)?);
     let timed_optimized = crate::compile_cmd::timing_shaders(&scene, &optimized, &options(true), samples)?;
     let timed_naive = crate::compile_cmd::timing_shaders(&scene, &naive, &options(false), samples)?;
-    let bar = crate::render_cmd::progress_bar(true, (scene.materials.len() as u64) * runs as u64);
+    let bar = crate::render_cmd::progress_bar(true, (scene.materials.len() as u64) * runs as u64, "frames");
     let mut rows = Vec::new();
     let mut gpu_timestamps = true;
     for (i, m) in scene.materials.iter().enumerate() {

@@ -117,7 +117,7 @@ fn measure(
     // With no frames to time, the timed shaders are not needed either.
     let timed =
         if args.timing_frames == 0 { std::borrow::Cow::Borrowed(compiled) } else { timing_shaders(scene, compiled, options, args.timing_samples)? };
-    let bar = crate::render_cmd::progress_bar(true, count as u64);
+    let bar = crate::render_cmd::progress_bar(true, count as u64, "frames");
     let mut per_material = Vec::new();
     let mut gpu_timestamps = true;
     for i in 0..count {

@@ -10,6 +10,7 @@ mod inspect;
 mod render_cmd;
 mod samples_gen;
 mod samples_usd;
+mod validate_cmd;
 
 use std::path::PathBuf;
 
@@ -122,8 +123,16 @@ enum Command {
     },
     /// Measure render throughput, time to first frame and peak memory.
     Bench(bench::BenchArgs),
-    /// Print the JSON Schema of the native material format.
-    Schema,
+    /// Check assets against the glTF specification and Lacquer's importer; report as
+    /// text, JSON, SARIF, JUnit or GitHub annotations. Exit 0 clean, 1 findings at or
+    /// above --fail-on, 2 bad arguments or configuration, 3 an input or tool unreadable.
+    Validate(validate_cmd::ValidateArgs),
+    /// Print the JSON Schema of the native material format (or of validate's report).
+    Schema {
+        /// The schema of `validate --format json`'s report instead.
+        #[arg(long)]
+        validation_report: bool,
+    },
     /// Regenerate the sample assets (developers).
     #[command(hide = true)]
     GenerateSamples { dir: PathBuf },
@@ -165,8 +174,20 @@ fn run(cli: Cli) -> Result<i32, CliError> {
         }
         Command::Golden { action } => golden::run(action),
         Command::Bench(args) => bench::run(&args).map(|_| exit::OK),
-        Command::Schema => {
-            print!("{}", lacquer_schema::json_schema_text());
+        // validate has its own exit codes (the issue's): bad arguments and config are 2.
+        Command::Validate(args) => validate_cmd::run(&args).or_else(|e| match e {
+            CliError::Usage(m) => {
+                eprintln!("error: {m}");
+                Ok(validate_cmd::exit::USAGE)
+            }
+            e => Err(e),
+        }),
+        Command::Schema { validation_report } => {
+            if validation_report {
+                print!("{}", lacquer_validator::report::json_schema_text());
+            } else {
+                print!("{}", lacquer_schema::json_schema_text());
+            }
             Ok(exit::OK)
         }
         Command::GenerateSamples { dir } => samples_gen::write_all(&dir).map(|_| exit::OK),
@@ -177,7 +198,9 @@ fn main() {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {
-            let code = if e.use_stderr() { exit::USAGE } else { exit::OK };
+            let validate = std::env::args().nth(1).as_deref() == Some("validate");
+            let usage = if validate { validate_cmd::exit::USAGE } else { exit::USAGE };
+            let code = if e.use_stderr() { usage } else { exit::OK };
             let _ = e.print();
             std::process::exit(code);
         }

@@ -192,7 +192,7 @@ impl RenderSession {
                 other => CliError::Device(format!("{}: {other}", scene.source)),
             })?;
         std::fs::create_dir_all(out).map_err(|e| output_error(out, e))?;
-        let bar = progress_bar(progress, frames.clone().count() as u64);
+        let bar = progress_bar(progress, frames.clone().count() as u64, "frames");
         let mut written = Vec::new();
         let size = (settings.size.width, settings.size.height);
         // The renderer pipelines frames: frame n+1 renders while frame n is written.
@@ -212,13 +212,13 @@ impl RenderSession {
     }
 }
 
-pub fn progress_bar(enabled: bool, len: u64) -> indicatif::ProgressBar {
+pub fn progress_bar(enabled: bool, len: u64, unit: &str) -> indicatif::ProgressBar {
     if !enabled || !std::io::stderr().is_terminal() {
         return indicatif::ProgressBar::hidden();
     }
     let bar = indicatif::ProgressBar::new(len);
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{spinner} {msg} [{bar:40}] {pos}/{len} frames, {per_sec}, eta {eta}")
+        indicatif::ProgressStyle::with_template(&format!("{{spinner}} {{msg}} [{{bar:40}}] {{pos}}/{{len}} {unit}, {{per_sec}}, eta {{eta}}"))
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     bar

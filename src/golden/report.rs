@@ -147,21 +147,7 @@ fn write_file(path: &Path, text: &str) -> Result<(), CliError> {
     crate::error::write_atomic(path, text.as_bytes())
 }
 
-fn xml_escape(s: &str) -> String {
-    let mut o = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => o.push_str("&amp;"),
-            '<' => o.push_str("&lt;"),
-            '>' => o.push_str("&gt;"),
-            '"' => o.push_str("&quot;"),
-            '\'' => o.push_str("&apos;"),
-            c if (c as u32) < 0x20 && !matches!(c, '\n' | '\t' | '\r') => {}
-            c => o.push(c),
-        }
-    }
-    o
-}
+use lacquer_validator::format::junit::xml_escape;
 
 fn frame_details(s: &Sample, f: &FrameResult) -> String {
     let mut d = String::new();

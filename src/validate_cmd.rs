@@ -1,0 +1,415 @@
+//! `lacquer validate`: inputs (files and folders), configuration, the run, the outputs
+//! and the exit code. The checks and formats are the validator crate's.
+
+use std::collections::BTreeSet;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+use lacquer_schema::codes::{self, RULES};
+use lacquer_schema::Severity;
+use lacquer_validator::config::{self, Config, FailOn};
+use lacquer_validator::format::Format;
+use lacquer_validator::report::{self, AssetReport, Policy, Report, Summary};
+
+use crate::error::{write_atomic, CliError};
+use crate::InputArgs;
+
+/// Exit codes of `validate` (its own, as the issue gives them; see the README).
+pub mod exit {
+    pub const CLEAN: i32 = 0;
+    pub const FINDINGS: i32 = 1;
+    pub const USAGE: i32 = 2;
+    pub const UNREADABLE: i32 = 3;
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ValidateArgs {
+    /// Files (.gltf .glb .usd .usda .usdc .usdz, native .json) and folders (recursive).
+    #[arg(required_unless_present_any = ["list_rules", "explain"])]
+    pub inputs: Vec<PathBuf>,
+    /// Output format, repeatable: human, json, sarif, junit or github, each to stdout or
+    /// to a file with FORMAT=PATH. Without one: human on stderr.
+    #[arg(long = "format", value_name = "FORMAT[=PATH]")]
+    pub formats: Vec<String>,
+    /// Also write one JSON report per asset (glTF-Validator's per-file report, extended)
+    /// into DIR, as DIR/<input>.report.json.
+    #[arg(long, value_name = "DIR")]
+    pub report_dir: Option<PathBuf>,
+    /// Print the issue codes (a table, or JSON with --format json) and exit.
+    #[arg(long)]
+    pub list_rules: bool,
+    /// Print what an issue code means and what to do about it, and exit.
+    #[arg(long, value_name = "CODE")]
+    pub explain: Option<String>,
+    /// Fail (exit 1) on findings at or above: error (default), warning, info, hint, never.
+    #[arg(long, value_name = "LEVEL")]
+    pub fail_on: Option<String>,
+    /// Report only these codes (repeatable or comma-separated).
+    #[arg(long, value_name = "CODE", value_delimiter = ',')]
+    pub only: Vec<String>,
+    /// Leave out these codes (repeatable or comma-separated).
+    #[arg(long, value_name = "CODE", value_delimiter = ',')]
+    pub ignore: Vec<String>,
+    /// Give CODE another severity (repeatable): error, warning, info, hint or 0..3.
+    #[arg(long = "severity", value_name = "CODE=LEVEL")]
+    pub severities: Vec<String>,
+    /// At most N messages per asset, most severe first (0: all); counts stay complete.
+    #[arg(long, value_name = "N")]
+    pub max_issues: Option<usize>,
+    /// A lacquer.toml ([validate] section) or glTF-Validator's YAML config (.yaml, .yml).
+    /// Without it the nearest lacquer.toml above the first input is used.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// An earlier JSON report: report only issues it does not have.
+    #[arg(long, value_name = "FILE")]
+    pub baseline: Option<PathBuf>,
+    /// Report asset URIs relative to DIR (default: the working directory).
+    #[arg(long, value_name = "DIR")]
+    pub root: Option<PathBuf>,
+    /// Read no buffers or images: the structural checks only.
+    #[arg(long)]
+    pub no_resources: bool,
+    #[command(flatten)]
+    pub input: InputArgs,
+}
+
+/// Bad arguments or configuration: exit 2.
+fn usage(message: impl Into<String>) -> CliError {
+    CliError::Usage(message.into())
+}
+
+fn list_rules(json: bool) -> String {
+    if json {
+        let rules: Vec<_> = RULES
+            .iter()
+            .map(|r| {
+                serde_json::json!({
+                    "code": r.code, "family": r.family, "severity": r.default_severity.number(),
+                    "title": r.title, "description": r.description, "help": r.help,
+                    "heuristic": r.heuristic, "source": r.source,
+                })
+            })
+            .collect();
+        let mut s = serde_json::to_string_pretty(&rules).expect("plain JSON");
+        s.push('\n');
+        return s;
+    }
+    let width = RULES.iter().map(|r| r.code.len()).max().unwrap_or(0);
+    let mut s = format!(
+        "{:<width$}  {:<8}  {:<7}  title\n",
+        "code", "family", "level"
+    );
+    for r in RULES {
+        s.push_str(&format!(
+            "{:<width$}  {:<8}  {:<7}  {}\n",
+            r.code,
+            r.family.name(),
+            r.default_severity.name(),
+            r.title
+        ));
+    }
+    s
+}
+
+fn explain(code: &str) -> Result<String, CliError> {
+    let r = codes::rule(code).ok_or_else(|| {
+        usage(format!(
+            "unknown issue code {code:?} (see `lacquer validate --list-rules`)"
+        ))
+    })?;
+    Ok(format!(
+        "{} ({}, default {}{})\n{}\n\n{}\n\nFix: {}\n{}",
+        r.code,
+        r.family.name(),
+        r.default_severity.name(),
+        if r.heuristic { ", heuristic" } else { "" },
+        r.title,
+        r.description,
+        r.help,
+        r.source
+            .map(|s| format!("Source: {s}\n"))
+            .unwrap_or_default()
+    ))
+}
+
+/// Files a folder holds, recursively, in a stable order. Dot-folders are skipped, and
+/// `.json` files are taken only when they look like glTF or a native material document.
+fn walk(dir: &Path, out: &mut Vec<PathBuf>, seen: &mut BTreeSet<PathBuf>) {
+    let Ok(real) = dir.canonicalize() else { return };
+    if !seen.insert(real) {
+        return; // a link back up the tree
+    }
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        out.push(dir.to_path_buf()); // reported as unreadable
+        return;
+    };
+    let mut paths: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
+    paths.sort();
+    for p in paths {
+        let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
+        if p.is_dir() {
+            if !name.starts_with('.') {
+                walk(&p, out, seen);
+            }
+            continue;
+        }
+        let ext = p
+            .extension()
+            .and_then(|e| e.to_str())
+            .unwrap_or("")
+            .to_ascii_lowercase();
+        if !lacquer_validator::EXTENSIONS.contains(&ext.as_str()) {
+            continue;
+        }
+        if ext == "json" && !looks_like_an_asset(&p) {
+            continue;
+        }
+        out.push(p);
+    }
+}
+
+fn looks_like_an_asset(path: &Path) -> bool {
+    let small = std::fs::metadata(path).is_ok_and(|m| m.len() < 64 << 20);
+    let Some(obj) = small
+        .then(|| std::fs::read(path).ok())
+        .flatten()
+        .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+    else {
+        return false;
+    };
+    obj.get("asset").is_some() || (obj.get("version").is_some() && obj.get("materials").is_some())
+}
+
+/// The URI an input is reported under: relative to the root when inside it.
+fn uri_of(path: &Path, root: &Path) -> String {
+    let abs = path.canonicalize().unwrap_or_else(|_| path.to_path_buf());
+    let rel = abs
+        .strip_prefix(root)
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|_| path.to_path_buf());
+    rel.to_string_lossy().replace('\\', "/")
+}
+
+/// Where `--report-dir` puts an asset's report: the URI without any climbing part.
+fn report_path(dir: &Path, uri: &str) -> PathBuf {
+    let mut p = dir.to_path_buf();
+    for part in uri
+        .split('/')
+        .filter(|s| !s.is_empty() && *s != "." && *s != "..")
+    {
+        p.push(part);
+    }
+    let name = format!(
+        "{}.report.json",
+        p.file_name().and_then(|n| n.to_str()).unwrap_or("asset")
+    );
+    p.set_file_name(name);
+    p
+}
+
+/// Fingerprints of every message in an earlier report (a run's report or one asset's).
+fn baseline(path: &Path) -> Result<BTreeSet<String>, CliError> {
+    let bad = |e: String| usage(format!("--baseline {}: {e}", path.display()));
+    let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
+    let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    let assets: Vec<AssetReport> = if value.get("assets").is_some() {
+        serde_json::from_value::<Report>(value)
+            .map_err(|e| bad(format!("not a lacquer validate report: {e}")))?
+            .assets
+    } else {
+        vec![serde_json::from_value::<AssetReport>(value)
+            .map_err(|e| bad(format!("not a lacquer validate report: {e}")))?]
+    };
+    Ok(assets
+        .into_iter()
+        .flat_map(|a| a.issues.messages.into_iter().map(|m| m.fingerprint))
+        .collect())
+}
+
+fn parse_formats(specs: &[String]) -> Result<Vec<(Format, Option<PathBuf>)>, CliError> {
+    specs
+        .iter()
+        .map(|spec| {
+            let (name, path) = match spec.split_once('=') {
+                Some((n, p)) if !p.is_empty() => (n, Some(PathBuf::from(p))),
+                Some((n, _)) => return Err(usage(format!("--format {n}=: the path is empty"))),
+                None => (spec.as_str(), None),
+            };
+            let f = Format::parse(name)
+                .ok_or_else(|| usage(format!("--format {name:?} is not {}", Format::NAMES)))?;
+            Ok((f, path))
+        })
+        .collect()
+}
+
+/// The configuration in force: the file's, with the command line over it.
+fn policy_and_fail_on(args: &ValidateArgs) -> Result<(Policy, FailOn), CliError> {
+    let file: Config = match &args.config {
+        Some(path) => config::load(path).map_err(usage)?,
+        None => {
+            let start = args.inputs.first().map(|p| {
+                if p.is_dir() {
+                    p.clone()
+                } else {
+                    p.parent().map(Path::to_path_buf).unwrap_or_default()
+                }
+            });
+            let start = start
+                .filter(|p| !p.as_os_str().is_empty())
+                .unwrap_or_else(|| PathBuf::from("."));
+            match config::discover(&start).map_err(usage)? {
+                Some((path, c)) => {
+                    eprintln!("config: {}", path.display());
+                    c
+                }
+                None => Config::default(),
+            }
+        }
+    };
+    for code in args.only.iter().chain(&args.ignore) {
+        config::check_code(code).map_err(usage)?;
+    }
+    let mut policy = Policy::default();
+    let (only, ignore) = if args.only.is_empty() && args.ignore.is_empty() {
+        (file.only, file.ignore)
+    } else {
+        (args.only.clone(), args.ignore.clone())
+    };
+    if !only.is_empty() && !ignore.is_empty() {
+        return Err(usage("--only and --ignore cannot be combined"));
+    }
+    policy.only = only.into_iter().collect();
+    policy.ignore = ignore.into_iter().collect();
+    policy.severity = file.severity.into_iter().collect();
+    for s in &args.severities {
+        let (code, level) = s
+            .split_once('=')
+            .ok_or_else(|| usage(format!("--severity {s:?} is not CODE=LEVEL")))?;
+        config::check_code(code).map_err(usage)?;
+        let level = Severity::parse(level).ok_or_else(|| {
+            usage(format!(
+                "--severity {s:?}: {level:?} is not error, warning, info, hint or 0..3"
+            ))
+        })?;
+        policy.severity.insert(code.to_string(), level);
+    }
+    policy.max_issues = args.max_issues.or(file.max_issues).unwrap_or(0);
+    let fail_on = match &args.fail_on {
+        Some(s) => FailOn::parse(s).ok_or_else(|| {
+            usage(format!(
+                "--fail-on {s:?} is not error, warning, info, hint or never"
+            ))
+        })?,
+        None => file.fail_on.unwrap_or(FailOn::At(Severity::Error)),
+    };
+    if let Some(path) = &args.baseline {
+        policy.baseline = baseline(path)?;
+    }
+    Ok((policy, fail_on))
+}
+
+pub fn run(args: &ValidateArgs) -> Result<i32, CliError> {
+    let formats = parse_formats(&args.formats)?;
+    if args.list_rules {
+        let json = formats.iter().any(|(f, _)| *f == Format::Json);
+        print!("{}", list_rules(json));
+        return Ok(exit::CLEAN);
+    }
+    if let Some(code) = &args.explain {
+        print!("{}", explain(code)?);
+        return Ok(exit::CLEAN);
+    }
+    let (policy, fail_on) = policy_and_fail_on(args)?;
+    let root = match &args.root {
+        Some(r) => r
+            .canonicalize()
+            .map_err(|e| usage(format!("--root {}: {e}", r.display())))?,
+        None => std::env::current_dir().map_err(|e| usage(format!("working directory: {e}")))?,
+    };
+    let mut inputs = Vec::new();
+    let mut seen = BTreeSet::new();
+    for p in &args.inputs {
+        if p.is_dir() {
+            walk(p, &mut inputs, &mut seen);
+        } else {
+            inputs.push(p.clone());
+        }
+    }
+    let opts = lacquer_validator::Options {
+        allow_outside: args.input.allow_outside_textures,
+        no_resources: args.no_resources,
+        usd: args.input.import_options().usd,
+        scene_check: None,
+    };
+    let bar = crate::render_cmd::progress_bar(inputs.len() > 1, inputs.len() as u64, "assets");
+    let mut assets = Vec::new();
+    let mut unreadable = false;
+    for path in &inputs {
+        let uri = uri_of(path, &root);
+        bar.set_message(uri.clone());
+        let raw = lacquer_validator::validate(path, &uri, &opts);
+        unreadable |= raw.unreadable;
+        assets.push(report::finish(raw, &policy));
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let failed = assets
+        .iter()
+        .filter(|a| report::worst(&a.issues).is_some_and(|s| fail_on.fails(s)))
+        .count() as u64;
+    let exit_code = if unreadable {
+        exit::UNREADABLE
+    } else if failed > 0 {
+        exit::FINDINGS
+    } else {
+        exit::CLEAN
+    };
+    let sum = |f: fn(&AssetReport) -> u64| assets.iter().map(f).sum::<u64>();
+    let summary = Summary {
+        assets: assets.len() as u64,
+        failed,
+        num_errors: sum(|a| a.issues.num_errors),
+        num_warnings: sum(|a| a.issues.num_warnings),
+        num_infos: sum(|a| a.issues.num_infos),
+        num_hints: sum(|a| a.issues.num_hints),
+        fail_on: fail_on.name().to_string(),
+        exit_code,
+    };
+    let report = Report {
+        report_version: report::REPORT_VERSION.into(),
+        validator_name: "lacquer".into(),
+        validator_version: lacquer_validator::VERSION.into(),
+        summary,
+        assets,
+    };
+    if let Some(dir) = &args.report_dir {
+        for a in &report.assets {
+            let path = report_path(dir, &a.uri);
+            if let Some(parent) = path.parent() {
+                std::fs::create_dir_all(parent)
+                    .map_err(|e| crate::error::output_error(parent, e))?;
+            }
+            let mut text = serde_json::to_string_pretty(a).expect("plain data");
+            text.push('\n');
+            write_atomic(&path, text.as_bytes())?;
+        }
+    }
+    let root_uri = format!("file://{}/", root.display());
+    let human_elsewhere = formats.iter().any(|(f, _)| *f == Format::Human);
+    for (format, path) in &formats {
+        let text = format.write(&report, Some(&root_uri));
+        match path {
+            Some(p) => write_atomic(p, text.as_bytes())?,
+            None => {
+                let mut out = std::io::stdout().lock();
+                out.write_all(text.as_bytes())
+                    .and_then(|_| out.flush())
+                    .map_err(|e| CliError::Output(format!("stdout: {e}")))?;
+            }
+        }
+    }
+    if !human_elsewhere {
+        eprint!("{}", Format::Human.write(&report, None));
+    }
+    Ok(exit_code)
+}
