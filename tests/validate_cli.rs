@@ -141,7 +141,10 @@ fn reports_validate_against_the_checked_in_schema() {
     asset_schema["$ref"] = "#/$defs/AssetReport".into();
     asset_schema.as_object_mut().unwrap().remove("properties");
     asset_schema.as_object_mut().unwrap().remove("required");
-    asset_schema.as_object_mut().unwrap().remove("additionalProperties");
+    asset_schema
+        .as_object_mut()
+        .unwrap()
+        .remove("additionalProperties");
     let av = jsonschema::validator_for(&asset_schema).unwrap();
     let per_asset = out.path().join("samples/textured_normal.glb.report.json");
     let doc: Value = serde_json::from_str(&std::fs::read_to_string(&per_asset).unwrap()).unwrap();
@@ -532,4 +535,101 @@ fn inspect_json_carries_the_diagnostics_and_still_validates() {
     assert_eq!(d["severity"], "warning");
     let schema = validator(&root().join("schemas/lacquer-material.schema.json"));
     assert_eq!(schema_errors(&schema, &v), Vec::<String>::new());
+}
+
+/// Runs `cmd`, killing it after `secs`: a hang fails the test instead of stalling it.
+fn output_within(cmd: &mut Command, secs: u64) -> Output {
+    let mut child = cmd
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed().as_secs() > secs {
+            child.kill().unwrap();
+            panic!("validate hung for {secs} s");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    child.wait_with_output().unwrap()
+}
+
+#[cfg(unix)]
+#[test]
+fn a_fifo_as_input_or_buffer_is_reported_and_never_read() {
+    let dir = tempfile::tempdir().unwrap();
+    for name in ["pipe.bin", "input.gltf"] {
+        let status = Command::new("mkfifo")
+            .arg(dir.path().join(name))
+            .status()
+            .unwrap();
+        assert!(status.success());
+    }
+    std::fs::write(
+        dir.path().join("uses_pipe.gltf"),
+        serde_json::to_vec(&corpus::triangle(Some("pipe.bin"))).unwrap(),
+    )
+    .unwrap();
+    let o = output_within(
+        lacquer(dir.path()).args([
+            "validate",
+            "uses_pipe.gltf",
+            "input.gltf",
+            "--format",
+            "json",
+        ]),
+        60,
+    );
+    assert_eq!(
+        o.status.code(),
+        Some(3),
+        "the FIFO input is unreadable: {}",
+        text(&o)
+    );
+    let r: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let pipe = asset(&r, "uses_pipe.gltf");
+    assert!(
+        pipe["issues"]["messages"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|m| m["code"] == "IO_ERROR"
+                && m["message"]
+                    .as_str()
+                    .unwrap()
+                    .contains("not a regular file")),
+        "{pipe}"
+    );
+    assert_eq!(codes_of(asset(&r, "input.gltf")), ["IO_ERROR"]);
+}
+
+#[test]
+fn usd_stages_run_the_importer_and_report_usd_validation_as_skipped() {
+    let stage = root().join("../shared/assets/usd-wg/test_assets/MaterialXTest/basic.usda");
+    assert!(stage.is_file(), "{} missing", stage.display());
+    let o = lacquer(&root())
+        .arg("validate")
+        .arg(&stage)
+        .args(["--format", "json"])
+        .output()
+        .unwrap();
+    assert!(matches!(o.status.code(), Some(0 | 1)), "{}", text(&o));
+    let r: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let a = &r["assets"][0];
+    assert_eq!(a["mimeType"], "model/vnd.usda");
+    let checks = a["checks"].as_array().unwrap();
+    assert!(
+        checks
+            .iter()
+            .any(|c| c["name"] == "usd.validation" && c["skipped"].is_string()),
+        "{a}"
+    );
+    assert!(
+        checks
+            .iter()
+            .any(|c| c["name"] == "import" && c.get("skipped").is_none()),
+        "{a}"
+    );
+    assert!(codes_of(a).contains(&"LQ_CHECK_SKIPPED".to_string()), "{a}");
 }

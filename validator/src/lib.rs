@@ -166,12 +166,18 @@ fn validate_unguarded(path: &Path, uri: &str, opts: &Options) -> RawAsset {
                 let place = gltf::data::Place {
                     base_dir,
                     allow_outside: opts.allow_outside,
+                    special: Default::default(),
                 };
                 gltf::check(&root, bin, &place, !opts.no_resources, &mut raw);
                 raw.checks.push(CheckRun {
                     name: import::CHECK.into(),
                     skipped: None,
                 });
+                // A URI naming a FIFO or a device: the importer reads no resources.
+                let import_opts = ImportOptions {
+                    geometry: import_opts.geometry && !place.special.get(),
+                    ..import_opts
+                };
                 import::run(path, &import_opts, false, true, &mut raw)
             }
         }

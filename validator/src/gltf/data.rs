@@ -49,6 +49,9 @@ fn uint(v: &Value, key: &str) -> Option<u64> {
 pub struct Place<'a> {
     pub base_dir: &'a Path,
     pub allow_outside: bool,
+    /// Set when a URI names something that is not a regular file (a FIFO, a device): the
+    /// importer must then read no resources, or it could block on it.
+    pub special: std::cell::Cell<bool>,
 }
 
 impl Place<'_> {
@@ -83,6 +86,7 @@ impl Place<'_> {
             )
         })?;
         if !meta.is_file() {
+            self.special.set(true);
             return Err(at(
                 &codes::IO_ERROR,
                 RESOURCES_CHECK,
