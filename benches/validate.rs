@@ -11,6 +11,9 @@
 //! thrown away), the npm package scripts/setup installs. Both do their whole job: read
 //! every buffer, check every accessor; Lacquer also runs its importer over each asset.
 
+#[path = "../tests/corpus/mod.rs"]
+mod corpus;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Instant;
@@ -20,21 +23,6 @@ const N: usize = 708;
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn gltf_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    let Ok(rd) = std::fs::read_dir(dir) else {
-        return;
-    };
-    let mut paths: Vec<PathBuf> = rd.map(|e| e.unwrap().path()).collect();
-    paths.sort();
-    for p in paths {
-        if p.is_dir() {
-            gltf_files(&p, out);
-        } else if p.extension().is_some_and(|e| e == "gltf" || e == "glb") {
-            out.push(p);
-        }
-    }
 }
 
 /// A GLB of a quad grid with 2 N^2 triangles.
@@ -172,8 +160,8 @@ fn main() {
         return; // cargo's harness protocol: nothing to list
     }
     let mut files = Vec::new();
-    gltf_files(&root().join("samples"), &mut files);
-    gltf_files(&root().join("../shared/assets"), &mut files);
+    corpus::gltf_files(&root().join("samples"), &mut files);
+    corpus::gltf_files(&root().join("../shared/assets"), &mut files);
     let dir = tempfile::tempdir().unwrap();
     let big = dir.path().join("grid.glb");
     let triangles = grid_glb(&big);

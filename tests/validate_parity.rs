@@ -7,7 +7,7 @@
 mod corpus;
 
 use std::collections::BTreeSet;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Command;
 
 use serde_json::Value;
@@ -19,21 +19,6 @@ fn root() -> PathBuf {
 /// (file name, Khronos code): errors Lacquer reports under another code, and why.
 /// None today: every error code glTF-Validator reports on these files, Lacquer reports.
 const EXCEPTIONS: &[(&str, &str, &str)] = &[];
-
-fn gltf_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    let Ok(rd) = std::fs::read_dir(dir) else {
-        return;
-    };
-    let mut paths: Vec<PathBuf> = rd.map(|e| e.unwrap().path()).collect();
-    paths.sort();
-    for p in paths {
-        if p.is_dir() {
-            gltf_files(&p, out);
-        } else if p.extension().is_some_and(|e| e == "gltf" || e == "glb") {
-            out.push(p);
-        }
-    }
-}
 
 /// glTF-Validator's reports of `files`, in order.
 fn khronos(files: &[PathBuf]) -> Vec<Value> {
@@ -66,10 +51,10 @@ fn every_error_khronos_reports_lacquer_reports_with_the_same_code() {
     let dir = tempfile::tempdir().unwrap();
     let cases = corpus::write(dir.path());
     let mut files: Vec<PathBuf> = cases.iter().map(|c| c.path.clone()).collect();
-    gltf_files(&root().join("samples"), &mut files);
+    corpus::gltf_files(&root().join("samples"), &mut files);
     let shared = root().join("../shared/assets");
     let before = files.len();
-    gltf_files(&shared, &mut files);
+    corpus::gltf_files(&shared, &mut files);
     assert!(
         files.len() > before,
         "no glTF files under {}",

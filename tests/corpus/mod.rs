@@ -3,13 +3,14 @@
 //! breaking one rule. `lacquer validate`'s tests and the parity test against Khronos
 //! glTF-Validator read it.
 
+// Each test crate (and the benchmark) that includes this module uses part of it.
+#![allow(dead_code)]
+
 use std::path::{Path, PathBuf};
 
 use serde_json::{json, Value};
 
-/// One asset of the corpus and the codes Lacquer must report on it (each test crate that
-/// includes this module reads part of it).
-#[allow(dead_code)]
+/// One asset of the corpus and the codes Lacquer must report on it.
 pub struct Case {
     pub name: &'static str,
     pub path: PathBuf,
@@ -366,4 +367,20 @@ pub fn write(dir: &Path) -> Vec<Case> {
         .unwrap();
     }
     w.cases
+}
+
+/// Every .gltf and .glb under `dir`, recursively, in a stable order.
+pub fn gltf_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return;
+    };
+    let mut paths: Vec<PathBuf> = rd.map(|e| e.unwrap().path()).collect();
+    paths.sort();
+    for p in paths {
+        if p.is_dir() {
+            gltf_files(&p, out);
+        } else if p.extension().is_some_and(|e| e == "gltf" || e == "glb") {
+            out.push(p);
+        }
+    }
 }

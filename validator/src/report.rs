@@ -130,6 +130,20 @@ impl Message {
     pub fn severity(&self) -> Severity {
         Severity::from_number(self.severity as u64).unwrap_or(Severity::Error)
     }
+
+    /// The pointer, unless it is the whole document.
+    pub fn pointer_text(&self) -> Option<&str> {
+        self.pointer.as_deref().filter(|p| !p.is_empty())
+    }
+
+    /// " (xN)" for a folded message, "" otherwise.
+    pub fn times_text(&self) -> String {
+        if self.count > 1 {
+            format!(" (x{})", self.count)
+        } else {
+            String::new()
+        }
+    }
 }
 
 /// A prim (and the layer of its strongest spec) or a layer alone.
@@ -266,6 +280,19 @@ impl Issue {
             source: None,
             count: 1,
         }
+    }
+}
+
+/// An issue at a JSON pointer.
+pub fn at(
+    rule: &'static Rule,
+    check: &'static str,
+    pointer: impl Into<String>,
+    message: String,
+) -> Issue {
+    Issue {
+        pointer: Some(pointer.into()),
+        ..Issue::new(rule, check, message)
     }
 }
 

@@ -41,16 +41,10 @@ pub fn write(report: &Report) -> String {
             }
             let _ = write!(props, ",title={}", property(&m.code));
             let at = m
-                .pointer
-                .as_deref()
-                .filter(|p| !p.is_empty())
+                .pointer_text()
                 .map(|p| format!("{p}: "))
                 .unwrap_or_default();
-            let times = if m.count > 1 {
-                format!(" (x{})", m.count)
-            } else {
-                String::new()
-            };
+            let times = m.times_text();
             let _ = writeln!(
                 s,
                 "::{command} {props}::{}",

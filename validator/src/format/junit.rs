@@ -29,16 +29,10 @@ pub fn xml_escape(s: &str) -> String {
 
 fn line(m: &Message) -> String {
     let at = m
-        .pointer
-        .as_deref()
-        .filter(|p| !p.is_empty())
+        .pointer_text()
         .map(|p| format!(" {p}"))
         .unwrap_or_default();
-    let times = if m.count > 1 {
-        format!(" (x{})", m.count)
-    } else {
-        String::new()
-    };
+    let times = m.times_text();
     format!(
         "{} {}{at}{}: {}{times}\n",
         m.severity().name(),

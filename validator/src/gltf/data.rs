@@ -9,7 +9,7 @@ use serde_json::{Map, Value};
 use lacquer_importer::uri::{self, Resolved};
 use lacquer_schema::codes::{self, Rule};
 
-use crate::report::{Issue, Resource};
+use crate::report::{at, Issue, Resource};
 
 pub const RESOURCES_CHECK: &str = "gltf.resources";
 pub const LAYOUT_CHECK: &str = "gltf.layout";
@@ -22,18 +22,6 @@ pub const UNIT_LENGTH_THRESHOLD_VEC3: f64 = 0.00674;
 /// How many single issues an accessor reports per code before the rest are counted into
 /// one (the report folds them anyway; this keeps a million bad vertices cheap).
 const SINGLE: u64 = 6;
-
-fn at(
-    rule: &'static Rule,
-    check: &'static str,
-    pointer: impl Into<String>,
-    message: String,
-) -> Issue {
-    Issue {
-        pointer: Some(pointer.into()),
-        ..Issue::new(rule, check, message)
-    }
-}
 
 fn arr<'a>(root: &'a Map<String, Value>, key: &str) -> &'a [Value] {
     root.get(key)

@@ -8,23 +8,11 @@ use serde_json::{Map, Value};
 use lacquer_schema::codes::{self, Rule};
 
 use super::schema::pointer_token;
-use crate::report::Issue;
+use crate::report::{at, Issue};
 
 pub const VERSION_CHECK: &str = "gltf.version";
 pub const EXTENSIONS_CHECK: &str = "gltf.extensions";
 pub const NODES_CHECK: &str = "gltf.nodes";
-
-fn at(
-    rule: &'static Rule,
-    check: &'static str,
-    pointer: impl Into<String>,
-    message: String,
-) -> Issue {
-    Issue {
-        pointer: Some(pointer.into()),
-        ..Issue::new(rule, check, message)
-    }
-}
 
 /// "2.0" -> (2, 0).
 fn parse_version(s: &str) -> Option<(u64, u64)> {
