@@ -85,7 +85,7 @@ fn grid_glb(path: &Path) -> usize {
         "buffers": [{"byteLength": bin.len()}]
     });
     let mut json = serde_json::to_vec(&doc).unwrap();
-    while json.len() % 4 != 0 {
+    while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }
     let mut out = b"glTF".to_vec();

@@ -64,7 +64,7 @@ pub fn triangle(uri: Option<&str>) -> Value {
 /// A GLB of `json` and `bin`, each chunk padded as the specification says.
 pub fn glb(json: &Value, bin: Option<&[u8]>) -> Vec<u8> {
     let mut j = serde_json::to_vec(json).unwrap();
-    while j.len() % 4 != 0 {
+    while !j.len().is_multiple_of(4) {
         j.push(b' ');
     }
     let mut out = b"glTF".to_vec();
@@ -75,7 +75,7 @@ pub fn glb(json: &Value, bin: Option<&[u8]>) -> Vec<u8> {
     out.extend(&j);
     if let Some(b) = bin {
         let mut b = b.to_vec();
-        while b.len() % 4 != 0 {
+        while !b.len().is_multiple_of(4) {
             b.push(0);
         }
         out.extend((b.len() as u32).to_le_bytes());

@@ -125,7 +125,7 @@ pub fn check<'a>(bytes: &'a [u8], out: &mut Vec<Issue>) -> Chunks<'a> {
         }
         let len = u32_at(bytes, at).unwrap_or(0) as usize;
         let kind = u32_at(bytes, at + 4).unwrap_or(0);
-        if len % 4 != 0 {
+        if !len.is_multiple_of(4) {
             issue(
                 out,
                 &codes::GLB_CHUNK_LENGTH_UNALIGNED,

@@ -45,53 +45,53 @@ pub struct Place<'a> {
 impl Place<'_> {
     /// Resolves a non-data URI to a regular file inside the asset's folder (symbolic
     /// links resolved), or the issue that says why not.
-    fn file(&self, uri_text: &str, pointer: &str) -> Result<PathBuf, Issue> {
+    fn file(&self, uri_text: &str, pointer: &str) -> Result<PathBuf, Box<Issue>> {
         let path = match uri::resolve_path(self.base_dir, uri_text, self.allow_outside) {
             Resolved::File(p) => p,
             Resolved::Outside => {
-                return Err(at(
+                return Err(Box::new(at(
                     &codes::GLTF_URI_OUTSIDE_ASSET,
                     RESOURCES_CHECK,
                     pointer,
                     format!("'{uri_text}' is outside the asset's folder."),
-                ))
+                )))
             }
             Resolved::Unsupported(problem) => {
-                return Err(at(
+                return Err(Box::new(at(
                     &codes::IO_ERROR,
                     RESOURCES_CHECK,
                     pointer,
                     format!("'{uri_text}': {problem}."),
-                ))
+                )))
             }
         };
         let meta = std::fs::metadata(&path).map_err(|e| {
-            at(
+            Box::new(at(
                 &codes::IO_ERROR,
                 RESOURCES_CHECK,
                 pointer,
                 format!("'{uri_text}' cannot be read: {e} ({}).", path.display()),
-            )
+            ))
         })?;
         if !meta.is_file() {
             self.special.set(true);
-            return Err(at(
+            return Err(Box::new(at(
                 &codes::IO_ERROR,
                 RESOURCES_CHECK,
                 pointer,
                 format!("'{uri_text}' is not a regular file ({}).", path.display()),
-            ));
+            )));
         }
         if !self.allow_outside {
             // A link inside the folder may point anywhere.
             if let (Ok(real), Ok(base)) = (path.canonicalize(), self.base_dir.canonicalize()) {
                 if !real.starts_with(&base) {
-                    return Err(at(
+                    return Err(Box::new(at(
                         &codes::GLTF_URI_OUTSIDE_ASSET,
                         RESOURCES_CHECK,
                         pointer,
                         format!("'{uri_text}' resolves through a symbolic link to {}, outside the asset's folder.", real.display()),
-                    ));
+                    )));
                 }
             }
         }
@@ -145,17 +145,17 @@ pub fn resources(
                 });
                 match place.file(u, &format!("{pointer}/uri")).and_then(|path| {
                     std::fs::read(&path).map_err(|e| {
-                        at(
+                        Box::new(at(
                             &codes::IO_ERROR,
                             RESOURCES_CHECK,
                             format!("{pointer}/uri"),
                             format!("'{u}' cannot be read: {e}."),
-                        )
+                        ))
                     })
                 }) {
                     Ok(d) => Some(d),
                     Err(issue) => {
-                        out.push(issue);
+                        out.push(*issue);
                         None
                     }
                 }
@@ -239,7 +239,7 @@ pub fn resources(
                     uri: Some(u.to_string()),
                 });
                 if let Err(issue) = place.file(u, &format!("{pointer}/uri")) {
-                    out.push(issue);
+                    out.push(*issue);
                 }
             }
             None => info.push(Resource {
@@ -409,14 +409,14 @@ fn accessor_layout<'a>(
     let offset = uint(a, "byteOffset").unwrap_or(0) as usize;
     let view_offset = uint(view, "byteOffset").unwrap_or(0) as usize;
     let view_len = uint(view, "byteLength")? as usize;
-    if offset % size != 0 {
+    if !offset.is_multiple_of(size) {
         out.push(at(
             &codes::ACCESSOR_OFFSET_ALIGNMENT,
             LAYOUT_CHECK,
             format!("{p}/byteOffset"),
             format!("Offset {offset} is not a multiple of componentType length {size}."),
         ));
-    } else if (offset + view_offset) % size != 0 {
+    } else if !(offset + view_offset).is_multiple_of(size) {
         out.push(at(
             &codes::ACCESSOR_TOTAL_OFFSET_ALIGNMENT,
             LAYOUT_CHECK,

@@ -5,7 +5,7 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use serde_json::{Map, Value};
 
-use lacquer_schema::codes::{self, Rule};
+use lacquer_schema::codes;
 
 use super::schema::pointer_token;
 use crate::report::{at, Issue};
