@@ -372,7 +372,7 @@ impl RenderSession {
                 other => CliError::Device(format!("{}: {other}", scene.source)),
             })?;
         std::fs::create_dir_all(out).map_err(|e| output_error(out, e))?;
-        let bar = progress_bar(progress, frames.len() as u64);
+        let bar = progress_bar(progress, frames.len() as u64, "frames");
         let mut written = Vec::new();
         let size = (settings.size.width, settings.size.height);
         let attributes: Vec<(&str, &str)> = notes.map(|n| (SETTINGS_ATTRIBUTE, n)).into_iter().collect();
@@ -397,13 +397,13 @@ impl RenderSession {
     }
 }
 
-pub fn progress_bar(enabled: bool, len: u64) -> indicatif::ProgressBar {
+pub fn progress_bar(enabled: bool, len: u64, unit: &str) -> indicatif::ProgressBar {
     if !enabled || !std::io::stderr().is_terminal() {
         return indicatif::ProgressBar::hidden();
     }
     let bar = indicatif::ProgressBar::new(len);
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{spinner} {msg} [{bar:40}] {pos}/{len} frames, {per_sec}, eta {eta}")
+        indicatif::ProgressStyle::with_template(&format!("{{spinner}} {{msg}} [{{bar:40}}] {{pos}}/{{len}} {unit}, {{per_sec}}, eta {{eta}}"))
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     bar
@@ -473,7 +473,7 @@ pub fn render_reference_to_dir(scene: &Scene, settings: &RenderArgs, out: &Path,
     std::fs::create_dir_all(out).map_err(|e| output_error(out, e))?;
     let (w, h) = (settings.size.width, settings.size.height);
     let count = frames.clone().count() as u64;
-    let bar = progress_bar(progress, count * u64::from(reference.spp));
+    let bar = progress_bar(progress, count * u64::from(reference.spp), "samples");
     let mut written = Vec::new();
     for (i, n) in frames.enumerate() {
         let view = lacquer_schema::camera::turntable_view(bounds, n, settings.turntable, w as f32 / h as f32);

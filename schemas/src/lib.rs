@@ -1,6 +1,7 @@
 //! The one thing every Lacquer stage shares: the layered material model and the scene.
 
 pub mod camera;
+pub mod codes;
 pub mod environment;
 pub mod limits;
 pub mod material;
@@ -82,6 +83,12 @@ mod tests {
                     black: false,
                     monochrome: true,
                 }),
+            }],
+            diagnostics: vec![Diagnostic {
+                severity: Severity::Warning,
+                code: "parameter-out-of-range".into(),
+                location: "/materials/0".into(),
+                message: "clamped".into(),
             }],
         };
         let text = serde_json::to_string(&doc).unwrap();
