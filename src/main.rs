@@ -45,16 +45,17 @@ pub struct InputArgs {
     /// Seconds one USD stage may take in the bridge (usd-core composing and reading it)
     /// before the bridge is killed and the import fails (default 300).
     #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
-    pub usd_timeout: Option<std::time::Duration>,
+    pub usd_timeout: Option<f64>,
     /// Seconds the USD bridge may take to start (Python importing usd-core) before it is
     /// killed and the import fails (default 15).
     #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
-    pub usd_handshake_timeout: Option<std::time::Duration>,
+    pub usd_handshake_timeout: Option<f64>,
 }
 
-fn parse_seconds(s: &str) -> Result<std::time::Duration, String> {
+// Seconds as a number, so a farm plan carries `300`, not a Duration's fields.
+fn parse_seconds(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
-        Ok(x) if x > 0.0 && x <= 1e7 => Ok(std::time::Duration::from_secs_f64(x)),
+        Ok(x) if x > 0.0 && x <= 1e7 => Ok(x),
         _ => Err(format!("{s:?} is not a number of seconds above 0")),
     }
 }
@@ -74,8 +75,10 @@ impl InputArgs {
             allow_outside_textures: self.allow_outside_textures,
             usd: lacquer_importer::UsdOptions {
                 variants: self.variants.clone(),
-                timeout: self.usd_timeout.unwrap_or(defaults.timeout),
-                handshake_timeout: self.usd_handshake_timeout.unwrap_or(defaults.handshake_timeout),
+                timeout: self.usd_timeout.map_or(defaults.timeout, std::time::Duration::from_secs_f64),
+                handshake_timeout: self
+                    .usd_handshake_timeout
+                    .map_or(defaults.handshake_timeout, std::time::Duration::from_secs_f64),
             },
             ..Default::default()
         }
@@ -92,7 +95,7 @@ impl InputArgs {
         }
         for (flag, t) in [("--usd-timeout", self.usd_timeout), ("--usd-handshake-timeout", self.usd_handshake_timeout)] {
             if let Some(t) = t {
-                out.extend([flag.to_string(), t.as_secs_f64().to_string()]);
+                out.extend([flag.to_string(), t.to_string()]);
             }
         }
         out
