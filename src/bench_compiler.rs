@@ -1,6 +1,6 @@
 //! `lacquer bench --compiler`: the talk's table. Every material of an asset compiled with
 //! the passes and as the uber-shader (`--no-optimize`), measured on the device: SPIR-V
-//! instructions, and full-screen frame time (GPU timestamps), the two shaders timed
+//! instructions (naga's, and after `spirv-opt -O`), and full-screen frame time (GPU timestamps), the two shaders timed
 //! alternately so that drift in the machine's load falls on both; then the scene upload
 //! (pipelines, textures, LUTs) and first frame of every sample, the pipelines' creation.
 
@@ -15,10 +15,16 @@ use crate::error::CliError;
 pub struct MaterialRow {
     material: String,
     passes: Vec<&'static str>,
+    /// naga's SPIR-V.
     spirv_optimized: usize,
     spirv_naive: usize,
     fragment_optimized: usize,
     fragment_naive: usize,
+    /// The same after `spirv-opt -O` (None: not measured, `CompilerBench::spirv_opt` says why).
+    spirv_opt_optimized: Option<usize>,
+    spirv_opt_naive: Option<usize>,
+    fragment_opt_optimized: Option<usize>,
+    fragment_opt_naive: Option<usize>,
     compile_ms_optimized: f64,
     compile_ms_naive: f64,
     /// Medians over the runs.
@@ -45,6 +51,8 @@ pub struct CompilerBench {
     frames: u32,
     /// Samples per pixel of the full-screen frames.
     timing_samples: u32,
+    /// The spirv-opt of the `_opt` counts (its version), or why they are not measured.
+    spirv_opt: String,
     materials: Vec<MaterialRow>,
     samples: Vec<SampleSetup>,
 }
@@ -69,6 +77,8 @@ pub fn run(args: &crate::bench::BenchArgs) -> Result<(), CliError> {
         lacquer_compiler::compile_scene(&scene, &options(optimize)).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))
     };
     let (optimized, naive) = (compile(true)?, compile(false)?);
+    let (spirv_opt_optimized, spirv_opt_naive) =
+        (crate::compile_cmd::spirv_opt_stats(&optimized), crate::compile_cmd::spirv_opt_stats(&naive));
     let timed_optimized = crate::compile_cmd::timing_shaders(&scene, &optimized, &options(true), samples)?;
     let timed_naive = crate::compile_cmd::timing_shaders(&scene, &naive, &options(false), samples)?;
     let bar = crate::render_cmd::progress_bar(true, (scene.materials.len() as u64) * runs as u64);
@@ -92,6 +102,7 @@ pub fn run(args: &crate::bench::BenchArgs) -> Result<(), CliError> {
             bar.inc(1);
         }
         let (o, n) = (&optimized.materials[i], &naive.materials[i]);
+        let (oo, no) = (spirv_opt_optimized[&o.variant].0, spirv_opt_naive[&n.variant].0);
         let [a, b, c, d] = times;
         rows.push(MaterialRow {
             material: m.name.clone(),
@@ -100,6 +111,10 @@ pub fn run(args: &crate::bench::BenchArgs) -> Result<(), CliError> {
             spirv_naive: n.stats.spirv_instructions,
             fragment_optimized: o.stats.fragment_instructions,
             fragment_naive: n.stats.fragment_instructions,
+            spirv_opt_optimized: oo.map(|s| s.spirv_instructions),
+            spirv_opt_naive: no.map(|s| s.spirv_instructions),
+            fragment_opt_optimized: oo.map(|s| s.fragment_instructions),
+            fragment_opt_naive: no.map(|s| s.fragment_instructions),
             compile_ms_optimized: o.compile_ms,
             compile_ms_naive: n.compile_ms,
             frame_ms_1080p_optimized: median(a),
@@ -137,6 +152,8 @@ pub fn run(args: &crate::bench::BenchArgs) -> Result<(), CliError> {
         runs,
         frames,
         timing_samples: samples,
+        // One tool for the whole run: the first material's answer says which, or why none.
+        spirv_opt: spirv_opt_optimized.values().next().map(|(_, v)| v.clone()).unwrap_or_default(),
         materials: rows,
         samples: setups,
     };
@@ -157,21 +174,30 @@ fn print_tables(b: &CompilerBench) {
         b.adapter,
         if b.gpu_timestamps { "GPU timestamps" } else { "wall clock" }
     );
-    println!("| material | SPIR-V | fragment instructions | ms 1920x1080 | ms 512x512 | compile ms |");
-    println!("| --- | --- | --- | --- | --- | --- |");
+    println!(
+        "| material | SPIR-V (naga) | SPIR-V (spirv-opt -O) | fragment instructions (naga) | fragment instructions (spirv-opt -O) | ms 1920x1080 | ms 512x512 | compile ms |"
+    );
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- |");
     let pair = |o: f64, n: f64, digits: usize| format!("{o:.digits$} / {n:.digits$} ({:.2})", o / n);
+    let opt_pair = |o: Option<usize>, n: Option<usize>| match (o, n) {
+        (Some(o), Some(n)) => pair(o as f64, n as f64, 0),
+        _ => "n/a".to_string(),
+    };
     for r in &b.materials {
         println!(
-            "| {} | {} | {} | {} | {} | {:.1} / {:.1} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {:.1} / {:.1} |",
             r.material,
             pair(r.spirv_optimized as f64, r.spirv_naive as f64, 0),
+            opt_pair(r.spirv_opt_optimized, r.spirv_opt_naive),
             pair(r.fragment_optimized as f64, r.fragment_naive as f64, 0),
+            opt_pair(r.fragment_opt_optimized, r.fragment_opt_naive),
             pair(r.frame_ms_1080p_optimized, r.frame_ms_1080p_naive, 1),
             pair(r.frame_ms_512_optimized, r.frame_ms_512_naive, 2),
             r.compile_ms_optimized,
             r.compile_ms_naive
         );
     }
+    println!("\nspirv-opt -O: {}", b.spirv_opt);
     println!("\n| sample | pipelines | upload ms | first frame ms |");
     println!("| --- | --- | --- | --- |");
     for s in &b.samples {

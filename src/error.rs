@@ -67,38 +67,3 @@ impl From<lacquer_importer::ImportError> for CliError {
 pub fn output_error(path: &std::path::Path, e: impl fmt::Display) -> CliError {
     CliError::Output(format!("{}: {e}", path.display()))
 }
-
-/// Writes `bytes` to a temporary name beside `path`, then renames it into place, so a
-/// reader never sees a partial file.
-pub fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> Result<(), CliError> {
-    write_all_atomic(&[(path.to_path_buf(), bytes.to_vec())])
-}
-
-/// Writes every file or none: all go to temporary names first, then are renamed into
-/// place; a failure removes what this call wrote.
-pub fn write_all_atomic(files: &[(std::path::PathBuf, Vec<u8>)]) -> Result<(), CliError> {
-    let tmp: Vec<_> = files.iter().map(|(p, _)| lacquer_renderer::exr_out::temporary_path(p)).collect();
-    let cleanup = |renamed: &[std::path::PathBuf]| {
-        for t in &tmp {
-            let _ = std::fs::remove_file(t);
-        }
-        for p in renamed {
-            let _ = std::fs::remove_file(p);
-        }
-    };
-    for ((_, bytes), t) in files.iter().zip(&tmp) {
-        if let Err(e) = std::fs::write(t, bytes) {
-            cleanup(&[]);
-            return Err(output_error(t, e));
-        }
-    }
-    let mut renamed = Vec::new();
-    for ((path, _), t) in files.iter().zip(&tmp) {
-        if let Err(e) = std::fs::rename(t, path) {
-            cleanup(&renamed);
-            return Err(output_error(path, e));
-        }
-        renamed.push(path.clone());
-    }
-    Ok(())
-}

@@ -7,6 +7,7 @@ mod compile_cmd;
 mod error;
 mod golden;
 mod inspect;
+mod output;
 mod render_cmd;
 mod samples_gen;
 mod samples_usd;
@@ -78,9 +79,14 @@ enum Command {
         /// texture samples and full-screen frame time at 1920x1080 and 512x512 on the device.
         #[arg(long)]
         stats: bool,
-        /// Print the statistics (with the frame times) as a JSON list, one object per material.
+        /// Print the statistics (with the frame times) as a JSON list, one object per
+        /// material: stdout holds the JSON alone (--stats's table goes to stderr).
         #[arg(long)]
         json: bool,
+        /// Also write the wall-clock figures (compile_ms, the frame times measured on the
+        /// device) into --out's files; without it two runs write the same bytes.
+        #[arg(long)]
+        timings: bool,
         /// Skip the optimisation passes: every material gets the uber-shader with every
         /// feature (to compare against them).
         #[arg(long)]
@@ -139,6 +145,7 @@ fn run(cli: Cli) -> Result<i32, CliError> {
             out,
             stats,
             json,
+            timings,
             no_optimize,
             skip_passes,
             timing_frames,
@@ -151,6 +158,7 @@ fn run(cli: Cli) -> Result<i32, CliError> {
                 out,
                 stats,
                 json,
+                timings,
                 optimize: !no_optimize,
                 skip_passes: lacquer_compiler::passes::mask(&skip_passes).map_err(CliError::Usage)?,
                 timing_frames,

@@ -198,7 +198,8 @@ impl RenderSession {
         // The renderer pipelines frames: frame n+1 renders while frame n is written.
         let result = self.renderer.render_turntable(&gpu, size, settings.turntable, frames, |n, frame| {
             let path = out.join(frame_file_name(n));
-            lacquer_renderer::exr_out::write_exr_atomic(&path, &frame).map_err(|e| output_error(&path, e))?;
+            crate::output::write_atomic_with(&path, |w| lacquer_renderer::exr_out::write_exr(w, &frame))
+                .map_err(|e| output_error(&path, e))?;
             written.push(path);
             bar.inc(1);
             Ok::<(), CliError>(())

@@ -737,7 +737,9 @@ fn compile_textured_sample_binds_three_textures() {
     let c = compile("textured_normal.glb");
     assert_eq!(c.stats.len(), 1);
     let s = &c.stats[0];
-    assert_eq!(s["texture_samples"], 3, "{s}");
+    // Its three textures, and the lighting's three (the DFG LUT, the pre-filtered
+    // environment, the irradiance: samples in the functions the entry point calls).
+    assert_eq!(s["texture_samples"], 6, "{s}");
     assert_eq!(s["textures"].as_array().map(Vec::len), Some(3), "{s}");
     assert_eq!(material_textures(&c.wgsl[0]), 3, "{}", c.wgsl[0]);
 }
@@ -747,7 +749,10 @@ fn compile_constant_grid_binds_no_textures() {
     let c = compile("metal_rough_grid.glb");
     assert_eq!(c.stats.len(), 25);
     for (s, wgsl) in c.stats.iter().zip(&c.wgsl) {
-        assert_eq!(s["texture_samples"], 0, "{s}");
+        // The lighting's samples alone: DFG, environment, and the irradiance but for the
+        // metals, which lose the diffuse lobe.
+        let metal = s["passes"].as_array().unwrap().iter().any(|p| p == "black-albedo-no-diffuse");
+        assert_eq!(s["texture_samples"], if metal { 2 } else { 3 }, "{s}");
         assert_eq!(material_textures(wgsl), 0, "{} binds material textures", s["material"]);
     }
     // 25 materials that differ only in values share variants, their values in a uniform;

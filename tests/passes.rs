@@ -144,7 +144,9 @@ fn fold_constant_textures() {
     // Two texture fetches fewer (the literal constants that replace them cost about as
     // many SPIR-V instructions as the samples did).
     let (opt, without) = check(&doc, "fold-constant-textures", "texture_samples", 0.01);
-    assert_eq!((opt["texture_samples"].as_u64(), without["texture_samples"].as_u64()), (Some(0), Some(2)));
+    // Both materials' lighting samples the same; the fold takes away its two samples.
+    let samples = |s: &Value| s["texture_samples"].as_u64().unwrap();
+    assert_eq!((samples(&without) - samples(&opt), opt["textures"].as_array().map(Vec::len)), (2, Some(0)));
 }
 
 #[test]

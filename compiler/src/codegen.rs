@@ -7,14 +7,14 @@ use lacquer_schema::{AlphaMode, Layer, Material, Param, TextureBinding, TextureI
 
 use crate::features::{specialise, Features, LayerFeatures};
 use crate::passes::Plan;
-use crate::{BlendMode, CompileError, LAYER_TEMPLATE, PRELUDE};
+use crate::{interface, BlendMode, CompileError, LAYER_TEMPLATE, PRELUDE};
 
 pub struct Generated {
     pub wgsl: String,
     pub textures: Vec<usize>,
     pub features: Features,
     /// The material's values, when they are read from its uniform (shared variants).
-    pub params: Vec<[f32; 4]>,
+    pub params: Vec<interface::material::Param>,
 }
 
 /// Where a material's values go in its shader.
@@ -37,7 +37,7 @@ struct Samples<'a> {
     /// (slot, uv expression) per sample variable.
     reads: Vec<(usize, String)>,
     /// Some: values go to the material's uniform, one vec4 each.
-    params: Option<Vec<[f32; 4]>>,
+    params: Option<Vec<interface::material::Param>>,
 }
 
 impl<'a> Samples<'a> {
@@ -493,7 +493,7 @@ pub fn generate_wgsl(
     } else {
         String::new()
     };
-    let prelude = specialise(PRELUDE, &features).map_err(|message| s.error(format!("prelude: {message}")))?;
+    let prelude = specialise(&PRELUDE, &features).map_err(|message| s.error(format!("prelude: {message}")))?;
     let mut w = String::with_capacity(prelude.len() + 4096);
     let mut layer_functions = String::new();
     for (i, lf) in plan.layers.iter().enumerate() {
@@ -517,22 +517,18 @@ pub fn generate_wgsl(
     } else {
         let _ = writeln!(w, "\n// ---- generated for a variant shared by materials that differ only in values ----");
     }
+    // Group 2 as `interface::material` lays it out.
     for (slot, _) in s.slots.iter().enumerate() {
-        let _ = writeln!(w, "@group(2) @binding({}) var t{slot}: texture_2d<f32>;", 2 * slot);
-        let _ = writeln!(w, "@group(2) @binding({}) var s{slot}: sampler;", 2 * slot + 1);
+        interface::declare_material_texture(&mut w, slot, &format!("t{slot}"), &format!("s{slot}"));
     }
     if features.thin_film {
         // After the material's own textures: see `CompiledMaterial::thin_film_ior`.
-        let k = s.slots.len();
-        let _ = writeln!(w, "@group(2) @binding({}) var thin_film_lut: texture_2d<f32>;", 2 * k);
-        let _ = writeln!(w, "@group(2) @binding({}) var thin_film_sampler: sampler;", 2 * k + 1);
+        interface::declare_material_texture(&mut w, s.slots.len(), "thin_film_lut", "thin_film_sampler");
     }
     let params = s.params.take().unwrap_or_default();
     if !params.is_empty() {
         // After the textures and the LUT: see `CompiledMaterial::material_bindings`.
-        let binding = 2 * (s.slots.len() + usize::from(features.thin_film));
-        let _ = writeln!(w, "struct MaterialParams {{\n    v: array<vec4f, {}>,\n}}", params.len());
-        let _ = writeln!(w, "@group(2) @binding({binding}) var<uniform> params: MaterialParams;");
+        w.push_str(&interface::material::params_wgsl(params.len(), s.slots.len() + usize::from(features.thin_film)));
     }
     if blend == BlendMode::DualSource {
         let _ = writeln!(

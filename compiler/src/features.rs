@@ -273,7 +273,7 @@ mod tests {
                 multisampled: b(15),
                 aovs: b(16),
             };
-            specialise(crate::PRELUDE, &f).unwrap();
+            specialise(&crate::PRELUDE, &f).unwrap();
             specialise(crate::LAYER_TEMPLATE, &f).unwrap();
         }
     }

@@ -4,6 +4,7 @@
 
 mod codegen;
 mod features;
+pub mod interface;
 pub mod passes;
 mod stats;
 pub mod thin_film;
@@ -14,24 +15,21 @@ use lacquer_schema::{AlphaMode, Material, Scene, TextureInfo, TransmissionPath};
 
 pub use codegen::{generate_wgsl, Constants};
 pub use features::{specialise, Features, LayerFeatures};
-pub use stats::{analyze, ShaderStats};
+pub use stats::{analyze, OptimizedStats, ShaderStats, SpirvOpt, SPIRV_OPT_NOT_FOUND};
 
-/// The WGSL every material shares with the renderer: bind groups 0 and 1, the vertex
-/// stage and the lighting functions.
-pub const PRELUDE: &str = concat!(include_str!("wgsl/prelude.wgsl"), "\n", include_str!("wgsl/brdf.wgsl"));
+/// What every material shader starts with: the shader interface's declarations
+/// (`interface::declarations`), the vertex stage and the lighting functions, with their
+/// `// #if FEATURE` blocks.
+pub static PRELUDE: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| {
+    format!("{}\n{}\n{BRDF}", interface::declarations(), include_str!("wgsl/prelude.wgsl"))
+});
 
-/// The BRDF terms alone (part of the prelude), for the renderer's LUT precomputation,
-/// which must integrate what the shading evaluates.
-pub const BRDF: &str = include_str!("wgsl/brdf.wgsl");
+/// The BRDF terms alone (part of the prelude), for the IBL kernels' LUT precomputation
+/// (`interface::kernels::wgsl`), which must integrate what the shading evaluates.
+const BRDF: &str = include_str!("wgsl/brdf.wgsl");
 
 /// The lighting of one layer, instantiated per layer (see `wgsl/layer.wgsl`).
 pub const LAYER_TEMPLATE: &str = include_str!("wgsl/layer.wgsl");
-
-/// Entry points of every generated module.
-pub const VERTEX_ENTRY: &str = "vs_main";
-pub const FRAGMENT_ENTRY: &str = "fs_main";
-/// The AOV pass's entry point, in shaders compiled with `CompileOptions::aovs`.
-pub const AOV_ENTRY: &str = "aov_fs";
 
 #[derive(Debug, thiserror::Error)]
 pub enum CompileError {
@@ -56,6 +54,30 @@ pub enum BlendMode {
     /// Screen-space refraction: drawn after a pre-filtered copy of the opaque scene is
     /// made, which it samples along the refracted ray (group 3).
     Refraction,
+}
+
+impl BlendMode {
+    /// The name `compile`'s JSON gives it.
+    pub fn name(self) -> &'static str {
+        match self {
+            BlendMode::Opaque => "opaque",
+            BlendMode::PremultipliedAlpha => "premultiplied_alpha",
+            BlendMode::DualSource => "dual_source",
+            BlendMode::Refraction => "refraction",
+        }
+    }
+}
+
+/// The hash of a variant key (what decides a pipeline: the shader, the blend path and
+/// the culling), fixed across runs, builds and platforms so that `compile`'s output is
+/// reproducible: 64-bit FNV-1a over the key's serialisation, the shader's UTF-8 text, a
+/// 0xFF byte (never in UTF-8), the blend path's name (`BlendMode::name`), a 0xFF byte,
+/// and `1` or `0` for double-sided.
+pub fn variant_hash(wgsl: &str, blend: BlendMode, double_sided: bool) -> u64 {
+    const OFFSET_BASIS: u64 = 0xcbf2_9ce4_8422_2325;
+    const PRIME: u64 = 0x0000_0100_0000_01b3;
+    let key = [wgsl.as_bytes(), &[0xff], blend.name().as_bytes(), &[0xff], if double_sided { b"1" } else { b"0" }];
+    key.iter().flat_map(|part| part.iter()).fold(OFFSET_BASIS, |h, &b| (h ^ u64::from(b)).wrapping_mul(PRIME))
 }
 
 /// What the target device can do, as far as shaders care.
@@ -162,8 +184,8 @@ pub struct CompiledMaterial {
     pub thin_film_ior: Option<f32>,
     /// The material's values when its shader reads them from a uniform (a variant
     /// shared with other materials), bound after the LUT; empty when they are inlined.
-    pub params: Vec<[f32; 4]>,
-    /// Hash of what decides the pipeline: materials with equal keys share one.
+    pub params: Vec<interface::material::Param>,
+    /// `variant_hash` of what decides the pipeline: materials with equal keys share one.
     pub variant: u64,
     /// The optimisation passes that changed the material, in order.
     pub passes: Vec<&'static str>,
@@ -235,12 +257,7 @@ fn generate(
     let blend = blend_mode(&plan.material, options, plan.features.rgb_transmission);
     let generated = codegen::generate_wgsl(&plan, textures, blend, constants)?;
     let material = &plan.material;
-    let variant = {
-        use std::hash::{Hash, Hasher};
-        let mut h = std::collections::hash_map::DefaultHasher::new();
-        (&generated.wgsl, blend, material.double_sided).hash(&mut h);
-        h.finish()
-    };
+    let variant = variant_hash(&generated.wgsl, blend, material.double_sided);
     Ok(CompiledMaterial {
         name: material.name.clone(),
         wgsl: generated.wgsl,

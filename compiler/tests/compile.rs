@@ -32,12 +32,17 @@ fn clearcoat(material: &mut Material, factor: f32) {
     );
 }
 
+/// Texture samples of a plain one-layer material's lighting: DFG, specular, irradiance.
+const LIGHTING_SAMPLES: usize = 3;
+
 #[test]
 fn constant_material_has_no_texture_bindings() {
     let m = Material { name: "gold".into(), ..Default::default() };
     let c = compile_material(&m, &[]).unwrap();
     assert!(c.textures.is_empty());
-    assert_eq!(c.stats.texture_samples, 0);
+    // The lighting's samples alone: the DFG LUT, the pre-filtered environment and the
+    // irradiance (the layer's functions, which the entry point calls).
+    assert_eq!(c.stats.texture_samples, LIGHTING_SAMPLES, "{}", c.wgsl);
     assert!(!c.wgsl.contains("@group(2)"));
     assert!(c.stats.spirv_instructions > 100, "{:?}", c.stats);
     assert_eq!(c.blend, BlendMode::Opaque);
@@ -67,7 +72,7 @@ fn each_textured_parameter_binds_its_texture_once() {
     let mut bound = c.textures.clone();
     bound.sort();
     assert_eq!(bound, vec![0, 1, 2]);
-    assert_eq!(c.stats.texture_samples, 3, "{}", c.wgsl);
+    assert_eq!(c.stats.texture_samples, 3 + LIGHTING_SAMPLES, "{}", c.wgsl);
     assert!(c.wgsl.contains("perturb_normal"));
 }
 
@@ -245,4 +250,20 @@ fn thick_layers_bend_what_lies_below_even_through_a_layer_of_ior_1() {
     let options = lacquer_compiler::CompileOptions { optimize: false, ..Default::default() };
     let c = lacquer_compiler::compile_material_for(&m, &[], &options, lacquer_compiler::Constants::Inline).unwrap();
     assert_eq!(c.wgsl.matches("= refract_into(v").count(), 0, "{}", c.wgsl);
+}
+
+#[test]
+fn variant_hashes_are_fnv_1a_of_the_documented_key() {
+    // Pinned: a change to the hash or to the key's serialisation changes every `compile`
+    // output's variants, and must be noticed.
+    let wgsl = "@fragment fn fs_main() -> @location(0) vec4f { return vec4f(1.0); }";
+    assert_eq!(lacquer_compiler::variant_hash(wgsl, BlendMode::DualSource, true), 0x108d_21a8_3a8a_315a);
+    // Each part of the key counts.
+    let h = |w: &str, b, d| lacquer_compiler::variant_hash(w, b, d);
+    let all = [h(wgsl, BlendMode::DualSource, true), h(wgsl, BlendMode::DualSource, false), h(wgsl, BlendMode::Opaque, true), h("", BlendMode::DualSource, true)];
+    assert_eq!(all.iter().collect::<std::collections::BTreeSet<_>>().len(), 4, "{all:x?}");
+    // The blend path's name in the key is the one `compile`'s JSON prints.
+    for b in [BlendMode::Opaque, BlendMode::PremultipliedAlpha, BlendMode::DualSource, BlendMode::Refraction] {
+        assert_eq!(serde_json::to_value(b).unwrap(), b.name());
+    }
 }

@@ -13,8 +13,8 @@ pub struct Renderer {
     pub(crate) layouts: crate::scene_gpu::Layouts,
     /// Validation errors outside an error scope, collected instead of panicking.
     errors: std::sync::Arc<std::sync::Mutex<Vec<String>>>,
-    /// Thin-film LUTs by film IOR (bits), built once per process.
-    pub(crate) thin_film_luts: std::sync::Mutex<std::collections::HashMap<u32, wgpu::TextureView>>,
+    /// Thin-film LUTs and their samplers by film IOR (bits), built once per process.
+    pub(crate) thin_film_luts: std::sync::Mutex<std::collections::HashMap<u32, (wgpu::TextureView, wgpu::Sampler)>>,
     /// Compute kernels: IBL precomputation and the opaque scene's mip chain.
     pub(crate) kernels: crate::ibl::Kernels,
     /// Lights a scene without punctual lights of its own (the built-in one by default;

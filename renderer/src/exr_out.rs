@@ -1,28 +1,15 @@
-//! Linear half-float RGBA frames, with the AOVs asked for, as EXR, written under a
-//! temporary name and renamed so that no partial file is ever left under the final name.
+//! Linear half-float RGBA frames, with the AOVs asked for, encoded as EXR into any
+//! seekable writer (the CLI owns the files and writes them atomically).
 
-use std::path::{Path, PathBuf};
+use std::io::{Seek, Write};
 
 use exr::prelude::*;
 
 use crate::Frame;
 
-/// The temporary name a frame is written to before the rename.
-pub fn temporary_path(path: &Path) -> PathBuf {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    path.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
-}
-
-pub fn write_exr_atomic(path: &Path, frame: &Frame) -> std::io::Result<()> {
-    let tmp = temporary_path(path);
-    let result = write_exr(&tmp, frame).and_then(|_| std::fs::rename(&tmp, path));
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
-}
-
-fn write_exr(path: &Path, frame: &Frame) -> std::io::Result<()> {
+/// Writes `frame` as a scan-line, ZIP-compressed EXR: R G B A (half float), then the
+/// AOVs asked for, N.X N.Y N.Z (half) and Z (float).
+pub fn write_exr(w: impl Write + Seek, frame: &Frame) -> std::io::Result<()> {
     let texels = (frame.width * frame.height) as usize;
     let plane = |v: &[half::f16], c: usize| FlatSamples::F16((0..texels).map(|i| v[i * 4 + c]).collect());
     let mut channels: Vec<AnyChannel<FlatSamples>> =
@@ -37,7 +24,7 @@ fn write_exr(path: &Path, frame: &Frame) -> std::io::Result<()> {
     let encoding = Encoding { compression: Compression::ZIP16, blocks: Blocks::ScanLines, line_order: LineOrder::Increasing };
     let size = (frame.width as usize, frame.height as usize);
     let layer = Layer::new(size, LayerAttributes::default(), encoding, AnyChannels::sort(SmallVec::from_vec(channels)));
-    Image::from_layer(layer).write().non_parallel().to_file(path).map_err(|e| match e {
+    Image::from_layer(layer).write().non_parallel().to_buffered(w).map_err(|e| match e {
         exr::error::Error::Io(io) => io,
         other => std::io::Error::other(other.to_string()),
     })

@@ -1,9 +1,10 @@
 //! Rendering frames and reading them back: two read-back buffers in flight, so the GPU
 //! renders frame n + 1 while the caller writes frame n.
 
+use lacquer_compiler::interface;
 use lacquer_compiler::BlendMode;
 
-use crate::scene_gpu::{Draw, FrameUniforms, LightUniform, MAX_LIGHTS};
+use crate::scene_gpu::Draw;
 use crate::{turntable_view, GpuScene, RenderError, Renderer, COLOR_FORMAT, DEPTH_FORMAT};
 
 /// A linear, scene-referred RGBA frame, rows top to bottom.
@@ -211,11 +212,11 @@ impl Renderer {
             layout: self.layouts.refraction(samples),
             entries: &[
                 wgpu::BindGroupEntry {
-                    binding: 0,
+                    binding: interface::refraction::SCENE_COPY.binding,
                     resource: wgpu::BindingResource::TextureView(&scene_copy.create_view(&Default::default())),
                 },
-                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&depth) },
-                wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::Sampler(&sampler) },
+                wgpu::BindGroupEntry { binding: interface::refraction::SCENE_DEPTH.binding, resource: wgpu::BindingResource::TextureView(&depth) },
+                wgpu::BindGroupEntry { binding: interface::refraction::SCENE_SAMPLER.binding, resource: wgpu::BindingResource::Sampler(&sampler) },
             ],
         });
         // The frame group's samplers: LUTs (clamped) and the environment (wrapping in u).
@@ -234,7 +235,7 @@ impl Renderer {
         let frame_buffer = || {
             self.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("frame"),
-                size: std::mem::size_of::<FrameUniforms>() as u64,
+                size: std::mem::size_of::<interface::Frame>() as u64,
                 usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             })
@@ -245,12 +246,12 @@ impl Renderer {
                 label: Some("frame"),
                 layout: &self.layouts.frame,
                 entries: &[
-                    wgpu::BindGroupEntry { binding: 0, resource: buffer.as_entire_binding() },
-                    wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&ibl.specular) },
-                    wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::TextureView(&ibl.irradiance) },
-                    wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&ibl.dfg) },
-                    wgpu::BindGroupEntry { binding: 4, resource: wgpu::BindingResource::Sampler(&clamp_sampler) },
-                    wgpu::BindGroupEntry { binding: 5, resource: wgpu::BindingResource::Sampler(&env_sampler) },
+                    wgpu::BindGroupEntry { binding: interface::frame::FRAME.binding, resource: buffer.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: interface::frame::ENV_SPECULAR.binding, resource: wgpu::BindingResource::TextureView(&ibl.specular) },
+                    wgpu::BindGroupEntry { binding: interface::frame::ENV_IRRADIANCE.binding, resource: wgpu::BindingResource::TextureView(&ibl.irradiance) },
+                    wgpu::BindGroupEntry { binding: interface::frame::DFG_LUT.binding, resource: wgpu::BindingResource::TextureView(&ibl.dfg) },
+                    wgpu::BindGroupEntry { binding: interface::frame::CLAMP_SAMPLER.binding, resource: wgpu::BindingResource::Sampler(&clamp_sampler) },
+                    wgpu::BindGroupEntry { binding: interface::frame::ENV_SAMPLER.binding, resource: wgpu::BindingResource::Sampler(&env_sampler) },
                 ],
             })
         };
@@ -318,9 +319,9 @@ impl Renderer {
         turntable: u32,
     ) -> Result<Submitted, RenderError> {
         let view = scene.view_override.unwrap_or_else(|| turntable_view(scene.bounds, n, turntable, w as f32 / h as f32));
-        let mut lights = [LightUniform::default(); MAX_LIGHTS];
+        let mut lights = [bytemuck::Zeroable::zeroed(); interface::MAX_LIGHTS];
         lights[..scene.lights.len()].copy_from_slice(&scene.lights);
-        let uniforms = FrameUniforms {
+        let uniforms = interface::Frame {
             view_proj: view.view_proj.to_cols_array_2d(),
             inv_view_proj: view.view_proj.inverse().to_cols_array_2d(),
             camera_pos: view.position.extend(1.0).to_array(),
@@ -367,7 +368,7 @@ impl Renderer {
         // A draw's object uniform and mesh, its pipeline and other groups already set.
         let draw_mesh = |pass: &mut wgpu::RenderPass, d: &Draw| {
             let mesh = &scene.meshes[d.mesh];
-            pass.set_bind_group(1, &scene.object_group, &[d.object_offset]);
+            pass.set_bind_group(interface::object::GROUP, &scene.object_group, &[d.object_offset]);
             pass.set_vertex_buffer(0, mesh.vertices.slice(..));
             pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
             pass.draw_indexed(0..mesh.index_count, 0, 0..1);
@@ -375,12 +376,12 @@ impl Renderer {
         let draw = |pass: &mut wgpu::RenderPass, d: &Draw| {
             pass.set_pipeline(&scene.pipelines[d.pipeline]);
             match d.material {
-                Some(g) => pass.set_bind_group(2, &scene.material_groups[g], &[]),
-                None if d.blend == BlendMode::Refraction => pass.set_bind_group(2, &scene.empty_group, &[]),
+                Some(g) => pass.set_bind_group(interface::material::GROUP, &scene.material_groups[g], &[]),
+                None if d.blend == BlendMode::Refraction => pass.set_bind_group(interface::material::GROUP, &scene.empty_group, &[]),
                 None => {}
             }
             if d.blend == BlendMode::Refraction {
-                pass.set_bind_group(3, &targets.refraction_group, &[]);
+                pass.set_bind_group(interface::refraction::GROUP, &targets.refraction_group, &[]);
             }
             draw_mesh(pass, d);
         };
@@ -407,7 +408,7 @@ impl Renderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_bind_group(0, frame_group, &[]);
+            pass.set_bind_group(interface::frame::GROUP, frame_group, &[]);
             // A full-screen timing covers the frame with its quad: no background under it.
             if scene.view_override.is_none() {
                 pass.set_pipeline(&scene.background);
@@ -446,7 +447,7 @@ impl Renderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_bind_group(0, frame_group, &[]);
+            pass.set_bind_group(interface::frame::GROUP, frame_group, &[]);
             for d in &transmissive {
                 draw(&mut pass, d);
             }
@@ -477,11 +478,11 @@ impl Renderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_bind_group(0, frame_group, &[]);
+            pass.set_bind_group(interface::frame::GROUP, frame_group, &[]);
             for d in &scene.draws {
                 pass.set_pipeline(&scene.aov_pipelines[d.pipeline]);
                 if let Some(g) = d.material {
-                    pass.set_bind_group(2, &scene.material_groups[g], &[]);
+                    pass.set_bind_group(interface::material::GROUP, &scene.material_groups[g], &[]);
                 }
                 draw_mesh(&mut pass, d);
             }

@@ -3,11 +3,11 @@
 
 use std::path::Path;
 
+use lacquer_compiler::interface::{kernels, KernelParams};
 use wgpu::util::DeviceExt;
 
 use crate::{EnvironmentSource, RenderError, Renderer};
 
-const SHADER: &str = include_str!("shaders/ibl.wgsl");
 const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
 /// Pre-filtered specular: mip m holds roughness m / (PREFILTER_MIPS - 1).
 pub const PREFILTER_MIPS: u32 = 6;
@@ -59,43 +59,11 @@ pub(crate) fn mip_count(w: u32, h: u32) -> u32 {
 
 impl Kernels {
     pub(crate) fn new(device: &wgpu::Device) -> Self {
-        // The sheen LUT integrates the Charlie lobe: the BRDF with its sheen block.
-        let brdf = lacquer_compiler::specialise(
-            lacquer_compiler::BRDF,
-            &lacquer_compiler::Features { sheen: true, ..Default::default() },
-        )
-        .expect("the BRDF's feature blocks are balanced (a compiler test checks)");
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("ibl"),
-            source: wgpu::ShaderSource::Wgsl(format!("{brdf}\n{SHADER}").into()),
+            source: wgpu::ShaderSource::Wgsl(kernels::wgsl().into()),
         });
-        let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty,
-            count: None,
-        };
-        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("ibl"),
-            entries: &[
-                entry(0, wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                }),
-                entry(1, wgpu::BindingType::Texture {
-                    sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                    view_dimension: wgpu::TextureViewDimension::D2,
-                    multisampled: false,
-                }),
-                entry(2, wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering)),
-                entry(3, wgpu::BindingType::StorageTexture {
-                    access: wgpu::StorageTextureAccess::WriteOnly,
-                    format: FORMAT,
-                    view_dimension: wgpu::TextureViewDimension::D2,
-                }),
-            ],
-        });
+        let layout = crate::scene_gpu::group_layout(device, "ibl", &kernels::BINDINGS, wgpu::ShaderStages::COMPUTE, false);
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("ibl"),
             bind_group_layouts: &[Some(&layout)],
@@ -121,11 +89,11 @@ impl Kernels {
             ..Default::default()
         });
         Self {
-            studio: kernel("studio"),
-            downsample: kernel("downsample"),
-            prefilter: kernel("prefilter"),
-            irradiance: kernel("irradiance"),
-            dfg: kernel("dfg"),
+            studio: kernel(kernels::STUDIO),
+            downsample: kernel(kernels::DOWNSAMPLE),
+            prefilter: kernel(kernels::PREFILTER),
+            irradiance: kernel(kernels::IRRADIANCE),
+            dfg: kernel(kernels::DFG),
             layout,
             sampler,
         }
@@ -157,17 +125,17 @@ impl Kernels {
     ) -> wgpu::BindGroup {
         let buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("ibl params"),
-            contents: bytemuck::cast_slice(&params),
+            contents: bytemuck::bytes_of(&KernelParams { p: params }),
             usage: wgpu::BufferUsages::UNIFORM,
         });
         device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("ibl"),
             layout: &self.layout,
             entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: buffer.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(src) },
-                wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::Sampler(&self.sampler) },
-                wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(dst) },
+                wgpu::BindGroupEntry { binding: kernels::PARAMS.binding, resource: buffer.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: kernels::SOURCE.binding, resource: wgpu::BindingResource::TextureView(src) },
+                wgpu::BindGroupEntry { binding: kernels::SOURCE_SAMPLER.binding, resource: wgpu::BindingResource::Sampler(&self.sampler) },
+                wgpu::BindGroupEntry { binding: kernels::TARGET.binding, resource: wgpu::BindingResource::TextureView(dst) },
             ],
         })
     }
@@ -182,7 +150,7 @@ impl Kernels {
         // One pass per dispatch: a pass may not read one mip of a texture while writing another.
         let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: None, timestamp_writes: None });
         pass.set_pipeline(pipeline);
-        pass.set_bind_group(0, bind, &[]);
+        pass.set_bind_group(kernels::GROUP, bind, &[]);
         pass.dispatch_workgroups(w.div_ceil(8), h.div_ceil(8), 1);
     }
 }

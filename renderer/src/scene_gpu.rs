@@ -3,88 +3,57 @@
 
 use std::collections::HashMap;
 
-use bytemuck::{Pod, Zeroable};
 use glam::{Mat3, Mat4, Vec3};
-use lacquer_compiler::{BlendMode, CompiledScene, AOV_ENTRY, FRAGMENT_ENTRY, PRELUDE, VERTEX_ENTRY};
-use lacquer_schema::{Filter, Light, LightKind, Scene, Texture, Wrap};
+use lacquer_compiler::interface::{self, Binding, Resource, AOV_ENTRY, FRAGMENT_ENTRY, VERTEX_ENTRY};
+use lacquer_compiler::{BlendMode, CompiledScene};
+use lacquer_schema::{Filter, Light, LightKind, Scene, Texture, TextureInfo, Wrap};
 use wgpu::util::DeviceExt;
 
 use crate::{RenderError, Renderer, COLOR_FORMAT, DEPTH_FORMAT, MSAA_SAMPLES};
 
-const BACKGROUND: &str = include_str!("shaders/background.wgsl");
-
-/// The prelude's `MAX_LIGHTS`.
-pub(crate) const MAX_LIGHTS: usize = 16;
-
-/// The prelude's `PunctualLight`, field for field.
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable, Default)]
-pub(crate) struct LightUniform {
-    pub position: [f32; 4],
-    pub direction: [f32; 4],
-    pub color: [f32; 4],
-    pub cone: [f32; 4],
-}
-
-impl LightUniform {
-    fn new(l: &Light) -> Self {
-        let (kind, cone) = match l.kind {
-            LightKind::Directional => (0.0, [0.0; 4]),
-            LightKind::Point => (1.0, [0.0; 4]),
-            // KHR_lights_punctual: scale and offset so that cos(outer) -> 0, cos(inner) -> 1.
-            LightKind::Spot { inner_cone_angle, outer_cone_angle } => {
-                let scale = 1.0 / (inner_cone_angle.cos() - outer_cone_angle.cos()).max(1e-3);
-                (2.0, [scale, -outer_cone_angle.cos() * scale, 0.0, 0.0])
-            }
-        };
-        let direction = Vec3::from(l.direction).normalize_or(Vec3::NEG_Y);
-        LightUniform {
-            position: Vec3::from(l.position).extend(l.range.unwrap_or(0.0)).to_array(),
-            direction: direction.extend(kind).to_array(),
-            color: (Vec3::from(l.color) * l.intensity).extend(0.0).to_array(),
-            cone,
+/// A scene light as the shaders read it (`interface::PunctualLight`).
+fn punctual_light(l: &Light) -> interface::PunctualLight {
+    let (kind, cone) = match l.kind {
+        LightKind::Directional => (interface::LIGHT_DIRECTIONAL, [0.0; 4]),
+        LightKind::Point => (interface::LIGHT_POINT, [0.0; 4]),
+        // KHR_lights_punctual: scale and offset so that cos(outer) -> 0, cos(inner) -> 1.
+        LightKind::Spot { inner_cone_angle, outer_cone_angle } => {
+            let scale = 1.0 / (inner_cone_angle.cos() - outer_cone_angle.cos()).max(1e-3);
+            (interface::LIGHT_SPOT, [scale, -outer_cone_angle.cos() * scale, 0.0, 0.0])
         }
+    };
+    let direction = Vec3::from(l.direction).normalize_or(Vec3::NEG_Y);
+    interface::PunctualLight {
+        position: Vec3::from(l.position).extend(l.range.unwrap_or(0.0)).to_array(),
+        direction: direction.extend(kind).to_array(),
+        color: (Vec3::from(l.color) * l.intensity).extend(0.0).to_array(),
+        cone,
     }
 }
 
-/// The prelude's `Frame` uniform, field for field.
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable)]
-pub(crate) struct FrameUniforms {
-    pub view_proj: [[f32; 4]; 4],
-    pub inv_view_proj: [[f32; 4]; 4],
-    pub camera_pos: [f32; 4],
-    pub env: [f32; 4],
-    pub viewport: [f32; 4],
-    pub light_count: [u32; 4],
-    pub lights: [LightUniform; MAX_LIGHTS],
-}
-
-/// The prelude's `Object` uniform; one per instance, at 256-byte dynamic offsets.
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable)]
-struct ObjectUniforms {
-    model: [[f32; 4]; 4],
-    normal_matrix: [[f32; 4]; 4],
-}
+/// One `interface::Object` per instance, at 256-byte dynamic offsets.
 const OBJECT_STRIDE: u64 = 256;
 
-/// The prelude's `VertexIn`, interleaved.
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable)]
-struct Vertex {
-    position: [f32; 3],
-    normal: [f32; 3],
-    uv0: [f32; 2],
-    uv1: [f32; 2],
-    tangent: [f32; 4],
-}
-
-const VERTEX_ATTRIBUTES: [wgpu::VertexAttribute; 5] =
-    wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x2, 3 => Float32x2, 4 => Float32x4];
+/// `interface::VERTEX_ATTRIBUTES` as wgpu reads them.
+const VERTEX_ATTRIBUTES: [wgpu::VertexAttribute; interface::VERTEX_ATTRIBUTES.len()] = {
+    let mut out = [wgpu::VertexAttribute { format: wgpu::VertexFormat::Float32, offset: 0, shader_location: 0 }; interface::VERTEX_ATTRIBUTES.len()];
+    let mut i = 0;
+    while i < out.len() {
+        let a = &interface::VERTEX_ATTRIBUTES[i];
+        let format = match a.components {
+            2 => wgpu::VertexFormat::Float32x2,
+            3 => wgpu::VertexFormat::Float32x3,
+            4 => wgpu::VertexFormat::Float32x4,
+            _ => wgpu::VertexFormat::Float32,
+        };
+        out[i] = wgpu::VertexAttribute { format, offset: a.offset as u64, shader_location: a.location };
+        i += 1;
+    }
+    out
+};
 
 const MESH_BUFFERS: [Option<wgpu::VertexBufferLayout<'static>>; 1] = [Some(wgpu::VertexBufferLayout {
-    array_stride: std::mem::size_of::<Vertex>() as u64,
+    array_stride: std::mem::size_of::<interface::Vertex>() as u64,
     step_mode: wgpu::VertexStepMode::Vertex,
     attributes: &VERTEX_ATTRIBUTES,
 })];
@@ -131,54 +100,55 @@ fn layout_entry(binding: u32, ty: wgpu::BindingType) -> wgpu::BindGroupLayoutEnt
     wgpu::BindGroupLayoutEntry { binding, visibility: wgpu::ShaderStages::VERTEX_FRAGMENT, ty, count: None }
 }
 
-fn float_texture() -> wgpu::BindingType {
-    wgpu::BindingType::Texture {
-        sample_type: wgpu::TextureSampleType::Float { filterable: true },
-        view_dimension: wgpu::TextureViewDimension::D2,
-        multisampled: false,
+/// What an interface binding is to wgpu; a depth buffer of several samples per pixel
+/// where `multisampled`.
+pub(crate) fn binding_type(resource: Resource, multisampled: bool) -> wgpu::BindingType {
+    match resource {
+        Resource::Uniform { dynamic_offset, .. } => wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: dynamic_offset,
+            min_binding_size: None,
+        },
+        Resource::Texture => wgpu::BindingType::Texture {
+            sample_type: wgpu::TextureSampleType::Float { filterable: true },
+            view_dimension: wgpu::TextureViewDimension::D2,
+            multisampled: false,
+        },
+        Resource::Depth => wgpu::BindingType::Texture {
+            sample_type: wgpu::TextureSampleType::Depth,
+            view_dimension: wgpu::TextureViewDimension::D2,
+            multisampled,
+        },
+        Resource::StorageRgba16Float => wgpu::BindingType::StorageTexture {
+            access: wgpu::StorageTextureAccess::WriteOnly,
+            format: wgpu::TextureFormat::Rgba16Float,
+            view_dimension: wgpu::TextureViewDimension::D2,
+        },
+        Resource::Sampler => wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
     }
+}
+
+/// The layout of an interface group, seen by `visibility`.
+pub(crate) fn group_layout(
+    device: &wgpu::Device,
+    label: &str,
+    bindings: &[Binding],
+    visibility: wgpu::ShaderStages,
+    multisampled: bool,
+) -> wgpu::BindGroupLayout {
+    let entries: Vec<_> = bindings
+        .iter()
+        .map(|b| wgpu::BindGroupLayoutEntry { binding: b.binding, visibility, ty: binding_type(b.resource, multisampled), count: None })
+        .collect();
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(label), entries: &entries })
 }
 
 impl Layouts {
     pub fn new(device: &wgpu::Device) -> Self {
-        let uniform = |dynamic| wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Uniform,
-            has_dynamic_offset: dynamic,
-            min_binding_size: None,
-        };
-        let filtering = wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering);
-        let frame = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("frame"),
-            entries: &[
-                layout_entry(0, uniform(false)),
-                layout_entry(1, float_texture()),
-                layout_entry(2, float_texture()),
-                layout_entry(3, float_texture()),
-                layout_entry(4, filtering),
-                layout_entry(5, filtering),
-            ],
-        });
-        let object = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("object"),
-            entries: &[layout_entry(0, uniform(true))],
-        });
-        let refraction = |multisampled| {
-            device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some("refraction"),
-                entries: &[
-                    layout_entry(0, float_texture()),
-                    layout_entry(
-                        1,
-                        wgpu::BindingType::Texture {
-                            sample_type: wgpu::TextureSampleType::Depth,
-                            view_dimension: wgpu::TextureViewDimension::D2,
-                            multisampled,
-                        },
-                    ),
-                    layout_entry(2, filtering),
-                ],
-            })
-        };
+        let stages = wgpu::ShaderStages::VERTEX_FRAGMENT;
+        let frame = group_layout(device, "frame", &interface::frame::BINDINGS, stages, false);
+        let object = group_layout(device, "object", &interface::object::BINDINGS, stages, false);
+        let refraction = |multisampled| group_layout(device, "refraction", &interface::refraction::BINDINGS, stages, multisampled);
         let empty = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("no textures"), entries: &[] });
         Self { frame, object, refraction_by_samples: [refraction(false), refraction(true)], empty }
     }
@@ -219,7 +189,7 @@ pub struct GpuScene {
     pub(crate) empty_group: wgpu::BindGroup,
     pub(crate) bounds: ([f32; 3], [f32; 3]),
     /// The scene's punctual lights, or the built-in one when it has none.
-    pub(crate) lights: Vec<LightUniform>,
+    pub(crate) lights: Vec<interface::PunctualLight>,
     /// Distinct pipelines built (materials with equal shaders share one).
     pub pipeline_count: usize,
     /// A fixed view instead of the turntable's (full-screen timing).
@@ -234,26 +204,31 @@ pub struct GpuScene {
 
 
 impl Renderer {
-    /// The thin-film LUT for `film_ior`, built on first use.
-    fn thin_film_lut(&self, film_ior: f32) -> wgpu::TextureView {
+    /// The thin-film LUT for `film_ior` (`interface::material::thin_film_lut`) and its
+    /// sampler, built on first use.
+    fn thin_film_lut(&self, film_ior: f32) -> (wgpu::TextureView, wgpu::Sampler) {
         let mut luts = self.thin_film_luts.lock().unwrap_or_else(|p| p.into_inner());
         luts.entry(film_ior.to_bits())
             .or_insert_with(|| {
-                use lacquer_compiler::thin_film::{build_lut, DEFAULT_LUT_HEIGHT, DEFAULT_LUT_WIDTH};
-                let lut = build_lut(DEFAULT_LUT_WIDTH, DEFAULT_LUT_HEIGHT, film_ior);
-                let info = lacquer_schema::TextureInfo {
-                    name: format!("thin-film LUT, film IOR {film_ior}"),
-                    source: "thin_film::build_lut".into(),
-                    width: lut.width,
-                    height: lut.height,
-                    color_space: lacquer_schema::ColorSpace::Linear,
-                    sampler: Default::default(),
-                    stats: None,
-                };
-                upload_texture(self, &Texture { info, pixels: lut.rgba })
+                let lut = interface::material::thin_film_lut(film_ior);
+                (upload_texture(self, &lut), sampler_for(&self.device, &lut.info))
             })
             .clone()
     }
+}
+
+/// The sampler a texture asks for.
+fn sampler_for(device: &wgpu::Device, info: &TextureInfo) -> wgpu::Sampler {
+    let s = info.sampler;
+    device.create_sampler(&wgpu::SamplerDescriptor {
+        label: Some(&info.name),
+        address_mode_u: address(s.wrap_s),
+        address_mode_v: address(s.wrap_t),
+        mag_filter: filter(s.mag_filter),
+        min_filter: filter(s.min_filter),
+        mipmap_filter: if s.mipmaps { wgpu::MipmapFilterMode::Linear } else { wgpu::MipmapFilterMode::Nearest },
+        ..Default::default()
+    })
 }
 
 fn upload_texture(r: &Renderer, t: &Texture) -> wgpu::TextureView {
@@ -318,26 +293,25 @@ impl Renderer {
         samples: u32,
     ) -> Result<(wgpu::RenderPipeline, Option<wgpu::BindGroupLayout>), RenderError> {
         let device = &self.device;
+        // Group 2 as `interface::material` lays it out.
         let material_layout = (texture_count > 0 || uniform).then(|| {
-            let mut entries: Vec<_> = (0..texture_count as u32)
+            use interface::material;
+            let mut entries: Vec<_> = (0..texture_count)
                 .flat_map(|k| {
                     [
-                        layout_entry(2 * k, float_texture()),
-                        layout_entry(2 * k + 1, wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering)),
+                        layout_entry(material::texture(k), binding_type(Resource::Texture, false)),
+                        layout_entry(material::sampler(k), binding_type(Resource::Sampler, false)),
                     ]
                 })
                 .collect();
             if uniform {
-                let ty = wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                };
-                entries.push(layout_entry(2 * texture_count as u32, ty));
+                let params = Resource::Uniform { wgsl_struct: material::PARAMS_STRUCT, dynamic_offset: false };
+                entries.push(layout_entry(material::params(texture_count), binding_type(params, false)));
             }
             device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("material"), entries: &entries })
         });
         let refracts = blend == BlendMode::Refraction;
+        // Indexed by group: frame, object, material, refraction (`Layouts`).
         let groups = [
             Some(&self.layouts.frame),
             Some(&self.layouts.object),
@@ -392,9 +366,7 @@ impl Renderer {
 
     fn background_pipeline(&self, samples: u32) -> Result<wgpu::RenderPipeline, RenderError> {
         let device = &self.device;
-        // The prelude without any optional feature: the backdrop only reads the frame.
-        let prelude = lacquer_compiler::specialise(PRELUDE, &Default::default()).map_err(RenderError::Gpu)?;
-        let source = format!("{prelude}\n{BACKGROUND}");
+        let source = interface::background_wgsl();
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("background"),
             bind_group_layouts: &[Some(&self.layouts.frame)],
@@ -410,7 +382,7 @@ impl Renderer {
                 layout: Some(&layout),
                 vertex: wgpu::VertexState {
                     module: &module,
-                    entry_point: Some("bg_vs"),
+                    entry_point: Some(interface::BACKGROUND_VERTEX_ENTRY),
                     compilation_options: Default::default(),
                     buffers: &[],
                 },
@@ -425,7 +397,7 @@ impl Renderer {
                 multisample: wgpu::MultisampleState { count: samples, ..Default::default() },
                 fragment: Some(wgpu::FragmentState {
                     module: &module,
-                    entry_point: Some("bg_fs"),
+                    entry_point: Some(interface::BACKGROUND_FRAGMENT_ENTRY),
                     compilation_options: Default::default(),
                     targets: &[Some(wgpu::ColorTargetState {
                         format: COLOR_FORMAT,
@@ -517,8 +489,8 @@ impl Renderer {
             .meshes
             .iter()
             .map(|m| {
-                let vertices: Vec<Vertex> = (0..m.positions.len())
-                    .map(|i| Vertex {
+                let vertices: Vec<interface::Vertex> = (0..m.positions.len())
+                    .map(|i| interface::Vertex {
                         position: m.positions[i],
                         normal: m.normals.get(i).copied().unwrap_or([0.0, 1.0, 0.0]),
                         uv0: m.uv0.get(i).copied().unwrap_or_default(),
@@ -550,29 +522,8 @@ impl Renderer {
             )));
         }
         let views: Vec<wgpu::TextureView> = scene.textures.iter().map(|t| upload_texture(self, t)).collect();
-        let samplers: Vec<wgpu::Sampler> = scene
-            .textures
-            .iter()
-            .map(|t| {
-                let s = t.info.sampler;
-                device.create_sampler(&wgpu::SamplerDescriptor {
-                    label: Some(&t.info.name),
-                    address_mode_u: address(s.wrap_s),
-                    address_mode_v: address(s.wrap_t),
-                    mag_filter: filter(s.mag_filter),
-                    min_filter: filter(s.min_filter),
-                    mipmap_filter: if s.mipmaps { wgpu::MipmapFilterMode::Linear } else { wgpu::MipmapFilterMode::Nearest },
-                    ..Default::default()
-                })
-            })
-            .collect();
+        let samplers: Vec<wgpu::Sampler> = scene.textures.iter().map(|t| sampler_for(device, &t.info)).collect();
 
-        let lut_sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-            label: Some("thin-film LUT"),
-            mag_filter: wgpu::FilterMode::Linear,
-            min_filter: wgpu::FilterMode::Linear,
-            ..Default::default()
-        });
         // Pipelines by key; a bind group per material that samples textures.
         let mut pipeline_index: HashMap<u64, (usize, Option<wgpu::BindGroupLayout>)> = HashMap::new();
         let mut pipelines = Vec::new();
@@ -606,7 +557,7 @@ impl Renderer {
                         .textures
                         .iter()
                         .map(|&t| (&views[t], &samplers[t]))
-                        .chain(lut.as_ref().map(|l| (l, &lut_sampler)))
+                        .chain(lut.as_ref().map(|(view, sampler)| (view, sampler)))
                         .collect();
                     let params = (!cm.params.is_empty()).then(|| {
                         device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -619,15 +570,16 @@ impl Renderer {
                         .iter()
                         .enumerate()
                         .flat_map(|(k, (view, sampler))| {
+                            use interface::material;
                             [
-                                wgpu::BindGroupEntry { binding: 2 * k as u32, resource: wgpu::BindingResource::TextureView(view) },
-                                wgpu::BindGroupEntry { binding: 2 * k as u32 + 1, resource: wgpu::BindingResource::Sampler(sampler) },
+                                wgpu::BindGroupEntry { binding: material::texture(k), resource: wgpu::BindingResource::TextureView(view) },
+                                wgpu::BindGroupEntry { binding: material::sampler(k), resource: wgpu::BindingResource::Sampler(sampler) },
                             ]
                         })
                         .collect();
                     if let Some(buffer) = &params {
                         entries.push(wgpu::BindGroupEntry {
-                            binding: 2 * resources.len() as u32,
+                            binding: interface::material::params(resources.len()),
                             resource: buffer.as_entire_binding(),
                         });
                     }
@@ -647,7 +599,7 @@ impl Renderer {
         for inst in &scene.instances {
             let model = Mat4::from_cols_array_2d(&inst.transform);
             let normal = Mat4::from_mat3(Mat3::from_mat4(model).inverse().transpose());
-            objects.push(ObjectUniforms { model: model.to_cols_array_2d(), normal_matrix: normal.to_cols_array_2d() });
+            objects.push(interface::Object { model: model.to_cols_array_2d(), normal_matrix: normal.to_cols_array_2d() });
             let mesh = &scene.meshes[inst.mesh];
             let material = compiled.index_for_mesh(mesh.material);
             let (pipeline, group, blend) = material_slots[material];
@@ -665,7 +617,7 @@ impl Renderer {
         let mut object_bytes = vec![0u8; (objects.len().max(1) as u64 * OBJECT_STRIDE) as usize];
         for (i, o) in objects.iter().enumerate() {
             let at = i * OBJECT_STRIDE as usize;
-            object_bytes[at..at + std::mem::size_of::<ObjectUniforms>()].copy_from_slice(bytemuck::bytes_of(o));
+            object_bytes[at..at + std::mem::size_of::<interface::Object>()].copy_from_slice(bytemuck::bytes_of(o));
         }
         let objects = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("objects"),
@@ -676,24 +628,25 @@ impl Renderer {
             label: Some("objects"),
             layout: &self.layouts.object,
             entries: &[wgpu::BindGroupEntry {
-                binding: 0,
+                binding: interface::object::OBJECT.binding,
                 resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
                     buffer: &objects,
                     offset: 0,
-                    size: wgpu::BufferSize::new(std::mem::size_of::<ObjectUniforms>() as u64),
+                    size: wgpu::BufferSize::new(std::mem::size_of::<interface::Object>() as u64),
                 }),
             }],
         });
-        if scene.lights.len() > MAX_LIGHTS {
+        if scene.lights.len() > interface::MAX_LIGHTS {
             return Err(RenderError::Scene(format!(
-                "{} punctual lights; the renderer takes at most {MAX_LIGHTS}",
-                scene.lights.len()
+                "{} punctual lights; the renderer takes at most {}",
+                scene.lights.len(),
+                interface::MAX_LIGHTS
             )));
         }
         let lights = if scene.lights.is_empty() && self.default_light {
-            vec![LightUniform::new(&Light::directional(DEFAULT_LIGHT_TRAVEL, DEFAULT_LIGHT_COLOR, 1.0))]
+            vec![punctual_light(&Light::directional(DEFAULT_LIGHT_TRAVEL, DEFAULT_LIGHT_COLOR, 1.0))]
         } else {
-            scene.lights.iter().map(LightUniform::new).collect()
+            scene.lights.iter().map(punctual_light).collect()
         };
         let background = self.background_pipeline(samples)?;
         let empty_group = device.create_bind_group(&wgpu::BindGroupDescriptor {

@@ -103,7 +103,8 @@ pub fn exr_to_png(exr_path: &Path, png_path: &Path, gain: f32) -> Result<(), Str
     if let Some(dir) = png_path.parent() {
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     }
-    img.save(png_path).map_err(|e| format!("{}: {e}", png_path.display()))
+    crate::output::write_atomic_with(png_path, |w| img.write_to(w, image::ImageFormat::Png).map_err(std::io::Error::other))
+        .map_err(|e| format!("{}: {e}", png_path.display()))
 }
 
 // ---------------------------------------------------------------------------------------

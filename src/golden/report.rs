@@ -144,7 +144,7 @@ pub(super) fn write_reports(r: &Report, out: &Path) -> Result<(), CliError> {
 }
 
 fn write_file(path: &Path, text: &str) -> Result<(), CliError> {
-    crate::error::write_atomic(path, text.as_bytes())
+    crate::output::write_atomic(path, text.as_bytes())
 }
 
 fn xml_escape(s: &str) -> String {

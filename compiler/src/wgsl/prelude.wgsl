@@ -1,62 +1,9 @@
-// Lacquer material shader prelude: the interface every generated material shares with
-// the renderer (bind groups 0 and 1, vertex layout) and the lighting model's functions.
-// The generated part after it declares group 2 (the material's textures) and the
-// fragment entry point. Lines between `// #if FEATURE` and `// #endif` are kept only
-// for materials that use FEATURE (see `features.rs`).
-
-const MAX_LIGHTS: u32 = 16u;
-const LIGHT_DIRECTIONAL: f32 = 0.0;
-const LIGHT_SPOT: f32 = 2.0;
-
-// A punctual light (KHR_lights_punctual).
-struct PunctualLight {
-    // xyz: world position; w: range (0: unlimited).
-    position: vec4f,
-    // xyz: direction the light travels; w: kind (0 directional, 1 point, 2 spot).
-    direction: vec4f,
-    // rgb: colour times intensity.
-    color: vec4f,
-    // x, y: spot cone scale and offset on cos(angle) (KHR_lights_punctual's formula).
-    cone: vec4f,
-}
-
-struct Frame {
-    view_proj: mat4x4f,
-    inv_view_proj: mat4x4f,
-    camera_pos: vec4f,
-    // x: number of pre-filtered specular mips; y: environment intensity.
-    env: vec4f,
-    // x, y: frame size in pixels; z: mips of the opaque scene's copy; w: the
-    // projection's vertical scale (1 / tan(fov / 2)).
-    viewport: vec4f,
-    // x: lights in use.
-    light_count: vec4u,
-    lights: array<PunctualLight, MAX_LIGHTS>,
-}
-
-struct Object {
-    model: mat4x4f,
-    // Inverse transpose of the model matrix's upper 3x3 (as columns of a 4x4).
-    normal_matrix: mat4x4f,
-}
-
-@group(0) @binding(0) var<uniform> frame: Frame;
-@group(0) @binding(1) var env_specular: texture_2d<f32>;
-@group(0) @binding(2) var env_irradiance: texture_2d<f32>;
-@group(0) @binding(3) var dfg_lut: texture_2d<f32>;
-@group(0) @binding(4) var clamp_sampler: sampler;
-@group(0) @binding(5) var env_sampler: sampler;
-@group(1) @binding(0) var<uniform> object: Object;
-
-struct VertexIn {
-    @location(0) position: vec3f,
-    @location(1) normal: vec3f,
-    @location(2) uv0: vec2f,
-    @location(3) uv1: vec2f,
-// #if TANGENTS
-    @location(4) tangent: vec4f,
-// #endif
-}
+// Lacquer material shader prelude: the vertex stage and the lighting model's functions.
+// It follows the shader interface's declarations (bind groups 0, 1 and 3, the uniform
+// structs and the vertex input: `interface::declarations`, generated from the Rust types
+// the renderer fills). The generated part after it declares group 2 (the material's
+// textures) and the fragment entry point. Lines between `// #if FEATURE` and
+// `// #endif` are kept only for materials that use FEATURE (see `features.rs`).
 
 struct VertexOut {
     @builtin(position) clip: vec4f,
@@ -346,14 +293,6 @@ fn aov_of(world_pos: vec3f, n: vec3f) -> Aov {
 // #endif
 
 // #if REFRACTION
-@group(3) @binding(0) var scene_copy: texture_2d<f32>;
-// #if MULTISAMPLED
-@group(3) @binding(1) var scene_depth: texture_depth_multisampled_2d;
-// #endif
-// #if !MULTISAMPLED
-@group(3) @binding(1) var scene_depth: texture_depth_2d;
-// #endif
-@group(3) @binding(2) var scene_sampler: sampler;
 
 // Screen UV (y down) and clip w of a world position.
 fn screen_uv(p: vec3f) -> vec3f {

@@ -1,20 +1,9 @@
 // Image-based lighting precomputation, run once per environment: the procedural
 // studio, the source mip chain, GGX pre-filtered specular mips, diffuse irradiance
 // and the split-sum DFG LUT. Every output is an equirectangular (or LUT) rgba16float.
-// The BRDF terms (d_ggx, v_smith_ggx, d_charlie, ...) come from the compiler's brdf.wgsl,
-// prepended by ibl.rs.
-
-
-struct Params {
-    // x: roughness of the mip being filtered; y: sample count; z: source mip count;
-    // w: source width.
-    p: vec4f,
-}
-
-@group(0) @binding(0) var<uniform> params: Params;
-@group(0) @binding(1) var src: texture_2d<f32>;
-@group(0) @binding(2) var src_sampler: sampler;
-@group(0) @binding(3) var dst: texture_storage_2d<rgba16float, write>;
+// `interface::kernels::wgsl` puts the kernels' group and `KernelParams` (generated from
+// the interface) and the BRDF terms (d_ggx, v_smith_ggx, d_charlie, ...: brdf.wgsl)
+// before it.
 
 fn equirect_to_dir(uv: vec2f) -> vec3f {
     let phi = (uv.x - 0.5) * 2.0 * PI;

@@ -1,5 +1,6 @@
 // The environment behind the scene, drawn first as a full-screen triangle.
-// Appended to the material prelude, whose Frame and environment bindings it reads.
+// Appended to the material prelude (`interface::background_wgsl`), whose Frame and
+// environment bindings it reads.
 
 struct BackgroundOut {
     @builtin(position) clip: vec4f,

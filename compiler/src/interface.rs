@@ -1,0 +1,427 @@
+//! The shader interface, declared once: what the renderer binds, fills and compiles, and
+//! what every shader the compiler writes declares for it.
+//!
+//! - the bind groups and their bindings (`frame`, `object`, `material`, `refraction`, and
+//!   the IBL `kernels`' own group), from which the renderer builds its layouts and the
+//!   shaders get their `@group @binding` declarations;
+//! - the uniform structs, each declared once with `uniform_struct!`: the Rust type the
+//!   renderer fills and, from the same declaration, the WGSL struct the shaders read;
+//! - the vertex layout (`Vertex`, `VERTEX_ATTRIBUTES`) and the entry points;
+//! - the fixed shaders the renderer compiles (`background_wgsl`, `kernels::wgsl`) and the
+//!   data its shaders sample besides the scene's (`material::thin_film_lut`).
+//!
+//! `compiler/tests/interface.rs` parses every shader with naga and holds each Rust struct's
+//! size, alignment and field offsets to naga's layout of the WGSL struct of the same name.
+
+use std::fmt::Write;
+use std::mem::offset_of;
+
+use crate::features::{specialise, Features};
+
+/// Entry points of every material shader.
+pub const VERTEX_ENTRY: &str = "vs_main";
+pub const FRAGMENT_ENTRY: &str = "fs_main";
+/// The AOV pass's entry point, in shaders compiled with `CompileOptions::aovs`.
+pub const AOV_ENTRY: &str = "aov_fs";
+
+/// Punctual lights a frame holds (`Frame::lights`; the WGSL constant `MAX_LIGHTS`).
+pub const MAX_LIGHTS: usize = 16;
+/// `PunctualLight::direction`'s w: the light's kind.
+pub const LIGHT_DIRECTIONAL: f32 = 0.0;
+pub const LIGHT_POINT: f32 = 1.0;
+pub const LIGHT_SPOT: f32 = 2.0;
+
+/// Size, alignment and fields (by name) of a Rust uniform struct: what naga's layout of
+/// the WGSL struct of the same name must equal.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StructLayout {
+    pub name: &'static str,
+    pub size: usize,
+    pub align: usize,
+    pub fields: &'static [Field],
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Field {
+    pub name: &'static str,
+    pub offset: usize,
+    pub size: usize,
+}
+
+/// The Rust type of a WGSL type the interface uses.
+macro_rules! rust_type {
+    (f32) => { f32 };
+    (u32) => { u32 };
+    (vec4f) => { [f32; 4] };
+    (vec4u) => { [u32; 4] };
+    (mat4x4f) => { [[f32; 4]; 4] };
+    (array<$t:ident, $n:ident>) => { [$t; $n] };
+}
+
+/// Its WGSL spelling.
+macro_rules! wgsl_type {
+    (array<$t:ident, $n:ident>) => { concat!("array<", stringify!($t), ", ", stringify!($n), ">") };
+    ($t:ident) => { stringify!($t) };
+}
+
+/// A uniform struct from one declaration: the `#[repr(C)]` Rust struct (16-byte aligned,
+/// as WGSL aligns a struct of vectors; `Pod`, so it is uploaded as it is), its WGSL text
+/// (`NAME::WGSL`, field docs as comments) and its layout (`NAME::LAYOUT`).
+macro_rules! uniform_struct {
+    (
+        $(#[doc = $doc:literal])*
+        pub struct $name:ident {
+            $( $(#[doc = $fdoc:literal])* $field:ident : $wgsl:ident $(< $inner:ident, $len:ident >)? ),* $(,)?
+        }
+    ) => {
+        $(#[doc = $doc])*
+        #[repr(C, align(16))]
+        #[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+        pub struct $name {
+            $( $(#[doc = $fdoc])* pub $field: rust_type!($wgsl $(< $inner, $len >)?), )*
+        }
+
+        impl $name {
+            pub const NAME: &'static str = stringify!($name);
+            /// The WGSL declaration of this struct.
+            pub const WGSL: &'static str = concat!(
+                "struct ", stringify!($name), " {\n",
+                $( $("    //", $fdoc, "\n",)* "    ", stringify!($field), ": ", wgsl_type!($wgsl $(< $inner, $len >)?), ",\n", )*
+                "}\n"
+            );
+            pub const LAYOUT: StructLayout = StructLayout {
+                name: stringify!($name),
+                size: std::mem::size_of::<$name>(),
+                align: std::mem::align_of::<$name>(),
+                fields: &[$( Field {
+                    name: stringify!($field),
+                    offset: offset_of!($name, $field),
+                    size: std::mem::size_of::<rust_type!($wgsl $(< $inner, $len >)?)>(),
+                } ),*],
+            };
+        }
+    };
+}
+
+uniform_struct! {
+    /// A punctual light (KHR_lights_punctual), one of `Frame::lights`.
+    pub struct PunctualLight {
+        /// xyz: world position; w: range (0: unlimited).
+        position: vec4f,
+        /// xyz: direction the light travels; w: kind (LIGHT_DIRECTIONAL, LIGHT_POINT, LIGHT_SPOT).
+        direction: vec4f,
+        /// rgb: colour times intensity.
+        color: vec4f,
+        /// x, y: spot cone scale and offset on cos(angle) (KHR_lights_punctual's formula).
+        cone: vec4f,
+    }
+}
+
+uniform_struct! {
+    /// What every draw of a frame reads (`frame::FRAME`): camera, environment, lights.
+    pub struct Frame {
+        view_proj: mat4x4f,
+        inv_view_proj: mat4x4f,
+        camera_pos: vec4f,
+        /// x: number of pre-filtered specular mips; y: environment intensity.
+        env: vec4f,
+        /// x, y: frame size in pixels; z: mips of the opaque scene's copy; w: the
+        /// projection's vertical scale (1 / tan(fov / 2)).
+        viewport: vec4f,
+        /// x: lights in use.
+        light_count: vec4u,
+        lights: array<PunctualLight, MAX_LIGHTS>,
+    }
+}
+
+uniform_struct! {
+    /// One instance's transform (`object::OBJECT`, at a dynamic offset per draw).
+    pub struct Object {
+        model: mat4x4f,
+        /// Inverse transpose of the model matrix's upper 3x3 (as columns of a 4x4).
+        normal_matrix: mat4x4f,
+    }
+}
+
+uniform_struct! {
+    /// The IBL kernels' parameters (`kernels::PARAMS`).
+    pub struct KernelParams {
+        /// prefilter: x roughness of the mip, y samples, z source mips, w source width;
+        /// irradiance: x source mip, y samples; dfg: y samples.
+        p: vec4f,
+    }
+}
+
+/// Every uniform struct of fixed size (the material's `MaterialParams` is sized per
+/// shader: see `material::params_wgsl`).
+pub const STRUCTS: [StructLayout; 4] = [PunctualLight::LAYOUT, Frame::LAYOUT, Object::LAYOUT, KernelParams::LAYOUT];
+
+/// What a binding holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Resource {
+    /// A uniform buffer holding the named struct; `dynamic_offset`: bound at an offset
+    /// given per draw.
+    Uniform { wgsl_struct: &'static str, dynamic_offset: bool },
+    /// `texture_2d<f32>`, filterable.
+    Texture,
+    /// The depth buffer: `texture_depth_multisampled_2d` in shaders with the
+    /// MULTISAMPLED feature, else `texture_depth_2d`.
+    Depth,
+    /// `texture_storage_2d<rgba16float, write>`.
+    StorageRgba16Float,
+    /// A filtering `sampler`.
+    Sampler,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Binding {
+    pub binding: u32,
+    /// The shader variable's name.
+    pub name: &'static str,
+    pub resource: Resource,
+}
+
+/// Group 0: what every draw of a frame shares.
+pub mod frame {
+    use super::{Binding, Resource};
+    pub const GROUP: u32 = 0;
+    pub const FRAME: Binding =
+        Binding { binding: 0, name: "frame", resource: Resource::Uniform { wgsl_struct: super::Frame::NAME, dynamic_offset: false } };
+    /// The environment's GGX pre-filtered mips.
+    pub const ENV_SPECULAR: Binding = Binding { binding: 1, name: "env_specular", resource: Resource::Texture };
+    pub const ENV_IRRADIANCE: Binding = Binding { binding: 2, name: "env_irradiance", resource: Resource::Texture };
+    /// Split-sum DFG scale and bias, Charlie sheen albedo.
+    pub const DFG_LUT: Binding = Binding { binding: 3, name: "dfg_lut", resource: Resource::Texture };
+    /// Linear, clamped: the LUTs.
+    pub const CLAMP_SAMPLER: Binding = Binding { binding: 4, name: "clamp_sampler", resource: Resource::Sampler };
+    /// Linear with mips, wrapping in u: the environment.
+    pub const ENV_SAMPLER: Binding = Binding { binding: 5, name: "env_sampler", resource: Resource::Sampler };
+    pub const BINDINGS: [Binding; 6] = [FRAME, ENV_SPECULAR, ENV_IRRADIANCE, DFG_LUT, CLAMP_SAMPLER, ENV_SAMPLER];
+}
+
+/// Group 1: the instance drawn.
+pub mod object {
+    use super::{Binding, Resource};
+    pub const GROUP: u32 = 1;
+    pub const OBJECT: Binding =
+        Binding { binding: 0, name: "object", resource: Resource::Uniform { wgsl_struct: super::Object::NAME, dynamic_offset: true } };
+    pub const BINDINGS: [Binding; 1] = [OBJECT];
+}
+
+/// Group 2: the material's own resources, as many as its shader reads
+/// (`CompiledMaterial::material_bindings`): its textures in `CompiledMaterial::textures`
+/// order, then the thin-film LUT if it has one, each a texture and its sampler; then its
+/// uniform if its values are read from one.
+pub mod material {
+    use lacquer_schema::{ColorSpace, Filter, Sampler, Texture, TextureInfo, Wrap};
+
+    pub const GROUP: u32 = 2;
+    /// The WGSL struct of the material's uniform.
+    pub const PARAMS_STRUCT: &str = "MaterialParams";
+    /// One value of the material's uniform (`MaterialParams::v[i]`).
+    pub type Param = [f32; 4];
+
+    /// Texture `k` of the group (the LUT is texture `textures.len()`).
+    pub const fn texture(k: usize) -> u32 {
+        2 * k as u32
+    }
+
+    pub const fn sampler(k: usize) -> u32 {
+        2 * k as u32 + 1
+    }
+
+    /// The uniform, after `pairs` texture and sampler pairs.
+    pub const fn params(pairs: usize) -> u32 {
+        2 * pairs as u32
+    }
+
+    /// The declaration of a uniform of `len` values after `pairs` texture pairs.
+    pub fn params_wgsl(len: usize, pairs: usize) -> String {
+        format!(
+            "struct {PARAMS_STRUCT} {{\n    v: array<vec4f, {len}>,\n}}\n@group({GROUP}) @binding({}) var<uniform> params: {PARAMS_STRUCT};\n",
+            params(pairs)
+        )
+    }
+
+    /// The thin-film LUT a material with a film of `film_ior` samples
+    /// (`CompiledMaterial::thin_film_ior`): `thin_film::build_lut` at its default size, as a
+    /// linear texture sampled bilinearly and clamped, without mips.
+    pub fn thin_film_lut(film_ior: f32) -> Texture {
+        use crate::thin_film::{build_lut, DEFAULT_LUT_HEIGHT, DEFAULT_LUT_WIDTH};
+        let lut = build_lut(DEFAULT_LUT_WIDTH, DEFAULT_LUT_HEIGHT, film_ior);
+        let info = TextureInfo {
+            name: format!("thin-film LUT, film IOR {film_ior}"),
+            source: "thin_film::build_lut".into(),
+            width: lut.width,
+            height: lut.height,
+            color_space: ColorSpace::Linear,
+            sampler: Sampler {
+                wrap_s: Wrap::ClampToEdge,
+                wrap_t: Wrap::ClampToEdge,
+                mag_filter: Filter::Linear,
+                min_filter: Filter::Linear,
+                mipmaps: false,
+            },
+            stats: None,
+        };
+        Texture { info, pixels: lut.rgba }
+    }
+}
+
+/// Group 3 of refracting materials (the REFRACTION feature): the opaque scene's copy.
+pub mod refraction {
+    use super::{Binding, Resource};
+    pub const GROUP: u32 = 3;
+    /// The opaque scene, resolved, with its mip chain.
+    pub const SCENE_COPY: Binding = Binding { binding: 0, name: "scene_copy", resource: Resource::Texture };
+    /// Its depth buffer, as many samples per pixel as the frame.
+    pub const SCENE_DEPTH: Binding = Binding { binding: 1, name: "scene_depth", resource: Resource::Depth };
+    pub const SCENE_SAMPLER: Binding = Binding { binding: 2, name: "scene_sampler", resource: Resource::Sampler };
+    pub const BINDINGS: [Binding; 3] = [SCENE_COPY, SCENE_DEPTH, SCENE_SAMPLER];
+}
+
+/// The IBL precomputation's compute kernels (and the opaque copy's mip chain): one group
+/// 0 of their own, one dispatch per target texture.
+pub mod kernels {
+    use super::{Binding, Resource};
+    pub const GROUP: u32 = 0;
+    pub const PARAMS: Binding =
+        Binding { binding: 0, name: "params", resource: Resource::Uniform { wgsl_struct: super::KernelParams::NAME, dynamic_offset: false } };
+    pub const SOURCE: Binding = Binding { binding: 1, name: "src", resource: Resource::Texture };
+    pub const SOURCE_SAMPLER: Binding = Binding { binding: 2, name: "src_sampler", resource: Resource::Sampler };
+    pub const TARGET: Binding = Binding { binding: 3, name: "dst", resource: Resource::StorageRgba16Float };
+    pub const BINDINGS: [Binding; 4] = [PARAMS, SOURCE, SOURCE_SAMPLER, TARGET];
+
+    /// Entry points: the built-in studio environment, one level of a box-filtered mip
+    /// chain, the GGX pre-filtered specular mips, the diffuse irradiance, the DFG LUT.
+    pub const STUDIO: &str = "studio";
+    pub const DOWNSAMPLE: &str = "downsample";
+    pub const PREFILTER: &str = "prefilter";
+    pub const IRRADIANCE: &str = "irradiance";
+    pub const DFG: &str = "dfg";
+
+    /// The kernels' shader: their group, the BRDF terms the material shaders evaluate
+    /// (the LUTs integrate exactly those; sheen included) and the kernels.
+    pub fn wgsl() -> String {
+        let brdf = crate::features::specialise(crate::BRDF, &crate::Features { sheen: true, ..Default::default() })
+            .expect("the BRDF's feature blocks are balanced (a test checks)");
+        let mut w = String::new();
+        w.push_str(super::KernelParams::WGSL);
+        super::declare_group(&mut w, GROUP, &BINDINGS);
+        format!("{w}\n{brdf}\n{}", include_str!("wgsl/ibl.wgsl"))
+    }
+}
+
+/// Entry points of the environment drawn behind the scene (`background_wgsl`).
+pub const BACKGROUND_VERTEX_ENTRY: &str = "bg_vs";
+pub const BACKGROUND_FRAGMENT_ENTRY: &str = "bg_fs";
+
+/// The environment behind the scene, drawn first as a full-screen triangle with group 0
+/// (`frame`) alone: the prelude without optional features and the background's entry
+/// points.
+pub fn background_wgsl() -> String {
+    let prelude = specialise(&crate::PRELUDE, &Features::default()).expect("the prelude's feature blocks are balanced (a test checks)");
+    format!("{prelude}\n{}", include_str!("wgsl/background.wgsl"))
+}
+
+/// One vertex of the renderer's vertex buffers, interleaved (`VERTEX_ATTRIBUTES`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct Vertex {
+    pub position: [f32; 3],
+    pub normal: [f32; 3],
+    pub uv0: [f32; 2],
+    pub uv1: [f32; 2],
+    /// xyz: tangent; w: the bitangent's sign.
+    pub tangent: [f32; 4],
+}
+
+/// A field of `Vertex` as the vertex stage reads it: `@location(location)` of `VertexIn`,
+/// `components` 32-bit floats at `offset`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct VertexAttribute {
+    pub location: u32,
+    pub name: &'static str,
+    pub components: u32,
+    pub offset: usize,
+    /// The feature without which `VertexIn` does not read it (the buffer still holds it).
+    pub feature: Option<&'static str>,
+}
+
+pub const VERTEX_ATTRIBUTES: [VertexAttribute; 5] = [
+    VertexAttribute { location: 0, name: "position", components: 3, offset: offset_of!(Vertex, position), feature: None },
+    VertexAttribute { location: 1, name: "normal", components: 3, offset: offset_of!(Vertex, normal), feature: None },
+    VertexAttribute { location: 2, name: "uv0", components: 2, offset: offset_of!(Vertex, uv0), feature: None },
+    VertexAttribute { location: 3, name: "uv1", components: 2, offset: offset_of!(Vertex, uv1), feature: None },
+    VertexAttribute { location: 4, name: "tangent", components: 4, offset: offset_of!(Vertex, tangent), feature: Some("TANGENTS") },
+];
+
+/// The WGSL type of `components` floats.
+fn float_vector(components: u32) -> &'static str {
+    match components {
+        1 => "f32",
+        2 => "vec2f",
+        3 => "vec3f",
+        _ => "vec4f",
+    }
+}
+
+/// The WGSL of a binding's variable.
+fn declare(w: &mut String, group: u32, b: &Binding) {
+    let at = format!("@group({group}) @binding({})", b.binding);
+    let name = b.name;
+    let _ = match b.resource {
+        Resource::Uniform { wgsl_struct, .. } => writeln!(w, "{at} var<uniform> {name}: {wgsl_struct};"),
+        Resource::Texture => writeln!(w, "{at} var {name}: texture_2d<f32>;"),
+        Resource::Depth => writeln!(
+            w,
+            "// #if MULTISAMPLED\n{at} var {name}: texture_depth_multisampled_2d;\n// #endif\n// #if !MULTISAMPLED\n{at} var {name}: texture_depth_2d;\n// #endif"
+        ),
+        Resource::StorageRgba16Float => writeln!(w, "{at} var {name}: texture_storage_2d<rgba16float, write>;"),
+        Resource::Sampler => writeln!(w, "{at} var {name}: sampler;"),
+    };
+}
+
+fn declare_group(w: &mut String, group: u32, bindings: &[Binding]) {
+    for b in bindings {
+        declare(w, group, b);
+    }
+}
+
+/// What every material shader declares first: the constants, the uniform structs, the
+/// vertex input, groups 0 and 1, and group 3 under `// #if REFRACTION` (group 2 is the
+/// material's own: see `material`).
+pub fn declarations() -> String {
+    let mut w = String::from("// The shader interface (compiler/src/interface.rs), generated.\n");
+    let _ = writeln!(w, "const MAX_LIGHTS: u32 = {MAX_LIGHTS}u;");
+    for (name, value) in [("LIGHT_DIRECTIONAL", LIGHT_DIRECTIONAL), ("LIGHT_POINT", LIGHT_POINT), ("LIGHT_SPOT", LIGHT_SPOT)] {
+        let _ = writeln!(w, "const {name}: f32 = {value:?};");
+    }
+    for s in [PunctualLight::WGSL, Frame::WGSL, Object::WGSL] {
+        w.push_str(s);
+    }
+    w.push_str("struct VertexIn {\n");
+    for a in &VERTEX_ATTRIBUTES {
+        let field = format!("    @location({}) {}: {},\n", a.location, a.name, float_vector(a.components));
+        match a.feature {
+            Some(f) => {
+                let _ = write!(w, "// #if {f}\n{field}// #endif\n");
+            }
+            None => w.push_str(&field),
+        }
+    }
+    w.push_str("}\n");
+    declare_group(&mut w, frame::GROUP, &frame::BINDINGS);
+    declare_group(&mut w, object::GROUP, &object::BINDINGS);
+    w.push_str("// #if REFRACTION\n");
+    declare_group(&mut w, refraction::GROUP, &refraction::BINDINGS);
+    w.push_str("// #endif\n");
+    w
+}
+
+/// Texture k's binding and sampler's binding in group 2, as WGSL.
+pub(crate) fn declare_material_texture(w: &mut String, k: usize, texture: &str, sampler: &str) {
+    let g = material::GROUP;
+    let _ = writeln!(w, "@group({g}) @binding({}) var {texture}: texture_2d<f32>;", material::texture(k));
+    let _ = writeln!(w, "@group({g}) @binding({}) var {sampler}: sampler;", material::sampler(k));
+}
