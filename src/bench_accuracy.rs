@@ -520,9 +520,9 @@ pub fn run(args: &AccuracyArgs) -> Result<(), CliError> {
     std::fs::create_dir_all(args.out).map_err(|e| output_error(args.out, e))?;
     let json_path = args.out.join("accuracy.json");
     let json = serde_json::to_string_pretty(&report).expect("plain data serialises");
-    crate::error::write_atomic(&json_path, json.as_bytes())?;
+    crate::output::write_atomic(&json_path, json.as_bytes())?;
     let svg_path = args.out.join("accuracy.svg");
-    crate::error::write_atomic(&svg_path, plot(&report).as_bytes())?;
+    crate::output::write_atomic(&svg_path, plot(&report).as_bytes())?;
     if args.json {
         println!("{json}");
     } else {

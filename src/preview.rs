@@ -200,7 +200,7 @@ fn write_png(path: &Path, pic: &Picture) -> Result<(), CliError> {
         .ok_or_else(|| CliError::Output(format!("{}: picture of the wrong size", path.display())))?;
     let mut bytes = Vec::new();
     img.write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png).map_err(|e| output_error(path, e))?;
-    crate::error::write_atomic(path, &bytes)
+    crate::output::write_atomic(path, &bytes)
 }
 
 /// An animated PNG of `frames` (all of one size) at `fps`.
@@ -220,7 +220,7 @@ fn write_apng(path: &Path, frames: &[Picture], fps: u32) -> Result<(), CliError>
         }
         writer.finish().map_err(err)?;
     }
-    crate::error::write_atomic(path, &bytes)
+    crate::output::write_atomic(path, &bytes)
 }
 
 /// ffmpeg, where it is installed.
@@ -231,7 +231,7 @@ fn ffmpeg() -> Option<PathBuf> {
 
 /// An H.264 MP4 of `frames` at `fps` through ffmpeg, raw RGB on its stdin.
 fn write_mp4(ffmpeg: &Path, path: &Path, frames: &[Picture], fps: u32) -> Result<(), CliError> {
-    let tmp = lacquer_renderer::exr_out::temporary_path(path);
+    let tmp = crate::output::sibling(path, "tmp");
     let (w, h) = (frames[0].width, frames[0].height);
     let mut child = Command::new(ffmpeg)
         .args(["-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24"])

@@ -381,7 +381,8 @@ impl RenderSession {
             let result = self.renderer.render_turntable(&gpu, size, settings.turntable, first..=last, |n, mut frame| {
                 let path = out.join(frame_file_name(n));
                 apply_exposure(&mut frame, settings.exposure);
-                lacquer_renderer::exr_out::write_exr_atomic_with(&path, &frame, &attributes).map_err(|e| output_error(&path, e))?;
+                crate::output::write_atomic_with(&path, |w| lacquer_renderer::exr_out::write_exr(w, &frame, &attributes))
+                    .map_err(|e| output_error(&path, e))?;
                 written.push(path);
                 bar.inc(1);
                 Ok::<(), CliError>(())
@@ -511,7 +512,7 @@ pub fn write_reference_exr(path: &Path, image: &lacquer_reference::Image) -> std
         ("variance.B".to_string(), variance(2)),
         ("coverage".to_string(), Plane::F32(image.coverage.clone())),
     ];
-    lacquer_renderer::exr_out::write_planes_atomic(path, (image.width, image.height), planes)
+    crate::output::write_atomic_with(path, |w| lacquer_renderer::exr_out::write_planes(w, (image.width, image.height), planes, &[]))
 }
 
 /// `render --reference`: the CPU reference renderer's frames of one asset.

@@ -11,7 +11,8 @@ use lacquer_validator::config::{self, Config, FailOn};
 use lacquer_validator::format::Format;
 use lacquer_validator::report::{self, AssetReport, Policy, Report, Summary};
 
-use crate::error::{write_atomic, CliError};
+use crate::error::CliError;
+use crate::output::write_atomic;
 use crate::InputArgs;
 
 /// Exit codes of `validate` (its own, as the issue gives them; see the README).

@@ -280,7 +280,7 @@ mod tests {
                 aovs: b(16),
                 multiple_scattering: b(17),
             };
-            specialise(crate::PRELUDE, &f).unwrap();
+            specialise(&crate::PRELUDE, &f).unwrap();
             specialise(crate::LAYER_TEMPLATE, &f).unwrap();
         }
     }

@@ -1,34 +1,16 @@
-//! Linear half-float RGBA frames, with the AOVs asked for, as EXR, written under a
-//! temporary name and renamed so that no partial file is ever left under the final name.
+//! Linear half-float RGBA frames, with the AOVs asked for, encoded as EXR into any
+//! seekable writer (the CLI owns the files and writes them atomically).
 
-use std::path::{Path, PathBuf};
+use std::io::{Seek, Write};
 
 use exr::prelude::*;
 
 use crate::Frame;
 
-/// The temporary name a frame is written to before the rename.
-pub fn temporary_path(path: &Path) -> PathBuf {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    path.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
-}
-
-pub fn write_exr_atomic(path: &Path, frame: &Frame) -> std::io::Result<()> {
-    write_exr_atomic_with(path, frame, &[])
-}
-
-/// `write_exr_atomic` with text attributes in the header (name, value), such as what
-/// the frame was rendered with.
-pub fn write_exr_atomic_with(path: &Path, frame: &Frame, attributes: &[(&str, &str)]) -> std::io::Result<()> {
-    let tmp = temporary_path(path);
-    let result = write_exr(&tmp, frame, attributes).and_then(|_| std::fs::rename(&tmp, path));
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
-}
-
-fn write_exr(path: &Path, frame: &Frame, attributes: &[(&str, &str)]) -> std::io::Result<()> {
+/// Writes `frame` as a scan-line, ZIP-compressed EXR: R G B A (half float), then the
+/// AOVs asked for, N.X N.Y N.Z (half) and Z (float); `attributes` (name, text value) go
+/// in the header, such as what the frame was rendered with.
+pub fn write_exr(w: impl Write + Seek, frame: &Frame, attributes: &[(&str, &str)]) -> std::io::Result<()> {
     let texels = (frame.width * frame.height) as usize;
     let plane = |v: &[half::f16], c: usize| Plane::F16((0..texels).map(|i| v[i * 4 + c]).collect());
     let mut planes: Vec<(String, Plane)> =
@@ -39,7 +21,7 @@ fn write_exr(path: &Path, frame: &Frame, attributes: &[(&str, &str)]) -> std::io
     if let Some(z) = &frame.aovs.depth {
         planes.push(("Z".into(), Plane::F32(z.clone())));
     }
-    write_planes(path, (frame.width, frame.height), planes, attributes)
+    write_planes(w, (frame.width, frame.height), planes, attributes)
 }
 
 /// One channel of an image, rows top to bottom.
@@ -48,18 +30,9 @@ pub enum Plane {
     F32(Vec<f32>),
 }
 
-/// Named channels of a `size` image as an EXR, under a temporary name and renamed.
-pub fn write_planes_atomic(path: &Path, size: (u32, u32), planes: Vec<(String, Plane)>) -> std::io::Result<()> {
-    let tmp = temporary_path(path);
-    let result = write_planes(&tmp, size, planes, &[]).and_then(|_| std::fs::rename(&tmp, path));
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
-}
-
-fn write_planes(
-    path: &Path,
+/// Named channels of a `size` image (rows top to bottom) as an EXR.
+pub fn write_planes(
+    w: impl Write + Seek,
     size: (u32, u32),
     planes: Vec<(String, Plane)>,
     attributes: &[(&str, &str)],
@@ -82,7 +55,7 @@ fn write_planes(
         header.other.insert(Text::from(*name), AttributeValue::Text(Text::from(*value)));
     }
     let layer = Layer::new(size, header, encoding, AnyChannels::sort(SmallVec::from_vec(channels)));
-    Image::from_layer(layer).write().non_parallel().to_file(path).map_err(|e| match e {
+    Image::from_layer(layer).write().non_parallel().to_buffered(w).map_err(|e| match e {
         exr::error::Error::Io(io) => io,
         other => std::io::Error::other(other.to_string()),
     })

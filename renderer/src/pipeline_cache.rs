@@ -41,7 +41,8 @@ impl Renderer {
         if let Some(dir) = file.parent() {
             std::fs::create_dir_all(dir)?;
         }
-        let tmp = crate::exr_out::temporary_path(file);
+        let name = file.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let tmp = file.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
         std::fs::write(&tmp, &data).and_then(|_| std::fs::rename(&tmp, file)).inspect_err(|_| {
             let _ = std::fs::remove_file(&tmp);
         })

@@ -132,7 +132,7 @@ fn plan_cmd(
     if let Some(dir) = files.iter().filter_map(|(p, _)| p.parent()).find(|d| !d.exists()) {
         std::fs::create_dir_all(dir).map_err(|e| output_error(dir, e))?;
     }
-    crate::error::write_all_atomic(&files)?;
+    crate::output::write_all_atomic(&files)?;
     for (path, _) in &files {
         if path.extension().is_some_and(|e| e == "sh" || e == "sbatch") {
             use std::os::unix::fs::PermissionsExt;
