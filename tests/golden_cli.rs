@@ -1,5 +1,6 @@
 //! `lacquer golden check` against the checked-in goldens, an altered golden and a
-//! missing one, with the real idiff. The renders need the renderer (lavapipe is enough).
+//! missing one, with the real idiff (without it they fail: `check` exits 6). The renders
+//! need the renderer (lavapipe is enough).
 //! Outputs go to temporary folders; nothing here writes into samples/.
 
 use std::path::{Path, PathBuf};
@@ -15,14 +16,6 @@ fn lacquer() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_lacquer"));
     c.current_dir(root());
     c
-}
-
-fn have_idiff() -> bool {
-    let ok = Command::new("idiff").arg("--version").output().is_ok();
-    if !ok {
-        eprintln!("skipped: idiff is not on PATH (apt-get install openimageio-tools)");
-    }
-    ok
 }
 
 fn text(o: &Output) -> String {
@@ -68,9 +61,6 @@ fn all_frames(r: &Value) -> Vec<&Value> {
 
 #[test]
 fn checked_in_goldens_pass() {
-    if !have_idiff() {
-        return;
-    }
     let out = tempfile::tempdir().unwrap();
     let o = check(&root().join("samples/golden.toml"), out.path(), &[]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
@@ -149,9 +139,6 @@ fn first_sample_and_frame(manifest: &Path) -> (String, PathBuf) {
 
 #[test]
 fn an_altered_golden_fails_with_a_junit_failure() {
-    if !have_idiff() {
-        return;
-    }
     let samples = samples_copy();
     let manifest = samples.path().join("golden.toml");
     let (name, golden) = first_sample_and_frame(&manifest);
@@ -173,9 +160,6 @@ fn an_altered_golden_fails_with_a_junit_failure() {
 
 #[test]
 fn a_missing_golden_fails_with_the_bless_hint() {
-    if !have_idiff() {
-        return;
-    }
     let samples = samples_copy();
     let manifest = samples.path().join("golden.toml");
     let (name, golden) = first_sample_and_frame(&manifest);
@@ -190,9 +174,6 @@ fn a_missing_golden_fails_with_the_bless_hint() {
 
 #[test]
 fn a_bad_manifest_is_bad_input_naming_the_file() {
-    if !have_idiff() {
-        return;
-    }
     let dir = tempfile::tempdir().unwrap();
     let manifest = dir.path().join("broken.toml");
     std::fs::write(&manifest, "[[sample]]\nname = \"x\"\nasset = \"x.glb\"\nsize = \"8x8\"\nturntable = 2\nframes = 5\nfail = 0.1\n")

@@ -22,6 +22,8 @@ fn text(o: &Output) -> String {
     format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
 }
 
+/// The usd-wg shader ball beside the repository (13 MB, not vendored): the tests that use
+/// it are ignored without `../shared/assets` (see build/shared_assets.rs).
 fn ball() -> PathBuf {
     root().join("../shared/assets/usd-wg/full_assets/StandardShaderBall/standard_shader_ball_scene.usda")
 }
@@ -58,6 +60,7 @@ fn idiff(a: &Path, b: &Path, tol: f32, pct: f32) -> (bool, String) {
 }
 
 #[test]
+#[cfg_attr(not(lacquer_shared_assets), ignore = "needs ../shared/assets (absent)")]
 fn inspect_and_compile_take_usd() {
     let o = lacquer().arg("inspect").arg("--json").arg(ball()).output().unwrap();
     assert!(o.status.success(), "{}", text(&o));
@@ -73,6 +76,7 @@ fn inspect_and_compile_take_usd() {
 }
 
 #[test]
+#[cfg_attr(not(lacquer_shared_assets), ignore = "needs ../shared/assets (absent)")]
 fn the_shader_ball_renders_with_each_material_variant() {
     let variants = [
         "mtlx_bubblegum",

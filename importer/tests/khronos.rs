@@ -1,4 +1,5 @@
-//! The Khronos material test files (JSON only, no buffers or images), materials only.
+//! The Khronos material test files (JSON only, no buffers or images), materials only:
+//! the copies vendored in `tests/data/khronos-materials` (see tests/data/SOURCES.md).
 
 use std::path::{Path, PathBuf};
 
@@ -6,7 +7,7 @@ use lacquer_importer::{load, ImportOptions};
 use lacquer_schema::{Param, Severity};
 use serde_json::Value;
 
-const DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/assets/khronos-materials");
+const DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/data/khronos-materials");
 
 fn files() -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(DIR)
@@ -347,7 +348,10 @@ const CHECKERS: &[(&str, &[&str], Checker)] = &[
     ("KHR_materials_emissive_strength", &["emissiveStrength"], |c, m, e| {
         let e = e.cloned().unwrap_or(Value::Null);
         if c.unlit() {
-            return; // unlit emits the base colour
+            // Unlit emits the base colour (emissiveStrength does not apply).
+            let base = rgb(&c.material["pbrMetallicRoughness"], "baseColorFactor", [1.0; 3]);
+            assert_eq!(m.emission.factor(), base, "{} unlit emission", c.what);
+            return;
         }
         let s = num(&e, "emissiveStrength", 1.0);
         let f = rgb(c.material, "emissiveFactor", [0.0; 3]);

@@ -8,10 +8,18 @@ use lacquer_importer::usd::client::Bridge;
 use lacquer_importer::{load, ImportError, ImportOptions, UsdOptions};
 use lacquer_schema::{AlphaMode, Channels, ColorSpace, Param, Scene, Severity, Wrap};
 
-const WG: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/assets/usd-wg");
+/// The usd-wg test assets vendored in `tests/data` (see tests/data/SOURCES.md).
+const WG: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/data/usd-wg");
+/// The whole usd-wg subset beside the repository, for the tests marked
+/// `cfg_attr(not(lacquer_shared_assets), ignore)` (see build/shared_assets.rs).
+const SHARED_WG: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/assets/usd-wg");
 
 fn wg(rel: &str) -> PathBuf {
     Path::new(WG).join(rel)
+}
+
+fn shared_wg(rel: &str) -> PathBuf {
+    Path::new(SHARED_WG).join(rel)
 }
 
 fn opts() -> ImportOptions {
@@ -47,8 +55,9 @@ fn close(a: f32, b: f32) -> bool {
 // ---------------------------------------------------------------------------------------
 // The usd-wg assets.
 
-#[test]
-fn every_usd_wg_asset_imports_or_names_what_is_missing() {
+/// Every USD file under `dir` (at least `at_least` of them) imports within a minute, and a
+/// file that draws nothing says why.
+fn every_usd_file_imports_or_names_what_is_missing(dir: &str, at_least: usize) {
     let mut files = Vec::new();
     fn walk(d: &Path, out: &mut Vec<PathBuf>) {
         for e in std::fs::read_dir(d).unwrap() {
@@ -60,9 +69,9 @@ fn every_usd_wg_asset_imports_or_names_what_is_missing() {
             }
         }
     }
-    walk(Path::new(WG), &mut files);
+    walk(Path::new(dir), &mut files);
     files.sort();
-    assert!(files.len() >= 30, "{} USD files under {WG}", files.len());
+    assert!(files.len() >= at_least, "{} USD files under {dir}", files.len());
     for f in &files {
         let t = Instant::now();
         let scene = load(f, &opts()).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
@@ -84,8 +93,20 @@ fn every_usd_wg_asset_imports_or_names_what_is_missing() {
 }
 
 #[test]
+fn every_vendored_usd_wg_asset_imports_or_names_what_is_missing() {
+    every_usd_file_imports_or_names_what_is_missing(WG, 3);
+}
+
+#[test]
+#[cfg_attr(not(lacquer_shared_assets), ignore = "needs ../shared/assets (absent)")]
+fn every_usd_wg_asset_imports_or_names_what_is_missing() {
+    every_usd_file_imports_or_names_what_is_missing(SHARED_WG, 30);
+}
+
+#[test]
+#[cfg_attr(not(lacquer_shared_assets), ignore = "needs ../shared/assets (absent)")]
 fn teapot_payload_and_variants() {
-    let s = load(&wg("full_assets/Teapot/Teapot.usd"), &opts()).unwrap();
+    let s = load(&shared_wg("full_assets/Teapot/Teapot.usd"), &opts()).unwrap();
     assert_eq!(s.meshes.len(), 1);
     assert_eq!(tris(&s), 2472, "the Utah teapot's 1236 quads, fanned");
     // The Ceramic material reads displayColor through a primvar reader: the mesh's colour,
@@ -93,9 +114,9 @@ fn teapot_payload_and_variants() {
     let albedo = |s: &Scene| s.meshes[0].material.map(|i| s.materials[i].layers[0].medium.albedo.clone()).unwrap();
     assert_eq!(albedo(&s), Param::Constant([0.325, 0.825, 0.0]));
     let blue = UsdOptions { variants: vec![("shadingVariant".into(), "CeramicBlue".into())], ..Default::default() };
-    let b = load(&wg("full_assets/Teapot/Teapot.usd"), &ImportOptions { usd: blue, ..opts() }).unwrap();
+    let b = load(&shared_wg("full_assets/Teapot/Teapot.usd"), &ImportOptions { usd: blue, ..opts() }).unwrap();
     assert_eq!(albedo(&b), Param::Constant([0.013679987, 0.19873393, 0.912]));
-    let s = load(&wg("full_assets/Teapot/DrawModes.usd"), &opts()).unwrap();
+    let s = load(&shared_wg("full_assets/Teapot/DrawModes.usd"), &opts()).unwrap();
     assert_eq!(s.meshes.len(), 35);
     let colours: std::collections::BTreeSet<String> = s
         .meshes
@@ -154,10 +175,12 @@ fn texture_transform_test_matches_the_gltf_it_came_from() {
     assert_eq!(info.color_space, ColorSpace::Srgb, "auto on diffuseColor of a PNG is sRGB");
 }
 
+/// Not vendored: its licence is non-commercial (tests/data/SOURCES.md).
 #[test]
+#[cfg_attr(not(lacquer_shared_assets), ignore = "needs ../shared/assets (absent)")]
 fn normals_bias_and_scale_usda_and_usdz_agree() {
-    let a = load(&wg("test_assets/NormalsTextureBiasAndScale/NormalsTextureBiasAndScale.usda"), &opts()).unwrap();
-    let z = load(&wg("test_assets/NormalsTextureBiasAndScale/NormalsTextureBiasAndScale.usdz"), &opts()).unwrap();
+    let a = load(&shared_wg("test_assets/NormalsTextureBiasAndScale/NormalsTextureBiasAndScale.usda"), &opts()).unwrap();
+    let z = load(&shared_wg("test_assets/NormalsTextureBiasAndScale/NormalsTextureBiasAndScale.usdz"), &opts()).unwrap();
     assert_eq!(a.materials, z.materials, "the same materials from the loose files and the package");
     let n = a.materials.iter().filter(|m| m.layers.last().unwrap().surface.normal.is_some()).count();
     assert_eq!(n, 3);
@@ -166,8 +189,9 @@ fn normals_bias_and_scale_usda_and_usdz_agree() {
 }
 
 #[test]
+#[cfg_attr(not(lacquer_shared_assets), ignore = "needs ../shared/assets (absent)")]
 fn standard_shader_ball_scene_and_its_material_variants() {
-    let path = wg("full_assets/StandardShaderBall/standard_shader_ball_scene.usda");
+    let path = shared_wg("full_assets/StandardShaderBall/standard_shader_ball_scene.usda");
     let s = load(&path, &opts()).unwrap();
     assert_eq!(s.cameras.len(), 1);
     assert_eq!(s.lights.len(), 5, "the rect lights of scene_lights=on");
