@@ -8,8 +8,6 @@ mod error;
 mod golden;
 mod inspect;
 mod render_cmd;
-mod samples_gen;
-mod samples_usd;
 
 use std::path::PathBuf;
 
@@ -124,9 +122,6 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Print the JSON Schema of the native material format.
     Schema,
-    /// Regenerate the sample assets (developers).
-    #[command(hide = true)]
-    GenerateSamples { dir: PathBuf },
 }
 
 fn run(cli: Cli) -> Result<i32, CliError> {
@@ -169,7 +164,6 @@ fn run(cli: Cli) -> Result<i32, CliError> {
             print!("{}", lacquer_schema::json_schema_text());
             Ok(exit::OK)
         }
-        Command::GenerateSamples { dir } => samples_gen::write_all(&dir).map(|_| exit::OK),
     }
 }
 

@@ -60,17 +60,9 @@ struct Frame {
 }
 
 fn read_exr(path: &Path) -> Frame {
-    use exr::prelude::*;
-    let image = read_first_rgba_layer_from_file(
-        path,
-        |resolution, _| (resolution.width(), vec![[f32::NAN; 4]; resolution.width() * resolution.height()]),
-        |(w, px): &mut (usize, Vec<[f32; 4]>), pos, (r, g, b, a): (f32, f32, f32, f32)| {
-            px[pos.y() * *w + pos.x()] = [r, g, b, a];
-        },
-    )
-    .unwrap_or_else(|e| panic!("{} is not a readable RGBA EXR: {e}", path.display()));
-    let size = image.layer_data.size;
-    Frame { width: size.width(), height: size.height(), rgba: image.layer_data.channel_data.pixels.1 }
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let image = lacquer_importer::decode_exr(&bytes).unwrap_or_else(|e| panic!("{} is not a readable RGBA EXR: {e}", path.display()));
+    Frame { width: image.width as usize, height: image.height as usize, rgba: image.pixels }
 }
 
 /// The result of one full `render --turntable 4 --size 64x48` of the built-in sample,
@@ -247,23 +239,8 @@ fn write_triangle(dir: &Path, name: &str, positions: &[[f32; 3]; 3], edit: impl 
 /// A GLB of the triangle: header, JSON chunk (space-padded), BIN chunk.
 fn triangle_glb() -> Vec<u8> {
     let bin = triangle_bin(&POSITIONS);
-    let mut json = serde_json::to_vec(&triangle_gltf(None, bin.len())).unwrap();
-    while json.len() % 4 != 0 {
-        json.push(b' ');
-    }
-    let total = 12 + 8 + json.len() + 8 + bin.len();
-    let mut glb = Vec::new();
-    glb.extend_from_slice(b"glTF");
-    glb.extend_from_slice(&2u32.to_le_bytes());
-    glb.extend_from_slice(&(total as u32).to_le_bytes());
-    glb.extend_from_slice(&(json.len() as u32).to_le_bytes());
-    glb.extend_from_slice(b"JSON");
-    glb.extend_from_slice(&json);
-    glb.extend_from_slice(&(bin.len() as u32).to_le_bytes());
-    glb.extend_from_slice(b"BIN\0");
-    glb.extend_from_slice(&bin);
-    assert_eq!(glb.len(), total);
-    glb
+    let json = serde_json::to_vec(&triangle_gltf(None, bin.len())).unwrap();
+    lacquer_importer::glb::write(&json, &bin)
 }
 
 fn render_tiny(asset: &Path, out: &Path, extra: &[&str]) -> Output {

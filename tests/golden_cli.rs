@@ -95,32 +95,23 @@ fn checked_in_goldens_pass() {
     assert!(stdout.contains("-> PASS"), "{stdout}");
 }
 
-type Rgba = (f32, f32, f32, f32);
-type Pixels = (usize, usize, Vec<Rgba>);
-
 /// Adds `amount` to a 24x24 block of the golden's first RGBA layer.
 fn brighten(path: &Path, amount: f32) {
-    use exr::prelude::*;
-    let img = read_first_rgba_layer_from_file(
-        path,
-        |res: Vec2<usize>, _: &RgbaChannels| -> Pixels { (res.width(), res.height(), vec![(0.0, 0.0, 0.0, 1.0); res.area()]) },
-        |px: &mut Pixels, pos: Vec2<usize>, v: Rgba| {
-            let w = px.0;
-            px.2[pos.y() * w + pos.x()] = v;
-        },
-    )
-    .unwrap();
-    let (w, h, mut data) = img.layer_data.channel_data.pixels;
+    let img = lacquer_importer::decode_exr(&std::fs::read(path).unwrap()).unwrap();
+    let (w, h, mut data) = (img.width as usize, img.height as usize, img.pixels);
     for y in h / 3..h / 3 + 24 {
         for x in w / 3..w / 3 + 24 {
-            let p = &mut data[y * w + x];
-            p.0 += amount;
-            p.1 += amount;
-            p.2 += amount;
+            for c in &mut data[y * w + x][..3] {
+                *c += amount;
+            }
         }
     }
     std::fs::remove_file(path).unwrap();
-    write_rgba_file(path, w, h, |x, y| data[y * w + x]).unwrap();
+    exr::prelude::write_rgba_file(path, w, h, |x, y| {
+        let [r, g, b, a] = data[y * w + x];
+        (r, g, b, a)
+    })
+    .unwrap();
 }
 
 fn first_sample_and_frame(manifest: &Path) -> (String, PathBuf) {

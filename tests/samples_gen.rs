@@ -1,5 +1,6 @@
-//! The checked-in samples are exactly what `lacquer generate-samples` writes, and the
-//! importer reads them into the materials they are meant to show.
+//! The checked-in samples are exactly what `cargo xtask generate-samples` writes (the
+//! generator's library, called here), and the importer reads them into the materials they
+//! are meant to show.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -39,22 +40,21 @@ fn lacquer() -> Command {
 #[test]
 fn checked_in_samples_match_the_generator() {
     let dir = tempfile::tempdir().unwrap();
-    let out = lacquer().arg("generate-samples").arg(dir.path()).output().unwrap();
-    assert!(out.status.success(), "generate-samples failed: {}", String::from_utf8_lossy(&out.stderr));
+    xtask::samples::write_all(dir.path()).unwrap_or_else(|e| panic!("generate-samples failed: {e}"));
     for name in &files() {
         let fresh = std::fs::read(dir.path().join(name)).unwrap();
         let checked_in = std::fs::read(root().join("samples").join(name))
-            .unwrap_or_else(|e| panic!("samples/{name}: {e} (run `cargo run -- generate-samples samples`)"));
+            .unwrap_or_else(|e| panic!("samples/{name}: {e} (run `cargo xtask generate-samples samples`)"));
         assert!(
             fresh == checked_in,
-            "samples/{name} differs from the generator's output: run `cargo run -- generate-samples samples` \
+            "samples/{name} differs from the generator's output: run `cargo xtask generate-samples samples` \
              (and re-bless the goldens if the renders change)"
         );
         assert!(fresh.len() < MAX_BYTES, "{name} is {} bytes", fresh.len());
     }
     // Deterministic: a second run writes the same bytes.
     let again = tempfile::tempdir().unwrap();
-    assert!(lacquer().arg("generate-samples").arg(again.path()).status().unwrap().success());
+    xtask::samples::write_all(again.path()).unwrap();
     for name in &files() {
         assert_eq!(std::fs::read(dir.path().join(name)).unwrap(), std::fs::read(again.path().join(name)).unwrap(), "{name}");
     }

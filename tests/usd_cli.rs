@@ -138,8 +138,7 @@ const CROSS_FORMAT: &[(&str, f32, f32)] = &[
 fn samples_render_alike_as_gltf_and_usd() {
     require_idiff();
     let dir = tempfile::tempdir().unwrap();
-    let o = lacquer().arg("generate-samples").arg(dir.path()).output().unwrap();
-    assert!(o.status.success(), "{}", text(&o));
+    xtask::samples::write_all(dir.path()).unwrap_or_else(|e| panic!("generate-samples: {e}"));
     for (name, tol, pct) in CROSS_FORMAT {
         let usd = dir.path().join("usd").join(format!("{name}.usda"));
         assert!(usd.exists(), "the generator wrote {}", usd.display());

@@ -1,5 +1,6 @@
-//! Our own check of the GLB container, done before the gltf crate sees the bytes (its
-//! reader subtracts and slices with lengths taken from the file).
+//! The GLB container: our own check of it, done before the gltf crate sees the bytes (its
+//! reader subtracts and slices with lengths taken from the file), and the one GLB writer
+//! (the gltf crate's), for the sample generator and the tests.
 
 /// The chunks of a structurally valid GLB.
 pub(crate) struct GlbChunks<'a> {
@@ -80,4 +81,29 @@ pub(crate) fn split(bytes: &[u8]) -> Result<GlbChunks<'_>, String> {
     }
     let json = json.ok_or_else(|| "no JSON chunk".to_string())?;
     Ok(GlbChunks { json, bin })
+}
+
+/// A GLB of a JSON chunk and a BIN chunk, written by `gltf::binary::Glb` (the JSON padded
+/// with spaces and the BIN chunk with zeros, to multiples of four bytes).
+pub fn write(json: &[u8], bin: &[u8]) -> Vec<u8> {
+    let glb = gltf::binary::Glb {
+        // The writer computes the header itself; this one is not read.
+        header: gltf::binary::Header { magic: *b"glTF", version: 2, length: 0 },
+        json: json.into(),
+        bin: Some(bin.into()),
+    };
+    glb.to_vec().expect("writing into a Vec cannot fail")
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn written_glbs_split_back_padded() {
+        let glb = super::write(b"{\"a\":1}", &[1, 2, 3, 4, 5]);
+        assert_eq!(&glb[..4], b"glTF");
+        assert_eq!(u32::from_le_bytes(glb[8..12].try_into().unwrap()) as usize, glb.len());
+        let chunks = super::split(&glb).unwrap();
+        assert_eq!(chunks.json, b"{\"a\":1} ");
+        assert_eq!(chunks.bin, Some(&[1, 2, 3, 4, 5, 0, 0, 0][..]));
+    }
 }

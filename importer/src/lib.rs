@@ -9,10 +9,11 @@
 
 mod error;
 mod geometry;
-mod glb;
+pub mod glb;
 mod layered;
 mod materials;
 mod native;
+pub mod sphere;
 mod textures;
 mod uri;
 pub mod usd;
@@ -26,6 +27,7 @@ use lacquer_schema::{ColorSpace, Diagnostic, Scene, Severity};
 pub use error::ImportError;
 pub use layered::{LAYERED_EXTENSION, LAYERED_EXTENSION_VERSION};
 pub use native::{SPHERE_RADIUS, SPHERE_RINGS, SPHERE_SEGMENTS, SPHERE_SPACING};
+pub use textures::{decode_exr, srgb_encode, srgb_to_linear, Decoded};
 
 /// The glTF extensions this importer implements. Any other one in `extensionsUsed` is a
 /// warning; any other one in `extensionsRequired` is an error. Adding support is one line

@@ -3,7 +3,6 @@
 //! `source` paths, and a preview sphere per material.
 
 use std::collections::HashMap;
-use std::f32::consts::PI;
 
 use lacquer_schema::{Instance, MaterialDocument, Mesh, Scene, Texture, IDENTITY};
 use serde_json::{Map, Value};
@@ -120,9 +119,10 @@ pub(crate) fn import(ctx: &mut Ctx, obj: Map<String, Value>) -> Result<Scene, Im
 
     if ctx.opts.geometry {
         for (m, material) in doc.materials.iter().enumerate() {
-            let mut mesh = uv_sphere(SPHERE_RADIUS, SPHERE_SEGMENTS, SPHERE_RINGS);
-            mesh.name = format!("{} sphere", material.name);
-            mesh.material = Some(m);
+            let sphere = crate::sphere::uv_sphere(SPHERE_RADIUS.into(), SPHERE_SEGMENTS, SPHERE_RINGS, 1.0);
+            // MikkTSpace's tangents, as for a glTF mesh without TANGENT (not the sphere's own:
+            // their handedness is the opposite).
+            let mut mesh = Mesh { name: format!("{} sphere", material.name), material: Some(m), tangents: None, ..sphere };
             if material.needs_tangents() && !crate::geometry::mikktspace_tangents(&mut mesh) {
                 ctx.warn(
                     "tangents-failed",
@@ -140,39 +140,4 @@ pub(crate) fn import(ctx: &mut Ctx, obj: Map<String, Value>) -> Result<Scene, Im
     scene.materials = doc.materials;
     scene.diagnostics = std::mem::take(&mut ctx.diagnostics);
     Ok(scene)
-}
-
-/// A UV sphere centred on the origin: `segments` around Y, `rings` from +Y (v = 0) to -Y
-/// (v = 1), u growing towards +X from +Z; a seam column of duplicated vertices at u = 1,
-/// counter-clockwise triangles seen from outside, no degenerate triangles at the poles.
-pub(crate) fn uv_sphere(radius: f32, segments: u32, rings: u32) -> Mesh {
-    let mut mesh = Mesh::default();
-    for i in 0..=rings {
-        let v = i as f32 / rings as f32;
-        let theta = v * PI;
-        for j in 0..=segments {
-            let u = j as f32 / segments as f32;
-            let phi = u * 2.0 * PI;
-            let n = [theta.sin() * phi.sin(), theta.cos(), theta.sin() * phi.cos()];
-            mesh.positions.push([n[0] * radius, n[1] * radius, n[2] * radius]);
-            mesh.normals.push(n);
-            mesh.uv0.push([u, v]);
-        }
-    }
-    let row = segments + 1;
-    for i in 0..rings {
-        for j in 0..segments {
-            let a = i * row + j; // (ring i, segment j)
-            let b = a + row; // below a
-            let c = b + 1;
-            let d = a + 1;
-            if i != rings - 1 {
-                mesh.indices.extend([a, b, c]);
-            }
-            if i != 0 {
-                mesh.indices.extend([a, c, d]);
-            }
-        }
-    }
-    mesh
 }

@@ -18,6 +18,13 @@ pub fn srgb_to_linear(c: f32) -> f32 {
     }
 }
 
+/// The sRGB inverse EOTF of a linear value, clamped to [0, 1] (NaN to 0), as an 8-bit code.
+pub fn srgb_encode(v: f32) -> u8 {
+    let v = if v.is_finite() { v.clamp(0.0, 1.0) } else { 0.0 };
+    let s = if v <= 0.003_130_8 { 12.92 * v } else { 1.055 * v.powf(1.0 / 2.4) - 0.055 };
+    (s * 255.0 + 0.5) as u8
+}
+
 /// Statistics over linear RGBA texels.
 pub fn compute_stats(pixels: &[[f32; 4]]) -> Option<TextureStats> {
     if pixels.is_empty() {
@@ -69,11 +76,43 @@ fn sampler(s: gltf::texture::Sampler) -> Sampler {
     }
 }
 
-pub(crate) struct Decoded {
+/// A decoded image: RGBA, rows top to bottom.
+#[derive(Clone, Debug)]
+pub struct Decoded {
     pub width: u32,
     pub height: u32,
-    /// Stored values in [0, 1], not yet colour-decoded.
+    /// Stored values (in [0, 1] for 8- and 16-bit files), not yet colour-decoded.
     pub pixels: Vec<[f32; 4]>,
+}
+
+/// The one EXR reader: the first valid layer's R, G, B and A (alpha 1 where the file has
+/// none) at its largest resolution level, from the file's bytes. Used for USD textures,
+/// and by the CLI and the tests to read frames back.
+pub fn decode_exr(bytes: &[u8]) -> Result<Decoded, String> {
+    use exr::prelude::*;
+    struct Px {
+        w: usize,
+        data: Vec<[f32; 4]>,
+    }
+    let image = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .rgba_channels(
+            |res, _| Px { w: res.width(), data: vec![[0.0, 0.0, 0.0, 1.0]; res.width() * res.height()] },
+            |px: &mut Px, pos: Vec2<usize>, (r, g, b, a): (f32, f32, f32, f32)| {
+                px.data[pos.y() * px.w + pos.x()] = [r, g, b, a];
+            },
+        )
+        .first_valid_layer()
+        .all_attributes()
+        .from_buffered(std::io::Cursor::new(bytes))
+        .map_err(|e| format!("EXR: {e}"))?;
+    let size = image.layer_data.size;
+    Ok(Decoded {
+        width: size.width() as u32,
+        height: size.height() as u32,
+        pixels: image.layer_data.channel_data.pixels.data,
+    })
 }
 
 fn decode_image(
@@ -193,4 +232,21 @@ pub(crate) fn build_textures(
         out.push(Texture { info, pixels });
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn srgb_encoding_clamps_and_inverts_the_decoding() {
+        assert_eq!(srgb_encode(-1.0), 0);
+        assert_eq!(srgb_encode(f32::NAN), 0);
+        assert_eq!(srgb_encode(1.0), 255);
+        assert_eq!(srgb_encode(7.0), 255);
+        assert_eq!(srgb_encode(0.5), 188);
+        for code in 0..=255u8 {
+            assert_eq!(srgb_encode(srgb_to_linear(code as f32 / 255.0)), code);
+        }
+    }
 }

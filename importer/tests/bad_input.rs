@@ -324,7 +324,7 @@ fn json_value_mutations_never_panic() {
     let mut runs = 0;
     let mut check = |doc: &Value, what: &str| {
         runs += 1;
-        let bytes = glb_bytes_raw(doc, &bin.data);
+        let bytes = lacquer_importer::glb::write(&serde_json::to_vec(doc).unwrap(), &bin.data);
         if let Err(e) = load_bytes(&bytes, Path::new("."), "mut.glb", &o) {
             assert!(!matches!(e, ImportError::Panic { .. }), "{what}: {e}");
             assert!(e.to_string().contains("mut.glb"), "{what}: {e}");
@@ -345,27 +345,4 @@ fn json_value_mutations_never_panic() {
         }
     }
     assert!(runs > 100, "{runs}");
-}
-
-fn glb_bytes_raw(doc: &Value, data: &[u8]) -> Vec<u8> {
-    let mut json = serde_json::to_vec(doc).unwrap();
-    while !json.len().is_multiple_of(4) {
-        json.push(b' ');
-    }
-    let mut data = data.to_vec();
-    while !data.len().is_multiple_of(4) {
-        data.push(0);
-    }
-    let total = 12 + 8 + json.len() + 8 + data.len();
-    let mut out = Vec::new();
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&(total as u32).to_le_bytes());
-    out.extend_from_slice(&(json.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&json);
-    out.extend_from_slice(&(data.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(&data);
-    out
 }

@@ -3,26 +3,10 @@
 use lacquer_renderer::{EnvironmentSource, Frame, Renderer};
 use lacquer_schema::*;
 
+/// The importer's unit UV sphere (the one the samples use), without tangents.
 fn sphere(segments: u32, rings: u32) -> Mesh {
-    let mut m = Mesh { name: "sphere".into(), ..Default::default() };
-    for r in 0..=rings {
-        let theta = std::f32::consts::PI * r as f32 / rings as f32;
-        for s in 0..=segments {
-            let phi = std::f32::consts::TAU * s as f32 / segments as f32;
-            let n = [theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin()];
-            m.positions.push(n);
-            m.normals.push(n);
-            m.uv0.push([s as f32 / segments as f32, r as f32 / rings as f32]);
-        }
-    }
-    for r in 0..rings {
-        for s in 0..segments {
-            let a = r * (segments + 1) + s;
-            let b = a + segments + 1;
-            m.indices.extend([a, a + 1, b, a + 1, b + 1, b]);
-        }
-    }
-    m
+    let m = lacquer_importer::sphere::uv_sphere(1.0, segments, rings, 1.0);
+    Mesh { name: "sphere".into(), tangents: None, ..m }
 }
 
 fn scene(material: Material) -> Scene {

@@ -1,5 +1,6 @@
 //! Reading EXRs back: the scan for NaN, infinite and negative texels, the pixel-for-pixel
-//! comparison bless uses, and the sRGB PNGs of the report.
+//! comparison bless uses (both over every layer and channel), and the sRGB PNGs of the
+//! report (through the importer's one RGBA reader).
 
 use std::path::Path;
 
@@ -77,28 +78,13 @@ pub(super) fn same_pixels(a: &Path, b: &Path) -> bool {
         })
 }
 
-pub(crate) fn srgb_encode(v: f32) -> u8 {
-    let v = if v.is_finite() { v.clamp(0.0, 1.0) } else { 0.0 };
-    let s = if v <= 0.003_130_8 { 12.92 * v } else { 1.055 * v.powf(1.0 / 2.4) - 0.055 };
-    (s * 255.0 + 0.5) as u8
-}
-
 /// Converts an EXR's first RGB(A) layer to an sRGB PNG (clamped to [0, 1], `gain` first).
 pub fn exr_to_png(exr_path: &Path, png_path: &Path, gain: f32) -> Result<(), String> {
-    use exr::prelude::*;
-    let image = read_first_rgba_layer_from_file(
-        exr_path,
-        |res: Vec2<usize>, _: &RgbaChannels| (res.width(), res.height(), vec![[0f32; 3]; res.area()]),
-        |px: &mut (usize, usize, Vec<[f32; 3]>), pos: Vec2<usize>, (r, g, b, _a): (f32, f32, f32, f32)| {
-            let w = px.0;
-            px.2[pos.y() * w + pos.x()] = [r, g, b];
-        },
-    )
-    .map_err(|e| format!("{}: {e}", exr_path.display()))?;
-    let (w, h, data) = image.layer_data.channel_data.pixels;
-    let img = image::RgbImage::from_fn(w as u32, h as u32, |x, y| {
-        let p = data[y as usize * w + x as usize];
-        image::Rgb(p.map(|c| srgb_encode(c * gain)))
+    let bytes = std::fs::read(exr_path).map_err(|e| format!("{}: {e}", exr_path.display()))?;
+    let image = lacquer_importer::decode_exr(&bytes).map_err(|e| format!("{}: {e}", exr_path.display()))?;
+    let img = image::RgbImage::from_fn(image.width, image.height, |x, y| {
+        let p = image.pixels[(y * image.width + x) as usize];
+        image::Rgb([p[0], p[1], p[2]].map(|c| lacquer_importer::srgb_encode(c * gain)))
     });
     if let Some(dir) = png_path.parent() {
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
@@ -111,15 +97,6 @@ pub fn exr_to_png(exr_path: &Path, png_path: &Path, gain: f32) -> Result<(), Str
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn srgb_encoding_clamps() {
-        assert_eq!(srgb_encode(-1.0), 0);
-        assert_eq!(srgb_encode(f32::NAN), 0);
-        assert_eq!(srgb_encode(1.0), 255);
-        assert_eq!(srgb_encode(7.0), 255);
-        assert_eq!(srgb_encode(0.5), 188);
-    }
 
     #[test]
     fn scan_counts_bad_texels_and_spares_data_channels() {

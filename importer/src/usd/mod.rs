@@ -84,7 +84,7 @@ pub fn stop_bridge() {
 /// Decodes PNG / JPEG / HDR through the image crate, EXR through the exr crate.
 pub(crate) fn decode_image(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<crate::textures::Decoded, ImportError> {
     if bytes.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
-        return decode_exr(bytes).map_err(|problem| ImportError::Image {
+        return crate::textures::decode_exr(bytes).map_err(|problem| ImportError::Image {
             file: ctx.file.clone(),
             what: what.to_string(),
             problem,
@@ -106,33 +106,6 @@ pub(crate) fn decode_image(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<crate:
         }
     }
     crate::textures::decode_bytes(ctx, bytes, what)
-}
-
-fn decode_exr(bytes: &[u8]) -> Result<crate::textures::Decoded, String> {
-    use exr::prelude::*;
-    struct Px {
-        w: usize,
-        data: Vec<[f32; 4]>,
-    }
-    let image = read()
-        .no_deep_data()
-        .largest_resolution_level()
-        .rgba_channels(
-            |res, _| Px { w: res.width(), data: vec![[0.0, 0.0, 0.0, 1.0]; res.width() * res.height()] },
-            |px: &mut Px, pos: Vec2<usize>, (r, g, b, a): (f32, f32, f32, f32)| {
-                px.data[pos.y() * px.w + pos.x()] = [r, g, b, a];
-            },
-        )
-        .first_valid_layer()
-        .all_attributes()
-        .from_buffered(std::io::Cursor::new(bytes))
-        .map_err(|e| format!("EXR: {e}"))?;
-    let size = image.layer_data.size;
-    Ok(crate::textures::Decoded {
-        width: size.width() as u32,
-        height: size.height() as u32,
-        pixels: image.layer_data.channel_data.pixels.data,
-    })
 }
 
 /// The response's arrays, checked against the blob.

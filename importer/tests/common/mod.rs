@@ -129,26 +129,7 @@ pub fn write_gltf(dir: &Path, name: &str, doc: Value, bin: &Bin) -> PathBuf {
 /// A GLB with the bin as its BIN chunk.
 pub fn glb_bytes(doc: Value, bin: &Bin) -> Vec<u8> {
     let doc = finish(doc, bin, None);
-    let mut json = serde_json::to_vec(&doc).unwrap();
-    while !json.len().is_multiple_of(4) {
-        json.push(b' ');
-    }
-    let mut data = bin.data.clone();
-    while !data.len().is_multiple_of(4) {
-        data.push(0);
-    }
-    let total = 12 + 8 + json.len() + 8 + data.len();
-    let mut out = Vec::new();
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&(total as u32).to_le_bytes());
-    out.extend_from_slice(&(json.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&json);
-    out.extend_from_slice(&(data.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(&data);
-    out
+    lacquer_importer::glb::write(&serde_json::to_vec(&doc).unwrap(), &bin.data)
 }
 
 /// Writes a PNG of `w` x `h` RGBA8 texels given by `f(x, y)`.

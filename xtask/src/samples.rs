@@ -1,9 +1,10 @@
-//! The generator of the checked-in sample assets (`lacquer generate-samples DIR`, hidden).
+//! The generator of the checked-in sample assets (`cargo xtask generate-samples DIR`).
 //!
 //! Every file is a binary glTF (GLB) with its buffer and images embedded, written
-//! byte-identically on every run: the geometry uses only IEEE-exact arithmetic (the sine
-//! and cosine are a local polynomial, not the platform's libm), the JSON is serialised
-//! from `serde_json` values and the PNGs come from the `image` crate's encoder.
+//! byte-identically on every run: the geometry uses only IEEE-exact arithmetic (the
+//! importer's one UV sphere and its sine and cosine, a local series rather than the
+//! platform's libm), the JSON is serialised from `serde_json` values, the PNGs come from
+//! the `image` crate's encoder and the container from the gltf crate's GLB writer.
 //! `tests/samples_gen.rs` checks that the files in `samples/` match this generator.
 //!
 //! Besides the first three, there is one sweep per glTF extension the importer maps
@@ -19,7 +20,11 @@ use lacquer_schema::{
 };
 use serde_json::{json, Value};
 
-use crate::error::{output_error, CliError};
+use lacquer_importer::sphere::{det_cos, det_sin, uv_sphere};
+use lacquer_importer::{LAYERED_EXTENSION, LAYERED_EXTENSION_VERSION};
+use lacquer_schema::Mesh;
+
+use crate::{output_error, Error};
 
 /// The generated files, by name.
 pub const SAMPLE_FILES: [&str; 16] = [
@@ -47,7 +52,7 @@ const MAX_SAMPLE_BYTES: usize = 120_000;
 
 /// Writes every sample into `dir` (created when missing), and each also as USD into
 /// `dir/usd/` (crate::samples_usd).
-pub fn write_all(dir: &Path) -> Result<(), CliError> {
+pub fn write_all(dir: &Path) -> Result<(), Error> {
     std::fs::create_dir_all(dir).map_err(|e| output_error(dir, e))?;
     let all = build_all()?;
     let usd = crate::samples_usd::build_all(&all)?;
@@ -66,7 +71,7 @@ pub fn write_all(dir: &Path) -> Result<(), CliError> {
 }
 
 /// Every sample's file name and bytes.
-pub fn build_all() -> Result<Vec<(&'static str, Vec<u8>)>, CliError> {
+pub fn build_all() -> Result<Vec<(&'static str, Vec<u8>)>, Error> {
     Ok(vec![
         (SAMPLE_FILES[0], metal_rough_grid()),
         (SAMPLE_FILES[1], clearcoat_sweep()),
@@ -87,102 +92,7 @@ pub fn build_all() -> Result<Vec<(&'static str, Vec<u8>)>, CliError> {
     ])
 }
 
-// ---------------------------------------------------------------------------------------
-// Deterministic trigonometry: Taylor series after reduction to [-pi, pi], only + - * /.
-
 const PI: f64 = std::f64::consts::PI;
-
-fn reduce(x: f64) -> f64 {
-    let mut x = x % (2.0 * PI);
-    if x > PI {
-        x -= 2.0 * PI;
-    } else if x < -PI {
-        x += 2.0 * PI;
-    }
-    x
-}
-
-fn det_sin(x: f64) -> f64 {
-    let x = reduce(x);
-    let (mut term, mut sum) = (x, x);
-    for n in 1..30 {
-        let k = (2 * n) as f64;
-        term *= -x * x / (k * (k + 1.0));
-        sum += term;
-    }
-    sum
-}
-
-fn det_cos(x: f64) -> f64 {
-    let x = reduce(x);
-    let (mut term, mut sum) = (1.0, 1.0);
-    for n in 1..30 {
-        let k = (2 * n) as f64;
-        term *= -x * x / ((k - 1.0) * k);
-        sum += term;
-    }
-    sum
-}
-
-// ---------------------------------------------------------------------------------------
-// Geometry.
-
-struct SphereMesh {
-    positions: Vec<[f32; 3]>,
-    normals: Vec<[f32; 3]>,
-    uvs: Vec<[f32; 2]>,
-    /// glTF tangents: xyz along increasing u, w = 1 (the bitangent, normal x tangent,
-    /// points up the texture, towards decreasing v).
-    tangents: Vec<[f32; 4]>,
-    indices: Vec<u16>,
-}
-
-/// A UV sphere centred at the origin: `segments` around Y, `rings` from +Y to -Y.
-/// u runs 0..`u_scale` left to right seen from +Z, v 0..1 from the top pole down;
-/// triangles wind counter-clockwise seen from outside; no degenerate pole triangles.
-fn uv_sphere(radius: f64, segments: u32, rings: u32, u_scale: f64) -> SphereMesh {
-    let mut m = SphereMesh {
-        positions: Vec::new(),
-        normals: Vec::new(),
-        uvs: Vec::new(),
-        tangents: Vec::new(),
-        indices: Vec::new(),
-    };
-    for i in 0..=rings {
-        let theta = PI * i as f64 / rings as f64;
-        let (st, ct) = if i == 0 {
-            (0.0, 1.0)
-        } else if i == rings {
-            (0.0, -1.0)
-        } else {
-            (det_sin(theta), det_cos(theta))
-        };
-        for j in 0..=segments {
-            let phi = 2.0 * PI * j as f64 / segments as f64;
-            let (sp, cp) = if j == segments { (0.0, 1.0) } else { (det_sin(phi), det_cos(phi)) };
-            let n = [st * cp, ct, -st * sp];
-            m.normals.push([n[0] as f32, n[1] as f32, n[2] as f32]);
-            m.positions.push([(radius * n[0]) as f32, (radius * n[1]) as f32, (radius * n[2]) as f32]);
-            m.uvs.push([(u_scale * j as f64 / segments as f64) as f32, (i as f64 / rings as f64) as f32]);
-            // d(position)/d(phi), normalised: also defined at the poles.
-            m.tangents.push([-sp as f32, 0.0, -cp as f32, 1.0]);
-        }
-    }
-    let row = segments + 1;
-    for i in 0..rings {
-        for j in 0..segments {
-            let a = i * row + j;
-            let b = a + row;
-            if i != 0 {
-                m.indices.extend([a, b, a + 1].map(|v| v as u16));
-            }
-            if i != rings - 1 {
-                m.indices.extend([a + 1, b, b + 1].map(|v| v as u16));
-            }
-        }
-    }
-    m
-}
 
 // ---------------------------------------------------------------------------------------
 // GLB assembly.
@@ -241,20 +151,22 @@ impl GlbBuilder {
     }
 
     /// The sphere's accessors as a primitive's `attributes` object and its index accessor.
-    fn sphere(&mut self, m: &SphereMesh) -> (Value, usize) {
+    fn sphere(&mut self, m: &Mesh) -> (Value, usize) {
         let pos = self.floats(&m.positions, "VEC3", true);
         let nrm = self.floats(&m.normals, "VEC3", false);
-        let uv = self.floats(&m.uvs, "VEC2", false);
-        let bytes: Vec<u8> = m.indices.iter().flat_map(|i| i.to_le_bytes()).collect();
+        let uv = self.floats(&m.uv0, "VEC2", false);
+        // Every mesh here has fewer than 65536 vertices.
+        let bytes: Vec<u8> = m.indices.iter().flat_map(|&i| (i as u16).to_le_bytes()).collect();
         let view = self.view(&bytes, Some(ELEMENT_ARRAY_BUFFER));
         let idx = self.accessor(view, UNSIGNED_SHORT, m.indices.len(), "SCALAR", None);
         (json!({ "POSITION": pos, "NORMAL": nrm, "TEXCOORD_0": uv }), idx)
     }
 
     /// As `sphere`, with a TANGENT attribute too (for normal maps and anisotropy).
-    fn mesh_with_tangents(&mut self, m: &SphereMesh) -> Prim {
+    fn mesh_with_tangents(&mut self, m: &Mesh) -> Prim {
         let (mut attributes, indices) = self.sphere(m);
-        attributes["TANGENT"] = json!(self.floats(&m.tangents, "VEC4", false));
+        let tangents = m.tangents.as_deref().expect("the sphere and the quad have tangents");
+        attributes["TANGENT"] = json!(self.floats(tangents, "VEC4", false));
         Prim { attributes, indices }
     }
 
@@ -266,22 +178,8 @@ impl GlbBuilder {
         doc["buffers"] = json!([{ "byteLength": self.bin.len() }]);
         doc["bufferViews"] = Value::Array(self.buffer_views);
         doc["accessors"] = Value::Array(self.accessors);
-        let mut json_bytes = serde_json::to_vec(&doc).expect("a glTF document is plain JSON");
-        while !json_bytes.len().is_multiple_of(4) {
-            json_bytes.push(b' ');
-        }
-        let total = 12 + 8 + json_bytes.len() + 8 + self.bin.len();
-        let mut out = Vec::with_capacity(total);
-        out.extend_from_slice(b"glTF");
-        out.extend_from_slice(&2u32.to_le_bytes());
-        out.extend_from_slice(&(total as u32).to_le_bytes());
-        out.extend_from_slice(&(json_bytes.len() as u32).to_le_bytes());
-        out.extend_from_slice(b"JSON");
-        out.extend_from_slice(&json_bytes);
-        out.extend_from_slice(&(self.bin.len() as u32).to_le_bytes());
-        out.extend_from_slice(b"BIN\0");
-        out.extend_from_slice(&self.bin);
-        out
+        let json_bytes = serde_json::to_vec(&doc).expect("a glTF document is plain JSON");
+        lacquer_importer::glb::write(&json_bytes, &self.bin)
     }
 }
 
@@ -382,10 +280,10 @@ const TEX: u32 = 64;
 /// Tiles per texture side (the base colour checker and the metalness pattern).
 const TILES: u32 = 8;
 
-pub(crate) fn png(img: image::DynamicImage) -> Result<Vec<u8>, CliError> {
+pub fn png(img: image::DynamicImage) -> Result<Vec<u8>, Error> {
     let mut out = std::io::Cursor::new(Vec::new());
     img.write_to(&mut out, image::ImageFormat::Png)
-        .map_err(|e| CliError::Output(format!("encoding a sample PNG: {e}")))?;
+        .map_err(|e| Error(format!("encoding a sample PNG: {e}")))?;
     Ok(out.into_inner())
 }
 
@@ -411,7 +309,7 @@ fn height(x: i64, y: i64) -> f64 {
 }
 
 /// Base colour (sRGB checker), normal map (from `height`) and metallic-roughness textures.
-fn textures() -> Result<[Vec<u8>; 3], CliError> {
+fn textures() -> Result<[Vec<u8>; 3], Error> {
     let base = image::RgbImage::from_fn(TEX, TEX, |x, y| {
         if dark_tile(x, y) {
             image::Rgb([38, 104, 116])
@@ -445,7 +343,7 @@ fn textures() -> Result<[Vec<u8>; 3], CliError> {
 }
 
 /// One sphere with base colour, normal and metallic-roughness textures.
-fn textured_normal() -> Result<Vec<u8>, CliError> {
+fn textured_normal() -> Result<Vec<u8>, Error> {
     let mut b = GlbBuilder::default();
     // u runs 0..2 around so that the tiles come out square (the circumference is twice
     // the pole-to-pole length); the sampler repeats.
@@ -495,15 +393,16 @@ struct Prim {
 
 /// A quad in the XY plane facing +Z, centred at the origin, `w` x `h`; u runs 0..`u_max`
 /// left to right, v 0..`v_max` top to bottom (glTF's UV origin is the image's top left).
-fn quad(w: f64, h: f64, u_max: f64, v_max: f64) -> SphereMesh {
+fn quad(w: f64, h: f64, u_max: f64, v_max: f64) -> Mesh {
     let (x, y) = ((w / 2.0) as f32, (h / 2.0) as f32);
     let (u, v) = (u_max as f32, v_max as f32);
-    SphereMesh {
+    Mesh {
         positions: vec![[-x, y, 0.0], [-x, -y, 0.0], [x, -y, 0.0], [x, y, 0.0]],
         normals: vec![[0.0, 0.0, 1.0]; 4],
-        uvs: vec![[0.0, 0.0], [0.0, v], [u, v], [u, 0.0]],
-        tangents: vec![[1.0, 0.0, 0.0, 1.0]; 4],
+        uv0: vec![[0.0, 0.0], [0.0, v], [u, v], [u, 0.0]],
+        tangents: Some(vec![[1.0, 0.0, 0.0, 1.0]; 4]),
         indices: vec![0, 1, 2, 0, 2, 3],
+        ..Default::default()
     }
 }
 
@@ -589,7 +488,7 @@ impl SceneDoc {
 
     /// A checkerboard wall behind the rows (at z = -1.5) and a floor under them,
     /// `half_width` to either side, from y = `floor_y` up to `top_y`.
-    fn backdrop(&mut self, half_width: f64, floor_y: f64, top_y: f64) -> Result<(), CliError> {
+    fn backdrop(&mut self, half_width: f64, floor_y: f64, top_y: f64) -> Result<(), Error> {
         let checker = image::RgbImage::from_fn(TEX, TEX, |x, y| {
             if dark_tile(x, y) {
                 image::Rgb([40, 40, 46])
@@ -671,7 +570,7 @@ const FIVE: [f64; 5] = [0.0, 0.25, 0.5, 0.75, 1.0];
 // A. One sweep per glTF extension.
 
 /// Iridescence factor across (columns), film thickness down (rows), on a dark dielectric.
-fn ext_iridescence() -> Result<Vec<u8>, CliError> {
+fn ext_iridescence() -> Result<Vec<u8>, Error> {
     let mut d = SceneDoc::new();
     let prim = sweep_sphere(&mut d.b);
     let rows = [200.0, 350.0, 500.0, 650.0, 800.0]
@@ -700,7 +599,7 @@ fn ext_iridescence() -> Result<Vec<u8>, CliError> {
 }
 
 /// Transmission 0..1 on a clear, smooth dielectric, in front of the checker backdrop.
-fn ext_transmission() -> Result<Vec<u8>, CliError> {
+fn ext_transmission() -> Result<Vec<u8>, Error> {
     let mut d = SceneDoc::new();
     let prim = sweep_sphere(&mut d.b);
     let row = FIVE
@@ -718,7 +617,7 @@ fn ext_transmission() -> Result<Vec<u8>, CliError> {
 
 /// Transmission 1 with a volume: thickness (row 1), attenuation distance (row 2) and
 /// attenuation colour (row 3), in front of the checker backdrop.
-fn ext_volume() -> Result<Vec<u8>, CliError> {
+fn ext_volume() -> Result<Vec<u8>, Error> {
     const COLOR: [f64; 3] = [0.9, 0.35, 0.1];
     const DISTANCE: f64 = 0.4;
     const THICKNESS: f64 = 0.8;
@@ -750,7 +649,7 @@ fn ext_volume() -> Result<Vec<u8>, CliError> {
 }
 
 /// IOR 1.0 .. 2.5 on an opaque dark dielectric (row 1) and with transmission 1 (row 2).
-fn ext_ior() -> Result<Vec<u8>, CliError> {
+fn ext_ior() -> Result<Vec<u8>, Error> {
     let mut d = SceneDoc::new();
     let prim = sweep_sphere(&mut d.b);
     let iors = [1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.5];
@@ -774,7 +673,7 @@ fn ext_ior() -> Result<Vec<u8>, CliError> {
 }
 
 /// Specular factor across (columns), specular colour down (rows), on a dark dielectric.
-fn ext_specular() -> Result<Vec<u8>, CliError> {
+fn ext_specular() -> Result<Vec<u8>, Error> {
     let mut d = SceneDoc::new();
     let prim = sweep_sphere(&mut d.b);
     let rows = [[1.0, 1.0, 1.0], [1.0, 0.2, 0.2], [0.2, 1.0, 0.2], [0.2, 0.2, 1.0], [2.0, 2.0, 2.0]]
@@ -798,7 +697,7 @@ fn ext_specular() -> Result<Vec<u8>, CliError> {
 }
 
 /// Sheen roughness across (columns), sheen colour down (rows; the first has no sheen).
-fn ext_sheen() -> Result<Vec<u8>, CliError> {
+fn ext_sheen() -> Result<Vec<u8>, Error> {
     let mut d = SceneDoc::new();
     let prim = sweep_sphere(&mut d.b);
     let rows = [[0.0, 0.0, 0.0], [1.0, 1.0, 1.0], [1.0, 0.3, 0.3], [0.3, 1.0, 0.3], [0.3, 0.3, 1.0]]
@@ -826,7 +725,7 @@ pub const ANISOTROPY_ROTATIONS: [f64; 3] = [0.0, PI / 4.0, PI / 2.0];
 
 /// Anisotropy strength across (columns), rotation down (rows), on a brushed-looking metal;
 /// the spheres carry TANGENT (u around the sphere), since nothing is normal mapped.
-fn ext_anisotropy() -> Result<Vec<u8>, CliError> {
+fn ext_anisotropy() -> Result<Vec<u8>, Error> {
     let mut d = SceneDoc::new();
     let prim = d.b.mesh_with_tangents(&uv_sphere(0.4, 32, 16, 1.0));
     let rows = ANISOTROPY_ROTATIONS
@@ -851,7 +750,7 @@ fn ext_anisotropy() -> Result<Vec<u8>, CliError> {
 
 /// Dispersion 0..1 on thick clear glass (transmission 1, volume thickness 0.8, IOR 1.7),
 /// in front of the checker backdrop.
-fn ext_dispersion() -> Result<Vec<u8>, CliError> {
+fn ext_dispersion() -> Result<Vec<u8>, Error> {
     let mut d = SceneDoc::new();
     let prim = sweep_sphere(&mut d.b);
     let row = FIVE
@@ -882,7 +781,7 @@ fn ext_dispersion() -> Result<Vec<u8>, CliError> {
 }
 
 /// Diffuse transmission factor across (columns), its colour down (rows).
-fn ext_diffuse_transmission() -> Result<Vec<u8>, CliError> {
+fn ext_diffuse_transmission() -> Result<Vec<u8>, Error> {
     let mut d = SceneDoc::new();
     let prim = sweep_sphere(&mut d.b);
     let rows = [[1.0, 1.0, 1.0], [1.0, 0.4, 0.1], [0.2, 0.6, 1.0]]
@@ -913,7 +812,7 @@ pub const EMISSIVE_STRENGTHS: [f64; 5] = [0.0, 0.5, 1.0, 2.0, 4.0];
 pub const EMISSIVE_FACTOR: [f64; 3] = [1.0, 0.45, 0.1];
 
 /// Emissive strength 0..4 over one emissive colour, on a dark dielectric.
-fn ext_emissive_strength() -> Result<Vec<u8>, CliError> {
+fn ext_emissive_strength() -> Result<Vec<u8>, Error> {
     let mut d = SceneDoc::new();
     let prim = sweep_sphere(&mut d.b);
     let row = EMISSIVE_STRENGTHS
@@ -934,7 +833,7 @@ fn ext_emissive_strength() -> Result<Vec<u8>, CliError> {
 
 /// A texture whose orientation shows: a checker tinted red (top left), green (top right),
 /// blue (bottom left) and yellow (bottom right), with a white bar along the top edge.
-fn quadrant_texture() -> Result<Vec<u8>, CliError> {
+fn quadrant_texture() -> Result<Vec<u8>, Error> {
     let img = image::RgbImage::from_fn(TEX, TEX, |x, y| {
         if y < TEX / 16 {
             return image::Rgb([250, 250, 250]);
@@ -968,7 +867,7 @@ fn texture_transforms() -> Vec<Vec<Transform>> {
 }
 
 /// Textured quads, one per transform: offsets (row 1), rotations (row 2), scales (row 3).
-fn ext_texture_transform() -> Result<Vec<u8>, CliError> {
+fn ext_texture_transform() -> Result<Vec<u8>, Error> {
     let mut d = SceneDoc::new();
     let tex = d.texture("quadrants", &quadrant_texture()?);
     let prim = d.b.mesh_with_tangents(&quad(0.8, 0.8, 1.0, 1.0));
@@ -1001,7 +900,7 @@ fn ext_texture_transform() -> Result<Vec<u8>, CliError> {
 
 /// A row of spheres (roughness 0.1 .. 0.9) on a floor under a point, a spot and a
 /// directional light.
-fn ext_lights_punctual() -> Result<Vec<u8>, CliError> {
+fn ext_lights_punctual() -> Result<Vec<u8>, Error> {
     let mut d = SceneDoc::new();
     let prim = sweep_sphere(&mut d.b);
     let row = [0.1, 0.3, 0.5, 0.7, 0.9]
@@ -1040,8 +939,6 @@ fn ext_lights_punctual() -> Result<Vec<u8>, CliError> {
 // ---------------------------------------------------------------------------------------
 // B. The materials of "Practical Multilayered Materials" as native layered materials.
 
-/// The vendor extension that carries a material's layers, outermost first.
-pub const LAYERED_EXTENSION: &str = "LACQUER_materials_layered";
 
 fn bind<T>(texture: usize, channels: Channels, factor: T) -> TextureBinding<T> {
     TextureBinding { texture, channels, factor, uv_set: 0, uv_transform: None }
@@ -1084,7 +981,7 @@ fn byte(v: f64) -> u8 {
 
 /// Carbon fiber: albedo (sRGB), normal, metallic-roughness (G roughness, B metal 0) and
 /// anisotropy (glTF's layout: RG direction along the tow on top, B strength).
-fn carbon_textures() -> Result<[Vec<u8>; 4], CliError> {
+fn carbon_textures() -> Result<[Vec<u8>; 4], Error> {
     let albedo = image::RgbImage::from_fn(TEX, TEX, |x, y| {
         let (warp, h) = weave(x as i64, y as i64);
         // Dark grey fibre, the weft a shade lighter; darker where the tows go under.
@@ -1108,7 +1005,7 @@ fn carbon_textures() -> Result<[Vec<u8>; 4], CliError> {
 
 /// Plank-cut wood (sRGB): rings running along v, wobbling, light early wood and dark
 /// late wood; periodic in both directions so the sphere's seam does not show.
-fn wood_texture() -> Result<Vec<u8>, CliError> {
+fn wood_texture() -> Result<Vec<u8>, Error> {
     let img = image::RgbImage::from_fn(TEX, TEX, |x, y| {
         let (u, v) = (x as f64 / TEX as f64, y as f64 / TEX as f64);
         let phase = 6.0 * u + 0.35 * det_sin(2.0 * PI * v) + 0.1 * det_sin(2.0 * PI * (3.0 * v + 2.0 * u));
@@ -1126,7 +1023,7 @@ fn wood_texture() -> Result<Vec<u8>, CliError> {
 }
 
 /// Thin-film thickness (G; R and B the same): smooth oily bands.
-fn film_texture() -> Result<Vec<u8>, CliError> {
+fn film_texture() -> Result<Vec<u8>, Error> {
     let img = image::RgbImage::from_fn(TEX, TEX, |x, y| {
         let (u, v) = (x as f64 / TEX as f64, y as f64 / TEX as f64);
         let t = 0.5 + 0.5 * det_sin(2.0 * PI * (2.0 * v + 0.3 * det_sin(2.0 * PI * u)));
@@ -1350,7 +1247,7 @@ fn talk_material_rows(t: &TalkTextures) -> Vec<Vec<TalkMaterial>> {
 
 /// The talk's materials as `LACQUER_materials_layered` materials, one sphere each, in
 /// three rows, in front of a checkerboard wall over a checkerboard floor.
-fn talk_materials() -> Result<Vec<u8>, CliError> {
+fn talk_materials() -> Result<Vec<u8>, Error> {
     let mut d = SceneDoc::new();
     let [albedo, normal, mr, aniso] = carbon_textures()?;
     let t = TalkTextures {
@@ -1376,7 +1273,7 @@ fn talk_materials() -> Result<Vec<u8>, CliError> {
                     // (0.71 -> 0.7099999785423279); the text holds the shortest f32 form.
                     let text = serde_json::to_string(&tm.layers).expect("a layer is plain JSON");
                     let layers: Value = serde_json::from_str(&text).expect("serde_json reads what it wrote");
-                    m["extensions"] = json!({ LAYERED_EXTENSION: { "version": 1, "layers": layers } });
+                    m["extensions"] = json!({ LAYERED_EXTENSION: { "version": LAYERED_EXTENSION_VERSION, "layers": layers } });
                     (tm.name.to_string(), m)
                 })
                 .collect()
@@ -1406,31 +1303,6 @@ mod tests {
         assert_eq!(blen % 4, 0);
         assert_eq!(bstart + 8 + blen, glb.len());
         (doc, &glb[bstart + 8..])
-    }
-
-    #[test]
-    fn trig_matches_libm_closely() {
-        for i in -100..=100 {
-            let x = i as f64 * 0.07;
-            assert!((det_sin(x) - x.sin()).abs() < 1e-13, "{x}");
-            assert!((det_cos(x) - x.cos()).abs() < 1e-13, "{x}");
-        }
-    }
-
-    #[test]
-    fn sphere_winds_outwards_and_has_no_degenerate_triangles() {
-        let m = uv_sphere(0.4, 32, 16, 1.0);
-        for t in m.indices.chunks(3) {
-            let p = [t[0], t[1], t[2]].map(|i| glam::Vec3::from(m.positions[i as usize]));
-            let n = (p[1] - p[0]).cross(p[2] - p[0]);
-            assert!(n.length() > 1e-6, "degenerate triangle {t:?}");
-            assert!(n.dot(p[0] + p[1] + p[2]) > 0.0, "triangle {t:?} faces inwards");
-        }
-        for (p, n) in m.positions.iter().zip(&m.normals) {
-            let len = glam::Vec3::from(*n).length();
-            assert!((len - 1.0).abs() < 1e-5);
-            assert!((glam::Vec3::from(*p) - glam::Vec3::from(*n) * 0.4).length() < 1e-5);
-        }
     }
 
     #[test]
@@ -1501,26 +1373,6 @@ mod tests {
                     _ => format!("KHR_materials_{ext}"),
                 };
                 assert!(doc["extensionsUsed"].as_array().unwrap().contains(&json!(want)), "{name}: {want}");
-            }
-        }
-    }
-
-    #[test]
-    fn tangents_run_along_u_and_the_bitangent_up_the_texture() {
-        let m = uv_sphere(0.4, 32, 16, 1.0);
-        let row = 33;
-        for (k, ((t, n), p)) in m.tangents.iter().zip(&m.normals).zip(&m.positions).enumerate() {
-            let (t3, n) = (glam::Vec3::new(t[0], t[1], t[2]), glam::Vec3::from(*n));
-            assert!((t3.length() - 1.0).abs() < 1e-6 && t3.dot(n).abs() < 1e-6 && t[3] == 1.0, "{k}");
-            // Along increasing u: towards the next vertex of the ring (away from the poles).
-            let (i, j) = (k / row, k % row);
-            if i != 0 && i != 16 && j < 32 {
-                let next = glam::Vec3::from(m.positions[k + 1]) - glam::Vec3::from(*p);
-                assert!(next.dot(t3) > 0.0, "{k}");
-            }
-            // normal x tangent points towards +Y (decreasing v), or is the pole's own.
-            if i != 0 && i != 16 {
-                assert!(n.cross(t3).y > 0.0, "{k}");
             }
         }
     }

@@ -1,0 +1,30 @@
+//! `cargo xtask TASK`: developer tasks (see the library).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+const USAGE: &str = "usage: cargo xtask generate-samples DIR\n\n\
+    generate-samples DIR   write the sample assets (the .glb files of samples/) into DIR, and each\n\
+    \x20                      also as USD under DIR/usd/ (`cargo xtask generate-samples samples`\n\
+    \x20                      regenerates the checked-in ones)";
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    match args.iter().map(String::as_str).collect::<Vec<_>>().as_slice() {
+        ["generate-samples", dir] => match xtask::samples::write_all(&PathBuf::from(dir)) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
+        ["-h" | "--help" | "help"] => {
+            println!("{USAGE}");
+            ExitCode::SUCCESS
+        }
+        _ => {
+            eprintln!("{USAGE}");
+            ExitCode::from(64)
+        }
+    }
+}
