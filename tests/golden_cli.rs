@@ -1,7 +1,7 @@
 //! `lacquer golden check` against the checked-in goldens, an altered golden and a
-//! missing one, with the real idiff (without it they fail: `check` exits 6). The renders
-//! need the renderer (lavapipe is enough).
-//! Outputs go to temporary folders; nothing here writes into samples/.
+//! missing one, and `golden diff`, with the real idiff (without it they fail: `check`
+//! exits 6). The renders need the renderer (lavapipe is enough). Outputs go to temporary
+//! folders; nothing here writes into samples/.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -187,4 +187,36 @@ fn no_idiff_on_path_says_how_to_install_it() {
         .unwrap();
     assert_eq!(o.status.code(), Some(6), "{}", text(&o));
     assert!(String::from_utf8_lossy(&o.stderr).contains("apt-get install openimageio-tools"), "{}", text(&o));
+}
+
+/// `golden diff`: idiff's verdict on two files, with `check`'s exit codes.
+#[test]
+fn golden_diff_reads_idiffs_verdict() {
+    let samples = samples_copy();
+    let (_, golden) = first_sample_and_frame(&samples.path().join("golden.toml"));
+    let diff = |a: &Path, b: &Path, extra: &[&str]| lacquer().args(["golden", "diff"]).arg(a).arg(b).args(extra).output().unwrap();
+    let o = diff(&golden, &golden, &["--fail", "0", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let j: Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&o)));
+    assert_eq!((j["status"].as_str(), j["idiff_exit"].as_i64()), (Some("pass"), Some(0)), "{j}");
+    assert_eq!(j["figures"]["max_error"], 0.0, "{j}");
+
+    let altered = samples.path().join("altered.exr");
+    std::fs::copy(&golden, &altered).unwrap();
+    brighten(&altered, 2.0);
+    // 24x24 of 128x128 pixels (3.5 %) differ by 2.
+    let o = diff(&golden, &altered, &["--fail", "0.1"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("Max error") && stdout.lines().any(|l| l.starts_with("FAIL ")), "{stdout}");
+    let out = samples.path().join("d.exr");
+    let o = diff(&golden, &altered, &["--fail", "0.1", "--failpercent", "5", "--diff", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "within the allowed share: a warning: {}", text(&o));
+    assert!(out.is_file(), "the difference image");
+    let o = diff(&golden, &altered, &["--fail", "0.1", "--failpercent", "5", "--hardfail", "1"]);
+    assert_eq!(o.status.code(), Some(2), "an error over --hardfail: {}", text(&o));
+
+    let o = diff(&golden, &samples.path().join("missing.exr"), &["--fail", "0.1"]);
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("missing.exr"), "{}", text(&o));
 }

@@ -58,21 +58,23 @@ fn idiff_passes(a: &Path, b: &Path, tolerance: f32) -> (bool, String) {
     idiff_within(a, b, tolerance, 0.0, tolerance)
 }
 
-/// idiff's verdict: at most `percent` % of the pixels differ by more than `fail`, and
-/// none by more than `hard`.
+/// idiff's verdict through `lacquer golden diff`: at most `percent` % of the pixels differ
+/// by more than `fail`, and none by more than `hard`.
 fn idiff_within(a: &Path, b: &Path, fail: f32, percent: f32, hard: f32) -> (bool, String) {
-    let o = Command::new("idiff")
-        .args(["-a", "-abs", "-fail", &fail.to_string(), "-failpercent", &percent.to_string(), "-hardfail", &hard.to_string()])
+    let o = lacquer()
+        .args(["golden", "diff"])
         .arg(a)
         .arg(b)
+        .args(["--fail", &fail.to_string(), "--failpercent", &percent.to_string(), "--hardfail", &hard.to_string()])
         .output()
-        .expect("idiff (openimageio-tools; scripts/setup installs it)");
-    // idiff: 0 all within `fail`; 1 (WARNING) some over `fail` but no more than `percent`
-    // % and none over `hard`; 2 failure.
+        .unwrap();
+    // 0 all within `fail`; 1 (warning) some over `fail` but no more than `percent` % and
+    // none over `hard`; 2 failure; anything else (6: no idiff) is an error.
     let ok = match o.status.code() {
         Some(0) => true,
         Some(1) => percent > 0.0,
-        _ => false,
+        Some(2) => false,
+        code => panic!("golden diff exited with {code:?}: {}", String::from_utf8_lossy(&o.stderr)),
     };
     (ok, String::from_utf8_lossy(&o.stdout).into_owned())
 }

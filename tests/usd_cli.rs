@@ -41,22 +41,19 @@ fn render(asset: &Path, out: &Path, extra: &[&str]) -> PathBuf {
     out.join("frame_0001.exr")
 }
 
-/// idiff is installed by `scripts/setup`: without it the cross-format check fails rather
-/// than passing unchecked.
-fn require_idiff() {
-    assert!(Command::new("idiff").arg("--version").output().is_ok(), "idiff is not on PATH (apt-get install openimageio-tools)");
-}
-
-/// idiff -abs with `-fail tol -failpercent pct` (and the same warning bar): (passed, idiff's report).
+/// `lacquer golden diff --fail tol --failpercent pct`: whether at most `pct` % of the
+/// pixels differ by more than `tol` (a pass or a warning), and idiff's report. Without
+/// idiff (exit 6) it fails rather than passing unchecked.
 fn idiff(a: &Path, b: &Path, tol: f32, pct: f32) -> (bool, String) {
-    let o = Command::new("idiff")
-        .args(["-a", "-abs", "-fail", &tol.to_string(), "-failpercent", &pct.to_string()])
-        .args(["-warn", &tol.to_string(), "-warnpercent", &pct.to_string()])
+    let o = lacquer()
+        .args(["golden", "diff"])
         .arg(a)
         .arg(b)
+        .args(["--fail", &tol.to_string(), "--failpercent", &pct.to_string()])
         .output()
         .unwrap();
-    (o.status.code() == Some(0), String::from_utf8_lossy(&o.stdout).into_owned())
+    assert!(matches!(o.status.code(), Some(0..=2)), "golden diff: {}", text(&o));
+    (matches!(o.status.code(), Some(0 | 1)), text(&o))
 }
 
 #[test]
@@ -136,7 +133,6 @@ const CROSS_FORMAT: &[(&str, f32, f32)] = &[
 
 #[test]
 fn samples_render_alike_as_gltf_and_usd() {
-    require_idiff();
     let dir = tempfile::tempdir().unwrap();
     xtask::samples::write_all(dir.path()).unwrap_or_else(|e| panic!("generate-samples: {e}"));
     for (name, tol, pct) in CROSS_FORMAT {

@@ -10,6 +10,7 @@ use std::process::Command;
 use serde::Serialize;
 
 use super::manifest::Thresholds;
+use super::report::Status;
 use crate::error::CliError;
 
 /// What idiff printed about one (sub)image.
@@ -161,7 +162,7 @@ pub(super) fn find_idiff() -> Result<PathBuf, CliError> {
     ))
 }
 
-fn idiff_args(t: &Thresholds, golden: &Path, new: &Path, diff: &Path) -> Vec<std::ffi::OsString> {
+fn idiff_args(t: &Thresholds, golden: &Path, new: &Path, diff: Option<&Path>) -> Vec<std::ffi::OsString> {
     let mut a: Vec<std::ffi::OsString> = Vec::new();
     let mut push = |s: &str| a.push(s.into());
     push("-v");
@@ -181,29 +182,62 @@ fn idiff_args(t: &Thresholds, golden: &Path, new: &Path, diff: &Path) -> Vec<std
     push("-abs");
     push("-scale");
     push(&t.scale.to_string());
-    push("-o");
-    a.push(diff.into());
+    if let Some(diff) = diff {
+        a.push("-o".into());
+        a.push(diff.into());
+    }
     a.push(golden.into());
     a.push(new.into());
     a
 }
 
-/// Runs idiff on one frame (writing the difference image to `diff`): its exit code and
-/// what it printed, stdout then stderr.
-pub(super) fn run_idiff(
+/// One idiff comparison: what it printed and what that means.
+#[derive(Clone, Debug)]
+pub(super) struct Comparison {
+    /// idiff's exit code (None: killed by a signal).
+    pub code: Option<i32>,
+    /// What idiff printed, stdout then stderr.
+    pub text: String,
+    pub parsed: IdiffOutput,
+    pub status: Status,
+    /// Why it warned or failed, for people.
+    pub message: Option<String>,
+}
+
+/// What idiff's exit code means (OpenImageIO 2.4): 0 every pixel within `-fail`; 1 a
+/// warning: some pixels over `-fail`, but no more than `-failpercent` of them and none over
+/// `-hardfail`; 2 a failure; 3 the images differ in size or channels; 4 a file idiff could
+/// not read. The one reading of it, for `golden check` and `golden diff`.
+fn verdict(code: Option<i32>, parsed: &IdiffOutput, text: &str) -> (Status, Option<String>) {
+    match code {
+        Some(0) => (Status::Pass, None),
+        Some(1) => (Status::Warn, Some("idiff: WARNING (differences within the allowed share)".into())),
+        Some(2) => (Status::Fail, Some("idiff: FAILURE (differences beyond the thresholds)".into())),
+        Some(3) => (Status::Fail, Some("idiff: the images differ in size or channels".into())),
+        Some(4) => (Status::Fail, Some(format!("idiff: file error: {}", parsed.other.join(" ")))),
+        other => (Status::Fail, Some(format!("idiff ended with {other:?}: {}", text.trim()))),
+    }
+}
+
+/// Runs idiff on `golden` and `new` (writing the difference image to `diff` when given)
+/// and reads its verdict.
+pub(super) fn compare(
     idiff: &Path,
     t: &Thresholds,
     golden: &Path,
     new: &Path,
-    diff: &Path,
-) -> Result<(Option<i32>, String), CliError> {
+    diff: Option<&Path>,
+) -> Result<Comparison, CliError> {
     let output = Command::new(idiff)
         .args(idiff_args(t, golden, new, diff))
         .output()
         .map_err(|e| CliError::Tool(format!("running {}: {e}", idiff.display())))?;
     let mut text = String::from_utf8_lossy(&output.stdout).into_owned();
     text.push_str(&String::from_utf8_lossy(&output.stderr));
-    Ok((output.status.code(), text))
+    let code = output.status.code();
+    let parsed = parse_idiff_output(&text);
+    let (status, message) = verdict(code, &parsed, &text);
+    Ok(Comparison { code, text, parsed, status, message })
 }
 
 pub(super) fn idiff_version(idiff: &Path) -> String {
@@ -315,7 +349,7 @@ idiff ERROR: Could not read missing.exr:
     #[test]
     fn idiff_arguments_follow_the_thresholds() {
         let t = Thresholds { fail: 0.02, failpercent: 0.5, hardfail: None, warn: 0.01, warnpercent: 1.0, scale: 10.0 };
-        let a: Vec<String> = idiff_args(&t, Path::new("g.exr"), Path::new("n.exr"), Path::new("d.exr"))
+        let a: Vec<String> = idiff_args(&t, Path::new("g.exr"), Path::new("n.exr"), Some(Path::new("d.exr")))
             .into_iter()
             .map(|s| s.into_string().unwrap())
             .collect();
@@ -323,5 +357,18 @@ idiff ERROR: Could not read missing.exr:
             a.join(" "),
             "-v -a -fail 0.02 -failpercent 0.5 -warn 0.01 -warnpercent 1 -abs -scale 10 -o d.exr g.exr n.exr"
         );
+        let t = Thresholds { hardfail: Some(0.5), ..t };
+        let a: Vec<String> =
+            idiff_args(&t, Path::new("g.exr"), Path::new("n.exr"), None).into_iter().map(|s| s.into_string().unwrap()).collect();
+        assert_eq!(a.join(" "), "-v -a -fail 0.02 -failpercent 0.5 -hardfail 0.5 -warn 0.01 -warnpercent 1 -abs -scale 10 g.exr n.exr");
+    }
+
+    #[test]
+    fn exit_codes_have_one_meaning() {
+        let v = |code| verdict(code, &IdiffOutput::default(), "").0;
+        assert_eq!([v(Some(0)), v(Some(1)), v(Some(2))], [Status::Pass, Status::Warn, Status::Fail]);
+        for other in [Some(3), Some(4), Some(5), None] {
+            assert_eq!(v(other), Status::Fail, "{other:?}");
+        }
     }
 }

@@ -23,10 +23,10 @@ use crate::error::{exit, output_error, CliError};
 use crate::render_cmd::{self, frame_file_name, FrameRange, RenderArgs, RenderSession, Size};
 use crate::InputArgs;
 
-use idiff::{find_idiff, idiff_version, parse_idiff_output, run_idiff};
+use idiff::{compare, find_idiff, idiff_version};
 use images::{exr_to_png, same_pixels, scan_exr};
-use manifest::{load_manifest, select, Sample};
-use report::{frame_line, totals_line, write_reports, FrameResult, Report, SampleResult, Status, Totals};
+use manifest::{load_manifest, select, Sample, Thresholds};
+use report::{diff_line, frame_line, totals_line, write_reports, FrameResult, Report, SampleResult, Status, Totals};
 
 #[derive(clap::Subcommand, Debug, Clone)]
 pub enum GoldenCommand {
@@ -53,13 +53,91 @@ pub enum GoldenCommand {
         #[arg(long = "sample", value_name = "NAME")]
         samples: Vec<String>,
     },
+    /// Compare IMAGE with REFERENCE through idiff, as `check` compares a frame with its
+    /// golden: prints idiff's report and the verdict (exit 0 pass, 1 warn, 2 fail).
+    Diff {
+        /// The reference (a golden).
+        reference: PathBuf,
+        /// The image compared with it.
+        image: PathBuf,
+        /// A pixel fails when an absolute error is over this (idiff's -fail).
+        #[arg(long)]
+        fail: f64,
+        /// More than this % of failing pixels is a failure; fewer, a warning (-failpercent).
+        #[arg(long, default_value_t = 0.0)]
+        failpercent: f64,
+        /// Any error over this is a failure (-hardfail; default: none).
+        #[arg(long)]
+        hardfail: Option<f64>,
+        /// idiff's -warn (default: --fail).
+        #[arg(long)]
+        warn: Option<f64>,
+        /// idiff's -warnpercent.
+        #[arg(long, default_value_t = 0.0)]
+        warnpercent: f64,
+        /// Write idiff's absolute difference image, times --scale, to this file.
+        #[arg(long)]
+        diff: Option<PathBuf>,
+        #[arg(long, default_value_t = 10.0)]
+        scale: f64,
+        /// Print one JSON object (status, idiff's exit code, figures, messages) instead.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 pub fn run(cmd: GoldenCommand) -> Result<i32, CliError> {
     match cmd {
         GoldenCommand::Check { manifest, out, adapter, samples } => check(&manifest, &out, adapter.as_deref(), &samples),
         GoldenCommand::Bless { manifest, adapter, samples } => bless(&manifest, adapter.as_deref(), &samples),
+        GoldenCommand::Diff {
+            reference,
+            image,
+            fail,
+            failpercent,
+            hardfail,
+            warn,
+            warnpercent,
+            diff: diff_out,
+            scale,
+            json,
+        } => {
+            let t = Thresholds { fail, failpercent, hardfail, warn: warn.unwrap_or(fail), warnpercent, scale };
+            diff(&reference, &image, &t, diff_out.as_deref(), json)
+        }
     }
+}
+
+/// `golden diff`: one idiff comparison, with `check`'s reading of it and its exit codes.
+fn diff(reference: &Path, image: &Path, t: &Thresholds, out: Option<&Path>, json: bool) -> Result<i32, CliError> {
+    for p in [reference, image] {
+        if !p.is_file() {
+            return Err(CliError::Input(format!("{}: no such image", p.display())));
+        }
+    }
+    let idiff = find_idiff()?;
+    let c = compare(&idiff, t, reference, image, out)?;
+    if json {
+        let doc = serde_json::json!({
+            "reference": reference,
+            "image": image,
+            "status": c.status,
+            "idiff_exit": c.code,
+            "thresholds": t,
+            "figures": c.parsed.worst(),
+            "idiff": c.parsed,
+            "messages": c.message.as_slice(),
+        });
+        println!("{doc}");
+    } else {
+        print!("{}", c.text);
+        println!("{}", diff_line(reference, image, &c));
+    }
+    Ok(match c.status {
+        Status::Pass => exit::OK,
+        Status::Warn => exit::GOLDEN_WARNING,
+        Status::Fail => exit::GOLDEN_FAILURE,
+    })
 }
 
 fn render_args(sample: &Sample, first: u32, last: u32, adapter: Option<&str>) -> RenderArgs {
@@ -182,35 +260,12 @@ fn compare_frame(idiff: &Path, sample: &Sample, frame: u32, out: &Path) -> Resul
 
     let diff = diff_dir.join(&name);
     let _ = std::fs::remove_file(&diff);
-    let (code, text) = run_idiff(idiff, &sample.thresholds, &golden, &new, &diff)?;
-    let parsed = parse_idiff_output(&text);
-    r.idiff_exit = code;
-    r.figures = parsed.worst();
-    let verdict = match code {
-        Some(0) => Status::Pass,
-        Some(1) => {
-            r.messages.push("idiff: WARNING (differences within the allowed share)".into());
-            Status::Warn
-        }
-        Some(2) => {
-            r.messages.push("idiff: FAILURE (differences beyond the thresholds)".into());
-            Status::Fail
-        }
-        Some(3) => {
-            r.messages.push("idiff: the images differ in size or channels".into());
-            Status::Fail
-        }
-        Some(4) => {
-            r.messages.push(format!("idiff: file error: {}", parsed.other.join(" ")));
-            Status::Fail
-        }
-        other => {
-            r.messages.push(format!("idiff ended with {other:?}: {}", text.trim()));
-            Status::Fail
-        }
-    };
-    r.status = r.status.max(verdict);
-    r.idiff = Some(parsed);
+    let c = compare(idiff, &sample.thresholds, &golden, &new, Some(&diff))?;
+    r.idiff_exit = c.code;
+    r.figures = c.parsed.worst();
+    r.messages.extend(c.message);
+    r.status = r.status.max(c.status);
+    r.idiff = Some(c.parsed);
     if diff.is_file() {
         r.png_diff = to_png(&diff, "diff", 1.0, &mut r);
         r.diff = Some(diff);

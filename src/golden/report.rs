@@ -122,6 +122,18 @@ pub(super) fn frame_line(s: &Sample, f: &FrameResult) -> String {
     line
 }
 
+/// `golden diff`'s verdict line.
+pub(super) fn diff_line(reference: &Path, image: &Path, c: &super::idiff::Comparison) -> String {
+    let mut line = format!("{} {} vs {}", c.status.word(), image.display(), reference.display());
+    if let Some(fig) = c.parsed.worst() {
+        let _ = write!(line, ": {}", figures_text(&fig));
+    }
+    if let Some(m) = &c.message {
+        let _ = write!(line, "\n    {m}");
+    }
+    line
+}
+
 /// The totals line printed last; `index` is the HTML report.
 pub(super) fn totals_line(r: &Report, index: &Path) -> String {
     let t = &r.totals;
