@@ -46,7 +46,8 @@ struct Run {
     first_frame_s: f64,
     total_s: f64,
     sustained_fps: f64,
-    peak_rss_mib: f64,
+    /// None where the platform does not report it (only Unix's wait4 is read).
+    peak_rss_mib: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -63,17 +64,33 @@ impl Summary {
     }
 }
 
-/// Reaps `pid` if it has exited: its exit code (or None if killed by a signal) and its
+/// Reaps the child if it has exited: its exit code (or None if killed by a signal) and its
 /// own peak resident memory in MiB (Linux reports KiB).
-fn try_reap(pid: u32) -> Option<(Option<i32>, f64)> {
+#[cfg(unix)]
+fn try_reap(child: &mut std::process::Child) -> Option<(Option<i32>, Option<f64>)> {
+    let pid = child.id() as libc::pid_t;
     let mut status = 0;
     let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
     // SAFETY: wait4 only writes into the two values we pass.
-    let r = unsafe { libc::wait4(pid as libc::pid_t, &mut status, libc::WNOHANG, &mut usage) };
-    (r == pid as libc::pid_t).then(|| {
+    let r = unsafe { libc::wait4(pid, &mut status, libc::WNOHANG, &mut usage) };
+    (r == pid).then(|| {
         let code = libc::WIFEXITED(status).then(|| libc::WEXITSTATUS(status));
-        (code, usage.ru_maxrss as f64 / 1024.0)
+        (code, Some(usage.ru_maxrss as f64 / 1024.0))
     })
+}
+
+/// Elsewhere the exit code only: no peak memory.
+#[cfg(not(unix))]
+fn try_reap(child: &mut std::process::Child) -> Option<(Option<i32>, Option<f64>)> {
+    child.try_wait().ok().flatten().map(|status| (status.code(), None))
+}
+
+/// The largest peak memory of the runs, as printed.
+fn peak_text(runs: &[Run]) -> String {
+    match runs.iter().filter_map(|r| r.peak_rss_mib).reduce(f64::max) {
+        Some(m) => format!("{m:.0}"),
+        None => "n/a".into(),
+    }
 }
 
 fn one_run(args: &BenchArgs, asset: Option<&PathBuf>, out: &std::path::Path) -> Result<Run, CliError> {
@@ -95,15 +112,14 @@ fn one_run(args: &BenchArgs, asset: Option<&PathBuf>, out: &std::path::Path) -> 
         cmd.args(["--adapter", a]);
     }
     let start = Instant::now();
-    let child = cmd.spawn().map_err(|e| CliError::Tool(format!("cannot start the renderer: {e}")))?;
-    let pid = child.id();
+    let mut child = cmd.spawn().map_err(|e| CliError::Tool(format!("cannot start the renderer: {e}")))?;
     // Frames are renamed into place when complete, so existence means written.
     let mut seen = Vec::with_capacity(args.turntable as usize);
     let (code, peak_rss_mib) = loop {
         while (seen.len() as u32) < args.turntable && out.join(frame_file_name(seen.len() as u32)).exists() {
             seen.push(start.elapsed().as_secs_f64());
         }
-        if let Some(done) = try_reap(pid) {
+        if let Some(done) = try_reap(&mut child) {
             break done;
         }
         std::thread::sleep(Duration::from_millis(1));
@@ -164,7 +180,7 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
         println!("  first EXR on disk after   {} s", spread(summary.runs.iter().map(|r| r.first_frame_s)));
         println!("  sustained frames / s      {}", spread(summary.runs.iter().map(|r| r.sustained_fps)));
         println!("  whole run                 {} s", spread(summary.runs.iter().map(|r| r.total_s)));
-        println!("  peak memory (largest run) {:.0} MiB", summary.runs.iter().map(|r| r.peak_rss_mib).fold(0.0, f64::max));
+        println!("  peak memory (largest run) {} MiB", peak_text(&summary.runs));
         return Ok(());
     }
     // Several assets: one row each (medians), frame time relative to the first.
@@ -174,11 +190,11 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
     for s in &summaries {
         let ms = 1000.0 / s.median(|r| r.sustained_fps);
         println!(
-            "| {} | {ms:.1} | {:.2} | {:.2} | {:.0} |",
+            "| {} | {ms:.1} | {:.2} | {:.2} | {} |",
             s.asset,
             ms / base,
             s.median(|r| r.first_frame_s),
-            s.runs.iter().map(|r| r.peak_rss_mib).fold(0.0, f64::max)
+            peak_text(&s.runs)
         );
     }
     Ok(())

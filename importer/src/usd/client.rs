@@ -37,18 +37,34 @@ pub enum BridgeFailure {
     Stage { kind: String, message: String },
 }
 
-/// Which Python runs the bridge: `LACQUER_PYTHON`, else the workspace's `.venv`, else
-/// `python3` on PATH.
+/// A virtual environment's interpreter.
+fn venv_python(venv: &Path) -> PathBuf {
+    if cfg!(windows) {
+        venv.join("Scripts").join("python.exe")
+    } else {
+        venv.join("bin").join("python")
+    }
+}
+
+/// The nearest `.venv` with an interpreter in `start` or a folder above it.
+fn venv_above(start: &Path) -> Option<PathBuf> {
+    start.ancestors().map(|d| venv_python(&d.join(".venv"))).find(|p| p.is_file())
+}
+
+/// Which Python runs the bridge, found at run time: `LACQUER_PYTHON` (an interpreter),
+/// else `LACQUER_VENV` (a virtual environment), else the nearest `.venv` in the folder of
+/// the running executable or one above it (the repository's, for `target/*/lacquer`),
+/// else `python3` on PATH.
 pub fn python_candidates() -> Vec<PathBuf> {
     if let Some(p) = std::env::var_os("LACQUER_PYTHON") {
         return vec![PathBuf::from(p)];
     }
-    let venv = Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python");
-    let mut out = Vec::new();
-    if venv.exists() {
-        out.push(venv);
+    if let Some(v) = std::env::var_os("LACQUER_VENV") {
+        return vec![venv_python(Path::new(&v))];
     }
-    out.push(PathBuf::from("python3"));
+    let exe = std::env::current_exe().ok();
+    let mut out: Vec<PathBuf> = exe.as_deref().and_then(Path::parent).and_then(venv_above).into_iter().collect();
+    out.push(PathBuf::from(if cfg!(windows) { "python" } else { "python3" }));
     out
 }
 
@@ -127,7 +143,7 @@ impl Bridge {
             }
         }
         Err(BridgeFailure::ToolMissing(format!(
-            "no Python to run the USD bridge (tried {}); install Python 3 and usd-core {USD_CORE_VERSION}: {INSTALL_COMMAND}, or set LACQUER_PYTHON",
+            "no Python to run the USD bridge (tried {}); install Python 3 and usd-core {USD_CORE_VERSION}: {INSTALL_COMMAND}, or set LACQUER_PYTHON (an interpreter) or LACQUER_VENV (a virtual environment)",
             tried.join(", ")
         )))
     }
@@ -141,11 +157,12 @@ impl Bridge {
                 && std::fs::write(dir.0.join("generatedSchema.usda"), SCHEMA_GENERATED).is_ok()
                 && std::fs::write(dir.0.join("schema.usda"), SCHEMA_SOURCE).is_ok();
             if ok {
-                let mut paths = dir.0.display().to_string();
-                if let Some(existing) = std::env::var_os("PXR_PLUGINPATH_NAME") {
-                    paths = format!("{paths}:{}", existing.to_string_lossy());
+                // The platform's list separator (`:`, or `;` on Windows), as USD reads it.
+                let existing = std::env::var_os("PXR_PLUGINPATH_NAME");
+                let paths = std::iter::once(dir.0.clone()).chain(existing.iter().flat_map(std::env::split_paths));
+                if let Ok(paths) = std::env::join_paths(paths) {
+                    cmd.env("PXR_PLUGINPATH_NAME", paths);
                 }
-                cmd.env("PXR_PLUGINPATH_NAME", paths);
             }
         }
         cmd.stdin(Stdio::piped()).stdout(Stdio::piped()).stderr(Stdio::piped());
