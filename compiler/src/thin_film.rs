@@ -432,11 +432,9 @@ pub fn spectral_to_xyz(f: impl Fn(f32) -> f32) -> [f32; 3] {
     let r = responses();
     let y_norm: f64 = r.xyz[1].iter().sum();
     let mut out = [0.0f32; 3];
-    for c in 0..3 {
-        let s: f64 = (0..N_SAMPLES)
-            .map(|i| f(wavelength_nm(i)) as f64 * r.xyz[c][i])
-            .sum();
-        out[c] = (s / y_norm) as f32;
+    for (o, response) in out.iter_mut().zip(&r.xyz) {
+        let s: f64 = (0..N_SAMPLES).map(|i| f(wavelength_nm(i)) as f64 * response[i]).sum();
+        *o = (s / y_norm) as f32;
     }
     out
 }

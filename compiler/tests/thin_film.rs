@@ -47,7 +47,7 @@ fn tables_match_published_values() {
     // A few spot values of CIE 015 (5 nm table) and D65 (ISO 11664-2).
     let at = |t: &[f32; N_SAMPLES], nm: f32| t[((nm - 360.0) / 5.0) as usize];
     assert_eq!(at(&CIE_Y, 360.0), 0.000003917);
-    assert_eq!(at(&CIE_X, 700.0), 0.011359160);
+    assert_eq!(at(&CIE_X, 700.0), 0.01135916);
     assert_eq!(at(&CIE_Z, 500.0), 0.27200);
     assert_eq!(at(&D65_SPD, 560.0), 100.0);
     assert_eq!(at(&D65_SPD, 460.0), 117.812);

@@ -581,7 +581,7 @@ impl Renderer {
         let mut material_slots = Vec::with_capacity(compiled.materials.len());
         for cm in &compiled.materials {
             let key = cm.variant;
-            if !pipeline_index.contains_key(&key) {
+            if let std::collections::hash_map::Entry::Vacant(slot) = pipeline_index.entry(key) {
                 // One module (wgpu parses and validates it once) for both entry points.
                 let module = self.checked("material shader", || {
                     device.create_shader_module(wgpu::ShaderModuleDescriptor {
@@ -595,7 +595,7 @@ impl Renderer {
                 if aovs.any() {
                     aov_pipelines.push(self.aov_pipeline(&module, layout.as_ref(), cm.double_sided, aovs)?);
                 }
-                pipeline_index.insert(key, (pipelines.len() - 1, layout));
+                slot.insert((pipelines.len() - 1, layout));
             }
             let (pipeline, layout) = &pipeline_index[&key];
             let group = match layout {
