@@ -15,8 +15,6 @@ mod interrupt;
 mod output;
 mod preview;
 mod render_cmd;
-mod samples_gen;
-mod samples_usd;
 mod turntables;
 mod validate_cmd;
 
@@ -210,9 +208,6 @@ enum Command {
         #[arg(long)]
         validation_report: bool,
     },
-    /// Regenerate the sample assets (developers).
-    #[command(hide = true)]
-    GenerateSamples { dir: PathBuf },
 }
 
 fn run(cli: Cli) -> Result<i32, CliError> {
@@ -271,7 +266,6 @@ fn run(cli: Cli) -> Result<i32, CliError> {
             }
             Ok(exit::OK)
         }
-        Command::GenerateSamples { dir } => samples_gen::write_all(&dir).map(|_| exit::OK),
     }
 }
 

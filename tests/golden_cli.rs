@@ -1,6 +1,7 @@
 //! `lacquer golden check` against the checked-in goldens, an altered golden and a
-//! missing one, with the real idiff. The renders need the renderer (lavapipe is enough).
-//! Outputs go to temporary folders; nothing here writes into samples/.
+//! missing one, and `golden diff`, with the real idiff (without it they fail: `check`
+//! exits 6). The renders need the renderer (lavapipe is enough). Outputs go to temporary
+//! folders; nothing here writes into samples/.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -15,14 +16,6 @@ fn lacquer() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_lacquer"));
     c.current_dir(root());
     c
-}
-
-fn have_idiff() -> bool {
-    let ok = Command::new("idiff").arg("--version").output().is_ok();
-    if !ok {
-        eprintln!("skipped: idiff is not on PATH (apt-get install openimageio-tools)");
-    }
-    ok
 }
 
 fn text(o: &Output) -> String {
@@ -68,9 +61,6 @@ fn all_frames(r: &Value) -> Vec<&Value> {
 
 #[test]
 fn checked_in_goldens_pass() {
-    if !have_idiff() {
-        return;
-    }
     let out = tempfile::tempdir().unwrap();
     let o = check(&root().join("samples/golden.toml"), out.path(), &[]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
@@ -105,32 +95,23 @@ fn checked_in_goldens_pass() {
     assert!(stdout.contains("-> PASS"), "{stdout}");
 }
 
-type Rgba = (f32, f32, f32, f32);
-type Pixels = (usize, usize, Vec<Rgba>);
-
 /// Adds `amount` to a 24x24 block of the golden's first RGBA layer.
 fn brighten(path: &Path, amount: f32) {
-    use exr::prelude::*;
-    let img = read_first_rgba_layer_from_file(
-        path,
-        |res: Vec2<usize>, _: &RgbaChannels| -> Pixels { (res.width(), res.height(), vec![(0.0, 0.0, 0.0, 1.0); res.area()]) },
-        |px: &mut Pixels, pos: Vec2<usize>, v: Rgba| {
-            let w = px.0;
-            px.2[pos.y() * w + pos.x()] = v;
-        },
-    )
-    .unwrap();
-    let (w, h, mut data) = img.layer_data.channel_data.pixels;
+    let img = lacquer_importer::decode_exr(&std::fs::read(path).unwrap()).unwrap();
+    let (w, h, mut data) = (img.width as usize, img.height as usize, img.pixels);
     for y in h / 3..h / 3 + 24 {
         for x in w / 3..w / 3 + 24 {
-            let p = &mut data[y * w + x];
-            p.0 += amount;
-            p.1 += amount;
-            p.2 += amount;
+            for c in &mut data[y * w + x][..3] {
+                *c += amount;
+            }
         }
     }
     std::fs::remove_file(path).unwrap();
-    write_rgba_file(path, w, h, |x, y| data[y * w + x]).unwrap();
+    exr::prelude::write_rgba_file(path, w, h, |x, y| {
+        let [r, g, b, a] = data[y * w + x];
+        (r, g, b, a)
+    })
+    .unwrap();
 }
 
 fn first_sample_and_frame(manifest: &Path) -> (String, PathBuf) {
@@ -149,9 +130,6 @@ fn first_sample_and_frame(manifest: &Path) -> (String, PathBuf) {
 
 #[test]
 fn an_altered_golden_fails_with_a_junit_failure() {
-    if !have_idiff() {
-        return;
-    }
     let samples = samples_copy();
     let manifest = samples.path().join("golden.toml");
     let (name, golden) = first_sample_and_frame(&manifest);
@@ -173,9 +151,6 @@ fn an_altered_golden_fails_with_a_junit_failure() {
 
 #[test]
 fn a_missing_golden_fails_with_the_bless_hint() {
-    if !have_idiff() {
-        return;
-    }
     let samples = samples_copy();
     let manifest = samples.path().join("golden.toml");
     let (name, golden) = first_sample_and_frame(&manifest);
@@ -190,9 +165,6 @@ fn a_missing_golden_fails_with_the_bless_hint() {
 
 #[test]
 fn a_bad_manifest_is_bad_input_naming_the_file() {
-    if !have_idiff() {
-        return;
-    }
     let dir = tempfile::tempdir().unwrap();
     let manifest = dir.path().join("broken.toml");
     std::fs::write(&manifest, "[[sample]]\nname = \"x\"\nasset = \"x.glb\"\nsize = \"8x8\"\nturntable = 2\nframes = 5\nfail = 0.1\n")
@@ -215,4 +187,36 @@ fn no_idiff_on_path_says_how_to_install_it() {
         .unwrap();
     assert_eq!(o.status.code(), Some(6), "{}", text(&o));
     assert!(String::from_utf8_lossy(&o.stderr).contains("apt-get install openimageio-tools"), "{}", text(&o));
+}
+
+/// `golden diff`: idiff's verdict on two files, with `check`'s exit codes.
+#[test]
+fn golden_diff_reads_idiffs_verdict() {
+    let samples = samples_copy();
+    let (_, golden) = first_sample_and_frame(&samples.path().join("golden.toml"));
+    let diff = |a: &Path, b: &Path, extra: &[&str]| lacquer().args(["golden", "diff"]).arg(a).arg(b).args(extra).output().unwrap();
+    let o = diff(&golden, &golden, &["--fail", "0", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let j: Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&o)));
+    assert_eq!((j["status"].as_str(), j["idiff_exit"].as_i64()), (Some("pass"), Some(0)), "{j}");
+    assert_eq!(j["figures"]["max_error"], 0.0, "{j}");
+
+    let altered = samples.path().join("altered.exr");
+    std::fs::copy(&golden, &altered).unwrap();
+    brighten(&altered, 2.0);
+    // 24x24 of 128x128 pixels (3.5 %) differ by 2.
+    let o = diff(&golden, &altered, &["--fail", "0.1"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("Max error") && stdout.lines().any(|l| l.starts_with("FAIL ")), "{stdout}");
+    let out = samples.path().join("d.exr");
+    let o = diff(&golden, &altered, &["--fail", "0.1", "--failpercent", "5", "--diff", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "within the allowed share: a warning: {}", text(&o));
+    assert!(out.is_file(), "the difference image");
+    let o = diff(&golden, &altered, &["--fail", "0.1", "--failpercent", "5", "--hardfail", "1"]);
+    assert_eq!(o.status.code(), Some(2), "an error over --hardfail: {}", text(&o));
+
+    let o = diff(&golden, &samples.path().join("missing.exr"), &["--fail", "0.1"]);
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("missing.exr"), "{}", text(&o));
 }

@@ -109,7 +109,7 @@ pub fn decode_texture(bytes: &[u8], name: &str) -> Result<(u32, u32, Vec<[f32; 4
 
 fn decode(bytes: &[u8], what: &str) -> Result<crate::textures::Decoded, String> {
     if bytes.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
-        return decode_exr(bytes);
+        return crate::textures::decode_exr(bytes);
     }
     let name = what.trim_end_matches(']');
     let name = name.rsplit(['[', '/']).next().unwrap_or(name);
@@ -117,48 +117,6 @@ fn decode(bytes: &[u8], what: &str) -> Result<crate::textures::Decoded, String> 
         Ok(format) if image::guess_format(bytes).is_err() => crate::textures::decode_raster(bytes, Some(format)),
         _ => crate::textures::decode_raster(bytes, None),
     }
-}
-
-/// The size of the EXR's largest layer, from its header, checked against the limits:
-/// exr allocates from the header before it reads a pixel.
-fn check_exr_header(read: impl std::io::Read + std::io::Seek) -> Result<(), String> {
-    let meta = exr::meta::MetaData::read_from_buffered(read, false).map_err(|e| format!("EXR: {e}"))?;
-    for h in &meta.headers {
-        lacquer_schema::limits::check_image_size(h.layer_size.width() as u64, h.layer_size.height() as u64)?;
-        if h.chunk_count > lacquer_schema::limits::MAX_IMAGE_PIXELS as usize / 16 {
-            return Err(format!("EXR: its header declares {} chunks", h.chunk_count));
-        }
-    }
-    Ok(())
-}
-
-fn decode_exr(bytes: &[u8]) -> Result<crate::textures::Decoded, String> {
-    use exr::prelude::*;
-    check_exr_header(std::io::Cursor::new(bytes))?;
-    struct Px {
-        w: usize,
-        data: Vec<[f32; 4]>,
-    }
-    let image = read()
-        .no_deep_data()
-        .largest_resolution_level()
-        .rgba_channels(
-            // Zeroed (pages untouched until written): every pixel is set, alpha defaulting to 1.
-            |res, _| Px { w: res.width(), data: vec![[0.0; 4]; res.width() * res.height()] },
-            |px: &mut Px, pos: Vec2<usize>, (r, g, b, a): (f32, f32, f32, f32)| {
-                px.data[pos.y() * px.w + pos.x()] = [r, g, b, a];
-            },
-        )
-        .first_valid_layer()
-        .all_attributes()
-        .from_buffered(std::io::Cursor::new(bytes))
-        .map_err(|e| format!("EXR: {e}"))?;
-    let size = image.layer_data.size;
-    Ok(crate::textures::Decoded {
-        width: size.width() as u32,
-        height: size.height() as u32,
-        pixels: image.layer_data.channel_data.pixels.data,
-    })
 }
 
 /// The response's arrays, checked against the blob.

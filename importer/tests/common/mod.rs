@@ -131,28 +131,9 @@ pub fn glb_bytes(doc: Value, bin: &Bin) -> Vec<u8> {
     glb_raw(&finish(doc, bin, None), &bin.data)
 }
 
-/// A GLB of this JSON and BIN chunk as they are, padded, lengths right.
+/// A GLB of this JSON and BIN chunk as they are (the importer's one GLB writer).
 pub fn glb_raw(doc: &Value, data: &[u8]) -> Vec<u8> {
-    let mut json = serde_json::to_vec(doc).unwrap();
-    while !json.len().is_multiple_of(4) {
-        json.push(b' ');
-    }
-    let mut data = data.to_vec();
-    while !data.len().is_multiple_of(4) {
-        data.push(0);
-    }
-    let total = 12 + 8 + json.len() + 8 + data.len();
-    let mut out = Vec::new();
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&(total as u32).to_le_bytes());
-    out.extend_from_slice(&(json.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&json);
-    out.extend_from_slice(&(data.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(&data);
-    out
+    lacquer_importer::glb::write(&serde_json::to_vec(doc).unwrap(), data)
 }
 
 /// Writes a PNG of `w` x `h` RGBA8 texels given by `f(x, y)`.
