@@ -169,14 +169,21 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
         }
         return crate::bench_compiler::run(args);
     }
-    let assets: Vec<Option<&PathBuf>> = if args.assets.is_empty() { vec![None] } else { args.assets.iter().map(Some).collect() };
+    let assets: Vec<Option<&PathBuf>> =
+        if args.assets.is_empty() { vec![None] } else { args.assets.iter().map(Some).collect() };
     let summaries = assets.into_iter().map(|a| bench_asset(args, a)).collect::<Result<Vec<_>, _>>()?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&summaries).expect("plain data serialises"));
         return Ok(());
     }
     if let [summary] = summaries.as_slice() {
-        println!("{} at {}, {} frames, {} runs (min / median / max)", summary.asset, summary.size, summary.frames, summary.runs.len());
+        println!(
+            "{} at {}, {} frames, {} runs (min / median / max)",
+            summary.asset,
+            summary.size,
+            summary.frames,
+            summary.runs.len()
+        );
         println!("  first EXR on disk after   {} s", spread(summary.runs.iter().map(|r| r.first_frame_s)));
         println!("  sustained frames / s      {}", spread(summary.runs.iter().map(|r| r.sustained_fps)));
         println!("  whole run                 {} s", spread(summary.runs.iter().map(|r| r.total_s)));

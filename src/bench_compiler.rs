@@ -66,7 +66,8 @@ pub fn run(args: &crate::bench::BenchArgs) -> Result<(), CliError> {
     // take them (refraction's depth buffer may differ).
     let options = |optimize| lacquer_compiler::CompileOptions { optimize, ..renderer.compile_options(&scene) };
     let compile = |optimize| {
-        lacquer_compiler::compile_scene(&scene, &options(optimize)).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))
+        lacquer_compiler::compile_scene(&scene, &options(optimize))
+            .map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))
     };
     let (optimized, naive) = (compile(true)?, compile(false)?);
     let timed_optimized = crate::compile_cmd::timing_shaders(&scene, &optimized, &options(true), samples)?;
@@ -81,9 +82,10 @@ pub fn run(args: &crate::bench::BenchArgs) -> Result<(), CliError> {
             renderer.fullscreen_scene(&scene, &timed_naive, Some(i), samples).map_err(device)?,
         ];
         for _ in 0..runs {
-            for (k, (quad, size)) in [(&quads[0], (1920, 1080)), (&quads[1], (1920, 1080)), (&quads[0], (512, 512)), (&quads[1], (512, 512))]
-                .into_iter()
-                .enumerate()
+            for (k, (quad, size)) in
+                [(&quads[0], (1920, 1080)), (&quads[1], (1920, 1080)), (&quads[0], (512, 512)), (&quads[1], (512, 512))]
+                    .into_iter()
+                    .enumerate()
             {
                 let t = renderer.frame_time(quad, size, frames).map_err(device)?;
                 gpu_timestamps &= t.gpu_timestamps;
@@ -121,7 +123,8 @@ pub fn run(args: &crate::bench::BenchArgs) -> Result<(), CliError> {
     for path in names {
         let s = crate::render_cmd::load_scene(Some(&path), &input)?;
         let options = renderer.compile_options(&s);
-        let compiled = lacquer_compiler::compile_scene(&s, &options).map_err(|e| CliError::Input(format!("{}: {e}", s.source)))?;
+        let compiled =
+            lacquer_compiler::compile_scene(&s, &options).map_err(|e| CliError::Input(format!("{}: {e}", s.source)))?;
         let start = Instant::now();
         let gpu = renderer.upload_scene(&s, &compiled).map_err(device)?;
         let upload_ms = start.elapsed().as_secs_f64() * 1e3;
@@ -177,6 +180,7 @@ fn print_tables(b: &CompilerBench) {
     for s in &b.samples {
         println!("| {} | {} | {:.0} | {:.0} |", s.asset, s.pipelines, s.upload_ms, s.first_frame_ms);
     }
-    let (p, u, f) = b.samples.iter().fold((0, 0.0, 0.0), |(p, u, f), s| (p + s.pipelines, u + s.upload_ms, f + s.first_frame_ms));
+    let (p, u, f) =
+        b.samples.iter().fold((0, 0.0, 0.0), |(p, u, f), s| (p + s.pipelines, u + s.upload_ms, f + s.first_frame_ms));
     println!("| all {} samples | {p} | {u:.0} | {f:.0} |", b.samples.len());
 }

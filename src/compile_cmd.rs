@@ -94,9 +94,7 @@ pub fn timing_shaders<'a>(
 /// The device the frame times are measured on, with the built-in studio.
 pub fn timing_renderer(adapter: Option<&str>, default_light: bool) -> Result<lacquer_renderer::Renderer, CliError> {
     let mut renderer = lacquer_renderer::Renderer::new(adapter).map_err(|e| CliError::Device(e.to_string()))?;
-    renderer
-        .set_environment(&lacquer_renderer::EnvironmentSource::Studio)
-        .map_err(|e| CliError::Device(e.to_string()))?;
+    renderer.set_environment(&lacquer_renderer::EnvironmentSource::Studio).map_err(|e| CliError::Device(e.to_string()))?;
     renderer.set_default_light(default_light);
     Ok(renderer)
 }
@@ -115,8 +113,11 @@ fn measure(
     let gpu = renderer.upload_scene(scene, compiled).map_err(device)?;
     let pipelines_ms = start.elapsed().as_secs_f64() * 1e3;
     // With no frames to time, the timed shaders are not needed either.
-    let timed =
-        if args.timing_frames == 0 { std::borrow::Cow::Borrowed(compiled) } else { timing_shaders(scene, compiled, options, args.timing_samples)? };
+    let timed = if args.timing_frames == 0 {
+        std::borrow::Cow::Borrowed(compiled)
+    } else {
+        timing_shaders(scene, compiled, options, args.timing_samples)?
+    };
     let bar = crate::render_cmd::progress_bar(true, count as u64);
     let mut per_material = Vec::new();
     let mut gpu_timestamps = true;
@@ -134,7 +135,13 @@ fn measure(
         bar.inc(1);
     }
     bar.finish_and_clear();
-    Ok(Timings { per_material, gpu_timestamps, adapter: renderer.adapter_description(), pipelines_ms, pipelines: gpu.pipeline_count })
+    Ok(Timings {
+        per_material,
+        gpu_timestamps,
+        adapter: renderer.adapter_description(),
+        pipelines_ms,
+        pipelines: gpu.pipeline_count,
+    })
 }
 
 pub fn run(asset: &Path, args: &CompileArgs, input: &InputArgs) -> Result<(), CliError> {
@@ -152,7 +159,8 @@ pub fn run(asset: &Path, args: &CompileArgs, input: &InputArgs) -> Result<(), Cl
         None => lacquer_compiler::CompileOptions::default().with_lights_of(&scene, args.default_light),
     };
     let options = lacquer_compiler::CompileOptions { optimize: args.optimize, skip_passes: args.skip_passes, ..base };
-    let compiled = lacquer_compiler::compile_scene(&scene, &options).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
+    let compiled =
+        lacquer_compiler::compile_scene(&scene, &options).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
     // The default material (last) is reported only when nothing else exists.
     let count = scene.materials.len().max(1);
     let timings = match &renderer {

@@ -182,15 +182,13 @@ impl RenderSession {
             skip_passes: lacquer_compiler::passes::mask(&settings.skip_passes).map_err(CliError::Usage)?,
             ..self.renderer.compile_options(scene)
         };
-        let compiled = lacquer_compiler::compile_scene(scene, &options).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
-        let gpu = self
-            .renderer
-            .upload_scene(scene, &compiled)
-            .map_err(|e| match e {
-                // What the scene asks for that this renderer cannot give: the asset's problem.
-                lacquer_renderer::RenderError::Scene(m) => CliError::Input(format!("{}: {m}", scene.source)),
-                other => CliError::Device(format!("{}: {other}", scene.source)),
-            })?;
+        let compiled =
+            lacquer_compiler::compile_scene(scene, &options).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
+        let gpu = self.renderer.upload_scene(scene, &compiled).map_err(|e| match e {
+            // What the scene asks for that this renderer cannot give: the asset's problem.
+            lacquer_renderer::RenderError::Scene(m) => CliError::Input(format!("{}: {m}", scene.source)),
+            other => CliError::Device(format!("{}: {other}", scene.source)),
+        })?;
         std::fs::create_dir_all(out).map_err(|e| output_error(out, e))?;
         let bar = progress_bar(progress, frames.clone().count() as u64);
         let mut written = Vec::new();

@@ -6,7 +6,10 @@ use lacquer_renderer::{Aovs, EnvironmentSource, Renderer};
 fn the_normal_aov_follows_the_normal_map() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("samples/textured_normal.glb");
     let mapped = lacquer_importer::load(&path, &Default::default()).unwrap();
-    assert!(mapped.materials.iter().any(|m| m.layers.iter().any(|l| l.surface.normal.is_some())), "the sample has a normal map");
+    assert!(
+        mapped.materials.iter().any(|m| m.layers.iter().any(|l| l.surface.normal.is_some())),
+        "the sample has a normal map"
+    );
     let mut flat = mapped.clone();
     for l in flat.materials.iter_mut().flat_map(|m| m.layers.iter_mut()) {
         l.surface.normal = None;
@@ -33,7 +36,11 @@ fn the_normal_aov_follows_the_normal_map() {
 fn every_sample_compiles_with_the_aov_entry_point_and_its_own_statistics_unchanged() {
     // naga validates each whole module, aov_fs included, without a device.
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("samples");
-    let mut samples: Vec<_> = std::fs::read_dir(&dir).unwrap().filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.extension().is_some_and(|x| x == "glb")).collect();
+    let mut samples: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "glb"))
+        .collect();
     samples.sort();
     assert!(samples.len() >= 16);
     for path in samples {

@@ -61,7 +61,8 @@ struct Frame {
 
 fn read_exr(path: &Path) -> Frame {
     let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let image = lacquer_importer::decode_exr(&bytes).unwrap_or_else(|e| panic!("{} is not a readable RGBA EXR: {e}", path.display()));
+    let image =
+        lacquer_importer::decode_exr(&bytes).unwrap_or_else(|e| panic!("{} is not a readable RGBA EXR: {e}", path.display()));
     Frame { width: image.width as usize, height: image.height as usize, rgba: image.pixels }
 }
 
@@ -92,11 +93,7 @@ fn full_run() -> &'static FullRun {
             .output()
             .unwrap();
         let files = entries(&out);
-        let frames = (0..TURNTABLE)
-            .map(|n| out.join(frame_name(n)))
-            .filter(|p| p.exists())
-            .map(|p| read_exr(&p))
-            .collect();
+        let frames = (0..TURNTABLE).map(|n| out.join(frame_name(n))).filter(|p| p.exists()).map(|p| read_exr(&p)).collect();
         FullRun { output, files, frames }
     })
 }
@@ -589,9 +586,8 @@ fn inspect_materials_only_validates_on_the_khronos_files() {
     let mut failures = Vec::new();
     // With --materials-only, and without it: the files have no buffers, so inspect falls
     // back to their materials and warns.
-    for (path, flags) in khronos_files()
-        .into_iter()
-        .flat_map(|p| [(p.clone(), vec!["--materials-only", "--json"]), (p, vec!["--json"])])
+    for (path, flags) in
+        khronos_files().into_iter().flat_map(|p| [(p.clone(), vec!["--materials-only", "--json"]), (p, vec!["--json"])])
     {
         let o = lacquer().arg("inspect").arg(&path).args(&flags).output().unwrap();
         if o.status.code() != Some(0) {
@@ -610,7 +606,12 @@ fn inspect_materials_only_validates_on_the_khronos_files() {
         };
         let errors = schema_errors(&doc);
         if !errors.is_empty() {
-            failures.push(format!("{}: {} schema errors, first: {:?}", path.display(), errors.len(), &errors[..errors.len().min(3)]));
+            failures.push(format!(
+                "{}: {} schema errors, first: {:?}",
+                path.display(),
+                errors.len(),
+                &errors[..errors.len().min(3)]
+            ));
         }
         let file: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
         let n = file["materials"].as_array().map_or(0, Vec::len);
@@ -774,7 +775,6 @@ fn schema_prints_the_checked_in_file() {
     );
 }
 
-
 // ---------------------------------------------------------------------------------------
 // Environment lighting from a file
 // ---------------------------------------------------------------------------------------
@@ -824,7 +824,13 @@ fn an_environment_that_is_not_an_image_is_bad_input() {
     let env = dir.path().join("studio.hdr");
     std::fs::write(&env, "not radiance").unwrap();
     let out = dir.path().join("out");
-    let o = lacquer().args(["render", "--turntable", "1", "--size", "16x16", "--env"]).arg(&env).arg("--out").arg(&out).output().unwrap();
+    let o = lacquer()
+        .args(["render", "--turntable", "1", "--size", "16x16", "--env"])
+        .arg(&env)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(3), "{}", text(&o));
     assert!(stderr(&o).contains("studio.hdr"), "{}", text(&o));
     assert!(entries(&out).is_empty());
@@ -833,10 +839,9 @@ fn an_environment_that_is_not_an_image_is_bad_input() {
 #[test]
 fn native_material_documents_validate_against_the_schema() {
     // The documented example, and every talk material's layers written as a document.
-    let example: Value = serde_json::from_str(
-        &std::fs::read_to_string(root().join("importer/tests/data/material-document.json")).unwrap(),
-    )
-    .unwrap();
+    let example: Value =
+        serde_json::from_str(&std::fs::read_to_string(root().join("importer/tests/data/material-document.json")).unwrap())
+            .unwrap();
     assert_eq!(schema_errors(&example), Vec::<String>::new());
     let o = run(["inspect", "samples/talk_materials.glb", "--json"]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
@@ -883,7 +888,12 @@ fn render_writes_the_aovs_asked_for_and_no_others() {
     let dir = tempfile::tempdir().unwrap();
     let frame = |name: &str, extra: &[&str]| {
         let out = dir.path().join(name);
-        let o = lacquer().args(["render", "--turntable", "4", "--frames", "1-1", "--size", "48x32", "--out"]).arg(&out).args(extra).output().unwrap();
+        let o = lacquer()
+            .args(["render", "--turntable", "4", "--frames", "1-1", "--size", "48x32", "--out"])
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap();
         assert_eq!(o.status.code(), Some(0), "{}", text(&o));
         (out.join("frame_0001.exr"), stderr(&o))
     };
@@ -907,7 +917,14 @@ fn render_writes_the_aovs_asked_for_and_no_others() {
 /// The Z AOV of an EXR.
 fn exr_z(path: &Path) -> Vec<f32> {
     use exr::prelude::{ReadChannels, ReadLayers};
-    let image = exr::prelude::read().no_deep_data().largest_resolution_level().all_channels().first_valid_layer().all_attributes().from_file(path).unwrap();
+    let image = exr::prelude::read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .first_valid_layer()
+        .all_attributes()
+        .from_file(path)
+        .unwrap();
     let z = image.layer_data.channel_data.list.iter().find(|c| c.name.to_string() == "Z").expect("a Z channel");
     let exr::prelude::FlatSamples::F32(z) = &z.sample_data else { panic!("Z is not 32-bit float") };
     z.clone()
@@ -934,7 +951,13 @@ fn the_aovs_of_an_alpha_masked_material_have_its_holes() {
         });
         std::fs::write(&asset, serde_json::to_vec(&gltf).unwrap()).unwrap();
         let out = dir.path().join(format!("out{alpha}"));
-        let o = lacquer().arg("render").arg(&asset).args(["--turntable", "1", "--size", "16x16", "--aov", "depth", "--out"]).arg(&out).output().unwrap();
+        let o = lacquer()
+            .arg("render")
+            .arg(&asset)
+            .args(["--turntable", "1", "--size", "16x16", "--aov", "depth", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
         assert_eq!(o.status.code(), Some(0), "{}", text(&o));
         exr_z(&out.join("frame_0000.exr"))
     };
@@ -949,7 +972,21 @@ fn aovs_render_for_every_transmission_path() {
     // point builds beside its own.
     let dir = tempfile::tempdir().unwrap();
     let o = lacquer()
-        .args(["render", "samples/talk_materials.glb", "--turntable", "4", "--frames", "0-0", "--size", "48x48", "--aov", "depth", "--aov", "normal", "--out"])
+        .args([
+            "render",
+            "samples/talk_materials.glb",
+            "--turntable",
+            "4",
+            "--frames",
+            "0-0",
+            "--size",
+            "48x48",
+            "--aov",
+            "depth",
+            "--aov",
+            "normal",
+            "--out",
+        ])
         .arg(dir.path())
         .output()
         .unwrap();

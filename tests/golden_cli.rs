@@ -167,8 +167,11 @@ fn a_missing_golden_fails_with_the_bless_hint() {
 fn a_bad_manifest_is_bad_input_naming_the_file() {
     let dir = tempfile::tempdir().unwrap();
     let manifest = dir.path().join("broken.toml");
-    std::fs::write(&manifest, "[[sample]]\nname = \"x\"\nasset = \"x.glb\"\nsize = \"8x8\"\nturntable = 2\nframes = 5\nfail = 0.1\n")
-        .unwrap();
+    std::fs::write(
+        &manifest,
+        "[[sample]]\nname = \"x\"\nasset = \"x.glb\"\nsize = \"8x8\"\nturntable = 2\nframes = 5\nfail = 0.1\n",
+    )
+    .unwrap();
     let o = check(&manifest, &dir.path().join("out"), &[]);
     assert_eq!(o.status.code(), Some(3), "{}", text(&o));
     let err = String::from_utf8_lossy(&o.stderr);
@@ -194,7 +197,8 @@ fn no_idiff_on_path_says_how_to_install_it() {
 fn golden_diff_reads_idiffs_verdict() {
     let samples = samples_copy();
     let (_, golden) = first_sample_and_frame(&samples.path().join("golden.toml"));
-    let diff = |a: &Path, b: &Path, extra: &[&str]| lacquer().args(["golden", "diff"]).arg(a).arg(b).args(extra).output().unwrap();
+    let diff =
+        |a: &Path, b: &Path, extra: &[&str]| lacquer().args(["golden", "diff"]).arg(a).arg(b).args(extra).output().unwrap();
     let o = diff(&golden, &golden, &["--fail", "0", "--json"]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     let j: Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&o)));

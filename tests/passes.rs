@@ -120,7 +120,11 @@ fn max_error(doc: &Path, pass: &str) -> f32 {
     let (_, report) = idiff_passes(&render(doc, None, &[]), &render(doc, Some(pass), &[]), 0.0);
     report
         .lines()
-        .find_map(|l| l.trim().strip_prefix("Max error").map(|r| r.trim_start_matches([' ', '=']).split_whitespace().next().unwrap().parse::<f32>().unwrap()))
+        .find_map(|l| {
+            l.trim()
+                .strip_prefix("Max error")
+                .map(|r| r.trim_start_matches([' ', '=']).split_whitespace().next().unwrap().parse::<f32>().unwrap())
+        })
         .unwrap_or_else(|| panic!("no max error in idiff's report:\n{report}"))
 }
 
@@ -164,7 +168,8 @@ fn remove_hidden_layers() {
     let dir = tempfile::tempdir().unwrap();
     let paint = json!({"name": "opaque paint", "surface": {"roughness": 0.3},
                        "medium": {"albedo": [0.1, 0.3, 0.7]}});
-    let doc = document(dir.path(), json!({"name": "painted over", "layers": [paint, base(json!([0.9, 0.9, 0.1]))]}), json!([]));
+    let doc =
+        document(dir.path(), json!({"name": "painted over", "layers": [paint, base(json!([0.9, 0.9, 0.1]))]}), json!([]));
     // Exact: an opaque layer that passes no light hides what is under it.
     check(&doc, "remove-hidden-layers", "fragment_instructions", 1e-3);
 }
@@ -202,7 +207,8 @@ fn monochrome_specular_single_channel() {
     let dir = tempfile::tempdir().unwrap();
     // Grey glass, blended: one channel of transmission, the hardware blend instead of
     // dual-source. Exact.
-    let glass = json!({"name": "glass", "surface": {"roughness": 0.1}, "medium": {"albedo": [0.0, 0.0, 0.0], "transmittance": 0.7}});
+    let glass =
+        json!({"name": "glass", "surface": {"roughness": 0.1}, "medium": {"albedo": [0.0, 0.0, 0.0], "transmittance": 0.7}});
     let doc = one_material(dir.path(), "grey glass", vec![glass], json!({"alpha": {"mode": "blend"}}));
     // Scalar and vector operations count the same in SPIR-V: what shrinks is their width
     // (the talk's VGPRs) and the blend.
@@ -280,7 +286,14 @@ fn black_albedo_no_diffuse() {
 fn feature_passes_are_exact() {
     let dir = tempfile::tempdir().unwrap();
     let doc = one_material(dir.path(), "plain", vec![base(json!([0.6, 0.2, 0.1]))], json!({}));
-    for pass in ["no-sheen", "no-thin-film", "no-diffuse-transmission", "full-density-no-coverage", "inline-constant-inputs", "directional-lights-only"] {
+    for pass in [
+        "no-sheen",
+        "no-thin-film",
+        "no-diffuse-transmission",
+        "full-density-no-coverage",
+        "inline-constant-inputs",
+        "directional-lights-only",
+    ] {
         check(&doc, pass, "fragment_instructions", 1e-3);
     }
     // Exact in exact arithmetic; in floats the anisotropic lobe at strength 0 differs
@@ -293,7 +306,10 @@ fn no_lights_no_light_loop() {
     let dir = tempfile::tempdir().unwrap();
     // Lit by the environment alone: no light loop. Exact.
     let doc = one_material(dir.path(), "unlit", vec![base(json!([0.6, 0.2, 0.1]))], json!({}));
-    let (with, without) = (stats_with(&doc, None, &["--no-default-light"]), stats_with(&doc, Some("no-lights-no-light-loop"), &["--no-default-light"]));
+    let (with, without) = (
+        stats_with(&doc, None, &["--no-default-light"]),
+        stats_with(&doc, Some("no-lights-no-light-loop"), &["--no-default-light"]),
+    );
     assert!(with["passes"].as_array().unwrap().contains(&json!("no-lights-no-light-loop")), "{with}");
     assert!(with["fragment_instructions"].as_u64() < without["fragment_instructions"].as_u64());
     let a = render(&doc, None, &["--no-default-light"]);

@@ -269,7 +269,10 @@ fn talk_materials_are_layered_materials_of_the_model() {
 fn without_texture_indices(v: &Value) -> Value {
     match v {
         Value::Object(map) => Value::Object(
-            map.iter().filter(|(k, _)| k.as_str() != "texture").map(|(k, x)| (k.clone(), without_texture_indices(x))).collect(),
+            map.iter()
+                .filter(|(k, _)| k.as_str() != "texture")
+                .map(|(k, x)| (k.clone(), without_texture_indices(x)))
+                .collect(),
         ),
         Value::Array(a) => Value::Array(a.iter().map(without_texture_indices).collect()),
         other => other.clone(),
@@ -402,7 +405,6 @@ fn textured_normal_binds_its_three_textures() {
     assert_eq!(base["surface"]["roughness"]["channels"], "g", "{base}");
     assert_eq!(base["medium"]["metalness"]["channels"], "b", "{base}");
 }
-
 
 /// The substrate (last layer) of material `name`.
 fn base<'a>(doc: &'a Value, name: &str) -> &'a Value {
@@ -621,11 +623,8 @@ fn lights_sample_has_a_point_a_spot_and_a_directional_light() {
     assert!((0..3).all(|i| used.contains(&i)));
     // The importer reads all three (point and spot lights since the scene has them).
     let scene = lacquer_importer::load(&root().join("samples/ext_lights_punctual.glb"), &Default::default()).unwrap();
-    let mut kinds: Vec<String> = scene
-        .lights
-        .iter()
-        .map(|l| serde_json::to_value(l).unwrap()["kind"]["type"].as_str().unwrap().to_string())
-        .collect();
+    let mut kinds: Vec<String> =
+        scene.lights.iter().map(|l| serde_json::to_value(l).unwrap()["kind"]["type"].as_str().unwrap().to_string()).collect();
     kinds.sort();
     assert_eq!(kinds, ["directional", "point", "spot"], "{:?}", scene.diagnostics);
     let spot = scene.lights.iter().find(|l| l.name == "spot").unwrap();

@@ -174,7 +174,9 @@ def Mesh "ball" {{
     std::fs::write(dir.path().join("plain.usda"), stage(false)).unwrap();
     let with_dome = std::fs::read(render(&dir.path().join("dome.usda"), &dir.path().join("a"), &[])).unwrap();
     let sky = dir.path().join("sky.hdr");
-    let explicit = std::fs::read(render(&dir.path().join("plain.usda"), &dir.path().join("b"), &["--env", sky.to_str().unwrap()])).unwrap();
+    let explicit =
+        std::fs::read(render(&dir.path().join("plain.usda"), &dir.path().join("b"), &["--env", sky.to_str().unwrap()]))
+            .unwrap();
     let studio = std::fs::read(render(&dir.path().join("plain.usda"), &dir.path().join("c"), &[])).unwrap();
     assert_eq!(with_dome, explicit, "the dome's texture is the environment, as --env gives it");
     assert_ne!(with_dome, studio, "and not the built-in studio");

@@ -71,11 +71,7 @@ impl<'a> Samples<'a> {
     /// The variable holding the sample `binding` reads.
     fn read<T>(&mut self, binding: &TextureBinding<T>) -> Result<String, CompileError> {
         if binding.texture >= self.textures.len() {
-            return Err(self.error(format!(
-                "binds texture {} but the scene has {}",
-                binding.texture,
-                self.textures.len()
-            )));
+            return Err(self.error(format!("binds texture {} but the scene has {}", binding.texture, self.textures.len())));
         }
         let slot = match self.slots.iter().position(|&t| t == binding.texture) {
             Some(s) => s,
@@ -356,8 +352,7 @@ pub fn generate_wgsl(
     let material = &plan.material;
     let params = (constants == Constants::Uniform).then(Vec::new);
     let mut s = Samples { material, textures, slots: Vec::new(), reads: Vec::new(), params };
-    let features =
-        Features { refraction: blend == BlendMode::Refraction, ..plan.features.with_layers(&plan.layers) };
+    let features = Features { refraction: blend == BlendMode::Refraction, ..plan.features.with_layers(&plan.layers) };
     if material.layers.is_empty() {
         return Err(s.error("has no layers".into()));
     }
@@ -479,7 +474,10 @@ pub fn generate_wgsl(
         let spread = (ior - 1.0) * 0.025 * substrate.medium.dispersion.max(0.0);
         // The substrate's own scattering blurs what it refracts.
         let roughness = if plan.layers[last].blur {
-            format!("min(s{last}.roughness + b{last} - {}, 1.0)", if last == 0 { "0.0".to_string() } else { format!("b{}", last - 1) })
+            format!(
+                "min(s{last}.roughness + b{last} - {}, 1.0)",
+                if last == 0 { "0.0".to_string() } else { format!("b{}", last - 1) }
+            )
         } else {
             format!("s{last}.roughness")
         };

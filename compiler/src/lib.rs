@@ -290,7 +290,8 @@ pub fn compile_scene(scene: &Scene, options: &CompileOptions) -> Result<Compiled
         let (stats, ms) = match analysed.get(&c.variant) {
             Some(s) => *s,
             None => {
-                let s = stats::analyze(&c.wgsl).map_err(|message| CompileError::Invalid { material: c.name.clone(), message })?;
+                let s =
+                    stats::analyze(&c.wgsl).map_err(|message| CompileError::Invalid { material: c.name.clone(), message })?;
                 let ms = start.elapsed().as_secs_f64() * 1e3;
                 analysed.insert(c.variant, (s, ms));
                 (s, ms)

@@ -41,11 +41,7 @@ impl Plan {
     }
 
     /// Turns `flag` off in each layer where `applies` holds; true if any was on.
-    fn layer_off(
-        &mut self,
-        flag: fn(&mut LayerFeatures) -> &mut bool,
-        applies: impl Fn(usize, &Layer) -> bool,
-    ) -> bool {
+    fn layer_off(&mut self, flag: fn(&mut LayerFeatures) -> &mut bool, applies: impl Fn(usize, &Layer) -> bool) -> bool {
         let mut changed = false;
         for (i, (l, f)) in self.material.layers.iter().zip(self.layers.iter_mut()).enumerate() {
             let on = flag(f);
@@ -194,8 +190,8 @@ fn grey(p: &Param<[f32; 3]>, textures: &[TextureInfo]) -> bool {
     match p {
         Param::Constant(c) => g(*c),
         Param::Texture(b) => {
-            let mono = b.channels.swizzle().len() == 1
-                || textures.get(b.texture).and_then(|t| t.stats).is_some_and(|s| s.monochrome);
+            let mono =
+                b.channels.swizzle().len() == 1 || textures.get(b.texture).and_then(|t| t.stats).is_some_and(|s| s.monochrome);
             mono && g(b.factor)
         }
     }
@@ -407,10 +403,18 @@ pub fn fold_constant_textures(material: &mut Material, textures: &[TextureInfo])
     let mut changed = fold_color(&mut material.emission, textures);
     for l in &mut material.layers {
         let m = &mut l.medium;
-        for p in [&mut l.surface.roughness, &mut l.surface.anisotropy.strength, &mut l.macro_.density, &mut l.macro_.thickness] {
+        for p in [&mut l.surface.roughness, &mut l.surface.anisotropy.strength, &mut l.macro_.density, &mut l.macro_.thickness]
+        {
             changed |= fold_scalar(p, textures);
         }
-        for p in [&mut m.metalness, &mut m.transmittance, &mut m.scattering, &mut m.specular.strength, &mut m.sheen.roughness, &mut m.diffuse_transmission] {
+        for p in [
+            &mut m.metalness,
+            &mut m.transmittance,
+            &mut m.scattering,
+            &mut m.specular.strength,
+            &mut m.sheen.roughness,
+            &mut m.diffuse_transmission,
+        ] {
             changed |= fold_scalar(p, textures);
         }
         for p in [&mut m.albedo, &mut m.specular.color, &mut m.sheen.color, &mut m.diffuse_transmission_color] {
@@ -447,9 +451,11 @@ pub fn remove_hidden_layers(plan: &mut Plan, _: &Context) -> bool {
     if plan.material.alpha != lacquer_schema::AlphaMode::Opaque {
         return false;
     }
-    let opaque = plan.material.layers.iter().position(|l| {
-        constant(&l.macro_.density) == Some(1.0) && constant(&l.medium.transmittance) == Some(0.0)
-    });
+    let opaque = plan
+        .material
+        .layers
+        .iter()
+        .position(|l| constant(&l.macro_.density) == Some(1.0) && constant(&l.medium.transmittance) == Some(0.0));
     match opaque {
         Some(i) if i + 1 < plan.material.layers.len() => {
             let changed = plan.retain_layers(|j, _| j <= i);

@@ -37,19 +37,12 @@ pub fn analyze(source: &str) -> Result<ShaderStats, String> {
     let info = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
         .validate(&module)
         .map_err(|e| format!("after compaction: {}", e.emit_to_string(source)))?;
-    let fragment = module
-        .entry_points
-        .iter()
-        .find(|e| e.stage == naga::ShaderStage::Fragment)
-        .ok_or("no fragment entry point")?;
-    let texture_samples = fragment
-        .function
-        .expressions
-        .iter()
-        .filter(|(_, e)| matches!(e, naga::Expression::ImageSample { .. }))
-        .count();
-    let naga_expressions = fragment.function.expressions.len()
-        + module.functions.iter().map(|(_, f)| f.expressions.len()).sum::<usize>();
+    let fragment =
+        module.entry_points.iter().find(|e| e.stage == naga::ShaderStage::Fragment).ok_or("no fragment entry point")?;
+    let texture_samples =
+        fragment.function.expressions.iter().filter(|(_, e)| matches!(e, naga::Expression::ImageSample { .. })).count();
+    let naga_expressions =
+        fragment.function.expressions.len() + module.functions.iter().map(|(_, f)| f.expressions.len()).sum::<usize>();
     // Without debug names, in every build profile, so counts do not depend on it.
     let mut options = naga::back::spv::Options::default();
     options.flags.remove(naga::back::spv::WriterFlags::DEBUG);
@@ -105,4 +98,3 @@ fn function_body_instructions(words: &[u32]) -> usize {
     }
     count
 }
-

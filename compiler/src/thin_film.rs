@@ -205,53 +205,32 @@ impl C {
         if x >= 0.0 {
             C::real(x.sqrt())
         } else {
-            C {
-                re: 0.0,
-                im: (-x).sqrt(),
-            }
+            C { re: 0.0, im: (-x).sqrt() }
         }
     }
     fn add(self, o: C) -> C {
-        C {
-            re: self.re + o.re,
-            im: self.im + o.im,
-        }
+        C { re: self.re + o.re, im: self.im + o.im }
     }
     fn sub(self, o: C) -> C {
-        C {
-            re: self.re - o.re,
-            im: self.im - o.im,
-        }
+        C { re: self.re - o.re, im: self.im - o.im }
     }
     fn mul(self, o: C) -> C {
-        C {
-            re: self.re * o.re - self.im * o.im,
-            im: self.re * o.im + self.im * o.re,
-        }
+        C { re: self.re * o.re - self.im * o.im, im: self.re * o.im + self.im * o.re }
     }
     fn scale(self, s: f64) -> C {
-        C {
-            re: self.re * s,
-            im: self.im * s,
-        }
+        C { re: self.re * s, im: self.im * s }
     }
     fn norm2(self) -> f64 {
         self.re * self.re + self.im * self.im
     }
     fn div(self, o: C) -> C {
         let d = o.norm2();
-        C {
-            re: (self.re * o.re + self.im * o.im) / d,
-            im: (self.im * o.re - self.re * o.im) / d,
-        }
+        C { re: (self.re * o.re + self.im * o.im) / d, im: (self.im * o.re - self.re * o.im) / d }
     }
     /// e^{i z}.
     fn exp_i(z: C) -> C {
         let m = (-z.im).exp();
-        C {
-            re: m * z.re.cos(),
-            im: m * z.re.sin(),
-        }
+        C { re: m * z.re.cos(), im: m * z.re.sin() }
     }
 }
 
@@ -364,17 +343,10 @@ struct Responses {
 fn responses() -> &'static Responses {
     static R: OnceLock<Responses> = OnceLock::new();
     R.get_or_init(|| {
-        let mut r = Responses {
-            rgb: [[0.0; N_SAMPLES]; 3],
-            xyz: [[0.0; N_SAMPLES]; 3],
-        };
+        let mut r = Responses { rgb: [[0.0; N_SAMPLES]; 3], xyz: [[0.0; N_SAMPLES]; 3] };
         for i in 0..N_SAMPLES {
             let s = D65_SPD[i] as f64;
-            let xyz = [
-                CIE_X[i] as f64 * s,
-                CIE_Y[i] as f64 * s,
-                CIE_Z[i] as f64 * s,
-            ];
+            let xyz = [CIE_X[i] as f64 * s, CIE_Y[i] as f64 * s, CIE_Z[i] as f64 * s];
             for c in 0..3 {
                 r.xyz[c][i] = xyz[c];
                 r.rgb[c][i] = (0..3).map(|j| XYZ_TO_LINEAR_REC709[c][j] * xyz[j]).sum();
@@ -397,11 +369,7 @@ fn integrate(w: &[[f64; N_SAMPLES]; 3], f: impl Fn(f32) -> f32, substeps: u32) -
         let lambda = LAMBDA_MIN_NM as f64 + LAMBDA_STEP_NM as f64 * (i as f64 + t);
         let v = f(lambda as f32) as f64;
         for c in 0..3 {
-            let wc = if j == 0 {
-                w[c][i]
-            } else {
-                w[c][i] * (1.0 - t) + w[c][i + 1] * t
-            };
+            let wc = if j == 0 { w[c][i] } else { w[c][i] * (1.0 - t) + w[c][i + 1] * t };
             acc[c] += v * wc;
             norm[c] += wc;
         }
@@ -445,9 +413,7 @@ pub fn spectral_to_xyz(f: impl Fn(f32) -> f32) -> [f32; 3] {
 /// which is then an incoherent-looking grey anyway).
 pub fn substeps_for_thickness(thickness_nm: f32, film_ior: f32) -> u32 {
     let l = LAMBDA_MIN_NM as f64;
-    let need =
-        8.0 * LAMBDA_STEP_NM as f64 * 2.0 * film_ior.abs() as f64 * thickness_nm.max(0.0) as f64
-            / (l * l);
+    let need = 8.0 * LAMBDA_STEP_NM as f64 * 2.0 * film_ior.abs() as f64 * thickness_nm.max(0.0) as f64 / (l * l);
     (need.ceil() as u32).clamp(1, 256)
 }
 
@@ -458,26 +424,16 @@ pub fn substeps_for_thickness(thickness_nm: f32, film_ior: f32) -> u32 {
 /// of IOR `film_ior` and `thickness_nm`, a substrate whose IOR per channel is derived from
 /// `substrate_f0` (n = (1 + √F0) / (1 - √F0)); channel c of the result is channel c of the
 /// spectral integral over the substrate of channel c. Intensity 1 (film everywhere).
-pub fn reference_rgb(
-    thickness_nm: f32,
-    cos_theta: f32,
-    film_ior: f32,
-    substrate_f0: [f32; 3],
-) -> [f32; 3] {
+pub fn reference_rgb(thickness_nm: f32, cos_theta: f32, film_ior: f32, substrate_f0: [f32; 3]) -> [f32; 3] {
     let steps = substeps_for_thickness(thickness_nm, film_ior);
     let mut out = [0.0f32; 3];
     let mut done: [Option<[f32; 3]>; 3] = [None; 3];
     for c in 0..3 {
         // Channels with the same F0 share one spectral integral.
-        let shared = (0..c)
-            .find(|&p| substrate_f0[p] == substrate_f0[c])
-            .and_then(|p| done[p]);
+        let shared = (0..c).find(|&p| substrate_f0[p] == substrate_f0[c]).and_then(|p| done[p]);
         let rgb = shared.unwrap_or_else(|| {
             let n2 = ior_from_f0(substrate_f0[c]);
-            spectral_to_linear_rec709_substeps(
-                |l| airy_reflectance(l, thickness_nm, cos_theta, 1.0, film_ior, n2),
-                steps,
-            )
+            spectral_to_linear_rec709_substeps(|l| airy_reflectance(l, thickness_nm, cos_theta, 1.0, film_ior, n2), steps)
         });
         done[c] = Some(rgb);
         out[c] = rgb[c];
@@ -535,10 +491,7 @@ impl ThinFilmLut {
 /// unorm texture hold the signed offset (for film 1.3 or 1.5 against k = 0.5 the offset
 /// stays within about [-0.4, 0.1], so the clamp does not bite).
 pub fn build_lut(width: u32, height: u32, film_ior: f32) -> ThinFilmLut {
-    assert!(
-        width > 0 && height > 0,
-        "thin-film LUT must have at least one texel"
-    );
+    assert!(width > 0 && height > 0, "thin-film LUT must have at least one texel");
     let n_sub = ior_from_f0(CORRELATION_K);
     let mut rgba = Vec::with_capacity((width * height) as usize);
     for y in 0..height {
@@ -547,21 +500,12 @@ pub fn build_lut(width: u32, height: u32, film_ior: f32) -> ThinFilmLut {
         for x in 0..width {
             let d = (x as f32 + 0.5) / width as f32 * THICKNESS_MAX_NM;
             let steps = substeps_for_thickness(d, film_ior);
-            let tf = spectral_to_linear_rec709_substeps(
-                |l| airy_reflectance(l, d, cos, 1.0, film_ior, n_sub),
-                steps,
-            );
+            let tf = spectral_to_linear_rec709_substeps(|l| airy_reflectance(l, d, cos, 1.0, film_ior, n_sub), steps);
             let o = |c: usize| (tf[c] - s + 0.5).clamp(0.0, 1.0);
             rgba.push([o(0), o(1), o(2), 1.0]);
         }
     }
-    ThinFilmLut {
-        thickness_min_nm: 0.0,
-        thickness_max_nm: THICKNESS_MAX_NM,
-        width,
-        height,
-        rgba,
-    }
+    ThinFilmLut { thickness_min_nm: 0.0, thickness_max_nm: THICKNESS_MAX_NM, width, height, rgba }
 }
 
 /// The talk's `ApplyThinFilm` on the CPU:

@@ -22,11 +22,7 @@ fn clearcoat(material: &mut Material, factor: f32) {
             name: "clearcoat".into(),
             surface: Surface { roughness: Param::Constant(0.05), ..Default::default() },
             macro_: Macro { density: Param::Constant(factor), thickness: Param::Constant(0.0) },
-            medium: Medium {
-                albedo: Param::Constant([0.0; 3]),
-                transmittance: Param::Constant(1.0),
-                ..Default::default()
-            },
+            medium: Medium { albedo: Param::Constant([0.0; 3]), transmittance: Param::Constant(1.0), ..Default::default() },
             thin_film: None,
         },
     );
@@ -204,7 +200,11 @@ fn specular_strength_scales_the_capped_f0() {
     // into the layer's functions.
     let options = lacquer_compiler::CompileOptions { optimize: false, ..Default::default() };
     let c = lacquer_compiler::compile_material_for(&m, &[], &options, lacquer_compiler::Constants::Inline).unwrap();
-    assert!(c.wgsl.contains("l0.f0_dielectric = vec3f(0.5, 0.5, 0.5);"), "{}", c.wgsl.lines().find(|l| l.contains("f0_dielectric =")).unwrap_or(""));
+    assert!(
+        c.wgsl.contains("l0.f0_dielectric = vec3f(0.5, 0.5, 0.5);"),
+        "{}",
+        c.wgsl.lines().find(|l| l.contains("f0_dielectric =")).unwrap_or("")
+    );
     let c = compile_material(&m, &[]).unwrap();
     assert!(c.wgsl.contains("mix((vec3f(0.5, 0.5, 0.5)),"), "{}", c.wgsl.lines().find(|l| l.contains("s.f0 =")).unwrap_or(""));
 }

@@ -20,10 +20,7 @@ fn fresnel_exact(cos_i: f64, n_i: f64, n_t: f64) -> f64 {
 }
 
 fn argmax(t: &[f32; N_SAMPLES]) -> (f32, f32) {
-    let (i, v) = t
-        .iter()
-        .enumerate()
-        .fold((0, f32::MIN), |a, (i, &v)| if v > a.1 { (i, v) } else { a });
+    let (i, v) = t.iter().enumerate().fold((0, f32::MIN), |a, (i, &v)| if v > a.1 { (i, v) } else { a });
     (wavelength_nm(i), v)
 }
 
@@ -35,15 +32,9 @@ fn tables_match_published_values() {
     let (lx, x) = argmax(&CIE_X);
     let (ly, y) = argmax(&CIE_Y);
     let (lz, z) = argmax(&CIE_Z);
-    assert!(
-        (595.0..=600.0).contains(&lx) && (x - 1.0622).abs() < 1e-6,
-        "x̄ peak {x} at {lx}"
-    );
+    assert!((595.0..=600.0).contains(&lx) && (x - 1.0622).abs() < 1e-6, "x̄ peak {x} at {lx}");
     assert!(ly == 555.0 && y == 1.0, "ȳ peak {y} at {ly}");
-    assert!(
-        (445.0..=450.0).contains(&lz) && (z - 1.7826).abs() < 1e-6,
-        "z̄ peak {z} at {lz}"
-    );
+    assert!((445.0..=450.0).contains(&lz) && (z - 1.7826).abs() < 1e-6, "z̄ peak {z} at {lz}");
     // A few spot values of CIE 015 (5 nm table) and D65 (ISO 11664-2).
     let at = |t: &[f32; N_SAMPLES], nm: f32| t[((nm - 360.0) / 5.0) as usize];
     assert_eq!(at(&CIE_Y, 360.0), 0.000003917);
@@ -59,25 +50,14 @@ fn tables_match_published_values() {
     let sx = sum(&|i| CIE_X[i] as f64);
     let sz = sum(&|i| CIE_Z[i] as f64);
     // The three CMFs have equal area (equal-energy white at x = y = 1/3), to 0.04 %.
-    assert!(
-        (sx / sy - 1.0).abs() < 4e-4 && (sz / sy - 1.0).abs() < 4e-4,
-        "{sx} {sy} {sz}"
-    );
+    assert!((sx / sy - 1.0).abs() < 4e-4 && (sz / sy - 1.0).abs() < 4e-4, "{sx} {sy} {sz}");
     let syd = sum(&|i| CIE_Y[i] as f64 * D65_SPD[i] as f64);
     assert!((syd - 2113.4594).abs() < 1e-2, "Σȳ·D65 = {syd}"); // × 5 nm = 10567.3 (CIE 015)
     let sxd = sum(&|i| CIE_X[i] as f64 * D65_SPD[i] as f64);
     let szd = sum(&|i| CIE_Z[i] as f64 * D65_SPD[i] as f64);
     // D65's tristimulus values (CIE 015: 95.047, 100, 108.883 at 1 nm; 108.897 at 5 nm).
-    assert!(
-        (100.0 * sxd / syd - 95.047).abs() < 0.01,
-        "X = {}",
-        100.0 * sxd / syd
-    );
-    assert!(
-        (100.0 * szd / syd - 108.897).abs() < 0.01,
-        "Z = {}",
-        100.0 * szd / syd
-    );
+    assert!((100.0 * sxd / syd - 95.047).abs() < 0.01, "X = {}", 100.0 * sxd / syd);
+    assert!((100.0 * szd / syd - 108.897).abs() < 0.01, "Z = {}", 100.0 * szd / syd);
 }
 
 #[test]
@@ -85,15 +65,9 @@ fn d65_chromaticity() {
     let [x, y, z] = spectral_to_xyz(|_| 1.0);
     assert!((y - 1.0).abs() < 1e-6);
     let (cx, cy) = (x / (x + y + z), y / (x + y + z));
-    assert!(
-        (cx - 0.3127).abs() < 1e-3 && (cy - 0.3290).abs() < 1e-3,
-        "D65 at ({cx}, {cy})"
-    );
+    assert!((cx - 0.3127).abs() < 1e-3 && (cy - 0.3290).abs() < 1e-3, "D65 at ({cx}, {cy})");
     // Tighter: the 5 nm tables land at (0.31271, 0.32901).
-    assert!(
-        (cx - 0.3127).abs() < 2e-4 && (cy - 0.3290).abs() < 2e-4,
-        "D65 at ({cx}, {cy})"
-    );
+    assert!((cx - 0.3127).abs() < 2e-4 && (cy - 0.3290).abs() < 2e-4, "D65 at ({cx}, {cy})");
 }
 
 #[test]
@@ -110,10 +84,7 @@ fn reflectance_one_gives_white() {
     assert_eq!(spectral_to_linear_rec709(|_| 1.0), [1.0, 1.0, 1.0]);
     for s in [1, 2, 7, 16] {
         let w = spectral_to_linear_rec709_substeps(|_| 1.0, s);
-        assert!(
-            w.iter().all(|&c| (c - 1.0).abs() < 1e-6),
-            "substeps {s}: {w:?}"
-        );
+        assert!(w.iter().all(|&c| (c - 1.0).abs() < 1e-6), "substeps {s}: {w:?}");
     }
     // Linear: a constant reflectance r gives grey r.
     let g = spectral_to_linear_rec709(|_| 0.25);
@@ -143,10 +114,7 @@ fn thickness_zero_is_the_bare_interface() {
             let want = fresnel_exact(cos as f64, n0 as f64, n2 as f64) as f32;
             for l in wavelengths() {
                 let r = airy_reflectance(l, 0.0, cos, n0, n1, n2);
-                assert!(
-                    (r - want).abs() < 1e-5,
-                    "n {n0} {n1} {n2} cos {cos} λ {l}: {r} vs {want}"
-                );
+                assert!((r - want).abs() < 1e-5, "n {n0} {n1} {n2} cos {cos} λ {l}: {r} vs {want}");
             }
         }
     }
@@ -155,10 +123,7 @@ fn thickness_zero_is_the_bare_interface() {
     for cos in [0.1f32, 0.5, 1.0] {
         let want = fresnel_exact(cos as f64, 1.0, n2 as f64) as f32;
         let rgb = reference_rgb(0.0, cos, 1.3, [0.04; 3]);
-        assert!(
-            rgb.iter().all(|&c| (c - want).abs() < 1e-5),
-            "{rgb:?} vs {want}"
-        );
+        assert!(rgb.iter().all(|&c| (c - want).abs() < 1e-5), "{rgb:?} vs {want}");
     }
 }
 
@@ -175,14 +140,7 @@ fn airy_known_cases() {
     // Normal incidence, quarter wave, high-index film: ((1 - n1²/n2)/(1 + n1²/n2))².
     let (n1, n2) = (2.0f64, 1.5f64);
     let want = ((1.0 - n1 * n1 / n2) / (1.0 + n1 * n1 / n2)).powi(2) as f32;
-    let r = airy_reflectance(
-        500.0,
-        (500.0 / (4.0 * n1)) as f32,
-        1.0,
-        1.0,
-        n1 as f32,
-        n2 as f32,
-    );
+    let r = airy_reflectance(500.0, (500.0 / (4.0 * n1)) as f32, 1.0, 1.0, n1 as f32, n2 as f32);
     assert!((r - want).abs() < 1e-5, "{r} vs {want}");
     // Frustrated TIR: glass | air gap | glass past the critical angle (cos 0.5: n0 sin θ =
     // 1.30 > 1). No gap: no interface; thick gap: total reflection; monotonic in between.
@@ -215,9 +173,7 @@ fn energy_is_conserved_everywhere() {
             for &n2 in &iors {
                 for k in 0..=16 {
                     let cos = (k as f32 / 16.0).powi(2);
-                    for d in [
-                        0.0f32, 1.0, 37.0, 100.0, 250.0, 400.0, 777.0, 2000.0, 20000.0, 1e6,
-                    ] {
+                    for d in [0.0f32, 1.0, 37.0, 100.0, 250.0, 400.0, 777.0, 2000.0, 20000.0, 1e6] {
                         for l in wavelengths().step_by(3) {
                             let r = airy_reflectance(l, d, cos, n0, n1, n2);
                             assert!(
@@ -256,19 +212,13 @@ fn large_thickness_goes_grey() {
             let n2 = ior_from_f0(f0) as f64;
             let (r01, r12) = (fresnel_exact(1.0, 1.0, 1.3), fresnel_exact(1.0, 1.3, n2));
             let inc = ((r01 + r12 - 2.0 * r01 * r12) / (1.0 - r01 * r12)) as f32;
-            assert!(
-                (mean - inc).abs() < 0.03 * inc,
-                "F0 {f0}: {mean} vs incoherent {inc}"
-            );
+            assert!((mean - inc).abs() < 0.03 * inc, "F0 {f0}: {mean} vs incoherent {inc}");
         }
     }
     // ... while a thin film is coloured.
     let rgb = reference_rgb(300.0, 1.0, 1.3, [0.04; 3]);
     let mean = (rgb[0] + rgb[1] + rgb[2]) / 3.0;
-    assert!(
-        rgb.iter().any(|c| (c - mean).abs() > 0.1 * mean),
-        "300 nm should be coloured: {rgb:?}"
-    );
+    assert!(rgb.iter().any(|c| (c - mean).abs() > 0.1 * mean), "300 nm should be coloured: {rgb:?}");
 }
 
 #[test]
@@ -290,15 +240,9 @@ fn correlation_factor_follows_the_talk() {
     for r2 in [0.1f32, 0.2, 0.35, 0.5, 0.65, 0.8, 0.95] {
         let pbar = peak_deviation(TALK_FILM_IOR, r2) / pk;
         let tol = if r2 < 0.2 { 0.06 } else { 0.01 };
-        assert!(
-            (pbar - 4.0 * r2 * (1.0 - r2)).abs() < tol,
-            "r2 {r2}: P̄ {pbar}"
-        );
+        assert!((pbar - 4.0 * r2 * (1.0 - r2)).abs() < tol, "r2 {r2}: P̄ {pbar}");
     }
-    assert!(
-        peak_deviation(TALK_FILM_IOR, 0.04) < 1e-6,
-        "film = substrate: no film"
-    );
+    assert!(peak_deviation(TALK_FILM_IOR, 0.04) < 1e-6, "film = substrate: no film");
 }
 
 #[test]
@@ -307,10 +251,7 @@ fn lut_is_in_range_and_deterministic() {
     let b = build_lut(64, 16, KHR_DEFAULT_FILM_IOR);
     assert_eq!(a, b);
     assert_eq!(a.rgba.len(), 64 * 16);
-    assert_eq!(
-        (a.thickness_min_nm, a.thickness_max_nm),
-        (0.0, THICKNESS_MAX_NM)
-    );
+    assert_eq!((a.thickness_min_nm, a.thickness_max_nm), (0.0, THICKNESS_MAX_NM));
     let (mut lo, mut hi) = (f32::MAX, f32::MIN);
     for t in &a.rgba {
         assert_eq!(t[3], 1.0);
@@ -334,10 +275,7 @@ fn lut_is_in_range_and_deterministic() {
     }
     // The talk's own film builds in range too.
     let c = build_lut(32, 8, TALK_FILM_IOR);
-    assert!(c
-        .rgba
-        .iter()
-        .all(|t| t.iter().all(|&v| (0.0..=1.0).contains(&v))));
+    assert!(c.rgba.iter().all(|t| t.iter().all(|&v| (0.0..=1.0).contains(&v))));
 }
 
 #[test]
@@ -358,25 +296,12 @@ fn measure_lut_approximation_error() {
         n: usize,
         at: (f32, f32),
     }
-    let cases: [(&str, [f32; 3]); 2] = [
-        ("dielectric F0 0.04", [0.04; 3]),
-        ("metal-like F0 (0.9, 0.6, 0.2)", [0.9, 0.6, 0.2]),
-    ];
+    let cases: [(&str, [f32; 3]); 2] = [("dielectric F0 0.04", [0.04; 3]), ("metal-like F0 (0.9, 0.6, 0.2)", [0.9, 0.6, 0.2])];
     for film in [KHR_DEFAULT_FILM_IOR, TALK_FILM_IOR] {
         let lut = build_lut(DEFAULT_LUT_WIDTH, DEFAULT_LUT_HEIGHT, film);
         for (name, f0) in cases {
-            let mut approx = Stats {
-                sum2: 0.0,
-                max: 0.0,
-                n: 0,
-                at: (0.0, 0.0),
-            };
-            let mut plain = Stats {
-                sum2: 0.0,
-                max: 0.0,
-                n: 0,
-                at: (0.0, 0.0),
-            };
+            let mut approx = Stats { sum2: 0.0, max: 0.0, n: 0, at: (0.0, 0.0) };
+            let mut plain = Stats { sum2: 0.0, max: 0.0, n: 0, at: (0.0, 0.0) };
             for ti in 0..=36 {
                 let d = 100.0 + 25.0 * ti as f32;
                 for ci in 0..=18 {
@@ -405,20 +330,14 @@ fn measure_lut_approximation_error() {
             // Loose bounds: the talk calls it "very rough, but physically motivated".
             // It is a bounded perturbation: the interference swings themselves reach ~0.35
             // here (the "no film" max), so the approximation must stay well within that.
-            assert!(
-                rms(&approx) < 0.1 && approx.max < 0.35,
-                "{name}: error out of bounds"
-            );
+            assert!(rms(&approx) < 0.1 && approx.max < 0.35, "{name}: error out of bounds");
             // Where the film is visible (film IOR differs from every substrate IOR; not so
             // for film 1.5 on F0 0.04, whose IOR is 1.5 too, and where the reference shows no
             // film at all while the approximation still adds 4 F0 (1 - F0) = 0.15 of the
             // LUT's offset), it must beat ignoring the film.
             let film_visible = f0.iter().all(|&f| (ior_from_f0(f) - film).abs() > 0.05);
             if film_visible {
-                assert!(
-                    rms(&approx) < rms(&plain),
-                    "{name}: approximation worse than no film"
-                );
+                assert!(rms(&approx) < rms(&plain), "{name}: approximation worse than no film");
             }
         }
     }
@@ -448,8 +367,5 @@ fn lut_sampling_error_at_the_correlation_point() {
     let rms = (sum2 / n as f64).sqrt();
     eprintln!("LUT {DEFAULT_LUT_WIDTH}x{DEFAULT_LUT_HEIGHT} sampling error at F0 = k: RMS {rms:.5} max {max:.5}");
     // Worst near grazing, where Schlick bends fastest across a 1/64 texel in cos θ.
-    assert!(
-        max < 0.02 && rms < 0.002,
-        "bilinear LUT error RMS {rms} max {max}"
-    );
+    assert!(max < 0.02 && rms < 0.002, "bilinear LUT error RMS {rms} max {max}");
 }

@@ -26,7 +26,9 @@ pub enum ImportError {
     #[error("{file}: requires extension {extension}, which this importer does not support")]
     UnsupportedRequiredExtension { file: String, extension: String },
     /// A relative URI leaves the asset's folder (or is absolute).
-    #[error("{file}: {what} refers to \"{uri}\", which is outside the asset's folder (refused; allow_outside_textures permits it)")]
+    #[error(
+        "{file}: {what} refers to \"{uri}\", which is outside the asset's folder (refused; allow_outside_textures permits it)"
+    )]
     OutsideAsset { file: String, what: String, uri: String },
     /// A buffer or image referenced by the file could not be resolved.
     #[error("{file}: cannot read {what} \"{uri}\": {problem}")]

@@ -10,11 +10,7 @@ use lacquer_schema::{Camera, Instance, Light, LightKind, Material, Mesh, Scene, 
 use crate::{Ctx, ImportError};
 
 /// Every buffer of the document, resolved and checked against its declared byteLength.
-pub(crate) fn load_buffers(
-    ctx: &Ctx,
-    doc: &Document,
-    bin: Option<&[u8]>,
-) -> Result<Vec<Vec<u8>>, ImportError> {
+pub(crate) fn load_buffers(ctx: &Ctx, doc: &Document, bin: Option<&[u8]>) -> Result<Vec<Vec<u8>>, ImportError> {
     let mut out = Vec::new();
     for buffer in doc.buffers() {
         let i = buffer.index();
@@ -22,9 +18,7 @@ pub(crate) fn load_buffers(
             gltf::buffer::Source::Bin => match bin {
                 Some(b) => (b.to_vec(), "the GLB BIN chunk".to_string()),
                 None => {
-                    return Err(ctx.invalid(format!(
-                        "buffer {i} has no uri, so it is the GLB BIN chunk, but there is none"
-                    )))
+                    return Err(ctx.invalid(format!("buffer {i} has no uri, so it is the GLB BIN chunk, but there is none")))
                 }
             },
             gltf::buffer::Source::Uri(uri) => {
@@ -144,9 +138,7 @@ fn check_accessor(
     if let Some(sparse) = acc.sparse() {
         let n = sparse.count();
         if n == 0 || n > count {
-            return Err(ctx.data_err(format!(
-                "{label} has sparse count {n}, expected 1..={count}"
-            )));
+            return Err(ctx.data_err(format!("{label} has sparse count {n}, expected 1..={count}")));
         }
         let idx = sparse.indices();
         check_range(
@@ -284,9 +276,7 @@ pub(crate) fn read_primitive(
         return Err(ctx.data_err(format!("{label}: TEXCOORD_1 {i} is not finite ({v:?})")));
     }
     if let Some((i, &ix)) = raw_indices.iter().enumerate().find(|(_, &ix)| ix as usize >= n) {
-        return Err(ctx.data_err(format!(
-            "{label}: index {i} is {ix} but there are only {n} vertices"
-        )));
+        return Err(ctx.data_err(format!("{label}: index {i} is {ix} but there are only {n} vertices")));
     }
 
     // Strips and fans become lists.
@@ -445,15 +435,12 @@ pub(crate) fn mikktspace_tangents(mesh: &mut Mesh) -> bool {
     let faces = non_degenerate_faces(mesh);
     let mut geo = MikkGeometry { mesh, faces, corner_tangents: vec![None; corners] };
     let ok = !geo.faces.is_empty()
-        && std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| mikktspace::generate_tangents(&mut geo)))
-            .unwrap_or(false);
+        && std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| mikktspace::generate_tangents(&mut geo))).unwrap_or(false);
     let corner_tangents = if ok { geo.corner_tangents } else { vec![None; corners] };
     let vertex_count = mesh.positions.len();
     let mut tangents: Vec<Option<[f32; 4]>> = vec![None; vertex_count];
     {
-        let close = |a: &[f32; 4], b: &[f32; 4]| {
-            a[3] == b[3] && (0..3).all(|k| (a[k] - b[k]).abs() <= 1e-4)
-        };
+        let close = |a: &[f32; 4], b: &[f32; 4]| a[3] == b[3] && (0..3).all(|k| (a[k] - b[k]).abs() <= 1e-4);
         let mut splits: Vec<Vec<(usize, [f32; 4])>> = vec![Vec::new(); vertex_count];
         for (c, corner) in corner_tangents.iter().enumerate() {
             let v = mesh.indices[c] as usize;
@@ -489,13 +476,8 @@ pub(crate) fn mikktspace_tangents(mesh: &mut Mesh) -> bool {
         }
     }
     let normals = &mesh.normals;
-    mesh.tangents = Some(
-        tangents
-            .into_iter()
-            .enumerate()
-            .map(|(i, t)| t.unwrap_or_else(|| any_tangent(normals[i])))
-            .collect(),
-    );
+    mesh.tangents =
+        Some(tangents.into_iter().enumerate().map(|(i, t)| t.unwrap_or_else(|| any_tangent(normals[i]))).collect());
     ok
 }
 
@@ -555,10 +537,7 @@ pub(crate) fn walk_nodes(
             }
         }
         if let Some(camera) = node.camera() {
-            let name = camera
-                .name()
-                .or(node.name())
-                .map_or_else(|| format!("camera{}", camera.index()), str::to_string);
+            let name = camera.name().or(node.name()).map_or_else(|| format!("camera{}", camera.index()), str::to_string);
             let cj = &doc.as_json().cameras[camera.index()];
             let consistent = match cj.type_ {
                 gltf::json::validation::Checked::Valid(gltf::json::camera::Type::Perspective) => cj.perspective.is_some(),
@@ -591,7 +570,10 @@ pub(crate) fn walk_nodes(
             let light = light_ref.get("light").and_then(|l| l.as_u64()).and_then(|l| lights.get(l as usize));
             match light {
                 None => {
-                    return Err(ctx.invalid(format!("{pointer}: light {} does not exist", light_ref.get("light").map_or("(none)".into(), |v| v.to_string()))));
+                    return Err(ctx.invalid(format!(
+                        "{pointer}: light {} does not exist",
+                        light_ref.get("light").map_or("(none)".into(), |v| v.to_string())
+                    )));
                 }
                 Some(l) => {
                     let ty = l.get("type").and_then(|t| t.as_str()).unwrap_or("");

@@ -39,28 +39,20 @@ pub(crate) fn split(bytes: &[u8]) -> Result<GlbChunks<'_>, String> {
     let mut chunk_index = 0usize;
     while at < body.len() {
         let (Some(chunk_len), Some(chunk_type)) = (u32_at(body, at), u32_at(body, at + 4)) else {
-            return Err(format!(
-                "chunk {chunk_index} header at byte {at} is cut off (file length {length})"
-            ));
+            return Err(format!("chunk {chunk_index} header at byte {at} is cut off (file length {length})"));
         };
         let start = at + 8;
-        let end = start
-            .checked_add(chunk_len as usize)
-            .filter(|&e| e <= body.len())
-            .ok_or_else(|| {
-                format!(
-                    "chunk {chunk_index} claims {chunk_len} bytes at {start}..{} but the file holds {length}",
-                    start as u64 + chunk_len as u64
-                )
-            })?;
+        let end = start.checked_add(chunk_len as usize).filter(|&e| e <= body.len()).ok_or_else(|| {
+            format!(
+                "chunk {chunk_index} claims {chunk_len} bytes at {start}..{} but the file holds {length}",
+                start as u64 + chunk_len as u64
+            )
+        })?;
         let data = &body[start..end];
         match (chunk_index, chunk_type) {
             (0, JSON) => json = Some(data),
             (0, other) => {
-                return Err(format!(
-                    "first chunk has type {:?}, expected JSON",
-                    String::from_utf8_lossy(&other.to_le_bytes())
-                ))
+                return Err(format!("first chunk has type {:?}, expected JSON", String::from_utf8_lossy(&other.to_le_bytes())))
             }
             (1, BIN) => bin = Some(data),
             // Unknown chunks are skipped as the specification says; the gltf crate

@@ -6,8 +6,8 @@
 
 use gltf::Document;
 use lacquer_schema::{
-    Absorption, AlphaMode, Anisotropy, Channels, ColorSpace, Layer, Macro, Material, MaterialDocument, Medium, Param,
-    Sampler, Sheen, Specular, Surface, TextureBinding, TextureInfo, TextureStats, ThinFilm, UvTransform,
+    Absorption, AlphaMode, Anisotropy, Channels, ColorSpace, Layer, Macro, Material, MaterialDocument, Medium, Param, Sampler,
+    Sheen, Specular, Surface, TextureBinding, TextureInfo, TextureStats, ThinFilm, UvTransform,
 };
 use serde_json::Value;
 
@@ -157,11 +157,9 @@ impl Kind {
             ParamRgb => Shape::Param(BindingRgb, check!([f32; 3])),
             BindingF32 => Shape::Struct(binding(check!(f32))),
             BindingRgb => Shape::Struct(binding(check!([f32; 3]))),
-            UvTransform => Shape::Struct(vec![
-                ("offset", Leaf(check!([f32; 2]))),
-                ("rotation", f32_),
-                ("scale", Leaf(check!([f32; 2]))),
-            ]),
+            UvTransform => {
+                Shape::Struct(vec![("offset", Leaf(check!([f32; 2]))), ("rotation", f32_), ("scale", Leaf(check!([f32; 2])))])
+            }
             Textures => Shape::Array(TextureInfo),
             TextureInfo => Shape::Struct(vec![
                 ("name", Leaf(check!(String))),
@@ -351,7 +349,10 @@ impl Checker<'_, '_> {
                     self.ctx.warn(
                         self.bad_code,
                         format!("{p}/{key}"),
-                        format!("{}: {name}.uv_transform.{key} is {v:?}, not finite; the default {default:?} is used", self.who.label),
+                        format!(
+                            "{}: {name}.uv_transform.{key} is {v:?}, not finite; the default {default:?} is used",
+                            self.who.label
+                        ),
                     );
                     *v = default;
                 }
@@ -391,7 +392,14 @@ impl Checker<'_, '_> {
         Ok(())
     }
 
-    fn color(&mut self, p: &mut Param<[f32; 3]>, default: [f32; 3], r: Range, name: &str, ptr: &str) -> Result<(), ImportError> {
+    fn color(
+        &mut self,
+        p: &mut Param<[f32; 3]>,
+        default: [f32; 3],
+        r: Range,
+        name: &str,
+        ptr: &str,
+    ) -> Result<(), ImportError> {
         match p {
             Param::Constant(c) => self.rgb(c, default, r, name, ptr),
             Param::Texture(b) => {
@@ -475,8 +483,20 @@ impl Checker<'_, '_> {
             let td = ThinFilm::default();
             self.scalar(&mut tf.intensity, 0.0, UNIT, &n("thin_film.intensity"), &p("thin_film/intensity"))?;
             self.number(&mut tf.ior, td.ior, IOR, &n("thin_film.ior"), &p("thin_film/ior"));
-            self.number(&mut tf.thickness_min, td.thickness_min, NON_NEGATIVE, &n("thin_film.thickness_min"), &p("thin_film/thickness_min"));
-            self.number(&mut tf.thickness_max, td.thickness_max, NON_NEGATIVE, &n("thin_film.thickness_max"), &p("thin_film/thickness_max"));
+            self.number(
+                &mut tf.thickness_min,
+                td.thickness_min,
+                NON_NEGATIVE,
+                &n("thin_film.thickness_min"),
+                &p("thin_film/thickness_min"),
+            );
+            self.number(
+                &mut tf.thickness_max,
+                td.thickness_max,
+                NON_NEGATIVE,
+                &n("thin_film.thickness_max"),
+                &p("thin_film/thickness_max"),
+            );
             self.binding(&mut tf.thickness, 1.0, ANY, &n("thin_film.thickness"), &p("thin_film/thickness"))?;
         }
         Ok(())
@@ -511,16 +531,12 @@ pub(crate) fn map_extension(
     };
     for k in obj.keys() {
         if !["version", "layers", "extensions", "extras"].contains(&k.as_str()) {
-            return Err(ctx.invalid(format!(
-                "{ptr}/{}: unknown field `{k}`, expected `version` or `layers`",
-                segment(k)
-            )));
+            return Err(ctx.invalid(format!("{ptr}/{}: unknown field `{k}`, expected `version` or `layers`", segment(k))));
         }
     }
     let version = match obj.get("version") {
         None => return Err(ctx.invalid(format!("{ptr}: missing field `version`"))),
-        Some(v) => serde_json::from_value::<u32>(v.clone())
-            .map_err(|e| ctx.invalid(format!("{ptr}/version: {e}")))?,
+        Some(v) => serde_json::from_value::<u32>(v.clone()).map_err(|e| ctx.invalid(format!("{ptr}/version: {e}")))?,
     };
     if version != LAYERED_EXTENSION_VERSION {
         return Err(ctx.invalid(format!(
@@ -537,9 +553,9 @@ pub(crate) fn map_extension(
         }
     };
     if raw.is_empty() {
-        return Err(ctx.invalid(format!(
-            "{layers_ptr}: zero layers; a material needs at least one (the last is the substrate)"
-        )));
+        return Err(
+            ctx.invalid(format!("{layers_ptr}: zero layers; a material needs at least one (the last is the substrate)"))
+        );
     }
     let mut layers = Vec::with_capacity(raw.len());
     for (i, v) in raw.iter().enumerate() {

@@ -119,12 +119,7 @@ pub fn load(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportError> {
 /// Imports glTF or GLB bytes, or a native material document; relative URIs (and native
 /// texture sources) resolve against `base_dir`; `source_name`
 /// names the input in errors and in `Scene::source`.
-pub fn load_bytes(
-    bytes: &[u8],
-    base_dir: &Path,
-    source_name: &str,
-    opts: &ImportOptions,
-) -> Result<Scene, ImportError> {
+pub fn load_bytes(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &ImportOptions) -> Result<Scene, ImportError> {
     guarded(source_name, || import(bytes, base_dir, source_name, opts))
 }
 
@@ -144,19 +139,8 @@ impl Ctx<'_> {
         self.diag(Severity::Warning, code, location, message);
     }
 
-    pub fn diag(
-        &mut self,
-        severity: Severity,
-        code: &str,
-        location: impl Into<String>,
-        message: impl Into<String>,
-    ) {
-        self.diagnostics.push(Diagnostic {
-            severity,
-            code: code.into(),
-            location: location.into(),
-            message: message.into(),
-        });
+    pub fn diag(&mut self, severity: Severity, code: &str, location: impl Into<String>, message: impl Into<String>) {
+        self.diagnostics.push(Diagnostic { severity, code: code.into(), location: location.into(), message: message.into() });
     }
 
     pub fn data_err(&self, problem: impl Into<String>) -> ImportError {
@@ -179,13 +163,10 @@ impl Ctx<'_> {
             return decoded.map_err(resource);
         }
         match uri::resolve_path(self.base_dir, uri, self.opts.allow_outside_textures) {
-            uri::Resolved::File(path) => std::fs::read(&path)
-                .map_err(|e| resource(format!("{} ({})", e, path.display()))),
-            uri::Resolved::Outside => Err(ImportError::OutsideAsset {
-                file: self.file.clone(),
-                what: what.to_string(),
-                uri: uri.to_string(),
-            }),
+            uri::Resolved::File(path) => std::fs::read(&path).map_err(|e| resource(format!("{} ({})", e, path.display()))),
+            uri::Resolved::Outside => {
+                Err(ImportError::OutsideAsset { file: self.file.clone(), what: what.to_string(), uri: uri.to_string() })
+            }
             uri::Resolved::Unsupported(problem) => Err(resource(problem)),
         }
     }
@@ -204,12 +185,7 @@ pub(crate) fn shorten(uri: &str) -> String {
     }
 }
 
-fn import(
-    bytes: &[u8],
-    base_dir: &Path,
-    source_name: &str,
-    opts: &ImportOptions,
-) -> Result<Scene, ImportError> {
+fn import(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &ImportOptions) -> Result<Scene, ImportError> {
     let file = source_name.to_string();
     let mut ctx = Ctx {
         file: file.clone(),
@@ -301,9 +277,7 @@ fn import(
             if matches!(err, VError::Missing) && path.as_str().ends_with("[\"POSITION\"]") {
                 return; // no POSITION: the primitive is skipped with a warning later
             }
-            if matches!(err, VError::Missing)
-                && (path.as_str().ends_with(".min") || path.as_str().ends_with(".max"))
-            {
+            if matches!(err, VError::Missing) && (path.as_str().ends_with(".min") || path.as_str().ends_with(".max")) {
                 lenient.push(path.as_str().to_string());
                 return;
             }

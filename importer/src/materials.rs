@@ -90,15 +90,7 @@ fn ranged(ctx: &mut Ctx, who: &Who, obj: &Value, key: &str, default: f32, r: Ran
 
 /// An RGB factor in a range, per component.
 #[allow(clippy::too_many_arguments)]
-fn ranged_color(
-    ctx: &mut Ctx,
-    who: &Who,
-    obj: &Value,
-    key: &str,
-    default: [f32; 3],
-    r: Range,
-    pointer: &str,
-) -> [f32; 3] {
+fn ranged_color(ctx: &mut Ctx, who: &Who, obj: &Value, key: &str, default: [f32; 3], r: Range, pointer: &str) -> [f32; 3] {
     let Some(v) = obj.get(key) else { return default };
     let c = match f32_array::<3>(Some(v)) {
         Some(c) if c.iter().all(|x| x.is_finite()) => c,
@@ -122,11 +114,7 @@ fn ranged_color(
         ctx.warn(
             "parameter-out-of-range",
             format!("{pointer}/{key}"),
-            format!(
-                "{}: {key} is {c:?}, outside its range {} per component; clamped to {out:?}",
-                who.label,
-                range_text(r)
-            ),
+            format!("{}: {key} is {c:?}, outside its range {} per component; clamped to {out:?}", who.label, range_text(r)),
         );
     }
     out
@@ -178,7 +166,11 @@ impl Ctx<'_> {
             if let Some(v) = tt.get("texCoord") {
                 match v.as_u64().and_then(|x| u32::try_from(x).ok()) {
                     Some(tc) => uv_set = tc,
-                    None => self.warn("extension-bad-value", format!("{p}/texCoord"), "texCoord is not an unsigned integer; ignored"),
+                    None => self.warn(
+                        "extension-bad-value",
+                        format!("{p}/texCoord"),
+                        "texCoord is not an unsigned integer; ignored",
+                    ),
                 }
             }
             uv_transform = Some(t);
@@ -266,11 +258,7 @@ fn color_param(
     })
 }
 
-pub(crate) fn map_material(
-    ctx: &mut Ctx,
-    doc: &Document,
-    material: &gltf::Material,
-) -> Result<Material, ImportError> {
+pub(crate) fn map_material(ctx: &mut Ctx, doc: &Document, material: &gltf::Material) -> Result<Material, ImportError> {
     let index = material.index().unwrap_or(0);
     let ptr = format!("/materials/{index}");
     let who = Who {
@@ -383,16 +371,31 @@ pub(crate) fn map_material(
             let mut layers = Vec::new();
             if let Some(cc) = exts.get("KHR_materials_clearcoat") {
                 let p = format!("{ptr}/extensions/KHR_materials_clearcoat");
-                let density = scalar_param(ctx, doc, &who, cc, "clearcoatFactor", 0.0, UNIT, "clearcoatTexture", Channels::R, &p)?;
+                let density =
+                    scalar_param(ctx, doc, &who, cc, "clearcoatFactor", 0.0, UNIT, "clearcoatTexture", Channels::R, &p)?;
                 if density.factor() > 0.0 || density.texture().is_some() {
                     let roughness = scalar_param(
-                        ctx, doc, &who, cc, "clearcoatRoughnessFactor", 0.0, UNIT, "clearcoatRoughnessTexture", Channels::G, &p,
+                        ctx,
+                        doc,
+                        &who,
+                        cc,
+                        "clearcoatRoughnessFactor",
+                        0.0,
+                        UNIT,
+                        "clearcoatRoughnessTexture",
+                        Channels::G,
+                        &p,
                     )?;
                     let normal = match cc.get("clearcoatNormalTexture") {
                         Some(info) => {
                             let scale = number(ctx, info, "scale", 1.0, &format!("{p}/clearcoatNormalTexture"));
                             Some(ctx.raw_binding(
-                                doc, info, ColorSpace::Linear, Channels::Rgb, scale, &format!("{p}/clearcoatNormalTexture"),
+                                doc,
+                                info,
+                                ColorSpace::Linear,
+                                Channels::Rgb,
+                                scale,
+                                &format!("{p}/clearcoatNormalTexture"),
                             )?)
                         }
                         None => None,
@@ -468,12 +471,10 @@ fn map_core_layer(ctx: &mut Ctx, material: &gltf::Material, alpha: &AlphaMode, p
     match pbr.metallic_roughness_texture() {
         Some(info) => {
             let (t, tc, e) = (info.texture().index(), info.tex_coord(), info.extensions());
-            base.medium.metalness = Param::Texture(ctx.binding(
-                t, tc, e, ColorSpace::Linear, Channels::B, pbr.metallic_factor(), &mr_ptr,
-            ));
-            base.surface.roughness = Param::Texture(ctx.binding(
-                t, tc, e, ColorSpace::Linear, Channels::G, pbr.roughness_factor(), &mr_ptr,
-            ));
+            base.medium.metalness =
+                Param::Texture(ctx.binding(t, tc, e, ColorSpace::Linear, Channels::B, pbr.metallic_factor(), &mr_ptr));
+            base.surface.roughness =
+                Param::Texture(ctx.binding(t, tc, e, ColorSpace::Linear, Channels::G, pbr.roughness_factor(), &mr_ptr));
         }
         None => {
             base.medium.metalness = Param::Constant(pbr.metallic_factor());
@@ -508,8 +509,11 @@ fn map_extensions(
         let p = pointer("KHR_materials_ior");
         let ior = number(ctx, e, "ior", 1.5, &p);
         // 0 is the specification's special value (F0 = 1, as ((0 - 1) / (0 + 1))^2 gives).
-        base.medium.specular.ior =
-            if ior == 0.0 { 0.0 } else { clamp_warn(ctx, who, ior, Range { lo: 1.0, hi: f32::INFINITY }, "ior", &format!("{p}/ior")) };
+        base.medium.specular.ior = if ior == 0.0 {
+            0.0
+        } else {
+            clamp_warn(ctx, who, ior, Range { lo: 1.0, hi: f32::INFINITY }, "ior", &format!("{p}/ior"))
+        };
     }
 
     if let Some(e) = exts.get("KHR_materials_specular") {
@@ -522,8 +526,7 @@ fn map_extensions(
 
     if let Some(e) = exts.get("KHR_materials_sheen") {
         let p = pointer("KHR_materials_sheen");
-        base.medium.sheen.color =
-            color_param(ctx, doc, who, e, "sheenColorFactor", [0.0; 3], UNIT, "sheenColorTexture", &p)?;
+        base.medium.sheen.color = color_param(ctx, doc, who, e, "sheenColorFactor", [0.0; 3], UNIT, "sheenColorTexture", &p)?;
         base.medium.sheen.roughness =
             scalar_param(ctx, doc, who, e, "sheenRoughnessFactor", 0.0, UNIT, "sheenRoughnessTexture", Channels::A, &p)?;
     }
@@ -537,10 +540,27 @@ fn map_extensions(
     if let Some(e) = exts.get("KHR_materials_diffuse_transmission") {
         let p = pointer("KHR_materials_diffuse_transmission");
         base.medium.diffuse_transmission = scalar_param(
-            ctx, doc, who, e, "diffuseTransmissionFactor", 0.0, UNIT, "diffuseTransmissionTexture", Channels::A, &p,
+            ctx,
+            doc,
+            who,
+            e,
+            "diffuseTransmissionFactor",
+            0.0,
+            UNIT,
+            "diffuseTransmissionTexture",
+            Channels::A,
+            &p,
         )?;
         base.medium.diffuse_transmission_color = color_param(
-            ctx, doc, who, e, "diffuseTransmissionColorFactor", [1.0; 3], UNIT, "diffuseTransmissionColorTexture", &p,
+            ctx,
+            doc,
+            who,
+            e,
+            "diffuseTransmissionColorFactor",
+            [1.0; 3],
+            UNIT,
+            "diffuseTransmissionColorTexture",
+            &p,
         )?;
     }
 
@@ -577,7 +597,10 @@ fn map_extensions(
                 Severity::Info,
                 "volume-without-transmission",
                 p,
-                format!("{}: KHR_materials_volume without transmission or diffuse transmission has no effect in glTF", who.label),
+                format!(
+                    "{}: KHR_materials_volume without transmission or diffuse transmission has no effect in glTF",
+                    who.label
+                ),
             );
         }
     }
@@ -589,8 +612,7 @@ fn map_extensions(
 
     if let Some(e) = exts.get("KHR_materials_iridescence") {
         let p = pointer("KHR_materials_iridescence");
-        let intensity =
-            scalar_param(ctx, doc, who, e, "iridescenceFactor", 0.0, UNIT, "iridescenceTexture", Channels::R, &p)?;
+        let intensity = scalar_param(ctx, doc, who, e, "iridescenceFactor", 0.0, UNIT, "iridescenceTexture", Channels::R, &p)?;
         let ior = ranged(ctx, who, e, "iridescenceIor", 1.3, Range { lo: 1.0, hi: f32::INFINITY }, &p);
         let thickness_min = ranged(ctx, who, e, "iridescenceThicknessMinimum", 100.0, NON_NEGATIVE, &p);
         let thickness_max = ranged(ctx, who, e, "iridescenceThicknessMaximum", 400.0, NON_NEGATIVE, &p);
@@ -610,18 +632,12 @@ fn map_extensions(
 
     if let Some(e) = exts.get("KHR_materials_anisotropy") {
         let p = pointer("KHR_materials_anisotropy");
-        let strength =
-            scalar_param(ctx, doc, who, e, "anisotropyStrength", 0.0, UNIT, "anisotropyTexture", Channels::B, &p)?;
+        let strength = scalar_param(ctx, doc, who, e, "anisotropyStrength", 0.0, UNIT, "anisotropyTexture", Channels::B, &p)?;
         let rotation = ranged(ctx, who, e, "anisotropyRotation", 0.0, ANY, &p);
         let direction = match e.get("anisotropyTexture") {
-            Some(info) => Some(ctx.raw_binding(
-                doc,
-                info,
-                ColorSpace::Linear,
-                Channels::Rg,
-                1.0,
-                &format!("{p}/anisotropyTexture"),
-            )?),
+            Some(info) => {
+                Some(ctx.raw_binding(doc, info, ColorSpace::Linear, Channels::Rg, 1.0, &format!("{p}/anisotropyTexture"))?)
+            }
             None => None,
         };
         base.surface.anisotropy = Anisotropy { strength, rotation, direction };

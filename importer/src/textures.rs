@@ -108,11 +108,7 @@ pub fn decode_exr(bytes: &[u8]) -> Result<Decoded, String> {
         .from_buffered(std::io::Cursor::new(bytes))
         .map_err(|e| format!("EXR: {e}"))?;
     let size = image.layer_data.size;
-    Ok(Decoded {
-        width: size.width() as u32,
-        height: size.height() as u32,
-        pixels: image.layer_data.channel_data.pixels.data,
-    })
+    Ok(Decoded { width: size.width() as u32, height: size.height() as u32, pixels: image.layer_data.channel_data.pixels.data })
 }
 
 fn decode_image(
@@ -141,8 +137,11 @@ fn decode_image(
 
 /// Decodes an encoded image (PNG, JPEG, HDR) to RGBA f32 stored values.
 pub(crate) fn decode_bytes(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<Decoded, ImportError> {
-    let img = image::load_from_memory(bytes)
-        .map_err(|e| ImportError::Image { file: ctx.file.clone(), what: what.to_string(), problem: e.to_string() })?;
+    let img = image::load_from_memory(bytes).map_err(|e| ImportError::Image {
+        file: ctx.file.clone(),
+        what: what.to_string(),
+        problem: e.to_string(),
+    })?;
     let rgba = img.to_rgba32f();
     let (width, height) = rgba.dimensions();
     let pixels = rgba.pixels().map(|p| p.0).collect();
@@ -153,11 +152,9 @@ pub(crate) fn decode_bytes(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<Decode
 pub(crate) fn linearize(d: &Decoded, cs: ColorSpace) -> Vec<[f32; 4]> {
     match cs {
         ColorSpace::Linear => d.pixels.clone(),
-        ColorSpace::Srgb => d
-            .pixels
-            .iter()
-            .map(|p| [srgb_to_linear(p[0]), srgb_to_linear(p[1]), srgb_to_linear(p[2]), p[3]])
-            .collect(),
+        ColorSpace::Srgb => {
+            d.pixels.iter().map(|p| [srgb_to_linear(p[0]), srgb_to_linear(p[1]), srgb_to_linear(p[2]), p[3]]).collect()
+        }
     }
 }
 
@@ -191,11 +188,7 @@ fn image_source(ctx: &Ctx, doc: &Document, image: &gltf::Image) -> Result<String
     })
 }
 
-pub(crate) fn build_textures(
-    ctx: &mut Ctx,
-    doc: &Document,
-    buffers: &[Vec<u8>],
-) -> Result<Vec<Texture>, ImportError> {
+pub(crate) fn build_textures(ctx: &mut Ctx, doc: &Document, buffers: &[Vec<u8>]) -> Result<Vec<Texture>, ImportError> {
     let textures: Vec<gltf::Texture> = doc.textures().collect();
     let mut cache: HashMap<usize, Decoded> = HashMap::new();
     let mut out = Vec::new();
@@ -203,10 +196,7 @@ pub(crate) fn build_textures(
         let texture = &textures[t];
         let image = texture.source();
         let source = image_source(ctx, doc, &image)?;
-        let name = texture
-            .name()
-            .or(image.name())
-            .map_or_else(|| source.clone(), str::to_string);
+        let name = texture.name().or(image.name()).map_or_else(|| source.clone(), str::to_string);
         let mut info = TextureInfo {
             name,
             source: source.clone(),
@@ -220,9 +210,7 @@ pub(crate) fn build_textures(
         if ctx.opts.geometry {
             let d = match cache.entry(image.index()) {
                 std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
-                std::collections::hash_map::Entry::Vacant(e) => {
-                    e.insert(decode_image(ctx, doc, &image, &source, buffers)?)
-                }
+                std::collections::hash_map::Entry::Vacant(e) => e.insert(decode_image(ctx, doc, &image, &source, buffers)?),
             };
             info.width = d.width;
             info.height = d.height;

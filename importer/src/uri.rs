@@ -70,10 +70,8 @@ pub(crate) fn resolve_path(base_dir: &Path, uri: &str, allow_outside: bool) -> R
         Err(_) => return Resolved::Unsupported("percent-decoded URI is not UTF-8".into()),
     };
     let rel = Path::new(&decoded);
-    let is_absolute = rel.is_absolute()
-        || decoded.starts_with('/')
-        || decoded.starts_with('\\')
-        || decoded.as_bytes().get(1) == Some(&b':');
+    let is_absolute =
+        rel.is_absolute() || decoded.starts_with('/') || decoded.starts_with('\\') || decoded.as_bytes().get(1) == Some(&b':');
     if is_absolute {
         return if allow_outside { Resolved::File(rel.to_path_buf()) } else { Resolved::Outside };
     }

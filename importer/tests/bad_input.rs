@@ -26,7 +26,8 @@ fn load_doc(dir: &Path, name: &str, doc: Value, bin: &Bin) -> Result<lacquer_sch
 
 #[test]
 fn missing_file() {
-    let e = expect_err(load(Path::new("/nonexistent/dir/missing.glb"), &ImportOptions::default()), "missing.glb", "cannot read");
+    let e =
+        expect_err(load(Path::new("/nonexistent/dir/missing.glb"), &ImportOptions::default()), "missing.glb", "cannot read");
     assert!(matches!(e, ImportError::Io { .. }));
 }
 
@@ -43,7 +44,11 @@ fn not_gltf() {
 #[test]
 fn broken_json() {
     let o = ImportOptions::default();
-    let e = expect_err(load_bytes(br#"{"asset": {"version": "2.0"}, "nodes": ["#, Path::new("."), "broken.gltf", &o), "broken.gltf", "JSON");
+    let e = expect_err(
+        load_bytes(br#"{"asset": {"version": "2.0"}, "nodes": ["#, Path::new("."), "broken.gltf", &o),
+        "broken.gltf",
+        "JSON",
+    );
     assert!(matches!(e, ImportError::Json { .. }));
     // Valid JSON, wrong shape; and a dangling index.
     expect_err(load_bytes(br#"{"asset": 3}"#, Path::new("."), "shape.gltf", &o), "shape.gltf", "JSON");
@@ -91,7 +96,11 @@ fn accessor_out_of_range() {
     let (doc, mut bin) = quad_doc(vec![]);
     // POSITION claims 80 vertices (960 bytes) in a 48-byte view.
     bin.accessors[0]["count"] = json!(80);
-    let e = expect_err(load_doc(dir.path(), "range", doc.clone(), &bin), "range.gltf", "accessor 0 reads bytes 0..960 but buffer view 0 holds 48");
+    let e = expect_err(
+        load_doc(dir.path(), "range", doc.clone(), &bin),
+        "range.gltf",
+        "accessor 0 reads bytes 0..960 but buffer view 0 holds 48",
+    );
     assert!(matches!(e, ImportError::Data { .. }));
 
     // Offsets that overflow.
@@ -132,7 +141,8 @@ fn sparse_accessor_is_read() {
     let (doc, mut bin) = quad_doc(vec![]);
     let idx_view = bin.view(&2u16.to_le_bytes());
     let val_view = bin.view(&[5.0f32, 6.0, 7.0].iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<_>>());
-    bin.accessors[0]["sparse"] = json!({"count": 1, "indices": {"bufferView": idx_view, "componentType": 5123}, "values": {"bufferView": val_view}});
+    bin.accessors[0]["sparse"] =
+        json!({"count": 1, "indices": {"bufferView": idx_view, "componentType": 5123}, "values": {"bufferView": val_view}});
     bin.accessors[0]["max"] = json!([5.0, 6.0, 7.0]);
     let scene = load_doc(dir.path(), "sp", doc, &bin).unwrap();
     assert_eq!(scene.meshes[0].positions[2], [5.0, 6.0, 7.0]);
@@ -146,7 +156,11 @@ fn index_out_of_range() {
     let pos = bin.floats(&QUAD_POSITIONS, "VEC3");
     let idx = bin.u16_indices(&[0, 1, 7]);
     let doc = json!({"asset": {"version": "2.0"}, "nodes": [{"mesh": 0}], "meshes": [{"name": "bad", "primitives": [{"attributes": {"POSITION": pos}, "indices": idx}]}]});
-    expect_err(load_doc(dir.path(), "idx", doc, &bin), "idx.gltf", "mesh 0 (\"bad\") primitive 0: index 2 is 7 but there are only 4 vertices");
+    expect_err(
+        load_doc(dir.path(), "idx", doc, &bin),
+        "idx.gltf",
+        "mesh 0 (\"bad\") primitive 0: index 2 is 7 but there are only 4 vertices",
+    );
 }
 
 #[test]
@@ -161,8 +175,14 @@ fn nan_position() {
 #[test]
 fn bad_extension_texture_index() {
     let dir = tempfile::tempdir().unwrap();
-    let (doc, bin) = quad_doc(vec![json!({"extensions": {"KHR_materials_clearcoat": {"clearcoatFactor": 1.0, "clearcoatTexture": {"index": 9}}}})]);
-    let e = expect_err(load_doc(dir.path(), "cc", doc, &bin), "cc.gltf", "/materials/0/extensions/KHR_materials_clearcoat/clearcoatTexture/index: texture 9 does not exist");
+    let (doc, bin) = quad_doc(vec![
+        json!({"extensions": {"KHR_materials_clearcoat": {"clearcoatFactor": 1.0, "clearcoatTexture": {"index": 9}}}}),
+    ]);
+    let e = expect_err(
+        load_doc(dir.path(), "cc", doc, &bin),
+        "cc.gltf",
+        "/materials/0/extensions/KHR_materials_clearcoat/clearcoatTexture/index: texture 9 does not exist",
+    );
     assert!(matches!(e, ImportError::Invalid { .. }));
 }
 
@@ -337,7 +357,18 @@ fn json_value_mutations_never_panic() {
             at(&mut d, parent).as_object_mut().unwrap().remove(last.as_str().unwrap());
             check(&d, &format!("remove {path:?}"));
         } else {
-            for value in [json!(0), json!(1), json!(-1), json!(3), json!(7), json!(255), json!(65536), json!(4294967295u64), json!(1e30), json!(0.5)] {
+            for value in [
+                json!(0),
+                json!(1),
+                json!(-1),
+                json!(3),
+                json!(7),
+                json!(255),
+                json!(65536),
+                json!(4294967295u64),
+                json!(1e30),
+                json!(0.5),
+            ] {
                 let mut d = base.clone();
                 *at(&mut d, path) = value.clone();
                 check(&d, &format!("{path:?} = {value}"));

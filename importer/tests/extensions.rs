@@ -302,10 +302,12 @@ fn bad_extension_texture_index_is_an_error() {
         ("KHR_materials_volume", "thicknessTexture"),
     ] {
         let doc = json!({"asset": {"version": "2.0"}, "materials": [{"extensions": {ext: {key: {"index": 7}}}}]});
-        let e = load_bytes(&serde_json::to_vec(&doc).unwrap(), Path::new("."), "bad.gltf", &ImportOptions {
-            geometry: false,
-            ..Default::default()
-        })
+        let e = load_bytes(
+            &serde_json::to_vec(&doc).unwrap(),
+            Path::new("."),
+            "bad.gltf",
+            &ImportOptions { geometry: false, ..Default::default() },
+        )
         .unwrap_err()
         .to_string();
         assert!(e.contains(&format!("/materials/0/extensions/{ext}/{key}/index")) && e.contains("bad.gltf"), "{e}");

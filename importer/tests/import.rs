@@ -114,7 +114,12 @@ fn two_level_hierarchy_and_camera() {
         .any(|d| d.code == "camera-orthographic" && d.location == "/cameras/1" && d.severity == Severity::Warning));
 }
 
-fn textured_scene(dir: &Path, materials: serde_json::Value, images: serde_json::Value, textures: serde_json::Value) -> lacquer_schema::Scene {
+fn textured_scene(
+    dir: &Path,
+    materials: serde_json::Value,
+    images: serde_json::Value,
+    textures: serde_json::Value,
+) -> lacquer_schema::Scene {
     let (mut doc, bin) = quad_doc(vec![json!({})]);
     doc["materials"] = materials;
     doc["images"] = images;
@@ -346,7 +351,9 @@ fn texture_transform_ior_emissive_strength() {
 #[test]
 fn unsupported_extensions() {
     let dir = tempfile::tempdir().unwrap();
-    let (mut doc, bin) = quad_doc(vec![json!({"extensions": {"KHR_materials_pbrSpecularGlossiness": {"diffuseFactor": [1.0, 1.0, 1.0, 1.0]}}})]);
+    let (mut doc, bin) = quad_doc(vec![
+        json!({"extensions": {"KHR_materials_pbrSpecularGlossiness": {"diffuseFactor": [1.0, 1.0, 1.0, 1.0]}}}),
+    ]);
     doc["extensionsUsed"] = json!(["KHR_materials_pbrSpecularGlossiness"]);
     let path = write_gltf(dir.path(), "used", doc.clone(), &bin);
     let scene = load(&path, &opts()).unwrap();
@@ -414,7 +421,10 @@ fn data_uris_and_percent_encoding_and_strips() {
     assert_eq!(scene.source, "mem.gltf");
     assert_eq!(scene.meshes.len(), 1, "the lines primitive is skipped");
     assert_eq!(scene.meshes[0].indices, vec![0, 1, 3, 3, 1, 2]);
-    assert!(scene.diagnostics.iter().any(|d| d.code == "primitive-mode-unsupported" && d.location == "/meshes/0/primitives/1/mode"));
+    assert!(scene
+        .diagnostics
+        .iter()
+        .any(|d| d.code == "primitive-mode-unsupported" && d.location == "/meshes/0/primitives/1/mode"));
     assert_eq!(scene.instances.len(), 1);
     assert_eq!(scene.textures[0].info.source, "data:");
     assert_eq!(scene.textures[0].pixels, vec![[1.0; 4]]);

@@ -117,10 +117,12 @@ fn clearcoat_test_factors() {
 #[test]
 fn emissive_strength_and_ior_from_real_files() {
     let scene = load(&Path::new(DIR).join("CompareEmissiveStrength.gltf"), &materials_only()).unwrap();
-    let json: Value = serde_json::from_slice(&std::fs::read(Path::new(DIR).join("CompareEmissiveStrength.gltf")).unwrap()).unwrap();
+    let json: Value =
+        serde_json::from_slice(&std::fs::read(Path::new(DIR).join("CompareEmissiveStrength.gltf")).unwrap()).unwrap();
     for (i, mj) in json["materials"].as_array().unwrap().iter().enumerate() {
         let s = mj["extensions"]["KHR_materials_emissive_strength"]["emissiveStrength"].as_f64().unwrap_or(1.0) as f32;
-        let f: Vec<f32> = mj["emissiveFactor"].as_array().map_or(vec![0.0; 3], |a| a.iter().map(|v| v.as_f64().unwrap() as f32).collect());
+        let f: Vec<f32> =
+            mj["emissiveFactor"].as_array().map_or(vec![0.0; 3], |a| a.iter().map(|v| v.as_f64().unwrap() as f32).collect());
         let got = scene.materials[i].emission.factor();
         for k in 0..3 {
             assert!((got[k] - f[k] * s).abs() < 1e-5, "material {i}");
@@ -177,10 +179,7 @@ impl Case<'_> {
         let uri = self.file["images"][image]["uri"].as_str().unwrap();
         assert_eq!(tex.source, uri, "{w}: texture");
         let tt = info.get("extensions").and_then(|e| e.get("KHR_texture_transform"));
-        let tex_coord = tt
-            .and_then(|t| t.get("texCoord"))
-            .or(info.get("texCoord"))
-            .map_or(0, |v| v.as_u64().unwrap() as u32);
+        let tex_coord = tt.and_then(|t| t.get("texCoord")).or(info.get("texCoord")).map_or(0, |v| v.as_u64().unwrap() as u32);
         assert_eq!(b.uv_set, tex_coord, "{w}: texCoord");
         match tt {
             None => assert!(b.uv_transform.is_none(), "{w}: uv transform"),
@@ -325,26 +324,22 @@ const CHECKERS: &[(&str, &[&str], Checker)] = &[
             }
         },
     ),
-    (
-        "KHR_materials_anisotropy",
-        &["anisotropyStrength", "anisotropyRotation", "anisotropyTexture"],
-        |c, m, e| {
-            let e = e.cloned().unwrap_or(Value::Null);
-            let a = &substrate(m).surface.anisotropy;
-            c.scalar(&a.strength, &e, "anisotropyStrength", 0.0, "anisotropyTexture", Channels::B);
-            assert_eq!(a.rotation, num(&e, "anisotropyRotation", 0.0), "{} anisotropyRotation", c.what);
-            match e.get("anisotropyTexture") {
-                Some(info) => {
-                    let b = a.direction.as_ref().expect("direction texture");
-                    assert_eq!(b.factor, 1.0);
-                    c.binding(b, info, Channels::Rg, ColorSpace::Linear, "anisotropyTexture");
-                    // Direction and strength read the same scene texture.
-                    assert_eq!(Some(b.texture), a.strength.texture().map(|s| s.texture));
-                }
-                None => assert!(a.direction.is_none(), "{}: direction texture", c.what),
+    ("KHR_materials_anisotropy", &["anisotropyStrength", "anisotropyRotation", "anisotropyTexture"], |c, m, e| {
+        let e = e.cloned().unwrap_or(Value::Null);
+        let a = &substrate(m).surface.anisotropy;
+        c.scalar(&a.strength, &e, "anisotropyStrength", 0.0, "anisotropyTexture", Channels::B);
+        assert_eq!(a.rotation, num(&e, "anisotropyRotation", 0.0), "{} anisotropyRotation", c.what);
+        match e.get("anisotropyTexture") {
+            Some(info) => {
+                let b = a.direction.as_ref().expect("direction texture");
+                assert_eq!(b.factor, 1.0);
+                c.binding(b, info, Channels::Rg, ColorSpace::Linear, "anisotropyTexture");
+                // Direction and strength read the same scene texture.
+                assert_eq!(Some(b.texture), a.strength.texture().map(|s| s.texture));
             }
-        },
-    ),
+            None => assert!(a.direction.is_none(), "{}: direction texture", c.what),
+        }
+    }),
     ("KHR_materials_emissive_strength", &["emissiveStrength"], |c, m, e| {
         let e = e.cloned().unwrap_or(Value::Null);
         if c.unlit() {
@@ -371,10 +366,7 @@ fn every_extension_parameter_of_every_file() {
         let name = path.file_name().unwrap().to_string_lossy().to_string();
         // Valid files: nothing is out of range, nothing is a bad value.
         for d in &scene.diagnostics {
-            assert!(
-                d.code != "parameter-out-of-range" && d.code != "extension-bad-value",
-                "{name}: {d:?}"
-            );
+            assert!(d.code != "parameter-out-of-range" && d.code != "extension-bad-value", "{name}: {d:?}");
         }
         for (i, mj) in file["materials"].as_array().into_iter().flatten().enumerate() {
             let case = Case { what: format!("{name} material {i}"), file: &file, material: mj, scene: &scene };

@@ -7,9 +7,7 @@ use std::path::{Path, PathBuf};
 
 use common::write_png;
 use lacquer_importer::{load, load_bytes, ImportError, ImportOptions, SUPPORTED_EXTENSIONS};
-use lacquer_schema::{
-    AlphaMode, Channels, ColorSpace, Layer, MaterialDocument, Param, Scene, Severity, TextureBinding,
-};
+use lacquer_schema::{AlphaMode, Channels, ColorSpace, Layer, MaterialDocument, Param, Scene, Severity, TextureBinding};
 use serde_json::{json, Value};
 
 const EXT: &str = "LACQUER_materials_layered";
@@ -141,7 +139,12 @@ fn every_colour_role_is_srgb_and_the_rest_linear() {
     let l = &scene.materials[0].layers[0];
     let tex3 = |p: &Param<[f32; 3]>| p.texture().unwrap().texture;
     let tex = |p: &Param<f32>| p.texture().unwrap().texture;
-    for t in [tex3(&l.medium.albedo), tex3(&l.medium.specular.color), tex3(&l.medium.sheen.color), tex3(&l.medium.diffuse_transmission_color)] {
+    for t in [
+        tex3(&l.medium.albedo),
+        tex3(&l.medium.specular.color),
+        tex3(&l.medium.sheen.color),
+        tex3(&l.medium.diffuse_transmission_color),
+    ] {
         assert_eq!(t, srgb);
     }
     let tf = l.thin_film.as_ref().unwrap();
@@ -186,7 +189,11 @@ fn assert_names(err: &str, pointer: &str, message: &str) {
 #[test]
 fn extension_errors_name_the_file_the_pointer_and_serdes_message() {
     let e = ext_error(json!({"version": 1, "layers": [{"surface": {"roughnes": 0.5}}]}));
-    assert_names(&e, &format!("{P}/layers/0/surface/roughnes"), "unknown field `roughnes`, expected one of `normal`, `roughness`, `anisotropy`");
+    assert_names(
+        &e,
+        &format!("{P}/layers/0/surface/roughnes"),
+        "unknown field `roughnes`, expected one of `normal`, `roughness`, `anisotropy`",
+    );
     let e = ext_error(json!({"version": 1, "layers": [{}, {"medium": {"sheen": {"colour": [1, 1, 1]}}}]}));
     assert_names(&e, &format!("{P}/layers/1/medium/sheen/colour"), "unknown field `colour`");
     let e = ext_error(json!({"version": 1, "layers": [{}], "layer": []}));
@@ -195,7 +202,9 @@ fn extension_errors_name_the_file_the_pointer_and_serdes_message() {
     assert_names(&e, &format!("{P}/layers/0/macro/density"), "invalid type: string \"thick\", expected f32");
     let e = ext_error(json!({"version": 1, "layers": [{"medium": {"albedo": [1, 1]}}]}));
     assert_names(&e, &format!("{P}/layers/0/medium/albedo"), "invalid length 2");
-    let e = ext_error(json!({"version": 1, "layers": [{"surface": {"roughness": {"texture": 0, "channels": "xyz", "factor": 1}}}]}));
+    let e = ext_error(
+        json!({"version": 1, "layers": [{"surface": {"roughness": {"texture": 0, "channels": "xyz", "factor": 1}}}]}),
+    );
     assert_names(&e, &format!("{P}/layers/0/surface/roughness/channels"), "unknown variant `xyz`");
     let e = ext_error(json!({"version": 1, "layers": [{"surface": {"roughness": {"texture": 0, "factor": 1}}}]}));
     assert_names(&e, &format!("{P}/layers/0/surface/roughness"), "missing field `channels`");
@@ -215,9 +224,12 @@ fn extension_errors_name_the_file_the_pointer_and_serdes_message() {
     assert_names(&e, P, "missing field `layers`");
     let e = ext_error(json!([1]));
     assert_names(&e, P, "expected an object");
-    let e = ext_error(json!({"version": 1, "layers": [{}, {"medium": {"albedo": {"texture": 3, "channels": "rgb", "factor": [1, 1, 1]}}}]}));
+    let e = ext_error(
+        json!({"version": 1, "layers": [{}, {"medium": {"albedo": {"texture": 3, "channels": "rgb", "factor": [1, 1, 1]}}}]}),
+    );
     assert_names(&e, &format!("{P}/layers/1/medium/albedo/texture"), "texture 3 does not exist (the file has 3)");
-    let e = ext_error(json!({"version": 1, "layers": [{"surface": {"normal": {"texture": 9, "channels": "rgb", "factor": 1}}}]}));
+    let e =
+        ext_error(json!({"version": 1, "layers": [{"surface": {"normal": {"texture": 9, "channels": "rgb", "factor": 1}}}]}));
     assert_names(&e, &format!("{P}/layers/0/surface/normal/texture"), "texture 9 does not exist");
 }
 
@@ -272,7 +284,11 @@ fn extension_values_out_of_range_are_clamped_with_warnings() {
     }
     assert_eq!(warned.len(), 13, "{warned:?}");
     let d = scene.diagnostics.iter().find(|d| d.location == format!("{p}/0/macro/density")).unwrap();
-    assert!(d.message.contains("material 0 (\"m\")") && d.message.contains("macro.density") && d.message.contains("1.5"), "{}", d.message);
+    assert!(
+        d.message.contains("material 0 (\"m\")") && d.message.contains("macro.density") && d.message.contains("1.5"),
+        "{}",
+        d.message
+    );
     // KHR_materials_ior's special value 0 is kept, as the KHR mapping keeps it.
     let scene = import_gltf(vec![layered_material(json!([{"medium": {"specular": {"ior": 0.0}}}]))]).unwrap();
     assert_eq!(scene.materials[0].layers[0].medium.specular.ior, 0.0);
@@ -405,7 +421,10 @@ fn bad_native_documents_are_errors_naming_the_file() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let e = native_err(json!({"version": 1, "materials": [{"layers": [{"medium": {"albedoo": [1, 1, 1]}}]}]}), d);
-    assert!(e.contains("invalid Lacquer material document: /materials/0/layers/0/medium/albedoo: unknown field `albedoo`"), "{e}");
+    assert!(
+        e.contains("invalid Lacquer material document: /materials/0/layers/0/medium/albedoo: unknown field `albedoo`"),
+        "{e}"
+    );
     let e = native_err(json!({"version": 1, "materials": [], "extra": 1}), d);
     assert!(e.contains("/extra: unknown field `extra`"), "{e}");
     let e = native_err(json!({"version": 2, "materials": [], "new_in_2": true}), d);
@@ -422,14 +441,17 @@ fn bad_native_documents_are_errors_naming_the_file() {
     assert!(e.contains("/textures/0: missing field `width`"), "{e}");
     let binding = json!({"texture": 1, "channels": "rgb", "factor": [1, 1, 1]});
     let tex = json!({"name": "t", "source": "t.png", "width": 0, "height": 0, "color_space": "srgb"});
-    let e = native_err(json!({"version": 1, "materials": [{"layers": [{"medium": {"albedo": binding}}]}], "textures": [tex]}), d);
+    let e =
+        native_err(json!({"version": 1, "materials": [{"layers": [{"medium": {"albedo": binding}}]}], "textures": [tex]}), d);
     assert!(e.contains("/materials/0/layers/0/medium/albedo/texture: texture 1 does not exist (the file has 1)"), "{e}");
     let e = native_err(json!({"version": 1, "materials": [{"emission": binding}], "textures": [tex]}), d);
     assert!(e.contains("/materials/0/emission/texture: texture 1 does not exist"), "{e}");
 
     // Textures: missing, outside the folder, not an image.
-    let doc = |source: &str| json!({"version": 1, "materials": [{}],
-        "textures": [{"name": "t", "source": source, "width": 0, "height": 0, "color_space": "linear"}]});
+    let doc = |source: &str| {
+        json!({"version": 1, "materials": [{}],
+        "textures": [{"name": "t", "source": source, "width": 0, "height": 0, "color_space": "linear"}]})
+    };
     let err = native(doc("missing.png"), d).unwrap_err();
     assert!(matches!(err, ImportError::Resource { .. }), "{err:?}");
     assert!(err.to_string().contains("cannot read texture 0 \"missing.png\""), "{err}");
@@ -463,7 +485,8 @@ fn native_values_out_of_range_are_clamped_with_warnings() {
     assert_eq!(scene.materials[0].layers[0].surface.roughness, Param::Constant(1.0));
     assert_eq!(scene.materials[0].emission, Param::Constant([0.0; 3]));
     assert_eq!(scene.materials[1].name, "material1");
-    let locs: Vec<&str> = scene.diagnostics.iter().filter(|d| d.code == "parameter-out-of-range").map(|d| d.location.as_str()).collect();
+    let locs: Vec<&str> =
+        scene.diagnostics.iter().filter(|d| d.code == "parameter-out-of-range").map(|d| d.location.as_str()).collect();
     assert_eq!(locs, ["/materials/0/layers/0/surface/roughness", "/materials/0/emission"]);
     assert_eq!(scene.meshes.len(), 2);
 }

@@ -31,9 +31,10 @@ fn tris(s: &Scene) -> usize {
 }
 
 fn material<'a>(s: &'a Scene, name: &str) -> &'a lacquer_schema::Material {
-    s.materials.iter().find(|m| m.name == name).unwrap_or_else(|| {
-        panic!("no material {name}; have {:?}", s.materials.iter().map(|m| &m.name).collect::<Vec<_>>())
-    })
+    s.materials
+        .iter()
+        .find(|m| m.name == name)
+        .unwrap_or_else(|| panic!("no material {name}; have {:?}", s.materials.iter().map(|m| &m.name).collect::<Vec<_>>()))
 }
 
 fn has_diag(s: &Scene, code: &str, needle: &str) -> bool {
@@ -219,7 +220,14 @@ fn standard_shader_ball_scene_and_its_material_variants() {
             assert!(has_diag(&v, "material-binding-unresolved", "mtlx/gold"), "{:#?}", v.diagnostics);
         }
     }
-    let copper = load(&path, &ImportOptions { usd: UsdOptions { variants: vec![("example_material".into(), "usdpreview_copper".into())], ..Default::default() }, ..opts() }).unwrap();
+    let copper = load(
+        &path,
+        &ImportOptions {
+            usd: UsdOptions { variants: vec![("example_material".into(), "usdpreview_copper".into())], ..Default::default() },
+            ..opts()
+        },
+    )
+    .unwrap();
     let c = material(&copper, "copper");
     assert!(c.layers.last().unwrap().medium.metalness.factor() > 0.5, "{c:?}");
     // The mtlx render context (OpenPBR by the authored selection), not the preview surface
@@ -230,7 +238,10 @@ fn standard_shader_ball_scene_and_its_material_variants() {
 
     let bad = UsdOptions { variants: vec![("example_material".into(), "chrome".into())], ..Default::default() };
     let e = load(&path, &ImportOptions { usd: bad, ..opts() }).unwrap_err();
-    assert!(matches!(e, ImportError::UsdStage { .. }) && e.to_string().contains("chrome") && e.to_string().contains("mtlx_gold"), "{e}");
+    assert!(
+        matches!(e, ImportError::UsdStage { .. }) && e.to_string().contains("chrome") && e.to_string().contains("mtlx_gold"),
+        "{e}"
+    );
     let none = UsdOptions { variants: vec![("no_such_set".into(), "x".into())], ..Default::default() };
     assert!(load(&path, &ImportOptions { usd: none, ..opts() }).unwrap_err().to_string().contains("no_such_set"));
 }
@@ -409,7 +420,12 @@ def PointInstancer "pi" {
 "#,
     );
     let s = load(&p, &opts()).unwrap();
-    assert_eq!(s.meshes.len(), 2, "one shared prototype quad and one instanced triangle: {:?}", s.meshes.iter().map(|m| &m.name).collect::<Vec<_>>());
+    assert_eq!(
+        s.meshes.len(),
+        2,
+        "one shared prototype quad and one instanced triangle: {:?}",
+        s.meshes.iter().map(|m| &m.name).collect::<Vec<_>>()
+    );
     let quad = s.meshes.iter().position(|m| m.indices.len() == 6).unwrap();
     let tri = s.meshes.iter().position(|m| m.indices.len() == 3).unwrap();
     let xs: Vec<f32> = s.instances.iter().filter(|i| i.mesh == quad).map(|i| i.transform[3][0]).collect();
@@ -832,7 +848,11 @@ fn one_bridge_serves_a_batch() {
 
 #[test]
 fn materials_only_reads_no_geometry() {
-    let s = load(&wg("test_assets/TextureTransformTest/TextureTransformTest.usd"), &ImportOptions { geometry: false, ..Default::default() }).unwrap();
+    let s = load(
+        &wg("test_assets/TextureTransformTest/TextureTransformTest.usd"),
+        &ImportOptions { geometry: false, ..Default::default() },
+    )
+    .unwrap();
     assert!(s.meshes.is_empty() && s.instances.is_empty());
     assert_eq!(s.materials.len(), 9);
     assert!(s.textures.iter().all(|t| t.info.width == 0 && t.info.stats.is_none()));

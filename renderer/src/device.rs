@@ -101,8 +101,7 @@ impl Renderer {
             // Dual-source blending is the coloured-glass path; without it the compiler
             // falls back to scalar blending.
             // Timestamp queries, where the adapter has them, time each render pass.
-            required_features: chosen.features()
-                & (wgpu::Features::DUAL_SOURCE_BLENDING | wgpu::Features::TIMESTAMP_QUERY),
+            required_features: chosen.features() & (wgpu::Features::DUAL_SOURCE_BLENDING | wgpu::Features::TIMESTAMP_QUERY),
             required_limits: wgpu::Limits::default().using_resolution(chosen.limits()),
             ..Default::default()
         }))

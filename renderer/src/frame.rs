@@ -134,7 +134,8 @@ impl Renderer {
             usage: usage | wgpu::TextureUsages::COPY_SRC,
             view_formats: &[],
         });
-        let padded_row = (w * bytes_per_texel).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let padded_row =
+            (w * bytes_per_texel).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
         let buffer = || {
             self.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
@@ -148,14 +149,21 @@ impl Renderer {
 
     /// Waits for slot `slot`'s copy of `plane` (made by submission `index`) and returns
     /// its rows, unpadded, as `T`s (the texel's components).
-    fn read_plane<T: bytemuck::Pod>(&self, plane: &Plane, slot: usize, index: &wgpu::SubmissionIndex, what: &str) -> Result<Vec<T>, RenderError> {
+    fn read_plane<T: bytemuck::Pod>(
+        &self,
+        plane: &Plane,
+        slot: usize,
+        index: &wgpu::SubmissionIndex,
+        what: &str,
+    ) -> Result<Vec<T>, RenderError> {
         let buffer = &plane.readback[slot];
         self.map_and_wait(buffer, index, what)?;
         let size = plane.texture.size();
         let row = (size.width * plane.bytes_per_texel) as usize;
         let mut texels = Vec::with_capacity(row / std::mem::size_of::<T>() * size.height as usize);
         {
-            let data = buffer.slice(..).get_mapped_range().map_err(|e| RenderError::Gpu(format!("reading the {what}: {e}")))?;
+            let data =
+                buffer.slice(..).get_mapped_range().map_err(|e| RenderError::Gpu(format!("reading the {what}: {e}")))?;
             for y in 0..size.height {
                 // Rows start 256-byte aligned in a mapping aligned at least as much.
                 let start = (y * plane.padded_row) as usize;
@@ -290,7 +298,9 @@ impl Renderer {
             resolve: self.plane("frame", COLOR_FORMAT, (w, h), attach),
             normal: aovs.normal.then(|| self.plane("normal AOV", crate::aov::NORMAL_FORMAT, (w, h), attach)),
             z: aovs.depth.then(|| self.plane("depth AOV", crate::aov::Z_FORMAT, (w, h), attach)),
-            aov_depth_buffer: aovs.any().then(|| tex("AOV depth buffer", DEPTH_FORMAT, 1, attach).create_view(&Default::default())),
+            aov_depth_buffer: aovs
+                .any()
+                .then(|| tex("AOV depth buffer", DEPTH_FORMAT, 1, attach).create_view(&Default::default())),
             scene_copy_chain: (1..scene_copy_mips)
                 .map(|m| {
                     let src = crate::ibl::mip_view(&scene_copy, m - 1);
@@ -522,7 +532,10 @@ impl Renderer {
         let (refracts, aov_first) = (frame.refracts, aov_first_query(frame.refracts));
         self.map_and_wait(&t.readback[slot], &frame.index, "timestamps")?;
         let ticks: Vec<u64> = {
-            let data = t.readback[slot].slice(..).get_mapped_range().map_err(|e| RenderError::Gpu(format!("reading the timestamps: {e}")))?;
+            let data = t.readback[slot]
+                .slice(..)
+                .get_mapped_range()
+                .map_err(|e| RenderError::Gpu(format!("reading the timestamps: {e}")))?;
             bytemuck::cast_slice::<u8, u64>(&data).to_vec()
         };
         t.readback[slot].unmap();
@@ -545,7 +558,8 @@ impl Renderer {
     /// and AOVs out.
     fn read_frame(&self, targets: &Targets, slot: usize, frame: &Submitted, (w, h): (u32, u32)) -> Result<Frame, RenderError> {
         let rgba = self.read_plane(&targets.resolve, slot, &frame.index, "frame")?;
-        let mut depth: Option<Vec<f32>> = targets.z.as_ref().map(|p| self.read_plane(p, slot, &frame.index, "depth AOV")).transpose()?;
+        let mut depth: Option<Vec<f32>> =
+            targets.z.as_ref().map(|p| self.read_plane(p, slot, &frame.index, "depth AOV")).transpose()?;
         // Cleared to 0: nothing was hit there.
         depth.iter_mut().flatten().filter(|d| **d == 0.0).for_each(|d| *d = f32::INFINITY);
         let aovs = crate::AovPlanes {

@@ -69,31 +69,36 @@ impl Kernels {
             label: Some("ibl"),
             source: wgpu::ShaderSource::Wgsl(format!("{brdf}\n{SHADER}").into()),
         });
-        let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty,
-            count: None,
-        };
+        let entry =
+            |binding, ty| wgpu::BindGroupLayoutEntry { binding, visibility: wgpu::ShaderStages::COMPUTE, ty, count: None };
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("ibl"),
             entries: &[
-                entry(0, wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                }),
-                entry(1, wgpu::BindingType::Texture {
-                    sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                    view_dimension: wgpu::TextureViewDimension::D2,
-                    multisampled: false,
-                }),
+                entry(
+                    0,
+                    wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                ),
+                entry(
+                    1,
+                    wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                ),
                 entry(2, wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering)),
-                entry(3, wgpu::BindingType::StorageTexture {
-                    access: wgpu::StorageTextureAccess::WriteOnly,
-                    format: FORMAT,
-                    view_dimension: wgpu::TextureViewDimension::D2,
-                }),
+                entry(
+                    3,
+                    wgpu::BindingType::StorageTexture {
+                        access: wgpu::StorageTextureAccess::WriteOnly,
+                        format: FORMAT,
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                    },
+                ),
             ],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -245,7 +250,12 @@ impl Ibl {
             Some(px) => {
                 let half: Vec<half::f16> = px.iter().flatten().map(|&v| half::f16::from_f32(v)).collect();
                 r.queue.write_texture(
-                    wgpu::TexelCopyTextureInfo { texture: &src, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All },
+                    wgpu::TexelCopyTextureInfo {
+                        texture: &src,
+                        mip_level: 0,
+                        origin: wgpu::Origin3d::ZERO,
+                        aspect: wgpu::TextureAspect::All,
+                    },
                     bytemuck::cast_slice(&half),
                     wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(size.0 * 8), rows_per_image: None },
                     wgpu::Extent3d { width: size.0, height: size.1, depth_or_array_layers: 1 },
@@ -254,7 +264,15 @@ impl Ibl {
         }
         for m in 1..mips {
             let dim = ((size.0 >> m).max(1), (size.1 >> m).max(1));
-            kernels.dispatch(device, &mut encoder, &kernels.downsample, [0.0; 4], &mip_view(&src, m - 1), &mip_view(&src, m), dim);
+            kernels.dispatch(
+                device,
+                &mut encoder,
+                &kernels.downsample,
+                [0.0; 4],
+                &mip_view(&src, m - 1),
+                &mip_view(&src, m),
+                dim,
+            );
         }
         let src_all = src.create_view(&Default::default());
 
@@ -279,7 +297,15 @@ impl Ibl {
             IRRADIANCE_SIZE,
         );
         let dfg = texture(device, "dfg", (DFG_SIZE, DFG_SIZE), 1);
-        kernels.dispatch(device, &mut encoder, &kernels.dfg, [0.0, DFG_SAMPLES as f32, 0.0, 0.0], &dummy, &mip_view(&dfg, 0), (DFG_SIZE, DFG_SIZE));
+        kernels.dispatch(
+            device,
+            &mut encoder,
+            &kernels.dfg,
+            [0.0, DFG_SAMPLES as f32, 0.0, 0.0],
+            &dummy,
+            &mip_view(&dfg, 0),
+            (DFG_SIZE, DFG_SIZE),
+        );
         r.checked("IBL precomputation", || r.queue.submit([encoder.finish()]))?;
         r.take_errors("IBL precomputation")?;
         Ok(Self {

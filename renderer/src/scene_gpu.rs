@@ -102,10 +102,8 @@ fn mesh_stages(
         compilation_options: Default::default(),
         buffers: &MESH_BUFFERS,
     };
-    let primitive = wgpu::PrimitiveState {
-        cull_mode: if double_sided { None } else { Some(wgpu::Face::Back) },
-        ..Default::default()
-    };
+    let primitive =
+        wgpu::PrimitiveState { cull_mode: if double_sided { None } else { Some(wgpu::Face::Back) }, ..Default::default() };
     let depth = wgpu::DepthStencilState {
         format: DEPTH_FORMAT,
         depth_write_enabled: Some(depth_write),
@@ -179,7 +177,8 @@ impl Layouts {
                 ],
             })
         };
-        let empty = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("no textures"), entries: &[] });
+        let empty =
+            device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("no textures"), entries: &[] });
         Self { frame, object, refraction_by_samples: [refraction(false), refraction(true)], empty }
     }
 
@@ -232,7 +231,6 @@ pub struct GpuScene {
     pub(crate) aov_pipelines: Vec<wgpu::RenderPipeline>,
 }
 
-
 impl Renderer {
     /// The thin-film LUT for `film_ior`, built on first use.
     fn thin_film_lut(&self, film_ior: f32) -> wgpu::TextureView {
@@ -283,7 +281,12 @@ fn upload_texture(r: &Renderer, t: &Texture) -> wgpu::TextureView {
         let (lw, lh) = ((w >> mip).max(1), (h >> mip).max(1));
         let half: Vec<half::f16> = level.iter().flatten().map(|&v| half::f16::from_f32(v)).collect();
         r.queue.write_texture(
-            wgpu::TexelCopyTextureInfo { texture: &texture, mip_level: mip as u32, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All },
+            wgpu::TexelCopyTextureInfo {
+                texture: &texture,
+                mip_level: mip as u32,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
             bytemuck::cast_slice(&half),
             wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(lw * 8), rows_per_image: None },
             wgpu::Extent3d { width: lw, height: lh, depth_or_array_layers: 1 },
@@ -344,7 +347,13 @@ impl Renderer {
             Some(material_layout.as_ref().unwrap_or(&self.layouts.empty)),
             Some(self.layouts.refraction(samples)),
         ];
-        let count = if refracts { 4 } else if material_layout.is_some() { 3 } else { 2 };
+        let count = if refracts {
+            4
+        } else if material_layout.is_some() {
+            3
+        } else {
+            2
+        };
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("material"),
             bind_group_layouts: &groups[..count],
@@ -589,8 +598,14 @@ impl Renderer {
                         source: wgpu::ShaderSource::Wgsl(cm.wgsl.as_str().into()),
                     })
                 })?;
-                let (p, layout) =
-                    self.material_pipeline(&module, cm.material_bindings(), !cm.params.is_empty(), cm.blend, cm.double_sided, samples)?;
+                let (p, layout) = self.material_pipeline(
+                    &module,
+                    cm.material_bindings(),
+                    !cm.params.is_empty(),
+                    cm.blend,
+                    cm.double_sided,
+                    samples,
+                )?;
                 pipelines.push(p);
                 if aovs.any() {
                     aov_pipelines.push(self.aov_pipeline(&module, layout.as_ref(), cm.double_sided, aovs)?);
@@ -620,8 +635,14 @@ impl Renderer {
                         .enumerate()
                         .flat_map(|(k, (view, sampler))| {
                             [
-                                wgpu::BindGroupEntry { binding: 2 * k as u32, resource: wgpu::BindingResource::TextureView(view) },
-                                wgpu::BindGroupEntry { binding: 2 * k as u32 + 1, resource: wgpu::BindingResource::Sampler(sampler) },
+                                wgpu::BindGroupEntry {
+                                    binding: 2 * k as u32,
+                                    resource: wgpu::BindingResource::TextureView(view),
+                                },
+                                wgpu::BindGroupEntry {
+                                    binding: 2 * k as u32 + 1,
+                                    resource: wgpu::BindingResource::Sampler(sampler),
+                                },
                             ]
                         })
                         .collect();
@@ -651,8 +672,8 @@ impl Renderer {
             let mesh = &scene.meshes[inst.mesh];
             let material = compiled.index_for_mesh(mesh.material);
             let (pipeline, group, blend) = material_slots[material];
-            let local_center = mesh.positions.iter().fold(Vec3::ZERO, |a, p| a + Vec3::from(*p))
-                / mesh.positions.len().max(1) as f32;
+            let local_center =
+                mesh.positions.iter().fold(Vec3::ZERO, |a, p| a + Vec3::from(*p)) / mesh.positions.len().max(1) as f32;
             draws.push(Draw {
                 pipeline,
                 material: group,

@@ -125,9 +125,10 @@ fn unlit(mut s: Scene) -> Scene {
 /// the backdrop's alpha-free background are not distinguishable in a furnace, so every
 /// pixel of the frame is checked.
 fn range(f: &Frame) -> (f32, f32) {
-    f.rgba.chunks(4).flat_map(|p| p[..3].iter().map(|v| v.to_f32())).fold((f32::MAX, f32::MIN), |(lo, hi), v| {
-        (lo.min(v), hi.max(v))
-    })
+    f.rgba
+        .chunks(4)
+        .flat_map(|p| p[..3].iter().map(|v| v.to_f32()))
+        .fold((f32::MAX, f32::MIN), |(lo, hi), v| (lo.min(v), hi.max(v)))
 }
 
 #[test]
@@ -149,7 +150,11 @@ fn white_furnace_lossless_materials_return_the_environment() {
             Layer {
                 name: "clearcoat".into(),
                 surface: Surface { roughness: Param::Constant(roughness), ..Default::default() },
-                medium: Medium { albedo: Param::Constant([0.0; 3]), transmittance: Param::Constant(1.0), ..Default::default() },
+                medium: Medium {
+                    albedo: Param::Constant([0.0; 3]),
+                    transmittance: Param::Constant(1.0),
+                    ..Default::default()
+                },
                 ..Default::default()
             },
         );
@@ -295,7 +300,15 @@ fn dark_renderer() -> Renderer {
 }
 
 fn point(position: [f32; 3], intensity: f32) -> Light {
-    Light { name: "point".into(), kind: LightKind::Point, color: [1.0; 3], intensity, position, direction: [0.0, 0.0, -1.0], range: None }
+    Light {
+        name: "point".into(),
+        kind: LightKind::Point,
+        color: [1.0; 3],
+        intensity,
+        position,
+        direction: [0.0, 0.0, -1.0],
+        range: None,
+    }
 }
 
 fn sum(f: &Frame) -> f32 {
@@ -570,10 +583,27 @@ fn materials_that_differ_only_in_values_share_one_pipeline() {
         m.layers[0].medium.albedo = Param::Constant([v, 0.5, 1.0 - v]);
         match i % 5 {
             0 => {}
-            1 => m.layers.insert(0, Layer { name: "clearcoat".into(), macro_: Macro { density: Param::Constant(0.2 + v * 0.5), ..Default::default() }, medium: Medium { transmittance: Param::Constant(1.0), ..Default::default() }, ..Default::default() }),
-            2 => m.layers[0].medium.sheen = Sheen { color: Param::Constant([0.5 + v * 0.4; 3]), roughness: Param::Constant(0.5) },
-            3 => m.layers[0].surface.anisotropy = Anisotropy { strength: Param::Constant(0.3 + v * 0.5), rotation: v, direction: None },
-            _ => m.layers[0].thin_film = Some(ThinFilm { intensity: Param::Constant(1.0), thickness_max: 200.0 + 400.0 * v, ..Default::default() }),
+            1 => m.layers.insert(
+                0,
+                Layer {
+                    name: "clearcoat".into(),
+                    macro_: Macro { density: Param::Constant(0.2 + v * 0.5), ..Default::default() },
+                    medium: Medium { transmittance: Param::Constant(1.0), ..Default::default() },
+                    ..Default::default()
+                },
+            ),
+            2 => {
+                m.layers[0].medium.sheen =
+                    Sheen { color: Param::Constant([0.5 + v * 0.4; 3]), roughness: Param::Constant(0.5) }
+            }
+            3 => {
+                m.layers[0].surface.anisotropy =
+                    Anisotropy { strength: Param::Constant(0.3 + v * 0.5), rotation: v, direction: None }
+            }
+            _ => {
+                m.layers[0].thin_film =
+                    Some(ThinFilm { intensity: Param::Constant(1.0), thickness_max: 200.0 + 400.0 * v, ..Default::default() })
+            }
         }
         s.materials.push(m);
         let mut mesh = base_mesh.clone();
@@ -611,18 +641,24 @@ fn a_full_screen_timing_frame_is_the_same_picture_at_one_sample_as_at_four() {
     for material in [0, 1] {
         let mut frames = Vec::new();
         for samples in [1, 4] {
-            let compiled = lacquer_compiler::compile_scene(&s, &lacquer_compiler::CompileOptions { multisampled: samples > 1, ..options }).unwrap();
+            let compiled = lacquer_compiler::compile_scene(
+                &s,
+                &lacquer_compiler::CompileOptions { multisampled: samples > 1, ..options },
+            )
+            .unwrap();
             let gpu = r.fullscreen_scene(&s, &compiled, Some(material), samples).unwrap();
             frames.push(r.render_frame(&gpu, (64, 48), 0, 1).unwrap());
         }
-        let worst = frames[0].rgba.iter().zip(&frames[1].rgba).map(|(a, b)| (a.to_f32() - b.to_f32()).abs()).fold(0.0, f32::max);
+        let worst =
+            frames[0].rgba.iter().zip(&frames[1].rgba).map(|(a, b)| (a.to_f32() - b.to_f32()).abs()).fold(0.0, f32::max);
         assert_eq!(frames[0].invalid_texels(), 0);
         assert!(mean(&frames[0], 0, 64, 0, 48).iter().sum::<f32>() > 0.05, "material {material} shades the frame");
         assert!(worst < 2e-3, "material {material}: 1 and 4 samples differ by up to {worst}");
     }
     // Shaders compiled for the other sample count are refused, naming the material.
     let multisampled = lacquer_compiler::compile_scene(&s, &options).unwrap();
-    let err = r.fullscreen_scene(&s, &multisampled, Some(1), 1).err().expect("a multisampled shader on a single-sampled frame");
+    let err =
+        r.fullscreen_scene(&s, &multisampled, Some(1), 1).err().expect("a multisampled shader on a single-sampled frame");
     assert!(err.to_string().contains("compiled for a multisampled target"), "{err}");
     assert!(r.fullscreen_scene(&s, &multisampled, Some(1), 3).is_err(), "3 samples per pixel");
 }
@@ -650,7 +686,8 @@ fn a_refracting_scene_renders_alike_at_one_sample_and_at_four() {
     assert!((0..3).all(|c| (a[c] - b[c]).abs() < 0.01 + 0.05 * b[c]), "seen through the glass: {a:?} at 1 sample, {b:?} at 4");
     // Clamped: the glass's near-delta highlight of the point light is one pixel in the
     // thousands, and the two frames give it differently.
-    let close = |p: &[half::f16], q: &[half::f16]| (0..3).all(|c| (p[c].to_f32().min(1.0) - q[c].to_f32().min(1.0)).abs() <= 0.05);
+    let close =
+        |p: &[half::f16], q: &[half::f16]| (0..3).all(|c| (p[c].to_f32().min(1.0) - q[c].to_f32().min(1.0)).abs() <= 0.05);
     let differ = one.rgba.chunks(4).zip(four.rgba.chunks(4)).filter(|(p, q)| !close(p, q)).count();
     assert!(differ * 100 < 96 * 64 * 8, "{differ} of {} pixels differ (more than the edges)", 96 * 64);
 }

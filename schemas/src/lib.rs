@@ -45,13 +45,8 @@ mod tests {
             uv_set: 1,
             uv_transform: Some(UvTransform { offset: [0.5, 0.0], rotation: 0.3, scale: [2.0, 2.0] }),
         });
-        base.surface.roughness = Param::Texture(TextureBinding {
-            texture: 1,
-            channels: Channels::G,
-            factor: 0.9,
-            uv_set: 0,
-            uv_transform: None,
-        });
+        base.surface.roughness =
+            Param::Texture(TextureBinding { texture: 1, channels: Channels::G, factor: 0.9, uv_set: 0, uv_transform: None });
         base.thin_film = Some(ThinFilm { intensity: Param::Constant(1.0), ..Default::default() });
         m.alpha = AlphaMode::Mask { cutoff: 0.25 };
         m
@@ -70,13 +65,7 @@ mod tests {
                 height: 2,
                 color_space: ColorSpace::Srgb,
                 sampler: Sampler::default(),
-                stats: Some(TextureStats {
-                    min: [0.0; 4],
-                    max: [1.0; 4],
-                    constant: false,
-                    black: false,
-                    monochrome: true,
-                }),
+                stats: Some(TextureStats { min: [0.0; 4], max: [1.0; 4], constant: false, black: false, monochrome: true }),
             }],
         };
         let text = serde_json::to_string(&doc).unwrap();

@@ -353,13 +353,7 @@ pub struct ThinFilm {
 
 impl Default for ThinFilm {
     fn default() -> Self {
-        Self {
-            intensity: Param::Constant(0.0),
-            ior: 1.3,
-            thickness_min: 100.0,
-            thickness_max: 400.0,
-            thickness: None,
-        }
+        Self { intensity: Param::Constant(0.0), ior: 1.3, thickness_min: 100.0, thickness_max: 400.0, thickness: None }
     }
 }
 

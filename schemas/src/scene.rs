@@ -8,8 +8,7 @@ use crate::material::{Material, TextureInfo};
 /// Column-major 4x4 matrix, as glTF stores it.
 pub type Mat4 = [[f32; 4]; 4];
 
-pub const IDENTITY: Mat4 =
-    [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
+pub const IDENTITY: Mat4 = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
 
 /// One drawable: a triangle list with one material (a glTF primitive).
 #[derive(Clone, Debug, Default)]

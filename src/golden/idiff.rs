@@ -358,9 +358,14 @@ idiff ERROR: Could not read missing.exr:
             "-v -a -fail 0.02 -failpercent 0.5 -warn 0.01 -warnpercent 1 -abs -scale 10 -o d.exr g.exr n.exr"
         );
         let t = Thresholds { hardfail: Some(0.5), ..t };
-        let a: Vec<String> =
-            idiff_args(&t, Path::new("g.exr"), Path::new("n.exr"), None).into_iter().map(|s| s.into_string().unwrap()).collect();
-        assert_eq!(a.join(" "), "-v -a -fail 0.02 -failpercent 0.5 -hardfail 0.5 -warn 0.01 -warnpercent 1 -abs -scale 10 g.exr n.exr");
+        let a: Vec<String> = idiff_args(&t, Path::new("g.exr"), Path::new("n.exr"), None)
+            .into_iter()
+            .map(|s| s.into_string().unwrap())
+            .collect();
+        assert_eq!(
+            a.join(" "),
+            "-v -a -fail 0.02 -failpercent 0.5 -hardfail 0.5 -warn 0.01 -warnpercent 1 -abs -scale 10 g.exr n.exr"
+        );
     }
 
     #[test]

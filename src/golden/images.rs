@@ -69,8 +69,12 @@ pub(super) fn same_pixels(a: &Path, b: &Path) -> bool {
                 && la.channel_data.list.iter().zip(&lb.channel_data.list).all(|(ca, cb)| {
                     ca.name == cb.name
                         && match (&ca.sample_data, &cb.sample_data) {
-                            (FlatSamples::F16(x), FlatSamples::F16(y)) => x.iter().map(|v| v.to_bits()).eq(y.iter().map(|v| v.to_bits())),
-                            (FlatSamples::F32(x), FlatSamples::F32(y)) => x.iter().map(|v| v.to_bits()).eq(y.iter().map(|v| v.to_bits())),
+                            (FlatSamples::F16(x), FlatSamples::F16(y)) => {
+                                x.iter().map(|v| v.to_bits()).eq(y.iter().map(|v| v.to_bits()))
+                            }
+                            (FlatSamples::F32(x), FlatSamples::F32(y)) => {
+                                x.iter().map(|v| v.to_bits()).eq(y.iter().map(|v| v.to_bits()))
+                            }
                             (FlatSamples::U32(x), FlatSamples::U32(y)) => x == y,
                             _ => false,
                         }

@@ -89,8 +89,7 @@ pub struct Report {
 fn figures_text(f: &Figures) -> String {
     let psnr = f.psnr.map_or("inf".to_string(), |p| format!("{p:.2}"));
     let at = f.max_error_at.as_ref().map_or(String::new(), |(x, y, c)| format!(" @ ({x}, {y}, {c})"));
-    let over: Vec<String> =
-        f.pixels_over.iter().map(|(n, p, t)| format!("{n} px ({p}%) over {t}")).collect();
+    let over: Vec<String> = f.pixels_over.iter().map(|(n, p, t)| format!("{n} px ({p}%) over {t}")).collect();
     format!(
         "mean {:.3e}, rms {:.3e}, psnr {psnr} dB, max {:.3e}{at}; {}",
         f.mean_error,
@@ -220,11 +219,8 @@ fn junit(r: &Report) -> String {
                 }
                 Status::Fail => {
                     let msg = f.messages.first().cloned().unwrap_or_else(|| "failed".into());
-                    let _ = write!(
-                        x,
-                        "\n    <failure message=\"{}\" type=\"golden\">{details}</failure>\n  ",
-                        xml_escape(&msg)
-                    );
+                    let _ =
+                        write!(x, "\n    <failure message=\"{}\" type=\"golden\">{details}</failure>\n  ", xml_escape(&msg));
                 }
             }
             x.push_str("</testcase>\n");

@@ -282,8 +282,7 @@ const TILES: u32 = 8;
 
 pub fn png(img: image::DynamicImage) -> Result<Vec<u8>, Error> {
     let mut out = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut out, image::ImageFormat::Png)
-        .map_err(|e| Error(format!("encoding a sample PNG: {e}")))?;
+    img.write_to(&mut out, image::ImageFormat::Png).map_err(|e| Error(format!("encoding a sample PNG: {e}")))?;
     Ok(out.into_inner())
 }
 
@@ -639,8 +638,7 @@ fn ext_volume() -> Result<Vec<u8>, Error> {
         )
     };
     let thickness = [0.0, 0.2, 0.4, 0.6, 0.8].map(|t: f64| (format!("volume thickness {t:.2}"), glass(t, COLOR, DISTANCE)));
-    let distance =
-        [0.1, 0.2, 0.4, 0.8, 1.6].map(|a: f64| (format!("volume distance {a:.2}"), glass(THICKNESS, COLOR, a)));
+    let distance = [0.1, 0.2, 0.4, 0.8, 1.6].map(|a: f64| (format!("volume distance {a:.2}"), glass(THICKNESS, COLOR, a)));
     let color = [[0.9, 0.2, 0.2], [0.2, 0.9, 0.2], [0.2, 0.2, 0.9], [0.9, 0.9, 0.2], [0.5, 0.5, 0.5]]
         .map(|c| (format!("volume color {}", rgb_name(c)), glass(THICKNESS, c, DISTANCE)));
     d.sphere_rows(&prim, vec![thickness.to_vec(), distance.to_vec(), color.to_vec()]);
@@ -910,9 +908,12 @@ fn ext_lights_punctual() -> Result<Vec<u8>, Error> {
     for m in &mut d.materials {
         m.as_object_mut().unwrap().remove("extensions");
     }
-    let floor_m = d.material("floor", json!({ "pbrMetallicRoughness": {
+    let floor_m = d.material(
+        "floor",
+        json!({ "pbrMetallicRoughness": {
         "baseColorFactor": [0.25, 0.25, 0.25, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.8,
-    } }));
+    } }),
+    );
     let floor = d.b.mesh_with_tangents(&quad(6.0, 3.0, 1.0, 1.0));
     d.place("floor", &floor, floor_m, [0.0, -0.4, 0.0], Some(rot_x(-PI / 2.0)));
     let lights = json!([
@@ -921,9 +922,7 @@ fn ext_lights_punctual() -> Result<Vec<u8>, Error> {
           "spot": { "innerConeAngle": 0.25, "outerConeAngle": 0.45 } },
         { "name": "sun", "type": "directional", "color": [1.0, 1.0, 1.0], "intensity": 1.0 },
     ]);
-    let light = |name: &str, i: usize, t: [f64; 3], r: [f64; 4]| {
-        json!({ "name": name, "translation": t, "rotation": r, "extensions": { "KHR_lights_punctual": { "light": i } } })
-    };
+    let light = |name: &str, i: usize, t: [f64; 3], r: [f64; 4]| json!({ "name": name, "translation": t, "rotation": r, "extensions": { "KHR_lights_punctual": { "light": i } } });
     d.node(light("point light", 0, [-1.5, 1.5, 1.5], [0.0, 0.0, 0.0, 1.0]));
     // Straight down, just in front of the second sphere from the right.
     d.node(light("spot light", 1, [1.0, 2.5, 0.8], rot_x(-PI / 2.0)));
@@ -938,7 +937,6 @@ fn ext_lights_punctual() -> Result<Vec<u8>, Error> {
 
 // ---------------------------------------------------------------------------------------
 // B. The materials of "Practical Multilayered Materials" as native layered materials.
-
 
 fn bind<T>(texture: usize, channels: Channels, factor: T) -> TextureBinding<T> {
     TextureBinding { texture, channels, factor, uv_set: 0, uv_transform: None }
@@ -1191,11 +1189,7 @@ fn talk_material_rows(t: &TalkTextures) -> Vec<Vec<TalkMaterial>> {
         ],
         vec![
             m("carbon fiber", vec![carbon_layer(t)], carbon_core(t, 1.0)),
-            m(
-                "glazed carbon fiber",
-                vec![clear_layer("glaze", [0.98, 0.89, 0.83]), carbon_layer(t)],
-                carbon_core(t, 0.3),
-            ),
+            m("glazed carbon fiber", vec![clear_layer("glaze", [0.98, 0.89, 0.83]), carbon_layer(t)], carbon_core(t, 0.3)),
             m(
                 "tinted glazed carbon fiber",
                 vec![clear_layer("tinted glaze", [0.75, 0.2, 0.12]), carbon_layer(t)],

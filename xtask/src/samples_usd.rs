@@ -26,7 +26,6 @@ fn v3(v: [f32; 3]) -> String {
     format!("({}, {}, {})", f(v[0]), f(v[1]), f(v[2]))
 }
 
-
 fn wrap_token(w: Wrap) -> &'static str {
     match w {
         Wrap::Repeat => "repeat",
@@ -61,9 +60,23 @@ impl Writer<'_> {
         let _ = writeln!(o, "            token inputs:sourceColorSpace = \"{cs}\"");
         let _ = writeln!(o, "            token inputs:wrapS = \"{}\"", wrap_token(t.info.sampler.wrap_s));
         let _ = writeln!(o, "            token inputs:wrapT = \"{}\"", wrap_token(t.info.sampler.wrap_t));
-        let _ = writeln!(o, "            float4 inputs:scale = ({}, {}, {}, {})", f(scale[0]), f(scale[1]), f(scale[2]), f(scale[3]));
+        let _ = writeln!(
+            o,
+            "            float4 inputs:scale = ({}, {}, {}, {})",
+            f(scale[0]),
+            f(scale[1]),
+            f(scale[2]),
+            f(scale[3])
+        );
         if bias != [0.0; 4] {
-            let _ = writeln!(o, "            float4 inputs:bias = ({}, {}, {}, {})", f(bias[0]), f(bias[1]), f(bias[2]), f(bias[3]));
+            let _ = writeln!(
+                o,
+                "            float4 inputs:bias = ({}, {}, {}, {})",
+                f(bias[0]),
+                f(bias[1]),
+                f(bias[2]),
+                f(bias[3])
+            );
         }
         let st_source = match b.uv_transform {
             Some(_) => format!("{mat}/{node}_xf.outputs:result"),
@@ -126,7 +139,12 @@ impl Writer<'_> {
         let shader = format!("{mat}/Layered");
         let mut inputs = String::new();
         let mut schemas = vec!["\"LacquerLayeredAPI\"".to_string()];
-        let _ = writeln!(self.out, "    def Material \"{}\" (\n        displayName = \"{}\"\n    ) {{", self.mat_names[i], m.name.replace('"', "'"));
+        let _ = writeln!(
+            self.out,
+            "    def Material \"{}\" (\n        displayName = \"{}\"\n    ) {{",
+            self.mat_names[i],
+            m.name.replace('"', "'")
+        );
         let _ = writeln!(self.out, "        token outputs:surface.connect = <{shader}.outputs:surface>");
         for (l, layer) in m.layers.iter().enumerate() {
             // Instance names: the layer's name, made unique and a valid identifier.
@@ -165,7 +183,12 @@ impl Writer<'_> {
             self.scalar(&mut inputs, &mat, &p("sheenRoughness"), &md.sheen.roughness);
             self.scalar(&mut inputs, &mat, &p("transmittance"), &md.transmittance);
             let _ = writeln!(inputs, "            color3f inputs:{} = {}", p("absorptionColor"), v3(md.absorption.color));
-            let _ = writeln!(inputs, "            float inputs:{} = {}", p("absorptionDistance"), f(md.absorption.distance.unwrap_or(0.0)));
+            let _ = writeln!(
+                inputs,
+                "            float inputs:{} = {}",
+                p("absorptionDistance"),
+                f(md.absorption.distance.unwrap_or(0.0))
+            );
             let _ = writeln!(inputs, "            float inputs:{} = {}", p("scattering"), f(md.scattering.factor()));
             let _ = writeln!(inputs, "            float inputs:{} = {}", p("dispersion"), f(md.dispersion));
             self.scalar(&mut inputs, &mat, &p("diffuseTransmission"), &md.diffuse_transmission);
@@ -201,7 +224,11 @@ impl Writer<'_> {
         };
         let _ = writeln!(inputs, "            token inputs:transmissionPath = \"{path}\"");
         let _ = writeln!(inputs, "            bool inputs:doubleSided = {}", m.double_sided as u8);
-        let _ = writeln!(self.out, "        def Shader \"Layered\" (\n            prepend apiSchemas = [{}]\n        ) {{", schemas.join(", "));
+        let _ = writeln!(
+            self.out,
+            "        def Shader \"Layered\" (\n            prepend apiSchemas = [{}]\n        ) {{",
+            schemas.join(", ")
+        );
         let _ = writeln!(self.out, "            uniform token info:id = \"lacquer_layered\"");
         self.out.push_str(&inputs);
         let _ = writeln!(self.out, "            token outputs:surface\n        }}\n    }}");
@@ -298,11 +325,23 @@ pub fn write(scene: &Scene, stem: &str) -> Result<Vec<File>, Error> {
         let _ = writeln!(o, "            int[] faceVertexCounts = {}", list(&vec![3; m.indices.len() / 3], |c| c.to_string()));
         let _ = writeln!(o, "            int[] faceVertexIndices = {}", list(&m.indices, |c| c.to_string()));
         let _ = writeln!(o, "            point3f[] points = {}", list(&m.positions, |p| v3(*p)));
-        let _ = writeln!(o, "            normal3f[] primvars:normals = {} (\n                interpolation = \"vertex\"\n            )", list(&m.normals, |p| v3(*p)));
+        let _ = writeln!(
+            o,
+            "            normal3f[] primvars:normals = {} (\n                interpolation = \"vertex\"\n            )",
+            list(&m.normals, |p| v3(*p))
+        );
         // glTF's v down -> USD's t up.
-        let _ = writeln!(o, "            texCoord2f[] primvars:st = {} (\n                interpolation = \"vertex\"\n            )", list(&m.uv0, |u| format!("({}, {})", f(u[0]), f(1.0 - u[1]))));
+        let _ = writeln!(
+            o,
+            "            texCoord2f[] primvars:st = {} (\n                interpolation = \"vertex\"\n            )",
+            list(&m.uv0, |u| format!("({}, {})", f(u[0]), f(1.0 - u[1])))
+        );
         if let Some(uv1) = &m.uv1 {
-            let _ = writeln!(o, "            texCoord2f[] primvars:st1 = {} (\n                interpolation = \"vertex\"\n            )", list(uv1, |u| format!("({}, {})", f(u[0]), f(1.0 - u[1]))));
+            let _ = writeln!(
+                o,
+                "            texCoord2f[] primvars:st1 = {} (\n                interpolation = \"vertex\"\n            )",
+                list(uv1, |u| format!("({}, {})", f(u[0]), f(1.0 - u[1])))
+            );
         }
         let _ = writeln!(o, "            uniform bool doubleSided = 0");
         if let Some(mi) = m.material {
@@ -313,7 +352,11 @@ pub fn write(scene: &Scene, stem: &str) -> Result<Vec<File>, Error> {
     w.out.push_str("}\n\ndef Xform \"Sample\" {\n");
     for (i, inst) in scene.instances.iter().enumerate() {
         let o = &mut w.out;
-        let _ = writeln!(o, "    def Xform \"I{i}\" (\n        instanceable = true\n        prepend references = </Prototypes/P{}>\n    ) {{", inst.mesh);
+        let _ = writeln!(
+            o,
+            "    def Xform \"I{i}\" (\n        instanceable = true\n        prepend references = </Prototypes/P{}>\n    ) {{",
+            inst.mesh
+        );
         let _ = writeln!(o, "        matrix4d xformOp:transform = {}", matrix(&inst.transform));
         let _ = writeln!(o, "        uniform token[] xformOpOrder = [\"xformOp:transform\"]\n    }}");
     }

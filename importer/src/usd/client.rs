@@ -254,10 +254,8 @@ impl Bridge {
         match self.frames.recv_timeout(timeout) {
             Ok(Frame(Ok(bytes))) => Ok(bytes),
             Ok(Frame(Err(e))) => Err(self.fail(format!("the USD bridge failed during {what}: {e}"))),
-            Err(RecvTimeoutError::Timeout) => Err(self.fail(format!(
-                "the USD bridge did not answer {what} within {:.1} s; it was killed",
-                timeout.as_secs_f64()
-            ))),
+            Err(RecvTimeoutError::Timeout) => Err(self
+                .fail(format!("the USD bridge did not answer {what} within {:.1} s; it was killed", timeout.as_secs_f64()))),
             Err(RecvTimeoutError::Disconnected) => Err(self.fail(format!("the USD bridge is gone ({what})"))),
         }
     }

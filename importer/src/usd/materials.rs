@@ -101,7 +101,14 @@ fn shader_path(shader: &Value) -> String {
 
 /// What a texture read resolved to.
 enum Tex {
-    Bound { texture: usize, channels: Channels, scale: [f32; 4], bias: [f32; 4], uv_set: u32, uv: Option<UvTransform> },
+    Bound {
+        texture: usize,
+        channels: Channels,
+        scale: [f32; 4],
+        bias: [f32; 4],
+        uv_set: u32,
+        uv: Option<UvTransform>,
+    },
     /// The file is missing or unreadable: the fallback (already per channel) applies.
     Fallback([f32; 4]),
 }
@@ -152,9 +159,7 @@ impl Mapper<'_, '_, '_> {
     fn uv_source(&mut self, st: Input, loc: &str) -> (u32, Option<UvTransform>) {
         let Some((_, src)) = st.connect() else { return (0, None) };
         match shader_id(src) {
-            "UsdPrimvarReader_float2" | "ND_texcoord_vector2" | "ND_geompropvalue_vector2" => {
-                (self.uv_set_of(src), None)
-            }
+            "UsdPrimvarReader_float2" | "ND_texcoord_vector2" | "ND_geompropvalue_vector2" => (self.uv_set_of(src), None),
             "UsdTransform2d" => {
                 let (set, _) = self.uv_source(input(src, "in"), loc);
                 let deg = input(src, "rotation").scalar().unwrap_or(0.0);
@@ -195,7 +200,11 @@ impl Mapper<'_, '_, '_> {
                         _ => self.sh.uv_sets.values().any(|&v| v == 0) as u32,
                     };
                     if self.sh.uv_sets.len() >= 2 {
-                        self.warn("uv-set-extra", n, format!("texture coordinates {n:?}: only two sets are supported; set 1 is used"));
+                        self.warn(
+                            "uv-set-extra",
+                            n,
+                            format!("texture coordinates {n:?}: only two sets are supported; set 1 is used"),
+                        );
                     }
                     self.sh.uv_sets.insert(n.to_string(), s);
                     s
@@ -225,14 +234,22 @@ impl Mapper<'_, '_, '_> {
             match channels_of(output) {
                 Some(c) => c,
                 None => {
-                    self.warn("texture-output-unknown", &path, format!("{loc}: output {output:?} of UsdUVTexture is not r, g, b, a or rgb; rgb is read"));
+                    self.warn(
+                        "texture-output-unknown",
+                        &path,
+                        format!("{loc}: output {output:?} of UsdUVTexture is not r, g, b, a or rgb; rgb is read"),
+                    );
                     Channels::Rgb
                 }
             }
         };
         let (scale, bias, fallback) = if mtlx {
             let d = input(node, "default");
-            let f = d.value().and_then(vec_n::<4>).or_else(|| d.color().map(|c| [c[0], c[1], c[2], 1.0])).unwrap_or([0.0, 0.0, 0.0, 1.0]);
+            let f = d
+                .value()
+                .and_then(vec_n::<4>)
+                .or_else(|| d.color().map(|c| [c[0], c[1], c[2], 1.0]))
+                .unwrap_or([0.0, 0.0, 0.0, 1.0]);
             ([1.0; 4], [0.0; 4], f)
         } else {
             let four = |name: &str, d: [f32; 4]| input(node, name).value().and_then(vec_n::<4>).unwrap_or(d);
@@ -242,7 +259,11 @@ impl Mapper<'_, '_, '_> {
         let (wrap_s, ok_s) = wrap_of(input(node, ws).token());
         let (wrap_t, ok_t) = wrap_of(input(node, wt).token());
         if !ok_s || !ok_t {
-            self.warn("texture-wrap-approximated", &path, format!("{loc}: wrap mode black/constant has no sampler equivalent; clamp is used"));
+            self.warn(
+                "texture-wrap-approximated",
+                &path,
+                format!("{loc}: wrap mode black/constant has no sampler equivalent; clamp is used"),
+            );
         }
         let (uv_set, mut uv) = self.uv_source(input(node, if mtlx { "texcoord" } else { "st" }), loc);
         if mtlx && id.starts_with("ND_tiledimage_") {
@@ -269,7 +290,8 @@ impl Mapper<'_, '_, '_> {
         }
         let cs_token = input(node, if mtlx { "colorspace" } else { "sourceColorSpace" }).token().unwrap_or("auto");
         let lower = resolved.to_ascii_lowercase();
-        let float_image = lower.ends_with(".exr") || lower.ends_with(".hdr") || lower.ends_with(".exr]") || lower.ends_with(".hdr]");
+        let float_image =
+            lower.ends_with(".exr") || lower.ends_with(".hdr") || lower.ends_with(".exr]") || lower.ends_with(".hdr]");
         let color_space = match cs_token {
             "raw" | "lin_rec709" | "lin_srgb" => ColorSpace::Linear,
             "sRGB" | "srgb_texture" => ColorSpace::Srgb,
@@ -404,13 +426,21 @@ impl Mapper<'_, '_, '_> {
             Some(Tex::Bound { texture, channels, scale, bias, uv_set, uv }) => {
                 let (channels, ch) = match channels {
                     Channels::Rgb | Channels::Rg => {
-                        self.warn("texture-channels-approximated", loc, format!("{}: {name} reads a multi-channel output; its R channel is used", who.label));
+                        self.warn(
+                            "texture-channels-approximated",
+                            loc,
+                            format!("{}: {name} reads a multi-channel output; its R channel is used", who.label),
+                        );
                         (Channels::R, 0)
                     }
                     c => (c, c.first()),
                 };
                 if bias[ch] != 0.0 {
-                    self.warn("texture-bias-ignored", loc, format!("{}: {name}'s texture bias {} is not representable; ignored", who.label, bias[ch]));
+                    self.warn(
+                        "texture-bias-ignored",
+                        loc,
+                        format!("{}: {name}'s texture bias {} is not representable; ignored", who.label, bias[ch]),
+                    );
                 }
                 Param::Texture(TextureBinding { texture, channels, factor: scale[ch], uv_set, uv_transform: uv })
             }
@@ -430,9 +460,20 @@ impl Mapper<'_, '_, '_> {
             if reader && var == Some("displayColor") {
                 if matches!(name, "diffuseColor" | "base_color") {
                     self.sh.display_color.insert(self.sh.current);
-                    self.info("display-color", loc, format!("{}: {name} is each mesh's displayColor (a copy of the material per colour)", who.label));
+                    self.info(
+                        "display-color",
+                        loc,
+                        format!("{}: {name} is each mesh's displayColor (a copy of the material per colour)", who.label),
+                    );
                 } else {
-                    self.warn("connection-unsupported", loc, format!("{}: {name} reads displayColor, which only the base colour takes; its value is used", who.label));
+                    self.warn(
+                        "connection-unsupported",
+                        loc,
+                        format!(
+                            "{}: {name} reads displayColor, which only the base colour takes; its value is used",
+                            who.label
+                        ),
+                    );
                 }
                 let fallback = input(node, "fallback").color().unwrap_or(c);
                 return Param::Constant(fallback);
@@ -441,10 +482,18 @@ impl Mapper<'_, '_, '_> {
         match self.texture_through(inp, Role::Color, loc) {
             Some(Tex::Bound { texture, channels, scale, bias, uv_set, uv }) => {
                 if bias[..3].iter().any(|&b| b != 0.0) {
-                    self.warn("texture-bias-ignored", loc, format!("{}: {name}'s texture bias {:?} is not representable; ignored", who.label, &bias[..3]));
+                    self.warn(
+                        "texture-bias-ignored",
+                        loc,
+                        format!("{}: {name}'s texture bias {:?} is not representable; ignored", who.label, &bias[..3]),
+                    );
                 }
                 if channels != Channels::Rgb {
-                    self.warn("texture-channels-approximated", loc, format!("{}: {name} reads one channel; rgb is used", who.label));
+                    self.warn(
+                        "texture-channels-approximated",
+                        loc,
+                        format!("{}: {name} reads one channel; rgb is used", who.label),
+                    );
                 }
                 Param::Texture(TextureBinding {
                     texture,
@@ -491,7 +540,11 @@ impl Mapper<'_, '_, '_> {
             Param::Texture(b) => Some(b),
             Param::Constant(c) => {
                 if c < 1.0 {
-                    self.info("occlusion-constant", loc, format!("{}: constant occlusion {c} is not representable; ignored", who.label));
+                    self.info(
+                        "occlusion-constant",
+                        loc,
+                        format!("{}: constant occlusion {c} is not representable; ignored", who.label),
+                    );
                 }
                 None
             }
@@ -534,7 +587,8 @@ pub(crate) fn map_material(m: &mut Mapper, desc: &Value, index: usize) -> Result
     let path = desc.get("path").and_then(Value::as_str).unwrap_or("").to_string();
     let name = desc.get("name").and_then(Value::as_str).unwrap_or("").to_string();
     let who = Who { label: format!("material {index} ({path})") };
-    let mut material = Material { name: if name.is_empty() { format!("material{index}") } else { name }, ..Default::default() };
+    let mut material =
+        Material { name: if name.is_empty() { format!("material{index}") } else { name }, ..Default::default() };
     let Some(shader) = desc.get("shader").filter(|s| !s.is_null()) else {
         return Ok(material); // the bridge warned: no surface
     };
@@ -564,9 +618,14 @@ fn preview_surface(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Mat
     if spec_workflow {
         // F0 is specularColor itself: ior 0 gives ((0 - 1) / (0 + 1))^2 = 1 times the colour.
         base.medium.metalness = Param::Constant(0.0);
-        base.medium.specular.color = m.color(who, input(s, "specularColor"), [0.0; 3], UNIT, "specularColor", &loc("specularColor"));
+        base.medium.specular.color =
+            m.color(who, input(s, "specularColor"), [0.0; 3], UNIT, "specularColor", &loc("specularColor"));
         base.medium.specular.ior = 0.0;
-        m.info("specular-workflow", loc("useSpecularWorkflow"), format!("{}: specular workflow: F0 = specularColor (ior 0 in the model)", who.label));
+        m.info(
+            "specular-workflow",
+            loc("useSpecularWorkflow"),
+            format!("{}: specular workflow: F0 = specularColor (ior 0 in the model)", who.label),
+        );
     } else {
         base.medium.metalness = m.scalar(who, input(s, "metallic"), 0.0, UNIT, "metallic", &loc("metallic"));
     }
@@ -593,7 +652,11 @@ fn preview_surface(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Mat
     }
     if let Some(d) = input(s, "displacement").0 {
         if d.get("connect").is_some() || input(s, "displacement").scalar().unwrap_or(0.0) != 0.0 {
-            m.warn("displacement-ignored", loc("displacement"), format!("{}: displacement is not supported; ignored", who.label));
+            m.warn(
+                "displacement-ignored",
+                loc("displacement"),
+                format!("{}: displacement is not supported; ignored", who.label),
+            );
         }
     }
     let mut layers = Vec::new();
@@ -718,15 +781,35 @@ fn surface_family(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Mate
     let bw = m.scalar(who, input(s, f.base_weight.0), f.base_weight.1, UNIT, f.base_weight.0, &loc(f.base_weight.0));
     let bc = m.color(who, input(s, f.base_color.0), f.base_color.1, UNIT, f.base_color.0, &loc(f.base_color.0));
     if bw.texture().is_some() {
-        m.warn("weight-texture-approximated", loc(f.base_weight.0), format!("{}: a texture on {} is not representable; its factor is used", who.label, f.base_weight.0));
+        m.warn(
+            "weight-texture-approximated",
+            loc(f.base_weight.0),
+            format!("{}: a texture on {} is not representable; its factor is used", who.label, f.base_weight.0),
+        );
     }
     base.medium.albedo = mul_color(bc, bw.factor());
     base.medium.metalness = m.scalar(who, input(s, f.metalness), 0.0, UNIT, f.metalness, &loc(f.metalness));
-    base.medium.specular.strength = m.scalar(who, input(s, f.specular_weight.0), f.specular_weight.1, UNIT, f.specular_weight.0, &loc(f.specular_weight.0));
-    base.medium.specular.color = m.color(who, input(s, f.specular_color), [1.0; 3], NON_NEGATIVE, f.specular_color, &loc(f.specular_color));
-    base.surface.roughness = m.scalar(who, input(s, f.specular_roughness.0), f.specular_roughness.1, UNIT, f.specular_roughness.0, &loc(f.specular_roughness.0));
+    base.medium.specular.strength = m.scalar(
+        who,
+        input(s, f.specular_weight.0),
+        f.specular_weight.1,
+        UNIT,
+        f.specular_weight.0,
+        &loc(f.specular_weight.0),
+    );
+    base.medium.specular.color =
+        m.color(who, input(s, f.specular_color), [1.0; 3], NON_NEGATIVE, f.specular_color, &loc(f.specular_color));
+    base.surface.roughness = m.scalar(
+        who,
+        input(s, f.specular_roughness.0),
+        f.specular_roughness.1,
+        UNIT,
+        f.specular_roughness.0,
+        &loc(f.specular_roughness.0),
+    );
     let ior = input(s, f.specular_ior).scalar().unwrap_or(1.5);
-    base.medium.specular.ior = clamp_warn(m.ctx, who, ior, Range { lo: 1.0, hi: f32::INFINITY }, f.specular_ior, &loc(f.specular_ior));
+    base.medium.specular.ior =
+        clamp_warn(m.ctx, who, ior, Range { lo: 1.0, hi: f32::INFINITY }, f.specular_ior, &loc(f.specular_ior));
     base.surface.anisotropy.strength = m.scalar(who, input(s, f.anisotropy), 0.0, UNIT, f.anisotropy, &loc(f.anisotropy));
     if let Some(r) = f.rotation {
         // Standard Surface: rotation in [0, 1] is half a turn.
@@ -740,7 +823,11 @@ fn surface_family(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Mate
         base.medium.absorption.distance = (depth > 0.0).then_some(depth * mpu);
         let thin = input(s, f.thin_walled).scalar().unwrap_or(0.0) != 0.0;
         if !thin {
-            m.info("transmission-thickness-unknown", loc(f.transmission), format!("{}: {} has no thickness; the layer is treated as thin-walled", who.label, f.transmission));
+            m.info(
+                "transmission-thickness-unknown",
+                loc(f.transmission),
+                format!("{}: {} has no thickness; the layer is treated as thin-walled", who.label, f.transmission),
+            );
         }
         if depth <= 0.0 && tc != [1.0; 3] {
             // Depth 0: the colour tints directly (as glTF's transmission tint).
@@ -750,8 +837,19 @@ fn surface_family(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Mate
     let sss = m.scalar(who, input(s, f.subsurface), 0.0, UNIT, f.subsurface, &loc(f.subsurface));
     if live(&sss) {
         base.medium.diffuse_transmission = sss;
-        base.medium.diffuse_transmission_color = m.color(who, input(s, f.subsurface_color.0), f.subsurface_color.1, UNIT, f.subsurface_color.0, &loc(f.subsurface_color.0));
-        m.info("subsurface-approximated", loc(f.subsurface), format!("{}: subsurface is approximated by diffuse transmission", who.label));
+        base.medium.diffuse_transmission_color = m.color(
+            who,
+            input(s, f.subsurface_color.0),
+            f.subsurface_color.1,
+            UNIT,
+            f.subsurface_color.0,
+            &loc(f.subsurface_color.0),
+        );
+        m.info(
+            "subsurface-approximated",
+            loc(f.subsurface),
+            format!("{}: subsurface is approximated by diffuse transmission", who.label),
+        );
     }
     // Thin film on the base, under the coat.
     let tf_thick = input(s, f.thin_film_thickness.0).scalar().unwrap_or(f.thin_film_thickness.1) * f.thin_film_thickness.2;
@@ -761,7 +859,13 @@ fn surface_family(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Mate
     };
     if live(&tf_weight) && tf_thick > 0.0 {
         let tf_ior = input(s, f.thin_film_ior.0).scalar().unwrap_or(f.thin_film_ior.1).max(1.0);
-        base.thin_film = Some(ThinFilm { intensity: tf_weight, ior: tf_ior, thickness_min: tf_thick, thickness_max: tf_thick, thickness: None });
+        base.thin_film = Some(ThinFilm {
+            intensity: tf_weight,
+            ior: tf_ior,
+            thickness_min: tf_thick,
+            thickness_max: tf_thick,
+            thickness: None,
+        });
     }
     base.surface.normal = m.normal(who, input(s, "normal"), &loc("normal"));
     let em = input(s, f.emission.0).scalar().unwrap_or(f.emission.1).max(0.0);
@@ -787,7 +891,14 @@ fn surface_family(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Mate
     if live(&sheen) {
         // A fuzz / sheen layer on top: clear, no specular, only its sheen lobe.
         let sc = m.color(who, input(s, f.sheen_color), [1.0; 3], UNIT, f.sheen_color, &loc(f.sheen_color));
-        let sr = m.scalar(who, input(s, f.sheen_roughness.0), f.sheen_roughness.1, UNIT, f.sheen_roughness.0, &loc(f.sheen_roughness.0));
+        let sr = m.scalar(
+            who,
+            input(s, f.sheen_roughness.0),
+            f.sheen_roughness.1,
+            UNIT,
+            f.sheen_roughness.0,
+            &loc(f.sheen_roughness.0),
+        );
         let mut layer = coat_layer(Param::Constant(1.0), Param::Constant(1.0), 1.5);
         layer.name = if openpbr { "fuzz".into() } else { "sheen".into() };
         layer.medium.specular.strength = Param::Constant(0.0);
@@ -797,11 +908,22 @@ fn surface_family(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Mate
     }
     let coat = m.scalar(who, input(s, f.coat), 0.0, UNIT, f.coat, &loc(f.coat));
     if live(&coat) {
-        let cr = m.scalar(who, input(s, f.coat_roughness.0), f.coat_roughness.1, UNIT, f.coat_roughness.0, &loc(f.coat_roughness.0));
+        let cr = m.scalar(
+            who,
+            input(s, f.coat_roughness.0),
+            f.coat_roughness.1,
+            UNIT,
+            f.coat_roughness.0,
+            &loc(f.coat_roughness.0),
+        );
         let cior = input(s, f.coat_ior.0).scalar().unwrap_or(f.coat_ior.1).max(1.0);
         let cc = input(s, f.coat_color).color().unwrap_or([1.0; 3]);
         if cc != [1.0; 3] {
-            m.warn("coat-color-ignored", loc(f.coat_color), format!("{}: a tinted coat ({cc:?}) is not representable on a thin layer; untinted", who.label));
+            m.warn(
+                "coat-color-ignored",
+                loc(f.coat_color),
+                format!("{}: a tinted coat ({cc:?}) is not representable on a thin layer; untinted", who.label),
+            );
         }
         let mut layer = coat_layer(coat, cr, cior);
         layer.name = "coat".into();
@@ -824,7 +946,9 @@ fn layered(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material) -
     if names.is_empty() {
         return Err(ImportError::UsdContent {
             file: m.ctx.file.clone(),
-            problem: format!("{sp}: lacquer_layered shader applies no LacquerLayerAPI instance (a material needs at least one layer)"),
+            problem: format!(
+                "{sp}: lacquer_layered shader applies no LacquerLayerAPI instance (a material needs at least one layer)"
+            ),
         });
     }
     let mpu = m.sh.meters_per_unit;
@@ -838,10 +962,13 @@ fn layered(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material) -
         l.surface.normal = m.normal(who, inp("normal"), &loc(&p("normal")));
         l.surface.anisotropy.strength = m.scalar(who, inp("anisotropy"), 0.0, UNIT, &p("anisotropy"), &loc(&p("anisotropy")));
         l.surface.anisotropy.rotation = inp("anisotropyRotation").scalar().unwrap_or(0.0);
-        l.surface.anisotropy.direction = match m.texture_through(inp("anisotropyDirection"), Role::Data, &loc(&p("anisotropyDirection"))) {
-            Some(Tex::Bound { texture, scale, uv_set, uv, .. }) => Some(TextureBinding { texture, channels: Channels::Rg, factor: scale[0], uv_set, uv_transform: uv }),
-            _ => None,
-        };
+        l.surface.anisotropy.direction =
+            match m.texture_through(inp("anisotropyDirection"), Role::Data, &loc(&p("anisotropyDirection"))) {
+                Some(Tex::Bound { texture, scale, uv_set, uv, .. }) => {
+                    Some(TextureBinding { texture, channels: Channels::Rg, factor: scale[0], uv_set, uv_transform: uv })
+                }
+                _ => None,
+            };
         l.macro_.density = m.scalar(who, inp("density"), 1.0, UNIT, &p("density"), &loc(&p("density")));
         l.macro_.thickness = match m.scalar(who, inp("thickness"), 0.0, NON_NEGATIVE, &p("thickness"), &loc(&p("thickness"))) {
             Param::Constant(t) => Param::Constant(t * mpu),
@@ -853,23 +980,54 @@ fn layered(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material) -
         l.medium.albedo = m.color(who, inp("albedo"), [1.0; 3], UNIT, &p("albedo"), &loc(&p("albedo")));
         l.medium.metalness = m.scalar(who, inp("metalness"), 0.0, UNIT, &p("metalness"), &loc(&p("metalness")));
         let ior = inp("ior").scalar().unwrap_or(1.5);
-        l.medium.specular.ior = if ior == 0.0 { 0.0 } else { clamp_warn(m.ctx, who, ior, Range { lo: 1.0, hi: f32::INFINITY }, &p("ior"), &loc(&p("ior"))) };
-        l.medium.specular.color = m.color(who, inp("specularColor"), [1.0; 3], NON_NEGATIVE, &p("specularColor"), &loc(&p("specularColor")));
-        l.medium.specular.strength = m.scalar(who, inp("specularStrength"), 1.0, UNIT, &p("specularStrength"), &loc(&p("specularStrength")));
+        l.medium.specular.ior = if ior == 0.0 {
+            0.0
+        } else {
+            clamp_warn(m.ctx, who, ior, Range { lo: 1.0, hi: f32::INFINITY }, &p("ior"), &loc(&p("ior")))
+        };
+        l.medium.specular.color =
+            m.color(who, inp("specularColor"), [1.0; 3], NON_NEGATIVE, &p("specularColor"), &loc(&p("specularColor")));
+        l.medium.specular.strength =
+            m.scalar(who, inp("specularStrength"), 1.0, UNIT, &p("specularStrength"), &loc(&p("specularStrength")));
         l.medium.sheen.color = m.color(who, inp("sheenColor"), [0.0; 3], UNIT, &p("sheenColor"), &loc(&p("sheenColor")));
-        l.medium.sheen.roughness = m.scalar(who, inp("sheenRoughness"), 0.0, UNIT, &p("sheenRoughness"), &loc(&p("sheenRoughness")));
-        l.medium.transmittance = m.scalar(who, inp("transmittance"), 0.0, UNIT, &p("transmittance"), &loc(&p("transmittance")));
+        l.medium.sheen.roughness =
+            m.scalar(who, inp("sheenRoughness"), 0.0, UNIT, &p("sheenRoughness"), &loc(&p("sheenRoughness")));
+        l.medium.transmittance =
+            m.scalar(who, inp("transmittance"), 0.0, UNIT, &p("transmittance"), &loc(&p("transmittance")));
         l.medium.absorption.color = inp("absorptionColor").color().unwrap_or([1.0; 3]).map(|x| x.clamp(0.0, 1.0));
         let d = inp("absorptionDistance").scalar().unwrap_or(0.0);
         l.medium.absorption.distance = (d > 0.0).then_some(d * mpu);
         let sc = inp("scattering").scalar().unwrap_or(0.0);
-        l.medium.scattering = Param::Constant(clamp_warn(m.ctx, who, sc, NON_NEGATIVE, &p("scattering"), &loc(&p("scattering"))) / mpu);
-        l.medium.dispersion = clamp_warn(m.ctx, who, inp("dispersion").scalar().unwrap_or(0.0), NON_NEGATIVE, &p("dispersion"), &loc(&p("dispersion")));
-        l.medium.diffuse_transmission = m.scalar(who, inp("diffuseTransmission"), 0.0, UNIT, &p("diffuseTransmission"), &loc(&p("diffuseTransmission")));
-        l.medium.diffuse_transmission_color = m.color(who, inp("diffuseTransmissionColor"), [1.0; 3], UNIT, &p("diffuseTransmissionColor"), &loc(&p("diffuseTransmissionColor")));
+        l.medium.scattering =
+            Param::Constant(clamp_warn(m.ctx, who, sc, NON_NEGATIVE, &p("scattering"), &loc(&p("scattering"))) / mpu);
+        l.medium.dispersion = clamp_warn(
+            m.ctx,
+            who,
+            inp("dispersion").scalar().unwrap_or(0.0),
+            NON_NEGATIVE,
+            &p("dispersion"),
+            &loc(&p("dispersion")),
+        );
+        l.medium.diffuse_transmission =
+            m.scalar(who, inp("diffuseTransmission"), 0.0, UNIT, &p("diffuseTransmission"), &loc(&p("diffuseTransmission")));
+        l.medium.diffuse_transmission_color = m.color(
+            who,
+            inp("diffuseTransmissionColor"),
+            [1.0; 3],
+            UNIT,
+            &p("diffuseTransmissionColor"),
+            &loc(&p("diffuseTransmissionColor")),
+        );
         let tf = m.scalar(who, inp("thinFilmIntensity"), 0.0, UNIT, &p("thinFilmIntensity"), &loc(&p("thinFilmIntensity")));
         if live(&tf) {
-            let thickness = match m.scalar(who, inp("thinFilmThickness"), 1.0, UNIT, &p("thinFilmThickness"), &loc(&p("thinFilmThickness"))) {
+            let thickness = match m.scalar(
+                who,
+                inp("thinFilmThickness"),
+                1.0,
+                UNIT,
+                &p("thinFilmThickness"),
+                &loc(&p("thinFilmThickness")),
+            ) {
                 Param::Texture(b) => Some(b),
                 Param::Constant(_) => None,
             };
@@ -892,7 +1050,11 @@ fn layered(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material) -
         "mask" => AlphaMode::Mask { cutoff: clamp_warn(m.ctx, who, cutoff, UNIT, "alphaCutoff", &loc("alphaCutoff")) },
         "blend" => AlphaMode::Blend,
         other => {
-            m.warn("parameter-bad-value", loc("alphaMode"), format!("{}: alphaMode {other:?} is not opaque, mask or blend; opaque is used", who.label));
+            m.warn(
+                "parameter-bad-value",
+                loc("alphaMode"),
+                format!("{}: alphaMode {other:?} is not opaque, mask or blend; opaque is used", who.label),
+            );
             AlphaMode::Opaque
         }
     };
@@ -902,7 +1064,11 @@ fn layered(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material) -
         "dual_source" => TransmissionPath::DualSource,
         "refraction" => TransmissionPath::Refraction,
         other => {
-            m.warn("parameter-bad-value", loc("transmissionPath"), format!("{}: transmissionPath {other:?} is unknown; auto is used", who.label));
+            m.warn(
+                "parameter-bad-value",
+                loc("transmissionPath"),
+                format!("{}: transmissionPath {other:?} is unknown; auto is used", who.label),
+            );
             TransmissionPath::Auto
         }
     };

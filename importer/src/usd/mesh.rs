@@ -50,10 +50,7 @@ pub(crate) fn check_topology(t: &Topology) -> Result<(), String> {
         sum += c as usize;
     }
     if sum != t.indices.len() {
-        return Err(format!(
-            "faceVertexCounts add up to {sum} but faceVertexIndices has {} entries",
-            t.indices.len()
-        ));
+        return Err(format!("faceVertexCounts add up to {sum} but faceVertexIndices has {} entries", t.indices.len()));
     }
     let n = t.points.len();
     if let Some((i, &ix)) = t.indices.iter().enumerate().find(|(_, &ix)| ix < 0 || ix as usize >= n) {
@@ -249,10 +246,8 @@ pub(crate) fn build(
             }
         }
     };
-    let vnormals: Vec<[f32; 3]> = vnormals
-        .into_iter()
-        .map(|n| Vec3::from(n).try_normalize().unwrap_or(Vec3::Y).to_array())
-        .collect();
+    let vnormals: Vec<[f32; 3]> =
+        vnormals.into_iter().map(|n| Vec3::from(n).try_normalize().unwrap_or(Vec3::Y).to_array()).collect();
 
     let mut out = Vec::new();
     if tris.len() == 1 {
@@ -325,7 +320,8 @@ mod tests {
         let st = Primvar { name: "st", interpolation: Interp::FaceVarying, values: &st_vals, indices: Some(&st_idx) };
         check_primvar(&st, &t).unwrap();
         let mut skipped = 0;
-        let meshes = build(&t, None, std::slice::from_ref(&st), None, &[Group { name: "m".into(), material: Some(3) }], &mut skipped);
+        let meshes =
+            build(&t, None, std::slice::from_ref(&st), None, &[Group { name: "m".into(), material: Some(3) }], &mut skipped);
         assert_eq!(meshes.len(), 1);
         let m = &meshes[0];
         assert_eq!(m.indices.len(), (2 + 3) * 3, "a quad is 2 triangles, a pentagon 3");
@@ -342,10 +338,7 @@ mod tests {
     fn left_handed_reverses_winding_and_subsets_split() {
         let (pts, counts, idx) = quad_and_pentagon();
         let t = Topology { points: &pts, counts: &counts, indices: &idx, left_handed: true };
-        let groups = [
-            Group { name: "rest".into(), material: Some(0) },
-            Group { name: "pent".into(), material: Some(1) },
-        ];
+        let groups = [Group { name: "rest".into(), material: Some(0) }, Group { name: "pent".into(), material: Some(1) }];
         let mut skipped = 0;
         let meshes = build(&t, None, &[], Some(&[0, 1]), &groups, &mut skipped);
         assert_eq!(meshes.len(), 2);

@@ -25,9 +25,7 @@ pub const USD_EXTENSIONS: &[&str] = &["usd", "usda", "usdc", "usdz"];
 
 /// Is `path` a USD stage (by extension)?
 pub fn is_usd_path(path: &Path) -> bool {
-    path.extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| USD_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
+    path.extension().and_then(|e| e.to_str()).is_some_and(|e| USD_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
 }
 
 static BRIDGE: Mutex<Option<Bridge>> = Mutex::new(None);
@@ -203,7 +201,8 @@ pub(crate) fn import(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportE
         texture_slots: HashMap::new(),
         texture_order: Vec::new(),
     };
-    let bad = |problem: String| ImportError::UsdBridge { file: file.clone(), problem: format!("malformed response: {problem}") };
+    let bad =
+        |problem: String| ImportError::UsdBridge { file: file.clone(), problem: format!("malformed response: {problem}") };
     let arrays = Arrays::new(&header, blob.bytes()).map_err(bad)?;
 
     for d in header.get("diagnostics").and_then(Value::as_array).into_iter().flatten() {
@@ -217,7 +216,8 @@ pub(crate) fn import(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportE
     }
 
     // Stage metadata: Y up, metres.
-    let mpu = header.get("meters_per_unit").and_then(Value::as_f64).filter(|m| m.is_finite() && *m > 0.0).unwrap_or(0.01) as f32;
+    let mpu =
+        header.get("meters_per_unit").and_then(Value::as_f64).filter(|m| m.is_finite() && *m > 0.0).unwrap_or(0.01) as f32;
     let up = header.get("up_axis").and_then(Value::as_str).unwrap_or("Y");
     let rotate = match up {
         "Z" => Mat4::from_rotation_x(-std::f32::consts::FRAC_PI_2),
@@ -347,20 +347,37 @@ fn read_mesh(
         return Ok(());
     }
     if let Some(s) = mesh.get("subdivision").and_then(Value::as_str) {
-        ctx.diag(Severity::Info, "subdivision-not-applied", &path, format!("mesh {path} is a {s} subdivision surface; its control cage is drawn"));
+        ctx.diag(
+            Severity::Info,
+            "subdivision-not-applied",
+            &path,
+            format!("mesh {path} is a {s} subdivision surface; its control cage is drawn"),
+        );
     }
-    for (what, pv) in mesh.get("normals").into_iter().map(|n| ("normals", n)).chain(
-        mesh.get("uvs").and_then(Value::as_array).into_iter().flatten().map(|u| ("texture coordinates", u)),
-    ) {
+    for (what, pv) in mesh
+        .get("normals")
+        .into_iter()
+        .map(|n| ("normals", n))
+        .chain(mesh.get("uvs").and_then(Value::as_array).into_iter().flatten().map(|u| ("texture coordinates", u)))
+    {
         if interp(pv).is_none() {
             let i = pv.get("interpolation").and_then(Value::as_str).unwrap_or("(none)");
-            ctx.warn("primvar-invalid", &path, format!("mesh {path}: {what} have interpolation {i:?}, which USD does not define; ignored"));
+            ctx.warn(
+                "primvar-invalid",
+                &path,
+                format!("mesh {path}: {what} have interpolation {i:?}, which USD does not define; ignored"),
+            );
         }
     }
     // The UV set a material reads by primvar name (materials.rs decides: first name 0).
     // (The bridge lists st first; a stable sort keeps that among names no material reads.)
     uv_data.sort_by_key(|(n, ..)| uv_sets.get(n).copied().unwrap_or(2));
-    let mut normals = normal_data.as_ref().map(|(i, v, idx)| mesh::Primvar { name: "normals", interpolation: *i, values: v, indices: idx.as_deref() });
+    let mut normals = normal_data.as_ref().map(|(i, v, idx)| mesh::Primvar {
+        name: "normals",
+        interpolation: *i,
+        values: v,
+        indices: idx.as_deref(),
+    });
     if let Some(n) = &normals {
         if let Err(problem) = mesh::check_primvar(n, &topo) {
             ctx.warn("primvar-invalid", &path, format!("mesh {path}: {problem}; normals are computed instead"));
@@ -395,26 +412,21 @@ fn read_mesh(
             }
         }
         if bad > 0 {
-            ctx.warn("subset-invalid", format!("{path}/{sname}"), format!("GeomSubset {sname} of {path}: {bad} face indices out of range; ignored"));
+            ctx.warn(
+                "subset-invalid",
+                format!("{path}/{sname}"),
+                format!("GeomSubset {sname} of {path}: {bad} face indices out of range; ignored"),
+            );
         }
-        groups.push(mesh::Group {
-            name: format!("{name}/{sname}"),
-            material: material_of(sub.get("material")),
-        });
+        groups.push(mesh::Group { name: format!("{name}/{sname}"), material: material_of(sub.get("material")) });
     }
     let mut skipped = 0;
     let built = mesh::build(&topo, normals.as_ref(), &uvs, face_group.as_deref(), &groups, &mut skipped);
     if skipped > 0 {
         ctx.warn("mesh-degenerate-faces", &path, format!("mesh {path}: {skipped} faces with fewer than 3 vertices skipped"));
     }
-    let transforms: Vec<Mat4> = mesh
-        .get("transforms")
-        .and_then(Value::as_array)
-        .into_iter()
-        .flatten()
-        .filter_map(matrix)
-        .map(|m| root * m)
-        .collect();
+    let transforms: Vec<Mat4> =
+        mesh.get("transforms").and_then(Value::as_array).into_iter().flatten().filter_map(matrix).map(|m| root * m).collect();
     let double_sided = mesh.get("double_sided").and_then(Value::as_bool).unwrap_or(false);
     for mut m in built {
         if let Some(mi) = m.material {
@@ -423,8 +435,13 @@ fn read_mesh(
                     mat.double_sided = true;
                 }
             }
-            if scene.materials.get(mi).is_some_and(|mat| mat.needs_tangents()) && !crate::geometry::mikktspace_tangents(&mut m) {
-                ctx.warn("tangents-failed", &path, format!("mesh {path}: MikkTSpace could not generate tangents; an arbitrary frame is used"));
+            if scene.materials.get(mi).is_some_and(|mat| mat.needs_tangents()) && !crate::geometry::mikktspace_tangents(&mut m)
+            {
+                ctx.warn(
+                    "tangents-failed",
+                    &path,
+                    format!("mesh {path}: MikkTSpace could not generate tangents; an arbitrary frame is used"),
+                );
             }
         }
         scene.meshes.push(m);
@@ -444,8 +461,13 @@ fn read_light(ctx: &mut Ctx, l: &Value, root: Mat4, mpu: f32, scene: &mut Scene)
     let num = |k: &str, d: f32| l.get(k).and_then(Value::as_f64).map_or(d, |x| x as f32);
     let radiance = num("intensity", 1.0) * 2f32.powf(num("exposure", 0.0));
     let color = l.get("color").map_or([1.0; 3], |c| {
-        let a = c.as_array().map(|a| a.iter().filter_map(Value::as_f64).map(|x| x as f32).collect::<Vec<_>>()).unwrap_or_default();
-        if a.len() == 3 { [a[0], a[1], a[2]] } else { [1.0; 3] }
+        let a =
+            c.as_array().map(|a| a.iter().filter_map(Value::as_f64).map(|x| x as f32).collect::<Vec<_>>()).unwrap_or_default();
+        if a.len() == 3 {
+            [a[0], a[1], a[2]]
+        } else {
+            [1.0; 3]
+        }
     });
     let normalize = l.get("normalize").and_then(Value::as_bool).unwrap_or(false);
     // Lengths in metres: the root scale applies to the light's own size.
@@ -453,7 +475,8 @@ fn read_light(ctx: &mut Ctx, l: &Value, root: Mat4, mpu: f32, scene: &mut Scene)
     let _ = mpu;
     let position = world.transform_point3(Vec3::ZERO).to_array();
     let direction = world.transform_vector3(Vec3::NEG_Z).try_normalize().unwrap_or(Vec3::NEG_Y).to_array();
-    let base = Light { name: path.clone(), kind: LightKind::Directional, color, intensity: 0.0, position, direction, range: None };
+    let base =
+        Light { name: path.clone(), kind: LightKind::Directional, color, intensity: 0.0, position, direction, range: None };
     let approx = |ctx: &mut Ctx, what: &str| {
         ctx.diag(Severity::Info, "light-approximated", &path, format!("{ty} {path} is approximated by a {what} light"));
     };
@@ -469,7 +492,11 @@ fn read_light(ctx: &mut Ctx, l: &Value, root: Mat4, mpu: f32, scene: &mut Scene)
                     let softness = num("cone_softness", 0.0).clamp(0.0, 1.0);
                     let inner = (outer * (1.0 - softness)).min(outer - 1e-4).max(0.0);
                     approx(ctx, "spot");
-                    Some(Light { kind: LightKind::Spot { inner_cone_angle: inner, outer_cone_angle: outer }, intensity: radiance * area, ..base })
+                    Some(Light {
+                        kind: LightKind::Spot { inner_cone_angle: inner, outer_cone_angle: outer },
+                        intensity: radiance * area,
+                        ..base
+                    })
                 }
                 None => {
                     approx(ctx, "point");
@@ -498,19 +525,41 @@ fn read_light(ctx: &mut Ctx, l: &Value, root: Mat4, mpu: f32, scene: &mut Scene)
             let authored = tex.and_then(|t| t.get("asset")).and_then(Value::as_str).unwrap_or("");
             if resolved.is_empty() {
                 if authored.is_empty() {
-                    ctx.diag(Severity::Info, "dome-light-untextured", &path, format!("dome light {path} has no texture; the default environment is used"));
+                    ctx.diag(
+                        Severity::Info,
+                        "dome-light-untextured",
+                        &path,
+                        format!("dome light {path} has no texture; the default environment is used"),
+                    );
                 } else {
-                    ctx.warn("dome-light-texture-missing", &path, format!("dome light {path}: texture @{authored}@ does not resolve"));
+                    ctx.warn(
+                        "dome-light-texture-missing",
+                        &path,
+                        format!("dome light {path}: texture @{authored}@ does not resolve"),
+                    );
                 }
             } else if resolved.contains('[') {
-                ctx.warn("dome-light-texture-packaged", &path, format!("dome light {path}: a texture inside a package ({resolved}) cannot be an environment yet"));
+                ctx.warn(
+                    "dome-light-texture-packaged",
+                    &path,
+                    format!("dome light {path}: a texture inside a package ({resolved}) cannot be an environment yet"),
+                );
             } else if scene.environment.is_none() {
                 scene.environment = Some(std::path::PathBuf::from(resolved));
                 if radiance != 1.0 {
-                    ctx.diag(Severity::Info, "dome-light-intensity", &path, format!("dome light {path}: intensity x 2^exposure = {radiance} is not applied to the environment"));
+                    ctx.diag(
+                        Severity::Info,
+                        "dome-light-intensity",
+                        &path,
+                        format!("dome light {path}: intensity x 2^exposure = {radiance} is not applied to the environment"),
+                    );
                 }
             } else {
-                ctx.warn("dome-light-extra", &path, format!("dome light {path}: only the first dome light becomes the environment"));
+                ctx.warn(
+                    "dome-light-extra",
+                    &path,
+                    format!("dome light {path}: only the first dome light becomes the environment"),
+                );
             }
             None
         }
