@@ -243,4 +243,3 @@ fn function_body_instructions(words: &[u32]) -> usize {
     }
     count
 }
-

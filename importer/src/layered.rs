@@ -6,8 +6,8 @@
 
 use gltf::Document;
 use lacquer_schema::{
-    Absorption, AlphaMode, Anisotropy, Channels, ColorSpace, Layer, Macro, Material, MaterialDocument, Medium, Param,
-    Sampler, Sheen, Specular, Surface, TextureBinding, TextureInfo, TextureStats, ThinFilm, UvTransform,
+    Absorption, AlphaMode, Anisotropy, Channels, ColorSpace, Layer, Macro, Material, MaterialDocument, Medium, Param, Sampler,
+    Sheen, Specular, Surface, TextureBinding, TextureInfo, TextureStats, ThinFilm, UvTransform,
 };
 use serde_json::Value;
 
@@ -158,11 +158,9 @@ impl Kind {
             ParamRgb => Shape::Param(BindingRgb, check!([f32; 3])),
             BindingF32 => Shape::Struct(binding(check!(f32))),
             BindingRgb => Shape::Struct(binding(check!([f32; 3]))),
-            UvTransform => Shape::Struct(vec![
-                ("offset", Leaf(check!([f32; 2]))),
-                ("rotation", f32_),
-                ("scale", Leaf(check!([f32; 2]))),
-            ]),
+            UvTransform => {
+                Shape::Struct(vec![("offset", Leaf(check!([f32; 2]))), ("rotation", f32_), ("scale", Leaf(check!([f32; 2])))])
+            }
             Textures => Shape::Array(TextureInfo),
             TextureInfo => Shape::Struct(vec![
                 ("name", Leaf(check!(String))),
@@ -364,16 +362,12 @@ pub(crate) fn map_extension(
     };
     for k in obj.keys() {
         if !["version", "layers", "extensions", "extras"].contains(&k.as_str()) {
-            return Err(ctx.invalid(format!(
-                "{ptr}/{}: unknown field `{k}`, expected `version` or `layers`",
-                segment(k)
-            )));
+            return Err(ctx.invalid(format!("{ptr}/{}: unknown field `{k}`, expected `version` or `layers`", segment(k))));
         }
     }
     let version = match obj.get("version") {
         None => return Err(ctx.invalid(format!("{ptr}: missing field `version`"))),
-        Some(v) => serde_json::from_value::<u32>(v.clone())
-            .map_err(|e| ctx.invalid(format!("{ptr}/version: {e}")))?,
+        Some(v) => serde_json::from_value::<u32>(v.clone()).map_err(|e| ctx.invalid(format!("{ptr}/version: {e}")))?,
     };
     if version != LAYERED_EXTENSION_VERSION {
         return Err(ctx.invalid(format!(
@@ -390,9 +384,9 @@ pub(crate) fn map_extension(
         }
     };
     if raw.is_empty() {
-        return Err(ctx.invalid(format!(
-            "{layers_ptr}: zero layers; a material needs at least one (the last is the substrate)"
-        )));
+        return Err(
+            ctx.invalid(format!("{layers_ptr}: zero layers; a material needs at least one (the last is the substrate)"))
+        );
     }
     let mut layers = Vec::with_capacity(raw.len());
     for (i, v) in raw.iter().enumerate() {

@@ -176,7 +176,11 @@ impl Ctx<'_> {
             if let Some(v) = tt.get("texCoord") {
                 match v.as_u64().and_then(|x| u32::try_from(x).ok()) {
                     Some(tc) => uv_set = tc,
-                    None => self.warn("extension-bad-value", format!("{p}/texCoord"), "texCoord is not an unsigned integer; ignored"),
+                    None => self.warn(
+                        "extension-bad-value",
+                        format!("{p}/texCoord"),
+                        "texCoord is not an unsigned integer; ignored",
+                    ),
                 }
             }
             uv_transform = Some(t);
@@ -388,7 +392,12 @@ pub(crate) fn map_material(
                         Some(info) => {
                             let scale = number(ctx, info, "scale", 1.0, &format!("{p}/clearcoatNormalTexture"));
                             Some(ctx.raw_binding(
-                                doc, info, ColorSpace::Linear, Channels::Rgb, scale, &format!("{p}/clearcoatNormalTexture"),
+                                doc,
+                                info,
+                                ColorSpace::Linear,
+                                Channels::Rgb,
+                                scale,
+                                &format!("{p}/clearcoatNormalTexture"),
                             )?)
                         }
                         None => None,
@@ -480,12 +489,10 @@ fn map_core_layer(ctx: &mut Ctx, material: &gltf::Material, alpha: &AlphaMode, p
     match pbr.metallic_roughness_texture() {
         Some(info) => {
             let (t, tc, e) = (info.texture().index(), info.tex_coord(), info.extensions());
-            base.medium.metalness = Param::Texture(ctx.binding(
-                t, tc, e, ColorSpace::Linear, Channels::B, pbr.metallic_factor(), &mr_ptr,
-            ));
-            base.surface.roughness = Param::Texture(ctx.binding(
-                t, tc, e, ColorSpace::Linear, Channels::G, pbr.roughness_factor(), &mr_ptr,
-            ));
+            base.medium.metalness =
+                Param::Texture(ctx.binding(t, tc, e, ColorSpace::Linear, Channels::B, pbr.metallic_factor(), &mr_ptr));
+            base.surface.roughness =
+                Param::Texture(ctx.binding(t, tc, e, ColorSpace::Linear, Channels::G, pbr.roughness_factor(), &mr_ptr));
         }
         None => {
             base.medium.metalness = Param::Constant(pbr.metallic_factor());
@@ -569,7 +576,10 @@ fn map_extensions(
                 Severity::Info,
                 "volume-without-transmission",
                 p,
-                format!("{}: KHR_materials_volume without transmission or diffuse transmission has no effect in glTF", who.label),
+                format!(
+                    "{}: KHR_materials_volume without transmission or diffuse transmission has no effect in glTF",
+                    who.label
+                ),
             );
         }
     }
@@ -606,14 +616,9 @@ fn map_extensions(
             scalar_param(ctx, doc, e, "anisotropyStrength", 0.0, "anisotropyTexture", Channels::B, &p)?;
         let rotation = number(ctx, e, "anisotropyRotation", 0.0, &p);
         let direction = match e.get("anisotropyTexture") {
-            Some(info) => Some(ctx.raw_binding(
-                doc,
-                info,
-                ColorSpace::Linear,
-                Channels::Rg,
-                1.0,
-                &format!("{p}/anisotropyTexture"),
-            )?),
+            Some(info) => {
+                Some(ctx.raw_binding(doc, info, ColorSpace::Linear, Channels::Rg, 1.0, &format!("{p}/anisotropyTexture"))?)
+            }
             None => None,
         };
         base.surface.anisotropy = Anisotropy { strength, rotation, direction };

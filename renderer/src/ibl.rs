@@ -191,7 +191,15 @@ impl Ibl {
         );
         for m in 1..mips {
             let dim = ((size.0 >> m).max(1), (size.1 >> m).max(1));
-            kernels.dispatch(device, &mut encoder, &kernels.downsample, [0.0; 4], &mip_view(&src, m - 1), &mip_view(&src, m), dim);
+            kernels.dispatch(
+                device,
+                &mut encoder,
+                &kernels.downsample,
+                [0.0; 4],
+                &mip_view(&src, m - 1),
+                &mip_view(&src, m),
+                dim,
+            );
         }
         let src_all = src.create_view(&Default::default());
 

@@ -107,7 +107,14 @@ fn shader_path(shader: &Value) -> String {
 
 /// What a texture read resolved to.
 enum Tex {
-    Bound { texture: usize, channels: Channels, scale: [f32; 4], bias: [f32; 4], uv_set: u32, uv: Option<UvTransform> },
+    Bound {
+        texture: usize,
+        channels: Channels,
+        scale: [f32; 4],
+        bias: [f32; 4],
+        uv_set: u32,
+        uv: Option<UvTransform>,
+    },
     /// The file is missing or unreadable: the fallback (already per channel) applies.
     Fallback([f32; 4]),
 }
@@ -158,9 +165,7 @@ impl Mapper<'_, '_, '_> {
     fn uv_source(&mut self, st: Input, loc: &str) -> (u32, Option<UvTransform>) {
         let Some((_, src)) = st.connect() else { return (0, None) };
         match shader_id(src) {
-            "UsdPrimvarReader_float2" | "ND_texcoord_vector2" | "ND_geompropvalue_vector2" => {
-                (self.uv_set_of(src), None)
-            }
+            "UsdPrimvarReader_float2" | "ND_texcoord_vector2" | "ND_geompropvalue_vector2" => (self.uv_set_of(src), None),
             "UsdTransform2d" => {
                 let (set, _) = self.uv_source(input(src, "in"), loc);
                 let deg = input(src, "rotation").scalar().unwrap_or(0.0);
@@ -201,7 +206,11 @@ impl Mapper<'_, '_, '_> {
                         _ => self.sh.uv_sets.values().any(|&v| v == 0) as u32,
                     };
                     if self.sh.uv_sets.len() >= 2 {
-                        self.warn("uv-set-extra", n, format!("texture coordinates {n:?}: only two sets are supported; set 1 is used"));
+                        self.warn(
+                            "uv-set-extra",
+                            n,
+                            format!("texture coordinates {n:?}: only two sets are supported; set 1 is used"),
+                        );
                     }
                     self.sh.uv_sets.insert(n.to_string(), s);
                     s
@@ -231,14 +240,22 @@ impl Mapper<'_, '_, '_> {
             match channels_of(output) {
                 Some(c) => c,
                 None => {
-                    self.warn("texture-output-unknown", &path, format!("{loc}: output {output:?} of UsdUVTexture is not r, g, b, a or rgb; rgb is read"));
+                    self.warn(
+                        "texture-output-unknown",
+                        &path,
+                        format!("{loc}: output {output:?} of UsdUVTexture is not r, g, b, a or rgb; rgb is read"),
+                    );
                     Channels::Rgb
                 }
             }
         };
         let (scale, bias, fallback) = if mtlx {
             let d = input(node, "default");
-            let f = d.value().and_then(vec_n::<4>).or_else(|| d.color().map(|c| [c[0], c[1], c[2], 1.0])).unwrap_or([0.0, 0.0, 0.0, 1.0]);
+            let f = d
+                .value()
+                .and_then(vec_n::<4>)
+                .or_else(|| d.color().map(|c| [c[0], c[1], c[2], 1.0]))
+                .unwrap_or([0.0, 0.0, 0.0, 1.0]);
             ([1.0; 4], [0.0; 4], f)
         } else {
             let four = |name: &str, d: [f32; 4]| input(node, name).value().and_then(vec_n::<4>).unwrap_or(d);
@@ -248,7 +265,11 @@ impl Mapper<'_, '_, '_> {
         let (wrap_s, ok_s) = wrap_of(input(node, ws).token());
         let (wrap_t, ok_t) = wrap_of(input(node, wt).token());
         if !ok_s || !ok_t {
-            self.warn("texture-wrap-approximated", &path, format!("{loc}: wrap mode black/constant has no sampler equivalent; clamp is used"));
+            self.warn(
+                "texture-wrap-approximated",
+                &path,
+                format!("{loc}: wrap mode black/constant has no sampler equivalent; clamp is used"),
+            );
         }
         let (uv_set, mut uv) = self.uv_source(input(node, if mtlx { "texcoord" } else { "st" }), loc);
         if mtlx && id.starts_with("ND_tiledimage_") {
@@ -275,7 +296,8 @@ impl Mapper<'_, '_, '_> {
         }
         let cs_token = input(node, if mtlx { "colorspace" } else { "sourceColorSpace" }).token().unwrap_or("auto");
         let lower = resolved.to_ascii_lowercase();
-        let float_image = lower.ends_with(".exr") || lower.ends_with(".hdr") || lower.ends_with(".exr]") || lower.ends_with(".hdr]");
+        let float_image =
+            lower.ends_with(".exr") || lower.ends_with(".hdr") || lower.ends_with(".exr]") || lower.ends_with(".hdr]");
         let color_space = match cs_token {
             "raw" | "lin_rec709" | "lin_srgb" => ColorSpace::Linear,
             "sRGB" | "srgb_texture" => ColorSpace::Srgb,
@@ -417,13 +439,21 @@ impl Mapper<'_, '_, '_> {
             Some(Tex::Bound { texture, channels, scale, bias, uv_set, uv }) => {
                 let (channels, ch) = match channels {
                     Channels::Rgb | Channels::Rg => {
-                        self.warn("texture-channels-approximated", loc, format!("{}: {name} reads a multi-channel output; its R channel is used", who.label));
+                        self.warn(
+                            "texture-channels-approximated",
+                            loc,
+                            format!("{}: {name} reads a multi-channel output; its R channel is used", who.label),
+                        );
                         (Channels::R, 0)
                     }
                     c => (c, c.first()),
                 };
                 if bias[ch] != 0.0 {
-                    self.warn("texture-bias-ignored", loc, format!("{}: {name}'s texture bias {} is not representable; ignored", who.label, bias[ch]));
+                    self.warn(
+                        "texture-bias-ignored",
+                        loc,
+                        format!("{}: {name}'s texture bias {} is not representable; ignored", who.label, bias[ch]),
+                    );
                 }
                 Param::Texture(TextureBinding { texture, channels, factor: scale[ch], uv_set, uv_transform: uv })
             }
@@ -473,9 +503,20 @@ impl Mapper<'_, '_, '_> {
             if reader && var == Some("displayColor") {
                 if matches!(name, "diffuseColor" | "base_color") {
                     self.sh.display_color.insert(self.sh.current);
-                    self.info("display-color", loc, format!("{}: {name} is each mesh's displayColor (a copy of the material per colour)", who.label));
+                    self.info(
+                        "display-color",
+                        loc,
+                        format!("{}: {name} is each mesh's displayColor (a copy of the material per colour)", who.label),
+                    );
                 } else {
-                    self.warn("connection-unsupported", loc, format!("{}: {name} reads displayColor, which only the base colour takes; its value is used", who.label));
+                    self.warn(
+                        "connection-unsupported",
+                        loc,
+                        format!(
+                            "{}: {name} reads displayColor, which only the base colour takes; its value is used",
+                            who.label
+                        ),
+                    );
                 }
                 let fallback = input(node, "fallback").color().unwrap_or(c);
                 return Param::Constant(fallback);
@@ -484,10 +525,18 @@ impl Mapper<'_, '_, '_> {
         match self.texture_through(inp, Role::Color, loc) {
             Some(Tex::Bound { texture, channels, scale, bias, uv_set, uv }) => {
                 if bias[..3].iter().any(|&b| b != 0.0) {
-                    self.warn("texture-bias-ignored", loc, format!("{}: {name}'s texture bias {:?} is not representable; ignored", who.label, &bias[..3]));
+                    self.warn(
+                        "texture-bias-ignored",
+                        loc,
+                        format!("{}: {name}'s texture bias {:?} is not representable; ignored", who.label, &bias[..3]),
+                    );
                 }
                 if channels != Channels::Rgb {
-                    self.warn("texture-channels-approximated", loc, format!("{}: {name} reads one channel; rgb is used", who.label));
+                    self.warn(
+                        "texture-channels-approximated",
+                        loc,
+                        format!("{}: {name} reads one channel; rgb is used", who.label),
+                    );
                 }
                 Param::Texture(TextureBinding {
                     texture,
@@ -534,7 +583,11 @@ impl Mapper<'_, '_, '_> {
             Param::Texture(b) => Some(b),
             Param::Constant(c) => {
                 if c < 1.0 {
-                    self.info("occlusion-constant", loc, format!("{}: constant occlusion {c} is not representable; ignored", who.label));
+                    self.info(
+                        "occlusion-constant",
+                        loc,
+                        format!("{}: constant occlusion {c} is not representable; ignored", who.label),
+                    );
                 }
                 None
             }
@@ -636,7 +689,11 @@ fn preview_surface(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Mat
         base.medium.metalness = Param::Constant(0.0);
         base.medium.specular.color = m.color(who, input(s, "specularColor"), [0.0; 3], "specularColor", &loc("specularColor"));
         base.medium.specular.ior = 0.0;
-        m.info("specular-workflow", loc("useSpecularWorkflow"), format!("{}: specular workflow: F0 = specularColor (ior 0 in the model)", who.label));
+        m.info(
+            "specular-workflow",
+            loc("useSpecularWorkflow"),
+            format!("{}: specular workflow: F0 = specularColor (ior 0 in the model)", who.label),
+        );
     } else {
         base.medium.metalness = m.scalar(who, input(s, "metallic"), 0.0, "metallic", &loc("metallic"));
     }
@@ -663,7 +720,11 @@ fn preview_surface(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Mat
     }
     if let Some(d) = input(s, "displacement").0 {
         if d.get("connect").is_some() || input(s, "displacement").scalar().unwrap_or(0.0) != 0.0 {
-            m.warn("displacement-ignored", loc("displacement"), format!("{}: displacement is not supported; ignored", who.label));
+            m.warn(
+                "displacement-ignored",
+                loc("displacement"),
+                format!("{}: displacement is not supported; ignored", who.label),
+            );
         }
     }
     let mut layers = Vec::new();
@@ -807,7 +868,11 @@ fn surface_family(
     let color = Color { range: Range::UNIT, default: f.base_color.1 };
     let bc = m.ruled_color(who, input(s, f.base_color.0), color, f.base_color.0, &loc(f.base_color.0));
     if bw.texture().is_some() {
-        m.warn("weight-texture-approximated", loc(f.base_weight.0), format!("{}: a texture on {} is not representable; its factor is used", who.label, f.base_weight.0));
+        m.warn(
+            "weight-texture-approximated",
+            loc(f.base_weight.0),
+            format!("{}: a texture on {} is not representable; its factor is used", who.label, f.base_weight.0),
+        );
     }
     base.medium.albedo = mul_color(bc, bw.factor());
     base.medium.metalness = m.scalar(who, input(s, f.metalness), 0.0, f.metalness, &loc(f.metalness));
@@ -834,7 +899,11 @@ fn surface_family(
         base.medium.absorption.distance = (depth != 0.0).then_some(depth * mpu);
         let thin = input(s, f.thin_walled).scalar().unwrap_or(0.0) != 0.0;
         if !thin {
-            m.info("transmission-thickness-unknown", loc(f.transmission), format!("{}: {} has no thickness; the layer is treated as thin-walled", who.label, f.transmission));
+            m.info(
+                "transmission-thickness-unknown",
+                loc(f.transmission),
+                format!("{}: {} has no thickness; the layer is treated as thin-walled", who.label, f.transmission),
+            );
         }
         if depth <= 0.0 && tc != [1.0; 3] {
             // Depth 0: the colour tints directly (as glTF's transmission tint).
@@ -902,7 +971,11 @@ fn surface_family(
         let cior = m.ruled_number(who, input(s, f.coat_ior.0), coat_ior, f.coat_ior.0, &loc(f.coat_ior.0));
         let cc = input(s, f.coat_color).color().unwrap_or([1.0; 3]);
         if cc != [1.0; 3] {
-            m.warn("coat-color-ignored", loc(f.coat_color), format!("{}: a tinted coat ({cc:?}) is not representable on a thin layer; untinted", who.label));
+            m.warn(
+                "coat-color-ignored",
+                loc(f.coat_color),
+                format!("{}: a tinted coat ({cc:?}) is not representable on a thin layer; untinted", who.label),
+            );
         }
         let mut layer = coat_layer(coat, cr, cior);
         layer.name = "coat".into();
@@ -980,7 +1053,9 @@ fn layered(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material, o
     if names.is_empty() {
         return Err(ImportError::UsdContent {
             file: m.ctx.file.clone(),
-            problem: format!("{sp}: lacquer_layered shader applies no LacquerLayerAPI instance (a material needs at least one layer)"),
+            problem: format!(
+                "{sp}: lacquer_layered shader applies no LacquerLayerAPI instance (a material needs at least one layer)"
+            ),
         });
     }
     let mpu = m.sh.meters_per_unit;
@@ -1050,7 +1125,11 @@ fn layered(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material, o
         "mask" => AlphaMode::Mask { cutoff },
         "blend" => AlphaMode::Blend,
         other => {
-            m.warn("parameter-bad-value", loc("alphaMode"), format!("{}: alphaMode {other:?} is not opaque, mask or blend; opaque is used", who.label));
+            m.warn(
+                "parameter-bad-value",
+                loc("alphaMode"),
+                format!("{}: alphaMode {other:?} is not opaque, mask or blend; opaque is used", who.label),
+            );
             AlphaMode::Opaque
         }
     };
@@ -1060,7 +1139,11 @@ fn layered(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material, o
         "dual_source" => TransmissionPath::DualSource,
         "refraction" => TransmissionPath::Refraction,
         other => {
-            m.warn("parameter-bad-value", loc("transmissionPath"), format!("{}: transmissionPath {other:?} is unknown; auto is used", who.label));
+            m.warn(
+                "parameter-bad-value",
+                loc("transmissionPath"),
+                format!("{}: transmissionPath {other:?} is unknown; auto is used", who.label),
+            );
             TransmissionPath::Auto
         }
     };
