@@ -54,14 +54,7 @@ fn grid_glb(path: &Path) -> usize {
     for j in 0..N {
         for i in 0..N {
             let a = (j * v + i) as u32;
-            for ix in [
-                a,
-                a + 1,
-                a + v as u32 + 1,
-                a,
-                a + v as u32 + 1,
-                a + v as u32,
-            ] {
+            for ix in [a, a + 1, a + v as u32 + 1, a, a + v as u32 + 1, a + v as u32] {
                 bin.extend(ix.to_le_bytes());
             }
         }
@@ -103,17 +96,10 @@ fn grid_glb(path: &Path) -> usize {
 
 fn time(cmd: &mut Command) -> f64 {
     let t = Instant::now();
-    let status = cmd
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .expect("the command runs");
+    let status = cmd.stdout(Stdio::null()).stderr(Stdio::null()).status().expect("the command runs");
     let s = t.elapsed().as_secs_f64();
     // 0 clean, 1 findings (the samples have warnings only; shared assets lack buffers).
-    assert!(
-        matches!(status.code(), Some(0 | 1 | 3)),
-        "{cmd:?}: {status}"
-    );
+    assert!(matches!(status.code(), Some(0 | 1 | 3)), "{cmd:?}: {status}");
     s
 }
 
@@ -124,10 +110,7 @@ fn stats(mut v: Vec<f64>) -> (f64, f64, f64) {
 
 fn compare(label: &str, files: &[PathBuf]) {
     let node = root().join("tools/gltf-validator.mjs");
-    assert!(
-        root().join("tools/node_modules/gltf-validator").is_dir(),
-        "run scripts/setup: glTF-Validator is not installed"
-    );
+    assert!(root().join("tools/node_modules/gltf-validator").is_dir(), "run scripts/setup: glTF-Validator is not installed");
     let (mut ours, mut theirs, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
     let lacquer = || {
         let mut c = Command::new(env!("CARGO_BIN_EXE_lacquer"));
@@ -168,9 +151,6 @@ fn main() {
     println!("whole process, min / median / max of {RUNS} alternated runs; ratio = Lacquer / glTF-Validator per pair");
     println!("| input | lacquer validate | glTF-Validator (node) | ratio |");
     println!("| --- | --- | --- | --- |");
-    compare(
-        &format!("{} files (samples, ../shared/assets)", files.len()),
-        &files,
-    );
+    compare(&format!("{} files (samples, ../shared/assets)", files.len()), &files);
     compare(&format!("one GLB, {triangles} triangles"), &[big]);
 }

@@ -48,7 +48,8 @@ impl Job {
     /// frame selection and the adapter, and the import options.
     pub fn fingerprint(&self) -> String {
         let real = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
-        let render = RenderArgs { frames: None, adapter: None, env: self.render.env.as_deref().map(real), ..self.render.clone() };
+        let render =
+            RenderArgs { frames: None, adapter: None, env: self.render.env.as_deref().map(real), ..self.render.clone() };
         let doc = serde_json::json!({
             "asset": self.asset.as_deref().map(real),
             "render": render,
@@ -437,8 +438,10 @@ pub fn run(cmd: RenderCommand) -> Result<i32, CliError> {
             (crate::turntables::load(m, &cmd.settings, &cmd.input, cmd.out.as_deref())?, true)
         }
         None => {
-            let template =
-                cmd.out.clone().ok_or_else(|| CliError::Usage("--out DIR is needed (or a --manifest that sets `out`)".into()))?;
+            let template = cmd
+                .out
+                .clone()
+                .ok_or_else(|| CliError::Usage("--out DIR is needed (or a --manifest that sets `out`)".into()))?;
             if cmd.assets.len() > 1 && !template.contains("{stem}") && !template.contains("{name}") {
                 return Err(CliError::Usage(format!(
                     "--out {template} is one folder for {} assets: put {{stem}} in it, e.g. '{template}/{{stem}}'",
@@ -478,7 +481,8 @@ pub fn run(cmd: RenderCommand) -> Result<i32, CliError> {
         if report.rendered > 0 {
             render_cmd::print_pass_times(&session);
         }
-        let source = jobs[0].asset.as_ref().map(|a| a.display().to_string()).unwrap_or_else(|| render_cmd::BUILTIN_NAME.into());
+        let source =
+            jobs[0].asset.as_ref().map(|a| a.display().to_string()).unwrap_or_else(|| render_cmd::BUILTIN_NAME.into());
         eprintln!(
             "{source}: {} frames written to {} ({} already complete)",
             report.rendered,

@@ -38,10 +38,7 @@ impl Setting {
             skip_pass: None,
             samples: lacquer_renderer::MSAA_SAMPLES,
             ibl: IblSettings::default(),
-            thin_film_lut: (
-                lacquer_compiler::thin_film::DEFAULT_LUT_WIDTH,
-                lacquer_compiler::thin_film::DEFAULT_LUT_HEIGHT,
-            ),
+            thin_film_lut: (lacquer_compiler::thin_film::DEFAULT_LUT_WIDTH, lacquer_compiler::thin_film::DEFAULT_LUT_HEIGHT),
             transmission: None,
         }
     }
@@ -79,33 +76,18 @@ pub fn settings_for(scene: &Scene, applied_passes: &[&'static str]) -> Vec<Setti
         Setting::named("dfg-lut-16", |s| s.ibl.dfg_size = 16),
         Setting::named("dfg-lut-256", |s| s.ibl.dfg_size = 256),
     ];
-    for p in APPROXIMATING_PASSES
+    for p in APPROXIMATING_PASSES.iter().filter(|p| applied_passes.contains(p)) {
+        out.push(Setting::named(format!("skip:{p}"), |s| s.skip_pass = Some(p)));
+    }
+    let film = scene
+        .materials
         .iter()
-        .filter(|p| applied_passes.contains(p))
-    {
-        out.push(Setting::named(format!("skip:{p}"), |s| {
-            s.skip_pass = Some(p)
-        }));
-    }
-    let film = scene.materials.iter().any(|m| {
-        m.layers.iter().any(|l| {
-            l.thin_film
-                .as_ref()
-                .is_some_and(|f| f.intensity.factor() > 0.0)
-        })
-    });
+        .any(|m| m.layers.iter().any(|l| l.thin_film.as_ref().is_some_and(|f| f.intensity.factor() > 0.0)));
     if film {
-        out.push(Setting::named("thin-film-lut-64x8", |s| {
-            s.thin_film_lut = (64, 8)
-        }));
-        out.push(Setting::named("thin-film-lut-2048x256", |s| {
-            s.thin_film_lut = (2048, 256)
-        }));
+        out.push(Setting::named("thin-film-lut-64x8", |s| s.thin_film_lut = (64, 8)));
+        out.push(Setting::named("thin-film-lut-2048x256", |s| s.thin_film_lut = (2048, 256)));
     }
-    let glass = scene.materials.iter().any(|m| {
-        m.substrate()
-            .is_some_and(|s| s.medium.transmittance.factor() > 0.0)
-    });
+    let glass = scene.materials.iter().any(|m| m.substrate().is_some_and(|s| s.medium.transmittance.factor() > 0.0));
     if glass {
         for (name, path) in [
             ("transmission-blend", TransmissionPath::Blend),
@@ -120,10 +102,7 @@ pub fn settings_for(scene: &Scene, applied_passes: &[&'static str]) -> Vec<Setti
 
 /// Every name `--setting` takes.
 pub fn setting_names() -> Vec<String> {
-    let mut names: Vec<String> = settings_for(&Scene::default(), APPROXIMATING_PASSES)
-        .into_iter()
-        .map(|s| s.name)
-        .collect();
+    let mut names: Vec<String> = settings_for(&Scene::default(), APPROXIMATING_PASSES).into_iter().map(|s| s.name).collect();
     names.extend(
         [
             "thin-film-lut-64x8",
@@ -199,13 +178,7 @@ impl Fnv {
 }
 
 /// A hash of everything the reference image depends on.
-pub fn reference_key(
-    scene: &Scene,
-    env: &EnvironmentSource,
-    size: (u32, u32),
-    spp: u32,
-    inter_object: bool,
-) -> u64 {
+pub fn reference_key(scene: &Scene, env: &EnvironmentSource, size: (u32, u32), spp: u32, inter_object: bool) -> u64 {
     let mut h = Fnv::new();
     h.bytes(b"lacquer-reference 1");
     h.bytes(env!("CARGO_PKG_VERSION").as_bytes());
@@ -215,28 +188,15 @@ pub fn reference_key(
         h.floats(m.uv0.iter().flatten().copied());
         h.floats(m.uv1.iter().flatten().flatten().copied());
         h.floats(m.tangents.iter().flatten().flatten().copied());
-        h.bytes(
-            &m.indices
-                .iter()
-                .flat_map(|i| i.to_le_bytes())
-                .collect::<Vec<u8>>(),
-        );
+        h.bytes(&m.indices.iter().flat_map(|i| i.to_le_bytes()).collect::<Vec<u8>>());
         h.bytes(&m.material.unwrap_or(usize::MAX).to_le_bytes());
     }
     for i in &scene.instances {
         h.bytes(&i.mesh.to_le_bytes());
         h.floats(i.transform.iter().flatten().copied());
     }
-    h.bytes(
-        serde_json::to_string(&scene.material_document())
-            .unwrap_or_default()
-            .as_bytes(),
-    );
-    h.bytes(
-        serde_json::to_string(&scene.lights)
-            .unwrap_or_default()
-            .as_bytes(),
-    );
+    h.bytes(serde_json::to_string(&scene.material_document()).unwrap_or_default().as_bytes());
+    h.bytes(serde_json::to_string(&scene.lights).unwrap_or_default().as_bytes());
     for t in &scene.textures {
         h.floats(t.pixels.iter().flatten().copied());
     }
@@ -257,21 +217,9 @@ fn read_reference(path: &Path) -> Option<(Linear, Vec<f32>)> {
             .find(|c| c.name.to_string() == name)
             .map(|c| c.sample_data.values_as_f32().collect::<Vec<f32>>())
     };
-    let (r, g, b, cov) = (
-        channel("R")?,
-        channel("G")?,
-        channel("B")?,
-        channel("coverage")?,
-    );
+    let (r, g, b, cov) = (channel("R")?, channel("G")?, channel("B")?, channel("coverage")?);
     let rgb = (0..w * h).map(|i| [r[i], g[i], b[i]]).collect();
-    Some((
-        Linear {
-            width: w as u32,
-            height: h as u32,
-            rgb,
-        },
-        cov,
-    ))
+    Some((Linear { width: w as u32, height: h as u32, rgb }, cov))
 }
 
 /// The reference of `scene` (converged at `spp`), from the cache or rendered and cached.
@@ -289,16 +237,9 @@ fn reference(
         return Ok((img, cov, true));
     }
     std::fs::create_dir_all(cache).map_err(|e| output_error(cache, e))?;
-    let bounds = scene
-        .bounds()
-        .ok_or_else(|| CliError::Input(format!("{}: nothing to draw", scene.source)))?;
+    let bounds = scene.bounds().ok_or_else(|| CliError::Input(format!("{}: nothing to draw", scene.source)))?;
     let view = lacquer_schema::camera::turntable_view(bounds, 0, 36, size.0 as f32 / size.1 as f32);
-    let settings = lacquer_reference::Settings {
-        spp,
-        noise: None,
-        seed: 1,
-        inter_object,
-    };
+    let settings = lacquer_reference::Settings { spp, noise: None, seed: 1, inter_object };
     let image = lacquer_reference::render(
         scene,
         &scene.lights_or_default(true),
@@ -316,26 +257,14 @@ fn reference(
     .map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
     eprintln!();
     crate::render_cmd::write_reference_exr(&path, &image).map_err(|e| output_error(&path, e))?;
-    Ok((
-        Linear {
-            width: image.width,
-            height: image.height,
-            rgb: image.rgb,
-        },
-        image.coverage,
-        false,
-    ))
+    Ok((Linear { width: image.width, height: image.height, rgb: image.rgb }, image.coverage, false))
 }
 
 fn to_linear(f: &lacquer_renderer::Frame) -> Linear {
     Linear {
         width: f.width,
         height: f.height,
-        rgb: f
-            .rgba
-            .chunks_exact(4)
-            .map(|p| [p[0].to_f32(), p[1].to_f32(), p[2].to_f32()])
-            .collect(),
+        rgb: f.rgba.chunks_exact(4).map(|p| [p[0].to_f32(), p[1].to_f32(), p[2].to_f32()]).collect(),
     }
 }
 
@@ -349,42 +278,29 @@ fn render_setting(
     setting: &Setting,
     size: (u32, u32),
 ) -> Result<(lacquer_renderer::Frame, f64, f64, Vec<&'static str>), CliError> {
-    let device =
-        |e: lacquer_renderer::RenderError| CliError::Device(format!("{}: {e}", scene.source));
+    let device = |e: lacquer_renderer::RenderError| CliError::Device(format!("{}: {e}", scene.source));
     r.set_ibl_settings(setting.ibl);
-    r.set_environment(&EnvironmentSource::Studio)
-        .map_err(device)?;
+    r.set_environment(&EnvironmentSource::Studio).map_err(device)?;
     r.set_thin_film_lut_size(setting.thin_film_lut);
     r.set_background(Background::Environment);
     let mut scene = scene.clone();
     if let Some(path) = setting.transmission {
         for m in &mut scene.materials {
-            if m.substrate()
-                .is_some_and(|s| s.medium.transmittance.factor() > 0.0)
-            {
+            if m.substrate().is_some_and(|s| s.medium.transmittance.factor() > 0.0) {
                 m.transmission = path;
             }
         }
     }
     let options = lacquer_compiler::CompileOptions {
         optimize: setting.optimize,
-        skip_passes: setting
-            .skip_pass
-            .map_or(Ok(0), |p| lacquer_compiler::passes::mask(&[p]))
-            .map_err(CliError::Usage)?,
+        skip_passes: setting.skip_pass.map_or(Ok(0), |p| lacquer_compiler::passes::mask(&[p])).map_err(CliError::Usage)?,
         multisampled: setting.samples > 1,
         ..r.compile_options(&scene)
     };
-    let compiled = lacquer_compiler::compile_scene(&scene, &options)
-        .map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
-    let applied: Vec<&'static str> = compiled
-        .materials
-        .iter()
-        .flat_map(|m| m.passes.iter().copied())
-        .collect();
-    let gpu = r
-        .upload_scene_for(&scene, &compiled, setting.samples, Default::default())
-        .map_err(device)?;
+    let compiled =
+        lacquer_compiler::compile_scene(&scene, &options).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
+    let applied: Vec<&'static str> = compiled.materials.iter().flat_map(|m| m.passes.iter().copied()).collect();
+    let gpu = r.upload_scene_for(&scene, &compiled, setting.samples, Default::default()).map_err(device)?;
     let frame = r.render_frame(&gpu, size, 0, 36).map_err(device)?;
     r.take_pass_times();
     let mut wall = Vec::with_capacity(TIMED_FRAMES);
@@ -427,12 +343,7 @@ pub struct AccuracyArgs<'a> {
 
 fn default_assets() -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = std::fs::read_dir("samples")
-        .map(|d| {
-            d.flatten()
-                .map(|e| e.path())
-                .filter(|p| p.extension().is_some_and(|e| e == "glb"))
-                .collect()
-        })
+        .map(|d| d.flatten().map(|e| e.path()).filter(|p| p.extension().is_some_and(|e| e == "glb")).collect())
         .unwrap_or_default();
     v.sort();
     v
@@ -441,23 +352,14 @@ fn default_assets() -> Vec<PathBuf> {
 pub fn run(args: &AccuracyArgs) -> Result<(), CliError> {
     let names = setting_names();
     if let Some(bad) = args.settings.iter().find(|s| !names.contains(s)) {
-        return Err(CliError::Usage(format!(
-            "--setting {bad}: no such setting; the settings: {}",
-            names.join(", ")
-        )));
+        return Err(CliError::Usage(format!("--setting {bad}: no such setting; the settings: {}", names.join(", "))));
     }
     if args.spp == 0 {
         return Err(CliError::Usage("--spp must be at least 1".into()));
     }
-    let assets = if args.assets.is_empty() {
-        default_assets()
-    } else {
-        args.assets.to_vec()
-    };
+    let assets = if args.assets.is_empty() { default_assets() } else { args.assets.to_vec() };
     if assets.is_empty() {
-        return Err(CliError::Usage(
-            "no assets given and none in samples/".into(),
-        ));
+        return Err(CliError::Usage("no assets given and none in samples/".into()));
     }
     let size = (args.size.width, args.size.height);
     let mut r = Renderer::new(args.adapter).map_err(|e| CliError::Device(e.to_string()))?;
@@ -468,10 +370,7 @@ pub fn run(args: &AccuracyArgs) -> Result<(), CliError> {
     let input = crate::InputArgs::default();
     for asset in &assets {
         let scene = crate::render_cmd::load_scene(Some(asset), &input)?;
-        let sample = asset
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
+        let sample = asset.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
         if let Err(e) = lacquer_reference::check_scene(&scene) {
             eprintln!("{sample}: refused by the reference: {e}");
             refused.push((sample, e.to_string()));
@@ -485,8 +384,7 @@ pub fn run(args: &AccuracyArgs) -> Result<(), CliError> {
             if cached { "cached" } else { "rendered" },
             start.elapsed().as_secs_f64()
         );
-        let (frame, gpu_ms, frame_ms, applied) =
-            render_setting(&mut r, &scene, &Setting::default_quality(), size)?;
+        let (frame, gpu_ms, frame_ms, applied) = render_setting(&mut r, &scene, &Setting::default_quality(), size)?;
         let default_frame = to_linear(&frame);
         let c = compare(&full, &default_frame, &coverage);
         rows.push(row(&sample, "default", &c, gpu_ms, frame_ms));
@@ -504,19 +402,9 @@ pub fn run(args: &AccuracyArgs) -> Result<(), CliError> {
             let c = compare(&full, &to_linear(&frame), &coverage);
             rows.push(row(&sample, &setting.name, &c, gpu_ms, frame_ms));
         }
-        eprintln!(
-            "{sample}: {} settings measured",
-            rows.iter().filter(|r| r.sample == sample).count()
-        );
+        eprintln!("{sample}: {} settings measured", rows.iter().filter(|r| r.sample == sample).count());
     }
-    let report = Report {
-        adapter,
-        size: format!("{}x{}", size.0, size.1),
-        reference_spp: args.spp,
-        rows,
-        split,
-        refused,
-    };
+    let report = Report { adapter, size: format!("{}x{}", size.0, size.1), reference_spp: args.spp, rows, split, refused };
     std::fs::create_dir_all(args.out).map_err(|e| output_error(args.out, e))?;
     let json_path = args.out.join("accuracy.json");
     let json = serde_json::to_string_pretty(&report).expect("plain data serialises");
@@ -527,20 +415,13 @@ pub fn run(args: &AccuracyArgs) -> Result<(), CliError> {
         println!("{json}");
     } else {
         print_table(&report);
-        eprintln!(
-            "written: {} and {}",
-            json_path.display(),
-            svg_path.display()
-        );
+        eprintln!("written: {} and {}", json_path.display(), svg_path.display());
     }
     Ok(())
 }
 
 fn print_table(report: &Report) {
-    println!(
-        "adapter: {}; {} ; reference {} spp",
-        report.adapter, report.size, report.reference_spp
-    );
+    println!("adapter: {}; {} ; reference {} spp", report.adapter, report.size, report.reference_spp);
     println!("| sample | setting | GPU ms | frame ms | FLIP asset | FLIP frame | relMSE | PSNR dB | max FLIP at |");
     println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     for r in &report.rows {
@@ -560,13 +441,12 @@ fn print_table(report: &Report) {
         );
     }
     println!();
-    println!("| sample | FLIP default vs reference | local shading (vs one bounce) | light between objects (one bounce vs full) |");
+    println!(
+        "| sample | FLIP default vs reference | local shading (vs one bounce) | light between objects (one bounce vs full) |"
+    );
     println!("| --- | --- | --- | --- |");
     for s in &report.split {
-        println!(
-            "| {} | {:.4} | {:.4} | {:.4} |",
-            s.sample, s.total_flip, s.local_flip, s.inter_object_flip
-        );
+        println!("| {} | {:.4} | {:.4} | {:.4} |", s.sample, s.total_flip, s.local_flip, s.inter_object_flip);
     }
     for (s, why) in &report.refused {
         println!("{s}: not measured: {why}");
@@ -586,11 +466,7 @@ fn per_setting(report: &Report) -> Vec<(String, f64, f64)> {
         .map(|n| {
             let rs: Vec<&Row> = report.rows.iter().filter(|r| r.setting == n).collect();
             let k = rs.len().max(1) as f64;
-            let ms = rs
-                .iter()
-                .map(|r| if r.gpu_ms > 0.0 { r.gpu_ms } else { r.frame_ms })
-                .sum::<f64>()
-                / k;
+            let ms = rs.iter().map(|r| if r.gpu_ms > 0.0 { r.gpu_ms } else { r.frame_ms }).sum::<f64>() / k;
             let flip = rs.iter().map(|r| r.flip_mean).sum::<f64>() / k;
             (n, ms, flip)
         })
@@ -601,9 +477,7 @@ fn per_setting(report: &Report) -> Vec<(String, f64, f64)> {
 pub fn pareto(points: &[(String, f64, f64)]) -> Vec<usize> {
     let mut front: Vec<usize> = (0..points.len())
         .filter(|&i| {
-            !points.iter().any(|q| {
-                q.1 <= points[i].1 && q.2 <= points[i].2 && (q.1 < points[i].1 || q.2 < points[i].2)
-            })
+            !points.iter().any(|q| q.1 <= points[i].1 && q.2 <= points[i].2 && (q.1 < points[i].1 || q.2 < points[i].2))
         })
         .collect();
     front.sort_by(|&a, &b| points[a].1.total_cmp(&points[b].1));
@@ -628,12 +502,7 @@ fn plot(report: &Report) -> String {
         if points.is_empty() {
             (x0, x1, y0, y1) = (1.0, 10.0, 0.01, 0.1);
         }
-        let (x0, x1, y0, y1) = (
-            (x0 * 0.8).max(1e-3),
-            x1 * 1.25,
-            (y0 * 0.8).max(1e-4),
-            y1 * 1.25,
-        );
+        let (x0, x1, y0, y1) = ((x0 * 0.8).max(1e-3), x1 * 1.25, (y0 * 0.8).max(1e-4), y1 * 1.25);
         let chart = ChartBuilder::on(&root)
             .caption("Error against time (mean over samples)", ("sans-serif", 20))
             .margin(20)
@@ -641,26 +510,12 @@ fn plot(report: &Report) -> String {
             .y_label_area_size(60)
             .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale());
         if let Ok(mut chart) = chart {
-            let _ = chart
-                .configure_mesh()
-                .x_desc("GPU frame ms (log)")
-                .y_desc("mean FLIP on the asset (log)")
-                .draw();
+            let _ = chart.configure_mesh().x_desc("GPU frame ms (log)").y_desc("mean FLIP on the asset (log)").draw();
             let _ = chart.draw_series(front.windows(2).map(|w| {
-                PathElement::new(
-                    vec![
-                        (points[w[0]].1, points[w[0]].2),
-                        (points[w[1]].1, points[w[1]].2),
-                    ],
-                    RED.stroke_width(2),
-                )
+                PathElement::new(vec![(points[w[0]].1, points[w[0]].2), (points[w[1]].1, points[w[1]].2)], RED.stroke_width(2))
             }));
             let _ = chart.draw_series(points.iter().enumerate().map(|(i, p)| {
-                let style = if front.contains(&i) {
-                    RED.filled()
-                } else {
-                    BLUE.filled()
-                };
+                let style = if front.contains(&i) { RED.filled() } else { BLUE.filled() };
                 EmptyElement::at((p.1, p.2))
                     + Circle::new((0, 0), 4, style)
                     + Text::new(p.0.clone(), (6, -6), ("sans-serif", 11))

@@ -67,7 +67,9 @@ struct TimedStats<'a> {
 
 /// The optimised SPIR-V counts of every variant of `compiled`, each measured once; for
 /// each its counts (None where not measured) and the tool's version or why not.
-pub fn spirv_opt_stats(compiled: &lacquer_compiler::CompiledScene) -> BTreeMap<u64, (Option<lacquer_compiler::OptimizedStats>, String)> {
+pub fn spirv_opt_stats(
+    compiled: &lacquer_compiler::CompiledScene,
+) -> BTreeMap<u64, (Option<lacquer_compiler::OptimizedStats>, String)> {
     let tool = lacquer_compiler::SpirvOpt::find();
     let mut out = BTreeMap::new();
     for m in &compiled.materials {
@@ -160,8 +162,11 @@ fn measure(
     let gpu = renderer.upload_scene(scene, compiled).map_err(device)?;
     let pipelines_ms = start.elapsed().as_secs_f64() * 1e3;
     // With no frames to time, the timed shaders are not needed either.
-    let timed =
-        if args.timing_frames == 0 { std::borrow::Cow::Borrowed(compiled) } else { timing_shaders(scene, compiled, options, args.timing_samples)? };
+    let timed = if args.timing_frames == 0 {
+        std::borrow::Cow::Borrowed(compiled)
+    } else {
+        timing_shaders(scene, compiled, options, args.timing_samples)?
+    };
     let bar = crate::render_cmd::progress_bar(true, count as u64, "frames");
     let mut per_material = Vec::new();
     let mut gpu_timestamps = true;
@@ -330,7 +335,8 @@ fn table(all: &[TimedStats]) -> String {
         );
     }
     // Where spirv-opt measured nothing, the reason (once per reason).
-    let mut reasons: Vec<&str> = all.iter().filter(|m| m.stats.spirv_instructions_opt.is_none()).map(|m| m.stats.spirv_opt.as_str()).collect();
+    let mut reasons: Vec<&str> =
+        all.iter().filter(|m| m.stats.spirv_instructions_opt.is_none()).map(|m| m.stats.spirv_opt.as_str()).collect();
     reasons.dedup();
     for r in reasons {
         let _ = writeln!(t, "spirv-O, frag-O: {r}");

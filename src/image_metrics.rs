@@ -19,11 +19,7 @@ pub struct Linear {
 
 /// The display value: linear clamped to [0, 1], sRGB-encoded.
 pub fn srgb(x: f32) -> f32 {
-    let x = if x.is_finite() {
-        x.clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
+    let x = if x.is_finite() { x.clamp(0.0, 1.0) } else { 0.0 };
     if x <= 0.0031308 {
         12.92 * x
     } else {
@@ -32,11 +28,7 @@ pub fn srgb(x: f32) -> f32 {
 }
 
 fn to_rgb8(img: &Linear) -> nv_flip::FlipImageRgb8 {
-    let bytes: Vec<u8> = img
-        .rgb
-        .iter()
-        .flat_map(|p| p.map(|c| (srgb(c) * 255.0 + 0.5) as u8))
-        .collect();
+    let bytes: Vec<u8> = img.rgb.iter().flat_map(|p| p.map(|c| (srgb(c) * 255.0 + 0.5) as u8)).collect();
     nv_flip::FlipImageRgb8::with_data(img.width, img.height, &bytes)
 }
 
@@ -90,28 +82,18 @@ fn errors(reference: &Linear, test: &Linear, flip: &[f32], keep: impl Fn(usize) 
     e.flip_mean = flip_sum / n;
     e.rel_mse = rel / (3.0 * n);
     let mse = se / (3.0 * n);
-    e.psnr = if mse > 0.0 {
-        10.0 * (1.0 / mse).log10()
-    } else {
-        f64::INFINITY
-    };
+    e.psnr = if mse > 0.0 { 10.0 * (1.0 / mse).log10() } else { f64::INFINITY };
     e
 }
 
 /// `test` against `reference`, over the frame and over the pixels whose coverage (the
 /// reference's share of camera rays that met the scene) is at least `COVERED`.
 pub fn compare(reference: &Linear, test: &Linear, coverage: &[f32]) -> Comparison {
-    assert_eq!(
-        (reference.width, reference.height),
-        (test.width, test.height),
-        "sizes differ"
-    );
+    assert_eq!((reference.width, reference.height), (test.width, test.height), "sizes differ");
     let flip = flip_map(reference, test);
     Comparison {
         frame: errors(reference, test, &flip, |_| true),
-        asset: errors(reference, test, &flip, |i| {
-            coverage.get(i).is_some_and(|c| *c >= COVERED)
-        }),
+        asset: errors(reference, test, &flip, |i| coverage.get(i).is_some_and(|c| *c >= COVERED)),
     }
 }
 
@@ -120,11 +102,7 @@ mod tests {
     use super::*;
 
     fn flat(v: [f32; 3], w: u32, h: u32) -> Linear {
-        Linear {
-            width: w,
-            height: h,
-            rgb: vec![v; (w * h) as usize],
-        }
+        Linear { width: w, height: h, rgb: vec![v; (w * h) as usize] }
     }
 
     #[test]
@@ -142,14 +120,9 @@ mod tests {
         let c = compare(&a, &b, &vec![1.0; 32 * 32]);
         assert!(c.frame.flip_mean > 0.0 && c.frame.flip_max > 0.5, "{c:?}");
         let (x, y) = c.frame.flip_max_at;
-        assert!(
-            (18..26).contains(&x) && (8..16).contains(&y),
-            "max at {x},{y}"
-        );
+        assert!((18..26).contains(&x) && (8..16).contains(&y), "max at {x},{y}");
         // Only half the frame is the asset's: the patch's error is over fewer pixels.
-        let cov: Vec<f32> = (0..32 * 32)
-            .map(|i| if i % 32 >= 16 { 1.0 } else { 0.0 })
-            .collect();
+        let cov: Vec<f32> = (0..32 * 32).map(|i| if i % 32 >= 16 { 1.0 } else { 0.0 }).collect();
         let c = compare(&a, &b, &cov);
         assert_eq!(c.asset.pixels, 512);
         assert!(c.asset.flip_mean > c.frame.flip_mean);

@@ -16,7 +16,10 @@ pub(crate) fn sibling(path: &Path, kind: &str) -> PathBuf {
 
 /// Writes `path` through `write` (buffered) under a temporary name, then renames it into
 /// place; on failure the temporary file is removed and `path` is left as it was.
-pub fn write_atomic_with(path: &Path, write: impl FnOnce(&mut BufWriter<std::fs::File>) -> std::io::Result<()>) -> std::io::Result<()> {
+pub fn write_atomic_with(
+    path: &Path,
+    write: impl FnOnce(&mut BufWriter<std::fs::File>) -> std::io::Result<()>,
+) -> std::io::Result<()> {
     let tmp = sibling(path, "tmp");
     let result = std::fs::File::create(&tmp).and_then(|file| {
         let mut w = BufWriter::new(file);
@@ -77,10 +80,17 @@ pub fn replace_dir(dir: &Path, files: &[(String, Vec<u8>)], ours: impl Fn(&str) 
 
 type Rename<'a> = &'a dyn Fn(&Path, &Path) -> std::io::Result<()>;
 
-fn replace_dir_with(dir: &Path, files: &[(String, Vec<u8>)], ours: impl Fn(&str) -> bool, rename: Rename) -> Result<(), CliError> {
+fn replace_dir_with(
+    dir: &Path,
+    files: &[(String, Vec<u8>)],
+    ours: impl Fn(&str) -> bool,
+    rename: Rename,
+) -> Result<(), CliError> {
     let exists = match std::fs::symlink_metadata(dir) {
         Ok(m) if m.is_dir() => true,
-        Ok(m) if m.file_type().is_symlink() => return Err(output_error(dir, "a symbolic link, not a folder: give the folder itself")),
+        Ok(m) if m.file_type().is_symlink() => {
+            return Err(output_error(dir, "a symbolic link, not a folder: give the folder itself"))
+        }
         Ok(_) => return Err(output_error(dir, "exists and is not a folder")),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => false,
         Err(e) => return Err(output_error(dir, e)),
@@ -186,7 +196,8 @@ mod tests {
         assert_eq!(listing(&dir), files(&["a.txt", "c.txt"], "two"));
         assert_eq!(listing(root.path()).len(), 1, "nothing partial left: {:?}", listing(root.path()));
         // The first rename fails: nothing moved, nothing left.
-        let e = replace_dir_with(&dir, &files(&["x.txt"], "four"), ours, &|_, _| Err(std::io::Error::other("first"))).unwrap_err();
+        let e =
+            replace_dir_with(&dir, &files(&["x.txt"], "four"), ours, &|_, _| Err(std::io::Error::other("first"))).unwrap_err();
         assert!(e.to_string().contains("first"), "{e}");
         assert_eq!(listing(&dir), files(&["a.txt", "c.txt"], "two"));
         assert_eq!(listing(root.path()).len(), 1, "{:?}", listing(root.path()));

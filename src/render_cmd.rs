@@ -388,7 +388,9 @@ impl RenderSession {
             match result {
                 Ok(()) => {}
                 Err(lacquer_renderer::TurntableError::Sink(e)) => return Err(e),
-                Err(lacquer_renderer::TurntableError::Render(e)) => return Err(CliError::Device(format!("{}: {e}", scene.source))),
+                Err(lacquer_renderer::TurntableError::Render(e)) => {
+                    return Err(CliError::Device(format!("{}: {e}", scene.source)))
+                }
             }
         }
         bar.finish_and_clear();
@@ -402,8 +404,10 @@ pub fn progress_bar(enabled: bool, len: u64, unit: &str) -> indicatif::ProgressB
     }
     let bar = indicatif::ProgressBar::new(len);
     bar.set_style(
-        indicatif::ProgressStyle::with_template(&format!("{{spinner}} {{msg}} [{{bar:40}}] {{pos}}/{{len}} {unit}, {{per_sec}}, eta {{eta}}"))
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        indicatif::ProgressStyle::with_template(&format!(
+            "{{spinner}} {{msg}} [{{bar:40}}] {{pos}}/{{len}} {unit}, {{per_sec}}, eta {{eta}}"
+        ))
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     bar
 }
@@ -462,7 +466,12 @@ pub fn check_renderer_flags(settings: &RenderArgs) -> Result<(), CliError> {
 }
 
 /// Renders the selected frames with the reference renderer into `out`.
-pub fn render_reference_to_dir(scene: &Scene, settings: &RenderArgs, out: &Path, progress: bool) -> Result<Vec<PathBuf>, CliError> {
+pub fn render_reference_to_dir(
+    scene: &Scene,
+    settings: &RenderArgs,
+    out: &Path,
+    progress: bool,
+) -> Result<Vec<PathBuf>, CliError> {
     let frames = settings.frame_numbers()?;
     let reference = reference_settings(settings)?;
     lacquer_reference::check_scene(scene).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
@@ -510,7 +519,9 @@ pub fn write_reference_exr(path: &Path, image: &lacquer_reference::Image) -> std
         ("variance.B".to_string(), variance(2)),
         ("coverage".to_string(), Plane::F32(image.coverage.clone())),
     ];
-    crate::output::write_atomic_with(path, |w| lacquer_renderer::exr_out::write_planes(w, (image.width, image.height), planes, &[]))
+    crate::output::write_atomic_with(path, |w| {
+        lacquer_renderer::exr_out::write_planes(w, (image.width, image.height), planes, &[])
+    })
 }
 
 /// `render --reference`: the CPU reference renderer's frames of one asset.

@@ -133,7 +133,13 @@ pub fn load(path: &Path, render: &RenderArgs, input: &InputArgs, out: Option<&st
     parse(&text, path, render, input, out)
 }
 
-pub fn parse(text: &str, path: &Path, render: &RenderArgs, input: &InputArgs, out: Option<&str>) -> Result<Vec<Job>, CliError> {
+pub fn parse(
+    text: &str,
+    path: &Path,
+    render: &RenderArgs,
+    input: &InputArgs,
+    out: Option<&str>,
+) -> Result<Vec<Job>, CliError> {
     let at = |offset: usize, msg: String| CliError::Input(format!("{}:{}: {msg}", path.display(), line_of(text, offset)));
     let file: ManifestFile = toml::from_str(text).map_err(|e| {
         let offset = e.span().map(|s| s.start).unwrap_or(0);
@@ -200,7 +206,8 @@ mod tests {
         std::fs::write(dir.join("a.glb"), b"x").unwrap();
         std::fs::write(dir.join("b.usda"), b"x").unwrap();
         std::fs::write(dir.join("sky.hdr"), b"x").unwrap();
-        parse(text, &dir.join("turntables.toml"), &RenderArgs::default(), &InputArgs::default(), None).map_err(|e| e.to_string())
+        parse(text, &dir.join("turntables.toml"), &RenderArgs::default(), &InputArgs::default(), None)
+            .map_err(|e| e.to_string())
     }
 
     #[test]

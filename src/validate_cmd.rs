@@ -96,28 +96,16 @@ fn list_rules(json: bool) -> String {
         return s;
     }
     let width = RULES.iter().map(|r| r.code.len()).max().unwrap_or(0);
-    let mut s = format!(
-        "{:<width$}  {:<8}  {:<7}  title\n",
-        "code", "family", "level"
-    );
+    let mut s = format!("{:<width$}  {:<8}  {:<7}  title\n", "code", "family", "level");
     for r in RULES {
-        s.push_str(&format!(
-            "{:<width$}  {:<8}  {:<7}  {}\n",
-            r.code,
-            r.family.name(),
-            r.default_severity.name(),
-            r.title
-        ));
+        s.push_str(&format!("{:<width$}  {:<8}  {:<7}  {}\n", r.code, r.family.name(), r.default_severity.name(), r.title));
     }
     s
 }
 
 fn explain(code: &str) -> Result<String, CliError> {
-    let r = codes::rule(code).ok_or_else(|| {
-        usage(format!(
-            "unknown issue code {code:?} (see `lacquer validate --list-rules`)"
-        ))
-    })?;
+    let r = codes::rule(code)
+        .ok_or_else(|| usage(format!("unknown issue code {code:?} (see `lacquer validate --list-rules`)")))?;
     Ok(format!(
         "{} ({}, default {}{})\n{}\n\n{}\n\nFix: {}\n{}",
         r.code,
@@ -127,9 +115,7 @@ fn explain(code: &str) -> Result<String, CliError> {
         r.title,
         r.description,
         r.help,
-        r.source
-            .map(|s| format!("Source: {s}\n"))
-            .unwrap_or_default()
+        r.source.map(|s| format!("Source: {s}\n")).unwrap_or_default()
     ))
 }
 
@@ -154,11 +140,7 @@ fn walk(dir: &Path, out: &mut Vec<PathBuf>, seen: &mut BTreeSet<PathBuf>) {
             }
             continue;
         }
-        let ext = p
-            .extension()
-            .and_then(|e| e.to_str())
-            .unwrap_or("")
-            .to_ascii_lowercase();
+        let ext = p.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
         if !lacquer_validator::EXTENSIONS.contains(&ext.as_str()) {
             continue;
         }
@@ -171,10 +153,8 @@ fn walk(dir: &Path, out: &mut Vec<PathBuf>, seen: &mut BTreeSet<PathBuf>) {
 
 fn looks_like_an_asset(path: &Path) -> bool {
     let small = std::fs::metadata(path).is_ok_and(|m| m.len() < 64 << 20);
-    let Some(obj) = small
-        .then(|| std::fs::read(path).ok())
-        .flatten()
-        .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+    let Some(obj) =
+        small.then(|| std::fs::read(path).ok()).flatten().and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
     else {
         return false;
     };
@@ -184,26 +164,17 @@ fn looks_like_an_asset(path: &Path) -> bool {
 /// The URI an input is reported under: relative to the root when inside it.
 fn uri_of(path: &Path, root: &Path) -> String {
     let abs = path.canonicalize().unwrap_or_else(|_| path.to_path_buf());
-    let rel = abs
-        .strip_prefix(root)
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|_| path.to_path_buf());
+    let rel = abs.strip_prefix(root).map(Path::to_path_buf).unwrap_or_else(|_| path.to_path_buf());
     rel.to_string_lossy().replace('\\', "/")
 }
 
 /// Where `--report-dir` puts an asset's report: the URI without any climbing part.
 fn report_path(dir: &Path, uri: &str) -> PathBuf {
     let mut p = dir.to_path_buf();
-    for part in uri
-        .split('/')
-        .filter(|s| !s.is_empty() && *s != "." && *s != "..")
-    {
+    for part in uri.split('/').filter(|s| !s.is_empty() && *s != "." && *s != "..") {
         p.push(part);
     }
-    let name = format!(
-        "{}.report.json",
-        p.file_name().and_then(|n| n.to_str()).unwrap_or("asset")
-    );
+    let name = format!("{}.report.json", p.file_name().and_then(|n| n.to_str()).unwrap_or("asset"));
     p.set_file_name(name);
     p
 }
@@ -214,17 +185,11 @@ fn baseline(path: &Path) -> Result<BTreeSet<String>, CliError> {
     let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
     let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
     let assets: Vec<AssetReport> = if value.get("assets").is_some() {
-        serde_json::from_value::<Report>(value)
-            .map_err(|e| bad(format!("not a lacquer validate report: {e}")))?
-            .assets
+        serde_json::from_value::<Report>(value).map_err(|e| bad(format!("not a lacquer validate report: {e}")))?.assets
     } else {
-        vec![serde_json::from_value::<AssetReport>(value)
-            .map_err(|e| bad(format!("not a lacquer validate report: {e}")))?]
+        vec![serde_json::from_value::<AssetReport>(value).map_err(|e| bad(format!("not a lacquer validate report: {e}")))?]
     };
-    Ok(assets
-        .into_iter()
-        .flat_map(|a| a.issues.messages.into_iter().map(|m| m.fingerprint))
-        .collect())
+    Ok(assets.into_iter().flat_map(|a| a.issues.messages.into_iter().map(|m| m.fingerprint)).collect())
 }
 
 fn parse_formats(specs: &[String]) -> Result<Vec<(Format, Option<PathBuf>)>, CliError> {
@@ -236,8 +201,7 @@ fn parse_formats(specs: &[String]) -> Result<Vec<(Format, Option<PathBuf>)>, Cli
                 Some((n, _)) => return Err(usage(format!("--format {n}=: the path is empty"))),
                 None => (spec.as_str(), None),
             };
-            let f = Format::parse(name)
-                .ok_or_else(|| usage(format!("--format {name:?} is not {}", Format::NAMES)))?;
+            let f = Format::parse(name).ok_or_else(|| usage(format!("--format {name:?} is not {}", Format::NAMES)))?;
             Ok((f, path))
         })
         .collect()
@@ -255,9 +219,7 @@ fn policy_and_fail_on(args: &ValidateArgs) -> Result<(Policy, FailOn), CliError>
                     p.parent().map(Path::to_path_buf).unwrap_or_default()
                 }
             });
-            let start = start
-                .filter(|p| !p.as_os_str().is_empty())
-                .unwrap_or_else(|| PathBuf::from("."));
+            let start = start.filter(|p| !p.as_os_str().is_empty()).unwrap_or_else(|| PathBuf::from("."));
             match config::discover(&start).map_err(usage)? {
                 Some((path, c)) => {
                     eprintln!("config: {}", path.display());
@@ -283,24 +245,17 @@ fn policy_and_fail_on(args: &ValidateArgs) -> Result<(Policy, FailOn), CliError>
     policy.ignore = ignore.into_iter().collect();
     policy.severity = file.severity.into_iter().collect();
     for s in &args.severities {
-        let (code, level) = s
-            .split_once('=')
-            .ok_or_else(|| usage(format!("--severity {s:?} is not CODE=LEVEL")))?;
+        let (code, level) = s.split_once('=').ok_or_else(|| usage(format!("--severity {s:?} is not CODE=LEVEL")))?;
         config::check_code(code).map_err(usage)?;
-        let level = Severity::parse(level).ok_or_else(|| {
-            usage(format!(
-                "--severity {s:?}: {level:?} is not error, warning, info, hint or 0..3"
-            ))
-        })?;
+        let level = Severity::parse(level)
+            .ok_or_else(|| usage(format!("--severity {s:?}: {level:?} is not error, warning, info, hint or 0..3")))?;
         policy.severity.insert(code.to_string(), level);
     }
     policy.max_issues = args.max_issues.or(file.max_issues).unwrap_or(0);
     let fail_on = match &args.fail_on {
-        Some(s) => FailOn::parse(s).ok_or_else(|| {
-            usage(format!(
-                "--fail-on {s:?} is not error, warning, info, hint or never"
-            ))
-        })?,
+        Some(s) => {
+            FailOn::parse(s).ok_or_else(|| usage(format!("--fail-on {s:?} is not error, warning, info, hint or never")))?
+        }
         None => file.fail_on.unwrap_or(FailOn::At(Severity::Error)),
     };
     if let Some(path) = &args.baseline {
@@ -322,9 +277,7 @@ pub fn run(args: &ValidateArgs) -> Result<i32, CliError> {
     }
     let (policy, fail_on) = policy_and_fail_on(args)?;
     let root = match &args.root {
-        Some(r) => r
-            .canonicalize()
-            .map_err(|e| usage(format!("--root {}: {e}", r.display())))?,
+        Some(r) => r.canonicalize().map_err(|e| usage(format!("--root {}: {e}", r.display())))?,
         None => std::env::current_dir().map_err(|e| usage(format!("working directory: {e}")))?,
     };
     let mut inputs = Vec::new();
@@ -354,10 +307,7 @@ pub fn run(args: &ValidateArgs) -> Result<i32, CliError> {
         bar.inc(1);
     }
     bar.finish_and_clear();
-    let failed = assets
-        .iter()
-        .filter(|a| report::worst(&a.issues).is_some_and(|s| fail_on.fails(s)))
-        .count() as u64;
+    let failed = assets.iter().filter(|a| report::worst(&a.issues).is_some_and(|s| fail_on.fails(s))).count() as u64;
     let exit_code = if unreadable {
         exit::UNREADABLE
     } else if failed > 0 {
@@ -387,8 +337,7 @@ pub fn run(args: &ValidateArgs) -> Result<i32, CliError> {
         for a in &report.assets {
             let path = report_path(dir, &a.uri);
             if let Some(parent) = path.parent() {
-                std::fs::create_dir_all(parent)
-                    .map_err(|e| crate::error::output_error(parent, e))?;
+                std::fs::create_dir_all(parent).map_err(|e| crate::error::output_error(parent, e))?;
             }
             let mut text = serde_json::to_string_pretty(a).expect("plain data");
             text.push('\n');

@@ -29,8 +29,9 @@ fn a_batch_renders_every_asset_and_reports_the_one_that_fails() {
         (Some(2), Some(1), Some(6)),
         "{s:#}"
     );
-    let by_name =
-        |n: &str| s["assets"].as_array().unwrap().iter().find(|a| a["name"] == n).unwrap_or_else(|| panic!("{n}: {s:#}")).clone();
+    let by_name = |n: &str| {
+        s["assets"].as_array().unwrap().iter().find(|a| a["name"] == n).unwrap_or_else(|| panic!("{n}: {s:#}")).clone()
+    };
     let failed = by_name("broken");
     assert_eq!(failed["status"], "failed");
     assert_eq!(failed["exit_code"], 3);
@@ -51,7 +52,8 @@ fn a_batch_renders_every_asset_and_reports_the_one_that_fails() {
 
     // Several assets into one folder is refused before anything renders.
     let one = dir.path().join("one").display().to_string();
-    let o = lacquer().args(["render", "samples/ext_sheen.glb", "samples/textured_normal.glb", "--out", &one]).output().unwrap();
+    let o =
+        lacquer().args(["render", "samples/ext_sheen.glb", "samples/textured_normal.glb", "--out", &one]).output().unwrap();
     assert_eq!(o.status.code(), Some(64), "{}", text(&o));
     assert!(stderr(&o).contains("{stem}"), "{}", text(&o));
 }
@@ -292,7 +294,8 @@ fn preview_writes_a_contact_sheet_and_a_movie_that_decode() {
     let sheet = image::open(out.join("contact_sheet.png")).unwrap().to_rgb8();
     assert_eq!(sheet.dimensions(), (4 + 2 * (48 + 4), 22 + 4 + (32 + 22 + 4)));
     for name in ["ext_sheen", "ext_iridescence"] {
-        let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(out.join(format!("{name}.png"))).unwrap()));
+        let decoder =
+            png::Decoder::new(std::io::BufReader::new(std::fs::File::open(out.join(format!("{name}.png"))).unwrap()));
         let reader = decoder.read_info().unwrap();
         let info = reader.info();
         assert_eq!((info.width, info.height), (48, 32));

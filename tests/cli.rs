@@ -874,7 +874,11 @@ fn compile_json_times_every_material_full_screen_at_one_and_at_four_samples() {
             let (big, small) = (m["frame_ms_1080p"].as_f64().unwrap(), m["frame_ms_512"].as_f64().unwrap());
             // Both sizes were timed (their ratio is the benchmark's business: under load a
             // single timed frame can come out in either order).
-            assert!(small > 0.0 && big > 0.0 && small.is_finite() && big.is_finite(), "{}: {big} ms at 1920x1080, {small} ms at 512x512", m["material"]);
+            assert!(
+                small > 0.0 && big > 0.0 && small.is_finite() && big.is_finite(),
+                "{}: {big} ms at 1920x1080, {small} ms at 512x512",
+                m["material"]
+            );
             assert_eq!(m["frame_samples"].as_u64(), Some(expected), "{m}");
         }
     }
@@ -1063,7 +1067,11 @@ fn reference_settings_that_cannot_be_honoured_are_usage_errors_naming_the_flag()
 fn the_reference_refuses_what_it_cannot_represent_naming_it() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("x");
-    let o = lacquer().args(["render", "samples/ext_iridescence.glb", "--reference", "--spp", "1", "--size", "8x8", "--out"]).arg(&out).output().unwrap();
+    let o = lacquer()
+        .args(["render", "samples/ext_iridescence.glb", "--reference", "--spp", "1", "--size", "8x8", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(3), "{}", text(&o));
     assert!(stderr(&o).contains("thin-film") && stderr(&o).contains("ext_iridescence.glb"), "{}", text(&o));
     assert!(entries(&out).is_empty());

@@ -15,7 +15,12 @@ fn lacquer() -> Command {
 }
 
 fn text(o: &Output) -> String {
-    format!("exit {:?}\nstdout:\n{}\nstderr:\n{}", o.status.code(), String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+    format!(
+        "exit {:?}\nstdout:\n{}\nstderr:\n{}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
 }
 
 fn compile(asset: &str, out: &Path, extra: &[&str]) -> Output {
@@ -35,7 +40,8 @@ fn folder(dir: &Path) -> BTreeMap<String, Vec<u8>> {
 
 /// The names in a folder, sorted.
 fn names(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    let mut v: Vec<String> =
+        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     v.sort();
     v
 }
@@ -76,14 +82,19 @@ fn compiling_twice_writes_the_same_bytes() {
 
 #[test]
 fn stats_with_json_prints_only_json_on_stdout() {
-    let o = lacquer().args(["compile", "samples/clearcoat_sweep.glb", "--stats", "--json", "--timing-frames", "0"]).output().unwrap();
+    let o = lacquer()
+        .args(["compile", "samples/clearcoat_sweep.glb", "--stats", "--json", "--timing-frames", "0"])
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
-    let all: Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("stdout is not JSON alone ({e}):\n{}", text(&o)));
+    let all: Value =
+        serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("stdout is not JSON alone ({e}):\n{}", text(&o)));
     let n = all.as_array().unwrap().len();
     assert!(n >= 2, "{all}");
     // The table is on stderr, one row per material.
     let err = String::from_utf8_lossy(&o.stderr);
-    let header = err.lines().position(|l| l.starts_with("material") && l.contains("spirv-O")).unwrap_or_else(|| panic!("{}", text(&o)));
+    let header =
+        err.lines().position(|l| l.starts_with("material") && l.contains("spirv-O")).unwrap_or_else(|| panic!("{}", text(&o)));
     for m in all.as_array().unwrap() {
         let name: String = m["material"].as_str().unwrap().chars().take(36).collect();
         assert!(err.lines().skip(header + 1).any(|l| l.starts_with(&name)), "no row for {name}:\n{err}");
@@ -106,7 +117,10 @@ fn the_output_folder_is_replaced_whole_or_left_alone() {
     let o = compile("samples/textured_normal.glb", &out, &[]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     let second = folder(&out);
-    assert_eq!(second.keys().collect::<Vec<_>>(), ["000_checker_tiles_with_domes.json", "000_checker_tiles_with_domes.wgsl", "stats.json"]);
+    assert_eq!(
+        second.keys().collect::<Vec<_>>(),
+        ["000_checker_tiles_with_domes.json", "000_checker_tiles_with_domes.wgsl", "stats.json"]
+    );
     assert_eq!(names(tmp.path()), ["shaders"], "nothing left beside the folder");
 
     // A folder holding a file compile does not write is not replaced.

@@ -131,7 +131,8 @@ fn slurm_renders_a_plan_as_a_job_array_verifies_it_and_repairs_a_deleted_frame()
     // Pixel for pixel what one process renders.
     for (name, asset) in [("sheen", "samples/ext_sheen.glb"), ("volume", "samples/ext_volume.glb")] {
         let single = work.path().join("single").join(name);
-        let o = lacquer().args(["render", asset, "--turntable", "4", "--size", "32x24", "--out"]).arg(&single).output().unwrap();
+        let o =
+            lacquer().args(["render", asset, "--turntable", "4", "--size", "32x24", "--out"]).arg(&single).output().unwrap();
         assert_eq!(o.status.code(), Some(0), "{}", text(&o));
         assert_same_frames(&work.path().join("renders").join(name), &single, 0..4);
     }

@@ -181,12 +181,18 @@ fn constant_textures_are_decided_on_their_codes_and_folded_exactly() {
         {"name": "ramp", "layers": [ramp]},
     ]);
     let textures = json!([
-        texture("dark", "srgb"), texture("bright", "linear"), texture("flat", "srgb"), texture("ramp", "srgb"), texture("ramp", "linear"),
+        texture("dark", "srgb"),
+        texture("bright", "linear"),
+        texture("flat", "srgb"),
+        texture("ramp", "srgb"),
+        texture("ramp", "linear"),
     ]);
-    std::fs::write(&doc, serde_json::to_string(&json!({"version": 1, "materials": materials, "textures": textures})).unwrap()).unwrap();
+    std::fs::write(&doc, serde_json::to_string(&json!({"version": 1, "materials": materials, "textures": textures})).unwrap())
+        .unwrap();
     let scene = lacquer_importer::load(&doc, &Default::default()).unwrap();
     let infos: Vec<_> = scene.textures.iter().map(|t| t.info.clone()).collect();
-    let compile = |m: usize| compile_material_for(&scene.materials[m], &infos, &CompileOptions::default(), Constants::Inline).unwrap();
+    let compile =
+        |m: usize| compile_material_for(&scene.materials[m], &infos, &CompileOptions::default(), Constants::Inline).unwrap();
     for (m, t) in [(0, 0), (1, 1)] {
         let stats = infos[t].stats.unwrap();
         assert!(!stats.constant, "{}: {stats:?}", infos[t].name);
@@ -449,7 +455,11 @@ fn no_pass_fires_where_its_feature_is_in_use() {
         (
             "fold-constant-textures",
             "an albedo texture whose texels differ",
-            material("textured", vec![with(json!({"medium": {"albedo": {"texture": 0, "channels": "rgb", "factor": [1.0, 1.0, 1.0]}}}))], json!({})),
+            material(
+                "textured",
+                vec![with(json!({"medium": {"albedo": {"texture": 0, "channels": "rgb", "factor": [1.0, 1.0, 1.0]}}}))],
+                json!({}),
+            ),
             Box::new(|c| c.textures == [0] && c.stats.texture_samples > 0),
         ),
         (
@@ -469,7 +479,9 @@ fn no_pass_fires_where_its_feature_is_in_use() {
             "blended glass of coloured specular",
             material(
                 "coloured glass",
-                vec![json!({"name": "glass", "surface": {"roughness": 0.1}, "medium": {"albedo": [0.0, 0.0, 0.0], "transmittance": 0.7, "specular": {"color": [1.0, 0.5, 0.2]}}})],
+                vec![
+                    json!({"name": "glass", "surface": {"roughness": 0.1}, "medium": {"albedo": [0.0, 0.0, 0.0], "transmittance": 0.7, "specular": {"color": [1.0, 0.5, 0.2]}}}),
+                ],
                 json!({"alpha": {"mode": "blend"}}),
             ),
             Box::new(|c| c.features.rgb_transmission && c.wgsl.contains("alias Transmission = vec3f;")),
@@ -498,12 +510,7 @@ fn no_pass_fires_where_its_feature_is_in_use() {
             material("frosted", vec![with(json!({"macro": {"thickness": 0.5}, "medium": {"scattering": 0.5}}))], json!({})),
             Box::new(has("layer_blur_0(")),
         ),
-        (
-            "black-albedo-no-diffuse",
-            "albedo 0.6",
-            material("red", vec![plain()], json!({})),
-            Box::new(|c| c.features.diffuse),
-        ),
+        ("black-albedo-no-diffuse", "albedo 0.6", material("red", vec![plain()], json!({})), Box::new(|c| c.features.diffuse)),
         (
             "isotropic-no-anisotropy",
             "anisotropy strength 0.5",
@@ -513,7 +520,11 @@ fn no_pass_fires_where_its_feature_is_in_use() {
         (
             "no-sheen",
             "a sheen colour",
-            material("velvet", vec![with(json!({"medium": {"sheen": {"color": [0.5, 0.5, 0.5], "roughness": 0.5}}}))], json!({})),
+            material(
+                "velvet",
+                vec![with(json!({"medium": {"sheen": {"color": [0.5, 0.5, 0.5], "roughness": 0.5}}}))],
+                json!({}),
+            ),
             Box::new(|c| c.features.sheen),
         ),
         (
@@ -537,7 +548,13 @@ fn no_pass_fires_where_its_feature_is_in_use() {
         (
             "no-absorption",
             "a clear medium absorbing over distance 1",
-            material("tinted glass", vec![with(json!({"medium": {"transmittance": 1.0, "absorption": {"color": [0.5, 0.8, 0.9], "distance": 1.0}}}))], json!({})),
+            material(
+                "tinted glass",
+                vec![with(
+                    json!({"medium": {"transmittance": 1.0, "absorption": {"color": [0.5, 0.8, 0.9], "distance": 1.0}}}),
+                )],
+                json!({}),
+            ),
             Box::new(|c| c.features.absorption),
         ),
         (
@@ -549,7 +566,11 @@ fn no_pass_fires_where_its_feature_is_in_use() {
         (
             "no-normal-map-no-tangents",
             "a normal map",
-            material("bumpy", vec![with(json!({"surface": {"normal": {"texture": 1, "channels": "rgb", "factor": 1.0}}}))], json!({})),
+            material(
+                "bumpy",
+                vec![with(json!({"surface": {"normal": {"texture": 1, "channels": "rgb", "factor": 1.0}}}))],
+                json!({}),
+            ),
             Box::new(|c| c.features.tangents),
         ),
         (
@@ -573,8 +594,11 @@ fn no_pass_fires_where_its_feature_is_in_use() {
     }
     // Inlining needs a literal input: none where two blended materials share a variant
     // and read every value from their uniform.
-    let blended = |albedo: Value| material("glaze", vec![with(json!({"medium": {"albedo": albedo}}))], json!({"alpha": {"mode": "blend"}}));
-    let scene = Scene { materials: vec![blended(json!([0.6, 0.2, 0.1])), blended(json!([0.1, 0.2, 0.6]))], ..Default::default() };
+    let blended = |albedo: Value| {
+        material("glaze", vec![with(json!({"medium": {"albedo": albedo}}))], json!({"alpha": {"mode": "blend"}}))
+    };
+    let scene =
+        Scene { materials: vec![blended(json!([0.6, 0.2, 0.1])), blended(json!([0.1, 0.2, 0.6]))], ..Default::default() };
     let compiled = compile_scene(&scene, &CompileOptions::default()).unwrap();
     let (a, b) = (&compiled.materials[0], &compiled.materials[1]);
     assert_eq!(a.variant, b.variant, "the two share a variant");

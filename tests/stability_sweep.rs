@@ -11,24 +11,15 @@ use lacquer_schema::*;
 
 fn sphere() -> Mesh {
     let (rings, segments) = (24u32, 48u32);
-    let mut m = Mesh {
-        name: "sphere".into(),
-        material: Some(0),
-        ..Default::default()
-    };
+    let mut m = Mesh { name: "sphere".into(), material: Some(0), ..Default::default() };
     for r in 0..=rings {
         let theta = std::f32::consts::PI * r as f32 / rings as f32;
         for s in 0..=segments {
             let phi = std::f32::consts::TAU * s as f32 / segments as f32;
-            let n = [
-                theta.sin() * phi.cos(),
-                theta.cos(),
-                theta.sin() * phi.sin(),
-            ];
+            let n = [theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin()];
             m.positions.push(n);
             m.normals.push(n);
-            m.uv0
-                .push([s as f32 / segments as f32, r as f32 / rings as f32]);
+            m.uv0.push([s as f32 / segments as f32, r as f32 / rings as f32]);
         }
     }
     for r in 0..rings {
@@ -55,10 +46,7 @@ fn cases() -> Vec<(&'static str, Vec<Layer>)> {
         l.surface.roughness = Param::Constant(0.1);
     };
     let coat = |f: &dyn Fn(&mut Layer)| {
-        let mut c = Layer {
-            name: "coat".into(),
-            ..Default::default()
-        };
+        let mut c = Layer { name: "coat".into(), ..Default::default() };
         c.medium.transmittance = Param::Constant(1.0);
         c.surface.roughness = Param::Constant(0.1);
         f(&mut c);
@@ -69,20 +57,11 @@ fn cases() -> Vec<(&'static str, Vec<Layer>)> {
         l.medium.specular.ior = 3.0;
         l.macro_.density = Param::Constant(0.0);
         l.macro_.thickness = Param::Constant(1e6);
-        l.medium.absorption = Absorption {
-            color: [0.5, 0.6, 0.7],
-            distance: Some(1e-6),
-        };
+        l.medium.absorption = Absorption { color: [0.5, 0.6, 0.7], distance: Some(1e-6) };
     };
     vec![
-        (
-            "roughness 0",
-            vec![with(|l| l.surface.roughness = Param::Constant(0.0))],
-        ),
-        (
-            "roughness 1",
-            vec![with(|l| l.surface.roughness = Param::Constant(1.0))],
-        ),
+        ("roughness 0", vec![with(|l| l.surface.roughness = Param::Constant(0.0))]),
+        ("roughness 1", vec![with(|l| l.surface.roughness = Param::Constant(1.0))]),
         (
             "metal roughness 0",
             vec![with(|l| {
@@ -92,36 +71,15 @@ fn cases() -> Vec<(&'static str, Vec<Layer>)> {
         ),
         ("IOR 1", vec![with(|l| l.medium.specular.ior = 1.0)]),
         ("IOR 3", vec![with(|l| l.medium.specular.ior = 3.0)]),
-        (
-            "coat density 0",
-            vec![
-                coat(&|c| c.macro_.density = Param::Constant(0.0)),
-                with(|_| {}),
-            ],
-        ),
-        (
-            "coat density 1 thickness 1",
-            vec![
-                coat(&|c| c.macro_.thickness = Param::Constant(1.0)),
-                with(|_| {}),
-            ],
-        ),
-        (
-            "coat thickness 0",
-            vec![
-                coat(&|c| c.macro_.thickness = Param::Constant(0.0)),
-                with(|_| {}),
-            ],
-        ),
+        ("coat density 0", vec![coat(&|c| c.macro_.density = Param::Constant(0.0)), with(|_| {})]),
+        ("coat density 1 thickness 1", vec![coat(&|c| c.macro_.thickness = Param::Constant(1.0)), with(|_| {})]),
+        ("coat thickness 0", vec![coat(&|c| c.macro_.thickness = Param::Constant(0.0)), with(|_| {})]),
         (
             "coat thickness 1e6, absorbing",
             vec![
                 coat(&|c| {
                     c.macro_.thickness = Param::Constant(1e6);
-                    c.medium.absorption = Absorption {
-                        color: [0.9, 0.8, 0.7],
-                        distance: Some(1.0),
-                    };
+                    c.medium.absorption = Absorption { color: [0.9, 0.8, 0.7], distance: Some(1.0) };
                 }),
                 with(|_| {}),
             ],
@@ -131,10 +89,7 @@ fn cases() -> Vec<(&'static str, Vec<Layer>)> {
             vec![
                 coat(&|c| {
                     c.macro_.thickness = Param::Constant(0.01);
-                    c.medium.absorption = Absorption {
-                        color: [0.5, 0.5, 0.5],
-                        distance: Some(1e-6),
-                    };
+                    c.medium.absorption = Absorption { color: [0.5, 0.5, 0.5], distance: Some(1e-6) };
                 }),
                 with(|_| {}),
             ],
@@ -144,10 +99,7 @@ fn cases() -> Vec<(&'static str, Vec<Layer>)> {
             vec![
                 coat(&|c| {
                     c.macro_.thickness = Param::Constant(0.01);
-                    c.medium.absorption = Absorption {
-                        color: [0.5, 0.5, 0.5],
-                        distance: Some(1e6),
-                    };
+                    c.medium.absorption = Absorption { color: [0.5, 0.5, 0.5], distance: Some(1e6) };
                 }),
                 with(|_| {}),
             ],
@@ -169,13 +121,7 @@ fn cases() -> Vec<(&'static str, Vec<Layer>)> {
         (
             "8 stacked layers",
             (0..8)
-                .map(|i| {
-                    if i < 7 {
-                        coat(&|c| c.surface.roughness = Param::Constant(0.1 * i as f32))
-                    } else {
-                        with(|_| {})
-                    }
-                })
+                .map(|i| if i < 7 { coat(&|c| c.surface.roughness = Param::Constant(0.1 * i as f32)) } else { with(|_| {}) })
                 .collect(),
         ),
         (
@@ -201,46 +147,28 @@ const SIZE: u32 = 32;
 #[test]
 fn extreme_parameters_stay_finite_in_both_renderers() {
     let mut renderer = Renderer::new(None).expect("a device (lavapipe on CPU machines)");
-    renderer
-        .set_environment(&EnvironmentSource::Studio)
-        .unwrap();
+    renderer.set_environment(&EnvironmentSource::Studio).unwrap();
     renderer.set_background(Background::Environment);
     let env = EnvironmentSource::Studio.equirect().unwrap();
     let mut report = Vec::new();
     let mut invalid = Vec::new();
     for (name, layers) in cases() {
-        let material = Material {
-            name: name.into(),
-            layers,
-            ..Default::default()
-        };
+        let material = Material { name: name.into(), layers, ..Default::default() };
         let scene = Scene {
             source: name.into(),
             meshes: vec![sphere()],
-            instances: vec![Instance {
-                mesh: 0,
-                transform: IDENTITY,
-            }],
+            instances: vec![Instance { mesh: 0, transform: IDENTITY }],
             materials: vec![material],
             ..Default::default()
         };
-        let compiled =
-            lacquer_compiler::compile_scene(&scene, &renderer.compile_options(&scene)).unwrap();
+        let compiled = lacquer_compiler::compile_scene(&scene, &renderer.compile_options(&scene)).unwrap();
         let gpu = renderer.upload_scene(&scene, &compiled).unwrap();
         let frame = renderer.render_frame(&gpu, (SIZE, SIZE), 0, 8).unwrap();
         if frame.invalid_texels() > 0 {
-            invalid.push(format!(
-                "real-time `{name}`: {} texels",
-                frame.invalid_texels()
-            ));
+            invalid.push(format!("real-time `{name}`: {} texels", frame.invalid_texels()));
         }
         let view = turntable_view(scene.bounds().unwrap(), 0, 8, 1.0);
-        let settings = lacquer_reference::Settings {
-            spp: 16,
-            noise: None,
-            seed: 3,
-            inter_object: true,
-        };
+        let settings = lacquer_reference::Settings { spp: 16, noise: None, seed: 3, inter_object: true };
         let image = lacquer_reference::render(
             &scene,
             &scene.lights_or_default(true),
@@ -251,11 +179,7 @@ fn extreme_parameters_stay_finite_in_both_renderers() {
             &mut |_, _| {},
         )
         .unwrap_or_else(|e| panic!("reference `{name}`: {e}"));
-        let bad = image
-            .rgb
-            .iter()
-            .filter(|p| p.iter().any(|v| !v.is_finite() || *v < 0.0))
-            .count();
+        let bad = image.rgb.iter().filter(|p| p.iter().any(|v| !v.is_finite() || *v < 0.0)).count();
         if bad > 0 {
             invalid.push(format!("reference `{name}`: {bad} pixels"));
         }

@@ -177,11 +177,8 @@ fn pythonpath_is_honoured_after_the_standard_library() {
     std::fs::create_dir(&shadow).unwrap();
     let marker = s.work.join("shadow-ran");
     for m in ["platform.py", "inspect.py", "contextlib.py", "json.py"] {
-        std::fs::write(
-            shadow.join(m),
-            format!("open({:?}, 'a').write(__name__ + '\\n')\n", marker.display().to_string()),
-        )
-        .unwrap();
+        std::fs::write(shadow.join(m), format!("open({:?}, 'a').write(__name__ + '\\n')\n", marker.display().to_string()))
+            .unwrap();
     }
     let pythonpath = std::env::join_paths([shadow.as_path(), Path::new(&site)]).unwrap();
 

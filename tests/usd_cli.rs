@@ -125,7 +125,8 @@ fn usd_failures_have_their_exit_codes() {
     let mesh = "def Mesh \"a\" (prepend apiSchemas = [\"MaterialBindingAPI\"]) {\n    int[] faceVertexCounts = [3]\n    int[] faceVertexIndices = [0, 1, 2]\n    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]\n    rel material:binding = </M>\n}";
     let text_of = format!("#usda 1.0\ndef Material \"M\" {{\n    token outputs:surface.connect = </M/S.outputs:surface>\n    {surface}\n    {texture}\n}}\n{mesh}\n");
     std::fs::write(&stage, text_of).unwrap();
-    let refused = format!("{}: /M/T.inputs:file refers to \"../outside.png\", which is outside the asset's folder", stage.display());
+    let refused =
+        format!("{}: /M/T.inputs:file refers to \"../outside.png\", which is outside the asset's folder", stage.display());
     let out = dir.path().join("out");
     let render = ["render", "--turntable", "1", "--size", "16x16", "--out", out.to_str().unwrap()];
     for args in [&["inspect"][..], &render] {

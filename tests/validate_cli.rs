@@ -43,18 +43,9 @@ fn corpus() -> &'static Corpus {
     C.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
         let cases = corpus::write(dir.path());
-        let output = lacquer(dir.path())
-            .args(["validate", ".", "--format", "json"])
-            .output()
-            .unwrap();
-        let report = serde_json::from_slice(&output.stdout)
-            .unwrap_or_else(|e| panic!("{e}\n{}", text(&output)));
-        Corpus {
-            dir,
-            cases,
-            report,
-            output,
-        }
+        let output = lacquer(dir.path()).args(["validate", ".", "--format", "json"]).output().unwrap();
+        let report = serde_json::from_slice(&output.stdout).unwrap_or_else(|e| panic!("{e}\n{}", text(&output)));
+        Corpus { dir, cases, report, output }
     })
 }
 
@@ -68,24 +59,16 @@ fn asset<'a>(report: &'a Value, uri_end: &str) -> &'a Value {
 }
 
 fn codes_of(a: &Value) -> Vec<String> {
-    a["issues"]["messages"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|m| m["code"].as_str().unwrap().to_string())
-        .collect()
+    a["issues"]["messages"].as_array().unwrap().iter().map(|m| m["code"].as_str().unwrap().to_string()).collect()
 }
 
 fn validator(schema_path: &Path) -> jsonschema::Validator {
-    let schema: Value =
-        serde_json::from_str(&std::fs::read_to_string(schema_path).unwrap()).unwrap();
+    let schema: Value = serde_json::from_str(&std::fs::read_to_string(schema_path).unwrap()).unwrap();
     jsonschema::validator_for(&schema).unwrap()
 }
 
 fn schema_errors(v: &jsonschema::Validator, doc: &Value) -> Vec<String> {
-    v.iter_errors(doc)
-        .map(|e| format!("{} at {}", e, e.instance_path))
-        .collect()
+    v.iter_errors(doc).map(|e| format!("{} at {}", e, e.instance_path)).collect()
 }
 
 #[test]
@@ -98,11 +81,7 @@ fn every_corpus_case_reports_its_codes_and_the_valid_ones_are_clean() {
         let a = asset(&c.report, &format!("{}/{file}", case.name));
         let found = codes_of(a);
         for want in case.expect {
-            assert!(
-                found.iter().any(|f| f == want),
-                "{}: {want} not reported; found {found:?}",
-                case.name
-            );
+            assert!(found.iter().any(|f| f == want), "{}: {want} not reported; found {found:?}", case.name);
         }
         if case.expect.is_empty() {
             assert_eq!(a["issues"]["numErrors"], 0, "{}: {found:?}", case.name);
@@ -125,26 +104,18 @@ fn reports_validate_against_the_checked_in_schema() {
     assert_eq!(schema_errors(&v, &c.report), Vec::<String>::new());
     // The samples, with --report-dir: one glTF-Validator-shaped report per asset.
     let out = tempfile::tempdir().unwrap();
-    let o = lacquer(&root())
-        .args(["validate", "samples", "--format", "json", "--report-dir"])
-        .arg(out.path())
-        .output()
-        .unwrap();
+    let o =
+        lacquer(&root()).args(["validate", "samples", "--format", "json", "--report-dir"]).arg(out.path()).output().unwrap();
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     let run: Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(schema_errors(&v, &run), Vec::<String>::new());
-    let mut asset_schema: Value = serde_json::from_str(
-        &std::fs::read_to_string(root().join("schemas/lacquer-validation-report.schema.json"))
-            .unwrap(),
-    )
-    .unwrap();
+    let mut asset_schema: Value =
+        serde_json::from_str(&std::fs::read_to_string(root().join("schemas/lacquer-validation-report.schema.json")).unwrap())
+            .unwrap();
     asset_schema["$ref"] = "#/$defs/AssetReport".into();
     asset_schema.as_object_mut().unwrap().remove("properties");
     asset_schema.as_object_mut().unwrap().remove("required");
-    asset_schema
-        .as_object_mut()
-        .unwrap()
-        .remove("additionalProperties");
+    asset_schema.as_object_mut().unwrap().remove("additionalProperties");
     let av = jsonschema::validator_for(&asset_schema).unwrap();
     let per_asset = out.path().join("samples/textured_normal.glb.report.json");
     let doc: Value = serde_json::from_str(&std::fs::read_to_string(&per_asset).unwrap()).unwrap();
@@ -160,32 +131,18 @@ fn reports_validate_against_the_checked_in_schema() {
 fn exit_codes_name_what_went_wrong() {
     let c = corpus();
     let valid = c.dir.path().join("valid/valid.gltf");
-    let o = lacquer(c.dir.path())
-        .arg("validate")
-        .arg(&valid)
-        .output()
-        .unwrap();
+    let o = lacquer(c.dir.path()).arg("validate").arg(&valid).output().unwrap();
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     // A missing input is exit 3, named, and the other inputs are still validated.
     let o = lacquer(c.dir.path())
-        .args([
-            "validate",
-            "no/such.gltf",
-            "node_loop/node_loop.gltf",
-            "--format",
-            "json",
-        ])
+        .args(["validate", "no/such.gltf", "node_loop/node_loop.gltf", "--format", "json"])
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(3), "{}", text(&o));
     let r: Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(codes_of(asset(&r, "no/such.gltf")), ["IO_ERROR"]);
     assert!(codes_of(asset(&r, "node_loop.gltf")).contains(&"NODE_LOOP".to_string()));
-    assert!(
-        String::from_utf8_lossy(&o.stderr).contains("no/such.gltf"),
-        "{}",
-        text(&o)
-    );
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no/such.gltf"), "{}", text(&o));
     // Bad arguments and bad configuration are 2, like an unparsable flag.
     for args in [
         vec!["validate", "valid", "--fail-on", "sometimes"],
@@ -199,33 +156,16 @@ fn exit_codes_name_what_went_wrong() {
     }
     let bad = c.dir.path().join("bad.toml");
     std::fs::write(&bad, "[validate]\nfail-on = \"often\"\n").unwrap();
-    let o = lacquer(c.dir.path())
-        .args(["validate", "valid", "--config"])
-        .arg(&bad)
-        .output()
-        .unwrap();
+    let o = lacquer(c.dir.path()).args(["validate", "valid", "--config"]).arg(&bad).output().unwrap();
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    assert!(
-        String::from_utf8_lossy(&o.stderr).contains("bad.toml"),
-        "{}",
-        text(&o)
-    );
+    assert!(String::from_utf8_lossy(&o.stderr).contains("bad.toml"), "{}", text(&o));
     // An information-only asset passes by default and fails under --fail-on info;
     // never passes anything.
-    let o = lacquer(c.dir.path())
-        .args(["validate", "extension_declared_unused"])
-        .output()
-        .unwrap();
+    let o = lacquer(c.dir.path()).args(["validate", "extension_declared_unused"]).output().unwrap();
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
-    let o = lacquer(c.dir.path())
-        .args(["validate", "extension_declared_unused", "--fail-on", "info"])
-        .output()
-        .unwrap();
+    let o = lacquer(c.dir.path()).args(["validate", "extension_declared_unused", "--fail-on", "info"]).output().unwrap();
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
-    let o = lacquer(c.dir.path())
-        .args(["validate", "node_loop", "--fail-on", "never"])
-        .output()
-        .unwrap();
+    let o = lacquer(c.dir.path()).args(["validate", "node_loop", "--fail-on", "never"]).output().unwrap();
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
 }
 
@@ -233,10 +173,7 @@ fn exit_codes_name_what_went_wrong() {
 fn sarif_validates_against_the_official_schema_with_regions_and_stable_fingerprints() {
     let c = corpus();
     let run = || {
-        let o = lacquer(c.dir.path())
-            .args(["validate", ".", "--format", "sarif"])
-            .output()
-            .unwrap();
+        let o = lacquer(c.dir.path()).args(["validate", ".", "--format", "sarif"]).output().unwrap();
         assert_eq!(o.status.code(), Some(1), "{}", text(&o));
         serde_json::from_slice::<Value>(&o.stdout).unwrap()
     };
@@ -246,15 +183,7 @@ fn sarif_validates_against_the_official_schema_with_regions_and_stable_fingerpri
     let r = &sarif["runs"][0];
     let rules = r["tool"]["driver"]["rules"].as_array().unwrap();
     for rule in rules {
-        for key in [
-            "id",
-            "name",
-            "shortDescription",
-            "fullDescription",
-            "help",
-            "defaultConfiguration",
-            "properties",
-        ] {
+        for key in ["id", "name", "shortDescription", "fullDescription", "help", "defaultConfiguration", "properties"] {
             assert!(rule.get(key).is_some(), "rule {} lacks {key}", rule["id"]);
         }
         assert!(rule["help"]["markdown"].is_string());
@@ -265,10 +194,7 @@ fn sarif_validates_against_the_official_schema_with_regions_and_stable_fingerpri
             .iter()
             .find(|x| {
                 x["ruleId"] == code
-                    && x["locations"][0]["physicalLocation"]["artifactLocation"]["uri"]
-                        .as_str()
-                        .unwrap()
-                        .ends_with(uri_end)
+                    && x["locations"][0]["physicalLocation"]["artifactLocation"]["uri"].as_str().unwrap().ends_with(uri_end)
             })
             .unwrap_or_else(|| panic!("no {code} result for {uri_end}"))
     };
@@ -276,10 +202,7 @@ fn sarif_validates_against_the_official_schema_with_regions_and_stable_fingerpri
         let i = x["ruleIndex"].as_u64().unwrap() as usize;
         assert_eq!(rules[i]["id"], x["ruleId"]);
         assert!(
-            !x["locations"][0]["physicalLocation"]["artifactLocation"]["uri"]
-                .as_str()
-                .unwrap()
-                .starts_with('/'),
+            !x["locations"][0]["physicalLocation"]["artifactLocation"]["uri"].as_str().unwrap().starts_with('/'),
             "relative to the root"
         );
     }
@@ -287,25 +210,13 @@ fn sarif_validates_against_the_official_schema_with_regions_and_stable_fingerpri
     let loop_ = find("NODE_LOOP", "node_loop/node_loop.gltf");
     let region = &loop_["locations"][0]["physicalLocation"]["region"];
     let file = std::fs::read_to_string(c.dir.path().join("node_loop/node_loop.gltf")).unwrap();
-    let line = file
-        .lines()
-        .nth(region["startLine"].as_u64().unwrap() as usize - 1)
-        .unwrap();
+    let line = file.lines().nth(region["startLine"].as_u64().unwrap() as usize - 1).unwrap();
     let col = region["startColumn"].as_u64().unwrap() as usize - 1;
-    assert!(
-        line[col..].starts_with('{'),
-        "NODE_LOOP /nodes/1 points at {line:?} column {col}"
-    );
+    assert!(line[col..].starts_with('{'), "NODE_LOOP /nodes/1 points at {line:?} column {col}");
     // Binary files: startLine 1 and the byte offset.
     let glb = find("GLB_LENGTH_MISMATCH", "glb_length_mismatch.glb");
-    assert_eq!(
-        glb["locations"][0]["physicalLocation"]["region"]["startLine"],
-        1
-    );
-    assert_eq!(
-        glb["locations"][0]["physicalLocation"]["region"]["byteOffset"],
-        8
-    );
+    assert_eq!(glb["locations"][0]["physicalLocation"]["region"]["startLine"], 1);
+    assert_eq!(glb["locations"][0]["physicalLocation"]["region"]["byteOffset"], 8);
     // Fingerprints do not change between runs.
     let prints = |s: &Value| {
         s["runs"][0]["results"]
@@ -332,37 +243,21 @@ fn junit_and_github_annotations() {
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     let xml = std::fs::read_to_string(out.join("j.xml")).unwrap();
     assert_eq!(xml.matches("<testsuite ").count(), 2, "{xml}");
-    assert!(
-        xml.contains("<testcase classname=\"node_loop/node_loop.gltf\" name=\"gltf.nodes\""),
-        "{xml}"
-    );
+    assert!(xml.contains("<testcase classname=\"node_loop/node_loop.gltf\" name=\"gltf.nodes\""), "{xml}");
     assert!(xml.contains("<failure type=\"NODE_LOOP\""), "{xml}");
     let valid_suite = &xml[xml.find("name=\"valid/valid.gltf\" tests").unwrap()..];
     assert!(
-        valid_suite.starts_with(
-            "name=\"valid/valid.gltf\" tests=\"10\" failures=\"0\" errors=\"0\" skipped=\"0\""
-        ),
+        valid_suite.starts_with("name=\"valid/valid.gltf\" tests=\"10\" failures=\"0\" errors=\"0\" skipped=\"0\""),
         "{valid_suite}"
     );
     let gh = String::from_utf8_lossy(&o.stdout);
     assert!(
-        gh.lines().any(
-            |l| l.starts_with("::error file=node_loop/node_loop.gltf,line=")
-                && l.contains(",title=NODE_LOOP::/nodes/")
-        ),
+        gh.lines()
+            .any(|l| l.starts_with("::error file=node_loop/node_loop.gltf,line=") && l.contains(",title=NODE_LOOP::/nodes/")),
         "{gh}"
     );
     // A check that did not run is <skipped>, never a silent pass.
-    let o = lacquer(c.dir.path())
-        .args([
-            "validate",
-            "node_loop",
-            "--no-resources",
-            "--format",
-            "junit",
-        ])
-        .output()
-        .unwrap();
+    let o = lacquer(c.dir.path()).args(["validate", "node_loop", "--no-resources", "--format", "junit"]).output().unwrap();
     let xml = String::from_utf8_lossy(&o.stdout);
     assert!(xml.contains("name=\"gltf.accessor-data\" file=\"node_loop/node_loop.gltf\" time=\"0\">\n      <skipped message=\"--no-resources\"/>"), "{xml}");
 }
@@ -371,24 +266,14 @@ fn junit_and_github_annotations() {
 fn max_issues_truncates_the_list_but_not_the_counts_and_baseline_keeps_only_new_issues() {
     let c = corpus();
     let o = lacquer(c.dir.path())
-        .args([
-            "validate",
-            "min_max_mismatch",
-            "--max-issues",
-            "1",
-            "--format",
-            "json",
-        ])
+        .args(["validate", "min_max_mismatch", "--max-issues", "1", "--format", "json"])
         .output()
         .unwrap();
     let r: Value = serde_json::from_slice(&o.stdout).unwrap();
     let issues = &r["assets"][0]["issues"];
     assert_eq!(issues["truncated"], true);
     assert_eq!(issues["messages"].as_array().unwrap().len(), 1);
-    assert_eq!(
-        issues["numErrors"], 2,
-        "min x and max y, both counted: {issues}"
-    );
+    assert_eq!(issues["numErrors"], 2, "min x and max y, both counted: {issues}");
     // A baseline of the same run leaves nothing new: exit 0.
     let base = c.dir.path().join("base.json");
     let o = lacquer(c.dir.path())
@@ -398,32 +283,15 @@ fn max_issues_truncates_the_list_but_not_the_counts_and_baseline_keeps_only_new_
         .unwrap();
     assert_eq!(o.status.code(), Some(1));
     let o = lacquer(c.dir.path())
-        .args([
-            "validate",
-            "node_loop",
-            "two_parents",
-            "--format",
-            "json",
-            "--baseline",
-        ])
+        .args(["validate", "node_loop", "two_parents", "--format", "json", "--baseline"])
         .arg(&base)
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(1), "two_parents is new: {}", text(&o));
     let r: Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(asset(&r, "node_loop.gltf")["issues"]["numErrors"], 0);
-    assert!(
-        asset(&r, "node_loop.gltf")["issues"]["baselined"]
-            .as_u64()
-            .unwrap()
-            >= 2
-    );
-    assert!(
-        asset(&r, "two_parents.gltf")["issues"]["numErrors"]
-            .as_u64()
-            .unwrap()
-            >= 1
-    );
+    assert!(asset(&r, "node_loop.gltf")["issues"]["baselined"].as_u64().unwrap() >= 2);
+    assert!(asset(&r, "two_parents.gltf")["issues"]["numErrors"].as_u64().unwrap() >= 1);
 }
 
 #[test]
@@ -432,54 +300,25 @@ fn configuration_from_lacquer_toml_yaml_and_flags() {
     let cfg = tempfile::tempdir().unwrap();
     let asset_dir = cfg.path().join("assets/deep");
     std::fs::create_dir_all(&asset_dir).unwrap();
-    std::fs::copy(
-        c.dir.path().join("node_loop/node_loop.gltf"),
-        asset_dir.join("node_loop.gltf"),
-    )
-    .unwrap();
-    std::fs::copy(
-        c.dir.path().join("node_loop/node_loop.bin"),
-        asset_dir.join("node_loop.bin"),
-    )
-    .unwrap();
-    std::fs::write(
-        cfg.path().join("lacquer.toml"),
-        "[validate]\n[validate.severity]\nNODE_LOOP = \"info\"\n",
-    )
-    .unwrap();
+    std::fs::copy(c.dir.path().join("node_loop/node_loop.gltf"), asset_dir.join("node_loop.gltf")).unwrap();
+    std::fs::copy(c.dir.path().join("node_loop/node_loop.bin"), asset_dir.join("node_loop.bin")).unwrap();
+    std::fs::write(cfg.path().join("lacquer.toml"), "[validate]\n[validate.severity]\nNODE_LOOP = \"info\"\n").unwrap();
     // Found two folders up: NODE_LOOP is information, so the run passes.
-    let o = lacquer(cfg.path())
-        .args(["validate", "assets/deep/node_loop.gltf", "--format", "json"])
-        .output()
-        .unwrap();
+    let o = lacquer(cfg.path()).args(["validate", "assets/deep/node_loop.gltf", "--format", "json"]).output().unwrap();
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     let r: Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(r["assets"][0]["issues"]["numInfos"].as_u64().unwrap(), 2);
     // The command line wins over the file.
-    let o = lacquer(cfg.path())
-        .args(["validate", "assets", "--severity", "NODE_LOOP=error"])
-        .output()
-        .unwrap();
+    let o = lacquer(cfg.path()).args(["validate", "assets", "--severity", "NODE_LOOP=error"]).output().unwrap();
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     // glTF-Validator's own YAML config.
     let yaml = cfg.path().join("gv.yaml");
     std::fs::write(&yaml, "max-issues: 0\nignore:\n  - NODE_LOOP\n").unwrap();
-    let o = lacquer(cfg.path())
-        .args(["validate", "assets", "--config"])
-        .arg(&yaml)
-        .output()
-        .unwrap();
+    let o = lacquer(cfg.path()).args(["validate", "assets", "--config"]).arg(&yaml).output().unwrap();
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     // --only keeps just that code.
     let o = lacquer(c.dir.path())
-        .args([
-            "validate",
-            "min_max_mismatch",
-            "--only",
-            "ACCESSOR_MAX_MISMATCH",
-            "--format",
-            "json",
-        ])
+        .args(["validate", "min_max_mismatch", "--only", "ACCESSOR_MAX_MISMATCH", "--format", "json"])
         .output()
         .unwrap();
     let r: Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -488,32 +327,16 @@ fn configuration_from_lacquer_toml_yaml_and_flags() {
 
 #[test]
 fn list_rules_and_explain_read_the_code_table() {
-    let o = lacquer(&root())
-        .args(["validate", "--list-rules", "--format", "json"])
-        .output()
-        .unwrap();
+    let o = lacquer(&root()).args(["validate", "--list-rules", "--format", "json"]).output().unwrap();
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     let rules: Vec<Value> = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(rules.len(), lacquer_schema::codes::RULES.len());
-    assert!(rules
-        .iter()
-        .any(|r| r["code"] == "GLTF_URI_OUTSIDE_ASSET" && r["severity"] == 0));
-    let o = lacquer(&root())
-        .args(["validate", "--list-rules"])
-        .output()
-        .unwrap();
-    assert!(String::from_utf8_lossy(&o.stdout)
-        .lines()
-        .any(|l| l.starts_with("NODE_LOOP ")));
-    let o = lacquer(&root())
-        .args(["validate", "--explain", "ACCESSOR_VECTOR3_NON_UNIT"])
-        .output()
-        .unwrap();
+    assert!(rules.iter().any(|r| r["code"] == "GLTF_URI_OUTSIDE_ASSET" && r["severity"] == 0));
+    let o = lacquer(&root()).args(["validate", "--list-rules"]).output().unwrap();
+    assert!(String::from_utf8_lossy(&o.stdout).lines().any(|l| l.starts_with("NODE_LOOP ")));
+    let o = lacquer(&root()).args(["validate", "--explain", "ACCESSOR_VECTOR3_NON_UNIT"]).output().unwrap();
     let s = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        s.contains("0.00674") && s.contains("Source: glTF-Validator"),
-        "{s}"
-    );
+    assert!(s.contains("0.00674") && s.contains("Source: glTF-Validator"), "{s}");
 }
 
 #[test]
@@ -524,10 +347,7 @@ fn inspect_json_carries_the_diagnostics_and_still_validates() {
     doc["materials"] = serde_json::json!([{"extensions": {"KHR_materials_ior": {"ior": 0.5}}}]);
     std::fs::write(dir.path().join("t.bin"), corpus::triangle_bin()).unwrap();
     std::fs::write(dir.path().join("t.gltf"), serde_json::to_vec(&doc).unwrap()).unwrap();
-    let o = lacquer(dir.path())
-        .args(["inspect", "t.gltf", "--json"])
-        .output()
-        .unwrap();
+    let o = lacquer(dir.path()).args(["inspect", "t.gltf", "--json"]).output().unwrap();
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     let v: Value = serde_json::from_slice(&o.stdout).unwrap();
     let d = &v["diagnostics"][0];
@@ -539,11 +359,7 @@ fn inspect_json_carries_the_diagnostics_and_still_validates() {
 
 /// Runs `cmd`, killing it after `secs`: a hang fails the test instead of stalling it.
 fn output_within(cmd: &mut Command, secs: u64) -> Output {
-    let mut child = cmd
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = cmd.stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn().unwrap();
     let start = std::time::Instant::now();
     while child.try_wait().unwrap().is_none() {
         if start.elapsed().as_secs() > secs {
@@ -560,33 +376,13 @@ fn output_within(cmd: &mut Command, secs: u64) -> Output {
 fn a_fifo_as_input_or_buffer_is_reported_and_never_read() {
     let dir = tempfile::tempdir().unwrap();
     for name in ["pipe.bin", "input.gltf"] {
-        let status = Command::new("mkfifo")
-            .arg(dir.path().join(name))
-            .status()
-            .unwrap();
+        let status = Command::new("mkfifo").arg(dir.path().join(name)).status().unwrap();
         assert!(status.success());
     }
-    std::fs::write(
-        dir.path().join("uses_pipe.gltf"),
-        serde_json::to_vec(&corpus::triangle(Some("pipe.bin"))).unwrap(),
-    )
-    .unwrap();
-    let o = output_within(
-        lacquer(dir.path()).args([
-            "validate",
-            "uses_pipe.gltf",
-            "input.gltf",
-            "--format",
-            "json",
-        ]),
-        60,
-    );
-    assert_eq!(
-        o.status.code(),
-        Some(3),
-        "the FIFO input is unreadable: {}",
-        text(&o)
-    );
+    std::fs::write(dir.path().join("uses_pipe.gltf"), serde_json::to_vec(&corpus::triangle(Some("pipe.bin"))).unwrap())
+        .unwrap();
+    let o = output_within(lacquer(dir.path()).args(["validate", "uses_pipe.gltf", "input.gltf", "--format", "json"]), 60);
+    assert_eq!(o.status.code(), Some(3), "the FIFO input is unreadable: {}", text(&o));
     let r: Value = serde_json::from_slice(&o.stdout).unwrap();
     let pipe = asset(&r, "uses_pipe.gltf");
     assert!(
@@ -594,11 +390,7 @@ fn a_fifo_as_input_or_buffer_is_reported_and_never_read() {
             .as_array()
             .unwrap()
             .iter()
-            .any(|m| m["code"] == "IO_ERROR"
-                && m["message"]
-                    .as_str()
-                    .unwrap()
-                    .contains("not a regular file")),
+            .any(|m| m["code"] == "IO_ERROR" && m["message"].as_str().unwrap().contains("not a regular file")),
         "{pipe}"
     );
     assert_eq!(codes_of(asset(&r, "input.gltf")), ["IO_ERROR"]);
@@ -608,28 +400,13 @@ fn a_fifo_as_input_or_buffer_is_reported_and_never_read() {
 fn usd_stages_run_the_importer_and_report_usd_validation_as_skipped() {
     let stage = root().join("../shared/assets/usd-wg/test_assets/MaterialXTest/basic.usda");
     assert!(stage.is_file(), "{} missing", stage.display());
-    let o = lacquer(&root())
-        .arg("validate")
-        .arg(&stage)
-        .args(["--format", "json"])
-        .output()
-        .unwrap();
+    let o = lacquer(&root()).arg("validate").arg(&stage).args(["--format", "json"]).output().unwrap();
     assert!(matches!(o.status.code(), Some(0 | 1)), "{}", text(&o));
     let r: Value = serde_json::from_slice(&o.stdout).unwrap();
     let a = &r["assets"][0];
     assert_eq!(a["mimeType"], "model/vnd.usda");
     let checks = a["checks"].as_array().unwrap();
-    assert!(
-        checks
-            .iter()
-            .any(|c| c["name"] == "usd.validation" && c["skipped"].is_string()),
-        "{a}"
-    );
-    assert!(
-        checks
-            .iter()
-            .any(|c| c["name"] == "import" && c.get("skipped").is_none()),
-        "{a}"
-    );
+    assert!(checks.iter().any(|c| c["name"] == "usd.validation" && c["skipped"].is_string()), "{a}");
+    assert!(checks.iter().any(|c| c["name"] == "import" && c.get("skipped").is_none()), "{a}");
     assert!(codes_of(a).contains(&"LQ_CHECK_SKIPPED".to_string()), "{a}");
 }

@@ -27,11 +27,7 @@ fn khronos(files: &[PathBuf]) -> Vec<Value> {
         root().join("tools/node_modules/gltf-validator/package.json").is_file(),
         "Khronos glTF-Validator is not installed: run scripts/setup (npm install into tools/node_modules)"
     );
-    let o = Command::new("node")
-        .arg(&script)
-        .args(files)
-        .output()
-        .expect("node runs (scripts/setup installs it)");
+    let o = Command::new("node").arg(&script).args(files).output().expect("node runs (scripts/setup installs it)");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     serde_json::from_slice(&o.stdout).unwrap()
 }
@@ -55,20 +51,12 @@ fn every_error_khronos_reports_lacquer_reports_with_the_same_code() {
     let shared = root().join("../shared/assets");
     let before = files.len();
     corpus::gltf_files(&shared, &mut files);
-    assert!(
-        files.len() > before,
-        "no glTF files under {}",
-        shared.display()
-    );
+    assert!(files.len() > before, "no glTF files under {}", shared.display());
 
     let theirs = khronos(&files);
-    let o = Command::new(env!("CARGO_BIN_EXE_lacquer"))
-        .args(["validate", "--format", "json"])
-        .args(&files)
-        .output()
-        .unwrap();
-    let ours: Value = serde_json::from_slice(&o.stdout)
-        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&o.stderr)));
+    let o = Command::new(env!("CARGO_BIN_EXE_lacquer")).args(["validate", "--format", "json"]).args(&files).output().unwrap();
+    let ours: Value =
+        serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&o.stderr)));
     let ours = ours["assets"].as_array().unwrap();
     assert_eq!(ours.len(), files.len());
 
@@ -78,10 +66,7 @@ fn every_error_khronos_reports_lacquer_reports_with_the_same_code() {
     let mut used = BTreeSet::new();
     for ((file, k), l) in files.iter().zip(&theirs).zip(ours) {
         let name = file.file_name().unwrap().to_str().unwrap();
-        assert!(
-            k.get("error").is_none(),
-            "{name}: glTF-Validator failed: {k}"
-        );
+        assert!(k.get("error").is_none(), "{name}: glTF-Validator failed: {k}");
         let k_errors = codes(&k["issues"]["messages"], true);
         let k_all = codes(&k["issues"]["messages"], false);
         let l_all = codes(&l["issues"]["messages"], false);
@@ -98,33 +83,16 @@ fn every_error_khronos_reports_lacquer_reports_with_the_same_code() {
             more.push(format!("{name}: {code}"));
         }
     }
-    eprintln!(
-        "Lacquer reports errors glTF-Validator does not:\n  {}",
-        more.join("\n  ")
-    );
+    eprintln!("Lacquer reports errors glTF-Validator does not:\n  {}", more.join("\n  "));
     for e in EXCEPTIONS {
-        assert!(
-            used.contains(e),
-            "exception {e:?} is no longer needed: remove it"
-        );
+        assert!(used.contains(e), "exception {e:?} is no longer needed: remove it");
     }
-    assert!(
-        missing.is_empty(),
-        "errors glTF-Validator reports that Lacquer does not:\n  {}",
-        missing.join("\n  ")
-    );
-    assert!(
-        khronos_errors >= 30,
-        "the corpus should make Khronos report errors ({khronos_errors})"
-    );
+    assert!(missing.is_empty(), "errors glTF-Validator reports that Lacquer does not:\n  {}", missing.join("\n  "));
+    assert!(khronos_errors >= 30, "the corpus should make Khronos report errors ({khronos_errors})");
     // Lacquer's own findings glTF-Validator cannot see.
-    for expected in [
-        "uri_outside.gltf: GLTF_URI_OUTSIDE_ASSET",
-        "extension_required_unsupported.gltf: GLTF_EXT_REQUIRED_UNSUPPORTED",
-    ] {
-        assert!(
-            more.iter().any(|m| m == expected),
-            "{expected} not among {more:?}"
-        );
+    for expected in
+        ["uri_outside.gltf: GLTF_URI_OUTSIDE_ASSET", "extension_required_unsupported.gltf: GLTF_EXT_REQUIRED_UNSUPPORTED"]
+    {
+        assert!(more.iter().any(|m| m == expected), "{expected} not among {more:?}");
     }
 }

@@ -352,8 +352,7 @@ pub fn generate_wgsl(
     let material = &plan.material;
     let params = (constants == Constants::Uniform).then(Vec::new);
     let mut s = Samples { material, textures, slots: Vec::new(), reads: Vec::new(), params };
-    let mut features =
-        Features { refraction: blend == BlendMode::Refraction, ..plan.features.with_layers(&plan.layers) };
+    let mut features = Features { refraction: blend == BlendMode::Refraction, ..plan.features.with_layers(&plan.layers) };
     if material.layers.is_empty() {
         return Err(s.error("has no layers".into()));
     }

@@ -50,18 +50,34 @@ pub struct Field {
 
 /// The Rust type of a WGSL type the interface uses.
 macro_rules! rust_type {
-    (f32) => { f32 };
-    (u32) => { u32 };
-    (vec4f) => { [f32; 4] };
-    (vec4u) => { [u32; 4] };
-    (mat4x4f) => { [[f32; 4]; 4] };
-    (array<$t:ident, $n:ident>) => { [$t; $n] };
+    (f32) => {
+        f32
+    };
+    (u32) => {
+        u32
+    };
+    (vec4f) => {
+        [f32; 4]
+    };
+    (vec4u) => {
+        [u32; 4]
+    };
+    (mat4x4f) => {
+        [[f32; 4]; 4]
+    };
+    (array<$t:ident, $n:ident>) => {
+        [$t; $n]
+    };
 }
 
 /// Its WGSL spelling.
 macro_rules! wgsl_type {
-    (array<$t:ident, $n:ident>) => { concat!("array<", stringify!($t), ", ", stringify!($n), ">") };
-    ($t:ident) => { stringify!($t) };
+    (array<$t:ident, $n:ident>) => {
+        concat!("array<", stringify!($t), ", ", stringify!($n), ">")
+    };
+    ($t:ident) => {
+        stringify!($t)
+    };
 }
 
 /// A uniform struct from one declaration: the `#[repr(C)]` Rust struct (16-byte aligned,
@@ -185,8 +201,11 @@ pub struct Binding {
 pub mod frame {
     use super::{Binding, Resource};
     pub const GROUP: u32 = 0;
-    pub const FRAME: Binding =
-        Binding { binding: 0, name: "frame", resource: Resource::Uniform { wgsl_struct: super::Frame::NAME, dynamic_offset: false } };
+    pub const FRAME: Binding = Binding {
+        binding: 0,
+        name: "frame",
+        resource: Resource::Uniform { wgsl_struct: super::Frame::NAME, dynamic_offset: false },
+    };
     /// The environment's GGX pre-filtered mips.
     pub const ENV_SPECULAR: Binding = Binding { binding: 1, name: "env_specular", resource: Resource::Texture };
     pub const ENV_IRRADIANCE: Binding = Binding { binding: 2, name: "env_irradiance", resource: Resource::Texture };
@@ -203,8 +222,11 @@ pub mod frame {
 pub mod object {
     use super::{Binding, Resource};
     pub const GROUP: u32 = 1;
-    pub const OBJECT: Binding =
-        Binding { binding: 0, name: "object", resource: Resource::Uniform { wgsl_struct: super::Object::NAME, dynamic_offset: true } };
+    pub const OBJECT: Binding = Binding {
+        binding: 0,
+        name: "object",
+        resource: Resource::Uniform { wgsl_struct: super::Object::NAME, dynamic_offset: true },
+    };
     pub const BINDINGS: [Binding; 1] = [OBJECT];
 }
 
@@ -284,8 +306,11 @@ pub mod refraction {
 pub mod kernels {
     use super::{Binding, Resource};
     pub const GROUP: u32 = 0;
-    pub const PARAMS: Binding =
-        Binding { binding: 0, name: "params", resource: Resource::Uniform { wgsl_struct: super::KernelParams::NAME, dynamic_offset: false } };
+    pub const PARAMS: Binding = Binding {
+        binding: 0,
+        name: "params",
+        resource: Resource::Uniform { wgsl_struct: super::KernelParams::NAME, dynamic_offset: false },
+    };
     pub const SOURCE: Binding = Binding { binding: 1, name: "src", resource: Resource::Texture };
     pub const SOURCE_SAMPLER: Binding = Binding { binding: 2, name: "src_sampler", resource: Resource::Sampler };
     pub const TARGET: Binding = Binding { binding: 3, name: "dst", resource: Resource::StorageRgba16Float };
@@ -318,7 +343,8 @@ pub const BACKGROUND_FRAGMENT_ENTRY: &str = "bg_fs";
 /// (`frame`) alone: the prelude without optional features and the background's entry
 /// points.
 pub fn background_wgsl() -> String {
-    let prelude = specialise(&crate::PRELUDE, &Features::default()).expect("the prelude's feature blocks are balanced (a test checks)");
+    let prelude =
+        specialise(&crate::PRELUDE, &Features::default()).expect("the prelude's feature blocks are balanced (a test checks)");
     format!("{prelude}\n{}", include_str!("wgsl/background.wgsl"))
 }
 
@@ -351,7 +377,13 @@ pub const VERTEX_ATTRIBUTES: [VertexAttribute; 5] = [
     VertexAttribute { location: 1, name: "normal", components: 3, offset: offset_of!(Vertex, normal), feature: None },
     VertexAttribute { location: 2, name: "uv0", components: 2, offset: offset_of!(Vertex, uv0), feature: None },
     VertexAttribute { location: 3, name: "uv1", components: 2, offset: offset_of!(Vertex, uv1), feature: None },
-    VertexAttribute { location: 4, name: "tangent", components: 4, offset: offset_of!(Vertex, tangent), feature: Some("TANGENTS") },
+    VertexAttribute {
+        location: 4,
+        name: "tangent",
+        components: 4,
+        offset: offset_of!(Vertex, tangent),
+        feature: Some("TANGENTS"),
+    },
 ];
 
 /// The WGSL type of `components` floats.

@@ -20,9 +20,8 @@ pub use stats::{analyze, OptimizedStats, ShaderStats, SpirvOpt, SPIRV_OPT_NOT_FO
 /// What every material shader starts with: the shader interface's declarations
 /// (`interface::declarations`), the vertex stage and the lighting functions, with their
 /// `// #if FEATURE` blocks.
-pub static PRELUDE: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| {
-    format!("{}\n{}\n{BRDF}", interface::declarations(), include_str!("wgsl/prelude.wgsl"))
-});
+pub static PRELUDE: std::sync::LazyLock<String> =
+    std::sync::LazyLock::new(|| format!("{}\n{}\n{BRDF}", interface::declarations(), include_str!("wgsl/prelude.wgsl")));
 
 /// The BRDF terms alone (part of the prelude), for the IBL kernels' LUT precomputation
 /// (`interface::kernels::wgsl`), which must integrate what the shading evaluates.

@@ -131,11 +131,8 @@ fn prepared(source: &str) -> Result<(naga::Module, Vec<u32>, Vec<u32>), String> 
 /// Validates `source` and measures it.
 pub fn analyze(source: &str) -> Result<ShaderStats, String> {
     let (module, words, fragment_words) = prepared(source)?;
-    let fragment = module
-        .entry_points
-        .iter()
-        .find(|e| e.stage == naga::ShaderStage::Fragment)
-        .ok_or("no fragment entry point")?;
+    let fragment =
+        module.entry_points.iter().find(|e| e.stage == naga::ShaderStage::Fragment).ok_or("no fragment entry point")?;
     let texture_samples = inlined_samples(&module, &fragment.function, &mut BTreeMap::new());
     let naga_expressions = fragment.function.expressions.len()
         + reachable(&module, &fragment.function).iter().map(|&h| module.functions[h].expressions.len()).sum::<usize>();
@@ -171,7 +168,8 @@ impl SpirvOpt {
         }
         // SPIRV-Tools 2023 prints it on stderr.
         let text = [out.stdout, out.stderr].concat();
-        let version = String::from_utf8_lossy(&text).lines().map(str::trim).find(|l| !l.is_empty()).unwrap_or("spirv-opt").to_string();
+        let version =
+            String::from_utf8_lossy(&text).lines().map(str::trim).find(|l| !l.is_empty()).unwrap_or("spirv-opt").to_string();
         Ok(Self { path, version })
     }
 
@@ -189,7 +187,10 @@ impl SpirvOpt {
         let mut stdin = child.stdin.take().expect("stdin is piped");
         let writer = std::thread::spawn(move || stdin.write_all(&bytes));
         let out = child.wait_with_output().map_err(|e| format!("{}: {e}", self.path.display()))?;
-        writer.join().map_err(|_| "spirv-opt: writing its input panicked".to_string())?.map_err(|e| format!("spirv-opt: {e}"))?;
+        writer
+            .join()
+            .map_err(|_| "spirv-opt: writing its input panicked".to_string())?
+            .map_err(|e| format!("spirv-opt: {e}"))?;
         if !out.status.success() || out.stdout.len() % 4 != 0 {
             return Err(format!("spirv-opt -O failed ({}): {}", out.status, String::from_utf8_lossy(&out.stderr).trim()));
         }

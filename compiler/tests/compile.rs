@@ -260,7 +260,12 @@ fn variant_hashes_are_fnv_1a_of_the_documented_key() {
     assert_eq!(lacquer_compiler::variant_hash(wgsl, BlendMode::DualSource, true), 0x108d_21a8_3a8a_315a);
     // Each part of the key counts.
     let h = |w: &str, b, d| lacquer_compiler::variant_hash(w, b, d);
-    let all = [h(wgsl, BlendMode::DualSource, true), h(wgsl, BlendMode::DualSource, false), h(wgsl, BlendMode::Opaque, true), h("", BlendMode::DualSource, true)];
+    let all = [
+        h(wgsl, BlendMode::DualSource, true),
+        h(wgsl, BlendMode::DualSource, false),
+        h(wgsl, BlendMode::Opaque, true),
+        h("", BlendMode::DualSource, true),
+    ];
     assert_eq!(all.iter().collect::<std::collections::BTreeSet<_>>().len(), 4, "{all:x?}");
     // The blend path's name in the key is the one `compile`'s JSON prints.
     for b in [BlendMode::Opaque, BlendMode::PremultipliedAlpha, BlendMode::DualSource, BlendMode::Refraction] {

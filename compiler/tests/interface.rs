@@ -99,7 +99,10 @@ fn check_bindings(module: &naga::Module, kernels: bool) -> Result<(), String> {
             let ok = match (name.chars().next(), expected) {
                 (Some('t'), Some(k)) => rb.binding == material::texture(k),
                 (Some('s'), Some(k)) => rb.binding == material::sampler(k),
-                _ => matches!(name, "thin_film_lut" | "thin_film_sampler") && rb.binding % 2 == u32::from(name.ends_with("sampler")),
+                _ => {
+                    matches!(name, "thin_film_lut" | "thin_film_sampler")
+                        && rb.binding % 2 == u32::from(name.ends_with("sampler"))
+                }
             };
             if !ok {
                 return Err(format!("group 2 binding {} is `{name}`", rb.binding));
@@ -109,11 +112,15 @@ fn check_bindings(module: &naga::Module, kernels: bool) -> Result<(), String> {
         }
         match group_bindings(rb.group, kernels).iter().find(|b| b.binding == rb.binding) {
             Some(b) if b.name == name => {}
-            other => return Err(format!("@group({}) @binding({}) is `{name}`; the interface has {other:?}", rb.group, rb.binding)),
+            other => {
+                return Err(format!("@group({}) @binding({}) is `{name}`; the interface has {other:?}", rb.group, rb.binding))
+            }
         }
     }
     match params {
-        Some(p) if p != material::params(material_pairs as usize) => Err(format!("the material uniform at {p} after {material_pairs} pairs")),
+        Some(p) if p != material::params(material_pairs as usize) => {
+            Err(format!("the material uniform at {p} after {material_pairs} pairs"))
+        }
         _ => Ok(()),
     }
 }
@@ -123,7 +130,9 @@ fn check_vertex_input(module: &naga::Module) -> Result<(), String> {
     let Some((_, ty)) = module.types.iter().find(|(_, t)| t.name.as_deref() == Some("VertexIn")) else { return Ok(()) };
     let naga::TypeInner::Struct { members, .. } = &ty.inner else { return Err("VertexIn is not a struct".into()) };
     for m in members {
-        let Some(naga::Binding::Location { location, .. }) = m.binding else { return Err(format!("VertexIn.{:?} has no location", m.name)) };
+        let Some(naga::Binding::Location { location, .. }) = m.binding else {
+            return Err(format!("VertexIn.{:?} has no location", m.name));
+        };
         let components = match module.types[m.ty].inner {
             naga::TypeInner::Vector { size, .. } => size as u32,
             naga::TypeInner::Scalar(_) => 1,
@@ -135,7 +144,10 @@ fn check_vertex_input(module: &naga::Module) -> Result<(), String> {
         }
     }
     for a in interface::VERTEX_ATTRIBUTES.iter().filter(|a| a.feature.is_none()) {
-        if !members.iter().any(|m| matches!(m.binding, Some(naga::Binding::Location { location, .. }) if location == a.location)) {
+        if !members
+            .iter()
+            .any(|m| matches!(m.binding, Some(naga::Binding::Location { location, .. }) if location == a.location))
+        {
             return Err(format!("VertexIn lacks {} at location {}", a.name, a.location));
         }
     }
@@ -145,18 +157,29 @@ fn check_vertex_input(module: &naga::Module) -> Result<(), String> {
 /// Every shader the renderer compiles, named.
 fn every_shader() -> Vec<(String, String)> {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../samples");
-    let mut samples: Vec<_> =
-        std::fs::read_dir(&dir).unwrap().filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.extension().is_some_and(|x| x == "glb")).collect();
+    let mut samples: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "glb"))
+        .collect();
     samples.sort();
     assert!(samples.len() >= 16, "{samples:?}");
-    let mut shaders = vec![("background".to_string(), interface::background_wgsl()), ("IBL kernels".to_string(), interface::kernels::wgsl())];
+    let mut shaders = vec![
+        ("background".to_string(), interface::background_wgsl()),
+        ("IBL kernels".to_string(), interface::kernels::wgsl()),
+    ];
     for path in samples {
         let scene = lacquer_importer::load(&path, &Default::default()).unwrap();
-        for (optimize, aovs, multisampled) in [(true, false, true), (false, false, true), (true, true, false), (false, true, false)] {
+        for (optimize, aovs, multisampled) in
+            [(true, false, true), (false, false, true), (true, true, false), (false, true, false)]
+        {
             let options = CompileOptions { optimize, aovs, multisampled, ..Default::default() }.with_lights_of(&scene, true);
             let compiled = lacquer_compiler::compile_scene(&scene, &options).unwrap();
             for m in compiled.materials {
-                shaders.push((format!("{}: {} (optimize {optimize}, aovs {aovs}, multisampled {multisampled})", path.display(), m.name), m.wgsl));
+                shaders.push((
+                    format!("{}: {} (optimize {optimize}, aovs {aovs}, multisampled {multisampled})", path.display(), m.name),
+                    m.wgsl,
+                ));
             }
         }
     }
@@ -172,7 +195,12 @@ fn every_shader_matches_the_rust_side_of_the_interface() {
         found.extend(check_structs(&module, &interface::STRUCTS).unwrap_or_else(|e| panic!("{name}: {e}")));
         check_bindings(&module, name == "IBL kernels").unwrap_or_else(|e| panic!("{name}: {e}"));
         check_vertex_input(&module).unwrap_or_else(|e| panic!("{name}: {e}"));
-        refracting += usize::from(module.global_variables.iter().any(|(_, v)| v.binding.as_ref().is_some_and(|b| b.group == interface::refraction::GROUP)));
+        refracting += usize::from(
+            module
+                .global_variables
+                .iter()
+                .any(|(_, v)| v.binding.as_ref().is_some_and(|b| b.group == interface::refraction::GROUP)),
+        );
     }
     // Every struct was met (a struct no shader declares would be checked by nothing).
     let all: BTreeSet<&str> = interface::STRUCTS.iter().map(|s| s.name).chain([material::PARAMS_STRUCT]).collect();

@@ -4,8 +4,8 @@
 use gltf::Document;
 use lacquer_schema::ranges::{check_number, Range, Scalar};
 use lacquer_schema::{
-    AlphaMode, Anisotropy, Channels, ColorSpace, Layer, Macro, Material, Medium, Origins, Param, Severity, Specular,
-    Surface, TextureBinding, ThinFilm, UvTransform,
+    AlphaMode, Anisotropy, Channels, ColorSpace, Layer, Macro, Material, Medium, Origins, Param, Severity, Specular, Surface,
+    TextureBinding, ThinFilm, UvTransform,
 };
 use serde_json::{Map, Value};
 
@@ -386,7 +386,14 @@ pub(crate) fn map_material(
                 let density = scalar_param(ctx, doc, cc, "clearcoatFactor", 0.0, "clearcoatTexture", Channels::R, &p)?;
                 if density.factor() > 0.0 || density.texture().is_some() {
                     let roughness = scalar_param(
-                        ctx, doc, cc, "clearcoatRoughnessFactor", 0.0, "clearcoatRoughnessTexture", Channels::G, &p,
+                        ctx,
+                        doc,
+                        cc,
+                        "clearcoatRoughnessFactor",
+                        0.0,
+                        "clearcoatRoughnessTexture",
+                        Channels::G,
+                        &p,
                     )?;
                     let normal = match cc.get("clearcoatNormalTexture") {
                         Some(info) => {
@@ -531,16 +538,14 @@ fn map_extensions(
 
     if let Some(e) = exts.get("KHR_materials_specular") {
         let p = pointer("KHR_materials_specular");
-        base.medium.specular.strength =
-            scalar_param(ctx, doc, e, "specularFactor", 1.0, "specularTexture", Channels::A, &p)?;
+        base.medium.specular.strength = scalar_param(ctx, doc, e, "specularFactor", 1.0, "specularTexture", Channels::A, &p)?;
         base.medium.specular.color =
             color_param(ctx, doc, who, e, "specularColorFactor", [1.0; 3], "specularColorTexture", &p)?;
     }
 
     if let Some(e) = exts.get("KHR_materials_sheen") {
         let p = pointer("KHR_materials_sheen");
-        base.medium.sheen.color =
-            color_param(ctx, doc, who, e, "sheenColorFactor", [0.0; 3], "sheenColorTexture", &p)?;
+        base.medium.sheen.color = color_param(ctx, doc, who, e, "sheenColorFactor", [0.0; 3], "sheenColorTexture", &p)?;
         base.medium.sheen.roughness =
             scalar_param(ctx, doc, e, "sheenRoughnessFactor", 0.0, "sheenRoughnessTexture", Channels::A, &p)?;
     }
@@ -553,17 +558,16 @@ fn map_extensions(
 
     if let Some(e) = exts.get("KHR_materials_diffuse_transmission") {
         let p = pointer("KHR_materials_diffuse_transmission");
-        base.medium.diffuse_transmission = scalar_param(ctx, doc, e, "diffuseTransmissionFactor", 0.0, "diffuseTransmissionTexture", Channels::A, &p,
-        )?;
-        base.medium.diffuse_transmission_color = color_param(ctx, doc, who, e, "diffuseTransmissionColorFactor", [1.0; 3], "diffuseTransmissionColorTexture", &p,
-        )?;
+        base.medium.diffuse_transmission =
+            scalar_param(ctx, doc, e, "diffuseTransmissionFactor", 0.0, "diffuseTransmissionTexture", Channels::A, &p)?;
+        base.medium.diffuse_transmission_color =
+            color_param(ctx, doc, who, e, "diffuseTransmissionColorFactor", [1.0; 3], "diffuseTransmissionColorTexture", &p)?;
     }
 
     // Thickness 0 (the default) is thin-walled: transmission without a volume.
     if let Some(e) = exts.get("KHR_materials_volume") {
         let p = pointer("KHR_materials_volume");
-        base.macro_.thickness =
-            scalar_param(ctx, doc, e, "thicknessFactor", 0.0, "thicknessTexture", Channels::G, &p)?;
+        base.macro_.thickness = scalar_param(ctx, doc, e, "thicknessFactor", 0.0, "thicknessTexture", Channels::G, &p)?;
         base.medium.absorption.color = rgb(ctx, who, e, "attenuationColor", [1.0; 3], &p);
         // Absent is infinite (no absorption); a value is taken as read (the sanitize step
         // refuses one <= 0), and one that is not a number is infinite too (`number` warned).
@@ -591,8 +595,7 @@ fn map_extensions(
 
     if let Some(e) = exts.get("KHR_materials_iridescence") {
         let p = pointer("KHR_materials_iridescence");
-        let intensity =
-            scalar_param(ctx, doc, e, "iridescenceFactor", 0.0, "iridescenceTexture", Channels::R, &p)?;
+        let intensity = scalar_param(ctx, doc, e, "iridescenceFactor", 0.0, "iridescenceTexture", Channels::R, &p)?;
         let ior = number(ctx, e, "iridescenceIor", 1.3, &p);
         let thickness_min = number(ctx, e, "iridescenceThicknessMinimum", 100.0, &p);
         let thickness_max = number(ctx, e, "iridescenceThicknessMaximum", 400.0, &p);
@@ -612,8 +615,7 @@ fn map_extensions(
 
     if let Some(e) = exts.get("KHR_materials_anisotropy") {
         let p = pointer("KHR_materials_anisotropy");
-        let strength =
-            scalar_param(ctx, doc, e, "anisotropyStrength", 0.0, "anisotropyTexture", Channels::B, &p)?;
+        let strength = scalar_param(ctx, doc, e, "anisotropyStrength", 0.0, "anisotropyTexture", Channels::B, &p)?;
         let rotation = number(ctx, e, "anisotropyRotation", 0.0, &p);
         let direction = match e.get("anisotropyTexture") {
             Some(info) => {

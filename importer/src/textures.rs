@@ -156,8 +156,11 @@ fn decode_image(
 
 /// Decodes an encoded image (PNG, JPEG, HDR) to RGBA f32 stored values.
 pub(crate) fn decode_bytes(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<Decoded, ImportError> {
-    decode_raster(bytes, None)
-        .map_err(|problem| ImportError::Image { file: ctx.file.clone(), what: what.to_string(), problem })
+    decode_raster(bytes, None).map_err(|problem| ImportError::Image {
+        file: ctx.file.clone(),
+        what: what.to_string(),
+        problem,
+    })
 }
 
 /// The image crate's decoding (of `format`, else the format the bytes show), the header's

@@ -377,4 +377,3 @@ fn json_value_mutations_never_panic() {
     }
     assert!(runs > 100, "{runs}");
 }
-

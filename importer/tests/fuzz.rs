@@ -108,9 +108,7 @@ fn run_case(target: Target, bytes: &[u8], base: &Path) -> Result<String, String>
             match load_bytes(bytes, base, SOURCE, &opts) {
                 Ok(_) => Ok("imported".into()),
                 Err(ImportError::Panic { message, .. }) => Err(format!("panic: {message}")),
-                Err(e) if !e.to_string().starts_with(SOURCE) => {
-                    Err(format!("an error that does not name the file: {e}"))
-                }
+                Err(e) if !e.to_string().starts_with(SOURCE) => Err(format!("an error that does not name the file: {e}")),
                 Err(e) => Ok(e.to_string()),
             }
         }
@@ -200,10 +198,7 @@ fn seeds() -> Vec<(Target, Vec<u8>)> {
         .filter(|p| p.extension().is_some_and(|e| e == "glb"))
         .collect();
     files.extend(
-        std::fs::read_dir(root().join("importer/tests/data"))
-            .unwrap()
-            .map(|e| e.unwrap().path())
-            .filter(|p| p.is_file()),
+        std::fs::read_dir(root().join("importer/tests/data")).unwrap().map(|e| e.unwrap().path()).filter(|p| p.is_file()),
     );
     for d in std::fs::read_dir(root().join("samples/goldens")).unwrap() {
         files.extend(std::fs::read_dir(d.unwrap().path()).unwrap().map(|e| e.unwrap().path()));
@@ -327,12 +322,9 @@ fn every_fuzz_finding_is_now_a_clean_error() {
             .unwrap_or_else(|_| panic!("{} has no {}", f.display(), expect_file.display()));
         let outcome = runner.check(Target::of(f), &std::fs::read(f).unwrap());
         match outcome {
-            Ok(message) => assert!(
-                message.contains(expect.trim()),
-                "{}: {message:?} does not say {:?}",
-                f.display(),
-                expect.trim()
-            ),
+            Ok(message) => {
+                assert!(message.contains(expect.trim()), "{}: {message:?} does not say {:?}", f.display(), expect.trim())
+            }
             Err(problem) => panic!("{}: {problem}", f.display()),
         }
     }

@@ -24,17 +24,12 @@ fn assert_clamped(m: &Material) {
 /// The scene's warnings: exactly one "parameter-out-of-range" per (location, name in the
 /// message), and nothing else of the range checks.
 fn assert_warned(scene: &Scene, material: &str, expected: &[(String, &str)]) {
-    let ranged: Vec<&Diagnostic> = scene
-        .diagnostics
-        .iter()
-        .filter(|d| d.code.starts_with("parameter-") || d.code == "extension-bad-value")
-        .collect();
+    let ranged: Vec<&Diagnostic> =
+        scene.diagnostics.iter().filter(|d| d.code.starts_with("parameter-") || d.code == "extension-bad-value").collect();
     assert_eq!(ranged.len(), expected.len(), "{ranged:#?}");
     for (location, name) in expected {
-        let d = ranged
-            .iter()
-            .find(|d| d.location == *location)
-            .unwrap_or_else(|| panic!("no warning at {location}: {ranged:#?}"));
+        let d =
+            ranged.iter().find(|d| d.location == *location).unwrap_or_else(|| panic!("no warning at {location}: {ranged:#?}"));
         assert_eq!((d.severity, d.code.as_str()), (Severity::Warning, "parameter-out-of-range"), "{d:?}");
         assert!(d.message.contains(material) && d.message.contains(name), "{d:?}");
     }
@@ -52,9 +47,13 @@ fn gltf(materials: serde_json::Value) -> Scene {
 
 /// The three warnings of a format that writes the model's own layer at `p`.
 fn model_shaped(p: &str) -> Vec<(String, &'static str)> {
-    [("medium/metalness", "medium.metalness"), ("thin_film/ior", "thin_film.ior"), ("medium/absorption/color", "medium.absorption.color")]
-        .map(|(f, name)| (format!("{p}/{f}"), name))
-        .to_vec()
+    [
+        ("medium/metalness", "medium.metalness"),
+        ("thin_film/ior", "thin_film.ior"),
+        ("medium/absorption/color", "medium.absorption.color"),
+    ]
+    .map(|(f, name)| (format!("{p}/{f}"), name))
+    .to_vec()
 }
 
 /// The three warnings of a format that names them `names` after `prefix`.
@@ -92,9 +91,15 @@ fn gltf_core_and_extensions() {
 
 #[test]
 fn gltf_vendor_extension() {
-    let scene = gltf(json!([{"name": "Wild", "extensions": {"LACQUER_materials_layered": {"version": 1, "layers": [model_layer()]}}}]));
+    let scene = gltf(
+        json!([{"name": "Wild", "extensions": {"LACQUER_materials_layered": {"version": 1, "layers": [model_layer()]}}}]),
+    );
     assert_clamped(&scene.materials[0]);
-    assert_warned(&scene, "material 0 (\"Wild\")", &model_shaped("/materials/0/extensions/LACQUER_materials_layered/layers/0"));
+    assert_warned(
+        &scene,
+        "material 0 (\"Wild\")",
+        &model_shaped("/materials/0/extensions/LACQUER_materials_layered/layers/0"),
+    );
 }
 
 #[test]

@@ -849,7 +849,10 @@ fn a_request_past_its_timeout_kills_the_bridge() {
     let t = Instant::now();
     let e = b.request(&serde_json::json!({"op": "sleep", "seconds": 60}), Duration::from_millis(500)).unwrap_err();
     assert!(t.elapsed() < Duration::from_secs(5), "{:?}", t.elapsed());
-    assert!(format!("{e:?}").contains("did not answer a request within 0.5 s (--usd-timeout sets the limit); it was killed"), "{e:?}");
+    assert!(
+        format!("{e:?}").contains("did not answer a request within 0.5 s (--usd-timeout sets the limit); it was killed"),
+        "{e:?}"
+    );
     assert!(!b.alive(), "killed");
 }
 
@@ -967,9 +970,5 @@ def Mesh "a" (prepend apiSchemas = ["MaterialBindingAPI"]) {
     assert_eq!(allowed.textures[0].info.width, 1);
     // Materials only reads no image: the refusal is a diagnostic.
     let s = load(&p, &ImportOptions { geometry: false, ..opts() }).unwrap();
-    assert!(
-        s.diagnostics.iter().any(|d| d.code == "texture-refused" && d.severity == Severity::Error),
-        "{:?}",
-        s.diagnostics
-    );
+    assert!(s.diagnostics.iter().any(|d| d.code == "texture-refused" && d.severity == Severity::Error), "{:?}", s.diagnostics);
 }

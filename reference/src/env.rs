@@ -38,11 +38,7 @@ fn cdf(w: &[f32]) -> Vec<f32> {
 impl Env {
     pub fn new(e: &Equirect) -> Self {
         let (w, h) = (e.width, e.height);
-        let rgb: Vec<Vec3> = e
-            .pixels
-            .iter()
-            .map(|p| Vec3::new(p[0], p[1], p[2]))
-            .collect();
+        let rgb: Vec<Vec3> = e.pixels.iter().map(|p| Vec3::new(p[0], p[1], p[2])).collect();
         let mut weights = vec![0.0f32; w * h];
         for y in 0..h {
             let sin = (std::f32::consts::PI * (y as f32 + 0.5) / h as f32).sin();
@@ -53,21 +49,10 @@ impl Env {
         }
         let total: f32 = weights.iter().sum();
         let p: Vec<f32> = weights.iter().map(|x| x / total).collect();
-        let row_sums: Vec<f32> = (0..h)
-            .map(|y| weights[y * w..(y + 1) * w].iter().sum())
-            .collect();
+        let row_sums: Vec<f32> = (0..h).map(|y| weights[y * w..(y + 1) * w].iter().sum()).collect();
         let rows = cdf(&row_sums);
-        let cols = (0..h)
-            .flat_map(|y| cdf(&weights[y * w..(y + 1) * w]))
-            .collect();
-        Env {
-            width: w,
-            height: h,
-            rgb,
-            rows,
-            cols,
-            p,
-        }
+        let cols = (0..h).flat_map(|y| cdf(&weights[y * w..(y + 1) * w])).collect();
+        Env { width: w, height: h, rgb, rows, cols, p }
     }
 
     pub fn radiance(&self, d: Vec3) -> Vec3 {
@@ -88,10 +73,7 @@ impl Env {
         let y = self.rows.partition_point(|&c| c < u1).min(self.height - 1);
         let row = &self.cols[y * self.width..(y + 1) * self.width];
         let x = row.partition_point(|&c| c < u2).min(self.width - 1);
-        let d = Vec3::from(equirect_to_dir(
-            (x as f32 + u3) / self.width as f32,
-            (y as f32 + u4) / self.height as f32,
-        ));
+        let d = Vec3::from(equirect_to_dir((x as f32 + u3) / self.width as f32, (y as f32 + u4) / self.height as f32));
         (d, self.pdf(d))
     }
 

@@ -65,24 +65,14 @@ impl Geometry {
             let normal_m = Mat3::from_mat4(model).inverse().transpose();
             let base = vertices.len() as u32;
             for i in 0..mesh.positions.len() {
-                let n =
-                    normal_m * Vec3::from(mesh.normals.get(i).copied().unwrap_or([0.0, 1.0, 0.0]));
-                let t = mesh
-                    .tangents
-                    .as_ref()
-                    .and_then(|t| t.get(i).copied())
-                    .unwrap_or_default();
+                let n = normal_m * Vec3::from(mesh.normals.get(i).copied().unwrap_or([0.0, 1.0, 0.0]));
+                let t = mesh.tangents.as_ref().and_then(|t| t.get(i).copied()).unwrap_or_default();
                 let tw = model.transform_vector3(Vec3::new(t[0], t[1], t[2]));
                 vertices.push(Vertex {
                     p: model.transform_point3(Vec3::from(mesh.positions[i])),
                     n: n.normalize_or(Vec3::Y),
                     uv0: Vec2::from(mesh.uv0.get(i).copied().unwrap_or_default()),
-                    uv1: Vec2::from(
-                        mesh.uv1
-                            .as_ref()
-                            .and_then(|u| u.get(i).copied())
-                            .unwrap_or_default(),
-                    ),
+                    uv1: Vec2::from(mesh.uv1.as_ref().and_then(|u| u.get(i).copied()).unwrap_or_default()),
                     t: tw.extend(t[3]),
                 });
             }
@@ -90,10 +80,7 @@ impl Geometry {
             for c in mesh.indices.chunks_exact(3) {
                 let n = mesh.positions.len() as u32;
                 if c.iter().all(|&i| i < n) {
-                    tris.push(Tri {
-                        v: [base + c[0], base + c[1], base + c[2]],
-                        material,
-                    });
+                    tris.push(Tri { v: [base + c[0], base + c[1], base + c[2]], material });
                 }
             }
         }
@@ -112,21 +99,12 @@ impl Geometry {
         );
         let (lo, hi) = scene.bounds().unwrap_or(([0.0; 3], [0.0; 3]));
         let radius = (Vec3::from(hi) - Vec3::from(lo)).length().max(1e-3) * 0.5;
-        Geometry {
-            vertices,
-            tris,
-            bvh,
-            radius,
-        }
+        Geometry { vertices, tris, bvh, radius }
     }
 
     fn intersect_tri(&self, i: usize, o: Vec3, d: Vec3) -> Option<(f32, Vec3)> {
         let t = &self.tris[i];
-        let (a, b, c) = (
-            self.vertices[t.v[0] as usize].p,
-            self.vertices[t.v[1] as usize].p,
-            self.vertices[t.v[2] as usize].p,
-        );
+        let (a, b, c) = (self.vertices[t.v[0] as usize].p, self.vertices[t.v[1] as usize].p, self.vertices[t.v[2] as usize].p);
         let e1 = b - a;
         let e2 = c - a;
         let pv = d.cross(e2);
@@ -151,13 +129,7 @@ impl Geometry {
 
     /// The nearest hit along `o + t d`, t in (0, tmax), skipping what `skip` says is not
     /// there (alpha-masked texels, culled back faces).
-    pub fn cast(
-        &self,
-        o: Vec3,
-        d: Vec3,
-        tmax: f32,
-        skip: &impl Fn(usize, Vec3, Vec3) -> bool,
-    ) -> Option<Hit> {
+    pub fn cast(&self, o: Vec3, d: Vec3, tmax: f32, skip: &impl Fn(usize, Vec3, Vec3) -> bool) -> Option<Hit> {
         let ray = obvhs::ray::Ray::new(v3(o), v3(d), 0.0, tmax);
         let mut best: Option<Hit> = None;
         let mut hit = obvhs::ray::RayHit::none();
@@ -200,14 +172,7 @@ impl Geometry {
 /// for the renderer: an alpha-masked texel, or a back face of a single-sided surface
 /// that does not transmit (the real-time path culls those; transmissive surfaces keep
 /// their back faces, which close their volumes).
-pub fn invisible(
-    geo: &Geometry,
-    materials: &MaterialTable,
-    textures: &TextureSet,
-    tri: usize,
-    b: Vec3,
-    d: Vec3,
-) -> bool {
+pub fn invisible(geo: &Geometry, materials: &MaterialTable, textures: &TextureSet, tri: usize, b: Vec3, d: Vec3) -> bool {
     let t = &geo.tris[tri];
     let m = &materials.materials[t.material];
     let [va, vb, vc] = t.v.map(|i| &geo.vertices[i as usize]);

@@ -35,11 +35,7 @@ pub struct Context<'a> {
 fn light_at(l: &Light, p: Vec3) -> Option<(Vec3, Rgb, f32)> {
     let color = Vec3::from(l.color) * l.intensity;
     match l.kind {
-        LightKind::Directional => Some((
-            -Vec3::from(l.direction).normalize_or(Vec3::NEG_Y),
-            color,
-            f32::INFINITY,
-        )),
+        LightKind::Directional => Some((-Vec3::from(l.direction).normalize_or(Vec3::NEG_Y), color, f32::INFINITY)),
         LightKind::Point | LightKind::Spot { .. } => {
             let to = Vec3::from(l.position) - p;
             let d2 = to.length_squared().max(1e-8);
@@ -49,11 +45,7 @@ fn light_at(l: &Light, p: Vec3) -> Option<(Vec3, Rgb, f32)> {
             if let Some(r) = l.range.filter(|r| *r > 0.0) {
                 att *= (1.0 - (dist / r).powi(4)).clamp(0.0, 1.0);
             }
-            if let LightKind::Spot {
-                inner_cone_angle,
-                outer_cone_angle,
-            } = l.kind
-            {
+            if let LightKind::Spot { inner_cone_angle, outer_cone_angle } = l.kind {
                 let scale = 1.0 / (inner_cone_angle.cos() - outer_cone_angle.cos()).max(1e-3);
                 let cd = Vec3::from(l.direction).normalize_or(Vec3::NEG_Y).dot(-dir);
                 let a = (cd * scale - outer_cone_angle.cos() * scale).clamp(0.0, 1.0);
@@ -74,14 +66,7 @@ impl Context<'_> {
             return true;
         }
         let eps = 1e-4 * self.geo.radius;
-        self.geo
-            .cast(
-                p + dir * eps,
-                dir,
-                (dist - 2.0 * eps).max(0.0),
-                &self.skip(),
-            )
-            .is_none()
+        self.geo.cast(p + dir * eps, dir, (dist - 2.0 * eps).max(0.0), &self.skip()).is_none()
     }
 
     fn env_radiance(&self, d: Vec3) -> Rgb {
@@ -102,11 +87,7 @@ impl Context<'_> {
         let mut scene_visible = true;
         let mut met = false;
         for depth in 0..MAX_DEPTH {
-            let hit = if scene_visible {
-                self.geo.cast(o, d, f32::INFINITY, &self.skip())
-            } else {
-                None
-            };
+            let hit = if scene_visible { self.geo.cast(o, d, f32::INFINITY, &self.skip()) } else { None };
             let Some(hit) = hit else {
                 let w = mis_pdf.map_or(1.0, |(p, ratio)| p / (p + self.env.pdf(d) * (1.0 + ratio)));
                 radiance += throughput * self.env_radiance(d) * w;
@@ -132,12 +113,7 @@ impl Context<'_> {
             let layers = layer_values(m, &sp, n, &self.textures);
             let substrate = layers.last().expect("materials have layers");
             let is_volume = substrate.transmittance > 0.0 && substrate.thickness > 0.0;
-            let stack = Stack {
-                layers: &layers,
-                n,
-                n_exit: if is_volume { substrate.ior } else { 1.0 },
-                volume: is_volume,
-            };
+            let stack = Stack { layers: &layers, n, n_exit: if is_volume { substrate.ior } else { 1.0 }, volume: is_volume };
             let top = sp.p + ng * eps;
             let bottom = sp.p - ng * eps;
             // Next-event estimation: each light's direction and visibility once per point.
@@ -165,18 +141,14 @@ impl Context<'_> {
                 for &(dir, li, vis) in &lights {
                     if vis {
                         let found = stack.eval(c, dir, rng);
-                        let share =
-                            if light_side(&c) { found.ratio } else { 1.0 } / (1.0 + found.ratio);
+                        let share = if light_side(&c) { found.ratio } else { 1.0 } / (1.0 + found.ratio);
                         direct += w * found.f * li * share;
                     }
                 }
                 if env_light != Rgb::ZERO && !matches!(c, Connection::Back) {
                     let found = stack.eval(c, env_dir, rng);
                     let mine = if light_side(&c) { found.ratio } else { 1.0 };
-                    direct += w
-                        * found.f
-                        * env_light
-                        * (env_pdf * mine / (found.pdf + env_pdf * (1.0 + found.ratio)));
+                    direct += w * found.f * env_light * (env_pdf * mine / (found.pdf + env_pdf * (1.0 + found.ratio)));
                 }
             };
             let exit = stack.walk(d, from_top, rng, &mut connect);
@@ -188,12 +160,7 @@ impl Context<'_> {
                     mis_pdf = None;
                     continue;
                 }
-                Exit::Top {
-                    d: nd,
-                    w,
-                    pdf,
-                    ratio,
-                } => {
+                Exit::Top { d: nd, w, pdf, ratio } => {
                     throughput *= w;
                     d = nd;
                     o = top;

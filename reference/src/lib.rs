@@ -27,10 +27,7 @@ pub enum ReferenceError {
     /// The scene uses something the reference does not model: it refuses rather than
     /// render something else.
     #[error("the reference renderer cannot represent {feature} (material `{material}`)")]
-    Unsupported {
-        material: String,
-        feature: &'static str,
-    },
+    Unsupported { material: String, feature: &'static str },
     #[error("{0}")]
     Settings(String),
     #[error("the scene has nothing to draw")]
@@ -62,9 +59,7 @@ impl Settings {
         }
         if let Some(x) = self.noise {
             if !(x > 0.0 && x < 1.0) {
-                return Err(ReferenceError::Settings(format!(
-                    "--noise {x}: a standard error in (0, 1)"
-                )));
+                return Err(ReferenceError::Settings(format!("--noise {x}: a standard error in (0, 1)")));
             }
             // A pixel whose samples are 0 or 1 keeps a standard error of 0.5 / sqrt(n).
             let needed = (0.5 / x).powi(2).ceil() as u64;
@@ -98,20 +93,12 @@ pub struct Image {
 /// Refuses what the reference does not model, naming it.
 pub fn check_scene(scene: &Scene) -> Result<(), ReferenceError> {
     for m in &scene.materials {
-        let unsupported = |feature| {
-            Err(ReferenceError::Unsupported {
-                material: m.name.clone(),
-                feature,
-            })
-        };
+        let unsupported = |feature| Err(ReferenceError::Unsupported { material: m.name.clone(), feature });
         if m.layers.is_empty() {
             return unsupported("a material without layers");
         }
         for l in &m.layers {
-            if l.thin_film
-                .as_ref()
-                .is_some_and(|f| f.intensity.factor() > 0.0)
-            {
+            if l.thin_film.as_ref().is_some_and(|f| f.intensity.factor() > 0.0) {
                 return unsupported("thin-film interference");
             }
         }
@@ -177,9 +164,7 @@ pub fn render(
     let ctx = integrator::Context {
         geo: &geo,
         materials: &materials,
-        textures: material::TextureSet {
-            textures: &scene.textures,
-        },
+        textures: material::TextureSet { textures: &scene.textures },
         lights,
         env: &env,
         env_intensity: 1.0,
@@ -198,51 +183,35 @@ pub fn render(
     let mut noise = f32::INFINITY;
     while done < settings.spp {
         let n = BATCH.min(settings.spp - done);
-        acc.par_chunks_mut(w as usize)
-            .enumerate()
-            .for_each(|(y, row)| {
-                for (x, a) in row.iter_mut().enumerate() {
-                    let pixel = (y * w as usize + x) as u64;
-                    for s in done..done + n {
-                        let mut rng = rng::Rng::new(settings.seed, pixel, s as u64);
-                        // A one-pixel box: what a multisample resolve reconstructs.
-                        let d = camera_dir(x as f32 + rng.f(), y as f32 + rng.f());
-                        let (l, met) = ctx.radiance(origin, d, &mut rng);
-                        for c in 0..3 {
-                            let v = l[c] as f64;
-                            a.sum[c] += v;
-                            a.sq[c] += v * v;
-                        }
-                        a.hits += u32::from(met);
+        acc.par_chunks_mut(w as usize).enumerate().for_each(|(y, row)| {
+            for (x, a) in row.iter_mut().enumerate() {
+                let pixel = (y * w as usize + x) as u64;
+                for s in done..done + n {
+                    let mut rng = rng::Rng::new(settings.seed, pixel, s as u64);
+                    // A one-pixel box: what a multisample resolve reconstructs.
+                    let d = camera_dir(x as f32 + rng.f(), y as f32 + rng.f());
+                    let (l, met) = ctx.radiance(origin, d, &mut rng);
+                    for c in 0..3 {
+                        let v = l[c] as f64;
+                        a.sum[c] += v;
+                        a.sq[c] += v * v;
                     }
+                    a.hits += u32::from(met);
                 }
-            });
+            }
+        });
         done += n;
         noise = mean_noise(&acc, done);
         progress(done, noise);
-        if settings
-            .noise
-            .is_some_and(|target| done >= 2 * BATCH && noise <= target)
-        {
+        if settings.noise.is_some_and(|target| done >= 2 * BATCH && noise <= target) {
             break;
         }
     }
     let count = done as f64;
-    let rgb = acc
-        .iter()
-        .map(|a| a.sum.map(|s| (s / count) as f32))
-        .collect();
+    let rgb = acc.iter().map(|a| a.sum.map(|s| (s / count) as f32)).collect();
     let variance = acc.iter().map(|a| variance_of_mean(a, count)).collect();
     let coverage = acc.iter().map(|a| a.hits as f32 / done as f32).collect();
-    Ok(Image {
-        width: w,
-        height: h,
-        rgb,
-        variance,
-        coverage,
-        spp: done,
-        noise,
-    })
+    Ok(Image { width: w, height: h, rgb, variance, coverage, spp: done, noise })
 }
 
 fn variance_of_mean(a: &Acc, n: f64) -> [f32; 3] {
@@ -263,10 +232,7 @@ fn mean_noise(acc: &[Acc], n: u32) -> f32 {
         .iter()
         .map(|a| {
             let var = variance_of_mean(a, n);
-            (0..3)
-                .map(|c| (var[c] as f64).sqrt() * srgb_slope((a.sum[c] / n) as f32) as f64)
-                .sum::<f64>()
-                / 3.0
+            (0..3).map(|c| (var[c] as f64).sqrt() * srgb_slope((a.sum[c] / n) as f32) as f64).sum::<f64>() / 3.0
         })
         .sum();
     (total / acc.len().max(1) as f64) as f32

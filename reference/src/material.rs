@@ -2,9 +2,7 @@
 //! resolved, in world space.
 
 use glam::{Vec2, Vec3, Vec4};
-use lacquer_schema::{
-    AlphaMode, Channels, Filter, Material, Param, Scene, Texture, TextureBinding, Wrap,
-};
+use lacquer_schema::{AlphaMode, Channels, Filter, Material, Param, Scene, Texture, TextureBinding, Wrap};
 
 use crate::geometry::SurfacePoint;
 
@@ -18,23 +16,16 @@ pub struct MaterialTable {
 impl MaterialTable {
     pub fn new(scene: &Scene) -> Self {
         let mut materials = scene.materials.clone();
-        materials.push(Material {
-            name: "default".into(),
-            ..Default::default()
-        });
+        materials.push(Material { name: "default".into(), ..Default::default() });
         let transmits = materials
             .iter()
             .map(|m| {
-                m.substrate().is_some_and(|s| {
-                    s.medium.transmittance.factor() > 0.0
-                        || s.medium.diffuse_transmission.factor() > 0.0
-                }) || m.alpha == AlphaMode::Blend
+                m.substrate()
+                    .is_some_and(|s| s.medium.transmittance.factor() > 0.0 || s.medium.diffuse_transmission.factor() > 0.0)
+                    || m.alpha == AlphaMode::Blend
             })
             .collect();
-        MaterialTable {
-            materials,
-            transmits,
-        }
+        MaterialTable { materials, transmits }
     }
 
     pub fn index_for_mesh(&self, material: Option<usize>) -> usize {
@@ -75,9 +66,7 @@ impl TextureSet<'_> {
             return Vec4::ONE;
         }
         let s = t.info.sampler;
-        let at = |x: i64, y: i64| {
-            Vec4::from(t.pixels[wrap(y, h, s.wrap_t) * w as usize + wrap(x, w, s.wrap_s)])
-        };
+        let at = |x: i64, y: i64| Vec4::from(t.pixels[wrap(y, h, s.wrap_t) * w as usize + wrap(x, w, s.wrap_s)]);
         let (x, y) = (uv.x * w as f32 - 0.5, uv.y * h as f32 - 0.5);
         if s.mag_filter == Filter::Nearest {
             return at((x + 0.5).floor() as i64, (y + 0.5).floor() as i64);
@@ -156,9 +145,7 @@ pub const MIN_ROUGHNESS: f32 = 0.03;
 /// Beer-Lambert coefficient from "the colour light keeps after `distance`".
 pub fn absorption_sigma(a: &lacquer_schema::Absorption) -> Vec3 {
     match a.distance {
-        Some(d) if d > 0.0 && d.is_finite() => {
-            Vec3::from(a.color).map(|c| -(c.clamp(1e-30, 1.0)).ln() / d)
-        }
+        Some(d) if d > 0.0 && d.is_finite() => Vec3::from(a.color).map(|c| -(c.clamp(1e-30, 1.0)).ln() / d),
         _ => Vec3::ZERO,
     }
 }
@@ -169,23 +156,14 @@ fn any_perpendicular(n: Vec3) -> Vec3 {
 }
 
 /// Every layer of `m` at `sp`, outermost first; `n` is the side's shading normal.
-pub fn layer_values(
-    m: &Material,
-    sp: &SurfacePoint,
-    n: Vec3,
-    tex: &TextureSet,
-) -> Vec<LayerValues> {
+pub fn layer_values(m: &Material, sp: &SurfacePoint, n: Vec3, tex: &TextureSet) -> Vec<LayerValues> {
     let (uv0, uv1) = (sp.uv0, sp.uv1);
     let last = m.layers.len().saturating_sub(1);
     // The tangent frame of the mesh (glTF: bitangent = cross(n, t) * w).
     let t_raw = sp.tangent.truncate();
     let t_ortho = t_raw - n * n.dot(t_raw);
     let has_tangent = t_ortho.length_squared() > 1e-12;
-    let tangent = if has_tangent {
-        t_ortho.normalize()
-    } else {
-        any_perpendicular(n)
-    };
+    let tangent = if has_tangent { t_ortho.normalize() } else { any_perpendicular(n) };
     let bitangent = n.cross(tangent) * if sp.tangent.w < 0.0 { -1.0 } else { 1.0 };
     m.layers
         .iter()
@@ -195,14 +173,11 @@ pub fn layer_values(
             if let Some(b) = &l.surface.normal {
                 if has_tangent {
                     let s = tex.read(b, uv0, uv1).truncate() * 2.0 - Vec3::ONE;
-                    let mapped =
-                        tangent * (s.x * b.factor) + bitangent * (s.y * b.factor) + n * s.z;
+                    let mapped = tangent * (s.x * b.factor) + bitangent * (s.y * b.factor) + n * s.z;
                     normal = mapped.normalize_or(n);
                 }
             }
-            let r = tex
-                .scalar(&l.surface.roughness, uv0, uv1)
-                .clamp(MIN_ROUGHNESS, 1.0);
+            let r = tex.scalar(&l.surface.roughness, uv0, uv1).clamp(MIN_ROUGHNESS, 1.0);
             let alpha = r * r;
             let a = &l.surface.anisotropy;
             let strength = tex.scalar(&a.strength, uv0, uv1).clamp(0.0, 1.0);
@@ -218,8 +193,7 @@ pub fn layer_values(
             let (c, sn) = (a.rotation.cos(), a.rotation.sin());
             let d = Vec2::new(c * d.x - sn * d.y, sn * d.x + c * d.y);
             let t_layer = (tangent * d.x + bitangent * d.y).normalize_or(tangent);
-            let t_layer =
-                (t_layer - normal * normal.dot(t_layer)).normalize_or(any_perpendicular(normal));
+            let t_layer = (t_layer - normal * normal.dot(t_layer)).normalize_or(any_perpendicular(normal));
             let density = match (i == last, m.alpha) {
                 (true, AlphaMode::Opaque) | (true, AlphaMode::Mask { .. }) => 1.0,
                 _ => tex.scalar(&l.macro_.density, uv0, uv1).clamp(0.0, 1.0),
@@ -240,18 +214,10 @@ pub fn layer_values(
                 transmittance: tex.scalar(&md.transmittance, uv0, uv1).clamp(0.0, 1.0),
                 sigma: absorption_sigma(&md.absorption),
                 scattering: tex.scalar(&md.scattering, uv0, uv1).max(0.0),
-                sheen_color: tex
-                    .color(&md.sheen.color, uv0, uv1)
-                    .clamp(Vec3::ZERO, Vec3::ONE),
-                sheen_roughness: tex
-                    .scalar(&md.sheen.roughness, uv0, uv1)
-                    .clamp(MIN_ROUGHNESS, 1.0),
-                diffuse_transmission: tex
-                    .scalar(&md.diffuse_transmission, uv0, uv1)
-                    .clamp(0.0, 1.0),
-                diffuse_transmission_color: tex
-                    .color(&md.diffuse_transmission_color, uv0, uv1)
-                    .clamp(Vec3::ZERO, Vec3::ONE),
+                sheen_color: tex.color(&md.sheen.color, uv0, uv1).clamp(Vec3::ZERO, Vec3::ONE),
+                sheen_roughness: tex.scalar(&md.sheen.roughness, uv0, uv1).clamp(MIN_ROUGHNESS, 1.0),
+                diffuse_transmission: tex.scalar(&md.diffuse_transmission, uv0, uv1).clamp(0.0, 1.0),
+                diffuse_transmission_color: tex.color(&md.diffuse_transmission_color, uv0, uv1).clamp(Vec3::ZERO, Vec3::ONE),
             }
         })
         .collect()

@@ -135,11 +135,7 @@ impl Micro {
     /// The single-scattering density of transmitted directions, relative IOR `eta`
     /// (below over above) seen from above.
     pub fn transmission_pdf(&self, wi: Vec3, wo: Vec3, eta: f32) -> f32 {
-        let (wi, wo, e) = if wi.z >= 0.0 {
-            (wi, wo, eta)
-        } else {
-            (-wi, -wo, 1.0 / eta)
-        };
+        let (wi, wo, e) = if wi.z >= 0.0 { (wi, wo, eta) } else { (-wi, -wo, 1.0 / eta) };
         if wo.z >= 0.0 {
             return 0.0;
         }
@@ -193,47 +189,29 @@ struct C {
 
 impl C {
     fn add(self, o: C) -> C {
-        C {
-            re: self.re + o.re,
-            im: self.im + o.im,
-        }
+        C { re: self.re + o.re, im: self.im + o.im }
     }
     fn sub(self, o: C) -> C {
-        C {
-            re: self.re - o.re,
-            im: self.im - o.im,
-        }
+        C { re: self.re - o.re, im: self.im - o.im }
     }
     fn mul(self, o: C) -> C {
-        C {
-            re: self.re * o.re - self.im * o.im,
-            im: self.re * o.im + self.im * o.re,
-        }
+        C { re: self.re * o.re - self.im * o.im, im: self.re * o.im + self.im * o.re }
     }
     fn scale(self, s: f32) -> C {
-        C {
-            re: self.re * s,
-            im: self.im * s,
-        }
+        C { re: self.re * s, im: self.im * s }
     }
     fn norm(self) -> f32 {
         self.re * self.re + self.im * self.im
     }
     fn div(self, o: C) -> C {
         let d = o.norm();
-        C {
-            re: (self.re * o.re + self.im * o.im) / d,
-            im: (self.im * o.re - self.re * o.im) / d,
-        }
+        C { re: (self.re * o.re + self.im * o.im) / d, im: (self.im * o.re - self.re * o.im) / d }
     }
     fn sqrt(self) -> C {
         let r = self.norm().sqrt();
         let re = ((r + self.re) * 0.5).max(0.0).sqrt();
         let im = ((r - self.re) * 0.5).max(0.0).sqrt();
-        C {
-            re,
-            im: if self.im < 0.0 { -im } else { im },
-        }
+        C { re, im: if self.im < 0.0 { -im } else { im } }
     }
 }
 
@@ -242,11 +220,7 @@ pub fn fresnel_conductor(cos_i: f32, n: f32, k: f32) -> f32 {
     let cos_i = cos_i.clamp(0.0, 1.0);
     let eta = C { re: n, im: k };
     let sin2_i = 1.0 - cos_i * cos_i;
-    let sin2_t = C {
-        re: sin2_i,
-        im: 0.0,
-    }
-    .div(eta.mul(eta));
+    let sin2_t = C { re: sin2_i, im: 0.0 }.div(eta.mul(eta));
     let cos_t = C { re: 1.0, im: 0.0 }.sub(sin2_t).sqrt();
     let ci = C { re: cos_i, im: 0.0 };
     let r_parl = eta.scale(cos_i).sub(cos_t).div(eta.scale(cos_i).add(cos_t));
@@ -306,11 +280,7 @@ impl Fresnel for Dielectric {
         if self.tint == Rgb::ONE {
             return Rgb::splat(fe * self.strength);
         }
-        let t = if f0 < 1.0 - 1e-6 {
-            ((fe - f0) / (1.0 - f0)).clamp(0.0, 1.0)
-        } else {
-            1.0
-        };
+        let t = if f0 < 1.0 - 1e-6 { ((fe - f0) / (1.0 - f0)).clamp(0.0, 1.0) } else { 1.0 };
         let f0c = (self.tint * f0).min(Rgb::ONE);
         (f0c + (Rgb::ONE - f0c) * t) * self.strength
     }
@@ -326,12 +296,7 @@ fn start_height() -> f32 {
 
 impl Micro {
     /// A conductor's reflection sampled by the walk: direction and weight (BSDF x cos / pdf).
-    pub fn conductor_sample(
-        &self,
-        wi: Vec3,
-        fr: &impl Fresnel,
-        rng: &mut Rng,
-    ) -> Option<(Vec3, Rgb)> {
+    pub fn conductor_sample(&self, wi: Vec3, fr: &impl Fresnel, rng: &mut Rng) -> Option<(Vec3, Rgb)> {
         let mut wr = -wi;
         let mut hr = start_height();
         let mut w = Rgb::ONE;
@@ -399,49 +364,24 @@ impl Micro {
 
     /// One scattering on a dielectric microfacet: the next direction, whether it is on
     /// the outside (+z) side, and the weight.
-    fn dielectric_scatter(
-        &self,
-        wr: Vec3,
-        outside: bool,
-        eta: f32,
-        fr: &impl Fresnel,
-        rng: &mut Rng,
-    ) -> (Vec3, bool, Rgb) {
+    fn dielectric_scatter(&self, wr: Vec3, outside: bool, eta: f32, fr: &impl Fresnel, rng: &mut Rng) -> (Vec3, bool, Rgb) {
         let v = -wr;
         let e = if outside { eta } else { 1.0 / eta };
-        let wm = if outside {
-            self.sample_d_wi(v, rng.f(), rng.f())
-        } else {
-            -self.sample_d_wi(-v, rng.f(), rng.f())
-        };
+        let wm = if outside { self.sample_d_wi(v, rng.f(), rng.f()) } else { -self.sample_d_wi(-v, rng.f(), rng.f()) };
         let f = fr.f(v.dot(wm), e);
         let p = mean(f).clamp(0.0, 1.0);
         if rng.f() < p {
             (reflect(wr, wm), outside, f / p.max(1e-6))
         } else {
-            (
-                refract(v, wm, e),
-                !outside,
-                (Rgb::ONE - f) / (1.0 - p).max(1e-6),
-            )
+            (refract(v, wm, e), !outside, (Rgb::ONE - f) / (1.0 - p).max(1e-6))
         }
     }
 
     /// A dielectric interface of relative IOR `eta` (the -z side's over the +z side's)
     /// sampled by the walk: direction (z > 0 reflected, z < 0 transmitted) and weight.
-    pub fn dielectric_sample(
-        &self,
-        wi: Vec3,
-        eta: f32,
-        fr: &impl Fresnel,
-        rng: &mut Rng,
-    ) -> Option<(Vec3, Rgb)> {
+    pub fn dielectric_sample(&self, wi: Vec3, eta: f32, fr: &impl Fresnel, rng: &mut Rng) -> Option<(Vec3, Rgb)> {
         let mut wr = -wi;
-        let mut hr = if wi.z >= 0.0 {
-            start_height()
-        } else {
-            -start_height()
-        };
+        let mut hr = if wi.z >= 0.0 { start_height() } else { -start_height() };
         let mut outside = wi.z >= 0.0;
         let mut w = Rgb::ONE;
         for _ in 0..MAX_ORDER {
@@ -460,15 +400,7 @@ impl Micro {
         None
     }
 
-    fn dielectric_phase(
-        &self,
-        wi: Vec3,
-        wo: Vec3,
-        wi_out: bool,
-        wo_out: bool,
-        eta: f32,
-        fr: &impl Fresnel,
-    ) -> Rgb {
+    fn dielectric_phase(&self, wi: Vec3, wo: Vec3, wi_out: bool, wo_out: bool, eta: f32, fr: &impl Fresnel) -> Rgb {
         let e = if wi_out { eta } else { 1.0 / eta };
         if wi_out == wo_out {
             let wh = (wi + wo).normalize_or_zero();
@@ -484,44 +416,24 @@ impl Micro {
                 return Rgb::ZERO;
             }
             let mut wh = -sum.normalize();
-            wh *= if wi_out {
-                wh.z.signum()
-            } else {
-                -wh.z.signum()
-            };
+            wh *= if wi_out { wh.z.signum() } else { -wh.z.signum() };
             if wh.dot(wi) < 0.0 {
                 return Rgb::ZERO;
             }
-            let (a, b, h) = if wi_out {
-                (wi, wo, wh)
-            } else {
-                (-wi, -wo, -wh)
-            };
+            let (a, b, h) = if wi_out { (wi, wo, wh) } else { (-wi, -wo, -wh) };
             let denom = (a.dot(h) + e * b.dot(h)).powi(2);
             if denom <= 0.0 {
                 return Rgb::ZERO;
             }
-            (Rgb::ONE - fr.f(a.dot(h), e))
-                * (e * e * self.d_wi(a, h) * (-b.dot(h)).max(0.0) / denom)
+            (Rgb::ONE - fr.f(a.dot(h), e)) * (e * e * self.d_wi(a, h) * (-b.dot(h)).max(0.0) / denom)
         }
     }
 
     /// A dielectric interface's BSDF x |cos wo| from `wi` to `wo` (either side), estimated
     /// by one walk.
-    pub fn dielectric_eval(
-        &self,
-        wi: Vec3,
-        wo: Vec3,
-        eta: f32,
-        fr: &impl Fresnel,
-        rng: &mut Rng,
-    ) -> Rgb {
+    pub fn dielectric_eval(&self, wi: Vec3, wo: Vec3, eta: f32, fr: &impl Fresnel, rng: &mut Rng) -> Rgb {
         let mut wr = -wi;
-        let mut hr = if wi.z >= 0.0 {
-            start_height()
-        } else {
-            -start_height()
-        };
+        let mut hr = if wi.z >= 0.0 { start_height() } else { -start_height() };
         let mut outside = wi.z >= 0.0;
         let wo_out = wo.z > 0.0;
         let mut w = Rgb::ONE;
@@ -532,11 +444,7 @@ impl Micro {
                 break;
             }
             let phase = self.dielectric_phase(-wr, wo, outside, wo_out, eta, fr);
-            let shadow = if wo_out {
-                self.g1(wo, hr)
-            } else {
-                self.g1(-wo, -hr)
-            };
+            let shadow = if wo_out { self.g1(wo, hr) } else { self.g1(-wo, -hr) };
             let i = w * phase * shadow;
             if i.is_finite() {
                 sum += i;
@@ -569,10 +477,7 @@ mod tests {
     #[test]
     fn a_white_rough_conductor_reflects_everything() {
         let m = Micro { ax: 1.0, ay: 1.0 };
-        let white = Dielectric {
-            tint: Rgb::ONE,
-            strength: 1.0,
-        };
+        let white = Dielectric { tint: Rgb::ONE, strength: 1.0 };
         struct One;
         impl Fresnel for One {
             fn f(&self, _: f32, _: f32) -> Rgb {
@@ -617,15 +522,9 @@ mod eval_tests {
     #[test]
     fn eval_integrates_to_one_for_white() {
         let mut rng = Rng::new(5, 6, 7);
-        let white = Dielectric {
-            tint: Rgb::ONE,
-            strength: 1.0,
-        };
+        let white = Dielectric { tint: Rgb::ONE, strength: 1.0 };
         for alpha in [0.3f32, 1.0] {
-            let m = Micro {
-                ax: alpha,
-                ay: alpha,
-            };
+            let m = Micro { ax: alpha, ay: alpha };
             for cos in [0.9f32, 0.4] {
                 let wi = Vec3::new((1.0 - cos * cos).sqrt(), 0.0, cos);
                 let n = 400_000;
@@ -644,10 +543,7 @@ mod eval_tests {
                 }
                 let (c, d) = (c / n as f64, d / n as f64);
                 eprintln!("alpha {alpha} cos {cos}: conductor {c:.4} dielectric {d:.4}");
-                assert!(
-                    (c - 1.0).abs() < 0.01 && (d - 1.0).abs() < 0.01,
-                    "alpha {alpha} cos {cos}: {c} {d}"
-                );
+                assert!((c - 1.0).abs() < 0.01 && (d - 1.0).abs() < 0.01, "alpha {alpha} cos {cos}: {c} {d}");
             }
         }
     }
@@ -662,10 +558,7 @@ mod reciprocity_tests {
     /// light's side relies on.
     #[test]
     fn transmission_is_reciprocal_up_to_eta_squared() {
-        let white = Dielectric {
-            tint: Rgb::ONE,
-            strength: 1.0,
-        };
+        let white = Dielectric { tint: Rgb::ONE, strength: 1.0 };
         let m = Micro { ax: 0.3, ay: 0.3 };
         let eta = 1.5;
         let l = Vec3::new(0.5, 0.1, 0.86).normalize();

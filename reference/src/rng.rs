@@ -13,12 +13,7 @@ fn mix(mut z: u64) -> u64 {
 
 impl Rng {
     pub fn new(seed: u64, pixel: u64, sample: u64) -> Self {
-        Rng {
-            state: mix(mix(seed ^ 0x9e3779b97f4a7c15)
-                .wrapping_add(pixel)
-                .wrapping_mul(0x2545f4914f6cdd1d)
-                ^ mix(sample)),
-        }
+        Rng { state: mix(mix(seed ^ 0x9e3779b97f4a7c15).wrapping_add(pixel).wrapping_mul(0x2545f4914f6cdd1d) ^ mix(sample)) }
     }
 
     /// Uniform in [0, 1).

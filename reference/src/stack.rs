@@ -51,16 +51,8 @@ struct Frame {
 
 impl Frame {
     fn new(n: Vec3, t: Vec3) -> Self {
-        let t = (t - n * n.dot(t)).normalize_or(if n.y.abs() > 0.99 {
-            Vec3::X
-        } else {
-            Vec3::Y.cross(n).normalize()
-        });
-        Frame {
-            t,
-            b: n.cross(t),
-            n,
-        }
+        let t = (t - n * n.dot(t)).normalize_or(if n.y.abs() > 0.99 { Vec3::X } else { Vec3::Y.cross(n).normalize() });
+        Frame { t, b: n.cross(t), n }
     }
     fn local(&self, v: Vec3) -> Vec3 {
         Vec3::new(v.dot(self.t), v.dot(self.b), v.dot(self.n))
@@ -95,22 +87,13 @@ pub enum Connection {
     Reflect { layer: usize, v: Vec3 },
     /// Interface transmission of `layer` from below, for a path travelling along `u`;
     /// `chain` when the path's last scattering was a body below (see `Chain`).
-    Transmit {
-        layer: usize,
-        u: Vec3,
-        chain: Option<Chain>,
-    },
+    Transmit { layer: usize, u: Vec3, chain: Option<Chain> },
     /// A scattering under the topmost covered layer, seen from `v`: the body of `layer`
     /// (Lambertian, up) or, `at_interface`, its interface's reflection from above. The
     /// light's path down to it is sampled from the light's side (through the interfaces
     /// above, smooth ones too), so a base under a clear coat is lit directly. `covered`:
     /// the walk's coverage choices above (bit i: layer i covered).
-    FromLight {
-        layer: usize,
-        v: Vec3,
-        covered: u64,
-        at_interface: bool,
-    },
+    FromLight { layer: usize, v: Vec3, covered: u64, at_interface: bool },
     /// The substrate's diffuse transmission out of the back of a thin-walled surface.
     Back,
 }
@@ -210,25 +193,16 @@ fn max3(c: Rgb) -> f32 {
 
 impl Stack<'_> {
     fn micro(l: &LayerValues) -> Micro {
-        Micro {
-            ax: l.alpha_t,
-            ay: l.alpha_b,
-        }
+        Micro { ax: l.alpha_t, ay: l.alpha_b }
     }
 
     fn conductor(l: &LayerValues) -> Conductor {
         let c = [0, 1, 2].map(|i| conductor_ior(l.albedo[i], 1.0));
-        Conductor {
-            n: c.map(|x| x.0),
-            k: c.map(|x| x.1),
-        }
+        Conductor { n: c.map(|x| x.0), k: c.map(|x| x.1) }
     }
 
     fn dielectric(l: &LayerValues) -> Dielectric {
-        Dielectric {
-            tint: l.spec_tint,
-            strength: l.spec_strength,
-        }
+        Dielectric { tint: l.spec_tint, strength: l.spec_strength }
     }
 
     fn sheen_q(l: &LayerValues, cos: f32) -> f32 {
@@ -240,20 +214,13 @@ impl Stack<'_> {
 
     /// IOR of the medium right above layer `i`'s interface for these coverage choices.
     fn n_above(&self, covered: &[Option<bool>], i: usize) -> f32 {
-        (0..i)
-            .rev()
-            .find(|&j| covered[j] == Some(true))
-            .map_or(1.0, |j| self.layers[j].ior)
+        (0..i).rev().find(|&j| covered[j] == Some(true)).map_or(1.0, |j| self.layers[j].ior)
     }
 
     /// A connection's BSDF x cos towards the world direction `l`, with the densities
     /// that multiple importance sampling weighs it by.
     pub fn eval(&self, c: Connection, l: Vec3, rng: &mut Rng) -> Found {
-        let none = Found {
-            f: Rgb::ZERO,
-            pdf: 0.0,
-            ratio: 0.0,
-        };
+        let none = Found { f: Rgb::ZERO, pdf: 0.0, ratio: 0.0 };
         let found = |f: Rgb, pdf: f32| Found { f, pdf, ratio: 0.0 };
         match c {
             Connection::Sheen { layer, v } => {
@@ -264,8 +231,7 @@ impl Stack<'_> {
                     return none;
                 }
                 let h = (v + l).normalize_or_zero();
-                let f = sheen::brdf_cos(ly.sheen_roughness, nv, nl, n.dot(h))
-                    * sheen::energy_scale(ly.sheen_roughness, nv);
+                let f = sheen::brdf_cos(ly.sheen_roughness, nv, nl, n.dot(h)) * sheen::energy_scale(ly.sheen_roughness, nv);
                 found(ly.sheen_color * f, nl / std::f32::consts::PI)
             }
             Connection::Reflect { layer, v } => {
@@ -285,13 +251,9 @@ impl Stack<'_> {
                     out += m.conductor_eval(vl, ll, &Self::conductor(ly), rng) * ly.metalness;
                 }
                 if ly.metalness < 1.0 {
-                    out += m.dielectric_eval(vl, ll, eta, &Self::dielectric(ly), rng)
-                        * (1.0 - ly.metalness);
+                    out += m.dielectric_eval(vl, ll, eta, &Self::dielectric(ly), rng) * (1.0 - ly.metalness);
                 }
-                found(
-                    out * (1.0 - Self::sheen_q(ly, ll.z)),
-                    m.reflection_pdf(vl, ll),
-                )
+                found(out * (1.0 - Self::sheen_q(ly, ll.z)), m.reflection_pdf(vl, ll))
             }
             Connection::Transmit { layer, u, chain } => {
                 let ly = &self.layers[layer];
@@ -305,34 +267,20 @@ impl Stack<'_> {
                 }
                 let m = Self::micro(ly);
                 let eta = ly.ior / self.n_above_top(layer);
-                let t = m.dielectric_eval(wi, ll, eta, &Self::dielectric(ly), rng)
-                    * (1.0 - ly.metalness);
-                let ratio = chain.map_or(0.0, |c| {
-                    finite_ratio(c.above * m.transmission_pdf(ll, wi, eta), c.below)
-                });
-                Found {
-                    f: t * (1.0 - Self::sheen_q(ly, ll.z)),
-                    pdf: m.transmission_pdf(wi, ll, eta),
-                    ratio,
-                }
+                let t = m.dielectric_eval(wi, ll, eta, &Self::dielectric(ly), rng) * (1.0 - ly.metalness);
+                let ratio = chain.map_or(0.0, |c| finite_ratio(c.above * m.transmission_pdf(ll, wi, eta), c.below));
+                Found { f: t * (1.0 - Self::sheen_q(ly, ll.z)), pdf: m.transmission_pdf(wi, ll, eta), ratio }
             }
-            Connection::FromLight {
-                layer,
-                v,
-                covered,
-                at_interface,
-            } => self
-                .from_light(layer, v, covered, at_interface, l, rng)
-                .unwrap_or(none),
+            Connection::FromLight { layer, v, covered, at_interface } => {
+                self.from_light(layer, v, covered, at_interface, l, rng).unwrap_or(none)
+            }
             Connection::Back => {
                 let ly = self.layers.last().expect("a stack has layers");
                 let cos = -l.dot(self.n);
                 if cos <= 0.0 {
                     return none;
                 }
-                let mut t = ly.albedo
-                    * ly.diffuse_transmission_color
-                    * (ly.diffuse_transmission * cos / std::f32::consts::PI);
+                let mut t = ly.albedo * ly.diffuse_transmission_color * (ly.diffuse_transmission * cos / std::f32::consts::PI);
                 if ly.thickness > 0.0 {
                     t *= (-ly.sigma * (ly.thickness / cos)).exp();
                 }
@@ -344,15 +292,7 @@ impl Stack<'_> {
     /// `Connection::FromLight`: light from `l` sampled down through the covered layers
     /// above `layer` (their sheen, interface, body and medium), to the body's Lambertian
     /// lobe or the interface's reflection.
-    fn from_light(
-        &self,
-        layer: usize,
-        v: Vec3,
-        covered: u64,
-        at_interface: bool,
-        l: Vec3,
-        rng: &mut Rng,
-    ) -> Option<Found> {
+    fn from_light(&self, layer: usize, v: Vec3, covered: u64, at_interface: bool, l: Vec3, rng: &mut Rng) -> Option<Found> {
         if l.dot(self.n) <= 0.0 || v.dot(self.n) <= 0.0 {
             return None;
         }
@@ -422,15 +362,10 @@ impl Stack<'_> {
                 out += m.conductor_eval(vl, ul, &Self::conductor(ly), rng) * ly.metalness;
             }
             if ly.metalness < 1.0 {
-                out += m.dielectric_eval(vl, ul, eta, &Self::dielectric(ly), rng)
-                    * (1.0 - ly.metalness);
+                out += m.dielectric_eval(vl, ul, eta, &Self::dielectric(ly), rng) * (1.0 - ly.metalness);
             }
             let p_vertex = m.reflection_pdf(vl, ul);
-            return Some(Found {
-                f: out * w,
-                pdf: pdf_exit,
-                ratio: finite_ratio(p_above, p_vertex * p_below),
-            });
+            return Some(Found { f: out * w, pdf: pdf_exit, ratio: finite_ratio(p_above, p_vertex * p_below) });
         }
         let cos = u.dot(ly.normal);
         if cos <= 0.0 {
@@ -438,11 +373,7 @@ impl Stack<'_> {
         }
         let p_body = cos / std::f32::consts::PI;
         let f = ly.albedo * ((1.0 - ly.diffuse_transmission) * cos / std::f32::consts::PI) * w;
-        Some(Found {
-            f,
-            pdf: pdf_exit,
-            ratio: finite_ratio(p_above, p_body * p_below),
-        })
+        Some(Found { f, pdf: pdf_exit, ratio: finite_ratio(p_above, p_body * p_below) })
     }
 
     /// IOR above the topmost covered layer's interface: air (every layer above is a hole).
@@ -452,13 +383,7 @@ impl Stack<'_> {
 
     /// A walk entering from the top (`from_top`, `d` travelling down) or from the bottom;
     /// `connect` is called at every connection with the throughput so far.
-    pub fn walk(
-        &self,
-        d: Vec3,
-        from_top: bool,
-        rng: &mut Rng,
-        connect: &mut dyn FnMut(Rgb, Connection, &mut Rng),
-    ) -> Exit {
+    pub fn walk(&self, d: Vec3, from_top: bool, rng: &mut Rng, connect: &mut dyn FnMut(Rgb, Connection, &mut Rng)) -> Exit {
         let n = self.layers.len();
         let mut w = Walk {
             s: self,
@@ -471,11 +396,7 @@ impl Stack<'_> {
             last_ratio: 0.0,
             chain: None,
         };
-        let mut at = if from_top {
-            At::Down(usize::MAX)
-        } else {
-            At::Up(n)
-        };
+        let mut at = if from_top { At::Down(usize::MAX) } else { At::Up(n) };
         let mut any_event = false;
         for _ in 0..MAX_EVENTS {
             if w.w.max_element() <= 0.0 || !w.w.is_finite() || !w.d.is_finite() {
@@ -491,11 +412,7 @@ impl Stack<'_> {
                                 if !any_event {
                                     return Exit::Through;
                                 }
-                                return Exit::Bottom {
-                                    d,
-                                    w: w.w,
-                                    diffuse: w.diffuse,
-                                };
+                                return Exit::Bottom { d, w: w.w, diffuse: w.diffuse };
                             }
                             None => At::Up(n),
                         }
@@ -510,12 +427,7 @@ impl Stack<'_> {
                         if !any_event {
                             return Exit::Through;
                         }
-                        return Exit::Top {
-                            d: w.d,
-                            w: w.w,
-                            pdf: w.last_pdf,
-                            ratio: w.last_ratio,
-                        };
+                        return Exit::Top { d: w.d, w: w.w, pdf: w.last_pdf, ratio: w.last_ratio };
                     }
                     let j = i - 1;
                     if w.decide(j, rng) {
@@ -594,23 +506,10 @@ impl Walk<'_, '_> {
         (self.d.dot(self.s.n) > 0.0) == up
     }
 
-    fn sheen(
-        &mut self,
-        i: usize,
-        down: bool,
-        rng: &mut Rng,
-        connect: &mut dyn FnMut(Rgb, Connection, &mut Rng),
-    ) -> At {
+    fn sheen(&mut self, i: usize, down: bool, rng: &mut Rng, connect: &mut dyn FnMut(Rgb, Connection, &mut Rng)) -> At {
         let l = &self.s.layers[i];
         if down && self.topmost(i) && l.sheen_color != Rgb::ZERO {
-            connect(
-                self.w,
-                Connection::Sheen {
-                    layer: i,
-                    v: -self.d,
-                },
-                rng,
-            );
+            connect(self.w, Connection::Sheen { layer: i, v: -self.d }, rng);
         }
         let n = if down { l.normal } else { -l.normal };
         let v = -self.d;
@@ -620,8 +519,7 @@ impl Walk<'_, '_> {
             let dl = f.world(cosine_sample(rng.f(), rng.f()));
             let h = (v + dl).normalize_or_zero();
             let (nv, nl) = (v.dot(n), dl.dot(n));
-            let brdf_cos = sheen::brdf_cos(l.sheen_roughness, nv, nl, h.dot(n))
-                * sheen::energy_scale(l.sheen_roughness, nv);
+            let brdf_cos = sheen::brdf_cos(l.sheen_roughness, nv, nl, h.dot(n)) * sheen::energy_scale(l.sheen_roughness, nv);
             self.w *= l.sheen_color * (brdf_cos * std::f32::consts::PI / (nl.max(1e-6) * q));
             self.d = dl;
             self.last_pdf = nl / std::f32::consts::PI;
@@ -639,13 +537,7 @@ impl Walk<'_, '_> {
         }
     }
 
-    fn interface(
-        &mut self,
-        i: usize,
-        down: bool,
-        rng: &mut Rng,
-        connect: &mut dyn FnMut(Rgb, Connection, &mut Rng),
-    ) -> At {
+    fn interface(&mut self, i: usize, down: bool, rng: &mut Rng, connect: &mut dyn FnMut(Rgb, Connection, &mut Rng)) -> At {
         if !down {
             self.decide_above(i, rng);
         }
@@ -653,32 +545,14 @@ impl Walk<'_, '_> {
         let topmost = self.topmost(i);
         if topmost {
             let c = if down {
-                Connection::Reflect {
-                    layer: i,
-                    v: -self.d,
-                }
+                Connection::Reflect { layer: i, v: -self.d }
             } else {
-                Connection::Transmit {
-                    layer: i,
-                    u: self.d,
-                    chain: self.chain,
-                }
+                Connection::Transmit { layer: i, u: self.d, chain: self.chain }
             };
             connect(self.w, c, rng);
         } else if down && i < 64 {
-            let covered = (0..i)
-                .filter(|&j| self.covered[j] == Some(true))
-                .fold(0u64, |m, j| m | 1 << j);
-            connect(
-                self.w,
-                Connection::FromLight {
-                    layer: i,
-                    v: -self.d,
-                    covered,
-                    at_interface: true,
-                },
-                rng,
-            );
+            let covered = (0..i).filter(|&j| self.covered[j] == Some(true)).fold(0u64, |m, j| m | 1 << j);
+            connect(self.w, Connection::FromLight { layer: i, v: -self.d, covered, at_interface: true }, rng);
         }
         // A reflection from above under the topmost layer starts a chain.
         let starts_chain = down && !topmost && i < 64;
@@ -701,16 +575,12 @@ impl Walk<'_, '_> {
                 self.last_pdf = m.reflection_pdf(wi_side, wo);
                 self.last_ratio = 0.0;
                 if starts_chain {
-                    self.chain = Some(Chain {
-                        below: self.last_pdf,
-                        above: 1.0,
-                    });
+                    self.chain = Some(Chain { below: self.last_pdf, above: 1.0 });
                 }
             }
         } else {
             let eta = l.ior / n_above;
-            let Some((wo, weight)) = m.dielectric_sample(wi, eta, &Stack::dielectric(l), rng)
-            else {
+            let Some((wo, weight)) = m.dielectric_sample(wi, eta, &Stack::dielectric(l), rng) else {
                 return ABSORBED;
             };
             self.w *= weight;
@@ -719,10 +589,7 @@ impl Walk<'_, '_> {
                 self.last_pdf = m.reflection_pdf(wi, wo);
                 self.last_ratio = 0.0;
                 if starts_chain && !transmitted {
-                    self.chain = Some(Chain {
-                        below: self.last_pdf,
-                        above: 1.0,
-                    });
+                    self.chain = Some(Chain { below: self.last_pdf, above: 1.0 });
                 }
             } else if transmitted {
                 self.last_pdf = m.transmission_pdf(wi, wo, eta);
@@ -750,11 +617,7 @@ impl Walk<'_, '_> {
                 if !self.side_ok(!down) {
                     return ABSORBED;
                 }
-                return if down {
-                    At::Body(i, true)
-                } else {
-                    At::Sheen(i, false)
-                };
+                return if down { At::Body(i, true) } else { At::Sheen(i, false) };
             }
         }
         if !self.side_ok(down) {
@@ -767,21 +630,11 @@ impl Walk<'_, '_> {
         }
     }
 
-    fn body(
-        &mut self,
-        i: usize,
-        down: bool,
-        rng: &mut Rng,
-        connect: &mut dyn FnMut(Rgb, Connection, &mut Rng),
-    ) -> At {
+    fn body(&mut self, i: usize, down: bool, rng: &mut Rng, connect: &mut dyn FnMut(Rgb, Connection, &mut Rng)) -> At {
         let s = self.s;
         let l = &s.layers[i];
         if rng.f() >= 1.0 - l.transmittance {
-            return if down {
-                At::Medium(i, true)
-            } else {
-                At::Iface(i, false)
-            };
+            return if down { At::Medium(i, true) } else { At::Iface(i, false) };
         }
         self.diffuse = true;
         self.chain = None;
@@ -790,40 +643,22 @@ impl Walk<'_, '_> {
             connect(self.w, Connection::Back, rng);
         }
         if down && i < 64 {
-            let covered = (0..i)
-                .filter(|&j| self.covered[j] == Some(true))
-                .fold(0u64, |m, j| m | 1 << j);
-            connect(
-                self.w,
-                Connection::FromLight {
-                    layer: i,
-                    v: -self.d,
-                    covered,
-                    at_interface: false,
-                },
-                rng,
-            );
+            let covered = (0..i).filter(|&j| self.covered[j] == Some(true)).fold(0u64, |m, j| m | 1 << j);
+            connect(self.w, Connection::FromLight { layer: i, v: -self.d, covered, at_interface: false }, rng);
         }
         // Lambertian, about the layer's normal on the side it leaves by.
         let transmit = rng.f() < l.diffuse_transmission;
         let up = down != transmit;
         let n = if up { l.normal } else { -l.normal };
         self.d = Frame::new(n, l.tangent).world(cosine_sample(rng.f(), rng.f()));
-        self.w *= if transmit {
-            l.albedo * l.diffuse_transmission_color
-        } else {
-            l.albedo
-        };
+        self.w *= if transmit { l.albedo * l.diffuse_transmission_color } else { l.albedo };
         if !self.side_ok(up) {
             return ABSORBED;
         }
         if down && up && i < 64 {
             // A chain starts: the body's density of its direction.
             let p = self.d.dot(l.normal).max(0.0) / std::f32::consts::PI;
-            self.chain = Some(Chain {
-                below: p,
-                above: 1.0,
-            });
+            self.chain = Some(Chain { below: p, above: 1.0 });
         }
         match (down, up) {
             (true, true) | (false, true) => At::Iface(i, false),
@@ -887,21 +722,14 @@ mod tests {
 
     /// The mean weight of the walks that leave the stack: what it returns of what falls on it.
     fn albedo(layers: &[LayerValues], cos: f32) -> f32 {
-        let s = Stack {
-            layers,
-            n: Vec3::Z,
-            n_exit: 1.0,
-            volume: false,
-        };
+        let s = Stack { layers, n: Vec3::Z, n_exit: 1.0, volume: false };
         let d = -Vec3::new((1.0 - cos * cos).sqrt(), 0.0, cos);
         let mut rng = Rng::new(9, 9, 9);
         let n = 100_000;
         let mut sum = 0.0f64;
         for _ in 0..n {
             match s.walk(d, true, &mut rng, &mut |_, _, _| {}) {
-                Exit::Top { w, .. } | Exit::Bottom { w, .. } => {
-                    sum += (w.x + w.y + w.z) as f64 / 3.0
-                }
+                Exit::Top { w, .. } | Exit::Bottom { w, .. } => sum += (w.x + w.y + w.z) as f64 / 3.0,
                 Exit::Through => sum += 1.0,
                 Exit::Absorbed => {}
             }
@@ -913,19 +741,10 @@ mod tests {
     fn lossless_stacks_return_what_falls_on_them() {
         let cases = [
             ("white dielectric", vec![layer(|_| {})]),
-            (
-                "rough white dielectric",
-                vec![layer(|l| (l.alpha_t, l.alpha_b) = (1.0, 1.0))],
-            ),
-            (
-                "white sheen on white",
-                vec![layer(|l| l.sheen_color = Vec3::ONE)],
-            ),
+            ("rough white dielectric", vec![layer(|l| (l.alpha_t, l.alpha_b) = (1.0, 1.0))]),
+            ("white sheen on white", vec![layer(|l| l.sheen_color = Vec3::ONE)]),
             ("clear glass", vec![layer(|l| l.transmittance = 1.0)]),
-            (
-                "coat over white",
-                vec![layer(|l| l.transmittance = 1.0), layer(|_| {})],
-            ),
+            ("coat over white", vec![layer(|l| l.transmittance = 1.0), layer(|_| {})]),
             (
                 "white metal, alpha 1",
                 vec![layer(|l| {

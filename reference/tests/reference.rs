@@ -9,28 +9,15 @@ use lacquer_schema::*;
 
 fn sphere(center: [f32; 3], radius: f32, material: usize) -> Mesh {
     let (rings, segments) = (24u32, 48u32);
-    let mut m = Mesh {
-        name: "sphere".into(),
-        material: Some(material),
-        ..Default::default()
-    };
+    let mut m = Mesh { name: "sphere".into(), material: Some(material), ..Default::default() };
     for r in 0..=rings {
         let theta = std::f32::consts::PI * r as f32 / rings as f32;
         for s in 0..=segments {
             let phi = std::f32::consts::TAU * s as f32 / segments as f32;
-            let n = [
-                theta.sin() * phi.cos(),
-                theta.cos(),
-                theta.sin() * phi.sin(),
-            ];
-            m.positions.push([
-                center[0] + radius * n[0],
-                center[1] + radius * n[1],
-                center[2] + radius * n[2],
-            ]);
+            let n = [theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin()];
+            m.positions.push([center[0] + radius * n[0], center[1] + radius * n[1], center[2] + radius * n[2]]);
             m.normals.push(n);
-            m.uv0
-                .push([s as f32 / segments as f32, r as f32 / rings as f32]);
+            m.uv0.push([s as f32 / segments as f32, r as f32 / rings as f32]);
         }
     }
     let row = segments + 1;
@@ -46,12 +33,7 @@ fn sphere(center: [f32; 3], radius: f32, material: usize) -> Mesh {
 fn floor(y: f32, half: f32, material: usize) -> Mesh {
     Mesh {
         name: "floor".into(),
-        positions: vec![
-            [-half, y, -half],
-            [half, y, -half],
-            [half, y, half],
-            [-half, y, half],
-        ],
+        positions: vec![[-half, y, -half], [half, y, -half], [half, y, half], [-half, y, half]],
         normals: vec![[0.0, 1.0, 0.0]; 4],
         uv0: vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
         indices: vec![0, 2, 1, 0, 3, 2],
@@ -61,48 +43,17 @@ fn floor(y: f32, half: f32, material: usize) -> Mesh {
 }
 
 fn scene_of(meshes: Vec<Mesh>, materials: Vec<Material>) -> Scene {
-    let instances = (0..meshes.len())
-        .map(|mesh| Instance {
-            mesh,
-            transform: IDENTITY,
-        })
-        .collect();
-    Scene {
-        source: "generated".into(),
-        meshes,
-        instances,
-        materials,
-        ..Default::default()
-    }
+    let instances = (0..meshes.len()).map(|mesh| Instance { mesh, transform: IDENTITY }).collect();
+    Scene { source: "generated".into(), meshes, instances, materials, ..Default::default() }
 }
 
-fn render_scene(
-    scene: &Scene,
-    env: &EnvironmentSource,
-    lights: &[Light],
-    size: u32,
-    settings: &Settings,
-) -> Image {
+fn render_scene(scene: &Scene, env: &EnvironmentSource, lights: &[Light], size: u32, settings: &Settings) -> Image {
     let view = turntable_view(scene.bounds().unwrap(), 0, 8, 1.0);
-    render(
-        scene,
-        lights,
-        &env.equirect().unwrap(),
-        &view,
-        (size, size),
-        settings,
-        &mut |_, _| {},
-    )
-    .unwrap()
+    render(scene, lights, &env.equirect().unwrap(), &view, (size, size), settings, &mut |_, _| {}).unwrap()
 }
 
 fn settings(spp: u32, seed: u64) -> Settings {
-    Settings {
-        spp,
-        noise: None,
-        seed,
-        inter_object: true,
-    }
+    Settings { spp, noise: None, seed, inter_object: true }
 }
 
 fn layer(f: impl FnOnce(&mut Layer)) -> Layer {
@@ -112,11 +63,7 @@ fn layer(f: impl FnOnce(&mut Layer)) -> Layer {
 }
 
 fn material(name: &str, layers: Vec<Layer>) -> Material {
-    Material {
-        name: name.into(),
-        layers,
-        ..Default::default()
-    }
+    Material { name: name.into(), layers, ..Default::default() }
 }
 
 /// Under a uniform white environment with no lights, a material that absorbs nothing
@@ -140,10 +87,7 @@ fn white_furnace_within_half_a_percent() {
         material("white metal 0.5", vec![white_metal(0.5)]),
         material("white metal 1", vec![white_metal(1.0)]),
         material("white dielectric 0.5", vec![white_dielectric(0.5)]),
-        material(
-            "white dielectric 1 under a clearcoat",
-            vec![coat.clone(), white_dielectric(1.0)],
-        ),
+        material("white dielectric 1 under a clearcoat", vec![coat.clone(), white_dielectric(1.0)]),
         material(
             "clear thin glass 0.3",
             vec![layer(|l| {
@@ -167,49 +111,25 @@ fn white_furnace_within_half_a_percent() {
                 l.medium.metalness = Param::Constant(1.0);
             })],
         ),
-        material(
-            "white diffuse transmission",
-            vec![layer(|l| {
-                l.medium.diffuse_transmission = Param::Constant(0.6)
-            })],
-        ),
+        material("white diffuse transmission", vec![layer(|l| l.medium.diffuse_transmission = Param::Constant(0.6))]),
     ];
     let env = EnvironmentSource::Uniform([1.0; 3]);
     let mut failures = Vec::new();
     for m in cases {
         let name = m.name.clone();
         let scene = scene_of(vec![sphere([0.0; 3], 1.0, 0)], vec![m]);
-        let seed = std::env::var("LACQUER_FURNACE_SEED")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(1);
+        let seed = std::env::var("LACQUER_FURNACE_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
         let image = render_scene(&scene, &env, &[], 64, &settings(512, seed));
-        let covered: Vec<usize> = (0..image.rgb.len())
-            .filter(|&i| image.coverage[i] == 1.0)
-            .collect();
+        let covered: Vec<usize> = (0..image.rgb.len()).filter(|&i| image.coverage[i] == 1.0).collect();
         let n = (3 * covered.len()) as f64;
-        let mean = covered
-            .iter()
-            .flat_map(|&i| image.rgb[i])
-            .map(f64::from)
-            .sum::<f64>()
-            / n;
+        let mean = covered.iter().flat_map(|&i| image.rgb[i]).map(f64::from).sum::<f64>() / n;
         // The standard error of that mean, from the pixels' own variance estimates.
         // The channels of a white furnace are one estimate: a pixel's variance is theirs.
-        let se = covered
-            .iter()
-            .map(|&i| image.variance[i].iter().map(|&v| f64::from(v)).sum::<f64>() / 3.0)
-            .sum::<f64>()
-            .sqrt()
-            / covered.len() as f64;
-        eprintln!(
-            "{name}: mean {mean:.4} (standard error {se:.4}) over {} pixels",
-            covered.len()
-        );
-        assert!(
-            se < 0.0025,
-            "{name}: too few samples to tell 0.5 %: standard error {se}"
-        );
+        let se =
+            covered.iter().map(|&i| image.variance[i].iter().map(|&v| f64::from(v)).sum::<f64>() / 3.0).sum::<f64>().sqrt()
+                / covered.len() as f64;
+        eprintln!("{name}: mean {mean:.4} (standard error {se:.4}) over {} pixels", covered.len());
+        assert!(se < 0.0025, "{name}: too few samples to tell 0.5 %: standard error {se}");
         if (mean - 1.0).abs() > 0.005 {
             failures.push(format!("{name}: {mean:.4}"));
         }
@@ -248,10 +168,7 @@ fn feature_scene(ior: f32) -> (Scene, Vec<Light>) {
         l.surface.roughness = Param::Constant(0.1);
         l.medium.transmittance = Param::Constant(1.0);
         l.macro_.thickness = Param::Constant(0.5);
-        l.medium.absorption = Absorption {
-            color: [0.4, 0.8, 0.9],
-            distance: Some(1.0),
-        };
+        l.medium.absorption = Absorption { color: [0.4, 0.8, 0.9], distance: Some(1.0) };
     });
     let grey = layer(|l| l.medium.albedo = Param::Constant([0.5; 3]));
     let materials = vec![
@@ -302,13 +219,7 @@ fn display_error(a: &[[f32; 3]], b: &[[f32; 3]]) -> f32 {
     let d: f32 = a
         .iter()
         .zip(b)
-        .map(|(p, q)| {
-            (0..3)
-                .map(|c| {
-                    (lacquer_reference::display(p[c]) - lacquer_reference::display(q[c])).abs()
-                })
-                .sum::<f32>()
-        })
+        .map(|(p, q)| (0..3).map(|c| (lacquer_reference::display(p[c]) - lacquer_reference::display(q[c])).abs()).sum::<f32>())
         .sum();
     d / (3 * a.len()) as f32
 }
@@ -322,24 +233,15 @@ fn low_sample_render_matches_the_converged_reference() {
     let (scene, lights) = feature_scene(1.5);
     let low = render_scene(&scene, &env, &lights, SIZE, &settings(LOW_SPP, 7));
     let error = display_error(&low.rgb, &converged);
-    eprintln!(
-        "{LOW_SPP} spp against {CONVERGED_SPP} spp: mean display error {error:.4}, noise {:.4}",
-        low.noise
-    );
+    eprintln!("{LOW_SPP} spp against {CONVERGED_SPP} spp: mean display error {error:.4}, noise {:.4}", low.noise);
     // Between the two: 128 spp measured 0.0038 against the converged, IOR 1.8 0.0076.
     const BAR: f32 = 0.0055;
-    assert!(
-        error < BAR,
-        "{LOW_SPP} spp is {error} from the converged reference (bar {BAR})"
-    );
+    assert!(error < BAR, "{LOW_SPP} spp is {error} from the converged reference (bar {BAR})");
     let (wrong, lights) = feature_scene(1.8);
     let wrong = render_scene(&wrong, &env, &lights, SIZE, &settings(LOW_SPP, 7));
     let wrong_error = display_error(&wrong.rgb, &converged);
     eprintln!("IOR 1.8 against the converged 1.5: {wrong_error:.4}");
-    assert!(
-        wrong_error > BAR,
-        "IOR 1.8 passes as 1.5: {wrong_error} < {BAR}"
-    );
+    assert!(wrong_error > BAR, "IOR 1.8 passes as 1.5: {wrong_error} < {BAR}");
 }
 
 /// Writes tests/data/features_96.exr: `LACQUER_BLESS=1 cargo test -p
@@ -347,18 +249,9 @@ fn low_sample_render_matches_the_converged_reference() {
 #[test]
 #[ignore = "writes the converged reference; run on purpose"]
 fn bless_converged_reference() {
-    assert!(
-        std::env::var_os("LACQUER_BLESS").is_some(),
-        "set LACQUER_BLESS=1 to rewrite {CONVERGED}"
-    );
+    assert!(std::env::var_os("LACQUER_BLESS").is_some(), "set LACQUER_BLESS=1 to rewrite {CONVERGED}");
     let (scene, lights) = feature_scene(1.5);
-    let image = render_scene(
-        &scene,
-        &EnvironmentSource::Studio,
-        &lights,
-        SIZE,
-        &settings(CONVERGED_SPP, 12345),
-    );
+    let image = render_scene(&scene, &EnvironmentSource::Studio, &lights, SIZE, &settings(CONVERGED_SPP, 12345));
     eprintln!("noise {:.5}", image.noise);
     let px = |c: usize| image.rgb.iter().map(|p| p[c]).collect::<Vec<f32>>();
     let (r, g, b) = (px(0), px(1), px(2));

@@ -14,7 +14,8 @@ pub struct Renderer {
     /// Validation errors outside an error scope, collected instead of panicking.
     errors: std::sync::Arc<std::sync::Mutex<Vec<String>>>,
     /// Thin-film LUTs and their samplers by film IOR (bits) and size, built once per process.
-    pub(crate) thin_film_luts: std::sync::Mutex<std::collections::HashMap<(u32, u32, u32), (wgpu::TextureView, wgpu::Sampler)>>,
+    pub(crate) thin_film_luts:
+        std::sync::Mutex<std::collections::HashMap<(u32, u32, u32), (wgpu::TextureView, wgpu::Sampler)>>,
     /// Compute kernels: IBL precomputation and the opaque scene's mip chain.
     pub(crate) kernels: crate::ibl::Kernels,
     /// Lights a scene without punctual lights of its own (the built-in one by default;
@@ -138,7 +139,10 @@ impl Renderer {
             aovs: Default::default(),
             background: Default::default(),
             ibl_settings: Default::default(),
-            thin_film_lut_size: (lacquer_compiler::thin_film::DEFAULT_LUT_WIDTH, lacquer_compiler::thin_film::DEFAULT_LUT_HEIGHT),
+            thin_film_lut_size: (
+                lacquer_compiler::thin_film::DEFAULT_LUT_WIDTH,
+                lacquer_compiler::thin_film::DEFAULT_LUT_HEIGHT,
+            ),
             pass_times: Default::default(),
             pipeline_cache: None,
         })

@@ -223,8 +223,14 @@ impl Renderer {
                     binding: interface::refraction::SCENE_COPY.binding,
                     resource: wgpu::BindingResource::TextureView(&scene_copy.create_view(&Default::default())),
                 },
-                wgpu::BindGroupEntry { binding: interface::refraction::SCENE_DEPTH.binding, resource: wgpu::BindingResource::TextureView(&depth) },
-                wgpu::BindGroupEntry { binding: interface::refraction::SCENE_SAMPLER.binding, resource: wgpu::BindingResource::Sampler(&sampler) },
+                wgpu::BindGroupEntry {
+                    binding: interface::refraction::SCENE_DEPTH.binding,
+                    resource: wgpu::BindingResource::TextureView(&depth),
+                },
+                wgpu::BindGroupEntry {
+                    binding: interface::refraction::SCENE_SAMPLER.binding,
+                    resource: wgpu::BindingResource::Sampler(&sampler),
+                },
             ],
         });
         // The frame group's samplers: LUTs (clamped) and the environment (wrapping in u).
@@ -255,11 +261,26 @@ impl Renderer {
                 layout: &self.layouts.frame,
                 entries: &[
                     wgpu::BindGroupEntry { binding: interface::frame::FRAME.binding, resource: buffer.as_entire_binding() },
-                    wgpu::BindGroupEntry { binding: interface::frame::ENV_SPECULAR.binding, resource: wgpu::BindingResource::TextureView(&ibl.specular) },
-                    wgpu::BindGroupEntry { binding: interface::frame::ENV_IRRADIANCE.binding, resource: wgpu::BindingResource::TextureView(&ibl.irradiance) },
-                    wgpu::BindGroupEntry { binding: interface::frame::DFG_LUT.binding, resource: wgpu::BindingResource::TextureView(&ibl.dfg) },
-                    wgpu::BindGroupEntry { binding: interface::frame::CLAMP_SAMPLER.binding, resource: wgpu::BindingResource::Sampler(&clamp_sampler) },
-                    wgpu::BindGroupEntry { binding: interface::frame::ENV_SAMPLER.binding, resource: wgpu::BindingResource::Sampler(&env_sampler) },
+                    wgpu::BindGroupEntry {
+                        binding: interface::frame::ENV_SPECULAR.binding,
+                        resource: wgpu::BindingResource::TextureView(&ibl.specular),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: interface::frame::ENV_IRRADIANCE.binding,
+                        resource: wgpu::BindingResource::TextureView(&ibl.irradiance),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: interface::frame::DFG_LUT.binding,
+                        resource: wgpu::BindingResource::TextureView(&ibl.dfg),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: interface::frame::CLAMP_SAMPLER.binding,
+                        resource: wgpu::BindingResource::Sampler(&clamp_sampler),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: interface::frame::ENV_SAMPLER.binding,
+                        resource: wgpu::BindingResource::Sampler(&env_sampler),
+                    },
                 ],
             })
         };
@@ -387,7 +408,9 @@ impl Renderer {
             pass.set_pipeline(&scene.pipelines[d.pipeline]);
             match d.material {
                 Some(g) => pass.set_bind_group(interface::material::GROUP, &scene.material_groups[g], &[]),
-                None if d.blend == BlendMode::Refraction => pass.set_bind_group(interface::material::GROUP, &scene.empty_group, &[]),
+                None if d.blend == BlendMode::Refraction => {
+                    pass.set_bind_group(interface::material::GROUP, &scene.empty_group, &[])
+                }
                 None => {}
             }
             if d.blend == BlendMode::Refraction {

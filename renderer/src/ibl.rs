@@ -7,7 +7,8 @@ use wgpu::util::DeviceExt;
 use crate::{EnvironmentSource, RenderError, Renderer};
 
 const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
-const PREFILTER_SIZE: (u32, u32) = (lacquer_schema::environment::STUDIO_SIZE.0 as u32, lacquer_schema::environment::STUDIO_SIZE.1 as u32);
+const PREFILTER_SIZE: (u32, u32) =
+    (lacquer_schema::environment::STUDIO_SIZE.0 as u32, lacquer_schema::environment::STUDIO_SIZE.1 as u32);
 const IRRADIANCE_SIZE: (u32, u32) = (64, 32);
 
 /// What the image-based lighting is precomputed with: the real-time path's quality
@@ -145,7 +146,10 @@ impl Kernels {
             entries: &[
                 wgpu::BindGroupEntry { binding: kernels::PARAMS.binding, resource: buffer.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: kernels::SOURCE.binding, resource: wgpu::BindingResource::TextureView(src) },
-                wgpu::BindGroupEntry { binding: kernels::SOURCE_SAMPLER.binding, resource: wgpu::BindingResource::Sampler(&self.sampler) },
+                wgpu::BindGroupEntry {
+                    binding: kernels::SOURCE_SAMPLER.binding,
+                    resource: wgpu::BindingResource::Sampler(&self.sampler),
+                },
                 wgpu::BindGroupEntry { binding: kernels::TARGET.binding, resource: wgpu::BindingResource::TextureView(dst) },
             ],
         })
@@ -168,7 +172,11 @@ impl Kernels {
 
 impl Ibl {
     pub fn new(r: &Renderer, source: &EnvironmentSource, settings: IblSettings) -> Result<Self, RenderError> {
-        if settings.prefilter_mips < 2 || settings.prefilter_samples == 0 || settings.dfg_size == 0 || settings.dfg_samples == 0 {
+        if settings.prefilter_mips < 2
+            || settings.prefilter_samples == 0
+            || settings.dfg_size == 0
+            || settings.dfg_samples == 0
+        {
             return Err(RenderError::Scene(format!("IBL settings {settings:?}: at least 2 mips, 1 sample and a 1x1 LUT")));
         }
         let prefilter_mips = settings.prefilter_mips.min(mip_count(PREFILTER_SIZE.0, PREFILTER_SIZE.1));
@@ -184,7 +192,12 @@ impl Ibl {
         let dummy = texture(device, "none", (1, 1), 1).create_view(&Default::default());
         let half: Vec<half::f16> = image.pixels.iter().flatten().map(|&v| half::f16::from_f32(v)).collect();
         r.queue.write_texture(
-            wgpu::TexelCopyTextureInfo { texture: &src, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All },
+            wgpu::TexelCopyTextureInfo {
+                texture: &src,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
             bytemuck::cast_slice(&half),
             wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(size.0 * 8), rows_per_image: None },
             wgpu::Extent3d { width: size.0, height: size.1, depth_or_array_layers: 1 },
@@ -225,7 +238,15 @@ impl Ibl {
         );
         let n = settings.dfg_size;
         let dfg = texture(device, "dfg", (n, n), 1);
-        kernels.dispatch(device, &mut encoder, &kernels.dfg, [0.0, settings.dfg_samples as f32, 0.0, 0.0], &dummy, &mip_view(&dfg, 0), (n, n));
+        kernels.dispatch(
+            device,
+            &mut encoder,
+            &kernels.dfg,
+            [0.0, settings.dfg_samples as f32, 0.0, 0.0],
+            &dummy,
+            &mip_view(&dfg, 0),
+            (n, n),
+        );
         r.checked("IBL precomputation", || r.queue.submit([encoder.finish()]))?;
         r.take_errors("IBL precomputation")?;
         Ok(Self {

@@ -12,11 +12,11 @@ mod scene_gpu;
 mod timing;
 
 pub use aov::{AovPlanes, Aovs};
-pub use lacquer_schema::camera::{turntable_view, View};
-pub use lacquer_schema::environment::EnvironmentSource;
 pub use device::{PassTime, Renderer};
 pub use frame::{Frame, TurntableError};
 pub use ibl::IblSettings;
+pub use lacquer_schema::camera::{turntable_view, View};
+pub use lacquer_schema::environment::EnvironmentSource;
 pub use scene_gpu::GpuScene;
 pub use timing::{FrameTime, TIMING_SAMPLES};
 

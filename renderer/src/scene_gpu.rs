@@ -36,7 +36,8 @@ const OBJECT_STRIDE: u64 = 256;
 
 /// `interface::VERTEX_ATTRIBUTES` as wgpu reads them.
 const VERTEX_ATTRIBUTES: [wgpu::VertexAttribute; interface::VERTEX_ATTRIBUTES.len()] = {
-    let mut out = [wgpu::VertexAttribute { format: wgpu::VertexFormat::Float32, offset: 0, shader_location: 0 }; interface::VERTEX_ATTRIBUTES.len()];
+    let mut out = [wgpu::VertexAttribute { format: wgpu::VertexFormat::Float32, offset: 0, shader_location: 0 };
+        interface::VERTEX_ATTRIBUTES.len()];
     let mut i = 0;
     while i < out.len() {
         let a = &interface::VERTEX_ATTRIBUTES[i];
@@ -136,7 +137,12 @@ pub(crate) fn group_layout(
 ) -> wgpu::BindGroupLayout {
     let entries: Vec<_> = bindings
         .iter()
-        .map(|b| wgpu::BindGroupLayoutEntry { binding: b.binding, visibility, ty: binding_type(b.resource, multisampled), count: None })
+        .map(|b| wgpu::BindGroupLayoutEntry {
+            binding: b.binding,
+            visibility,
+            ty: binding_type(b.resource, multisampled),
+            count: None,
+        })
         .collect();
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(label), entries: &entries })
 }
@@ -146,8 +152,10 @@ impl Layouts {
         let stages = wgpu::ShaderStages::VERTEX_FRAGMENT;
         let frame = group_layout(device, "frame", &interface::frame::BINDINGS, stages, false);
         let object = group_layout(device, "object", &interface::object::BINDINGS, stages, false);
-        let refraction = |multisampled| group_layout(device, "refraction", &interface::refraction::BINDINGS, stages, multisampled);
-        let empty = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("no textures"), entries: &[] });
+        let refraction =
+            |multisampled| group_layout(device, "refraction", &interface::refraction::BINDINGS, stages, multisampled);
+        let empty =
+            device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("no textures"), entries: &[] });
         Self { frame, object, refraction_by_samples: [refraction(false), refraction(true)], empty }
     }
 
@@ -592,8 +600,14 @@ impl Renderer {
                         .flat_map(|(k, (view, sampler))| {
                             use interface::material;
                             [
-                                wgpu::BindGroupEntry { binding: material::texture(k), resource: wgpu::BindingResource::TextureView(view) },
-                                wgpu::BindGroupEntry { binding: material::sampler(k), resource: wgpu::BindingResource::Sampler(sampler) },
+                                wgpu::BindGroupEntry {
+                                    binding: material::texture(k),
+                                    resource: wgpu::BindingResource::TextureView(view),
+                                },
+                                wgpu::BindGroupEntry {
+                                    binding: material::sampler(k),
+                                    resource: wgpu::BindingResource::Sampler(sampler),
+                                },
                             ]
                         })
                         .collect();

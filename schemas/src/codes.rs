@@ -413,18 +413,12 @@ rules! {
 /// The importer's diagnostic codes (`Diagnostic::code`) and the rule each reports as.
 /// A test greps the importer's source for every code it emits and checks it is here.
 pub static IMPORTER_CODES: &[(&str, Rule)] = &[
-    (
-        "accessor-bounds-missing",
-        MESH_PRIMITIVE_POSITION_ACCESSOR_WITHOUT_BOUNDS,
-    ),
+    ("accessor-bounds-missing", MESH_PRIMITIVE_POSITION_ACCESSOR_WITHOUT_BOUNDS),
     ("unsupported-extension", GLTF_EXT_UNSUPPORTED),
     ("parameter-out-of-range", MAT_PARAMETER_OUT_OF_RANGE),
     ("extension-bad-value", MAT_PARAMETER_INVALID),
     ("parameter-bad-value", MAT_PARAMETER_INVALID),
-    (
-        "volume-without-transmission",
-        KHR_MATERIALS_VOLUME_NO_TRANSMISSION,
-    ),
+    ("volume-without-transmission", KHR_MATERIALS_VOLUME_NO_TRANSMISSION),
     ("extension-ignored", LAYER_MAPPING_LOSSY),
     ("extension-overridden", LAYER_MAPPING_LOSSY),
     ("unlit-approximated", LAYER_MAPPING_LOSSY),
@@ -476,14 +470,7 @@ pub fn rule(code: &str) -> Option<&'static Rule> {
 /// The rule a [`crate::Diagnostic`]'s code reports as: a table code itself, or one of the
 /// importer's codes in [`IMPORTER_CODES`].
 pub fn for_diagnostic(code: &str) -> &'static Rule {
-    rule(code)
-        .or_else(|| {
-            IMPORTER_CODES
-                .iter()
-                .find(|(c, _)| *c == code)
-                .map(|(_, r)| r)
-        })
-        .unwrap_or(&LQ_IMPORT_DIAGNOSTIC)
+    rule(code).or_else(|| IMPORTER_CODES.iter().find(|(c, _)| *c == code).map(|(_, r)| r)).unwrap_or(&LQ_IMPORT_DIAGNOSTIC)
 }
 
 #[cfg(test)]
@@ -495,32 +482,17 @@ mod tests {
         let mut seen = std::collections::BTreeSet::new();
         for r in RULES {
             assert!(seen.insert(r.code), "{} twice", r.code);
-            assert!(
-                r.code
-                    .chars()
-                    .all(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || c == '_'),
-                "{}",
-                r.code
-            );
-            assert!(
-                !r.title.is_empty() && !r.description.is_empty() && !r.help.is_empty(),
-                "{}",
-                r.code
-            );
-            assert!(
-                r.title.len() <= 1024 && !r.title.ends_with('.'),
-                "{}: SARIF short description",
-                r.code
-            );
+            assert!(r.code.chars().all(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || c == '_'), "{}", r.code);
+            assert!(!r.title.is_empty() && !r.description.is_empty() && !r.help.is_empty(), "{}", r.code);
+            assert!(r.title.len() <= 1024 && !r.title.ends_with('.'), "{}: SARIF short description", r.code);
         }
     }
 
     #[test]
     fn lacquer_codes_carry_a_family_prefix_and_gltf_validator_codes_are_its_own() {
         for r in RULES {
-            let prefixed = ["GLTF_", "MAT_", "LAYER_", "TEX_", "GEOM_", "RENDER_", "LQ_"]
-                .iter()
-                .any(|p| r.code.starts_with(p));
+            let prefixed =
+                ["GLTF_", "MAT_", "LAYER_", "TEX_", "GEOM_", "RENDER_", "LQ_"].iter().any(|p| r.code.starts_with(p));
             assert_eq!(
                 r.source.is_none(),
                 prefixed,

@@ -32,11 +32,7 @@ pub const MAX_SOURCE_WIDTH: usize = 4096;
 pub fn equirect_to_dir(u: f32, v: f32) -> [f32; 3] {
     let phi = (u - 0.5) * std::f32::consts::TAU;
     let theta = v * std::f32::consts::PI;
-    [
-        theta.sin() * phi.sin(),
-        theta.cos(),
-        -theta.sin() * phi.cos(),
-    ]
+    [theta.sin() * phi.sin(), theta.cos(), -theta.sin() * phi.cos()]
 }
 
 /// Equirect coordinates of a unit direction.
@@ -59,19 +55,14 @@ fn softbox(d: [f32; 3], azimuth: f32, elevation: f32, half_w: f32, half_h: f32) 
     da = da.min(std::f32::consts::TAU - da);
     let de = (el - elevation).abs();
     let edge = 0.04;
-    (1.0 - smoothstep(half_w - edge, half_w + edge, da))
-        * (1.0 - smoothstep(half_h - edge, half_h + edge, de))
+    (1.0 - smoothstep(half_w - edge, half_w + edge, da)) * (1.0 - smoothstep(half_h - edge, half_h + edge, de))
 }
 
 /// The built-in studio's radiance in direction `d`: a grey room with a warm key softbox,
 /// a cool fill, a top strip and a dim floor, so that metals, coats and roughness all read.
 pub fn studio_radiance(d: [f32; 3]) -> [f32; 3] {
     let t = smoothstep(-0.1, 0.9, d[1]);
-    let wall = [
-        0.18 + (0.45 - 0.18) * t,
-        0.18 + (0.46 - 0.18) * t,
-        0.19 + (0.48 - 0.19) * t,
-    ];
+    let wall = [0.18 + (0.45 - 0.18) * t, 0.18 + (0.46 - 0.18) * t, 0.19 + (0.48 - 0.19) * t];
     let f = 1.0 + 0.5 * smoothstep(-1.0, -0.2, d[1]);
     let floor = [0.06 * f, 0.055 * f, 0.05 * f];
     let mut c = if d[1] < 0.0 { floor } else { wall };
@@ -89,19 +80,12 @@ pub fn studio(width: usize, height: usize) -> Equirect {
     let mut pixels = Vec::with_capacity(width * height);
     for y in 0..height {
         for x in 0..width {
-            let d = equirect_to_dir(
-                (x as f32 + 0.5) / width as f32,
-                (y as f32 + 0.5) / height as f32,
-            );
+            let d = equirect_to_dir((x as f32 + 0.5) / width as f32, (y as f32 + 0.5) / height as f32);
             let c = studio_radiance(d);
             pixels.push([c[0], c[1], c[2], 1.0]);
         }
     }
-    Equirect {
-        width,
-        height,
-        pixels,
-    }
+    Equirect { width, height, pixels }
 }
 
 /// One level down a box-filtered mip chain (2x2 texels to one; edges clamp).
@@ -127,25 +111,20 @@ pub fn half_size(pixels: &[[f32; 4]], w: usize, h: usize) -> (Vec<[f32; 4]>, usi
 /// (what a half-float texture holds), at most `MAX_SOURCE_WIDTH` wide.
 pub fn load_equirect(path: &Path) -> Result<Equirect, String> {
     let err = |m: String| format!("{}: {m}", path.display());
-    let ext = path
-        .extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase())
-        .unwrap_or_default();
+    let ext = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
     // The size from the header first: the decoders allocate from it before reading a pixel.
     let limit = |w: usize, h: usize| crate::limits::check_image_size(w as u64, h as u64).map_err(&err);
     let (w, h, mut pixels) = match ext.as_str() {
         "exr" => {
-            let meta = exr::meta::MetaData::read_from_file(path, false)
-                .map_err(|e| err(format!("not a readable EXR: {e}")))?;
+            let meta =
+                exr::meta::MetaData::read_from_file(path, false).map_err(|e| err(format!("not a readable EXR: {e}")))?;
             for header in &meta.headers {
                 limit(header.layer_size.width(), header.layer_size.height())?;
             }
             let image = exr::prelude::read_first_rgba_layer_from_file(
                 path,
                 |res, _| (res.0, res.1, vec![[0.0f32; 4]; res.0 * res.1]),
-                |(w, _, px), pos, (r, g, b, a): (f32, f32, f32, f32)| {
-                    px[pos.1 * *w + pos.0] = [r, g, b, a]
-                },
+                |(w, _, px), pos, (r, g, b, a): (f32, f32, f32, f32)| px[pos.1 * *w + pos.0] = [r, g, b, a],
             )
             .map_err(|e| err(format!("not a readable EXR: {e}")))?;
             image.layer_data.channel_data.pixels
@@ -153,28 +132,18 @@ pub fn load_equirect(path: &Path) -> Result<Equirect, String> {
         "hdr" => {
             let (w, h) = image::image_dimensions(path).map_err(|e| err(format!("not a readable Radiance HDR: {e}")))?;
             limit(w as usize, h as usize)?;
-            let image = image::open(path)
-                .map_err(|e| err(format!("not a readable Radiance HDR: {e}")))?
-                .to_rgba32f();
+            let image = image::open(path).map_err(|e| err(format!("not a readable Radiance HDR: {e}")))?.to_rgba32f();
             let (w, h) = (image.width() as usize, image.height() as usize);
             (w, h, image.pixels().map(|p| p.0).collect())
         }
-        _ => {
-            return Err(err(
-                "environment must be an equirectangular .hdr or .exr".into()
-            ))
-        }
+        _ => return Err(err("environment must be an equirectangular .hdr or .exr".into())),
     };
     if w < 8 || h < 4 {
         return Err(err(format!("{w}x{h} is too small for an environment")));
     }
     for p in &mut pixels {
         for c in p.iter_mut() {
-            *c = if c.is_finite() {
-                c.clamp(0.0, 65000.0)
-            } else {
-                0.0
-            };
+            *c = if c.is_finite() { c.clamp(0.0, 65000.0) } else { 0.0 };
         }
         p[3] = 1.0;
     }
@@ -182,11 +151,7 @@ pub fn load_equirect(path: &Path) -> Result<Equirect, String> {
     while w > MAX_SOURCE_WIDTH {
         (pixels, w, h) = half_size(&pixels, w, h);
     }
-    Ok(Equirect {
-        width: w,
-        height: h,
-        pixels,
-    })
+    Ok(Equirect { width: w, height: h, pixels })
 }
 
 impl EnvironmentSource {
@@ -196,11 +161,9 @@ impl EnvironmentSource {
         match self {
             EnvironmentSource::Studio => Ok(studio(STUDIO_SIZE.0, STUDIO_SIZE.1)),
             EnvironmentSource::File(p) => load_equirect(p),
-            EnvironmentSource::Uniform(c) => Ok(Equirect {
-                width: 16,
-                height: 8,
-                pixels: vec![[c[0], c[1], c[2], 1.0]; 16 * 8],
-            }),
+            EnvironmentSource::Uniform(c) => {
+                Ok(Equirect { width: 16, height: 8, pixels: vec![[c[0], c[1], c[2], 1.0]; 16 * 8] })
+            }
         }
     }
 }
@@ -213,10 +176,7 @@ mod tests {
     fn equirect_mapping_round_trips() {
         for (u, v) in [(0.1, 0.2), (0.5, 0.5), (0.9, 0.7), (0.3, 0.95)] {
             let (u2, v2) = dir_to_equirect(equirect_to_dir(u, v));
-            assert!(
-                (u - u2).abs() < 1e-5 && (v - v2).abs() < 1e-5,
-                "{u} {v} -> {u2} {v2}"
-            );
+            assert!((u - u2).abs() < 1e-5 && (v - v2).abs() < 1e-5, "{u} {v} -> {u2} {v2}");
         }
     }
 

@@ -229,7 +229,11 @@ impl Origins {
             return o.clone();
         }
         for (prefix, pointer) in &self.written {
-            let rest = if prefix.is_empty() { Some(path) } else { path.strip_prefix(prefix.as_str()).and_then(|r| r.strip_prefix('/')) };
+            let rest = if prefix.is_empty() {
+                Some(path)
+            } else {
+                path.strip_prefix(prefix.as_str()).and_then(|r| r.strip_prefix('/'))
+            };
             if let Some(rest) = rest {
                 return Origin { location: format!("{pointer}/{rest}"), name: model_name(path, layers) };
             }
@@ -368,7 +372,10 @@ fn fix_rgb(c: &mut [f32; 3], s: Color) -> Option<(&'static str, String)> {
         Some(("parameter-bad-value", format!(" is {v:?}, not three finite numbers; the default {:?} is used", s.default)))
     } else if !v.iter().all(|&x| s.range.contains(x)) {
         *c = v.map(|x| x.clamp(s.range.lo, s.range.hi));
-        Some(("parameter-out-of-range", format!(" is {v:?}, outside its range {} per component; clamped to {c:?}", s.range.text())))
+        Some((
+            "parameter-out-of-range",
+            format!(" is {v:?}, outside its range {} per component; clamped to {c:?}", s.range.text()),
+        ))
     } else {
         None
     }
@@ -393,7 +400,8 @@ pub fn check_rgb(c: &mut [f32; 3], s: Color, label: &str, name: &str, location: 
 /// Every parameter of `material` made finite and brought into its range, as the tables
 /// say; one warning per value changed, located by `origins`.
 pub fn sanitize_material(material: &mut Material, origins: &Origins) -> Vec<Diagnostic> {
-    let mut s = Sanitizer { origins, layers: material.layers.iter().map(|l| l.name.clone()).collect(), diagnostics: Vec::new() };
+    let mut s =
+        Sanitizer { origins, layers: material.layers.iter().map(|l| l.name.clone()).collect(), diagnostics: Vec::new() };
     for (l, layer) in material.layers.iter_mut().enumerate() {
         for p in LAYER_PARAMETERS {
             s.field(layer, &p.field, &format!("layers/{l}/{}", p.path));
@@ -455,7 +463,11 @@ mod tests {
         set(&mut m);
         let d = sanitize_material(&mut m, &origins());
         assert_eq!(d.len(), 1, "{path}: {d:?}");
-        assert_eq!((d[0].code.as_str(), d[0].location.as_str()), (code, format!("/materials/0/{path}").as_str()), "{path}: {d:?}");
+        assert_eq!(
+            (d[0].code.as_str(), d[0].location.as_str()),
+            (code, format!("/materials/0/{path}").as_str()),
+            "{path}: {d:?}"
+        );
         assert!(d[0].message.starts_with("material 0 (\"full\"): "), "{d:?}");
         let got = read(&mut m);
         assert!(got == want, "{path}: {got} instead of {want}");
@@ -480,7 +492,13 @@ mod tests {
                         for (v, want, code) in outside(*s) {
                             case(&path, |m| *get(part(m)) = Param::Constant(v), |m| get(part(m)).factor(), want, code);
                             let factor = format!("{path}/factor");
-                            case(&factor, |m| *get(part(m)) = Param::Texture(binding(v)), |m| get(part(m)).factor(), want, code);
+                            case(
+                                &factor,
+                                |m| *get(part(m)) = Param::Texture(binding(v)),
+                                |m| get(part(m)).factor(),
+                                want,
+                                code,
+                            );
                         }
                     }
                     Field::Color(s, get) => {
@@ -572,7 +590,11 @@ mod tests {
         );
         assert!(d[0].message.contains("\"Wild\"") && d[0].message.contains("clearcoatFactor is 3"), "{}", d[0].message);
         assert!(d[2].message.contains("layer 1 (\"base\") surface.roughness.uv_transform.offset"), "{}", d[2].message);
-        assert!(d[3].message.contains("layer 1 (\"base\") medium.metalness is 2, outside its range [0, 1]; clamped to 1"), "{}", d[3].message);
+        assert!(
+            d[3].message.contains("layer 1 (\"base\") medium.metalness is 2, outside its range [0, 1]; clamped to 1"),
+            "{}",
+            d[3].message
+        );
         assert!(d[4].message.contains("emission is [-1.0, 0.0, 0.0]"), "{}", d[4].message);
     }
 

@@ -55,7 +55,11 @@ pub fn submit_command(plan: &Plan) -> String {
     match plan.engine {
         Engine::Slurm => sh(&format!("{dir}/submit.sh")),
         Engine::Openjd => {
-            format!("openjd run {}   (Deadline Cloud: deadline bundle submit {})", sh(&format!("{dir}/template.json")), sh(&dir))
+            format!(
+                "openjd run {}   (Deadline Cloud: deadline bundle submit {})",
+                sh(&format!("{dir}/template.json")),
+                sh(&dir)
+            )
         }
         Engine::Deadline => sh(&format!("{dir}/deadline/submit.sh")),
         Engine::K8s => format!("kubectl apply -f {}", sh(&format!("{dir}/job.yaml"))),
@@ -140,7 +144,8 @@ fn slurm(plan: &Plan) -> Vec<(String, String)> {
     writeln!(verify, "#SBATCH --job-name={name}-verify").unwrap();
     writeln!(verify, "#SBATCH --cpus-per-task=1").unwrap();
     writeln!(verify, "#SBATCH --output={dir}/logs/verify.log").unwrap();
-    writeln!(verify, "# Every frame of the plan complete and NaN-free; else the missing ones and the resubmit command.").unwrap();
+    writeln!(verify, "# Every frame of the plan complete and NaN-free; else the missing ones and the resubmit command.")
+        .unwrap();
     writeln!(verify, "exec {} farm verify {}", sh(&lacquer(plan)), sh(&plan_path(plan))).unwrap();
     let mut submit = String::new();
     writeln!(submit, "#!/bin/sh").unwrap();
@@ -305,7 +310,8 @@ fn parallel(plan: &Plan) -> String {
     let mut s = String::new();
     writeln!(s, "#!/bin/sh").unwrap();
     writeln!(s, "# Every task of the plan on this machine with GNU parallel (PARALLEL_SEQ, 1-based, picks").unwrap();
-    writeln!(s, "# the task), as many at once as the machine has CPUs for, {} each; then the verification.", plan.cpus).unwrap();
+    writeln!(s, "# the task), as many at once as the machine has CPUs for, {} each; then the verification.", plan.cpus)
+        .unwrap();
     writeln!(
         s,
         "parallel --jobs {} --halt never --joblog {} -N0 -q {} farm task {} ::: $(seq 1 {})",

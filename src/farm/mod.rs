@@ -78,9 +78,12 @@ pub enum FarmCommand {
 pub fn run(cmd: FarmCommand) -> Result<i32, CliError> {
     match cmd {
         FarmCommand::Plan { manifest, engine, chunk, pack, job_dir, cpus, lacquer, frames_out, image } => {
-            plan_cmd(&manifest, engine, (chunk, pack), &job_dir, cpus, lacquer, frames_out.as_deref(), &image).map(|_| exit::OK)
+            plan_cmd(&manifest, engine, (chunk, pack), &job_dir, cpus, lacquer, frames_out.as_deref(), &image)
+                .map(|_| exit::OK)
         }
-        FarmCommand::Task { plan, index, job, frames, force, adapter } => task_cmd(&plan, index, job.zip(frames), force, adapter),
+        FarmCommand::Task { plan, index, job, frames, force, adapter } => {
+            task_cmd(&plan, index, job.zip(frames), force, adapter)
+        }
         FarmCommand::Verify { plan, json } => verify_cmd(&plan, json),
         FarmCommand::Schema => {
             print!("{}", plan::schema_text());
@@ -321,8 +324,15 @@ fn verify_cmd(path: &Path, json: bool) -> Result<i32, CliError> {
     let missing = jobs.iter().map(|j| j.problems.len()).sum();
     rerun.sort_unstable();
     let resubmit = (!rerun.is_empty()).then(|| engines::resubmit_command(&plan, &rerun));
-    let v =
-        Verification { plan: path.to_path_buf(), complete: missing == 0, frames, missing, jobs, tasks_to_rerun: rerun, resubmit };
+    let v = Verification {
+        plan: path.to_path_buf(),
+        complete: missing == 0,
+        frames,
+        missing,
+        jobs,
+        tasks_to_rerun: rerun,
+        resubmit,
+    };
     if json {
         println!("{}", serde_json::to_string_pretty(&v).expect("plain data serialises"));
     }

@@ -33,9 +33,10 @@ impl BadTexels {
     /// "3 texels of {what} hold NaN (1), infinite (1) or negative (2) values; the first
     /// at pixel (0, 0), channel R: NaN".
     pub fn describe(&self, what: &str) -> String {
-        let first = self.first.as_ref().map_or(String::new(), |b| {
-            format!("; the first at pixel ({}, {}), channel {}: {}", b.x, b.y, b.channel, b.value)
-        });
+        let first = self
+            .first
+            .as_ref()
+            .map_or(String::new(), |b| format!("; the first at pixel ({}, {}), channel {}: {}", b.x, b.y, b.channel, b.value));
         format!(
             "{} texels of {what} hold NaN ({}), infinite ({}) or negative ({}) values{first}",
             self.texels, self.nan, self.infinite, self.negative

@@ -324,9 +324,12 @@ pub fn bless(manifest_path: &Path, adapter: Option<&str>, wanted: &[String]) -> 
             return Err(e);
         }
     }
-    let refused = refused_frames(samples.iter().zip(&staged).flat_map(|(sample, staging)| {
-        sample.frames.iter().map(move |&f| staging.join(frame_file_name(f)))
-    }));
+    let refused = refused_frames(
+        samples
+            .iter()
+            .zip(&staged)
+            .flat_map(|(sample, staging)| sample.frames.iter().map(move |&f| staging.join(frame_file_name(f)))),
+    );
     if !refused.is_empty() {
         remove_staging(&staged);
         for line in &refused {
@@ -409,12 +412,21 @@ mod tests {
         let good = dir.path().join("frame_0000.exr");
         let bad = dir.path().join("frame_0002.exr");
         exr::prelude::write_rgba_file(&good, 4, 2, |_, _| (0.5, 0.5, 0.5, 1.0)).unwrap();
-        exr::prelude::write_rgba_file(&bad, 4, 2, |x, y| if (x, y) == (3, 1) { (0.5, -0.25, 0.5, 1.0) } else { (0.5, 0.5, 0.5, 1.0) })
-            .unwrap();
+        exr::prelude::write_rgba_file(&bad, 4, 2, |x, y| {
+            if (x, y) == (3, 1) {
+                (0.5, -0.25, 0.5, 1.0)
+            } else {
+                (0.5, 0.5, 0.5, 1.0)
+            }
+        })
+        .unwrap();
         assert!(refused_frames([good.clone()]).is_empty());
         let refused = refused_frames([good, bad.clone(), dir.path().join("frame_0004.exr")]);
         assert_eq!(refused.len(), 2, "{refused:?}");
-        assert!(refused[0].contains(&bad.display().to_string()) && refused[0].contains("pixel (3, 1), channel G: -0.25"), "{refused:?}");
+        assert!(
+            refused[0].contains(&bad.display().to_string()) && refused[0].contains("pixel (3, 1), channel G: -0.25"),
+            "{refused:?}"
+        );
         assert!(refused[1].contains("frame_0004.exr") && refused[1].contains("cannot read"), "{refused:?}");
     }
 }

@@ -104,9 +104,7 @@ pub fn check_code(code: &str) -> Result<(), String> {
     if codes::rule(code).is_some() || code.contains(':') {
         Ok(())
     } else {
-        Err(format!(
-            "unknown issue code {code:?} (see `lacquer validate --list-rules`)"
-        ))
+        Err(format!("unknown issue code {code:?} (see `lacquer validate --list-rules`)"))
     }
 }
 
@@ -123,29 +121,18 @@ fn checked(
     if !only.is_empty() && !ignore.is_empty() {
         return Err("`only` and `ignore` cannot be combined (as in glTF-Validator)".into());
     }
-    let fail_on =
-        match fail_on {
-            None => None,
-            Some(s) => Some(FailOn::parse(&s).ok_or_else(|| {
-                format!("fail-on {s:?} is not error, warning, info, hint or never")
-            })?),
-        };
+    let fail_on = match fail_on {
+        None => None,
+        Some(s) => Some(FailOn::parse(&s).ok_or_else(|| format!("fail-on {s:?} is not error, warning, info, hint or never"))?),
+    };
     let severity = severity
         .into_iter()
         .map(|(code, level)| match level.severity() {
             Some(s) => Ok((code, s)),
-            None => Err(format!(
-                "the severity of {code} is not error, warning, info, hint or 0..3"
-            )),
+            None => Err(format!("the severity of {code} is not error, warning, info, hint or 0..3")),
         })
         .collect::<Result<_, _>>()?;
-    Ok(Config {
-        fail_on,
-        max_issues,
-        only,
-        ignore,
-        severity,
-    })
+    Ok(Config { fail_on, max_issues, only, ignore, severity })
 }
 
 /// A `lacquer.toml`'s `[validate]` section (None: the file has none).
@@ -160,29 +147,15 @@ pub fn parse_toml(text: &str) -> Result<Option<Config>, String> {
 /// glTF-Validator's YAML config (`max-issues: 0` means no limit there and here).
 pub fn parse_yaml(text: &str) -> Result<Config, String> {
     let file: YamlFile = serde_norway::from_str(text).map_err(|e| e.to_string())?;
-    checked(
-        None,
-        file.max_issues,
-        file.only,
-        file.ignore,
-        file.overrides,
-    )
+    checked(None, file.max_issues, file.only, file.ignore, file.overrides)
 }
 
 /// Reads a config file: YAML (glTF-Validator's) by extension, TOML otherwise. Errors
 /// name the file.
 pub fn load(path: &Path) -> Result<Config, String> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-    let yaml = matches!(
-        path.extension().and_then(|e| e.to_str()),
-        Some("yaml" | "yml")
-    );
-    let parsed = if yaml {
-        parse_yaml(&text)
-    } else {
-        parse_toml(&text).map(Option::unwrap_or_default)
-    };
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    let yaml = matches!(path.extension().and_then(|e| e.to_str()), Some("yaml" | "yml"));
+    let parsed = if yaml { parse_yaml(&text) } else { parse_toml(&text).map(Option::unwrap_or_default) };
     parsed.map_err(|e| format!("{}: {e}", path.display()))
 }
 
@@ -193,11 +166,9 @@ pub fn discover(start: &Path) -> Result<Option<(PathBuf, Config)>, String> {
     loop {
         let candidate = dir.join(FILE_NAME);
         if candidate.is_file() {
-            let text = std::fs::read_to_string(&candidate)
-                .map_err(|e| format!("{}: cannot read: {e}", candidate.display()))?;
-            if let Some(c) =
-                parse_toml(&text).map_err(|e| format!("{}: {e}", candidate.display()))?
-            {
+            let text =
+                std::fs::read_to_string(&candidate).map_err(|e| format!("{}: cannot read: {e}", candidate.display()))?;
+            if let Some(c) = parse_toml(&text).map_err(|e| format!("{}: {e}", candidate.display()))? {
                 return Ok(Some((candidate, c)));
             }
         }
@@ -223,20 +194,14 @@ mod tests {
         assert_eq!(c.ignore, ["UNEXPECTED_PROPERTY"]);
         assert_eq!(
             c.severity,
-            [
-                ("GLTF_EXT_DECLARED_UNUSED".to_string(), Severity::Warning),
-                ("NODE_LOOP".to_string(), Severity::Warning)
-            ]
+            [("GLTF_EXT_DECLARED_UNUSED".to_string(), Severity::Warning), ("NODE_LOOP".to_string(), Severity::Warning)]
         );
         assert_eq!(parse_toml("[other]\nx = 1\n").unwrap(), None);
     }
 
     #[test]
     fn gltf_validator_yaml() {
-        let c = parse_yaml(
-            "max-issues: 5\nignore:\n  - UNEXPECTED_PROPERTY\noverride:\n  NODE_LOOP: 1\n",
-        )
-        .unwrap();
+        let c = parse_yaml("max-issues: 5\nignore:\n  - UNEXPECTED_PROPERTY\noverride:\n  NODE_LOOP: 1\n").unwrap();
         assert_eq!(c.max_issues, Some(5));
         assert_eq!(c.ignore, ["UNEXPECTED_PROPERTY"]);
         assert_eq!(c.severity, [("NODE_LOOP".to_string(), Severity::Warning)]);
@@ -244,20 +209,12 @@ mod tests {
 
     #[test]
     fn bad_configs_say_what_is_wrong() {
-        assert!(parse_toml("[validate]\nignore = [\"NOPE\"]\n")
+        assert!(parse_toml("[validate]\nignore = [\"NOPE\"]\n").unwrap_err().contains("NOPE"));
+        assert!(parse_toml("[validate]\nfial-on = \"error\"\n").unwrap_err().contains("fial-on"));
+        assert!(parse_toml("[validate]\nonly = [\"NODE_LOOP\"]\nignore = [\"IO_ERROR\"]\n")
             .unwrap_err()
-            .contains("NOPE"));
-        assert!(parse_toml("[validate]\nfial-on = \"error\"\n")
-            .unwrap_err()
-            .contains("fial-on"));
-        assert!(
-            parse_toml("[validate]\nonly = [\"NODE_LOOP\"]\nignore = [\"IO_ERROR\"]\n")
-                .unwrap_err()
-                .contains("cannot be combined")
-        );
-        assert!(parse_yaml("override:\n  NODE_LOOP: 7\n")
-            .unwrap_err()
-            .contains("NODE_LOOP"));
+            .contains("cannot be combined"));
+        assert!(parse_yaml("override:\n  NODE_LOOP: 7\n").unwrap_err().contains("NODE_LOOP"));
         assert!(parse_yaml("max-issues: [\n").is_err());
     }
 }

@@ -16,33 +16,17 @@ fn refused(e: &ImportError) -> Issue {
         e if e.is_tool_failure() => &codes::LQ_BRIDGE_UNAVAILABLE,
         _ => &codes::LQ_IMPORT_REFUSED,
     };
-    Issue {
-        pointer: None,
-        ..Issue::new(rule, CHECK, e.to_string())
-    }
+    Issue { pointer: None, ..Issue::new(rule, CHECK, e.to_string()) }
 }
 
 /// Runs the importer on `path`; its diagnostics become issues. `spec_checked`: the glTF
 /// spec layer ran, so the importer's findings in the glTF family are already reported.
-pub fn run(
-    path: &Path,
-    opts: &ImportOptions,
-    usd: bool,
-    spec_checked: bool,
-    raw: &mut RawAsset,
-) -> Option<Scene> {
+pub fn run(path: &Path, opts: &ImportOptions, usd: bool, spec_checked: bool, raw: &mut RawAsset) -> Option<Scene> {
     let result = match lacquer_importer::load(path, opts) {
         // Without its buffers or images an asset's materials can still be checked.
         Err(e @ ImportError::Resource { .. }) if opts.geometry => {
             raw.issues.push(refused(&e));
-            lacquer_importer::load(
-                path,
-                &ImportOptions {
-                    geometry: false,
-                    ..opts.clone()
-                },
-            )
-            .map(|s| (s, false))
+            lacquer_importer::load(path, &ImportOptions { geometry: false, ..opts.clone() }).map(|s| (s, false))
         }
         other => other.map(|s| (s, true)),
     };
@@ -55,18 +39,11 @@ pub fn run(
                 }
                 let mut issue = Issue::new(rule, CHECK, d.message.clone());
                 issue.severity = d.severity;
-                issue.source = Some(IssueSource {
-                    engine: "importer".into(),
-                    code: Some(d.code.clone()),
-                });
+                issue.source = Some(IssueSource { engine: "importer".into(), code: Some(d.code.clone()) });
                 if usd {
-                    issue.usd = (!d.location.is_empty()).then(|| UsdSite {
-                        prim_path: Some(d.location.clone()),
-                        layer: None,
-                    });
+                    issue.usd = (!d.location.is_empty()).then(|| UsdSite { prim_path: Some(d.location.clone()), layer: None });
                 } else {
-                    issue.pointer =
-                        Some(d.location.clone()).filter(|l| l.is_empty() || l.starts_with('/'));
+                    issue.pointer = Some(d.location.clone()).filter(|l| l.is_empty() || l.starts_with('/'));
                 }
                 raw.issues.push(issue);
             }

@@ -50,11 +50,7 @@ pub struct Options<'a> {
 pub const EXTENSIONS: &[&str] = &["gltf", "glb", "usd", "usda", "usdc", "usdz", "json"];
 
 fn mime_type(path: &Path, bytes: Option<&[u8]>) -> &'static str {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .unwrap_or("")
-        .to_ascii_lowercase();
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     if bytes.is_some_and(|b| b.starts_with(b"glTF")) {
         return "model/gltf-binary";
     }
@@ -82,11 +78,7 @@ pub fn validate(path: &Path, uri: &str, opts: &Options) -> RawAsset {
             RawAsset {
                 uri: uri.to_string(),
                 mime_type: mime_type(path, None).to_string(),
-                issues: vec![Issue::new(
-                    &codes::LQ_INTERNAL_ERROR,
-                    "validate",
-                    format!("{uri}: a check crashed: {why}"),
-                )],
+                issues: vec![Issue::new(&codes::LQ_INTERNAL_ERROR, "validate", format!("{uri}: a check crashed: {why}"))],
                 unreadable: true,
                 ..Default::default()
             }
@@ -97,26 +89,20 @@ pub fn validate(path: &Path, uri: &str, opts: &Options) -> RawAsset {
 const USD_CHECK: &str = "usd.validation";
 
 fn validate_unguarded(path: &Path, uri: &str, opts: &Options) -> RawAsset {
-    let mut raw = RawAsset {
-        uri: uri.to_string(),
-        mime_type: mime_type(path, None).to_string(),
-        ..Default::default()
-    };
-    let import_opts = ImportOptions {
-        geometry: !opts.no_resources,
-        allow_outside_textures: opts.allow_outside,
-        usd: opts.usd.clone(),
-    };
+    let mut raw = RawAsset { uri: uri.to_string(), mime_type: mime_type(path, None).to_string(), ..Default::default() };
+    let import_opts =
+        ImportOptions { geometry: !opts.no_resources, allow_outside_textures: opts.allow_outside, usd: opts.usd.clone() };
     let scene = if lacquer_importer::usd::is_usd_path(path) {
         raw.checks.push(CheckRun {
             name: USD_CHECK.into(),
             skipped: Some("UsdValidation is not run yet (phase 2 of the validator)".into()),
         });
-        raw.issues.push(Issue::new(&codes::LQ_CHECK_SKIPPED, USD_CHECK, "UsdValidation's validators are not run on USD stages yet; only the importer's checks ran."));
-        raw.checks.push(CheckRun {
-            name: import::CHECK.into(),
-            skipped: None,
-        });
+        raw.issues.push(Issue::new(
+            &codes::LQ_CHECK_SKIPPED,
+            USD_CHECK,
+            "UsdValidation's validators are not run on USD stages yet; only the importer's checks ran.",
+        ));
+        raw.checks.push(CheckRun { name: import::CHECK.into(), skipped: None });
         import::run(path, &import_opts, true, false, &mut raw)
     } else {
         let bytes = match std::fs::metadata(path).and_then(|m| {
@@ -141,18 +127,13 @@ fn validate_unguarded(path: &Path, uri: &str, opts: &Options) -> RawAsset {
         let (parsed, bin) = gltf::parse(&bytes, glb, &mut raw);
         match parsed {
             gltf::Parsed::Broken => {
-                raw.checks.push(CheckRun {
-                    name: import::CHECK.into(),
-                    skipped: Some("the document could not be read".into()),
-                });
+                raw.checks
+                    .push(CheckRun { name: import::CHECK.into(), skipped: Some("the document could not be read".into()) });
                 None
             }
             gltf::Parsed::Native => {
                 raw.mime_type = "application/vnd.lacquer.material+json".into();
-                raw.checks.push(CheckRun {
-                    name: import::CHECK.into(),
-                    skipped: None,
-                });
+                raw.checks.push(CheckRun { name: import::CHECK.into(), skipped: None });
                 import::run(path, &import_opts, false, false, &mut raw)
             }
             gltf::Parsed::Gltf(root) => {
@@ -163,21 +144,11 @@ fn validate_unguarded(path: &Path, uri: &str, opts: &Options) -> RawAsset {
                     Some(p) if !p.as_os_str().is_empty() => p,
                     _ => Path::new("."),
                 };
-                let place = gltf::data::Place {
-                    base_dir,
-                    allow_outside: opts.allow_outside,
-                    special: Default::default(),
-                };
+                let place = gltf::data::Place { base_dir, allow_outside: opts.allow_outside, special: Default::default() };
                 gltf::check(&root, bin, &place, !opts.no_resources, &mut raw);
-                raw.checks.push(CheckRun {
-                    name: import::CHECK.into(),
-                    skipped: None,
-                });
+                raw.checks.push(CheckRun { name: import::CHECK.into(), skipped: None });
                 // A URI naming a FIFO or a device: the importer reads no resources.
-                let import_opts = ImportOptions {
-                    geometry: import_opts.geometry && !place.special.get(),
-                    ..import_opts
-                };
+                let import_opts = ImportOptions { geometry: import_opts.geometry && !place.special.get(), ..import_opts };
                 import::run(path, &import_opts, false, true, &mut raw)
             }
         }

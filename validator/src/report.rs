@@ -284,16 +284,8 @@ impl Issue {
 }
 
 /// An issue at a JSON pointer.
-pub fn at(
-    rule: &'static Rule,
-    check: &'static str,
-    pointer: impl Into<String>,
-    message: String,
-) -> Issue {
-    Issue {
-        pointer: Some(pointer.into()),
-        ..Issue::new(rule, check, message)
-    }
+pub fn at(rule: &'static Rule, check: &'static str, pointer: impl Into<String>, message: String) -> Issue {
+    Issue { pointer: Some(pointer.into()), ..Issue::new(rule, check, message) }
 }
 
 /// What an asset's checks produced, before the policy is applied.
@@ -345,11 +337,7 @@ fn site_text(i: &Issue) -> String {
     } else if let Some(o) = i.offset {
         format!("@{o}")
     } else if let Some(u) = &i.usd {
-        format!(
-            "{}#{}",
-            u.layer.as_deref().unwrap_or(""),
-            u.prim_path.as_deref().unwrap_or("")
-        )
+        format!("{}#{}", u.layer.as_deref().unwrap_or(""), u.prim_path.as_deref().unwrap_or(""))
     } else {
         String::new()
     }
@@ -363,8 +351,7 @@ pub fn finish(raw: RawAsset, policy: &Policy) -> AssetReport {
     let mut folded: Vec<(Issue, u64, Vec<String>, String)> = Vec::new();
     for mut issue in raw.issues {
         let code = issue.rule.code;
-        if (!policy.only.is_empty() && !policy.only.contains(code)) || policy.ignore.contains(code)
-        {
+        if (!policy.only.is_empty() && !policy.only.contains(code)) || policy.ignore.contains(code) {
             continue;
         }
         if let Some(s) = policy.severity.get(code) {
@@ -380,10 +367,7 @@ pub fn finish(raw: RawAsset, policy: &Policy) -> AssetReport {
             Some(&k) => {
                 let (first, count, examples, _) = &mut folded[k];
                 *count += issue.count;
-                if examples.len() < EXAMPLES
-                    && issue.message != first.message
-                    && !examples.contains(&issue.message)
-                {
+                if examples.len() < EXAMPLES && issue.message != first.message && !examples.contains(&issue.message) {
                     examples.push(issue.message);
                 }
             }
@@ -476,44 +460,25 @@ mod tests {
     use lacquer_schema::codes;
 
     fn raw(issues: Vec<Issue>) -> RawAsset {
-        RawAsset {
-            uri: "a.gltf".into(),
-            mime_type: "model/gltf+json".into(),
-            issues,
-            ..Default::default()
-        }
+        RawAsset { uri: "a.gltf".into(), mime_type: "model/gltf+json".into(), issues, ..Default::default() }
     }
 
     fn at(rule: &'static Rule, pointer: &str, message: &str) -> Issue {
-        Issue {
-            pointer: Some(pointer.into()),
-            ..Issue::new(rule, "test", message)
-        }
+        Issue { pointer: Some(pointer.into()), ..Issue::new(rule, "test", message) }
     }
 
     #[test]
     fn identical_issues_fold_with_a_count_and_examples() {
         let mut v = Vec::new();
         for i in 0..1000 {
-            v.push(at(
-                &codes::ACCESSOR_INDEX_OOB,
-                "/accessors/1",
-                &format!("index {i}"),
-            ));
+            v.push(at(&codes::ACCESSOR_INDEX_OOB, "/accessors/1", &format!("index {i}")));
         }
-        v.push(at(
-            &codes::ACCESSOR_INDEX_OOB,
-            "/accessors/2",
-            "other accessor",
-        ));
+        v.push(at(&codes::ACCESSOR_INDEX_OOB, "/accessors/2", "other accessor"));
         let r = finish(raw(v), &Policy::default());
         assert_eq!(r.issues.messages.len(), 2);
         assert_eq!(r.issues.messages[0].count, 1000);
         assert_eq!(r.issues.messages[0].message, "index 0");
-        assert_eq!(
-            r.issues.messages[0].examples,
-            ["index 1", "index 2", "index 3", "index 4", "index 5"]
-        );
+        assert_eq!(r.issues.messages[0].examples, ["index 1", "index 2", "index 3", "index 4", "index 5"]);
         assert_eq!(r.issues.num_errors, 1001);
     }
 
@@ -521,26 +486,13 @@ mod tests {
     fn truncation_keeps_the_most_severe_and_every_count() {
         let mut v = Vec::new();
         for i in 0..50 {
-            v.push(at(
-                &codes::GLTF_EXT_DECLARED_UNUSED,
-                &format!("/extensionsUsed/{i}"),
-                "info",
-            ));
+            v.push(at(&codes::GLTF_EXT_DECLARED_UNUSED, &format!("/extensionsUsed/{i}"), "info"));
         }
         v.push(at(&codes::NODE_LOOP, "/nodes/0", "loop"));
-        let r = finish(
-            raw(v),
-            &Policy {
-                max_issues: 3,
-                ..Default::default()
-            },
-        );
+        let r = finish(raw(v), &Policy { max_issues: 3, ..Default::default() });
         assert!(r.issues.truncated);
         assert_eq!(r.issues.messages.len(), 3);
-        assert_eq!(
-            r.issues.messages[0].code, "NODE_LOOP",
-            "errors first even when found last"
-        );
+        assert_eq!(r.issues.messages[0].code, "NODE_LOOP", "errors first even when found last");
         assert_eq!((r.issues.num_errors, r.issues.num_infos), (1, 50));
     }
 
@@ -549,11 +501,7 @@ mod tests {
         let issues = || {
             vec![
                 at(&codes::NODE_LOOP, "/nodes/0", "loop"),
-                at(
-                    &codes::GLTF_EXT_DECLARED_UNUSED,
-                    "/extensionsUsed/0",
-                    "unused",
-                ),
+                at(&codes::GLTF_EXT_DECLARED_UNUSED, "/extensionsUsed/0", "unused"),
                 at(&codes::UNEXPECTED_PROPERTY, "/asset/x", "x"),
             ]
         };
@@ -561,24 +509,11 @@ mod tests {
         p.severity.insert("NODE_LOOP".into(), Severity::Warning);
         p.ignore.insert("UNEXPECTED_PROPERTY".into());
         let r = finish(raw(issues()), &p);
-        assert_eq!(
-            (
-                r.issues.num_errors,
-                r.issues.num_warnings,
-                r.issues.num_infos
-            ),
-            (0, 1, 1)
-        );
-        let only = Policy {
-            only: ["NODE_LOOP".to_string()].into(),
-            ..Default::default()
-        };
+        assert_eq!((r.issues.num_errors, r.issues.num_warnings, r.issues.num_infos), (0, 1, 1));
+        let only = Policy { only: ["NODE_LOOP".to_string()].into(), ..Default::default() };
         assert_eq!(finish(raw(issues()), &only).issues.messages.len(), 1);
         let first = finish(raw(issues()), &Policy::default());
-        let baseline = Policy {
-            baseline: [first.issues.messages[0].fingerprint.clone()].into(),
-            ..Default::default()
-        };
+        let baseline = Policy { baseline: [first.issues.messages[0].fingerprint.clone()].into(), ..Default::default() };
         let again = finish(raw(issues()), &baseline);
         assert_eq!(again.issues.messages.len(), 2);
         assert_eq!(again.issues.baselined, 1);
@@ -588,14 +523,8 @@ mod tests {
     #[test]
     fn fingerprints_are_stable() {
         // Pinned: a change here breaks every CI baseline and SARIF alert history.
-        assert_eq!(
-            fingerprint(&["NODE_LOOP", "a.gltf", "/nodes/0"]),
-            fingerprint(&["NODE_LOOP", "a.gltf", "/nodes/0"])
-        );
-        assert_ne!(
-            fingerprint(&["NODE_LOOP", "a.gltf", "/nodes/0"]),
-            fingerprint(&["NODE_LOOP", "a.gltf", "/nodes/1"])
-        );
+        assert_eq!(fingerprint(&["NODE_LOOP", "a.gltf", "/nodes/0"]), fingerprint(&["NODE_LOOP", "a.gltf", "/nodes/0"]));
+        assert_ne!(fingerprint(&["NODE_LOOP", "a.gltf", "/nodes/0"]), fingerprint(&["NODE_LOOP", "a.gltf", "/nodes/1"]));
         assert_eq!(fingerprint(&[""]), "cbf29ce484222325");
     }
 }

@@ -16,11 +16,7 @@ pub struct Locator {
 
 impl Locator {
     pub fn new(json: &[u8], base: usize, binary: bool) -> Locator {
-        Locator {
-            json: json.to_vec(),
-            base,
-            binary,
-        }
+        Locator { json: json.to_vec(), base, binary }
     }
 
     /// The region of what `pointer` names (an object member's key, an array element's
@@ -31,18 +27,10 @@ impl Locator {
 
     pub fn region_of_offset(&self, offset: usize) -> Region {
         if self.binary {
-            return Region {
-                line: None,
-                column: None,
-                byte_offset: Some(offset as u64),
-            };
+            return Region { line: None, column: None, byte_offset: Some(offset as u64) };
         }
         let (line, column) = line_column(&self.json, offset.saturating_sub(self.base));
-        Region {
-            line: Some(line),
-            column: Some(column),
-            byte_offset: None,
-        }
+        Region { line: Some(line), column: Some(column), byte_offset: None }
     }
 }
 
@@ -93,8 +81,7 @@ fn skip_value(b: &[u8], i: usize) -> usize {
             b.len()
         }
         _ => {
-            while i < b.len() && !matches!(b[i], b',' | b'}' | b']' | b' ' | b'\t' | b'\n' | b'\r')
-            {
+            while i < b.len() && !matches!(b[i], b',' | b'}' | b']' | b' ' | b'\t' | b'\n' | b'\r') {
                 i += 1;
             }
             i
@@ -168,14 +155,8 @@ pub fn line_column(text: &[u8], offset: usize) -> (u32, u32) {
     let offset = offset.min(text.len());
     let before = &text[..offset];
     let line = before.iter().filter(|&&c| c == b'\n').count() as u32 + 1;
-    let line_start = before
-        .iter()
-        .rposition(|&c| c == b'\n')
-        .map_or(0, |p| p + 1);
-    let column = String::from_utf8_lossy(&before[line_start..])
-        .encode_utf16()
-        .count() as u32
-        + 1;
+    let line_start = before.iter().rposition(|&c| c == b'\n').map_or(0, |p| p + 1);
+    let column = String::from_utf8_lossy(&before[line_start..]).encode_utf16().count() as u32 + 1;
     (line, column)
 }
 

@@ -8,10 +8,7 @@ use lacquer_schema::codes;
 use lacquer_validator::report::{self, Issue, Policy};
 
 fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
 }
 
 #[test]
@@ -54,11 +51,7 @@ fn emitted_string_codes(text: &str) -> Vec<String> {
                 let code: String = lit.chars().take_while(|c| *c != '"').collect();
                 if !code.is_empty()
                     && code.chars().all(|c| {
-                        c.is_ascii_lowercase()
-                            || c.is_ascii_digit()
-                            || c == '-'
-                            || c == '_'
-                            || c.is_ascii_uppercase()
+                        c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-' || c == '_' || c.is_ascii_uppercase()
                     })
                 {
                     found.push(code);
@@ -89,17 +82,10 @@ fn every_code_the_importer_and_cli_emit_is_in_the_table() {
         }
     }
     // The grep finds what it should (a broken grep would pass everything).
-    for known in [
-        "parameter-out-of-range",
-        "unsupported-extension",
-        "node-revisited",
-        "texture-unreadable",
-        "resources-missing",
-    ] {
-        assert!(
-            codes_seen.contains(known),
-            "{known} not found by the grep: {codes_seen:?}"
-        );
+    for known in
+        ["parameter-out-of-range", "unsupported-extension", "node-revisited", "texture-unreadable", "resources-missing"]
+    {
+        assert!(codes_seen.contains(known), "{known} not found by the grep: {codes_seen:?}");
     }
     assert!(codes_seen.len() >= 40, "{codes_seen:?}");
 }
@@ -115,16 +101,10 @@ fn every_rule_constant_the_validator_names_is_in_the_table() {
         let mut rest = text.as_str();
         while let Some(at) = rest.find("codes::") {
             rest = &rest[at + 7..];
-            let name: String = rest
-                .chars()
-                .take_while(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || *c == '_')
-                .collect();
+            let name: String =
+                rest.chars().take_while(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || *c == '_').collect();
             if name.len() > 2 && name != "RULES" && name != "IMPORTER_CODES" {
-                assert!(
-                    codes::rule(&name).is_some(),
-                    "{}: codes::{name} is not in RULES",
-                    f.display()
-                );
+                assert!(codes::rule(&name).is_some(), "{}: codes::{name} is not in RULES", f.display());
                 named += 1;
             }
         }
@@ -146,27 +126,14 @@ fn a_crashing_check_is_an_internal_error_and_the_next_asset_still_runs() {
         }
         vec![Issue::new(&codes::LQ_CHECK_SKIPPED, "scene", "ran")]
     };
-    let opts = lacquer_validator::Options {
-        scene_check: Some(&crash),
-        ..Default::default()
-    };
+    let opts = lacquer_validator::Options { scene_check: Some(&crash), ..Default::default() };
     let first = lacquer_validator::validate(&a, "a.gltf", &opts);
     assert!(first.unreadable);
     let first = report::finish(first, &Policy::default());
-    assert_eq!(
-        first.issues.messages.len(),
-        1,
-        "{:?}",
-        first.issues.messages
-    );
+    assert_eq!(first.issues.messages.len(), 1, "{:?}", first.issues.messages);
     assert_eq!(first.issues.messages[0].code, "LQ_INTERNAL_ERROR");
-    assert!(first.issues.messages[0]
-        .message
-        .contains("boom in a scene check"));
-    let second = report::finish(
-        lacquer_validator::validate(&b, "b.gltf", &opts),
-        &Policy::default(),
-    );
+    assert!(first.issues.messages[0].message.contains("boom in a scene check"));
+    let second = report::finish(lacquer_validator::validate(&b, "b.gltf", &opts), &Policy::default());
     assert_eq!(second.issues.num_errors, 0, "{:?}", second.issues.messages);
     assert!(second.issues.messages.iter().any(|m| m.message == "ran"));
 }

@@ -325,9 +325,7 @@ fn read_frame(r: &mut impl Read, max: usize) -> Result<Vec<u8>, String> {
     }
     let mut buf = Vec::new();
     buf.try_reserve_exact(n.min(FIRST_RESERVE)).map_err(|_| format!("a frame of {n} bytes does not fit in memory"))?;
-    r.take(n as u64)
-        .read_to_end(&mut buf)
-        .map_err(|e| format!("the bridge's frame of {n} bytes was cut short ({e})"))?;
+    r.take(n as u64).read_to_end(&mut buf).map_err(|e| format!("the bridge's frame of {n} bytes was cut short ({e})"))?;
     if buf.len() < n {
         return Err(format!("the bridge's frame of {n} bytes was cut short after {} bytes", buf.len()));
     }
@@ -390,7 +388,8 @@ impl Bridge {
         // The platform's list separator (`:`, or `;` on Windows), as USD reads it.
         let existing = std::env::var_os("PXR_PLUGINPATH_NAME");
         let paths = std::iter::once(schema.clone()).chain(existing.iter().flat_map(std::env::split_paths));
-        let plugins = std::env::join_paths(paths).map_err(|e| failure("joining PXR_PLUGINPATH_NAME", std::io::Error::other(e)))?;
+        let plugins =
+            std::env::join_paths(paths).map_err(|e| failure("joining PXR_PLUGINPATH_NAME", std::io::Error::other(e)))?;
         cmd.env("PXR_PLUGINPATH_NAME", plugins);
         match bridge_pythonpath() {
             Some(p) => cmd.env("PYTHONPATH", p),
@@ -484,9 +483,7 @@ impl Bridge {
         let hello: Value = match serde_json::from_slice(&hello) {
             Ok(v) => v,
             Err(e) => {
-                return Err(StartError::Failure(
-                    bridge.fail(format!("protocol error: the bridge's hello is not JSON: {e}")),
-                ))
+                return Err(StartError::Failure(bridge.fail(format!("protocol error: the bridge's hello is not JSON: {e}"))))
             }
         };
         if hello.get("bridge").and_then(Value::as_str) != Some("lacquer-usd") {
@@ -567,9 +564,7 @@ impl Bridge {
     pub fn request(&mut self, req: &Value, timeout: Duration) -> Result<(Value, Blob), BridgeFailure> {
         let op = req.get("op").and_then(Value::as_str).unwrap_or("");
         if op != "import" && !self.test_ops {
-            return Err(BridgeFailure::Bridge(format!(
-                "the request {op:?} is test-only ({TEST_OPS_ENV}=1 enables it)"
-            )));
+            return Err(BridgeFailure::Bridge(format!("the request {op:?} is test-only ({TEST_OPS_ENV}=1 enables it)")));
         }
         let body = serde_json::to_vec(req).expect("request serialises");
         if body.len() > self.max_frame_bytes {

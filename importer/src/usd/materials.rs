@@ -631,7 +631,8 @@ pub(crate) fn map_material(m: &mut Mapper, desc: &Value, index: usize) -> Result
     let path = desc.get("path").and_then(Value::as_str).unwrap_or("").to_string();
     let name = desc.get("name").and_then(Value::as_str).unwrap_or("").to_string();
     let who = Who { label: format!("material {index} ({path})") };
-    let mut material = Material { name: if name.is_empty() { format!("material{index}") } else { name }, ..Default::default() };
+    let mut material =
+        Material { name: if name.is_empty() { format!("material{index}") } else { name }, ..Default::default() };
     let mut origins = Origins::new(who.label.clone(), &path);
     let Some(shader) = desc.get("shader").filter(|s| !s.is_null()) else {
         return Ok((material, origins)); // the bridge warned: no surface
@@ -702,7 +703,13 @@ fn preview_surface(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Mat
     out.emission = m.color(who, input(s, "emissiveColor"), [0.0; 3], "emissiveColor", &loc("emissiveColor"));
     let opacity = m.scalar(who, input(s, "opacity"), 1.0, "opacity", &loc("opacity"));
     // The threshold decides the alpha mode: checked here against the specification's [0, 1].
-    let threshold = m.ruled_number(who, input(s, "opacityThreshold"), Scalar { range: Range::UNIT, default: 0.0 }, "opacityThreshold", &loc("opacityThreshold"));
+    let threshold = m.ruled_number(
+        who,
+        input(s, "opacityThreshold"),
+        Scalar { range: Range::UNIT, default: 0.0 },
+        "opacityThreshold",
+        &loc("opacityThreshold"),
+    );
     let mode = input(s, "opacityMode").token().unwrap_or("transparent");
     let partial = opacity.texture().is_some() || opacity.factor() < 1.0;
     out.alpha = if threshold > 0.0 {
@@ -876,9 +883,16 @@ fn surface_family(
     }
     base.medium.albedo = mul_color(bc, bw.factor());
     base.medium.metalness = m.scalar(who, input(s, f.metalness), 0.0, f.metalness, &loc(f.metalness));
-    base.medium.specular.strength = m.scalar(who, input(s, f.specular_weight.0), f.specular_weight.1, f.specular_weight.0, &loc(f.specular_weight.0));
+    base.medium.specular.strength =
+        m.scalar(who, input(s, f.specular_weight.0), f.specular_weight.1, f.specular_weight.0, &loc(f.specular_weight.0));
     base.medium.specular.color = m.color(who, input(s, f.specular_color), [1.0; 3], f.specular_color, &loc(f.specular_color));
-    base.surface.roughness = m.scalar(who, input(s, f.specular_roughness.0), f.specular_roughness.1, f.specular_roughness.0, &loc(f.specular_roughness.0));
+    base.surface.roughness = m.scalar(
+        who,
+        input(s, f.specular_roughness.0),
+        f.specular_roughness.1,
+        f.specular_roughness.0,
+        &loc(f.specular_roughness.0),
+    );
     // The family's IORs have no special 0 (F0 = 1) as the model's has.
     let ior = Scalar { range: Range::IOR, default: 1.5 };
     base.medium.specular.ior = m.ruled_number(who, input(s, f.specular_ior), ior, f.specular_ior, &loc(f.specular_ior));
@@ -913,8 +927,18 @@ fn surface_family(
     let sss = m.scalar(who, input(s, f.subsurface), 0.0, f.subsurface, &loc(f.subsurface));
     if live(&sss) {
         base.medium.diffuse_transmission = sss;
-        base.medium.diffuse_transmission_color = m.color(who, input(s, f.subsurface_color.0), f.subsurface_color.1, f.subsurface_color.0, &loc(f.subsurface_color.0));
-        m.info("subsurface-approximated", loc(f.subsurface), format!("{}: subsurface is approximated by diffuse transmission", who.label));
+        base.medium.diffuse_transmission_color = m.color(
+            who,
+            input(s, f.subsurface_color.0),
+            f.subsurface_color.1,
+            f.subsurface_color.0,
+            &loc(f.subsurface_color.0),
+        );
+        m.info(
+            "subsurface-approximated",
+            loc(f.subsurface),
+            format!("{}: subsurface is approximated by diffuse transmission", who.label),
+        );
     }
     // Thin film on the base, under the coat.
     let tf_thick = input(s, f.thin_film_thickness.0).scalar().unwrap_or(f.thin_film_thickness.1) * f.thin_film_thickness.2;
@@ -924,7 +948,13 @@ fn surface_family(
     };
     if live(&tf_weight) && tf_thick > 0.0 {
         let tf_ior = input(s, f.thin_film_ior.0).scalar().unwrap_or(f.thin_film_ior.1);
-        base.thin_film = Some(ThinFilm { intensity: tf_weight, ior: tf_ior, thickness_min: tf_thick, thickness_max: tf_thick, thickness: None });
+        base.thin_film = Some(ThinFilm {
+            intensity: tf_weight,
+            ior: tf_ior,
+            thickness_min: tf_thick,
+            thickness_max: tf_thick,
+            thickness: None,
+        });
     }
     base.surface.normal = m.normal(who, input(s, "normal"), &loc("normal"));
     // Emission is luminance times colour: both checked here.
@@ -955,7 +985,8 @@ fn surface_family(
         // A fuzz / sheen layer on top: clear, no specular, only its sheen lobe.
         let color = Color { range: Range::UNIT, default: [1.0; 3] };
         let sc = m.ruled_color(who, input(s, f.sheen_color), color, f.sheen_color, &loc(f.sheen_color));
-        let sr = m.scalar(who, input(s, f.sheen_roughness.0), f.sheen_roughness.1, f.sheen_roughness.0, &loc(f.sheen_roughness.0));
+        let sr =
+            m.scalar(who, input(s, f.sheen_roughness.0), f.sheen_roughness.1, f.sheen_roughness.0, &loc(f.sheen_roughness.0));
         let mut layer = coat_layer(Param::Constant(1.0), Param::Constant(1.0), 1.5);
         layer.name = if openpbr { "fuzz".into() } else { "sheen".into() };
         layer.medium.specular.strength = Param::Constant(0.0);
@@ -1040,11 +1071,19 @@ const LAYERED_INPUTS: &[(&str, &str)] = &[
     ("thin_film/thickness_max", "thinFilmThicknessMax"),
     ("thin_film/thickness", "thinFilmThickness"),
 ];
-const LAYERED_MATERIAL: &[(&str, &str)] = &[("emission", "emission"), ("occlusion", "occlusion"), ("alpha/cutoff", "alphaCutoff")];
+const LAYERED_MATERIAL: &[(&str, &str)] =
+    &[("emission", "emission"), ("occlusion", "occlusion"), ("alpha/cutoff", "alphaCutoff")];
 
 /// The project's own schema: `LacquerLayerAPI:<name>` instances, outermost first. Every
 /// input is the model's own parameter, taken as read (lengths scaled to metres).
-fn layered(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material, origins: &mut Origins) -> Result<(), ImportError> {
+fn layered(
+    m: &mut Mapper,
+    who: &Who,
+    s: &Value,
+    sp: &str,
+    out: &mut Material,
+    origins: &mut Origins,
+) -> Result<(), ImportError> {
     let names: Vec<String> = s
         .get("layers")
         .and_then(Value::as_array)
@@ -1069,10 +1108,13 @@ fn layered(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material, o
         l.surface.normal = m.normal(who, inp("normal"), &loc(&p("normal")));
         l.surface.anisotropy.strength = m.scalar(who, inp("anisotropy"), 0.0, &p("anisotropy"), &loc(&p("anisotropy")));
         l.surface.anisotropy.rotation = inp("anisotropyRotation").scalar().unwrap_or(0.0);
-        l.surface.anisotropy.direction = match m.texture_through(inp("anisotropyDirection"), Role::Data, &loc(&p("anisotropyDirection"))) {
-            Some(Tex::Bound { texture, scale, uv_set, uv, .. }) => Some(TextureBinding { texture, channels: Channels::Rg, factor: scale[0], uv_set, uv_transform: uv }),
-            _ => None,
-        };
+        l.surface.anisotropy.direction =
+            match m.texture_through(inp("anisotropyDirection"), Role::Data, &loc(&p("anisotropyDirection"))) {
+                Some(Tex::Bound { texture, scale, uv_set, uv, .. }) => {
+                    Some(TextureBinding { texture, channels: Channels::Rg, factor: scale[0], uv_set, uv_transform: uv })
+                }
+                _ => None,
+            };
         l.macro_.density = m.scalar(who, inp("density"), 1.0, &p("density"), &loc(&p("density")));
         l.macro_.thickness = match m.scalar(who, inp("thickness"), 0.0, &p("thickness"), &loc(&p("thickness"))) {
             Param::Constant(t) => Param::Constant(t * mpu),
@@ -1085,7 +1127,8 @@ fn layered(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material, o
         l.medium.metalness = m.scalar(who, inp("metalness"), 0.0, &p("metalness"), &loc(&p("metalness")));
         l.medium.specular.ior = inp("ior").scalar().unwrap_or(1.5);
         l.medium.specular.color = m.color(who, inp("specularColor"), [1.0; 3], &p("specularColor"), &loc(&p("specularColor")));
-        l.medium.specular.strength = m.scalar(who, inp("specularStrength"), 1.0, &p("specularStrength"), &loc(&p("specularStrength")));
+        l.medium.specular.strength =
+            m.scalar(who, inp("specularStrength"), 1.0, &p("specularStrength"), &loc(&p("specularStrength")));
         l.medium.sheen.color = m.color(who, inp("sheenColor"), [0.0; 3], &p("sheenColor"), &loc(&p("sheenColor")));
         l.medium.sheen.roughness = m.scalar(who, inp("sheenRoughness"), 0.0, &p("sheenRoughness"), &loc(&p("sheenRoughness")));
         l.medium.transmittance = m.scalar(who, inp("transmittance"), 0.0, &p("transmittance"), &loc(&p("transmittance")));
@@ -1095,14 +1138,22 @@ fn layered(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material, o
         l.medium.absorption.distance = (d != 0.0).then_some(d * mpu);
         l.medium.scattering = Param::Constant(inp("scattering").scalar().unwrap_or(0.0) / mpu);
         l.medium.dispersion = inp("dispersion").scalar().unwrap_or(0.0);
-        l.medium.diffuse_transmission = m.scalar(who, inp("diffuseTransmission"), 0.0, &p("diffuseTransmission"), &loc(&p("diffuseTransmission")));
-        l.medium.diffuse_transmission_color = m.color(who, inp("diffuseTransmissionColor"), [1.0; 3], &p("diffuseTransmissionColor"), &loc(&p("diffuseTransmissionColor")));
+        l.medium.diffuse_transmission =
+            m.scalar(who, inp("diffuseTransmission"), 0.0, &p("diffuseTransmission"), &loc(&p("diffuseTransmission")));
+        l.medium.diffuse_transmission_color = m.color(
+            who,
+            inp("diffuseTransmissionColor"),
+            [1.0; 3],
+            &p("diffuseTransmissionColor"),
+            &loc(&p("diffuseTransmissionColor")),
+        );
         let tf = m.scalar(who, inp("thinFilmIntensity"), 0.0, &p("thinFilmIntensity"), &loc(&p("thinFilmIntensity")));
         if live(&tf) {
-            let thickness = match m.scalar(who, inp("thinFilmThickness"), 1.0, &p("thinFilmThickness"), &loc(&p("thinFilmThickness"))) {
-                Param::Texture(b) => Some(b),
-                Param::Constant(_) => None,
-            };
+            let thickness =
+                match m.scalar(who, inp("thinFilmThickness"), 1.0, &p("thinFilmThickness"), &loc(&p("thinFilmThickness"))) {
+                    Param::Texture(b) => Some(b),
+                    Param::Constant(_) => None,
+                };
             l.thin_film = Some(ThinFilm {
                 intensity: tf,
                 ior: inp("thinFilmIor").scalar().unwrap_or(1.3),

@@ -330,8 +330,7 @@ pub fn mutate_gltf(rng: &mut Rng, seed: &[u8]) -> Vec<u8> {
         for _ in 0..rounds {
             mutate_json(rng, &mut json);
         }
-        if rng.chance(2) { serde_json::to_vec(&json) } else { serde_json::to_vec_pretty(&json) }
-            .expect("JSON serialises")
+        if rng.chance(2) { serde_json::to_vec(&json) } else { serde_json::to_vec_pretty(&json) }.expect("JSON serialises")
     } else {
         let mut out = seed.to_vec();
         for _ in 0..rounds {

@@ -8,9 +8,7 @@ use crate::report::Report;
 
 /// Escapes a command's message (GitHub's toolkit: %, CR, LF).
 fn data(s: &str) -> String {
-    s.replace('%', "%25")
-        .replace('\r', "%0D")
-        .replace('\n', "%0A")
+    s.replace('%', "%25").replace('\r', "%0D").replace('\n', "%0A")
 }
 
 /// Escapes a property value (also `:` and `,`).
@@ -30,26 +28,14 @@ pub fn write(report: &Report) -> String {
             let mut props = format!("file={}", property(&a.uri));
             match m.region {
                 Some(r) if r.line.is_some() => {
-                    let _ = write!(
-                        props,
-                        ",line={},col={}",
-                        r.line.unwrap_or(1),
-                        r.column.unwrap_or(1)
-                    );
+                    let _ = write!(props, ",line={},col={}", r.line.unwrap_or(1), r.column.unwrap_or(1));
                 }
                 _ => props.push_str(",line=1"),
             }
             let _ = write!(props, ",title={}", property(&m.code));
-            let at = m
-                .pointer_text()
-                .map(|p| format!("{p}: "))
-                .unwrap_or_default();
+            let at = m.pointer_text().map(|p| format!("{p}: ")).unwrap_or_default();
             let times = m.times_text();
-            let _ = writeln!(
-                s,
-                "::{command} {props}::{}",
-                data(&format!("{at}{}{times}", m.message))
-            );
+            let _ = writeln!(s, "::{command} {props}::{}", data(&format!("{at}{}{times}", m.message)));
         }
     }
     s

@@ -31,26 +31,12 @@ pub fn write(report: &Report) -> String {
             plural(i.num_warnings, "warning"),
             plural(i.num_infos, "info"),
             plural(i.num_hints, "hint"),
-            if i.truncated {
-                " (list truncated by --max-issues; counts complete)"
-            } else {
-                ""
-            }
+            if i.truncated { " (list truncated by --max-issues; counts complete)" } else { "" }
         );
         for m in &i.messages {
-            let at = m
-                .pointer_text()
-                .map(|p| format!(" {p}"))
-                .unwrap_or_default();
+            let at = m.pointer_text().map(|p| format!(" {p}")).unwrap_or_default();
             let times = m.times_text();
-            let _ = writeln!(
-                s,
-                "  {:<7} {}{at}{}: {}{times}",
-                m.severity().name(),
-                m.code,
-                place(m),
-                m.message
-            );
+            let _ = writeln!(s, "  {:<7} {}{at}{}: {}{times}", m.severity().name(), m.code, place(m), m.message);
         }
         for c in &a.checks {
             if let Some(why) = &c.skipped {

@@ -28,23 +28,13 @@ pub fn xml_escape(s: &str) -> String {
 }
 
 fn line(m: &Message) -> String {
-    let at = m
-        .pointer_text()
-        .map(|p| format!(" {p}"))
-        .unwrap_or_default();
+    let at = m.pointer_text().map(|p| format!(" {p}")).unwrap_or_default();
     let times = m.times_text();
-    format!(
-        "{} {}{at}{}: {}{times}\n",
-        m.severity().name(),
-        m.code,
-        super::human::place(m),
-        m.message
-    )
+    format!("{} {}{at}{}: {}{times}\n", m.severity().name(), m.code, super::human::place(m), m.message)
 }
 
 pub fn write(report: &Report) -> String {
-    let fail_on = FailOn::parse(&report.summary.fail_on)
-        .unwrap_or(FailOn::At(lacquer_schema::Severity::Error));
+    let fail_on = FailOn::parse(&report.summary.fail_on).unwrap_or(FailOn::At(lacquer_schema::Severity::Error));
     let mut suites = String::new();
     let (mut all_tests, mut all_failures, mut all_errors, mut all_skipped) = (0, 0, 0, 0);
     for a in &report.assets {
@@ -60,37 +50,16 @@ pub fn write(report: &Report) -> String {
         for name in names {
             tests += 1;
             let uri = xml_escape(&a.uri);
-            let _ = write!(
-                cases,
-                "    <testcase classname=\"{uri}\" name=\"{}\" file=\"{uri}\" time=\"0\">",
-                xml_escape(name)
-            );
-            let found: Vec<&Message> = a
-                .issues
-                .messages
-                .iter()
-                .filter(|m| m.check == name && m.code != codes::LQ_CHECK_SKIPPED.code)
-                .collect();
-            let crash = found
-                .iter()
-                .find(|m| m.code == codes::LQ_INTERNAL_ERROR.code);
-            let failing: Vec<&&Message> = found
-                .iter()
-                .filter(|m| fail_on.fails(m.severity()))
-                .collect();
-            let skip = a
-                .checks
-                .iter()
-                .find(|c| c.name == name)
-                .and_then(|c| c.skipped.as_deref());
+            let _ =
+                write!(cases, "    <testcase classname=\"{uri}\" name=\"{}\" file=\"{uri}\" time=\"0\">", xml_escape(name));
+            let found: Vec<&Message> =
+                a.issues.messages.iter().filter(|m| m.check == name && m.code != codes::LQ_CHECK_SKIPPED.code).collect();
+            let crash = found.iter().find(|m| m.code == codes::LQ_INTERNAL_ERROR.code);
+            let failing: Vec<&&Message> = found.iter().filter(|m| fail_on.fails(m.severity())).collect();
+            let skip = a.checks.iter().find(|c| c.name == name).and_then(|c| c.skipped.as_deref());
             if let Some(c) = crash {
                 errors += 1;
-                let _ = write!(
-                    cases,
-                    "\n      <error type=\"{}\" message=\"{}\"/>",
-                    c.code,
-                    xml_escape(&c.message)
-                );
+                let _ = write!(cases, "\n      <error type=\"{}\" message=\"{}\"/>", c.code, xml_escape(&c.message));
             } else if !failing.is_empty() {
                 failures += 1;
                 let body: String = failing.iter().map(|m| line(m)).collect();
@@ -105,17 +74,9 @@ pub fn write(report: &Report) -> String {
                 skipped += 1;
                 let _ = write!(cases, "\n      <skipped message=\"{}\"/>", xml_escape(why));
             }
-            let rest: String = found
-                .iter()
-                .filter(|m| !fail_on.fails(m.severity()))
-                .map(|m| line(m))
-                .collect();
+            let rest: String = found.iter().filter(|m| !fail_on.fails(m.severity())).map(|m| line(m)).collect();
             if !rest.is_empty() {
-                let _ = write!(
-                    cases,
-                    "\n      <system-out>{}</system-out>",
-                    xml_escape(&rest)
-                );
+                let _ = write!(cases, "\n      <system-out>{}</system-out>", xml_escape(&rest));
             }
             cases.push_str("\n    </testcase>\n");
         }

@@ -96,8 +96,7 @@ pub fn write(report: &Report, root_uri: Option<&str>) -> String {
                 },
             });
             if let Some(p) = m.pointer.as_deref().filter(|p| !p.is_empty()) {
-                location["logicalLocations"] =
-                    json!([{ "fullyQualifiedName": p, "kind": "member" }]);
+                location["logicalLocations"] = json!([{ "fullyQualifiedName": p, "kind": "member" }]);
             }
             results.push(json!({
                 "ruleId": rule.code,
@@ -151,9 +150,6 @@ mod tests {
     #[test]
     fn rule_names_are_identifiers() {
         assert_eq!(super::rule_name("NODE_LOOP"), "NodeLoop");
-        assert_eq!(
-            super::rule_name("GLTF_EXT_DECLARED_UNUSED"),
-            "GltfExtDeclaredUnused"
-        );
+        assert_eq!(super::rule_name("GLTF_EXT_DECLARED_UNUSED"), "GltfExtDeclaredUnused");
     }
 }

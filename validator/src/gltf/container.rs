@@ -24,10 +24,7 @@ fn u32_at(bytes: &[u8], at: usize) -> Option<u32> {
 }
 
 fn issue(out: &mut Vec<Issue>, rule: &'static Rule, offset: usize, message: String) {
-    out.push(Issue {
-        offset: Some(offset as u64),
-        ..Issue::new(rule, CHECK, message)
-    });
+    out.push(Issue { offset: Some(offset as u64), ..Issue::new(rule, CHECK, message) });
 }
 
 fn type_name(t: u32) -> String {
@@ -47,41 +44,23 @@ pub fn check<'a>(bytes: &'a [u8], out: &mut Vec<Issue>) -> Chunks<'a> {
             out,
             &codes::GLB_UNEXPECTED_END_OF_HEADER,
             bytes.len(),
-            format!(
-                "The file is {} bytes, shorter than the 12-byte GLB header.",
-                bytes.len()
-            ),
+            format!("The file is {} bytes, shorter than the 12-byte GLB header.", bytes.len()),
         );
         return chunks;
     }
     let magic = u32_at(bytes, 0).unwrap_or(0);
     if &bytes[..4] != b"glTF" {
-        issue(
-            out,
-            &codes::GLB_INVALID_MAGIC,
-            0,
-            format!("Invalid GLB magic value ({}).", type_name(magic)),
-        );
+        issue(out, &codes::GLB_INVALID_MAGIC, 0, format!("Invalid GLB magic value ({}).", type_name(magic)));
         return chunks;
     }
     let version = u32_at(bytes, 4).unwrap_or(0);
     if version != 2 {
-        issue(
-            out,
-            &codes::GLB_INVALID_VERSION,
-            4,
-            format!("Invalid GLB version value {version}."),
-        );
+        issue(out, &codes::GLB_INVALID_VERSION, 4, format!("Invalid GLB version value {version}."));
         return chunks;
     }
     let declared = u32_at(bytes, 8).unwrap_or(0) as usize;
     if declared < 20 {
-        issue(
-            out,
-            &codes::GLB_LENGTH_TOO_SMALL,
-            8,
-            format!("Declared GLB length ({declared}) is too small."),
-        );
+        issue(out, &codes::GLB_LENGTH_TOO_SMALL, 8, format!("Declared GLB length ({declared}) is too small."));
         return chunks;
     }
     if declared != bytes.len() {
@@ -89,10 +68,7 @@ pub fn check<'a>(bytes: &'a [u8], out: &mut Vec<Issue>) -> Chunks<'a> {
             out,
             &codes::GLB_LENGTH_MISMATCH,
             8,
-            format!(
-                "Declared length ({declared}) does not match GLB length ({}).",
-                bytes.len()
-            ),
+            format!("Declared length ({declared}) does not match GLB length ({}).", bytes.len()),
         );
     }
     if bytes.len() > declared {
@@ -100,10 +76,7 @@ pub fn check<'a>(bytes: &'a [u8], out: &mut Vec<Issue>) -> Chunks<'a> {
             out,
             &codes::GLB_EXTRA_DATA,
             declared,
-            format!(
-                "{} bytes after the declared end of the GLB.",
-                bytes.len() - declared
-            ),
+            format!("{} bytes after the declared end of the GLB.", bytes.len() - declared),
         );
     }
     // Read as far as both the declared length and the file go.
@@ -117,9 +90,7 @@ pub fn check<'a>(bytes: &'a [u8], out: &mut Vec<Issue>) -> Chunks<'a> {
                 out,
                 &codes::GLB_UNEXPECTED_END_OF_CHUNK_HEADER,
                 at,
-                format!(
-                    "Chunk {index}'s header at byte {at} is cut off by the end of the GLB ({end})."
-                ),
+                format!("Chunk {index}'s header at byte {at} is cut off by the end of the GLB ({end})."),
             );
             break;
         }
@@ -130,10 +101,7 @@ pub fn check<'a>(bytes: &'a [u8], out: &mut Vec<Issue>) -> Chunks<'a> {
                 out,
                 &codes::GLB_CHUNK_LENGTH_UNALIGNED,
                 at,
-                format!(
-                    "Length of {} chunk ({len}) is not aligned to 4-byte boundaries.",
-                    type_name(kind)
-                ),
+                format!("Length of {} chunk ({len}) is not aligned to 4-byte boundaries.", type_name(kind)),
             );
         }
         let start = at + 8;
@@ -143,10 +111,7 @@ pub fn check<'a>(bytes: &'a [u8], out: &mut Vec<Issue>) -> Chunks<'a> {
                 out,
                 &codes::GLB_CHUNK_TOO_BIG,
                 at,
-                format!(
-                    "Chunk ({}) length ({len}) does not fit total GLB length ({declared}).",
-                    type_name(kind)
-                ),
+                format!("Chunk ({}) length ({len}) does not fit total GLB length ({declared}).", type_name(kind)),
             );
         }
         if data_end > bytes.len() {
@@ -154,11 +119,7 @@ pub fn check<'a>(bytes: &'a [u8], out: &mut Vec<Issue>) -> Chunks<'a> {
                 out,
                 &codes::GLB_UNEXPECTED_END_OF_CHUNK_DATA,
                 bytes.len(),
-                format!(
-                    "Chunk {} ends at byte {data_end}, past the end of the file ({}).",
-                    type_name(kind),
-                    bytes.len()
-                ),
+                format!("Chunk {} ends at byte {data_end}, past the end of the file ({}).", type_name(kind), bytes.len()),
             );
             break;
         }
@@ -166,64 +127,33 @@ pub fn check<'a>(bytes: &'a [u8], out: &mut Vec<Issue>) -> Chunks<'a> {
         match kind {
             JSON if index == 0 => {
                 if len == 0 {
-                    issue(
-                        out,
-                        &codes::GLB_EMPTY_CHUNK,
-                        at,
-                        "Chunk (JSON) cannot have zero length.".into(),
-                    );
+                    issue(out, &codes::GLB_EMPTY_CHUNK, at, "Chunk (JSON) cannot have zero length.".into());
                 }
                 chunks.json = Some(data);
             }
-            JSON => issue(
-                out,
-                &codes::GLB_DUPLICATE_CHUNK,
-                at,
-                "Chunk of type JSON has already been used.".into(),
-            ),
+            JSON => issue(out, &codes::GLB_DUPLICATE_CHUNK, at, "Chunk of type JSON has already been used.".into()),
             _ if index == 0 => {
                 issue(
                     out,
                     &codes::GLB_UNEXPECTED_FIRST_CHUNK,
                     at,
-                    format!(
-                        "First chunk must be of JSON type. Found {} instead.",
-                        type_name(kind)
-                    ),
+                    format!("First chunk must be of JSON type. Found {} instead.", type_name(kind)),
                 );
                 // Read on, as glTF-Validator does: a second BIN chunk is then a duplicate.
                 seen_bin |= kind == BIN;
             }
-            BIN if seen_bin => issue(
-                out,
-                &codes::GLB_DUPLICATE_CHUNK,
-                at,
-                "Chunk of type BIN has already been used.".into(),
-            ),
-            BIN if index != 1 => issue(
-                out,
-                &codes::GLB_UNEXPECTED_BIN_CHUNK,
-                at,
-                "BIN chunk must be the second chunk.".into(),
-            ),
+            BIN if seen_bin => issue(out, &codes::GLB_DUPLICATE_CHUNK, at, "Chunk of type BIN has already been used.".into()),
+            BIN if index != 1 => {
+                issue(out, &codes::GLB_UNEXPECTED_BIN_CHUNK, at, "BIN chunk must be the second chunk.".into())
+            }
             BIN => {
                 seen_bin = true;
                 if len == 0 {
-                    issue(
-                        out,
-                        &codes::GLB_EMPTY_BIN_CHUNK,
-                        at,
-                        "Empty BIN chunk should be omitted.".into(),
-                    );
+                    issue(out, &codes::GLB_EMPTY_BIN_CHUNK, at, "Empty BIN chunk should be omitted.".into());
                 }
                 chunks.bin = Some(data);
             }
-            other => issue(
-                out,
-                &codes::GLB_UNKNOWN_CHUNK_TYPE,
-                at,
-                format!("Unknown GLB chunk type: {}.", type_name(other)),
-            ),
+            other => issue(out, &codes::GLB_UNKNOWN_CHUNK_TYPE, at, format!("Unknown GLB chunk type: {}.", type_name(other))),
         }
         at = data_end;
         index += 1;
@@ -271,25 +201,15 @@ mod tests {
     #[test]
     fn broken_containers_get_gltf_validator_codes() {
         assert_eq!(codes_of(b"glTF\x02\0\0"), ["GLB_UNEXPECTED_END_OF_HEADER"]);
-        assert_eq!(
-            codes_of(&glb(b"{}  ", None, Some(100))),
-            ["GLB_LENGTH_MISMATCH"]
-        );
-        assert_eq!(
-            codes_of(&glb(b"{} ", None, None)),
-            ["GLB_CHUNK_LENGTH_UNALIGNED"]
-        );
+        assert_eq!(codes_of(&glb(b"{}  ", None, Some(100))), ["GLB_LENGTH_MISMATCH"]);
+        assert_eq!(codes_of(&glb(b"{} ", None, None)), ["GLB_CHUNK_LENGTH_UNALIGNED"]);
         let mut v3 = glb(b"{}  ", None, None);
         v3[4] = 3;
         assert_eq!(codes_of(&v3), ["GLB_INVALID_VERSION"]);
         let mut lying = glb(b"{}  ", Some(&[0; 8]), None);
         let n = lying.len();
         lying[20 + 4..20 + 8].copy_from_slice(&1000u32.to_le_bytes());
-        assert_eq!(
-            codes_of(&lying),
-            ["GLB_CHUNK_TOO_BIG", "GLB_UNEXPECTED_END_OF_CHUNK_DATA"],
-            "{n}"
-        );
+        assert_eq!(codes_of(&lying), ["GLB_CHUNK_TOO_BIG", "GLB_UNEXPECTED_END_OF_CHUNK_DATA"], "{n}");
         let mut extra = glb(b"{}  ", None, None);
         extra.extend([0; 4]);
         let declared = (extra.len() - 4) as u32;

@@ -24,9 +24,7 @@ pub const UNIT_LENGTH_THRESHOLD_VEC3: f64 = 0.00674;
 const SINGLE: u64 = 6;
 
 fn arr<'a>(root: &'a Map<String, Value>, key: &str) -> &'a [Value] {
-    root.get(key)
-        .and_then(Value::as_array)
-        .map_or(&[], Vec::as_slice)
+    root.get(key).and_then(Value::as_array).map_or(&[], Vec::as_slice)
 }
 
 fn uint(v: &Value, key: &str) -> Option<u64> {
@@ -57,12 +55,7 @@ impl Place<'_> {
                 )))
             }
             Resolved::Unsupported(problem) => {
-                return Err(Box::new(at(
-                    &codes::IO_ERROR,
-                    RESOURCES_CHECK,
-                    pointer,
-                    format!("'{uri_text}': {problem}."),
-                )))
+                return Err(Box::new(at(&codes::IO_ERROR, RESOURCES_CHECK, pointer, format!("'{uri_text}': {problem}."))))
             }
         };
         let meta = std::fs::metadata(&path).map_err(|e| {
@@ -90,7 +83,10 @@ impl Place<'_> {
                         &codes::GLTF_URI_OUTSIDE_ASSET,
                         RESOURCES_CHECK,
                         pointer,
-                        format!("'{uri_text}' resolves through a symbolic link to {}, outside the asset's folder.", real.display()),
+                        format!(
+                            "'{uri_text}' resolves through a symbolic link to {}, outside the asset's folder.",
+                            real.display()
+                        ),
                     )));
                 }
             }
@@ -175,10 +171,7 @@ pub fn resources(
                             &codes::BUFFER_GLB_CHUNK_TOO_BIG,
                             RESOURCES_CHECK,
                             pointer.clone(),
-                            format!(
-                                "GLB-stored BIN chunk contains {} extra padding byte(s).",
-                                bin.len() as u64 - n
-                            ),
+                            format!("GLB-stored BIN chunk contains {} extra padding byte(s).", bin.len() as u64 - n),
                         ));
                     }
                 }
@@ -208,10 +201,7 @@ pub fn resources(
     }
     for (i, image) in arr(root, "images").iter().enumerate() {
         let pointer = format!("/images/{i}");
-        let mime = image
-            .get("mimeType")
-            .and_then(Value::as_str)
-            .map(str::to_string);
+        let mime = image.get("mimeType").and_then(Value::as_str).map(str::to_string);
         match image.get("uri").and_then(Value::as_str) {
             Some(u) if u.starts_with("data:") => {
                 info.push(Resource {
@@ -242,13 +232,9 @@ pub fn resources(
                     out.push(*issue);
                 }
             }
-            None => info.push(Resource {
-                pointer,
-                storage: "buffer-view".into(),
-                mime_type: mime,
-                byte_length: None,
-                uri: None,
-            }),
+            None => {
+                info.push(Resource { pointer, storage: "buffer-view".into(), mime_type: mime, byte_length: None, uri: None })
+            }
         }
     }
     buffers
@@ -327,11 +313,7 @@ impl Laid<'_> {
 
 /// Buffer views and accessors: every range inside what it refers to, offsets aligned.
 /// Returns, per accessor, its bytes where they can be read.
-pub fn layout<'a>(
-    root: &Map<String, Value>,
-    buffers: &'a [Option<Vec<u8>>],
-    out: &mut Vec<Issue>,
-) -> Vec<Option<Laid<'a>>> {
+pub fn layout<'a>(root: &Map<String, Value>, buffers: &'a [Option<Vec<u8>>], out: &mut Vec<Issue>) -> Vec<Option<Laid<'a>>> {
     let views = arr(root, "bufferViews");
     let buffer_values = arr(root, "buffers");
     for (i, v) in views.iter().enumerate() {
@@ -339,10 +321,7 @@ pub fn layout<'a>(
             continue;
         };
         let offset = uint(v, "byteOffset").unwrap_or(0);
-        if let Some(blen) = buffer_values
-            .get(b as usize)
-            .and_then(|b| uint(b, "byteLength"))
-        {
+        if let Some(blen) = buffer_values.get(b as usize).and_then(|b| uint(b, "byteLength")) {
             if offset.saturating_add(len) > blen {
                 out.push(at(
                     &codes::BUFFER_VIEW_TOO_LONG,
@@ -358,9 +337,7 @@ pub fn layout<'a>(
                     &codes::BUFFER_VIEW_TOO_BIG_BYTE_STRIDE,
                     LAYOUT_CHECK,
                     format!("/bufferViews/{i}/byteStride"),
-                    format!(
-                        "Buffer view's byteStride ({stride}) is greater than byteLength ({len})."
-                    ),
+                    format!("Buffer view's byteStride ({stride}) is greater than byteLength ({len})."),
                 ));
             }
         }
@@ -398,11 +375,7 @@ fn accessor_layout<'a>(
     }
     let rows = comps / columns;
     // Matrix columns start on 4-byte boundaries.
-    let column_stride = if columns > 1 {
-        (rows * size).div_ceil(4) * 4
-    } else {
-        rows * size
-    };
+    let column_stride = if columns > 1 { (rows * size).div_ceil(4) * 4 } else { rows * size };
     let element = column_stride * columns;
     let view_index = uint(a, "bufferView")? as usize;
     let view = views.get(view_index)?;
@@ -421,15 +394,17 @@ fn accessor_layout<'a>(
             &codes::ACCESSOR_TOTAL_OFFSET_ALIGNMENT,
             LAYOUT_CHECK,
             format!("{p}/byteOffset"),
-            format!(
-                "Accessor's total byteOffset {} isn't a multiple of componentType length {size}.",
-                offset + view_offset
-            ),
+            format!("Accessor's total byteOffset {} isn't a multiple of componentType length {size}.", offset + view_offset),
         ));
     }
     let stride = match uint(view, "byteStride") {
         Some(s) if (s as usize) < element => {
-            out.push(at(&codes::ACCESSOR_SMALL_BYTESTRIDE, LAYOUT_CHECK, p.clone(), format!("Referenced bufferView's byteStride value {s} is less than accessor element's length {element}.")));
+            out.push(at(
+                &codes::ACCESSOR_SMALL_BYTESTRIDE,
+                LAYOUT_CHECK,
+                p.clone(),
+                format!("Referenced bufferView's byteStride value {s} is less than accessor element's length {element}."),
+            ));
             return None;
         }
         Some(s) => s as usize,
@@ -441,15 +416,16 @@ fn accessor_layout<'a>(
             &codes::ACCESSOR_TOO_LONG,
             LAYOUT_CHECK,
             p.clone(),
-            format!("Accessor (offset: {offset}, length: {}) does not fit referenced bufferView [{view_index}] length {view_len}.", needed - offset as u128),
+            format!(
+                "Accessor (offset: {offset}, length: {}) does not fit referenced bufferView [{view_index}] length {view_len}.",
+                needed - offset as u128
+            ),
         ));
         return None;
     }
     let data = buffers.get(uint(view, "buffer")? as usize)?.as_ref()?;
     let start = view_offset.checked_add(offset)?;
-    if (start as u128 + needed - offset as u128) > data.len() as u128
-        || view_offset + view_len > data.len()
-    {
+    if (start as u128 + needed - offset as u128) > data.len() as u128 || view_offset + view_len > data.len() {
         return None; // BUFFER_VIEW_TOO_LONG / BUFFER_BYTE_LENGTH_MISMATCH said so
     }
     if a.get("sparse").is_some() {
@@ -465,10 +441,7 @@ fn accessor_layout<'a>(
         column_stride,
         size,
         component_type,
-        normalized: a
-            .get("normalized")
-            .and_then(Value::as_bool)
-            .unwrap_or(false),
+        normalized: a.get("normalized").and_then(Value::as_bool).unwrap_or(false),
     })
 }
 
@@ -483,12 +456,7 @@ struct Tally {
 
 impl Tally {
     fn new(rule: &'static Rule, pointer: String) -> Tally {
-        Tally {
-            rule,
-            pointer,
-            seen: 0,
-            rest: None,
-        }
+        Tally { rule, pointer, seen: 0, rest: None }
     }
 
     fn note(&mut self, out: &mut Vec<Issue>, message: impl FnOnce() -> String) {
@@ -502,10 +470,7 @@ impl Tally {
 
     fn flush(self, out: &mut Vec<Issue>) {
         if let Some(message) = self.rest {
-            out.push(Issue {
-                count: self.seen - SINGLE,
-                ..at(self.rule, DATA_CHECK, self.pointer, message)
-            });
+            out.push(Issue { count: self.seen - SINGLE, ..at(self.rule, DATA_CHECK, self.pointer, message) });
         }
     }
 }
@@ -525,13 +490,7 @@ pub fn meshes(root: &Map<String, Value>, out: &mut Vec<Issue>) -> Vec<UsageOut> 
     let mut usage = vec![Usage::default(); accessors.len()];
     let count_of = |i: u64| accessors.get(i as usize).and_then(|a| uint(a, "count"));
     for (m, mesh) in arr(root, "meshes").iter().enumerate() {
-        for (k, prim) in mesh
-            .get("primitives")
-            .and_then(Value::as_array)
-            .into_iter()
-            .flatten()
-            .enumerate()
-        {
+        for (k, prim) in mesh.get("primitives").and_then(Value::as_array).into_iter().flatten().enumerate() {
             let p = format!("/meshes/{m}/primitives/{k}");
             let Some(attributes) = prim.get("attributes").and_then(Value::as_object) else {
                 continue;
@@ -577,21 +536,18 @@ pub fn meshes(root: &Map<String, Value>, out: &mut Vec<Issue>) -> Vec<UsageOut> 
                     ));
                 }
             }
-            let counts: Vec<u64> = attributes
-                .values()
-                .filter_map(Value::as_u64)
-                .filter_map(count_of)
-                .collect();
+            let counts: Vec<u64> = attributes.values().filter_map(Value::as_u64).filter_map(count_of).collect();
             if counts.windows(2).any(|w| w[0] != w[1]) {
-                out.push(at(&codes::MESH_PRIMITIVE_UNEQUAL_ACCESSOR_COUNT, MESHES_CHECK, format!("{p}/attributes"), format!("All accessors of the same primitive must have the same count ({counts:?}).")));
+                out.push(at(
+                    &codes::MESH_PRIMITIVE_UNEQUAL_ACCESSOR_COUNT,
+                    MESHES_CHECK,
+                    format!("{p}/attributes"),
+                    format!("All accessors of the same primitive must have the same count ({counts:?})."),
+                ));
             }
             let vertices = counts.iter().copied().min();
             for (name, flag) in [("NORMAL", 0), ("TANGENT", 1)] {
-                if let Some(u) = attributes
-                    .get(name)
-                    .and_then(Value::as_u64)
-                    .and_then(|a| usage.get_mut(a as usize))
-                {
+                if let Some(u) = attributes.get(name).and_then(Value::as_u64).and_then(|a| usage.get_mut(a as usize)) {
                     if flag == 0 {
                         u.normal = true;
                     } else {
@@ -612,8 +568,7 @@ pub fn meshes(root: &Map<String, Value>, out: &mut Vec<Issue>) -> Vec<UsageOut> 
                         ));
                     }
                     if let (Some(u), Some(v)) = (usage.get_mut(ix as usize), vertices) {
-                        u.indices_of =
-                            Some(u.indices_of.map_or(v as usize, |old| old.min(v as usize)));
+                        u.indices_of = Some(u.indices_of.map_or(v as usize, |old| old.min(v as usize)));
                     }
                 }
             }
@@ -626,10 +581,7 @@ pub fn meshes(root: &Map<String, Value>, out: &mut Vec<Issue>) -> Vec<UsageOut> 
 fn attribute_format_ok(semantic: &str, acc: &Value, quantized: bool) -> bool {
     let ty = acc.get("type").and_then(Value::as_str).unwrap_or("");
     let ct = uint(acc, "componentType");
-    let normalized = acc
-        .get("normalized")
-        .and_then(Value::as_bool)
-        .unwrap_or(false);
+    let normalized = acc.get("normalized").and_then(Value::as_bool).unwrap_or(false);
     let float = ct == Some(5126);
     let unorm = normalized && matches!(ct, Some(5121 | 5123));
     let base = semantic.split('_').next().unwrap_or("");
@@ -655,12 +607,7 @@ fn attribute_format_ok(semantic: &str, acc: &Value, quantized: bool) -> bool {
 pub struct UsageOut(Usage);
 
 /// Reads every laid-out accessor's data.
-pub fn accessor_data(
-    root: &Map<String, Value>,
-    laid: &[Option<Laid>],
-    usage: &[UsageOut],
-    out: &mut Vec<Issue>,
-) {
+pub fn accessor_data(root: &Map<String, Value>, laid: &[Option<Laid>], usage: &[UsageOut], out: &mut Vec<Issue>) {
     let accessors = arr(root, "accessors");
     for (i, (l, a)) in laid.iter().zip(accessors).enumerate() {
         let Some(l) = l else { continue };
@@ -674,12 +621,7 @@ pub fn accessor_data(
         let mut lo = vec![f64::INFINITY; l.comps];
         let mut hi = vec![f64::NEG_INFINITY; l.comps];
         let declared = |key: &str| -> Option<Vec<f64>> {
-            let v: Vec<f64> = a
-                .get(key)?
-                .as_array()?
-                .iter()
-                .filter_map(Value::as_f64)
-                .collect();
+            let v: Vec<f64> = a.get(key)?.as_array()?.iter().filter_map(Value::as_f64).collect();
             (v.len() == l.comps).then_some(v)
         };
         let (dmin, dmax) = (declared("min"), declared("max"));
@@ -767,22 +709,42 @@ pub fn accessor_data(
                         &codes::ACCESSOR_ELEMENT_OUT_OF_MIN_BOUND,
                         DATA_CHECK,
                         format!("{p}/min/{c}"),
-                        format!(
-                            "Accessor contains {} element(s) less than declared minimum value {}.",
-                            below[c], m[c]
-                        ),
+                        format!("Accessor contains {} element(s) less than declared minimum value {}.", below[c], m[c]),
                     ));
                 }
                 if nonfinite[c] || (lo[c].is_finite() && lo[c] != bound(m[c], float)) {
-                    out.push(at(&codes::ACCESSOR_MIN_MISMATCH, DATA_CHECK, format!("{p}/min/{c}"), format!("Declared minimum value for this component ({}) does not match actual minimum ({}).", m[c], actual(lo[c]))));
+                    out.push(at(
+                        &codes::ACCESSOR_MIN_MISMATCH,
+                        DATA_CHECK,
+                        format!("{p}/min/{c}"),
+                        format!(
+                            "Declared minimum value for this component ({}) does not match actual minimum ({}).",
+                            m[c],
+                            actual(lo[c])
+                        ),
+                    ));
                 }
             }
             if let Some(m) = &dmax {
                 if above[c] > 0 {
-                    out.push(at(&codes::ACCESSOR_ELEMENT_OUT_OF_MAX_BOUND, DATA_CHECK, format!("{p}/max/{c}"), format!("Accessor contains {} element(s) greater than declared maximum value {}.", above[c], m[c])));
+                    out.push(at(
+                        &codes::ACCESSOR_ELEMENT_OUT_OF_MAX_BOUND,
+                        DATA_CHECK,
+                        format!("{p}/max/{c}"),
+                        format!("Accessor contains {} element(s) greater than declared maximum value {}.", above[c], m[c]),
+                    ));
                 }
                 if nonfinite[c] || (hi[c].is_finite() && hi[c] != bound(m[c], float)) {
-                    out.push(at(&codes::ACCESSOR_MAX_MISMATCH, DATA_CHECK, format!("{p}/max/{c}"), format!("Declared maximum value for this component ({}) does not match actual maximum ({}).", m[c], actual(hi[c]))));
+                    out.push(at(
+                        &codes::ACCESSOR_MAX_MISMATCH,
+                        DATA_CHECK,
+                        format!("{p}/max/{c}"),
+                        format!(
+                            "Declared maximum value for this component ({}) does not match actual maximum ({}).",
+                            m[c],
+                            actual(hi[c])
+                        ),
+                    ));
                 }
             }
         }

@@ -29,18 +29,12 @@ const AFTER_JSON: &[&str] = &[
 ];
 
 fn ran(raw: &mut RawAsset, name: &str) {
-    raw.checks.push(CheckRun {
-        name: name.to_string(),
-        skipped: None,
-    });
+    raw.checks.push(CheckRun { name: name.to_string(), skipped: None });
 }
 
 fn skipped(raw: &mut RawAsset, names: &[&str], why: &str) {
     for name in names {
-        raw.checks.push(CheckRun {
-            name: name.to_string(),
-            skipped: Some(why.to_string()),
-        });
+        raw.checks.push(CheckRun { name: name.to_string(), skipped: Some(why.to_string()) });
     }
 }
 
@@ -81,9 +75,7 @@ pub fn parse<'a>(bytes: &'a [u8], glb: bool, raw: &mut RawAsset) -> (Parsed, Opt
     };
     ran(raw, JSON_CHECK);
     raw.locator = Some(Locator::new(json, base, glb));
-    let text = json
-        .strip_prefix(b"\xEF\xBB\xBF".as_slice())
-        .unwrap_or(json);
+    let text = json.strip_prefix(b"\xEF\xBB\xBF".as_slice()).unwrap_or(json);
     let skip_bom = json.len() - text.len();
     let value: Value = match serde_json::from_slice(text) {
         Ok(v) => v,
@@ -91,11 +83,7 @@ pub fn parse<'a>(bytes: &'a [u8], glb: bool, raw: &mut RawAsset) -> (Parsed, Opt
             let offset = base + skip_bom + offset_of(text, e.line(), e.column());
             raw.issues.push(Issue {
                 offset: Some(offset as u64),
-                ..Issue::new(
-                    &codes::INVALID_JSON,
-                    JSON_CHECK,
-                    format!("Invalid JSON data. Parser output: {e}"),
-                )
+                ..Issue::new(&codes::INVALID_JSON, JSON_CHECK, format!("Invalid JSON data. Parser output: {e}"))
             });
             skipped(raw, AFTER_JSON, "the JSON does not parse");
             return (Parsed::Broken, bin);
@@ -104,11 +92,7 @@ pub fn parse<'a>(bytes: &'a [u8], glb: bool, raw: &mut RawAsset) -> (Parsed, Opt
     let Value::Object(root) = value else {
         raw.issues.push(Issue {
             pointer: Some(String::new()),
-            ..Issue::new(
-                &codes::INVALID_JSON_ROOT_OBJECT,
-                JSON_CHECK,
-                "The JSON root is not an object.",
-            )
+            ..Issue::new(&codes::INVALID_JSON_ROOT_OBJECT, JSON_CHECK, "The JSON root is not an object.")
         });
         skipped(raw, AFTER_JSON, "the JSON root is not an object");
         return (Parsed::Broken, bin);
@@ -121,22 +105,12 @@ pub fn parse<'a>(bytes: &'a [u8], glb: bool, raw: &mut RawAsset) -> (Parsed, Opt
 }
 
 /// Every check after the JSON parsed.
-pub fn check(
-    root: &Map<String, Value>,
-    bin: Option<&[u8]>,
-    place: &data::Place,
-    resources: bool,
-    raw: &mut RawAsset,
-) {
+pub fn check(root: &Map<String, Value>, bin: Option<&[u8]>, place: &data::Place, resources: bool, raw: &mut RawAsset) {
     schema::check(root, &mut raw.issues);
     ran(raw, schema::CHECK);
     structure::version(root, &mut raw.issues);
     ran(raw, structure::VERSION_CHECK);
-    structure::extensions(
-        root,
-        lacquer_importer::SUPPORTED_EXTENSIONS,
-        &mut raw.issues,
-    );
+    structure::extensions(root, lacquer_importer::SUPPORTED_EXTENSIONS, &mut raw.issues);
     ran(raw, structure::EXTENSIONS_CHECK);
     structure::nodes(root, &mut raw.issues);
     ran(raw, structure::NODES_CHECK);
@@ -144,11 +118,7 @@ pub fn check(
     ran(raw, data::MESHES_CHECK);
     let mut info = info(root);
     if !resources {
-        skipped(
-            raw,
-            &[data::RESOURCES_CHECK, data::LAYOUT_CHECK, data::DATA_CHECK],
-            "--no-resources",
-        );
+        skipped(raw, &[data::RESOURCES_CHECK, data::LAYOUT_CHECK, data::DATA_CHECK], "--no-resources");
         raw.info = Some(info);
         return;
     }
@@ -178,30 +148,14 @@ fn info(root: &Map<String, Value>) -> Info {
     let list = |key: &str| -> Vec<String> {
         root.get(key)
             .and_then(Value::as_array)
-            .map(|a| {
-                a.iter()
-                    .filter_map(|v| v.as_str().map(str::to_string))
-                    .collect()
-            })
+            .map(|a| a.iter().filter_map(|v| v.as_str().map(str::to_string)).collect())
             .unwrap_or_default()
     };
-    let count = |key: &str| {
-        root.get(key)
-            .and_then(Value::as_array)
-            .map_or(0, |a| a.len() as u64)
-    };
+    let count = |key: &str| root.get(key).and_then(Value::as_array).map_or(0, |a| a.len() as u64);
     let asset = root.get("asset");
-    let text = |key: &str| {
-        asset
-            .and_then(|a| a.get(key))
-            .and_then(Value::as_str)
-            .map(str::to_string)
-    };
+    let text = |key: &str| asset.and_then(|a| a.get(key)).and_then(Value::as_str).map(str::to_string);
     let accessors = root.get("accessors").and_then(Value::as_array);
-    let acc_count = |i: &Value| {
-        i.as_u64()
-            .and_then(|i| accessors?.get(i as usize)?.get("count")?.as_u64())
-    };
+    let acc_count = |i: &Value| i.as_u64().and_then(|i| accessors?.get(i as usize)?.get("count")?.as_u64());
     let mut info = Info {
         version: text("version"),
         min_version: text("minVersion"),
@@ -215,27 +169,15 @@ fn info(root: &Map<String, Value>) -> Info {
         has_default_scene: root.contains_key("scene"),
         ..Default::default()
     };
-    for mesh in root
-        .get("meshes")
-        .and_then(Value::as_array)
-        .into_iter()
-        .flatten()
-    {
-        for prim in mesh
-            .get("primitives")
-            .and_then(Value::as_array)
-            .into_iter()
-            .flatten()
-        {
+    for mesh in root.get("meshes").and_then(Value::as_array).into_iter().flatten() {
+        for prim in mesh.get("primitives").and_then(Value::as_array).into_iter().flatten() {
             info.draw_call_count += 1;
             info.has_morph_targets |= prim.get("targets").is_some();
             let Some(attrs) = prim.get("attributes").and_then(Value::as_object) else {
                 continue;
             };
             info.max_attributes = info.max_attributes.max(attrs.len() as u64);
-            info.max_uvs = info
-                .max_uvs
-                .max(attrs.keys().filter(|k| k.starts_with("TEXCOORD_")).count() as u64);
+            info.max_uvs = info.max_uvs.max(attrs.keys().filter(|k| k.starts_with("TEXCOORD_")).count() as u64);
             let vertices = attrs.get("POSITION").and_then(acc_count).unwrap_or(0);
             info.total_vertex_count += vertices;
             if prim.get("mode").and_then(Value::as_u64).unwrap_or(4) == 4 {

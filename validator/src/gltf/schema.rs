@@ -57,19 +57,11 @@ struct Field {
 }
 
 const fn f(name: &'static str, kind: Kind) -> Field {
-    Field {
-        name,
-        kind,
-        required: false,
-    }
+    Field { name, kind, required: false }
 }
 
 const fn req(name: &'static str, kind: Kind) -> Field {
-    Field {
-        name,
-        kind,
-        required: true,
-    }
+    Field { name, kind, required: true }
 }
 
 const UNIT: (Bound, Bound) = (Some((0.0, false)), Some((1.0, false)));
@@ -77,16 +69,9 @@ const NON_NEGATIVE: Bound = Some((0.0, false));
 const POSITIVE: Bound = Some((0.0, true));
 const COMPONENT_TYPES: &[i64] = &[5120, 5121, 5122, 5123, 5125, 5126];
 
-const TEXTURE_INFO: &[Field] = &[
-    req("index", Kind::Id("textures")),
-    f("texCoord", Kind::Int(0, None)),
-];
-const ASSET: &[Field] = &[
-    req("version", Kind::Str),
-    f("minVersion", Kind::Str),
-    f("generator", Kind::Str),
-    f("copyright", Kind::Str),
-];
+const TEXTURE_INFO: &[Field] = &[req("index", Kind::Id("textures")), f("texCoord", Kind::Int(0, None))];
+const ASSET: &[Field] =
+    &[req("version", Kind::Str), f("minVersion", Kind::Str), f("generator", Kind::Str), f("copyright", Kind::Str)];
 const SPARSE: &[Field] = &[
     req("count", Kind::Int(1, None)),
     req(
@@ -97,13 +82,7 @@ const SPARSE: &[Field] = &[
             req("componentType", Kind::IntEnum(&[5121, 5123, 5125])),
         ]),
     ),
-    req(
-        "values",
-        Kind::Obj(&[
-            req("bufferView", Kind::Id("bufferViews")),
-            f("byteOffset", Kind::Int(0, None)),
-        ]),
-    ),
+    req("values", Kind::Obj(&[req("bufferView", Kind::Id("bufferViews")), f("byteOffset", Kind::Int(0, None))])),
 ];
 const ACCESSOR: &[Field] = &[
     f("bufferView", Kind::Id("bufferViews")),
@@ -111,10 +90,7 @@ const ACCESSOR: &[Field] = &[
     req("componentType", Kind::IntEnum(COMPONENT_TYPES)),
     f("normalized", Kind::Bool),
     req("count", Kind::Int(1, None)),
-    req(
-        "type",
-        Kind::StrEnum(&["SCALAR", "VEC2", "VEC3", "VEC4", "MAT2", "MAT3", "MAT4"]),
-    ),
+    req("type", Kind::StrEnum(&["SCALAR", "VEC2", "VEC3", "VEC4", "MAT2", "MAT3", "MAT4"])),
     f("max", Kind::Nums(&[1, 2, 3, 4, 9, 16], None, None)),
     f("min", Kind::Nums(&[1, 2, 3, 4, 9, 16], None, None)),
     f("sparse", Kind::Obj(SPARSE)),
@@ -128,10 +104,7 @@ const ANIMATION: &[Field] = &[
                 "target",
                 Kind::Obj(&[
                     f("node", Kind::Id("nodes")),
-                    req(
-                        "path",
-                        Kind::StrEnum(&["translation", "rotation", "scale", "weights"]),
-                    ),
+                    req("path", Kind::StrEnum(&["translation", "rotation", "scale", "weights"])),
                 ]),
             ),
         ]),
@@ -140,10 +113,7 @@ const ANIMATION: &[Field] = &[
         "samplers",
         Kind::Objs(&[
             req("input", Kind::Id("accessors")),
-            f(
-                "interpolation",
-                Kind::StrEnum(&["LINEAR", "STEP", "CUBICSPLINE"]),
-            ),
+            f("interpolation", Kind::StrEnum(&["LINEAR", "STEP", "CUBICSPLINE"])),
             req("output", Kind::Id("accessors")),
         ]),
     ),
@@ -195,11 +165,7 @@ const MATERIAL: &[Field] = &[
     ),
     f(
         "normalTexture",
-        Kind::Obj(&[
-            req("index", Kind::Id("textures")),
-            f("texCoord", Kind::Int(0, None)),
-            f("scale", Kind::Num(None, None)),
-        ]),
+        Kind::Obj(&[req("index", Kind::Id("textures")), f("texCoord", Kind::Int(0, None)), f("scale", Kind::Num(None, None))]),
     ),
     f(
         "occlusionTexture",
@@ -222,20 +188,14 @@ const PRIMITIVE: &[Field] = &[
     f("mode", Kind::Int(0, Some(6))),
     f("targets", Kind::Targets),
 ];
-const MESH: &[Field] = &[
-    req("primitives", Kind::Objs(PRIMITIVE)),
-    f("weights", Kind::Nums(&[], None, None)),
-];
+const MESH: &[Field] = &[req("primitives", Kind::Objs(PRIMITIVE)), f("weights", Kind::Nums(&[], None, None))];
 const NODE: &[Field] = &[
     f("camera", Kind::Id("cameras")),
     f("children", Kind::Ids("nodes")),
     f("skin", Kind::Id("skins")),
     f("matrix", Kind::Nums(&[16], None, None)),
     f("mesh", Kind::Id("meshes")),
-    f(
-        "rotation",
-        Kind::Nums(&[4], Some((-1.0, false)), Some((1.0, false))),
-    ),
+    f("rotation", Kind::Nums(&[4], Some((-1.0, false)), Some((1.0, false)))),
     f("scale", Kind::Nums(&[3], None, None)),
     f("translation", Kind::Nums(&[3], None, None)),
     f("weights", Kind::Nums(&[], None, None)),
@@ -243,23 +203,14 @@ const NODE: &[Field] = &[
 const WRAP: &[i64] = &[33071, 33648, 10497];
 const SAMPLER: &[Field] = &[
     f("magFilter", Kind::IntEnum(&[9728, 9729])),
-    f(
-        "minFilter",
-        Kind::IntEnum(&[9728, 9729, 9984, 9985, 9986, 9987]),
-    ),
+    f("minFilter", Kind::IntEnum(&[9728, 9729, 9984, 9985, 9986, 9987])),
     f("wrapS", Kind::IntEnum(WRAP)),
     f("wrapT", Kind::IntEnum(WRAP)),
 ];
 const SCENE: &[Field] = &[f("nodes", Kind::Ids("nodes"))];
-const SKIN: &[Field] = &[
-    f("inverseBindMatrices", Kind::Id("accessors")),
-    f("skeleton", Kind::Id("nodes")),
-    req("joints", Kind::Ids("nodes")),
-];
-const TEXTURE: &[Field] = &[
-    f("sampler", Kind::Id("samplers")),
-    f("source", Kind::Id("images")),
-];
+const SKIN: &[Field] =
+    &[f("inverseBindMatrices", Kind::Id("accessors")), f("skeleton", Kind::Id("nodes")), req("joints", Kind::Ids("nodes"))];
+const TEXTURE: &[Field] = &[f("sampler", Kind::Id("samplers")), f("source", Kind::Id("images"))];
 
 /// The root's arrays of child-of-root objects (which may also have a `name`).
 const ROOT_ARRAYS: &[(&str, &[Field])] = &[
@@ -286,11 +237,9 @@ struct Walk<'a> {
 /// An integer value, accepting 2.0 (JSON Schema's integers include such numbers).
 fn as_int(v: &Value) -> Option<i64> {
     match v {
-        Value::Number(n) => n.as_i64().or_else(|| {
-            n.as_f64()
-                .filter(|x| x.fract() == 0.0 && x.abs() < 9.0e15)
-                .map(|x| x as i64)
-        }),
+        Value::Number(n) => {
+            n.as_i64().or_else(|| n.as_f64().filter(|x| x.fract() == 0.0 && x.abs() < 9.0e15).map(|x| x as i64))
+        }
         _ => None,
     }
 }
@@ -315,19 +264,12 @@ pub fn pointer_token(s: &str) -> String {
 
 impl Walk<'_> {
     fn push(&mut self, rule: &'static Rule, pointer: &str, message: String) {
-        self.out.push(Issue {
-            pointer: Some(pointer.to_string()),
-            ..Issue::new(rule, CHECK, message)
-        });
+        self.out.push(Issue { pointer: Some(pointer.to_string()), ..Issue::new(rule, CHECK, message) });
     }
 
     fn type_mismatch(&mut self, pointer: &str, v: &Value, want: &str) {
         let shown = short(v);
-        self.push(
-            &codes::TYPE_MISMATCH,
-            pointer,
-            format!("Type mismatch. Property value {shown} is not a '{want}'."),
-        );
+        self.push(&codes::TYPE_MISMATCH, pointer, format!("Type mismatch. Property value {shown} is not a '{want}'."));
     }
 
     fn reference(&mut self, pointer: &str, v: &Value, target: &'static str) {
@@ -341,11 +283,7 @@ impl Walk<'_> {
                 format!("Value {i} is out of range (an index is at least 0)."),
             );
         }
-        let len = self
-            .root
-            .get(target)
-            .and_then(Value::as_array)
-            .map_or(0, Vec::len);
+        let len = self.root.get(target).and_then(Value::as_array).map_or(0, Vec::len);
         if i as usize >= len {
             self.push(
                 &codes::UNRESOLVED_REFERENCE,
@@ -361,11 +299,7 @@ impl Walk<'_> {
         };
         for field in fields {
             if field.required && !obj.contains_key(field.name) {
-                self.push(
-                    &codes::UNDEFINED_PROPERTY,
-                    pointer,
-                    format!("Property '{}' must be defined.", field.name),
-                );
+                self.push(&codes::UNDEFINED_PROPERTY, pointer, format!("Property '{}' must be defined.", field.name));
             }
         }
         for (key, value) in obj {
@@ -380,11 +314,7 @@ impl Walk<'_> {
                             self.type_mismatch(&p, value, "string");
                         }
                     }
-                    _ => self.push(
-                        &codes::UNEXPECTED_PROPERTY,
-                        &p,
-                        format!("Unexpected property '{key}'."),
-                    ),
+                    _ => self.push(&codes::UNEXPECTED_PROPERTY, &p, format!("Unexpected property '{key}'.")),
                 },
             }
         }
@@ -410,21 +340,16 @@ impl Walk<'_> {
                     p,
                     format!(
                         "Invalid value '{s}'. Valid values are ({}).",
-                        list.iter()
-                            .map(|x| format!("'{x}'"))
-                            .collect::<Vec<_>>()
-                            .join(", ")
+                        list.iter().map(|x| format!("'{x}'")).collect::<Vec<_>>().join(", ")
                     ),
                 ),
                 _ => {}
             },
             Kind::Int(min, max) => match as_int(v) {
                 None => self.type_mismatch(p, v, "integer"),
-                Some(i) if i < min || max.is_some_and(|m| i > m) => self.push(
-                    &codes::VALUE_NOT_IN_RANGE,
-                    p,
-                    format!("Value {i} is out of range."),
-                ),
+                Some(i) if i < min || max.is_some_and(|m| i > m) => {
+                    self.push(&codes::VALUE_NOT_IN_RANGE, p, format!("Value {i} is out of range."))
+                }
                 _ => {}
             },
             Kind::IntEnum(list) => match as_int(v) {
@@ -434,21 +359,16 @@ impl Walk<'_> {
                     p,
                     format!(
                         "Invalid value {i}. Valid values are ({}).",
-                        list.iter()
-                            .map(i64::to_string)
-                            .collect::<Vec<_>>()
-                            .join(", ")
+                        list.iter().map(i64::to_string).collect::<Vec<_>>().join(", ")
                     ),
                 ),
                 _ => {}
             },
             Kind::Num(lo, hi) => match v.as_f64() {
                 None => self.type_mismatch(p, v, "number"),
-                Some(x) if !in_bounds(x, lo, hi) => self.push(
-                    &codes::VALUE_NOT_IN_RANGE,
-                    p,
-                    format!("Value {x} is out of range."),
-                ),
+                Some(x) if !in_bounds(x, lo, hi) => {
+                    self.push(&codes::VALUE_NOT_IN_RANGE, p, format!("Value {x} is out of range."))
+                }
                 _ => {}
             },
             Kind::Id(target) => self.reference(p, v, target),
@@ -463,10 +383,7 @@ impl Walk<'_> {
                         self.push(
                             &codes::ARRAY_TYPE_MISMATCH,
                             &ip,
-                            format!(
-                                "Type mismatch. Array element {} is not a 'integer'.",
-                                short(item)
-                            ),
+                            format!("Type mismatch. Array element {} is not a 'integer'.", short(item)),
                         );
                         continue;
                     }
@@ -487,11 +404,7 @@ impl Walk<'_> {
                         format!(
                             "Invalid array length {}. Valid lengths are: ({}).",
                             items.len(),
-                            lengths
-                                .iter()
-                                .map(usize::to_string)
-                                .collect::<Vec<_>>()
-                                .join(", ")
+                            lengths.iter().map(usize::to_string).collect::<Vec<_>>().join(", ")
                         ),
                     );
                 }
@@ -500,16 +413,11 @@ impl Walk<'_> {
                         None => self.push(
                             &codes::ARRAY_TYPE_MISMATCH,
                             &format!("{p}/{i}"),
-                            format!(
-                                "Type mismatch. Array element {} is not a 'number'.",
-                                short(item)
-                            ),
+                            format!("Type mismatch. Array element {} is not a 'number'.", short(item)),
                         ),
-                        Some(x) if !in_bounds(x, lo, hi) => self.push(
-                            &codes::VALUE_NOT_IN_RANGE,
-                            &format!("{p}/{i}"),
-                            format!("Value {x} is out of range."),
-                        ),
+                        Some(x) if !in_bounds(x, lo, hi) => {
+                            self.push(&codes::VALUE_NOT_IN_RANGE, &format!("{p}/{i}"), format!("Value {x} is out of range."))
+                        }
                         _ => {}
                     }
                 }
@@ -524,16 +432,11 @@ impl Walk<'_> {
                         None => self.push(
                             &codes::ARRAY_TYPE_MISMATCH,
                             &format!("{p}/{i}"),
-                            format!(
-                                "Type mismatch. Array element {} is not a 'string'.",
-                                short(item)
-                            ),
+                            format!("Type mismatch. Array element {} is not a 'string'.", short(item)),
                         ),
-                        Some(s) if !seen.insert(s) => self.push(
-                            &codes::DUPLICATE_ELEMENTS,
-                            &format!("{p}/{i}"),
-                            "Duplicate element.".into(),
-                        ),
+                        Some(s) if !seen.insert(s) => {
+                            self.push(&codes::DUPLICATE_ELEMENTS, &format!("{p}/{i}"), "Duplicate element.".into())
+                        }
                         _ => {}
                     }
                 }
@@ -613,11 +516,7 @@ fn short(v: &Value) -> String {
 pub fn check(root: &Map<String, Value>, out: &mut Vec<Issue>) {
     let mut w = Walk { root, out };
     if !root.contains_key("asset") {
-        w.push(
-            &codes::UNDEFINED_PROPERTY,
-            "",
-            "Property 'asset' must be defined.".into(),
-        );
+        w.push(&codes::UNDEFINED_PROPERTY, "", "Property 'asset' must be defined.".into());
     }
     // The schema's dependencies: properties that need another one.
     if root.contains_key("extensionsRequired") && !root.contains_key("extensionsUsed") {
@@ -627,13 +526,7 @@ pub fn check(root: &Map<String, Value>, out: &mut Vec<Issue>) {
             "Dependency failed. 'extensionsUsed' must be defined.".into(),
         );
     }
-    for (i, a) in root
-        .get("accessors")
-        .and_then(Value::as_array)
-        .into_iter()
-        .flatten()
-        .enumerate()
-    {
+    for (i, a) in root.get("accessors").and_then(Value::as_array).into_iter().flatten().enumerate() {
         if a.get("byteOffset").is_some() && a.get("bufferView").is_none() {
             w.push(
                 &codes::UNSATISFIED_DEPENDENCY,
@@ -659,11 +552,7 @@ pub fn check(root: &Map<String, Value>, out: &mut Vec<Issue>) {
             "scene" => w.value(&p, value, Kind::Id("scenes")),
             "extensions" => w.value(&p, value, Kind::Extensions),
             "extras" => w.value(&p, value, Kind::Any),
-            _ => w.push(
-                &codes::UNEXPECTED_PROPERTY,
-                &p,
-                format!("Unexpected property '{key}'."),
-            ),
+            _ => w.push(&codes::UNEXPECTED_PROPERTY, &p, format!("Unexpected property '{key}'.")),
         }
     }
 }
@@ -675,9 +564,7 @@ mod tests {
     fn found(doc: Value) -> Vec<(String, String)> {
         let mut out = Vec::new();
         check(doc.as_object().unwrap(), &mut out);
-        out.into_iter()
-            .map(|i| (i.rule.code.to_string(), i.pointer.unwrap()))
-            .collect()
+        out.into_iter().map(|i| (i.rule.code.to_string(), i.pointer.unwrap())).collect()
     }
 
     #[test]
@@ -710,10 +597,7 @@ mod tests {
             ("UNEXPECTED_PROPERTY", "/surprise"),
         ];
         for (code, pointer) in want {
-            assert!(
-                got.contains(&(code.to_string(), pointer.to_string())),
-                "{code} at {pointer} missing from {got:?}"
-            );
+            assert!(got.contains(&(code.to_string(), pointer.to_string())), "{code} at {pointer} missing from {got:?}");
         }
         assert_eq!(got.len(), want.len(), "{got:?}");
     }

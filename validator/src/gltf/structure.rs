@@ -17,9 +17,7 @@ pub const NODES_CHECK: &str = "gltf.nodes";
 /// "2.0" -> (2, 0).
 fn parse_version(s: &str) -> Option<(u64, u64)> {
     let (major, minor) = s.split_once('.')?;
-    let digits = |t: &str| {
-        !t.is_empty() && t.bytes().all(|b| b.is_ascii_digit()) && (t == "0" || !t.starts_with('0'))
-    };
+    let digits = |t: &str| !t.is_empty() && t.bytes().all(|b| b.is_ascii_digit()) && (t == "0" || !t.starts_with('0'));
     if !digits(major) || !digits(minor) {
         return None;
     }
@@ -71,8 +69,7 @@ fn extension_objects(v: &Value, pointer: &mut String, found: &mut Vec<(String, S
                 if k == "extensions" {
                     if let Some(exts) = child.as_object() {
                         for name in exts.keys() {
-                            found
-                                .push((format!("{pointer}/{}", pointer_token(name)), name.clone()));
+                            found.push((format!("{pointer}/{}", pointer_token(name)), name.clone()));
                         }
                     }
                 }
@@ -103,12 +100,7 @@ const MUST_BE_REQUIRED: &[&str] = &["KHR_mesh_quantization"];
 fn names(root: &Map<String, Value>, key: &str) -> Vec<(usize, String)> {
     root.get(key)
         .and_then(Value::as_array)
-        .map(|a| {
-            a.iter()
-                .enumerate()
-                .filter_map(|(i, v)| Some((i, v.as_str()?.to_string())))
-                .collect()
-        })
+        .map(|a| a.iter().enumerate().filter_map(|(i, v)| Some((i, v.as_str()?.to_string()))).collect())
         .unwrap_or_default()
 }
 
@@ -120,11 +112,7 @@ pub fn extensions(root: &Map<String, Value>, supported: &[&str], out: &mut Vec<I
     let used_set: BTreeSet<&str> = used.iter().map(|(_, n)| n.as_str()).collect();
     let required_set: BTreeSet<&str> = required.iter().map(|(_, n)| n.as_str()).collect();
     let mut objects = Vec::new();
-    extension_objects(
-        &Value::Object(root.clone()),
-        &mut String::new(),
-        &mut objects,
-    );
+    extension_objects(&Value::Object(root.clone()), &mut String::new(), &mut objects);
     let mut with_objects: BTreeMap<&str, usize> = BTreeMap::new();
     for (pointer, name) in &objects {
         *with_objects.entry(name.as_str()).or_default() += 1;
@@ -194,13 +182,7 @@ pub fn nodes(root: &Map<String, Value>, out: &mut Vec<Issue>) {
         .map(|node| {
             node.get("children")
                 .and_then(Value::as_array)
-                .map(|c| {
-                    c.iter()
-                        .filter_map(Value::as_u64)
-                        .map(|i| i as usize)
-                        .filter(|&i| i < n)
-                        .collect()
-                })
+                .map(|c| c.iter().filter_map(Value::as_u64).map(|i| i as usize).filter(|&i| i < n).collect())
                 .unwrap_or_default()
         })
         .collect();
@@ -213,9 +195,7 @@ pub fn nodes(root: &Map<String, Value>, out: &mut Vec<Issue>) {
                     &codes::NODE_PARENT_OVERRIDE,
                     NODES_CHECK,
                     format!("/nodes/{p}/children/{k}"),
-                    format!(
-                        "Value overrides parent of node {c} (already a child of node {first})."
-                    ),
+                    format!("Value overrides parent of node {c} (already a child of node {first})."),
                 )),
                 _ => {}
             }
@@ -254,27 +234,10 @@ pub fn nodes(root: &Map<String, Value>, out: &mut Vec<Issue>) {
         }
     }
     for (i, _) in in_loop.iter().enumerate().filter(|(_, l)| **l) {
-        out.push(at(
-            &codes::NODE_LOOP,
-            NODES_CHECK,
-            format!("/nodes/{i}"),
-            "Node is a part of a node loop.".into(),
-        ));
+        out.push(at(&codes::NODE_LOOP, NODES_CHECK, format!("/nodes/{i}"), "Node is a part of a node loop.".into()));
     }
-    for (s, scene) in root
-        .get("scenes")
-        .and_then(Value::as_array)
-        .into_iter()
-        .flatten()
-        .enumerate()
-    {
-        for (k, v) in scene
-            .get("nodes")
-            .and_then(Value::as_array)
-            .into_iter()
-            .flatten()
-            .enumerate()
-        {
+    for (s, scene) in root.get("scenes").and_then(Value::as_array).into_iter().flatten().enumerate() {
+        for (k, v) in scene.get("nodes").and_then(Value::as_array).into_iter().flatten().enumerate() {
             if let Some(i) = v.as_u64().map(|i| i as usize).filter(|&i| i < n) {
                 if parent[i].is_some() {
                     out.push(at(
@@ -294,15 +257,10 @@ mod tests {
     use super::*;
     use serde_json::json;
 
-    fn codes_of(
-        f: impl Fn(&Map<String, Value>, &mut Vec<Issue>),
-        doc: Value,
-    ) -> Vec<(&'static str, String)> {
+    fn codes_of(f: impl Fn(&Map<String, Value>, &mut Vec<Issue>), doc: Value) -> Vec<(&'static str, String)> {
         let mut out = Vec::new();
         f(doc.as_object().unwrap(), &mut out);
-        out.into_iter()
-            .map(|i| (i.rule.code, i.pointer.unwrap()))
-            .collect()
+        out.into_iter().map(|i| (i.rule.code, i.pointer.unwrap())).collect()
     }
 
     #[test]
@@ -316,10 +274,7 @@ mod tests {
             codes_of(version, json!({"asset": {"version": "2.1"}})),
             [("UNKNOWN_ASSET_MINOR_VERSION", "/asset/version".into())]
         );
-        assert_eq!(
-            codes_of(version, json!({"asset": {"version": "2"}})),
-            [("VALUE_NOT_IN_RANGE", "/asset/version".into())]
-        );
+        assert_eq!(codes_of(version, json!({"asset": {"version": "2"}})), [("VALUE_NOT_IN_RANGE", "/asset/version".into())]);
     }
 
     #[test]
@@ -329,32 +284,14 @@ mod tests {
             "extensionsRequired": ["KHR_draco_mesh_compression"],
             "materials": [{"extensions": {"KHR_materials_clearcoat": {}, "KHR_materials_ior": {}}}]
         });
-        let got = codes_of(
-            |r, o| {
-                extensions(
-                    r,
-                    &[
-                        "KHR_materials_clearcoat",
-                        "KHR_materials_sheen",
-                        "KHR_materials_ior",
-                    ],
-                    o,
-                )
-            },
-            doc,
-        );
+        let got =
+            codes_of(|r, o| extensions(r, &["KHR_materials_clearcoat", "KHR_materials_sheen", "KHR_materials_ior"], o), doc);
         assert_eq!(
             got,
             [
-                (
-                    "UNDECLARED_EXTENSION",
-                    "/materials/0/extensions/KHR_materials_ior".into()
-                ),
+                ("UNDECLARED_EXTENSION", "/materials/0/extensions/KHR_materials_ior".into()),
                 ("UNUSED_EXTENSION_REQUIRED", "/extensionsRequired/0".into()),
-                (
-                    "GLTF_EXT_REQUIRED_UNSUPPORTED",
-                    "/extensionsRequired/0".into()
-                ),
+                ("GLTF_EXT_REQUIRED_UNSUPPORTED", "/extensionsRequired/0".into()),
                 ("GLTF_EXT_DECLARED_UNUSED", "/extensionsUsed/1".into()),
                 ("GLTF_EXT_DECLARED_UNUSED", "/extensionsUsed/2".into()),
                 ("GLTF_EXT_UNSUPPORTED", "/extensionsUsed/2".into()),
@@ -369,20 +306,10 @@ mod tests {
             "scenes": [{"nodes": [0, 4, 2]}]
         });
         let got = codes_of(nodes, doc);
-        assert!(
-            got.contains(&("NODE_PARENT_OVERRIDE", "/nodes/3/children/0".into())),
-            "{got:?}"
-        );
+        assert!(got.contains(&("NODE_PARENT_OVERRIDE", "/nodes/3/children/0".into())), "{got:?}");
         assert!(got.contains(&("NODE_LOOP", "/nodes/1".into())), "{got:?}");
         assert!(got.contains(&("NODE_LOOP", "/nodes/2".into())), "{got:?}");
-        assert!(
-            got.contains(&("SCENE_NON_ROOT_NODE", "/scenes/0/nodes/2".into())),
-            "{got:?}"
-        );
-        assert!(
-            !got.iter()
-                .any(|(c, p)| *c == "NODE_LOOP" && (p == "/nodes/0" || p == "/nodes/4")),
-            "{got:?}"
-        );
+        assert!(got.contains(&("SCENE_NON_ROOT_NODE", "/scenes/0/nodes/2".into())), "{got:?}");
+        assert!(!got.iter().any(|(c, p)| *c == "NODE_LOOP" && (p == "/nodes/0" || p == "/nodes/4")), "{got:?}");
     }
 }
