@@ -61,14 +61,14 @@ pub struct Comparison {
 fn errors(reference: &Linear, test: &Linear, flip: &[f32], keep: impl Fn(usize) -> bool) -> Errors {
     let mut e = Errors::default();
     let (mut flip_sum, mut rel, mut se) = (0.0f64, 0.0f64, 0.0f64);
-    for i in 0..reference.rgb.len() {
+    for (i, &f) in flip.iter().enumerate().take(reference.rgb.len()) {
         if !keep(i) {
             continue;
         }
         e.pixels += 1;
-        flip_sum += flip[i] as f64;
-        if flip[i] > e.flip_max {
-            e.flip_max = flip[i];
+        flip_sum += f as f64;
+        if f > e.flip_max {
+            e.flip_max = f;
             e.flip_max_at = ((i as u32) % reference.width, (i as u32) / reference.width);
         }
         for c in 0..3 {

@@ -189,9 +189,9 @@ fn extreme_parameters_stay_finite_in_both_renderers() {
             if image.coverage[i] < 1.0 {
                 continue;
             }
-            for c in 0..3 {
+            for (c, &reference) in p.iter().enumerate() {
                 let rt = frame.rgba[i * 4 + c].to_f32();
-                sum += (lacquer_reference::display(rt) - lacquer_reference::display(p[c])).abs();
+                sum += (lacquer_reference::display(rt) - lacquer_reference::display(reference)).abs();
             }
             count += 3;
         }

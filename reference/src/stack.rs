@@ -272,7 +272,7 @@ impl Stack<'_> {
                 Found { f: t * (1.0 - Self::sheen_q(ly, ll.z)), pdf: m.transmission_pdf(wi, ll, eta), ratio }
             }
             Connection::FromLight { layer, v, covered, at_interface } => {
-                self.from_light(layer, v, covered, at_interface, l, rng).unwrap_or(none)
+                self.walk_from_light(layer, v, covered, at_interface, l, rng).unwrap_or(none)
             }
             Connection::Back => {
                 let ly = self.layers.last().expect("a stack has layers");
@@ -292,7 +292,15 @@ impl Stack<'_> {
     /// `Connection::FromLight`: light from `l` sampled down through the covered layers
     /// above `layer` (their sheen, interface, body and medium), to the body's Lambertian
     /// lobe or the interface's reflection.
-    fn from_light(&self, layer: usize, v: Vec3, covered: u64, at_interface: bool, l: Vec3, rng: &mut Rng) -> Option<Found> {
+    fn walk_from_light(
+        &self,
+        layer: usize,
+        v: Vec3,
+        covered: u64,
+        at_interface: bool,
+        l: Vec3,
+        rng: &mut Rng,
+    ) -> Option<Found> {
         if l.dot(self.n) <= 0.0 || v.dot(self.n) <= 0.0 {
             return None;
         }

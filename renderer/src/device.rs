@@ -5,6 +5,9 @@ use wgpu::{Backends, DeviceType};
 use crate::ibl::Ibl;
 use crate::{EnvironmentSource, RenderError};
 
+/// Film IOR bits, LUT width, height -> the LUT and its sampler.
+type ThinFilmLuts = std::collections::HashMap<(u32, u32, u32), (wgpu::TextureView, wgpu::Sampler)>;
+
 pub struct Renderer {
     pub(crate) device: wgpu::Device,
     pub(crate) queue: wgpu::Queue,
@@ -14,8 +17,7 @@ pub struct Renderer {
     /// Validation errors outside an error scope, collected instead of panicking.
     errors: std::sync::Arc<std::sync::Mutex<Vec<String>>>,
     /// Thin-film LUTs and their samplers by film IOR (bits) and size, built once per process.
-    pub(crate) thin_film_luts:
-        std::sync::Mutex<std::collections::HashMap<(u32, u32, u32), (wgpu::TextureView, wgpu::Sampler)>>,
+    pub(crate) thin_film_luts: std::sync::Mutex<ThinFilmLuts>,
     /// Compute kernels: IBL precomputation and the opaque scene's mip chain.
     pub(crate) kernels: crate::ibl::Kernels,
     /// Lights a scene without punctual lights of its own (the built-in one by default;
