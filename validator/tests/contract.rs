@@ -67,6 +67,10 @@ fn every_code_the_importer_and_cli_emit_is_in_the_table() {
     let mut files = Vec::new();
     rust_files(&repo().join("importer/src"), &mut files);
     rust_files(&repo().join("src"), &mut files);
+    // The model's sanitize step (schemas/src/ranges.rs), which every importer runs; the code
+    // table itself is what the codes are checked against.
+    rust_files(&repo().join("schemas/src"), &mut files);
+    files.retain(|f| !f.ends_with("schemas/src/codes.rs"));
     let mut codes_seen = std::collections::BTreeSet::new();
     for f in &files {
         let text = std::fs::read_to_string(f).unwrap();
