@@ -35,9 +35,15 @@ struct Cli {
 #[derive(clap::Args, Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct InputArgs {
-    /// Allow texture and buffer paths that leave the asset's folder.
+    /// Allow the files the asset names (textures, buffers, USD layers, the dome light's
+    /// texture) anywhere: every folder an allowed root. They must still be regular files.
     #[arg(long)]
     pub allow_outside_textures: bool,
+    /// Allow the files the asset names inside DIR too, besides the asset's own folder
+    /// (repeatable; symbolic links are resolved before the check).
+    #[arg(long = "allow-root", value_name = "DIR")]
+    #[serde(default)]
+    pub allow_roots: Vec<PathBuf>,
     /// USD variant selection (repeatable): every prim with variant set SET selects NAME.
     #[arg(long = "variant", value_name = "SET=NAME", value_parser = parse_variant)]
     pub variants: Vec<(String, String)>,
@@ -72,6 +78,7 @@ impl InputArgs {
         let defaults = lacquer_importer::UsdOptions::default();
         lacquer_importer::ImportOptions {
             allow_outside_textures: self.allow_outside_textures,
+            allow_roots: self.allow_roots.clone(),
             usd: lacquer_importer::UsdOptions {
                 variants: self.variants.clone(),
                 timeout: self.usd_timeout.map_or(defaults.timeout, std::time::Duration::from_secs_f64),
@@ -88,6 +95,9 @@ impl InputArgs {
         let mut out = Vec::new();
         if self.allow_outside_textures {
             out.push("--allow-outside-textures".to_string());
+        }
+        for root in &self.allow_roots {
+            out.extend(["--allow-root".to_string(), root.display().to_string()]);
         }
         for (set, name) in &self.variants {
             out.extend(["--variant".to_string(), format!("{set}={name}")]);

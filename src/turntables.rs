@@ -66,6 +66,7 @@ struct Entry {
     no_optimize: Option<bool>,
     skip_pass: Option<Vec<String>>,
     allow_outside_textures: Option<bool>,
+    allow_root: Option<Vec<String>>,
 }
 
 /// 1-based line of byte `offset` in `text`.
@@ -120,6 +121,9 @@ impl Entry {
         }
         if let Some(b) = self.allow_outside_textures {
             input.allow_outside_textures = b;
+        }
+        if let Some(roots) = &self.allow_root {
+            input.allow_roots = roots.iter().map(|r| base.join(r)).collect();
         }
         Ok(())
     }

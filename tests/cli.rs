@@ -392,6 +392,39 @@ fn texture_outside_the_asset_folder_is_refused() {
     expect_bad_input(&p, &["\"../outside.png\"", "outside the asset's folder"]);
 }
 
+/// A symbolic link inside the folder that points out of it: exit 3 from inspect (text and
+/// JSON), compile and render, naming the file, the resolved path and the rule; read with
+/// `--allow-root` of the target's folder.
+#[cfg(unix)]
+#[test]
+fn a_link_out_of_the_folder_is_refused_by_every_command_unless_its_root_is_allowed() {
+    let dir = tempfile::tempdir().unwrap();
+    let asset_dir = dir.path().join("asset");
+    std::fs::create_dir(&asset_dir).unwrap();
+    let elsewhere = dir.path().join("elsewhere");
+    std::fs::create_dir(&elsewhere).unwrap();
+    write_png(&elsewhere.join("secret.png"));
+    std::os::unix::fs::symlink(elsewhere.join("secret.png"), asset_dir.join("link.png")).unwrap();
+    let p = write_triangle(&asset_dir, "tri", &POSITIONS, |g| {
+        g["images"] = json!([{ "uri": "link.png" }]);
+        g["textures"] = json!([{ "source": 0 }]);
+        g["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"] = json!({ "index": 0 });
+    });
+    let real = elsewhere.canonicalize().unwrap().join("secret.png").display().to_string();
+    expect_bad_input(&p, &["\"link.png\"", &real, "outside the asset's folder and every allowed root"]);
+    let out = dir.path().join("shaders");
+    for args in
+        [&["inspect"][..], &["inspect", "--json"], &["compile", "--out", out.to_str().unwrap(), "--timing-frames", "0"]]
+    {
+        let o = lacquer().args(args).arg(&p).output().unwrap();
+        assert_eq!(o.status.code(), Some(3), "{args:?}: {}", text(&o));
+        assert!(stderr(&o).contains(&real) && stderr(&o).contains(&p.display().to_string()), "{args:?}: {}", text(&o));
+    }
+    assert!(!out.exists(), "compile wrote {out:?}");
+    let o = lacquer().arg("inspect").arg(&p).arg("--allow-root").arg(&elsewhere).output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+}
+
 #[test]
 fn texture_outside_the_asset_folder_is_read_when_allowed() {
     let dir = tempfile::tempdir().unwrap();

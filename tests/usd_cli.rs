@@ -126,7 +126,7 @@ fn usd_failures_have_their_exit_codes() {
     let text_of = format!("#usda 1.0\ndef Material \"M\" {{\n    token outputs:surface.connect = </M/S.outputs:surface>\n    {surface}\n    {texture}\n}}\n{mesh}\n");
     std::fs::write(&stage, text_of).unwrap();
     let refused =
-        format!("{}: /M/T.inputs:file refers to \"../outside.png\", which is outside the asset's folder", stage.display());
+        format!("{}: /M/T.inputs:file refers to \"../outside.png\", which is refused: it resolves to", stage.display());
     let out = dir.path().join("out");
     let render = ["render", "--turntable", "1", "--size", "16x16", "--out", out.to_str().unwrap()];
     for args in [&["inspect"][..], &render] {

@@ -25,11 +25,11 @@ pub enum ImportError {
     /// `extensionsRequired` names an extension this importer does not implement.
     #[error("{file}: requires extension {extension}, which this importer does not support")]
     UnsupportedRequiredExtension { file: String, extension: String },
-    /// A relative URI leaves the asset's folder (or is absolute).
-    #[error(
-        "{file}: {what} refers to \"{uri}\", which is outside the asset's folder (refused; allow_outside_textures permits it)"
-    )]
-    OutsideAsset { file: String, what: String, uri: String },
+    /// A file the asset names breaks the file-access policy (`crate::access`): it resolves
+    /// outside the asset's folder and every allowed root, to something that is not a
+    /// regular file, or holds more bytes than the limit; `problem` says which and where.
+    #[error("{file}: {what} refers to \"{uri}\", which is refused: {problem}")]
+    Refused { file: String, what: String, uri: String, problem: String },
     /// A buffer or image referenced by the file could not be resolved.
     #[error("{file}: cannot read {what} \"{uri}\": {problem}")]
     Resource { file: String, what: String, uri: String, problem: String },
@@ -77,7 +77,7 @@ impl ImportError {
             | ImportError::Json { file, .. }
             | ImportError::Invalid { file, .. }
             | ImportError::UnsupportedRequiredExtension { file, .. }
-            | ImportError::OutsideAsset { file, .. }
+            | ImportError::Refused { file, .. }
             | ImportError::Resource { file, .. }
             | ImportError::Image { file, .. }
             | ImportError::Native { file, .. }
@@ -87,6 +87,18 @@ impl ImportError {
             | ImportError::UsdStage { file, .. }
             | ImportError::UsdContent { file, .. }
             | ImportError::Panic { file, .. } => file,
+        }
+    }
+}
+
+impl ImportError {
+    /// The error for `what` (at `uri`, as the asset writes it) that `crate::access` would not
+    /// open: a refusal, or a read error when it does not resolve.
+    pub fn from_refusal(file: &str, what: &str, uri: &str, refusal: crate::access::Refusal) -> Self {
+        let (file, what, uri) = (file.to_string(), what.to_string(), crate::shorten(uri));
+        match refusal {
+            crate::access::Refusal::Io { .. } => ImportError::Resource { file, what, uri, problem: refusal.to_string() },
+            _ => ImportError::Refused { file, what, uri, problem: refusal.to_string() },
         }
     }
 }

@@ -7,6 +7,7 @@
 //! element types, indices, finiteness); a panic anywhere below is caught and returned
 //! as [`ImportError::Panic`] as a last line of defence.
 
+pub mod access;
 mod error;
 mod geometry;
 pub mod glb;
@@ -59,15 +60,18 @@ pub struct ImportOptions {
     /// false: materials only: no buffer or image is read, textures are listed without
     /// pixels (width and height 0, stats None), no meshes or instances.
     pub geometry: bool,
-    /// Follow buffer and image URIs that leave the asset's folder (or are absolute).
+    /// Open files the asset names anywhere (`--allow-outside-textures`): the same as an
+    /// allowed root of `/`; files must still be regular files (see [`access`]).
     pub allow_outside_textures: bool,
+    /// Folders besides the asset's own whose files the asset may name (`--allow-root`).
+    pub allow_roots: Vec<std::path::PathBuf>,
     /// For USD stages only.
     pub usd: UsdOptions,
 }
 
 impl Default for ImportOptions {
     fn default() -> Self {
-        Self { geometry: true, allow_outside_textures: false, usd: UsdOptions::default() }
+        Self { geometry: true, allow_outside_textures: false, allow_roots: Vec::new(), usd: UsdOptions::default() }
     }
 }
 
@@ -114,7 +118,10 @@ pub fn load(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportError> {
         return guarded(&path.display().to_string(), || usd::import(path, opts));
     }
     let file = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|source| ImportError::Io { file: file.clone(), source })?;
+    let bytes = access::read_named(path, u64::MAX, "").map_err(|r| match r {
+        access::Refusal::Io { error, .. } => ImportError::Io { file: file.clone(), source: error },
+        r => ImportError::Refused { file: file.clone(), what: "the asset".into(), uri: file.clone(), problem: r.to_string() },
+    })?;
     let base_dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
@@ -134,6 +141,8 @@ pub(crate) struct Ctx<'a> {
     pub file: String,
     pub base_dir: &'a Path,
     pub opts: &'a ImportOptions,
+    /// Which files the asset may name (from `base_dir` and `opts`).
+    pub access: access::Policy,
     pub diagnostics: Vec<Diagnostic>,
     /// (glTF texture, colour space) -> index in `Scene::textures`, in order of first use.
     pub texture_slots: HashMap<(usize, ColorSpace), usize>,
@@ -164,7 +173,7 @@ impl Ctx<'_> {
         ImportError::Invalid { file: self.file.clone(), problem: problem.into() }
     }
 
-    /// Reads a buffer or image URI: a data URI or a file inside the asset's folder.
+    /// Reads a buffer or image URI: a data URI or a file the access policy allows.
     pub fn read_uri(&self, uri: &str, what: &str) -> Result<Vec<u8>, ImportError> {
         let resource = |problem: String| ImportError::Resource {
             file: self.file.clone(),
@@ -175,11 +184,13 @@ impl Ctx<'_> {
         if let Some(decoded) = uri::decode_data_uri(uri) {
             return decoded.map_err(resource);
         }
-        match uri::resolve_path(self.base_dir, uri, self.opts.allow_outside_textures) {
-            uri::Resolved::File(path) => std::fs::read(&path).map_err(|e| resource(format!("{} ({})", e, path.display()))),
-            uri::Resolved::Outside => {
-                Err(ImportError::OutsideAsset { file: self.file.clone(), what: what.to_string(), uri: uri.to_string() })
+        // Resolved lexically here, then checked on the real path by the policy.
+        match uri::resolve_path(self.base_dir, uri, true) {
+            uri::Resolved::File(path) => {
+                self.access.read(&path, u64::MAX, "").map_err(|r| ImportError::from_refusal(&self.file, what, uri, r))
             }
+            // Not returned when everything is allowed lexically; the policy decides.
+            uri::Resolved::Outside => Err(resource("outside the asset's folder".into())),
             uri::Resolved::Unsupported(problem) => Err(resource(problem)),
         }
     }
@@ -204,6 +215,7 @@ fn import(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &ImportOptions
         file: file.clone(),
         base_dir,
         opts,
+        access: access::Policy::new(base_dir, &opts.allow_roots, opts.allow_outside_textures),
         diagnostics: Vec::new(),
         texture_slots: HashMap::new(),
         texture_order: Vec::new(),

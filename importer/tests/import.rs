@@ -466,7 +466,7 @@ fn outside_paths_are_refused_unless_allowed() {
     doc["textures"] = json!([{"source": 0}]);
     let path = write_gltf(&sub, "o", doc.clone(), &bin);
     let e = err_of(load(&path, &opts()));
-    assert!(matches!(e, ImportError::OutsideAsset { .. }), "{e}");
+    assert!(matches!(e, ImportError::Refused { .. }), "{e}");
     let msg = e.to_string();
     assert!(msg.contains("o.gltf") && msg.contains("textures/../../outside.png"), "{msg}");
     let allow = ImportOptions { allow_outside_textures: true, ..Default::default() };
@@ -477,14 +477,71 @@ fn outside_paths_are_refused_unless_allowed() {
     let abs = dir.path().join("outside.png").display().to_string();
     doc["images"] = json!([{"uri": abs}]);
     let path = write_gltf(&sub, "abs", doc.clone(), &bin);
-    assert!(matches!(err_of(load(&path, &opts())), ImportError::OutsideAsset { .. }));
+    assert!(matches!(err_of(load(&path, &opts())), ImportError::Refused { .. }));
     assert!(load(&path, &allow).is_ok());
     let mut d = finish(doc, &bin, Some("../o.bin"));
     d["images"] = json!([{"uri": "x.png"}]);
     let path = sub.join("buf.gltf");
     std::fs::write(&path, serde_json::to_vec(&d).unwrap()).unwrap();
     let e = err_of(load(&path, &opts()));
-    assert!(matches!(e, ImportError::OutsideAsset { .. }) && e.to_string().contains("buffer 0"), "{e}");
+    assert!(matches!(e, ImportError::Refused { .. }) && e.to_string().contains("buffer 0"), "{e}");
+}
+
+/// The access policy on real paths: a link inside the folder pointing out is refused (and
+/// allowed with its target's folder as a root), `..` that stays inside is fine, a folder
+/// named like a texture is refused.
+#[cfg(unix)]
+#[test]
+fn the_access_policy_follows_links_and_wants_regular_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let (sub, elsewhere) = (dir.path().join("asset"), dir.path().join("elsewhere"));
+    std::fs::create_dir_all(sub.join("textures")).unwrap();
+    std::fs::create_dir(&elsewhere).unwrap();
+    write_png(&elsewhere.join("secret.png"), 1, 1, |_, _| [9, 9, 9, 255]);
+    std::os::unix::fs::symlink(elsewhere.join("secret.png"), sub.join("textures/link.png")).unwrap();
+    let (mut doc, bin) = quad_doc(vec![json!({"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}})]);
+    doc["textures"] = json!([{"source": 0}]);
+    doc["images"] = json!([{"uri": "textures/link.png"}]);
+    let path = write_gltf(&sub, "link", doc.clone(), &bin);
+    let e = err_of(load(&path, &opts()));
+    let real = elsewhere.canonicalize().unwrap().join("secret.png");
+    assert!(matches!(e, ImportError::Refused { .. }), "{e}");
+    let msg = e.to_string();
+    assert!(msg.contains("\"textures/link.png\"") && msg.contains(&real.display().to_string()), "{msg}");
+    assert!(msg.contains("outside the asset's folder and every allowed root"), "{msg}");
+    let allow = ImportOptions { allow_roots: vec![elsewhere.clone()], ..opts() };
+    assert_eq!(load(&path, &allow).unwrap().textures[0].info.width, 1);
+
+    // `..` that stays inside the folder.
+    write_png(&sub.join("inside.png"), 2, 1, |_, _| [1, 2, 3, 255]);
+    doc["images"] = json!([{"uri": "textures/../inside.png"}]);
+    let path = write_gltf(&sub, "dots", doc.clone(), &bin);
+    assert_eq!(load(&path, &opts()).unwrap().textures[0].info.width, 2);
+
+    // A folder named like a texture.
+    std::fs::create_dir(sub.join("folder.png")).unwrap();
+    doc["images"] = json!([{"uri": "folder.png"}]);
+    let path = write_gltf(&sub, "folder", doc, &bin);
+    let e = err_of(load(&path, &opts())).to_string();
+    assert!(e.contains("\"folder.png\"") && e.contains("which is a folder, not a regular file"), "{e}");
+}
+
+/// A buffer that is a FIFO with no writer is refused from its metadata, never opened for a
+/// blocking read.
+#[cfg(unix)]
+#[test]
+fn a_fifo_buffer_is_refused_without_blocking() {
+    let dir = tempfile::tempdir().unwrap();
+    let (doc, bin) = quad_doc(vec![]);
+    let path = write_gltf(dir.path(), "fifo", doc, &bin);
+    let fifo = dir.path().join("fifo.bin");
+    std::fs::remove_file(&fifo).unwrap();
+    let c = std::ffi::CString::new(fifo.as_os_str().as_encoded_bytes()).unwrap();
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+    let t = std::time::Instant::now();
+    let e = err_of(load(&path, &opts())).to_string();
+    assert!(t.elapsed() < std::time::Duration::from_secs(1), "{:?}", t.elapsed());
+    assert!(e.contains("\"fifo.bin\"") && e.contains("which is a FIFO, not a regular file"), "{e}");
 }
 
 #[test]

@@ -456,7 +456,7 @@ fn bad_native_documents_are_errors_naming_the_file() {
     assert!(matches!(err, ImportError::Resource { .. }), "{err:?}");
     assert!(err.to_string().contains("cannot read texture 0 \"missing.png\""), "{err}");
     let err = native(doc("../outside.png"), d).unwrap_err();
-    assert!(matches!(err, ImportError::OutsideAsset { .. }), "{err:?}");
+    assert!(matches!(err, ImportError::Refused { .. }), "{err:?}");
     assert!(err.to_string().starts_with(&d.join("doc.json").display().to_string()));
     std::fs::write(d.join("junk.png"), b"not a png").unwrap();
     let err = native(doc("junk.png"), d).unwrap_err();

@@ -85,7 +85,7 @@ fn every_usd_file_imports_or_names_what_is_missing(dir: &str, at_least: usize, o
         let scene = match load(f, &opts()) {
             // A layer opened alone whose textures lie beside its parent (layers/ next to
             // maps/): refused, naming the file, and readable when allowed.
-            Err(e @ ImportError::OutsideAsset { .. }) => {
+            Err(e @ ImportError::Refused { .. }) => {
                 assert!(e.to_string().starts_with(&f.display().to_string()), "{e}");
                 outside += 1;
                 load(f, &ImportOptions { allow_outside_textures: true, ..opts() })
@@ -961,14 +961,104 @@ def Mesh "a" (prepend apiSchemas = ["MaterialBindingAPI"]) {
     let p = sub.join("stage.usda");
     std::fs::write(&p, text).unwrap();
     let e = load(&p, &opts()).unwrap_err();
-    assert!(matches!(e, ImportError::OutsideAsset { .. }), "{e:?}");
+    assert!(matches!(e, ImportError::Refused { .. }), "{e:?}");
     assert_eq!(
         e.to_string(),
-        format!("{}: /M/T.inputs:file refers to \"../outside.png\", which is outside the asset's folder (refused; allow_outside_textures permits it)", p.display())
+        format!(
+            "{}: /M/T.inputs:file refers to \"../outside.png\", which is refused: it resolves to {}, outside the asset's folder and every allowed root (refused; --allow-root DIR allows a folder, --allow-outside-textures everything)",
+            p.display(),
+            dir.path().canonicalize().unwrap().join("outside.png").display()
+        )
     );
     let allowed = load(&p, &ImportOptions { allow_outside_textures: true, ..opts() }).unwrap();
     assert_eq!(allowed.textures[0].info.width, 1);
     // Materials only reads no image: the refusal is a diagnostic.
     let s = load(&p, &ImportOptions { geometry: false, ..opts() }).unwrap();
     assert!(s.diagnostics.iter().any(|d| d.code == "texture-refused" && d.severity == Severity::Error), "{:?}", s.diagnostics);
+}
+
+/// Layers from outside the allowed roots are refused before the stage is composed: a
+/// reference to `../outside.usda` names it, and imports with its folder as a root. A
+/// sublayer through a symbolic link out of the folder is refused the same way.
+#[test]
+fn composition_outside_the_allowed_roots_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let sub = dir.path().join("asset");
+    std::fs::create_dir(&sub).unwrap();
+    let mesh = "def Mesh \"a\" {\n    int[] faceVertexCounts = [3]\n    int[] faceVertexIndices = [0, 1, 2]\n    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]\n}\n";
+    std::fs::write(
+        dir.path().join("outside.usda"),
+        format!("#usda 1.0\n(\n    defaultPrim = \"W\"\n)\ndef Xform \"W\" {{\n{mesh}}}\n"),
+    )
+    .unwrap();
+    let p = sub.join("stage.usda");
+    std::fs::write(&p, "#usda 1.0\ndef Xform \"X\" (\n    prepend references = @../outside.usda@\n)\n{\n}\n").unwrap();
+    let e = load(&p, &opts()).unwrap_err();
+    assert!(matches!(e, ImportError::Refused { .. }), "{e:?}");
+    let msg = e.to_string();
+    let real = dir.path().canonicalize().unwrap().join("outside.usda");
+    assert!(msg.starts_with(&p.display().to_string()), "{msg}");
+    assert!(msg.contains("\"../outside.usda\"") && msg.contains(&real.display().to_string()), "{msg}");
+    assert!(msg.contains("outside the asset's folder and every allowed root"), "{msg}");
+    let allowed = load(&p, &ImportOptions { allow_roots: vec![dir.path().to_path_buf()], ..opts() }).unwrap();
+    assert_eq!(tris(&allowed), 1);
+
+    #[cfg(unix)]
+    {
+        std::os::unix::fs::symlink(dir.path().join("outside.usda"), sub.join("link.usda")).unwrap();
+        let q = sub.join("sublayer.usda");
+        std::fs::write(&q, "#usda 1.0\n(\n    subLayers = [@./link.usda@]\n)\n").unwrap();
+        let msg = load(&q, &opts()).unwrap_err().to_string();
+        assert!(msg.contains("\"./link.usda\"") && msg.contains(&real.display().to_string()), "{msg}");
+    }
+}
+
+/// The rule is implemented twice (Rust for every file the importer opens, the bridge for
+/// the layers usd-core would open): both give the same verdict, in the same words, on the
+/// same cases.
+#[cfg(unix)]
+#[test]
+fn the_bridge_and_the_importer_apply_the_same_access_rule() {
+    use lacquer_importer::access::{Policy, Refusal};
+    let dir = tempfile::tempdir().unwrap();
+    let (root, other) = (dir.path().join("root"), dir.path().join("other"));
+    std::fs::create_dir_all(root.join("sub")).unwrap();
+    std::fs::create_dir(&other).unwrap();
+    std::fs::write(root.join("in.usda"), "#usda 1.0\n").unwrap();
+    std::fs::write(other.join("out.usda"), "#usda 1.0\n").unwrap();
+    std::os::unix::fs::symlink(other.join("out.usda"), root.join("link.usda")).unwrap();
+    std::os::unix::fs::symlink(root.join("in.usda"), other.join("back.usda")).unwrap();
+    let c = std::ffi::CString::new(root.join("pipe.usda").as_os_str().as_encoded_bytes()).unwrap();
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+    std::fs::create_dir(root.join("dir.usda")).unwrap();
+    let cases = ["in.usda", "sub/../in.usda", "link.usda", "../other/out.usda", "../other/back.usda", "pipe.usda", "dir.usda"];
+    let paths: Vec<PathBuf> = cases.iter().map(|c| root.join(c)).collect();
+    let mut b = Bridge::start(&test_ops()).unwrap();
+    for extra in [vec![], vec![other.clone()]] {
+        let policy = Policy::new(&root, &extra, false);
+        let roots: Vec<String> = policy.roots().unwrap().iter().map(|r| r.display().to_string()).collect();
+        let req = serde_json::json!({"op": "access", "roots": roots, "paths": paths.iter().map(|p| p.display().to_string()).collect::<Vec<_>>()});
+        let (header, _) = b.request(&req, Duration::from_secs(30)).unwrap();
+        let verdicts = header["verdicts"].as_array().unwrap();
+        let mut refused = 0;
+        for ((case, path), verdict) in cases.iter().zip(&paths).zip(verdicts) {
+            let rust = match policy.check(path) {
+                Ok(_) => None,
+                Err(r @ Refusal::Io { .. }) => panic!("{case}: {r}"),
+                Err(r) => Some(r.to_string()),
+            };
+            refused += rust.is_some() as usize;
+            assert_eq!(rust.as_deref(), verdict.as_str(), "{case} with roots {roots:?}");
+        }
+        // Without `other`: the link out and ../other/out.usda, the FIFO and the folder.
+        assert_eq!(refused, if extra.is_empty() { 4 } else { 2 }, "{verdicts:?}");
+    }
+    // No roots: anywhere, still regular files only.
+    let req = serde_json::json!({"op": "access", "roots": null, "paths": [root.join("link.usda"), root.join("pipe.usda")]});
+    let (header, _) = b.request(&req, Duration::from_secs(30)).unwrap();
+    assert!(header["verdicts"][0].is_null(), "{header}");
+    assert_eq!(
+        header["verdicts"][1].as_str(),
+        Some(Policy::everywhere().check(&root.join("pipe.usda")).unwrap_err().to_string().as_str())
+    );
 }

@@ -15,9 +15,11 @@
 #             "schema": whether usd-core registered the layered model's schema}
 #             or {"bridge": "lacquer-usd", "protocol": N, "error": "no-pxr", "message": ...}
 #   client -> request frame: JSON {"op": "import", "path": ..., "variants": [[set, name]...],
-#             "geometry": bool} or {"op": "quit"}; with LACQUER_BRIDGE_TEST_OPS=1 in the
-#             environment only, the test-only ops "sleep" and "crash" (and every import
-#             first sleeps LACQUER_BRIDGE_TEST_IMPORT_SLEEP seconds)
+#             "geometry": bool, "roots": [resolved folder...] or null (anywhere)} or
+#             {"op": "quit"}; with LACQUER_BRIDGE_TEST_OPS=1 in the environment only, the
+#             test-only ops "sleep", "crash" and "access" (the file-access rule's verdicts
+#             on "paths" under "roots") (and every import first sleeps
+#             LACQUER_BRIDGE_TEST_IMPORT_SLEEP seconds)
 #   bridge -> response frame: u32 header length, header JSON, then one blob of
 #             little-endian arrays; the header's "arrays" name each as
 #             {"dtype": "f32"|"f64"|"i32"|"u8", "offset": bytes, "count": elements}.
@@ -27,6 +29,7 @@
 import json
 import os
 import re
+import stat
 import struct
 import sys
 import time
@@ -120,7 +123,7 @@ def recv():
 
 
 try:
-    from pxr import Usd, UsdGeom, UsdShade, UsdLux, Sdf, Gf, Vt, Tf
+    from pxr import Usd, UsdGeom, UsdShade, UsdLux, Sdf, Gf, Vt, Tf, Ar
 except Exception as e:  # no usd-core in this Python
     send(json.dumps({"bridge": "lacquer-usd", "protocol": PROTOCOL, "error": "no-pxr",
                      "message": "%s: %s" % (type(e).__name__, e)}).encode())
@@ -347,6 +350,75 @@ def primvar_info(blob, pv, comps):
     return info
 
 
+def _special_kind(mode):
+    if stat.S_ISREG(mode):
+        return None
+    if stat.S_ISDIR(mode):
+        return "a folder"
+    if stat.S_ISFIFO(mode):
+        return "a FIFO"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a file"
+
+
+def _inside(real, root):
+    return real == root or real.startswith(root if root.endswith(os.sep) else root + os.sep)
+
+
+def access_refusal(path, roots):
+    """The file-access rule of lacquer_importer::access (importer/src/access.rs), in its
+    words: None when `path` may be opened, else why not. The path is resolved (links
+    followed), must be a regular file and lie inside one of `roots` (resolved folders; None:
+    anywhere). A path that does not resolve is None here: usd-core reports it."""
+    real = os.path.realpath(path)
+    try:
+        mode = os.stat(real).st_mode
+    except OSError:
+        return None
+    kind = _special_kind(mode)
+    if kind is not None:
+        return "it resolves to %s, which is %s, not a regular file (refused)" % (real, kind)
+    if roots is not None and not any(_inside(real, r) for r in roots):
+        return ("it resolves to %s, outside the asset's folder and every allowed root (refused; "
+                "--allow-root DIR allows a folder, --allow-outside-textures everything)" % real)
+    return None
+
+
+def _refused(what, uri, problem):
+    return BridgeError("refused", json.dumps({"what": what, "uri": uri, "problem": problem}))
+
+
+def check_layer_closure(root, roots):
+    """Every layer the stage would compose (sublayers, references, payloads, in every variant),
+    walked layer by layer before composition, each checked by access_refusal before it is
+    opened: a stage cannot make usd-core read outside the allowed roots."""
+    resolver = Ar.GetResolver()
+    seen = {root.identifier}
+    todo = [root]
+    while todo:
+        layer = todo.pop()
+        for dep in sorted(layer.GetCompositionAssetDependencies()):
+            anchored = Sdf.ComputeAssetPathRelativeToLayer(layer, dep)
+            resolved = str(resolver.Resolve(anchored))
+            if not resolved or resolved in seen:
+                continue  # does not resolve: a composition error reports it
+            seen.add(resolved)
+            # Inside a package: the package file is what is opened.
+            on_disk = resolved.split("[", 1)[0] if "[" in resolved else resolved
+            problem = access_refusal(on_disk, roots)
+            if problem is not None:
+                raise _refused("layer %s (named by %s)" % (anchored, layer.identifier), dep, problem)
+            try:
+                sub = Sdf.Layer.FindOrOpen(resolved)
+            except Tf.ErrorException:
+                sub = None
+            if sub is not None:
+                todo.append(sub)
+
+
 def import_stage(req):
     PACKAGE_ASSETS.clear()
     path = req["path"]
@@ -357,6 +429,7 @@ def import_stage(req):
         raise BridgeError("stage", tf_message(e))
     if root is None:
         raise BridgeError("stage", "usd-core could not read it as a usda, usdc or usdz layer (Sdf.Layer.FindOrOpen gave nothing)")
+    check_layer_closure(root, req.get("roots"))
     try:
         stage = Usd.Stage.Open(root, Usd.Stage.LoadAll)
     except Tf.ErrorException as e:
@@ -633,6 +706,8 @@ def main():
                 header = {"arrays": []}
             elif op == "crash" and TEST_OPS:  # tests: the bridge dies mid-request
                 os._exit(3)
+            elif op == "access" and TEST_OPS:  # tests: the rule held to the Rust side's cases
+                header = {"verdicts": [access_refusal(p, req.get("roots")) for p in req["paths"]], "arrays": []}
             else:
                 header = {"error": {"kind": "protocol", "message": "unknown op %r" % op}, "arrays": []}
         except BridgeError as e:

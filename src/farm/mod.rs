@@ -119,6 +119,7 @@ fn plan_cmd(
     for j in &mut jobs {
         j.asset = j.asset.as_deref().map(absolute);
         j.render.env = j.render.env.as_deref().map(absolute);
+        j.input.allow_roots = j.input.allow_roots.iter().map(|r| absolute(r)).collect();
         j.out = absolute(&j.out);
     }
     let lacquer = match lacquer {

@@ -38,8 +38,10 @@ pub type SceneCheck = dyn Fn(&Path, &Scene) -> Vec<Issue> + Sync;
 /// How to validate.
 #[derive(Default)]
 pub struct Options<'a> {
-    /// Follow buffer and image URIs that leave the asset's folder.
+    /// Follow buffer and image URIs anywhere (`--allow-outside-textures`).
     pub allow_outside: bool,
+    /// Folders besides the asset's own whose files it may name (`--allow-root`).
+    pub allow_roots: Vec<std::path::PathBuf>,
     /// false: no buffer or image is read (a fast structural pass).
     pub no_resources: bool,
     pub usd: UsdOptions,
@@ -90,8 +92,12 @@ const USD_CHECK: &str = "usd.validation";
 
 fn validate_unguarded(path: &Path, uri: &str, opts: &Options) -> RawAsset {
     let mut raw = RawAsset { uri: uri.to_string(), mime_type: mime_type(path, None).to_string(), ..Default::default() };
-    let import_opts =
-        ImportOptions { geometry: !opts.no_resources, allow_outside_textures: opts.allow_outside, usd: opts.usd.clone() };
+    let import_opts = ImportOptions {
+        geometry: !opts.no_resources,
+        allow_outside_textures: opts.allow_outside,
+        allow_roots: opts.allow_roots.clone(),
+        usd: opts.usd.clone(),
+    };
     let scene = if lacquer_importer::usd::is_usd_path(path) {
         raw.checks.push(CheckRun {
             name: USD_CHECK.into(),
@@ -105,13 +111,7 @@ fn validate_unguarded(path: &Path, uri: &str, opts: &Options) -> RawAsset {
         raw.checks.push(CheckRun { name: import::CHECK.into(), skipped: None });
         import::run(path, &import_opts, true, false, &mut raw)
     } else {
-        let bytes = match std::fs::metadata(path).and_then(|m| {
-            if m.is_file() {
-                std::fs::read(path)
-            } else {
-                Err(std::io::Error::other("not a regular file"))
-            }
-        }) {
+        let bytes = match lacquer_importer::access::read_named(path, u64::MAX, "") {
             Ok(b) => b,
             Err(e) => {
                 raw.issues.push(Issue {
@@ -144,7 +144,11 @@ fn validate_unguarded(path: &Path, uri: &str, opts: &Options) -> RawAsset {
                     Some(p) if !p.as_os_str().is_empty() => p,
                     _ => Path::new("."),
                 };
-                let place = gltf::data::Place { base_dir, allow_outside: opts.allow_outside, special: Default::default() };
+                let place = gltf::data::Place {
+                    base_dir,
+                    policy: lacquer_importer::access::Policy::for_asset(path, &import_opts),
+                    special: Default::default(),
+                };
                 gltf::check(&root, bin, &place, !opts.no_resources, &mut raw);
                 raw.checks.push(CheckRun { name: import::CHECK.into(), skipped: None });
                 // A URI naming a FIFO or a device: the importer reads no resources.

@@ -309,16 +309,17 @@ impl Mapper<'_, '_, '_> {
         match self.slot(resolved, color_space, sampler, &path) {
             Ok(Some(texture)) => Some(Tex::Bound { texture, channels, scale, bias, uv_set, uv }),
             Ok(None) => Some(Tex::Fallback(fallback_value)),
-            Err(_) if self.ctx.opts.geometry => {
-                // Outside the asset's folder: the import is refused, as glTF's is.
+            Err(refusal) if self.ctx.opts.geometry => {
+                // Refused by the access policy: the import is refused, as glTF's is.
                 let uri = if authored.is_empty() { resolved } else { authored };
                 let what = format!("{path}.inputs:file");
-                let file = self.ctx.file.clone();
-                self.sh.refused.get_or_insert(ImportError::OutsideAsset { file, what, uri: uri.to_string() });
+                let e = ImportError::from_refusal(&self.ctx.file, &what, uri, refusal);
+                self.sh.refused.get_or_insert(e);
                 Some(Tex::Fallback(fallback_value))
             }
             Err(e) => {
-                // Materials only: nothing is read, the refusal is reported.
+                // Materials only: nothing is read, the refusal is reported (an error, which
+                // `inspect --materials-only` and `validate` show).
                 self.ctx.diag(Severity::Error, "texture-refused", &path, format!("{loc}: {e}"));
                 Some(Tex::Fallback(fallback_value))
             }
@@ -327,19 +328,24 @@ impl Mapper<'_, '_, '_> {
 
     /// The scene texture for (file, colour space, sampler); Ok(None) when it cannot be read
     /// (a warning says why).
-    fn slot(&mut self, resolved: &str, cs: ColorSpace, sampler: Sampler, loc: &str) -> Result<Option<usize>, String> {
+    fn slot(
+        &mut self,
+        resolved: &str,
+        cs: ColorSpace,
+        sampler: Sampler,
+        loc: &str,
+    ) -> Result<Option<usize>, crate::access::Refusal> {
         let key = (resolved.to_string(), cs, sampler);
         if let Some(&i) = self.sh.slot_of.get(&key) {
             return Ok(Some(i));
         }
         let packaged = resolved.contains('[') && resolved.ends_with(']');
-        if !packaged && !self.ctx.opts.allow_outside_textures {
-            let base = std::fs::canonicalize(self.ctx.base_dir).unwrap_or_else(|_| self.ctx.base_dir.to_path_buf());
-            let target = std::fs::canonicalize(resolved).unwrap_or_else(|_| Path::new(resolved).to_path_buf());
-            if !target.starts_with(&base) {
-                return Err(format!(
-                    "texture {resolved:?} is outside the asset's folder (refused; --allow-outside-textures permits it)"
-                ));
+        // The access policy before anything is read (a file that does not resolve is read
+        // below and warned about: the fallback is used).
+        if !packaged {
+            match self.ctx.access.check(Path::new(resolved)) {
+                Ok(_) | Err(crate::access::Refusal::Io { .. }) => {}
+                Err(refusal) => return Err(refusal),
             }
         }
         let name = resolved.rsplit(['/', '[']).next().unwrap_or(resolved).trim_end_matches(']').to_string();
@@ -379,7 +385,7 @@ impl Mapper<'_, '_, '_> {
                 }
             }
         } else {
-            match std::fs::read(resolved) {
+            match self.ctx.access.read(Path::new(resolved), u64::MAX, "") {
                 Ok(b) => b,
                 Err(e) => {
                     self.warn("texture-unreadable", loc, format!("cannot read {resolved}: {e}; the fallback is used"));

@@ -35,6 +35,14 @@ fn failure(file: &str, f: BridgeFailure) -> ImportError {
         BridgeFailure::Bridge(problem) => ImportError::UsdBridge { file: file.to_string(), problem },
         BridgeFailure::Stage { kind, message } => match kind.as_str() {
             "stage" | "variant" => ImportError::UsdStage { file: file.to_string(), problem: message },
+            // A layer the access policy refuses: {"what", "uri", "problem"} (the bridge's check_layer_closure).
+            "refused" => match serde_json::from_str::<Value>(&message) {
+                Ok(v) => {
+                    let s = |k: &str| v.get(k).and_then(Value::as_str).unwrap_or("").to_string();
+                    ImportError::Refused { file: file.to_string(), what: s("what"), uri: s("uri"), problem: s("problem") }
+                }
+                Err(_) => ImportError::UsdBridge { file: file.to_string(), problem: message },
+            },
             _ => ImportError::UsdBridge { file: file.to_string(), problem: message },
         },
     }
@@ -189,25 +197,27 @@ fn matrix(v: &Value) -> Option<Mat4> {
 pub(crate) fn import(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportError> {
     let usd_opts = &opts.usd;
     let file = path.display().to_string();
-    // Read errors (missing file, a directory) the same way as for glTF, before the bridge.
-    match std::fs::metadata(path) {
-        Ok(m) if m.is_file() => {}
-        Ok(_) => return Err(ImportError::Io { file, source: std::io::Error::other("not a file") }),
-        Err(source) => return Err(ImportError::Io { file, source }),
-    }
-    let abs = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+    // The stage itself: a regular file (the same rule and errors as for glTF), before the bridge.
+    let abs = crate::access::Policy::everywhere().check(path).map_err(|r| match r {
+        crate::access::Refusal::Io { error, .. } => ImportError::Io { file: file.clone(), source: error },
+        r => ImportError::Refused { file: file.clone(), what: "the asset".into(), uri: file.clone(), problem: r.to_string() },
+    })?;
+    let base_dir = abs.parent().map_or_else(|| Path::new(".").to_path_buf(), Path::to_path_buf);
+    let access = crate::access::Policy::new(&base_dir, &opts.allow_roots, opts.allow_outside_textures);
     let req = json!({
         "op": "import",
         "path": abs.display().to_string(),
         "variants": usd_opts.variants.iter().map(|(s, v)| json!([s, v])).collect::<Vec<_>>(),
         "geometry": opts.geometry,
+        // The bridge checks every layer against these before composing (the same rule).
+        "roots": access.roots().map(|r| r.iter().map(|p| p.display().to_string()).collect::<Vec<_>>()),
     });
     let (header, blob) = bridge_request(&file, &req, usd_opts)?;
-    let base_dir = abs.parent().map_or_else(|| Path::new(".").to_path_buf(), Path::to_path_buf);
     let mut ctx = Ctx {
         file: file.clone(),
         base_dir: &base_dir,
         opts,
+        access,
         diagnostics: Vec::new(),
         texture_slots: HashMap::new(),
         texture_order: Vec::new(),
@@ -298,6 +308,16 @@ pub(crate) fn import(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportE
         }
         for cam in header.get("cameras").and_then(Value::as_array).into_iter().flatten() {
             read_camera(&mut ctx, cam, root, mpu, &mut scene);
+        }
+        // The dome light's texture under the same policy as every other file the stage names.
+        if let Some(env) = scene.environment.take() {
+            match ctx.access.check(&env) {
+                Ok(resolved) => scene.environment = Some(resolved),
+                Err(crate::access::Refusal::Io { .. }) => scene.environment = Some(env),
+                Err(r) => {
+                    return Err(ImportError::from_refusal(&file, "the dome light's texture", &env.display().to_string(), r))
+                }
+            }
         }
     }
     scene.textures = shading.slots.into_iter().map(|s| Texture { info: s.info, pixels: s.pixels }).collect();

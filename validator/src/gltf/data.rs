@@ -34,18 +34,21 @@ fn uint(v: &Value, key: &str) -> Option<u64> {
 /// Where a resource's file is, if it may be read.
 pub struct Place<'a> {
     pub base_dir: &'a Path,
-    pub allow_outside: bool,
+    /// The importer's file-access policy (`lacquer_importer::access`): the one rule.
+    pub policy: lacquer_importer::access::Policy,
     /// Set when a URI names something that is not a regular file (a FIFO, a device): the
     /// importer must then read no resources, or it could block on it.
     pub special: std::cell::Cell<bool>,
 }
 
 impl Place<'_> {
-    /// Resolves a non-data URI to a regular file inside the asset's folder (symbolic
-    /// links resolved), or the issue that says why not.
+    /// Resolves a non-data URI to a file the access policy allows (symbolic links
+    /// resolved), or the issue that says why not.
     fn file(&self, uri_text: &str, pointer: &str) -> Result<PathBuf, Box<Issue>> {
-        let path = match uri::resolve_path(self.base_dir, uri_text, self.allow_outside) {
+        use lacquer_importer::access::Refusal;
+        let path = match uri::resolve_path(self.base_dir, uri_text, true) {
             Resolved::File(p) => p,
+            // Not answered when everything is allowed lexically: the policy decides.
             Resolved::Outside => {
                 return Err(Box::new(at(
                     &codes::GLTF_URI_OUTSIDE_ASSET,
@@ -58,40 +61,18 @@ impl Place<'_> {
                 return Err(Box::new(at(&codes::IO_ERROR, RESOURCES_CHECK, pointer, format!("'{uri_text}': {problem}."))))
             }
         };
-        let meta = std::fs::metadata(&path).map_err(|e| {
-            Box::new(at(
-                &codes::IO_ERROR,
-                RESOURCES_CHECK,
-                pointer,
-                format!("'{uri_text}' cannot be read: {e} ({}).", path.display()),
-            ))
-        })?;
-        if !meta.is_file() {
-            self.special.set(true);
-            return Err(Box::new(at(
-                &codes::IO_ERROR,
-                RESOURCES_CHECK,
-                pointer,
-                format!("'{uri_text}' is not a regular file ({}).", path.display()),
-            )));
-        }
-        if !self.allow_outside {
-            // A link inside the folder may point anywhere.
-            if let (Ok(real), Ok(base)) = (path.canonicalize(), self.base_dir.canonicalize()) {
-                if !real.starts_with(&base) {
-                    return Err(Box::new(at(
-                        &codes::GLTF_URI_OUTSIDE_ASSET,
-                        RESOURCES_CHECK,
-                        pointer,
-                        format!(
-                            "'{uri_text}' resolves through a symbolic link to {}, outside the asset's folder.",
-                            real.display()
-                        ),
-                    )));
+        self.policy.check(&path).map_err(|refusal| {
+            let code = match refusal {
+                Refusal::Outside { .. } => &codes::GLTF_URI_OUTSIDE_ASSET,
+                Refusal::NotRegular { .. } => {
+                    self.special.set(true);
+                    &codes::IO_ERROR
                 }
-            }
-        }
-        Ok(path)
+                _ => &codes::IO_ERROR,
+            };
+            let verb = if matches!(refusal, Refusal::Io { .. }) { "cannot be read" } else { "is refused" };
+            Box::new(at(code, RESOURCES_CHECK, pointer, format!("'{uri_text}' {verb}: {refusal}.")))
+        })
     }
 }
 
