@@ -243,7 +243,7 @@ fn reference(
     let image = lacquer_reference::render(
         scene,
         &scene.lights_or_default(true),
-        &env.equirect().map_err(CliError::Input)?,
+        &env.equirect(),
         &view,
         size,
         &settings,

@@ -279,6 +279,8 @@ pub fn apply_exposure(frame: &mut lacquer_renderer::Frame, ev: f32) {
 /// A device with its environment lighting precomputed, reused across assets.
 pub struct RenderSession {
     renderer: Renderer,
+    /// The last environment file decoded, kept while assets use the same one.
+    decoded: Option<(PathBuf, std::sync::Arc<lacquer_schema::environment::Equirect>)>,
 }
 
 impl RenderSession {
@@ -291,14 +293,21 @@ impl RenderSession {
     /// The device alone; `set_environment` before rendering.
     pub fn open(adapter: Option<&str>) -> Result<Self, CliError> {
         let renderer = Renderer::new(adapter).map_err(|e| CliError::Device(e.to_string()))?;
-        Ok(Self { renderer })
+        Ok(Self { renderer, decoded: None })
     }
 
     /// Lights what is rendered next by `env` (None: the built-in studio); the same
     /// environment again reuses its precomputed lighting.
     pub fn set_environment(&mut self, env: Option<&Path>) -> Result<(), CliError> {
         let source = match env {
-            Some(p) => EnvironmentSource::File(p.to_path_buf()),
+            Some(p) => {
+                let image = match &self.decoded {
+                    Some((q, image)) if q == p => image.clone(),
+                    _ => std::sync::Arc::new(lacquer_importer::environment::load_environment(p)?),
+                };
+                self.decoded = Some((p.to_path_buf(), image.clone()));
+                EnvironmentSource::Image { source: p.to_path_buf(), image }
+            }
             None => EnvironmentSource::Studio,
         };
         self.renderer.set_environment(&source).map_err(|e| match e {
@@ -412,16 +421,16 @@ pub fn progress_bar(enabled: bool, len: u64, unit: &str) -> indicatif::ProgressB
     bar
 }
 
-/// The environment a render of `scene` uses: --env, else a USD dome light's
+/// The environment a render of `scene` uses, decoded: --env, else a USD dome light's
 /// equirectangular texture, else the built-in studio.
-pub fn environment_source(scene: &Scene, env: Option<&Path>) -> EnvironmentSource {
-    let dome = scene.environment.as_deref().filter(|p| {
-        p.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("hdr") || e.eq_ignore_ascii_case("exr"))
-    });
-    match env.or(dome) {
-        Some(p) => EnvironmentSource::File(p.to_path_buf()),
+pub fn environment_source(scene: &Scene, settings: &RenderArgs) -> Result<EnvironmentSource, CliError> {
+    Ok(match environment_of(settings, scene) {
+        Some(p) => EnvironmentSource::Image {
+            source: p.to_path_buf(),
+            image: std::sync::Arc::new(lacquer_importer::environment::load_environment(p)?),
+        },
         None => EnvironmentSource::Studio,
-    }
+    })
 }
 
 /// Samples per pixel of a reference render without --spp.
@@ -475,7 +484,8 @@ pub fn render_reference_to_dir(
     let frames = settings.frame_numbers()?;
     let reference = reference_settings(settings)?;
     lacquer_reference::check_scene(scene).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
-    let env = environment_source(scene, settings.env.as_deref()).equirect().map_err(CliError::Input)?;
+    let env = environment_source(scene, settings)?;
+    let env = env.equirect();
     let lights = scene.lights_or_default(!settings.no_default_light);
     let bounds = scene.bounds().ok_or_else(|| CliError::Input(format!("{}: the scene has nothing to draw", scene.source)))?;
     std::fs::create_dir_all(out).map_err(|e| output_error(out, e))?;

@@ -1038,6 +1038,28 @@ fn aovs_render_for_every_transmission_path() {
     assert!(z.iter().filter(|d| d.is_finite()).count() > 200, "the talk's materials are in Z");
 }
 
+/// `--env` goes through the importer's file-access policy: a FIFO is refused from its
+/// metadata (no read blocks), a folder named like an image too.
+#[cfg(unix)]
+#[test]
+fn an_environment_that_is_a_fifo_or_a_folder_is_refused_without_blocking() {
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("sky.exr");
+    let c = std::ffi::CString::new(fifo.as_os_str().as_encoded_bytes()).unwrap();
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+    let folder = dir.path().join("sky.hdr");
+    std::fs::create_dir(&folder).unwrap();
+    for (env, kind) in [(&fifo, "a FIFO"), (&folder, "a folder")] {
+        let out = dir.path().join("out");
+        let t = std::time::Instant::now();
+        let o = render_tiny(&root().join("samples/ext_texture_transform.glb"), &out, &["--env", env.to_str().unwrap()]);
+        assert!(t.elapsed() < std::time::Duration::from_secs(20), "{:?}", t.elapsed());
+        assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+        assert!(stderr(&o).contains(&format!("which is {kind}, not a regular file")), "{}", text(&o));
+        assert!(entries(&out).is_empty(), "{:?}", entries(&out));
+    }
+}
+
 #[test]
 fn an_environment_whose_header_claims_too_many_pixels_is_refused_before_decoding() {
     // 2097152 x 128 in its header (4 GiB as f32 texels), 32 KB on disk.

@@ -149,7 +149,7 @@ fn extreme_parameters_stay_finite_in_both_renderers() {
     let mut renderer = Renderer::new(None).expect("a device (lavapipe on CPU machines)");
     renderer.set_environment(&EnvironmentSource::Studio).unwrap();
     renderer.set_background(Background::Environment);
-    let env = EnvironmentSource::Studio.equirect().unwrap();
+    let env = EnvironmentSource::Studio.equirect();
     let mut report = Vec::new();
     let mut invalid = Vec::new();
     for (name, layers) in cases() {

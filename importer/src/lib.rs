@@ -8,6 +8,7 @@
 //! as [`ImportError::Panic`] as a last line of defence.
 
 pub mod access;
+pub mod environment;
 mod error;
 mod geometry;
 pub mod glb;

@@ -49,7 +49,7 @@ fn scene_of(meshes: Vec<Mesh>, materials: Vec<Material>) -> Scene {
 
 fn render_scene(scene: &Scene, env: &EnvironmentSource, lights: &[Light], size: u32, settings: &Settings) -> Image {
     let view = turntable_view(scene.bounds().unwrap(), 0, 8, 1.0);
-    render(scene, lights, &env.equirect().unwrap(), &view, (size, size), settings, &mut |_, _| {}).unwrap()
+    render(scene, lights, &env.equirect(), &view, (size, size), settings, &mut |_, _| {}).unwrap()
 }
 
 fn settings(spp: u32, seed: u64) -> Settings {

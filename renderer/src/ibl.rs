@@ -184,7 +184,7 @@ impl Ibl {
         let kernels = &r.kernels;
         // Every source, the built-in studio too, is an image made on the CPU (one
         // definition that the reference renderer reads as well).
-        let image = source.equirect().map_err(RenderError::Environment)?;
+        let image = source.equirect();
         let size = (image.width as u32, image.height as u32);
         let mips = mip_count(size.0, size.1);
         let src = texture(device, "environment", size, mips);

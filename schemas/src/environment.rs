@@ -1,18 +1,45 @@
 //! The environment that lights a scene: the built-in procedural studio, an
-//! equirectangular file, or a uniform colour, as one linear RGBA equirect image that
-//! every renderer (the real-time path and the reference) reads.
+//! equirectangular image (decoded from its file by the importer, under its file-access
+//! policy and limits: `lacquer_importer::environment`), or a uniform colour, as one linear
+//! RGBA equirect image that every renderer (the real-time path and the reference) reads.
 
-use std::path::{Path, PathBuf};
+use std::borrow::Cow;
+use std::path::PathBuf;
+use std::sync::Arc;
 
 /// Where the environment comes from.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone)]
 pub enum EnvironmentSource {
     /// The built-in procedural studio.
     Studio,
-    /// An equirectangular .hdr or .exr.
-    File(PathBuf),
+    /// A decoded equirectangular image and the file it came from (for messages and keys).
+    Image { source: PathBuf, image: Arc<Equirect> },
     /// The same linear radiance from every direction (white furnace tests).
     Uniform([f32; 3]),
+}
+
+/// Two images are the same environment when they are the same decoded image (a renderer
+/// keeps its precomputed lighting for it) of the same file.
+impl PartialEq for EnvironmentSource {
+    fn eq(&self, other: &Self) -> bool {
+        match (self, other) {
+            (Self::Studio, Self::Studio) => true,
+            (Self::Image { source: a, image: x }, Self::Image { source: b, image: y }) => a == b && Arc::ptr_eq(x, y),
+            (Self::Uniform(a), Self::Uniform(b)) => a == b,
+            _ => false,
+        }
+    }
+}
+
+/// The file, not its texels.
+impl std::fmt::Debug for EnvironmentSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Studio => f.write_str("Studio"),
+            Self::Image { source, image } => write!(f, "Image({}, {}x{})", source.display(), image.width, image.height),
+            Self::Uniform(c) => write!(f, "Uniform({c:?})"),
+        }
+    }
 }
 
 /// A linear RGBA equirectangular image, rows top (+Y) to bottom; u = 0.5 looks down -Z.
@@ -107,39 +134,15 @@ pub fn half_size(pixels: &[[f32; 4]], w: usize, h: usize) -> (Vec<[f32; 4]>, usi
     (next, nw, nh)
 }
 
-/// Reads an equirectangular .hdr or .exr as linear RGBA, clamped into half-float range
-/// (what a half-float texture holds), at most `MAX_SOURCE_WIDTH` wide.
-pub fn load_equirect(path: &Path) -> Result<Equirect, String> {
-    let err = |m: String| format!("{}: {m}", path.display());
-    let ext = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
-    // The size from the header first: the decoders allocate from it before reading a pixel.
-    let limit = |w: usize, h: usize| crate::limits::check_image_size(w as u64, h as u64).map_err(&err);
-    let (w, h, mut pixels) = match ext.as_str() {
-        "exr" => {
-            let meta =
-                exr::meta::MetaData::read_from_file(path, false).map_err(|e| err(format!("not a readable EXR: {e}")))?;
-            for header in &meta.headers {
-                limit(header.layer_size.width(), header.layer_size.height())?;
-            }
-            let image = exr::prelude::read_first_rgba_layer_from_file(
-                path,
-                |res, _| (res.0, res.1, vec![[0.0f32; 4]; res.0 * res.1]),
-                |(w, _, px), pos, (r, g, b, a): (f32, f32, f32, f32)| px[pos.1 * *w + pos.0] = [r, g, b, a],
-            )
-            .map_err(|e| err(format!("not a readable EXR: {e}")))?;
-            image.layer_data.channel_data.pixels
-        }
-        "hdr" => {
-            let (w, h) = image::image_dimensions(path).map_err(|e| err(format!("not a readable Radiance HDR: {e}")))?;
-            limit(w as usize, h as usize)?;
-            let image = image::open(path).map_err(|e| err(format!("not a readable Radiance HDR: {e}")))?.to_rgba32f();
-            let (w, h) = (image.width() as usize, image.height() as usize);
-            (w, h, image.pixels().map(|p| p.0).collect())
-        }
-        _ => return Err(err("environment must be an equirectangular .hdr or .exr".into())),
-    };
-    if w < 8 || h < 4 {
-        return Err(err(format!("{w}x{h} is too small for an environment")));
+/// The smallest environment image accepted.
+pub const MIN_SIZE: (usize, usize) = (8, 4);
+
+/// A decoded image as an environment: clamped into half-float range (what a half-float
+/// texture holds; NaN and negative to 0), alpha 1, box-filtered down to at most
+/// `MAX_SOURCE_WIDTH` wide; refused under `MIN_SIZE`.
+pub fn equirect_from_pixels(width: usize, height: usize, mut pixels: Vec<[f32; 4]>) -> Result<Equirect, String> {
+    if width < MIN_SIZE.0 || height < MIN_SIZE.1 {
+        return Err(format!("{width}x{height} is too small for an environment"));
     }
     for p in &mut pixels {
         for c in p.iter_mut() {
@@ -147,7 +150,7 @@ pub fn load_equirect(path: &Path) -> Result<Equirect, String> {
         }
         p[3] = 1.0;
     }
-    let (mut w, mut h) = (w, h);
+    let (mut w, mut h) = (width, height);
     while w > MAX_SOURCE_WIDTH {
         (pixels, w, h) = half_size(&pixels, w, h);
     }
@@ -155,14 +158,14 @@ pub fn load_equirect(path: &Path) -> Result<Equirect, String> {
 }
 
 impl EnvironmentSource {
-    /// The environment as an image: the studio at `STUDIO_SIZE`, the file, or 16x8 texels
-    /// of the uniform colour.
-    pub fn equirect(&self) -> Result<Equirect, String> {
+    /// The environment as an image: the studio at `STUDIO_SIZE`, the decoded image, or 16x8
+    /// texels of the uniform colour.
+    pub fn equirect(&self) -> Cow<'_, Equirect> {
         match self {
-            EnvironmentSource::Studio => Ok(studio(STUDIO_SIZE.0, STUDIO_SIZE.1)),
-            EnvironmentSource::File(p) => load_equirect(p),
+            EnvironmentSource::Studio => Cow::Owned(studio(STUDIO_SIZE.0, STUDIO_SIZE.1)),
+            EnvironmentSource::Image { image, .. } => Cow::Borrowed(image),
             EnvironmentSource::Uniform(c) => {
-                Ok(Equirect { width: 16, height: 8, pixels: vec![[c[0], c[1], c[2], 1.0]; 16 * 8] })
+                Cow::Owned(Equirect { width: 16, height: 8, pixels: vec![[c[0], c[1], c[2], 1.0]; 16 * 8] })
             }
         }
     }
