@@ -425,6 +425,33 @@ fn a_link_out_of_the_folder_is_refused_by_every_command_unless_its_root_is_allow
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
 }
 
+/// What `validate` flags as unreadable glTF 2.0 is refused by `inspect`, `compile` and
+/// `render` too (exit 3, nothing written), the validator's code in the message.
+#[test]
+fn spec_invalid_structure_is_refused_by_inspect_compile_and_render() {
+    let dir = tempfile::tempdir().unwrap();
+    type Edit = fn(&mut Value);
+    let cases: [(&str, &str, Edit); 3] = [
+        ("v3", "UNKNOWN_ASSET_MAJOR_VERSION at /asset/version", |g| g["asset"]["version"] = json!("3.0")),
+        ("loop", "NODE_LOOP at /nodes/0", |g| g["nodes"] = json!([{ "mesh": 0, "children": [1] }, { "children": [0] }])),
+        ("parents", "NODE_PARENT_OVERRIDE at /nodes/1/children/0", |g| {
+            g["nodes"] = json!([{ "children": [2] }, { "children": [2] }, { "mesh": 0 }]);
+            g["scenes"] = json!([{ "nodes": [0, 1] }]);
+        }),
+    ];
+    for (name, code, edit) in cases {
+        let p = write_triangle(dir.path(), name, &POSITIONS, edit);
+        expect_bad_input(&p, &[code]);
+        let out = dir.path().join(format!("{name}-shaders"));
+        for args in [&["inspect"][..], &["compile", "--out", out.to_str().unwrap(), "--timing-frames", "0"]] {
+            let o = lacquer().args(args).arg(&p).output().unwrap();
+            assert_eq!(o.status.code(), Some(3), "{args:?}: {}", text(&o));
+            assert!(stderr(&o).contains(code) && stderr(&o).contains(&p.display().to_string()), "{args:?}: {}", text(&o));
+        }
+        assert!(!out.exists(), "compile wrote {out:?}");
+    }
+}
+
 #[test]
 fn texture_outside_the_asset_folder_is_read_when_allowed() {
     let dir = tempfile::tempdir().unwrap();

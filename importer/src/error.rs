@@ -22,6 +22,11 @@ pub enum ImportError {
     /// The glTF parses but breaks the specification (dangling indices, bad enums...).
     #[error("{file}: invalid glTF: {problem}")]
     Invalid { file: String, problem: String },
+    /// The asset breaks a structure rule that makes it unreadable as glTF 2.0 (an unknown
+    /// major version, a node loop, a node with two parents: `crate::structure`);
+    /// `problem` lists each as glTF-Validator's code, JSON pointer and message.
+    #[error("{file}: invalid glTF: {problem}")]
+    Structure { file: String, problem: String },
     /// `extensionsRequired` names an extension this importer does not implement.
     #[error("{file}: requires extension {extension}, which this importer does not support")]
     UnsupportedRequiredExtension { file: String, extension: String },
@@ -76,6 +81,7 @@ impl ImportError {
             | ImportError::Glb { file, .. }
             | ImportError::Json { file, .. }
             | ImportError::Invalid { file, .. }
+            | ImportError::Structure { file, .. }
             | ImportError::UnsupportedRequiredExtension { file, .. }
             | ImportError::Refused { file, .. }
             | ImportError::Resource { file, .. }

@@ -16,6 +16,7 @@ mod layered;
 mod materials;
 mod native;
 pub mod sphere;
+pub mod structure;
 mod textures;
 pub mod uri;
 pub mod usd;
@@ -320,6 +321,23 @@ fn import(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &ImportOptions
         }
     }
     let doc = &gltf.document;
+
+    // A version this reader does not know, or a hierarchy that is not a forest: refused with
+    // glTF-Validator's codes, as `validate` reports them (crate::structure).
+    let mut refusals = Vec::new();
+    for f in structure::check(doc) {
+        if f.rule.default_severity == Severity::Error {
+            refusals.push(format!("{} at {}: {}", f.rule.code, f.pointer, f.message));
+        } else {
+            ctx.diag(f.rule.default_severity, f.rule.code, f.pointer, f.message);
+        }
+    }
+    if !refusals.is_empty() {
+        let n = refusals.len();
+        refusals.truncate(5);
+        let more = if n > 5 { format!(" (and {} more)", n - 5) } else { String::new() };
+        return Err(ImportError::Structure { file, problem: refusals.join("; ") + &more });
+    }
 
     let mut scene = Scene { source: file.clone(), ..Default::default() };
 

@@ -187,19 +187,44 @@ fn bad_extension_texture_index() {
 }
 
 #[test]
-fn node_cycle_terminates() {
+fn node_loops_two_parents_and_unknown_major_versions_are_refused_with_the_validators_codes() {
     let dir = tempfile::tempdir().unwrap();
     let (mut doc, bin) = quad_doc(vec![]);
     doc["nodes"] = json!([{"mesh": 0, "children": [1]}, {"children": [0]}]);
     doc["scenes"] = json!([{"nodes": [0]}]);
-    // Either refused by validation or walked once with a warning; never a hang or panic.
-    match load_doc(dir.path(), "cycle", doc, &bin) {
-        Ok(scene) => {
-            assert_eq!(scene.instances.len(), 1);
-            assert!(scene.diagnostics.iter().any(|d| d.code == "node-revisited"));
-        }
-        Err(e) => assert!(!matches!(e, ImportError::Panic { .. }) && e.to_string().contains("cycle.gltf"), "{e}"),
-    }
+    let e = load_doc(dir.path(), "cycle", doc.clone(), &bin).unwrap_err();
+    assert!(matches!(e, ImportError::Structure { .. }), "{e}");
+    let msg = e.to_string();
+    assert!(msg.contains("cycle.gltf") && msg.contains("NODE_LOOP at /nodes/0: Node is a part of a node loop."), "{msg}");
+
+    doc["nodes"] = json!([{"children": [2]}, {"children": [2]}, {"mesh": 0}]);
+    doc["scenes"] = json!([{"nodes": [0, 1]}]);
+    let msg = load_doc(dir.path(), "parents", doc.clone(), &bin).unwrap_err().to_string();
+    assert!(msg.contains("NODE_PARENT_OVERRIDE at /nodes/1/children/0"), "{msg}");
+
+    doc["nodes"] = json!([{"mesh": 0}]);
+    doc["scenes"] = json!([{"nodes": [0]}]);
+    doc["asset"]["version"] = json!("3.0");
+    let msg = load_doc(dir.path(), "v3", doc.clone(), &bin).unwrap_err().to_string();
+    assert!(msg.contains("UNKNOWN_ASSET_MAJOR_VERSION at /asset/version: Unknown glTF major asset version: 3."), "{msg}");
+    // A newer minor version imports, with the validator's warning.
+    doc["asset"]["version"] = json!("2.1");
+    let scene = load_doc(dir.path(), "v21", doc, &bin).unwrap();
+    assert!(scene.diagnostics.iter().any(|d| d.code == "UNKNOWN_ASSET_MINOR_VERSION"), "{:?}", scene.diagnostics);
+}
+
+/// A deep chain of nodes (100,000) is walked without recursion: no stack overflow.
+#[test]
+fn a_deep_node_chain_is_walked_without_overflowing_the_stack() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mut doc, bin) = quad_doc(vec![]);
+    let n = 100_000;
+    let mut nodes: Vec<serde_json::Value> = (0..n - 1).map(|i| json!({"children": [i + 1]})).collect();
+    nodes.push(json!({"mesh": 0}));
+    doc["nodes"] = json!(nodes);
+    doc["scenes"] = json!([{"nodes": [0]}]);
+    let scene = load_doc(dir.path(), "deep", doc, &bin).unwrap();
+    assert_eq!(scene.instances.len(), 1);
 }
 
 fn sample_glb() -> Vec<u8> {

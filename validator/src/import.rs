@@ -49,6 +49,9 @@ pub fn run(path: &Path, opts: &ImportOptions, usd: bool, spec_checked: bool, raw
             }
             complete.then_some(scene)
         }
+        // The spec layer reported each broken structure rule already, under its own code
+        // (which a configuration may downgrade): no second issue for the refusal.
+        Err(ImportError::Structure { .. }) if spec_checked => None,
         Err(e) => {
             if e.is_tool_failure() || matches!(e, ImportError::Panic { .. }) {
                 raw.unreadable = true;

@@ -67,6 +67,8 @@ fn every_code_the_importer_and_cli_emit_is_in_the_table() {
     let mut files = Vec::new();
     rust_files(&repo().join("importer/src"), &mut files);
     rust_files(&repo().join("src"), &mut files);
+    // The sanitize step every importer runs lives in schemas (ranges.rs).
+    files.push(repo().join("schemas/src/ranges.rs"));
     let mut codes_seen = std::collections::BTreeSet::new();
     for f in &files {
         let text = std::fs::read_to_string(f).unwrap();

@@ -14,48 +14,24 @@ pub const VERSION_CHECK: &str = "gltf.version";
 pub const EXTENSIONS_CHECK: &str = "gltf.extensions";
 pub const NODES_CHECK: &str = "gltf.nodes";
 
-/// "2.0" -> (2, 0).
-fn parse_version(s: &str) -> Option<(u64, u64)> {
-    let (major, minor) = s.split_once('.')?;
-    let digits = |t: &str| !t.is_empty() && t.bytes().all(|b| b.is_ascii_digit()) && (t == "0" || !t.starts_with('0'));
-    if !digits(major) || !digits(minor) {
-        return None;
-    }
-    Some((major.parse().ok()?, minor.parse().ok()?))
+fn issues(
+    findings: impl IntoIterator<Item = lacquer_importer::structure::Finding>,
+    check: &'static str,
+    out: &mut Vec<Issue>,
+) {
+    out.extend(findings.into_iter().map(|f| at(f.rule, check, f.pointer, f.message)));
 }
 
-/// asset.version (and minVersion): major 2, minor 0.
+/// asset.version (and minVersion): major 2, minor 0 (the importer's rule, which refuses
+/// what it finds an error in).
 pub fn version(root: &Map<String, Value>, out: &mut Vec<Issue>) {
     let Some(asset) = root.get("asset").and_then(Value::as_object) else {
         return;
     };
-    for key in ["version", "minVersion"] {
-        let Some(s) = asset.get(key).and_then(Value::as_str) else {
-            continue;
-        };
-        let p = format!("/asset/{key}");
-        match parse_version(s) {
-            None => out.push(at(
-                &codes::VALUE_NOT_IN_RANGE,
-                VERSION_CHECK,
-                p,
-                format!("Value '{s}' does not match the version pattern MAJOR.MINOR."),
-            )),
-            Some((major, _)) if major != 2 => out.push(at(
-                &codes::UNKNOWN_ASSET_MAJOR_VERSION,
-                VERSION_CHECK,
-                p,
-                format!("Unknown glTF major asset version: {major}."),
-            )),
-            Some((_, minor)) if minor > 0 => out.push(at(
-                &codes::UNKNOWN_ASSET_MINOR_VERSION,
-                VERSION_CHECK,
-                p,
-                format!("Unknown glTF minor asset version: {minor}."),
-            )),
-            _ => {}
-        }
-    }
+    let found = ["version", "minVersion"]
+        .into_iter()
+        .filter_map(|key| lacquer_importer::structure::version(key, asset.get(key).and_then(Value::as_str)?));
+    issues(found, VERSION_CHECK, out);
 }
 
 /// Every `extensions` object in the document: (pointer to it, extension name).
@@ -171,85 +147,21 @@ pub fn extensions(root: &Map<String, Value>, supported: &[&str], out: &mut Vec<I
     }
 }
 
-/// Node hierarchy: one parent per node, no cycles, scenes list root nodes only.
+/// Node hierarchy: one parent per node, no cycles, scenes list root nodes only (the
+/// importer's rule, which refuses what it finds an error in).
 pub fn nodes(root: &Map<String, Value>, out: &mut Vec<Issue>) {
     let Some(nodes) = root.get("nodes").and_then(Value::as_array) else {
         return;
     };
-    let n = nodes.len();
-    let children: Vec<Vec<usize>> = nodes
-        .iter()
-        .map(|node| {
-            node.get("children")
-                .and_then(Value::as_array)
-                .map(|c| c.iter().filter_map(Value::as_u64).map(|i| i as usize).filter(|&i| i < n).collect())
-                .unwrap_or_default()
-        })
-        .collect();
-    let mut parent: Vec<Option<usize>> = vec![None; n];
-    for (p, kids) in children.iter().enumerate() {
-        for (k, &c) in kids.iter().enumerate() {
-            match parent[c] {
-                None => parent[c] = Some(p),
-                Some(first) if first != p => out.push(at(
-                    &codes::NODE_PARENT_OVERRIDE,
-                    NODES_CHECK,
-                    format!("/nodes/{p}/children/{k}"),
-                    format!("Value overrides parent of node {c} (already a child of node {first})."),
-                )),
-                _ => {}
-            }
-        }
-    }
-    // Loops: an iterative depth-first walk over every `children` edge (linear, no
-    // recursion, so a hostile hierarchy neither hangs nor overflows the stack).
-    let mut state = vec![0u8; n]; // 0 unseen, 1 on the walk's path, 2 done
-    let mut in_loop = vec![false; n];
-    for start in 0..n {
-        if state[start] != 0 {
-            continue;
-        }
-        let mut stack: Vec<(usize, usize)> = vec![(start, 0)];
-        state[start] = 1;
-        while let Some(&mut (node, ref mut next)) = stack.last_mut() {
-            if let Some(&child) = children[node].get(*next) {
-                *next += 1;
-                match state[child] {
-                    0 => {
-                        state[child] = 1;
-                        stack.push((child, 0));
-                    }
-                    1 => {
-                        let from = stack.iter().position(|&(x, _)| x == child).unwrap_or(0);
-                        for &(x, _) in &stack[from..] {
-                            in_loop[x] = true;
-                        }
-                    }
-                    _ => {}
-                }
-            } else {
-                state[node] = 2;
-                stack.pop();
-            }
-        }
-    }
-    for (i, _) in in_loop.iter().enumerate().filter(|(_, l)| **l) {
-        out.push(at(&codes::NODE_LOOP, NODES_CHECK, format!("/nodes/{i}"), "Node is a part of a node loop.".into()));
-    }
-    for (s, scene) in root.get("scenes").and_then(Value::as_array).into_iter().flatten().enumerate() {
-        for (k, v) in scene.get("nodes").and_then(Value::as_array).into_iter().flatten().enumerate() {
-            if let Some(i) = v.as_u64().map(|i| i as usize).filter(|&i| i < n) {
-                if parent[i].is_some() {
-                    out.push(at(
-                        &codes::SCENE_NON_ROOT_NODE,
-                        NODES_CHECK,
-                        format!("/scenes/{s}/nodes/{k}"),
-                        format!("Node {i} is not a root node."),
-                    ));
-                }
-            }
-        }
-    }
+    let indices = |v: Option<&Value>| -> Vec<usize> {
+        v.and_then(Value::as_array)
+            .map(|c| c.iter().filter_map(Value::as_u64).map(|i| i as usize).collect())
+            .unwrap_or_default()
+    };
+    let children: Vec<Vec<usize>> = nodes.iter().map(|node| indices(node.get("children"))).collect();
+    let scenes: Vec<Vec<usize>> =
+        root.get("scenes").and_then(Value::as_array).into_iter().flatten().map(|s| indices(s.get("nodes"))).collect();
+    issues(lacquer_importer::structure::nodes(&children, &scenes), NODES_CHECK, out);
 }
 
 #[cfg(test)]
