@@ -44,6 +44,20 @@ pub struct InputArgs {
     #[arg(long = "allow-root", value_name = "DIR")]
     #[serde(default)]
     pub allow_roots: Vec<PathBuf>,
+    /// Bytes read from one file the asset names, a data URI or the asset file itself
+    /// (default 2 GiB).
+    #[arg(long, value_name = "BYTES")]
+    #[serde(default)]
+    pub max_buffer_bytes: Option<u64>,
+    /// Elements in one accessor, with or without a buffer view (default 268435456).
+    #[arg(long, value_name = "N")]
+    #[serde(default)]
+    pub max_accessor_elements: Option<u64>,
+    /// Decoded texture memory of one asset, 16 bytes a pixel summed over its images
+    /// (default 8 GiB).
+    #[arg(long, value_name = "BYTES")]
+    #[serde(default)]
+    pub max_texture_memory: Option<u64>,
     /// USD variant selection (repeatable): every prim with variant set SET selects NAME.
     #[arg(long = "variant", value_name = "SET=NAME", value_parser = parse_variant)]
     pub variants: Vec<(String, String)>,
@@ -79,6 +93,7 @@ impl InputArgs {
         lacquer_importer::ImportOptions {
             allow_outside_textures: self.allow_outside_textures,
             allow_roots: self.allow_roots.clone(),
+            limits: self.limits(),
             usd: lacquer_importer::UsdOptions {
                 variants: self.variants.clone(),
                 timeout: self.usd_timeout.map_or(defaults.timeout, std::time::Duration::from_secs_f64),
@@ -90,11 +105,31 @@ impl InputArgs {
         }
     }
 
+    /// The limits these arguments set, the defaults elsewhere.
+    pub fn limits(&self) -> lacquer_schema::limits::Limits {
+        let d = lacquer_schema::limits::Limits::DEFAULT;
+        lacquer_schema::limits::Limits {
+            max_buffer_bytes: self.max_buffer_bytes.unwrap_or(d.max_buffer_bytes),
+            max_accessor_elements: self.max_accessor_elements.unwrap_or(d.max_accessor_elements),
+            max_texture_bytes: self.max_texture_memory.unwrap_or(d.max_texture_bytes),
+            ..d
+        }
+    }
+
     /// The same options as command-line arguments (for a child `lacquer`).
     pub fn to_args(&self) -> Vec<String> {
         let mut out = Vec::new();
         if self.allow_outside_textures {
             out.push("--allow-outside-textures".to_string());
+        }
+        for (flag, v) in [
+            ("--max-buffer-bytes", self.max_buffer_bytes),
+            ("--max-accessor-elements", self.max_accessor_elements),
+            ("--max-texture-memory", self.max_texture_memory),
+        ] {
+            if let Some(v) = v {
+                out.extend([flag.to_string(), v.to_string()]);
+            }
         }
         for root in &self.allow_roots {
             out.extend(["--allow-root".to_string(), root.display().to_string()]);

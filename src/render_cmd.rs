@@ -27,10 +27,11 @@ impl FromStr for Size {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
         let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("size `{s}` is not WxH"))?;
-        let parse = |v: &str| v.trim().parse::<u32>().ok().filter(|&n| (1..=16384).contains(&n));
+        // The frame limit (`--max-frame-size`) is checked with the other settings.
+        let parse = |v: &str| v.trim().parse::<u32>().ok().filter(|&n| n >= 1);
         match (parse(w), parse(h)) {
             (Some(width), Some(height)) => Ok(Size { width, height }),
-            _ => Err(format!("size `{s}`: width and height must be 1..=16384")),
+            _ => Err(format!("size `{s}`: width and height must be whole numbers from 1")),
         }
     }
 }
@@ -106,6 +107,10 @@ pub struct RenderArgs {
     #[arg(long, default_value = "512x512")]
     #[schemars(with = "String")]
     pub size: Size,
+    /// The largest frame --size may ask for, in pixels on a side (default 16384).
+    #[arg(long, value_name = "PIXELS")]
+    #[serde(default)]
+    pub max_frame_size: Option<u32>,
     /// Render only frames A-B of the turntable (inclusive), identical to a full run's.
     #[arg(long)]
     #[schemars(with = "Option<String>")]
@@ -181,6 +186,7 @@ impl Default for RenderArgs {
         RenderArgs {
             turntable: 36,
             size: Size { width: 512, height: 512 },
+            max_frame_size: None,
             frames: None,
             env: None,
             exposure: 0.0,
@@ -216,6 +222,15 @@ impl RenderArgs {
 impl RenderArgs {
     /// The frame numbers to render, checked against the turntable length.
     pub fn frame_numbers(&self) -> Result<std::ops::RangeInclusive<u32>, CliError> {
+        let max = self.max_frame_size.unwrap_or(lacquer_schema::limits::Limits::DEFAULT.max_frame_size);
+        if self.size.width > max || self.size.height > max {
+            return Err(CliError::Usage(format!(
+                "--size {}x{} is over the frame limit of {max} pixels on a side ({} raises it)",
+                self.size.width,
+                self.size.height,
+                lacquer_schema::limits::MAX_FRAME_SIZE_FLAG
+            )));
+        }
         if self.turntable == 0 {
             return Err(CliError::Usage("--turntable must be at least 1".into()));
         }

@@ -292,6 +292,7 @@ pub fn run(args: &ValidateArgs) -> Result<i32, CliError> {
     let opts = lacquer_validator::Options {
         allow_outside: args.input.allow_outside_textures,
         allow_roots: args.input.allow_roots.clone(),
+        limits: args.input.limits(),
         no_resources: args.no_resources,
         usd: args.input.import_options().usd,
         scene_check: None,

@@ -452,6 +452,43 @@ fn spec_invalid_structure_is_refused_by_inspect_compile_and_render() {
     }
 }
 
+/// The limits' flags on the command line: a frame over `--max-frame-size` is a usage error
+/// (exit 64) naming the flag, before any device or asset is opened; `--max-buffer-bytes`
+/// refuses an asset (exit 3) naming it; a scene of 20 lights renders its strongest 16 with
+/// a warning (the renderer refuses more than 16).
+#[test]
+fn the_limits_have_flags_and_twenty_lights_render() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write_triangle(dir.path(), "tri", &POSITIONS, |_| {});
+    let out = dir.path().join("out");
+    for extra in [&["--size", "16385x16"][..], &["--size", "16x16", "--max-frame-size", "8"]] {
+        let o = lacquer().arg("render").arg(&p).args(["--turntable", "1", "--out"]).arg(&out).args(extra).output().unwrap();
+        assert_eq!(o.status.code(), Some(64), "{extra:?}: {}", text(&o));
+        assert!(stderr(&o).contains("over the frame limit") && stderr(&o).contains("--max-frame-size"), "{}", text(&o));
+    }
+    assert!(entries(&out).is_empty());
+    let o = lacquer().arg("inspect").arg(&p).args(["--max-buffer-bytes", "16"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    assert!(stderr(&o).contains("--max-buffer-bytes") && stderr(&o).contains(&p.display().to_string()), "{}", text(&o));
+
+    let lit = write_triangle(dir.path(), "lit", &POSITIONS, |g| {
+        let lights: Vec<Value> = (0..20).map(|i| json!({ "type": "point", "intensity": i as f32 + 1.0 })).collect();
+        g["extensionsUsed"] = json!(["KHR_lights_punctual"]);
+        g["extensions"] = json!({ "KHR_lights_punctual": { "lights": lights } });
+        let mut nodes = vec![g["nodes"][0].clone()];
+        nodes.extend(
+            (0..20)
+                .map(|i| json!({ "translation": [0.0, 0.0, 2.0], "extensions": { "KHR_lights_punctual": { "light": i } } })),
+        );
+        g["nodes"] = json!(nodes);
+        g["scenes"] = json!([{ "nodes": (0..21).collect::<Vec<_>>() }]);
+    });
+    let o = render_tiny(&lit, &out, &[]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert!(stderr(&o).contains("the strongest 16 are kept, 4 dropped"), "{}", text(&o));
+    assert_eq!(entries(&out), BTreeSet::from([frame_name(0)]));
+}
+
 #[test]
 fn texture_outside_the_asset_folder_is_read_when_allowed() {
     let dir = tempfile::tempdir().unwrap();

@@ -25,7 +25,7 @@ pub const FRAGMENT_ENTRY: &str = "fs_main";
 pub const AOV_ENTRY: &str = "aov_fs";
 
 /// Punctual lights a frame holds (`Frame::lights`; the WGSL constant `MAX_LIGHTS`).
-pub const MAX_LIGHTS: usize = 16;
+pub const MAX_LIGHTS: usize = lacquer_schema::limits::MAX_LIGHTS;
 /// `PunctualLight::direction`'s w: the light's kind.
 pub const LIGHT_DIRECTIONAL: f32 = 0.0;
 pub const LIGHT_POINT: f32 = 1.0;

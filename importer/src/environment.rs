@@ -31,7 +31,7 @@ pub fn load_environment(path: &Path) -> Result<Equirect, ImportError> {
     let decoded = if ext == "exr" {
         crate::textures::decode_exr(&bytes).map_err(image_err)?
     } else {
-        crate::textures::decode_raster(&bytes, Some(image::ImageFormat::Hdr))
+        crate::textures::decode_raster(&bytes, Some(image::ImageFormat::Hdr), &|_, _| Ok(()))
             .map_err(|e| image_err(format!("not a readable Radiance HDR: {e}")))?
     };
     equirect_from_pixels(decoded.width as usize, decoded.height as usize, decoded.pixels).map_err(image_err)

@@ -22,6 +22,15 @@ pub(crate) fn load_buffers(ctx: &Ctx, doc: &Document, bin: Option<&[u8]>) -> Res
                 }
             },
             gltf::buffer::Source::Uri(uri) => {
+                // Refused before reading when it declares more than the limit.
+                let max = ctx.opts.limits.max_buffer_bytes;
+                if buffer.length() as u64 > max {
+                    return Err(ctx.data_err(format!(
+                        "buffer {i} declares {} bytes, over the limit of {max} ({} raises it)",
+                        buffer.length(),
+                        lacquer_schema::limits::MAX_BUFFER_BYTES_FLAG
+                    )));
+                }
                 (ctx.read_uri(uri, &format!("buffer {i}"))?, format!("\"{}\"", crate::shorten(uri)))
             }
         };
@@ -130,6 +139,14 @@ fn check_accessor(
     let count = acc.count();
     if count == 0 {
         return Err(ctx.data_err(format!("{label} has count 0")));
+    }
+    // Before anything is allocated for it (one without a view is zeros we allocate).
+    let max = ctx.opts.limits.max_accessor_elements;
+    if count as u64 > max {
+        return Err(ctx.data_err(format!(
+            "{label} has {count} elements, over the limit of {max} ({} raises it)",
+            lacquer_schema::limits::MAX_ACCESSOR_ELEMENTS_FLAG
+        )));
     }
     let elem = acc.size();
     if let Some(view) = acc.view() {

@@ -25,6 +25,7 @@ use std::collections::HashMap;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 
+use lacquer_schema::limits::MAX_BUFFER_BYTES_FLAG;
 use lacquer_schema::{ColorSpace, Diagnostic, Material, Origins, Scene, Severity};
 
 pub use error::ImportError;
@@ -67,13 +68,21 @@ pub struct ImportOptions {
     pub allow_outside_textures: bool,
     /// Folders besides the asset's own whose files the asset may name (`--allow-root`).
     pub allow_roots: Vec<std::path::PathBuf>,
+    /// Bytes per file, elements per accessor, decoded texture memory.
+    pub limits: lacquer_schema::limits::Limits,
     /// For USD stages only.
     pub usd: UsdOptions,
 }
 
 impl Default for ImportOptions {
     fn default() -> Self {
-        Self { geometry: true, allow_outside_textures: false, allow_roots: Vec::new(), usd: UsdOptions::default() }
+        Self {
+            geometry: true,
+            allow_outside_textures: false,
+            allow_roots: Vec::new(),
+            limits: Default::default(),
+            usd: UsdOptions::default(),
+        }
     }
 }
 
@@ -117,10 +126,10 @@ fn guarded(file: &str, import: impl FnOnce() -> Result<Scene, ImportError>) -> R
 /// preview UV sphere per material (see [`SPHERE_RADIUS`]).
 pub fn load(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportError> {
     if usd::is_usd_path(path) {
-        return guarded(&path.display().to_string(), || usd::import(path, opts));
+        return guarded(&path.display().to_string(), || usd::import(path, opts).map(limit_lights));
     }
     let file = path.display().to_string();
-    let bytes = access::read_named(path, u64::MAX, "").map_err(|r| match r {
+    let bytes = access::read_named(path, opts.limits.max_buffer_bytes, MAX_BUFFER_BYTES_FLAG).map_err(|r| match r {
         access::Refusal::Io { error, .. } => ImportError::Io { file: file.clone(), source: error },
         r => ImportError::Refused { file: file.clone(), what: "the asset".into(), uri: file.clone(), problem: r.to_string() },
     })?;
@@ -135,7 +144,26 @@ pub fn load(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportError> {
 /// texture sources) resolve against `base_dir`; `source_name`
 /// names the input in errors and in `Scene::source`.
 pub fn load_bytes(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &ImportOptions) -> Result<Scene, ImportError> {
-    guarded(source_name, || import(bytes, base_dir, source_name, opts))
+    guarded(source_name, || import(bytes, base_dir, source_name, opts).map(limit_lights))
+}
+
+/// The strongest `MAX_LIGHTS` punctual lights (the shader's array), with a warning naming
+/// how many were dropped.
+fn limit_lights(mut scene: Scene) -> Scene {
+    let max = lacquer_schema::limits::MAX_LIGHTS;
+    let dropped = lacquer_schema::limits::keep_strongest_lights(&mut scene.lights, max);
+    if dropped > 0 {
+        scene.diagnostics.push(Diagnostic {
+            severity: Severity::Warning,
+            code: "lights-dropped".into(),
+            location: String::new(),
+            message: format!(
+                "{} punctual lights: the strongest {max} are kept, {dropped} dropped (the renderer draws at most {max})",
+                max + dropped
+            ),
+        });
+    }
+    scene
 }
 
 /// State shared by the import steps.
@@ -145,6 +173,8 @@ pub(crate) struct Ctx<'a> {
     pub opts: &'a ImportOptions,
     /// Which files the asset may name (from `base_dir` and `opts`).
     pub access: access::Policy,
+    /// Decoded texture bytes so far, against `opts.limits.max_texture_bytes`.
+    pub texture_bytes: std::cell::Cell<u64>,
     pub diagnostics: Vec<Diagnostic>,
     /// (glTF texture, colour space) -> index in `Scene::textures`, in order of first use.
     pub texture_slots: HashMap<(usize, ColorSpace), usize>,
@@ -183,14 +213,24 @@ impl Ctx<'_> {
             uri: shorten(uri),
             problem,
         };
+        let max = self.opts.limits.max_buffer_bytes;
         if let Some(decoded) = uri::decode_data_uri(uri) {
-            return decoded.map_err(resource);
+            let decoded = decoded.map_err(resource)?;
+            if decoded.len() as u64 > max {
+                let problem = format!(
+                    "its data holds {} bytes, over the limit of {max} ({MAX_BUFFER_BYTES_FLAG} raises it)",
+                    decoded.len()
+                );
+                return Err(ImportError::Refused { file: self.file.clone(), what: what.into(), uri: shorten(uri), problem });
+            }
+            return Ok(decoded);
         }
         // Resolved lexically here, then checked on the real path by the policy.
         match uri::resolve_path(self.base_dir, uri, true) {
-            uri::Resolved::File(path) => {
-                self.access.read(&path, u64::MAX, "").map_err(|r| ImportError::from_refusal(&self.file, what, uri, r))
-            }
+            uri::Resolved::File(path) => self
+                .access
+                .read(&path, max, MAX_BUFFER_BYTES_FLAG)
+                .map_err(|r| ImportError::from_refusal(&self.file, what, uri, r)),
             // Not returned when everything is allowed lexically; the policy decides.
             uri::Resolved::Outside => Err(resource("outside the asset's folder".into())),
             uri::Resolved::Unsupported(problem) => Err(resource(problem)),
@@ -218,6 +258,7 @@ fn import(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &ImportOptions
         base_dir,
         opts,
         access: access::Policy::new(base_dir, &opts.allow_roots, opts.allow_outside_textures),
+        texture_bytes: Default::default(),
         diagnostics: Vec::new(),
         texture_slots: HashMap::new(),
         texture_order: Vec::new(),

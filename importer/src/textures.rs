@@ -89,17 +89,41 @@ pub struct Decoded {
     pub pixels: Vec<[f32; 4]>,
 }
 
+/// A check of an image's size from its header, after the fixed limits and before decoding:
+/// the asset's decoded texture memory (`charge_texture`), or none.
+pub(crate) type Budget<'a> = &'a dyn Fn(u64, u64) -> Result<(), String>;
+
+/// Charges a `width` x `height` image (16 bytes a pixel, decoded) to the asset's decoded
+/// texture memory, refusing it over `Limits::max_texture_bytes`.
+pub(crate) fn charge_texture(ctx: &Ctx, width: u64, height: u64) -> Result<(), String> {
+    let max = ctx.opts.limits.max_texture_bytes;
+    let total = ctx.texture_bytes.get().saturating_add(width * height * 16);
+    if total > max {
+        return Err(format!(
+            "{width}x{height} pixels would bring the asset's decoded textures to {total} bytes, over the limit of {max} ({} raises it; refused before decoding)",
+            lacquer_schema::limits::MAX_TEXTURE_MEMORY_FLAG
+        ));
+    }
+    ctx.texture_bytes.set(total);
+    Ok(())
+}
+
 /// The size of the EXR's largest layer, from its header, checked against the limits:
 /// exr allocates from the header before it reads a pixel.
-fn check_exr_header(read: impl std::io::Read + std::io::Seek) -> Result<(), String> {
+fn check_exr_header(read: impl std::io::Read + std::io::Seek, budget: Budget) -> Result<(), String> {
     let meta = exr::meta::MetaData::read_from_buffered(read, false).map_err(|e| format!("EXR: {e}"))?;
+    let mut largest = (0, 0);
     for h in &meta.headers {
+        let (w, h_) = (h.layer_size.width() as u64, h.layer_size.height() as u64);
+        if w * h_ > largest.0 * largest.1 {
+            largest = (w, h_);
+        }
         lacquer_schema::limits::check_image_size(h.layer_size.width() as u64, h.layer_size.height() as u64)?;
         if h.chunk_count > lacquer_schema::limits::MAX_IMAGE_PIXELS as usize / 16 {
             return Err(format!("EXR: its header declares {} chunks", h.chunk_count));
         }
     }
-    Ok(())
+    budget(largest.0, largest.1)
 }
 
 /// The one EXR reader: the first valid layer's R, G, B and A (alpha 1 where the file has
@@ -107,8 +131,13 @@ fn check_exr_header(read: impl std::io::Read + std::io::Seek) -> Result<(), Stri
 /// against `lacquer_schema::limits` first. Used for USD textures,
 /// and by the CLI and the tests to read frames back.
 pub fn decode_exr(bytes: &[u8]) -> Result<Decoded, String> {
+    decode_exr_within(bytes, &|_, _| Ok(()))
+}
+
+/// [`decode_exr`], the image charged to `budget` before it is decoded.
+pub(crate) fn decode_exr_within(bytes: &[u8], budget: Budget) -> Result<Decoded, String> {
     use exr::prelude::*;
-    check_exr_header(std::io::Cursor::new(bytes))?;
+    check_exr_header(std::io::Cursor::new(bytes), budget)?;
     struct Px {
         w: usize,
         data: Vec<[f32; 4]>,
@@ -156,7 +185,7 @@ fn decode_image(
 
 /// Decodes an encoded image (PNG, JPEG, HDR) to RGBA f32 stored values.
 pub(crate) fn decode_bytes(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<Decoded, ImportError> {
-    decode_raster(bytes, None).map_err(|problem| ImportError::Image {
+    decode_raster(bytes, None, &|w, h| charge_texture(ctx, w, h)).map_err(|problem| ImportError::Image {
         file: ctx.file.clone(),
         what: what.to_string(),
         problem,
@@ -165,7 +194,7 @@ pub(crate) fn decode_bytes(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<Decode
 
 /// The image crate's decoding (of `format`, else the format the bytes show), the header's
 /// size checked against the limits first: decoders allocate from it.
-pub(crate) fn decode_raster(bytes: &[u8], format: Option<image::ImageFormat>) -> Result<Decoded, String> {
+pub(crate) fn decode_raster(bytes: &[u8], format: Option<image::ImageFormat>, budget: Budget) -> Result<Decoded, String> {
     let format = match format {
         Some(f) => f,
         None => image::guess_format(bytes).map_err(|e| e.to_string())?,
@@ -173,6 +202,7 @@ pub(crate) fn decode_raster(bytes: &[u8], format: Option<image::ImageFormat>) ->
     let reader = || image::ImageReader::with_format(std::io::Cursor::new(bytes), format);
     let (w, h) = reader().into_dimensions().map_err(|e| e.to_string())?;
     lacquer_schema::limits::check_image_size(w as u64, h as u64)?;
+    budget(w as u64, h as u64)?;
     let img = reader().decode().map_err(|e| e.to_string())?;
     let rgba = img.to_rgba32f();
     let (width, height) = rgba.dimensions();

@@ -402,3 +402,95 @@ fn json_value_mutations_never_panic() {
     }
     assert!(runs > 100, "{runs}");
 }
+
+fn with_limits(f: impl FnOnce(&mut lacquer_schema::limits::Limits)) -> ImportOptions {
+    let mut opts = ImportOptions::default();
+    f(&mut opts.limits);
+    opts
+}
+
+/// Each limit refuses before it reads or allocates, naming the flag that raises it; at the
+/// limit the asset imports.
+#[test]
+fn the_limits_refuse_naming_their_flags() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mut doc, mut bin) =
+        quad_doc(vec![json!({"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}, "emissiveTexture": {"index": 1}})]);
+    // The buffer larger than the .gltf, the first image larger than both.
+    bin.data.resize(bin.data.len() + 4096, 0);
+    let noise = |x: u32, y: u32| {
+        let h = (x.wrapping_mul(2654435761) ^ y.wrapping_mul(40503)).wrapping_mul(2246822519);
+        [(h >> 24) as u8, (h >> 16) as u8, (h >> 8) as u8, 255]
+    };
+    write_png(&dir.path().join("a.png"), 64, 64, noise);
+    write_png(&dir.path().join("b.png"), 4, 4, |_, _| [1, 2, 3, 255]);
+    doc["images"] = json!([{"uri": "a.png"}, {"uri": "b.png"}]);
+    doc["textures"] = json!([{"source": 0}, {"source": 1}]);
+    let path = write_gltf(dir.path(), "limits", doc, &bin);
+    let len = bin.data.len() as u64;
+
+    // Bytes per buffer: declared over the limit, refused before reading.
+    let e = load(&path, &with_limits(|l| l.max_buffer_bytes = len - 1)).unwrap_err().to_string();
+    assert!(
+        e.contains(&format!("buffer 0 declares {len} bytes, over the limit of {}", len - 1))
+            && e.contains("--max-buffer-bytes"),
+        "{e}"
+    );
+    // An image file over it (the buffer fits): refused from its size.
+    let png = std::fs::metadata(dir.path().join("a.png")).unwrap().len();
+    assert!(png > len + 1, "{png} {len}");
+    let e = load(&path, &with_limits(|l| l.max_buffer_bytes = png - 1)).unwrap_err().to_string();
+    assert!(e.contains("a.png") && e.contains("--max-buffer-bytes"), "{e}");
+
+    // Elements per accessor.
+    let e = load(&path, &with_limits(|l| l.max_accessor_elements = 5)).unwrap_err().to_string();
+    assert!(e.contains("elements, over the limit of 5 (--max-accessor-elements raises it)"), "{e}");
+    assert!(load(&path, &with_limits(|l| l.max_accessor_elements = 6)).is_ok());
+
+    // Decoded texture memory: 64x64 and 4x4 images are 65792 bytes.
+    let e = load(&path, &with_limits(|l| l.max_texture_bytes = 65791)).unwrap_err().to_string();
+    assert!(e.contains("4x4 pixels would bring the asset's decoded textures to 65792 bytes, over the limit of 65791"), "{e}");
+    assert!(e.contains("--max-texture-memory"), "{e}");
+    assert!(load(&path, &with_limits(|l| l.max_texture_bytes = 65792)).is_ok());
+}
+
+/// An accessor claiming 2^31 elements: refused by the default limit, at once, before its
+/// range is looked at.
+#[test]
+fn a_huge_accessor_is_refused_by_the_default_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let (doc, bin) = quad_doc(vec![]);
+    let mut doc = finish(doc, &bin, Some("huge.bin"));
+    doc["accessors"][0]["count"] = json!(1u64 << 31);
+    std::fs::write(dir.path().join("huge.bin"), &bin.data).unwrap();
+    let path = dir.path().join("huge.gltf");
+    std::fs::write(&path, serde_json::to_vec(&doc).unwrap()).unwrap();
+    let t = std::time::Instant::now();
+    let e = load(&path, &ImportOptions::default()).unwrap_err().to_string();
+    assert!(t.elapsed() < std::time::Duration::from_secs(5), "{:?}", t.elapsed());
+    assert!(e.contains("huge.gltf") && e.contains("--max-accessor-elements"), "{e}");
+}
+
+/// More punctual lights than the shader's array: the strongest kept, a warning says how many
+/// were dropped.
+#[test]
+fn more_than_sixteen_lights_keep_the_strongest() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mut doc, bin) = quad_doc(vec![]);
+    let lights: Vec<Value> = (0..20).map(|i| json!({"type": "point", "intensity": i as f32 + 1.0})).collect();
+    doc["extensionsUsed"] = json!(["KHR_lights_punctual"]);
+    doc["extensions"] = json!({"KHR_lights_punctual": {"lights": lights}});
+    let mut nodes = vec![json!({"mesh": 0})];
+    nodes.extend(
+        (0..20).map(|i| json!({"translation": [0.0, 1.0, i as f32], "extensions": {"KHR_lights_punctual": {"light": i}}})),
+    );
+    doc["scenes"] = json!([{"nodes": (0..21).collect::<Vec<_>>()}]);
+    doc["nodes"] = json!(nodes);
+    let scene = load_doc(dir.path(), "lights", doc, &bin).unwrap();
+    assert_eq!(scene.lights.len(), 16);
+    let mut kept: Vec<f32> = scene.lights.iter().map(|l| l.intensity).collect();
+    kept.sort_by(f32::total_cmp);
+    assert_eq!(kept, (5..=20).map(|i| i as f32).collect::<Vec<_>>());
+    let d = scene.diagnostics.iter().find(|d| d.code == "lights-dropped").expect("a warning");
+    assert!(d.message.contains("20 punctual lights: the strongest 16 are kept, 4 dropped"), "{}", d.message);
+}

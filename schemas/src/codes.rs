@@ -459,6 +459,7 @@ pub static IMPORTER_CODES: &[(&str, Rule)] = &[
     ("camera-orthographic", LQ_FEATURE_UNSUPPORTED),
     ("camera-invalid", LQ_FEATURE_UNSUPPORTED),
     ("light-unsupported", LQ_FEATURE_UNSUPPORTED),
+    ("lights-dropped", LQ_FEATURE_UNSUPPORTED),
     ("resources-missing", IO_ERROR),
 ];
 

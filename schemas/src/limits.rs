@@ -1,6 +1,77 @@
-//! Limits every stage that decodes an image applies before it allocates for it (the importer's
-//! textures, the renderer's environment): a header can claim any size, and decoders allocate
-//! from the header before reading a pixel.
+//! The resource limits, in one place: each with its default and the flag that sets it on
+//! every command that reads assets (docs/security.md lists them). The image size limits
+//! every decoder applies before it allocates (a header can claim any size, and decoders
+//! allocate from the header before reading a pixel) are fixed; the rest are [`Limits`].
+
+/// Punctual lights a scene keeps: the shader's light array (`lacquer_compiler::interface`);
+/// beyond it the strongest are kept with a warning (`lights-dropped`).
+pub const MAX_LIGHTS: usize = 16;
+
+/// The limits a user can raise or lower.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Limits {
+    /// Bytes read from one file an asset names (a buffer, an image, a native texture), from
+    /// a data URI, or from the asset file itself (`--max-buffer-bytes`).
+    pub max_buffer_bytes: u64,
+    /// Elements in one accessor, with or without a buffer view (one without is zeros the
+    /// importer allocates) (`--max-accessor-elements`).
+    pub max_accessor_elements: u64,
+    /// Decoded texture memory of one asset, summed over its images: 16 bytes (RGBA f32) per
+    /// pixel (`--max-texture-memory`).
+    pub max_texture_bytes: u64,
+    /// The largest frame `render` draws, in pixels on a side (`--max-frame-size`).
+    pub max_frame_size: u32,
+}
+
+impl Limits {
+    pub const DEFAULT: Limits = Limits {
+        max_buffer_bytes: 2 << 30,
+        max_accessor_elements: 1 << 28,
+        max_texture_bytes: 8 << 30,
+        max_frame_size: 16384,
+    };
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
+}
+
+/// The flags, as the messages name them.
+pub const MAX_BUFFER_BYTES_FLAG: &str = "--max-buffer-bytes";
+pub const MAX_ACCESSOR_ELEMENTS_FLAG: &str = "--max-accessor-elements";
+pub const MAX_TEXTURE_MEMORY_FLAG: &str = "--max-texture-memory";
+pub const MAX_FRAME_SIZE_FLAG: &str = "--max-frame-size";
+
+/// The strongest `max` of `lights` (by the largest colour channel times the intensity, each
+/// light's own unit), in their order; how many were dropped.
+pub fn keep_strongest_lights(lights: &mut Vec<crate::Light>, max: usize) -> usize {
+    if lights.len() <= max {
+        return 0;
+    }
+    let strength = |l: &crate::Light| {
+        let s = l.color.iter().copied().fold(0.0f32, f32::max) * l.intensity;
+        if s.is_finite() {
+            s
+        } else {
+            0.0
+        }
+    };
+    let mut order: Vec<usize> = (0..lights.len()).collect();
+    order.sort_by(|&a, &b| strength(&lights[b]).total_cmp(&strength(&lights[a])).then(a.cmp(&b)));
+    let mut keep = vec![false; lights.len()];
+    for &i in &order[..max] {
+        keep[i] = true;
+    }
+    let dropped = lights.len() - max;
+    let mut i = 0;
+    lights.retain(|_| {
+        i += 1;
+        keep[i - 1]
+    });
+    dropped
+}
 
 /// The largest width or height of an image.
 pub const MAX_IMAGE_DIMENSION: u64 = 16384;
@@ -29,6 +100,15 @@ pub fn check_image_size(width: u64, height: u64) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_strongest_lights_are_kept_in_their_order() {
+        let light = |i: f32| crate::Light::directional([0.0, -1.0, 0.0], [1.0, 1.0, 1.0], i);
+        let mut lights: Vec<_> = [5.0, 1.0, 9.0, 3.0, 7.0].into_iter().map(light).collect();
+        assert_eq!(keep_strongest_lights(&mut lights, 3), 2);
+        assert_eq!(lights.iter().map(|l| l.intensity).collect::<Vec<_>>(), [5.0, 9.0, 7.0]);
+        assert_eq!(keep_strongest_lights(&mut lights, 3), 0);
+    }
 
     #[test]
     fn sizes_at_and_over_the_limits() {

@@ -42,6 +42,8 @@ pub struct Options<'a> {
     pub allow_outside: bool,
     /// Folders besides the asset's own whose files it may name (`--allow-root`).
     pub allow_roots: Vec<std::path::PathBuf>,
+    /// The importer's limits (`--max-buffer-bytes` and the others).
+    pub limits: lacquer_schema::limits::Limits,
     /// false: no buffer or image is read (a fast structural pass).
     pub no_resources: bool,
     pub usd: UsdOptions,
@@ -96,6 +98,7 @@ fn validate_unguarded(path: &Path, uri: &str, opts: &Options) -> RawAsset {
         geometry: !opts.no_resources,
         allow_outside_textures: opts.allow_outside,
         allow_roots: opts.allow_roots.clone(),
+        limits: opts.limits,
         usd: opts.usd.clone(),
     };
     let scene = if lacquer_importer::usd::is_usd_path(path) {

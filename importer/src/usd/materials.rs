@@ -385,7 +385,8 @@ impl Mapper<'_, '_, '_> {
                 }
             }
         } else {
-            match self.ctx.access.read(Path::new(resolved), u64::MAX, "") {
+            let max = self.ctx.opts.limits.max_buffer_bytes;
+            match self.ctx.access.read(Path::new(resolved), max, lacquer_schema::limits::MAX_BUFFER_BYTES_FLAG) {
                 Ok(b) => b,
                 Err(e) => {
                     self.warn("texture-unreadable", loc, format!("cannot read {resolved}: {e}; the fallback is used"));

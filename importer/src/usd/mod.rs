@@ -102,7 +102,11 @@ pub fn shutdown() {
 
 /// Decodes PNG / JPEG / HDR / TGA through the image crate, EXR through the exr crate.
 pub(crate) fn decode_image(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<crate::textures::Decoded, ImportError> {
-    decode(bytes, what).map_err(|problem| ImportError::Image { file: ctx.file.clone(), what: what.to_string(), problem })
+    decode(bytes, what, &|w, h| crate::textures::charge_texture(ctx, w, h)).map_err(|problem| ImportError::Image {
+        file: ctx.file.clone(),
+        what: what.to_string(),
+        problem,
+    })
 }
 
 /// Decodes a texture file's bytes as USD textures are: EXR (by its magic number) through the
@@ -110,18 +114,18 @@ pub(crate) fn decode_image(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<crate:
 /// the image crate. Every header's size is checked against `lacquer_schema::limits` before a
 /// pixel is decoded. Gives width, height and the RGBA stored values.
 pub fn decode_texture(bytes: &[u8], name: &str) -> Result<(u32, u32, Vec<[f32; 4]>), String> {
-    decode(bytes, name).map(|d| (d.width, d.height, d.pixels))
+    decode(bytes, name, &|_, _| Ok(())).map(|d| (d.width, d.height, d.pixels))
 }
 
-fn decode(bytes: &[u8], what: &str) -> Result<crate::textures::Decoded, String> {
+fn decode(bytes: &[u8], what: &str, budget: crate::textures::Budget) -> Result<crate::textures::Decoded, String> {
     if bytes.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
-        return crate::textures::decode_exr(bytes);
+        return crate::textures::decode_exr_within(bytes, budget);
     }
     let name = what.trim_end_matches(']');
     let name = name.rsplit(['[', '/']).next().unwrap_or(name);
     match image::ImageFormat::from_path(name) {
-        Ok(format) if image::guess_format(bytes).is_err() => crate::textures::decode_raster(bytes, Some(format)),
-        _ => crate::textures::decode_raster(bytes, None),
+        Ok(format) if image::guess_format(bytes).is_err() => crate::textures::decode_raster(bytes, Some(format), budget),
+        _ => crate::textures::decode_raster(bytes, None, budget),
     }
 }
 
@@ -218,6 +222,7 @@ pub(crate) fn import(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportE
         base_dir: &base_dir,
         opts,
         access,
+        texture_bytes: Default::default(),
         diagnostics: Vec::new(),
         texture_slots: HashMap::new(),
         texture_order: Vec::new(),
