@@ -91,7 +91,8 @@ fn open_regular(resolved: &Path) -> Result<(std::fs::File, u64), Refusal> {
     #[cfg(unix)]
     {
         use std::os::unix::fs::OpenOptionsExt;
-        options.custom_flags(libc::O_NONBLOCK);
+        // `resolved` is canonical (no links): one swapped in since is refused (ELOOP).
+        options.custom_flags(libc::O_NONBLOCK | libc::O_NOFOLLOW);
     }
     let file = options.open(resolved).map_err(io)?;
     let meta = file.metadata().map_err(io)?;
