@@ -1,0 +1,178 @@
+//! A hostile corpus, generated here: headers that claim huge images (PNG, JPEG, EXR),
+//! accessors that claim billions of elements, a GLB whose lengths lie, a deep node chain that
+//! loops, a FIFO as a buffer, a link out of the folder. Every case is rendered: it must fail
+//! cleanly (exit 3, the file named), within a time bound, with nothing written, and no child
+//! may have used 1 GiB.
+
+mod common;
+mod corpus;
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use common::*;
+use serde_json::{json, Value};
+
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut crc = !0u32;
+    for &b in bytes {
+        crc ^= b as u32;
+        for _ in 0..8 {
+            crc = if crc & 1 != 0 { (crc >> 1) ^ 0xEDB8_8320 } else { crc >> 1 };
+        }
+    }
+    !crc
+}
+
+/// A PNG of a signature, an IHDR claiming `w` x `h` RGBA pixels (valid CRCs), a scrap of
+/// IDAT and IEND: a zip bomb's header.
+fn png_header(w: u32, h: u32) -> Vec<u8> {
+    let mut out = b"\x89PNG\r\n\x1a\n".to_vec();
+    let mut chunk = |kind: &[u8], data: &[u8]| {
+        out.extend((data.len() as u32).to_be_bytes());
+        let body: Vec<u8> = kind.iter().chain(data).copied().collect();
+        out.extend(&body);
+        out.extend(crc32(&body).to_be_bytes());
+    };
+    let mut ihdr = Vec::new();
+    ihdr.extend(w.to_be_bytes());
+    ihdr.extend(h.to_be_bytes());
+    ihdr.extend([8, 6, 0, 0, 0]);
+    chunk(b"IHDR", &ihdr);
+    // A few bytes of deflate that would have to inflate to the whole image.
+    chunk(b"IDAT", &[0x78, 0x9c, 0x63, 0x60, 0x18, 0x05, 0xa3, 0x60, 0x14, 0x0c, 0x77, 0x00, 0x00]);
+    chunk(b"IEND", &[]);
+    out
+}
+
+/// A baseline JPEG whose frame header claims `w` x `h` pixels, and nothing else.
+fn jpeg_header(w: u16, h: u16) -> Vec<u8> {
+    let mut out = vec![0xFF, 0xD8, 0xFF, 0xC0, 0, 17, 8];
+    out.extend(h.to_be_bytes());
+    out.extend(w.to_be_bytes());
+    out.extend([3, 1, 0x11, 0, 2, 0x11, 0, 3, 0x11, 0]);
+    out.extend([0xFF, 0xD9]);
+    out
+}
+
+/// The corpus triangle with a base colour image at `uri`.
+fn textured(uri: &str) -> Value {
+    let mut g = corpus::triangle(Some("t.bin"));
+    g["images"] = json!([{ "uri": uri }]);
+    g["textures"] = json!([{ "source": 0 }]);
+    g["materials"] = json!([{ "pbrMetallicRoughness": { "baseColorTexture": { "index": 0 } } }]);
+    g["meshes"][0]["primitives"][0]["material"] = json!(0);
+    g
+}
+
+struct Case {
+    asset: PathBuf,
+    extra: Vec<String>,
+    expect: &'static str,
+    /// The file the message must name (the asset, or the environment).
+    names: PathBuf,
+}
+
+fn write_corpus(dir: &Path) -> Vec<(&'static str, Case)> {
+    let bin = corpus::triangle_bin();
+    std::fs::write(dir.join("t.bin"), &bin).unwrap();
+    let gltf = |name: &str, doc: Value| {
+        let p = dir.join(format!("{name}.gltf"));
+        std::fs::write(&p, serde_json::to_vec(&doc).unwrap()).unwrap();
+        p
+    };
+    let case = |asset: PathBuf, expect: &'static str| Case { names: asset.clone(), asset, extra: Vec::new(), expect };
+    let mut cases = Vec::new();
+
+    std::fs::write(dir.join("wide.png"), png_header(100_000, 100_000)).unwrap();
+    cases.push(("png 100000x100000", case(gltf("png_wide", textured("wide.png")), "over the limit of 16384 on a side")));
+    std::fs::write(dir.join("bomb.png"), png_header(16384, 16384)).unwrap();
+    cases.push(("png 16384x16384", case(gltf("png_bomb", textured("bomb.png")), "over the limit of 67108864 pixels")));
+    std::fs::write(dir.join("wide.jpg"), jpeg_header(65000, 65000)).unwrap();
+    cases.push(("jpeg 65000x65000", case(gltf("jpeg_wide", textured("wide.jpg")), "wide.jpg")));
+
+    let mut huge = corpus::triangle(Some("t.bin"));
+    huge["accessors"][0]["count"] = json!(1u64 << 31);
+    cases.push(("accessor of 2^31 elements", case(gltf("accessor_huge", huge), "--max-accessor-elements")));
+    let mut buffer = corpus::triangle(Some("t.bin"));
+    buffer["buffers"][0]["byteLength"] = json!(1u64 << 40);
+    cases.push(("buffer of 2^40 bytes", case(gltf("buffer_huge", buffer), "--max-buffer-bytes")));
+
+    // A chain of 100,000 nodes whose last child is the first: a loop.
+    let n = 100_000;
+    let mut chain = corpus::triangle(Some("t.bin"));
+    let mut nodes: Vec<Value> = (0..n).map(|i| json!({ "children": [(i + 1) % n] })).collect();
+    nodes[0]["mesh"] = json!(0);
+    chain["nodes"] = json!(nodes);
+    cases.push(("node chain looping after 100000", case(gltf("chain_loop", chain), "NODE_LOOP")));
+
+    // GLBs whose lengths lie: the JSON chunk's, and the header's total.
+    let glb = corpus::glb(&corpus::triangle(None), Some(&bin));
+    let mut chunk = glb.clone();
+    chunk[12..16].copy_from_slice(&(u32::MAX - 3).to_le_bytes());
+    std::fs::write(dir.join("chunk_lies.glb"), chunk).unwrap();
+    cases.push(("GLB JSON chunk length 4 GiB", case(dir.join("chunk_lies.glb"), "broken GLB")));
+    let mut total = glb;
+    total[8..12].copy_from_slice(&u32::MAX.to_le_bytes());
+    std::fs::write(dir.join("total_lies.glb"), total).unwrap();
+    cases.push(("GLB total length 4 GiB", case(dir.join("total_lies.glb"), "broken GLB")));
+
+    #[cfg(unix)]
+    {
+        let fifo = dir.join("fifo.bin");
+        let c = std::ffi::CString::new(fifo.as_os_str().as_encoded_bytes()).unwrap();
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+        cases.push(("FIFO as a buffer", case(gltf("fifo", corpus::triangle(Some("fifo.bin"))), "which is a FIFO")));
+        std::os::unix::fs::symlink("/etc/hostname", dir.join("link.png")).unwrap();
+        cases.push(("link to /etc/hostname", case(gltf("link", textured("link.png")), "outside the asset's folder")));
+    }
+    cases.push(("absolute path", case(gltf("absolute", textured("/etc/hostname")), "outside the asset's folder")));
+    cases.push(("encoded ..", case(gltf("encoded", textured("%2E%2E/%2E%2E/etc/hostname")), "refused")));
+
+    // An EXR environment whose header claims 2097152 x 128 pixels.
+    let exr = root().join("importer/tests/data/fuzz/exr-data-window-2097152-wide.exr");
+    let mut env = case(gltf("plain", corpus::triangle(Some("t.bin"))), "2097152x128 pixels");
+    env.extra = vec!["--env".into(), exr.display().to_string()];
+    env.names = exr;
+    cases.push(("EXR environment 2097152x128", env));
+    cases
+}
+
+/// The largest resident set of any child this process waited for, in bytes.
+#[cfg(unix)]
+fn children_peak_bytes() -> u64 {
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    assert_eq!(unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut usage) }, 0);
+    usage.ru_maxrss as u64 * 1024
+}
+
+#[test]
+fn every_hostile_asset_fails_cleanly_in_seconds_with_nothing_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases = write_corpus(dir.path());
+    for (name, case) in &cases {
+        let out = dir.path().join("out");
+        let t = Instant::now();
+        let o = lacquer()
+            .arg("render")
+            .arg(&case.asset)
+            .args(["--turntable", "1", "--size", "16x16", "--out"])
+            .arg(&out)
+            .args(&case.extra)
+            .output()
+            .unwrap();
+        let took = t.elapsed();
+        assert!(took < Duration::from_secs(30), "{name}: {took:?}");
+        assert_eq!(o.status.code(), Some(3), "{name}: {}", text(&o));
+        let err = stderr(&o);
+        assert!(err.contains(&case.names.display().to_string()), "{name}: the message does not name the file: {err}");
+        assert!(err.contains(case.expect), "{name}: no `{}` in {err}", case.expect);
+        assert!(entries(&out).is_empty(), "{name}: {:?}", entries(&out));
+    }
+    #[cfg(unix)]
+    {
+        let peak = children_peak_bytes();
+        assert!(peak < 1 << 30, "a child peaked at {peak} bytes");
+    }
+    assert!(cases.len() >= 13, "{}", cases.len());
+}
