@@ -19,15 +19,9 @@ pub fn load_environment(path: &Path) -> Result<Equirect, ImportError> {
     if ext != "exr" && ext != "hdr" {
         return Err(image_err("an environment must be an equirectangular .hdr or .exr".into()));
     }
-    let bytes = crate::access::read_named(path, u64::MAX, "").map_err(|r| match r {
-        crate::access::Refusal::Io { error, .. } => ImportError::Io { file: file.clone(), source: error },
-        r => ImportError::Refused {
-            file: file.clone(),
-            what: "the environment".into(),
-            uri: file.clone(),
-            problem: r.to_string(),
-        },
-    })?;
+    // Named by the user: the regular-file rule; the image limits bound what is decoded.
+    let bytes =
+        crate::access::read_named(path, u64::MAX, "").map_err(|r| ImportError::from_named(&file, "the environment", r))?;
     let decoded = if ext == "exr" {
         crate::textures::decode_exr(&bytes).map_err(image_err)?
     } else {

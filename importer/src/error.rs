@@ -98,6 +98,15 @@ impl ImportError {
 }
 
 impl ImportError {
+    /// The error for a file the user named (`what`: the asset, the environment) that
+    /// `crate::access` would not open: a read error, or a refusal naming the file itself.
+    pub fn from_named(file: &str, what: &str, refusal: crate::access::Refusal) -> Self {
+        match refusal {
+            crate::access::Refusal::Io { error, .. } => ImportError::Io { file: file.to_string(), source: error },
+            r => ImportError::Refused { file: file.into(), what: what.into(), uri: file.into(), problem: r.to_string() },
+        }
+    }
+
     /// The error for `what` (at `uri`, as the asset writes it) that `crate::access` would not
     /// open: a refusal, or a read error when it does not resolve.
     pub fn from_refusal(file: &str, what: &str, uri: &str, refusal: crate::access::Refusal) -> Self {

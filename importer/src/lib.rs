@@ -129,10 +129,8 @@ pub fn load(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportError> {
         return guarded(&path.display().to_string(), || usd::import(path, opts).map(limit_lights));
     }
     let file = path.display().to_string();
-    let bytes = access::read_named(path, opts.limits.max_buffer_bytes, MAX_BUFFER_BYTES_FLAG).map_err(|r| match r {
-        access::Refusal::Io { error, .. } => ImportError::Io { file: file.clone(), source: error },
-        r => ImportError::Refused { file: file.clone(), what: "the asset".into(), uri: file.clone(), problem: r.to_string() },
-    })?;
+    let bytes = access::read_named(path, opts.limits.max_buffer_bytes, MAX_BUFFER_BYTES_FLAG)
+        .map_err(|r| ImportError::from_named(&file, "the asset", r))?;
     let base_dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),

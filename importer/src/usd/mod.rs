@@ -202,10 +202,7 @@ pub(crate) fn import(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportE
     let usd_opts = &opts.usd;
     let file = path.display().to_string();
     // The stage itself: a regular file (the same rule and errors as for glTF), before the bridge.
-    let abs = crate::access::Policy::everywhere().check(path).map_err(|r| match r {
-        crate::access::Refusal::Io { error, .. } => ImportError::Io { file: file.clone(), source: error },
-        r => ImportError::Refused { file: file.clone(), what: "the asset".into(), uri: file.clone(), problem: r.to_string() },
-    })?;
+    let abs = crate::access::Policy::everywhere().check(path).map_err(|r| ImportError::from_named(&file, "the asset", r))?;
     let base_dir = abs.parent().map_or_else(|| Path::new(".").to_path_buf(), Path::to_path_buf);
     let access = crate::access::Policy::new(&base_dir, &opts.allow_roots, opts.allow_outside_textures);
     let req = json!({
