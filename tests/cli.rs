@@ -392,6 +392,103 @@ fn texture_outside_the_asset_folder_is_refused() {
     expect_bad_input(&p, &["\"../outside.png\"", "outside the asset's folder"]);
 }
 
+/// A symbolic link inside the folder that points out of it: exit 3 from inspect (text and
+/// JSON), compile and render, naming the file, the resolved path and the rule; read with
+/// `--allow-root` of the target's folder.
+#[cfg(unix)]
+#[test]
+fn a_link_out_of_the_folder_is_refused_by_every_command_unless_its_root_is_allowed() {
+    let dir = tempfile::tempdir().unwrap();
+    let asset_dir = dir.path().join("asset");
+    std::fs::create_dir(&asset_dir).unwrap();
+    let elsewhere = dir.path().join("elsewhere");
+    std::fs::create_dir(&elsewhere).unwrap();
+    write_png(&elsewhere.join("secret.png"));
+    std::os::unix::fs::symlink(elsewhere.join("secret.png"), asset_dir.join("link.png")).unwrap();
+    let p = write_triangle(&asset_dir, "tri", &POSITIONS, |g| {
+        g["images"] = json!([{ "uri": "link.png" }]);
+        g["textures"] = json!([{ "source": 0 }]);
+        g["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"] = json!({ "index": 0 });
+    });
+    let real = elsewhere.canonicalize().unwrap().join("secret.png").display().to_string();
+    expect_bad_input(&p, &["\"link.png\"", &real, "outside the asset's folder and every allowed root"]);
+    let out = dir.path().join("shaders");
+    for args in
+        [&["inspect"][..], &["inspect", "--json"], &["compile", "--out", out.to_str().unwrap(), "--timing-frames", "0"]]
+    {
+        let o = lacquer().args(args).arg(&p).output().unwrap();
+        assert_eq!(o.status.code(), Some(3), "{args:?}: {}", text(&o));
+        assert!(stderr(&o).contains(&real) && stderr(&o).contains(&p.display().to_string()), "{args:?}: {}", text(&o));
+    }
+    assert!(!out.exists(), "compile wrote {out:?}");
+    let o = lacquer().arg("inspect").arg(&p).arg("--allow-root").arg(&elsewhere).output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+}
+
+/// What `validate` flags as unreadable glTF 2.0 is refused by `inspect`, `compile` and
+/// `render` too (exit 3, nothing written), the validator's code in the message.
+#[test]
+fn spec_invalid_structure_is_refused_by_inspect_compile_and_render() {
+    let dir = tempfile::tempdir().unwrap();
+    type Edit = fn(&mut Value);
+    let cases: [(&str, &str, Edit); 3] = [
+        ("v3", "UNKNOWN_ASSET_MAJOR_VERSION at /asset/version", |g| g["asset"]["version"] = json!("3.0")),
+        ("loop", "NODE_LOOP at /nodes/0", |g| g["nodes"] = json!([{ "mesh": 0, "children": [1] }, { "children": [0] }])),
+        ("parents", "NODE_PARENT_OVERRIDE at /nodes/1/children/0", |g| {
+            g["nodes"] = json!([{ "children": [2] }, { "children": [2] }, { "mesh": 0 }]);
+            g["scenes"] = json!([{ "nodes": [0, 1] }]);
+        }),
+    ];
+    for (name, code, edit) in cases {
+        let p = write_triangle(dir.path(), name, &POSITIONS, edit);
+        expect_bad_input(&p, &[code]);
+        let out = dir.path().join(format!("{name}-shaders"));
+        for args in [&["inspect"][..], &["compile", "--out", out.to_str().unwrap(), "--timing-frames", "0"]] {
+            let o = lacquer().args(args).arg(&p).output().unwrap();
+            assert_eq!(o.status.code(), Some(3), "{args:?}: {}", text(&o));
+            assert!(stderr(&o).contains(code) && stderr(&o).contains(&p.display().to_string()), "{args:?}: {}", text(&o));
+        }
+        assert!(!out.exists(), "compile wrote {out:?}");
+    }
+}
+
+/// The limits' flags on the command line: a frame over `--max-frame-size` is a usage error
+/// (exit 64) naming the flag, before any device or asset is opened; `--max-buffer-bytes`
+/// refuses an asset (exit 3) naming it; a scene of 20 lights renders its strongest 16 with
+/// a warning (the renderer refuses more than 16).
+#[test]
+fn the_limits_have_flags_and_twenty_lights_render() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write_triangle(dir.path(), "tri", &POSITIONS, |_| {});
+    let out = dir.path().join("out");
+    for extra in [&["--size", "16385x16"][..], &["--size", "16x16", "--max-frame-size", "8"]] {
+        let o = lacquer().arg("render").arg(&p).args(["--turntable", "1", "--out"]).arg(&out).args(extra).output().unwrap();
+        assert_eq!(o.status.code(), Some(64), "{extra:?}: {}", text(&o));
+        assert!(stderr(&o).contains("over the frame limit") && stderr(&o).contains("--max-frame-size"), "{}", text(&o));
+    }
+    assert!(entries(&out).is_empty());
+    let o = lacquer().arg("inspect").arg(&p).args(["--max-buffer-bytes", "16"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    assert!(stderr(&o).contains("--max-buffer-bytes") && stderr(&o).contains(&p.display().to_string()), "{}", text(&o));
+
+    let lit = write_triangle(dir.path(), "lit", &POSITIONS, |g| {
+        let lights: Vec<Value> = (0..20).map(|i| json!({ "type": "point", "intensity": i as f32 + 1.0 })).collect();
+        g["extensionsUsed"] = json!(["KHR_lights_punctual"]);
+        g["extensions"] = json!({ "KHR_lights_punctual": { "lights": lights } });
+        let mut nodes = vec![g["nodes"][0].clone()];
+        nodes.extend(
+            (0..20)
+                .map(|i| json!({ "translation": [0.0, 0.0, 2.0], "extensions": { "KHR_lights_punctual": { "light": i } } })),
+        );
+        g["nodes"] = json!(nodes);
+        g["scenes"] = json!([{ "nodes": (0..21).collect::<Vec<_>>() }]);
+    });
+    let o = render_tiny(&lit, &out, &[]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert!(stderr(&o).contains("the strongest 16 are kept, 4 dropped"), "{}", text(&o));
+    assert_eq!(entries(&out), BTreeSet::from([frame_name(0)]));
+}
+
 #[test]
 fn texture_outside_the_asset_folder_is_read_when_allowed() {
     let dir = tempfile::tempdir().unwrap();
@@ -1003,6 +1100,28 @@ fn aovs_render_for_every_transmission_path() {
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     let z = exr_z(&dir.path().join("frame_0000.exr"));
     assert!(z.iter().filter(|d| d.is_finite()).count() > 200, "the talk's materials are in Z");
+}
+
+/// `--env` goes through the importer's file-access policy: a FIFO is refused from its
+/// metadata (no read blocks), a folder named like an image too.
+#[cfg(unix)]
+#[test]
+fn an_environment_that_is_a_fifo_or_a_folder_is_refused_without_blocking() {
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("sky.exr");
+    let c = std::ffi::CString::new(fifo.as_os_str().as_encoded_bytes()).unwrap();
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+    let folder = dir.path().join("sky.hdr");
+    std::fs::create_dir(&folder).unwrap();
+    for (env, kind) in [(&fifo, "a FIFO"), (&folder, "a folder")] {
+        let out = dir.path().join("out");
+        let t = std::time::Instant::now();
+        let o = render_tiny(&root().join("samples/ext_texture_transform.glb"), &out, &["--env", env.to_str().unwrap()]);
+        assert!(t.elapsed() < std::time::Duration::from_secs(20), "{:?}", t.elapsed());
+        assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+        assert!(stderr(&o).contains(&format!("which is {kind}, not a regular file")), "{}", text(&o));
+        assert!(entries(&out).is_empty(), "{:?}", entries(&out));
+    }
 }
 
 #[test]

@@ -22,14 +22,19 @@ pub enum ImportError {
     /// The glTF parses but breaks the specification (dangling indices, bad enums...).
     #[error("{file}: invalid glTF: {problem}")]
     Invalid { file: String, problem: String },
+    /// The asset breaks a structure rule that makes it unreadable as glTF 2.0 (an unknown
+    /// major version, a node loop, a node with two parents: `crate::structure`);
+    /// `problem` lists each as glTF-Validator's code, JSON pointer and message.
+    #[error("{file}: invalid glTF: {problem}")]
+    Structure { file: String, problem: String },
     /// `extensionsRequired` names an extension this importer does not implement.
     #[error("{file}: requires extension {extension}, which this importer does not support")]
     UnsupportedRequiredExtension { file: String, extension: String },
-    /// A relative URI leaves the asset's folder (or is absolute).
-    #[error(
-        "{file}: {what} refers to \"{uri}\", which is outside the asset's folder (refused; allow_outside_textures permits it)"
-    )]
-    OutsideAsset { file: String, what: String, uri: String },
+    /// A file the asset names breaks the file-access policy (`crate::access`): it resolves
+    /// outside the asset's folder and every allowed root, to something that is not a
+    /// regular file, or holds more bytes than the limit; `problem` says which and where.
+    #[error("{file}: {what} refers to \"{uri}\", which is refused: {problem}")]
+    Refused { file: String, what: String, uri: String, problem: String },
     /// A buffer or image referenced by the file could not be resolved.
     #[error("{file}: cannot read {what} \"{uri}\": {problem}")]
     Resource { file: String, what: String, uri: String, problem: String },
@@ -76,8 +81,9 @@ impl ImportError {
             | ImportError::Glb { file, .. }
             | ImportError::Json { file, .. }
             | ImportError::Invalid { file, .. }
+            | ImportError::Structure { file, .. }
             | ImportError::UnsupportedRequiredExtension { file, .. }
-            | ImportError::OutsideAsset { file, .. }
+            | ImportError::Refused { file, .. }
             | ImportError::Resource { file, .. }
             | ImportError::Image { file, .. }
             | ImportError::Native { file, .. }
@@ -87,6 +93,27 @@ impl ImportError {
             | ImportError::UsdStage { file, .. }
             | ImportError::UsdContent { file, .. }
             | ImportError::Panic { file, .. } => file,
+        }
+    }
+}
+
+impl ImportError {
+    /// The error for a file the user named (`what`: the asset, the environment) that
+    /// `crate::access` would not open: a read error, or a refusal naming the file itself.
+    pub fn from_named(file: &str, what: &str, refusal: crate::access::Refusal) -> Self {
+        match refusal {
+            crate::access::Refusal::Io { error, .. } => ImportError::Io { file: file.to_string(), source: error },
+            r => ImportError::Refused { file: file.into(), what: what.into(), uri: file.into(), problem: r.to_string() },
+        }
+    }
+
+    /// The error for `what` (at `uri`, as the asset writes it) that `crate::access` would not
+    /// open: a refusal, or a read error when it does not resolve.
+    pub fn from_refusal(file: &str, what: &str, uri: &str, refusal: crate::access::Refusal) -> Self {
+        let (file, what, uri) = (file.to_string(), what.to_string(), crate::shorten(uri));
+        match refusal {
+            crate::access::Refusal::Io { .. } => ImportError::Resource { file, what, uri, problem: refusal.to_string() },
+            _ => ImportError::Refused { file, what, uri, problem: refusal.to_string() },
         }
     }
 }

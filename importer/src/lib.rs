@@ -7,6 +7,8 @@
 //! element types, indices, finiteness); a panic anywhere below is caught and returned
 //! as [`ImportError::Panic`] as a last line of defence.
 
+pub mod access;
+pub mod environment;
 mod error;
 mod geometry;
 pub mod glb;
@@ -14,6 +16,7 @@ mod layered;
 mod materials;
 mod native;
 pub mod sphere;
+pub mod structure;
 mod textures;
 pub mod uri;
 pub mod usd;
@@ -22,6 +25,7 @@ use std::collections::HashMap;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 
+use lacquer_schema::limits::MAX_BUFFER_BYTES_FLAG;
 use lacquer_schema::{ColorSpace, Diagnostic, Material, Origins, Scene, Severity};
 
 pub use error::ImportError;
@@ -59,15 +63,26 @@ pub struct ImportOptions {
     /// false: materials only: no buffer or image is read, textures are listed without
     /// pixels (width and height 0, stats None), no meshes or instances.
     pub geometry: bool,
-    /// Follow buffer and image URIs that leave the asset's folder (or are absolute).
+    /// Open files the asset names anywhere (`--allow-outside-textures`): the same as an
+    /// allowed root of `/`; files must still be regular files (see [`access`]).
     pub allow_outside_textures: bool,
+    /// Folders besides the asset's own whose files the asset may name (`--allow-root`).
+    pub allow_roots: Vec<std::path::PathBuf>,
+    /// Bytes per file, elements per accessor, decoded texture memory.
+    pub limits: lacquer_schema::limits::Limits,
     /// For USD stages only.
     pub usd: UsdOptions,
 }
 
 impl Default for ImportOptions {
     fn default() -> Self {
-        Self { geometry: true, allow_outside_textures: false, usd: UsdOptions::default() }
+        Self {
+            geometry: true,
+            allow_outside_textures: false,
+            allow_roots: Vec::new(),
+            limits: Default::default(),
+            usd: UsdOptions::default(),
+        }
     }
 }
 
@@ -111,10 +126,11 @@ fn guarded(file: &str, import: impl FnOnce() -> Result<Scene, ImportError>) -> R
 /// preview UV sphere per material (see [`SPHERE_RADIUS`]).
 pub fn load(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportError> {
     if usd::is_usd_path(path) {
-        return guarded(&path.display().to_string(), || usd::import(path, opts));
+        return guarded(&path.display().to_string(), || usd::import(path, opts).map(limit_lights));
     }
     let file = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|source| ImportError::Io { file: file.clone(), source })?;
+    let bytes = access::read_named(path, opts.limits.max_buffer_bytes, MAX_BUFFER_BYTES_FLAG)
+        .map_err(|r| ImportError::from_named(&file, "the asset", r))?;
     let base_dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
@@ -126,7 +142,26 @@ pub fn load(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportError> {
 /// texture sources) resolve against `base_dir`; `source_name`
 /// names the input in errors and in `Scene::source`.
 pub fn load_bytes(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &ImportOptions) -> Result<Scene, ImportError> {
-    guarded(source_name, || import(bytes, base_dir, source_name, opts))
+    guarded(source_name, || import(bytes, base_dir, source_name, opts).map(limit_lights))
+}
+
+/// The strongest `MAX_LIGHTS` punctual lights (the shader's array), with a warning naming
+/// how many were dropped.
+fn limit_lights(mut scene: Scene) -> Scene {
+    let max = lacquer_schema::limits::MAX_LIGHTS;
+    let dropped = lacquer_schema::limits::keep_strongest_lights(&mut scene.lights, max);
+    if dropped > 0 {
+        scene.diagnostics.push(Diagnostic {
+            severity: Severity::Warning,
+            code: "lights-dropped".into(),
+            location: String::new(),
+            message: format!(
+                "{} punctual lights: the strongest {max} are kept, {dropped} dropped (the renderer draws at most {max})",
+                max + dropped
+            ),
+        });
+    }
+    scene
 }
 
 /// State shared by the import steps.
@@ -134,6 +169,10 @@ pub(crate) struct Ctx<'a> {
     pub file: String,
     pub base_dir: &'a Path,
     pub opts: &'a ImportOptions,
+    /// Which files the asset may name (from `base_dir` and `opts`).
+    pub access: access::Policy,
+    /// Decoded texture bytes so far, against `opts.limits.max_texture_bytes`.
+    pub texture_bytes: std::cell::Cell<u64>,
     pub diagnostics: Vec<Diagnostic>,
     /// (glTF texture, colour space) -> index in `Scene::textures`, in order of first use.
     pub texture_slots: HashMap<(usize, ColorSpace), usize>,
@@ -164,7 +203,7 @@ impl Ctx<'_> {
         ImportError::Invalid { file: self.file.clone(), problem: problem.into() }
     }
 
-    /// Reads a buffer or image URI: a data URI or a file inside the asset's folder.
+    /// Reads a buffer or image URI: a data URI or a file the access policy allows.
     pub fn read_uri(&self, uri: &str, what: &str) -> Result<Vec<u8>, ImportError> {
         let resource = |problem: String| ImportError::Resource {
             file: self.file.clone(),
@@ -172,14 +211,26 @@ impl Ctx<'_> {
             uri: shorten(uri),
             problem,
         };
+        let max = self.opts.limits.max_buffer_bytes;
         if let Some(decoded) = uri::decode_data_uri(uri) {
-            return decoded.map_err(resource);
-        }
-        match uri::resolve_path(self.base_dir, uri, self.opts.allow_outside_textures) {
-            uri::Resolved::File(path) => std::fs::read(&path).map_err(|e| resource(format!("{} ({})", e, path.display()))),
-            uri::Resolved::Outside => {
-                Err(ImportError::OutsideAsset { file: self.file.clone(), what: what.to_string(), uri: uri.to_string() })
+            let decoded = decoded.map_err(resource)?;
+            if decoded.len() as u64 > max {
+                let problem = format!(
+                    "its data holds {} bytes, over the limit of {max} ({MAX_BUFFER_BYTES_FLAG} raises it)",
+                    decoded.len()
+                );
+                return Err(ImportError::Refused { file: self.file.clone(), what: what.into(), uri: shorten(uri), problem });
             }
+            return Ok(decoded);
+        }
+        // Resolved lexically here, then checked on the real path by the policy.
+        match uri::resolve_path(self.base_dir, uri, true) {
+            uri::Resolved::File(path) => self
+                .access
+                .read(&path, max, MAX_BUFFER_BYTES_FLAG)
+                .map_err(|r| ImportError::from_refusal(&self.file, what, uri, r)),
+            // Not returned when everything is allowed lexically; the policy decides.
+            uri::Resolved::Outside => Err(resource("outside the asset's folder".into())),
             uri::Resolved::Unsupported(problem) => Err(resource(problem)),
         }
     }
@@ -204,6 +255,8 @@ fn import(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &ImportOptions
         file: file.clone(),
         base_dir,
         opts,
+        access: access::Policy::new(base_dir, &opts.allow_roots, opts.allow_outside_textures),
+        texture_bytes: Default::default(),
         diagnostics: Vec::new(),
         texture_slots: HashMap::new(),
         texture_order: Vec::new(),
@@ -307,6 +360,23 @@ fn import(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &ImportOptions
         }
     }
     let doc = &gltf.document;
+
+    // A version this reader does not know, or a hierarchy that is not a forest: refused with
+    // glTF-Validator's codes, as `validate` reports them (crate::structure).
+    let mut refusals = Vec::new();
+    for f in structure::check(doc) {
+        if f.rule.default_severity == Severity::Error {
+            refusals.push(format!("{} at {}: {}", f.rule.code, f.pointer, f.message));
+        } else {
+            ctx.diag(f.rule.default_severity, f.rule.code, f.pointer, f.message);
+        }
+    }
+    if !refusals.is_empty() {
+        let n = refusals.len();
+        refusals.truncate(5);
+        let more = if n > 5 { format!(" (and {} more)", n - 5) } else { String::new() };
+        return Err(ImportError::Structure { file, problem: refusals.join("; ") + &more });
+    }
 
     let mut scene = Scene { source: file.clone(), ..Default::default() };
 

@@ -35,6 +35,14 @@ fn failure(file: &str, f: BridgeFailure) -> ImportError {
         BridgeFailure::Bridge(problem) => ImportError::UsdBridge { file: file.to_string(), problem },
         BridgeFailure::Stage { kind, message } => match kind.as_str() {
             "stage" | "variant" => ImportError::UsdStage { file: file.to_string(), problem: message },
+            // A layer the access policy refuses: {"what", "uri", "problem"} (the bridge's check_layer_closure).
+            "refused" => match serde_json::from_str::<Value>(&message) {
+                Ok(v) => {
+                    let s = |k: &str| v.get(k).and_then(Value::as_str).unwrap_or("").to_string();
+                    ImportError::Refused { file: file.to_string(), what: s("what"), uri: s("uri"), problem: s("problem") }
+                }
+                Err(_) => ImportError::UsdBridge { file: file.to_string(), problem: message },
+            },
             _ => ImportError::UsdBridge { file: file.to_string(), problem: message },
         },
     }
@@ -94,7 +102,11 @@ pub fn shutdown() {
 
 /// Decodes PNG / JPEG / HDR / TGA through the image crate, EXR through the exr crate.
 pub(crate) fn decode_image(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<crate::textures::Decoded, ImportError> {
-    decode(bytes, what).map_err(|problem| ImportError::Image { file: ctx.file.clone(), what: what.to_string(), problem })
+    decode(bytes, what, &|w, h| crate::textures::charge_texture(ctx, w, h)).map_err(|problem| ImportError::Image {
+        file: ctx.file.clone(),
+        what: what.to_string(),
+        problem,
+    })
 }
 
 /// Decodes a texture file's bytes as USD textures are: EXR (by its magic number) through the
@@ -102,18 +114,18 @@ pub(crate) fn decode_image(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<crate:
 /// the image crate. Every header's size is checked against `lacquer_schema::limits` before a
 /// pixel is decoded. Gives width, height and the RGBA stored values.
 pub fn decode_texture(bytes: &[u8], name: &str) -> Result<(u32, u32, Vec<[f32; 4]>), String> {
-    decode(bytes, name).map(|d| (d.width, d.height, d.pixels))
+    decode(bytes, name, &|_, _| Ok(())).map(|d| (d.width, d.height, d.pixels))
 }
 
-fn decode(bytes: &[u8], what: &str) -> Result<crate::textures::Decoded, String> {
+fn decode(bytes: &[u8], what: &str, budget: crate::textures::Budget) -> Result<crate::textures::Decoded, String> {
     if bytes.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
-        return crate::textures::decode_exr(bytes);
+        return crate::textures::decode_exr_within(bytes, budget);
     }
     let name = what.trim_end_matches(']');
     let name = name.rsplit(['[', '/']).next().unwrap_or(name);
     match image::ImageFormat::from_path(name) {
-        Ok(format) if image::guess_format(bytes).is_err() => crate::textures::decode_raster(bytes, Some(format)),
-        _ => crate::textures::decode_raster(bytes, None),
+        Ok(format) if image::guess_format(bytes).is_err() => crate::textures::decode_raster(bytes, Some(format), budget),
+        _ => crate::textures::decode_raster(bytes, None, budget),
     }
 }
 
@@ -189,25 +201,25 @@ fn matrix(v: &Value) -> Option<Mat4> {
 pub(crate) fn import(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportError> {
     let usd_opts = &opts.usd;
     let file = path.display().to_string();
-    // Read errors (missing file, a directory) the same way as for glTF, before the bridge.
-    match std::fs::metadata(path) {
-        Ok(m) if m.is_file() => {}
-        Ok(_) => return Err(ImportError::Io { file, source: std::io::Error::other("not a file") }),
-        Err(source) => return Err(ImportError::Io { file, source }),
-    }
-    let abs = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+    // The stage itself: a regular file (the same rule and errors as for glTF), before the bridge.
+    let abs = crate::access::Policy::everywhere().check(path).map_err(|r| ImportError::from_named(&file, "the asset", r))?;
+    let base_dir = abs.parent().map_or_else(|| Path::new(".").to_path_buf(), Path::to_path_buf);
+    let access = crate::access::Policy::new(&base_dir, &opts.allow_roots, opts.allow_outside_textures);
     let req = json!({
         "op": "import",
         "path": abs.display().to_string(),
         "variants": usd_opts.variants.iter().map(|(s, v)| json!([s, v])).collect::<Vec<_>>(),
         "geometry": opts.geometry,
+        // The bridge checks every layer against these before composing (the same rule).
+        "roots": access.roots().map(|r| r.iter().map(|p| p.display().to_string()).collect::<Vec<_>>()),
     });
     let (header, blob) = bridge_request(&file, &req, usd_opts)?;
-    let base_dir = abs.parent().map_or_else(|| Path::new(".").to_path_buf(), Path::to_path_buf);
     let mut ctx = Ctx {
         file: file.clone(),
         base_dir: &base_dir,
         opts,
+        access,
+        texture_bytes: Default::default(),
         diagnostics: Vec::new(),
         texture_slots: HashMap::new(),
         texture_order: Vec::new(),
@@ -298,6 +310,16 @@ pub(crate) fn import(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportE
         }
         for cam in header.get("cameras").and_then(Value::as_array).into_iter().flatten() {
             read_camera(&mut ctx, cam, root, mpu, &mut scene);
+        }
+        // The dome light's texture under the same policy as every other file the stage names.
+        if let Some(env) = scene.environment.take() {
+            match ctx.access.check(&env) {
+                Ok(resolved) => scene.environment = Some(resolved),
+                Err(crate::access::Refusal::Io { .. }) => scene.environment = Some(env),
+                Err(r) => {
+                    return Err(ImportError::from_refusal(&file, "the dome light's texture", &env.display().to_string(), r))
+                }
+            }
         }
     }
     scene.textures = shading.slots.into_iter().map(|s| Texture { info: s.info, pixels: s.pixels }).collect();
