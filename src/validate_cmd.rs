@@ -70,6 +70,11 @@ pub struct ValidateArgs {
     /// Read no buffers or images: the structural checks only.
     #[arg(long)]
     pub no_resources: bool,
+    /// Measure every material in a white furnace (the reference renderer, on the CPU:
+    /// about 0.1 s a material), reporting a layer stack that returns more light than it
+    /// receives (LAYER_ENERGY_GAIN).
+    #[arg(long)]
+    pub furnace: bool,
     #[command(flatten)]
     pub input: InputArgs,
 }
@@ -292,6 +297,7 @@ pub fn run(args: &ValidateArgs) -> Result<i32, CliError> {
     let opts = lacquer_validator::Options {
         allow_outside: args.input.allow_outside_textures,
         no_resources: args.no_resources,
+        furnace: args.furnace,
         usd: args.input.import_options().usd,
         scene_check: None,
     };

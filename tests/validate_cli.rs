@@ -98,6 +98,49 @@ fn every_corpus_case_reports_its_codes_and_the_valid_ones_are_clean() {
 }
 
 #[test]
+fn the_models_checks_point_at_the_material_and_its_parameter() {
+    let a = asset(&corpus().report, "implausible_materials/implausible_materials.gltf");
+    let messages = a["issues"]["messages"].as_array().unwrap();
+    let find = |code: &str| messages.iter().find(|m| m["code"] == code).unwrap_or_else(|| panic!("no {code}: {messages:?}"));
+    for (code, pointer, param) in [
+        ("MAT_BASE_COLOR_TOO_DARK", "/materials/0", "medium/albedo"),
+        ("MAT_ROUGHNESS_ZERO", "/materials/0", "surface/roughness"),
+        ("MAT_METALLIC_FRACTIONAL", "/materials/1", "medium/metalness"),
+        ("MAT_IOR_OUT_OF_RANGE", "/materials/1", "medium/specular/ior"),
+    ] {
+        let m = find(code);
+        assert_eq!(m["pointer"], pointer, "{m}");
+        assert_eq!(m["family"], "material", "{m}");
+        assert!(m["message"].as_str().unwrap().contains(param), "{m}");
+        assert!(m["region"]["line"].as_u64().is_some(), "a line in the .gltf: {m}");
+    }
+    let checks: Vec<&str> = a["checks"].as_array().unwrap().iter().map(|c| c["name"].as_str().unwrap()).collect();
+    assert!(checks.contains(&"material") && checks.contains(&"material.furnace"), "{checks:?}");
+    let furnace = a["checks"].as_array().unwrap().iter().find(|c| c["name"] == "material.furnace").unwrap();
+    assert_eq!(furnace["skipped"], "opt-in: --furnace");
+    // With --furnace both materials are measured and conserve energy.
+    let o = lacquer(corpus().dir.path())
+        .args([
+            "validate",
+            "implausible_materials",
+            "--furnace",
+            "--format",
+            "json",
+            "--only",
+            "LAYER_ENERGY_GAIN,LQ_CHECK_SKIPPED",
+        ])
+        .output()
+        .unwrap();
+    let report: Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}\n{}", text(&o)));
+    let a = &report["assets"][0];
+    assert_eq!(a["issues"]["messages"], serde_json::json!([]), "{a}");
+    assert!(
+        a["checks"].as_array().unwrap().iter().any(|c| c["name"] == "material.furnace" && c.get("skipped").is_none()),
+        "{a}"
+    );
+}
+
+#[test]
 fn reports_validate_against_the_checked_in_schema() {
     let c = corpus();
     let v = validator(&root().join("schemas/lacquer-validation-report.schema.json"));
@@ -247,7 +290,7 @@ fn junit_and_github_annotations() {
     assert!(xml.contains("<failure type=\"NODE_LOOP\""), "{xml}");
     let valid_suite = &xml[xml.find("name=\"valid/valid.gltf\" tests").unwrap()..];
     assert!(
-        valid_suite.starts_with("name=\"valid/valid.gltf\" tests=\"10\" failures=\"0\" errors=\"0\" skipped=\"0\""),
+        valid_suite.starts_with("name=\"valid/valid.gltf\" tests=\"12\" failures=\"0\" errors=\"0\" skipped=\"1\""),
         "{valid_suite}"
     );
     let gh = String::from_utf8_lossy(&o.stdout);

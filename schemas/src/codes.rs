@@ -70,6 +70,15 @@ pub struct Rule {
 
 const GV: Option<&str> = Some("glTF-Validator");
 const LACQUER: Option<&str> = None;
+/// The PBR authoring guides behind the base colour and metalness heuristics.
+const PBR_GUIDES: Option<&str> = Some(
+    "Lacquer heuristic after Filament, Crafting physically based materials (Filament.md 4.8: non-metal base colour \
+     30-240 sRGB tolerant, metallic almost binary) and the Adobe PBR Guide part 2",
+);
+const GLTF_TEXTURES: Option<&str> = Some(
+    "Lacquer heuristic after glTF 2.0, 3.9 Materials (colour textures sRGB, data textures linear; normal textures \
+     SHOULD NOT hold blue <= 0.5)",
+);
 
 macro_rules! rules {
     ($($code:ident: $family:ident, $severity:ident, $heuristic:literal, $source:expr,
@@ -364,6 +373,30 @@ rules! {
         "A material parameter that is not a value of its type",
         "A material parameter is not a finite number or not one of its names; the importer used the default.",
         "Fix the parameter's value.";
+    MAT_BASE_COLOR_TOO_DARK: Material, Warning, true, PBR_GUIDES,
+        "A non-metal base colour darker than any real material",
+        "A dielectric's base colour (factor times texture, sRGB-encoded) has its brightest channel under 30 sRGB (the tolerant floor of Filament and the Adobe PBR guide; charcoal measures about 0.02 linear, 39 sRGB), as a constant or over more than 25 % of the texels. It renders as a black hole under any light.",
+        "Raise the base colour to at least 30 sRGB (50 for a strict range), or make the material a metal if it is one.";
+    MAT_BASE_COLOR_TOO_BRIGHT: Material, Warning, true, PBR_GUIDES,
+        "A non-metal base colour brighter than any real material",
+        "A dielectric's base colour has its brightest channel above 240 sRGB (fresh snow measures about 0.81 linear, 232 sRGB), as a constant or over more than 25 % of the texels: it reflects more diffuse light than any real non-metal and looks self-lit.",
+        "Keep non-metal base colours at or under 240 sRGB.";
+    MAT_METALLIC_FRACTIONAL: Material, Warning, true, PBR_GUIDES,
+        "Metalness neither 0 nor 1 over a large area",
+        "Metalness is almost binary: intermediate values are for the transitions between a metal and a dielectric (rust, dust). A constant metalness in (0.05, 0.95), or more than 25 % of a metalness texture's texels there, describes no real material.",
+        "Author metalness as 0 or 1 and keep grey values for the transitions.";
+    MAT_IOR_OUT_OF_RANGE: Material, Warning, true, Some("Lacquer heuristic: KHR_materials_ior (ior >= 1, or 0); water 1.33, glass 1.5, diamond 2.42"),
+        "An index of refraction outside the range of real dielectrics",
+        "A layer's IOR is above 3: real dielectrics lie between 1.33 (water) and 2.42 (diamond), and above 3 the interface reflects more than 25 % at normal incidence, which no dielectric medium does (a metal is metalness 1, not a high IOR).",
+        "Use the measured IOR of the material (1.5 when unsure).";
+    MAT_ROUGHNESS_ZERO: Material, Warning, true, Some("Lacquer heuristic: a GGX roughness of 0 is a mirror (a delta lobe)"),
+        "Roughness 0 over most of the substrate",
+        "The substrate's roughness is exactly 0, as a constant or over more than half of its texture's texels: a perfect mirror, which aliases and sparkles in a turntable and is rarely what was meant (an empty green channel of a metallicRoughness texture reads as 0).",
+        "Check the roughness texture's channel; give polished surfaces a small roughness (0.05 or more).";
+    LAYER_ENERGY_GAIN: Layer, Error, false, Some("Lacquer: a white furnace of the layered model by the reference renderer"),
+        "A layer stack that reflects more light than it receives",
+        "Under a uniform white environment (a white furnace), with emission off, the material returns more than the light falling on it at some angle: the reference renderer's random walk through the layer stack, on a sphere, measured per band of viewing angle. No physical material does this; in a render it glows.",
+        "Bring colours and weights into their ranges (albedo, specular colour and sheen colour at most 1).";
     KHR_MATERIALS_VOLUME_NO_TRANSMISSION: Material, Warning, false, GV,
         "KHR_materials_volume without transmission",
         "A volume has no effect without KHR_materials_transmission or KHR_materials_diffuse_transmission on the same material.",
@@ -372,6 +405,18 @@ rules! {
         "A texture cannot be read or decoded",
         "A texture file is missing, unreadable, refused or of a size that does not match; the importer used the fallback.",
         "Ship the texture next to the asset in a format Lacquer decodes (PNG, JPEG, TGA, HDR, EXR).";
+    TEX_COLORSPACE_MISMATCH: Texture, Warning, true, GLTF_TEXTURES,
+        "A texture's colour space does not fit the slot that reads it",
+        "A data texture (normal, roughness, metalness, occlusion, weights) is decoded as sRGB, or a colour texture (base colour, emission, sheen or specular colour) stored in an 8-bit format is decoded as linear although 8-bit colour images are sRGB-encoded: its colours come out too dark or too bright, and data comes out bent.",
+        "Tag the texture with the colour space of its slot (USD: inputs:sourceColorSpace raw for data, sRGB for 8-bit colour).";
+    TEX_NORMAL_MAP_INVALID: Texture, Warning, true, GLTF_TEXTURES,
+        "A normal map that is not a tangent-space unit-vector map",
+        "Decoded as n = 2 * texel - 1, more than 5 % of the normal map's texels are not unit length (off by more than 0.1), or its blue channel's mean is under 0.5 (a tangent-space normal points out of the surface, blue above 0.5; an object-space or bump map does not).",
+        "Bake a tangent-space normal map, normalised, stored linear.";
+    TEX_NORMAL_MAP_LOOKS_SRGB: Texture, Warning, true, GLTF_TEXTURES,
+        "A normal map decoded with the wrong transfer function",
+        "The normal map's texels are not unit vectors as decoded, and they are when decoded with the other transfer function (sRGB instead of linear, or the reverse): the flat normal (128, 128, 255) decoded as sRGB is (-0.57, -0.57, 1).",
+        "Tag the normal map linear (USD: inputs:sourceColorSpace = raw), or re-save it without the sRGB conversion.";
     GEOM_PRIMITIVE_SKIPPED: Geometry, Warning, false, LACQUER,
         "Geometry the importer skips or repairs",
         "A primitive or mesh is empty, not made of triangles, has faces or primvars that make no sense; the importer skipped or repaired it.",
@@ -493,10 +538,11 @@ mod tests {
         for r in RULES {
             let prefixed =
                 ["GLTF_", "MAT_", "LAYER_", "TEX_", "GEOM_", "RENDER_", "LQ_"].iter().any(|p| r.code.starts_with(p));
+            assert_eq!(r.source != GV, prefixed, "{}: Lacquer's own codes and only they carry a family prefix", r.code);
             assert_eq!(
-                r.source.is_none(),
-                prefixed,
-                "{}: Lacquer's own codes (no source) and only they carry a family prefix",
+                r.heuristic,
+                r.source.is_some_and(|s| s.contains("heuristic")),
+                "{}: heuristics name themselves",
                 r.code
             );
         }

@@ -248,6 +248,23 @@ pub fn write(dir: &Path) -> Vec<Case> {
         w.gltf("symlink_outside", &["GLTF_URI_OUTSIDE_ASSET"], |d, _| d["buffers"][0]["uri"] = json!("linked.bin"));
         std::os::unix::fs::symlink(dir.join("outside.bin"), dir.join("symlink_outside/linked.bin")).unwrap();
     }
+    // Plausible to glTF-Validator, implausible on the layered model.
+    w.gltf(
+        "implausible_materials",
+        &["MAT_BASE_COLOR_TOO_DARK", "MAT_ROUGHNESS_ZERO", "MAT_METALLIC_FRACTIONAL", "MAT_IOR_OUT_OF_RANGE"],
+        |d, _| {
+            d["extensionsUsed"] = json!(["KHR_materials_ior"]);
+            d["materials"] = json!([
+                {"pbrMetallicRoughness": {"baseColorFactor": [0.005, 0.004, 0.004, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.0}},
+                {"pbrMetallicRoughness": {"baseColorFactor": [0.5, 0.5, 0.5, 1.0], "metallicFactor": 0.5},
+                 "extensions": {"KHR_materials_ior": {"ior": 4.0}}}
+            ]);
+            d["meshes"][0]["primitives"][0]["material"] = json!(0);
+            d["meshes"].as_array_mut().unwrap().push(json!({"primitives": [{"attributes": {"POSITION": 0}, "material": 1}]}));
+            d["nodes"].as_array_mut().unwrap().push(json!({"mesh": 1}));
+            d["scenes"][0]["nodes"] = json!([0, 1]);
+        },
+    );
     w.cases
 }
 

@@ -17,6 +17,7 @@ pub mod config;
 pub mod format;
 mod gltf;
 mod import;
+pub mod model;
 pub mod report;
 pub mod spans;
 
@@ -42,6 +43,8 @@ pub struct Options<'a> {
     pub allow_outside: bool,
     /// false: no buffer or image is read (a fast structural pass).
     pub no_resources: bool,
+    /// Run the white furnace of every material (opt-in: the reference renderer's cost).
+    pub furnace: bool,
     pub usd: UsdOptions,
     pub scene_check: Option<&'a SceneCheck>,
 }
@@ -92,7 +95,8 @@ fn validate_unguarded(path: &Path, uri: &str, opts: &Options) -> RawAsset {
     let mut raw = RawAsset { uri: uri.to_string(), mime_type: mime_type(path, None).to_string(), ..Default::default() };
     let import_opts =
         ImportOptions { geometry: !opts.no_resources, allow_outside_textures: opts.allow_outside, usd: opts.usd.clone() };
-    let scene = if lacquer_importer::usd::is_usd_path(path) {
+    let usd = lacquer_importer::usd::is_usd_path(path);
+    let mut scene = if usd {
         raw.checks.push(CheckRun {
             name: USD_CHECK.into(),
             skipped: Some("UsdValidation is not run yet (phase 2 of the validator)".into()),
@@ -153,6 +157,9 @@ fn validate_unguarded(path: &Path, uri: &str, opts: &Options) -> RawAsset {
             }
         }
     };
+    if let Some(scene) = scene.as_mut() {
+        model::run(scene, usd, opts.furnace, &mut raw);
+    }
     if let (Some(check), Some(scene)) = (opts.scene_check, scene.as_ref()) {
         raw.issues.extend(check(path, scene));
     }
