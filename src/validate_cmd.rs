@@ -70,6 +70,11 @@ pub struct ValidateArgs {
     /// Read no buffers or images: the structural checks only.
     #[arg(long)]
     pub no_resources: bool,
+    /// Measure every material in a white furnace (the reference renderer, on the CPU:
+    /// about 0.1 s a material), reporting a layer stack that returns more light than it
+    /// receives (LAYER_ENERGY_GAIN).
+    #[arg(long)]
+    pub furnace: bool,
     #[command(flatten)]
     pub input: InputArgs,
 }
@@ -294,6 +299,7 @@ pub fn run(args: &ValidateArgs) -> Result<i32, CliError> {
         allow_roots: args.input.allow_roots.clone(),
         limits: args.input.limits(),
         no_resources: args.no_resources,
+        furnace: args.furnace,
         usd: args.input.import_options().usd,
         scene_check: None,
     };

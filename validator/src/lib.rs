@@ -17,6 +17,7 @@ pub mod config;
 pub mod format;
 mod gltf;
 mod import;
+pub mod model;
 pub mod report;
 pub mod spans;
 
@@ -46,6 +47,8 @@ pub struct Options<'a> {
     pub limits: lacquer_schema::limits::Limits,
     /// false: no buffer or image is read (a fast structural pass).
     pub no_resources: bool,
+    /// Run the white furnace of every material (opt-in: the reference renderer's cost).
+    pub furnace: bool,
     pub usd: UsdOptions,
     pub scene_check: Option<&'a SceneCheck>,
 }
@@ -101,7 +104,8 @@ fn validate_unguarded(path: &Path, uri: &str, opts: &Options) -> RawAsset {
         limits: opts.limits,
         usd: opts.usd.clone(),
     };
-    let scene = if lacquer_importer::usd::is_usd_path(path) {
+    let usd = lacquer_importer::usd::is_usd_path(path);
+    let mut scene = if usd {
         raw.checks.push(CheckRun {
             name: USD_CHECK.into(),
             skipped: Some("UsdValidation is not run yet (phase 2 of the validator)".into()),
@@ -160,6 +164,9 @@ fn validate_unguarded(path: &Path, uri: &str, opts: &Options) -> RawAsset {
             }
         }
     };
+    if let Some(scene) = scene.as_mut() {
+        model::run(scene, usd, opts.furnace, &mut raw);
+    }
     if let (Some(check), Some(scene)) = (opts.scene_check, scene.as_ref()) {
         raw.issues.extend(check(path, scene));
     }
