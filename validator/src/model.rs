@@ -394,7 +394,7 @@ const FURNACE_SIZE: u32 = 24;
 const FURNACE_SPP: u32 = 64;
 
 fn furnace_scene(scene: &Scene) -> Result<Vec<(f32, f64, f64)>, String> {
-    let env = EnvironmentSource::Uniform([1.0; 3]).equirect()?;
+    let env = EnvironmentSource::Uniform([1.0; 3]).equirect();
     // The turntable frames the bounds' enclosing sphere: bounds of half-width 0.62 make
     // the unit sphere fill most of the frame without touching its edges.
     let view = lacquer_schema::camera::turntable_view(([-0.62; 3], [0.62; 3]), 0, 8, 1.0);
