@@ -263,7 +263,7 @@ fn render_loaded(session: &mut RenderSession, job: &Job, loaded: Loaded, opts: &
     };
     let result = loaded.scene.and_then(|scene| {
         let Some(scene) = scene else { return Ok(()) };
-        session.set_environment(render_cmd::environment_of(&job.render, &scene))?;
+        session.set_environment(&render_cmd::environment_source(&scene, job.render.env.as_deref()))?;
         remove_stale_temporaries(&job.out, &loaded.todo);
         let written =
             session.render_frames(&scene, &job.render, &job.out, &loaded.todo, opts.progress, Some(&job.fingerprint()))?;

@@ -254,15 +254,6 @@ pub fn frame_file_name(n: u32) -> String {
 /// The EXR header attribute that holds what a frame was rendered with (`batch::fingerprint`).
 pub const SETTINGS_ATTRIBUTE: &str = "lacquerRender";
 
-/// A scene's environment: the one asked for, else a USD dome light's equirectangular
-/// texture, else (None) the built-in studio.
-pub fn environment_of<'a>(settings: &'a RenderArgs, scene: &'a Scene) -> Option<&'a Path> {
-    let dome = scene.environment.as_deref().filter(|p| {
-        p.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("hdr") || e.eq_ignore_ascii_case("exr"))
-    });
-    settings.env.as_deref().or(dome)
-}
-
 /// Scales a frame's colour (not alpha, not the AOVs) by 2^`ev`, once, as it is written.
 pub fn apply_exposure(frame: &mut lacquer_renderer::Frame, ev: f32) {
     if ev == 0.0 {
@@ -282,7 +273,7 @@ pub struct RenderSession {
 }
 
 impl RenderSession {
-    pub fn new(adapter: Option<&str>, env: Option<&Path>) -> Result<Self, CliError> {
+    pub fn new(adapter: Option<&str>, env: &EnvironmentSource) -> Result<Self, CliError> {
         let mut session = Self::open(adapter)?;
         session.set_environment(env)?;
         Ok(session)
@@ -294,14 +285,10 @@ impl RenderSession {
         Ok(Self { renderer })
     }
 
-    /// Lights what is rendered next by `env` (None: the built-in studio); the same
+    /// Lights what is rendered next by `source` (`environment_source`); the same
     /// environment again reuses its precomputed lighting.
-    pub fn set_environment(&mut self, env: Option<&Path>) -> Result<(), CliError> {
-        let source = match env {
-            Some(p) => EnvironmentSource::File(p.to_path_buf()),
-            None => EnvironmentSource::Studio,
-        };
-        self.renderer.set_environment(&source).map_err(|e| match e {
+    pub fn set_environment(&mut self, source: &EnvironmentSource) -> Result<(), CliError> {
+        self.renderer.set_environment(source).map_err(|e| match e {
             lacquer_renderer::RenderError::Environment(m) => CliError::Input(m),
             other => CliError::Device(other.to_string()),
         })
@@ -412,15 +399,12 @@ pub fn progress_bar(enabled: bool, len: u64, unit: &str) -> indicatif::ProgressB
     bar
 }
 
-/// The environment a render of `scene` uses: --env, else a USD dome light's
-/// equirectangular texture, else the built-in studio.
+/// The environment a render of `scene` uses: --env, else the asset's own (a USD dome
+/// light: its texture or uniform radiance, scaled as UsdLux says), else the built-in studio.
 pub fn environment_source(scene: &Scene, env: Option<&Path>) -> EnvironmentSource {
-    let dome = scene.environment.as_deref().filter(|p| {
-        p.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("hdr") || e.eq_ignore_ascii_case("exr"))
-    });
-    match env.or(dome) {
+    match env {
         Some(p) => EnvironmentSource::File(p.to_path_buf()),
-        None => EnvironmentSource::Studio,
+        None => scene.environment.clone().unwrap_or(EnvironmentSource::Studio),
     }
 }
 

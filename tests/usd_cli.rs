@@ -209,7 +209,12 @@ def Mesh "ball" {{
     };
     let with_dome = pixels(render(&dir.path().join("dome.usda"), &dir.path().join("a"), &[]));
     let sky = dir.path().join("sky.hdr");
-    let explicit = pixels(render(&dir.path().join("plain.usda"), &dir.path().join("b"), &["--env", sky.to_str().unwrap()]));
+    // A dome light is the scene's own lighting: no built-in light is added beside it.
+    let explicit = pixels(render(
+        &dir.path().join("plain.usda"),
+        &dir.path().join("b"),
+        &["--env", sky.to_str().unwrap(), "--no-default-light"],
+    ));
     let studio = pixels(render(&dir.path().join("plain.usda"), &dir.path().join("c"), &[]));
     assert_eq!(with_dome, explicit, "the dome's texture is the environment, as --env gives it");
     assert_ne!(with_dome, studio, "and not the built-in studio");

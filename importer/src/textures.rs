@@ -9,14 +9,7 @@ use lacquer_schema::{ColorSpace, Filter, Sampler, Texture, TextureInfo, TextureS
 
 use crate::{Ctx, ImportError};
 
-/// The sRGB EOTF (IEC 61966-2-1), exact piecewise form.
-pub fn srgb_to_linear(c: f32) -> f32 {
-    if c <= 0.04045 {
-        c / 12.92
-    } else {
-        ((c + 0.055) / 1.055).powf(2.4)
-    }
-}
+pub use lacquer_schema::color::srgb_to_linear;
 
 /// The sRGB inverse EOTF of a linear value, clamped to [0, 1] (NaN to 0), as an 8-bit code.
 pub fn srgb_encode(v: f32) -> u8 {

@@ -738,6 +738,7 @@ fn lights_and_dome_environment() {
 def DistantLight "sun" {
     float inputs:intensity = 3
     float inputs:exposure = 1
+    bool inputs:normalize = 1
     color3f inputs:color = (1, 0.5, 0.25)
     float3 xformOp:rotateXYZ = (-90, 0, 0)
     uniform token[] xformOpOrder = ["xformOp:rotateXYZ"]
@@ -777,10 +778,10 @@ def CylinderLight "tube" {
         }
         k => panic!("ShapingAPI's cone makes a spot: {k:?}"),
     }
-    assert!(close(s.lights[3].intensity, 5.0), "normalize: the radiance as it is");
+    assert!(close(s.lights[3].intensity, 5.0 / 4.0), "normalized sphere: L / (4π r²) x π r²");
     let sun = &s.lights[0];
     assert_eq!(sun.kind, lacquer_schema::LightKind::Directional);
-    assert!(close(sun.intensity, 6.0), "intensity x 2^exposure");
+    assert!(close(sun.intensity, 6.0), "normalized: the illuminance is intensity x 2^exposure");
     assert_eq!(sun.color, [1.0, 0.5, 0.25]);
     assert!(close(sun.direction[1], -1.0), "rotated -90 about X: shining down {:?}", sun.direction);
     let bulb = &s.lights[1];
@@ -788,7 +789,10 @@ def CylinderLight "tube" {
     assert_eq!(bulb.position, [1.0, 2.0, 3.0]);
     assert!(close(bulb.intensity, 10.0 * std::f32::consts::PI * 0.25));
     assert!(close(s.lights[2].intensity, 12.0));
-    assert_eq!(s.environment.as_deref(), Some(dir.path().join("sky.hdr").canonicalize().unwrap().as_path()));
+    assert_eq!(
+        s.environment,
+        Some(lacquer_schema::environment::EnvironmentSource::File(dir.path().join("sky.hdr").canonicalize().unwrap()))
+    );
     assert!(has_diag(&s, "light-unsupported", "CylinderLight"));
 }
 

@@ -491,16 +491,19 @@ def import_stage(req):
         header["meshes"].append(entry)
 
     def light_entry(prim, world):
+        # Numbers through jsonable: NaN and infinities cross as strings ("nan", "inf"),
+        # which JSON cannot hold, for the importer to refuse by name.
         t = prim.GetTypeName()
         api = UsdLux.LightAPI(prim)
-        intensity = api.GetIntensityAttr().Get(time_code)
-        exposure = api.GetExposureAttr().Get(time_code)
+        num = lambda attr, fallback: jsonable(float(v)) if (v := attr.Get(time_code)) is not None else fallback
         color = api.GetColorAttr().Get(time_code)
         e = {"path": str(prim.GetPath()), "type": str(t), "transform": mat_rows(world),
-             "intensity": float(intensity if intensity is not None else 1.0),
-             "exposure": float(exposure or 0.0),
-             "color": list(color) if color is not None else [1, 1, 1],
+             "intensity": num(api.GetIntensityAttr(), 1.0),
+             "exposure": num(api.GetExposureAttr(), 0.0),
+             "color": jsonable([float(c) for c in color]) if color is not None else [1, 1, 1],
              "normalize": bool(api.GetNormalizeAttr().Get(time_code) or False)}
+        if api.GetEnableColorTemperatureAttr().Get(time_code):
+            e["color_temperature"] = num(api.GetColorTemperatureAttr(), 6500.0)
         if prim.HasAPI(UsdLux.ShapingAPI):
             sh = UsdLux.ShapingAPI(prim)
             angle = sh.GetShapingConeAngleAttr().Get(time_code)
@@ -508,16 +511,20 @@ def import_stage(req):
                 e["cone_angle"] = float(angle)
                 e["cone_softness"] = float(sh.GetShapingConeSoftnessAttr().Get(time_code) or 0.0)
         if t == "SphereLight":
-            e["radius"] = float(UsdLux.SphereLight(prim).GetRadiusAttr().Get(time_code) or 0.5)
+            e["radius"] = num(UsdLux.SphereLight(prim).GetRadiusAttr(), 0.5)
         elif t == "RectLight":
             r = UsdLux.RectLight(prim)
-            e["width"] = float(r.GetWidthAttr().Get(time_code) or 1.0)
-            e["height"] = float(r.GetHeightAttr().Get(time_code) or 1.0)
+            e["width"] = num(r.GetWidthAttr(), 1.0)
+            e["height"] = num(r.GetHeightAttr(), 1.0)
+        elif t == "DiskLight":
+            e["radius"] = num(UsdLux.DiskLight(prim).GetRadiusAttr(), 0.5)
         elif t == "DistantLight":
-            e["angle"] = float(UsdLux.DistantLight(prim).GetAngleAttr().Get(time_code) or 0.53)
+            e["angle"] = num(UsdLux.DistantLight(prim).GetAngleAttr(), 0.53)
         elif t == "DomeLight":
-            f = UsdLux.DomeLight(prim).GetTextureFileAttr().Get(time_code)
+            dome = UsdLux.DomeLight(prim)
+            f = dome.GetTextureFileAttr().Get(time_code)
             e["texture"] = jsonable(f) if f is not None else None
+            e["texture_format"] = str(dome.GetTextureFormatAttr().Get(time_code) or "automatic")
         return e
 
     pred = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)

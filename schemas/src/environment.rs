@@ -3,16 +3,36 @@
 //! every renderer (the real-time path and the reference) reads.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// Where the environment comes from.
 #[derive(Clone, Debug, PartialEq)]
 pub enum EnvironmentSource {
     /// The built-in procedural studio.
     Studio,
-    /// An equirectangular .hdr or .exr.
+    /// An equirectangular image file: .hdr or .exr (linear), .png or .jpg (sRGB-encoded).
     File(PathBuf),
-    /// The same linear radiance from every direction (white furnace tests).
+    /// An equirectangular image's bytes (a dome light's texture inside a .usdz).
+    Packaged(PackagedImage),
+    /// The same linear radiance from every direction (white furnace tests, a dome light
+    /// without a texture).
     Uniform([f32; 3]),
+    /// Another source with its radiance multiplied per channel (a dome light's
+    /// intensity x 2^exposure x colour).
+    Scaled(Box<EnvironmentSource>, [f32; 3]),
+}
+
+/// An image's bytes and the name it had (its extension picks the decoder).
+#[derive(Clone, PartialEq)]
+pub struct PackagedImage {
+    pub name: String,
+    pub bytes: Arc<[u8]>,
+}
+
+impl std::fmt::Debug for PackagedImage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "PackagedImage({:?}, {} bytes)", self.name, self.bytes.len())
+    }
 }
 
 /// A linear RGBA equirectangular image, rows top (+Y) to bottom; u = 0.5 looks down -Z.
@@ -107,36 +127,63 @@ pub fn half_size(pixels: &[[f32; 4]], w: usize, h: usize) -> (Vec<[f32; 4]>, usi
     (next, nw, nh)
 }
 
-/// Reads an equirectangular .hdr or .exr as linear RGBA, clamped into half-float range
-/// (what a half-float texture holds), at most `MAX_SOURCE_WIDTH` wide.
+/// Reads an equirectangular image file as linear RGBA (see [`decode_equirect`]).
 pub fn load_equirect(path: &Path) -> Result<Equirect, String> {
-    let err = |m: String| format!("{}: {m}", path.display());
-    let ext = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
+    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    decode_equirect(&bytes, &path.display().to_string())
+}
+
+/// Decodes an equirectangular image, named `name` (its extension picks the format), as
+/// linear RGBA clamped into half-float range (what a half-float texture holds), at most
+/// `MAX_SOURCE_WIDTH` wide: .hdr and .exr are linear; .png and .jpg (the common dome light
+/// textures) are sRGB-encoded and decoded with the sRGB transfer function.
+pub fn decode_equirect(bytes: &[u8], name: &str) -> Result<Equirect, String> {
+    let err = |m: String| format!("{name}: {m}");
+    // A packaged file's name is `package.usdz[inner/file.png]`: the inner file's extension.
+    let ext = Path::new(name.trim_end_matches(']')).extension().map(|e| e.to_string_lossy().to_ascii_lowercase());
+    let ext = ext.unwrap_or_default();
     // The size from the header first: the decoders allocate from it before reading a pixel.
     let limit = |w: usize, h: usize| crate::limits::check_image_size(w as u64, h as u64).map_err(&err);
     let (w, h, mut pixels) = match ext.as_str() {
         "exr" => {
-            let meta =
-                exr::meta::MetaData::read_from_file(path, false).map_err(|e| err(format!("not a readable EXR: {e}")))?;
+            let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(bytes), false)
+                .map_err(|e| err(format!("not a readable EXR: {e}")))?;
             for header in &meta.headers {
                 limit(header.layer_size.width(), header.layer_size.height())?;
             }
-            let image = exr::prelude::read_first_rgba_layer_from_file(
-                path,
-                |res, _| (res.0, res.1, vec![[0.0f32; 4]; res.0 * res.1]),
-                |(w, _, px), pos, (r, g, b, a): (f32, f32, f32, f32)| px[pos.1 * *w + pos.0] = [r, g, b, a],
-            )
-            .map_err(|e| err(format!("not a readable EXR: {e}")))?;
+            use exr::prelude::{ReadChannels, ReadLayers};
+            let image = exr::prelude::read()
+                .no_deep_data()
+                .largest_resolution_level()
+                .rgba_channels(
+                    |res, _| (res.0, res.1, vec![[0.0f32; 4]; res.0 * res.1]),
+                    |(w, _, px): &mut (usize, usize, Vec<[f32; 4]>), pos, (r, g, b, a): (f32, f32, f32, f32)| {
+                        px[pos.1 * *w + pos.0] = [r, g, b, a]
+                    },
+                )
+                .first_valid_layer()
+                .all_attributes()
+                .from_buffered(std::io::Cursor::new(bytes))
+                .map_err(|e| err(format!("not a readable EXR: {e}")))?;
             image.layer_data.channel_data.pixels
         }
-        "hdr" => {
-            let (w, h) = image::image_dimensions(path).map_err(|e| err(format!("not a readable Radiance HDR: {e}")))?;
+        "hdr" | "png" | "jpg" | "jpeg" => {
+            let format = image::ImageFormat::from_extension(&ext).expect("a known extension");
+            let what = match format {
+                image::ImageFormat::Hdr => "Radiance HDR",
+                image::ImageFormat::Png => "PNG",
+                _ => "JPEG",
+            };
+            let reader = || image::ImageReader::with_format(std::io::Cursor::new(bytes), format);
+            let (w, h) = reader().into_dimensions().map_err(|e| err(format!("not a readable {what}: {e}")))?;
             limit(w as usize, h as usize)?;
-            let image = image::open(path).map_err(|e| err(format!("not a readable Radiance HDR: {e}")))?.to_rgba32f();
+            let image = reader().decode().map_err(|e| err(format!("not a readable {what}: {e}")))?.to_rgba32f();
             let (w, h) = (image.width() as usize, image.height() as usize);
-            (w, h, image.pixels().map(|p| p.0).collect())
+            let encoded = format != image::ImageFormat::Hdr;
+            let decode = |c: f32| if encoded { crate::color::srgb_to_linear(c) } else { c };
+            (w, h, image.pixels().map(|p| [decode(p.0[0]), decode(p.0[1]), decode(p.0[2]), p.0[3]]).collect())
         }
-        _ => return Err(err("environment must be an equirectangular .hdr or .exr".into())),
+        _ => return Err(err("an environment must be an equirectangular .hdr, .exr, .png or .jpg".into())),
     };
     if w < 8 || h < 4 {
         return Err(err(format!("{w}x{h} is too small for an environment")));
@@ -161,8 +208,18 @@ impl EnvironmentSource {
         match self {
             EnvironmentSource::Studio => Ok(studio(STUDIO_SIZE.0, STUDIO_SIZE.1)),
             EnvironmentSource::File(p) => load_equirect(p),
+            EnvironmentSource::Packaged(p) => decode_equirect(&p.bytes, &p.name),
             EnvironmentSource::Uniform(c) => {
                 Ok(Equirect { width: 16, height: 8, pixels: vec![[c[0], c[1], c[2], 1.0]; 16 * 8] })
+            }
+            EnvironmentSource::Scaled(source, scale) => {
+                let mut e = source.equirect()?;
+                for p in &mut e.pixels {
+                    for c in 0..3 {
+                        p[c] = (p[c] * scale[c]).clamp(0.0, 65000.0);
+                    }
+                }
+                Ok(e)
             }
         }
     }

@@ -2,6 +2,7 @@
 
 pub mod camera;
 pub mod codes;
+pub mod color;
 pub mod environment;
 pub mod limits;
 pub mod material;

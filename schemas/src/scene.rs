@@ -163,9 +163,10 @@ pub struct Scene {
     pub lights: Vec<Light>,
     pub cameras: Vec<Camera>,
     pub diagnostics: Vec<Diagnostic>,
-    /// An equirectangular environment the asset asks for (a USD dome light's texture);
+    /// The environment the asset asks for (a USD dome light: its texture, or its uniform
+    /// radiance, scaled by its intensity, exposure and colour);
     /// None: whatever the renderer is given.
-    pub environment: Option<std::path::PathBuf>,
+    pub environment: Option<crate::environment::EnvironmentSource>,
 }
 
 /// The built-in directional light that lights a scene without lights of its own: from
@@ -174,10 +175,11 @@ pub const DEFAULT_LIGHT_TRAVEL: [f32; 3] = [0.5234, -0.7328, -0.4348];
 pub const DEFAULT_LIGHT_COLOR: [f32; 3] = [2.0, 1.9, 1.75];
 
 impl Scene {
-    /// The lights that light the scene: its own, or, when it has none and `default_light`,
-    /// the built-in directional light (every renderer lights a scene the same way).
+    /// The lights that light the scene: its own, or, when it has none (no lights and no
+    /// environment of its own, such as a USD dome light) and `default_light`, the built-in
+    /// directional light (every renderer lights a scene the same way).
     pub fn lights_or_default(&self, default_light: bool) -> Vec<Light> {
-        if self.lights.is_empty() && default_light {
+        if self.lights.is_empty() && self.environment.is_none() && default_light {
             vec![Light::directional(DEFAULT_LIGHT_TRAVEL, DEFAULT_LIGHT_COLOR, 1.0)]
         } else {
             self.lights.clone()

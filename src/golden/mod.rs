@@ -261,7 +261,7 @@ pub fn check(manifest_path: &Path, out: &Path, adapter: Option<&str>, wanted: &[
     let manifest = load_manifest(manifest_path)?;
     let samples = select(&manifest, wanted)?;
     create_dir(out)?;
-    let mut session = RenderSession::new(adapter, None)?;
+    let mut session = RenderSession::new(adapter, &lacquer_renderer::EnvironmentSource::Studio)?;
     let adapter_name = session.adapter();
     eprintln!("adapter: {adapter_name}");
     let mut results = Vec::new();
@@ -309,7 +309,7 @@ pub fn check(manifest_path: &Path, out: &Path, adapter: Option<&str>, wanted: &[
 pub fn bless(manifest_path: &Path, adapter: Option<&str>, wanted: &[String]) -> Result<i32, CliError> {
     let manifest = load_manifest(manifest_path)?;
     let samples = select(&manifest, wanted)?;
-    let mut session = RenderSession::new(adapter, None)?;
+    let mut session = RenderSession::new(adapter, &lacquer_renderer::EnvironmentSource::Studio)?;
     eprintln!("adapter: {}", session.adapter());
     // Every sample is rendered beside its goldens (so that each file is renamed into
     // place) and every frame scanned before any golden is touched: a frame with NaN,

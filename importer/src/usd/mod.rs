@@ -294,7 +294,7 @@ pub(crate) fn import(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportE
             }
         }
         for light in header.get("lights").and_then(Value::as_array).into_iter().flatten() {
-            read_light(&mut ctx, light, root, mpu, &mut scene);
+            read_light(&mut ctx, light, root, &shading.package_files, &mut scene)?;
         }
         for cam in header.get("cameras").and_then(Value::as_array).into_iter().flatten() {
             read_camera(&mut ctx, cam, root, mpu, &mut scene);
@@ -469,26 +469,125 @@ fn read_mesh(
     Ok(())
 }
 
-fn read_light(ctx: &mut Ctx, l: &Value, root: Mat4, mpu: f32, scene: &mut Scene) {
+/// A number from the bridge, which sends NaN and the infinities as strings ("nan", "inf").
+fn bridge_number(v: Option<&Value>) -> Option<f32> {
+    match v? {
+        Value::String(s) => s.parse::<f32>().ok(),
+        v => v.as_f64().map(|x| x as f32),
+    }
+}
+
+/// UsdLux's emission (LightAPI, and the OpenUSD "UsdLux quantities" clarification, which
+/// defines what a renderer must do) in the units of the model's lights, KHR_lights_punctual's,
+/// which the renderer applies as they are (lux for a directional light, candela otherwise, a
+/// dome's radiance in nits): the one place the two conventions meet.
+///
+/// A UsdLux light's surface emits the luminance L = intensity x 2^exposure (nits: intensity 1
+/// is 1 cd/m² seen at exposure 0), coloured by `color` x blackbody(colorTemperature) when
+/// enableColorTemperature is on; `normalize` divides L by the light's size.
+/// * DistantLight: the illuminance on a surface facing it is L integrated over the light's
+///   disk, E = L x sizeFactor, sizeFactor = π sin²θ for the half angle θ (π (2 - sin²θ)
+///   past 90°, 1 for a zero angle); normalized, E = intensity x 2^exposure.
+/// * SphereLight of radius r: seen from afar, I = L π r² (normalized by its area 4π r²: L / 4).
+/// * RectLight / DiskLight (approximated by a hemispherical spot): I = L x area along the
+///   normal (normalized: L).
+/// * DomeLight: the environment's radiance, L x the texture (normalize does not apply).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct UsdLuxEmission {
+    /// intensity x 2^exposure.
+    pub luminance: f32,
+    pub normalize: bool,
+}
+
+impl UsdLuxEmission {
+    /// UsdLux's sizeFactor of a distant light of angular diameter `angle_deg`.
+    pub fn distant_size_factor(angle_deg: f32) -> f32 {
+        let half = (angle_deg.clamp(0.0, 360.0) * 0.5).to_radians();
+        let s2 = half.sin().powi(2);
+        if half == 0.0 {
+            1.0
+        } else if half <= std::f32::consts::FRAC_PI_2 {
+            std::f32::consts::PI * s2
+        } else {
+            std::f32::consts::PI * (2.0 - s2)
+        }
+    }
+
+    /// Illuminance (lux) from a DistantLight on a surface facing it.
+    pub fn distant_illuminance(self, angle_deg: f32) -> f32 {
+        if self.normalize {
+            self.luminance
+        } else {
+            self.luminance * Self::distant_size_factor(angle_deg)
+        }
+    }
+
+    /// Luminous intensity (candela) of a SphereLight of radius `r` (metres).
+    pub fn sphere_intensity(self, r: f32) -> f32 {
+        let projected = std::f32::consts::PI * r * r;
+        if self.normalize {
+            self.luminance * 0.25
+        } else {
+            self.luminance * projected
+        }
+    }
+
+    /// Luminous intensity (candela) along the normal of a one-sided emitter of `area` m².
+    pub fn area_intensity(self, area: f32) -> f32 {
+        if self.normalize {
+            self.luminance
+        } else {
+            self.luminance * area
+        }
+    }
+}
+
+fn read_light(
+    ctx: &mut Ctx,
+    l: &Value,
+    root: Mat4,
+    package_files: &HashMap<String, &[u8]>,
+    scene: &mut Scene,
+) -> Result<(), ImportError> {
     let path = l.get("path").and_then(Value::as_str).unwrap_or("").to_string();
     let ty = l.get("type").and_then(Value::as_str).unwrap_or("");
-    let Some(local) = l.get("transform").and_then(matrix) else { return };
+    let Some(local) = l.get("transform").and_then(matrix) else { return Ok(()) };
     let world = root * local;
-    let num = |k: &str, d: f32| l.get(k).and_then(Value::as_f64).map_or(d, |x| x as f32);
-    let radiance = num("intensity", 1.0) * 2f32.powf(num("exposure", 0.0));
-    let color = l.get("color").map_or([1.0; 3], |c| {
-        let a =
-            c.as_array().map(|a| a.iter().filter_map(Value::as_f64).map(|x| x as f32).collect::<Vec<_>>()).unwrap_or_default();
-        if a.len() == 3 {
+    let num = |k: &str, d: f32| bridge_number(l.get(k)).unwrap_or(d);
+    // Non-finite emission would be NaN radiance in every lit pixel: refused, by name.
+    for (k, d) in [("intensity", 1.0), ("exposure", 0.0), ("color_temperature", 6500.0)] {
+        let v = num(k, d);
+        if !v.is_finite() {
+            return Err(ImportError::UsdContent {
+                file: ctx.file.clone(),
+                problem: format!("light {path}: inputs:{} is {v}; a light's emission must be finite", k.replace("_t", "T")),
+            });
+        }
+    }
+    let emission = UsdLuxEmission {
+        luminance: num("intensity", 1.0) * 2f32.powf(num("exposure", 0.0)),
+        normalize: l.get("normalize").and_then(Value::as_bool).unwrap_or(false),
+    };
+    if !emission.luminance.is_finite() {
+        return Err(ImportError::UsdContent {
+            file: ctx.file.clone(),
+            problem: format!("light {path}: intensity x 2^exposure overflows ({})", emission.luminance),
+        });
+    }
+    let mut color = l.get("color").and_then(Value::as_array).map_or([1.0; 3], |a| {
+        let a: Vec<f32> = a.iter().filter_map(|x| bridge_number(Some(x))).collect();
+        if a.len() == 3 && a.iter().all(|x| x.is_finite()) {
             [a[0], a[1], a[2]]
         } else {
             [1.0; 3]
         }
     });
-    let normalize = l.get("normalize").and_then(Value::as_bool).unwrap_or(false);
+    if l.get("color_temperature").is_some() {
+        let t = lacquer_schema::color::blackbody_rec709(num("color_temperature", 6500.0));
+        color = std::array::from_fn(|i| color[i] * t[i]);
+    }
     // Lengths in metres: the root scale applies to the light's own size.
     let scale = world.transform_vector3(Vec3::X).length().max(1e-12);
-    let _ = mpu;
     let position = world.transform_point3(Vec3::ZERO).to_array();
     let direction = world.transform_vector3(Vec3::NEG_Z).try_normalize().unwrap_or(Vec3::NEG_Y).to_array();
     let base =
@@ -497,10 +596,9 @@ fn read_light(ctx: &mut Ctx, l: &Value, root: Mat4, mpu: f32, scene: &mut Scene)
         ctx.diag(Severity::Info, "light-approximated", &path, format!("{ty} {path} is approximated by a {what} light"));
     };
     let light = match ty {
-        "DistantLight" => Some(Light { intensity: radiance, ..base }),
+        "DistantLight" => Some(Light { intensity: emission.distant_illuminance(num("angle", 0.53)), ..base }),
         "SphereLight" => {
-            let r = num("radius", 0.5) * scale;
-            let area = if normalize { 1.0 } else { std::f32::consts::PI * r * r };
+            let intensity = emission.sphere_intensity(num("radius", 0.5).abs() * scale);
             match l.get("cone_angle").and_then(Value::as_f64) {
                 // ShapingAPI's cone: a spot light (softness: the share of the cone that fades).
                 Some(angle) => {
@@ -510,73 +608,31 @@ fn read_light(ctx: &mut Ctx, l: &Value, root: Mat4, mpu: f32, scene: &mut Scene)
                     approx(ctx, "spot");
                     Some(Light {
                         kind: LightKind::Spot { inner_cone_angle: inner, outer_cone_angle: outer },
-                        intensity: radiance * area,
+                        intensity,
                         ..base
                     })
                 }
                 None => {
                     approx(ctx, "point");
-                    Some(Light { kind: LightKind::Point, intensity: radiance * area, ..base })
+                    Some(Light { kind: LightKind::Point, intensity, ..base })
                 }
             }
         }
         "RectLight" | "DiskLight" => {
-            let area = if normalize {
-                1.0
-            } else if ty == "RectLight" {
-                num("width", 1.0) * num("height", 1.0) * scale * scale
+            let area = if ty == "RectLight" {
+                num("width", 1.0).abs() * num("height", 1.0).abs() * scale * scale
             } else {
                 std::f32::consts::PI * (num("radius", 0.5) * scale).powi(2)
             };
             approx(ctx, "spot (hemisphere)");
             Some(Light {
                 kind: LightKind::Spot { inner_cone_angle: 0.0, outer_cone_angle: std::f32::consts::FRAC_PI_2 },
-                intensity: radiance * area,
+                intensity: emission.area_intensity(area),
                 ..base
             })
         }
         "DomeLight" => {
-            let tex = l.get("texture").filter(|t| !t.is_null());
-            let resolved = tex.and_then(|t| t.get("resolved")).and_then(Value::as_str).unwrap_or("");
-            let authored = tex.and_then(|t| t.get("asset")).and_then(Value::as_str).unwrap_or("");
-            if resolved.is_empty() {
-                if authored.is_empty() {
-                    ctx.diag(
-                        Severity::Info,
-                        "dome-light-untextured",
-                        &path,
-                        format!("dome light {path} has no texture; the default environment is used"),
-                    );
-                } else {
-                    ctx.warn(
-                        "dome-light-texture-missing",
-                        &path,
-                        format!("dome light {path}: texture @{authored}@ does not resolve"),
-                    );
-                }
-            } else if resolved.contains('[') {
-                ctx.warn(
-                    "dome-light-texture-packaged",
-                    &path,
-                    format!("dome light {path}: a texture inside a package ({resolved}) cannot be an environment yet"),
-                );
-            } else if scene.environment.is_none() {
-                scene.environment = Some(std::path::PathBuf::from(resolved));
-                if radiance != 1.0 {
-                    ctx.diag(
-                        Severity::Info,
-                        "dome-light-intensity",
-                        &path,
-                        format!("dome light {path}: intensity x 2^exposure = {radiance} is not applied to the environment"),
-                    );
-                }
-            } else {
-                ctx.warn(
-                    "dome-light-extra",
-                    &path,
-                    format!("dome light {path}: only the first dome light becomes the environment"),
-                );
-            }
+            read_dome(ctx, l, &path, emission.luminance, color, package_files, scene);
             None
         }
         other => {
@@ -589,6 +645,69 @@ fn read_light(ctx: &mut Ctx, l: &Value, root: Mat4, mpu: f32, scene: &mut Scene)
         light.intensity = light.intensity.max(0.0);
         scene.lights.push(light);
     }
+    Ok(())
+}
+
+/// A DomeLight becomes the scene's environment: its latlong texture (a file, or an image
+/// inside the package) or, untextured, a uniform radiance, scaled by its luminance and colour.
+fn read_dome(
+    ctx: &mut Ctx,
+    l: &Value,
+    path: &str,
+    luminance: f32,
+    color: [f32; 3],
+    package_files: &HashMap<String, &[u8]>,
+    scene: &mut Scene,
+) {
+    use lacquer_schema::environment::{EnvironmentSource, PackagedImage};
+    if scene.environment.is_some() {
+        ctx.warn("dome-light-extra", path, format!("dome light {path}: only the first dome light becomes the environment"));
+        return;
+    }
+    let tex = l.get("texture").filter(|t| !t.is_null());
+    let resolved = tex.and_then(|t| t.get("resolved")).and_then(Value::as_str).unwrap_or("");
+    let authored = tex.and_then(|t| t.get("asset")).and_then(Value::as_str).unwrap_or("");
+    let scale = color.map(|c| c.max(0.0) * luminance.max(0.0));
+    let image = if resolved.is_empty() {
+        if !authored.is_empty() {
+            ctx.warn(
+                "dome-light-texture-missing",
+                path,
+                format!("dome light {path}: texture @{authored}@ does not resolve; its uniform radiance is used"),
+            );
+        }
+        None
+    } else if resolved.contains('[') {
+        match package_files.get(resolved) {
+            Some(bytes) => {
+                Some(EnvironmentSource::Packaged(PackagedImage { name: resolved.to_string(), bytes: (*bytes).into() }))
+            }
+            None => {
+                ctx.warn(
+                    "dome-light-texture-missing",
+                    path,
+                    format!("dome light {path}: {resolved} cannot be read from its package"),
+                );
+                None
+            }
+        }
+    } else {
+        Some(EnvironmentSource::File(std::path::PathBuf::from(resolved)))
+    };
+    let format = l.get("texture_format").and_then(Value::as_str).unwrap_or("automatic");
+    if image.is_some() && !matches!(format, "automatic" | "latlong") {
+        ctx.warn(
+            "dome-light-format",
+            path,
+            format!("dome light {path}: texture format {format} is read as latlong (the only parameterization supported)"),
+        );
+    }
+    scene.environment = Some(match image {
+        Some(image) if scale == [1.0; 3] => image,
+        Some(image) => EnvironmentSource::Scaled(Box::new(image), scale),
+        // UsdLux: an untextured dome emits its colour x intensity from every direction.
+        None => EnvironmentSource::Uniform(scale),
+    });
 }
 
 fn read_camera(ctx: &mut Ctx, c: &Value, root: Mat4, mpu: f32, scene: &mut Scene) {

@@ -1,0 +1,186 @@
+//! Colour: the CIE 1931 observer, D65 and the matrices between the colour spaces assets
+//! are tagged with, and the rendering space, linear Rec.709 (sRGB primaries, D65 white).
+//!
+//! Spectral tables (360..=830 nm every 5 nm, 95 samples): the CIE 1931 2° colour matching
+//! functions are the CIE 015 / CVRL 1 nm table as shipped in colour-science 0.4.7
+//! (`colour/colorimetry/datasets/cmfs.py`, "CIE 1931 2 Degree Standard Observer"; the same
+//! numbers as pbrt-v4's `CIE_X/CIE_Y/CIE_Z`), taken every 5 nm: the 5 nm CIE table is that
+//! subset. D65 is the CIE 015 / ISO 11664-2 table at 5 nm: 360..=780 nm from colour-science
+//! 0.4.7 (`illuminants/sds.py`, "D65"), 785..=830 nm from the same CIE table as reproduced in
+//! pbrt-v4's `CIE_Illum_D6500` and other public copies (colour-science stops at 780 nm).
+
+/// First tabulated wavelength (nm).
+pub const LAMBDA_MIN_NM: f32 = 360.0;
+/// Last tabulated wavelength (nm).
+pub const LAMBDA_MAX_NM: f32 = 830.0;
+/// Spacing of the tables (nm).
+pub const LAMBDA_STEP_NM: f32 = 5.0;
+/// Number of tabulated wavelengths: 360, 365, ..., 830.
+pub const N_SAMPLES: usize = 95;
+
+/// Wavelength (nm) of table entry `i`.
+pub fn wavelength_nm(i: usize) -> f32 {
+    LAMBDA_MIN_NM + LAMBDA_STEP_NM * i as f32
+}
+
+/// CIE 1931 2° colour matching function x̄(λ).
+#[rustfmt::skip]
+pub const CIE_X: [f32; N_SAMPLES] = [
+    0.0001299, 0.0002321, 0.0004149, 0.0007416, 0.001368,  // 360 nm
+    0.002236, 0.004243, 0.00765, 0.01431, 0.02319,  // 385 nm
+    0.04351, 0.07763, 0.13438, 0.21477, 0.2839,  // 410 nm
+    0.3285, 0.34828, 0.34806, 0.3362, 0.3187,  // 435 nm
+    0.2908, 0.2511, 0.19536, 0.1421, 0.09564,  // 460 nm
+    0.05795001, 0.03201, 0.0147, 0.0049, 0.0024,  // 485 nm
+    0.0093, 0.0291, 0.06327, 0.1096, 0.1655,  // 510 nm
+    0.2257499, 0.2904, 0.3597, 0.4334499, 0.5120501,  // 535 nm
+    0.5945, 0.6784, 0.7621, 0.8425, 0.9163,  // 560 nm
+    0.9786, 1.0263, 1.0567, 1.0622, 1.0456,  // 585 nm
+    1.0026, 0.9384, 0.8544499, 0.7514, 0.6424,  // 610 nm
+    0.5419, 0.4479, 0.3608, 0.2835, 0.2187,  // 635 nm
+    0.1649, 0.1212, 0.0874, 0.0636, 0.04677,  // 660 nm
+    0.0329, 0.0227, 0.01584, 0.01135916, 0.008110916,  // 685 nm
+    0.005790346, 0.004109457, 0.002899327, 0.00204919, 0.001439971,  // 710 nm
+    0.0009999493, 0.0006900786, 0.0004760213, 0.0003323011, 0.0002348261,  // 735 nm
+    0.0001661505, 0.000117413, 8.307527e-05, 5.870652e-05, 4.150994e-05,  // 760 nm
+    2.935326e-05, 2.067383e-05, 1.455977e-05, 1.025398e-05, 7.221456e-06,  // 785 nm
+    5.085868e-06, 3.581652e-06, 2.522525e-06, 1.776509e-06, 1.251141e-06,  // 810 nm
+];
+
+/// CIE 1931 2° colour matching function ȳ(λ).
+#[rustfmt::skip]
+pub const CIE_Y: [f32; N_SAMPLES] = [
+    3.917e-06, 6.965e-06, 1.239e-05, 2.202e-05, 3.9e-05,  // 360 nm
+    6.4e-05, 0.00012, 0.000217, 0.000396, 0.00064,  // 385 nm
+    0.00121, 0.00218, 0.004, 0.0073, 0.0116,  // 410 nm
+    0.01684, 0.023, 0.0298, 0.038, 0.048,  // 435 nm
+    0.06, 0.0739, 0.09098, 0.1126, 0.13902,  // 460 nm
+    0.1693, 0.20802, 0.2586, 0.323, 0.4073,  // 485 nm
+    0.503, 0.6082, 0.71, 0.7932, 0.862,  // 510 nm
+    0.9148501, 0.954, 0.9803, 0.9949501, 1.0,  // 535 nm
+    0.995, 0.9786, 0.952, 0.9154, 0.87,  // 560 nm
+    0.8163, 0.757, 0.6949, 0.631, 0.5668,  // 585 nm
+    0.503, 0.4412, 0.381, 0.321, 0.265,  // 610 nm
+    0.217, 0.175, 0.1382, 0.107, 0.0816,  // 635 nm
+    0.061, 0.04458, 0.032, 0.0232, 0.017,  // 660 nm
+    0.01192, 0.00821, 0.005723, 0.004102, 0.002929,  // 685 nm
+    0.002091, 0.001484, 0.001047, 0.00074, 0.00052,  // 710 nm
+    0.0003611, 0.0002492, 0.0001719, 0.00012, 8.48e-05,  // 735 nm
+    6e-05, 4.24e-05, 3e-05, 2.12e-05, 1.499e-05,  // 760 nm
+    1.06e-05, 7.4657e-06, 5.2578e-06, 3.7029e-06, 2.6078e-06,  // 785 nm
+    1.8366e-06, 1.2934e-06, 9.1093e-07, 6.4153e-07, 4.5181e-07,  // 810 nm
+];
+
+/// CIE 1931 2° colour matching function z̄(λ).
+#[rustfmt::skip]
+pub const CIE_Z: [f32; N_SAMPLES] = [
+    0.0006061, 0.001086, 0.001946, 0.003486, 0.006450001,  // 360 nm
+    0.01054999, 0.02005001, 0.03621, 0.06785001, 0.1102,  // 385 nm
+    0.2074, 0.3713, 0.6456, 1.0390501, 1.3856,  // 410 nm
+    1.62296, 1.74706, 1.7826, 1.77211, 1.7441,  // 435 nm
+    1.6692, 1.5281, 1.28764, 1.0419, 0.8129501,  // 460 nm
+    0.6162, 0.46518, 0.3533, 0.272, 0.2123,  // 485 nm
+    0.1582, 0.1117, 0.07824999, 0.05725001, 0.04216,  // 510 nm
+    0.02984, 0.0203, 0.0134, 0.008749999, 0.005749999,  // 535 nm
+    0.0039, 0.002749999, 0.0021, 0.0018, 0.001650001,  // 560 nm
+    0.0014, 0.0011, 0.001, 0.0008, 0.0006,  // 585 nm
+    0.00034, 0.00024, 0.00019, 0.0001, 4.999999e-05,  // 610 nm
+    3e-05, 2e-05, 1e-05, 0.0, 0.0,  // 635 nm
+    0.0, 0.0, 0.0, 0.0, 0.0,  // 660 nm
+    0.0, 0.0, 0.0, 0.0, 0.0,  // 685 nm
+    0.0, 0.0, 0.0, 0.0, 0.0,  // 710 nm
+    0.0, 0.0, 0.0, 0.0, 0.0,  // 735 nm
+    0.0, 0.0, 0.0, 0.0, 0.0,  // 760 nm
+    0.0, 0.0, 0.0, 0.0, 0.0,  // 785 nm
+    0.0, 0.0, 0.0, 0.0, 0.0,  // 810 nm
+];
+
+/// CIE standard illuminant D65, relative spectral power distribution (100 at 560 nm).
+#[rustfmt::skip]
+pub const D65_SPD: [f32; N_SAMPLES] = [
+    46.6383, 49.3637, 52.0891, 51.0323, 49.9755,  // 360 nm
+    52.3118, 54.6482, 68.7015, 82.7549, 87.1204,  // 385 nm
+    91.486, 92.4589, 93.4318, 90.057, 86.6823,  // 410 nm
+    95.7736, 104.865, 110.936, 117.008, 117.41,  // 435 nm
+    117.812, 116.336, 114.861, 115.392, 115.923,  // 460 nm
+    112.367, 108.811, 109.082, 109.354, 108.578,  // 485 nm
+    107.802, 106.296, 104.79, 106.239, 107.689,  // 510 nm
+    106.047, 104.405, 104.225, 104.046, 102.023,  // 535 nm
+    100.0, 98.1671, 96.3342, 96.0611, 95.788,  // 560 nm
+    92.2368, 88.6856, 89.3459, 90.0062, 89.8026,  // 585 nm
+    89.5991, 88.6489, 87.6987, 85.4936, 83.2886,  // 610 nm
+    83.4939, 83.6992, 81.863, 80.0268, 80.1207,  // 635 nm
+    80.2146, 81.2462, 82.2778, 80.281, 78.2842,  // 660 nm
+    74.0027, 69.7213, 70.6652, 71.6091, 72.979,  // 685 nm
+    74.349, 67.9765, 61.604, 65.7448, 69.8856,  // 710 nm
+    72.4863, 75.087, 69.3398, 63.5927, 55.0054,  // 735 nm
+    46.4182, 56.6118, 66.8054, 65.0941, 63.3828,  // 760 nm
+    63.8434, 64.304, 61.8779, 59.4519, 55.7054,  // 785 nm
+    51.959, 54.6998, 57.4406, 58.8765, 60.3125,  // 810 nm
+];
+
+/// CIE XYZ to linear Rec.709 / sRGB (IEC 61966-2-1 primaries, D65 white), the matrix
+/// derived from the primaries' chromaticities and the D65 white point x = 0.3127,
+/// y = 0.3290 (as in colour-science and Lindbloom's tables).
+pub const XYZ_TO_LINEAR_REC709: [[f64; 3]; 3] = [
+    [3.240_454_2, -1.537_138_5, -0.498_531_4],
+    [-0.969_266_0, 1.876_010_8, 0.041_556_0],
+    [0.055_643_4, -0.204_025_9, 1.057_225_2],
+];
+
+/// The sRGB transfer function decoded (IEC 61966-2-1): an encoded value in [0, 1] to linear.
+pub fn srgb_to_linear(c: f32) -> f32 {
+    if c <= 0.04045 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+/// Rec.709 luminance weights (the Y row of the RGB to XYZ matrix).
+pub const REC709_LUMINANCE: [f32; 3] = [0.2126, 0.7152, 0.0722];
+
+/// Linear Rec.709 of a black body at `kelvin` (clamped to UsdLux's range, 1000..10000 K):
+/// Planck's law through the CIE 1931 observer, balanced so that 6500 K is white (1, 1, 1),
+/// as UsdLux's `colorTemperature` asks ("normalized such that the fallback value of 6500
+/// will always result in white"), and scaled to luminance 1, so that the temperature
+/// changes the colour and not the brightness.
+pub fn blackbody_rec709(kelvin: f32) -> [f32; 3] {
+    fn planck_rgb(t: f64) -> [f64; 3] {
+        // Spectral radiance up to a constant: 1 / (λ^5 (exp(c2 / λT) - 1)), λ in metres.
+        const C2: f64 = 1.438_776_877e-2;
+        let mut xyz = [0.0f64; 3];
+        for i in 0..N_SAMPLES {
+            let l = wavelength_nm(i) as f64 * 1e-9;
+            let m = 1.0 / (l.powi(5) * ((C2 / (l * t)).exp() - 1.0));
+            xyz[0] += m * CIE_X[i] as f64;
+            xyz[1] += m * CIE_Y[i] as f64;
+            xyz[2] += m * CIE_Z[i] as f64;
+        }
+        XYZ_TO_LINEAR_REC709.map(|row| row[0] * xyz[0] + row[1] * xyz[1] + row[2] * xyz[2])
+    }
+    let t = if kelvin.is_finite() { kelvin.clamp(1000.0, 10000.0) } else { 6500.0 };
+    let (c, white) = (planck_rgb(t as f64), planck_rgb(6500.0));
+    let balanced: [f64; 3] = std::array::from_fn(|i| (c[i] / white[i]).max(0.0));
+    let y: f64 = (0..3).map(|i| REC709_LUMINANCE[i] as f64 * balanced[i]).sum();
+    balanced.map(|v| (v / y) as f32)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn blackbody_is_white_at_6500_warm_below_cool_above_and_of_unit_luminance() {
+        let w = blackbody_rec709(6500.0);
+        assert!(w.iter().all(|c| (c - 1.0).abs() < 1e-5), "{w:?}");
+        let warm = blackbody_rec709(3000.0);
+        assert!(warm[0] > warm[1] && warm[1] > warm[2], "{warm:?}");
+        let cool = blackbody_rec709(10000.0);
+        assert!(cool[2] > cool[1] && cool[1] > cool[0], "{cool:?}");
+        for c in [warm, cool, blackbody_rec709(1000.0), blackbody_rec709(f32::NAN)] {
+            let y: f32 = (0..3).map(|i| REC709_LUMINANCE[i] * c[i]).sum();
+            assert!((y - 1.0).abs() < 1e-4, "{c:?}");
+        }
+    }
+}
