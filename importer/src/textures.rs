@@ -173,12 +173,25 @@ pub(crate) fn decode_raster(bytes: &[u8], format: Option<image::ImageFormat>) ->
     Ok(Decoded { width, height, pixels })
 }
 
-/// The decoded stored values as linear values of colour space `cs`.
+/// The decoded stored values as linear Rec.709 values (colour space `cs` decoded: its
+/// transfer function, then its primaries' matrix); alpha as stored.
 fn linearize(d: &Decoded, cs: ColorSpace) -> Vec<[f32; 4]> {
     match cs {
         ColorSpace::Linear => d.pixels.clone(),
         ColorSpace::Srgb => {
             d.pixels.iter().map(|p| [srgb_to_linear(p[0]), srgb_to_linear(p[1]), srgb_to_linear(p[2]), p[3]]).collect()
+        }
+        _ => {
+            let f = cs.to_rendering_space();
+            d.pixels
+                .iter()
+                .map(|p| {
+                    // Out of Rec.709's gamut (a saturated ACEScg or P3 colour) a component goes
+                    // negative: clipped, since no reflectance or emission is negative.
+                    let c = f([p[0], p[1], p[2]]).map(|v| v.max(0.0));
+                    [c[0], c[1], c[2], p[3]]
+                })
+                .collect()
         }
     }
 }

@@ -976,3 +976,98 @@ def Mesh "a" (prepend apiSchemas = ["MaterialBindingAPI"]) {
     let s = load(&p, &ImportOptions { geometry: false, ..opts() }).unwrap();
     assert!(s.diagnostics.iter().any(|d| d.code == "texture-refused" && d.severity == Severity::Error), "{:?}", s.diagnostics);
 }
+
+#[test]
+fn textures_and_colours_in_other_colour_spaces_arrive_in_linear_rec709() {
+    let dir = tempfile::tempdir().unwrap();
+    let green = |p: &Path| exr::prelude::write_rgb_file(p, 2, 2, |_, _| (0.0f32, 1.0f32, 0.0f32)).unwrap();
+    // Named by OCIO's file rule (the colour space in the file name), and by colorSpace metadata.
+    green(&dir.path().join("wall.ACEScg.exr"));
+    green(&dir.path().join("plain.exr"));
+    let text = r#"#usda 1.0
+def Material "named" {
+    token outputs:surface.connect = </named/s.outputs:surface>
+    def Shader "s" {
+        uniform token info:id = "UsdPreviewSurface"
+        color3f inputs:diffuseColor.connect = </named/t.outputs:rgb>
+        color3f inputs:emissiveColor = (0.2, 0.4, 0.6) (colorSpace = "acescg")
+        token outputs:surface
+    }
+    def Shader "t" {
+        uniform token info:id = "UsdUVTexture"
+        asset inputs:file = @wall.ACEScg.exr@
+        float3 outputs:rgb
+    }
+}
+def Material "tagged" {
+    token outputs:surface.connect = </tagged/s.outputs:surface>
+    def Shader "s" {
+        uniform token info:id = "UsdPreviewSurface"
+        color3f inputs:diffuseColor.connect = </tagged/t.outputs:rgb>
+        token outputs:surface
+    }
+    def Shader "t" {
+        uniform token info:id = "UsdUVTexture"
+        asset inputs:file = @plain.exr@ (colorSpace = "lin_displayp3")
+        float3 outputs:rgb
+    }
+}
+def Material "untagged" {
+    token outputs:surface.connect = </untagged/s.outputs:surface>
+    def Shader "s" {
+        uniform token info:id = "UsdPreviewSurface"
+        color3f inputs:diffuseColor.connect = </untagged/t.outputs:rgb>
+        token outputs:surface
+    }
+    def Shader "t" {
+        uniform token info:id = "UsdUVTexture"
+        asset inputs:file = @plain.exr@ (colorSpace = "no_such_space")
+        float3 outputs:rgb
+    }
+}
+def Mesh "m" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    int[] faceVertexCounts = [3]
+    int[] faceVertexIndices = [0, 1, 2]
+    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]
+    rel material:binding = </named>
+}
+def Mesh "n" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    int[] faceVertexCounts = [3]
+    int[] faceVertexIndices = [0, 1, 2]
+    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]
+    rel material:binding = </tagged>
+}
+def Mesh "o" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    int[] faceVertexCounts = [3]
+    int[] faceVertexIndices = [0, 1, 2]
+    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]
+    rel material:binding = </untagged>
+}
+"#;
+    let p = dir.path().join("spaces.usda");
+    std::fs::write(&p, text).unwrap();
+    let s = load(&p, &opts()).unwrap();
+    let texel = |m: &str| {
+        let Param::Texture(b) = &material(&s, m).layers.last().unwrap().medium.albedo else { panic!("{m}: a texture") };
+        (s.textures[b.texture].info.color_space, s.textures[b.texture].pixels[0])
+    };
+    let near = |a: [f32; 3], b: [f32; 3], what: &str| {
+        assert!((0..3).all(|i| (a[i] - b[i]).abs() < 1e-4), "{what}: {a:?} != {b:?}");
+    };
+    // ACEScg green is outside Rec.709 (MaterialX cmlib's acescg_to_lin_rec709, second
+    // column: -0.621792, 1.140805, -0.128969), its negative components clipped.
+    let (cs, t) = texel("named");
+    assert_eq!(cs, ColorSpace::AcesCg);
+    near([t[0], t[1], t[2]], [0.0, 1.140805, 0.0], "ACEScg green");
+    let (cs, t) = texel("tagged");
+    assert_eq!(cs, ColorSpace::LinDisplayP3);
+    near([t[0], t[1], t[2]], [0.0, 1.042059, 0.0], "Display P3 green (-0.224930, 1.042059, -0.078648)");
+    let (cs, t) = texel("untagged");
+    assert_eq!(cs, ColorSpace::Linear, "an unknown space reads as auto: a float image is linear");
+    near([t[0], t[1], t[2]], [0.0, 1.0, 0.0], "as stored");
+    assert!(has_diag(&s, "colorspace-unknown", "no_such_space"));
+    let Param::Constant(e) = material(&s, "named").emission else {
+        panic!("a constant emission colour: {:?}", material(&s, "named").emission)
+    };
+    near(e, ColorSpace::AcesCg.to_rendering_space()([0.2, 0.4, 0.6]), "an ACEScg constant");
+}

@@ -207,6 +207,9 @@ def describe_shader(shader, depth, seen, diags):
         val = inp.Get()
         if val is not None:
             entry["value"] = jsonable(val)
+        attr = inp.GetAttr()
+        if attr.HasColorSpace():  # colorSpace metadata: the space of this value or texture file
+            entry["colorspace"] = str(attr.GetColorSpace())
         if inp.HasConnectedSource():
             # Through node graphs and interface inputs to what produces the value.
             for attr in inp.GetValueProducingAttributes(False):

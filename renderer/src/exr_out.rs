@@ -24,6 +24,14 @@ pub fn write_exr(w: impl Write + Seek, frame: &Frame, attributes: &[(&str, &str)
     write_planes(w, (frame.width, frame.height), planes, attributes)
 }
 
+/// The rendering and output space, stated in every file as OpenEXR's standard
+/// `chromaticities` attribute: linear Rec.709 / sRGB primaries, D65 white.
+pub fn rendering_chromaticities() -> attribute::Chromaticities {
+    let c = &lacquer_schema::color::REC709;
+    let v = |xy: [f64; 2]| Vec2(xy[0] as f32, xy[1] as f32);
+    attribute::Chromaticities { red: v(c.red), green: v(c.green), blue: v(c.blue), white: v(c.white) }
+}
+
 /// One channel of an image, rows top to bottom.
 pub enum Plane {
     F16(Vec<half::f16>),
@@ -55,8 +63,27 @@ pub fn write_planes(
         header.other.insert(Text::from(*name), AttributeValue::Text(Text::from(*value)));
     }
     let layer = Layer::new(size, header, encoding, AnyChannels::sort(SmallVec::from_vec(channels)));
-    Image::from_layer(layer).write().non_parallel().to_buffered(w).map_err(|e| match e {
+    let mut image = Image::from_layer(layer);
+    image.attributes.chromaticities = Some(rendering_chromaticities());
+    image.write().non_parallel().to_buffered(w).map_err(|e| match e {
         exr::error::Error::Io(io) => io,
         other => std::io::Error::other(other.to_string()),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_file_states_rec709_chromaticities() {
+        let mut bytes = std::io::Cursor::new(Vec::new());
+        write_planes(&mut bytes, (2, 1), vec![("R".into(), Plane::F16(vec![half::f16::ONE; 2]))], &[]).unwrap();
+        let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(bytes.into_inner()), false).unwrap();
+        let c = meta.headers[0].shared_attributes.chromaticities.expect("chromaticities in the header");
+        assert_eq!(
+            (c.red, c.green, c.blue, c.white),
+            (Vec2(0.64, 0.33), Vec2(0.30, 0.60), Vec2(0.15, 0.06), Vec2(0.3127, 0.3290))
+        );
+    }
 }

@@ -439,6 +439,7 @@ pub static IMPORTER_CODES: &[(&str, Rule)] = &[
     ("subdivision-not-applied", LAYER_MAPPING_LOSSY),
     ("dome-light-extra", LAYER_MAPPING_LOSSY),
     ("dome-light-format", LAYER_MAPPING_LOSSY),
+    ("colorspace-unknown", LAYER_MAPPING_LOSSY),
     ("dome-light-untextured", LAYER_MAPPING_LOSSY),
     ("dome-light-texture-missing", TEX_UNREADABLE),
     ("texture-missing", TEX_UNREADABLE),

@@ -184,3 +184,234 @@ mod tests {
         }
     }
 }
+
+// ---------------------------------------------------------------------------------------
+// Colour spaces: every texture and colour ends up in linear Rec.709, the rendering space.
+
+use crate::ColorSpace;
+
+/// xy chromaticities of a space's red, green and blue primaries and its white.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Chromaticities {
+    pub red: [f64; 2],
+    pub green: [f64; 2],
+    pub blue: [f64; 2],
+    pub white: [f64; 2],
+}
+
+/// D65 (CIE 015, 4 digits as ITU-R BT.709 gives it).
+pub const D65: [f64; 2] = [0.3127, 0.3290];
+/// The ACES white (SMPTE ST 2065-1), near D60.
+pub const ACES_WHITE: [f64; 2] = [0.32168, 0.33767];
+/// ITU-R BT.709 / sRGB: the rendering and output space.
+pub const REC709: Chromaticities = Chromaticities { red: [0.64, 0.33], green: [0.30, 0.60], blue: [0.15, 0.06], white: D65 };
+/// ACES AP1 (ACEScg; S-2014-004).
+pub const AP1: Chromaticities =
+    Chromaticities { red: [0.713, 0.293], green: [0.165, 0.830], blue: [0.128, 0.044], white: ACES_WHITE };
+/// ACES AP0 (ACES2065-1; SMPTE ST 2065-1).
+pub const AP0: Chromaticities =
+    Chromaticities { red: [0.7347, 0.2653], green: [0.0, 1.0], blue: [0.0001, -0.0770], white: ACES_WHITE };
+/// Display P3 (SMPTE EG 432-1, D65).
+pub const DISPLAY_P3: Chromaticities =
+    Chromaticities { red: [0.680, 0.320], green: [0.265, 0.690], blue: [0.150, 0.060], white: D65 };
+/// Adobe RGB (1998).
+pub const ADOBE_RGB: Chromaticities =
+    Chromaticities { red: [0.64, 0.33], green: [0.21, 0.71], blue: [0.15, 0.06], white: D65 };
+/// ITU-R BT.2020.
+pub const REC2020: Chromaticities =
+    Chromaticities { red: [0.708, 0.292], green: [0.170, 0.797], blue: [0.131, 0.046], white: D65 };
+
+type M3 = [[f64; 3]; 3];
+
+fn mul(a: &M3, b: &M3) -> M3 {
+    std::array::from_fn(|i| std::array::from_fn(|j| (0..3).map(|k| a[i][k] * b[k][j]).sum()))
+}
+
+fn apply(m: &M3, v: [f64; 3]) -> [f64; 3] {
+    std::array::from_fn(|i| m[i][0] * v[0] + m[i][1] * v[1] + m[i][2] * v[2])
+}
+
+fn inverse(m: &M3) -> M3 {
+    let c = |i: usize, j: usize| {
+        let (a, b) = ((i + 1) % 3, (i + 2) % 3);
+        let (p, q) = ((j + 1) % 3, (j + 2) % 3);
+        m[a][p] * m[b][q] - m[a][q] * m[b][p]
+    };
+    let det: f64 = (0..3).map(|j| m[0][j] * c(0, j)).sum();
+    std::array::from_fn(|i| std::array::from_fn(|j| c(j, i) / det))
+}
+
+fn xyz_of(xy: [f64; 2]) -> [f64; 3] {
+    [xy[0] / xy[1], 1.0, (1.0 - xy[0] - xy[1]) / xy[1]]
+}
+
+/// RGB to XYZ of a space (SMPTE RP 177: the primaries scaled so that RGB 1 is the white).
+pub fn rgb_to_xyz(c: &Chromaticities) -> M3 {
+    let p = [xyz_of(c.red), xyz_of(c.green), xyz_of(c.blue)];
+    let cols: M3 = std::array::from_fn(|i| [p[0][i], p[1][i], p[2][i]]);
+    let s = apply(&inverse(&cols), xyz_of(c.white));
+    std::array::from_fn(|i| std::array::from_fn(|j| cols[i][j] * s[j]))
+}
+
+/// The Bradford chromatic adaptation from white `from` to white `to` (XYZ to XYZ).
+pub fn bradford(from: [f64; 2], to: [f64; 2]) -> M3 {
+    const B: M3 = [[0.8951, 0.2664, -0.1614], [-0.7502, 1.7135, 0.0367], [0.0389, -0.0685, 1.0296]];
+    let (s, d) = (apply(&B, xyz_of(from)), apply(&B, xyz_of(to)));
+    let scale: M3 = std::array::from_fn(|i| std::array::from_fn(|j| if i == j { d[i] / s[i] } else { 0.0 }));
+    mul(&inverse(&B), &mul(&scale, &B))
+}
+
+/// Linear RGB of `from` to linear RGB of `to`, whites adapted with Bradford: how the
+/// MaterialX colour-management library (`libraries/cmlib`) and OCIO's ACES configs derive
+/// their matrices (the tests hold these to cmlib's published ACEScg and Display P3 ones).
+pub fn rgb_to_rgb(from: &Chromaticities, to: &Chromaticities) -> M3 {
+    let adapt = if from.white == to.white {
+        [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+    } else {
+        bradford(from.white, to.white)
+    };
+    mul(&inverse(&rgb_to_xyz(to)), &mul(&adapt, &rgb_to_xyz(from)))
+}
+
+/// A colour space's decoding: its transfer function and its primaries.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Transfer {
+    Linear,
+    Srgb,
+    Gamma(f32),
+}
+
+impl ColorSpace {
+    /// Every colour space, for the tests and the docs.
+    pub const ALL: [ColorSpace; 12] = [
+        ColorSpace::Srgb,
+        ColorSpace::Linear,
+        ColorSpace::AcesCg,
+        ColorSpace::Aces2065,
+        ColorSpace::G22Rec709,
+        ColorSpace::G18Rec709,
+        ColorSpace::G22Ap1,
+        ColorSpace::SrgbDisplayP3,
+        ColorSpace::LinDisplayP3,
+        ColorSpace::AdobeRgb,
+        ColorSpace::LinAdobeRgb,
+        ColorSpace::LinRec2020,
+    ];
+
+    /// A colour space by the names assets use: MaterialX's standard names (`colorspace`
+    /// attributes), their OCIO cg-config display names, and USD's `sourceColorSpace`
+    /// tokens (`raw`, `sRGB`); case-insensitive. None: not a name Lacquer knows.
+    pub fn from_name(name: &str) -> Option<ColorSpace> {
+        let n = name.trim().to_ascii_lowercase();
+        Some(match n.as_str() {
+            "srgb" | "srgb_texture" | "srgb_rec709" | "srgb - texture" | "srgb_tx" => ColorSpace::Srgb,
+            "raw"
+            | "lin_rec709"
+            | "lin_srgb"
+            | "linear"
+            | "linear rec.709 (srgb)"
+            | "utility - linear - srgb"
+            | "scene-linear rec.709-srgb" => ColorSpace::Linear,
+            "acescg" | "lin_ap1" | "aces - acescg" => ColorSpace::AcesCg,
+            "lin_ap0" | "aces2065-1" | "aces - aces2065-1" => ColorSpace::Aces2065,
+            "g22_rec709" | "gamma 2.2 rec.709 - texture" => ColorSpace::G22Rec709,
+            "g18_rec709" | "gamma 1.8 rec.709 - texture" => ColorSpace::G18Rec709,
+            "g22_ap1" | "gamma 2.2 ap1 - texture" => ColorSpace::G22Ap1,
+            "srgb_displayp3" | "srgb encoded p3-d65 - texture" => ColorSpace::SrgbDisplayP3,
+            "lin_displayp3" | "linear p3-d65" => ColorSpace::LinDisplayP3,
+            "adobergb" | "g22_adobergb" | "gamma 2.2 adobergb - texture" => ColorSpace::AdobeRgb,
+            "lin_adobergb" | "linear adobergb" => ColorSpace::LinAdobeRgb,
+            "lin_rec2020" | "linear rec.2020" => ColorSpace::LinRec2020,
+            _ => return None,
+        })
+    }
+
+    /// The transfer function and the primaries.
+    pub fn encoding(self) -> (Transfer, &'static Chromaticities) {
+        match self {
+            ColorSpace::Srgb => (Transfer::Srgb, &REC709),
+            ColorSpace::Linear => (Transfer::Linear, &REC709),
+            ColorSpace::AcesCg => (Transfer::Linear, &AP1),
+            ColorSpace::Aces2065 => (Transfer::Linear, &AP0),
+            ColorSpace::G22Rec709 => (Transfer::Gamma(2.2), &REC709),
+            ColorSpace::G18Rec709 => (Transfer::Gamma(1.8), &REC709),
+            ColorSpace::G22Ap1 => (Transfer::Gamma(2.2), &AP1),
+            ColorSpace::SrgbDisplayP3 => (Transfer::Srgb, &DISPLAY_P3),
+            ColorSpace::LinDisplayP3 => (Transfer::Linear, &DISPLAY_P3),
+            ColorSpace::AdobeRgb => (Transfer::Gamma(563.0 / 256.0), &ADOBE_RGB),
+            ColorSpace::LinAdobeRgb => (Transfer::Linear, &ADOBE_RGB),
+            ColorSpace::LinRec2020 => (Transfer::Linear, &REC2020),
+        }
+    }
+
+    /// The converter of stored values in this space to linear Rec.709 (the matrix is
+    /// computed once per call: make one per texture, not per texel).
+    pub fn to_rendering_space(self) -> impl Fn([f32; 3]) -> [f32; 3] {
+        let (transfer, primaries) = self.encoding();
+        let m = (primaries != &REC709).then(|| rgb_to_rgb(primaries, &REC709));
+        move |c| {
+            let lin = c.map(|v| match transfer {
+                Transfer::Linear => v,
+                Transfer::Srgb => srgb_to_linear(v),
+                Transfer::Gamma(g) => v.max(0.0).powf(g),
+            });
+            match &m {
+                None => lin,
+                Some(m) => apply(m, lin.map(f64::from)).map(|v| v as f32),
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod space_tests {
+    use super::*;
+
+    fn near(a: &M3, b: &M3, tol: f64, what: &str) {
+        for i in 0..3 {
+            for j in 0..3 {
+                assert!((a[i][j] - b[i][j]).abs() < tol, "{what}: [{i}][{j}] {} vs {}\n{a:?}", a[i][j], b[i][j]);
+            }
+        }
+    }
+
+    #[test]
+    fn derived_matrices_match_materialx_cmlib() {
+        // MaterialX libraries/cmlib/cmlib_ng.mtlx, NG_acescg_to_lin_rec709 and
+        // NG_lin_displayp3_to_lin_rec709 (their row-vector matrices, transposed here).
+        let acescg = [
+            [1.705050992658, -0.621792120657, -0.083258872001],
+            [-0.130256417507, 1.140804736575, -0.010548319068],
+            [-0.024003356805, -0.128968976065, 1.15297233287],
+        ];
+        near(&rgb_to_rgb(&AP1, &REC709), &acescg, 2e-4, "ACEScg");
+        let p3 = [[1.22493029, -0.22492968, 0.0], [-0.04205868, 1.04205894, 0.0], [-0.01964128, -0.07864794, 1.09828925]];
+        near(&rgb_to_rgb(&DISPLAY_P3, &REC709), &p3, 2e-4, "Display P3");
+        // And the CIE XYZ to Rec.709 matrix the spectral code uses (Lindbloom's, whose D65 is
+        // the 5-digit XYZ (0.95047, 1, 1.08883) rather than xy (0.3127, 0.3290): 5e-4 apart).
+        near(&inverse(&rgb_to_xyz(&REC709)), &XYZ_TO_LINEAR_REC709, 1e-3, "XYZ to Rec.709");
+    }
+
+    #[test]
+    fn every_space_keeps_white_white_and_black_black_and_knows_its_names() {
+        for cs in ColorSpace::ALL {
+            let f = cs.to_rendering_space();
+            let w = f([1.0; 3]);
+            assert!(w.iter().all(|c| (c - 1.0).abs() < 1e-4), "{cs:?}: white -> {w:?}");
+            assert_eq!(f([0.0; 3]), [0.0; 3], "{cs:?}");
+            let name = serde_json::to_value(cs).unwrap();
+            assert_eq!(ColorSpace::from_name(name.as_str().unwrap()), Some(cs), "{cs:?} by its own name {name}");
+        }
+        assert_eq!(ColorSpace::from_name("lin_ap1"), Some(ColorSpace::AcesCg));
+        assert_eq!(ColorSpace::from_name("ACEScg"), Some(ColorSpace::AcesCg));
+        assert_eq!(ColorSpace::from_name("srgb_texture"), Some(ColorSpace::Srgb));
+        assert_eq!(ColorSpace::from_name("raw"), Some(ColorSpace::Linear));
+        assert_eq!(ColorSpace::from_name("no_such_space"), None);
+        // ACEScg's pure green is outside Rec.709: a negative red.
+        let g = ColorSpace::AcesCg.to_rendering_space()([0.0, 1.0, 0.0]);
+        assert!(g[0] < -0.6 && g[1] > 1.1, "{g:?}");
+        // Gamma 2.2 of 0.5.
+        let v = ColorSpace::G22Rec709.to_rendering_space()([0.5; 3]);
+        assert!((v[0] - 0.5f32.powf(2.2)).abs() < 1e-6);
+    }
+}

@@ -373,15 +373,49 @@ impl Default for ThinFilm {
     }
 }
 
-/// How a texture's stored values become linear values.
+/// How a texture's stored values become linear values in the rendering space, linear
+/// Rec.709 (sRGB primaries, D65): a transfer function, then the primaries' matrix
+/// (`crate::color`). Names as MaterialX's standard colour spaces (and OCIO's cg config).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum ColorSpace {
-    /// Colour data (base colour, emission, sheen colour, specular colour).
+    /// sRGB-encoded Rec.709 (MaterialX `srgb_texture`): colour data (base colour, emission,
+    /// sheen colour, specular colour) in 8-bit images.
     Srgb,
-    /// Data (normals, roughness, metalness, occlusion, factors).
+    /// Linear Rec.709 (`lin_rec709`), or data (`raw`: normals, roughness, metalness,
+    /// occlusion, factors): taken as stored.
     #[default]
     Linear,
+    /// ACEScg (`acescg`, `lin_ap1`): linear AP1 primaries, ACES white.
+    #[serde(rename = "acescg")]
+    AcesCg,
+    /// ACES2065-1 (`lin_ap0`): linear AP0 primaries, ACES white.
+    #[serde(rename = "lin_ap0")]
+    Aces2065,
+    /// Rec.709 primaries with a pure 2.2 gamma (`g22_rec709`).
+    #[serde(rename = "g22_rec709")]
+    G22Rec709,
+    /// Rec.709 primaries with a pure 1.8 gamma (`g18_rec709`).
+    #[serde(rename = "g18_rec709")]
+    G18Rec709,
+    /// AP1 primaries with a pure 2.2 gamma (`g22_ap1`).
+    #[serde(rename = "g22_ap1")]
+    G22Ap1,
+    /// Display P3 primaries, sRGB-encoded (`srgb_displayp3`).
+    #[serde(rename = "srgb_displayp3")]
+    SrgbDisplayP3,
+    /// Display P3 primaries, linear (`lin_displayp3`).
+    #[serde(rename = "lin_displayp3")]
+    LinDisplayP3,
+    /// Adobe RGB (1998), gamma 563/256 (`adobergb`).
+    #[serde(rename = "adobergb")]
+    AdobeRgb,
+    /// Adobe RGB (1998) primaries, linear (`lin_adobergb`).
+    #[serde(rename = "lin_adobergb")]
+    LinAdobeRgb,
+    /// Rec.2020 primaries, linear (`lin_rec2020`).
+    #[serde(rename = "lin_rec2020")]
+    LinRec2020,
 }
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]

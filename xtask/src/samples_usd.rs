@@ -50,7 +50,8 @@ impl Writer<'_> {
         let t = &self.scene.textures[b.texture];
         let cs = match t.info.color_space {
             ColorSpace::Srgb => "sRGB",
-            ColorSpace::Linear => "raw",
+            // Imported texels are linear Rec.709 whatever the source's space (glTF has two).
+            _ => "raw",
         };
         let reader = format!("{mat}/{node}_st");
         let o = &mut self.out;
@@ -292,7 +293,7 @@ pub fn write(scene: &Scene, stem: &str) -> Result<Vec<File>, Error> {
             let b = |c: f32| (c.clamp(0.0, 1.0) * 255.0).round() as u8;
             let enc = |c: f32| match t.info.color_space {
                 ColorSpace::Srgb => lacquer_importer::srgb_encode(c),
-                ColorSpace::Linear => b(c),
+                _ => b(c),
             };
             image::Rgba([enc(p[0]), enc(p[1]), enc(p[2]), b(p[3])])
         });

@@ -91,6 +91,21 @@ impl<'a> Input<'a> {
     fn token(&self) -> Option<&'a str> {
         self.value()?.as_str()
     }
+    /// The attribute's `colorSpace` metadata, when authored.
+    fn colorspace(&self) -> Option<&'a str> {
+        self.0?.get("colorspace")?.as_str()
+    }
+}
+
+/// A colour space named in a file's name, as OCIO's `ColorSpaceNamePathSearch` file rule
+/// finds one: the rightmost dot-separated part of the name that is a colour space
+/// (`wall_back.ACEScg.exr` is ACEScg).
+fn colorspace_in_name(path: &str) -> Option<ColorSpace> {
+    let name = path.trim_end_matches(']').rsplit(['/', '\\', '[']).next().unwrap_or(path);
+    let stem = name.rsplit_once('.').map_or(name, |(s, _)| s);
+    // Not the first part: `raw.png` is a file called raw.
+    let (_, tags) = stem.split_once('.')?;
+    tags.rsplit('.').find_map(ColorSpace::from_name)
 }
 
 pub(crate) fn input<'a>(shader: &'a Value, name: &str) -> Input<'a> {
@@ -294,16 +309,33 @@ impl Mapper<'_, '_, '_> {
             );
             return Some(Tex::Fallback(fallback_value));
         }
-        let cs_token = input(node, if mtlx { "colorspace" } else { "sourceColorSpace" }).token().unwrap_or("auto");
+        // The file attribute's colorSpace metadata, else the node's own input.
+        let file_input = input(node, "file");
+        let cs_token = file_input
+            .colorspace()
+            .or_else(|| input(node, if mtlx { "colorspace" } else { "sourceColorSpace" }).token())
+            .unwrap_or("auto");
         let lower = resolved.to_ascii_lowercase();
         let float_image =
             lower.ends_with(".exr") || lower.ends_with(".hdr") || lower.ends_with(".exr]") || lower.ends_with(".hdr]");
-        let color_space = match cs_token {
-            "raw" | "lin_rec709" | "lin_srgb" => ColorSpace::Linear,
-            "sRGB" | "srgb_texture" => ColorSpace::Srgb,
-            _ if float_image => ColorSpace::Linear,
-            _ if role == Role::Color => ColorSpace::Srgb,
-            _ => ColorSpace::Linear,
+        // A named space (MaterialX's standard names, USD's raw / sRGB); `auto` (or none, or
+        // one Lacquer does not know: a warning): float images linear, 8-bit colour sRGB.
+        let named = match cs_token {
+            "auto" | "" => None,
+            t => ColorSpace::from_name(t).or_else(|| {
+                self.warn(
+                    "colorspace-unknown",
+                    &path,
+                    format!("{loc}: colour space {t:?} is not one Lacquer knows; read as auto (float images linear, 8-bit colour sRGB)"),
+                );
+                None
+            }),
+        };
+        let color_space = match named.or_else(|| colorspace_in_name(resolved)) {
+            Some(cs) => cs,
+            None if float_image => ColorSpace::Linear,
+            None if role == Role::Color => ColorSpace::Srgb,
+            None => ColorSpace::Linear,
         };
         let sampler = Sampler { wrap_s, wrap_t, ..Default::default() };
         match self.slot(resolved, color_space, sampler, &path) {
@@ -495,7 +527,18 @@ impl Mapper<'_, '_, '_> {
 
     /// A colour parameter (RGB), as read.
     pub fn color(&mut self, who: &Who, inp: Input, default: [f32; 3], name: &str, loc: &str) -> Param<[f32; 3]> {
-        let c = inp.color().unwrap_or(default);
+        let mut c = inp.color().unwrap_or(default);
+        // An authored colour in another space (colorSpace metadata): into linear Rec.709.
+        if let (Some(t), Some(_)) = (inp.colorspace(), inp.color()) {
+            match ColorSpace::from_name(t) {
+                Some(cs) => c = cs.to_rendering_space()(c),
+                None => self.warn(
+                    "colorspace-unknown",
+                    loc,
+                    format!("{}: {name}'s colour space {t:?} is not one Lacquer knows; read as linear Rec.709", who.label),
+                ),
+            }
+        }
         if let Some((_, node)) = inp.connect() {
             let id = shader_id(node);
             let reader = id.starts_with("UsdPrimvarReader_float") || id.starts_with("ND_geompropvalue_color");
