@@ -1,5 +1,6 @@
-//! `lacquer inspect`: the imported materials in the model, as text or as JSON that
-//! validates against schemas/lacquer-material.schema.json.
+//! `lacquer inspect`: the imported materials in the model and the scene around them
+//! (units, bounds, environment, lights, cameras), as text or as JSON that validates
+//! against schemas/lacquer-material.schema.json.
 
 use std::path::Path;
 
@@ -32,6 +33,34 @@ fn print_text(scene: &Scene) {
         triangles,
         scene.cameras.len()
     );
+    let summary = scene.summary();
+    match &summary.units {
+        Some(u) => println!("  units: {} m per unit, {} up", u.meters_per_unit, u.up_axis),
+        None => println!("  units: not stated"),
+    }
+    match summary.bounds {
+        Some([lo, hi]) => println!("  bounds: {lo:?} .. {hi:?} (m, Y up)"),
+        None => println!("  bounds: none (nothing to draw)"),
+    }
+    println!("  environment: {}", summary.environment);
+    for l in &summary.lights {
+        let cone = l.cone_degrees.map_or(String::new(), |[i, o]| format!(", cone {i}..{o} deg"));
+        println!(
+            "light `{}`: {} {} {} x {:?}, at {:?}, towards {:?}{cone}",
+            l.name, l.kind, l.intensity, l.unit, l.color, l.position, l.direction
+        );
+    }
+    for c in &summary.cameras {
+        println!(
+            "camera `{}`: at {:?}, towards {:?}, vertical fov {} deg, near {}{}",
+            c.name,
+            c.position,
+            c.direction,
+            c.yfov_degrees,
+            c.znear,
+            c.zfar.map_or(String::new(), |f| format!(", far {f}"))
+        );
+    }
     for (i, m) in scene.materials.iter().enumerate() {
         let alpha = match m.alpha {
             AlphaMode::Opaque => "opaque".to_string(),
@@ -98,7 +127,8 @@ pub fn run(asset: &Path, json: bool, materials_only: bool, input: &InputArgs) ->
         other => other?,
     };
     if json {
-        let text = serde_json::to_string_pretty(&scene.material_document())
+        let doc = lacquer_schema::MaterialDocument { scene: Some(scene.summary()), ..scene.material_document() };
+        let text = serde_json::to_string_pretty(&doc)
             .map_err(|e| CliError::Output(format!("serialising {}: {e}", asset.display())))?;
         println!("{text}");
         for d in &scene.diagnostics {

@@ -1083,3 +1083,65 @@ fn bench_accuracy_refuses_an_unknown_setting() {
     assert_eq!(o.status.code(), Some(64), "{}", text(&o));
     assert!(stderr(&o).contains("--setting msaa-3") && stderr(&o).contains("msaa-1"), "{}", text(&o));
 }
+
+#[test]
+fn inspect_lists_units_bounds_environment_lights_and_cameras() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("scene.usda");
+    std::fs::write(
+        &p,
+        r#"#usda 1.0
+(
+    metersPerUnit = 0.01
+    upAxis = "Z"
+)
+def Mesh "tri" {
+    int[] faceVertexCounts = [3]
+    int[] faceVertexIndices = [0, 1, 2]
+    point3f[] points = [(0, 0, 0), (100, 0, 0), (0, 100, 0)]
+}
+def DistantLight "sun" {
+    float inputs:intensity = 2
+    bool inputs:normalize = 1
+}
+def DomeLight "sky" {
+    float inputs:intensity = 0.5
+}
+def Camera "cam" {
+    float focalLength = 50
+    float verticalAperture = 24
+    double3 xformOp:translate = (0, 0, 500)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+"#,
+    )
+    .unwrap();
+    let doc = inspect_json(&p, &[]);
+    let errors = schema_errors(&doc);
+    assert!(errors.is_empty(), "inspect --json against the checked-in schema: {errors:?}");
+    let s = &doc["scene"];
+    assert_eq!(s["units"], serde_json::json!({"meters_per_unit": 0.01, "up_axis": "Z"}), "{s}");
+    // Z up, centimetres: the triangle's 100 units along Y are 1 m along -Z in Lacquer's frame.
+    let b = &s["bounds"];
+    assert!((b[0][2].as_f64().unwrap() + 1.0).abs() < 1e-5 && (b[1][0].as_f64().unwrap() - 1.0).abs() < 1e-5, "{b}");
+    assert_eq!(s["environment"], "uniform (0.5, 0.5, 0.5)");
+    assert_eq!(s["lights"][0]["name"], "/sun");
+    assert_eq!(s["lights"][0]["kind"], "directional");
+    assert_eq!(s["lights"][0]["unit"], "lux");
+    assert_eq!(s["lights"][0]["intensity"], 2.0);
+    let cam = &s["cameras"][0];
+    assert_eq!(cam["name"], "/cam");
+    let fov = cam["yfov_degrees"].as_f64().unwrap();
+    assert!((fov - 2.0 * (12.0f64 / 50.0).atan().to_degrees()).abs() < 1e-3, "{cam}");
+    let o = lacquer().arg("inspect").arg(&p).output().unwrap();
+    let t = String::from_utf8_lossy(&o.stdout);
+    for needle in [
+        "units: 0.01 m per unit, Z up",
+        "bounds: ",
+        "environment: uniform",
+        "light `/sun`: directional 2 lux",
+        "camera `/cam`",
+    ] {
+        assert!(t.contains(needle), "{needle:?} in:\n{t}");
+    }
+}

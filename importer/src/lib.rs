@@ -308,7 +308,9 @@ fn import(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &ImportOptions
     }
     let doc = &gltf.document;
 
-    let mut scene = Scene { source: file.clone(), ..Default::default() };
+    // glTF's units are its specification's: metres, +Y up.
+    let units = Some(lacquer_schema::Units { meters_per_unit: 1.0, up_axis: "Y".into() });
+    let mut scene = Scene { source: file.clone(), units, ..Default::default() };
 
     // Materials first: the meshes need to know which ones are normal-mapped.
     for material in doc.materials() {

@@ -493,6 +493,10 @@ pub struct MaterialDocument {
     /// and its importer ignores it.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub diagnostics: Vec<crate::Diagnostic>,
+    /// The scene beside the materials (`inspect --json`: lights, cameras, environment,
+    /// bounds, units); a native document may leave it out, and its importer ignores it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scene: Option<crate::SceneSummary>,
 }
 
 impl MaterialDocument {

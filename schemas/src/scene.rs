@@ -167,6 +167,68 @@ pub struct Scene {
     /// radiance, scaled by its intensity, exposure and colour);
     /// None: whatever the renderer is given.
     pub environment: Option<crate::environment::EnvironmentSource>,
+    /// The units the asset was authored in (the importer has already scaled and rotated
+    /// everything into metres, Y up); None: not stated (native documents).
+    pub units: Option<Units>,
+}
+
+/// An asset's authored units: USD's stage metadata (metersPerUnit, upAxis); glTF's are
+/// fixed by its specification (metres, Y up).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Units {
+    pub meters_per_unit: f32,
+    pub up_axis: String,
+}
+
+/// What `inspect` reports of a scene beside its materials: counts, world bounds (metres,
+/// Y up), the authored units, lights, cameras and the environment.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SceneSummary {
+    pub meshes: usize,
+    pub instances: usize,
+    pub triangles: usize,
+    /// World-space axis-aligned bounds, `[min, max]`; absent for a scene with nothing to draw.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bounds: Option<[[f32; 3]; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub units: Option<Units>,
+    pub lights: Vec<LightSummary>,
+    pub cameras: Vec<CameraSummary>,
+    /// The environment the asset asks for ("studio": none, the built-in one is used).
+    pub environment: String,
+}
+
+/// A light as the renderer applies it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct LightSummary {
+    pub name: String,
+    /// directional, point or spot.
+    pub kind: String,
+    pub color: [f32; 3],
+    pub intensity: f32,
+    /// lux (directional) or cd (point, spot).
+    pub unit: String,
+    pub position: [f32; 3],
+    pub direction: [f32; 3],
+    /// A spot's inner and outer cone angles, degrees.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cone_degrees: Option<[f32; 2]>,
+}
+
+/// A camera: where it is, where it looks, its vertical field of view.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSummary {
+    pub name: String,
+    pub position: [f32; 3],
+    pub direction: [f32; 3],
+    pub yfov_degrees: f32,
+    pub znear: f32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zfar: Option<f32>,
 }
 
 /// The built-in directional light that lights a scene without lights of its own: from
@@ -211,6 +273,74 @@ impl Scene {
             materials: self.materials.clone(),
             textures: self.textures.iter().map(|t| t.info.clone()).collect(),
             diagnostics: self.diagnostics.clone(),
+            scene: None,
+        }
+    }
+
+    /// The environment, in words.
+    pub fn environment_text(&self) -> String {
+        use crate::environment::EnvironmentSource as E;
+        fn text(e: &E) -> String {
+            match e {
+                E::Studio => "studio".into(),
+                E::File(p) => p.display().to_string(),
+                E::Packaged(p) => p.name.clone(),
+                E::Uniform(c) => format!("uniform ({}, {}, {})", c[0], c[1], c[2]),
+                E::Scaled(inner, s) => format!("{} x ({}, {}, {})", text(inner), s[0], s[1], s[2]),
+            }
+        }
+        self.environment.as_ref().map_or_else(|| "studio".into(), text)
+    }
+
+    /// What `inspect` reports beside the materials.
+    pub fn summary(&self) -> SceneSummary {
+        let lights = self
+            .lights
+            .iter()
+            .map(|l| {
+                let (kind, cone) = match l.kind {
+                    LightKind::Directional => ("directional", None),
+                    LightKind::Point => ("point", None),
+                    LightKind::Spot { inner_cone_angle, outer_cone_angle } => {
+                        ("spot", Some([inner_cone_angle.to_degrees(), outer_cone_angle.to_degrees()]))
+                    }
+                };
+                LightSummary {
+                    name: l.name.clone(),
+                    kind: kind.into(),
+                    color: l.color,
+                    intensity: l.intensity,
+                    unit: if kind == "directional" { "lux" } else { "cd" }.into(),
+                    position: l.position,
+                    direction: l.direction,
+                    cone_degrees: cone,
+                }
+            })
+            .collect();
+        let cameras = self
+            .cameras
+            .iter()
+            .map(|c| {
+                let m = &c.transform;
+                CameraSummary {
+                    name: c.name.clone(),
+                    position: [m[3][0], m[3][1], m[3][2]],
+                    direction: [-m[2][0], -m[2][1], -m[2][2]],
+                    yfov_degrees: c.yfov.to_degrees(),
+                    znear: c.znear,
+                    zfar: c.zfar,
+                }
+            })
+            .collect();
+        SceneSummary {
+            meshes: self.meshes.len(),
+            instances: self.instances.len(),
+            triangles: self.meshes.iter().map(|m| m.indices.len() / 3).sum(),
+            bounds: self.bounds().map(|(lo, hi)| [lo, hi]),
+            units: self.units.clone(),
+            lights,
+            cameras,
+            environment: self.environment_text(),
         }
     }
 }

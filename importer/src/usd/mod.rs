@@ -255,7 +255,8 @@ pub(crate) fn import(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportE
         display_color: Default::default(),
         refused: None,
     };
-    let mut scene = Scene { source: file.clone(), ..Default::default() };
+    let units = Some(lacquer_schema::Units { meters_per_unit: mpu, up_axis: if up == "Z" { "Z" } else { "Y" }.into() });
+    let mut scene = Scene { source: file.clone(), units, ..Default::default() };
     for (i, desc) in header.get("materials").and_then(Value::as_array).into_iter().flatten().enumerate() {
         shading.current = i;
         let mut mapper = materials::Mapper { ctx: &mut ctx, sh: &mut shading };
