@@ -269,15 +269,6 @@ pub fn frame_file_name(n: u32) -> String {
 /// The EXR header attribute that holds what a frame was rendered with (`batch::fingerprint`).
 pub const SETTINGS_ATTRIBUTE: &str = "lacquerRender";
 
-/// A scene's environment: the one asked for, else a USD dome light's equirectangular
-/// texture, else (None) the built-in studio.
-pub fn environment_of<'a>(settings: &'a RenderArgs, scene: &'a Scene) -> Option<&'a Path> {
-    let dome = scene.environment.as_deref().filter(|p| {
-        p.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("hdr") || e.eq_ignore_ascii_case("exr"))
-    });
-    settings.env.as_deref().or(dome)
-}
-
 /// Scales a frame's colour (not alpha, not the AOVs) by 2^`ev`, once, as it is written.
 pub fn apply_exposure(frame: &mut lacquer_renderer::Frame, ev: f32) {
     if ev == 0.0 {
@@ -294,12 +285,13 @@ pub fn apply_exposure(frame: &mut lacquer_renderer::Frame, ev: f32) {
 /// A device with its environment lighting precomputed, reused across assets.
 pub struct RenderSession {
     renderer: Renderer,
-    /// The last environment file decoded, kept while assets use the same one.
-    decoded: Option<(PathBuf, std::sync::Arc<lacquer_schema::environment::Equirect>)>,
+    /// The last environment decoded and what it was decoded from (--env, the asset's own),
+    /// kept while assets ask for the same one: decoded once, its lighting computed once.
+    decoded: Option<(EnvironmentKey, EnvironmentSource)>,
 }
 
 impl RenderSession {
-    pub fn new(adapter: Option<&str>, env: Option<&Path>) -> Result<Self, CliError> {
+    pub fn new(adapter: Option<&str>, env: &EnvironmentSource) -> Result<Self, CliError> {
         let mut session = Self::open(adapter)?;
         session.set_environment(env)?;
         Ok(session)
@@ -311,21 +303,25 @@ impl RenderSession {
         Ok(Self { renderer, decoded: None })
     }
 
-    /// Lights what is rendered next by `env` (None: the built-in studio); the same
+    /// Lights what is rendered next by `source` (`environment_source`); the same
     /// environment again reuses its precomputed lighting.
-    pub fn set_environment(&mut self, env: Option<&Path>) -> Result<(), CliError> {
-        let source = match env {
-            Some(p) => {
-                let image = match &self.decoded {
-                    Some((q, image)) if q == p => image.clone(),
-                    _ => std::sync::Arc::new(lacquer_importer::environment::load_environment(p)?),
-                };
-                self.decoded = Some((p.to_path_buf(), image.clone()));
-                EnvironmentSource::Image { source: p.to_path_buf(), image }
-            }
-            None => EnvironmentSource::Studio,
+    /// Lights what is rendered next by the environment a render of `scene` with `settings`
+    /// uses (`environment_source`), decoded once while assets ask for the same one.
+    pub fn set_environment_for(&mut self, scene: &Scene, settings: &RenderArgs) -> Result<(), CliError> {
+        let key = match &settings.env {
+            Some(p) => (Some(p.clone()), None),
+            None => (None, scene.environment.clone()),
         };
-        self.renderer.set_environment(&source).map_err(|e| match e {
+        let source = match &self.decoded {
+            Some((k, source)) if *k == key => source.clone(),
+            _ => environment_source(scene, settings)?,
+        };
+        self.decoded = Some((key, source.clone()));
+        self.set_environment(&source)
+    }
+
+    pub fn set_environment(&mut self, source: &EnvironmentSource) -> Result<(), CliError> {
+        self.renderer.set_environment(source).map_err(|e| match e {
             lacquer_renderer::RenderError::Environment(m) => CliError::Input(m),
             other => CliError::Device(other.to_string()),
         })
@@ -436,15 +432,20 @@ pub fn progress_bar(enabled: bool, len: u64, unit: &str) -> indicatif::ProgressB
     bar
 }
 
-/// The environment a render of `scene` uses, decoded: --env, else a USD dome light's
-/// equirectangular texture, else the built-in studio.
+/// What an environment is decoded from: --env, else the asset's own.
+type EnvironmentKey = (Option<PathBuf>, Option<lacquer_schema::environment::AssetEnvironment>);
+
+/// The environment a render of `scene` uses, decoded: --env, else the asset's own (a USD
+/// dome light: its texture or uniform radiance, scaled as UsdLux says), else the built-in
+/// studio.
 pub fn environment_source(scene: &Scene, settings: &RenderArgs) -> Result<EnvironmentSource, CliError> {
-    Ok(match environment_of(settings, scene) {
-        Some(p) => EnvironmentSource::Image {
+    Ok(match (&settings.env, &scene.environment) {
+        (Some(p), _) => EnvironmentSource::Image {
             source: p.to_path_buf(),
             image: std::sync::Arc::new(lacquer_importer::environment::load_environment(p)?),
         },
-        None => EnvironmentSource::Studio,
+        (None, Some(asset)) => lacquer_importer::environment::decode_asset_environment(asset)?,
+        (None, None) => EnvironmentSource::Studio,
     })
 }
 

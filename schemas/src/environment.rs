@@ -42,6 +42,57 @@ impl std::fmt::Debug for EnvironmentSource {
     }
 }
 
+/// The environment an asset asks for (a USD dome light), as the importer found it (its
+/// texture already checked against the asset's file-access policy); decoded when it is
+/// rendered (`lacquer_importer::environment::decode_asset_environment`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct AssetEnvironment {
+    /// The latlong texture; None: UsdLux's untextured dome, `scale` from every direction.
+    pub texture: Option<EnvironmentImage>,
+    /// Its radiance multiplied per channel (a dome light's intensity x 2^exposure x colour).
+    pub scale: [f32; 3],
+}
+
+/// Where an asset's environment texture is.
+#[derive(Clone, Debug, PartialEq)]
+pub enum EnvironmentImage {
+    /// A file: .hdr or .exr (linear), .png or .jpg (sRGB-encoded).
+    File(PathBuf),
+    /// An image's bytes inside a package (a dome light's texture in a .usdz).
+    Packaged(PackagedImage),
+}
+
+/// An image's bytes and the name it had (`package.usdz[inner/file.png]`: the inner
+/// file's extension picks the decoder).
+#[derive(Clone, PartialEq)]
+pub struct PackagedImage {
+    pub name: String,
+    pub bytes: Arc<[u8]>,
+}
+
+impl std::fmt::Debug for PackagedImage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "PackagedImage({:?}, {} bytes)", self.name, self.bytes.len())
+    }
+}
+
+impl AssetEnvironment {
+    /// In words, for `inspect`: the texture (or "uniform") and the scale when it is not 1.
+    pub fn text(&self) -> String {
+        let s = self.scale;
+        match &self.texture {
+            None => format!("uniform ({}, {}, {})", s[0], s[1], s[2]),
+            Some(t) => {
+                let name = match t {
+                    EnvironmentImage::File(p) => p.display().to_string(),
+                    EnvironmentImage::Packaged(p) => p.name.clone(),
+                };
+                if s == [1.0; 3] { name } else { format!("{name} x ({}, {}, {})", s[0], s[1], s[2]) }
+            }
+        }
+    }
+}
+
 /// A linear RGBA equirectangular image, rows top (+Y) to bottom; u = 0.5 looks down -Z.
 #[derive(Clone, Debug)]
 pub struct Equirect {

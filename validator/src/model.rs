@@ -321,6 +321,7 @@ fn check_textures(scene: &Scene, site: &Site, seen: &mut BTreeSet<(usize, &'stat
         let what = format!("{slot} texture `{}`", t.info.source);
         let mismatch = match (color, t.info.color_space) {
             (false, ColorSpace::Srgb) => Some("a data texture decoded as sRGB".to_string()),
+            (false, cs) if cs != ColorSpace::Linear => Some(format!("a data texture decoded as colour ({cs:?})")),
             (true, ColorSpace::Linear) if !float_format(&t.info.source) => {
                 Some(format!("an 8-bit image in {COLOR_SLOTS} decoded as linear; 8-bit colour images are sRGB-encoded"))
             }
@@ -336,6 +337,8 @@ fn check_textures(scene: &Scene, site: &Site, seen: &mut BTreeSet<(usize, &'stat
         let (tagged, other): (fn(f32) -> f32, fn(f32) -> f32) = match t.info.color_space {
             ColorSpace::Linear => (|v| v, srgb_to_linear),
             ColorSpace::Srgb => (|v| v, |v| srgb_encode(v) as f32 / 255.0),
+            // A normal map in a colour space is already reported as a mismatch above.
+            _ => continue,
         };
         let (bad, blue, first) = normal_stats(t, tagged);
         let (other_bad, other_blue, _) = normal_stats(t, other);
