@@ -311,9 +311,22 @@ pub(crate) fn read_primitive(
         indices.truncate(indices.len() / 3 * 3);
     }
 
-    let normals = match normals.take() {
-        Some(n) => n,
-        None => area_weighted_normals(&positions, &indices),
+    // The spec: without NORMAL, flat normals MUST be computed and TANGENT MUST be ignored.
+    let (positions, uv0, uv1, indices, normals, file_tangents) = match normals.take() {
+        Some(n) => (positions, uv0, uv1, indices, n, file_tangents),
+        None => {
+            if file_tangents.is_some() {
+                ctx.warn(
+                    "tangents-ignored",
+                    format!("{pointer}/attributes/TANGENT"),
+                    format!(
+                        "{label} has TANGENT but no NORMAL; the spec says the tangents are then ignored (normals are flat)"
+                    ),
+                );
+            }
+            let flat = FlatShaded::new(&positions, &indices);
+            (flat.split(&positions), flat.split(&uv0), uv1.map(|u| flat.split(&u)), flat.indices, flat.normals, None)
+        }
     };
 
     let material = primitive.material().index();
@@ -348,6 +361,32 @@ pub(crate) fn read_primitive(
         }
     }
     Ok(Some(mesh_out))
+}
+
+/// A triangle list with every corner its own vertex, each carrying its face's normal
+/// (degenerate faces get +Z).
+struct FlatShaded {
+    /// The original vertex of each new vertex (one per corner).
+    corners: Vec<u32>,
+    indices: Vec<u32>,
+    normals: Vec<[f32; 3]>,
+}
+
+impl FlatShaded {
+    fn new(positions: &[[f32; 3]], indices: &[u32]) -> Self {
+        let mut normals = Vec::with_capacity(indices.len());
+        for tri in indices.chunks_exact(3) {
+            let p = |k: usize| Vec3::from(positions[tri[k] as usize]);
+            let n = (p(1) - p(0)).cross(p(2) - p(0)).try_normalize().unwrap_or(Vec3::Z).to_array();
+            normals.extend([n; 3]);
+        }
+        Self { corners: indices.to_vec(), indices: (0..indices.len() as u32).collect(), normals }
+    }
+
+    /// A vertex attribute, one value per corner.
+    fn split<T: Copy>(&self, values: &[T]) -> Vec<T> {
+        self.corners.iter().map(|&v| values[v as usize]).collect()
+    }
 }
 
 /// Area-weighted vertex normals (the unnormalised face cross product is twice the area).
@@ -479,6 +518,59 @@ pub(crate) fn mikktspace_tangents(mesh: &mut Mesh) -> bool {
     mesh.tangents =
         Some(tangents.into_iter().enumerate().map(|(i, t)| t.unwrap_or_else(|| any_tangent(normals[i]))).collect());
     ok
+}
+
+/// The one place winding is decided from the determinant (glTF nodes and USD xforms
+/// alike): an instance whose transform mirrors (determinant < 0) would show its back
+/// faces, so a mesh drawn mirrored has every triangle reversed and its tangents'
+/// handedness negated (a mirror flips the bitangent cross(N, T) gives): in place when all
+/// its instances mirror, else in a copy that the mirrored instances draw. Returns whether
+/// anything changed.
+pub(crate) fn flip_mirrored_winding(scene: &mut Scene) -> bool {
+    let mirrors: Vec<bool> =
+        scene.instances.iter().map(|i| Mat4::from_cols_array_2d(&i.transform).determinant() < 0.0).collect();
+    let mut plain_users = vec![false; scene.meshes.len()];
+    for (instance, &m) in scene.instances.iter().zip(&mirrors) {
+        if !m {
+            if let Some(p) = plain_users.get_mut(instance.mesh) {
+                *p = true;
+            }
+        }
+    }
+    let flip = |m: &mut Mesh| {
+        for tri in m.indices.chunks_exact_mut(3) {
+            tri.swap(1, 2);
+        }
+        if let Some(t) = m.tangents.as_mut() {
+            t.iter_mut().for_each(|t| t[3] = -t[3]);
+        }
+    };
+    // mesh -> the mesh its mirrored instances draw.
+    let mut flipped: std::collections::HashMap<usize, usize> = std::collections::HashMap::new();
+    for (i, &m) in mirrors.iter().enumerate() {
+        let mesh = scene.instances[i].mesh;
+        if !m || mesh >= scene.meshes.len() {
+            continue;
+        }
+        let target = match flipped.get(&mesh) {
+            Some(&t) => t,
+            None if !plain_users[mesh] => {
+                flip(&mut scene.meshes[mesh]);
+                flipped.insert(mesh, mesh);
+                mesh
+            }
+            None => {
+                let mut copy = scene.meshes[mesh].clone();
+                flip(&mut copy);
+                copy.name.push_str(" (mirrored)");
+                scene.meshes.push(copy);
+                flipped.insert(mesh, scene.meshes.len() - 1);
+                scene.meshes.len() - 1
+            }
+        };
+        scene.instances[i].mesh = target;
+    }
+    !flipped.is_empty()
 }
 
 fn mat(m: Mat4) -> [[f32; 4]; 4] {
@@ -623,4 +715,19 @@ pub(crate) fn walk_nodes(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn area_weighted_normals_weigh_faces_by_area() {
+        // Vertex 0 shared by a big triangle in XY (area 50, +Z) and a small one in XZ (area 0.5).
+        let positions = [[0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [0.0, 10.0, 0.0], [0.0, 0.0, 1.0]];
+        let n0 = Vec3::from(area_weighted_normals(&positions, &[0, 1, 2, 0, 3, 1])[0]);
+        let small = Vec3::Z.cross(Vec3::new(10.0, 0.0, 0.0));
+        let expected = (Vec3::new(0.0, 0.0, 100.0) + small).normalize();
+        assert!((n0 - expected).length() < 1e-5, "{n0} vs {expected}");
+    }
 }

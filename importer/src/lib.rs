@@ -94,6 +94,12 @@ impl Default for UsdOptions {
 
 /// Runs an import, turning a panic below it into [`ImportError::Panic`] about `file`.
 fn guarded(file: &str, import: impl FnOnce() -> Result<Scene, ImportError>) -> Result<Scene, ImportError> {
+    let import = || {
+        import().map(|mut scene| {
+            geometry::flip_mirrored_winding(&mut scene);
+            scene
+        })
+    };
     catch_unwind(AssertUnwindSafe(import)).unwrap_or_else(|payload| {
         let message = payload
             .downcast_ref::<&str>()

@@ -215,7 +215,7 @@ fn sample_glb() -> Vec<u8> {
 fn glb_valid_baseline() {
     let glb = sample_glb();
     let scene = load_bytes(&glb, Path::new("."), "ok.glb", &ImportOptions::default()).unwrap();
-    assert_eq!(scene.meshes[0].positions.len(), 4);
+    assert_eq!(scene.meshes[0].positions.len(), 6, "flat: a vertex per corner");
     assert_eq!(scene.textures[0].info.width, 2);
 }
 

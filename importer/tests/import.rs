@@ -32,13 +32,16 @@ fn quad_positions_indices_and_computed_normals() {
     assert_eq!(scene.meshes.len(), 1);
     let m = &scene.meshes[0];
     assert_eq!(m.name, "quad");
-    assert_eq!(m.positions.len(), 4);
+    // No NORMAL: flat, so every corner is its own vertex (0, 1, 2, 0, 2, 3 split).
+    assert_eq!(m.positions.len(), 6);
     assert_eq!(m.positions[2], [1.0, 1.0, 0.0]);
-    assert_eq!(m.indices, vec![0, 1, 2, 0, 2, 3]);
+    assert_eq!(m.positions[5], [0.0, 1.0, 0.0]);
+    assert_eq!(m.indices, vec![0, 1, 2, 3, 4, 5]);
     for n in &m.normals {
         assert_close(n[2], 1.0, 1e-6);
     }
     assert_eq!(m.uv0[0], [0.0, 1.0]);
+    assert_eq!(m.uv0[5], [0.0, 0.0]);
     assert!(m.uv1.is_none());
     assert!(m.tangents.is_none());
     assert_eq!(m.material, None);
@@ -49,34 +52,98 @@ fn quad_positions_indices_and_computed_normals() {
 }
 
 #[test]
-fn area_weighted_normals_and_generated_indices() {
-    // Two triangles sharing vertex 0, unindexed would be 6 vertices: use no indices with
-    // 3 vertices, and one tilted big triangle in a second primitive.
+fn missing_normals_are_flat_and_supplied_tangents_ignored() {
+    // Two triangles folded along their shared edge 0-1 (a smooth normal there would be
+    // their average), vertex 0 shared; a TANGENT accessor that must be ignored.
     let mut bin = Bin::default();
-    let pos = bin.floats(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0], "VEC3");
-    // Shared vertex 0 between a large triangle in the XY plane and a small one in XZ.
-    let pos2 = bin.floats(&[0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 1.0], "VEC3");
-    let idx2 = bin.u8_indices(&[0, 1, 2, 0, 3, 1]);
+    let pos = bin.floats(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0], "VEC3");
+    let tan = bin.floats(&[0.0, 1.0, 0.0, -1.0].repeat(4), "VEC4");
+    let uv = bin.floats(&[0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 1.0, 1.0], "VEC2");
+    let idx = bin.u8_indices(&[0, 1, 2, 0, 3, 1]);
+    let dir = tempfile::tempdir().unwrap();
+    write_png(&dir.path().join("n.png"), 1, 1, |_, _| [128, 128, 255, 255]);
     let doc = json!({
         "asset": {"version": "2.0"},
         "nodes": [{"mesh": 0}],
-        "meshes": [{"primitives": [{"attributes": {"POSITION": pos}}, {"attributes": {"POSITION": pos2}, "indices": idx2}]}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": pos, "TANGENT": tan, "TEXCOORD_0": uv}, "indices": idx, "material": 0}]}],
+        "materials": [{"normalTexture": {"index": 0}}],
+        "images": [{"uri": "n.png"}],
+        "textures": [{"source": 0}],
     });
-    let dir = tempfile::tempdir().unwrap();
-    let path = write_gltf(dir.path(), "n", doc, &bin);
+    let path = write_gltf(dir.path(), "flat", doc, &bin);
     let scene = load(&path, &opts()).unwrap();
-    assert_eq!(scene.meshes.len(), 2);
-    assert_eq!(scene.meshes[0].indices, vec![0, 1, 2]);
-    assert_eq!(scene.meshes[0].name, "mesh0#0");
-    // No scenes: root node 0 still instanced, once per primitive.
-    assert_eq!(scene.instances.len(), 2);
-    let n0 = scene.meshes[1].normals[0];
-    // Big triangle (area 50, normal +Z) dominates the small one (area 0.5, normal -Y... ).
-    let small = glam::Vec3::new(0.0, 0.0, 1.0).cross(glam::Vec3::new(10.0, 0.0, 0.0)) * 0.5;
-    let expected = (glam::Vec3::new(0.0, 0.0, 100.0) + small * 2.0).normalize();
-    assert_close(n0[0], expected.x, 1e-5);
-    assert_close(n0[1], expected.y, 1e-5);
-    assert_close(n0[2], expected.z, 1e-5);
+    let m = &scene.meshes[0];
+    assert_eq!(m.positions.len(), 6, "one vertex per corner");
+    for (k, expected) in [[0.0, 0.0, 1.0], [0.0, 1.0, 0.0]].iter().enumerate() {
+        for c in 0..3 {
+            let v = m.indices[k * 3 + c] as usize;
+            for i in 0..3 {
+                assert_close(m.normals[v][i], expected[i], 1e-6);
+            }
+        }
+    }
+    // The file's tangents (+Y, w -1) are ignored: MikkTSpace's come from TEXCOORD_0 (+X).
+    let t = m.tangents.as_ref().expect("generated tangents for the normal map");
+    assert_close(t[m.indices[0] as usize][0], 1.0, 1e-4);
+    assert!(t.iter().all(|t| *t != [0.0, 1.0, 0.0, -1.0]));
+    let d = scene.diagnostics.iter().find(|d| d.code == "tangents-ignored").expect("tangents-ignored warning");
+    assert_eq!(d.location, "/meshes/0/primitives/0/attributes/TANGENT");
+}
+
+#[test]
+fn a_mirroring_node_transform_reverses_the_winding() {
+    // The Khronos NegativeScaleTest case: the quad drawn by a plain node and a node with
+    // scale (-1, 1, 1); a triangle under a parent of scale (1, 1, -1), drawn by a child
+    // without scale (mirrored through the parent) and one with scale (-1, 1, 1) (two
+    // mirrors: not mirrored).
+    let (mut doc, mut bin) = quad_doc(vec![]);
+    let pos = bin.floats(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0], "VEC3");
+    let nor = bin.floats(&[0.0, 0.0, 1.0].repeat(3), "VEC3");
+    doc["meshes"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"name": "tri", "primitives": [{"attributes": {"POSITION": pos, "NORMAL": nor}}]}));
+    doc["nodes"] = json!([
+        {"mesh": 0},
+        {"mesh": 0, "scale": [-1.0, 1.0, 1.0]},
+        {"scale": [1.0, 1.0, -1.0], "children": [3, 4]},
+        {"mesh": 1},
+        {"mesh": 1, "scale": [-1.0, 1.0, 1.0]},
+    ]);
+    doc["scenes"] = json!([{"nodes": [0, 1, 2]}]);
+    let dir = tempfile::tempdir().unwrap();
+    let path = write_gltf(dir.path(), "mirror", doc, &bin);
+    let scene = load(&path, &opts()).unwrap();
+    assert_eq!(scene.instances.len(), 4);
+    let [plain, mirrored, tri_a, tri_b] = [0, 1, 2, 3].map(|i| &scene.instances[i]);
+    // The quad is drawn both ways: the mirrored instance draws a reversed copy.
+    assert_eq!(scene.meshes[plain.mesh].indices, vec![0, 1, 2, 3, 4, 5]);
+    assert_ne!(mirrored.mesh, plain.mesh);
+    assert_eq!(scene.meshes[mirrored.mesh].indices, vec![0, 2, 1, 3, 5, 4]);
+    assert_eq!(scene.meshes[mirrored.mesh].positions, scene.meshes[plain.mesh].positions);
+    // The triangle: mirrored (det -1), then not (det +1): one of each.
+    assert_ne!(tri_a.mesh, tri_b.mesh);
+    let reversed = |i: &lacquer_schema::Instance| scene.meshes[i.mesh].indices == vec![0, 2, 1];
+    assert!(reversed(tri_a) && !reversed(tri_b));
+    assert_eq!(scene.meshes.len(), 4, "one copy per mesh drawn both ways");
+    // Mirrored in world space, the reversed triangle faces the way its normal points.
+    let world = glam::Mat4::from_cols_array_2d(&tri_a.transform);
+    let m = &scene.meshes[tri_a.mesh];
+    let p = |k: usize| world.transform_point3(glam::Vec3::from(m.positions[m.indices[k] as usize]));
+    let face = (p(1) - p(0)).cross(p(2) - p(0));
+    let normal = world.inverse().transpose().transform_vector3(glam::Vec3::from(m.normals[0]));
+    assert!(face.dot(normal) > 0.0, "{face} against {normal}");
+}
+
+#[test]
+fn a_mesh_drawn_only_mirrored_is_reversed_in_place() {
+    let (mut doc, bin) = quad_doc(vec![]);
+    doc["nodes"] =
+        json!([{"mesh": 0, "matrix": [-1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0]}]);
+    let dir = tempfile::tempdir().unwrap();
+    let scene = load(&write_gltf(dir.path(), "m", doc, &bin), &opts()).unwrap();
+    assert_eq!(scene.meshes.len(), 1);
+    assert_eq!(scene.meshes[0].indices, vec![0, 2, 1, 3, 5, 4]);
 }
 
 #[test]
@@ -257,7 +324,10 @@ fn file_tangents_are_used() {
     write_png(&dir.path().join("n.png"), 1, 1, |_, _| [128, 128, 255, 255]);
     let (mut doc, mut bin) = quad_doc(vec![json!({"normalTexture": {"index": 0}})]);
     let tan = bin.floats(&[0.0, 1.0, 0.0, -1.0].repeat(4), "VEC4");
+    let nor = bin.floats(&[0.0, 0.0, 1.0].repeat(4), "VEC3");
     doc["meshes"][0]["primitives"][0]["attributes"]["TANGENT"] = json!(tan);
+    // With NORMAL: tangents are ignored without one.
+    doc["meshes"][0]["primitives"][0]["attributes"]["NORMAL"] = json!(nor);
     doc["images"] = json!([{"uri": "n.png"}]);
     doc["textures"] = json!([{"source": 0}]);
     let path = write_gltf(dir.path(), "ft", doc, &bin);
@@ -401,13 +471,14 @@ fn data_uris_and_percent_encoding_and_strips() {
     let mut bin = Bin::default();
     let pos = bin.floats(&QUAD_POSITIONS, "VEC3");
     let strip = bin.u32_indices(&[0, 1, 3, 2]);
+    let nor = bin.floats(&[0.0, 0.0, 1.0].repeat(4), "VEC3");
     let png = png_bytes(1, 1, |_, _| [255, 255, 255, 255]);
     let b64 = base64::engine::general_purpose::STANDARD;
     let doc = json!({
         "asset": {"version": "2.0"},
         "nodes": [{"mesh": 0}],
         "meshes": [{"primitives": [
-            {"attributes": {"POSITION": pos}, "indices": strip, "mode": 5, "material": 0},
+            {"attributes": {"POSITION": pos, "NORMAL": nor}, "indices": strip, "mode": 5, "material": 0},
             {"attributes": {"POSITION": pos}, "mode": 1}
         ]}],
         "materials": [{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}, "emissiveTexture": {"index": 1}}],

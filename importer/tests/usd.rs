@@ -375,6 +375,34 @@ fn ngons_face_varying_indexed_st_and_geom_subsets() {
 }
 
 #[test]
+fn a_mirroring_xform_reverses_the_winding_as_in_gltf() {
+    // The same triangle plain, under scale (-1, 1, 1), and left-handed under that scale
+    // (two reversals: drawn as authored).
+    let tri = |name: &str, extra: &str| {
+        format!(
+            "def Mesh \"{name}\" {{\n{extra}    int[] faceVertexCounts = [3]\n    int[] faceVertexIndices = [0, 1, 2]\n    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]\n}}\n"
+        )
+    };
+    let scale = "    double3 xformOp:scale = (-1, 1, 1)\n    uniform token[] xformOpOrder = [\"xformOp:scale\"]\n";
+    let text = format!(
+        "#usda 1.0\n{}{}{}",
+        tri("plain", ""),
+        tri("mirrored", scale),
+        tri("left", &format!("    uniform token orientation = \"leftHanded\"\n{scale}"))
+    );
+    let (_d, p) = stage(&text);
+    let s = load(&p, &opts()).unwrap();
+    let indices = |name: &str| {
+        let i = s.instances.iter().find(|i| s.meshes[i.mesh].name.contains(name)).unwrap_or_else(|| panic!("no {name}"));
+        s.meshes[i.mesh].indices.clone()
+    };
+    assert_eq!(s.instances.len(), 3);
+    assert_eq!(indices("plain"), vec![0, 1, 2]);
+    assert_eq!(indices("mirrored"), vec![0, 2, 1]);
+    assert_eq!(indices("left"), vec![0, 1, 2]);
+}
+
+#[test]
 fn bad_topology_is_a_diagnostic_naming_the_prim() {
     let text = NGON.replace("[0, 1, 2, 3, 1, 4, 5, 6, 2, 7, 8, 9]", "[0, 1, 2, 3, 1, 4, 5, 6, 2, 7, 8, 42]");
     let (_d, p) = stage(&text);
