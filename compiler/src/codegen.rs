@@ -80,9 +80,10 @@ impl<'a> Samples<'a> {
                 self.slots.len() - 1
             }
         };
-        let base = if binding.uv_set == 0 { "in.uv0" } else { "in.uv1" };
+        // The importers keep uv_set below `UV_SETS` (the vertex's sets).
+        let base = format!("in.uv{}", binding.uv_set.min(lacquer_schema::UV_SETS - 1));
         let uv = match &binding.uv_transform {
-            None => base.to_string(),
+            None => base.clone(),
             Some(t) => format!(
                 "uv_transform({base}, vec2f({}, {}), {}, vec2f({}, {}))",
                 self.num(t.offset[0])?,
@@ -172,8 +173,11 @@ fn layer_inputs(
     is_substrate: bool,
     material: &Material,
     features: &LayerFeatures,
+    vertex_color: bool,
     s: &mut Samples,
 ) -> Result<(String, String), CompileError> {
+    // COLOR_0 multiplies the base colour: the substrate's albedo, and its coverage.
+    let tint = vertex_color && is_substrate;
     let alpha = material.alpha;
     let mut out = String::new();
     let w = &mut out;
@@ -189,11 +193,16 @@ fn layer_inputs(
     // fragments that survive are fully covered.
     let density = match (is_substrate, alpha) {
         (true, AlphaMode::Opaque) | (true, AlphaMode::Mask { .. }) => "1.0".to_string(),
+        _ if tint => format!("clamp({} * in.color.a, 0.0, 1.0)", s.scalar(&layer.macro_.density)?),
         _ => format!("clamp({}, 0.0, 1.0)", s.scalar(&layer.macro_.density)?),
     };
     let _ = writeln!(w, "    l{i}.density = {density};");
     let _ = writeln!(w, "    l{i}.thickness = {};", s.scalar(&layer.macro_.thickness)?);
-    let _ = writeln!(w, "    l{i}.albedo = {};", s.color(&layer.medium.albedo)?);
+    if tint {
+        let _ = writeln!(w, "    l{i}.albedo = {} * in.color.rgb;", s.color(&layer.medium.albedo)?);
+    } else {
+        let _ = writeln!(w, "    l{i}.albedo = {};", s.color(&layer.medium.albedo)?);
+    }
     let _ = writeln!(w, "    l{i}.metalness = clamp({}, 0.0, 1.0);", s.scalar(&layer.medium.metalness)?);
     let _ = writeln!(w, "    l{i}.f0_dielectric = {};", f0_dielectric(layer, s)?);
     // Only what this layer's instance of the layer functions reads.
@@ -378,7 +387,8 @@ pub fn generate_wgsl(
     // The top layer's shading normal, for the AOV pass.
     let mut top_normal = String::new();
     for (i, (layer, lf)) in material.layers.iter().zip(&plan.layers).enumerate() {
-        let (statements, normal) = layer_inputs(i, layer, i == last, material, lf, &mut s).map_err(named)?;
+        let (statements, normal) =
+            layer_inputs(i, layer, i == last, material, lf, features.vertex_color, &mut s).map_err(named)?;
         if i == 0 {
             top_normal = normal;
         }
@@ -452,7 +462,10 @@ pub fn generate_wgsl(
     let mask = match material.alpha {
         AlphaMode::Mask { cutoff } => {
             let substrate = &material.layers[last];
-            let density = s.scalar(&substrate.macro_.density).map_err(named)?;
+            let mut density = s.scalar(&substrate.macro_.density).map_err(named)?;
+            if features.vertex_color {
+                density = format!("{density} * in.color.a");
+            }
             format!("    if {density} < {} {{\n        discard;\n    }}\n", s.num(cutoff).map_err(named)?)
         }
         AlphaMode::Opaque | AlphaMode::Blend => String::new(),

@@ -70,6 +70,10 @@ pub struct Features {
     pub blurry_refraction: bool,
     /// The vertex stage passes the tangent frame (normal maps, anisotropy).
     pub tangents: bool,
+    /// The mesh has COLOR_0, which multiplies the base colour: the mesh's choice, not
+    /// the material's (`CompileOptions::vertex_color`), so one material drawn on meshes
+    /// with and without it has two variants.
+    pub vertex_color: bool,
     /// What the layers pass to those below is RGB (else one channel).
     pub rgb_transmission: bool,
     /// Punctual lights: the light loop.
@@ -109,6 +113,7 @@ impl Features {
         refraction: false,
         blurry_refraction: true,
         tangents: true,
+        vertex_color: false,
         rgb_transmission: true,
         lights: true,
         positional_lights: true,
@@ -163,6 +168,7 @@ impl Features {
             "REFRACTION" => Some(self.refraction),
             "BLURRY_REFRACTION" => Some(self.blurry_refraction),
             "TANGENTS" => Some(self.tangents),
+            "VERTEX_COLOR" => Some(self.vertex_color),
             "RGB_TRANSMISSION" => Some(self.rgb_transmission),
             "LIGHTS" => Some(self.lights),
             "POSITIONAL_LIGHTS" => Some(self.positional_lights),
@@ -257,7 +263,7 @@ mod tests {
     fn the_prelude_and_the_layer_template_specialise_for_every_feature_set() {
         // `specialise` checks every condition's names and every block's balance whatever
         // the values, so the extremes stand for every feature set.
-        for bits in [0u32, (1 << 18) - 1] {
+        for bits in [0u32, (1 << 19) - 1] {
             let b = |i: u32| bits & (1 << i) != 0;
             let f = Features {
                 diffuse: b(0),
@@ -279,6 +285,7 @@ mod tests {
                 multisampled: b(15),
                 aovs: b(16),
                 multiple_scattering: b(17),
+                vertex_color: b(18),
             };
             specialise(&crate::PRELUDE, &f).unwrap();
             specialise(crate::LAYER_TEMPLATE, &f).unwrap();

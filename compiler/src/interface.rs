@@ -358,6 +358,11 @@ pub struct Vertex {
     pub uv1: [f32; 2],
     /// xyz: tangent; w: the bitangent's sign.
     pub tangent: [f32; 4],
+    /// TEXCOORD_2 and TEXCOORD_3 (`lacquer_schema::UV_SETS`).
+    pub uv2: [f32; 2],
+    pub uv3: [f32; 2],
+    /// COLOR_0, linear RGBA (white when the mesh has none).
+    pub color: [f32; 4],
 }
 
 /// A field of `Vertex` as the vertex stage reads it: `@location(location)` of `VertexIn`,
@@ -372,7 +377,7 @@ pub struct VertexAttribute {
     pub feature: Option<&'static str>,
 }
 
-pub const VERTEX_ATTRIBUTES: [VertexAttribute; 5] = [
+pub const VERTEX_ATTRIBUTES: [VertexAttribute; 8] = [
     VertexAttribute { location: 0, name: "position", components: 3, offset: offset_of!(Vertex, position), feature: None },
     VertexAttribute { location: 1, name: "normal", components: 3, offset: offset_of!(Vertex, normal), feature: None },
     VertexAttribute { location: 2, name: "uv0", components: 2, offset: offset_of!(Vertex, uv0), feature: None },
@@ -383,6 +388,15 @@ pub const VERTEX_ATTRIBUTES: [VertexAttribute; 5] = [
         components: 4,
         offset: offset_of!(Vertex, tangent),
         feature: Some("TANGENTS"),
+    },
+    VertexAttribute { location: 5, name: "uv2", components: 2, offset: offset_of!(Vertex, uv2), feature: None },
+    VertexAttribute { location: 6, name: "uv3", components: 2, offset: offset_of!(Vertex, uv3), feature: None },
+    VertexAttribute {
+        location: 7,
+        name: "color",
+        components: 4,
+        offset: offset_of!(Vertex, color),
+        feature: Some("VERTEX_COLOR"),
     },
 ];
 

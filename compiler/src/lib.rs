@@ -101,6 +101,9 @@ pub struct CompileOptions {
     /// The specular lobe's multiple-scattering compensation (`Features::multiple_scattering`);
     /// false only to measure it (the white-furnace test).
     pub multiple_scattering: bool,
+    /// The mesh drawn has vertex colours (`Features::vertex_color`): set per mesh by
+    /// `compile_scene`, not by callers.
+    pub vertex_color: bool,
 }
 
 impl Default for CompileOptions {
@@ -114,6 +117,7 @@ impl Default for CompileOptions {
             multisampled: true,
             aovs: false,
             multiple_scattering: true,
+            vertex_color: false,
         }
     }
 }
@@ -206,23 +210,32 @@ impl CompiledMaterial {
     }
 }
 
-/// Every material of a scene, plus the default material (last) for meshes without one.
+/// Every material of a scene, plus the default material (after them) for meshes without
+/// one, then the vertex-coloured variants of those drawn on meshes with COLOR_0.
 #[derive(Clone, Debug)]
 pub struct CompiledScene {
     pub materials: Vec<CompiledMaterial>,
+    /// Where the default material is: `Scene::materials.len()`.
+    pub default: usize,
+    /// (index in `materials` of a material, index of its vertex-coloured variant).
+    pub vertex_colored: Vec<(usize, usize)>,
 }
 
 impl CompiledScene {
-    /// The index of the compiled material a mesh with `material` uses (the default
-    /// material, last, when it has none or one out of range).
-    pub fn index_for_mesh(&self, material: Option<usize>) -> usize {
-        let default = self.materials.len() - 1;
-        material.unwrap_or(default).min(default)
+    /// The index of the compiled material a mesh uses: its material (the default one
+    /// when it has none or one out of range), its vertex-coloured variant when the mesh
+    /// has colours.
+    pub fn index_for_mesh(&self, mesh: &lacquer_schema::Mesh) -> usize {
+        let plain = mesh.material.unwrap_or(self.default).min(self.default);
+        match mesh.colors {
+            Some(_) => self.vertex_colored.iter().find(|(p, _)| *p == plain).map_or(plain, |(_, c)| *c),
+            None => plain,
+        }
     }
 
-    /// The compiled material a mesh with `material` uses.
-    pub fn for_mesh(&self, material: Option<usize>) -> &CompiledMaterial {
-        &self.materials[self.index_for_mesh(material)]
+    /// The compiled material a mesh uses.
+    pub fn for_mesh(&self, mesh: &lacquer_schema::Mesh) -> &CompiledMaterial {
+        &self.materials[self.index_for_mesh(mesh)]
     }
 }
 
@@ -258,6 +271,7 @@ fn generate(
     plan.features.multisampled = options.multisampled;
     plan.features.aovs = options.aovs;
     plan.features.multiple_scattering = options.multiple_scattering;
+    plan.features.vertex_color = options.vertex_color;
     let blend = blend_mode(&plan.material, options, plan.features.rgb_transmission);
     let generated = codegen::generate_wgsl(&plan, textures, blend, constants)?;
     let mut passes = passes;
@@ -290,12 +304,27 @@ fn generate(
 pub fn compile_scene(scene: &Scene, options: &CompileOptions) -> Result<CompiledScene, CompileError> {
     let infos: Vec<TextureInfo> = scene.textures.iter().map(|t| t.info.clone()).collect();
     let default = Material { name: "default".into(), ..Default::default() };
-    let all: Vec<&Material> = scene.materials.iter().chain(std::iter::once(&default)).collect();
+    let default_index = scene.materials.len();
+    let mut all: Vec<(&Material, bool)> =
+        scene.materials.iter().chain(std::iter::once(&default)).map(|m| (m, false)).collect();
+    // A second variant, with the vertex colour, of each material a coloured mesh draws.
+    let mut colored: Vec<usize> = scene
+        .meshes
+        .iter()
+        .filter(|m| m.colors.is_some())
+        .map(|m| m.material.unwrap_or(default_index).min(default_index))
+        .collect();
+    colored.sort_unstable();
+    colored.dedup();
+    let vertex_colored: Vec<(usize, usize)> = colored.iter().enumerate().map(|(k, &p)| (p, all.len() + k)).collect();
+    let tinted: Vec<(&Material, bool)> = colored.iter().map(|&p| (all[p].0, true)).collect();
+    all.extend(tinted);
     let mut shared = Vec::with_capacity(all.len());
     let mut members: BTreeMap<u64, usize> = BTreeMap::new();
     let mut generated_ms = Vec::with_capacity(all.len());
-    for m in &all {
+    for &(m, vertex_color) in &all {
         let start = std::time::Instant::now();
+        let options = &CompileOptions { vertex_color, ..*options };
         let c = generate(m, &infos, options, Constants::Uniform)?;
         generated_ms.push(start.elapsed().as_secs_f64() * 1e3);
         *members.entry(c.variant).or_default() += 1;
@@ -304,8 +333,9 @@ pub fn compile_scene(scene: &Scene, options: &CompileOptions) -> Result<Compiled
     // One naga validation per distinct shader.
     let mut analysed: BTreeMap<u64, (ShaderStats, f64)> = BTreeMap::new();
     let mut materials = Vec::with_capacity(all.len());
-    for ((m, c), generated_ms) in all.iter().zip(shared).zip(generated_ms) {
+    for ((&(m, vertex_color), c), generated_ms) in all.iter().zip(shared).zip(generated_ms) {
         let start = std::time::Instant::now();
+        let options = &CompileOptions { vertex_color, ..*options };
         // Unoptimised, every material keeps reading its values from its uniform, as an
         // uber-shader does: no value is known to the driver's compiler either.
         let regenerate = members[&c.variant] == 1 && options.optimize;
@@ -327,5 +357,5 @@ pub fn compile_scene(scene: &Scene, options: &CompileOptions) -> Result<Compiled
         c.compile_ms = generate_ms + ms;
         materials.push(c);
     }
-    Ok(CompiledScene { materials })
+    Ok(CompiledScene { materials, default: default_index, vertex_colored })
 }

@@ -213,7 +213,34 @@ pub(crate) fn read_primitive(
         (uv0_acc.as_ref(), "TEXCOORD_0", Dimensions::Vec2, &uv_types),
         (uv1_acc.as_ref(), "TEXCOORD_1", Dimensions::Vec2, &uv_types),
     ];
-    for (acc, name, dims, types) in checks {
+    // TEXCOORD_2 and up (the vertex has `UV_SETS`), and COLOR_0 (VEC3 or VEC4).
+    let mut extra_uv_accs = Vec::new();
+    for set in 2.. {
+        let Some(acc) = primitive.get(&gltf::Semantic::TexCoords(set)) else { break };
+        if set < lacquer_schema::UV_SETS {
+            extra_uv_accs.push(acc);
+        } else {
+            ctx.warn(
+                "texcoord-set-unsupported",
+                format!("{pointer}/attributes/TEXCOORD_{set}"),
+                format!(
+                    "{label} has TEXCOORD_{set}; the renderer carries TEXCOORD_0..{}, so it is not read",
+                    lacquer_schema::UV_SETS - 1
+                ),
+            );
+        }
+    }
+    let color_acc = primitive.get(&gltf::Semantic::Colors(0));
+    let color_dims = match color_acc.as_ref().map(|a| a.dimensions()) {
+        Some(Dimensions::Vec3) => Dimensions::Vec3,
+        _ => Dimensions::Vec4,
+    };
+    let color_types = [DataType::F32, DataType::U8, DataType::U16];
+    let extra_names: Vec<String> = (2..2 + extra_uv_accs.len()).map(|k| format!("TEXCOORD_{k}")).collect();
+    let extra_checks =
+        extra_uv_accs.iter().zip(&extra_names).map(|(a, name)| (Some(a), name.as_str(), Dimensions::Vec2, &uv_types[..]));
+    let color_check = (color_acc.as_ref(), "COLOR_0", color_dims, &color_types[..]);
+    for (acc, name, dims, types) in checks.into_iter().chain(extra_checks).chain([color_check]) {
         if let Some(acc) = acc {
             check_accessor(ctx, acc, &what(name), dims, types, buffers)?;
             if acc.count() != n {
@@ -246,6 +273,11 @@ pub(crate) fn read_primitive(
         None => vec![[0.0; 2]; n],
     };
     let uv1 = uv1_acc.as_ref().map(|_| collect_or_zeros(reader.read_tex_coords(1).map(|t| t.into_f32()), n, [0.0f32; 2]));
+    let extra_uvs: Vec<Vec<[f32; 2]>> = (2..2 + extra_uv_accs.len() as u32)
+        .map(|set| collect_or_zeros(reader.read_tex_coords(set).map(|t| t.into_f32()), n, [0.0f32; 2]))
+        .collect();
+    let colors =
+        color_acc.as_ref().map(|_| collect_or_zeros(reader.read_colors(0).map(|c| c.into_rgba_f32()), n, [1.0f32; 4]));
     let raw_indices: Vec<u32> = match primitive.indices() {
         Some(acc) => collect_or_zeros(reader.read_indices().map(|i| i.into_u32()), acc.count(), 0u32),
         None => (0..n as u32).collect(),
@@ -274,6 +306,14 @@ pub(crate) fn read_primitive(
     }
     if let Some((i, v)) = uv1.as_deref().and_then(first_non_finite) {
         return Err(ctx.data_err(format!("{label}: TEXCOORD_1 {i} is not finite ({v:?})")));
+    }
+    for (k, uv) in extra_uvs.iter().enumerate() {
+        if let Some((i, v)) = first_non_finite(uv) {
+            return Err(ctx.data_err(format!("{label}: TEXCOORD_{} {i} is not finite ({v:?})", k + 2)));
+        }
+    }
+    if let Some((i, v)) = colors.as_deref().and_then(first_non_finite) {
+        return Err(ctx.data_err(format!("{label}: COLOR_0 {i} is not finite ({v:?})")));
     }
     if let Some((i, &ix)) = raw_indices.iter().enumerate().find(|(_, &ix)| ix as usize >= n) {
         return Err(ctx.data_err(format!("{label}: index {i} is {ix} but there are only {n} vertices")));
@@ -312,8 +352,8 @@ pub(crate) fn read_primitive(
     }
 
     // The spec: without NORMAL, flat normals MUST be computed and TANGENT MUST be ignored.
-    let (positions, uv0, uv1, indices, normals, file_tangents) = match normals.take() {
-        Some(n) => (positions, uv0, uv1, indices, n, file_tangents),
+    let (positions, uv0, uv1, extra_uvs, colors, indices, normals, file_tangents) = match normals.take() {
+        Some(n) => (positions, uv0, uv1, extra_uvs, colors, indices, n, file_tangents),
         None => {
             if file_tangents.is_some() {
                 ctx.warn(
@@ -325,7 +365,16 @@ pub(crate) fn read_primitive(
                 );
             }
             let flat = FlatShaded::new(&positions, &indices);
-            (flat.split(&positions), flat.split(&uv0), uv1.map(|u| flat.split(&u)), flat.indices, flat.normals, None)
+            (
+                flat.split(&positions),
+                flat.split(&uv0),
+                uv1.map(|u| flat.split(&u)),
+                extra_uvs.iter().map(|u| flat.split(u)).collect(),
+                colors.map(|c| flat.split(&c)),
+                flat.indices,
+                flat.normals,
+                None,
+            )
         }
     };
 
@@ -341,6 +390,8 @@ pub(crate) fn read_primitive(
         normals,
         uv0,
         uv1,
+        extra_uvs,
+        colors,
         tangents: None,
         indices,
         material,
@@ -503,6 +554,12 @@ pub(crate) fn mikktspace_tangents(mesh: &mut Mesh) -> bool {
                             mesh.uv0.push(mesh.uv0[v]);
                             if let Some(uv1) = mesh.uv1.as_mut() {
                                 uv1.push(uv1[v]);
+                            }
+                            for uv in &mut mesh.extra_uvs {
+                                uv.push(uv[v]);
+                            }
+                            if let Some(colors) = mesh.colors.as_mut() {
+                                colors.push(colors[v]);
                             }
                             tangents.push(Some(t));
                             splits[v].push((idx, t));

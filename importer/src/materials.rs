@@ -185,6 +185,17 @@ impl Ctx<'_> {
             }
             uv_transform = Some(t);
         }
+        if uv_set >= lacquer_schema::UV_SETS {
+            self.warn(
+                "texcoord-set-unsupported",
+                pointer.to_string(),
+                format!(
+                    "texture {texture} reads TEXCOORD_{uv_set}; the renderer carries TEXCOORD_0..{}, so it reads TEXCOORD_0",
+                    lacquer_schema::UV_SETS - 1
+                ),
+            );
+            uv_set = 0;
+        }
         TextureBinding { texture: self.texture_slot(texture, cs), channels, factor, uv_set, uv_transform }
     }
 

@@ -620,3 +620,60 @@ fn punctual_lights() {
     assert_eq!(scene.lights[2].direction, [0.0, 0.0, -1.0]);
     assert!(scene.diagnostics.iter().any(|d| d.code == "light-unsupported"));
 }
+
+#[test]
+fn color_0_and_texcoord_2_and_3_are_read_and_later_sets_warned() {
+    let dir = tempfile::tempdir().unwrap();
+    write_png(&dir.path().join("c.png"), 1, 1, |_, _| [255, 255, 255, 255]);
+    let (mut doc, mut bin) = quad_doc(vec![json!({
+        "pbrMetallicRoughness": {"baseColorTexture": {"index": 0, "texCoord": 3}},
+        "emissiveTexture": {"index": 0, "texCoord": 5},
+    })]);
+    // COLOR_0 as normalized UNSIGNED_SHORT VEC4 (the spec allows float, ubyte, ushort).
+    let colors: Vec<u8> = [[65535u16, 0, 32768, 65535], [0, 65535, 0, 65535], [0, 0, 65535, 0], [65535, 65535, 65535, 65535]]
+        .iter()
+        .flatten()
+        .flat_map(|c| c.to_le_bytes())
+        .collect();
+    let view = bin.view(&colors);
+    bin.accessors.push(json!({"bufferView": view, "componentType": 5123, "normalized": true, "count": 4, "type": "VEC4"}));
+    let color = bin.accessors.len() - 1;
+    let uv2 = bin.floats(&[0.2; 8], "VEC2");
+    let uv3 = bin.floats(&[0.3; 8], "VEC2");
+    let uv4 = bin.floats(&[0.4; 8], "VEC2");
+    let nor = bin.floats(&[0.0, 0.0, 1.0].repeat(4), "VEC3");
+    let attributes = &mut doc["meshes"][0]["primitives"][0]["attributes"];
+    for (name, acc) in [
+        ("COLOR_0", color),
+        ("TEXCOORD_1", uv2),
+        ("TEXCOORD_2", uv2),
+        ("TEXCOORD_3", uv3),
+        ("TEXCOORD_4", uv4),
+        ("NORMAL", nor),
+    ] {
+        attributes[name] = json!(acc);
+    }
+    doc["images"] = json!([{"uri": "c.png"}]);
+    doc["textures"] = json!([{"source": 0}]);
+    let scene = load(&write_gltf(dir.path(), "vc", doc, &bin), &opts()).unwrap();
+    let m = &scene.meshes[0];
+    let c = m.colors.as_ref().expect("COLOR_0");
+    assert_close(c[0][2], 32768.0 / 65535.0, 1e-6);
+    assert_eq!(c[1], [0.0, 1.0, 0.0, 1.0]);
+    assert_eq!(c[2][3], 0.0);
+    assert_eq!(m.extra_uvs.len(), 2, "TEXCOORD_2 and _3; _4 is past the renderer's sets");
+    assert_eq!(m.extra_uvs[1][0], [0.3, 0.3]);
+    let warned =
+        |pointer: &str| scene.diagnostics.iter().any(|d| d.code == "texcoord-set-unsupported" && d.location == pointer);
+    assert!(warned("/meshes/0/primitives/0/attributes/TEXCOORD_4"));
+    assert!(warned("/materials/0/emissiveTexture"), "{:?}", scene.diagnostics);
+    let layer = &scene.materials[0].layers[0];
+    assert_eq!(layer.medium.albedo.texture().unwrap().uv_set, 3);
+    assert_eq!(scene.materials[0].emission.texture().unwrap().uv_set, 0, "set 5 falls back to set 0");
+    // A VEC2 COLOR_0 is refused, naming the accessor.
+    let (mut doc, mut bin) = quad_doc(vec![]);
+    let bad = bin.floats(&[1.0; 8], "VEC2");
+    doc["meshes"][0]["primitives"][0]["attributes"]["COLOR_0"] = json!(bad);
+    let e = err_of(load(&write_gltf(dir.path(), "bad", doc, &bin), &opts())).to_string();
+    assert!(e.contains("COLOR_0") && e.contains("VEC2 FLOAT"), "{e}");
+}

@@ -111,6 +111,15 @@ pub fn check_scene(scene: &Scene) -> Result<(), ReferenceError> {
             return unsupported("scattering inside a refracting volume");
         }
     }
+    for mesh in &scene.meshes {
+        let material = mesh.material.and_then(|m| scene.materials.get(m)).map_or("default", |m| m.name.as_str()).to_string();
+        if mesh.colors.is_some() {
+            return Err(ReferenceError::Unsupported { material, feature: "vertex colours (COLOR_0)" });
+        }
+        if !mesh.extra_uvs.is_empty() {
+            return Err(ReferenceError::Unsupported { material, feature: "UV sets past TEXCOORD_1" });
+        }
+    }
     Ok(())
 }
 

@@ -518,6 +518,9 @@ impl Renderer {
                         uv0: m.uv0.get(i).copied().unwrap_or_default(),
                         uv1: m.uv1.as_ref().and_then(|u| u.get(i).copied()).unwrap_or_default(),
                         tangent: m.tangents.as_ref().and_then(|t| t.get(i).copied()).unwrap_or_default(),
+                        uv2: m.extra_uvs.first().and_then(|u| u.get(i).copied()).unwrap_or_default(),
+                        uv3: m.extra_uvs.get(1).and_then(|u| u.get(i).copied()).unwrap_or_default(),
+                        color: m.colors.as_ref().and_then(|c| c.get(i).copied()).unwrap_or([1.0; 4]),
                     })
                     .collect();
                 GpuMesh {
@@ -635,7 +638,7 @@ impl Renderer {
             let normal = Mat4::from_mat3(Mat3::from_mat4(model).inverse().transpose());
             objects.push(interface::Object { model: model.to_cols_array_2d(), normal_matrix: normal.to_cols_array_2d() });
             let mesh = &scene.meshes[inst.mesh];
-            let material = compiled.index_for_mesh(mesh.material);
+            let material = compiled.index_for_mesh(mesh);
             let (pipeline, group, blend) = material_slots[material];
             let local_center =
                 mesh.positions.iter().fold(Vec3::ZERO, |a, p| a + Vec3::from(*p)) / mesh.positions.len().max(1) as f32;

@@ -23,10 +23,10 @@ fn fullscreen_quad(material: Option<usize>) -> Mesh {
         positions: vec![[-1.0, -1.0, 0.5], [1.0, -1.0, 0.5], [1.0, 1.0, 0.5], [-1.0, 1.0, 0.5]],
         normals: vec![[0.0, 0.0, 1.0]; 4],
         uv0: vec![[0.0, 1.0], [1.0, 1.0], [1.0, 0.0], [0.0, 0.0]],
-        uv1: None,
         tangents: Some(vec![[1.0, 0.0, 0.0, 1.0]; 4]),
         indices: vec![0, 1, 2, 0, 2, 3],
         material,
+        ..Default::default()
     }
 }
 

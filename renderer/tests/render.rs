@@ -770,3 +770,66 @@ fn aovs_render_only_when_asked_for_and_give_the_nearest_surface() {
     let covered = normal.chunks(4).filter(|p| p[3].to_f32() == 1.0).count();
     assert!(hits > 500 && hits == covered, "depth ({hits} hits) and normal ({covered}) disagree on what is hit");
 }
+
+/// Two spheres of one material whose albedo reads a 2x1 texture (black | white) through
+/// `uv_set`: every vertex's TEXCOORD_0 and _2 land on the black texel, TEXCOORD_3 on the
+/// white one. The left sphere has a red COLOR_0, the right none.
+fn vertex_colour_and_uv_set_scene(uv_set: u32) -> Scene {
+    let mut m = Material { name: "textured".into(), ..Default::default() };
+    m.layers[0].medium.albedo =
+        Param::Texture(TextureBinding { texture: 0, channels: Channels::Rgb, factor: [1.0; 3], uv_set, uv_transform: None });
+    let nearest = Sampler { mag_filter: Filter::Nearest, min_filter: Filter::Nearest, mipmaps: false, ..Default::default() };
+    let info = TextureInfo {
+        name: "black | white".into(),
+        source: "test".into(),
+        width: 2,
+        height: 1,
+        color_space: ColorSpace::Linear,
+        sampler: nearest,
+        stats: None,
+    };
+    let mut base = sphere(48, 24);
+    base.material = Some(0);
+    let n = base.positions.len();
+    base.uv0 = vec![[0.25, 0.5]; n];
+    base.extra_uvs = vec![vec![[0.25, 0.5]; n], vec![[0.75, 0.5]; n]];
+    let coloured = Mesh { colors: Some(vec![[1.0, 0.0, 0.0, 1.0]; n]), ..base.clone() };
+    let at = |x: f32| {
+        let mut t = IDENTITY;
+        t[3] = [x, 0.0, 0.0, 1.0];
+        t
+    };
+    Scene {
+        source: "vertex colours and UV sets".into(),
+        meshes: vec![coloured, base],
+        instances: vec![Instance { mesh: 0, transform: at(-1.2) }, Instance { mesh: 1, transform: at(1.2) }],
+        materials: vec![m],
+        textures: vec![Texture { info, pixels: vec![[0.0, 0.0, 0.0, 1.0], [1.0, 1.0, 1.0, 1.0]] }],
+        ..Default::default()
+    }
+}
+
+#[test]
+fn color_0_multiplies_the_base_colour_and_texcoord_3_is_its_own_set() {
+    let r = renderer();
+    let s = vertex_colour_and_uv_set_scene(3);
+    let compiled = lacquer_compiler::compile_scene(&s, &r.compile_options(&s)).unwrap();
+    // The material on a coloured mesh and on a plain one: two variants, only one with
+    // the vertex colour in its shader.
+    assert_eq!(compiled.vertex_colored, vec![(0, 2)]);
+    let (plain, tinted) = (&compiled.materials[0], &compiled.materials[2]);
+    assert!(tinted.features.vertex_color && !plain.features.vertex_color);
+    assert!(tinted.wgsl.contains("in.color.rgb") && !plain.wgsl.contains("in.color"));
+    assert_ne!(plain.variant, tinted.variant);
+    assert!(plain.wgsl.contains("in.uv3"), "the binding reads TEXCOORD_3");
+    let gpu = r.upload_scene(&s, &compiled).unwrap();
+    let f = r.render_frame(&gpu, (96, 64), 0, 8).unwrap();
+    // Frame 0 looks down -Z: the coloured sphere (x < 0) is on the left.
+    let (left, right) = (mean(&f, 8, 40, 20, 44), mean(&f, 56, 88, 20, 44));
+    assert!(left[0] > 3.0 * left[1] && left[0] > 3.0 * left[2], "the red COLOR_0 sphere: {left:?}");
+    // The plain one keeps the studio's own (slightly warm) white.
+    assert!(right[0] < 1.15 * right[1] && right[0] < 1.2 * right[2], "the sphere without COLOR_0: {right:?}");
+    // Read through TEXCOORD_2 (the black texel) the same sphere is far darker.
+    let dark = mean(&render(&r, &vertex_colour_and_uv_set_scene(2), 0), 56, 88, 20, 44);
+    assert!(right[1] > 3.0 * dark[1], "TEXCOORD_3 {right:?} against TEXCOORD_2 {dark:?}");
+}

@@ -455,6 +455,8 @@ pub static IMPORTER_CODES: &[(&str, Rule)] = &[
     ("primvar-invalid", GEOM_PRIMITIVE_SKIPPED),
     ("subset-invalid", GEOM_PRIMITIVE_SKIPPED),
     ("tangents-failed", GEOM_TANGENTS_FAILED),
+    ("tangents-ignored", LAYER_MAPPING_LOSSY),
+    ("texcoord-set-unsupported", LQ_FEATURE_UNSUPPORTED),
     ("node-revisited", GEOM_NODE_REVISITED),
     ("camera-orthographic", LQ_FEATURE_UNSUPPORTED),
     ("camera-invalid", LQ_FEATURE_UNSUPPORTED),

@@ -10,6 +10,9 @@ pub type Mat4 = [[f32; 4]; 4];
 
 pub const IDENTITY: Mat4 = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
 
+/// The UV sets a mesh carries to the renderer: TEXCOORD_0 .. TEXCOORD_3.
+pub const UV_SETS: u32 = 4;
+
 /// One drawable: a triangle list with one material (a glTF primitive).
 #[derive(Clone, Debug, Default)]
 pub struct Mesh {
@@ -19,6 +22,12 @@ pub struct Mesh {
     /// TEXCOORD_0; zeros when the source has none.
     pub uv0: Vec<[f32; 2]>,
     pub uv1: Option<Vec<[f32; 2]>>,
+    /// TEXCOORD_2 and up, in order (sets 2 .. `UV_SETS`: the renderer's vertex has that
+    /// many; a texture that reads a later set is warned about and reads set 0).
+    pub extra_uvs: Vec<Vec<[f32; 2]>>,
+    /// COLOR_0, linear RGBA: multiplies the base colour (the substrate's albedo and its
+    /// coverage); None: the shader leaves the vertex colour out (`VERTEX_COLOR`).
+    pub colors: Option<Vec<[f32; 4]>>,
     /// xyz tangent, w handedness; present when a material of the mesh has a normal map.
     pub tangents: Option<Vec<[f32; 4]>>,
     pub indices: Vec<u32>,

@@ -14,6 +14,11 @@ struct VertexOut {
 // #if TANGENTS
     @location(4) tangent: vec4f,
 // #endif
+    @location(5) uv2: vec2f,
+    @location(6) uv3: vec2f,
+// #if VERTEX_COLOR
+    @location(7) color: vec4f,
+// #endif
 }
 
 @vertex
@@ -27,6 +32,11 @@ fn vs_main(v: VertexIn) -> VertexOut {
     out.uv1 = v.uv1;
 // #if TANGENTS
     out.tangent = vec4f((object.model * vec4f(v.tangent.xyz, 0.0)).xyz, v.tangent.w);
+// #endif
+    out.uv2 = v.uv2;
+    out.uv3 = v.uv3;
+// #if VERTEX_COLOR
+    out.color = v.color;
 // #endif
     return out;
 }

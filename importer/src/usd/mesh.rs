@@ -258,7 +258,7 @@ pub(crate) fn build(
         }
         let indices: Vec<u32> = corners.iter().map(|&c| corner_to_vertex[c as usize]).collect();
         let (name, material) = groups.first().map_or((String::new(), None), |gr| (gr.name.clone(), gr.material));
-        out.push(Mesh { name, positions, normals: vnormals, uv0: vuv0, uv1: vuv1, tangents: None, indices, material });
+        out.push(Mesh { name, positions, normals: vnormals, uv0: vuv0, uv1: vuv1, indices, material, ..Default::default() });
         return out;
     }
     for (g, corners) in tris.into_iter().enumerate() {
