@@ -379,7 +379,7 @@ pub(crate) fn read_primitive(
     };
 
     let material = primitive.material().index();
-    let needs_tangents = material.and_then(|m| materials.get(m)).is_some_and(|m| m.needs_tangents());
+    let tangent_frame = material.and_then(|m| materials.get(m)).filter(|m| m.needs_tangents()).map(|m| m.tangent_uv_set());
     let mut mesh_out = Mesh {
         name: if mesh.primitives().len() > 1 {
             format!("{}#{p}", mesh.name().map_or_else(|| format!("mesh{}", mesh.index()), str::to_string))
@@ -396,11 +396,11 @@ pub(crate) fn read_primitive(
         indices,
         material,
     };
-    if needs_tangents {
+    if let Some(uv_set) = tangent_frame {
         match file_tangents {
             Some(t) => mesh_out.tangents = Some(t),
             None => {
-                if !mikktspace_tangents(&mut mesh_out) {
+                if !mikktspace_tangents(&mut mesh_out, uv_set) {
                     ctx.diag(
                         Severity::Warning,
                         "tangents-failed",
@@ -458,6 +458,8 @@ pub(crate) fn area_weighted_normals(positions: &[[f32; 3]], indices: &[u32]) -> 
 
 struct MikkGeometry<'a> {
     mesh: &'a Mesh,
+    /// The UV set the tangents follow (the normal map's).
+    uvs: &'a [[f32; 2]],
     /// The non-degenerate triangles (indices into the mesh's triangle list): MikkTSpace
     /// indexes out of bounds on some degenerate input.
     faces: Vec<usize>,
@@ -484,7 +486,7 @@ impl mikktspace::Geometry for MikkGeometry<'_> {
         self.mesh.normals[self.vertex(face, vert)]
     }
     fn tex_coord(&self, face: usize, vert: usize) -> [f32; 2] {
-        self.mesh.uv0[self.vertex(face, vert)]
+        self.uvs[self.vertex(face, vert)]
     }
     fn set_tangent_encoded(&mut self, tangent: [f32; 4], face: usize, vert: usize) {
         if let Some(&f) = self.faces.get(face) {
@@ -518,12 +520,15 @@ fn any_tangent(n: [f32; 3]) -> [f32; 4] {
     [t.x, t.y, t.z, 1.0]
 }
 
-/// MikkTSpace tangents (from TEXCOORD_0). MikkTSpace works per triangle corner; a vertex
-/// whose corners disagree is split so that no tangent is averaged away.
-pub(crate) fn mikktspace_tangents(mesh: &mut Mesh) -> bool {
+/// MikkTSpace tangents from TEXCOORD_`uv_set` (the set the normal map reads:
+/// `Material::tangent_uv_set`; TEXCOORD_0 when the mesh lacks it). MikkTSpace works per
+/// triangle corner; a vertex whose corners disagree is split so that no tangent is
+/// averaged away.
+pub(crate) fn mikktspace_tangents(mesh: &mut Mesh, uv_set: u32) -> bool {
     let corners = mesh.indices.len();
     let faces = non_degenerate_faces(mesh);
-    let mut geo = MikkGeometry { mesh, faces, corner_tangents: vec![None; corners] };
+    let uvs = mesh.uv_set(uv_set).unwrap_or(&mesh.uv0);
+    let mut geo = MikkGeometry { mesh, uvs, faces, corner_tangents: vec![None; corners] };
     let ok = !geo.faces.is_empty()
         && std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| mikktspace::generate_tangents(&mut geo))).unwrap_or(false);
     let corner_tangents = if ok { geo.corner_tangents } else { vec![None; corners] };

@@ -114,7 +114,7 @@ pub(crate) fn import(ctx: &mut Ctx, obj: Map<String, Value>) -> Result<Scene, Im
             // MikkTSpace's tangents, as for a glTF mesh without TANGENT (not the sphere's own:
             // their handedness is the opposite).
             let mut mesh = Mesh { name: format!("{} sphere", material.name), material: Some(m), tangents: None, ..sphere };
-            if material.needs_tangents() && !crate::geometry::mikktspace_tangents(&mut mesh) {
+            if material.needs_tangents() && !crate::geometry::mikktspace_tangents(&mut mesh, material.tangent_uv_set()) {
                 ctx.warn(
                     "tangents-failed",
                     format!("/materials/{m}"),

@@ -677,3 +677,24 @@ fn color_0_and_texcoord_2_and_3_are_read_and_later_sets_warned() {
     let e = err_of(load(&write_gltf(dir.path(), "bad", doc, &bin), &opts())).to_string();
     assert!(e.contains("COLOR_0") && e.contains("VEC2 FLOAT"), "{e}");
 }
+
+#[test]
+fn mikktspace_tangents_follow_the_uv_set_the_normal_map_reads() {
+    let dir = tempfile::tempdir().unwrap();
+    write_png(&dir.path().join("n.png"), 1, 1, |_, _| [128, 128, 255, 255]);
+    // TEXCOORD_0's u runs along +X (QUAD_UVS), TEXCOORD_1's along +Y.
+    let tangent_x = |tex_coord: u32| {
+        let (mut doc, mut bin) = quad_doc(vec![json!({"normalTexture": {"index": 0, "texCoord": tex_coord}})]);
+        let uv1 = bin.floats(&[0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0, 0.0], "VEC2");
+        doc["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_1"] = json!(uv1);
+        doc["images"] = json!([{"uri": "n.png"}]);
+        doc["textures"] = json!([{"source": 0}]);
+        let scene = load(&write_gltf(dir.path(), &format!("t{tex_coord}"), doc, &bin), &opts()).unwrap();
+        scene.meshes[0].tangents.as_ref().unwrap()[0]
+    };
+    let t0 = tangent_x(0);
+    assert_close(t0[0], 1.0, 1e-4);
+    let t1 = tangent_x(1);
+    assert_close(t1[1], 1.0, 1e-4);
+    assert_close(t1[0], 0.0, 1e-4);
+}

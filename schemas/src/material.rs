@@ -173,6 +173,16 @@ impl Material {
             l.surface.normal.is_some() || a.direction.is_some() || a.strength.factor() != 0.0
         })
     }
+
+    /// The UV set the tangent frame follows: the first normal map's (outermost layer
+    /// first), else the first anisotropy direction's, else TEXCOORD_0. One frame per
+    /// mesh, so normal maps on other sets share it.
+    pub fn tangent_uv_set(&self) -> u32 {
+        let normal = self.layers.iter().find_map(|l| l.surface.normal.as_ref().map(|b| b.uv_set));
+        normal
+            .or_else(|| self.layers.iter().find_map(|l| l.surface.anisotropy.direction.as_ref().map(|b| b.uv_set)))
+            .unwrap_or(0)
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]

@@ -35,6 +35,17 @@ pub struct Mesh {
     pub material: Option<usize>,
 }
 
+impl Mesh {
+    /// TEXCOORD_`set`, when the mesh has it.
+    pub fn uv_set(&self, set: u32) -> Option<&[[f32; 2]]> {
+        match set {
+            0 => Some(&self.uv0),
+            1 => self.uv1.as_deref(),
+            n => self.extra_uvs.get(n as usize - 2).map(|u| u.as_slice()),
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct Instance {
     pub mesh: usize,

@@ -451,8 +451,8 @@ fn read_mesh(
                     mat.double_sided = true;
                 }
             }
-            if scene.materials.get(mi).is_some_and(|mat| mat.needs_tangents()) && !crate::geometry::mikktspace_tangents(&mut m)
-            {
+            let frame = scene.materials.get(mi).filter(|mat| mat.needs_tangents()).map(|mat| mat.tangent_uv_set());
+            if frame.is_some_and(|uv_set| !crate::geometry::mikktspace_tangents(&mut m, uv_set)) {
                 ctx.warn(
                     "tangents-failed",
                     &path,
