@@ -32,6 +32,10 @@ fn print_text(scene: &Scene) {
         triangles,
         scene.cameras.len()
     );
+    if !scene.material_variants.is_empty() {
+        let names: Vec<String> = scene.material_variants.iter().map(|v| format!("`{v}`")).collect();
+        println!("  material variants (--variant NAME): {}", names.join(", "));
+    }
     for (i, m) in scene.materials.iter().enumerate() {
         let alpha = match m.alpha {
             AlphaMode::Opaque => "opaque".to_string(),

@@ -38,8 +38,10 @@ pub struct InputArgs {
     /// Allow texture and buffer paths that leave the asset's folder.
     #[arg(long)]
     pub allow_outside_textures: bool,
-    /// USD variant selection (repeatable): every prim with variant set SET selects NAME.
-    #[arg(long = "variant", value_name = "SET=NAME", value_parser = parse_variant)]
+    /// Variant selection (repeatable). SET=NAME (USD): every prim with variant set SET
+    /// selects NAME. NAME alone (glTF): the KHR_materials_variants variant NAME (`inspect`
+    /// lists them); a name the asset lacks exits 3 listing those it has.
+    #[arg(long = "variant", value_name = "[SET=]NAME", value_parser = parse_variant)]
     pub variants: Vec<(String, String)>,
     /// Seconds one USD stage may take in the bridge (usd-core composing and reading it)
     /// before the bridge is killed and the import fails (default 300).
@@ -59,10 +61,12 @@ fn parse_seconds(s: &str) -> Result<f64, String> {
     }
 }
 
+/// SET=NAME, or NAME alone (a glTF material variant: the set is empty).
 pub(crate) fn parse_variant(s: &str) -> Result<(String, String), String> {
     match s.split_once('=') {
         Some((set, name)) if !set.is_empty() && !name.is_empty() => Ok((set.to_string(), name.to_string())),
-        _ => Err(format!("{s:?} is not SET=NAME")),
+        None if !s.is_empty() => Ok((String::new(), s.to_string())),
+        _ => Err(format!("{s:?} is not SET=NAME or NAME")),
     }
 }
 
@@ -72,8 +76,10 @@ impl InputArgs {
         let defaults = lacquer_importer::UsdOptions::default();
         lacquer_importer::ImportOptions {
             allow_outside_textures: self.allow_outside_textures,
+            // The last bare NAME is the glTF material variant.
+            material_variant: self.variants.iter().rev().find(|(set, _)| set.is_empty()).map(|(_, name)| name.clone()),
             usd: lacquer_importer::UsdOptions {
-                variants: self.variants.clone(),
+                variants: self.variants.iter().filter(|(set, _)| !set.is_empty()).cloned().collect(),
                 timeout: self.usd_timeout.map_or(defaults.timeout, std::time::Duration::from_secs_f64),
                 handshake_timeout: self
                     .usd_handshake_timeout
@@ -90,7 +96,8 @@ impl InputArgs {
             out.push("--allow-outside-textures".to_string());
         }
         for (set, name) in &self.variants {
-            out.extend(["--variant".to_string(), format!("{set}={name}")]);
+            let selection = if set.is_empty() { name.clone() } else { format!("{set}={name}") };
+            out.extend(["--variant".to_string(), selection]);
         }
         for (flag, t) in [("--usd-timeout", self.usd_timeout), ("--usd-handshake-timeout", self.usd_handshake_timeout)] {
             if let Some(t) = t {

@@ -1083,3 +1083,29 @@ fn bench_accuracy_refuses_an_unknown_setting() {
     assert_eq!(o.status.code(), Some(64), "{}", text(&o));
     assert!(stderr(&o).contains("--setting msaa-3") && stderr(&o).contains("msaa-1"), "{}", text(&o));
 }
+
+#[test]
+fn a_gltf_material_variant_is_listed_selected_and_a_missing_one_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let asset = write_triangle(dir.path(), "variants", &POSITIONS, |g| {
+        g["materials"].as_array_mut().unwrap().push(json!({"name": "blue plastic"}));
+        g["extensionsUsed"] = json!(["KHR_materials_variants"]);
+        g["extensions"] = json!({"KHR_materials_variants": {"variants": [{"name": "red"}, {"name": "blue"}]}});
+        g["meshes"][0]["primitives"][0]["extensions"] =
+            json!({"KHR_materials_variants": {"mappings": [{"material": 1, "variants": [1]}]}});
+    });
+    let o = run(["inspect".as_ref(), asset.as_os_str()]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("material variants (--variant NAME): `red`, `blue`"), "{}", text(&o));
+    let o = run(["inspect".as_ref(), asset.as_os_str(), "--json".as_ref()]);
+    let doc: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(doc["material_variants"], json!(["red", "blue"]));
+    let out = dir.path().join("out");
+    let o = render_tiny(&asset, &out, &["--variant", "blue"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let o = render_tiny(&asset, &dir.path().join("out2"), &["--variant", "green"]);
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    let err = stderr(&o);
+    assert!(err.contains("no material variant \"green\"") && err.contains("\"red\", \"blue\""), "{err}");
+    assert!(entries(&dir.path().join("out2")).is_empty());
+}

@@ -56,6 +56,9 @@ pub enum ImportError {
     /// The stage opens but its content breaks the model's rules.
     #[error("{file}: invalid USD content: {problem}")]
     UsdContent { file: String, problem: String },
+    /// `--variant NAME` names a material variant the asset does not have.
+    #[error("{file}: no material variant \"{name}\" (KHR_materials_variants); the asset has {available}")]
+    UnknownVariant { file: String, name: String, available: String },
     /// The gltf crate (or another dependency) panicked on this input.
     #[error("{file}: internal parser panic: {message}")]
     Panic { file: String, message: String },
@@ -86,6 +89,7 @@ impl ImportError {
             | ImportError::UsdBridge { file, .. }
             | ImportError::UsdStage { file, .. }
             | ImportError::UsdContent { file, .. }
+            | ImportError::UnknownVariant { file, .. }
             | ImportError::Panic { file, .. } => file,
         }
     }

@@ -171,13 +171,82 @@ fn primitive_label(mesh: &gltf::Mesh, p: usize) -> String {
     }
 }
 
-/// One glTF primitive as a triangle-list `Mesh`; None (with a warning) when it cannot be drawn.
+/// The document's KHR_materials_variants names (into `scene`), and the index of the one
+/// `--variant` selects; a name the document lacks is an error listing those it has.
+pub(crate) fn material_variants(ctx: &Ctx, doc: &Document, scene: &mut Scene) -> Result<Option<usize>, ImportError> {
+    let pointer = "/extensions/KHR_materials_variants/variants";
+    if let Some(list) = doc.extension_value("KHR_materials_variants").and_then(|v| v.get("variants")) {
+        let Some(list) = list.as_array() else {
+            return Err(ctx.invalid(format!("{pointer} is not an array")));
+        };
+        for (i, v) in list.iter().enumerate() {
+            match v.get("name").and_then(|n| n.as_str()) {
+                Some(name) => scene.material_variants.push(name.to_string()),
+                None => return Err(ctx.invalid(format!("{pointer}/{i}/name is missing or not a string"))),
+            }
+        }
+    }
+    let Some(name) = &ctx.opts.material_variant else { return Ok(None) };
+    match scene.material_variants.iter().position(|v| v == name) {
+        Some(i) => Ok(Some(i)),
+        None => Err(ImportError::UnknownVariant {
+            file: ctx.file.clone(),
+            name: name.clone(),
+            available: if scene.material_variants.is_empty() {
+                "none".to_string()
+            } else {
+                scene.material_variants.iter().map(|v| format!("\"{v}\"")).collect::<Vec<_>>().join(", ")
+            },
+        }),
+    }
+}
+
+/// The material a primitive takes in `variant` (KHR_materials_variants' mappings), or
+/// its own; indices out of range are errors naming the mapping.
+fn variant_material(
+    ctx: &Ctx,
+    primitive: &gltf::Primitive,
+    pointer: &str,
+    variant: Option<usize>,
+    variants: usize,
+    materials: usize,
+) -> Result<Option<usize>, ImportError> {
+    let own = primitive.material().index();
+    let Some(ext) = primitive.extension_value("KHR_materials_variants") else { return Ok(own) };
+    let pointer = format!("{pointer}/extensions/KHR_materials_variants/mappings");
+    let Some(mappings) = ext.get("mappings").and_then(|m| m.as_array()) else {
+        return Err(ctx.invalid(format!("{pointer} is missing or not an array")));
+    };
+    let mut chosen = own;
+    for (k, mapping) in mappings.iter().enumerate() {
+        let index = |v: Option<&serde_json::Value>| v.and_then(|v| v.as_u64()).map(|v| v as usize);
+        let material = index(mapping.get("material"))
+            .filter(|&m| m < materials)
+            .ok_or_else(|| ctx.invalid(format!("{pointer}/{k}/material is not one of the file's {materials} materials")))?;
+        let Some(list) = mapping.get("variants").and_then(|v| v.as_array()) else {
+            return Err(ctx.invalid(format!("{pointer}/{k}/variants is missing or not an array")));
+        };
+        for (j, v) in list.iter().enumerate() {
+            let v = index(Some(v)).filter(|&v| v < variants).ok_or_else(|| {
+                ctx.invalid(format!("{pointer}/{k}/variants/{j} is not one of the file's {variants} variants"))
+            })?;
+            if Some(v) == variant {
+                chosen = Some(material);
+            }
+        }
+    }
+    Ok(chosen)
+}
+
+/// One glTF primitive as a triangle-list `Mesh`; None (with a warning) when it cannot be
+/// drawn. `variants`: the selected KHR_materials_variants variant, and how many there are.
 pub(crate) fn read_primitive(
     ctx: &mut Ctx,
     mesh: &gltf::Mesh,
     primitive: &gltf::Primitive,
     buffers: &[Vec<u8>],
     materials: &[Material],
+    variants: (Option<usize>, usize),
 ) -> Result<Option<Mesh>, ImportError> {
     let p = primitive.index();
     let label = primitive_label(mesh, p);
@@ -378,7 +447,7 @@ pub(crate) fn read_primitive(
         }
     };
 
-    let material = primitive.material().index();
+    let material = variant_material(ctx, primitive, &pointer, variants.0, variants.1, materials.len())?;
     let tangent_frame = material.and_then(|m| materials.get(m)).filter(|m| m.needs_tangents()).map(|m| m.tangent_uv_set());
     let mut mesh_out = Mesh {
         name: if mesh.primitives().len() > 1 {

@@ -47,6 +47,7 @@ pub const SUPPORTED_EXTENSIONS: &[&str] = &[
     "KHR_materials_specular",
     "KHR_materials_transmission",
     "KHR_materials_unlit",
+    "KHR_materials_variants",
     "KHR_materials_volume",
     "KHR_texture_transform",
     "KHR_lights_punctual",
@@ -63,11 +64,14 @@ pub struct ImportOptions {
     pub allow_outside_textures: bool,
     /// For USD stages only.
     pub usd: UsdOptions,
+    /// glTF only: the KHR_materials_variants variant whose materials the primitives
+    /// take (None: each primitive's own `material`). A name the asset lacks is an error.
+    pub material_variant: Option<String>,
 }
 
 impl Default for ImportOptions {
     fn default() -> Self {
-        Self { geometry: true, allow_outside_textures: false, usd: UsdOptions::default() }
+        Self { geometry: true, allow_outside_textures: false, usd: UsdOptions::default(), material_variant: None }
     }
 }
 
@@ -315,6 +319,7 @@ fn import(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &ImportOptions
     let doc = &gltf.document;
 
     let mut scene = Scene { source: file.clone(), ..Default::default() };
+    let selected = geometry::material_variants(&ctx, doc, &mut scene)?;
 
     // Materials first: the meshes need to know which ones are normal-mapped.
     for material in doc.materials() {
@@ -329,7 +334,14 @@ fn import(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &ImportOptions
         for mesh in doc.meshes() {
             let mut slots = Vec::new();
             for primitive in mesh.primitives() {
-                let slot = match geometry::read_primitive(&mut ctx, &mesh, &primitive, &buffers, &scene.materials)? {
+                let slot = match geometry::read_primitive(
+                    &mut ctx,
+                    &mesh,
+                    &primitive,
+                    &buffers,
+                    &scene.materials,
+                    (selected, scene.material_variants.len()),
+                )? {
                     Some(m) => {
                         scene.meshes.push(m);
                         Some(scene.meshes.len() - 1)

@@ -698,3 +698,52 @@ fn mikktspace_tangents_follow_the_uv_set_the_normal_map_reads() {
     assert_close(t1[1], 1.0, 1e-4);
     assert_close(t1[0], 0.0, 1e-4);
 }
+
+/// A quad with materials "red" (its own) and "blue" (variant "night"), variants "day"
+/// and "night".
+fn variants_doc(mappings: serde_json::Value) -> (serde_json::Value, Bin) {
+    let (mut doc, bin) = quad_doc(vec![json!({"name": "red"}), json!({"name": "blue"})]);
+    doc["extensionsUsed"] = json!(["KHR_materials_variants"]);
+    doc["extensions"] = json!({"KHR_materials_variants": {"variants": [{"name": "day"}, {"name": "night"}]}});
+    doc["meshes"][0]["primitives"][0]["extensions"] = json!({"KHR_materials_variants": {"mappings": mappings}});
+    (doc, bin)
+}
+
+#[test]
+fn khr_materials_variants_select_the_mapped_material() {
+    let dir = tempfile::tempdir().unwrap();
+    let (doc, bin) = variants_doc(json!([{"material": 1, "variants": [1]}]));
+    let path = write_gltf(dir.path(), "v", doc, &bin);
+    let with = |v: Option<&str>| ImportOptions { material_variant: v.map(str::to_string), ..opts() };
+    let scene = load(&path, &opts()).unwrap();
+    assert_eq!(scene.material_variants, vec!["day", "night"]);
+    assert_eq!(scene.material_document().material_variants, vec!["day", "night"]);
+    assert_eq!(scene.meshes[0].material, Some(0), "no selection: the primitive's own material");
+    assert_eq!(load(&path, &with(Some("night"))).unwrap().meshes[0].material, Some(1));
+    assert_eq!(load(&path, &with(Some("day"))).unwrap().meshes[0].material, Some(0), "unmapped: its own");
+    assert!(!scene.diagnostics.iter().any(|d| d.code == "unsupported-extension"));
+    // A name the file lacks: an error naming it and listing the variants.
+    let e = err_of(load(&path, &with(Some("dusk"))));
+    assert!(matches!(e, ImportError::UnknownVariant { .. }));
+    assert!(e.to_string().contains("\"dusk\"") && e.to_string().contains("\"day\", \"night\""), "{e}");
+    // A file without variants.
+    let (doc, bin) = quad_doc(vec![]);
+    let e = err_of(load(&write_gltf(dir.path(), "none", doc, &bin), &with(Some("night")))).to_string();
+    assert!(e.contains("the asset has none"), "{e}");
+}
+
+#[test]
+fn khr_materials_variants_mappings_out_of_range_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    for (mappings, needle) in [
+        (json!([{"material": 7, "variants": [1]}]), "/mappings/0/material is not one of the file's 2 materials"),
+        (json!([{"material": 1, "variants": [0, 2]}]), "/mappings/0/variants/1 is not one of the file's 2 variants"),
+        (json!([{"material": 1}]), "/mappings/0/variants is missing"),
+        (json!({"material": 1}), "mappings is missing or not an array"),
+    ] {
+        let (doc, bin) = variants_doc(mappings);
+        let e = err_of(load(&write_gltf(dir.path(), "bad", doc, &bin), &opts())).to_string();
+        assert!(e.contains(needle), "{e}");
+        assert!(e.contains("/meshes/0/primitives/0/extensions/KHR_materials_variants"), "{e}");
+    }
+}

@@ -79,6 +79,7 @@ mod tests {
                 location: "/materials/0".into(),
                 message: "clamped".into(),
             }],
+            material_variants: vec!["midnight".into()],
         };
         let text = serde_json::to_string(&doc).unwrap();
         let back: MaterialDocument = serde_json::from_str(&text).unwrap();

@@ -469,6 +469,10 @@ pub struct MaterialDocument {
     /// and its importer ignores it.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub diagnostics: Vec<crate::Diagnostic>,
+    /// The material variants the asset offers (glTF KHR_materials_variants), any of which
+    /// `--variant NAME` selects.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub material_variants: Vec<String>,
 }
 
 impl MaterialDocument {

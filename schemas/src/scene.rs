@@ -186,6 +186,8 @@ pub struct Scene {
     /// An equirectangular environment the asset asks for (a USD dome light's texture);
     /// None: whatever the renderer is given.
     pub environment: Option<std::path::PathBuf>,
+    /// The material variants the asset offers (glTF KHR_materials_variants), in order.
+    pub material_variants: Vec<String>,
 }
 
 /// The built-in directional light that lights a scene without lights of its own: from
@@ -229,6 +231,7 @@ impl Scene {
             materials: self.materials.clone(),
             textures: self.textures.iter().map(|t| t.info.clone()).collect(),
             diagnostics: self.diagnostics.clone(),
+            material_variants: self.material_variants.clone(),
         }
     }
 }

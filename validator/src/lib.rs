@@ -90,8 +90,12 @@ const USD_CHECK: &str = "usd.validation";
 
 fn validate_unguarded(path: &Path, uri: &str, opts: &Options) -> RawAsset {
     let mut raw = RawAsset { uri: uri.to_string(), mime_type: mime_type(path, None).to_string(), ..Default::default() };
-    let import_opts =
-        ImportOptions { geometry: !opts.no_resources, allow_outside_textures: opts.allow_outside, usd: opts.usd.clone() };
+    let import_opts = ImportOptions {
+        geometry: !opts.no_resources,
+        allow_outside_textures: opts.allow_outside,
+        usd: opts.usd.clone(),
+        ..Default::default()
+    };
     let scene = if lacquer_importer::usd::is_usd_path(path) {
         raw.checks.push(CheckRun {
             name: USD_CHECK.into(),
