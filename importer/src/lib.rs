@@ -42,6 +42,7 @@ pub const SUPPORTED_EXTENSIONS: &[&str] = &[
     "KHR_materials_dispersion",
     "KHR_materials_emissive_strength",
     "KHR_materials_ior",
+    "KHR_materials_pbrSpecularGlossiness",
     "KHR_materials_iridescence",
     "KHR_materials_sheen",
     "KHR_materials_specular",
@@ -139,15 +140,20 @@ pub fn load_bytes(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &Impor
     guarded(source_name, || import(bytes, base_dir, source_name, opts))
 }
 
+/// A scene texture: (glTF texture, colour space, derivation: see `Ctx::texture_slots`).
+pub(crate) type TextureKey = (usize, ColorSpace, Option<u32>);
+
 /// State shared by the import steps.
 pub(crate) struct Ctx<'a> {
     pub file: String,
     pub base_dir: &'a Path,
     pub opts: &'a ImportOptions,
     pub diagnostics: Vec<Diagnostic>,
-    /// (glTF texture, colour space) -> index in `Scene::textures`, in order of first use.
-    pub texture_slots: HashMap<(usize, ColorSpace), usize>,
-    pub texture_order: Vec<(usize, ColorSpace)>,
+    /// (glTF texture, colour space, derivation) -> index in `Scene::textures`, in order
+    /// of first use. A derivation `Some(g)` (f32 bits) replaces alpha with 1 - g * alpha:
+    /// the roughness KHR_materials_pbrSpecularGlossiness' glossiness gives.
+    pub texture_slots: HashMap<TextureKey, usize>,
+    pub texture_order: Vec<TextureKey>,
 }
 
 impl Ctx<'_> {

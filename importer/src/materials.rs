@@ -133,12 +133,16 @@ fn record(origins: &mut Origins, prefix: &str, ptr: &str, table: &[(&str, &str, 
 impl Ctx<'_> {
     /// The scene texture for (glTF texture, colour space), allocated on first use.
     pub(crate) fn texture_slot(&mut self, texture: usize, cs: ColorSpace) -> usize {
-        if let Some(&i) = self.texture_slots.get(&(texture, cs)) {
+        self.texture_slot_for((texture, cs, None))
+    }
+
+    fn texture_slot_for(&mut self, key: crate::TextureKey) -> usize {
+        if let Some(&i) = self.texture_slots.get(&key) {
             return i;
         }
         let i = self.texture_order.len();
-        self.texture_order.push((texture, cs));
-        self.texture_slots.insert((texture, cs), i);
+        self.texture_order.push(key);
+        self.texture_slots.insert(key, i);
         i
     }
 
@@ -276,6 +280,85 @@ fn color_param(
     })
 }
 
+/// KHR_materials_pbrSpecularGlossiness (archived, still exported) onto the base layer:
+/// diffuse -> albedo (its alpha the coverage), specular -> F0 (the dielectric's F0 at IOR
+/// 1.5 is 0.04, so the specular colour is F0 / 0.04), glossiness -> 1 - roughness (a
+/// texture's alpha becomes a derived roughness texture, 1 - g * alpha), metalness 0.
+fn map_specular_glossiness(
+    ctx: &mut Ctx,
+    doc: &Document,
+    who: &Who,
+    e: &Value,
+    alpha: &AlphaMode,
+    p: &str,
+    base: &mut Layer,
+) -> Result<(), ImportError> {
+    const F0_AT_IOR_1_5: f32 = 0.04;
+    let diffuse = match e.get("diffuseFactor") {
+        None => [1.0; 4],
+        Some(v) => match f32_array::<4>(Some(v)).filter(|c| c.iter().all(|x| x.is_finite())) {
+            Some(c) => c,
+            None => {
+                ctx.warn("extension-bad-value", format!("{p}/diffuseFactor"), "diffuseFactor is not four numbers; 1 used");
+                [1.0; 4]
+            }
+        },
+    };
+    let rgb3 = [diffuse[0], diffuse[1], diffuse[2]];
+    base.medium.albedo = match e.get("diffuseTexture") {
+        Some(info) => Param::Texture(ctx.raw_binding(
+            doc,
+            info,
+            ColorSpace::Srgb,
+            Channels::Rgb,
+            rgb3,
+            &format!("{p}/diffuseTexture"),
+        )?),
+        None => Param::Constant(rgb3),
+    };
+    base.macro_.density = match (alpha, e.get("diffuseTexture")) {
+        (AlphaMode::Opaque, _) => Param::Constant(1.0),
+        (_, Some(info)) => Param::Texture(ctx.raw_binding(
+            doc,
+            info,
+            ColorSpace::Srgb,
+            Channels::A,
+            diffuse[3],
+            &format!("{p}/diffuseTexture"),
+        )?),
+        (_, None) => Param::Constant(diffuse[3]),
+    };
+    let specular = rgb(ctx, who, e, "specularFactor", [1.0; 3], p).map(|c| c / F0_AT_IOR_1_5);
+    let glossiness = number(ctx, e, "glossinessFactor", 1.0, p);
+    let sg = format!("{p}/specularGlossinessTexture");
+    match e.get("specularGlossinessTexture") {
+        Some(info) => {
+            let b = ctx.raw_binding(doc, info, ColorSpace::Srgb, Channels::Rgb, specular, &sg)?;
+            let gloss_slot = match ctx.texture_order.get(b.texture) {
+                Some(&(t, _, _)) => ctx.texture_slot_for((t, ColorSpace::Linear, Some(glossiness.to_bits()))),
+                None => b.texture,
+            };
+            let (uv_set, uv_transform) = (b.uv_set, b.uv_transform.clone());
+            base.surface.roughness = Param::Texture(TextureBinding {
+                texture: gloss_slot,
+                channels: Channels::A,
+                factor: 1.0,
+                uv_set,
+                uv_transform,
+            });
+            base.medium.specular.color = Param::Texture(b);
+        }
+        None => {
+            base.medium.specular.color = Param::Constant(specular);
+            base.surface.roughness = Param::Constant(1.0 - glossiness);
+        }
+    }
+    base.medium.specular.ior = 1.5;
+    base.medium.specular.strength = Param::Constant(1.0);
+    base.medium.metalness = Param::Constant(0.0);
+    Ok(())
+}
+
 pub(crate) fn map_material(
     ctx: &mut Ctx,
     doc: &Document,
@@ -312,6 +395,10 @@ pub(crate) fn map_material(
     let layered = exts.get(LAYERED_EXTENSION);
     if layered.is_none() {
         map_core_layer(ctx, material, &alpha, &ptr, &mut base);
+        if let Some(e) = exts.get("KHR_materials_pbrSpecularGlossiness") {
+            let p = format!("{ptr}/extensions/KHR_materials_pbrSpecularGlossiness");
+            map_specular_glossiness(ctx, doc, &who, e, &alpha, &p, &mut base)?;
+        }
     }
 
     let occlusion = material.occlusion_texture().map(|o| {

@@ -224,11 +224,14 @@ pub(crate) fn build_textures(ctx: &mut Ctx, doc: &Document, buffers: &[Vec<u8>])
     let textures: Vec<gltf::Texture> = doc.textures().collect();
     let mut cache: HashMap<usize, Decoded> = HashMap::new();
     let mut out = Vec::new();
-    for &(t, cs) in &ctx.texture_order.clone() {
+    for &(t, cs, derived) in &ctx.texture_order.clone() {
         let texture = &textures[t];
         let image = texture.source();
         let source = image_source(ctx, doc, &image)?;
-        let name = texture.name().or(image.name()).map_or_else(|| source.clone(), str::to_string);
+        let mut name = texture.name().or(image.name()).map_or_else(|| source.clone(), str::to_string);
+        if derived.is_some() {
+            name.push_str(" (roughness from glossiness)");
+        }
         let mut info = TextureInfo {
             name,
             source: source.clone(),
@@ -246,7 +249,15 @@ pub(crate) fn build_textures(ctx: &mut Ctx, doc: &Document, buffers: &[Vec<u8>])
             };
             info.width = d.width;
             info.height = d.height;
-            (pixels, info.stats) = texels(d, cs);
+            (pixels, info.stats) = match derived {
+                None => texels(d, cs),
+                Some(g) => {
+                    let g = f32::from_bits(g);
+                    let mut d = d.clone();
+                    d.pixels.iter_mut().for_each(|p| p[3] = (1.0 - g * p[3]).clamp(0.0, 1.0));
+                    texels(&d, cs)
+                }
+            };
         }
         out.push(Texture { info, pixels });
     }

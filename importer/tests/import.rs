@@ -747,3 +747,38 @@ fn khr_materials_variants_mappings_out_of_range_are_refused() {
         assert!(e.contains("/meshes/0/primitives/0/extensions/KHR_materials_variants"), "{e}");
     }
 }
+
+#[test]
+fn khr_materials_pbr_specular_glossiness_maps_onto_the_model() {
+    let dir = tempfile::tempdir().unwrap();
+    write_png(&dir.path().join("sg.png"), 1, 1, |_, _| [255, 255, 255, 64]);
+    let sg = |ext: serde_json::Value| json!({"extensions": {"KHR_materials_pbrSpecularGlossiness": ext}});
+    let (mut doc, bin) = quad_doc(vec![
+        sg(json!({"diffuseFactor": [0.5, 0.25, 0.125, 1.0], "specularFactor": [0.02, 0.04, 0.08], "glossinessFactor": 0.75})),
+        sg(json!({"specularGlossinessTexture": {"index": 0}, "glossinessFactor": 0.5})),
+    ]);
+    doc["extensionsUsed"] = json!(["KHR_materials_pbrSpecularGlossiness"]);
+    doc["images"] = json!([{"uri": "sg.png"}]);
+    doc["textures"] = json!([{"source": 0}]);
+    let scene = load(&write_gltf(dir.path(), "sg", doc, &bin), &opts()).unwrap();
+    assert!(!scene.diagnostics.iter().any(|d| d.code == "unsupported-extension" || d.code == "extension-ignored"));
+    let base = &scene.materials[0].layers[0];
+    assert_eq!(base.medium.albedo, Param::Constant([0.5, 0.25, 0.125]));
+    assert_eq!(base.medium.metalness, Param::Constant(0.0));
+    assert_eq!(base.medium.specular.ior, 1.5);
+    // F0 = 0.04 (IOR 1.5) x colour = the specular factor.
+    let Param::Constant(c) = base.medium.specular.color else { panic!("constant specular colour") };
+    for (c, f0) in c.iter().zip([0.02, 0.04, 0.08]) {
+        assert_close(c * 0.04, f0, 1e-7);
+    }
+    assert_eq!(base.surface.roughness, Param::Constant(0.25));
+    // Textured glossiness: a derived texture whose alpha is the roughness, 1 - 0.5 x alpha.
+    let base = &scene.materials[1].layers[0];
+    let rough = base.surface.roughness.texture().expect("roughness texture");
+    assert_eq!((rough.channels, rough.factor), (Channels::A, 1.0));
+    assert_close(scene.textures[rough.texture].pixels[0][3], 1.0 - 0.5 * 64.0 / 255.0, 1e-6);
+    let spec = base.medium.specular.color.texture().expect("specular texture");
+    assert_ne!(spec.texture, rough.texture);
+    assert_eq!(scene.textures[spec.texture].info.color_space, ColorSpace::Srgb);
+    assert_close(spec.factor[0] * 0.04, 1.0, 1e-6);
+}
