@@ -14,6 +14,14 @@ pub(crate) fn load_buffers(ctx: &Ctx, doc: &Document, bin: Option<&[u8]>) -> Res
     let mut out = Vec::new();
     for buffer in doc.buffers() {
         let i = buffer.index();
+        let meshopt_fallback = ["EXT_meshopt_compression", "KHR_meshopt_compression"]
+            .iter()
+            .find(|e| buffer.extension_value(e).and_then(|v| v.get("fallback")).and_then(|f| f.as_bool()) == Some(true));
+        if let (Some(ext), gltf::buffer::Source::Bin) = (meshopt_fallback, buffer.source()) {
+            return Err(ctx.invalid(format!(
+                "buffer {i} is {ext}'s fallback and holds no data: its views are meshoptimizer-compressed, which Lacquer cannot decode"
+            )));
+        }
         let (mut data, from) = match buffer.source() {
             gltf::buffer::Source::Bin => match bin {
                 Some(b) => (b.to_vec(), "the GLB BIN chunk".to_string()),
@@ -164,6 +172,143 @@ fn collect_or_zeros<T: Clone>(iter: Option<impl Iterator<Item = T>>, count: usiz
     }
 }
 
+/// The (component type, normalized) pairs a vertex attribute may have: the core
+/// specification's, plus KHR_mesh_quantization's when the file uses it.
+fn attribute_types(semantic: &str, quantized: bool) -> &'static [(DataType, bool)] {
+    use DataType::*;
+    const FLOAT: &[(DataType, bool)] = &[(F32, false)];
+    const POSITION_Q: &[(DataType, bool)] = &[
+        (F32, false),
+        (I8, false),
+        (I8, true),
+        (U8, false),
+        (U8, true),
+        (I16, false),
+        (I16, true),
+        (U16, false),
+        (U16, true),
+    ];
+    const DIRECTION_Q: &[(DataType, bool)] = &[(F32, false), (I8, true), (I16, true)];
+    const TEXCOORD: &[(DataType, bool)] = &[(F32, false), (U8, true), (U16, true)];
+    const TEXCOORD_Q: &[(DataType, bool)] = POSITION_Q;
+    match (semantic, quantized) {
+        ("POSITION", true) => POSITION_Q,
+        ("NORMAL" | "TANGENT", true) => DIRECTION_Q,
+        ("COLOR_0", _) => TEXCOORD,
+        (s, q) if s.starts_with("TEXCOORD") => {
+            if q {
+                TEXCOORD_Q
+            } else {
+                TEXCOORD
+            }
+        }
+        _ => FLOAT,
+    }
+}
+
+/// Checks a vertex attribute's accessor (`check_accessor`) and its normalized flag against
+/// `attribute_types`, naming what the attribute may be.
+#[allow(clippy::too_many_arguments)]
+fn check_attribute(
+    ctx: &Ctx,
+    acc: &gltf::Accessor,
+    semantic: &str,
+    what: &str,
+    dims: Dimensions,
+    quantized: bool,
+    buffers: &[Vec<u8>],
+) -> Result<(), ImportError> {
+    let allowed = attribute_types(semantic, quantized);
+    let mut types: Vec<DataType> = allowed.iter().map(|(t, _)| *t).collect();
+    types.dedup();
+    let here = (acc.data_type(), acc.normalized());
+    if acc.dimensions() == dims && !allowed.contains(&here) {
+        let name = |(t, n): (DataType, bool)| format!("{}{}", type_name(dims, t), if n { " normalized" } else { "" });
+        let expected: Vec<String> = allowed.iter().map(|&a| name(a)).collect();
+        let hint = if quantized { "" } else { " (integer types need KHR_mesh_quantization)" };
+        return Err(ctx.data_err(format!(
+            "accessor {} ({what}) is {}, expected {}{hint}",
+            acc.index(),
+            name(here),
+            expected.join(" or ")
+        )));
+    }
+    check_accessor(ctx, acc, what, dims, &types, buffers)
+}
+
+/// One component as a float: normalized integers as the specification maps them
+/// (signed: max(c / max, -1); unsigned: c / max), other integers as their value.
+fn component(bytes: &[u8], t: DataType, normalized: bool) -> f32 {
+    let b = |k: usize| bytes.get(k).copied().unwrap_or(0);
+    match t {
+        DataType::F32 => f32::from_le_bytes([b(0), b(1), b(2), b(3)]),
+        DataType::I8 => {
+            let v = f32::from(b(0) as i8);
+            if normalized {
+                (v / 127.0).max(-1.0)
+            } else {
+                v
+            }
+        }
+        DataType::U8 => f32::from(b(0)) / if normalized { 255.0 } else { 1.0 },
+        DataType::I16 => {
+            let v = f32::from(i16::from_le_bytes([b(0), b(1)]));
+            if normalized {
+                (v / 32767.0).max(-1.0)
+            } else {
+                v
+            }
+        }
+        DataType::U16 => f32::from(u16::from_le_bytes([b(0), b(1)])) / if normalized { 65535.0 } else { 1.0 },
+        DataType::U32 => u32::from_le_bytes([b(0), b(1), b(2), b(3)]) as f32,
+    }
+}
+
+/// A checked accessor's elements as `K` floats each (`component`), sparse substitutions
+/// applied; zeros without a view, components past the accessor's (COLOR_0 VEC3's alpha)
+/// `fill`.
+fn read_floats<const K: usize>(acc: &gltf::Accessor, buffers: &[Vec<u8>], fill: f32) -> Vec<[f32; K]> {
+    let (t, normalized, n) = (acc.data_type(), acc.normalized(), acc.count());
+    let (size, dims) = (t.size(), acc.dimensions().multiplicity());
+    let element = |data: &[u8], at: usize| {
+        let mut v = [fill; K];
+        for (k, c) in v.iter_mut().enumerate().take(dims) {
+            *c = component(data.get(at + k * size..).unwrap_or(&[]), t, normalized);
+        }
+        v
+    };
+    let bytes = |view: &gltf::buffer::View| {
+        let data = buffers.get(view.buffer().index()).map_or(&[][..], |d| d.as_slice());
+        data.get(view.offset()..view.offset() + view.length()).unwrap_or(&[])
+    };
+    let mut out = vec![[0.0; K]; n];
+    if let Some(view) = acc.view() {
+        let data = bytes(&view);
+        let stride = view.stride().unwrap_or(acc.size());
+        for (i, v) in out.iter_mut().enumerate() {
+            *v = element(data, acc.offset() + i * stride);
+        }
+    }
+    if let Some(sparse) = acc.sparse() {
+        let (idx, vals) = (sparse.indices(), sparse.values());
+        let (idata, vdata) = (bytes(&idx.view()), bytes(&vals.view()));
+        let isize = idx.index_type().size();
+        let itype = match idx.index_type() {
+            gltf::accessor::sparse::IndexType::U8 => DataType::U8,
+            gltf::accessor::sparse::IndexType::U16 => DataType::U16,
+            gltf::accessor::sparse::IndexType::U32 => DataType::U32,
+        };
+        for j in 0..sparse.count() {
+            let at = idx.offset() + j * isize;
+            let i = component(idata.get(at..).unwrap_or(&[]), itype, false) as usize;
+            if let Some(v) = out.get_mut(i) {
+                *v = element(vdata, vals.offset() + j * acc.size());
+            }
+        }
+    }
+    out
+}
+
 fn primitive_label(mesh: &gltf::Mesh, p: usize) -> String {
     match mesh.name() {
         Some(n) => format!("mesh {} (\"{n}\") primitive {p}", mesh.index()),
@@ -268,19 +413,26 @@ pub(crate) fn read_primitive(
         );
         return Ok(None);
     };
+    if primitive.extension_value("KHR_draco_mesh_compression").is_some() {
+        if let Some((semantic, _)) = primitive.attributes().find(|(_, a)| a.view().is_none() && a.sparse().is_none()) {
+            return Err(ctx.invalid(format!(
+                "{pointer}: {label} is KHR_draco_mesh_compression-compressed, which Lacquer cannot decode, and its {semantic:?} accessor has no uncompressed fallback data"
+            )));
+        }
+    }
     let what = |s: &str| format!("{s} of {label}");
-    check_accessor(ctx, &pos_acc, &what("POSITION"), Dimensions::Vec3, &[DataType::F32], buffers)?;
+    let quantized = ctx.mesh_quantization;
+    check_attribute(ctx, &pos_acc, "POSITION", &what("POSITION"), Dimensions::Vec3, quantized, buffers)?;
     let n = pos_acc.count();
     let normal_acc = primitive.get(&gltf::Semantic::Normals);
     let tangent_acc = primitive.get(&gltf::Semantic::Tangents);
-    let uv_types = [DataType::F32, DataType::U8, DataType::U16];
     let uv0_acc = primitive.get(&gltf::Semantic::TexCoords(0));
     let uv1_acc = primitive.get(&gltf::Semantic::TexCoords(1));
-    let checks: [(Option<&gltf::Accessor>, &str, Dimensions, &[DataType]); 4] = [
-        (normal_acc.as_ref(), "NORMAL", Dimensions::Vec3, &[DataType::F32]),
-        (tangent_acc.as_ref(), "TANGENT", Dimensions::Vec4, &[DataType::F32]),
-        (uv0_acc.as_ref(), "TEXCOORD_0", Dimensions::Vec2, &uv_types),
-        (uv1_acc.as_ref(), "TEXCOORD_1", Dimensions::Vec2, &uv_types),
+    let checks: [(Option<&gltf::Accessor>, &str, Dimensions); 4] = [
+        (normal_acc.as_ref(), "NORMAL", Dimensions::Vec3),
+        (tangent_acc.as_ref(), "TANGENT", Dimensions::Vec4),
+        (uv0_acc.as_ref(), "TEXCOORD_0", Dimensions::Vec2),
+        (uv1_acc.as_ref(), "TEXCOORD_1", Dimensions::Vec2),
     ];
     // TEXCOORD_2 and up (the vertex has `UV_SETS`), and COLOR_0 (VEC3 or VEC4).
     let mut extra_uv_accs = Vec::new();
@@ -304,14 +456,12 @@ pub(crate) fn read_primitive(
         Some(Dimensions::Vec3) => Dimensions::Vec3,
         _ => Dimensions::Vec4,
     };
-    let color_types = [DataType::F32, DataType::U8, DataType::U16];
     let extra_names: Vec<String> = (2..2 + extra_uv_accs.len()).map(|k| format!("TEXCOORD_{k}")).collect();
-    let extra_checks =
-        extra_uv_accs.iter().zip(&extra_names).map(|(a, name)| (Some(a), name.as_str(), Dimensions::Vec2, &uv_types[..]));
-    let color_check = (color_acc.as_ref(), "COLOR_0", color_dims, &color_types[..]);
-    for (acc, name, dims, types) in checks.into_iter().chain(extra_checks).chain([color_check]) {
+    let extra_checks = extra_uv_accs.iter().zip(&extra_names).map(|(a, name)| (Some(a), name.as_str(), Dimensions::Vec2));
+    let color_check = (color_acc.as_ref(), "COLOR_0", color_dims);
+    for (acc, name, dims) in checks.into_iter().chain(extra_checks).chain([color_check]) {
         if let Some(acc) = acc {
-            check_accessor(ctx, acc, &what(name), dims, types, buffers)?;
+            check_attribute(ctx, acc, name, &what(name), dims, quantized, buffers)?;
             if acc.count() != n {
                 return Err(ctx.data_err(format!(
                     "accessor {} ({}) has {} elements but POSITION has {n}",
@@ -334,19 +484,24 @@ pub(crate) fn read_primitive(
     }
 
     let reader = primitive.reader(|b| buffers.get(b.index()).map(|d| d.as_slice()));
-    let positions = collect_or_zeros(reader.read_positions(), n, [0.0f32; 3]);
-    let mut normals = normal_acc.as_ref().map(|_| collect_or_zeros(reader.read_normals(), n, [0.0f32; 3]));
-    let file_tangents = tangent_acc.as_ref().map(|_| collect_or_zeros(reader.read_tangents(), n, [0.0f32; 4]));
-    let uv0 = match &uv0_acc {
-        Some(_) => collect_or_zeros(reader.read_tex_coords(0).map(|t| t.into_f32()), n, [0.0f32; 2]),
+    // Every attribute through one reader: float, normalized and (KHR_mesh_quantization)
+    // integer components alike.
+    let positions: Vec<[f32; 3]> = read_floats(&pos_acc, buffers, 0.0);
+    let mut normals: Option<Vec<[f32; 3]>> = normal_acc.as_ref().map(|a| read_floats(a, buffers, 0.0));
+    // Quantized normals are unit length only to their precision.
+    if normal_acc.as_ref().is_some_and(|a| a.data_type() != DataType::F32) {
+        for n in normals.iter_mut().flatten() {
+            *n = Vec3::from(*n).try_normalize().unwrap_or(Vec3::Z).to_array();
+        }
+    }
+    let file_tangents: Option<Vec<[f32; 4]>> = tangent_acc.as_ref().map(|a| read_floats(a, buffers, 0.0));
+    let uv0: Vec<[f32; 2]> = match &uv0_acc {
+        Some(a) => read_floats(a, buffers, 0.0),
         None => vec![[0.0; 2]; n],
     };
-    let uv1 = uv1_acc.as_ref().map(|_| collect_or_zeros(reader.read_tex_coords(1).map(|t| t.into_f32()), n, [0.0f32; 2]));
-    let extra_uvs: Vec<Vec<[f32; 2]>> = (2..2 + extra_uv_accs.len() as u32)
-        .map(|set| collect_or_zeros(reader.read_tex_coords(set).map(|t| t.into_f32()), n, [0.0f32; 2]))
-        .collect();
-    let colors =
-        color_acc.as_ref().map(|_| collect_or_zeros(reader.read_colors(0).map(|c| c.into_rgba_f32()), n, [1.0f32; 4]));
+    let uv1: Option<Vec<[f32; 2]>> = uv1_acc.as_ref().map(|a| read_floats(a, buffers, 0.0));
+    let extra_uvs: Vec<Vec<[f32; 2]>> = extra_uv_accs.iter().map(|a| read_floats(a, buffers, 0.0)).collect();
+    let colors: Option<Vec<[f32; 4]>> = color_acc.as_ref().map(|a| read_floats(a, buffers, 1.0));
     let raw_indices: Vec<u32> = match primitive.indices() {
         Some(acc) => collect_or_zeros(reader.read_indices().map(|i| i.into_u32()), acc.count(), 0u32),
         None => (0..n as u32).collect(),

@@ -50,9 +50,21 @@ pub const SUPPORTED_EXTENSIONS: &[&str] = &[
     "KHR_materials_unlit",
     "KHR_materials_variants",
     "KHR_materials_volume",
+    "KHR_mesh_quantization",
     "KHR_texture_transform",
     "KHR_lights_punctual",
+    "EXT_texture_webp",
     "LACQUER_materials_layered",
+];
+
+/// Compression extensions Lacquer cannot decode, with what they compress: required, the
+/// file is refused (it has no fallback); only used, the fallback (the core accessors'
+/// buffer views, the texture's core source) is read with a warning.
+pub const UNDECODABLE_EXTENSIONS: &[(&str, &str)] = &[
+    ("KHR_draco_mesh_compression", "Draco-compressed meshes"),
+    ("EXT_meshopt_compression", "meshoptimizer-compressed buffer views"),
+    ("KHR_meshopt_compression", "meshoptimizer-compressed buffer views"),
+    ("KHR_texture_basisu", "Basis Universal (KTX2) textures"),
 ];
 
 /// What to read.
@@ -154,6 +166,8 @@ pub(crate) struct Ctx<'a> {
     /// the roughness KHR_materials_pbrSpecularGlossiness' glossiness gives.
     pub texture_slots: HashMap<TextureKey, usize>,
     pub texture_order: Vec<TextureKey>,
+    /// The file uses KHR_mesh_quantization: integer vertex attributes are allowed.
+    pub mesh_quantization: bool,
 }
 
 impl Ctx<'_> {
@@ -223,6 +237,7 @@ fn import(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &ImportOptions
         diagnostics: Vec::new(),
         texture_slots: HashMap::new(),
         texture_order: Vec::new(),
+        mesh_quantization: false,
     };
 
     // The container: GLB (checked by us) or JSON.
@@ -258,12 +273,24 @@ fn import(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &ImportOptions
 
     // Extensions: required ones we lack are errors, used ones we lack are warnings.
     for ext in gltf.extensions_required() {
+        if let Some((_, what)) = UNDECODABLE_EXTENSIONS.iter().find(|(e, _)| *e == ext) {
+            return Err(ImportError::UnsupportedRequiredExtension {
+                file,
+                extension: format!("{ext} ({what} Lacquer cannot decode, and a file that requires it has no fallback)"),
+            });
+        }
         if !SUPPORTED_EXTENSIONS.contains(&ext) {
             return Err(ImportError::UnsupportedRequiredExtension { file, extension: ext.to_string() });
         }
     }
     for (i, ext) in gltf.extensions_used().enumerate() {
-        if !SUPPORTED_EXTENSIONS.contains(&ext) {
+        if let Some((_, what)) = UNDECODABLE_EXTENSIONS.iter().find(|(e, _)| *e == ext) {
+            ctx.warn(
+                "unsupported-extension",
+                format!("/extensionsUsed/{i}"),
+                format!("extension {ext} ({what}) cannot be decoded here; the uncompressed fallback data is used"),
+            );
+        } else if !SUPPORTED_EXTENSIONS.contains(&ext) {
             ctx.warn(
                 "unsupported-extension",
                 format!("/extensionsUsed/{i}"),
@@ -296,6 +323,9 @@ fn import(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &ImportOptions
         }
         let mut problems = Vec::new();
         let mut lenient = Vec::new();
+        // Draco-compressed attributes may have no bufferView; `read_primitive` refuses one
+        // without uncompressed fallback data, naming the extension.
+        let draco = gltf.extensions_used().any(|e| e == "KHR_draco_mesh_compression");
         root.validate(root, gltf::json::Path::new, &mut |path, err| {
             let path = path();
             if path.as_str().starts_with("extensionsRequired") && matches!(err, VError::Unsupported) {
@@ -303,6 +333,18 @@ fn import(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &ImportOptions
             }
             // POSITION min/max are required by the specification but nothing here needs
             // them (bounds are computed from the data): a warning, not a refusal.
+            // A texture may have no core source when an extension gives one
+            // (EXT_texture_webp); `textures::texture_image` refuses one that has none.
+            if matches!(err, VError::Missing) && path.as_str().starts_with("textures[") && path.as_str().ends_with(".source") {
+                return;
+            }
+            if draco
+                && matches!(err, VError::Missing)
+                && path.as_str().starts_with("accessors[")
+                && path.as_str().ends_with(".bufferView")
+            {
+                return;
+            }
             if matches!(err, VError::Missing) && path.as_str().ends_with("[\"POSITION\"]") {
                 return; // no POSITION: the primitive is skipped with a warning later
             }
@@ -323,6 +365,7 @@ fn import(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &ImportOptions
         }
     }
     let doc = &gltf.document;
+    ctx.mesh_quantization = doc.extensions_used().any(|e| e == "KHR_mesh_quantization");
 
     let mut scene = Scene { source: file.clone(), ..Default::default() };
     let selected = geometry::material_variants(&ctx, doc, &mut scene)?;

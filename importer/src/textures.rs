@@ -220,13 +220,51 @@ fn image_source(ctx: &Ctx, doc: &Document, image: &gltf::Image) -> Result<String
     })
 }
 
+/// The image a texture shows: EXT_texture_webp's source when the texture has one (the
+/// image crate decodes WebP), else the core `source`. KHR_texture_basisu's source is
+/// never used (Lacquer cannot transcode Basis Universal; a file requiring it was refused):
+/// its core fallback is, with a warning. Indices out of range are errors naming the pointer.
+fn texture_image<'a>(ctx: &mut Ctx, doc: &'a Document, texture: &gltf::Texture) -> Result<gltf::Image<'a>, ImportError> {
+    let t = texture.index();
+    let count = doc.images().len();
+    let image = |ctx: &Ctx, index: Option<u64>, pointer: String| {
+        index.and_then(|i| usize::try_from(i).ok()).and_then(|i| doc.images().nth(i)).ok_or_else(|| {
+            ctx.invalid(format!(
+                "{pointer}: image {} does not exist (the file has {count})",
+                index.map_or("(missing)".into(), |i| i.to_string())
+            ))
+        })
+    };
+    if let Some(webp) = texture.extension_value("EXT_texture_webp") {
+        return image(
+            ctx,
+            webp.get("source").and_then(|v| v.as_u64()),
+            format!("/textures/{t}/extensions/EXT_texture_webp/source"),
+        );
+    }
+    let core = doc.as_json().textures.get(t).map(|j| j.source.value() as u64).filter(|&i| i != u64::from(u32::MAX));
+    if texture.extension_value("KHR_texture_basisu").is_some() {
+        if core.is_none() {
+            return Err(ctx.invalid(format!(
+                "/textures/{t}: only a KHR_texture_basisu (KTX2) source, which Lacquer cannot decode, and no fallback source"
+            )));
+        }
+        ctx.warn(
+            "texture-extension-fallback",
+            format!("/textures/{t}/extensions/KHR_texture_basisu"),
+            format!("texture {t}: KHR_texture_basisu (KTX2) cannot be decoded here; its fallback source is used"),
+        );
+    }
+    image(ctx, core, format!("/textures/{t}/source"))
+}
+
 pub(crate) fn build_textures(ctx: &mut Ctx, doc: &Document, buffers: &[Vec<u8>]) -> Result<Vec<Texture>, ImportError> {
     let textures: Vec<gltf::Texture> = doc.textures().collect();
     let mut cache: HashMap<usize, Decoded> = HashMap::new();
     let mut out = Vec::new();
     for &(t, cs, derived) in &ctx.texture_order.clone() {
         let texture = &textures[t];
-        let image = texture.source();
+        let image = texture_image(ctx, doc, texture)?;
         let source = image_source(ctx, doc, &image)?;
         let mut name = texture.name().or(image.name()).map_or_else(|| source.clone(), str::to_string);
         if derived.is_some() {

@@ -421,22 +421,21 @@ fn texture_transform_ior_emissive_strength() {
 #[test]
 fn unsupported_extensions() {
     let dir = tempfile::tempdir().unwrap();
-    let (mut doc, bin) = quad_doc(vec![
-        json!({"extensions": {"KHR_materials_pbrSpecularGlossiness": {"diffuseFactor": [1.0, 1.0, 1.0, 1.0]}}}),
-    ]);
-    doc["extensionsUsed"] = json!(["KHR_materials_pbrSpecularGlossiness"]);
+    let (mut doc, bin) =
+        quad_doc(vec![json!({"extensions": {"ADOBE_materials_thin_transparency": {"transmissionFactor": 0.5}}})]);
+    doc["extensionsUsed"] = json!(["ADOBE_materials_thin_transparency"]);
     let path = write_gltf(dir.path(), "used", doc.clone(), &bin);
     let scene = load(&path, &opts()).unwrap();
     let d = scene.diagnostics.iter().find(|d| d.code == "unsupported-extension").unwrap();
     assert_eq!((d.severity, d.location.as_str()), (Severity::Warning, "/extensionsUsed/0"));
-    assert!(scene.diagnostics.iter().any(|d| d.location == "/materials/0/extensions/KHR_materials_pbrSpecularGlossiness"));
+    assert!(scene.diagnostics.iter().any(|d| d.location == "/materials/0/extensions/ADOBE_materials_thin_transparency"));
 
-    doc["extensionsRequired"] = json!(["KHR_materials_pbrSpecularGlossiness"]);
+    doc["extensionsRequired"] = json!(["ADOBE_materials_thin_transparency"]);
     let path = write_gltf(dir.path(), "required", doc, &bin);
     let e = err_of(load(&path, &opts()));
     assert!(matches!(e, ImportError::UnsupportedRequiredExtension { .. }));
     let msg = e.to_string();
-    assert!(msg.contains("required.gltf") && msg.contains("KHR_materials_pbrSpecularGlossiness"), "{msg}");
+    assert!(msg.contains("required.gltf") && msg.contains("ADOBE_materials_thin_transparency"), "{msg}");
 }
 
 #[test]
@@ -781,4 +780,130 @@ fn khr_materials_pbr_specular_glossiness_maps_onto_the_model() {
     assert_ne!(spec.texture, rough.texture);
     assert_eq!(scene.textures[spec.texture].info.color_space, ColorSpace::Srgb);
     assert_close(spec.factor[0] * 0.04, 1.0, 1e-6);
+}
+
+/// An accessor over `bytes` (its own view): `component` type code, `normalized`, `ty`.
+fn raw_accessor(bin: &mut Bin, bytes: &[u8], component: u32, normalized: bool, count: usize, ty: &str) -> usize {
+    let view = bin.view(bytes);
+    let mut acc = json!({"bufferView": view, "componentType": component, "count": count, "type": ty});
+    if normalized {
+        acc["normalized"] = json!(true);
+    }
+    bin.accessors.push(acc);
+    bin.accessors.len() - 1
+}
+
+#[test]
+fn khr_mesh_quantization_attributes_are_read_and_types_outside_it_refused() {
+    // The quad as SHORT positions (x 2 to scale), normalized BYTE normals (VEC3, padded to 4
+    // bytes by byteStride), UNSIGNED_BYTE (not normalized) texcoords.
+    let positions: Vec<u8> =
+        [[0i16, 0, 0, 0], [2, 0, 0, 0], [2, 2, 0, 0], [0, 2, 0, 0]].iter().flatten().flat_map(|c| c.to_le_bytes()).collect();
+    let normals: Vec<u8> = [[0i8, 0, 127, 0]; 4].iter().flatten().map(|&c| c as u8).collect();
+    let uvs: Vec<u8> = vec![0, 1, 1, 1, 1, 0, 0, 0];
+    let build = |quantized: bool, normal_component: u32| {
+        let mut bin = Bin::default();
+        let pos = raw_accessor(&mut bin, &positions, 5122, false, 4, "VEC3");
+        bin.views[bin.accessors[pos]["bufferView"].as_u64().unwrap() as usize]["byteStride"] = json!(8);
+        let nor = raw_accessor(&mut bin, &normals, normal_component, true, 4, "VEC3");
+        bin.views[bin.accessors[nor]["bufferView"].as_u64().unwrap() as usize]["byteStride"] = json!(4);
+        let uv = raw_accessor(&mut bin, &uvs, 5121, false, 4, "VEC2");
+        let idx = bin.u16_indices(&QUAD_INDICES);
+        let mut doc = json!({
+            "asset": {"version": "2.0"},
+            "nodes": [{"mesh": 0}],
+            "meshes": [{"primitives": [{"attributes": {"POSITION": pos, "NORMAL": nor, "TEXCOORD_0": uv}, "indices": idx}]}],
+        });
+        if quantized {
+            doc["extensionsUsed"] = json!(["KHR_mesh_quantization"]);
+            doc["extensionsRequired"] = json!(["KHR_mesh_quantization"]);
+        }
+        (doc, bin)
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let (doc, bin) = build(true, 5120);
+    let scene = load(&write_gltf(dir.path(), "q", doc, &bin), &opts()).unwrap();
+    let m = &scene.meshes[0];
+    assert_eq!(m.positions, vec![[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [2.0, 2.0, 0.0], [0.0, 2.0, 0.0]]);
+    assert_eq!(m.normals[0], [0.0, 0.0, 1.0]);
+    assert_eq!(m.uv0[0], [0.0, 1.0], "unnormalized UNSIGNED_BYTE: the integer itself");
+    // Without the extension, integer positions are refused, naming it.
+    let (doc, bin) = build(false, 5120);
+    let e = err_of(load(&write_gltf(dir.path(), "nq", doc, &bin), &opts())).to_string();
+    assert!(e.contains("POSITION") && e.contains("KHR_mesh_quantization"), "{e}");
+    // With it, a normalized UNSIGNED_BYTE normal is outside its table: refused.
+    let (doc, bin) = build(true, 5121);
+    let e = err_of(load(&write_gltf(dir.path(), "bad", doc, &bin), &opts())).to_string();
+    assert!(e.contains("NORMAL") && e.contains("VEC3 UNSIGNED_BYTE normalized") && e.contains("VEC3 BYTE normalized"), "{e}");
+}
+
+#[test]
+fn ext_texture_webp_is_decoded() {
+    let dir = tempfile::tempdir().unwrap();
+    let img = image::RgbaImage::from_fn(2, 1, |x, _| image::Rgba([if x == 0 { 255 } else { 0 }, 0, 0, 255]));
+    img.save_with_format(dir.path().join("t.webp"), image::ImageFormat::WebP).unwrap();
+    let (mut doc, bin) = quad_doc(vec![json!({"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}})]);
+    doc["extensionsUsed"] = json!(["EXT_texture_webp"]);
+    doc["extensionsRequired"] = json!(["EXT_texture_webp"]);
+    doc["images"] = json!([{"uri": "t.webp"}]);
+    // No core source: the extension's is the only one.
+    doc["textures"] = json!([{"extensions": {"EXT_texture_webp": {"source": 0}}}]);
+    let scene = load(&write_gltf(dir.path(), "webp", doc.clone(), &bin), &opts()).unwrap();
+    assert_eq!(scene.textures[0].pixels, vec![[1.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 1.0]]);
+    assert_eq!(scene.textures[0].info.source, "t.webp");
+    doc["textures"] = json!([{"extensions": {"EXT_texture_webp": {"source": 3}}}]);
+    let e = err_of(load(&write_gltf(dir.path(), "bad", doc, &bin), &opts())).to_string();
+    assert!(e.contains("/textures/0/extensions/EXT_texture_webp/source: image 3 does not exist"), "{e}");
+}
+
+#[test]
+fn compression_extensions_are_refused_when_required_and_fall_back_when_used() {
+    let dir = tempfile::tempdir().unwrap();
+    for ext in ["KHR_draco_mesh_compression", "EXT_meshopt_compression", "KHR_texture_basisu"] {
+        let (mut doc, bin) = quad_doc(vec![]);
+        doc["extensionsUsed"] = json!([ext]);
+        doc["extensionsRequired"] = json!([ext]);
+        let e = err_of(load(&write_gltf(dir.path(), "req", doc.clone(), &bin), &opts()));
+        assert!(matches!(e, ImportError::UnsupportedRequiredExtension { .. }));
+        assert!(e.to_string().contains(ext) && e.to_string().contains("cannot decode"), "{e}");
+        // Only used: the uncompressed data is read, with a warning naming the extension.
+        doc.as_object_mut().unwrap().remove("extensionsRequired");
+        let scene = load(&write_gltf(dir.path(), "used", doc, &bin), &opts()).unwrap();
+        let d = scene.diagnostics.iter().find(|d| d.code == "unsupported-extension").unwrap();
+        assert!(d.message.contains(ext) && d.message.contains("fallback"), "{}", d.message);
+        assert_eq!(scene.meshes[0].positions.len(), 6);
+    }
+    // Draco used, but POSITION has no fallback data.
+    let (mut doc, bin) = quad_doc(vec![]);
+    doc["extensionsUsed"] = json!(["KHR_draco_mesh_compression"]);
+    doc["meshes"][0]["primitives"][0]["extensions"] =
+        json!({"KHR_draco_mesh_compression": {"bufferView": 0, "attributes": {"POSITION": 0}}});
+    let mut doc = finish(doc, &bin, Some("used.bin"));
+    doc["accessors"][0].as_object_mut().unwrap().remove("bufferView");
+    std::fs::write(dir.path().join("draco.gltf"), serde_json::to_vec(&doc).unwrap()).unwrap();
+    let e = err_of(load(&dir.path().join("draco.gltf"), &opts())).to_string();
+    assert!(e.contains("KHR_draco_mesh_compression") && e.contains("no uncompressed fallback"), "{e}");
+    // Basis Universal: the fallback source with a warning; none at all is refused.
+    write_png(&dir.path().join("f.png"), 1, 1, |_, _| [9, 9, 9, 255]);
+    let (mut doc, bin) = quad_doc(vec![json!({"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}})]);
+    doc["extensionsUsed"] = json!(["KHR_texture_basisu"]);
+    doc["images"] = json!([{"uri": "f.png"}, {"uri": "f.ktx2"}]);
+    doc["textures"] = json!([{"source": 0, "extensions": {"KHR_texture_basisu": {"source": 1}}}]);
+    let scene = load(&write_gltf(dir.path(), "basis", doc.clone(), &bin), &opts()).unwrap();
+    assert_eq!(scene.textures[0].info.source, "f.png");
+    assert!(scene
+        .diagnostics
+        .iter()
+        .any(|d| d.code == "texture-extension-fallback" && d.location == "/textures/0/extensions/KHR_texture_basisu"));
+    doc["textures"] = json!([{"extensions": {"KHR_texture_basisu": {"source": 1}}}]);
+    let e = err_of(load(&write_gltf(dir.path(), "basis2", doc, &bin), &opts())).to_string();
+    assert!(e.contains("/textures/0") && e.contains("no fallback source"), "{e}");
+    // A meshopt fallback buffer without data.
+    let (mut doc, bin) = quad_doc(vec![]);
+    doc["extensionsUsed"] = json!(["EXT_meshopt_compression"]);
+    let mut doc = finish(doc, &bin, Some("used.bin"));
+    doc["buffers"] = json!([{"byteLength": bin.data.len(), "extensions": {"EXT_meshopt_compression": {"fallback": true}}}]);
+    std::fs::write(dir.path().join("meshopt.gltf"), serde_json::to_vec(&doc).unwrap()).unwrap();
+    let e = err_of(load(&dir.path().join("meshopt.gltf"), &opts())).to_string();
+    assert!(e.contains("EXT_meshopt_compression's fallback and holds no data"), "{e}");
 }

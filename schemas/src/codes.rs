@@ -457,6 +457,7 @@ pub static IMPORTER_CODES: &[(&str, Rule)] = &[
     ("tangents-failed", GEOM_TANGENTS_FAILED),
     ("tangents-ignored", LAYER_MAPPING_LOSSY),
     ("texcoord-set-unsupported", LQ_FEATURE_UNSUPPORTED),
+    ("texture-extension-fallback", LQ_FEATURE_UNSUPPORTED),
     ("node-revisited", GEOM_NODE_REVISITED),
     ("camera-orthographic", LQ_FEATURE_UNSUPPORTED),
     ("camera-invalid", LQ_FEATURE_UNSUPPORTED),

@@ -211,6 +211,7 @@ pub(crate) fn import(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportE
         diagnostics: Vec::new(),
         texture_slots: HashMap::new(),
         texture_order: Vec::new(),
+        mesh_quantization: false,
     };
     let bad =
         |problem: String| ImportError::UsdBridge { file: file.clone(), problem: format!("malformed response: {problem}") };
