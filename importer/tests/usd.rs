@@ -403,6 +403,25 @@ fn a_mirroring_xform_reverses_the_winding_as_in_gltf() {
 }
 
 #[test]
+fn a_concave_ngon_is_ear_clipped() {
+    // An L of area 3 whose first corner a fan would cut across the notch from.
+    let (_d, p) = stage(
+        "#usda 1.0\ndef Mesh \"l\" {\n    int[] faceVertexCounts = [6]\n    int[] faceVertexIndices = [0, 1, 2, 3, 4, 5]\n    point3f[] points = [(2, 1, 0), (1, 1, 0), (1, 2, 0), (0, 2, 0), (0, 0, 0), (2, 0, 0)]\n}\n",
+    );
+    let s = load(&p, &opts()).unwrap();
+    let m = &s.meshes[0];
+    assert_eq!(m.indices.len(), 12);
+    let mut area = 0.0;
+    for t in m.indices.chunks_exact(3) {
+        let q = |k: usize| glam::Vec3::from(m.positions[t[k] as usize]);
+        let z = (q(1) - q(0)).cross(q(2) - q(0)).z / 2.0;
+        assert!(z > 0.0, "triangle {t:?} wound against the polygon");
+        area += z;
+    }
+    assert!((area - 3.0).abs() < 1e-5, "{area}");
+}
+
+#[test]
 fn bad_topology_is_a_diagnostic_naming_the_prim() {
     let text = NGON.replace("[0, 1, 2, 3, 1, 4, 5, 6, 2, 7, 8, 9]", "[0, 1, 2, 3, 1, 4, 5, 6, 2, 7, 8, 42]");
     let (_d, p) = stage(&text);

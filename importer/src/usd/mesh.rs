@@ -117,6 +117,53 @@ pub(crate) struct Group {
     pub material: Option<usize>,
 }
 
+/// The polygon's normal by Newell's method (robust for non-planar and concave polygons;
+/// its length is twice the projected area).
+fn newell_normal(c: usize, point: impl Fn(usize) -> Vec3) -> Vec3 {
+    (0..c).fold(Vec3::ZERO, |n, k| {
+        let (p, q) = (point(k), point((k + 1) % c));
+        n + Vec3::new((p.y - q.y) * (p.z + q.z), (p.z - q.z) * (p.x + q.x), (p.x - q.x) * (p.y + q.y))
+    })
+}
+
+/// Every corner turns the same way about the polygon's normal: a fan triangulates it.
+fn is_convex(c: usize, point: impl Fn(usize) -> Vec3 + Copy) -> bool {
+    let n = newell_normal(c, point);
+    (0..c).all(|k| {
+        let (prev, p, next) = (point((k + c - 1) % c), point(k), point((k + 1) % c));
+        (p - prev).cross(next - p).dot(n) >= 0.0
+    })
+}
+
+/// A concave polygon's triangles (corner numbers, wound as the polygon): ear clipping
+/// (earcutr) in the polygon's plane; earcut leaves out the zero-area triangles of
+/// collinear corners. A polygon it cannot triangulate at all (degenerate) falls back to
+/// the fan.
+fn ear_clip(c: usize, point: impl Fn(usize) -> Vec3 + Copy) -> Vec<[usize; 3]> {
+    let n = newell_normal(c, point);
+    let fan = || (1..c - 1).map(|k| [0, k, k + 1]).collect();
+    let Some(n) = n.try_normalize() else { return fan() };
+    // A basis of the plane, (u, v, n) right-handed, so the projection keeps the winding.
+    let u = n.any_orthonormal_vector();
+    let v = n.cross(u);
+    let flat: Vec<f64> = (0..c).flat_map(|k| [f64::from(point(k).dot(u)), f64::from(point(k).dot(v))]).collect();
+    match earcutr::earcut(&flat, &[], 2) {
+        Ok(tris) if !tris.is_empty() => tris
+            .chunks_exact(3)
+            .map(|t| {
+                // Earcut's own orientation may differ: keep the polygon's.
+                let (a, b, cc) = (t[0], t[1], t[2]);
+                if (point(b) - point(a)).cross(point(cc) - point(a)).dot(n) < 0.0 {
+                    [a, cc, b]
+                } else {
+                    [a, b, cc]
+                }
+            })
+            .collect(),
+        _ => fan(),
+    }
+}
+
 /// Builds one `Mesh` per non-empty group. `face_group[f]` is f's group index.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn build(
@@ -153,12 +200,24 @@ pub(crate) fn build(
                 let g = face_group.map_or(0, |fg| fg[f] as usize);
                 let out = &mut tris[g];
                 let o = offset as u32;
-                for k in 1..c - 1 {
-                    let (b, cc) = (o + k as u32, o + k as u32 + 1);
+                let corners = &t.indices[offset..offset + c];
+                let point = |k: usize| t.points.get(corners[k] as usize).map_or(Vec3::ZERO, |p| Vec3::from(*p));
+                let emit = |out: &mut Vec<u32>, a: usize, b: usize, cc: usize| {
+                    let (a, b, cc) = (o + a as u32, o + b as u32, o + cc as u32);
                     if t.left_handed {
-                        out.extend([o, cc, b]);
+                        out.extend([a, cc, b]);
                     } else {
-                        out.extend([o, b, cc]);
+                        out.extend([a, b, cc]);
+                    }
+                };
+                if c == 3 || is_convex(c, point) {
+                    // The fast path: a fan.
+                    for k in 1..c - 1 {
+                        emit(out, 0, k, k + 1);
+                    }
+                } else {
+                    for [a, b, cc] in ear_clip(c, point) {
+                        emit(out, a, b, cc);
                     }
                 }
                 offset += c;
@@ -332,6 +391,42 @@ mod tests {
         assert_eq!(&m.indices[6..9], &[4, 5, 6]);
         assert!(m.normals.iter().all(|n| (n[2] - 1.0).abs() < 1e-6), "flat +Z normals");
         assert_eq!(m.material, Some(3));
+    }
+
+    #[test]
+    fn concave_ngons_are_ear_clipped_in_their_plane_and_convex_ones_fanned() {
+        // An L (area 3) starting at a corner that a fan would cut across the notch from,
+        // tilted out of every axis plane; then the same left-handed.
+        let l = [[2.0, 1.0], [1.0, 1.0], [1.0, 2.0], [0.0, 2.0], [0.0, 0.0], [2.0, 0.0]];
+        let tilt = glam::Mat3::from_rotation_x(0.7) * glam::Mat3::from_rotation_y(0.4);
+        let pts: Vec<[f32; 3]> = l.iter().map(|p| (tilt * Vec3::new(p[0], p[1], 0.0)).to_array()).collect();
+        let normal = tilt * Vec3::Z;
+        let (counts, idx) = (vec![6], vec![0, 1, 2, 3, 4, 5]);
+        for left_handed in [false, true] {
+            let t = Topology { points: &pts, counts: &counts, indices: &idx, left_handed };
+            let meshes = build(&t, None, &[], None, &[Group { name: "l".into(), material: None }], &mut 0);
+            let m = &meshes[0];
+            assert_eq!(m.indices.len(), 4 * 3);
+            let mut area = 0.0;
+            for tri in m.indices.chunks_exact(3) {
+                let p = |k: usize| Vec3::from(m.positions[tri[k] as usize]);
+                let signed = (p(1) - p(0)).cross(p(2) - p(0)).dot(normal) / 2.0;
+                assert!(
+                    if left_handed { signed < 0.0 } else { signed > 0.0 },
+                    "a triangle wound against the polygon: {tri:?}"
+                );
+                area += signed.abs();
+                // No triangle covers the notch [1, 2] x [1, 2].
+                let c = tilt.inverse() * ((p(0) + p(1) + p(2)) / 3.0);
+                assert!(!(c.x > 1.0 && c.y > 1.0), "a triangle in the notch: {c}");
+            }
+            assert!((area - 3.0).abs() < 1e-5, "{area}");
+        }
+        // A convex pentagon keeps the fan.
+        let (pts, counts, idx) = quad_and_pentagon();
+        let t = Topology { points: &pts, counts: &counts, indices: &idx, left_handed: false };
+        let m = &build(&t, None, &[], None, &[Group { name: "m".into(), material: None }], &mut 0)[0];
+        assert_eq!(&m.indices[6..], &[1, 4, 5, 1, 5, 6, 1, 6, 2]);
     }
 
     #[test]
