@@ -113,6 +113,21 @@ pub struct RenderArgs {
     /// Equirectangular environment (.hdr or .exr); default: the built-in studio.
     #[arg(long)]
     pub env: Option<PathBuf>,
+    /// Render from the asset's camera NAME (USD or glTF; `first`: its first one) instead of
+    /// the orbit: every frame of the turntable is then the same view, from that camera.
+    /// `inspect` lists the cameras; a name the asset lacks exits 3 listing them.
+    #[arg(long, value_name = "NAME|first")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera: Option<String>,
+    /// The orbit's elevation above the bounds' centre in degrees, -90 to 90 (default 15).
+    #[arg(long, value_name = "DEG", allow_negative_numbers = true, value_parser = parse_elevation)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub elevation: Option<f32>,
+    /// The orbit's vertical field of view in degrees, above 0 and below 180 (default 40);
+    /// the camera stands back to keep the bounds in frame.
+    #[arg(long, value_name = "DEG", value_parser = parse_fov)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fov: Option<f32>,
     /// Exposure in stops: the linear output is scaled by 2^EV (colour, not alpha or AOVs).
     #[arg(long, value_name = "EV", default_value_t = 0.0, allow_negative_numbers = true)]
     pub exposure: f32,
@@ -183,6 +198,9 @@ impl Default for RenderArgs {
             size: Size { width: 512, height: 512 },
             frames: None,
             env: None,
+            camera: None,
+            elevation: None,
+            fov: None,
             exposure: 0.0,
             adapter: None,
             no_optimize: false,
@@ -230,6 +248,51 @@ impl RenderArgs {
             )));
         }
         Ok(r.first..=r.last)
+    }
+}
+
+fn parse_degrees(s: &str, what: &str, ok: impl Fn(f32) -> bool, range: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(x) if x.is_finite() && ok(x) => Ok(x),
+        _ => Err(format!("{what} {s:?} is not a number of degrees {range}")),
+    }
+}
+
+fn parse_elevation(s: &str) -> Result<f32, String> {
+    parse_degrees(s, "elevation", |x| (-90.0..=90.0).contains(&x), "from -90 to 90")
+}
+
+fn parse_fov(s: &str) -> Result<f32, String> {
+    parse_degrees(s, "field of view", |x| x > 0.0 && x < 180.0, "above 0 and below 180")
+}
+
+impl RenderArgs {
+    /// How `scene`'s frames are shot: its camera `--camera` names, or the orbit with
+    /// `--elevation` and `--fov`. A camera the scene lacks is the asset's problem (exit 3,
+    /// naming those it has); orbit flags with `--camera` are a usage error.
+    pub fn shot(&self, scene: &Scene) -> Result<lacquer_schema::camera::Shot, CliError> {
+        use lacquer_schema::camera::{Orbit, Shot};
+        let Some(name) = &self.camera else {
+            let default = Orbit::default();
+            return Ok(Shot::Orbit(Orbit {
+                elevation: self.elevation.map_or(default.elevation, f32::to_radians),
+                fov_y: self.fov.map_or(default.fov_y, f32::to_radians),
+            }));
+        };
+        if let Some(flag) = [(self.elevation.is_some(), "--elevation"), (self.fov.is_some(), "--fov")].iter().find(|f| f.0) {
+            return Err(CliError::Usage(format!("{} is a setting of the orbit, not of --camera", flag.1)));
+        }
+        let found = if name == "first" { scene.cameras.first() } else { scene.cameras.iter().find(|c| c.name == *name) };
+        match found {
+            Some(c) => Ok(Shot::Camera(c.clone())),
+            None if scene.cameras.is_empty() => {
+                Err(CliError::Input(format!("{}: --camera {name}: the asset has no cameras", scene.source)))
+            }
+            None => {
+                let names: Vec<String> = scene.cameras.iter().map(|c| format!("\"{}\"", c.name)).collect();
+                Err(CliError::Input(format!("{}: no camera \"{name}\"; the asset has {}", scene.source, names.join(", "))))
+            }
+        }
     }
 }
 
@@ -364,11 +427,13 @@ impl RenderSession {
         };
         let compiled =
             lacquer_compiler::compile_scene(scene, &options).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
-        let gpu = self.renderer.upload_scene(scene, &compiled).map_err(|e| match e {
+        let shot = settings.shot(scene)?;
+        let mut gpu = self.renderer.upload_scene(scene, &compiled).map_err(|e| match e {
             // What the scene asks for that this renderer cannot give: the asset's problem.
             lacquer_renderer::RenderError::Scene(m) => CliError::Input(format!("{}: {m}", scene.source)),
             other => CliError::Device(format!("{}: {other}", scene.source)),
         })?;
+        gpu.set_shot(shot);
         std::fs::create_dir_all(out).map_err(|e| output_error(out, e))?;
         let bar = progress_bar(progress, frames.len() as u64, "frames");
         let mut written = Vec::new();
@@ -478,13 +543,14 @@ pub fn render_reference_to_dir(
     let env = environment_source(scene, settings.env.as_deref()).equirect().map_err(CliError::Input)?;
     let lights = scene.lights_or_default(!settings.no_default_light);
     let bounds = scene.bounds().ok_or_else(|| CliError::Input(format!("{}: the scene has nothing to draw", scene.source)))?;
+    let shot = settings.shot(scene)?;
     std::fs::create_dir_all(out).map_err(|e| output_error(out, e))?;
     let (w, h) = (settings.size.width, settings.size.height);
     let count = frames.clone().count() as u64;
     let bar = progress_bar(progress, count * u64::from(reference.spp), "samples");
     let mut written = Vec::new();
     for (i, n) in frames.enumerate() {
-        let view = lacquer_schema::camera::turntable_view(bounds, n, settings.turntable, w as f32 / h as f32);
+        let view = shot.view(bounds, n, settings.turntable, w as f32 / h as f32);
         let base = i as u64 * u64::from(reference.spp);
         let image = lacquer_reference::render(scene, &lights, &env, &view, (w, h), &reference, &mut |done, noise| {
             bar.set_position(base + u64::from(done));

@@ -1109,3 +1109,59 @@ fn a_gltf_material_variant_is_listed_selected_and_a_missing_one_named() {
     assert!(err.contains("no material variant \"green\"") && err.contains("\"red\", \"blue\""), "{err}");
     assert!(entries(&dir.path().join("out2")).is_empty());
 }
+
+#[test]
+fn camera_elevation_and_fov_shape_the_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    // Two cameras: "ahead" on the triangle's axis, "aside" 10 units right of it, both
+    // looking down -Z: the first sees the red triangle in the middle, the second nothing.
+    let asset = write_triangle(dir.path(), "cams", &POSITIONS, |g| {
+        let nodes = g["nodes"].as_array_mut().unwrap();
+        nodes.push(json!({"camera": 0, "name": "ahead", "translation": [0.0, 0.0, 3.0]}));
+        nodes.push(json!({"camera": 1, "name": "aside", "translation": [10.0, 0.0, 3.0]}));
+        g["scenes"][0]["nodes"] = json!([0, 1, 2]);
+        let perspective = json!({"type": "perspective", "perspective": {"yfov": 0.8, "znear": 0.1}});
+        g["cameras"] = json!([
+            {"name": "ahead", "type": "perspective", "perspective": perspective["perspective"]},
+            {"name": "aside", "type": "perspective", "perspective": perspective["perspective"]},
+        ]);
+    });
+    let render = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let o = lacquer()
+            .arg("render")
+            .arg(&asset)
+            .args(["--turntable", "2", "--size", "16x16", "--out"])
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(0), "{extra:?}: {}", text(&o));
+        [0, 1].map(|n| read_exr(&out.join(frame_name(n))))
+    };
+    let centre = |f: &Frame| f.rgba[(f.height / 2) * f.width + f.width / 2];
+    let red = |p: [f32; 4]| p[0] > 3.0 * p[1];
+    let ahead = render("ahead", &["--camera", "first"]);
+    assert!(red(centre(&ahead[0])), "{:?}", centre(&ahead[0]));
+    assert_eq!(ahead[0].rgba, ahead[1].rgba, "every frame from the camera");
+    let aside = render("aside", &["--camera", "aside"]);
+    assert!(!red(centre(&aside[0])), "the camera beside the triangle sees none of it: {:?}", centre(&aside[0]));
+    // The orbit: straight above (the triangle edge-on, no red at the centre), the default
+    // 15 degrees, and a narrow field of view that still frames it.
+    let orbit = render("orbit", &[]);
+    let above = render("above", &["--elevation", "90"]);
+    assert!(above[0].rgba.iter().flatten().all(|c| c.is_finite()));
+    assert_ne!(above[0].rgba, orbit[0].rgba);
+    let narrow = render("narrow", &["--fov", "10"]);
+    assert!(red(centre(&narrow[0])));
+    assert_ne!(narrow[0].rgba, orbit[0].rgba);
+    // A camera the asset lacks: exit 3 naming those it has; orbit flags with --camera and
+    // out-of-range angles: usage errors.
+    let o = render_tiny(&asset, &dir.path().join("none"), &["--camera", "front"]);
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    assert!(stderr(&o).contains("no camera \"front\"; the asset has \"ahead\", \"aside\""), "{}", text(&o));
+    let asset_arg = asset.to_str().unwrap();
+    expect_usage(&[asset_arg, "--camera", "first", "--fov", "30"], "--fov is a setting of the orbit, not of --camera");
+    expect_usage(&[asset_arg, "--elevation", "91"], "elevation \"91\" is not a number of degrees from -90 to 90");
+    expect_usage(&[asset_arg, "--fov", "0"], "field of view \"0\" is not a number of degrees above 0 and below 180");
+}

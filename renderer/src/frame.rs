@@ -5,7 +5,7 @@ use lacquer_compiler::interface;
 use lacquer_compiler::BlendMode;
 
 use crate::scene_gpu::Draw;
-use crate::{turntable_view, GpuScene, RenderError, Renderer, COLOR_FORMAT, DEPTH_FORMAT};
+use crate::{GpuScene, RenderError, Renderer, COLOR_FORMAT, DEPTH_FORMAT};
 
 /// A linear, scene-referred RGBA frame, rows top to bottom.
 #[derive(Clone, Debug)]
@@ -349,7 +349,7 @@ impl Renderer {
         n: u32,
         turntable: u32,
     ) -> Result<Submitted, RenderError> {
-        let view = scene.view_override.unwrap_or_else(|| turntable_view(scene.bounds, n, turntable, w as f32 / h as f32));
+        let view = scene.view_override.unwrap_or_else(|| scene.shot.view(scene.bounds, n, turntable, w as f32 / h as f32));
         let mut lights = [bytemuck::Zeroable::zeroed(); interface::MAX_LIGHTS];
         lights[..scene.lights.len()].copy_from_slice(&scene.lights);
         let uniforms = interface::Frame {

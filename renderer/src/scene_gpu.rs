@@ -200,6 +200,8 @@ pub struct GpuScene {
     pub pipeline_count: usize,
     /// A fixed view instead of the turntable's (full-screen timing).
     pub(crate) view_override: Option<crate::View>,
+    /// How the frames are shot: the orbit (default) or a scene camera.
+    pub(crate) shot: lacquer_schema::camera::Shot,
     /// Samples per pixel of the targets its pipelines draw to.
     pub(crate) samples: u32,
     /// The AOVs its frames also render, and the AOV pipeline of each of `pipelines`
@@ -701,9 +703,17 @@ impl Renderer {
             lights,
             empty_group,
             view_override: None,
+            shot: Default::default(),
             samples,
             aovs,
             aov_pipelines,
         })
+    }
+}
+
+impl GpuScene {
+    /// Shoots every frame from now on as `shot` (the orbit, or a scene camera).
+    pub fn set_shot(&mut self, shot: lacquer_schema::camera::Shot) {
+        self.shot = shot;
     }
 }

@@ -16,31 +16,136 @@ const FOV_Y: f32 = 0.6981317; // 40 degrees
 /// Elevation above the bounds' centre.
 const ELEVATION: f32 = 0.2617994; // 15 degrees
 
-/// Frame `n` of `frames`: the camera orbits the Y axis through the bounds' centre,
-/// starting on +Z, far enough that the bounding sphere fits the narrower field of view.
-/// Depends only on (bounds, n, frames, aspect), so any subset of frames renders the same
-/// pictures as a full run.
+/// The orbit's shape: elevation above the bounds' centre and vertical field of view, in
+/// radians (`render --elevation`, `--fov`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Orbit {
+    pub elevation: f32,
+    pub fov_y: f32,
+}
+
+impl Default for Orbit {
+    fn default() -> Self {
+        Orbit { elevation: ELEVATION, fov_y: FOV_Y }
+    }
+}
+
+/// How every frame is shot: the orbit, or one of the scene's cameras (every frame from
+/// it: `render --camera`).
+#[derive(Clone, Debug)]
+pub enum Shot {
+    Orbit(Orbit),
+    Camera(crate::Camera),
+}
+
+impl Default for Shot {
+    fn default() -> Self {
+        Shot::Orbit(Orbit::default())
+    }
+}
+
+impl Shot {
+    /// Frame `n` of `frames`.
+    pub fn view(&self, bounds: ([f32; 3], [f32; 3]), n: u32, frames: u32, aspect: f32) -> View {
+        match self {
+            Shot::Orbit(orbit) => orbit_view(bounds, n, frames, aspect, orbit),
+            Shot::Camera(camera) => camera_view(camera, bounds, aspect),
+        }
+    }
+}
+
+/// Frame `n` of `frames` of the default orbit (`orbit_view`).
 pub fn turntable_view(bounds: ([f32; 3], [f32; 3]), n: u32, frames: u32, aspect: f32) -> View {
+    orbit_view(bounds, n, frames, aspect, &Orbit::default())
+}
+
+/// Frame `n` of `frames`: the camera orbits the Y axis through the bounds' centre,
+/// starting on +Z at `orbit.elevation`, far enough that the bounding sphere fits the
+/// narrower field of view. Depends only on (bounds, n, frames, aspect, orbit), so any
+/// subset of frames renders the same pictures as a full run.
+pub fn orbit_view(bounds: ([f32; 3], [f32; 3]), n: u32, frames: u32, aspect: f32, orbit: &Orbit) -> View {
     let lo = Vec3::from(bounds.0);
     let hi = Vec3::from(bounds.1);
     let center = (lo + hi) * 0.5;
     let radius = ((hi - lo).length() * 0.5).max(1e-3);
-    let half_v = FOV_Y * 0.5;
+    let fov_y = orbit.fov_y;
+    let half_v = fov_y * 0.5;
     let half_fov = half_v.min((half_v.tan() * aspect.max(1e-3)).atan());
     let distance = radius / half_fov.sin() * 1.05;
     let angle = std::f32::consts::TAU * n as f32 / frames.max(1) as f32;
-    let dir = Vec3::new(angle.sin() * ELEVATION.cos(), ELEVATION.sin(), angle.cos() * ELEVATION.cos());
+    let e = orbit.elevation;
+    let dir = Vec3::new(angle.sin() * e.cos(), e.sin(), angle.cos() * e.cos());
     let position = center + dir * distance;
-    let view = Mat4::look_at_rh(position, center, Vec3::Y);
+    // Straight above or below, +Y is the view axis: the frame's up is then -Z (+Z below).
+    let up = if e.cos() < 1e-4 { Vec3::new(-angle.sin(), 0.0, -angle.cos()) * e.sin().signum() } else { Vec3::Y };
+    let view = Mat4::look_at_rh(position, center, up);
     let near = (distance - radius).max(distance * 1e-3);
     let far = distance + radius * 2.0;
-    let proj = Mat4::perspective_rh(FOV_Y, aspect, near, far);
-    View { view_proj: proj * view, position, projection_y_scale: 1.0 / (FOV_Y * 0.5).tan() }
+    let proj = Mat4::perspective_rh(fov_y, aspect, near, far);
+    View { view_proj: proj * view, position, projection_y_scale: 1.0 / half_v.tan() }
+}
+
+/// A scene camera's view: its transform inverted (it looks down -Z, +Y up), its yfov and
+/// znear, its zfar or, without one (infinite), far enough for the whole bounds.
+pub fn camera_view(camera: &crate::Camera, bounds: ([f32; 3], [f32; 3]), aspect: f32) -> View {
+    let transform = Mat4::from_cols_array_2d(&camera.transform);
+    let position = transform.transform_point3(Vec3::ZERO);
+    let (lo, hi) = (Vec3::from(bounds.0), Vec3::from(bounds.1));
+    let reach = position.distance((lo + hi) * 0.5) + (hi - lo).length();
+    let near = camera.znear.max(1e-6);
+    let far = camera.zfar.filter(|f| *f > near).unwrap_or((reach * 1.01).max(near * 2.0));
+    let proj = Mat4::perspective_rh(camera.yfov, aspect, near, far);
+    View { view_proj: proj * transform.inverse(), position, projection_y_scale: 1.0 / (camera.yfov * 0.5).tan() }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn ndc(v: &View, p: Vec3) -> Vec3 {
+        let c = v.view_proj * p.extend(1.0);
+        c.truncate() / c.w
+    }
+
+    #[test]
+    fn the_orbit_takes_its_elevation_and_field_of_view() {
+        let bounds = ([-1.0; 3], [1.0; 3]);
+        for deg in [-90.0f32, -30.0, 0.0, 45.0, 90.0] {
+            let orbit = Orbit { elevation: deg.to_radians(), fov_y: 0.5 };
+            let v = orbit_view(bounds, 3, 8, 1.0, &orbit);
+            let dir = v.position.normalize();
+            assert!((dir.y - deg.to_radians().sin()).abs() < 1e-5, "{deg}: {dir}");
+            assert!(v.view_proj.is_finite(), "{deg}");
+            assert!(ndc(&v, Vec3::ZERO).truncate().length() < 1e-5, "the centre is in the middle");
+        }
+        // A narrower field of view stands further away to fit the same bounds.
+        let wide = orbit_view(bounds, 0, 8, 1.0, &Orbit { fov_y: 1.0, ..Orbit::default() });
+        let narrow = orbit_view(bounds, 0, 8, 1.0, &Orbit { fov_y: 0.3, ..Orbit::default() });
+        assert!(narrow.position.length() > 2.5 * wide.position.length());
+        assert_eq!(narrow.projection_y_scale, 1.0 / 0.15f32.tan());
+    }
+
+    #[test]
+    fn a_scene_camera_is_its_transform_and_projection() {
+        // At (0, 0, 5) looking down -Z with yfov 60 degrees: a point on its axis maps to the
+        // centre, one at tan(30) x distance above it to the top edge.
+        let mut transform = Mat4::IDENTITY;
+        transform.w_axis = Vec3::new(0.0, 0.0, 5.0).extend(1.0);
+        let camera = crate::Camera {
+            name: "cam".into(),
+            transform: transform.to_cols_array_2d(),
+            yfov: 60f32.to_radians(),
+            znear: 0.1,
+            zfar: None,
+        };
+        let v = Shot::Camera(camera).view(([-1.0; 3], [1.0; 3]), 7, 36, 2.0);
+        assert_eq!(v.position, Vec3::new(0.0, 0.0, 5.0));
+        assert!(ndc(&v, Vec3::ZERO).truncate().length() < 1e-5);
+        let top = ndc(&v, Vec3::new(0.0, 5.0 * 30f32.to_radians().tan(), 0.0));
+        assert!((top.y - 1.0).abs() < 1e-4, "{top}");
+        let far = ndc(&v, Vec3::new(0.0, 0.0, -1.0));
+        assert!((0.0..1.0).contains(&far.z), "the far side of the bounds is inside the depth range: {far}");
+    }
 
     #[test]
     fn the_bounds_fit_in_every_frame() {
