@@ -14,6 +14,14 @@ pub(crate) fn load_buffers(ctx: &Ctx, doc: &Document, bin: Option<&[u8]>) -> Res
     let mut out = Vec::new();
     for buffer in doc.buffers() {
         let i = buffer.index();
+        let meshopt_fallback = ["EXT_meshopt_compression", "KHR_meshopt_compression"]
+            .iter()
+            .find(|e| buffer.extension_value(e).and_then(|v| v.get("fallback")).and_then(|f| f.as_bool()) == Some(true));
+        if let (Some(ext), gltf::buffer::Source::Bin) = (meshopt_fallback, buffer.source()) {
+            return Err(ctx.invalid(format!(
+                "buffer {i} is {ext}'s fallback and holds no data: its views are meshoptimizer-compressed, which Lacquer cannot decode"
+            )));
+        }
         let (mut data, from) = match buffer.source() {
             gltf::buffer::Source::Bin => match bin {
                 Some(b) => (b.to_vec(), "the GLB BIN chunk".to_string()),
@@ -181,6 +189,143 @@ fn collect_or_zeros<T: Clone>(iter: Option<impl Iterator<Item = T>>, count: usiz
     }
 }
 
+/// The (component type, normalized) pairs a vertex attribute may have: the core
+/// specification's, plus KHR_mesh_quantization's when the file uses it.
+fn attribute_types(semantic: &str, quantized: bool) -> &'static [(DataType, bool)] {
+    use DataType::*;
+    const FLOAT: &[(DataType, bool)] = &[(F32, false)];
+    const POSITION_Q: &[(DataType, bool)] = &[
+        (F32, false),
+        (I8, false),
+        (I8, true),
+        (U8, false),
+        (U8, true),
+        (I16, false),
+        (I16, true),
+        (U16, false),
+        (U16, true),
+    ];
+    const DIRECTION_Q: &[(DataType, bool)] = &[(F32, false), (I8, true), (I16, true)];
+    const TEXCOORD: &[(DataType, bool)] = &[(F32, false), (U8, true), (U16, true)];
+    const TEXCOORD_Q: &[(DataType, bool)] = POSITION_Q;
+    match (semantic, quantized) {
+        ("POSITION", true) => POSITION_Q,
+        ("NORMAL" | "TANGENT", true) => DIRECTION_Q,
+        ("COLOR_0", _) => TEXCOORD,
+        (s, q) if s.starts_with("TEXCOORD") => {
+            if q {
+                TEXCOORD_Q
+            } else {
+                TEXCOORD
+            }
+        }
+        _ => FLOAT,
+    }
+}
+
+/// Checks a vertex attribute's accessor (`check_accessor`) and its normalized flag against
+/// `attribute_types`, naming what the attribute may be.
+#[allow(clippy::too_many_arguments)]
+fn check_attribute(
+    ctx: &Ctx,
+    acc: &gltf::Accessor,
+    semantic: &str,
+    what: &str,
+    dims: Dimensions,
+    quantized: bool,
+    buffers: &[Vec<u8>],
+) -> Result<(), ImportError> {
+    let allowed = attribute_types(semantic, quantized);
+    let mut types: Vec<DataType> = allowed.iter().map(|(t, _)| *t).collect();
+    types.dedup();
+    let here = (acc.data_type(), acc.normalized());
+    if acc.dimensions() == dims && !allowed.contains(&here) {
+        let name = |(t, n): (DataType, bool)| format!("{}{}", type_name(dims, t), if n { " normalized" } else { "" });
+        let expected: Vec<String> = allowed.iter().map(|&a| name(a)).collect();
+        let hint = if quantized { "" } else { " (integer types need KHR_mesh_quantization)" };
+        return Err(ctx.data_err(format!(
+            "accessor {} ({what}) is {}, expected {}{hint}",
+            acc.index(),
+            name(here),
+            expected.join(" or ")
+        )));
+    }
+    check_accessor(ctx, acc, what, dims, &types, buffers)
+}
+
+/// One component as a float: normalized integers as the specification maps them
+/// (signed: max(c / max, -1); unsigned: c / max), other integers as their value.
+fn component(bytes: &[u8], t: DataType, normalized: bool) -> f32 {
+    let b = |k: usize| bytes.get(k).copied().unwrap_or(0);
+    match t {
+        DataType::F32 => f32::from_le_bytes([b(0), b(1), b(2), b(3)]),
+        DataType::I8 => {
+            let v = f32::from(b(0) as i8);
+            if normalized {
+                (v / 127.0).max(-1.0)
+            } else {
+                v
+            }
+        }
+        DataType::U8 => f32::from(b(0)) / if normalized { 255.0 } else { 1.0 },
+        DataType::I16 => {
+            let v = f32::from(i16::from_le_bytes([b(0), b(1)]));
+            if normalized {
+                (v / 32767.0).max(-1.0)
+            } else {
+                v
+            }
+        }
+        DataType::U16 => f32::from(u16::from_le_bytes([b(0), b(1)])) / if normalized { 65535.0 } else { 1.0 },
+        DataType::U32 => u32::from_le_bytes([b(0), b(1), b(2), b(3)]) as f32,
+    }
+}
+
+/// A checked accessor's elements as `K` floats each (`component`), sparse substitutions
+/// applied; zeros without a view, components past the accessor's (COLOR_0 VEC3's alpha)
+/// `fill`.
+fn read_floats<const K: usize>(acc: &gltf::Accessor, buffers: &[Vec<u8>], fill: f32) -> Vec<[f32; K]> {
+    let (t, normalized, n) = (acc.data_type(), acc.normalized(), acc.count());
+    let (size, dims) = (t.size(), acc.dimensions().multiplicity());
+    let element = |data: &[u8], at: usize| {
+        let mut v = [fill; K];
+        for (k, c) in v.iter_mut().enumerate().take(dims) {
+            *c = component(data.get(at + k * size..).unwrap_or(&[]), t, normalized);
+        }
+        v
+    };
+    let bytes = |view: &gltf::buffer::View| {
+        let data = buffers.get(view.buffer().index()).map_or(&[][..], |d| d.as_slice());
+        data.get(view.offset()..view.offset() + view.length()).unwrap_or(&[])
+    };
+    let mut out = vec![[0.0; K]; n];
+    if let Some(view) = acc.view() {
+        let data = bytes(&view);
+        let stride = view.stride().unwrap_or(acc.size());
+        for (i, v) in out.iter_mut().enumerate() {
+            *v = element(data, acc.offset() + i * stride);
+        }
+    }
+    if let Some(sparse) = acc.sparse() {
+        let (idx, vals) = (sparse.indices(), sparse.values());
+        let (idata, vdata) = (bytes(&idx.view()), bytes(&vals.view()));
+        let isize = idx.index_type().size();
+        let itype = match idx.index_type() {
+            gltf::accessor::sparse::IndexType::U8 => DataType::U8,
+            gltf::accessor::sparse::IndexType::U16 => DataType::U16,
+            gltf::accessor::sparse::IndexType::U32 => DataType::U32,
+        };
+        for j in 0..sparse.count() {
+            let at = idx.offset() + j * isize;
+            let i = component(idata.get(at..).unwrap_or(&[]), itype, false) as usize;
+            if let Some(v) = out.get_mut(i) {
+                *v = element(vdata, vals.offset() + j * acc.size());
+            }
+        }
+    }
+    out
+}
+
 fn primitive_label(mesh: &gltf::Mesh, p: usize) -> String {
     match mesh.name() {
         Some(n) => format!("mesh {} (\"{n}\") primitive {p}", mesh.index()),
@@ -188,13 +333,82 @@ fn primitive_label(mesh: &gltf::Mesh, p: usize) -> String {
     }
 }
 
-/// One glTF primitive as a triangle-list `Mesh`; None (with a warning) when it cannot be drawn.
+/// The document's KHR_materials_variants names (into `scene`), and the index of the one
+/// `--variant` selects; a name the document lacks is an error listing those it has.
+pub(crate) fn material_variants(ctx: &Ctx, doc: &Document, scene: &mut Scene) -> Result<Option<usize>, ImportError> {
+    let pointer = "/extensions/KHR_materials_variants/variants";
+    if let Some(list) = doc.extension_value("KHR_materials_variants").and_then(|v| v.get("variants")) {
+        let Some(list) = list.as_array() else {
+            return Err(ctx.invalid(format!("{pointer} is not an array")));
+        };
+        for (i, v) in list.iter().enumerate() {
+            match v.get("name").and_then(|n| n.as_str()) {
+                Some(name) => scene.material_variants.push(name.to_string()),
+                None => return Err(ctx.invalid(format!("{pointer}/{i}/name is missing or not a string"))),
+            }
+        }
+    }
+    let Some(name) = &ctx.opts.material_variant else { return Ok(None) };
+    match scene.material_variants.iter().position(|v| v == name) {
+        Some(i) => Ok(Some(i)),
+        None => Err(ImportError::UnknownVariant {
+            file: ctx.file.clone(),
+            name: name.clone(),
+            available: if scene.material_variants.is_empty() {
+                "none".to_string()
+            } else {
+                scene.material_variants.iter().map(|v| format!("\"{v}\"")).collect::<Vec<_>>().join(", ")
+            },
+        }),
+    }
+}
+
+/// The material a primitive takes in `variant` (KHR_materials_variants' mappings), or
+/// its own; indices out of range are errors naming the mapping.
+fn variant_material(
+    ctx: &Ctx,
+    primitive: &gltf::Primitive,
+    pointer: &str,
+    variant: Option<usize>,
+    variants: usize,
+    materials: usize,
+) -> Result<Option<usize>, ImportError> {
+    let own = primitive.material().index();
+    let Some(ext) = primitive.extension_value("KHR_materials_variants") else { return Ok(own) };
+    let pointer = format!("{pointer}/extensions/KHR_materials_variants/mappings");
+    let Some(mappings) = ext.get("mappings").and_then(|m| m.as_array()) else {
+        return Err(ctx.invalid(format!("{pointer} is missing or not an array")));
+    };
+    let mut chosen = own;
+    for (k, mapping) in mappings.iter().enumerate() {
+        let index = |v: Option<&serde_json::Value>| v.and_then(|v| v.as_u64()).map(|v| v as usize);
+        let material = index(mapping.get("material"))
+            .filter(|&m| m < materials)
+            .ok_or_else(|| ctx.invalid(format!("{pointer}/{k}/material is not one of the file's {materials} materials")))?;
+        let Some(list) = mapping.get("variants").and_then(|v| v.as_array()) else {
+            return Err(ctx.invalid(format!("{pointer}/{k}/variants is missing or not an array")));
+        };
+        for (j, v) in list.iter().enumerate() {
+            let v = index(Some(v)).filter(|&v| v < variants).ok_or_else(|| {
+                ctx.invalid(format!("{pointer}/{k}/variants/{j} is not one of the file's {variants} variants"))
+            })?;
+            if Some(v) == variant {
+                chosen = Some(material);
+            }
+        }
+    }
+    Ok(chosen)
+}
+
+/// One glTF primitive as a triangle-list `Mesh`; None (with a warning) when it cannot be
+/// drawn. `variants`: the selected KHR_materials_variants variant, and how many there are.
 pub(crate) fn read_primitive(
     ctx: &mut Ctx,
     mesh: &gltf::Mesh,
     primitive: &gltf::Primitive,
     buffers: &[Vec<u8>],
     materials: &[Material],
+    variants: (Option<usize>, usize),
 ) -> Result<Option<Mesh>, ImportError> {
     let p = primitive.index();
     let label = primitive_label(mesh, p);
@@ -216,23 +430,55 @@ pub(crate) fn read_primitive(
         );
         return Ok(None);
     };
+    if primitive.extension_value("KHR_draco_mesh_compression").is_some() {
+        if let Some((semantic, _)) = primitive.attributes().find(|(_, a)| a.view().is_none() && a.sparse().is_none()) {
+            return Err(ctx.invalid(format!(
+                "{pointer}: {label} is KHR_draco_mesh_compression-compressed, which Lacquer cannot decode, and its {semantic:?} accessor has no uncompressed fallback data"
+            )));
+        }
+    }
     let what = |s: &str| format!("{s} of {label}");
-    check_accessor(ctx, &pos_acc, &what("POSITION"), Dimensions::Vec3, &[DataType::F32], buffers)?;
+    let quantized = ctx.mesh_quantization;
+    check_attribute(ctx, &pos_acc, "POSITION", &what("POSITION"), Dimensions::Vec3, quantized, buffers)?;
     let n = pos_acc.count();
     let normal_acc = primitive.get(&gltf::Semantic::Normals);
     let tangent_acc = primitive.get(&gltf::Semantic::Tangents);
-    let uv_types = [DataType::F32, DataType::U8, DataType::U16];
     let uv0_acc = primitive.get(&gltf::Semantic::TexCoords(0));
     let uv1_acc = primitive.get(&gltf::Semantic::TexCoords(1));
-    let checks: [(Option<&gltf::Accessor>, &str, Dimensions, &[DataType]); 4] = [
-        (normal_acc.as_ref(), "NORMAL", Dimensions::Vec3, &[DataType::F32]),
-        (tangent_acc.as_ref(), "TANGENT", Dimensions::Vec4, &[DataType::F32]),
-        (uv0_acc.as_ref(), "TEXCOORD_0", Dimensions::Vec2, &uv_types),
-        (uv1_acc.as_ref(), "TEXCOORD_1", Dimensions::Vec2, &uv_types),
+    let checks: [(Option<&gltf::Accessor>, &str, Dimensions); 4] = [
+        (normal_acc.as_ref(), "NORMAL", Dimensions::Vec3),
+        (tangent_acc.as_ref(), "TANGENT", Dimensions::Vec4),
+        (uv0_acc.as_ref(), "TEXCOORD_0", Dimensions::Vec2),
+        (uv1_acc.as_ref(), "TEXCOORD_1", Dimensions::Vec2),
     ];
-    for (acc, name, dims, types) in checks {
+    // TEXCOORD_2 and up (the vertex has `UV_SETS`), and COLOR_0 (VEC3 or VEC4).
+    let mut extra_uv_accs = Vec::new();
+    for set in 2.. {
+        let Some(acc) = primitive.get(&gltf::Semantic::TexCoords(set)) else { break };
+        if set < lacquer_schema::UV_SETS {
+            extra_uv_accs.push(acc);
+        } else {
+            ctx.warn(
+                "texcoord-set-unsupported",
+                format!("{pointer}/attributes/TEXCOORD_{set}"),
+                format!(
+                    "{label} has TEXCOORD_{set}; the renderer carries TEXCOORD_0..{}, so it is not read",
+                    lacquer_schema::UV_SETS - 1
+                ),
+            );
+        }
+    }
+    let color_acc = primitive.get(&gltf::Semantic::Colors(0));
+    let color_dims = match color_acc.as_ref().map(|a| a.dimensions()) {
+        Some(Dimensions::Vec3) => Dimensions::Vec3,
+        _ => Dimensions::Vec4,
+    };
+    let extra_names: Vec<String> = (2..2 + extra_uv_accs.len()).map(|k| format!("TEXCOORD_{k}")).collect();
+    let extra_checks = extra_uv_accs.iter().zip(&extra_names).map(|(a, name)| (Some(a), name.as_str(), Dimensions::Vec2));
+    let color_check = (color_acc.as_ref(), "COLOR_0", color_dims);
+    for (acc, name, dims) in checks.into_iter().chain(extra_checks).chain([color_check]) {
         if let Some(acc) = acc {
-            check_accessor(ctx, acc, &what(name), dims, types, buffers)?;
+            check_attribute(ctx, acc, name, &what(name), dims, quantized, buffers)?;
             if acc.count() != n {
                 return Err(ctx.data_err(format!(
                     "accessor {} ({}) has {} elements but POSITION has {n}",
@@ -255,14 +501,24 @@ pub(crate) fn read_primitive(
     }
 
     let reader = primitive.reader(|b| buffers.get(b.index()).map(|d| d.as_slice()));
-    let positions = collect_or_zeros(reader.read_positions(), n, [0.0f32; 3]);
-    let mut normals = normal_acc.as_ref().map(|_| collect_or_zeros(reader.read_normals(), n, [0.0f32; 3]));
-    let file_tangents = tangent_acc.as_ref().map(|_| collect_or_zeros(reader.read_tangents(), n, [0.0f32; 4]));
-    let uv0 = match &uv0_acc {
-        Some(_) => collect_or_zeros(reader.read_tex_coords(0).map(|t| t.into_f32()), n, [0.0f32; 2]),
+    // Every attribute through one reader: float, normalized and (KHR_mesh_quantization)
+    // integer components alike.
+    let positions: Vec<[f32; 3]> = read_floats(&pos_acc, buffers, 0.0);
+    let mut normals: Option<Vec<[f32; 3]>> = normal_acc.as_ref().map(|a| read_floats(a, buffers, 0.0));
+    // Quantized normals are unit length only to their precision.
+    if normal_acc.as_ref().is_some_and(|a| a.data_type() != DataType::F32) {
+        for n in normals.iter_mut().flatten() {
+            *n = Vec3::from(*n).try_normalize().unwrap_or(Vec3::Z).to_array();
+        }
+    }
+    let file_tangents: Option<Vec<[f32; 4]>> = tangent_acc.as_ref().map(|a| read_floats(a, buffers, 0.0));
+    let uv0: Vec<[f32; 2]> = match &uv0_acc {
+        Some(a) => read_floats(a, buffers, 0.0),
         None => vec![[0.0; 2]; n],
     };
-    let uv1 = uv1_acc.as_ref().map(|_| collect_or_zeros(reader.read_tex_coords(1).map(|t| t.into_f32()), n, [0.0f32; 2]));
+    let uv1: Option<Vec<[f32; 2]>> = uv1_acc.as_ref().map(|a| read_floats(a, buffers, 0.0));
+    let extra_uvs: Vec<Vec<[f32; 2]>> = extra_uv_accs.iter().map(|a| read_floats(a, buffers, 0.0)).collect();
+    let colors: Option<Vec<[f32; 4]>> = color_acc.as_ref().map(|a| read_floats(a, buffers, 1.0));
     let raw_indices: Vec<u32> = match primitive.indices() {
         Some(acc) => collect_or_zeros(reader.read_indices().map(|i| i.into_u32()), acc.count(), 0u32),
         None => (0..n as u32).collect(),
@@ -291,6 +547,14 @@ pub(crate) fn read_primitive(
     }
     if let Some((i, v)) = uv1.as_deref().and_then(first_non_finite) {
         return Err(ctx.data_err(format!("{label}: TEXCOORD_1 {i} is not finite ({v:?})")));
+    }
+    for (k, uv) in extra_uvs.iter().enumerate() {
+        if let Some((i, v)) = first_non_finite(uv) {
+            return Err(ctx.data_err(format!("{label}: TEXCOORD_{} {i} is not finite ({v:?})", k + 2)));
+        }
+    }
+    if let Some((i, v)) = colors.as_deref().and_then(first_non_finite) {
+        return Err(ctx.data_err(format!("{label}: COLOR_0 {i} is not finite ({v:?})")));
     }
     if let Some((i, &ix)) = raw_indices.iter().enumerate().find(|(_, &ix)| ix as usize >= n) {
         return Err(ctx.data_err(format!("{label}: index {i} is {ix} but there are only {n} vertices")));
@@ -328,13 +592,35 @@ pub(crate) fn read_primitive(
         indices.truncate(indices.len() / 3 * 3);
     }
 
-    let normals = match normals.take() {
-        Some(n) => n,
-        None => area_weighted_normals(&positions, &indices),
+    // The spec: without NORMAL, flat normals MUST be computed and TANGENT MUST be ignored.
+    let (positions, uv0, uv1, extra_uvs, colors, indices, normals, file_tangents) = match normals.take() {
+        Some(n) => (positions, uv0, uv1, extra_uvs, colors, indices, n, file_tangents),
+        None => {
+            if file_tangents.is_some() {
+                ctx.warn(
+                    "tangents-ignored",
+                    format!("{pointer}/attributes/TANGENT"),
+                    format!(
+                        "{label} has TANGENT but no NORMAL; the spec says the tangents are then ignored (normals are flat)"
+                    ),
+                );
+            }
+            let flat = FlatShaded::new(&positions, &indices);
+            (
+                flat.split(&positions),
+                flat.split(&uv0),
+                uv1.map(|u| flat.split(&u)),
+                extra_uvs.iter().map(|u| flat.split(u)).collect(),
+                colors.map(|c| flat.split(&c)),
+                flat.indices,
+                flat.normals,
+                None,
+            )
+        }
     };
 
-    let material = primitive.material().index();
-    let needs_tangents = material.and_then(|m| materials.get(m)).is_some_and(|m| m.needs_tangents());
+    let material = variant_material(ctx, primitive, &pointer, variants.0, variants.1, materials.len())?;
+    let tangent_frame = material.and_then(|m| materials.get(m)).filter(|m| m.needs_tangents()).map(|m| m.tangent_uv_set());
     let mut mesh_out = Mesh {
         name: if mesh.primitives().len() > 1 {
             format!("{}#{p}", mesh.name().map_or_else(|| format!("mesh{}", mesh.index()), str::to_string))
@@ -345,15 +631,17 @@ pub(crate) fn read_primitive(
         normals,
         uv0,
         uv1,
+        extra_uvs,
+        colors,
         tangents: None,
         indices,
         material,
     };
-    if needs_tangents {
+    if let Some(uv_set) = tangent_frame {
         match file_tangents {
             Some(t) => mesh_out.tangents = Some(t),
             None => {
-                if !mikktspace_tangents(&mut mesh_out) {
+                if !mikktspace_tangents(&mut mesh_out, uv_set) {
                     ctx.diag(
                         Severity::Warning,
                         "tangents-failed",
@@ -365,6 +653,32 @@ pub(crate) fn read_primitive(
         }
     }
     Ok(Some(mesh_out))
+}
+
+/// A triangle list with every corner its own vertex, each carrying its face's normal
+/// (degenerate faces get +Z).
+struct FlatShaded {
+    /// The original vertex of each new vertex (one per corner).
+    corners: Vec<u32>,
+    indices: Vec<u32>,
+    normals: Vec<[f32; 3]>,
+}
+
+impl FlatShaded {
+    fn new(positions: &[[f32; 3]], indices: &[u32]) -> Self {
+        let mut normals = Vec::with_capacity(indices.len());
+        for tri in indices.chunks_exact(3) {
+            let p = |k: usize| Vec3::from(positions[tri[k] as usize]);
+            let n = (p(1) - p(0)).cross(p(2) - p(0)).try_normalize().unwrap_or(Vec3::Z).to_array();
+            normals.extend([n; 3]);
+        }
+        Self { corners: indices.to_vec(), indices: (0..indices.len() as u32).collect(), normals }
+    }
+
+    /// A vertex attribute, one value per corner.
+    fn split<T: Copy>(&self, values: &[T]) -> Vec<T> {
+        self.corners.iter().map(|&v| values[v as usize]).collect()
+    }
 }
 
 /// Area-weighted vertex normals (the unnormalised face cross product is twice the area).
@@ -385,6 +699,8 @@ pub(crate) fn area_weighted_normals(positions: &[[f32; 3]], indices: &[u32]) -> 
 
 struct MikkGeometry<'a> {
     mesh: &'a Mesh,
+    /// The UV set the tangents follow (the normal map's).
+    uvs: &'a [[f32; 2]],
     /// The non-degenerate triangles (indices into the mesh's triangle list): MikkTSpace
     /// indexes out of bounds on some degenerate input.
     faces: Vec<usize>,
@@ -411,7 +727,7 @@ impl mikktspace::Geometry for MikkGeometry<'_> {
         self.mesh.normals[self.vertex(face, vert)]
     }
     fn tex_coord(&self, face: usize, vert: usize) -> [f32; 2] {
-        self.mesh.uv0[self.vertex(face, vert)]
+        self.uvs[self.vertex(face, vert)]
     }
     fn set_tangent_encoded(&mut self, tangent: [f32; 4], face: usize, vert: usize) {
         if let Some(&f) = self.faces.get(face) {
@@ -445,12 +761,15 @@ fn any_tangent(n: [f32; 3]) -> [f32; 4] {
     [t.x, t.y, t.z, 1.0]
 }
 
-/// MikkTSpace tangents (from TEXCOORD_0). MikkTSpace works per triangle corner; a vertex
-/// whose corners disagree is split so that no tangent is averaged away.
-pub(crate) fn mikktspace_tangents(mesh: &mut Mesh) -> bool {
+/// MikkTSpace tangents from TEXCOORD_`uv_set` (the set the normal map reads:
+/// `Material::tangent_uv_set`; TEXCOORD_0 when the mesh lacks it). MikkTSpace works per
+/// triangle corner; a vertex whose corners disagree is split so that no tangent is
+/// averaged away.
+pub(crate) fn mikktspace_tangents(mesh: &mut Mesh, uv_set: u32) -> bool {
     let corners = mesh.indices.len();
     let faces = non_degenerate_faces(mesh);
-    let mut geo = MikkGeometry { mesh, faces, corner_tangents: vec![None; corners] };
+    let uvs = mesh.uv_set(uv_set).unwrap_or(&mesh.uv0);
+    let mut geo = MikkGeometry { mesh, uvs, faces, corner_tangents: vec![None; corners] };
     let ok = !geo.faces.is_empty()
         && std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| mikktspace::generate_tangents(&mut geo))).unwrap_or(false);
     let corner_tangents = if ok { geo.corner_tangents } else { vec![None; corners] };
@@ -482,6 +801,12 @@ pub(crate) fn mikktspace_tangents(mesh: &mut Mesh) -> bool {
                             if let Some(uv1) = mesh.uv1.as_mut() {
                                 uv1.push(uv1[v]);
                             }
+                            for uv in &mut mesh.extra_uvs {
+                                uv.push(uv[v]);
+                            }
+                            if let Some(colors) = mesh.colors.as_mut() {
+                                colors.push(colors[v]);
+                            }
                             tangents.push(Some(t));
                             splits[v].push((idx, t));
                             idx
@@ -496,6 +821,59 @@ pub(crate) fn mikktspace_tangents(mesh: &mut Mesh) -> bool {
     mesh.tangents =
         Some(tangents.into_iter().enumerate().map(|(i, t)| t.unwrap_or_else(|| any_tangent(normals[i]))).collect());
     ok
+}
+
+/// The one place winding is decided from the determinant (glTF nodes and USD xforms
+/// alike): an instance whose transform mirrors (determinant < 0) would show its back
+/// faces, so a mesh drawn mirrored has every triangle reversed and its tangents'
+/// handedness negated (a mirror flips the bitangent cross(N, T) gives): in place when all
+/// its instances mirror, else in a copy that the mirrored instances draw. Returns whether
+/// anything changed.
+pub(crate) fn flip_mirrored_winding(scene: &mut Scene) -> bool {
+    let mirrors: Vec<bool> =
+        scene.instances.iter().map(|i| Mat4::from_cols_array_2d(&i.transform).determinant() < 0.0).collect();
+    let mut plain_users = vec![false; scene.meshes.len()];
+    for (instance, &m) in scene.instances.iter().zip(&mirrors) {
+        if !m {
+            if let Some(p) = plain_users.get_mut(instance.mesh) {
+                *p = true;
+            }
+        }
+    }
+    let flip = |m: &mut Mesh| {
+        for tri in m.indices.chunks_exact_mut(3) {
+            tri.swap(1, 2);
+        }
+        if let Some(t) = m.tangents.as_mut() {
+            t.iter_mut().for_each(|t| t[3] = -t[3]);
+        }
+    };
+    // mesh -> the mesh its mirrored instances draw.
+    let mut flipped: std::collections::HashMap<usize, usize> = std::collections::HashMap::new();
+    for (i, &m) in mirrors.iter().enumerate() {
+        let mesh = scene.instances[i].mesh;
+        if !m || mesh >= scene.meshes.len() {
+            continue;
+        }
+        let target = match flipped.get(&mesh) {
+            Some(&t) => t,
+            None if !plain_users[mesh] => {
+                flip(&mut scene.meshes[mesh]);
+                flipped.insert(mesh, mesh);
+                mesh
+            }
+            None => {
+                let mut copy = scene.meshes[mesh].clone();
+                flip(&mut copy);
+                copy.name.push_str(" (mirrored)");
+                scene.meshes.push(copy);
+                flipped.insert(mesh, scene.meshes.len() - 1);
+                scene.meshes.len() - 1
+            }
+        };
+        scene.instances[i].mesh = target;
+    }
+    !flipped.is_empty()
 }
 
 fn mat(m: Mat4) -> [[f32; 4]; 4] {
@@ -640,4 +1018,19 @@ pub(crate) fn walk_nodes(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn area_weighted_normals_weigh_faces_by_area() {
+        // Vertex 0 shared by a big triangle in XY (area 50, +Z) and a small one in XZ (area 0.5).
+        let positions = [[0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [0.0, 10.0, 0.0], [0.0, 0.0, 1.0]];
+        let n0 = Vec3::from(area_weighted_normals(&positions, &[0, 1, 2, 0, 3, 1])[0]);
+        let small = Vec3::Z.cross(Vec3::new(10.0, 0.0, 0.0));
+        let expected = (Vec3::new(0.0, 0.0, 100.0) + small).normalize();
+        assert!((n0 - expected).length() < 1e-5, "{n0} vs {expected}");
+    }
 }

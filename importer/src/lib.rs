@@ -46,15 +46,29 @@ pub const SUPPORTED_EXTENSIONS: &[&str] = &[
     "KHR_materials_dispersion",
     "KHR_materials_emissive_strength",
     "KHR_materials_ior",
+    "KHR_materials_pbrSpecularGlossiness",
     "KHR_materials_iridescence",
     "KHR_materials_sheen",
     "KHR_materials_specular",
     "KHR_materials_transmission",
     "KHR_materials_unlit",
+    "KHR_materials_variants",
     "KHR_materials_volume",
+    "KHR_mesh_quantization",
     "KHR_texture_transform",
     "KHR_lights_punctual",
+    "EXT_texture_webp",
     "LACQUER_materials_layered",
+];
+
+/// Compression extensions Lacquer cannot decode, with what they compress: required, the
+/// file is refused (it has no fallback); only used, the fallback (the core accessors'
+/// buffer views, the texture's core source) is read with a warning.
+pub const UNDECODABLE_EXTENSIONS: &[(&str, &str)] = &[
+    ("KHR_draco_mesh_compression", "Draco-compressed meshes"),
+    ("EXT_meshopt_compression", "meshoptimizer-compressed buffer views"),
+    ("KHR_meshopt_compression", "meshoptimizer-compressed buffer views"),
+    ("KHR_texture_basisu", "Basis Universal (KTX2) textures"),
 ];
 
 /// What to read.
@@ -72,6 +86,9 @@ pub struct ImportOptions {
     pub limits: lacquer_schema::limits::Limits,
     /// For USD stages only.
     pub usd: UsdOptions,
+    /// glTF only: the KHR_materials_variants variant whose materials the primitives
+    /// take (None: each primitive's own `material`). A name the asset lacks is an error.
+    pub material_variant: Option<String>,
 }
 
 impl Default for ImportOptions {
@@ -82,6 +99,7 @@ impl Default for ImportOptions {
             allow_roots: Vec::new(),
             limits: Default::default(),
             usd: UsdOptions::default(),
+            material_variant: None,
         }
     }
 }
@@ -109,6 +127,12 @@ impl Default for UsdOptions {
 
 /// Runs an import, turning a panic below it into [`ImportError::Panic`] about `file`.
 fn guarded(file: &str, import: impl FnOnce() -> Result<Scene, ImportError>) -> Result<Scene, ImportError> {
+    let import = || {
+        import().map(|mut scene| {
+            geometry::flip_mirrored_winding(&mut scene);
+            scene
+        })
+    };
     catch_unwind(AssertUnwindSafe(import)).unwrap_or_else(|payload| {
         let message = payload
             .downcast_ref::<&str>()
@@ -164,6 +188,9 @@ fn limit_lights(mut scene: Scene) -> Scene {
     scene
 }
 
+/// A scene texture: (glTF texture, colour space, derivation: see `Ctx::texture_slots`).
+pub(crate) type TextureKey = (usize, ColorSpace, Option<u32>);
+
 /// State shared by the import steps.
 pub(crate) struct Ctx<'a> {
     pub file: String,
@@ -174,9 +201,13 @@ pub(crate) struct Ctx<'a> {
     /// Decoded texture bytes so far, against `opts.limits.max_texture_bytes`.
     pub texture_bytes: std::cell::Cell<u64>,
     pub diagnostics: Vec<Diagnostic>,
-    /// (glTF texture, colour space) -> index in `Scene::textures`, in order of first use.
-    pub texture_slots: HashMap<(usize, ColorSpace), usize>,
-    pub texture_order: Vec<(usize, ColorSpace)>,
+    /// (glTF texture, colour space, derivation) -> index in `Scene::textures`, in order
+    /// of first use. A derivation `Some(g)` (f32 bits) replaces alpha with 1 - g * alpha:
+    /// the roughness KHR_materials_pbrSpecularGlossiness' glossiness gives.
+    pub texture_slots: HashMap<TextureKey, usize>,
+    pub texture_order: Vec<TextureKey>,
+    /// The file uses KHR_mesh_quantization: integer vertex attributes are allowed.
+    pub mesh_quantization: bool,
 }
 
 impl Ctx<'_> {
@@ -260,6 +291,7 @@ fn import(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &ImportOptions
         diagnostics: Vec::new(),
         texture_slots: HashMap::new(),
         texture_order: Vec::new(),
+        mesh_quantization: false,
     };
 
     // The container: GLB (checked by us) or JSON.
@@ -295,12 +327,24 @@ fn import(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &ImportOptions
 
     // Extensions: required ones we lack are errors, used ones we lack are warnings.
     for ext in gltf.extensions_required() {
+        if let Some((_, what)) = UNDECODABLE_EXTENSIONS.iter().find(|(e, _)| *e == ext) {
+            return Err(ImportError::UnsupportedRequiredExtension {
+                file,
+                extension: format!("{ext} ({what} Lacquer cannot decode, and a file that requires it has no fallback)"),
+            });
+        }
         if !SUPPORTED_EXTENSIONS.contains(&ext) {
             return Err(ImportError::UnsupportedRequiredExtension { file, extension: ext.to_string() });
         }
     }
     for (i, ext) in gltf.extensions_used().enumerate() {
-        if !SUPPORTED_EXTENSIONS.contains(&ext) {
+        if let Some((_, what)) = UNDECODABLE_EXTENSIONS.iter().find(|(e, _)| *e == ext) {
+            ctx.warn(
+                "unsupported-extension",
+                format!("/extensionsUsed/{i}"),
+                format!("extension {ext} ({what}) cannot be decoded here; the uncompressed fallback data is used"),
+            );
+        } else if !SUPPORTED_EXTENSIONS.contains(&ext) {
             ctx.warn(
                 "unsupported-extension",
                 format!("/extensionsUsed/{i}"),
@@ -333,6 +377,9 @@ fn import(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &ImportOptions
         }
         let mut problems = Vec::new();
         let mut lenient = Vec::new();
+        // Draco-compressed attributes may have no bufferView; `read_primitive` refuses one
+        // without uncompressed fallback data, naming the extension.
+        let draco = gltf.extensions_used().any(|e| e == "KHR_draco_mesh_compression");
         root.validate(root, gltf::json::Path::new, &mut |path, err| {
             let path = path();
             if path.as_str().starts_with("extensionsRequired") && matches!(err, VError::Unsupported) {
@@ -340,6 +387,18 @@ fn import(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &ImportOptions
             }
             // POSITION min/max are required by the specification but nothing here needs
             // them (bounds are computed from the data): a warning, not a refusal.
+            // A texture may have no core source when an extension gives one
+            // (EXT_texture_webp); `textures::texture_image` refuses one that has none.
+            if matches!(err, VError::Missing) && path.as_str().starts_with("textures[") && path.as_str().ends_with(".source") {
+                return;
+            }
+            if draco
+                && matches!(err, VError::Missing)
+                && path.as_str().starts_with("accessors[")
+                && path.as_str().ends_with(".bufferView")
+            {
+                return;
+            }
             if matches!(err, VError::Missing) && path.as_str().ends_with("[\"POSITION\"]") {
                 return; // no POSITION: the primitive is skipped with a warning later
             }
@@ -360,6 +419,7 @@ fn import(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &ImportOptions
         }
     }
     let doc = &gltf.document;
+    ctx.mesh_quantization = doc.extensions_used().any(|e| e == "KHR_mesh_quantization");
 
     // A version this reader does not know, or a hierarchy that is not a forest: refused with
     // glTF-Validator's codes, as `validate` reports them (crate::structure).
@@ -381,6 +441,7 @@ fn import(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &ImportOptions
     // glTF's units are its specification's: metres, +Y up.
     let units = Some(lacquer_schema::Units { meters_per_unit: 1.0, up_axis: "Y".into() });
     let mut scene = Scene { source: file.clone(), units, ..Default::default() };
+    let selected = geometry::material_variants(&ctx, doc, &mut scene)?;
 
     // Materials first: the meshes need to know which ones are normal-mapped.
     for material in doc.materials() {
@@ -395,7 +456,14 @@ fn import(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &ImportOptions
         for mesh in doc.meshes() {
             let mut slots = Vec::new();
             for primitive in mesh.primitives() {
-                let slot = match geometry::read_primitive(&mut ctx, &mesh, &primitive, &buffers, &scene.materials)? {
+                let slot = match geometry::read_primitive(
+                    &mut ctx,
+                    &mesh,
+                    &primitive,
+                    &buffers,
+                    &scene.materials,
+                    (selected, scene.material_variants.len()),
+                )? {
                     Some(m) => {
                         scene.meshes.push(m);
                         Some(scene.meshes.len() - 1)

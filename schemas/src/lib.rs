@@ -81,6 +81,7 @@ mod tests {
                 message: "clamped".into(),
             }],
             scene: None,
+            material_variants: vec!["midnight".into()],
         };
         let text = serde_json::to_string(&doc).unwrap();
         let back: MaterialDocument = serde_json::from_str(&text).unwrap();

@@ -10,6 +10,9 @@ pub type Mat4 = [[f32; 4]; 4];
 
 pub const IDENTITY: Mat4 = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
 
+/// The UV sets a mesh carries to the renderer: TEXCOORD_0 .. TEXCOORD_3.
+pub const UV_SETS: u32 = 4;
+
 /// One drawable: a triangle list with one material (a glTF primitive).
 #[derive(Clone, Debug, Default)]
 pub struct Mesh {
@@ -19,11 +22,28 @@ pub struct Mesh {
     /// TEXCOORD_0; zeros when the source has none.
     pub uv0: Vec<[f32; 2]>,
     pub uv1: Option<Vec<[f32; 2]>>,
+    /// TEXCOORD_2 and up, in order (sets 2 .. `UV_SETS`: the renderer's vertex has that
+    /// many; a texture that reads a later set is warned about and reads set 0).
+    pub extra_uvs: Vec<Vec<[f32; 2]>>,
+    /// COLOR_0, linear RGBA: multiplies the base colour (the substrate's albedo and its
+    /// coverage); None: the shader leaves the vertex colour out (`VERTEX_COLOR`).
+    pub colors: Option<Vec<[f32; 4]>>,
     /// xyz tangent, w handedness; present when a material of the mesh has a normal map.
     pub tangents: Option<Vec<[f32; 4]>>,
     pub indices: Vec<u32>,
     /// Index into `Scene::materials`; None: the default material.
     pub material: Option<usize>,
+}
+
+impl Mesh {
+    /// TEXCOORD_`set`, when the mesh has it.
+    pub fn uv_set(&self, set: u32) -> Option<&[[f32; 2]]> {
+        match set {
+            0 => Some(&self.uv0),
+            1 => self.uv1.as_deref(),
+            n => self.extra_uvs.get(n as usize - 2).map(|u| u.as_slice()),
+        }
+    }
 }
 
 #[derive(Clone, Debug)]
@@ -170,6 +190,8 @@ pub struct Scene {
     /// The units the asset was authored in (the importer has already scaled and rotated
     /// everything into metres, Y up); None: not stated (native documents).
     pub units: Option<Units>,
+    /// The material variants the asset offers (glTF KHR_materials_variants), in order.
+    pub material_variants: Vec<String>,
 }
 
 /// An asset's authored units: USD's stage metadata (metersPerUnit, upAxis); glTF's are
@@ -273,6 +295,7 @@ impl Scene {
             materials: self.materials.clone(),
             textures: self.textures.iter().map(|t| t.info.clone()).collect(),
             diagnostics: self.diagnostics.clone(),
+            material_variants: self.material_variants.clone(),
             scene: None,
         }
     }

@@ -103,6 +103,7 @@ fn validate_unguarded(path: &Path, uri: &str, opts: &Options) -> RawAsset {
         allow_roots: opts.allow_roots.clone(),
         limits: opts.limits,
         usd: opts.usd.clone(),
+        ..Default::default()
     };
     let usd = lacquer_importer::usd::is_usd_path(path);
     let mut scene = if usd {

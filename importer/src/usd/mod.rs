@@ -223,6 +223,7 @@ pub(crate) fn import(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportE
         diagnostics: Vec::new(),
         texture_slots: HashMap::new(),
         texture_order: Vec::new(),
+        mesh_quantization: false,
     };
     let bad =
         |problem: String| ImportError::UsdBridge { file: file.clone(), problem: format!("malformed response: {problem}") };
@@ -477,8 +478,8 @@ fn read_mesh(
                     mat.double_sided = true;
                 }
             }
-            if scene.materials.get(mi).is_some_and(|mat| mat.needs_tangents()) && !crate::geometry::mikktspace_tangents(&mut m)
-            {
+            let frame = scene.materials.get(mi).filter(|mat| mat.needs_tangents()).map(|mat| mat.tangent_uv_set());
+            if frame.is_some_and(|uv_set| !crate::geometry::mikktspace_tangents(&mut m, uv_set)) {
                 ctx.warn(
                     "tangents-failed",
                     &path,
