@@ -98,8 +98,10 @@ fn the_shader_ball_renders_with_each_material_variant() {
     let o = lacquer().arg("inspect").arg(ball()).args(["--variant", "example_material=chrome"]).output().unwrap();
     assert_eq!(o.status.code(), Some(3), "{}", text(&o));
     assert!(text(&o).contains("no variant 'chrome'") && text(&o).contains("usdpreview_copper"), "{}", text(&o));
+    // A bare name is a glTF material variant: a USD stage has none.
     let o = lacquer().arg("inspect").arg(ball()).args(["--variant", "chrome"]).output().unwrap();
-    assert_eq!(o.status.code(), Some(64), "{}", text(&o));
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    assert!(text(&o).contains("a USD stage selects a variant as SET=NAME"), "{}", text(&o));
 }
 
 #[test]

@@ -150,6 +150,14 @@ fn guarded(file: &str, import: impl FnOnce() -> Result<Scene, ImportError>) -> R
 /// preview UV sphere per material (see [`SPHERE_RADIUS`]).
 pub fn load(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportError> {
     if usd::is_usd_path(path) {
+        // A bare NAME selects a glTF material variant; USD's variants are SET=NAME.
+        if let Some(name) = &opts.material_variant {
+            return Err(ImportError::UnknownVariant {
+                file: path.display().to_string(),
+                name: name.clone(),
+                available: "none: a USD stage selects a variant as SET=NAME".into(),
+            });
+        }
         return guarded(&path.display().to_string(), || usd::import(path, opts).map(limit_lights));
     }
     let file = path.display().to_string();

@@ -404,7 +404,12 @@ def check_layer_closure(root, roots):
     while todo:
         layer = todo.pop()
         for dep in sorted(layer.GetCompositionAssetDependencies()):
-            anchored = Sdf.ComputeAssetPathRelativeToLayer(layer, dep)
+            if not dep:
+                continue  # an empty asset path names nothing
+            try:
+                anchored = Sdf.ComputeAssetPathRelativeToLayer(layer, dep)
+            except Tf.ErrorException:
+                continue  # not anchorable: composition reports it
             resolved = str(resolver.Resolve(anchored))
             if not resolved or resolved in seen:
                 continue  # does not resolve: a composition error reports it

@@ -266,10 +266,12 @@ fn light(o: &mut String, i: usize, l: &Light) {
     };
     let schemas = if shaping.is_some() { " (\n        prepend apiSchemas = [\"ShapingAPI\"]\n    )" } else { "" };
     let _ = writeln!(o, "    def {ty} \"L{i}\"{schemas} {{");
-    let _ = writeln!(o, "        float inputs:intensity = {}", f(l.intensity));
+    // A normalized SphereLight's luminance is spread over its area 4πr² and seen from afar
+    // over πr² (UsdLuxEmission::sphere_intensity): I = intensity / 4, whatever the radius.
+    let intensity = if ty == "SphereLight" { 4.0 * l.intensity } else { l.intensity };
+    let _ = writeln!(o, "        float inputs:intensity = {}", f(intensity));
     let _ = writeln!(o, "        color3f inputs:color = {}", v3(l.color));
     if ty == "SphereLight" {
-        // normalize: the intensity is the point light's, whatever the (tiny) radius.
         let _ = writeln!(o, "        float inputs:radius = 0.001\n        bool inputs:normalize = 1");
     } else {
         let _ = writeln!(o, "        float inputs:angle = 0");
