@@ -168,9 +168,12 @@ fn dome_intensity_exposure_and_colour_scale_its_radiance() {
 #[test]
 fn lights_with_non_finite_emission_are_refused() {
     let dir = tempfile::tempdir().unwrap();
-    for (attr, value) in [("intensity", "nan"), ("exposure", "inf"), ("intensity", "-inf")] {
-        let light = format!("def SphereLight \"bulb\"\n{{\n    float inputs:{attr} = {value}\n}}");
-        let p = dir.path().join(format!("{attr}-{}.usda", value.trim_start_matches('-')));
+    for (attr, value) in
+        [("intensity", "nan"), ("exposure", "inf"), ("intensity", "-inf"), ("color", "(1, nan, 1)"), ("color", "(inf, 0, 0)")]
+    {
+        let ty = if attr == "color" { "color3f" } else { "float" };
+        let light = format!("def SphereLight \"bulb\"\n{{\n    {ty} inputs:{attr} = {value}\n}}");
+        let p = dir.path().join(format!("{attr}-{}.usda", value.replace(|c: char| !c.is_ascii_alphanumeric(), "")));
         std::fs::write(&p, stage([0.5; 3], &light)).unwrap();
         let o = lacquer().arg("render").arg(&p).args(["--size", "8x8", "--out"]).arg(dir.path().join("out")).output().unwrap();
         let t = text(&o);

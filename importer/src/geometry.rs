@@ -989,6 +989,23 @@ pub(crate) fn walk_nodes(
                         }
                         _ => None,
                     };
+                    // Emission that overflows f32 would be NaN radiance in every lit pixel:
+                    // refused, naming the light.
+                    let light_index = light_ref.get("light").and_then(|v| v.as_u64()).unwrap_or(0);
+                    let light_name = l.get("name").and_then(|n| n.as_str()).unwrap_or_default();
+                    for key in ["intensity", "color"] {
+                        let values: Vec<f64> = match l.get(key) {
+                            Some(serde_json::Value::Array(a)) => a.iter().filter_map(|v| v.as_f64()).collect(),
+                            Some(v) => v.as_f64().into_iter().collect(),
+                            None => Vec::new(),
+                        };
+                        if let Some(v) = values.iter().find(|v| !(**v as f32).is_finite()) {
+                            return Err(ctx.invalid(format!(
+                                "/extensions/KHR_lights_punctual/lights/{light_index} (light \"{light_name}\"): {key} {v} \
+                                 is not a finite 32-bit number; a light's emission must be finite"
+                            )));
+                        }
+                    }
                     match kind {
                         Some(kind) => {
                             let color = crate::materials::f32_array::<3>(l.get("color")).unwrap_or([1.0; 3]);

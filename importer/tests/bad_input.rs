@@ -494,3 +494,27 @@ fn more_than_sixteen_lights_keep_the_strongest() {
     let d = scene.diagnostics.iter().find(|d| d.code == "lights-dropped").expect("a warning");
     assert!(d.message.contains("20 punctual lights: the strongest 16 are kept, 4 dropped"), "{}", d.message);
 }
+
+/// A light whose intensity or colour overflows 32 bits would light every pixel with NaN:
+/// refused, naming the light.
+#[test]
+fn lights_with_non_finite_emission_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    for (i, light) in [
+        json!({"type": "point", "name": "bulb", "intensity": 1e39}),
+        json!({"type": "directional", "name": "bulb", "intensity": -1e39}),
+        json!({"type": "spot", "name": "bulb", "color": [1.0, 3e38, 1e40]}),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let (mut doc, bin) = quad_doc(vec![]);
+        doc["extensionsUsed"] = json!(["KHR_lights_punctual"]);
+        doc["extensions"] = json!({"KHR_lights_punctual": {"lights": [light]}});
+        doc["scenes"] = json!([{"nodes": [0, 1]}]);
+        doc["nodes"] = json!([{"mesh": 0}, {"extensions": {"KHR_lights_punctual": {"light": 0}}}]);
+        let name = format!("light{i}");
+        let e = expect_err(load_doc(dir.path(), &name, doc, &bin), &name, "light \"bulb\"");
+        assert!(e.to_string().contains("must be finite"), "{e}");
+    }
+}

@@ -326,7 +326,8 @@ pub(crate) fn import(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportE
                     return Err(ImportError::from_refusal(&file, "the dome light's texture", &env.display().to_string(), r))
                 }
             }
-        }    }
+        }
+    }
     scene.textures = shading.slots.into_iter().map(|s| Texture { info: s.info, pixels: s.pixels }).collect();
     scene.diagnostics = std::mem::take(&mut ctx.diagnostics);
     Ok(scene)
@@ -601,14 +602,18 @@ fn read_light(
             problem: format!("light {path}: intensity x 2^exposure overflows ({})", emission.luminance),
         });
     }
-    let mut color = l.get("color").and_then(Value::as_array).map_or([1.0; 3], |a| {
-        let a: Vec<f32> = a.iter().filter_map(|x| bridge_number(Some(x))).collect();
-        if a.len() == 3 && a.iter().all(|x| x.is_finite()) {
-            [a[0], a[1], a[2]]
-        } else {
-            [1.0; 3]
-        }
-    });
+    let authored: Option<Vec<f32>> =
+        l.get("color").and_then(Value::as_array).map(|a| a.iter().filter_map(|x| bridge_number(Some(x))).collect());
+    if let Some(c) = authored.as_ref().filter(|c| c.iter().any(|x| !x.is_finite())) {
+        return Err(ImportError::UsdContent {
+            file: ctx.file.clone(),
+            problem: format!("light {path}: inputs:color is {c:?}; a light's emission must be finite"),
+        });
+    }
+    let mut color = match authored.as_deref() {
+        Some(&[r, g, b]) => [r, g, b],
+        _ => [1.0; 3],
+    };
     if l.get("color_temperature").is_some() {
         let t = lacquer_schema::color::blackbody_rec709(num("color_temperature", 6500.0));
         color = std::array::from_fn(|i| color[i] * t[i]);
