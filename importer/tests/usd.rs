@@ -1213,3 +1213,37 @@ def Mesh "o" (prepend apiSchemas = ["MaterialBindingAPI"]) {
     };
     near(e, ColorSpace::AcesCg.to_rendering_space()([0.2, 0.4, 0.6]), "an ACEScg constant");
 }
+
+/// An internal reference (`references = </prim>`, no asset path: usd-wg's DrawModes.usd)
+/// names no layer; the bridge's walk of the layers to check skips it.
+#[test]
+fn an_internal_reference_composes() {
+    let (_dir, path) = stage(
+        r#"#usda 1.0
+(
+    upAxis = "Y"
+    metersPerUnit = 1
+)
+def Xform "original"
+{
+    def Mesh "quad"
+    {
+        int[] faceVertexCounts = [4]
+        int[] faceVertexIndices = [0, 1, 2, 3]
+        point3f[] points = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)]
+    }
+}
+def Xform "copy" (
+    append references = </original>
+)
+{
+    double3 xformOp:translate = (2, 0, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+"#,
+    );
+    let scene = load(&path, &opts()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(scene.instances.len(), 2, "the original and its copy");
+    let (lo, hi) = scene.bounds().unwrap();
+    assert!(close(lo[0], 0.0) && close(hi[0], 3.0), "{lo:?} {hi:?}");
+}

@@ -404,6 +404,8 @@ def check_layer_closure(root, roots):
     while todo:
         layer = todo.pop()
         for dep in sorted(layer.GetCompositionAssetDependencies()):
+            if not dep:
+                continue  # an internal reference (</prim>): no layer to open
             anchored = Sdf.ComputeAssetPathRelativeToLayer(layer, dep)
             resolved = str(resolver.Resolve(anchored))
             if not resolved or resolved in seen:
