@@ -133,7 +133,16 @@ pub struct RenderArgs {
     #[arg(long, value_name = "DEG", value_parser = parse_fov)]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fov: Option<f32>,
-    /// Exposure in stops: the linear output is scaled by 2^EV (colour, not alpha or AOVs).
+    /// Render orthographically from the side AXIS of the bounds (+X -X +Y -Y +Z -Z)
+    /// instead of the orbit, framed like USD's card draw mode: the bounds' face on that
+    /// side fills the frame (+Z up from the X and Y sides, +Y from +Z, -Y from -Z; centred,
+    /// its longer side to the frame's edges when --size has other proportions). Every
+    /// frame of the turntable is then that view.
+    #[arg(long, value_name = "AXIS", allow_hyphen_values = true, value_parser = parse_axis)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ortho: Option<String>,
+    /// Exposure in stops: the linear colour is scaled by 2^EV as it is written (not
+    /// alpha, not the AOVs, not an R,G,B --background, which is written as given).
     #[arg(long, value_name = "EV", default_value_t = 0.0, allow_negative_numbers = true)]
     pub exposure: f32,
     /// Adapter to use: a substring of its name, or a backend (vulkan, metal, dx12, gl).
@@ -158,10 +167,14 @@ pub struct RenderArgs {
     #[serde(rename = "aov")]
     pub aovs: Vec<AovName>,
     /// What the real-time path draws behind the scene: `backdrop` (the environment
-    /// slightly blurred, for presentation) or `env` (the environment itself, sharp, as
-    /// the reference renderer sees it: for measuring).
-    #[arg(long, value_enum, default_value_t = BackgroundName::Backdrop)]
-    pub background: BackgroundName,
+    /// slightly blurred, for presentation), `env` (the environment itself, sharp, as the
+    /// reference renderer sees it: for measuring), `transparent` (a holdout: colour
+    /// premultiplied, alpha the coverage, so the frame composites over anything as
+    /// colour + (1 - alpha) x behind) or `R,G,B` (a solid linear Rec.709 colour, alpha 1).
+    /// The environment lights the scene whichever is drawn.
+    #[arg(long, value_name = "backdrop|env|transparent|R,G,B", default_value = "backdrop")]
+    #[schemars(with = "String")]
+    pub background: BackgroundArg,
     /// Render with the CPU reference renderer (path tracing of the layered model)
     /// instead of the real-time path; its EXRs add `variance.R/G/B` (the variance of each
     /// pixel's mean) and `coverage` (the share of camera rays that met the scene).
@@ -188,11 +201,69 @@ pub struct RenderArgs {
     pub one_bounce: bool,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize, JsonSchema)]
-#[serde(rename_all = "lowercase")]
-pub enum BackgroundName {
+/// `--background`: backdrop, env, transparent or R,G,B.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub enum BackgroundArg {
     Backdrop,
     Env,
+    Transparent,
+    /// Linear Rec.709.
+    Solid([f32; 3]),
+}
+
+impl FromStr for BackgroundArg {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.trim() {
+            "backdrop" => Ok(BackgroundArg::Backdrop),
+            "env" => Ok(BackgroundArg::Env),
+            "transparent" => Ok(BackgroundArg::Transparent),
+            rgb => {
+                let c: Vec<f32> = rgb.split(',').filter_map(|v| v.trim().parse::<f32>().ok()).collect();
+                match c[..] {
+                    [r, g, b] if rgb.split(',').count() == 3 && c.iter().all(|v| v.is_finite() && *v >= 0.0) => {
+                        Ok(BackgroundArg::Solid([r, g, b]))
+                    }
+                    _ => Err(format!(
+                        "background {s:?} is not backdrop, env, transparent or R,G,B (three linear values from 0)"
+                    )),
+                }
+            }
+        }
+    }
+}
+
+impl TryFrom<String> for BackgroundArg {
+    type Error = String;
+    fn try_from(s: String) -> Result<Self, String> {
+        s.parse()
+    }
+}
+
+impl From<BackgroundArg> for String {
+    fn from(b: BackgroundArg) -> String {
+        match b {
+            BackgroundArg::Backdrop => "backdrop".into(),
+            BackgroundArg::Env => "env".into(),
+            BackgroundArg::Transparent => "transparent".into(),
+            BackgroundArg::Solid([r, g, b]) => format!("{r},{g},{b}"),
+        }
+    }
+}
+
+impl BackgroundArg {
+    /// The renderer's background for a frame whose colour is scaled by 2^`exposure` as it
+    /// is written: a solid colour is cleared to colour / 2^EV, so the file holds it as given.
+    pub fn renderer_background(self, exposure: f32) -> lacquer_renderer::Background {
+        use lacquer_renderer::Background;
+        match self {
+            BackgroundArg::Backdrop => Background::Backdrop,
+            BackgroundArg::Env => Background::Environment,
+            BackgroundArg::Transparent => Background::Transparent,
+            BackgroundArg::Solid(c) => Background::Solid(c.map(|v| v / exposure.exp2())),
+        }
+    }
 }
 
 impl Default for RenderArgs {
@@ -207,13 +278,14 @@ impl Default for RenderArgs {
             camera: None,
             elevation: None,
             fov: None,
+            ortho: None,
             exposure: 0.0,
             adapter: None,
             no_optimize: false,
             no_default_light: false,
             skip_passes: Vec::new(),
             aovs: Vec::new(),
-            background: BackgroundName::Backdrop,
+            background: BackgroundArg::Backdrop,
             reference: false,
             spp: None,
             noise: None,
@@ -281,12 +353,27 @@ fn parse_fov(s: &str) -> Result<f32, String> {
     parse_degrees(s, "field of view", |x| x > 0.0 && x < 180.0, "above 0 and below 180")
 }
 
+fn parse_axis(s: &str) -> Result<String, String> {
+    s.parse::<lacquer_schema::camera::Axis>().map(|a| a.name().to_string())
+}
+
 impl RenderArgs {
     /// How `scene`'s frames are shot: its camera `--camera` names, or the orbit with
     /// `--elevation` and `--fov`. A camera the scene lacks is the asset's problem (exit 3,
     /// naming those it has); orbit flags with `--camera` are a usage error.
     pub fn shot(&self, scene: &Scene) -> Result<lacquer_schema::camera::Shot, CliError> {
         use lacquer_schema::camera::{Orbit, Shot};
+        if let Some(axis) = &self.ortho {
+            let others = [
+                (self.camera.is_some(), "--camera"),
+                (self.elevation.is_some(), "--elevation"),
+                (self.fov.is_some(), "--fov"),
+            ];
+            if let Some(flag) = others.iter().find(|f| f.0) {
+                return Err(CliError::Usage(format!("{} and --ortho are two different shots: give one", flag.1)));
+            }
+            return Ok(Shot::Ortho(axis.parse().map_err(CliError::Usage)?));
+        }
         let Some(name) = &self.camera else {
             let default = Orbit::default();
             return Ok(Shot::Orbit(Orbit {
@@ -331,6 +418,9 @@ pub fn frame_file_name(n: u32) -> String {
 
 /// The EXR header attribute that holds what a frame was rendered with (`batch::fingerprint`).
 pub const SETTINGS_ATTRIBUTE: &str = "lacquerRender";
+
+/// The EXR header attribute that names the asset a frame was rendered from.
+pub const ASSET_ATTRIBUTE: &str = "asset";
 
 /// Scales a frame's colour (not alpha, not the AOVs) by 2^`ev`, once, as it is written.
 pub fn apply_exposure(frame: &mut lacquer_renderer::Frame, ev: f32) {
@@ -436,10 +526,7 @@ impl RenderSession {
         settings.frame_numbers()?;
         self.renderer.set_default_light(!settings.no_default_light);
         self.renderer.set_aovs(settings.aovs());
-        self.renderer.set_background(match settings.background {
-            BackgroundName::Backdrop => lacquer_renderer::Background::Backdrop,
-            BackgroundName::Env => lacquer_renderer::Background::Environment,
-        });
+        self.renderer.set_background(settings.background.renderer_background(settings.exposure));
         let options = lacquer_compiler::CompileOptions {
             optimize: !settings.no_optimize,
             skip_passes: lacquer_compiler::passes::mask(&settings.skip_passes).map_err(CliError::Usage)?,
@@ -458,13 +545,14 @@ impl RenderSession {
         let bar = progress_bar(progress, frames.len() as u64, "frames");
         let mut written = Vec::new();
         let size = (settings.size.width, settings.size.height);
-        let attributes: Vec<(&str, &str)> = notes.map(|n| (SETTINGS_ATTRIBUTE, n)).into_iter().collect();
+        let mut attributes: Vec<(&str, &str)> = vec![(ASSET_ATTRIBUTE, scene.source.as_str())];
+        attributes.extend(notes.map(|n| (SETTINGS_ATTRIBUTE, n)));
         for (first, last) in crate::batch::runs(frames) {
             // The renderer pipelines frames: frame n+1 renders while frame n is written.
             let result = self.renderer.render_turntable(&gpu, size, settings.turntable, first..=last, |n, mut frame| {
                 let path = out.join(frame_file_name(n));
                 apply_exposure(&mut frame, settings.exposure);
-                crate::output::write_atomic_with(&path, |w| lacquer_renderer::exr_out::write_exr(w, &frame, &attributes))
+                crate::output::write_atomic_with(&path, |w| lacquer_renderer::exr_out::write_exr(w, &frame, n, &attributes))
                     .map_err(|e| output_error(&path, e))?;
                 written.push(path);
                 bar.inc(1);
@@ -537,7 +625,7 @@ pub fn check_renderer_flags(settings: &RenderArgs) -> Result<(), CliError> {
             (!settings.skip_passes.is_empty(), "--skip-pass"),
             (!settings.aovs.is_empty(), "--aov"),
             (settings.adapter.is_some(), "--adapter"),
-            (settings.background != BackgroundName::Backdrop, "--background"),
+            (settings.background != BackgroundArg::Backdrop, "--background"),
         ];
         (realtime.to_vec(), "is a setting of the real-time path, not of --reference")
     } else {

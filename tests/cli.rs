@@ -1346,3 +1346,151 @@ fn camera_elevation_and_fov_shape_the_frames() {
     expect_usage(&[asset_arg, "--elevation", "91"], "elevation \"91\" is not a number of degrees from -90 to 90");
     expect_usage(&[asset_arg, "--fov", "0"], "field of view \"0\" is not a number of degrees above 0 and below 180");
 }
+
+/// An opaque triangle half behind a blended one (alpha 0.4): the two meshes share the
+/// triangle's accessors.
+fn write_two_triangles(dir: &Path) -> PathBuf {
+    write_triangle(dir, "two", &POSITIONS, |g| {
+        g["meshes"] = json!([
+            {"primitives": [{"attributes": {"POSITION": 0, "TEXCOORD_0": 1}, "indices": 2, "material": 0}]},
+            {"primitives": [{"attributes": {"POSITION": 0, "TEXCOORD_0": 1}, "indices": 2, "material": 1}]},
+        ]);
+        g["materials"].as_array_mut().unwrap().push(json!({
+            "name": "blue film", "alphaMode": "BLEND",
+            "pbrMetallicRoughness": {"baseColorFactor": [0.1, 0.2, 0.9, 0.4], "metallicFactor": 0.0, "roughnessFactor": 0.5}
+        }));
+        g["nodes"] = json!([{"mesh": 0, "translation": [-0.3, 0.0, -0.5]}, {"mesh": 1, "translation": [0.3, 0.0, 0.0]}]);
+        g["scenes"][0]["nodes"] = json!([0, 1]);
+    })
+}
+
+#[test]
+fn a_transparent_background_is_a_holdout_that_composites_over_anything() {
+    let dir = tempfile::tempdir().unwrap();
+    let asset = write_two_triangles(dir.path());
+    let render = |name: &str, background: &str| {
+        let out = dir.path().join(name);
+        let o = lacquer()
+            .arg("render")
+            .arg(&asset)
+            .args(["--turntable", "1", "--size", "32x32", "--background", background, "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(0), "{background}: {}", text(&o));
+        read_exr(&out.join(frame_name(0)))
+    };
+    let holdout = render("transparent", "transparent");
+    // Over two different colours the transparent frame, composited (colour + (1 - alpha)
+    // x behind), is what a render over that colour gives.
+    for (name, behind) in [("grey", [0.5f32, 0.5, 0.5]), ("orange", [1.0, 0.25, 0.0])] {
+        let solid = render(name, &format!("{},{},{}", behind[0], behind[1], behind[2]));
+        for (i, (h, s)) in holdout.rgba.iter().zip(&solid.rgba).enumerate() {
+            assert!((s[3] - 1.0).abs() < 1e-3, "{name}: a solid background is opaque: pixel {i} {s:?}");
+            for c in 0..3 {
+                let composite = h[c] + (1.0 - h[3]) * behind[c];
+                assert!(
+                    (composite - s[c]).abs() <= 2e-3 + 2e-3 * s[c].abs(),
+                    "{name} pixel {i}: {h:?} over {behind:?} is {composite}, the render {s:?}"
+                );
+            }
+        }
+    }
+    // Alpha is the coverage: nothing in the corners (colour premultiplied: black), the
+    // opaque triangle covered, the blended one alone 0.4, where it is over the opaque one 1.
+    let a = |x: usize, y: usize| holdout.rgba[y * holdout.width + x];
+    assert_eq!(a(0, 0), [0.0; 4]);
+    let alphas: Vec<f32> = holdout.rgba.iter().map(|p| p[3]).collect();
+    let near = |v: f32| alphas.iter().filter(|a| (**a - v).abs() < 0.01).count();
+    assert!(near(0.4) > 10 && near(1.0) > 10 && near(0.0) > 100, "0.4: {}, 1: {}, 0: {}", near(0.4), near(1.0), near(0.0));
+    // The default and the environment draw it: opaque everywhere.
+    assert!(render("env", "env").rgba.iter().all(|p| (p[3] - 1.0).abs() < 1e-3));
+    let asset_arg = asset.to_str().unwrap();
+    expect_usage(&[asset_arg, "--background", "1,0"], "is not backdrop, env, transparent or R,G,B");
+    expect_usage(&[asset_arg, "--background", "1,-1,0"], "is not backdrop, env, transparent or R,G,B");
+}
+
+#[test]
+fn a_solid_background_is_written_as_given_whatever_the_exposure() {
+    let dir = tempfile::tempdir().unwrap();
+    let asset = write_two_triangles(dir.path());
+    let out = dir.path().join("out");
+    let o = render_tiny(&asset, &out, &["--background", "0.25,0.5,1", "--exposure", "2"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let f = read_exr(&out.join(frame_name(0)));
+    assert_eq!(f.rgba[0], [0.25, 0.5, 1.0, 1.0]);
+    // The lit triangle is scaled by 2^2 against a render at exposure 0.
+    let o = render_tiny(&asset, &dir.path().join("ev0"), &["--background", "0.25,0.5,1"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let ev0 = read_exr(&dir.path().join("ev0").join(frame_name(0)));
+    let c = (f.height / 2) * f.width + f.width / 2;
+    for k in 0..3 {
+        assert!(
+            (f.rgba[c][k] - 4.0 * ev0.rgba[c][k]).abs() <= 1e-2 * f.rgba[c][k].max(1e-3),
+            "{:?} {:?}",
+            f.rgba[c],
+            ev0.rgba[c]
+        );
+    }
+}
+
+#[test]
+fn ortho_frames_the_bounds_from_an_axis_and_frames_carry_their_view() {
+    let dir = tempfile::tempdir().unwrap();
+    // The triangle spans x and y from -1 to 1 in the plane z = 0: from +Z it fills the
+    // frame to its edges; from +X it is edge-on (a line at most).
+    let asset = write_triangle(dir.path(), "tri", &POSITIONS, |_| {});
+    let render = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let o = lacquer()
+            .arg("render")
+            .arg(&asset)
+            .args(["--turntable", "3", "--frames", "2", "--size", "32x32", "--background", "transparent", "--out"])
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(0), "{extra:?}: {}", text(&o));
+        out.join(frame_name(2))
+    };
+    let front = read_exr(&render("front", &["--ortho", "+Z"]));
+    let a = |f: &Frame, x: usize, y: usize| f.rgba[y * f.width + x][3];
+    // The bottom corners and the apex touch the frame's edges; the top corners are empty.
+    assert!(a(&front, 0, 31) > 0.2 && a(&front, 31, 31) > 0.2 && a(&front, 16, 0) > 0.2, "{:?}", front.rgba[31 * 32]);
+    assert_eq!(a(&front, 0, 0), 0.0);
+    assert_eq!(a(&front, 31, 0), 0.0);
+    // Orthographic: the covered area is half the frame (a perspective view would not fill it so).
+    let covered: f32 = front.rgba.iter().map(|p| p[3]).sum::<f32>() / (32.0 * 32.0);
+    assert!((covered - 0.5).abs() < 0.03, "{covered}");
+    let side = read_exr(&render("side", &["--ortho", "+X"]));
+    let covered: f32 = side.rgba.iter().map(|p| p[3]).sum::<f32>() / (32.0 * 32.0);
+    assert!(covered < 0.1, "edge-on: {covered}");
+
+    // The header: worldToCamera and worldToNDC (OpenEXR's standard names, m44f), the
+    // frame number, the asset and the software.
+    let path = render("header", &["--ortho", "-Z"]);
+    let meta = exr::meta::MetaData::read_from_file(&path, false).unwrap();
+    let h = &meta.headers[0].own_attributes;
+    let ndc = h.world_to_normalized_device.expect("worldToNDC");
+    // Imath: p' = p M. From -Z (upside down, as USD's card), the corner (1, -1, 0) is at the
+    // right edge, at the top.
+    let p = [1.0f32, -1.0, 0.0];
+    let x = p[0] * ndc[0] + p[1] * ndc[4] + p[2] * ndc[8] + ndc[12];
+    let w = p[0] * ndc[3] + p[1] * ndc[7] + p[2] * ndc[11] + ndc[15];
+    let y = p[0] * ndc[1] + p[1] * ndc[5] + p[2] * ndc[9] + ndc[13];
+    assert!((x / w - 1.0).abs() < 1e-4 && (y / w - 1.0).abs() < 1e-4, "{x} {y} / {w}");
+    assert!(h.world_to_camera.is_some());
+    use exr::meta::attribute::{AttributeValue, Text};
+    assert!(matches!(h.other.get(&Text::from("frame")), Some(AttributeValue::I32(2))), "{:?}", h.other);
+    assert!(
+        matches!(h.other.get(&Text::from("asset")), Some(AttributeValue::Text(t)) if t.to_string().ends_with("tri.gltf")),
+        "{:?}",
+        h.other
+    );
+    assert!(h.software_name.as_ref().is_some_and(|s| s.to_string().starts_with("Lacquer ")));
+
+    let asset_arg = asset.to_str().unwrap();
+    expect_usage(&[asset_arg, "--ortho", "X"], "axis \"X\" is not one of +X -X +Y -Y +Z -Z");
+    expect_usage(&[asset_arg, "--ortho", "+Y", "--fov", "30"], "--fov and --ortho are two different shots");
+    expect_usage(&[asset_arg, "--ortho", "+Y", "--camera", "first"], "--camera and --ortho are two different shots");
+}

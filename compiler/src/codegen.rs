@@ -477,7 +477,12 @@ pub fn generate_wgsl(
             ("@location(0) vec4f", "vec4f(color, 1.0 - transmission_mean(throughput))".to_string())
         }
         // The blend adds `color` and multiplies what lies behind by `throughput`.
-        BlendMode::DualSource => ("FragmentOut", "FragmentOut(vec4f(color, 1.0), vec4f(vec3f(throughput), 1.0))".to_string()),
+        // Alpha: coverage over what lies behind (1 - mean transmittance, blended with it).
+        BlendMode::DualSource => (
+            "FragmentOut",
+            "FragmentOut(vec4f(color, 1.0 - transmission_mean(throughput)), vec4f(vec3f(throughput), transmission_mean(throughput)))"
+                .to_string(),
+        ),
         // What lies behind comes refracted from the copy of the opaque scene.
         BlendMode::Refraction => ("@location(0) vec4f", "vec4f(color, 1.0)".to_string()),
     };

@@ -181,11 +181,17 @@ pub fn render(
     };
     let (w, h) = size;
     let inv = view.view_proj.inverse();
-    let origin = view.position;
-    let camera_dir = |x: f32, y: f32| {
-        let ndc = Vec4::new(x / w as f32 * 2.0 - 1.0, 1.0 - y / h as f32 * 2.0, 1.0, 1.0);
-        let far = inv * ndc;
-        (far.truncate() / far.w - origin).normalize()
+    let ortho = view.is_orthographic();
+    // A camera ray through (x, y): from the eye, or for an orthographic view from the
+    // near plane, parallel to the others.
+    let camera_ray = |x: f32, y: f32| {
+        let point = |z: f32| {
+            let p = inv * Vec4::new(x / w as f32 * 2.0 - 1.0, 1.0 - y / h as f32 * 2.0, z, 1.0);
+            p.truncate() / p.w
+        };
+        let far = point(1.0);
+        let origin = if ortho { point(0.0) } else { view.position };
+        (origin, (far - origin).normalize())
     };
     let mut acc = vec![Acc::default(); (w * h) as usize];
     let mut done = 0u32;
@@ -198,7 +204,7 @@ pub fn render(
                 for s in done..done + n {
                     let mut rng = rng::Rng::new(settings.seed, pixel, s as u64);
                     // A one-pixel box: what a multisample resolve reconstructs.
-                    let d = camera_dir(x as f32 + rng.f(), y as f32 + rng.f());
+                    let (origin, d) = camera_ray(x as f32 + rng.f(), y as f32 + rng.f());
                     let (l, met) = ctx.radiance(origin, d, &mut rng);
                     for c in 0..3 {
                         let v = l[c] as f64;

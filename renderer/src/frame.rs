@@ -15,6 +15,8 @@ pub struct Frame {
     pub rgba: Vec<half::f16>,
     /// The AOVs asked for (`Renderer::set_aovs`).
     pub aovs: crate::AovPlanes,
+    /// The view it was rendered from (its EXR's worldToCamera and worldToNDC).
+    pub view: lacquer_schema::camera::View,
 }
 
 impl Frame {
@@ -65,6 +67,7 @@ const TIMESTAMPS: u32 = 6;
 struct Submitted {
     refracts: bool,
     index: wgpu::SubmissionIndex,
+    view: lacquer_schema::camera::View,
 }
 
 /// The first of the AOV pass's two timestamp queries: after the one or two passes of
@@ -426,7 +429,7 @@ impl Renderer {
                 // frame and copied after the pass.
                 color_attachments: &[Some(colour(
                     if refracts && targets.msaa.is_some() { &copy_view } else { &resolve_view },
-                    wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                    wgpu::LoadOp::Clear(self.background.clear()),
                     refracts,
                 ))],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
@@ -443,7 +446,7 @@ impl Renderer {
             });
             pass.set_bind_group(interface::frame::GROUP, frame_group, &[]);
             // A full-screen timing covers the frame with its quad: no background under it.
-            if scene.view_override.is_none() {
+            if scene.view_override.is_none() && self.background.draws_environment() {
                 pass.set_pipeline(&scene.background);
                 pass.draw(0..3, 0..1);
             }
@@ -530,7 +533,7 @@ impl Renderer {
         }
         let index = self.checked("frame", || self.queue.submit([encoder.finish()]))?;
         self.take_errors("rendering the frame")?;
-        Ok(Submitted { refracts, index })
+        Ok(Submitted { refracts, index, view })
     }
 
     /// Maps `buffer` for reading and waits for submission `index`, which last wrote it,
@@ -591,7 +594,7 @@ impl Renderer {
             depth,
         };
         self.read_pass_times(targets, slot, frame)?;
-        Ok(Frame { width: w, height: h, rgba, aovs })
+        Ok(Frame { width: w, height: h, rgba, aovs, view: frame.view })
     }
 
     /// Renders `frames` of a `turntable`-frame orbit, handing each to `sink` in order.

@@ -26,7 +26,7 @@ pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 pub const MSAA_SAMPLES: u32 = 4;
 
 /// What is drawn behind the scene.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub enum Background {
     /// The environment slightly blurred (its first pre-filtered mip), so the backdrop
     /// does not compete with the asset.
@@ -34,6 +34,12 @@ pub enum Background {
     Backdrop,
     /// The environment itself, sharp: what the reference renderer sees, for measuring.
     Environment,
+    /// Nothing: a holdout. The frame is premultiplied, alpha the coverage (opaque and
+    /// refracting surfaces 1, blended ones what they do not let through), so it
+    /// composites over anything: colour + (1 - alpha) x behind.
+    Transparent,
+    /// A solid linear RGB colour, alpha 1.
+    Solid([f32; 3]),
 }
 
 impl Background {
@@ -41,7 +47,21 @@ impl Background {
     pub(crate) fn lod(self) -> f64 {
         match self {
             Background::Backdrop => 1.0,
-            Background::Environment => 0.0,
+            _ => 0.0,
+        }
+    }
+
+    /// The environment is drawn behind the scene (else the frame is cleared to `clear`).
+    pub(crate) fn draws_environment(self) -> bool {
+        matches!(self, Background::Backdrop | Background::Environment)
+    }
+
+    /// What the frame is cleared to before the scene is drawn.
+    pub(crate) fn clear(self) -> wgpu::Color {
+        match self {
+            Background::Transparent => wgpu::Color::TRANSPARENT,
+            Background::Solid([r, g, b]) => wgpu::Color { r: r.into(), g: g.into(), b: b.into(), a: 1.0 },
+            Background::Backdrop | Background::Environment => wgpu::Color::BLACK,
         }
     }
 }

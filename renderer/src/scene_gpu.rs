@@ -348,14 +348,19 @@ impl Renderer {
                 // Refraction composites in the shader, from the copy of the opaque scene.
                 BlendMode::Opaque | BlendMode::Refraction => None,
                 BlendMode::PremultipliedAlpha => Some(wgpu::BlendState::PREMULTIPLIED_ALPHA_BLENDING),
-                // colour + transmittance * what lies behind; alpha stays covered.
+                // colour + transmittance * what lies behind; alpha (coverage, for a
+                // transparent background) 1 - mean transmittance over what lies behind.
                 BlendMode::DualSource => Some(wgpu::BlendState {
                     color: wgpu::BlendComponent {
                         src_factor: wgpu::BlendFactor::One,
                         dst_factor: wgpu::BlendFactor::Src1,
                         operation: wgpu::BlendOperation::Add,
                     },
-                    alpha: wgpu::BlendComponent::REPLACE,
+                    alpha: wgpu::BlendComponent {
+                        src_factor: wgpu::BlendFactor::One,
+                        dst_factor: wgpu::BlendFactor::Src1Alpha,
+                        operation: wgpu::BlendOperation::Add,
+                    },
                 }),
             };
             let (vertex, primitive, depth_stencil) = mesh_stages(module, double_sided, blend == BlendMode::Opaque);

@@ -60,8 +60,12 @@ impl Renderer {
         };
         // The material alone: no AOV pass in its time.
         let mut gpu = self.upload_scene_for(&quad, compiled, samples, Default::default())?;
-        gpu.view_override =
-            Some(View { view_proj: glam::Mat4::IDENTITY, position: glam::Vec3::new(0.0, 0.0, 2.0), projection_y_scale: 1.0 });
+        gpu.view_override = Some(View {
+            view_proj: glam::Mat4::IDENTITY,
+            world_to_camera: glam::Mat4::IDENTITY,
+            position: glam::Vec3::new(0.0, 0.0, 2.0),
+            projection_y_scale: 1.0,
+        });
         Ok(gpu)
     }
 
