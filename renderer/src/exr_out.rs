@@ -145,7 +145,7 @@ mod tests {
         let n = imath(&to_ndc, [0.0, 0.75, -0.75]);
         assert!((n[0] / n[3]).abs() < 1e-4 && (n[1] / n[3]).abs() < 1e-4 && (0.0..1.0).contains(&(n[2] / n[3])), "{n:?}");
         assert!(matches!(h.other.get(&Text::from(FRAME_ATTRIBUTE)), Some(AttributeValue::I32(5))));
-        assert!(matches!(h.other.get(&Text::from("asset")), Some(AttributeValue::Text(t)) if t.to_string() == "teapot.usd"));
+        assert!(matches!(h.other.get(&Text::from("asset")), Some(AttributeValue::Text(t)) if t == "teapot.usd"));
         assert_eq!(h.software_name.as_ref().map(|t| t.to_string()), Some(software()));
         assert!(software().starts_with("Lacquer "));
     }
