@@ -108,7 +108,7 @@ fn every_usd_file_imports_or_names_what_is_missing(dir: &str, at_least: usize, o
             assert!(m.material.is_none_or(|i| i < scene.materials.len()));
         }
     }
-    assert_eq!(outside, outside_expected, "under {dir} (StandardShaderBall/layers/shaderball.usda reads ../maps)");
+    assert_eq!(outside, outside_expected, "under {dir} (StandardShaderBall/layers/*.usda read ../maps, ../example_materials)");
 }
 
 #[test]
@@ -119,7 +119,9 @@ fn every_vendored_usd_wg_asset_imports_or_names_what_is_missing() {
 #[test]
 #[cfg_attr(not(lacquer_shared_assets), ignore = "needs ../shared/assets (absent)")]
 fn every_usd_wg_asset_imports_or_names_what_is_missing() {
-    every_usd_file_imports_or_names_what_is_missing(SHARED_WG, 30, 1);
+    // layers/shaderball.usda reads ../maps; layers/example_materials.usda (internal
+    // references, composed since the bridge skips them) names ../example_materials/*.mtlx.
+    every_usd_file_imports_or_names_what_is_missing(SHARED_WG, 30, 2);
 }
 
 #[test]
