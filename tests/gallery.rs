@@ -10,7 +10,8 @@
 //! mapped onto the render's before they are compared (`Framing::Fitted`).
 //!
 //! Lit as `render` lights by default (the built-in studio and its directional light); the
-//! pictures were lit by Storm's camera light alone, darker (see the README's gallery).
+//! pictures are lit far darker, by a single camera light by the look of them (see the
+//! README's gallery).
 //!
 //! Writes out/gallery/index.html (reference | Lacquer, per side) and gallery.json. The
 //! StandardShaderBall is left out: its materials are MaterialX documents (the `cards`
