@@ -122,6 +122,8 @@ fn every_vendored_usd_wg_asset_imports_or_names_what_is_missing() {
 #[test]
 #[cfg_attr(not(lacquer_shared_assets), ignore = "needs ../shared/assets (absent)")]
 fn every_usd_wg_asset_imports_or_names_what_is_missing() {
+    // layers/shaderball.usda reads ../maps; layers/example_materials.usda (internal
+    // references, composed since the bridge skips them) names ../example_materials/*.mtlx.
     every_usd_file_imports_or_names_what_is_missing(SHARED_WG, 30, 2);
 }
 
@@ -1215,4 +1217,38 @@ def Mesh "o" (prepend apiSchemas = ["MaterialBindingAPI"]) {
         panic!("a constant emission colour: {:?}", material(&s, "named").emission)
     };
     near(e, ColorSpace::AcesCg.to_rendering_space()([0.2, 0.4, 0.6]), "an ACEScg constant");
+}
+
+/// An internal reference (`references = </prim>`, no asset path: usd-wg's DrawModes.usd)
+/// names no layer; the bridge's walk of the layers to check skips it.
+#[test]
+fn an_internal_reference_composes() {
+    let (_dir, path) = stage(
+        r#"#usda 1.0
+(
+    upAxis = "Y"
+    metersPerUnit = 1
+)
+def Xform "original"
+{
+    def Mesh "quad"
+    {
+        int[] faceVertexCounts = [4]
+        int[] faceVertexIndices = [0, 1, 2, 3]
+        point3f[] points = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)]
+    }
+}
+def Xform "copy" (
+    append references = </original>
+)
+{
+    double3 xformOp:translate = (2, 0, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+"#,
+    );
+    let scene = load(&path, &opts()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(scene.instances.len(), 2, "the original and its copy");
+    let (lo, hi) = scene.bounds().unwrap();
+    assert!(close(lo[0], 0.0) && close(hi[0], 3.0), "{lo:?} {hi:?}");
 }

@@ -405,7 +405,7 @@ def check_layer_closure(root, roots):
         layer = todo.pop()
         for dep in sorted(layer.GetCompositionAssetDependencies()):
             if not dep:
-                continue  # an empty asset path names nothing
+                continue  # an empty asset path (@@), or an internal reference (</prim>): no layer
             try:
                 anchored = Sdf.ComputeAssetPathRelativeToLayer(layer, dep)
             except Tf.ErrorException:
