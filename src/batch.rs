@@ -45,11 +45,11 @@ impl Job {
 
     /// What decides a frame's pixels besides its number, as written into each frame's
     /// header: the asset and environment (real paths), every render setting but the
-    /// frame selection and the adapter, and the import options.
+    /// frame selection, the adapter and the GPU timeout, and the import options.
     pub fn fingerprint(&self) -> String {
         let real = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
         let render =
-            RenderArgs { frames: None, adapter: None, env: self.render.env.as_deref().map(real), ..self.render.clone() };
+            RenderArgs { frames: None, adapter: None, gpu_timeout: None, env: self.render.env.as_deref().map(real), ..self.render.clone() };
         let doc = serde_json::json!({
             "asset": self.asset.as_deref().map(real),
             "render": render,

@@ -111,6 +111,11 @@ pub struct RenderArgs {
     #[arg(long, value_name = "PIXELS")]
     #[serde(default)]
     pub max_frame_size: Option<u32>,
+    /// The longest wait, in seconds, for the GPU to finish a frame before the render fails
+    /// with exit 4 (a hung device); default 120.
+    #[arg(long, value_name = "SECONDS", value_parser = parse_gpu_timeout)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gpu_timeout: Option<f64>,
     /// Render only frames A-B of the turntable (inclusive), identical to a full run's.
     #[arg(long)]
     #[schemars(with = "Option<String>")]
@@ -202,6 +207,7 @@ impl Default for RenderArgs {
             turntable: 36,
             size: Size { width: 512, height: 512 },
             max_frame_size: None,
+            gpu_timeout: None,
             frames: None,
             env: None,
             camera: None,
@@ -275,6 +281,14 @@ fn parse_degrees(s: &str, what: &str, ok: impl Fn(f32) -> bool, range: &str) -> 
 
 fn parse_elevation(s: &str) -> Result<f32, String> {
     parse_degrees(s, "elevation", |x| (-90.0..=90.0).contains(&x), "from -90 to 90")
+}
+
+/// Seconds above 0, at most a day (a `Duration` from any finite positive number).
+fn parse_gpu_timeout(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(x) if x > 0.0 && x <= 86_400.0 => Ok(x),
+        _ => Err(format!("`{s}` is not a number of seconds above 0 and at most 86400")),
+    }
 }
 
 fn parse_fov(s: &str) -> Result<f32, String> {
@@ -435,6 +449,9 @@ impl RenderSession {
     ) -> Result<Vec<PathBuf>, CliError> {
         settings.frame_numbers()?;
         self.renderer.set_default_light(!settings.no_default_light);
+        self.renderer.set_gpu_timeout(std::time::Duration::from_secs_f64(
+            settings.gpu_timeout.unwrap_or(lacquer_schema::limits::DEFAULT_GPU_TIMEOUT_SECONDS as f64),
+        ));
         self.renderer.set_aovs(settings.aovs());
         self.renderer.set_background(match settings.background {
             BackgroundName::Backdrop => lacquer_renderer::Background::Backdrop,

@@ -176,3 +176,47 @@ fn every_hostile_asset_fails_cleanly_in_seconds_with_nothing_written() {
     }
     assert!(cases.len() >= 13, "{}", cases.len());
 }
+
+/// A device that does not finish a frame in time: a read-back timeout far under what the
+/// frame takes (a 2048x2048 frame, the environment's precomputation before it, on any
+/// device this runs on) takes the same path as a hung GPU. Exit 4, the message naming the
+/// asset and the flag, nothing written; and the process ends in seconds.
+#[test]
+fn a_frame_past_the_gpu_timeout_is_exit_4_with_nothing_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let asset = root().join("samples/metal_rough_grid.glb");
+    let t = Instant::now();
+    let o = lacquer()
+        .arg("render")
+        .arg(&asset)
+        .args(["--turntable", "1", "--size", "2048x2048", "--gpu-timeout", "0.001", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(t.elapsed() < Duration::from_secs(60), "{:?}", t.elapsed());
+    assert_eq!(o.status.code(), Some(4), "{}", text(&o));
+    let err = stderr(&o);
+    assert!(err.contains(&asset.display().to_string()), "{err}");
+    assert!(
+        err.contains("the GPU did not finish the frame within 0.001 s (--gpu-timeout raises it); the device may be hung"),
+        "{err}"
+    );
+    assert!(entries(&out).is_empty(), "{:?}", entries(&out));
+
+    // The same frame with the default timeout renders: the timeout, not the frame, failed.
+    let o = lacquer()
+        .arg("render")
+        .arg(&asset)
+        .args(["--turntable", "1", "--size", "2048x2048", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert_eq!(entries(&out), [frame_name(0)].into_iter().collect());
+
+    for bad in ["0", "-1", "nan", "1e9"] {
+        let o = lacquer().args(["render", "--gpu-timeout", bad]).arg(&asset).arg("--out").arg(&out).output().unwrap();
+        assert_eq!(o.status.code(), Some(64), "--gpu-timeout {bad}: {}", text(&o));
+    }
+}

@@ -36,6 +36,8 @@ pub struct Renderer {
     pub(crate) pass_times: std::sync::Mutex<Vec<PassTime>>,
     /// wgpu's pipeline cache and the file it is kept in (`use_pipeline_cache`).
     pub(crate) pipeline_cache: Option<(wgpu::PipelineCache, std::path::PathBuf)>,
+    /// The longest wait for a frame's read-back (`set_gpu_timeout`).
+    pub(crate) gpu_timeout: std::time::Duration,
 }
 
 /// The GPU time of one render pass (or the work between two), over several frames.
@@ -147,6 +149,7 @@ impl Renderer {
             ),
             pass_times: Default::default(),
             pipeline_cache: None,
+            gpu_timeout: std::time::Duration::from_secs(lacquer_schema::limits::DEFAULT_GPU_TIMEOUT_SECONDS),
         })
     }
 
@@ -203,6 +206,13 @@ impl Renderer {
     /// Texels (thickness, cos theta) of the thin-film LUTs built from now on.
     pub fn set_thin_film_lut_size(&mut self, size: (u32, u32)) {
         self.thin_film_lut_size = size;
+    }
+
+    /// The longest the renderer waits for the GPU to finish a frame it reads back; past
+    /// it the render fails (`RenderError::Timeout`) instead of waiting for a hung device
+    /// for ever.
+    pub fn set_gpu_timeout(&mut self, timeout: std::time::Duration) {
+        self.gpu_timeout = timeout;
     }
 
     /// Whether a scene without punctual lights gets the built-in directional light (the

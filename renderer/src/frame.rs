@@ -541,8 +541,13 @@ impl Renderer {
             let _ = tx.send(r);
         });
         self.device
-            .poll(wgpu::PollType::Wait { submission_index: Some(index.clone()), timeout: None })
-            .map_err(|e| RenderError::Gpu(format!("waiting for the {what}: {e}")))?;
+            .poll(wgpu::PollType::Wait { submission_index: Some(index.clone()), timeout: Some(self.gpu_timeout) })
+            .map_err(|e| match e {
+                wgpu::PollError::Timeout => {
+                    RenderError::Timeout { what: what.to_string(), seconds: self.gpu_timeout.as_secs_f64() }
+                }
+                e => RenderError::Gpu(format!("waiting for the {what}: {e}")),
+            })?;
         rx.recv()
             .map_err(|_| RenderError::Gpu(format!("{what} read-back was dropped")))?
             .map_err(|e| RenderError::Gpu(format!("mapping the {what}: {e}")))

@@ -64,6 +64,10 @@ pub enum RenderError {
     Environment(String),
     #[error("GPU error: {0}")]
     Gpu(String),
+    /// The device did not finish a frame within the read-back timeout: hung, or far
+    /// slower than the timeout allows.
+    #[error("the GPU did not finish the {what} within {seconds} s ({flag} raises it); the device may be hung", flag = lacquer_schema::limits::GPU_TIMEOUT_FLAG)]
+    Timeout { what: String, seconds: f64 },
     #[error("{0}")]
     Scene(String),
 }

@@ -43,6 +43,13 @@ pub const MAX_BUFFER_BYTES_FLAG: &str = "--max-buffer-bytes";
 pub const MAX_ACCESSOR_ELEMENTS_FLAG: &str = "--max-accessor-elements";
 pub const MAX_TEXTURE_MEMORY_FLAG: &str = "--max-texture-memory";
 pub const MAX_FRAME_SIZE_FLAG: &str = "--max-frame-size";
+pub const GPU_TIMEOUT_FLAG: &str = "--gpu-timeout";
+
+/// How long the renderer waits for the GPU to finish a frame it reads back
+/// (`--gpu-timeout`): far over any frame lavapipe draws (the first frame's wait includes
+/// the environment's precomputation), far under a farm task's patience. Past it the render
+/// is exit 4 instead of a task that never ends on a hung device.
+pub const DEFAULT_GPU_TIMEOUT_SECONDS: u64 = 120;
 
 /// The strongest `max` of `lights` (by the largest colour channel times the intensity, each
 /// light's own unit), in their order; how many were dropped.
