@@ -198,7 +198,7 @@ pub fn reference_key(scene: &Scene, env: &EnvironmentSource, size: (u32, u32), s
     h.bytes(serde_json::to_string(&scene.material_document()).unwrap_or_default().as_bytes());
     h.bytes(serde_json::to_string(&scene.lights).unwrap_or_default().as_bytes());
     for t in &scene.textures {
-        h.floats(t.pixels.iter().flatten().copied());
+        h.floats(t.pixels.iter().flatten());
     }
     h.bytes(format!("{env:?} {size:?} {spp} {inter_object}").as_bytes());
     h.0

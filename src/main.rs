@@ -53,8 +53,8 @@ pub struct InputArgs {
     #[arg(long, value_name = "N")]
     #[serde(default)]
     pub max_accessor_elements: Option<u64>,
-    /// Decoded texture memory of one asset, 16 bytes a pixel summed over its images
-    /// (default 8 GiB).
+    /// Decoded texture memory of one asset, summed over its images: 4 bytes a pixel for an
+    /// 8-bit image kept 8-bit, 16 for one decoded to floats (default 8 GiB).
     #[arg(long, value_name = "BYTES")]
     #[serde(default)]
     pub max_texture_memory: Option<u64>,

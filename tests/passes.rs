@@ -203,17 +203,18 @@ fn constant_textures_are_decided_on_their_codes_and_folded_exactly() {
     assert!(infos[2].stats.unwrap().constant);
     let c = compile(2);
     assert!(c.passes.contains(&"fold-constant-textures") && c.textures.is_empty(), "{:?}", c.passes);
-    let texel = scene.textures[2].pixels[0];
+    let texel = scene.textures[2].pixels.get(0);
     let folded = format!("vec3f({:?}, {:?}, {:?})", texel[0], 0.9 * texel[1], 0.8 * texel[2]);
     assert!(c.wgsl.contains(&folded), "{folded} not in the shader");
-    // The render without the fold reads every 8-bit code, sRGB or linear, as a half
-    // float at most half an 8-bit step from the decoded value: with the factor, factor
-    // times half a step from the folded constant.
-    for t in [3, 4] {
-        assert_eq!(scene.textures[t].pixels.len(), 256);
-        for (code, p) in scene.textures[t].pixels.iter().enumerate() {
-            let err = (half::f16::from_f32(p[0]).to_f32() - p[0]).abs();
-            assert!(err <= 0.5 / 255.0, "code {code} of {}: {} as a half float is {err} off", infos[t].name, p[0]);
+    // The render without the fold reads every 8-bit code as it is stored (an 8-bit texture
+    // on the GPU, sRGB decoded by the sampler), the same code the folded constant decodes.
+    for (t, srgb) in [(3, true), (4, false)] {
+        let lacquer_schema::Texels::Rgba8 { codes, srgb: s } = &scene.textures[t].pixels else {
+            panic!("{}: not kept 8-bit", infos[t].name)
+        };
+        assert_eq!((codes.len(), *s), (256, srgb), "{}", infos[t].name);
+        for (code, c) in codes.iter().enumerate() {
+            assert_eq!(c[0] as usize, code, "{}", infos[t].name);
         }
     }
 }

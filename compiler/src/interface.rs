@@ -285,7 +285,7 @@ pub mod material {
             },
             stats: None,
         };
-        Texture { info, pixels: lut.rgba }
+        Texture { info, pixels: lut.rgba.into() }
     }
 }
 

@@ -51,7 +51,7 @@ pub fn decode_environment(bytes: &[u8], name: &str) -> Result<Equirect, ImportEr
                 "png" => (image::ImageFormat::Png, "PNG"),
                 _ => (image::ImageFormat::Jpeg, "JPEG"),
             };
-            let mut d = crate::textures::decode_raster(bytes, Some(format), &|_, _| Ok(()))
+            let mut d = crate::textures::decode_raster(bytes, Some(format), &|_, _, _| Ok(()))
                 .map_err(|e| err(format!("not a readable {what}: {e}")))?;
             if format != image::ImageFormat::Hdr {
                 use lacquer_schema::color::srgb_to_linear;

@@ -75,10 +75,10 @@ pub(crate) fn import(ctx: &mut Ctx, obj: Map<String, Value>) -> Result<Scene, Im
     let mut scene = Scene { source: ctx.file.clone(), ..Default::default() };
 
     // Textures: read and decoded only with geometry, like glTF images.
-    let mut cache: HashMap<String, crate::textures::Decoded> = HashMap::new();
+    let mut cache: HashMap<String, crate::textures::Image> = HashMap::new();
     for (t, info) in doc.textures.iter().enumerate() {
         let mut info = info.clone();
-        let mut pixels = Vec::new();
+        let mut pixels = lacquer_schema::Texels::default();
         if ctx.opts.geometry {
             if !cache.contains_key(&info.source) {
                 let what = format!("texture {t}");
@@ -87,19 +87,24 @@ pub(crate) fn import(ctx: &mut Ctx, obj: Map<String, Value>) -> Result<Scene, Im
                 cache.insert(info.source.clone(), decoded);
             }
             let d = &cache[&info.source];
-            if (info.width, info.height) != (0, 0) && (info.width, info.height) != (d.width, d.height) {
+            let (width, height) = d.size();
+            if (info.width, info.height) != (0, 0) && (info.width, info.height) != (width, height) {
                 ctx.warn(
                     "texture-size-mismatch",
                     format!("/textures/{t}"),
                     format!(
                         "texture {t} ({:?}) says {}x{} but the image is {}x{}; the image's size is used",
-                        info.source, info.width, info.height, d.width, d.height
+                        info.source, info.width, info.height, width, height
                     ),
                 );
             }
-            info.width = d.width;
-            info.height = d.height;
-            (pixels, info.stats) = crate::textures::texels(d, info.color_space);
+            (info.width, info.height) = (width, height);
+            let made = crate::textures::texels(d, info.color_space, &|w, h, b| crate::textures::charge_texture(ctx, w, h, b));
+            (pixels, info.stats) = made.map_err(|problem| ImportError::Image {
+                file: ctx.file.clone(),
+                what: format!("texture {t} ({})", info.source),
+                problem,
+            })?;
         } else {
             info.width = 0;
             info.height = 0;

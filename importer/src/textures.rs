@@ -1,38 +1,49 @@
-//! Scene textures: one per (glTF texture, colour space) in use, decoded to linear RGBA
-//! f32 with statistics.
+//! Scene textures: one per (glTF texture, colour space) in use, with statistics: an 8-bit
+//! image in an sRGB or linear slot keeps its codes, anything else is decoded to linear RGBA
+//! f32.
 
 use std::collections::HashMap;
 
 use gltf::texture::{MagFilter, MinFilter, WrappingMode};
 use gltf::Document;
-use lacquer_schema::{ColorSpace, Filter, Sampler, Texture, TextureInfo, TextureStats, Wrap};
+use lacquer_schema::{ColorSpace, Filter, Sampler, Texels, Texture, TextureInfo, TextureStats, Wrap};
 
 use crate::{Ctx, ImportError};
 
-pub use lacquer_schema::color::srgb_to_linear;
+pub use lacquer_schema::color::{srgb_encode, srgb_to_linear};
 
-/// The sRGB inverse EOTF of a linear value, clamped to [0, 1] (NaN to 0), as an 8-bit code.
-pub fn srgb_encode(v: f32) -> u8 {
-    let v = if v.is_finite() { v.clamp(0.0, 1.0) } else { 0.0 };
-    let s = if v <= 0.003_130_8 { 12.92 * v } else { 1.055 * v.powf(1.0 / 2.4) - 0.055 };
-    (s * 255.0 + 0.5) as u8
+/// A decoded image's texels in colour space `cs`, with their statistics: the range over
+/// the linear values; constancy, monochrome and black decided on the stored values (for
+/// 8-bit images the codes themselves: equal means the same code, so a folded constant is
+/// exactly what every texel holds). An 8-bit image in an sRGB or linear slot keeps its
+/// codes; in any other colour space it becomes floats, 16 bytes a texel charged to `budget`.
+pub(crate) fn texels(image: &Image, cs: ColorSpace, budget: Budget) -> Result<(Texels, Option<TextureStats>), String> {
+    Ok(match image {
+        Image::Rgba8 { codes, .. } if matches!(cs, ColorSpace::Srgb | ColorSpace::Linear) => {
+            let texels = Texels::Rgba8 { codes: codes.clone(), srgb: cs == ColorSpace::Srgb };
+            let stats = compute_stats(codes, &texels);
+            (texels, stats)
+        }
+        Image::Rgba8 { width, height, .. } => {
+            budget(*width as u64, *height as u64, 16)?;
+            let d = image.to_float();
+            let texels = Texels::Linear(linearize(&d, cs));
+            let stats = compute_stats(&d.pixels, &texels);
+            (texels, stats)
+        }
+        Image::Float(d) => {
+            let texels = Texels::Linear(linearize(d, cs));
+            let stats = compute_stats(&d.pixels, &texels);
+            (texels, stats)
+        }
+    })
 }
 
-/// A decoded image's texels as linear values of colour space `cs`, with their
-/// statistics: the range over the linear values; constancy, monochrome and black decided
-/// on the stored values (for 8-bit images the codes themselves: equal means the same
-/// code, so a folded constant is exactly what every texel holds).
-pub(crate) fn texels(d: &Decoded, cs: ColorSpace) -> (Vec<[f32; 4]>, Option<TextureStats>) {
-    let linear = linearize(d, cs);
-    let stats = compute_stats(&d.pixels, &linear);
-    (linear, stats)
-}
-
-fn compute_stats(stored: &[[f32; 4]], linear: &[[f32; 4]]) -> Option<TextureStats> {
+fn compute_stats<T: PartialEq + Copy + Default>(stored: &[[T; 4]], linear: &Texels) -> Option<TextureStats> {
     let first = *stored.first()?;
     let mut min = [f32::INFINITY; 4];
     let mut max = [f32::NEG_INFINITY; 4];
-    for p in linear {
+    for p in linear.iter() {
         for k in 0..4 {
             min[k] = min[k].min(p[k]);
             max[k] = max[k].max(p[k]);
@@ -40,7 +51,7 @@ fn compute_stats(stored: &[[f32; 4]], linear: &[[f32; 4]]) -> Option<TextureStat
     }
     let constant = stored.iter().all(|p| *p == first);
     let monochrome = stored.iter().all(|p| p[0] == p[1] && p[1] == p[2]);
-    let black = stored.iter().all(|p| p[..3] == [0.0; 3]);
+    let black = stored.iter().all(|p| p[..3] == [T::default(); 3]);
     Some(TextureStats { min, max, constant, black, monochrome })
 }
 
@@ -82,15 +93,46 @@ pub struct Decoded {
     pub pixels: Vec<[f32; 4]>,
 }
 
-/// A check of an image's size from its header, after the fixed limits and before decoding:
-/// the asset's decoded texture memory (`charge_texture`), or none.
-pub(crate) type Budget<'a> = &'a dyn Fn(u64, u64) -> Result<(), String>;
+/// A texture image as decoded: an 8-bit image's codes (4 bytes a pixel), anything else as
+/// floats (16).
+#[derive(Clone, Debug)]
+pub(crate) enum Image {
+    Float(Decoded),
+    Rgba8 { width: u32, height: u32, codes: Vec<[u8; 4]> },
+}
 
-/// Charges a `width` x `height` image (16 bytes a pixel, decoded) to the asset's decoded
-/// texture memory, refusing it over `Limits::max_texture_bytes`.
-pub(crate) fn charge_texture(ctx: &Ctx, width: u64, height: u64) -> Result<(), String> {
+impl Image {
+    pub(crate) fn size(&self) -> (u32, u32) {
+        match self {
+            Image::Float(d) => (d.width, d.height),
+            Image::Rgba8 { width, height, .. } => (*width, *height),
+        }
+    }
+
+    /// The stored values as floats (codes over 255).
+    pub(crate) fn to_float(&self) -> Decoded {
+        match self {
+            Image::Float(d) => d.clone(),
+            Image::Rgba8 { width, height, codes } => Decoded {
+                width: *width,
+                height: *height,
+                pixels: codes.iter().map(|c| c.map(|v| v as f32 / 255.0)).collect(),
+            },
+        }
+    }
+}
+
+/// A check of an image's size (width, height, bytes a pixel) from its header, after the
+/// fixed limits and before decoding: the asset's decoded texture memory (`charge_texture`),
+/// or none.
+pub(crate) type Budget<'a> = &'a dyn Fn(u64, u64, u64) -> Result<(), String>;
+
+/// Charges a `width` x `height` image of `bytes_per_pixel` as decoded (4 for an 8-bit
+/// image's codes, 16 for floats) to the asset's decoded texture memory, refusing it over
+/// `Limits::max_texture_bytes`.
+pub(crate) fn charge_texture(ctx: &Ctx, width: u64, height: u64, bytes_per_pixel: u64) -> Result<(), String> {
     let max = ctx.opts.limits.max_texture_bytes;
-    let total = ctx.texture_bytes.get().saturating_add(width * height * 16);
+    let total = ctx.texture_bytes.get().saturating_add(width * height * bytes_per_pixel);
     if total > max {
         return Err(format!(
             "{width}x{height} pixels would bring the asset's decoded textures to {total} bytes, over the limit of {max} ({} raises it; refused before decoding)",
@@ -116,7 +158,7 @@ fn check_exr_header(read: impl std::io::Read + std::io::Seek, budget: Budget) ->
             return Err(format!("EXR: its header declares {} chunks", h.chunk_count));
         }
     }
-    budget(largest.0, largest.1)
+    budget(largest.0, largest.1, 16)
 }
 
 /// The one EXR reader: the first valid layer's R, G, B and A (alpha 1 where the file has
@@ -124,7 +166,7 @@ fn check_exr_header(read: impl std::io::Read + std::io::Seek, budget: Budget) ->
 /// against `lacquer_schema::limits` first. Used for USD textures,
 /// and by the CLI and the tests to read frames back.
 pub fn decode_exr(bytes: &[u8]) -> Result<Decoded, String> {
-    decode_exr_within(bytes, &|_, _| Ok(()))
+    decode_exr_within(bytes, &|_, _, _| Ok(()))
 }
 
 /// [`decode_exr`], the image charged to `budget` before it is decoded.
@@ -158,7 +200,7 @@ fn decode_image(
     image: &gltf::Image,
     source: &str,
     buffers: &[Vec<u8>],
-) -> Result<Decoded, ImportError> {
+) -> Result<Image, ImportError> {
     let i = image.index();
     let what = format!("image {i} ({source})");
     let owned;
@@ -176,9 +218,9 @@ fn decode_image(
     decode_bytes(ctx, bytes, &what)
 }
 
-/// Decodes an encoded image (PNG, JPEG, HDR) to RGBA f32 stored values.
-pub(crate) fn decode_bytes(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<Decoded, ImportError> {
-    decode_raster(bytes, None, &|w, h| charge_texture(ctx, w, h)).map_err(|problem| ImportError::Image {
+/// Decodes an encoded image (PNG, JPEG, HDR) as a texture: 8-bit codes or floats.
+pub(crate) fn decode_bytes(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<Image, ImportError> {
+    decode_texture_raster(bytes, None, &|w, h, b| charge_texture(ctx, w, h, b)).map_err(|problem| ImportError::Image {
         file: ctx.file.clone(),
         what: what.to_string(),
         problem,
@@ -188,19 +230,45 @@ pub(crate) fn decode_bytes(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<Decode
 /// The image crate's decoding (of `format`, else the format the bytes show), the header's
 /// size checked against the limits first: decoders allocate from it.
 pub(crate) fn decode_raster(bytes: &[u8], format: Option<image::ImageFormat>, budget: Budget) -> Result<Decoded, String> {
+    raster(bytes, format, false, budget).map(|i| match i {
+        Image::Float(d) => d,
+        other => other.to_float(),
+    })
+}
+
+/// [`decode_raster`] for a texture: an 8-bit image keeps its codes.
+pub(crate) fn decode_texture_raster(bytes: &[u8], format: Option<image::ImageFormat>, budget: Budget) -> Result<Image, String> {
+    raster(bytes, format, true, budget)
+}
+
+fn raster(bytes: &[u8], format: Option<image::ImageFormat>, keep_8bit: bool, budget: Budget) -> Result<Image, String> {
+    use image::ImageDecoder;
     let format = match format {
         Some(f) => f,
         None => image::guess_format(bytes).map_err(|e| e.to_string())?,
     };
     let reader = || image::ImageReader::with_format(std::io::Cursor::new(bytes), format);
-    let (w, h) = reader().into_dimensions().map_err(|e| e.to_string())?;
+    let decoder = reader().into_decoder().map_err(|e| e.to_string())?;
+    let ((w, h), color) = (decoder.dimensions(), decoder.color_type());
+    drop(decoder);
     lacquer_schema::limits::check_image_size(w as u64, h as u64)?;
-    budget(w as u64, h as u64)?;
+    let eight_bit = keep_8bit && color.bytes_per_pixel() == color.channel_count();
+    budget(w as u64, h as u64, if eight_bit { 4 } else { 16 })?;
     let img = reader().decode().map_err(|e| e.to_string())?;
+    if eight_bit {
+        let rgba = img.into_rgba8();
+        let (width, height) = rgba.dimensions();
+        return Ok(Image::Rgba8 { width, height, codes: bytemuck_codes(rgba.into_raw()) });
+    }
     let rgba = img.to_rgba32f();
     let (width, height) = rgba.dimensions();
     let pixels = rgba.pixels().map(|p| p.0).collect();
-    Ok(Decoded { width, height, pixels })
+    Ok(Image::Float(Decoded { width, height, pixels }))
+}
+
+/// RGBA bytes as texels.
+fn bytemuck_codes(raw: Vec<u8>) -> Vec<[u8; 4]> {
+    raw.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect()
 }
 
 /// The decoded stored values as linear Rec.709 values (colour space `cs` decoded: its
@@ -296,7 +364,7 @@ fn texture_image<'a>(ctx: &mut Ctx, doc: &'a Document, texture: &gltf::Texture) 
 
 pub(crate) fn build_textures(ctx: &mut Ctx, doc: &Document, buffers: &[Vec<u8>]) -> Result<Vec<Texture>, ImportError> {
     let textures: Vec<gltf::Texture> = doc.textures().collect();
-    let mut cache: HashMap<usize, Decoded> = HashMap::new();
+    let mut cache: HashMap<usize, Image> = HashMap::new();
     let mut out = Vec::new();
     for &(t, cs, derived) in &ctx.texture_order.clone() {
         let texture = &textures[t];
@@ -315,23 +383,30 @@ pub(crate) fn build_textures(ctx: &mut Ctx, doc: &Document, buffers: &[Vec<u8>])
             sampler: sampler(texture.sampler()),
             stats: None,
         };
-        let mut pixels = Vec::new();
+        let mut pixels = Texels::default();
         if ctx.opts.geometry {
             let d = match cache.entry(image.index()) {
                 std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
                 std::collections::hash_map::Entry::Vacant(e) => e.insert(decode_image(ctx, doc, &image, &source, buffers)?),
             };
-            info.width = d.width;
-            info.height = d.height;
-            (pixels, info.stats) = match derived {
-                None => texels(d, cs),
+            (info.width, info.height) = d.size();
+            let budget = |w, h, b| charge_texture(ctx, w, h, b);
+            let made = match derived {
+                None => texels(d, cs, &budget),
                 Some(g) => {
+                    // A derived roughness is floats: charged as such.
                     let g = f32::from_bits(g);
-                    let mut d = d.clone();
-                    d.pixels.iter_mut().for_each(|p| p[3] = (1.0 - g * p[3]).clamp(0.0, 1.0));
-                    texels(&d, cs)
+                    let mut f = d.to_float();
+                    f.pixels.iter_mut().for_each(|p| p[3] = (1.0 - g * p[3]).clamp(0.0, 1.0));
+                    budget(f.width as u64, f.height as u64, 16)
+                        .and_then(|()| texels(&Image::Float(f), cs, &|_, _, _| Ok(())))
                 }
             };
+            (pixels, info.stats) = made.map_err(|problem| ImportError::Image {
+                file: ctx.file.clone(),
+                what: format!("texture {t} ({source})"),
+                problem,
+            })?;
         }
         out.push(Texture { info, pixels });
     }

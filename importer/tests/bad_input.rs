@@ -447,11 +447,13 @@ fn the_limits_refuse_naming_their_flags() {
     assert!(e.contains("elements, over the limit of 5 (--max-accessor-elements raises it)"), "{e}");
     assert!(load(&path, &with_limits(|l| l.max_accessor_elements = 6)).is_ok());
 
-    // Decoded texture memory: 64x64 and 4x4 images are 65792 bytes.
-    let e = load(&path, &with_limits(|l| l.max_texture_bytes = 65791)).unwrap_err().to_string();
-    assert!(e.contains("4x4 pixels would bring the asset's decoded textures to 65792 bytes, over the limit of 65791"), "{e}");
+    // Decoded texture memory: 64x64 and 4x4 8-bit images, kept as their codes (4 bytes a
+    // pixel), are 16448 bytes.
+    let e = load(&path, &with_limits(|l| l.max_texture_bytes = 16447)).unwrap_err().to_string();
+    assert!(e.contains("4x4 pixels would bring the asset's decoded textures to 16448 bytes, over the limit of 16447"), "{e}");
     assert!(e.contains("--max-texture-memory"), "{e}");
-    assert!(load(&path, &with_limits(|l| l.max_texture_bytes = 65792)).is_ok());
+    let scene = load(&path, &with_limits(|l| l.max_texture_bytes = 16448)).unwrap();
+    assert!(scene.textures.iter().all(|t| matches!(t.pixels, lacquer_schema::Texels::Rgba8 { .. })));
 }
 
 /// An accessor claiming 2^31 elements: refused by the default limit, at once, before its
@@ -493,4 +495,27 @@ fn more_than_sixteen_lights_keep_the_strongest() {
     assert_eq!(kept, (5..=20).map(|i| i as f32).collect::<Vec<_>>());
     let d = scene.diagnostics.iter().find(|d| d.code == "lights-dropped").expect("a warning");
     assert!(d.message.contains("20 punctual lights: the strongest 16 are kept, 4 dropped"), "{}", d.message);
+}
+
+/// An 8-bit image in a colour space the GPU cannot decode (ACEScg) becomes floats: its
+/// codes (4 bytes a pixel) and the floats (16) are both charged; in sRGB only the codes.
+#[test]
+fn an_8_bit_image_converted_to_floats_is_charged_as_floats() {
+    let dir = tempfile::tempdir().unwrap();
+    write_png(&dir.path().join("t.png"), 8, 8, |x, y| [x as u8 * 30, y as u8 * 30, 7, 255]);
+    let doc = |space: &str| {
+        let base = json!({"name": "base", "medium": {"albedo": {"texture": 0, "channels": "rgb", "factor": [1.0, 1.0, 1.0]}}});
+        let d = json!({"version": 1, "materials": [{"name": "m", "layers": [base]}],
+            "textures": [{"name": "t", "source": "t.png", "width": 0, "height": 0, "color_space": space}]});
+        let p = dir.path().join(format!("{space}.json"));
+        std::fs::write(&p, d.to_string()).unwrap();
+        p
+    };
+    let (srgb, aces) = (doc("srgb"), doc("acescg"));
+    let r = load(&srgb, &with_limits(|l| l.max_texture_bytes = 256));
+    assert!(r.is_ok(), "{:?}", r.err().map(|e| e.to_string()));
+    let e = load(&aces, &with_limits(|l| l.max_texture_bytes = 256 + 1023)).unwrap_err().to_string();
+    assert!(e.contains("8x8 pixels would bring the asset's decoded textures to 1280 bytes") && e.contains("t.png"), "{e}");
+    let scene = load(&aces, &with_limits(|l| l.max_texture_bytes = 1280)).unwrap();
+    assert!(matches!(scene.textures[0].pixels, lacquer_schema::Texels::Linear(_)));
 }

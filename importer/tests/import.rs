@@ -215,12 +215,12 @@ fn srgb_and_linear_decode_of_one_texture() {
     assert_eq!(srgb.info.color_space, ColorSpace::Srgb);
     assert_eq!((srgb.info.width, srgb.info.height), (2, 2));
     assert_eq!(srgb.info.source, "grey.png");
-    assert_close(srgb.pixels[0][0], 0.2158605, 1e-6);
-    assert_close(srgb.pixels[3][2], 0.2158605, 1e-6);
-    assert_eq!(srgb.pixels[0][3], 1.0);
+    assert_close(srgb.pixels.get(0)[0], 0.2158605, 1e-6);
+    assert_close(srgb.pixels.get(3)[2], 0.2158605, 1e-6);
+    assert_eq!(srgb.pixels.get(0)[3], 1.0);
     let lin = &scene.textures[1];
     assert_eq!(lin.info.color_space, ColorSpace::Linear);
-    assert_close(lin.pixels[0][1], 128.0 / 255.0, 1e-6);
+    assert_close(lin.pixels.get(0)[1], 128.0 / 255.0, 1e-6);
     // Default sampler.
     assert_eq!(lin.info.sampler.wrap_s, Wrap::Repeat);
     assert_eq!(lin.info.sampler.min_filter, Filter::Linear);
@@ -459,7 +459,7 @@ fn glb_with_embedded_image_and_u8_uvs() {
     assert_eq!(scene.meshes[0].uv1.as_ref().unwrap()[0], [0.0, 1.0]);
     let t = &scene.textures[0];
     assert_eq!(t.info.source, format!("bufferView {view}"));
-    assert_eq!(t.pixels, vec![[1.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 1.0]]);
+    assert_eq!(t.pixels.iter().collect::<Vec<_>>(), vec![[1.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 1.0]]);
 }
 
 #[test]
@@ -497,7 +497,7 @@ fn data_uris_and_percent_encoding_and_strips() {
         .any(|d| d.code == "primitive-mode-unsupported" && d.location == "/meshes/0/primitives/1/mode"));
     assert_eq!(scene.instances.len(), 1);
     assert_eq!(scene.textures[0].info.source, "data:");
-    assert_eq!(scene.textures[0].pixels, vec![[1.0; 4]]);
+    assert_eq!(scene.textures[0].pixels.iter().collect::<Vec<_>>(), vec![[1.0; 4]]);
     assert_eq!(scene.textures[1].info.source, "my tex.png");
     assert!(scene.textures[1].info.stats.unwrap().black);
 }
@@ -633,7 +633,7 @@ fn blend_alpha_from_texture_and_unlit_and_sheen() {
     let d = scene.materials[0].layers[0].macro_.density.texture().unwrap();
     assert_eq!((d.channels, d.factor), (Channels::A, 0.5));
     assert_eq!(scene.materials[0].alpha, AlphaMode::Blend);
-    assert_close(scene.textures[d.texture].pixels[0][3], 128.0 / 255.0, 1e-6);
+    assert_close(scene.textures[d.texture].pixels.get(0)[3], 128.0 / 255.0, 1e-6);
     let unlit = &scene.materials[1];
     assert_eq!(unlit.emission, Param::Constant([0.2, 0.3, 0.4]));
     assert_eq!(unlit.layers[0].medium.albedo, Param::Constant([0.0; 3]));
@@ -832,7 +832,7 @@ fn khr_materials_pbr_specular_glossiness_maps_onto_the_model() {
     let base = &scene.materials[1].layers[0];
     let rough = base.surface.roughness.texture().expect("roughness texture");
     assert_eq!((rough.channels, rough.factor), (Channels::A, 1.0));
-    assert_close(scene.textures[rough.texture].pixels[0][3], 1.0 - 0.5 * 64.0 / 255.0, 1e-6);
+    assert_close(scene.textures[rough.texture].pixels.get(0)[3], 1.0 - 0.5 * 64.0 / 255.0, 1e-6);
     let spec = base.medium.specular.color.texture().expect("specular texture");
     assert_ne!(spec.texture, rough.texture);
     assert_eq!(scene.textures[spec.texture].info.color_space, ColorSpace::Srgb);
@@ -906,7 +906,7 @@ fn ext_texture_webp_is_decoded() {
     // No core source: the extension's is the only one.
     doc["textures"] = json!([{"extensions": {"EXT_texture_webp": {"source": 0}}}]);
     let scene = load(&write_gltf(dir.path(), "webp", doc.clone(), &bin), &opts()).unwrap();
-    assert_eq!(scene.textures[0].pixels, vec![[1.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 1.0]]);
+    assert_eq!(scene.textures[0].pixels.iter().collect::<Vec<_>>(), vec![[1.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 1.0]]);
     assert_eq!(scene.textures[0].info.source, "t.webp");
     doc["textures"] = json!([{"extensions": {"EXT_texture_webp": {"source": 3}}}]);
     let e = err_of(load(&write_gltf(dir.path(), "bad", doc, &bin), &opts())).to_string();

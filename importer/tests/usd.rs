@@ -604,7 +604,7 @@ def Mesh "b" (prepend apiSchemas = ["MaterialBindingAPI"]) {
     assert_eq!((t.info.width, t.info.height), (4, 2));
     assert_eq!(t.info.color_space, ColorSpace::Linear, "sourceColorSpace raw");
     assert_eq!((t.info.sampler.wrap_s, t.info.sampler.wrap_t), (Wrap::MirroredRepeat, Wrap::ClampToEdge));
-    assert!(close(t.pixels[1][0], 60.0 / 255.0), "raw: stored values");
+    assert!(close(t.pixels.get(1)[0], 60.0 / 255.0), "raw: stored values");
     let missing = material(&s, "Missing");
     assert_eq!(missing.layers[0].surface.roughness, Param::Constant(0.25), "the fallback's r");
     assert!(has_diag(&s, "texture-missing", "nope.png"), "{:#?}", s.diagnostics);
@@ -1191,7 +1191,7 @@ def Mesh "o" (prepend apiSchemas = ["MaterialBindingAPI"]) {
     let s = load(&p, &opts()).unwrap();
     let texel = |m: &str| {
         let Param::Texture(b) = &material(&s, m).layers.last().unwrap().medium.albedo else { panic!("{m}: a texture") };
-        (s.textures[b.texture].info.color_space, s.textures[b.texture].pixels[0])
+        (s.textures[b.texture].info.color_space, s.textures[b.texture].pixels.get(0))
     };
     let near = |a: [f32; 3], b: [f32; 3], what: &str| {
         assert!((0..3).all(|i| (a[i] - b[i]).abs() < 1e-4), "{what}: {a:?} != {b:?}");

@@ -66,7 +66,7 @@ impl TextureSet<'_> {
             return Vec4::ONE;
         }
         let s = t.info.sampler;
-        let at = |x: i64, y: i64| Vec4::from(t.pixels[wrap(y, h, s.wrap_t) * w as usize + wrap(x, w, s.wrap_s)]);
+        let at = |x: i64, y: i64| Vec4::from(t.pixels.get(wrap(y, h, s.wrap_t) * w as usize + wrap(x, w, s.wrap_s)));
         let (x, y) = (uv.x * w as f32 - 0.5, uv.y * h as f32 - 0.5);
         if s.mag_filter == Filter::Nearest {
             return at((x + 0.5).floor() as i64, (y + 0.5).floor() as i64);

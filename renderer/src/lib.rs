@@ -17,7 +17,7 @@ pub use frame::{Frame, TurntableError};
 pub use ibl::IblSettings;
 pub use lacquer_schema::camera::{turntable_view, View};
 pub use lacquer_schema::environment::EnvironmentSource;
-pub use scene_gpu::GpuScene;
+pub use scene_gpu::{texture_gpu_bytes, GpuScene};
 pub use timing::{FrameTime, TIMING_SAMPLES};
 
 /// Colour target format: half float blends and resolves on every adapter.

@@ -6,7 +6,7 @@ use std::collections::HashMap;
 use glam::{Mat3, Mat4, Vec3};
 use lacquer_compiler::interface::{self, Binding, Resource, AOV_ENTRY, FRAGMENT_ENTRY, VERTEX_ENTRY};
 use lacquer_compiler::{BlendMode, CompiledScene};
-use lacquer_schema::{Filter, Light, LightKind, Scene, Texture, TextureInfo, Wrap};
+use lacquer_schema::{Filter, Light, LightKind, Scene, Texels, Texture, TextureInfo, Wrap};
 use wgpu::util::DeviceExt;
 
 use crate::{RenderError, Renderer, COLOR_FORMAT, DEPTH_FORMAT, MSAA_SAMPLES};
@@ -239,32 +239,111 @@ fn sampler_for(device: &wgpu::Device, info: &TextureInfo) -> wgpu::Sampler {
     })
 }
 
-fn upload_texture(r: &Renderer, t: &Texture) -> wgpu::TextureView {
+/// A texture's mip chain as the GPU holds it: its format, and each level's bytes and
+/// bytes a texel.
+fn texture_levels(t: &Texture) -> (wgpu::TextureFormat, Vec<std::borrow::Cow<'_, [u8]>>, u32) {
+    use std::borrow::Cow;
     // A texture the importer did not decode samples as white.
     let decoded = t.pixels.len() == t.info.width as usize * t.info.height as usize && !t.pixels.is_empty();
-    let (w, h) = if decoded { (t.info.width, t.info.height) } else { (1, 1) };
-    let mut levels = vec![if decoded { t.pixels.clone() } else { vec![[1.0; 4]] }];
-    if t.info.sampler.mipmaps {
-        let (mut lw, mut lh) = (w as usize, h as usize);
-        while lw > 1 || lh > 1 {
-            let (next, nw, nh) = lacquer_schema::environment::half_size(levels.last().expect("level 0 exists"), lw, lh);
-            levels.push(next);
-            (lw, lh) = (nw, nh);
+    let (w, h) = if decoded { (t.info.width as usize, t.info.height as usize) } else { (1, 1) };
+    let mipmaps = t.info.sampler.mipmaps;
+    match &t.pixels {
+        // 8-bit codes stay 8-bit: sRGB colour in an sRGB format (the sampler decodes it
+        // before filtering, as the importer's decoding did), data as unorm.
+        Texels::Rgba8 { codes, srgb } if decoded => {
+            let format = if *srgb { wgpu::TextureFormat::Rgba8UnormSrgb } else { wgpu::TextureFormat::Rgba8Unorm };
+            // Level 0 is the importer's codes themselves, not a copy.
+            let mut levels = vec![Cow::Borrowed(codes.as_flattened())];
+            let mut mips: Vec<Vec<[u8; 4]>> = Vec::new();
+            let (mut lw, mut lh) = (w, h);
+            while mipmaps && (lw > 1 || lh > 1) {
+                let (next, nw, nh) = half_size_codes(mips.last().map_or(codes, |m| m), lw, lh, *srgb);
+                mips.push(next);
+                (lw, lh) = (nw, nh);
+            }
+            levels.extend(mips.into_iter().map(|m| Cow::Owned(m.into_flattened())));
+            (format, levels, 4)
+        }
+        _ => {
+            let halves = |l: &[[f32; 4]]| -> Cow<'static, [u8]> {
+                let half: Vec<half::f16> = l.iter().flatten().map(|&v| half::f16::from_f32(v)).collect();
+                Cow::Owned(bytemuck::cast_slice(&half).to_vec())
+            };
+            // One float level at a time: the GPU's half floats are what is kept.
+            let mut level: Vec<[f32; 4]> = if decoded { t.pixels.iter().collect() } else { vec![[1.0; 4]] };
+            let mut bytes = vec![halves(&level)];
+            let (mut lw, mut lh) = (w, h);
+            while mipmaps && (lw > 1 || lh > 1) {
+                let (next, nw, nh) = lacquer_schema::environment::half_size(&level, lw, lh);
+                bytes.push(halves(&next));
+                (level, lw, lh) = (next, nw, nh);
+            }
+            (wgpu::TextureFormat::Rgba16Float, bytes, 8)
         }
     }
+}
+
+/// The next mip level of 8-bit codes: the box filter of `environment::half_size`, sRGB
+/// codes averaged as linear values and encoded again.
+fn half_size_codes(codes: &[[u8; 4]], w: usize, h: usize, srgb: bool) -> (Vec<[u8; 4]>, usize, usize) {
+    let decode: [f32; 256] = std::array::from_fn(|c| {
+        let v = c as f32 / 255.0;
+        if srgb {
+            lacquer_schema::color::srgb_to_linear(v)
+        } else {
+            v
+        }
+    });
+    let (nw, nh) = ((w / 2).max(1), (h / 2).max(1));
+    let mut next = vec![[0u8; 4]; nw * nh];
+    for y in 0..nh {
+        for x in 0..nw {
+            let mut acc = [0.0f32; 4];
+            for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                let p = codes[(2 * y + dy).min(h - 1) * w + (2 * x + dx).min(w - 1)];
+                for c in 0..3 {
+                    acc[c] += decode[p[c] as usize] * 0.25;
+                }
+                acc[3] += p[3] as f32 / 255.0 * 0.25;
+            }
+            let unorm = |v: f32| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8;
+            let encode = |v: f32| if srgb { lacquer_schema::color::srgb_encode(v) } else { unorm(v) };
+            next[y * nw + x] = [encode(acc[0]), encode(acc[1]), encode(acc[2]), unorm(acc[3])];
+        }
+    }
+    (next, nw, nh)
+}
+
+/// Bytes a texture takes on the GPU, its mips included: 4 a texel for 8-bit codes, 8 (half
+/// floats) otherwise.
+pub fn texture_gpu_bytes(t: &Texture) -> u64 {
+    let decoded = t.pixels.len() == t.info.width as usize * t.info.height as usize && !t.pixels.is_empty();
+    let (mut w, mut h) = if decoded { (t.info.width as u64, t.info.height as u64) } else { (1, 1) };
+    let texel = if decoded && matches!(t.pixels, Texels::Rgba8 { .. }) { 4 } else { 8 };
+    let mut total = w * h * texel;
+    while t.info.sampler.mipmaps && (w > 1 || h > 1) {
+        (w, h) = ((w / 2).max(1), (h / 2).max(1));
+        total += w * h * texel;
+    }
+    total
+}
+
+fn upload_texture(r: &Renderer, t: &Texture) -> wgpu::TextureView {
+    let (format, levels, texel_bytes) = texture_levels(t);
+    let decoded = t.pixels.len() == t.info.width as usize * t.info.height as usize && !t.pixels.is_empty();
+    let (w, h) = if decoded { (t.info.width, t.info.height) } else { (1, 1) };
     let texture = r.device.create_texture(&wgpu::TextureDescriptor {
         label: Some(&t.info.name),
         size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
         mip_level_count: levels.len() as u32,
         sample_count: 1,
         dimension: wgpu::TextureDimension::D2,
-        format: wgpu::TextureFormat::Rgba16Float,
+        format,
         usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
         view_formats: &[],
     });
     for (mip, level) in levels.iter().enumerate() {
         let (lw, lh) = ((w >> mip).max(1), (h >> mip).max(1));
-        let half: Vec<half::f16> = level.iter().flatten().map(|&v| half::f16::from_f32(v)).collect();
         r.queue.write_texture(
             wgpu::TexelCopyTextureInfo {
                 texture: &texture,
@@ -272,8 +351,8 @@ fn upload_texture(r: &Renderer, t: &Texture) -> wgpu::TextureView {
                 origin: wgpu::Origin3d::ZERO,
                 aspect: wgpu::TextureAspect::All,
             },
-            bytemuck::cast_slice(&half),
-            wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(lw * 8), rows_per_image: None },
+            level,
+            wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(lw * texel_bytes), rows_per_image: None },
             wgpu::Extent3d { width: lw, height: lh, depth_or_array_layers: 1 },
         );
     }
@@ -715,5 +794,54 @@ impl GpuScene {
     /// Shoots every frame from now on as `shot` (the orbit, or a scene camera).
     pub fn set_shot(&mut self, shot: lacquer_schema::camera::Shot) {
         self.shot = shot;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn texture(pixels: Texels, size: u32, mipmaps: bool) -> Texture {
+        let info = TextureInfo {
+            name: "t".into(),
+            source: "t.png".into(),
+            width: size,
+            height: size,
+            color_space: lacquer_schema::ColorSpace::Srgb,
+            sampler: lacquer_schema::Sampler { mipmaps, ..Default::default() },
+            stats: None,
+        };
+        Texture { info, pixels }
+    }
+
+    #[test]
+    fn srgb_mips_average_the_decoded_values() {
+        // Black and white: the linear mean is 0.5, sRGB code 188 (not the codes' mean, 128).
+        let codes = [[0, 0, 0, 0], [255, 255, 255, 255], [0, 0, 0, 0], [255, 255, 255, 255]];
+        assert_eq!(half_size_codes(&codes, 2, 2, true), (vec![[188, 188, 188, 128]], 1, 1));
+        assert_eq!(half_size_codes(&codes, 2, 2, false), (vec![[128, 128, 128, 128]], 1, 1));
+        // An odd edge repeats its last texel, as `environment::half_size` does.
+        assert_eq!(half_size_codes(&[[10, 20, 30, 40]; 3], 3, 1, false).0, vec![[10, 20, 30, 40]]);
+    }
+
+    #[test]
+    fn eight_bit_textures_take_four_bytes_a_texel_on_the_gpu() {
+        let n = 64 * 64;
+        let codes = texture(Texels::Rgba8 { codes: vec![[1, 2, 3, 4]; n], srgb: true }, 64, true);
+        let floats = texture(Texels::Linear(vec![[0.5; 4]; n]), 64, true);
+        // 64x64 down to 1x1: 5461 texels.
+        assert_eq!(texture_gpu_bytes(&codes), 5461 * 4);
+        assert_eq!(texture_gpu_bytes(&floats), 5461 * 8);
+        let (format, levels, _) = texture_levels(&codes);
+        assert_eq!(format, wgpu::TextureFormat::Rgba8UnormSrgb);
+        assert_eq!(levels.iter().map(|l| l.len() as u64).sum::<u64>(), texture_gpu_bytes(&codes));
+        assert!(matches!(levels[0], std::borrow::Cow::Borrowed(_)), "level 0 is the importer's codes, not a copy");
+        let linear = texture(Texels::Rgba8 { codes: vec![[1, 2, 3, 4]; n], srgb: false }, 64, false);
+        assert_eq!(texture_levels(&linear).0, wgpu::TextureFormat::Rgba8Unorm);
+        assert_eq!(texture_gpu_bytes(&linear), n as u64 * 4);
+        assert_eq!(texture_levels(&floats).0, wgpu::TextureFormat::Rgba16Float);
+        // 4096 x 4096 with mips: 22,369,621 texels, 85.3 MiB as codes, 170.7 MiB as half floats.
+        let big = |t: Texels| texture(t, 4096, true);
+        assert_eq!(texture_gpu_bytes(&big(Texels::Rgba8 { codes: vec![[0; 4]; 4096 * 4096], srgb: true })), 22_369_621 * 4);
     }
 }

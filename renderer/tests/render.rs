@@ -804,7 +804,7 @@ fn vertex_colour_and_uv_set_scene(uv_set: u32) -> Scene {
         meshes: vec![coloured, base],
         instances: vec![Instance { mesh: 0, transform: at(-1.2) }, Instance { mesh: 1, transform: at(1.2) }],
         materials: vec![m],
-        textures: vec![Texture { info, pixels: vec![[0.0, 0.0, 0.0, 1.0], [1.0, 1.0, 1.0, 1.0]] }],
+        textures: vec![Texture { info, pixels: vec![[0.0, 0.0, 0.0, 1.0], [1.0, 1.0, 1.0, 1.0]].into() }],
         ..Default::default()
     }
 }

@@ -137,6 +137,13 @@ pub fn srgb_to_linear(c: f32) -> f32 {
     }
 }
 
+/// The sRGB inverse EOTF of a linear value, clamped to [0, 1] (NaN to 0), as an 8-bit code.
+pub fn srgb_encode(v: f32) -> u8 {
+    let v = if v.is_finite() { v.clamp(0.0, 1.0) } else { 0.0 };
+    let s = if v <= 0.003_130_8 { 12.92 * v } else { 1.055 * v.powf(1.0 / 2.4) - 0.055 };
+    (s * 255.0 + 0.5) as u8
+}
+
 /// Rec.709 luminance weights (the Y row of the RGB to XYZ matrix).
 pub const REC709_LUMINANCE: [f32; 3] = [0.2126, 0.7152, 0.0722];
 

@@ -16,8 +16,10 @@ pub struct Limits {
     /// Elements in one accessor, with or without a buffer view (one without is zeros the
     /// importer allocates) (`--max-accessor-elements`).
     pub max_accessor_elements: u64,
-    /// Decoded texture memory of one asset, summed over its images: 16 bytes (RGBA f32) per
-    /// pixel (`--max-texture-memory`).
+    /// Decoded texture memory of one asset, summed over its images: 4 bytes a pixel for an
+    /// 8-bit image's codes, 16 (RGBA f32) for an image decoded to floats, and 16 more for an
+    /// 8-bit image converted to floats for a colour space the GPU cannot decode
+    /// (`--max-texture-memory`).
     pub max_texture_bytes: u64,
     /// The largest frame `render` draws, in pixels on a side (`--max-frame-size`).
     pub max_frame_size: u32,

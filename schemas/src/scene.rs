@@ -53,11 +53,78 @@ pub struct Instance {
     pub transform: Mat4,
 }
 
-/// A decoded texture: RGBA, linear (sRGB already decoded), rows top to bottom.
+/// A decoded texture: RGBA, rows top to bottom.
 #[derive(Clone, Debug)]
 pub struct Texture {
     pub info: TextureInfo,
-    pub pixels: Vec<[f32; 4]>,
+    pub pixels: Texels,
+}
+
+/// A texture's texels: an 8-bit image in an sRGB or linear slot keeps its codes (4 bytes a
+/// texel, the GPU decodes sRGB in its sampler); anything else is linear floats.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Texels {
+    /// Linear Rec.709 RGBA (HDR, 16-bit and float images, colour spaces converted on the CPU).
+    Linear(Vec<[f32; 4]>),
+    /// An 8-bit image's codes as stored: sRGB-encoded colour (`srgb`; alpha linear) or
+    /// linear data.
+    Rgba8 { codes: Vec<[u8; 4]>, srgb: bool },
+}
+
+impl Default for Texels {
+    fn default() -> Self {
+        Texels::Linear(Vec::new())
+    }
+}
+
+impl From<Vec<[f32; 4]>> for Texels {
+    fn from(v: Vec<[f32; 4]>) -> Self {
+        Texels::Linear(v)
+    }
+}
+
+/// The linear value of each sRGB code.
+fn srgb_table() -> &'static [f32; 256] {
+    static TABLE: std::sync::OnceLock<[f32; 256]> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| std::array::from_fn(|c| crate::color::srgb_to_linear(c as f32 / 255.0)))
+}
+
+impl Texels {
+    pub fn len(&self) -> usize {
+        match self {
+            Texels::Linear(v) => v.len(),
+            Texels::Rgba8 { codes, .. } => codes.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Texel `i` as linear RGBA (an sRGB code decoded as the GPU's sampler decodes it).
+    pub fn get(&self, i: usize) -> [f32; 4] {
+        match self {
+            Texels::Linear(v) => v[i],
+            Texels::Rgba8 { codes, srgb: false } => codes[i].map(|c| c as f32 / 255.0),
+            Texels::Rgba8 { codes, srgb: true } => {
+                let (t, c) = (srgb_table(), codes[i]);
+                [t[c[0] as usize], t[c[1] as usize], t[c[2] as usize], c[3] as f32 / 255.0]
+            }
+        }
+    }
+
+    /// Every texel as linear RGBA, in order.
+    pub fn iter(&self) -> impl Iterator<Item = [f32; 4]> + '_ {
+        (0..self.len()).map(|i| self.get(i))
+    }
+
+    /// Bytes these texels take: 4 a texel as codes, 16 as floats.
+    pub fn bytes(&self) -> u64 {
+        match self {
+            Texels::Linear(v) => v.len() as u64 * 16,
+            Texels::Rgba8 { codes, .. } => codes.len() as u64 * 4,
+        }
+    }
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]

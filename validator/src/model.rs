@@ -171,7 +171,7 @@ fn check_material(scene: &Scene, site: &Site, out: &mut Vec<Issue>) {
             match albedo_tex {
                 Some(b) => {
                     let t = &scene.textures[b.texture];
-                    let px = t.pixels[i];
+                    let px = t.pixels.get(i);
                     [0, 1, 2].map(|k| b.factor[k] * px[if b.channels == Channels::Rgb { k } else { channel(b.channels) }])
                 }
                 None => medium.albedo.factor(),
@@ -529,7 +529,7 @@ mod tests {
                 sampler: Default::default(),
                 stats: None,
             },
-            pixels,
+            pixels: pixels.into(),
         }
     }
 

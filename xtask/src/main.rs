@@ -6,7 +6,9 @@ use std::process::ExitCode;
 const USAGE: &str = "usage: cargo xtask generate-samples DIR\n\n\
     generate-samples DIR   write the sample assets (the .glb files of samples/) into DIR, and each\n\
     \x20                      also as USD under DIR/usd/ (`cargo xtask generate-samples samples`\n\
-    \x20                      regenerates the checked-in ones)";
+    \x20                      regenerates the checked-in ones)\n\
+    textured-large SIZE FILE   write a sphere with three SIZE x SIZE 8-bit textures (a benchmark of\n\
+    \x20                      texture memory: `cargo xtask textured-large 4096 out/textured_4k.glb`)";
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -18,6 +20,21 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
+        ["textured-large", size, file] => {
+            let Ok(size) = size.parse::<u32>() else {
+                eprintln!("{USAGE}");
+                return ExitCode::from(64);
+            };
+            match xtask::samples::textured_large(size).and_then(|glb| {
+                std::fs::write(file, glb).map_err(|e| xtask::Error(format!("{file}: {e}")))
+            }) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
         ["-h" | "--help" | "help"] => {
             println!("{USAGE}");
             ExitCode::SUCCESS

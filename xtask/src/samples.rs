@@ -381,6 +381,57 @@ fn textured_normal() -> Result<Vec<u8>, Error> {
     })))
 }
 
+/// A sphere with three `size` x `size` 8-bit textures, mipmapped: sRGB base colour, a
+/// normal map and metallic-roughness (a benchmark of texture memory, not a sample).
+pub fn textured_large(size: u32) -> Result<Vec<u8>, Error> {
+    let mut b = GlbBuilder::default();
+    let (attributes, indices) = b.sphere(&uv_sphere(0.8, 48, 24, 2.0));
+    let s = size as f64;
+    let base = image::RgbImage::from_fn(size, size, |x, y| {
+        image::Rgb([(x * 255 / size) as u8, (y * 255 / size) as u8, ((x ^ y) & 0xff) as u8])
+    });
+    let normal = image::RgbImage::from_fn(size, size, |x, y| {
+        let (u, v) = (x as f64 / s * 64.0, y as f64 / s * 64.0);
+        let n = [0.3 * (u * std::f64::consts::TAU).sin(), 0.3 * (v * std::f64::consts::TAU).sin(), 1.0];
+        let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+        let enc = |c: f64| ((c / len * 0.5 + 0.5) * 255.0).round().clamp(0.0, 255.0) as u8;
+        image::Rgb([enc(n[0]), enc(n[1]), enc(n[2])])
+    });
+    let mr = image::RgbImage::from_fn(size, size, |x, y| image::Rgb([255, (y * 255 / size) as u8, (x * 255 / size) as u8]));
+    let names = ["base_color", "normal", "metal_rough"];
+    let images: Vec<Value> = [base, normal, mr]
+        .into_iter()
+        .zip(names)
+        .map(|(img, name)| {
+            let bytes = png(image::DynamicImage::ImageRgb8(img))?;
+            Ok(json!({ "name": name, "mimeType": "image/png", "bufferView": b.view(&bytes, None) }))
+        })
+        .collect::<Result<_, Error>>()?;
+    let textures: Vec<Value> = (0..3).map(|i| json!({ "name": names[i], "sampler": 0, "source": i })).collect();
+    Ok(b.finish(json!({
+        "asset": asset(),
+        "scene": 0,
+        "scenes": [{ "name": "textured_large", "nodes": [0] }],
+        "nodes": [{ "name": "textured sphere", "mesh": 0 }],
+        "meshes": [{
+            "name": "textured sphere",
+            "primitives": [{ "attributes": attributes, "indices": indices, "material": 0 }],
+        }],
+        "materials": [{
+            "name": "large textures",
+            "pbrMetallicRoughness": {
+                "baseColorTexture": { "index": 0 },
+                "metallicRoughnessTexture": { "index": 2 },
+            },
+            "normalTexture": { "index": 1 },
+        }],
+        "textures": textures,
+        "images": images,
+        // 9729 LINEAR, 9987 LINEAR_MIPMAP_LINEAR, 10497 REPEAT.
+        "samplers": [{ "magFilter": 9729, "minFilter": 9987, "wrapS": 10497, "wrapT": 10497 }],
+    })))
+}
+
 // ---------------------------------------------------------------------------------------
 // Shared pieces of the extension sweeps and the talk's materials.
 

@@ -289,7 +289,7 @@ pub fn write(scene: &Scene, stem: &str) -> Result<Vec<File>, Error> {
     for (i, t) in scene.textures.iter().enumerate() {
         let (w, h) = (t.info.width, t.info.height);
         let img = image::RgbaImage::from_fn(w, h, |x, y| {
-            let p = t.pixels[(y * w + x) as usize];
+            let p = t.pixels.get((y * w + x) as usize);
             let b = |c: f32| (c.clamp(0.0, 1.0) * 255.0).round() as u8;
             let enc = |c: f32| match t.info.color_space {
                 ColorSpace::Srgb => lacquer_importer::srgb_encode(c),

@@ -22,7 +22,7 @@ use crate::{Ctx, ImportError};
 /// A texture in use: what the scene's texture list will hold.
 pub(crate) struct TexSlot {
     pub info: TextureInfo,
-    pub pixels: Vec<[f32; 4]>,
+    pub pixels: lacquer_schema::Texels,
 }
 
 /// Everything material mapping needs besides the shader description.
@@ -31,7 +31,7 @@ pub(crate) struct Shading<'b> {
     pub slot_of: HashMap<(String, ColorSpace, Sampler), usize>,
     pub slots: Vec<TexSlot>,
     /// Decoded images by resolved path (None: could not be read).
-    pub decoded: HashMap<String, Option<crate::textures::Decoded>>,
+    pub decoded: HashMap<String, Option<crate::textures::Image>>,
     /// Bytes of files inside packages (.usdz), sent by the bridge.
     pub package_files: HashMap<String, &'b [u8]>,
     /// Lengths in the stage's units times this are metres.
@@ -390,16 +390,22 @@ impl Mapper<'_, '_, '_> {
             sampler,
             stats: None,
         };
-        let mut pixels = Vec::new();
+        let mut pixels = lacquer_schema::Texels::default();
         if self.ctx.opts.geometry {
             if !self.sh.decoded.contains_key(resolved) {
                 let d = self.decode(resolved, packaged, loc);
                 self.sh.decoded.insert(resolved.to_string(), d);
             }
             let Some(d) = self.sh.decoded.get(resolved).and_then(|d| d.as_ref()) else { return Ok(None) };
-            info.width = d.width;
-            info.height = d.height;
-            (pixels, info.stats) = crate::textures::texels(d, cs);
+            (info.width, info.height) = d.size();
+            let ctx = &*self.ctx;
+            match crate::textures::texels(d, cs, &|w, h, b| crate::textures::charge_texture(ctx, w, h, b)) {
+                Ok(made) => (pixels, info.stats) = made,
+                Err(e) => {
+                    self.warn("texture-unreadable", loc, format!("{resolved}: {e}; the fallback is used"));
+                    return Ok(None);
+                }
+            }
         }
         let i = self.sh.slots.len();
         self.sh.slots.push(TexSlot { info, pixels });
@@ -407,7 +413,7 @@ impl Mapper<'_, '_, '_> {
         Ok(Some(i))
     }
 
-    fn decode(&mut self, resolved: &str, packaged: bool, loc: &str) -> Option<crate::textures::Decoded> {
+    fn decode(&mut self, resolved: &str, packaged: bool, loc: &str) -> Option<crate::textures::Image> {
         let bytes = if packaged {
             match self.sh.package_files.get(resolved) {
                 Some(b) => b.to_vec(),

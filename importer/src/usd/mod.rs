@@ -100,9 +100,10 @@ pub fn shutdown() {
     client::kill_all();
 }
 
-/// Decodes PNG / JPEG / HDR / TGA through the image crate, EXR through the exr crate.
-pub(crate) fn decode_image(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<crate::textures::Decoded, ImportError> {
-    decode(bytes, what, &|w, h| crate::textures::charge_texture(ctx, w, h)).map_err(|problem| ImportError::Image {
+/// Decodes PNG / JPEG / HDR / TGA through the image crate (an 8-bit image keeps its codes),
+/// EXR through the exr crate.
+pub(crate) fn decode_image(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<crate::textures::Image, ImportError> {
+    decode(bytes, what, true, &|w, h, b| crate::textures::charge_texture(ctx, w, h, b)).map_err(|problem| ImportError::Image {
         file: ctx.file.clone(),
         what: what.to_string(),
         problem,
@@ -114,18 +115,32 @@ pub(crate) fn decode_image(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<crate:
 /// the image crate. Every header's size is checked against `lacquer_schema::limits` before a
 /// pixel is decoded. Gives width, height and the RGBA stored values.
 pub fn decode_texture(bytes: &[u8], name: &str) -> Result<(u32, u32, Vec<[f32; 4]>), String> {
-    decode(bytes, name, &|_, _| Ok(())).map(|d| (d.width, d.height, d.pixels))
+    decode(bytes, name, false, &|_, _, _| Ok(())).map(|i| {
+        let d = i.to_float();
+        (d.width, d.height, d.pixels)
+    })
 }
 
-fn decode(bytes: &[u8], what: &str, budget: crate::textures::Budget) -> Result<crate::textures::Decoded, String> {
+fn decode(
+    bytes: &[u8],
+    what: &str,
+    keep_8bit: bool,
+    budget: crate::textures::Budget,
+) -> Result<crate::textures::Image, String> {
+    use crate::textures::{decode_raster, decode_texture_raster, Image};
     if bytes.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
-        return crate::textures::decode_exr_within(bytes, budget);
+        return crate::textures::decode_exr_within(bytes, budget).map(Image::Float);
     }
     let name = what.trim_end_matches(']');
     let name = name.rsplit(['[', '/']).next().unwrap_or(name);
-    match image::ImageFormat::from_path(name) {
-        Ok(format) if image::guess_format(bytes).is_err() => crate::textures::decode_raster(bytes, Some(format), budget),
-        _ => crate::textures::decode_raster(bytes, None, budget),
+    let format = match image::ImageFormat::from_path(name) {
+        Ok(format) if image::guess_format(bytes).is_err() => Some(format),
+        _ => None,
+    };
+    if keep_8bit {
+        decode_texture_raster(bytes, format, budget)
+    } else {
+        decode_raster(bytes, format, budget).map(Image::Float)
     }
 }
 
