@@ -1,8 +1,12 @@
-//! A hostile corpus, generated here: headers that claim huge images (PNG, JPEG, EXR),
+//! A hostile corpus, generated here: headers that claim huge images (PNG, JPEG, EXR, HDR),
 //! accessors that claim billions of elements, a GLB whose lengths lie, a deep node chain that
-//! loops, a FIFO as a buffer, a link out of the folder. Every case is rendered: it must fail
-//! cleanly (exit 3, the file named), within a time bound, with nothing written, and no child
-//! may have used 1 GiB.
+//! loops, a FIFO and devices as buffers, links, absolute and percent-encoded paths out of the
+//! folder, USD composition (references, payloads, sublayers, a dome light's texture)
+//! reaching outside it. Every case is rendered: it must fail cleanly (exit 3, the file
+//! named), within a time bound, with nothing written, nothing left in its TMPDIR and no
+//! process of it left running, and no child may have used 1 GiB. The bridge's own faults
+//! (a hang, garbage or TF_DEBUG output on stdout, a death mid-request, a `json.py` in the
+//! working directory) are `tests/usd_bridge.rs`; a frame past the GPU timeout is below.
 
 mod common;
 mod corpus;
@@ -54,6 +58,16 @@ fn jpeg_header(w: u16, h: u16) -> Vec<u8> {
     out.extend([0xFF, 0xD9]);
     out
 }
+
+/// A Radiance HDR whose resolution line claims `w` x `h` pixels, and one scanline's scrap.
+fn hdr_header(w: u32, h: u32) -> Vec<u8> {
+    let mut out = format!("#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y {h} +X {w}\n").into_bytes();
+    out.extend([2, 2, 0, 0]);
+    out
+}
+
+/// A USD stage of one triangle under `/W`.
+const USD_MESH: &str = "def Xform \"W\" {\n    def Mesh \"a\" {\n        int[] faceVertexCounts = [3]\n        int[] faceVertexIndices = [0, 1, 2]\n        point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]\n    }\n}\n";
 
 /// The corpus triangle with a base colour image at `uri`.
 fn textured(uri: &str) -> Value {
@@ -129,6 +143,67 @@ fn write_corpus(dir: &Path) -> Vec<(&'static str, Case)> {
     cases.push(("absolute path", case(gltf("absolute", textured("/etc/hostname")), "outside the asset's folder")));
     cases.push(("encoded ..", case(gltf("encoded", textured("%2E%2E/%2E%2E/etc/hostname")), "refused")));
 
+    std::fs::write(dir.join("wide.hdr"), hdr_header(100_000, 100_000)).unwrap();
+    cases.push((
+        "hdr texture 100000x100000",
+        case(gltf("hdr_wide", textured("wide.hdr")), "over the limit of 16384 on a side"),
+    ));
+    let mut env = case(gltf("plain_hdr", corpus::triangle(Some("t.bin"))), "over the limit of 16384 on a side");
+    env.extra = vec!["--env".into(), dir.join("wide.hdr").display().to_string()];
+    env.names = dir.join("wide.hdr");
+    cases.push(("hdr environment 100000x100000", env));
+
+    // Devices as buffers and images, where a root allows their folder: still not regular files.
+    #[cfg(unix)]
+    for (name, doc) in [("dev_zero", corpus::triangle(Some("/dev/zero"))), ("dev_urandom", textured("/dev/urandom"))] {
+        let mut c = case(gltf(name, doc), "which is a device, not a regular file");
+        c.extra = vec!["--allow-root".into(), "/dev".into()];
+        cases.push((name, c));
+    }
+    #[cfg(unix)]
+    {
+        std::os::unix::fs::symlink("/dev/zero", dir.join("zero.bin")).unwrap();
+        let mut c = case(gltf("dev_link", corpus::triangle(Some("zero.bin"))), "which is a device, not a regular file");
+        c.extra = vec!["--allow-root".into(), "/dev".into()];
+        cases.push(("link to /dev/zero", c));
+    }
+
+    // USD composition reaching out of the asset's folder (`asset/`): a reference, a payload,
+    // a sublayer through a link, a dome light's texture.
+    let sub = dir.join("asset");
+    std::fs::create_dir(&sub).unwrap();
+    std::fs::write(dir.join("outside.usda"), format!("#usda 1.0\n(\n    defaultPrim = \"W\"\n)\n{USD_MESH}")).unwrap();
+    std::fs::copy(root().join("importer/tests/data/fuzz/exr-data-window-2097152-wide.exr"), dir.join("outside.exr")).unwrap();
+    let usd = |name: &str, text: String| {
+        let p = sub.join(format!("{name}.usda"));
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    let outside = "outside the asset's folder and every allowed root";
+    let arc = |kind: &str| format!("#usda 1.0\ndef Xform \"X\" (\n    prepend {kind} = @../outside.usda@\n)\n{{\n}}\n");
+    cases.push(("USD reference outside", case(usd("reference", arc("references")), outside)));
+    cases.push(("USD payload outside", case(usd("payload", arc("payload")), outside)));
+    #[cfg(unix)]
+    {
+        std::os::unix::fs::symlink(dir.join("outside.usda"), sub.join("link.usda")).unwrap();
+        cases.push((
+            "USD sublayer through a link",
+            case(usd("sublayer", format!("#usda 1.0\n(\n    subLayers = [@./link.usda@]\n)\n{USD_MESH}")), outside),
+        ));
+    }
+    cases.push((
+        "USD dome texture outside",
+        case(
+            usd(
+                "dome",
+                format!(
+                    "#usda 1.0\n{USD_MESH}def DomeLight \"Sky\" {{\n    asset inputs:texture:file = @../outside.exr@\n}}\n"
+                ),
+            ),
+            outside,
+        ),
+    ));
+
     // An EXR environment whose header claims 2097152 x 128 pixels.
     let exr = root().join("importer/tests/data/fuzz/exr-data-window-2097152-wide.exr");
     let mut env = case(gltf("plain", corpus::triangle(Some("t.bin"))), "2097152x128 pixels");
@@ -136,6 +211,22 @@ fn write_corpus(dir: &Path) -> Vec<(&'static str, Case)> {
     env.names = exr;
     cases.push(("EXR environment 2097152x128", env));
     cases
+}
+
+/// Processes whose command line names `marker` (the bridge's script lives in its TMPDIR).
+#[cfg(target_os = "linux")]
+fn running_with(marker: &Path) -> Vec<String> {
+    let marker = marker.display().to_string();
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        if let Ok(cmdline) = std::fs::read(e.path().join("cmdline")) {
+            let cmdline = String::from_utf8_lossy(&cmdline).replace('\0', " ");
+            if e.file_name().to_string_lossy().parse::<u32>().is_ok() && cmdline.contains(&marker) {
+                out.push(cmdline);
+            }
+        }
+    }
+    out
 }
 
 /// The largest resident set of any child this process waited for, in bytes.
@@ -150,10 +241,13 @@ fn children_peak_bytes() -> u64 {
 fn every_hostile_asset_fails_cleanly_in_seconds_with_nothing_written() {
     let dir = tempfile::tempdir().unwrap();
     let cases = write_corpus(dir.path());
+    let tmp = dir.path().join("tmp");
     for (name, case) in &cases {
         let out = dir.path().join("out");
+        std::fs::create_dir_all(&tmp).unwrap();
         let t = Instant::now();
         let o = lacquer()
+            .env("TMPDIR", &tmp)
             .arg("render")
             .arg(&case.asset)
             .args(["--turntable", "1", "--size", "16x16", "--out"])
@@ -168,13 +262,16 @@ fn every_hostile_asset_fails_cleanly_in_seconds_with_nothing_written() {
         assert!(err.contains(&case.names.display().to_string()), "{name}: the message does not name the file: {err}");
         assert!(err.contains(case.expect), "{name}: no `{}` in {err}", case.expect);
         assert!(entries(&out).is_empty(), "{name}: {:?}", entries(&out));
+        assert!(entries(&tmp).is_empty(), "{name}: left in TMPDIR: {:?}", entries(&tmp));
+        #[cfg(target_os = "linux")]
+        assert!(running_with(&tmp).is_empty(), "{name}: still running: {:?}", running_with(&tmp));
     }
     #[cfg(unix)]
     {
         let peak = children_peak_bytes();
         assert!(peak < 1 << 30, "a child peaked at {peak} bytes");
     }
-    assert!(cases.len() >= 13, "{}", cases.len());
+    assert!(cases.len() >= 22, "{}", cases.len());
 }
 
 /// A device that does not finish a frame in time: a read-back timeout far under what the
