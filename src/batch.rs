@@ -48,8 +48,13 @@ impl Job {
     /// frame selection, the adapter and the GPU timeout, and the import options.
     pub fn fingerprint(&self) -> String {
         let real = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
-        let render =
-            RenderArgs { frames: None, adapter: None, gpu_timeout: None, env: self.render.env.as_deref().map(real), ..self.render.clone() };
+        let render = RenderArgs {
+            frames: None,
+            adapter: None,
+            gpu_timeout: None,
+            env: self.render.env.as_deref().map(real),
+            ..self.render.clone()
+        };
         let doc = serde_json::json!({
             "asset": self.asset.as_deref().map(real),
             "render": render,

@@ -113,11 +113,9 @@ impl Image {
     pub(crate) fn to_float(&self) -> Decoded {
         match self {
             Image::Float(d) => d.clone(),
-            Image::Rgba8 { width, height, codes } => Decoded {
-                width: *width,
-                height: *height,
-                pixels: codes.iter().map(|c| c.map(|v| v as f32 / 255.0)).collect(),
-            },
+            Image::Rgba8 { width, height, codes } => {
+                Decoded { width: *width, height: *height, pixels: codes.iter().map(|c| c.map(|v| v as f32 / 255.0)).collect() }
+            }
         }
     }
 }
@@ -237,7 +235,11 @@ pub(crate) fn decode_raster(bytes: &[u8], format: Option<image::ImageFormat>, bu
 }
 
 /// [`decode_raster`] for a texture: an 8-bit image keeps its codes.
-pub(crate) fn decode_texture_raster(bytes: &[u8], format: Option<image::ImageFormat>, budget: Budget) -> Result<Image, String> {
+pub(crate) fn decode_texture_raster(
+    bytes: &[u8],
+    format: Option<image::ImageFormat>,
+    budget: Budget,
+) -> Result<Image, String> {
     raster(bytes, format, true, budget)
 }
 
@@ -398,8 +400,7 @@ pub(crate) fn build_textures(ctx: &mut Ctx, doc: &Document, buffers: &[Vec<u8>])
                     let g = f32::from_bits(g);
                     let mut f = d.to_float();
                     f.pixels.iter_mut().for_each(|p| p[3] = (1.0 - g * p[3]).clamp(0.0, 1.0));
-                    budget(f.width as u64, f.height as u64, 16)
-                        .and_then(|()| texels(&Image::Float(f), cs, &|_, _, _| Ok(())))
+                    budget(f.width as u64, f.height as u64, 16).and_then(|()| texels(&Image::Float(f), cs, &|_, _, _| Ok(())))
                 }
             };
             (pixels, info.stats) = made.map_err(|problem| ImportError::Image {

@@ -25,9 +25,9 @@ fn main() -> ExitCode {
                 eprintln!("{USAGE}");
                 return ExitCode::from(64);
             };
-            match xtask::samples::textured_large(size).and_then(|glb| {
-                std::fs::write(file, glb).map_err(|e| xtask::Error(format!("{file}: {e}")))
-            }) {
+            match xtask::samples::textured_large(size)
+                .and_then(|glb| std::fs::write(file, glb).map_err(|e| xtask::Error(format!("{file}: {e}"))))
+            {
                 Ok(()) => ExitCode::SUCCESS,
                 Err(e) => {
                     eprintln!("error: {e}");
