@@ -449,9 +449,10 @@ impl RenderSession {
     ) -> Result<Vec<PathBuf>, CliError> {
         settings.frame_numbers()?;
         self.renderer.set_default_light(!settings.no_default_light);
-        self.renderer.set_gpu_timeout(std::time::Duration::from_secs_f64(
-            settings.gpu_timeout.unwrap_or(lacquer_schema::limits::DEFAULT_GPU_TIMEOUT_SECONDS as f64),
-        ));
+        // A farm plan's value did not pass the flag's parser.
+        let seconds = settings.gpu_timeout.unwrap_or(lacquer_schema::limits::DEFAULT_GPU_TIMEOUT_SECONDS as f64);
+        parse_gpu_timeout(&seconds.to_string()).map_err(|e| CliError::Usage(format!("gpu_timeout: {e}")))?;
+        self.renderer.set_gpu_timeout(std::time::Duration::from_secs_f64(seconds));
         self.renderer.set_aovs(settings.aovs());
         self.renderer.set_background(match settings.background {
             BackgroundName::Backdrop => lacquer_renderer::Background::Backdrop,

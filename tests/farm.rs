@@ -268,3 +268,19 @@ fn farm_schema_prints_the_checked_in_file() {
         std::fs::read_to_string(root().join("schemas/lacquer-farm-plan.schema.json")).unwrap()
     );
 }
+
+/// A plan's `gpu_timeout` passes the same check as `--gpu-timeout`: a value the flag would
+/// refuse is exit 64 naming the key, before anything renders.
+#[test]
+fn a_plans_gpu_timeout_is_checked_like_the_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let jobs = plan(dir.path(), "slurm", 2, &[]);
+    let plan_path = jobs.join("plan.json");
+    let mut p = read_plan(&jobs);
+    p["jobs"][0]["render"]["gpu_timeout"] = serde_json::json!(-1.0);
+    std::fs::write(&plan_path, serde_json::to_string(&p).unwrap()).unwrap();
+    let o = lacquer().args(["farm", "task"]).arg(&plan_path).arg("0").env_remove("SLURM_ARRAY_TASK_ID").output().unwrap();
+    assert_eq!(o.status.code(), Some(64), "{}", text(&o));
+    assert!(stderr(&o).contains("gpu_timeout: `-1` is not a number of seconds above 0"), "{}", text(&o));
+    assert!(entries(&dir.path().join("renders/sheen")).is_empty());
+}
