@@ -17,7 +17,7 @@ pub use frame::{Frame, TurntableError};
 pub use ibl::IblSettings;
 pub use lacquer_schema::camera::{turntable_view, View};
 pub use lacquer_schema::environment::EnvironmentSource;
-pub use scene_gpu::GpuScene;
+pub use scene_gpu::{texture_gpu_bytes, GpuScene};
 pub use timing::{FrameTime, TIMING_SAMPLES};
 
 /// Colour target format: half float blends and resolves on every adapter.
@@ -84,6 +84,10 @@ pub enum RenderError {
     Environment(String),
     #[error("GPU error: {0}")]
     Gpu(String),
+    /// The device did not finish a frame within the read-back timeout: hung, or far
+    /// slower than the timeout allows.
+    #[error("the GPU did not finish the {what} within {seconds} s ({flag} raises it); the device may be hung", flag = lacquer_schema::limits::GPU_TIMEOUT_FLAG)]
+    Timeout { what: String, seconds: f64 },
     #[error("{0}")]
     Scene(String),
 }

@@ -172,7 +172,7 @@ fn check_material(scene: &Scene, site: &Site, out: &mut Vec<Issue>) {
             match albedo_tex {
                 Some(b) => {
                     let t = &scene.textures[b.texture];
-                    let px = t.pixels[i];
+                    let px = t.pixels.get(i);
                     [0, 1, 2].map(|k| b.factor[k] * px[if b.channels == Channels::Rgb { k } else { channel(b.channels) }])
                 }
                 None => medium.albedo.factor(),
@@ -315,6 +315,9 @@ fn normal_stats(t: &Texture, decode: impl Fn(f32) -> f32) -> (f32, f32, Option<u
     (bad as f32 / n as f32, (blue / n as f64) as f32, first)
 }
 
+/// A decoding of stored texel values.
+type Decode = fn(f32) -> f32;
+
 fn check_textures(scene: &Scene, site: &Site, seen: &mut BTreeSet<(usize, &'static str)>, out: &mut Vec<Issue>) {
     for (ti, color, slot) in slots(site.material) {
         let Some(t) = scene.textures.get(ti) else { continue };
@@ -378,9 +381,6 @@ fn check_textures(scene: &Scene, site: &Site, seen: &mut BTreeSet<(usize, &'stat
 /// mean of each band of viewing angle, with its standard error.
 /// Per band of cos(theta): (its lower bound, the mean, the standard error).
 pub type FurnaceBands = Vec<(f32, f64, f64)>;
-
-/// A texel decoding: stored value to the value the check reads.
-type Decode = fn(f32) -> f32;
 
 pub fn furnace(material: &Material, textures: Vec<Texture>) -> (Result<FurnaceBands, String>, Vec<Texture>) {
     let mut m = material.clone();
@@ -538,7 +538,7 @@ mod tests {
                 sampler: Default::default(),
                 stats: None,
             },
-            pixels,
+            pixels: pixels.into(),
         }
     }
 
