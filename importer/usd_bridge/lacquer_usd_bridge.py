@@ -16,6 +16,8 @@
 #             or {"bridge": "lacquer-usd", "protocol": N, "error": "no-pxr", "message": ...}
 #   client -> request frame: JSON {"op": "import", "path": ..., "variants": [[set, name]...],
 #             "geometry": bool, "roots": [resolved folder...] or null (anywhere)} or
+#             {"op": "validate", "path": ..., "variants": ..., "roots": ...} (UsdValidation's registered
+#             validators and Lacquer's own USD checks over the composed stage) or
 #             {"op": "quit"}; with LACQUER_BRIDGE_TEST_OPS=1 in the environment only, the
 #             test-only ops "sleep", "crash" and "access" (the file-access rule's verdicts
 #             on "paths" under "roots") (and every import first sleeps
@@ -686,6 +688,173 @@ def import_stage(req):
     return header, blob
 
 
+# Every validator usd-core registers, loaded once per bridge process (a batch).
+_VALIDATORS = None
+
+ERROR_TYPES = {"Error": "error", "Warn": "warning", "Info": "info", "None_": "hint"}
+
+
+def _strongest_layer(prim):
+    """The layer of a prim's strongest spec: where its opinion is authored."""
+    try:
+        stack = prim.GetPrimStack()
+    except Exception:
+        stack = None
+    return stack[0].layer.identifier if stack else None
+
+
+def _site(site):
+    """[path, layer] of a UsdValidation error site: a prim or property (and the layer of
+    its strongest spec), or a layer alone."""
+    path, layer = None, None
+    if site.IsProperty():
+        prop = site.GetProperty()
+        path = str(prop.GetPath())
+        layer = _strongest_layer(prop.GetPrim())
+    elif site.IsPrim():
+        prim = site.GetPrim()
+        path = str(prim.GetPath())
+        layer = _strongest_layer(prim)
+    if layer is None and site.GetLayer():
+        layer = site.GetLayer().identifier
+    return [path, layer]
+
+
+def _input_value(shader, name):
+    """An input's value, through connections to interface inputs."""
+    inp = shader.GetInput(name)
+    if not inp:
+        return None
+    for attr in inp.GetValueProducingAttributes(False):
+        v = attr.Get()
+        if v is not None:
+            return str(v)
+    v = inp.Get()
+    return str(v) if v is not None else None
+
+
+# Shaders that read a texture-coordinate primvar by name: the input naming it.
+PRIMVAR_READERS = {"UsdPrimvarReader_float2": "varname", "ND_texcoord_vector2": None,
+                   "ND_geompropvalue_vector2": "geomprop"}
+
+
+def _primvar_reads(material):
+    """[(shader path, primvar name)] of the texture-coordinate readers in a material's network."""
+    out = []
+    for prim in Usd.PrimRange(material.GetPrim()):
+        if not prim.IsA(UsdShade.Shader):
+            continue
+        shader = UsdShade.Shader(prim)
+        sid = str(shader.GetShaderId() or "")
+        if sid not in PRIMVAR_READERS:
+            continue
+        name = PRIMVAR_READERS[sid]
+        # ND_texcoord_vector2 reads UV set `index` (0: st).
+        var = _input_value(shader, name) if name else ("st" if (_input_value(shader, "index") or "0") == "0" else None)
+        if var:
+            out.append((str(prim.GetPath()), var))
+    return out
+
+
+def lacquer_checks(stage):
+    """Lacquer's own USD checks, what UsdValidation does not look at: gprims that bind no
+    material (drawn with the fallback material), and texture-coordinate primvars a
+    material's reader names that the mesh lacks (its textures are read at (0, 0))."""
+    found = []
+    pred = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
+    it = iter(Usd.PrimRange(stage.GetPseudoRoot(), pred))
+    for prim in it:
+        img = UsdGeom.Imageable(prim)
+        if img:
+            vis = img.GetVisibilityAttr().Get()
+            purpose = img.GetPurposeAttr().Get()
+            if vis == UsdGeom.Tokens.invisible or purpose in (UsdGeom.Tokens.guide, UsdGeom.Tokens.proxy):
+                it.PruneChildren()
+                continue
+        if not prim.IsA(UsdGeom.Gprim):
+            continue
+        path = str(prim.GetPath())
+        binding = UsdShade.MaterialBindingAPI(prim)
+        mats = []
+        mat, _ = binding.ComputeBoundMaterial()
+        if mat:
+            mats.append(mat)
+        for sub in binding.GetMaterialBindSubsets():
+            smat, _ = UsdShade.MaterialBindingAPI(sub.GetPrim()).ComputeBoundMaterial()
+            if smat:
+                mats.append(smat)
+        if not mats:
+            # A binding whose target is not a Material is the importer's
+            # material-binding-unresolved: not reported twice.
+            bound = False
+            p = prim
+            while p and not p.IsPseudoRoot():
+                rel = UsdShade.MaterialBindingAPI(p).GetDirectBindingRel()
+                if rel and rel.GetTargets():
+                    bound = True
+                    break
+                p = p.GetParent()
+            if not bound:
+                found.append(["gprim-unbound", path, _strongest_layer(prim),
+                              "%s %s binds no material (nor does any ancestor): it renders with the fallback material"
+                              % (prim.GetTypeName(), path)])
+            continue
+        pvapi = UsdGeom.PrimvarsAPI(prim)
+        seen = set()
+        for m in mats:
+            for reader, var in _primvar_reads(m):
+                if (var, reader) in seen:
+                    continue
+                seen.add((var, reader))
+                pv = pvapi.FindPrimvarWithInheritance(var)
+                if not pv or not pv.HasValue():
+                    found.append(["primvar-missing", path, _strongest_layer(prim),
+                                  "%s has no primvar %r, which %s (in material %s) reads as texture coordinates: "
+                                  "its textures are sampled at (0, 0)" % (path, var, reader, m.GetPath())])
+    return found
+
+
+def validate_stage(req):
+    """Every validator usd-core registers (UsdValidation's registry, one ValidationContext
+    over all of them) run on the composed stage, then Lacquer's own checks."""
+    global _VALIDATORS
+    from pxr import UsdValidation
+    path = req["path"]
+    try:
+        root = Sdf.Layer.FindOrOpen(path)
+    except Tf.ErrorException as e:
+        raise BridgeError("stage", tf_message(e))
+    if root is None:
+        raise BridgeError("stage", "usd-core could not read it as a usda, usdc or usdz layer (Sdf.Layer.FindOrOpen gave nothing)")
+    check_layer_closure(root, req.get("roots"))
+    try:
+        stage = Usd.Stage.Open(root, Usd.Stage.LoadAll)
+    except Tf.ErrorException as e:
+        raise BridgeError("stage", tf_message(e))
+    if stage is None:
+        raise BridgeError("stage", "USD could not open the stage")
+    select_variants(stage, req.get("variants") or [], [])
+    if _VALIDATORS is None:
+        registry = UsdValidation.ValidationRegistry()
+        _VALIDATORS = [v for v in registry.GetOrLoadAllValidators() if not v.GetMetadata().isSuite]
+    errors = []
+    for e in UsdValidation.ValidationContext(_VALIDATORS).Validate(stage):
+        if e.HasNoError():
+            continue
+        v = e.GetValidator()
+        meta = v.GetMetadata() if v else None
+        errors.append({
+            "identifier": str(e.GetIdentifier()),
+            "validator": str(meta.name) if meta else "",
+            "doc": str(meta.doc) if meta else "",
+            "severity": ERROR_TYPES.get(e.GetType().name, "warning"),
+            "message": str(e.GetMessage()),
+            "sites": [_site(s) for s in e.GetSites()],
+        })
+    return {"validators": sorted(str(v.GetMetadata().name) for v in _VALIDATORS),
+            "errors": errors, "lacquer": lacquer_checks(stage), "arrays": []}
+
+
 def schema_registered():
     """Loads usd-core's schema registry now, while the plugin's folder still exists (it is
     removed after the hello): does it know the layered model's API schema?"""
@@ -711,6 +880,8 @@ def main():
                 if import_sleep > 0:  # tests only: a slow stage
                     time.sleep(import_sleep)
                 header, blob = import_stage(req)
+            elif op == "validate":
+                header = validate_stage(req)
             elif op == "sleep" and TEST_OPS:  # tests: a request that never answers in time
                 time.sleep(float(req.get("seconds", 60)))
                 header = {"arrays": []}

@@ -197,6 +197,103 @@ fn matrix(v: &Value) -> Option<Mat4> {
     m.is_finite().then_some(m)
 }
 
+/// One finding of usd-core's UsdValidation (`UsdValidationError`), as the bridge reports it.
+#[derive(Clone, Debug)]
+pub struct UsdValidationError {
+    /// `validator:Name.ErrorName`, verbatim (`usdValidation:StageMetadataChecker.MissingDefaultPrim`).
+    pub identifier: String,
+    /// The validator's name (`usdValidation:StageMetadataChecker`) and its documentation.
+    pub validator: String,
+    pub doc: String,
+    /// UsdValidationErrorType: Error, Warn, Info, None as error, warning, info, hint.
+    pub severity: Severity,
+    pub message: String,
+    /// Prim or property path and layer identifier of each site.
+    pub sites: Vec<(Option<String>, Option<String>)>,
+}
+
+/// A finding of Lacquer's own USD checks (the bridge's `lacquer_checks`).
+#[derive(Clone, Debug)]
+pub struct UsdCheckFinding {
+    /// `gprim-unbound` or `primvar-missing`.
+    pub kind: String,
+    pub prim_path: String,
+    pub layer: Option<String>,
+    pub message: String,
+}
+
+/// What `validate_stage` found.
+#[derive(Clone, Debug, Default)]
+pub struct StageValidation {
+    /// The names of the validators that ran (every one usd-core registers).
+    pub validators: Vec<String>,
+    pub errors: Vec<UsdValidationError>,
+    pub lacquer: Vec<UsdCheckFinding>,
+}
+
+fn severity_of(name: &str) -> Severity {
+    match name {
+        "error" => Severity::Error,
+        "info" => Severity::Info,
+        "hint" => Severity::Hint,
+        _ => Severity::Warning,
+    }
+}
+
+/// Runs every validator usd-core registers (UsdValidation) and Lacquer's own USD checks on
+/// the stage, in the shared bridge (one process per batch), under the same file-access
+/// policy and variant selections as [`crate::load`].
+pub fn validate_stage(path: &Path, opts: &ImportOptions) -> Result<StageValidation, ImportError> {
+    let file = path.display().to_string();
+    let abs = crate::access::Policy::everywhere().check(path).map_err(|r| ImportError::from_named(&file, "the asset", r))?;
+    let base_dir = abs.parent().map_or_else(|| Path::new(".").to_path_buf(), Path::to_path_buf);
+    let access = crate::access::Policy::new(&base_dir, &opts.allow_roots, opts.allow_outside_textures);
+    let req = json!({
+        "op": "validate",
+        "path": abs.display().to_string(),
+        "variants": opts.usd.variants.iter().map(|(s, v)| json!([s, v])).collect::<Vec<_>>(),
+        "roots": access.roots().map(|r| r.iter().map(|p| p.display().to_string()).collect::<Vec<_>>()),
+    });
+    let (header, _) = bridge_request(&file, &req, &opts.usd)?;
+    let text = |v: &Value, k: &str| v.get(k).and_then(Value::as_str).unwrap_or("").to_string();
+    let opt = |v: Option<&Value>| v.and_then(Value::as_str).map(str::to_string);
+    let errors = header.get("errors").and_then(Value::as_array).into_iter().flatten();
+    let lacquer = header.get("lacquer").and_then(Value::as_array).into_iter().flatten();
+    Ok(StageValidation {
+        validators: header
+            .get("validators")
+            .and_then(Value::as_array)
+            .into_iter()
+            .flatten()
+            .filter_map(|v| v.as_str().map(str::to_string))
+            .collect(),
+        errors: errors
+            .map(|e| UsdValidationError {
+                identifier: text(e, "identifier"),
+                validator: text(e, "validator"),
+                doc: text(e, "doc"),
+                severity: severity_of(&text(e, "severity")),
+                message: text(e, "message"),
+                sites: e
+                    .get("sites")
+                    .and_then(Value::as_array)
+                    .into_iter()
+                    .flatten()
+                    .map(|s| (opt(s.get(0)), opt(s.get(1))))
+                    .collect(),
+            })
+            .collect(),
+        lacquer: lacquer
+            .map(|f| UsdCheckFinding {
+                kind: opt(f.get(0)).unwrap_or_default(),
+                prim_path: opt(f.get(1)).unwrap_or_default(),
+                layer: opt(f.get(2)),
+                message: opt(f.get(3)).unwrap_or_default(),
+            })
+            .collect(),
+    })
+}
+
 /// Imports a USD stage.
 pub(crate) fn import(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportError> {
     let usd_opts = &opts.usd;
@@ -326,7 +423,8 @@ pub(crate) fn import(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportE
                     return Err(ImportError::from_refusal(&file, "the dome light's texture", &env.display().to_string(), r))
                 }
             }
-        }    }
+        }
+    }
     scene.textures = shading.slots.into_iter().map(|s| Texture { info: s.info, pixels: s.pixels }).collect();
     scene.diagnostics = std::mem::take(&mut ctx.diagnostics);
     Ok(scene)
