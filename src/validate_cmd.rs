@@ -75,6 +75,11 @@ pub struct ValidateArgs {
     /// receives (LAYER_ENERGY_GAIN).
     #[arg(long)]
     pub furnace: bool,
+    /// Render a small turntable of every asset on the GPU adapter (lavapipe counts) and
+    /// scan it for NaN / Inf pixels (RENDER_NAN_PIXELS) and frames the asset does not
+    /// appear in (RENDER_EMPTY_FRAME). Without an adapter the check is reported skipped.
+    #[arg(long)]
+    pub render: bool,
     #[command(flatten)]
     pub input: InputArgs,
 }
@@ -122,6 +127,100 @@ fn explain(code: &str) -> Result<String, CliError> {
         r.help,
         r.source.map(|s| format!("Source: {s}\n")).unwrap_or_default()
     ))
+}
+
+const TURNTABLE_CHECK: &str = "render.turntable";
+/// The turntable `--render` draws: small, few frames, one sample a pixel.
+const TURNTABLE_SIZE: (u32, u32) = (64, 64);
+const TURNTABLE_FRAMES: u32 = 4;
+
+/// `--render`: a small turntable of the asset on the adapter, scanned for pixels that are
+/// not finite non-negative numbers and for frames where the depth AOV hits nothing.
+fn turntable_check(
+    asked: bool,
+    renderer: &std::sync::Mutex<Option<Result<lacquer_renderer::Renderer, String>>>,
+    path: &Path,
+    scene: &lacquer_schema::Scene,
+    raw: &mut lacquer_validator::report::RawAsset,
+) {
+    use lacquer_validator::report::{CheckRun, Issue, Pixel};
+    let skip = |raw: &mut lacquer_validator::report::RawAsset, why: String| {
+        raw.checks.push(CheckRun { name: TURNTABLE_CHECK.into(), skipped: Some(why.clone()) });
+        raw.issues.push(Issue::new(&codes::LQ_CHECK_SKIPPED, TURNTABLE_CHECK, format!("no turntable was rendered: {why}")));
+    };
+    if !asked {
+        raw.checks.push(CheckRun { name: TURNTABLE_CHECK.into(), skipped: Some("opt-in: --render".into()) });
+        return;
+    }
+    let mut guard = renderer.lock().unwrap_or_else(|p| p.into_inner());
+    let r = guard.get_or_insert_with(|| {
+        let mut r = lacquer_renderer::Renderer::new(None).map_err(|e| e.to_string())?;
+        r.set_environment(&lacquer_schema::environment::EnvironmentSource::Studio).map_err(|e| e.to_string())?;
+        r.set_aovs(lacquer_renderer::Aovs { depth: true, ..Default::default() });
+        Ok(r)
+    });
+    let r = match r {
+        Ok(r) => r,
+        Err(why) => return skip(raw, why.clone()),
+    };
+    let options = lacquer_compiler::CompileOptions { multisampled: false, ..r.compile_options(scene) };
+    let rendered = lacquer_compiler::compile_scene(scene, &options)
+        .map_err(|e| e.to_string())
+        .and_then(|compiled| {
+            r.upload_scene_for(scene, &compiled, 1, lacquer_renderer::Aovs { depth: true, ..Default::default() })
+                .map_err(|e| e.to_string())
+        })
+        .and_then(|gpu| {
+            let mut frames = Vec::new();
+            r.render_turntable(&gpu, TURNTABLE_SIZE, TURNTABLE_FRAMES, 0..=TURNTABLE_FRAMES - 1, |n, f| {
+                frames.push((n, f));
+                Ok::<(), ()>(())
+            })
+            .map_err(|e| match e {
+                lacquer_renderer::TurntableError::Render(e) => e.to_string(),
+                lacquer_renderer::TurntableError::Sink(()) => "the frame sink failed".into(),
+            })?;
+            Ok(frames)
+        });
+    let frames = match rendered {
+        Ok(frames) => frames,
+        // The shader check reports a shader that does not build; this is what is left.
+        Err(why) => return skip(raw, format!("{}: the scene did not render: {why}", path.display())),
+    };
+    raw.checks.push(CheckRun { name: TURNTABLE_CHECK.into(), skipped: None });
+    let mut covered = 0usize;
+    for (n, frame) in &frames {
+        let bad: Vec<usize> = (0..(frame.width * frame.height) as usize)
+            .filter(|&i| frame.rgba[4 * i..4 * i + 4].iter().any(|v| !v.is_finite() || v.to_f32() < 0.0))
+            .collect();
+        if let Some(&first) = bad.first() {
+            let (x, y) = (first as u32 % frame.width, first as u32 / frame.width);
+            raw.issues.push(Issue {
+                pixel: Some(Pixel { frame: *n, x, y }),
+                ..Issue::new(
+                    &codes::RENDER_NAN_PIXELS,
+                    TURNTABLE_CHECK,
+                    format!(
+                        "frame {n} of a {TURNTABLE_FRAMES}-frame {}x{} turntable has {} pixels that are NaN, infinite or negative; the first at ({x}, {y})",
+                        frame.width,
+                        frame.height,
+                        bad.len()
+                    ),
+                )
+            });
+        }
+        covered += frame.aovs.depth.as_ref().map_or(0, |z| z.iter().filter(|d| d.is_finite()).count());
+    }
+    if covered == 0 {
+        raw.issues.push(Issue::new(
+            &codes::RENDER_EMPTY_FRAME,
+            TURNTABLE_CHECK,
+            format!(
+                "no pixel of the {TURNTABLE_FRAMES} turntable frames shows the asset (units: {}); a wrong upAxis or metersPerUnit, or nothing drawable",
+                scene.units.as_ref().map_or("none given".to_string(), |u| format!("metersPerUnit {}, upAxis {}", u.meters_per_unit, u.up_axis))
+            ),
+        ));
+    }
 }
 
 /// Files a folder holds, recursively, in a stable order. Dot-folders are skipped, and
@@ -294,6 +393,11 @@ pub fn run(args: &ValidateArgs) -> Result<i32, CliError> {
             inputs.push(p.clone());
         }
     }
+    // The GPU adapter, opened by the first asset that renders (Err: why there is none).
+    let renderer: std::sync::Mutex<Option<Result<lacquer_renderer::Renderer, String>>> = Default::default();
+    let turntable = |path: &Path, scene: &lacquer_schema::Scene, raw: &mut lacquer_validator::report::RawAsset| {
+        turntable_check(args.render, &renderer, path, scene, raw)
+    };
     let opts = lacquer_validator::Options {
         allow_outside: args.input.allow_outside_textures,
         allow_roots: args.input.allow_roots.clone(),
@@ -301,7 +405,7 @@ pub fn run(args: &ValidateArgs) -> Result<i32, CliError> {
         no_resources: args.no_resources,
         furnace: args.furnace,
         usd: args.input.import_options().usd,
-        scene_check: None,
+        scene_check: Some(&turntable),
     };
     let bar = crate::render_cmd::progress_bar(inputs.len() > 1, inputs.len() as u64, "assets");
     let mut assets = Vec::new();

@@ -440,7 +440,7 @@ fn a_fifo_as_input_or_buffer_is_reported_and_never_read() {
 }
 
 #[test]
-fn usd_stages_run_the_importer_and_report_usd_validation_as_skipped() {
+fn usd_stages_run_usd_validation_and_the_importer() {
     let stage = root().join("../shared/assets/usd-wg/test_assets/MaterialXTest/basic.usda");
     assert!(stage.is_file(), "{} missing", stage.display());
     let o = lacquer(&root()).arg("validate").arg(&stage).args(["--format", "json"]).output().unwrap();
@@ -449,7 +449,8 @@ fn usd_stages_run_the_importer_and_report_usd_validation_as_skipped() {
     let a = &r["assets"][0];
     assert_eq!(a["mimeType"], "model/vnd.usda");
     let checks = a["checks"].as_array().unwrap();
-    assert!(checks.iter().any(|c| c["name"] == "usd.validation" && c["skipped"].is_string()), "{a}");
-    assert!(checks.iter().any(|c| c["name"] == "import" && c.get("skipped").is_none()), "{a}");
-    assert!(codes_of(a).contains(&"LQ_CHECK_SKIPPED".to_string()), "{a}");
+    for name in ["usd.validation", "usd.lacquer", "import", "render.shader"] {
+        assert!(checks.iter().any(|c| c["name"] == name && c.get("skipped").is_none()), "{name}: {a}");
+    }
+    assert!(!codes_of(a).contains(&"LQ_CHECK_SKIPPED".to_string()), "{a}");
 }

@@ -2,8 +2,9 @@
 //! `lacquer validate --list-rules` / `--explain` and every report format read it.
 //!
 //! Codes are glTF-Validator's own, verbatim, wherever the meaning is the same (its
-//! `ISSUES.md`); Lacquer's families (`GLTF_`, `MAT_`, `LAYER_`, `TEX_`, `GEOM_`, `RENDER_`,
-//! `LQ_`) cover the rest. Codes are unique across families, so a code alone names a rule.
+//! `ISSUES.md`); UsdValidation's error identifiers verbatim for USD ([`usd_validation`]:
+//! a family whose codes come from usd-core at run time); Lacquer's families (`GLTF_`, `USD_`,
+//! `MAT_`, `LAYER_`, `TEX_`, `GEOM_`, `RENDER_`, `LQ_`) cover the rest. Codes are unique across families, so a code alone names a rule.
 //! Emitters name rules by their constant (`codes::NODE_LOOP`), never by a string, so a
 //! code that is not in the table does not compile; the importer's older kebab-case codes
 //! are mapped onto the table by [`IMPORTER_CODES`] (a test greps the importer for them).
@@ -18,7 +19,7 @@ use crate::Severity;
 pub enum Family {
     /// The glTF 2.0 specification: container, JSON, references, binary data.
     Gltf,
-    /// USD stages (UsdValidation identifiers; phase 2).
+    /// USD stages: UsdValidation's identifiers, and Lacquer's own USD checks (`USD_`).
     Usd,
     /// Material parameters on the layered model.
     Material,
@@ -429,6 +430,26 @@ rules! {
         "A node is reached twice",
         "The importer reached a node twice while walking the scene (a cycle or a shared child) and drew it once.",
         "Fix the node hierarchy (see NODE_LOOP and NODE_PARENT_OVERRIDE).";
+    USD_GPRIM_UNBOUND: Usd, Warning, false, LACQUER,
+        "A gprim that binds no material",
+        "A visible Gprim has no material binding (UsdShadeMaterialBindingAPI's ComputeBoundMaterial is empty), on itself, its GeomSubsets or any ancestor: it renders with the fallback material, in Lacquer as in every other renderer.",
+        "Bind a material to the gprim or an ancestor (material:binding with MaterialBindingAPI applied).";
+    USD_PRIMVAR_MISSING: Usd, Error, false, LACQUER,
+        "A texture reads a primvar the mesh lacks",
+        "A primvar reader in the bound material (UsdPrimvarReader_float2 varname, MaterialX texcoord or geompropvalue) names texture coordinates the gprim has no primvar for, on itself or inherited: every texture it feeds is sampled at (0, 0), one colour over the whole surface.",
+        "Author the primvar (usually primvars:st) on the mesh, or point the reader's varname at the one it has.";
+    RENDER_SHADER_COMPILE_FAILED: Render, Error, false, LACQUER,
+        "A material's shader cannot be built",
+        "The WGSL Lacquer generates for the material does not generate or does not pass naga's parser and validator (no GPU needed): `lacquer render` and `compile` fail on it.",
+        "Report the asset to Lacquer's developers with the message; the material's values are the likely cause.";
+    RENDER_NAN_PIXELS: Render, Error, false, LACQUER,
+        "A rendered frame has NaN, infinite or negative pixels",
+        "A small turntable of the asset (on the GPU adapter) has pixels that are not finite, non-negative numbers: a material or mesh yields NaN (zero-length normals, degenerate tangents, a division by zero) and the frame is unusable.",
+        "The pixel location names the frame and where; check the normals, tangents and material values of what is drawn there.";
+    RENDER_EMPTY_FRAME: Render, Error, false, LACQUER,
+        "The asset does not appear in its turntable",
+        "Every frame of a small turntable framed on the asset's bounds covers no pixel of the asset: usually a wrong upAxis or metersPerUnit (the asset is far too small or too large), or nothing drawable.",
+        "Check the stage's upAxis and metersPerUnit (glTF: metres, Y up) and that the meshes are visible.";
     LQ_FEATURE_UNSUPPORTED: Pipeline, Warning, false, LACQUER,
         "A scene element Lacquer does not render",
         "A camera or light of a kind Lacquer does not support is skipped.",
@@ -511,9 +532,49 @@ pub static IMPORTER_CODES: &[(&str, Rule)] = &[
     ("resources-missing", IO_ERROR),
 ];
 
-/// The rule with this code.
+/// Where UsdValidation's rules come from.
+pub const USD_VALIDATION_SOURCE: &str = "OpenUSD UsdValidation (usd-core's registered validators)";
+
+/// UsdValidation's rules seen so far in this process: one per error identifier.
+static USD_RULES: std::sync::Mutex<Vec<&'static Rule>> = std::sync::Mutex::new(Vec::new());
+
+/// The rule of a UsdValidation error, its identifier verbatim as the code
+/// (`usdValidation:StageMetadataChecker.MissingDefaultPrim`): usd-core registers its
+/// validators at run time, so their rules are made the first time one reports, with the
+/// validator's name as the title and its documentation as the description. Bounded by the
+/// validators usd-core has (a few dozen identifiers), so the rules live for the process.
+pub fn usd_validation(identifier: &str, validator: &str, doc: &str, severity: Severity) -> &'static Rule {
+    let mut rules = USD_RULES.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some(r) = rules.iter().find(|r| r.code == identifier) {
+        return r;
+    }
+    let leak = |s: String| -> &'static str { Box::leak(s.into_boxed_str()) };
+    let title = if validator.is_empty() { identifier.to_string() } else { format!("UsdValidation: {validator}") };
+    let doc = doc.trim();
+    let rule: &'static Rule = Box::leak(Box::new(Rule {
+        code: leak(identifier.to_string()),
+        family: Family::Usd,
+        default_severity: severity,
+        title: leak(title),
+        description: leak(if doc.is_empty() {
+            format!("usd-core's validator {validator} reports this.")
+        } else {
+            doc.to_string()
+        }),
+        help: "The message names the prim or layer; usdchecker reports the same error.",
+        heuristic: false,
+        source: Some(USD_VALIDATION_SOURCE),
+    }));
+    rules.push(rule);
+    rule
+}
+
+/// The rule with this code: the table's, or a UsdValidation identifier reported in this run.
 pub fn rule(code: &str) -> Option<&'static Rule> {
-    RULES.iter().find(|r| r.code == code)
+    RULES.iter().find(|r| r.code == code).or_else(|| {
+        let rules = USD_RULES.lock().unwrap_or_else(|p| p.into_inner());
+        rules.iter().find(|r| r.code == code).copied()
+    })
 }
 
 /// The rule a [`crate::Diagnostic`]'s code reports as: a table code itself, or one of the
@@ -541,7 +602,7 @@ mod tests {
     fn lacquer_codes_carry_a_family_prefix_and_gltf_validator_codes_are_its_own() {
         for r in RULES {
             let prefixed =
-                ["GLTF_", "MAT_", "LAYER_", "TEX_", "GEOM_", "RENDER_", "LQ_"].iter().any(|p| r.code.starts_with(p));
+                ["GLTF_", "USD_", "MAT_", "LAYER_", "TEX_", "GEOM_", "RENDER_", "LQ_"].iter().any(|p| r.code.starts_with(p));
             assert_eq!(r.source != GV, prefixed, "{}: Lacquer's own codes and only they carry a family prefix", r.code);
             assert_eq!(
                 r.heuristic,
@@ -562,5 +623,16 @@ mod tests {
         }
         assert_eq!(for_diagnostic("NODE_LOOP"), &NODE_LOOP);
         assert_eq!(for_diagnostic("no-such-code"), &LQ_IMPORT_DIAGNOSTIC);
+    }
+
+    #[test]
+    fn usd_validation_identifiers_are_codes_verbatim_made_once() {
+        let id = "usdValidation:StageMetadataChecker.MissingDefaultPrim";
+        assert_eq!(rule(id), None);
+        let r = usd_validation(id, "usdValidation:StageMetadataChecker", "Stages must have a defaultPrim.", Severity::Error);
+        assert_eq!((r.code, r.family, r.default_severity), (id, Family::Usd, Severity::Error));
+        assert_eq!(r.description, "Stages must have a defaultPrim.");
+        assert!(std::ptr::eq(r, usd_validation(id, "", "", Severity::Warning)), "one rule per identifier");
+        assert_eq!(rule(id), Some(r));
     }
 }

@@ -5,10 +5,11 @@
 //! - glTF spec layer ([`gltf`]): the GLB container, the JSON, the schema and references,
 //!   extensions, the node hierarchy, buffers, views and accessor data, on the raw bytes;
 //! - the importer ([`import`]): its refusal, or its diagnostics mapped onto the code table;
-//! - extension points for phase 2: USD (UsdValidation through the bridge; reported as a
-//!   skipped check until then), material and texture plausibility on the imported scene,
-//!   and renderability through [`Options::scene_check`], a callback the CLI supplies (this
-//!   crate does not depend on the renderer).
+//! - USD ([`usd`]): every validator usd-core registers (UsdValidation, in the bridge) and
+//!   Lacquer's own USD checks;
+//! - material and texture plausibility on the imported scene ([`model`]), and renderability
+//!   through [`Options::scene_check`], a callback the CLI supplies (this crate does not
+//!   depend on the renderer).
 //!
 //! Every asset's checks run under `catch_unwind`: a crash is `LQ_INTERNAL_ERROR` for that
 //! asset and the other inputs still run.
@@ -18,8 +19,10 @@ pub mod format;
 mod gltf;
 mod import;
 pub mod model;
+pub mod render;
 pub mod report;
 pub mod spans;
+pub mod usd;
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
@@ -33,8 +36,9 @@ use report::{CheckRun, Issue, RawAsset};
 /// The validator's version (the report's `validatorVersion`).
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 
-/// A check over the imported scene, run after the importer (phase 2: renderability).
-pub type SceneCheck = dyn Fn(&Path, &Scene) -> Vec<Issue> + Sync;
+/// A check over the imported scene, run after the importer (the CLI's turntable): it
+/// records itself in the asset's checks and issues.
+pub type SceneCheck<'a> = dyn Fn(&Path, &Scene, &mut RawAsset) + Sync + 'a;
 
 /// How to validate.
 #[derive(Default)]
@@ -50,7 +54,7 @@ pub struct Options<'a> {
     /// Run the white furnace of every material (opt-in: the reference renderer's cost).
     pub furnace: bool,
     pub usd: UsdOptions,
-    pub scene_check: Option<&'a SceneCheck>,
+    pub scene_check: Option<&'a SceneCheck<'a>>,
 }
 
 /// The file formats `validate` reads, by extension.
@@ -93,8 +97,6 @@ pub fn validate(path: &Path, uri: &str, opts: &Options) -> RawAsset {
     }
 }
 
-const USD_CHECK: &str = "usd.validation";
-
 fn validate_unguarded(path: &Path, uri: &str, opts: &Options) -> RawAsset {
     let mut raw = RawAsset { uri: uri.to_string(), mime_type: mime_type(path, None).to_string(), ..Default::default() };
     let import_opts = ImportOptions {
@@ -107,15 +109,7 @@ fn validate_unguarded(path: &Path, uri: &str, opts: &Options) -> RawAsset {
     };
     let usd = lacquer_importer::usd::is_usd_path(path);
     let mut scene = if usd {
-        raw.checks.push(CheckRun {
-            name: USD_CHECK.into(),
-            skipped: Some("UsdValidation is not run yet (phase 2 of the validator)".into()),
-        });
-        raw.issues.push(Issue::new(
-            &codes::LQ_CHECK_SKIPPED,
-            USD_CHECK,
-            "UsdValidation's validators are not run on USD stages yet; only the importer's checks ran.",
-        ));
+        usd::run(path, &import_opts, &mut raw);
         raw.checks.push(CheckRun { name: import::CHECK.into(), skipped: None });
         import::run(path, &import_opts, true, false, &mut raw)
     } else {
@@ -167,9 +161,10 @@ fn validate_unguarded(path: &Path, uri: &str, opts: &Options) -> RawAsset {
     };
     if let Some(scene) = scene.as_mut() {
         model::run(scene, usd, opts.furnace, &mut raw);
+        render::shaders(scene, usd, &mut raw);
     }
     if let (Some(check), Some(scene)) = (opts.scene_check, scene.as_ref()) {
-        raw.issues.extend(check(path, scene));
+        check(path, scene, &mut raw);
     }
     raw
 }

@@ -37,14 +37,14 @@ pub const FURNACE_TOLERANCE: f64 = 0.03;
 
 /// Where a material's issue is: the glTF / native document's `/materials/i`, or the USD
 /// material's prim (the importer names USD materials by their path).
-struct Site<'a> {
-    index: usize,
-    material: &'a Material,
-    usd: bool,
+pub(crate) struct Site<'a> {
+    pub index: usize,
+    pub material: &'a Material,
+    pub usd: bool,
 }
 
 impl Site<'_> {
-    fn issue(&self, rule: &'static Rule, check: &'static str, what: &str, message: String) -> Issue {
+    pub(crate) fn issue(&self, rule: &'static Rule, check: &'static str, what: &str, message: String) -> Issue {
         let mut issue =
             Issue::new(rule, check, format!("material {} `{}`, {what}: {message}", self.index, self.material.name));
         if self.usd {
