@@ -406,6 +406,8 @@ def check_layer_closure(root, roots):
     while todo:
         layer = todo.pop()
         for dep in sorted(layer.GetCompositionAssetDependencies()):
+            if not dep:
+                continue  # an empty reference (@@): usd-core composes nothing for it
             anchored = Sdf.ComputeAssetPathRelativeToLayer(layer, dep)
             resolved = str(resolver.Resolve(anchored))
             if not resolved or resolved in seen:
@@ -700,7 +702,8 @@ def _strongest_layer(prim):
         stack = prim.GetPrimStack()
     except Exception:
         stack = None
-    return stack[0].layer.identifier if stack else None
+    # The session layer (anonymous) holds the pseudo-root's strongest spec: skip it.
+    return next((spec.layer.identifier for spec in stack or [] if not spec.layer.anonymous), None)
 
 
 def _site(site):
