@@ -692,6 +692,7 @@ def import_stage(req):
 
 # Every validator usd-core registers, loaded once per bridge process (a batch).
 _VALIDATORS = None
+_LAST_STAGE = None
 
 ERROR_TYPES = {"Error": "error", "Warn": "warning", "Info": "info", "None_": "hint"}
 
@@ -837,6 +838,10 @@ def validate_stage(req):
     if stage is None:
         raise BridgeError("stage", "USD could not open the stage")
     select_variants(stage, req.get("variants") or [], [])
+    # Held until the next validate: its layers stay in Sdf's registry, so the import of the
+    # same stage that follows reads none of them again.
+    global _LAST_STAGE
+    _LAST_STAGE = stage
     if _VALIDATORS is None:
         registry = UsdValidation.ValidationRegistry()
         _VALIDATORS = [v for v in registry.GetOrLoadAllValidators() if not v.GetMetadata().isSuite]

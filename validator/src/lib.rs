@@ -109,9 +109,14 @@ fn validate_unguarded(path: &Path, uri: &str, opts: &Options) -> RawAsset {
     };
     let usd = lacquer_importer::usd::is_usd_path(path);
     let mut scene = if usd {
-        usd::run(path, &import_opts, &mut raw);
+        let validated = usd::run(path, &import_opts, &mut raw);
         raw.checks.push(CheckRun { name: import::CHECK.into(), skipped: None });
-        import::run(path, &import_opts, true, false, &mut raw)
+        let scene = import::run(path, &import_opts, true, false, &mut raw);
+        if validated {
+            // UsdValidation's CompositionErrorTest reports each composition error already.
+            raw.issues.retain(|i| i.source.as_ref().is_none_or(|s| s.code.as_deref() != Some("composition-error")));
+        }
+        scene
     } else {
         let bytes = match lacquer_importer::access::read_named(path, u64::MAX, "") {
             Ok(b) => b,

@@ -21,8 +21,8 @@ fn site(path: &Option<String>, layer: &Option<String>) -> Option<UsdSite> {
 
 /// Runs UsdValidation and Lacquer's USD checks on `path` into `raw`. When the bridge cannot
 /// run, or the stage cannot be opened, both checks are reported as skipped with the reason
-/// (the import check reports the failure itself, under its own code).
-pub fn run(path: &Path, opts: &ImportOptions, raw: &mut RawAsset) {
+/// (the import check reports the failure itself, under its own code). Whether UsdValidation ran.
+pub fn run(path: &Path, opts: &ImportOptions, raw: &mut RawAsset) -> bool {
     let found = match lacquer_importer::usd::validate_stage(path, opts) {
         Ok(found) => found,
         Err(e) => {
@@ -39,7 +39,7 @@ pub fn run(path: &Path, opts: &ImportOptions, raw: &mut RawAsset) {
                 VALIDATION_CHECK,
                 format!("UsdValidation did not run: {why}"),
             ));
-            return;
+            return false;
         }
     };
     raw.checks.push(CheckRun { name: VALIDATION_CHECK.into(), skipped: None });
@@ -68,4 +68,5 @@ pub fn run(path: &Path, opts: &ImportOptions, raw: &mut RawAsset) {
         issue.usd = site(&Some(f.prim_path), &f.layer);
         raw.issues.push(issue);
     }
+    true
 }
