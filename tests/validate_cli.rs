@@ -290,7 +290,7 @@ fn junit_and_github_annotations() {
     assert!(xml.contains("<failure type=\"NODE_LOOP\""), "{xml}");
     let valid_suite = &xml[xml.find("name=\"valid/valid.gltf\" tests").unwrap()..];
     assert!(
-        valid_suite.starts_with("name=\"valid/valid.gltf\" tests=\"12\" failures=\"0\" errors=\"0\" skipped=\"1\""),
+        valid_suite.starts_with("name=\"valid/valid.gltf\" tests=\"14\" failures=\"0\" errors=\"0\" skipped=\"2\""),
         "{valid_suite}"
     );
     let gh = String::from_utf8_lossy(&o.stdout);

@@ -77,8 +77,8 @@ fn missing_normals_are_flat_and_supplied_tangents_ignored() {
     for (k, expected) in [[0.0, 0.0, 1.0], [0.0, 1.0, 0.0]].iter().enumerate() {
         for c in 0..3 {
             let v = m.indices[k * 3 + c] as usize;
-            for i in 0..3 {
-                assert_close(m.normals[v][i], expected[i], 1e-6);
+            for (got, want) in m.normals[v].iter().zip(expected) {
+                assert_close(*got, *want, 1e-6);
             }
         }
     }

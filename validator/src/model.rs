@@ -107,6 +107,7 @@ fn texel(scene: &Scene, texture: usize, i: usize) -> Texel {
 
 /// Counts the texels (or the constant) where `bad` holds; the issue when their share
 /// passes `area`, with the first one's location.
+#[allow(clippy::too_many_arguments)]
 fn over_area(
     site: &Site,
     scene: &Scene,
@@ -302,7 +303,8 @@ fn normal_stats(t: &Texture, decode: impl Fn(f32) -> f32) -> (f32, f32, Option<u
     for (i, px) in t.pixels.iter().enumerate() {
         let n = [0, 1, 2].map(|k| 2.0 * decode(px[k]) - 1.0);
         let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
-        if !((len - 1.0).abs() <= NORMAL_LENGTH_TOLERANCE) {
+        // NaN counts as off.
+        if (len - 1.0).abs().partial_cmp(&NORMAL_LENGTH_TOLERANCE).is_none_or(|o| o.is_gt()) {
             bad += 1;
             first.get_or_insert(i);
         }
@@ -334,7 +336,8 @@ fn check_textures(scene: &Scene, site: &Site, seen: &mut BTreeSet<(usize, &'stat
             continue;
         }
         // The texels as stored, then decoded the other way.
-        let (tagged, other): (fn(f32) -> f32, fn(f32) -> f32) = match t.info.color_space {
+        type Transfer = fn(f32) -> f32;
+        let (tagged, other): (Transfer, Transfer) = match t.info.color_space {
             ColorSpace::Linear => (|v| v, srgb_to_linear),
             ColorSpace::Srgb => (|v| v, |v| srgb_encode(v) as f32 / 255.0),
             // A normal map in a colour space is already reported as a mismatch above.
@@ -373,6 +376,7 @@ fn check_textures(scene: &Scene, site: &Site, seen: &mut BTreeSet<(usize, &'stat
 
 /// The material on a unit sphere under a uniform white environment, emission off: the
 /// mean of each band of viewing angle, with its standard error.
+#[allow(clippy::type_complexity)]
 pub fn furnace(material: &Material, textures: Vec<Texture>) -> (Result<Vec<(f32, f64, f64)>, String>, Vec<Texture>) {
     let mut m = material.clone();
     m.emission = Param::Constant([0.0; 3]);
@@ -441,7 +445,7 @@ fn furnace_scene(scene: &Scene) -> Result<Vec<(f32, f64, f64)>, String> {
 
 /// The band of most grazing view that returns more than it receives, beyond the noise.
 fn gain(bands: &[(f32, f64, f64)]) -> Option<(f32, f64, f64)> {
-    bands.iter().copied().filter(|&(_, mean, se)| mean > 1.0 + FURNACE_TOLERANCE && mean - 3.0 * se > 1.0).last()
+    bands.iter().copied().rfind(|&(_, mean, se)| mean > 1.0 + FURNACE_TOLERANCE && mean - 3.0 * se > 1.0)
 }
 
 fn check_furnace(scene: &mut Scene, usd: bool, out: &mut Vec<Issue>) -> Option<String> {

@@ -124,11 +124,11 @@ fn a_crashing_check_is_an_internal_error_and_the_next_asset_still_runs() {
     let doc = r#"{"asset": {"version": "2.0"}, "materials": [{}]}"#;
     std::fs::write(&a, doc).unwrap();
     std::fs::write(&b, doc).unwrap();
-    let crash = |path: &Path, _: &lacquer_schema::Scene| -> Vec<Issue> {
+    let crash = |path: &Path, _: &lacquer_schema::Scene, raw: &mut lacquer_validator::report::RawAsset| {
         if path.ends_with("a.gltf") {
             panic!("boom in a scene check");
         }
-        vec![Issue::new(&codes::LQ_CHECK_SKIPPED, "scene", "ran")]
+        raw.issues.push(Issue::new(&codes::LQ_CHECK_SKIPPED, "scene", "ran"));
     };
     let opts = lacquer_validator::Options { scene_check: Some(&crash), ..Default::default() };
     let first = lacquer_validator::validate(&a, "a.gltf", &opts);
