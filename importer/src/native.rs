@@ -109,7 +109,19 @@ pub(crate) fn import(ctx: &mut Ctx, obj: Map<String, Value>) -> Result<Scene, Im
     }
 
     if ctx.opts.geometry {
-        for (m, material) in doc.materials.iter().enumerate() {
+        preview_spheres(ctx, &doc.materials, &mut scene);
+    }
+
+    scene.materials = doc.materials;
+    scene.diagnostics = std::mem::take(&mut ctx.diagnostics);
+    Ok(scene)
+}
+
+/// A preview UV sphere per material, side by side along +X: what a document of materials
+/// alone (native, or a MaterialX document) draws.
+pub(crate) fn preview_spheres(ctx: &mut Ctx, materials: &[lacquer_schema::Material], scene: &mut Scene) {
+    {
+        for (m, material) in materials.iter().enumerate() {
             let sphere = crate::sphere::uv_sphere(SPHERE_RADIUS.into(), SPHERE_SEGMENTS, SPHERE_RINGS, 1.0);
             // MikkTSpace's tangents, as for a glTF mesh without TANGENT (not the sphere's own:
             // their handedness is the opposite).
@@ -124,11 +136,7 @@ pub(crate) fn import(ctx: &mut Ctx, obj: Map<String, Value>) -> Result<Scene, Im
             scene.meshes.push(mesh);
             let mut transform = IDENTITY;
             transform[3][0] = m as f32 * SPHERE_SPACING;
-            scene.instances.push(Instance { mesh: m, transform });
+            scene.instances.push(Instance { mesh: scene.meshes.len() - 1, transform });
         }
     }
-
-    scene.materials = doc.materials;
-    scene.diagnostics = std::mem::take(&mut ctx.diagnostics);
-    Ok(scene)
 }

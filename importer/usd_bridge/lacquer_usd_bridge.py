@@ -200,6 +200,9 @@ def describe_shader(shader, depth, seen, diags):
     path = str(prim.GetPath())
     sid = shader.GetShaderId() or ""
     out = {"path": path, "id": str(sid), "inputs": {}}
+    origin = prim.GetCustomDataByKey("lacquer_mtlx")
+    if origin:  # translated from a MaterialX document: which one, which node
+        out["mtlx"] = str(origin)
     if depth > 12 or path in seen:
         diags.append(["warning", "shader-network-cycle", path, "shader network too deep or cyclic; cut here"])
         return out
@@ -394,6 +397,352 @@ def _refused(what, uri, problem):
     return BridgeError("refused", json.dumps({"what": what, "uri": uri, "problem": problem}))
 
 
+# MaterialX documents (.mtlx). usd-core from PyPI has no MaterialX file-format plugin, so a
+# reference, payload or sublayer naming a .mtlx is a composition error there. The bridge
+# reads such a document with MaterialX's own Python package (PyPI `materialx`, imported
+# only when a .mtlx is met: the start of the bridge does not pay for it) and translates it
+# into an anonymous Sdf layer laid out as usdMtlx lays it out (/MaterialX/Materials/<name>,
+# a Material whose `outputs:mtlx:surface` connects to a Shader with the node definition's
+# name as info:id, the node graphs that feed it as Shaders below it); the arc is pointed at
+# that layer, and the stage composes as usdview's would.
+MATERIALX_INSTALL = ".venv/bin/pip install materialx==1.39.5 (or scripts/setup)"
+_MX = None
+
+
+def materialx():
+    """MaterialX and its standard library of node definitions, loaded once."""
+    global _MX
+    if _MX is None:
+        try:
+            import MaterialX as mx
+        except Exception as e:
+            raise BridgeError("no-materialx", "reading a MaterialX document needs the MaterialX Python package, which %s "
+                              "cannot import (%s: %s); install it with: %s"
+                              % (sys.executable, type(e).__name__, e, MATERIALX_INSTALL))
+        lib = mx.createDocument()
+        mx.loadLibraries(mx.getDefaultDataLibraryFolders(), mx.getDefaultDataSearchPath(), lib)
+        _MX = (mx, lib)
+    return _MX
+
+
+def is_mtlx(path):
+    return path.lower().split("[", 1)[0].endswith(".mtlx")
+
+
+# Nodes the importer maps (texture reads and what it follows through to one), by category.
+MTLX_MAPPED = {"image", "tiledimage", "texcoord", "geompropvalue", "normalmap", "extract", "convert", "dot",
+               "multiply"}
+# Surface shaders the importer maps.
+MTLX_SURFACES = {"standard_surface", "open_pbr_surface", "UsdPreviewSurface", "gltf_pbr"}
+# Arithmetic folded here when every input is a constant: what real exports put between a
+# value and the shader (the model has constants and texture * factor, no node graphs).
+MTLX_FOLDED = {
+    "constant": lambda i: i["value"],
+    "multiply": lambda i: _zip(i["in1"], i["in2"], lambda a, b: a * b),
+    "add": lambda i: _zip(i["in1"], i["in2"], lambda a, b: a + b),
+    "subtract": lambda i: _zip(i["in1"], i["in2"], lambda a, b: a - b),
+    "divide": lambda i: _zip(i["in1"], i["in2"], lambda a, b: a / b if b else 0.0),
+    "max": lambda i: _zip(i["in1"], i["in2"], max),
+    "min": lambda i: _zip(i["in1"], i["in2"], min),
+    "power": lambda i: _zip(i["in1"], i["in2"], lambda a, b: abs(a) ** b),
+    "mix": lambda i: _zip(_zip(i["bg"], i["mix"], lambda a, m: a * (1 - m)),
+                          _zip(i["fg"], i["mix"], lambda a, m: a * m), lambda a, b: a + b),
+    "clamp": lambda i: _zip(_zip(i["in"], i["low"], max), i["high"], min),
+    "invert": lambda i: _zip(i["amount"], i["in"], lambda a, b: a - b),
+    "oneminus": lambda i: _zip(1.0, i["in"], lambda a, b: a - b),
+}
+
+SDF_TYPES = None
+
+
+def _sdf_type(mx_type):
+    global SDF_TYPES
+    if SDF_TYPES is None:
+        t = Sdf.ValueTypeNames
+        SDF_TYPES = {"float": t.Float, "integer": t.Int, "boolean": t.Bool, "color3": t.Color3f, "color4": t.Color4f,
+                     "vector2": t.Float2, "vector3": t.Float3, "vector4": t.Float4, "string": t.String,
+                     "filename": t.Asset, "surfaceshader": t.Token, "material": t.Token}
+    return SDF_TYPES.get(mx_type, Sdf.ValueTypeNames.Token)
+
+
+def _plain(v):
+    """A MaterialX value as a float, int, bool, str or tuple of floats."""
+    if hasattr(v, "asTuple"):
+        return tuple(float(x) for x in v.asTuple())
+    return v
+
+
+def _zip(a, b, f):
+    if isinstance(a, tuple) or isinstance(b, tuple):
+        n = len(a) if isinstance(a, tuple) else len(b)
+        a = a if isinstance(a, tuple) else (a,) * n
+        b = b if isinstance(b, tuple) else (b,) * n
+        return tuple(float(f(float(x), float(y))) for x, y in zip(a, b))
+    return float(f(float(a), float(b)))
+
+
+def _sdf_value(v, sdf_type):
+    v = _plain(v)
+    if isinstance(v, tuple):
+        return {2: Gf.Vec2f, 3: Gf.Vec3f, 4: Gf.Vec4f}.get(len(v), lambda *x: None)(*v)
+    if sdf_type in (Sdf.ValueTypeNames.Color3f, Sdf.ValueTypeNames.Float3) and isinstance(v, (int, float)):
+        return Gf.Vec3f(float(v))
+    return v
+
+
+class MtlxTranslation:
+    """One .mtlx document into one anonymous layer; `diags` gets what cannot be mapped."""
+
+    def __init__(self, path, diags):
+        self.path = path
+        self.name = os.path.basename(path)
+        self.diags = diags
+        self.layer = Sdf.Layer.CreateAnonymous(self.name + ".usda")
+
+    def warn(self, code, message):
+        self.diags.append(["warning", code, self.path, "%s: %s" % (self.name, message)])
+
+    def run(self, text):
+        mx, lib = materialx()
+        doc = mx.createDocument()
+        opts = mx.XmlReadOptions()
+        opts.readXIncludeFunction = None  # every file read goes through the access check
+        try:
+            mx.readFromXmlString(doc, text, mx.FileSearchPath(), opts)
+        except Exception as e:
+            self.diags.append(["error", "mtlx-unreadable", self.path,
+                               "MaterialX document %s does not parse (%s); it defines no materials, and a prim bound "
+                               "to one of them gets the default material" % (self.path, str(e).strip() or type(e).__name__)])
+            return self.layer
+        doc.setDataLibrary(lib)
+        self.mx, self.doc = mx, doc
+        self.space = doc.getColorSpace() or "lin_rec709"
+        for name in ("MaterialX", "MaterialX/Materials"):
+            spec = Sdf.CreatePrimInLayer(self.layer, "/" + name)
+            spec.specifier = Sdf.SpecifierDef
+        self.layer.GetPrimAtPath("/MaterialX").typeName = "Scope"
+        self.layer.defaultPrim = "MaterialX"
+        for mat in doc.getMaterialNodes():
+            self.material(mat)
+        return self.layer
+
+    def material(self, mat):
+        mpath = Sdf.Path("/MaterialX/Materials").AppendChild(Tf.MakeValidIdentifier(mat.getName()))
+        spec = Sdf.CreatePrimInLayer(self.layer, mpath)
+        spec.specifier = Sdf.SpecifierDef
+        spec.typeName = "Material"
+        shaders = [n for n in self.mx.getShaderNodes(mat) if n.getType() == "surfaceshader"]
+        if not shaders:
+            self.warn("mtlx-material-no-surface", "material %r has no surfaceshader node" % mat.getName())
+            return
+        self.made = {}
+        shader = shaders[0]
+        if shader.getCategory() not in MTLX_SURFACES:
+            self.warn("mtlx-node-unsupported", "material %r: surface shader node %r is a %s, which Lacquer cannot map "
+                      "(it maps %s); the default material is used"
+                      % (mat.getName(), shader.getName(), shader.getCategory(), ", ".join(sorted(MTLX_SURFACES))))
+        spath = self.node(shader, mpath)
+        out = Sdf.AttributeSpec(spec, "outputs:mtlx:surface", Sdf.ValueTypeNames.Token)
+        out.connectionPathList.explicitItems = [spath.AppendProperty("outputs:out")]
+
+    def node(self, node, mpath):
+        """The Shader prim of `node` (made once per material), its inputs written."""
+        key = node.getNamePath()
+        if key in self.made:
+            return self.made[key]
+        parent = mpath
+        graph = node.getParent()
+        if graph is not None and graph.isA(self.mx.NodeGraph):
+            parent = mpath.AppendChild(Tf.MakeValidIdentifier(graph.getName()))
+            if not self.layer.GetPrimAtPath(parent):
+                g = Sdf.CreatePrimInLayer(self.layer, parent)
+                g.specifier = Sdf.SpecifierDef
+                g.typeName = "NodeGraph"
+        path = parent.AppendChild(Tf.MakeValidIdentifier(node.getName()))
+        self.made[key] = path
+        spec = Sdf.CreatePrimInLayer(self.layer, path)
+        spec.specifier = Sdf.SpecifierDef
+        spec.typeName = "Shader"
+        nd = node.getNodeDef()
+        node_id = nd.getName() if nd is not None else "ND_%s_%s" % (node.getCategory(), node.getType())
+        Sdf.AttributeSpec(spec, "info:id", Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform).default = node_id
+        spec.customData = {"lacquer_mtlx": "%s node %s" % (self.path, key)}
+        Sdf.AttributeSpec(spec, "outputs:out", _sdf_type(node.getType()))
+        for inp in node.getInputs():
+            self.input(node, inp, spec, mpath)
+        return path
+
+    def source(self, inp):
+        """What an input connects to: (node, output name) or (None, value) or (None, None)."""
+        graph_name = inp.getNodeGraphString()
+        if graph_name:
+            graph = self.doc.getNodeGraph(graph_name)
+            out = None
+            if graph is not None:
+                out = graph.getOutput(inp.getOutputString()) if inp.getOutputString() else (graph.getOutputs() or [None])[0]
+            if out is None:
+                return None, None
+            return self.output_source(out)
+        iface = inp.getInterfaceName()
+        if iface:
+            graph = inp.getParent().getParent()
+            gi = graph.getInput(iface) if graph is not None and hasattr(graph, "getInput") else None
+            if gi is None:
+                return None, None
+            if gi.getNodeName() or gi.getNodeGraphString():
+                return self.source(gi)
+            return None, gi.getValue()
+        if inp.getNodeName():
+            n = inp.getConnectedNode()
+            return n, inp.getOutputString() or "out"
+        return None, inp.getValue()
+
+    def output_source(self, out):
+        if out.getNodeName():
+            return out.getConnectedNode(), out.getOutputString() or "out"
+        if out.getInterfaceName() or out.getNodeGraphString():
+            return self.source(out)
+        return None, out.getValue()
+
+    def fold(self, node, depth=0):
+        """The constant a node computes when every input is a constant, else None."""
+        fn = MTLX_FOLDED.get(node.getCategory())
+        nd = node.getNodeDef()
+        if fn is None or nd is None or depth > 32:
+            return None
+        values = {}
+        for ndi in nd.getActiveInputs():
+            inp = node.getInput(ndi.getName())
+            if inp is None:
+                v = ndi.getValue()
+            else:
+                src, v = self.source(inp)
+                if src is not None:
+                    v = self.fold(src, depth + 1)
+            if v is None:
+                return None
+            values[ndi.getName()] = _plain(v)
+        try:
+            return fn(values)
+        except Exception:
+            return None
+
+    def input(self, node, inp, spec, mpath):
+        name = inp.getName()
+        ty = inp.getType()
+        sdf_type = _sdf_type(ty)
+        src, value = self.source(inp)
+        attr = Sdf.AttributeSpec(spec, "inputs:" + name, sdf_type)
+        if src is not None:
+            folded = self.fold(src)
+            if folded is not None:
+                value = folded
+            elif src.getCategory() in MTLX_MAPPED or src.getCategory() in MTLX_SURFACES:
+                attr.connectionPathList.explicitItems = [self.node(src, mpath).AppendProperty("outputs:out")]
+                return
+            else:
+                # The model has no node graphs: what it cannot map falls back to the input's default.
+                nd = node.getNodeDef()
+                ndi = nd.getActiveInput(name) if nd is not None else None
+                default = _plain(ndi.getValue()) if ndi is not None else None
+                self.warn("mtlx-node-unsupported",
+                          "node %r (a %s) feeding input %r of node %r cannot be mapped (Lacquer maps %s and folds "
+                          "constant %s); %s"
+                          % (src.getNamePath(), src.getCategory(), name, node.getNamePath(),
+                             ", ".join(sorted(MTLX_MAPPED)), ", ".join(sorted(MTLX_FOLDED)),
+                             "the input's default %r is used" % (default,) if default is not None else
+                             "the input is left at its default"))
+                value = default
+        if value is None:
+            return
+        if ty == "filename":
+            attr.default = Sdf.AssetPath(self.filename(node, inp, str(value)))
+            # The texture's colour space: the image's, for colour images only (MaterialX).
+            if node.getType() in ("color3", "color4"):
+                attr.SetInfo("colorSpace", inp.getActiveColorSpace() or self.space)
+            return
+        v = _sdf_value(value, sdf_type)
+        if v is None:
+            return
+        attr.default = v
+        if ty in ("color3", "color4"):
+            cs = inp.getActiveColorSpace() or self.space
+            if cs:
+                attr.SetInfo("colorSpace", cs)
+
+    def filename(self, node, inp, value):
+        """The absolute path of a file input: fileprefix + value, against the document's folder."""
+        prefix = inp.getActiveFilePrefix()
+        folder = os.path.dirname(self.path)
+        full = os.path.normpath(os.path.join(folder, prefix + value))
+        if not os.path.exists(full):
+            plain = os.path.normpath(os.path.join(folder, value))
+            if prefix and os.path.exists(plain):
+                # usdMtlx ignored fileprefix, and exports for it repeat the prefix in the value.
+                self.diags.append(["info", "mtlx-fileprefix-repeated", self.path,
+                                   "%s: node %r input %r: %s does not exist with fileprefix %r, the value alone does; "
+                                   "%s is used" % (self.name, node.getNamePath(), inp.getName(), full, prefix, plain)])
+                return plain
+            # A file that does not exist: the importer warns, naming this node, and uses its default.
+        return full
+
+
+def read_mtlx(path, diags):
+    """The anonymous layer translating the .mtlx at `path` (already access-checked)."""
+    try:
+        with open(path, "rb") as f:
+            data = f.read(64 << 20)
+        text = data.decode("utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        diags.append(["error", "mtlx-unreadable", path, "MaterialX document %s cannot be read (%s); it defines no "
+                      "materials" % (path, e)])
+        return Sdf.Layer.CreateAnonymous(os.path.basename(path) + ".usda")
+    return MtlxTranslation(path, diags).run(text)
+
+
+def _redirect_list(list_op, anchor_layer, make):
+    """The items of a reference / payload list op naming a .mtlx, pointed at its translation."""
+    changed = False
+    for field in ("explicitItems", "prependedItems", "appendedItems", "addedItems"):
+        items = list(getattr(list_op, field))
+        new, edited = [], False
+        for it in items:
+            if it.assetPath and is_mtlx(it.assetPath):
+                layer = make(anchor_layer, it.assetPath)
+                if layer is not None:
+                    it = type(it)(layer.identifier, it.primPath, it.layerOffset)
+                    edited = True
+            new.append(it)
+        if edited:
+            setattr(list_op, field, new)
+            changed = True
+    return changed
+
+
+def redirect_mtlx_arcs(layer, make):
+    """Points every arc of `layer` that names a .mtlx at its translation; True if any did."""
+    paths = []
+    layer.Traverse(Sdf.Path.absoluteRootPath, lambda p: paths.append(p) if p.IsPrimPath() or p.IsPrimVariantSelectionPath() else None)
+    changed = False
+    for p in paths:
+        spec = layer.GetPrimAtPath(p)
+        if spec is None:
+            continue
+        if spec.hasReferences and _redirect_list(spec.referenceList, layer, make):
+            changed = True
+        if spec.hasPayloads and _redirect_list(spec.payloadList, layer, make):
+            changed = True
+    subs = list(layer.subLayerPaths)
+    if any(is_mtlx(s) for s in subs):
+        new = []
+        for s in subs:
+            made = make(layer, s) if is_mtlx(s) else None
+            new.append(made.identifier if made is not None else s)
+        layer.subLayerPaths[:] = new
+        changed = True
+    return changed
+
+
 def check_layer_closure(root, roots):
     """Every layer the stage would compose (sublayers, references, payloads, in every variant),
     walked layer by layer before composition, each checked by access_refusal before it is
@@ -401,9 +750,14 @@ def check_layer_closure(root, roots):
     resolver = Ar.GetResolver()
     seen = {root.identifier}
     todo = [root]
+    naming_mtlx = []  # the layers that name a .mtlx: their arcs are redirected (kept alive)
     while todo:
         layer = todo.pop()
         for dep in sorted(layer.GetCompositionAssetDependencies()):
+            if is_mtlx(dep):
+                if not any(l is layer for l in naming_mtlx):
+                    naming_mtlx.append(layer)
+                continue  # checked when translated (mtlx_maker)
             anchored = Sdf.ComputeAssetPathRelativeToLayer(layer, dep)
             resolved = str(resolver.Resolve(anchored))
             if not resolved or resolved in seen:
@@ -420,19 +774,62 @@ def check_layer_closure(root, roots):
                 sub = None
             if sub is not None:
                 todo.append(sub)
+    return naming_mtlx
+
+
+def mtlx_maker(roots, diags, made):
+    """The function giving the translated layer of the .mtlx an arc names (None: it does not
+    resolve, and the composition error says so), under the file-access rule of every layer."""
+    resolver = Ar.GetResolver()
+
+    def make(anchor_layer, asset):
+        anchored = Sdf.ComputeAssetPathRelativeToLayer(anchor_layer, asset)
+        resolved = str(resolver.Resolve(anchored))
+        if not resolved:
+            diags.append(["warning", "mtlx-missing", anchor_layer.identifier,
+                          "MaterialX document @%s@ (named by %s) does not resolve; the prims it would define are missing"
+                          % (asset, anchor_layer.identifier)])
+            return None
+        if resolved not in made:
+            problem = access_refusal(resolved.split("[", 1)[0], roots)
+            if problem is not None:
+                raise _refused("MaterialX document %s (named by %s)" % (anchored, anchor_layer.identifier), asset, problem)
+            if "[" in resolved:
+                diags.append(["warning", "mtlx-in-package", resolved,
+                              "MaterialX document %s is inside a package; only documents on disk are read" % resolved])
+                return None
+            made[resolved] = read_mtlx(resolved, diags)
+        return made[resolved]
+    return make
 
 
 def import_stage(req):
     PACKAGE_ASSETS.clear()
     path = req["path"]
     diags = []
+    made = {}  # resolved .mtlx path -> its translated layer
+    make = mtlx_maker(req.get("roots"), diags, made)
+    edited = []
+    if is_mtlx(path):
+        # A MaterialX document alone: its translation is the stage, every material described.
+        root = make(Sdf.Layer.CreateAnonymous("request.usda"), path)
+    else:
+        try:
+            root = Sdf.Layer.FindOrOpen(path)
+        except Tf.ErrorException as e:
+            raise BridgeError("stage", tf_message(e))
+        if root is None:
+            raise BridgeError("stage", "usd-core could not read it as a usda, usdc or usdz layer (Sdf.Layer.FindOrOpen gave nothing)")
+        edited = [l for l in check_layer_closure(root, req.get("roots")) if redirect_mtlx_arcs(l, make)]
     try:
-        root = Sdf.Layer.FindOrOpen(path)
-    except Tf.ErrorException as e:
-        raise BridgeError("stage", tf_message(e))
-    if root is None:
-        raise BridgeError("stage", "usd-core could not read it as a usda, usdc or usdz layer (Sdf.Layer.FindOrOpen gave nothing)")
-    check_layer_closure(root, req.get("roots"))
+        return describe_stage(req, root, diags, is_mtlx(path))
+    finally:
+        # The redirected arcs were edits in memory: the layers go back to what is on disk.
+        for l in edited:
+            l.Reload(True)
+
+
+def describe_stage(req, root, diags, all_materials):
     try:
         stage = Usd.Stage.Open(root, Usd.Stage.LoadAll)
     except Tf.ErrorException as e:
@@ -664,7 +1061,11 @@ def import_stage(req):
         elif prim.HasAPI(UsdLux.LightAPI):
             header["lights"].append(light_entry(prim, xcache.GetLocalToWorldTransform(prim)))
 
-    if not header["meshes"]:
+    if all_materials:
+        for prim in stage.Traverse():
+            if prim.IsA(UsdShade.Material):
+                material_index(UsdShade.Material(prim))
+    elif not header["meshes"]:
         diags.append(["info", "stage-no-meshes", header["default_prim"] or "/",
                       "the composed stage defines no UsdGeom.Mesh (prims under an `over` are not defined: "
                       "a layer meant to be referenced or sublayered draws nothing alone)"])

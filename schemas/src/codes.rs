@@ -509,6 +509,13 @@ pub static IMPORTER_CODES: &[(&str, Rule)] = &[
     ("light-unsupported", LQ_FEATURE_UNSUPPORTED),
     ("lights-dropped", LQ_FEATURE_UNSUPPORTED),
     ("resources-missing", IO_ERROR),
+    // The USD bridge's MaterialX translation (importer/usd_bridge/).
+    ("mtlx-node-unsupported", LAYER_MAPPING_LOSSY),
+    ("mtlx-material-no-surface", LAYER_MAPPING_LOSSY),
+    ("mtlx-fileprefix-repeated", LAYER_MAPPING_LOSSY),
+    ("mtlx-unreadable", IO_ERROR),
+    ("mtlx-missing", IO_ERROR),
+    ("mtlx-in-package", IO_ERROR),
 ];
 
 /// The rule with this code.

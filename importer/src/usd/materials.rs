@@ -116,8 +116,14 @@ fn shader_id(shader: &Value) -> &str {
     shader.get("id").and_then(Value::as_str).unwrap_or("")
 }
 
+/// The shader's prim path; for one translated from a MaterialX document, also the
+/// document and node it came from (so that every message names them).
 fn shader_path(shader: &Value) -> String {
-    shader.get("path").and_then(Value::as_str).unwrap_or("").to_string()
+    let path = shader.get("path").and_then(Value::as_str).unwrap_or("");
+    match shader.get("mtlx").and_then(Value::as_str) {
+        Some(origin) => format!("{path} ({origin})"),
+        None => path.to_string(),
+    }
 }
 
 /// What a texture read resolved to.
@@ -457,6 +463,49 @@ impl Mapper<'_, '_, '_> {
         if id.starts_with("ND_convert_") || id.starts_with("ND_dot_") {
             return self.texture_through(input(node, "in"), role, loc);
         }
+        if id.starts_with("ND_normalmap") {
+            // MaterialX's normalmap: n = (in * 2 - 1) with xy times `scale`, USD's scale / bias form.
+            let s = input(node, "scale").scalar().unwrap_or(1.0);
+            return Some(match self.texture_through(input(node, "in"), role, loc)? {
+                Tex::Bound { texture, channels, uv_set, uv, .. } => Tex::Bound {
+                    texture,
+                    channels,
+                    scale: [2.0 * s, 2.0 * s, 2.0, 1.0],
+                    bias: [-s, -s, -1.0, 0.0],
+                    uv_set,
+                    uv,
+                },
+                f => f,
+            });
+        }
+        if id.starts_with("ND_multiply_") {
+            // A texture times a constant (the bridge folds constant times constant): its scale.
+            let (tex, k) = match (input(node, "in1").connect(), input(node, "in2").connect()) {
+                (Some(_), None) => ("in1", input(node, "in2")),
+                (None, Some(_)) => ("in2", input(node, "in1")),
+                _ => {
+                    self.warn(
+                        "connection-unsupported",
+                        shader_path(node),
+                        format!("{loc}: a multiply of two node outputs is not representable; its inputs' values are used"),
+                    );
+                    return None;
+                }
+            };
+            let k = k.value().and_then(vec_n::<4>).or_else(|| k.color().map(|c| [c[0], c[1], c[2], 1.0]));
+            let k = k.unwrap_or([1.0; 4]);
+            return Some(match self.texture_through(input(node, tex), role, loc)? {
+                Tex::Bound { texture, channels, scale, bias, uv_set, uv } => Tex::Bound {
+                    texture,
+                    channels,
+                    scale: std::array::from_fn(|c| scale[c] * k[c]),
+                    bias: std::array::from_fn(|c| bias[c] * k[c]),
+                    uv_set,
+                    uv,
+                },
+                Tex::Fallback(f) => Tex::Fallback(std::array::from_fn(|c| f[c] * k[c])),
+            });
+        }
         match self.texture(output, node, role, loc) {
             Some(t) => Some(t),
             None => {
@@ -690,14 +739,18 @@ pub(crate) fn map_material(m: &mut Mapper, desc: &Value, index: usize) -> Result
     let sp = shader_path(shader);
     origins.location = sp.clone();
     match shader_id(shader) {
-        "UsdPreviewSurface" => preview_surface(m, &who, shader, &sp, &mut material, &mut origins),
+        // UsdPreviewSurface as USD's own shader and as MaterialX's node.
+        "UsdPreviewSurface" | "ND_UsdPreviewSurface_surfaceshader" => {
+            preview_surface(m, &who, shader, &sp, &mut material, &mut origins)
+        }
+        "ND_gltf_pbr_surfaceshader" => gltf_pbr(m, &who, shader, &sp, &mut material, &mut origins),
         "ND_open_pbr_surface_surfaceshader" => open_pbr(m, &who, shader, &sp, &mut material, &mut origins),
         "ND_standard_surface_surfaceshader" => standard_surface(m, &who, shader, &sp, &mut material, &mut origins),
         "lacquer_layered" => layered(m, &who, shader, &sp, &mut material, &mut origins)?,
         other => m.warn(
             "shader-unsupported",
             &sp,
-            format!("{}: surface shader {other:?} is not UsdPreviewSurface, OpenPBR, Standard Surface or lacquer_layered; the default material is used", who.label),
+            format!("{}: surface shader {other:?} is not UsdPreviewSurface, OpenPBR, Standard Surface, glTF PBR or lacquer_layered; the default material is used", who.label),
         ),
     }
     Ok((material, origins))
@@ -796,6 +849,86 @@ fn preview_surface(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Mat
     }
     record(origins, &format!("layers/{}/", layers.len()), sp, PREVIEW_BASE);
     record(origins, "", sp, PREVIEW_MATERIAL);
+    layers.push(base);
+    out.layers = layers;
+}
+
+/// Where MaterialX's gltf_pbr keeps each parameter of the base layer: (model path, input).
+const GLTF_PBR_BASE: &[(&str, &str)] = &[
+    ("medium/albedo", "base_color"),
+    ("medium/metalness", "metallic"),
+    ("surface/roughness", "roughness"),
+    ("surface/normal", "normal"),
+    ("medium/specular/strength", "specular"),
+    ("medium/specular/color", "specular_color"),
+    ("medium/specular/ior", "ior"),
+    ("medium/transmittance", "transmission"),
+    ("medium/sheen/color", "sheen_color"),
+    ("medium/sheen/roughness", "sheen_roughness"),
+    ("macro/density", "alpha"),
+];
+const GLTF_PBR_COAT: &[(&str, &str)] = &[("macro/density", "clearcoat"), ("surface/roughness", "clearcoat_roughness")];
+
+/// MaterialX's gltf_pbr: glTF's metallic-roughness material and its extensions as one
+/// node, the same parameters as the model's base layer (and a clearcoat layer over it),
+/// with the glTF defaults the node definition gives.
+fn gltf_pbr(m: &mut Mapper, who: &Who, s: &Value, sp: &str, out: &mut Material, origins: &mut Origins) {
+    let loc = |n: &str| format!("{sp}.inputs:{n}");
+    let mut base = Layer { name: "base".into(), ..Default::default() };
+    base.medium.albedo = m.color(who, input(s, "base_color"), [1.0; 3], "base_color", &loc("base_color"));
+    base.medium.metalness = m.scalar(who, input(s, "metallic"), 1.0, "metallic", &loc("metallic"));
+    base.surface.roughness = m.scalar(who, input(s, "roughness"), 1.0, "roughness", &loc("roughness"));
+    base.surface.normal = m.normal(who, input(s, "normal"), &loc("normal"));
+    base.medium.specular.strength = m.scalar(who, input(s, "specular"), 1.0, "specular", &loc("specular"));
+    base.medium.specular.color = m.color(who, input(s, "specular_color"), [1.0; 3], "specular_color", &loc("specular_color"));
+    base.medium.specular.ior =
+        m.ruled_number(who, input(s, "ior"), Scalar { range: Range::IOR, default: 1.5 }, "ior", &loc("ior"));
+    base.medium.transmittance = m.scalar(who, input(s, "transmission"), 0.0, "transmission", &loc("transmission"));
+    base.medium.sheen.color = m.color(who, input(s, "sheen_color"), [0.0; 3], "sheen_color", &loc("sheen_color"));
+    base.medium.sheen.roughness = m.scalar(who, input(s, "sheen_roughness"), 0.0, "sheen_roughness", &loc("sheen_roughness"));
+    let iridescence = m.scalar(who, input(s, "iridescence"), 0.0, "iridescence", &loc("iridescence"));
+    if live(&iridescence) {
+        let t = input(s, "iridescence_thickness").scalar().unwrap_or(100.0);
+        base.thin_film = Some(ThinFilm {
+            intensity: iridescence,
+            ior: input(s, "iridescence_ior").scalar().unwrap_or(1.3),
+            thickness_min: t,
+            thickness_max: t,
+            thickness: None,
+        });
+    }
+    out.occlusion = m.occlusion(who, input(s, "occlusion"), &loc("occlusion"));
+    let strength = m.ruled_number(
+        who,
+        input(s, "emissive_strength"),
+        Scalar { range: Range::NON_NEGATIVE, default: 1.0 },
+        "emissive_strength",
+        &loc("emissive_strength"),
+    );
+    let emissive = m.color(who, input(s, "emissive"), [0.0; 3], "emissive", &loc("emissive"));
+    out.emission = mul_color(emissive, strength);
+    let alpha = m.scalar(who, input(s, "alpha"), 1.0, "alpha", &loc("alpha"));
+    let cutoff = input(s, "alpha_cutoff").scalar().unwrap_or(0.5);
+    // alpha_mode: glTF's OPAQUE, MASK, BLEND as 0, 1, 2.
+    out.alpha = match input(s, "alpha_mode").scalar().unwrap_or(0.0) as i32 {
+        1 => AlphaMode::Mask { cutoff },
+        2 => AlphaMode::Blend,
+        _ => AlphaMode::Opaque,
+    };
+    if out.alpha != AlphaMode::Opaque {
+        base.macro_.density = alpha;
+    }
+    let mut layers = Vec::new();
+    let cc = m.scalar(who, input(s, "clearcoat"), 0.0, "clearcoat", &loc("clearcoat"));
+    if live(&cc) {
+        let ccr = m.scalar(who, input(s, "clearcoat_roughness"), 0.0, "clearcoat_roughness", &loc("clearcoat_roughness"));
+        let mut coat = coat_layer(cc, ccr, 1.5);
+        coat.surface.normal = m.normal(who, input(s, "clearcoat_normal"), &loc("clearcoat_normal"));
+        layers.push(coat);
+        record(origins, "layers/0/", sp, GLTF_PBR_COAT);
+    }
+    record(origins, &format!("layers/{}/", layers.len()), sp, GLTF_PBR_BASE);
+    record(origins, "", sp, &[("emission", "emissive"), ("occlusion", "occlusion"), ("alpha/cutoff", "alpha_cutoff")]);
     layers.push(base);
     out.layers = layers;
 }

@@ -19,8 +19,8 @@ use serde_json::{json, Value};
 use crate::{Ctx, ImportError, ImportOptions, UsdOptions};
 use client::{Blob, Bridge, BridgeFailure, BridgeOptions};
 
-/// The extensions routed to USD.
-pub const USD_EXTENSIONS: &[&str] = &["usd", "usda", "usdc", "usdz"];
+/// The extensions routed to USD (a MaterialX document is read by the same bridge).
+pub const USD_EXTENSIONS: &[&str] = &["usd", "usda", "usdc", "usdz", "mtlx"];
 
 /// Is `path` a USD stage (by extension)?
 pub fn is_usd_path(path: &Path) -> bool {
@@ -35,6 +35,8 @@ fn failure(file: &str, f: BridgeFailure) -> ImportError {
         BridgeFailure::Bridge(problem) => ImportError::UsdBridge { file: file.to_string(), problem },
         BridgeFailure::Stage { kind, message } => match kind.as_str() {
             "stage" | "variant" => ImportError::UsdStage { file: file.to_string(), problem: message },
+            // The MaterialX package is missing: the message names the pip command.
+            "no-materialx" => ImportError::UsdToolMissing { file: file.to_string(), problem: message },
             // A layer the access policy refuses: {"what", "uri", "problem"} (the bridge's check_layer_closure).
             "refused" => match serde_json::from_str::<Value>(&message) {
                 Ok(v) => {
@@ -278,6 +280,11 @@ pub(crate) fn import(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportE
     }
     if let Some(e) = shading.refused.take() {
         return Err(e);
+    }
+    if opts.geometry && path.extension().is_some_and(|e| e.eq_ignore_ascii_case("mtlx")) {
+        // A MaterialX document alone: its materials on preview spheres, as a native document's.
+        let materials = scene.materials.clone();
+        crate::native::preview_spheres(&mut ctx, &materials, &mut scene);
     }
 
     if opts.geometry {
