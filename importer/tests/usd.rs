@@ -228,15 +228,32 @@ fn standard_shader_ball_scene_and_its_material_variants() {
         ("usdpreview_glass", Some("glass")),
         ("usdpreview_plastic", Some("plastic")),
         ("uvgrid", Some("uvgrid")),
-        ("mtlx_gold", None),
+        ("mtlx_gold", Some("gold")),
+        ("mtlx_plastic", Some("plastic")),
+        ("mtlx_glass", Some("glass")),
+        ("mtlx_bubblegum", Some("bubblegum")),
     ] {
         let u = UsdOptions { variants: vec![("example_material".into(), variant.into())], ..Default::default() };
         let v = load(&path, &ImportOptions { usd: u, ..opts() }).unwrap_or_else(|e| panic!("{variant}: {e}"));
         assert_eq!(ball(&v).as_deref(), expect, "{variant}");
-        if expect.is_none() {
-            // usd-core has no MaterialX file format: the binding's target is missing, said so.
-            assert!(has_diag(&v, "material-binding-unresolved", "mtlx/gold"), "{:#?}", v.diagnostics);
-        }
+        // The .mtlx documents the variants reference compose (the bridge reads them).
+        assert!(!has_diag(&v, "material-binding-unresolved", "mtlx/"), "{variant}: {:#?}", v.diagnostics);
+    }
+    // gold.mtlx (Standard Surface, the authored material_model is OpenPBR: gold_openpbr.mtlx)
+    // on the model, in both material models.
+    for (model, metal_input) in [("OpenPBRSurface", "base_metalness"), ("standard_surface", "metalness")] {
+        let u = UsdOptions {
+            variants: vec![("example_material".into(), "mtlx_gold".into()), ("material_model".into(), model.into())],
+            ..Default::default()
+        };
+        let v = load(&path, &ImportOptions { usd: u, ..opts() }).unwrap_or_else(|e| panic!("{model}: {e}"));
+        let m = v.meshes.iter().find(|m| m.name == "material_surface").and_then(|m| m.material).unwrap();
+        let gold = &v.materials[m];
+        let b = gold.layers.last().unwrap();
+        assert_eq!(b.medium.albedo, Param::Constant([0.910751, 0.793992, 0.405919]), "{model}");
+        assert_eq!(b.medium.metalness, Param::Constant(1.0), "{model} {metal_input}");
+        assert_eq!(b.surface.roughness, Param::Constant(0.01), "{model}");
+        assert_eq!(b.medium.specular.color, Param::Constant([0.995348, 0.983757, 0.765725]), "{model}");
     }
     let copper = load(
         &path,
@@ -1212,4 +1229,161 @@ def Mesh "o" (prepend apiSchemas = ["MaterialBindingAPI"]) {
         panic!("a constant emission colour: {:?}", material(&s, "named").emission)
     };
     near(e, ColorSpace::AcesCg.to_rendering_space()([0.2, 0.4, 0.6]), "an ACEScg constant");
+}
+
+// ---------------------------------------------------------------------------------------
+// MaterialX documents: read by the bridge with the MaterialX package (usd-core has no
+// MaterialX plugin), referenced from USD or given alone.
+
+const MTLX: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/mtlx");
+
+fn mtlx(rel: &str) -> PathBuf {
+    Path::new(MTLX).join(rel)
+}
+
+fn near3(a: [f32; 3], b: [f32; 3], tol: f32) -> bool {
+    a.iter().zip(b).all(|(x, y)| (x - y).abs() <= tol)
+}
+
+fn base(m: &lacquer_schema::Material) -> &lacquer_schema::Layer {
+    m.layers.last().unwrap()
+}
+
+/// A USD stage referencing two .mtlx documents binds their materials where it asks: the
+/// node graph's texture (times a constant), normal map, folded constants, an unmappable
+/// node and a missing texture, each with its diagnostic.
+#[test]
+fn mtlx_referenced_from_usd_binds_its_materials_and_node_graphs() {
+    let s = load(&mtlx("scene.usda"), &opts()).unwrap();
+    let bound = |mesh: &str| {
+        let m = s.meshes.iter().find(|m| m.name == mesh).unwrap_or_else(|| panic!("no mesh {mesh}"));
+        &s.materials[m.material.unwrap_or_else(|| panic!("{mesh} unbound: {:#?}", s.diagnostics))]
+    };
+    let painted = bound("painted_quad");
+    assert_eq!(painted.name, "painted");
+    let b = base(painted);
+    // tiledimage (sRGB, tiling 2 x 3) times (0.5, 1, 1): the texture with that factor.
+    let Param::Texture(albedo) = &b.medium.albedo else { panic!("albedo {:?}", b.medium.albedo) };
+    assert!(near3(albedo.factor, [0.5, 1.0, 1.0], 1e-6), "{albedo:?}");
+    assert_eq!(albedo.uv_transform.map(|t| t.scale), Some([2.0, 3.0]), "{albedo:?}");
+    let tex = &s.textures[albedo.texture];
+    assert!(tex.info.source.ends_with("checker.png") && tex.info.color_space == ColorSpace::Srgb, "{:?}", tex.info);
+    assert_eq!((tex.info.width, tex.info.height), (4, 4));
+    // normalmap with scale 0.5 over an image: the normal texture at strength 0.5.
+    let n = b.surface.normal.as_ref().expect("normal map");
+    assert!(close(n.factor, 0.5), "{n:?}");
+    assert!(s.textures[n.texture].info.source.ends_with("flat_normal.png"));
+    assert!(!has_diag(&s, "normal-encoding", "flat_normal"), "{:#?}", s.diagnostics);
+    // constant 0.5 times 0.8, folded by the bridge.
+    assert_eq!(b.surface.roughness, Param::Constant(0.4));
+    // noise2d cannot be mapped: specular falls back to standard_surface's default 1.
+    assert_eq!(b.medium.specular.strength, Param::Constant(1.0));
+    let d = s.diagnostics.iter().find(|d| d.code == "mtlx-node-unsupported").expect("noise2d named");
+    for needle in ["graph.mtlx", "NG_painted/grain", "noise2d", "'specular'", "SR_painted", "default 1.0"] {
+        assert!(d.message.contains(needle) || d.location.contains(needle), "{needle}: {d:?}");
+    }
+    // The missing texture: its default 0.25, the document, node and input named.
+    assert_eq!(b.medium.metalness, Param::Constant(0.25));
+    let d = s.diagnostics.iter().find(|d| d.code == "texture-missing").expect("missing texture named");
+    let text = format!("{} {}", d.location, d.message);
+    for needle in ["graph.mtlx", "NG_painted/lost", "inputs:metalness", "no_such_map.png", "0.25"] {
+        assert!(text.contains(needle), "{needle}: {text}");
+    }
+
+    // The second document: ACEScg by the document, one input sRGB; gltf_pbr.
+    let g = bound("gltf_quad");
+    assert_eq!(g.name, "acescg_gltf");
+    let gb = base(g);
+    let Param::Constant(c) = gb.medium.albedo else { panic!("{:?}", gb.medium.albedo) };
+    // ACEScg (0.5, 0.2, 0.1) in linear Rec.709 (the AP1 -> Rec.709 matrix).
+    assert!(near3(c, [0.7198, 0.1620, 0.0775], 2e-3), "{c:?}");
+    assert_eq!(gb.medium.metalness, Param::Constant(0.0));
+    assert_eq!(gb.surface.roughness, Param::Constant(0.4));
+    // emissive (1, 1, 1) sRGB is linear 1, times emissive_strength 2.
+    let Param::Constant(e) = g.emission else { panic!("{:?}", g.emission) };
+    assert!(near3(e, [2.0; 3], 1e-4), "{e:?}");
+}
+
+/// A .mtlx given alone: every material it defines, each on a preview sphere.
+#[test]
+fn mtlx_alone_gives_its_materials_on_preview_spheres() {
+    let s = load(&mtlx("spaces.mtlx"), &opts()).unwrap();
+    assert_eq!(s.materials.len(), 2, "{:?}", s.materials.iter().map(|m| &m.name).collect::<Vec<_>>());
+    assert_eq!(s.meshes.len(), 2);
+    assert_eq!(s.instances.len(), 2);
+    let p = material(&s, "preview");
+    let b = base(p);
+    // UsdPreviewSurface as a MaterialX node: the same mapping as USD's own.
+    assert_eq!(b.medium.albedo, Param::Constant([0.2, 0.4, 0.6]), "lin_rec709 on the input overrides the document's ACEScg");
+    assert_eq!(b.medium.metalness, Param::Constant(1.0));
+    assert_eq!(b.surface.roughness, Param::Constant(0.6));
+    assert!(s.meshes.iter().all(|m| m.material.is_some()));
+}
+
+/// A document that does not parse: an error naming it, no crash, the stage still imports
+/// (its binding falls back to the default material, said so).
+#[test]
+fn mtlx_that_does_not_parse_is_a_diagnostic() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(mtlx("broken.mtlx"), dir.path().join("broken.mtlx")).unwrap();
+    let p = dir.path().join("stage.usda");
+    std::fs::write(
+        &p,
+        r#"#usda 1.0
+def Scope "MaterialX" ( references = @./broken.mtlx@</MaterialX> ) {}
+def Mesh "tri" ( prepend apiSchemas = ["MaterialBindingAPI"] ) {
+    int[] faceVertexCounts = [3]
+    int[] faceVertexIndices = [0, 1, 2]
+    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]
+    rel material:binding = </MaterialX/Materials/SR>
+}
+"#,
+    )
+    .unwrap();
+    let s = load(&p, &opts()).unwrap();
+    let d = s.diagnostics.iter().find(|d| d.code == "mtlx-unreadable").unwrap_or_else(|| panic!("{:#?}", s.diagnostics));
+    assert_eq!(d.severity, Severity::Error);
+    assert!(d.message.contains("broken.mtlx") && d.message.contains("does not parse"), "{d:?}");
+    assert!(has_diag(&s, "material-binding-unresolved", "/MaterialX/Materials/SR"), "{:#?}", s.diagnostics);
+    assert_eq!(s.meshes.len(), 1);
+    // Alone, the same document: the error, no materials.
+    let alone = load(&dir.path().join("broken.mtlx"), &opts()).unwrap();
+    assert!(alone.materials.is_empty());
+    assert!(has_diag(&alone, "mtlx-unreadable", "broken.mtlx"));
+}
+
+/// A .mtlx outside the asset's folder is refused as every other layer is.
+#[test]
+fn mtlx_outside_the_asset_folder_is_refused() {
+    let outer = tempfile::tempdir().unwrap();
+    std::fs::copy(mtlx("spaces.mtlx"), outer.path().join("spaces.mtlx")).unwrap();
+    let inner = outer.path().join("asset");
+    std::fs::create_dir(&inner).unwrap();
+    let p = inner.join("stage.usda");
+    std::fs::write(&p, "#usda 1.0\ndef Scope \"MaterialX\" ( references = @../spaces.mtlx@</MaterialX> ) {}\n").unwrap();
+    let e = load(&p, &opts()).unwrap_err();
+    assert!(matches!(e, ImportError::Refused { .. }) && e.to_string().contains("spaces.mtlx"), "{e}");
+}
+
+/// The usd-wg MaterialX test assets: UsdPreviewSurface and Standard Surface documents with
+/// a fileprefix and a texture that is not there.
+#[test]
+#[cfg_attr(not(lacquer_shared_assets), ignore = "needs ../shared/assets (absent)")]
+fn usd_wg_materialx_test_documents() {
+    let plastic = load(&shared_wg("test_assets/MaterialXTest/usd_preview_surface_plastic.mtlx"), &opts()).unwrap();
+    let b = base(material(&plastic, "USD_Plastic"));
+    assert_eq!(b.medium.albedo, Param::Constant([0.10470402, 0.24188282, 0.818]));
+    assert_eq!(b.surface.roughness, Param::Constant(0.32467532));
+    let brass = load(&shared_wg("test_assets/MaterialXTest/standard_surface_brass_tiled.mtlx"), &opts()).unwrap();
+    let m = material(&brass, "Tiled_Brass");
+    let b = base(m);
+    assert_eq!(b.medium.metalness, Param::Constant(1.0));
+    assert_eq!(m.layers.len(), 2, "the coat over the base");
+    // The roughness map: fileprefix ./textures/ and the value repeating it (as usdMtlx wanted).
+    assert!(matches!(b.surface.roughness, Param::Texture(_)), "{:?}", b.surface.roughness);
+    assert!(has_diag(&brass, "mtlx-fileprefix-repeated", "brass_roughness.jpg"), "{:#?}", brass.diagnostics);
+    assert!(has_diag(&brass, "texture-missing", "brass_color.jpg"), "{:#?}", brass.diagnostics);
+    // basicTextured.usda references both; its teapot (../_common) is not in the subset.
+    let s = load(&shared_wg("test_assets/MaterialXTest/basicTextured.usda"), &opts()).unwrap();
+    assert!(!s.diagnostics.iter().any(|d| d.message.contains(".mtlx") && d.code == "composition-error"), "{:#?}", s.diagnostics);
 }

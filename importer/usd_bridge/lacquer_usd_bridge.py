@@ -754,6 +754,8 @@ def check_layer_closure(root, roots):
     while todo:
         layer = todo.pop()
         for dep in sorted(layer.GetCompositionAssetDependencies()):
+            if not dep:
+                continue  # an internal arc (no asset path): nothing to open
             if is_mtlx(dep):
                 if not any(l is layer for l in naming_mtlx):
                     naming_mtlx.append(layer)
