@@ -108,7 +108,11 @@ fn every_usd_file_imports_or_names_what_is_missing(dir: &str, at_least: usize, o
             assert!(m.material.is_none_or(|i| i < scene.materials.len()));
         }
     }
-    assert_eq!(outside, outside_expected, "under {dir} (StandardShaderBall/layers/shaderball.usda reads ../maps)");
+    assert_eq!(
+        outside,
+        outside_expected,
+        "under {dir} (StandardShaderBall/layers/shaderball.usda reads ../maps, layers/example_materials.usda ../example_materials/*.mtlx)"
+    );
 }
 
 #[test]
@@ -119,7 +123,7 @@ fn every_vendored_usd_wg_asset_imports_or_names_what_is_missing() {
 #[test]
 #[cfg_attr(not(lacquer_shared_assets), ignore = "needs ../shared/assets (absent)")]
 fn every_usd_wg_asset_imports_or_names_what_is_missing() {
-    every_usd_file_imports_or_names_what_is_missing(SHARED_WG, 30, 1);
+    every_usd_file_imports_or_names_what_is_missing(SHARED_WG, 30, 2);
 }
 
 #[test]
@@ -148,9 +152,10 @@ fn teapot_payload_and_variants() {
 }
 
 #[test]
-fn materialx_references_are_reported_not_fatal() {
+fn materialx_references_compose() {
+    // The .mtlx reference is read by the bridge (usd-core alone reports a composition error).
     let s = load(&wg("test_assets/MaterialXTest/basic.usda"), &opts()).unwrap();
-    assert!(has_diag(&s, "composition-error", "usd_preview_surface_plastic.mtlx"), "{:#?}", s.diagnostics);
+    assert!(!s.diagnostics.iter().any(|d| d.code == "composition-error"), "{:#?}", s.diagnostics);
     assert!(has_diag(&s, "gprim-unsupported", "Sphere"), "{:#?}", s.diagnostics);
 }
 
@@ -1382,8 +1387,28 @@ fn usd_wg_materialx_test_documents() {
     // The roughness map: fileprefix ./textures/ and the value repeating it (as usdMtlx wanted).
     assert!(matches!(b.surface.roughness, Param::Texture(_)), "{:?}", b.surface.roughness);
     assert!(has_diag(&brass, "mtlx-fileprefix-repeated", "brass_roughness.jpg"), "{:#?}", brass.diagnostics);
-    assert!(has_diag(&brass, "texture-missing", "brass_color.jpg"), "{:#?}", brass.diagnostics);
     // basicTextured.usda references both; its teapot (../_common) is not in the subset.
     let s = load(&shared_wg("test_assets/MaterialXTest/basicTextured.usda"), &opts()).unwrap();
     assert!(!s.diagnostics.iter().any(|d| d.message.contains(".mtlx") && d.code == "composition-error"), "{:#?}", s.diagnostics);
+}
+
+/// The bridge imports MaterialX only when a stage names a .mtlx: its start and a stage
+/// without one never pay for it.
+#[test]
+fn materialx_is_imported_only_when_a_document_is_met() {
+    let mut b = Bridge::start(&test_ops()).unwrap();
+    let loaded = |b: &mut Bridge| {
+        let (h, _) = b.request(&serde_json::json!({"op": "modules"}), Duration::from_secs(30)).unwrap();
+        h["materialx"].as_bool().unwrap()
+    };
+    assert!(!loaded(&mut b), "at the start");
+    let (_d, plain) = stage("#usda 1.0\ndef Mesh \"m\" {}\n");
+    let import = |p: &Path| serde_json::json!({"op": "import", "path": p.display().to_string(), "variants": [], "geometry": false, "roots": null});
+    let (h, _) = b.request(&import(&plain), Duration::from_secs(60)).unwrap();
+    assert!(h.get("error").is_none(), "{h}");
+    assert!(!loaded(&mut b), "after a stage without MaterialX");
+    let (h, _) = b.request(&import(&mtlx("scene.usda")), Duration::from_secs(60)).unwrap();
+    assert!(h.get("error").is_none(), "{h}");
+    assert_eq!(h["materials"].as_array().map(Vec::len), Some(2), "{h}");
+    assert!(loaded(&mut b), "after a stage naming two .mtlx");
 }

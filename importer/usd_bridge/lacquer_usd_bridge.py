@@ -17,8 +17,8 @@
 #   client -> request frame: JSON {"op": "import", "path": ..., "variants": [[set, name]...],
 #             "geometry": bool, "roots": [resolved folder...] or null (anywhere)} or
 #             {"op": "quit"}; with LACQUER_BRIDGE_TEST_OPS=1 in the environment only, the
-#             test-only ops "sleep", "crash" and "access" (the file-access rule's verdicts
-#             on "paths" under "roots") (and every import first sleeps
+#             test-only ops "sleep", "crash", "access" (the file-access rule's verdicts
+#             on "paths" under "roots") and "modules" (whether MaterialX is imported) (and every import first sleeps
 #             LACQUER_BRIDGE_TEST_IMPORT_SLEEP seconds)
 #   bridge -> response frame: u32 header length, header JSON, then one blob of
 #             little-endian arrays; the header's "arrays" name each as
@@ -1119,6 +1119,8 @@ def main():
                 header = {"arrays": []}
             elif op == "crash" and TEST_OPS:  # tests: the bridge dies mid-request
                 os._exit(3)
+            elif op == "modules" and TEST_OPS:  # tests: MaterialX is imported only when a .mtlx is met
+                header = {"materialx": "MaterialX" in sys.modules, "arrays": []}
             elif op == "access" and TEST_OPS:  # tests: the rule held to the Rust side's cases
                 header = {"verdicts": [access_refusal(p, req.get("roots")) for p in req["paths"]], "arrays": []}
             else:
