@@ -514,16 +514,20 @@ class MtlxTranslation:
                                "MaterialX document %s does not parse (%s); it defines no materials, and a prim bound "
                                "to one of them gets the default material" % (self.path, str(e).strip() or type(e).__name__)])
             return self.layer
+        # The document's own materials, found before the data library (800 definitions) is attached.
+        materials = doc.getMaterialNodes()
         doc.setDataLibrary(lib)
         self.mx, self.doc = mx, doc
         self.space = doc.getColorSpace() or "lin_rec709"
-        for name in ("MaterialX", "MaterialX/Materials"):
-            spec = Sdf.CreatePrimInLayer(self.layer, "/" + name)
-            spec.specifier = Sdf.SpecifierDef
-        self.layer.GetPrimAtPath("/MaterialX").typeName = "Scope"
-        self.layer.defaultPrim = "MaterialX"
-        for mat in doc.getMaterialNodes():
-            self.material(mat)
+        # One change notification for the whole layer, not one per spec.
+        with Sdf.ChangeBlock():
+            for name in ("MaterialX", "MaterialX/Materials"):
+                spec = Sdf.CreatePrimInLayer(self.layer, "/" + name)
+                spec.specifier = Sdf.SpecifierDef
+            self.layer.GetPrimAtPath("/MaterialX").typeName = "Scope"
+            self.layer.defaultPrim = "MaterialX"
+            for mat in materials:
+                self.material(mat)
         return self.layer
 
     def material(self, mat):
