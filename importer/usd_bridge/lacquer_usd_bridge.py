@@ -527,7 +527,12 @@ class MtlxTranslation:
             self.layer.GetPrimAtPath("/MaterialX").typeName = "Scope"
             self.layer.defaultPrim = "MaterialX"
             for mat in materials:
-                self.material(mat)
+                try:
+                    self.material(mat)
+                except Exception as e:  # a document MaterialX reads but this cannot translate
+                    self.diags.append(["error", "mtlx-unreadable", self.path,
+                                       "%s: material %r cannot be translated (%s: %s); its translation stops there"
+                                       % (self.name, mat.getName(), type(e).__name__, str(e).strip())])
         return self.layer
 
     def material(self, mat):
