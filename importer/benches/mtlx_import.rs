@@ -101,7 +101,10 @@ fn main() {
     let one = d.join("one_mtlx.usda");
     std::fs::write(
         &one,
-        format!("#usda 1.0\ndef Scope \"X\" ( references = @./m1.mtlx@</MaterialX> ) {{}}\n{}", quad("q", 0, Some("/X/Materials/m1"))),
+        format!(
+            "#usda 1.0\ndef Scope \"X\" ( references = @./m1.mtlx@</MaterialX> ) {{}}\n{}",
+            quad("q", 0, Some("/X/Materials/m1"))
+        ),
     )
     .unwrap();
 

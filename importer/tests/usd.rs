@@ -1389,7 +1389,11 @@ fn usd_wg_materialx_test_documents() {
     assert!(has_diag(&brass, "mtlx-fileprefix-repeated", "brass_roughness.jpg"), "{:#?}", brass.diagnostics);
     // basicTextured.usda references both; its teapot (../_common) is not in the subset.
     let s = load(&shared_wg("test_assets/MaterialXTest/basicTextured.usda"), &opts()).unwrap();
-    assert!(!s.diagnostics.iter().any(|d| d.message.contains(".mtlx") && d.code == "composition-error"), "{:#?}", s.diagnostics);
+    assert!(
+        !s.diagnostics.iter().any(|d| d.message.contains(".mtlx") && d.code == "composition-error"),
+        "{:#?}",
+        s.diagnostics
+    );
 }
 
 /// The bridge imports MaterialX only when a stage names a .mtlx: its start and a stage

@@ -87,7 +87,11 @@ impl AssetEnvironment {
                     EnvironmentImage::File(p) => p.display().to_string(),
                     EnvironmentImage::Packaged(p) => p.name.clone(),
                 };
-                if s == [1.0; 3] { name } else { format!("{name} x ({}, {}, {})", s[0], s[1], s[2]) }
+                if s == [1.0; 3] {
+                    name
+                } else {
+                    format!("{name} x ({}, {}, {})", s[0], s[1], s[2])
+                }
             }
         }
     }

@@ -333,7 +333,8 @@ pub(crate) fn import(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportE
                     return Err(ImportError::from_refusal(&file, "the dome light's texture", &env.display().to_string(), r))
                 }
             }
-        }    }
+        }
+    }
     scene.textures = shading.slots.into_iter().map(|s| Texture { info: s.info, pixels: s.pixels }).collect();
     scene.diagnostics = std::mem::take(&mut ctx.diagnostics);
     Ok(scene)
