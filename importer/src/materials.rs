@@ -338,7 +338,7 @@ fn map_specular_glossiness(
                 Some(&(t, _, _)) => ctx.texture_slot_for((t, ColorSpace::Linear, Some(glossiness.to_bits()))),
                 None => b.texture,
             };
-            let (uv_set, uv_transform) = (b.uv_set, b.uv_transform.clone());
+            let (uv_set, uv_transform) = (b.uv_set, b.uv_transform);
             base.surface.roughness = Param::Texture(TextureBinding {
                 texture: gloss_slot,
                 channels: Channels::A,
