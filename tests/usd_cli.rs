@@ -95,11 +95,34 @@ fn the_shader_ball_renders_with_each_material_variant() {
     // The preview variants bind real materials: their frames differ from each other.
     assert_ne!(frames[5], frames[7], "copper and plastic render alike");
     assert_ne!(frames[5], frames[4], "copper and none render alike");
+    // The MaterialX variants too (their .mtlx documents read by the bridge).
+    for (i, v) in variants[..4].iter().enumerate() {
+        assert_ne!(frames[i], frames[4], "{v} renders as none (the fallback material)");
+    }
     let o = lacquer().arg("inspect").arg(ball()).args(["--variant", "example_material=chrome"]).output().unwrap();
     assert_eq!(o.status.code(), Some(3), "{}", text(&o));
     assert!(text(&o).contains("no variant 'chrome'") && text(&o).contains("usdpreview_copper"), "{}", text(&o));
     let o = lacquer().arg("inspect").arg(ball()).args(["--variant", "chrome"]).output().unwrap();
     assert_eq!(o.status.code(), Some(64), "{}", text(&o));
+}
+
+/// A Python whose MaterialX package cannot be imported (here a `MaterialX` on PYTHONPATH,
+/// which the bridge puts before site-packages, that raises as a missing one does): a stage
+/// without MaterialX still imports; one naming a .mtlx is exit 6 with the pip command.
+#[test]
+fn a_missing_materialx_package_names_the_command_that_installs_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let fake = dir.path().join("MaterialX");
+    std::fs::create_dir(&fake).unwrap();
+    std::fs::write(fake.join("__init__.py"), "raise ImportError(\"No module named 'MaterialX' (test)\")\n").unwrap();
+    let fixtures = root().join("importer/tests/data/mtlx");
+    let o = lacquer().arg("inspect").arg(fixtures.join("scene.usda")).env("PYTHONPATH", dir.path()).output().unwrap();
+    assert_eq!(o.status.code(), Some(6), "{}", text(&o));
+    assert!(text(&o).contains(".venv/bin/pip install materialx==1.39.5") && text(&o).contains("scene.usda"), "{}", text(&o));
+    let plain = dir.path().join("plain.usda");
+    std::fs::write(&plain, "#usda 1.0\ndef Mesh \"m\" {\n    int[] faceVertexCounts = [3]\n    int[] faceVertexIndices = [0, 1, 2]\n    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]\n}\n").unwrap();
+    let o = lacquer().arg("inspect").arg(&plain).env("PYTHONPATH", dir.path()).output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
 }
 
 #[test]
