@@ -819,6 +819,17 @@ def mtlx_maker(roots, diags, made):
     return make
 
 
+def open_root_layer(path):
+    """The asset's own layer, opened alone (nothing it names is read yet)."""
+    try:
+        root = Sdf.Layer.FindOrOpen(path)
+    except Tf.ErrorException as e:
+        raise BridgeError("stage", tf_message(e))
+    if root is None:
+        raise BridgeError("stage", "usd-core could not read it as a usda, usdc or usdz layer (Sdf.Layer.FindOrOpen gave nothing)")
+    return root
+
+
 def import_stage(req):
     PACKAGE_ASSETS.clear()
     path = req["path"]
@@ -830,12 +841,7 @@ def import_stage(req):
         # A MaterialX document alone: its translation is the stage, every material described.
         root = make(Sdf.Layer.CreateAnonymous("request.usda"), path)
     else:
-        try:
-            root = Sdf.Layer.FindOrOpen(path)
-        except Tf.ErrorException as e:
-            raise BridgeError("stage", tf_message(e))
-        if root is None:
-            raise BridgeError("stage", "usd-core could not read it as a usda, usdc or usdz layer (Sdf.Layer.FindOrOpen gave nothing)")
+        root = open_root_layer(path)
         edited = [l for l in check_layer_closure(root, req.get("roots")) if redirect_mtlx_arcs(l, make)]
     try:
         return describe_stage(req, root, diags, is_mtlx(path))
@@ -1237,12 +1243,7 @@ def validate_stage(req):
     global _VALIDATORS
     from pxr import UsdValidation
     path = req["path"]
-    try:
-        root = Sdf.Layer.FindOrOpen(path)
-    except Tf.ErrorException as e:
-        raise BridgeError("stage", tf_message(e))
-    if root is None:
-        raise BridgeError("stage", "usd-core could not read it as a usda, usdc or usdz layer (Sdf.Layer.FindOrOpen gave nothing)")
+    root = open_root_layer(path)
     check_layer_closure(root, req.get("roots"))
     try:
         stage = Usd.Stage.Open(root, Usd.Stage.LoadAll)
