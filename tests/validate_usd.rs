@@ -262,8 +262,8 @@ fn render_scans_a_small_turntable_on_the_adapter_and_is_opt_in() {
 /// The usd-wg assets of ../shared: each UsdValidation identifier is reported as often as
 /// usd-core's own run of every registered validator in a fresh Python finds it
 /// (tools/usd-validation.py), folded occurrences counted.
-#[cfg(lacquer_shared_assets)]
 #[test]
+#[cfg_attr(not(lacquer_shared_assets), ignore = "needs ../shared/assets (absent)")]
 fn usd_wg_assets_report_what_usd_cores_own_validation_finds() {
     use std::collections::BTreeMap;
     let base = root().join("../shared/assets/usd-wg");
