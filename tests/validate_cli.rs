@@ -440,6 +440,7 @@ fn a_fifo_as_input_or_buffer_is_reported_and_never_read() {
 }
 
 #[test]
+#[cfg_attr(not(lacquer_shared_assets), ignore = "needs ../shared/assets (absent)")]
 fn usd_stages_run_usd_validation_and_the_importer() {
     let stage = root().join("../shared/assets/usd-wg/test_assets/MaterialXTest/basic.usda");
     assert!(stage.is_file(), "{} missing", stage.display());
