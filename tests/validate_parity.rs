@@ -48,10 +48,14 @@ fn every_error_khronos_reports_lacquer_reports_with_the_same_code() {
     let cases = corpus::write(dir.path());
     let mut files: Vec<PathBuf> = cases.iter().map(|c| c.path.clone()).collect();
     corpus::gltf_files(&root().join("samples"), &mut files);
-    let shared = root().join("../shared/assets");
-    let before = files.len();
-    corpus::gltf_files(&shared, &mut files);
-    assert!(files.len() > before, "no glTF files under {}", shared.display());
+    // The corpus and the samples always; ../shared's glTF files where they are (see
+    // build/shared_assets.rs).
+    if cfg!(lacquer_shared_assets) {
+        let shared = root().join("../shared/assets");
+        let before = files.len();
+        corpus::gltf_files(&shared, &mut files);
+        assert!(files.len() > before, "no glTF files under {}", shared.display());
+    }
 
     let theirs = khronos(&files);
     let o = Command::new(env!("CARGO_BIN_EXE_lacquer")).args(["validate", "--format", "json"]).args(&files).output().unwrap();
