@@ -351,7 +351,7 @@ fn parse_degrees(s: &str, what: &str, ok: impl Fn(f32) -> bool, range: &str) -> 
     }
 }
 
-fn parse_elevation(s: &str) -> Result<f32, String> {
+pub(crate) fn parse_elevation(s: &str) -> Result<f32, String> {
     parse_degrees(s, "elevation", |x| (-90.0..=90.0).contains(&x), "from -90 to 90")
 }
 
@@ -363,11 +363,11 @@ fn parse_gpu_timeout(s: &str) -> Result<f64, String> {
     }
 }
 
-fn parse_fov(s: &str) -> Result<f32, String> {
+pub(crate) fn parse_fov(s: &str) -> Result<f32, String> {
     parse_degrees(s, "field of view", |x| x > 0.0 && x < 180.0, "above 0 and below 180")
 }
 
-fn parse_axis(s: &str) -> Result<String, String> {
+pub(crate) fn parse_axis(s: &str) -> Result<String, String> {
     s.parse::<lacquer_schema::camera::Axis>().map(|a| a.name().to_string())
 }
 

@@ -60,6 +60,11 @@ struct Entry {
     frames: Option<Frames>,
     env: Option<String>,
     exposure: Option<Number>,
+    camera: Option<String>,
+    elevation: Option<Number>,
+    fov: Option<Number>,
+    ortho: Option<String>,
+    background: Option<String>,
     variant: Option<Vec<String>>,
     aov: Option<Vec<AovName>>,
     no_default_light: Option<bool>,
@@ -102,6 +107,22 @@ impl Entry {
                 return Err(format!("exposure {ev}: stops must be within -64..=64"));
             }
             render.exposure = ev;
+        }
+        // The view and the background: the flags' own parsers check the values.
+        if let Some(c) = &self.camera {
+            render.camera = Some(c.clone());
+        }
+        if let Some(e) = self.elevation {
+            render.elevation = Some(crate::render_cmd::parse_elevation(&e.value().to_string())?);
+        }
+        if let Some(f) = self.fov {
+            render.fov = Some(crate::render_cmd::parse_fov(&f.value().to_string())?);
+        }
+        if let Some(a) = &self.ortho {
+            render.ortho = Some(crate::render_cmd::parse_axis(a)?);
+        }
+        if let Some(b) = &self.background {
+            render.background = b.parse()?;
         }
         if let Some(v) = &self.variant {
             input.variants = v.iter().map(|s| crate::parse_variant(s)).collect::<Result<_, _>>()?;

@@ -306,3 +306,46 @@ fn preview_writes_a_contact_sheet_and_a_movie_that_decode() {
     let o = lacquer().arg("preview").arg(dir.path().join("batch/ext_sheen/preview")).output().unwrap();
     assert_eq!(o.status.code(), Some(3), "{}", text(&o));
 }
+
+/// A manifest's per-asset view keys are the render flags: `ortho` and `elevation` in an
+/// `[[asset]]` render the pixels `render --ortho` / `--elevation` render, and not the orbit's.
+#[test]
+fn a_manifests_view_keys_render_as_the_flags_do() {
+    let dir = tempfile::tempdir().unwrap();
+    let asset = root().join("samples/ext_sheen.glb");
+    let manifest = dir.path().join("views.toml");
+    std::fs::write(
+        &manifest,
+        format!(
+            "out = \"m/{{name}}\"\n[defaults]\nturntable = 1\nsize = \"24x24\"\nframes = \"0\"\n\n\
+             [[asset]]\npath = \"{a}\"\nname = \"side\"\northo = \"+X\"\n\n\
+             [[asset]]\npath = \"{a}\"\nname = \"high\"\nelevation = 60\n\n\
+             [[asset]]\npath = \"{a}\"\nname = \"orbit\"\n",
+            a = asset.display()
+        ),
+    )
+    .unwrap();
+    let o = lacquer().arg("render").arg("--manifest").arg(&manifest).output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let flags = |name: &str, extra: &[&str]| {
+        let out = dir.path().join("f").join(name);
+        let o = lacquer()
+            .arg("render")
+            .arg(&asset)
+            .args(["--turntable", "1", "--size", "24x24", "--frames", "0", "--out"])
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+        rgba(&out.join(frame_name(0)))
+    };
+    let frame = |name: &str| rgba(&dir.path().join("m").join(name).join(frame_name(0)));
+    let orbit = frame("orbit");
+    assert_eq!(orbit, flags("orbit", &[]));
+    for (name, extra) in [("side", ["--ortho", "+X"]), ("high", ["--elevation", "60"])] {
+        let f = frame(name);
+        assert_eq!(f, flags(name, &extra), "{name}: the manifest's key and the flag");
+        assert_ne!(f, orbit, "{name}: not the orbit's frame");
+    }
+}
