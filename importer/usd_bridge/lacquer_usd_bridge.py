@@ -851,7 +851,8 @@ def import_stage(req):
             l.Reload(True)
 
 
-def describe_stage(req, root, diags, all_materials):
+def open_stage(req, root, diags):
+    """The stage composed from `root`, every payload loaded, the request's variants selected."""
     try:
         stage = Usd.Stage.Open(root, Usd.Stage.LoadAll)
     except Tf.ErrorException as e:
@@ -859,6 +860,11 @@ def describe_stage(req, root, diags, all_materials):
     if stage is None:
         raise BridgeError("stage", "USD could not open the stage")
     select_variants(stage, req.get("variants") or [], diags)
+    return stage
+
+
+def describe_stage(req, root, diags, all_materials):
+    stage = open_stage(req, root, diags)
 
     # Composition errors: references and payloads that do not resolve are reported.
     for err in stage.GetCompositionErrors() if hasattr(stage, "GetCompositionErrors") else []:
@@ -1245,13 +1251,7 @@ def validate_stage(req):
     path = req["path"]
     root = open_root_layer(path)
     check_layer_closure(root, req.get("roots"))
-    try:
-        stage = Usd.Stage.Open(root, Usd.Stage.LoadAll)
-    except Tf.ErrorException as e:
-        raise BridgeError("stage", tf_message(e))
-    if stage is None:
-        raise BridgeError("stage", "USD could not open the stage")
-    select_variants(stage, req.get("variants") or [], [])
+    stage = open_stage(req, root, [])
     # Held until the next validate: its layers stay in Sdf's registry, so the import of the
     # same stage that follows reads none of them again.
     global _LAST_STAGE
