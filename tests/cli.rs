@@ -2,22 +2,14 @@
 //! frames), bad inputs and their exit codes, usage errors, inspect against the JSON
 //! Schema, compile, and `lacquer schema`. Every output goes to a temporary folder.
 
+mod common;
+use common::{lacquer, root, text};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 use std::sync::OnceLock;
 
 use serde_json::{json, Value};
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn lacquer() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_lacquer"));
-    c.current_dir(root());
-    c
-}
 
 fn run<I, S>(args: I) -> Output
 where
@@ -25,15 +17,6 @@ where
     S: AsRef<std::ffi::OsStr>,
 {
     lacquer().args(args).output().expect("the lacquer binary runs")
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "exit {:?}\nstdout:\n{}\nstderr:\n{}",
-        o.status.code(),
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
 }
 
 fn stderr(o: &Output) -> String {

@@ -2,26 +2,13 @@
 //! figures unless --timings), JSON alone on stdout with --json, the folder written whole
 //! or not at all, and SPIR-V counts after spirv-opt -O, marked when it is missing.
 
+mod common;
+use common::{lacquer, text};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 use serde_json::Value;
-
-fn lacquer() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_lacquer"));
-    c.current_dir(env!("CARGO_MANIFEST_DIR"));
-    c
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "exit {:?}\nstdout:\n{}\nstderr:\n{}",
-        o.status.code(),
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
 
 fn compile(asset: &str, out: &Path, extra: &[&str]) -> Output {
     lacquer().arg("compile").arg(asset).arg("--out").arg(out).args(extra).output().unwrap()

@@ -17,24 +17,15 @@
 //! StandardShaderBall is left out: its materials are MaterialX documents (the `cards`
 //! and `media/example_materials` pictures show them), which this importer does not read.
 
+mod common;
+use common::{lacquer, root, text};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use lacquer_schema::camera::Axis;
 use lacquer_schema::color::{ciede2000, linear_rec709_to_lab, srgb_to_linear};
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
 fn assets() -> PathBuf {
     root().join("../shared/assets/usd-wg/full_assets")
-}
-
-fn lacquer() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_lacquer"));
-    c.current_dir(root());
-    c
 }
 
 /// An asset with cards: its name, file, the variant it is shown in and where its card
@@ -103,10 +94,6 @@ const ENTRIES: [Entry; 4] = [
         delta_e_target: 34.0,
     },
 ];
-
-fn text(o: &std::process::Output) -> String {
-    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
-}
 
 fn bounds(asset: &Path, variant: &[String]) -> ([f32; 3], [f32; 3]) {
     let o = lacquer().arg("inspect").arg("--json").arg(asset).args(variant).output().unwrap();

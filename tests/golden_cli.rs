@@ -3,24 +3,12 @@
 //! exits 6). The renders need the renderer (lavapipe is enough). Outputs go to temporary
 //! folders; nothing here writes into samples/.
 
+mod common;
+use common::{lacquer, root, text};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 use serde_json::Value;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn lacquer() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_lacquer"));
-    c.current_dir(root());
-    c
-}
-
-fn text(o: &Output) -> String {
-    format!("stdout:\n{}\nstderr:\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
-}
 
 fn check(manifest: &Path, out: &Path, samples: &[&str]) -> Output {
     let mut c = lacquer();

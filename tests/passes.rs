@@ -2,16 +2,11 @@
 //! render matches the unoptimised one within the pass's stated error, compared by the real
 //! idiff (as the golden check does).
 
+mod common;
+use common::lacquer;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use serde_json::{json, Value};
-
-fn lacquer() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_lacquer"));
-    c.current_dir(env!("CARGO_MANIFEST_DIR"));
-    c
-}
 
 /// A native material document with one material, in `dir`.
 fn document(dir: &Path, material: Value, textures: Value) -> PathBuf {

@@ -2,8 +2,8 @@
 //! generator's library, called here), and the importer reads them into the materials they
 //! are meant to show.
 
-use std::path::PathBuf;
-use std::process::Command;
+mod common;
+use common::{lacquer, root};
 
 use std::collections::BTreeSet;
 
@@ -26,16 +26,6 @@ fn files() -> Vec<String> {
 const MAX_BYTES: usize = 120_000;
 
 const LAYERED: &str = "LACQUER_materials_layered";
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn lacquer() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_lacquer"));
-    c.current_dir(root());
-    c
-}
 
 #[test]
 fn checked_in_samples_match_the_generator() {

@@ -5,14 +5,12 @@
 //! survives and that the temporary folder (TMPDIR, a fresh folder per test) is left empty.
 #![cfg(unix)]
 
+mod common;
+use common::root;
 use std::os::unix::process::ExitStatusExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 /// A test's folders: `tmp` is the TMPDIR of every `lacquer` it runs (so the bridge's folder
 /// lands there, and its path marks the bridge's processes), `work` holds the stage.

@@ -3,24 +3,11 @@
 //! generator writes the samples as USD too, and the glTF and USD renders of seven of them
 //! (`CROSS_FORMAT`) agree within a stated idiff tolerance.
 
+mod common;
+use common::{lacquer, root, text};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use serde_json::Value;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn lacquer() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_lacquer"));
-    c.current_dir(root());
-    c
-}
-
-fn text(o: &Output) -> String {
-    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
-}
 
 /// The usd-wg shader ball beside the repository (13 MB, not vendored): the tests that use
 /// it are ignored without `../shared/assets` (see build/shared_assets.rs).

@@ -3,18 +3,10 @@
 //! A floor of albedo 0.5 with no specular (UsdPreviewSurface, specular workflow, black
 //! specular colour) is lit from straight above; its pixels are view-independent radiance.
 
+mod common;
+use common::{lacquer, text};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn lacquer() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_lacquer"));
-    c.current_dir(env!("CARGO_MANIFEST_DIR"));
-    c
-}
-
-fn text(o: &Output) -> String {
-    format!("exit {:?}\n{}{}", o.status.code(), String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
-}
+use std::process::Command;
 
 /// A 4 x 4 m floor (normal +Y) with a Lambert material of `albedo`, then `lights`.
 fn stage(albedo: [f32; 3], lights: &str) -> String {
