@@ -349,3 +349,67 @@ fn a_manifests_view_keys_render_as_the_flags_do() {
         assert_ne!(f, orbit, "{name}: not the orbit's frame");
     }
 }
+
+/// A manifest's `camera` key renders through the asset's own camera, as `render --camera`
+/// does: a triangle with two cameras, one on its axis and one beside it.
+#[test]
+fn a_manifests_camera_key_renders_as_the_flag_does() {
+    let dir = tempfile::tempdir().unwrap();
+    let asset = write_triangle(dir.path(), "cams", &POSITIONS, |g| {
+        let nodes = g["nodes"].as_array_mut().unwrap();
+        nodes.push(serde_json::json!({"camera": 0, "name": "ahead", "translation": [0.0, 0.0, 3.0]}));
+        nodes.push(serde_json::json!({"camera": 1, "name": "aside", "translation": [10.0, 0.0, 3.0]}));
+        g["scenes"][0]["nodes"] = serde_json::json!([0, 1, 2]);
+        let perspective = serde_json::json!({"yfov": 0.8, "znear": 0.1});
+        g["cameras"] = serde_json::json!([
+            {"name": "ahead", "type": "perspective", "perspective": perspective},
+            {"name": "aside", "type": "perspective", "perspective": perspective},
+        ]);
+    });
+    let manifest = dir.path().join("cams.toml");
+    std::fs::write(
+        &manifest,
+        format!(
+            "out = \"m/{{name}}\"\n[defaults]\nturntable = 1\nsize = \"16x16\"\n\n\
+             [[asset]]\npath = \"{a}\"\nname = \"ahead\"\ncamera = \"ahead\"\n\n\
+             [[asset]]\npath = \"{a}\"\nname = \"aside\"\ncamera = \"aside\"\n\n\
+             [[asset]]\npath = \"{a}\"\nname = \"orbit\"\n",
+            a = asset.display()
+        ),
+    )
+    .unwrap();
+    let o = lacquer().arg("render").arg("--manifest").arg(&manifest).output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let frame = |name: &str| rgba(&dir.path().join("m").join(name).join(frame_name(0)));
+    let flags = |name: &str| {
+        let out = dir.path().join("f").join(name);
+        let o = lacquer()
+            .arg("render")
+            .arg(&asset)
+            .args(["--turntable", "1", "--size", "16x16", "--camera", name, "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+        rgba(&out.join(frame_name(0)))
+    };
+    let orbit = frame("orbit");
+    for name in ["ahead", "aside"] {
+        let f = frame(name);
+        assert_eq!(f, flags(name), "{name}: the manifest's camera key and --camera");
+        assert_ne!(f, orbit, "{name}: not the orbit's frame");
+    }
+    assert_ne!(frame("ahead"), frame("aside"), "the two cameras see different pictures");
+    // A camera the asset lacks fails that asset (exit 1 for the batch), naming the cameras it has.
+    std::fs::write(
+        &manifest,
+        format!(
+            "out = \"n/{{name}}\"\n[[asset]]\npath = \"{}\"\ncamera = \"front\"\nsize = \"16x16\"\nturntable = 1\n",
+            asset.display()
+        ),
+    )
+    .unwrap();
+    let o = lacquer().arg("render").arg("--manifest").arg(&manifest).output().unwrap();
+    assert_ne!(o.status.code(), Some(0), "{}", text(&o));
+    assert!(stderr(&o).contains("no camera \"front\""), "{}", text(&o));
+}

@@ -121,7 +121,7 @@ fn write_corpus(dir: &Path) -> Vec<(&'static str, Case)> {
     cases.push(("node chain looping after 100000", case(gltf("chain_loop", chain), "NODE_LOOP")));
 
     // GLBs whose lengths lie: the JSON chunk's, and the header's total.
-    let glb = corpus::glb(&corpus::triangle(None), Some(&bin));
+    let glb = corpus::glb(&corpus::triangle(None), &bin);
     let mut chunk = glb.clone();
     chunk[12..16].copy_from_slice(&(u32::MAX - 3).to_le_bytes());
     std::fs::write(dir.join("chunk_lies.glb"), chunk).unwrap();

@@ -5,6 +5,8 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use serde_json::{json, Value};
+
 pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
@@ -74,4 +76,76 @@ pub fn assert_same_frames(a: &Path, b: &Path, frames: impl IntoIterator<Item = u
         let (pa, pb) = (a.join(frame_name(n)), b.join(frame_name(n)));
         assert!(exr_channels(&pa) == exr_channels(&pb), "{} and {} differ", pa.display(), pb.display());
     }
+}
+
+// A valid one-triangle glTF (+ .bin), which tests break or extend in one way each.
+
+pub const POSITIONS: [[f32; 3]; 3] = [[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [0.0, 1.0, 0.0]];
+pub const UVS: [[f32; 2]; 3] = [[0.0, 1.0], [1.0, 1.0], [0.5, 0.0]];
+
+/// The binary buffer: positions (36 bytes), UVs (24 bytes), u16 indices (6 + 2 padding).
+pub fn triangle_bin(positions: &[[f32; 3]; 3]) -> Vec<u8> {
+    let mut b = Vec::new();
+    for p in positions {
+        for c in p {
+            b.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for uv in UVS {
+        for c in uv {
+            b.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for i in [0u16, 1, 2] {
+        b.extend_from_slice(&i.to_le_bytes());
+    }
+    b.extend_from_slice(&[0, 0]);
+    b
+}
+
+/// The glTF JSON of the triangle; `buffer_uri` None for a GLB's BIN chunk.
+pub fn triangle_gltf(buffer_uri: Option<&str>, byte_length: usize) -> Value {
+    let mut buffer = json!({ "byteLength": byte_length });
+    if let Some(uri) = buffer_uri {
+        buffer["uri"] = json!(uri);
+    }
+    json!({
+        "asset": { "version": "2.0", "generator": "lacquer tests/common" },
+        "scene": 0,
+        "scenes": [{ "nodes": [0] }],
+        "nodes": [{ "mesh": 0, "name": "triangle" }],
+        "meshes": [{ "primitives": [{
+            "attributes": { "POSITION": 0, "TEXCOORD_0": 1 },
+            "indices": 2,
+            "material": 0
+        }] }],
+        "materials": [{
+            "name": "red plastic",
+            "pbrMetallicRoughness": { "baseColorFactor": [0.8, 0.1, 0.1, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.5 }
+        }],
+        "buffers": [buffer],
+        "bufferViews": [
+            { "buffer": 0, "byteOffset": 0, "byteLength": 36, "target": 34962 },
+            { "buffer": 0, "byteOffset": 36, "byteLength": 24, "target": 34962 },
+            { "buffer": 0, "byteOffset": 60, "byteLength": 6, "target": 34963 }
+        ],
+        "accessors": [
+            { "bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
+              "min": [-1.0, -1.0, 0.0], "max": [1.0, 1.0, 0.0] },
+            { "bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC2" },
+            { "bufferView": 2, "componentType": 5123, "count": 3, "type": "SCALAR" }
+        ]
+    })
+}
+
+/// Writes `name`.gltf + `name`.bin (the valid triangle, changed by `edit`) into `dir`.
+pub fn write_triangle(dir: &Path, name: &str, positions: &[[f32; 3]; 3], edit: impl FnOnce(&mut Value)) -> PathBuf {
+    let bin = triangle_bin(positions);
+    let bin_name = format!("{name}.bin");
+    let mut gltf = triangle_gltf(Some(&bin_name), bin.len());
+    edit(&mut gltf);
+    std::fs::write(dir.join(&bin_name), &bin).unwrap();
+    let path = dir.join(format!("{name}.gltf"));
+    std::fs::write(&path, serde_json::to_vec_pretty(&gltf).unwrap()).unwrap();
+    path
 }

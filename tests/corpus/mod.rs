@@ -59,30 +59,9 @@ pub fn triangle(uri: Option<&str>) -> Value {
     })
 }
 
-/// A GLB of `json` and `bin`, each chunk padded as the specification says.
-pub fn glb(json: &Value, bin: Option<&[u8]>) -> Vec<u8> {
-    let mut j = serde_json::to_vec(json).unwrap();
-    while !j.len().is_multiple_of(4) {
-        j.push(b' ');
-    }
-    let mut out = b"glTF".to_vec();
-    out.extend(2u32.to_le_bytes());
-    out.extend([0; 4]);
-    out.extend((j.len() as u32).to_le_bytes());
-    out.extend(0x4E4F_534Au32.to_le_bytes());
-    out.extend(&j);
-    if let Some(b) = bin {
-        let mut b = b.to_vec();
-        while !b.len().is_multiple_of(4) {
-            b.push(0);
-        }
-        out.extend((b.len() as u32).to_le_bytes());
-        out.extend(0x004E_4942u32.to_le_bytes());
-        out.extend(&b);
-    }
-    let n = out.len() as u32;
-    out[8..12].copy_from_slice(&n.to_le_bytes());
-    out
+/// A GLB of `json` and `bin`, by the one GLB writer (`lacquer_importer::glb::write`).
+pub fn glb(json: &Value, bin: &[u8]) -> Vec<u8> {
+    lacquer_importer::glb::write(&serde_json::to_vec(json).unwrap(), bin)
 }
 
 fn set_f32(bin: &mut [u8], at: usize, x: f32) {
@@ -116,7 +95,7 @@ impl Writer<'_> {
     /// A .glb, its bytes edited after assembly.
     fn glb(&mut self, name: &'static str, expect: &'static [&'static str], edit: impl FnOnce(&mut Vec<u8>)) {
         let d = self.folder(name);
-        let mut bytes = glb(&triangle(None), Some(&triangle_bin()));
+        let mut bytes = glb(&triangle(None), &triangle_bin());
         edit(&mut bytes);
         let path = d.join(format!("{name}.glb"));
         std::fs::write(&path, bytes).unwrap();
