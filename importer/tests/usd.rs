@@ -632,6 +632,64 @@ def Mesh "b" (prepend apiSchemas = ["MaterialBindingAPI"]) {
     assert!(has_diag(&s, "texture-missing", "nope.png"), "{:#?}", s.diagnostics);
 }
 
+/// Subsurface on a solid object is diffuse reflection of its colour, mixed into the base
+/// albedo by the weight (the shader ball's bubblegum is opaque pink, not translucent);
+/// thin-walled, it is diffuse transmission.
+#[test]
+fn subsurface_is_diffuse_reflection_on_solids_and_transmission_when_thin_walled() {
+    let shader = |name: &str, extra: &str| {
+        format!(
+            r#"def Material "{name}" {{
+    token outputs:mtlx:surface.connect = </{name}/S.outputs:out>
+    def Shader "S" {{
+        uniform token info:id = "ND_standard_surface_surfaceshader"
+        float inputs:base = 1
+        color3f inputs:base_color = (0.2, 0.2, 0.2)
+        color3f inputs:subsurface_color = (1, 0.2, 0.5)
+        {extra}
+        token outputs:out
+    }}
+}}
+"#
+        )
+    };
+    let mesh = |name: &str| {
+        format!(
+            r#"def Mesh "m{name}" (prepend apiSchemas = ["MaterialBindingAPI"]) {{
+    int[] faceVertexCounts = [3]
+    int[] faceVertexIndices = [0, 1, 2]
+    point3f[] points = [(0,0,0), (1,0,0), (0,1,0)]
+    rel material:binding = </{name}>
+}}
+"#
+        )
+    };
+    let mut text = String::from("#usda 1.0\n");
+    for (name, extra) in [
+        ("Solid", "float inputs:subsurface = 1"),
+        ("Half", "float inputs:subsurface = 0.5"),
+        ("Thin", "float inputs:subsurface = 1\n        bool inputs:thin_walled = 1"),
+    ] {
+        text += &shader(name, extra);
+        text += &mesh(name);
+    }
+    let (_d, p) = stage(&text);
+    let s = load(&p, &opts()).unwrap();
+    let solid = &material(&s, "Solid").layers[0];
+    assert_eq!(solid.medium.albedo, Param::Constant([1.0, 0.2, 0.5]), "the subsurface colour reflected");
+    assert_eq!(solid.medium.diffuse_transmission.factor(), 0.0, "a solid transmits nothing diffusely");
+    let half = &material(&s, "Half").layers[0];
+    let a = half.medium.albedo.factor();
+    assert!(
+        half.medium.albedo.texture().is_none() && [0.6, 0.2, 0.35].iter().zip(a).all(|(e, v)| close(*e, v)),
+        "mixed by the weight: {a:?}"
+    );
+    let thin = &material(&s, "Thin").layers[0];
+    assert_eq!(thin.medium.albedo, Param::Constant([0.2, 0.2, 0.2]));
+    assert_eq!(thin.medium.diffuse_transmission.factor(), 1.0);
+    assert_eq!(thin.medium.diffuse_transmission_color, Param::Constant([1.0, 0.2, 0.5]));
+}
+
 #[test]
 fn open_pbr_and_standard_surface_from_the_mtlx_context() {
     let (_d, p) = stage(

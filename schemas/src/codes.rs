@@ -490,6 +490,7 @@ pub static IMPORTER_CODES: &[(&str, Rule)] = &[
     ("unlit-approximated", LAYER_MAPPING_LOSSY),
     ("coat-color-ignored", LAYER_MAPPING_LOSSY),
     ("weight-texture-approximated", LAYER_MAPPING_LOSSY),
+    ("subsurface-mix-approximated", LAYER_MAPPING_LOSSY),
     ("displacement-ignored", LAYER_MAPPING_LOSSY),
     ("texture-channels-approximated", LAYER_MAPPING_LOSSY),
     ("texture-bias-ignored", LAYER_MAPPING_LOSSY),

@@ -730,6 +730,38 @@ fn mul_color(p: Param<[f32; 3]>, w: f32) -> Param<[f32; 3]> {
     }
 }
 
+/// `a` and `b` mixed by weight `w` (`a` at 0, `b` at 1). Constants mix exactly; where a
+/// texture meets a fractional weight the heavier side is kept, with a warning.
+fn mix_color(
+    m: &mut Mapper,
+    who: &Who,
+    site: &str,
+    a: Param<[f32; 3]>,
+    b: Param<[f32; 3]>,
+    w: &Param<f32>,
+) -> Param<[f32; 3]> {
+    let t = w.factor().clamp(0.0, 1.0);
+    match (&a, &b, w.texture()) {
+        _ if t >= 1.0 && w.texture().is_none() => b,
+        (Param::Constant(x), Param::Constant(y), None) => Param::Constant(std::array::from_fn(|i| x[i] + (y[i] - x[i]) * t)),
+        _ => {
+            m.warn(
+                "subsurface-mix-approximated",
+                site.to_string(),
+                format!(
+                    "{}: a texture mixed by a fractional weight ({t}) is not representable; the heavier side is used",
+                    who.label
+                ),
+            );
+            if t >= 0.5 {
+                b
+            } else {
+                a
+            }
+        }
+    }
+}
+
 /// One material description from the bridge onto the model, and where each of its
 /// parameters was read (for the sanitize step's warnings).
 pub(crate) fn map_material(m: &mut Mapper, desc: &Value, index: usize) -> Result<(Material, Origins), ImportError> {
@@ -1115,19 +1147,33 @@ fn surface_family(
     }
     let sss = m.scalar(who, input(s, f.subsurface), 0.0, f.subsurface, &loc(f.subsurface));
     if live(&sss) {
-        base.medium.diffuse_transmission = sss;
-        base.medium.diffuse_transmission_color = m.color(
+        let sc = m.color(
             who,
             input(s, f.subsurface_color.0),
             f.subsurface_color.1,
             f.subsurface_color.0,
             &loc(f.subsurface_color.0),
         );
-        m.info(
-            "subsurface-approximated",
-            loc(f.subsurface),
-            format!("{}: subsurface is approximated by diffuse transmission", who.label),
-        );
+        if input(s, f.thin_walled).scalar().unwrap_or(0.0) != 0.0 {
+            // Thin-walled, both families make subsurface a diffuse transmission.
+            base.medium.diffuse_transmission = sss;
+            base.medium.diffuse_transmission_color = sc;
+            m.info(
+                "subsurface-approximated",
+                loc(f.subsurface),
+                format!("{}: thin-walled subsurface is approximated by diffuse transmission", who.label),
+            );
+        } else {
+            // A solid object: light scattered below the surface comes out near where it went
+            // in (the families' radii are millimetres), so at shading scale it is diffuse
+            // reflection of the subsurface colour, mixed with the base's by the weight.
+            base.medium.albedo = mix_color(m, who, &loc(f.subsurface), base.medium.albedo.clone(), sc, &sss);
+            m.info(
+                "subsurface-approximated",
+                loc(f.subsurface),
+                format!("{}: subsurface is approximated by diffuse reflection of subsurface_color", who.label),
+            );
+        }
     }
     // Thin film on the base, under the coat.
     let tf_thick = input(s, f.thin_film_thickness.0).scalar().unwrap_or(f.thin_film_thickness.1) * f.thin_film_thickness.2;
