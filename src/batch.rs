@@ -268,7 +268,7 @@ fn render_loaded(session: &mut RenderSession, job: &Job, loaded: Loaded, opts: &
     };
     let result = loaded.scene.and_then(|scene| {
         let Some(scene) = scene else { return Ok(()) };
-        session.set_environment_for(&scene, &job.render)?;
+        session.set_environment_for(&scene, &job.render, &job.input.limits())?;
         remove_stale_temporaries(&job.out, &loaded.todo);
         let written =
             session.render_frames(&scene, &job.render, &job.out, &loaded.todo, opts.progress, Some(&job.fingerprint()))?;

@@ -58,6 +58,16 @@ pub struct InputArgs {
     #[arg(long, value_name = "BYTES")]
     #[serde(default)]
     pub max_texture_memory: Option<u64>,
+    /// The largest width or height an image's header may declare (textures, USD textures,
+    /// --env, a dome light's texture), checked before decoding (default 16384).
+    #[arg(long, value_name = "PIXELS", value_parser = clap::value_parser!(u64).range(1..))]
+    #[serde(default)]
+    pub max_image_side: Option<u64>,
+    /// The most pixels an image's header may declare, checked before decoding (default
+    /// 67108864, 64 Mi).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    #[serde(default)]
+    pub max_image_pixels: Option<u64>,
     /// Variant selection (repeatable). SET=NAME (USD): every prim with variant set SET
     /// selects NAME. NAME alone (glTF): the KHR_materials_variants variant NAME (`inspect`
     /// lists them); a name the asset lacks exits 3 listing those it has.
@@ -118,6 +128,8 @@ impl InputArgs {
             max_buffer_bytes: self.max_buffer_bytes.unwrap_or(d.max_buffer_bytes),
             max_accessor_elements: self.max_accessor_elements.unwrap_or(d.max_accessor_elements),
             max_texture_bytes: self.max_texture_memory.unwrap_or(d.max_texture_bytes),
+            max_image_side: self.max_image_side.unwrap_or(d.max_image_side),
+            max_image_pixels: self.max_image_pixels.unwrap_or(d.max_image_pixels),
             ..d
         }
     }
@@ -132,6 +144,8 @@ impl InputArgs {
             ("--max-buffer-bytes", self.max_buffer_bytes),
             ("--max-accessor-elements", self.max_accessor_elements),
             ("--max-texture-memory", self.max_texture_memory),
+            ("--max-image-side", self.max_image_side),
+            ("--max-image-pixels", self.max_image_pixels),
         ] {
             if let Some(v) = v {
                 out.extend([flag.to_string(), v.to_string()]);

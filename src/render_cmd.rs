@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 use lacquer_renderer::{EnvironmentSource, Renderer};
+use lacquer_schema::limits::Limits;
 use lacquer_schema::Scene;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -474,14 +475,15 @@ impl RenderSession {
     /// environment again reuses its precomputed lighting.
     /// Lights what is rendered next by the environment a render of `scene` with `settings`
     /// uses (`environment_source`), decoded once while assets ask for the same one.
-    pub fn set_environment_for(&mut self, scene: &Scene, settings: &RenderArgs) -> Result<(), CliError> {
+    pub fn set_environment_for(&mut self, scene: &Scene, settings: &RenderArgs, limits: &Limits) -> Result<(), CliError> {
+        let image_limits = (limits.max_image_side, limits.max_image_pixels);
         let key = match &settings.env {
-            Some(p) => (Some(p.clone()), None),
-            None => (None, scene.environment.clone()),
+            Some(p) => (Some(p.clone()), None, image_limits),
+            None => (None, scene.environment.clone(), image_limits),
         };
         let source = match &self.decoded {
             Some((k, source)) if *k == key => source.clone(),
-            _ => environment_source(scene, settings)?,
+            _ => environment_source(scene, settings, limits)?,
         };
         self.decoded = Some((key, source.clone()));
         self.set_environment(&source)
@@ -603,19 +605,20 @@ pub fn progress_bar(enabled: bool, len: u64, unit: &str) -> indicatif::ProgressB
     bar
 }
 
-/// What an environment is decoded from: --env, else the asset's own.
-type EnvironmentKey = (Option<PathBuf>, Option<lacquer_schema::environment::AssetEnvironment>);
+/// What an environment is decoded from: --env, else the asset's own; and the image size
+/// limits it was decoded under.
+type EnvironmentKey = (Option<PathBuf>, Option<lacquer_schema::environment::AssetEnvironment>, (u64, u64));
 
-/// The environment a render of `scene` uses, decoded: --env, else the asset's own (a USD
-/// dome light: its texture or uniform radiance, scaled as UsdLux says), else the built-in
-/// studio.
-pub fn environment_source(scene: &Scene, settings: &RenderArgs) -> Result<EnvironmentSource, CliError> {
+/// The environment a render of `scene` uses, decoded under `limits` (the image size
+/// limits): --env, else the asset's own (a USD dome light: its texture or uniform radiance,
+/// scaled as UsdLux says), else the built-in studio.
+pub fn environment_source(scene: &Scene, settings: &RenderArgs, limits: &Limits) -> Result<EnvironmentSource, CliError> {
     Ok(match (&settings.env, &scene.environment) {
         (Some(p), _) => EnvironmentSource::Image {
             source: p.to_path_buf(),
-            image: std::sync::Arc::new(lacquer_importer::environment::load_environment(p)?),
+            image: std::sync::Arc::new(lacquer_importer::environment::load_environment(p, limits)?),
         },
-        (None, Some(asset)) => lacquer_importer::environment::decode_asset_environment(asset)?,
+        (None, Some(asset)) => lacquer_importer::environment::decode_asset_environment(asset, limits)?,
         (None, None) => EnvironmentSource::Studio,
     })
 }
@@ -665,13 +668,14 @@ pub fn check_renderer_flags(settings: &RenderArgs) -> Result<(), CliError> {
 pub fn render_reference_to_dir(
     scene: &Scene,
     settings: &RenderArgs,
+    limits: &Limits,
     out: &Path,
     progress: bool,
 ) -> Result<Vec<PathBuf>, CliError> {
     let frames = settings.frame_numbers()?;
     let reference = reference_settings(settings)?;
     lacquer_reference::check_scene(scene).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
-    let env = environment_source(scene, settings)?;
+    let env = environment_source(scene, settings, limits)?;
     let env = env.equirect();
     let lights = scene.lights_or_default(!settings.no_default_light);
     let bounds = scene.bounds().ok_or_else(|| CliError::Input(format!("{}: the scene has nothing to draw", scene.source)))?;
@@ -726,7 +730,7 @@ pub fn write_reference_exr(path: &Path, image: &lacquer_reference::Image) -> std
 pub fn run_reference(asset: Option<&Path>, settings: &RenderArgs, out: &Path, input: &InputArgs) -> Result<(), CliError> {
     reference_settings(settings)?;
     let scene = load_scene(asset, input)?;
-    let files = render_reference_to_dir(&scene, settings, out, true)?;
+    let files = render_reference_to_dir(&scene, settings, &input.limits(), out, true)?;
     eprintln!("{}: {} reference frames written to {}", scene.source, files.len(), out.display());
     Ok(())
 }

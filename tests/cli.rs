@@ -489,6 +489,86 @@ fn the_limits_have_flags_and_twenty_lights_render() {
     assert_eq!(entries(&out), BTreeSet::from([frame_name(0)]));
 }
 
+/// The image size limits have flags, checked from the header by every decoder: a 4x4 PNG
+/// texture is refused by `inspect` and `render` under `--max-image-side 3` and under
+/// `--max-image-pixels 15` (exit 3, naming the file, its size and the flag, nothing
+/// written) and read at 4 and 16 and at the defaults; a 128x128 EXR and a 32x16 HDR as
+/// `--env` are refused under a side under theirs and under `--max-image-pixels 511`, and
+/// render at the defaults.
+#[test]
+fn the_image_size_limits_have_flags_and_reach_every_decoder() {
+    let dir = tempfile::tempdir().unwrap();
+    write_png(&dir.path().join("t.png"));
+    let p = write_triangle(dir.path(), "tex", &POSITIONS, |g| {
+        g["images"] = json!([{ "uri": "t.png" }]);
+        g["textures"] = json!([{ "source": 0 }]);
+        g["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"] = json!({ "index": 0 });
+    });
+    let out = dir.path().join("out");
+    let refused = [
+        (
+            ["--max-image-side", "3"],
+            "image 0 (t.png): its header declares 4x4 pixels, over the limit of 3 on a side (--max-image-side raises it",
+        ),
+        (
+            ["--max-image-pixels", "15"],
+            "image 0 (t.png): its header declares 4x4 pixels, over the limit of 15 pixels (--max-image-pixels raises it",
+        ),
+    ];
+    for (flags, message) in refused {
+        for command in ["inspect", "render"] {
+            let o = if command == "inspect" {
+                lacquer().arg("inspect").arg(&p).args(flags).output().unwrap()
+            } else {
+                render_tiny(&p, &out, &flags)
+            };
+            assert_eq!(o.status.code(), Some(3), "{command} {flags:?}: {}", text(&o));
+            let err = stderr(&o);
+            assert!(err.contains(&p.display().to_string()) && err.contains(message), "{command} {flags:?}: {err}");
+        }
+        assert!(entries(&out).is_empty(), "{:?}", entries(&out));
+    }
+    for flags in [&["--max-image-side", "4", "--max-image-pixels", "16"][..], &[]] {
+        let o = lacquer().arg("inspect").arg(&p).arg("--json").args(flags).output().unwrap();
+        assert_eq!(o.status.code(), Some(0), "{flags:?}: {}", text(&o));
+        let doc: Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(doc["textures"][0]["width"].as_u64(), Some(4), "{doc}");
+    }
+    let o = render_tiny(&p, &out, &["--max-image-side", "4", "--max-image-pixels", "16"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert_eq!(entries(&out), BTreeSet::from([frame_name(0)]));
+
+    // Environments: an EXR (a 128x128 golden frame) and a Radiance HDR (32x16).
+    let exr = root().join("samples/goldens/metal_rough_grid/frame_0000.exr");
+    let hdr = dir.path().join("sky.hdr");
+    let px = vec![image::Rgb([1.0f32, 0.5, 0.25]); 32 * 16];
+    image::codecs::hdr::HdrEncoder::new(std::fs::File::create(&hdr).unwrap()).encode(&px, 32, 16).unwrap();
+    let asset = write_triangle(dir.path(), "plain", &POSITIONS, |_| {});
+    for (env, size, side) in [(&exr, "128x128", "64"), (&hdr, "32x16", "31")] {
+        let env_arg = env.to_str().unwrap();
+        for (flag, value, over) in [
+            ("--max-image-side", side, format!("over the limit of {side} on a side")),
+            ("--max-image-pixels", "511", "over the limit of 511 pixels".to_string()),
+        ] {
+            let out = dir.path().join("env-out");
+            let o = render_tiny(&asset, &out, &["--env", env_arg, flag, value]);
+            assert_eq!(o.status.code(), Some(3), "{env_arg} {flag}: {}", text(&o));
+            let err = stderr(&o);
+            let says = format!("its header declares {size} pixels, {over} ({flag} raises it");
+            assert!(err.contains(env_arg) && err.contains(&says), "{env_arg} {flag}: {err}");
+            assert!(entries(&out).is_empty(), "{:?}", entries(&out));
+        }
+        let out = dir.path().join(format!("env-{side}"));
+        let o = render_tiny(&asset, &out, &["--env", env_arg]);
+        assert_eq!(o.status.code(), Some(0), "{env_arg}: {}", text(&o));
+        assert_eq!(entries(&out), BTreeSet::from([frame_name(0)]));
+    }
+    // 0 is no limit a user means: a usage error naming the flag.
+    let o = lacquer().arg("inspect").arg(&p).args(["--max-image-side", "0"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(64), "{}", text(&o));
+    assert!(stderr(&o).contains("--max-image-side"), "{}", text(&o));
+}
+
 #[test]
 fn texture_outside_the_asset_folder_is_read_when_allowed() {
     let dir = tempfile::tempdir().unwrap();

@@ -164,6 +164,61 @@ fn usd_failures_have_their_exit_codes() {
     assert!(o.status.success(), "{}", text(&o));
 }
 
+/// The image size limits reach USD's textures and a dome light's texture: a 4x4 PNG
+/// texture is not decoded under `--max-image-side 3` (a `texture-unreadable` warning naming
+/// the stage, the texture, its size and the flag, and the fallback, as for any USD texture
+/// that cannot be read) and is read without it; a 32x16 dome texture is refused under
+/// `--max-image-pixels 511` (exit 3, nothing written) and renders without it.
+#[test]
+fn usd_textures_and_dome_textures_obey_the_image_size_flags() {
+    let dir = tempfile::tempdir().unwrap();
+    image::RgbaImage::from_pixel(4, 4, image::Rgba([9, 90, 200, 255])).save(dir.path().join("t.png")).unwrap();
+    let px = vec![image::Rgb([1.0f32, 0.5, 0.25]); 32 * 16];
+    image::codecs::hdr::HdrEncoder::new(std::fs::File::create(dir.path().join("sky.hdr")).unwrap())
+        .encode(&px, 32, 16)
+        .unwrap();
+    let texture = "def Shader \"T\" {\n        uniform token info:id = \"UsdUVTexture\"\n        asset inputs:file = @t.png@\n        float3 outputs:rgb\n    }";
+    let surface = "def Shader \"S\" {\n        uniform token info:id = \"UsdPreviewSurface\"\n        color3f inputs:diffuseColor.connect = </M/T.outputs:rgb>\n        token outputs:surface\n    }";
+    let mesh = "def Mesh \"a\" (prepend apiSchemas = [\"MaterialBindingAPI\"]) {\n    int[] faceVertexCounts = [3]\n    int[] faceVertexIndices = [0, 1, 2]\n    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]\n    rel material:binding = </M>\n}";
+    let dome = "def DomeLight \"dome\" {\n    asset inputs:texture:file = @sky.hdr@\n}";
+    let stage = dir.path().join("textured.usda");
+    std::fs::write(&stage, format!("#usda 1.0\ndef Material \"M\" {{\n    token outputs:surface.connect = </M/S.outputs:surface>\n    {surface}\n    {texture}\n}}\n{mesh}\n{dome}\n")).unwrap();
+    // A USD texture that cannot be decoded is a warning and the fallback, as any unreadable one.
+    let o = lacquer().arg("inspect").arg(&stage).args(["--max-image-side", "3"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let warning = format!(
+        "[texture-unreadable] /M/T: {}: cannot decode {}: its header declares 4x4 pixels, over the limit of 3 on a side (--max-image-side raises it; refused before decoding); the fallback is used",
+        stage.display(),
+        dir.path().join("t.png").display()
+    );
+    assert!(text(&o).contains(&warning), "{}", text(&o));
+    let o = lacquer().arg("inspect").arg(&stage).output().unwrap();
+    assert!(o.status.success() && !text(&o).contains("texture-unreadable"), "{}", text(&o));
+
+    let out = dir.path().join("out");
+    let render = |extra: &[&str]| {
+        lacquer()
+            .args(["render", "--turntable", "1", "--size", "16x16", "--out"])
+            .arg(&out)
+            .arg(&stage)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = render(&["--max-image-pixels", "511"]);
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("sky.hdr")
+            && err.contains("its header declares 32x16 pixels, over the limit of 511 pixels (--max-image-pixels raises it"),
+        "{err}"
+    );
+    assert!(std::fs::read_dir(&out).map_or(true, |mut d| d.next().is_none()), "nothing rendered");
+    let o = render(&[]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(out.join("frame_0000.exr").exists());
+}
+
 /// The cross-format tolerance: every pixel within 0.002 (a few half-float steps), except
 /// talk_materials, where 3% of the pixels may differ by more than 0.02: USD's texture
 /// coordinates have v up, and v -> 1 - v -> 1 - (1 - v) in f32 is not exact, so the

@@ -7,19 +7,20 @@ use std::path::Path;
 use std::sync::Arc;
 
 use lacquer_schema::environment::{equirect_from_pixels, AssetEnvironment, EnvironmentImage, EnvironmentSource, Equirect};
+use lacquer_schema::limits::Limits;
 
 use crate::ImportError;
 
 /// Reads and decodes the environment at `path` (a file the user named, or a dome texture
 /// the importer already checked against the asset's policy: the regular-file rule applies
-/// here).
-pub fn load_environment(path: &Path) -> Result<Equirect, ImportError> {
+/// here), its header's size checked against `limits` before decoding.
+pub fn load_environment(path: &Path, limits: &Limits) -> Result<Equirect, ImportError> {
     let file = path.display().to_string();
     check_extension(path, &file)?;
     // Named by the user: the regular-file rule; the image limits bound what is decoded.
     let bytes =
         crate::access::read_named(path, u64::MAX, "").map_err(|r| ImportError::from_named(&file, "the environment", r))?;
-    decode_environment(&bytes, &file)
+    decode_environment(&bytes, &file, limits)
 }
 
 /// The extensions an environment may have, checked before anything is read.
@@ -37,21 +38,21 @@ fn image_error(file: &str, problem: String) -> ImportError {
 
 /// Decodes an environment's bytes, named `name` (its extension picks the decoder; a
 /// packaged file's name is `package.usdz[inner/file.png]`), through the importer's one EXR
-/// reader and its raster decoder, each checking the header's size against
-/// `lacquer_schema::limits` before allocating: .hdr and .exr are linear, .png and .jpg
-/// (the common dome textures) sRGB-encoded.
-pub fn decode_environment(bytes: &[u8], name: &str) -> Result<Equirect, ImportError> {
+/// reader and its raster decoder, each checking the header's size against `limits` (the
+/// image size limits) before allocating: .hdr and .exr are linear, .png and .jpg (the
+/// common dome textures) sRGB-encoded.
+pub fn decode_environment(bytes: &[u8], name: &str, limits: &Limits) -> Result<Equirect, ImportError> {
     let ext = check_extension(Path::new(name.trim_end_matches(']')), name)?;
     let err = |problem: String| image_error(name, problem);
     let decoded = match ext.as_str() {
-        "exr" => crate::textures::decode_exr(bytes).map_err(err)?,
+        "exr" => crate::textures::decode_exr_within(bytes, limits, &|_, _, _| Ok(())).map_err(err)?,
         _ => {
             let (format, what) = match ext.as_str() {
                 "hdr" => (image::ImageFormat::Hdr, "Radiance HDR"),
                 "png" => (image::ImageFormat::Png, "PNG"),
                 _ => (image::ImageFormat::Jpeg, "JPEG"),
             };
-            let mut d = crate::textures::decode_raster(bytes, Some(format), &|_, _, _| Ok(()))
+            let mut d = crate::textures::decode_raster(bytes, Some(format), limits, &|_, _, _| Ok(()))
                 .map_err(|e| err(format!("not a readable {what}: {e}")))?;
             if format != image::ImageFormat::Hdr {
                 use lacquer_schema::color::srgb_to_linear;
@@ -66,12 +67,12 @@ pub fn decode_environment(bytes: &[u8], name: &str) -> Result<Equirect, ImportEr
 }
 
 /// The environment an asset asks for, decoded and scaled (UsdLux: an untextured dome
-/// emits its scale from every direction).
-pub fn decode_asset_environment(env: &AssetEnvironment) -> Result<EnvironmentSource, ImportError> {
+/// emits its scale from every direction), under `limits`.
+pub fn decode_asset_environment(env: &AssetEnvironment, limits: &Limits) -> Result<EnvironmentSource, ImportError> {
     let (source, mut image) = match &env.texture {
         None => return Ok(EnvironmentSource::Uniform(env.scale)),
-        Some(EnvironmentImage::File(p)) => (p.clone(), load_environment(p)?),
-        Some(EnvironmentImage::Packaged(p)) => (p.name.clone().into(), decode_environment(&p.bytes, &p.name)?),
+        Some(EnvironmentImage::File(p)) => (p.clone(), load_environment(p, limits)?),
+        Some(EnvironmentImage::Packaged(p)) => (p.name.clone().into(), decode_environment(&p.bytes, &p.name, limits)?),
     };
     if env.scale != [1.0; 3] {
         for p in &mut image.pixels {

@@ -6,6 +6,7 @@ use std::collections::HashMap;
 
 use gltf::texture::{MagFilter, MinFilter, WrappingMode};
 use gltf::Document;
+use lacquer_schema::limits::Limits;
 use lacquer_schema::{ColorSpace, Filter, Sampler, Texels, Texture, TextureInfo, TextureStats, Wrap};
 
 use crate::{Ctx, ImportError};
@@ -121,7 +122,7 @@ impl Image {
 }
 
 /// A check of an image's size (width, height, bytes a pixel) from its header, after the
-/// fixed limits and before decoding: the asset's decoded texture memory (`charge_texture`),
+/// image size limits and before decoding: the asset's decoded texture memory (`charge_texture`),
 /// or none.
 pub(crate) type Budget<'a> = &'a dyn Fn(u64, u64, u64) -> Result<(), String>;
 
@@ -143,7 +144,7 @@ pub(crate) fn charge_texture(ctx: &Ctx, width: u64, height: u64, bytes_per_pixel
 
 /// The size of the EXR's largest layer, from its header, checked against the limits:
 /// exr allocates from the header before it reads a pixel.
-fn check_exr_header(read: impl std::io::Read + std::io::Seek, budget: Budget) -> Result<(), String> {
+fn check_exr_header(read: impl std::io::Read + std::io::Seek, limits: &Limits, budget: Budget) -> Result<(), String> {
     let meta = exr::meta::MetaData::read_from_buffered(read, false).map_err(|e| format!("EXR: {e}"))?;
     let mut largest = (0, 0);
     for h in &meta.headers {
@@ -151,8 +152,10 @@ fn check_exr_header(read: impl std::io::Read + std::io::Seek, budget: Budget) ->
         if w * h_ > largest.0 * largest.1 {
             largest = (w, h_);
         }
-        lacquer_schema::limits::check_image_size(h.layer_size.width() as u64, h.layer_size.height() as u64)?;
-        if h.chunk_count > lacquer_schema::limits::MAX_IMAGE_PIXELS as usize / 16 {
+        limits.check_image_size(w, h_)?;
+        // A sanity bound on the offset table exr allocates, not lowered with the limit.
+        let pixels = limits.max_image_pixels.max(Limits::DEFAULT.max_image_pixels);
+        if h.chunk_count as u64 > pixels / 16 {
             return Err(format!("EXR: its header declares {} chunks", h.chunk_count));
         }
     }
@@ -161,16 +164,16 @@ fn check_exr_header(read: impl std::io::Read + std::io::Seek, budget: Budget) ->
 
 /// The one EXR reader: the first valid layer's R, G, B and A (alpha 1 where the file has
 /// none) at its largest resolution level, from the file's bytes, the header's size checked
-/// against `lacquer_schema::limits` first. Used for USD textures,
-/// and by the CLI and the tests to read frames back.
+/// against the default `Limits` first. Used by the CLI and the tests to read frames back
+/// (USD textures and environments go through [`decode_exr_within`] with the asset's limits).
 pub fn decode_exr(bytes: &[u8]) -> Result<Decoded, String> {
-    decode_exr_within(bytes, &|_, _, _| Ok(()))
+    decode_exr_within(bytes, &Limits::DEFAULT, &|_, _, _| Ok(()))
 }
 
-/// [`decode_exr`], the image charged to `budget` before it is decoded.
-pub(crate) fn decode_exr_within(bytes: &[u8], budget: Budget) -> Result<Decoded, String> {
+/// [`decode_exr`] under `limits`, the image charged to `budget` before it is decoded.
+pub(crate) fn decode_exr_within(bytes: &[u8], limits: &Limits, budget: Budget) -> Result<Decoded, String> {
     use exr::prelude::*;
-    check_exr_header(std::io::Cursor::new(bytes), budget)?;
+    check_exr_header(std::io::Cursor::new(bytes), limits, budget)?;
     struct Px {
         w: usize,
         data: Vec<[f32; 4]>,
@@ -218,17 +221,19 @@ fn decode_image(
 
 /// Decodes an encoded image (PNG, JPEG, HDR) as a texture: 8-bit codes or floats.
 pub(crate) fn decode_bytes(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<Image, ImportError> {
-    decode_texture_raster(bytes, None, &|w, h, b| charge_texture(ctx, w, h, b)).map_err(|problem| ImportError::Image {
-        file: ctx.file.clone(),
-        what: what.to_string(),
-        problem,
-    })
+    decode_texture_raster(bytes, None, &ctx.opts.limits, &|w, h, b| charge_texture(ctx, w, h, b))
+        .map_err(|problem| ImportError::Image { file: ctx.file.clone(), what: what.to_string(), problem })
 }
 
 /// The image crate's decoding (of `format`, else the format the bytes show), the header's
-/// size checked against the limits first: decoders allocate from it.
-pub(crate) fn decode_raster(bytes: &[u8], format: Option<image::ImageFormat>, budget: Budget) -> Result<Decoded, String> {
-    raster(bytes, format, false, budget).map(|i| match i {
+/// size checked against `limits` first: decoders allocate from it.
+pub(crate) fn decode_raster(
+    bytes: &[u8],
+    format: Option<image::ImageFormat>,
+    limits: &Limits,
+    budget: Budget,
+) -> Result<Decoded, String> {
+    raster(bytes, format, false, limits, budget).map(|i| match i {
         Image::Float(d) => d,
         other => other.to_float(),
     })
@@ -238,12 +243,19 @@ pub(crate) fn decode_raster(bytes: &[u8], format: Option<image::ImageFormat>, bu
 pub(crate) fn decode_texture_raster(
     bytes: &[u8],
     format: Option<image::ImageFormat>,
+    limits: &Limits,
     budget: Budget,
 ) -> Result<Image, String> {
-    raster(bytes, format, true, budget)
+    raster(bytes, format, true, limits, budget)
 }
 
-fn raster(bytes: &[u8], format: Option<image::ImageFormat>, keep_8bit: bool, budget: Budget) -> Result<Image, String> {
+fn raster(
+    bytes: &[u8],
+    format: Option<image::ImageFormat>,
+    keep_8bit: bool,
+    limits: &Limits,
+    budget: Budget,
+) -> Result<Image, String> {
     use image::ImageDecoder;
     let format = match format {
         Some(f) => f,
@@ -253,7 +265,7 @@ fn raster(bytes: &[u8], format: Option<image::ImageFormat>, keep_8bit: bool, bud
     let decoder = reader().into_decoder().map_err(|e| e.to_string())?;
     let ((w, h), color) = (decoder.dimensions(), decoder.color_type());
     drop(decoder);
-    lacquer_schema::limits::check_image_size(w as u64, h as u64)?;
+    limits.check_image_size(w as u64, h as u64)?;
     let eight_bit = keep_8bit && color.bytes_per_pixel() == color.channel_count();
     budget(w as u64, h as u64, if eight_bit { 4 } else { 16 })?;
     let img = reader().decode().map_err(|e| e.to_string())?;

@@ -1,7 +1,7 @@
 //! The resource limits, in one place: each with its default and the flag that sets it on
-//! every command that reads assets (docs/security.md lists them). The image size limits
-//! every decoder applies before it allocates (a header can claim any size, and decoders
-//! allocate from the header before reading a pixel) are fixed; the rest are [`Limits`].
+//! every command that reads assets (docs/security.md lists them), carried in [`Limits`].
+//! The image size limits are what every decoder checks from a header before it allocates
+//! (a header can claim any size, and decoders allocate from it before reading a pixel).
 
 /// Punctual lights a scene keeps: the shader's light array (`lacquer_compiler::interface`);
 /// beyond it the strongest are kept with a warning (`lights-dropped`).
@@ -23,6 +23,11 @@ pub struct Limits {
     pub max_texture_bytes: u64,
     /// The largest frame `render` draws, in pixels on a side (`--max-frame-size`).
     pub max_frame_size: u32,
+    /// The largest width or height an image's header may declare (textures, USD textures,
+    /// `--env`, dome textures), checked before decoding (`--max-image-side`).
+    pub max_image_side: u64,
+    /// The most pixels an image's header may declare (`--max-image-pixels`).
+    pub max_image_pixels: u64,
 }
 
 impl Limits {
@@ -31,7 +36,31 @@ impl Limits {
         max_accessor_elements: 1 << 28,
         max_texture_bytes: 8 << 30,
         max_frame_size: 16384,
+        max_image_side: 16384,
+        // 1 GiB as the RGBA f32 texels an image may be decoded to.
+        max_image_pixels: 1 << 26,
     };
+
+    /// Whether an image of `width` x `height` (from its header) may be decoded; the error
+    /// says which limit it breaks and the flag that raises it.
+    pub fn check_image_size(&self, width: u64, height: u64) -> Result<(), String> {
+        if width == 0 || height == 0 {
+            return Err(format!("its header declares {width}x{height} pixels"));
+        }
+        let side = self.max_image_side;
+        if width > side || height > side {
+            return Err(format!(
+                "its header declares {width}x{height} pixels, over the limit of {side} on a side ({MAX_IMAGE_SIDE_FLAG} raises it; refused before decoding)"
+            ));
+        }
+        let pixels = self.max_image_pixels;
+        if width.saturating_mul(height) > pixels {
+            return Err(format!(
+                "its header declares {width}x{height} pixels, over the limit of {pixels} pixels ({MAX_IMAGE_PIXELS_FLAG} raises it; refused before decoding)"
+            ));
+        }
+        Ok(())
+    }
 }
 
 impl Default for Limits {
@@ -45,6 +74,8 @@ pub const MAX_BUFFER_BYTES_FLAG: &str = "--max-buffer-bytes";
 pub const MAX_ACCESSOR_ELEMENTS_FLAG: &str = "--max-accessor-elements";
 pub const MAX_TEXTURE_MEMORY_FLAG: &str = "--max-texture-memory";
 pub const MAX_FRAME_SIZE_FLAG: &str = "--max-frame-size";
+pub const MAX_IMAGE_SIDE_FLAG: &str = "--max-image-side";
+pub const MAX_IMAGE_PIXELS_FLAG: &str = "--max-image-pixels";
 pub const GPU_TIMEOUT_FLAG: &str = "--gpu-timeout";
 
 /// How long the renderer waits for the GPU to finish a frame it reads back
@@ -82,30 +113,6 @@ pub fn keep_strongest_lights(lights: &mut Vec<crate::Light>, max: usize) -> usiz
     dropped
 }
 
-/// The largest width or height of an image.
-pub const MAX_IMAGE_DIMENSION: u64 = 16384;
-/// The most pixels in one image: 64 Mi, 1 GiB as the RGBA f32 texels it is decoded to.
-pub const MAX_IMAGE_PIXELS: u64 = 1 << 26;
-
-/// Whether an image of `width` x `height` (from its header) may be decoded; the error says
-/// which limit it breaks.
-pub fn check_image_size(width: u64, height: u64) -> Result<(), String> {
-    if width == 0 || height == 0 {
-        return Err(format!("its header declares {width}x{height} pixels"));
-    }
-    if width > MAX_IMAGE_DIMENSION || height > MAX_IMAGE_DIMENSION {
-        return Err(format!(
-            "its header declares {width}x{height} pixels, over the limit of {MAX_IMAGE_DIMENSION} on a side (refused before decoding)"
-        ));
-    }
-    if width * height > MAX_IMAGE_PIXELS {
-        return Err(format!(
-            "its header declares {width}x{height} pixels, over the limit of {MAX_IMAGE_PIXELS} pixels (refused before decoding)"
-        ));
-    }
-    Ok(())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -121,11 +128,21 @@ mod tests {
 
     #[test]
     fn sizes_at_and_over_the_limits() {
-        assert!(check_image_size(16384, 4096).is_ok());
-        assert!(check_image_size(8192, 8192).is_ok());
-        assert!(check_image_size(16385, 1).unwrap_err().contains("16384 on a side"));
-        assert!(check_image_size(16384, 8192).unwrap_err().contains("67108864 pixels"));
-        assert!(check_image_size(0, 5).is_err());
-        assert!(check_image_size(u32::MAX as u64, u32::MAX as u64).is_err());
+        let d = Limits::DEFAULT;
+        assert!(d.check_image_size(16384, 4096).is_ok());
+        assert!(d.check_image_size(8192, 8192).is_ok());
+        let e = d.check_image_size(16385, 1).unwrap_err();
+        assert!(e.contains("16384 on a side") && e.contains("--max-image-side"), "{e}");
+        let e = d.check_image_size(16384, 8192).unwrap_err();
+        assert!(e.contains("67108864 pixels") && e.contains("--max-image-pixels"), "{e}");
+        assert!(d.check_image_size(0, 5).is_err());
+        assert!(d.check_image_size(u32::MAX as u64, u32::MAX as u64).is_err());
+        assert!(d.check_image_size(u64::MAX, 1).is_err());
+        // Lowered: a 4x4 image is over a side of 3 and over 15 pixels, not over 16.
+        let low = Limits { max_image_side: 3, ..d };
+        assert!(low.check_image_size(4, 4).unwrap_err().contains("over the limit of 3 on a side"));
+        let low = Limits { max_image_pixels: 15, ..d };
+        assert!(low.check_image_size(4, 4).unwrap_err().contains("over the limit of 15 pixels"));
+        assert!(Limits { max_image_pixels: 16, ..d }.check_image_size(4, 4).is_ok());
     }
 }

@@ -105,7 +105,8 @@ pub fn shutdown() {
 /// Decodes PNG / JPEG / HDR / TGA through the image crate (an 8-bit image keeps its codes),
 /// EXR through the exr crate.
 pub(crate) fn decode_image(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<crate::textures::Image, ImportError> {
-    decode(bytes, what, true, &|w, h, b| crate::textures::charge_texture(ctx, w, h, b)).map_err(|problem| ImportError::Image {
+    let budget = |w, h, b| crate::textures::charge_texture(ctx, w, h, b);
+    decode(bytes, what, true, &ctx.opts.limits, &budget).map_err(|problem| ImportError::Image {
         file: ctx.file.clone(),
         what: what.to_string(),
         problem,
@@ -114,10 +115,10 @@ pub(crate) fn decode_image(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<crate:
 
 /// Decodes a texture file's bytes as USD textures are: EXR (by its magic number) through the
 /// exr crate; TGA, which has no magic number, by `name`'s extension; PNG, JPEG and HDR through
-/// the image crate. Every header's size is checked against `lacquer_schema::limits` before a
+/// the image crate. Every header's size is checked against the default `Limits` before a
 /// pixel is decoded. Gives width, height and the RGBA stored values.
 pub fn decode_texture(bytes: &[u8], name: &str) -> Result<(u32, u32, Vec<[f32; 4]>), String> {
-    decode(bytes, name, false, &|_, _, _| Ok(())).map(|i| {
+    decode(bytes, name, false, &lacquer_schema::limits::Limits::DEFAULT, &|_, _, _| Ok(())).map(|i| {
         let d = i.to_float();
         (d.width, d.height, d.pixels)
     })
@@ -127,11 +128,12 @@ fn decode(
     bytes: &[u8],
     what: &str,
     keep_8bit: bool,
+    limits: &lacquer_schema::limits::Limits,
     budget: crate::textures::Budget,
 ) -> Result<crate::textures::Image, String> {
     use crate::textures::{decode_raster, decode_texture_raster, Image};
     if bytes.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
-        return crate::textures::decode_exr_within(bytes, budget).map(Image::Float);
+        return crate::textures::decode_exr_within(bytes, limits, budget).map(Image::Float);
     }
     let name = what.trim_end_matches(']');
     let name = name.rsplit(['[', '/']).next().unwrap_or(name);
@@ -140,9 +142,9 @@ fn decode(
         _ => None,
     };
     if keep_8bit {
-        decode_texture_raster(bytes, format, budget)
+        decode_texture_raster(bytes, format, limits, budget)
     } else {
-        decode_raster(bytes, format, budget).map(Image::Float)
+        decode_raster(bytes, format, limits, budget).map(Image::Float)
     }
 }
 
