@@ -68,6 +68,12 @@ pub struct InputArgs {
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
     #[serde(default)]
     pub max_image_pixels: Option<u64>,
+    /// Punctual lights a scene keeps, the strongest (largest colour channel times
+    /// intensity), with a warning naming how many were dropped: 1 to 16, the shader's light
+    /// array (default 16).
+    #[arg(long, value_name = "N", value_parser = parse_max_lights)]
+    #[serde(default)]
+    pub max_lights: Option<usize>,
     /// Variant selection (repeatable). SET=NAME (USD): every prim with variant set SET
     /// selects NAME. NAME alone (glTF): the KHR_materials_variants variant NAME (`inspect`
     /// lists them); a name the asset lacks exits 3 listing those it has.
@@ -88,6 +94,15 @@ fn parse_seconds(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(x) if x > 0.0 && x <= 1e7 => Ok(x),
         _ => Err(format!("{s:?} is not a number of seconds above 0")),
+    }
+}
+
+/// A light count from 1 to the shader's array (`lacquer_schema::limits::MAX_LIGHTS`).
+pub(crate) fn parse_max_lights(s: &str) -> Result<usize, String> {
+    let max = lacquer_schema::limits::MAX_LIGHTS;
+    match s.parse::<usize>() {
+        Ok(n) if (1..=max).contains(&n) => Ok(n),
+        _ => Err(format!("{s:?} is not a number of lights from 1 to {max} (the shader's light array holds {max})")),
     }
 }
 
@@ -130,6 +145,7 @@ impl InputArgs {
             max_texture_bytes: self.max_texture_memory.unwrap_or(d.max_texture_bytes),
             max_image_side: self.max_image_side.unwrap_or(d.max_image_side),
             max_image_pixels: self.max_image_pixels.unwrap_or(d.max_image_pixels),
+            max_lights: self.max_lights.unwrap_or(d.max_lights),
             ..d
         }
     }
@@ -146,6 +162,7 @@ impl InputArgs {
             ("--max-texture-memory", self.max_texture_memory),
             ("--max-image-side", self.max_image_side),
             ("--max-image-pixels", self.max_image_pixels),
+            ("--max-lights", self.max_lights.map(|n| n as u64)),
         ] {
             if let Some(v) = v {
                 out.extend([flag.to_string(), v.to_string()]);

@@ -415,6 +415,10 @@ impl RenderArgs {
 
 /// Reads an asset, or the built-in sample when None.
 pub fn load_scene(asset: Option<&Path>, input: &InputArgs) -> Result<Scene, CliError> {
+    // A farm plan's value did not pass the flag's parser.
+    if let Some(n) = input.max_lights {
+        crate::parse_max_lights(&n.to_string()).map_err(|e| CliError::Usage(format!("max_lights: {e}")))?;
+    }
     let opts = input.import_options();
     let scene = match asset {
         Some(path) => lacquer_importer::load(path, &opts)?,

@@ -455,7 +455,7 @@ fn spec_invalid_structure_is_refused_by_inspect_compile_and_render() {
 /// The limits' flags on the command line: a frame over `--max-frame-size` is a usage error
 /// (exit 64) naming the flag, before any device or asset is opened; `--max-buffer-bytes`
 /// refuses an asset (exit 3) naming it; a scene of 20 lights renders its strongest 16 with
-/// a warning (the renderer refuses more than 16).
+/// a warning (the renderer refuses more than 16), its strongest 3 under `--max-lights 3`.
 #[test]
 fn the_limits_have_flags_and_twenty_lights_render() {
     let dir = tempfile::tempdir().unwrap();
@@ -487,6 +487,29 @@ fn the_limits_have_flags_and_twenty_lights_render() {
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     assert!(stderr(&o).contains("the strongest 16 are kept, 4 dropped"), "{}", text(&o));
     assert_eq!(entries(&out), BTreeSet::from([frame_name(0)]));
+
+    // --max-lights lowers it: the strongest 3 (intensities 18, 19, 20), in their order.
+    let o = lacquer().arg("inspect").arg(&lit).args(["--json", "--max-lights", "3"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert!(stderr(&o).contains("20 punctual lights: the strongest 3 are kept, 17 dropped (--max-lights 3)"), "{}", text(&o));
+    let doc: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let intensities: Vec<f64> =
+        doc["scene"]["lights"].as_array().unwrap().iter().map(|l| l["intensity"].as_f64().unwrap()).collect();
+    assert_eq!(intensities, [18.0, 19.0, 20.0], "{doc}");
+    let out = dir.path().join("out3");
+    let o = render_tiny(&lit, &out, &["--max-lights", "3"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert!(stderr(&o).contains("the strongest 3 are kept, 17 dropped (--max-lights 3)"), "{}", text(&o));
+    assert_eq!(entries(&out), BTreeSet::from([frame_name(0)]));
+    // Over the shader's array, or 0: a usage error naming the bound (64; validate's is 2).
+    for n in ["17", "0", "x"] {
+        let o = render_tiny(&lit, &dir.path().join("out-bad"), &["--max-lights", n]);
+        assert_eq!(o.status.code(), Some(64), "--max-lights {n}: {}", text(&o));
+        assert!(stderr(&o).contains("--max-lights") && stderr(&o).contains("from 1 to 16"), "{}", text(&o));
+        let o = lacquer().arg("validate").arg(&lit).args(["--max-lights", n]).output().unwrap();
+        assert_eq!(o.status.code(), Some(2), "validate --max-lights {n}: {}", text(&o));
+    }
+    assert!(entries(&dir.path().join("out-bad")).is_empty());
 }
 
 /// The image size limits have flags, checked from the header by every decoder: a 4x4 PNG

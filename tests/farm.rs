@@ -284,3 +284,19 @@ fn a_plans_gpu_timeout_is_checked_like_the_flag() {
     assert!(stderr(&o).contains("gpu_timeout: `-1` is not a number of seconds above 0"), "{}", text(&o));
     assert!(entries(&dir.path().join("renders/sheen")).is_empty());
 }
+
+/// A plan's `max_lights` passes the same check as `--max-lights`: 17 (over the shader's
+/// light array) is exit 64 naming the key and the bound, before anything renders.
+#[test]
+fn a_plans_max_lights_is_checked_like_the_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let jobs = plan(dir.path(), "slurm", 2, &[]);
+    let plan_path = jobs.join("plan.json");
+    let mut p = read_plan(&jobs);
+    p["jobs"][0]["input"]["max_lights"] = serde_json::json!(17);
+    std::fs::write(&plan_path, serde_json::to_string(&p).unwrap()).unwrap();
+    let o = lacquer().args(["farm", "task"]).arg(&plan_path).arg("0").env_remove("SLURM_ARRAY_TASK_ID").output().unwrap();
+    assert_eq!(o.status.code(), Some(64), "{}", text(&o));
+    assert!(stderr(&o).contains("max_lights: \"17\" is not a number of lights from 1 to 16"), "{}", text(&o));
+    assert!(entries(&dir.path().join("renders/sheen")).is_empty());
+}

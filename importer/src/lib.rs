@@ -158,7 +158,7 @@ pub fn load(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportError> {
                 available: "none: a USD stage selects a variant as SET=NAME".into(),
             });
         }
-        return guarded(&path.display().to_string(), || usd::import(path, opts).map(limit_lights));
+        return guarded(&path.display().to_string(), || usd::import(path, opts).map(|s| limit_lights(s, opts)));
     }
     let file = path.display().to_string();
     let bytes = access::read_named(path, opts.limits.max_buffer_bytes, MAX_BUFFER_BYTES_FLAG)
@@ -174,23 +174,23 @@ pub fn load(path: &Path, opts: &ImportOptions) -> Result<Scene, ImportError> {
 /// texture sources) resolve against `base_dir`; `source_name`
 /// names the input in errors and in `Scene::source`.
 pub fn load_bytes(bytes: &[u8], base_dir: &Path, source_name: &str, opts: &ImportOptions) -> Result<Scene, ImportError> {
-    guarded(source_name, || import(bytes, base_dir, source_name, opts).map(limit_lights))
+    guarded(source_name, || import(bytes, base_dir, source_name, opts).map(|s| limit_lights(s, opts)))
 }
 
-/// The strongest `MAX_LIGHTS` punctual lights (the shader's array), with a warning naming
-/// how many were dropped.
-fn limit_lights(mut scene: Scene) -> Scene {
-    let max = lacquer_schema::limits::MAX_LIGHTS;
+/// The strongest `opts.limits.max_lights` punctual lights (at most `MAX_LIGHTS`, the
+/// shader's array), with a warning naming how many were dropped.
+fn limit_lights(mut scene: Scene, opts: &ImportOptions) -> Scene {
+    use lacquer_schema::limits::{MAX_LIGHTS, MAX_LIGHTS_FLAG};
+    let max = opts.limits.max_lights.clamp(1, MAX_LIGHTS);
     let dropped = lacquer_schema::limits::keep_strongest_lights(&mut scene.lights, max);
     if dropped > 0 {
+        let why =
+            if max < MAX_LIGHTS { format!("{MAX_LIGHTS_FLAG} {max}") } else { format!("the renderer draws at most {max}") };
         scene.diagnostics.push(Diagnostic {
             severity: Severity::Warning,
             code: "lights-dropped".into(),
             location: String::new(),
-            message: format!(
-                "{} punctual lights: the strongest {max} are kept, {dropped} dropped (the renderer draws at most {max})",
-                max + dropped
-            ),
+            message: format!("{} punctual lights: the strongest {max} are kept, {dropped} dropped ({why})", max + dropped),
         });
     }
     scene

@@ -3,8 +3,9 @@
 //! The image size limits are what every decoder checks from a header before it allocates
 //! (a header can claim any size, and decoders allocate from it before reading a pixel).
 
-/// Punctual lights a scene keeps: the shader's light array (`lacquer_compiler::interface`);
-/// beyond it the strongest are kept with a warning (`lights-dropped`).
+/// Punctual lights a scene can hold: the shader's light array (`lacquer_compiler::interface`),
+/// the most `--max-lights` allows; beyond `Limits::max_lights` the strongest are kept with
+/// a warning (`lights-dropped`).
 pub const MAX_LIGHTS: usize = 16;
 
 /// The limits a user can raise or lower.
@@ -28,6 +29,8 @@ pub struct Limits {
     pub max_image_side: u64,
     /// The most pixels an image's header may declare (`--max-image-pixels`).
     pub max_image_pixels: u64,
+    /// Punctual lights a scene keeps, the strongest (`--max-lights`, 1 to [`MAX_LIGHTS`]).
+    pub max_lights: usize,
 }
 
 impl Limits {
@@ -39,6 +42,7 @@ impl Limits {
         max_image_side: 16384,
         // 1 GiB as the RGBA f32 texels an image may be decoded to.
         max_image_pixels: 1 << 26,
+        max_lights: MAX_LIGHTS,
     };
 
     /// Whether an image of `width` x `height` (from its header) may be decoded; the error
@@ -76,6 +80,7 @@ pub const MAX_TEXTURE_MEMORY_FLAG: &str = "--max-texture-memory";
 pub const MAX_FRAME_SIZE_FLAG: &str = "--max-frame-size";
 pub const MAX_IMAGE_SIDE_FLAG: &str = "--max-image-side";
 pub const MAX_IMAGE_PIXELS_FLAG: &str = "--max-image-pixels";
+pub const MAX_LIGHTS_FLAG: &str = "--max-lights";
 pub const GPU_TIMEOUT_FLAG: &str = "--gpu-timeout";
 
 /// How long the renderer waits for the GPU to finish a frame it reads back
