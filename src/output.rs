@@ -1,10 +1,14 @@
 //! Writing output so that nothing partial is ever seen under its final name: a file is
 //! written under a temporary name beside it and renamed into place (`write_atomic`,
 //! `write_atomic_with`); a folder of files is written as a sibling folder and swapped in
-//! (`replace_dir`). Every writer of the CLI goes through these.
+//! (`replace_dir`). Every writer of the CLI goes through these, and every temporary name
+//! they create is registered in `lacquer_schema::inflight` while it exists, so that an
+//! interrupted run removes it (`interrupt`).
 
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+
+use lacquer_schema::inflight;
 
 use crate::error::{output_error, CliError};
 
@@ -21,17 +25,16 @@ pub fn write_atomic_with(
     write: impl FnOnce(&mut BufWriter<std::fs::File>) -> std::io::Result<()>,
 ) -> std::io::Result<()> {
     let tmp = sibling(path, "tmp");
-    let result = std::fs::File::create(&tmp).and_then(|file| {
-        let mut w = BufWriter::new(file);
-        write(&mut w)?;
-        // Flushed, not synced: the rename keeps readers from partial files; durability
-        // across a crash is the file system's.
-        w.into_inner().map(drop).map_err(|e| e.into_error())
-    });
+    let (file, in_flight) = inflight::create(&tmp, |p| std::fs::File::create(p))?;
+    let mut w = BufWriter::new(file);
+    // Flushed, not synced: the rename keeps readers from partial files; durability across
+    // a crash is the file system's.
+    let result = write(&mut w).and_then(|()| w.into_inner().map(drop).map_err(|e| e.into_error()));
     let result = result.and_then(|()| std::fs::rename(&tmp, path));
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
+    drop(in_flight);
     result
 }
 
@@ -52,8 +55,13 @@ pub fn write_all_atomic(files: &[(std::path::PathBuf, Vec<u8>)]) -> Result<(), C
             let _ = std::fs::remove_file(p);
         }
     };
+    let mut in_flight = Vec::new();
     for ((_, bytes), t) in files.iter().zip(&tmp) {
-        if let Err(e) = std::fs::write(t, bytes) {
+        let written = inflight::create(t, |p| std::fs::File::create(p)).and_then(|(mut f, guard)| {
+            in_flight.push(guard);
+            f.write_all(bytes)
+        });
+        if let Err(e) = written {
             cleanup(&[]);
             return Err(output_error(t, e));
         }
@@ -114,12 +122,17 @@ fn replace_dir_with(
     let new = sibling(dir, "new");
     let old = sibling(dir, "old");
     let _ = std::fs::remove_dir_all(&new);
-    let written = std::fs::create_dir(&new).map_err(|e| output_error(&new, e)).and_then(|()| {
-        files.iter().try_for_each(|(name, bytes)| {
-            let path = new.join(name);
-            std::fs::write(&path, bytes).map_err(|e| output_error(&path, e))
-        })
-    });
+    // Registered while it is written, not during the swap (two renames): an interrupt
+    // between them must not remove the new folder while the old one is moved aside.
+    let mut in_flight = None;
+    let written =
+        inflight::create(&new, |p| std::fs::create_dir(p)).map_err(|e| output_error(&new, e)).and_then(|((), guard)| {
+            in_flight = Some(guard);
+            files.iter().try_for_each(|(name, bytes)| {
+                let path = new.join(name);
+                std::fs::write(&path, bytes).map_err(|e| output_error(&path, e))
+            })
+        });
     let discard_new = || {
         let _ = std::fs::remove_dir_all(&new);
     };
@@ -127,6 +140,7 @@ fn replace_dir_with(
         discard_new();
         return Err(e);
     }
+    drop(in_flight);
     if exists {
         if let Err(e) = rename(dir, &old) {
             discard_new();

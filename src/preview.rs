@@ -232,6 +232,10 @@ fn ffmpeg() -> Option<PathBuf> {
 /// An H.264 MP4 of `frames` at `fps` through ffmpeg, raw RGB on its stdin.
 fn write_mp4(ffmpeg: &Path, path: &Path, frames: &[Picture], fps: u32) -> Result<(), CliError> {
     let tmp = crate::output::sibling(path, "tmp");
+    // Created (empty) and registered here, so that an interrupt removes it; ffmpeg's -y
+    // writes over it.
+    let (_, in_flight) =
+        lacquer_schema::inflight::create(&tmp, |p| std::fs::File::create(p)).map_err(|e| output_error(&tmp, e))?;
     let (w, h) = (frames[0].width, frames[0].height);
     let mut child = Command::new(ffmpeg)
         .args(["-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24"])
@@ -244,12 +248,18 @@ fn write_mp4(ffmpeg: &Path, path: &Path, frames: &[Picture], fps: u32) -> Result
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
-        .map_err(|e| CliError::Tool(format!("cannot run ffmpeg: {e}")))?;
+        .map_err(|e| {
+            let _ = std::fs::remove_file(&tmp);
+            CliError::Tool(format!("cannot run ffmpeg: {e}"))
+        })?;
     let fed = {
         let mut stdin = child.stdin.take().expect("stdin is piped");
         frames.iter().try_for_each(|f| stdin.write_all(&f.rgb))
     };
-    let out = child.wait_with_output().map_err(|e| CliError::Tool(format!("ffmpeg: {e}")))?;
+    let out = child.wait_with_output().map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        CliError::Tool(format!("ffmpeg: {e}"))
+    })?;
     if !out.status.success() || fed.is_err() {
         let _ = std::fs::remove_file(&tmp);
         return Err(CliError::Tool(format!(
@@ -259,7 +269,9 @@ fn write_mp4(ffmpeg: &Path, path: &Path, frames: &[Picture], fps: u32) -> Result
             String::from_utf8_lossy(&out.stderr).trim()
         )));
     }
-    std::fs::rename(&tmp, path).map_err(|e| output_error(path, e))
+    let renamed = std::fs::rename(&tmp, path).map_err(|e| output_error(path, e));
+    drop(in_flight);
+    renamed
 }
 
 /// One turntable's movie in `out` (`<stem>.mp4` or `<stem>.png`); returns its path.

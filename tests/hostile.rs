@@ -317,3 +317,55 @@ fn a_frame_past_the_gpu_timeout_is_exit_4_with_nothing_written() {
         assert_eq!(o.status.code(), Some(64), "--gpu-timeout {bad}: {}", text(&o));
     }
 }
+
+/// Ctrl-C during a render: SIGINT sent while a frame is being written (its
+/// `.frame_NNNN.exr.PID.tmp` exists) after the first frame is complete. The process exits
+/// 130 within seconds, leaves no temporary file in the output folder or the pipeline cache's,
+/// and every frame left under its final name is whole (it decodes, at the full size).
+#[cfg(unix)]
+#[test]
+fn an_interrupted_render_leaves_no_temporary_file_and_only_whole_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let cache = dir.path().join("cache");
+    let mut child = lacquer()
+        .env("LACQUER_CACHE_DIR", &cache)
+        .arg("render")
+        .arg(root().join("samples/metal_rough_grid.glb"))
+        .args(["--turntable", "64", "--size", "1024x1024", "--aov", "normal", "--aov", "depth", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let is_tmp = |n: &String| n.ends_with(".tmp");
+    let start = Instant::now();
+    // Polled as fast as the folder can be listed: a frame takes tens of milliseconds to write.
+    let caught = loop {
+        let names = entries(&out);
+        if names.contains(&frame_name(0)) && names.iter().any(is_tmp) {
+            break names;
+        }
+        assert!(start.elapsed() < Duration::from_secs(300), "no frame was being written after the first: {names:?}");
+        assert!(child.try_wait().unwrap().is_none(), "the render ended before it was interrupted");
+        std::thread::sleep(Duration::from_micros(200));
+    };
+    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGINT) }, 0);
+    let signalled = Instant::now();
+    let status = child.wait().unwrap();
+    let took = signalled.elapsed();
+    let mut err = String::new();
+    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+    assert_eq!(status.code(), Some(130), "{err}");
+    assert!(took < Duration::from_secs(10), "{took:?}");
+    let left = entries(&out);
+    assert!(!left.iter().any(is_tmp), "interrupted while {caught:?} existed, left {left:?}");
+    let pipelines = entries(&cache.join("pipelines"));
+    assert!(!pipelines.iter().any(is_tmp), "{pipelines:?}");
+    assert!(!left.is_empty());
+    for name in &left {
+        let frame = lacquer_importer::decode_exr(&std::fs::read(out.join(name)).unwrap())
+            .unwrap_or_else(|e| panic!("{name} is not a whole frame: {e}"));
+        assert_eq!((frame.width, frame.height), (1024, 1024), "{name}");
+    }
+}

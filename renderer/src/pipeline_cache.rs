@@ -43,8 +43,12 @@ impl Renderer {
         }
         let name = file.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         let tmp = file.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
-        std::fs::write(&tmp, &data).and_then(|_| std::fs::rename(&tmp, file)).inspect_err(|_| {
+        // Registered while it exists, so that an interrupted process removes it.
+        let (mut f, in_flight) = lacquer_schema::inflight::create(&tmp, |p| std::fs::File::create(p))?;
+        let result = std::io::Write::write_all(&mut f, &data).and_then(|_| std::fs::rename(&tmp, file)).inspect_err(|_| {
             let _ = std::fs::remove_file(&tmp);
-        })
+        });
+        drop(in_flight);
+        result
     }
 }

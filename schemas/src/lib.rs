@@ -4,6 +4,7 @@ pub mod camera;
 pub mod codes;
 pub mod color;
 pub mod environment;
+pub mod inflight;
 pub mod limits;
 pub mod material;
 pub mod ranges;
