@@ -58,6 +58,22 @@ pub struct InputArgs {
     #[arg(long, value_name = "BYTES")]
     #[serde(default)]
     pub max_texture_memory: Option<u64>,
+    /// The largest width or height an image's header may declare (textures, USD textures,
+    /// --env, a dome light's texture), checked before decoding (default 16384).
+    #[arg(long, value_name = "PIXELS", value_parser = clap::value_parser!(u64).range(1..))]
+    #[serde(default)]
+    pub max_image_side: Option<u64>,
+    /// The most pixels an image's header may declare, checked before decoding (default
+    /// 67108864, 64 Mi).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    #[serde(default)]
+    pub max_image_pixels: Option<u64>,
+    /// Punctual lights a scene keeps, the strongest (largest colour channel times
+    /// intensity), with a warning naming how many were dropped: 1 to 16, the shader's light
+    /// array (default 16).
+    #[arg(long, value_name = "N", value_parser = parse_max_lights)]
+    #[serde(default)]
+    pub max_lights: Option<usize>,
     /// Variant selection (repeatable). SET=NAME (USD): every prim with variant set SET
     /// selects NAME. NAME alone (glTF): the KHR_materials_variants variant NAME (`inspect`
     /// lists them); a name the asset lacks exits 3 listing those it has.
@@ -78,6 +94,15 @@ fn parse_seconds(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(x) if x > 0.0 && x <= 1e7 => Ok(x),
         _ => Err(format!("{s:?} is not a number of seconds above 0")),
+    }
+}
+
+/// A light count from 1 to the shader's array (`lacquer_schema::limits::MAX_LIGHTS`).
+pub(crate) fn parse_max_lights(s: &str) -> Result<usize, String> {
+    let max = lacquer_schema::limits::MAX_LIGHTS;
+    match s.parse::<usize>() {
+        Ok(n) if (1..=max).contains(&n) => Ok(n),
+        _ => Err(format!("{s:?} is not a number of lights from 1 to {max} (the shader's light array holds {max})")),
     }
 }
 
@@ -118,6 +143,9 @@ impl InputArgs {
             max_buffer_bytes: self.max_buffer_bytes.unwrap_or(d.max_buffer_bytes),
             max_accessor_elements: self.max_accessor_elements.unwrap_or(d.max_accessor_elements),
             max_texture_bytes: self.max_texture_memory.unwrap_or(d.max_texture_bytes),
+            max_image_side: self.max_image_side.unwrap_or(d.max_image_side),
+            max_image_pixels: self.max_image_pixels.unwrap_or(d.max_image_pixels),
+            max_lights: self.max_lights.unwrap_or(d.max_lights),
             ..d
         }
     }
@@ -132,6 +160,9 @@ impl InputArgs {
             ("--max-buffer-bytes", self.max_buffer_bytes),
             ("--max-accessor-elements", self.max_accessor_elements),
             ("--max-texture-memory", self.max_texture_memory),
+            ("--max-image-side", self.max_image_side),
+            ("--max-image-pixels", self.max_image_pixels),
+            ("--max-lights", self.max_lights.map(|n| n as u64)),
         ] {
             if let Some(v) = v {
                 out.extend([flag.to_string(), v.to_string()]);
