@@ -15,7 +15,7 @@
 //!
 //! Writes out/gallery/index.html (reference | Lacquer, per side) and gallery.json. The
 //! StandardShaderBall is left out: its materials are MaterialX documents (the `cards`
-//! and `media/example_materials` pictures show them), which this importer does not read.
+//! and `media/example_materials` pictures show them): tests/usd_cli.rs compares it with the latter.
 
 mod common;
 use common::{lacquer, root, text};

@@ -288,3 +288,113 @@ def Mesh "ball" {{
     assert_eq!(with_dome, explicit, "the dome's texture is the environment, as --env gives it");
     assert_ne!(with_dome, studio, "and not the built-in studio");
 }
+
+/// The shader ball's MaterialX variants look like the pictures in its
+/// `media/example_materials` (Houdini Karma renders through the asset's camera): rendered
+/// through the same camera, the pixels a material changes against the same model's `none`
+/// frame, where the picture also differs from `none.jpg`, have a mean CIELAB hue within
+/// `HUE_DEGREES` of the picture's over those pixels, for both material models, and each
+/// chromatic material's hue is nearer its own picture's than any other's. The lighting is
+/// the asset's own (its rect lights as spots) and not the pictures', so brightness is not
+/// compared.
+#[test]
+#[cfg_attr(not(lacquer_shared_assets), ignore = "needs ../shared/assets (absent)")]
+fn the_shader_balls_materialx_variants_have_the_hues_of_their_pictures() {
+    use lacquer_schema::color::{linear_rec709_to_lab, srgb_to_linear};
+    const SIZE: u32 = 128;
+    const HUE_DEGREES: f64 = 6.0;
+    const NEUTRAL_CHROMA: f64 = 10.0;
+    let media = ball().parent().unwrap().join("media/example_materials");
+    let picture = |name: &str| {
+        let p = media.join(format!("{name}.jpg"));
+        let img = image::open(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display())).to_rgb8();
+        let img = image::imageops::resize(&img, SIZE, SIZE, image::imageops::FilterType::Triangle);
+        img.pixels().map(|p| p.0.map(|c| srgb_to_linear(c as f32 / 255.0))).collect::<Vec<[f32; 3]>>()
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let frame = |variant: &str, model: &str| {
+        let out = dir.path().join(format!("{variant}-{model}"));
+        let o = lacquer()
+            .arg("render")
+            .arg(ball())
+            .args(["--variant", &format!("example_material={variant}"), "--variant", &format!("material_model={model}")])
+            .args(["--camera", "first", "--turntable", "1", "--size", &format!("{SIZE}x{SIZE}"), "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{variant} {model}: {}", text(&o));
+        let exr = lacquer_importer::decode_exr(&std::fs::read(out.join("frame_0000.exr")).unwrap()).unwrap();
+        exr.pixels.iter().map(|p| [p[0], p[1], p[2]]).collect::<Vec<[f32; 3]>>()
+    };
+    // Display-referred difference, so a change in the dark counts as much as in the light.
+    let differs = |a: [f32; 3], b: [f32; 3]| {
+        let e = |v: f32| v.clamp(0.0, 1.0).powf(1.0 / 2.2);
+        (0..3).any(|c| (e(a[c]) - e(b[c])).abs() > 0.08)
+    };
+    // The hue and chroma of the pixels' mean linear colour scaled to luminance 0.5: the
+    // colour's chromaticity, whatever the exposure (the asset's lights are brighter than
+    // the pictures', and clipping a channel would turn the hue).
+    let hue = |pixels: &[[f32; 3]], mask: &[bool]| {
+        let mut sum = [0.0f64; 3];
+        for (p, _) in pixels.iter().zip(mask).filter(|(_, m)| **m) {
+            (0..3).for_each(|c| sum[c] += p[c].max(0.0) as f64);
+        }
+        let y = 0.2126 * sum[0] + 0.7152 * sum[1] + 0.0722 * sum[2];
+        let lab = linear_rec709_to_lab(sum.map(|c| c * 0.5 / y));
+        (lab[2].atan2(lab[1]).to_degrees().rem_euclid(360.0), lab[1].hypot(lab[2]))
+    };
+    let apart = |x: f64, y: f64| {
+        let d = (x - y).rem_euclid(360.0);
+        d.min(360.0 - d)
+    };
+    let none_picture = picture("none");
+    let mut report = String::new();
+    for (model, chromatic) in [
+        ("standard_surface", &["mtlx_gold", "mtlx_bubblegum", "mtlx_plastic", "mtlx_glass"][..]),
+        ("OpenPBRSurface", &["mtlx_gold", "mtlx_bubblegum", "mtlx_plastic", "mtlx_glass"][..]),
+        // The UsdPreviewSurface materials do not depend on the MaterialX model.
+        ("standard_surface", &["usdpreview_copper", "usdpreview_plastic", "usdpreview_glass"][..]),
+    ] {
+        let none = frame("none", model);
+        let mut hues = Vec::new();
+        for &variant in chromatic {
+            let ours = frame(variant, model);
+            let theirs = picture(variant);
+            let mask: Vec<bool> =
+                (0..ours.len()).map(|i| differs(ours[i], none[i]) && differs(theirs[i], none_picture[i])).collect();
+            let count = mask.iter().filter(|m| **m).count();
+            assert!(count > (SIZE * SIZE / 20) as usize, "{model} {variant}: only {count} pixels change");
+            let (h_ours, c_ours) = hue(&ours, &mask);
+            let (h_theirs, c_theirs) = hue(&theirs, &mask);
+            report += &format!(
+                "{model} {variant}: {count} px, hue {h_ours:.1} (chroma {c_ours:.1}) against the picture's {h_theirs:.1} (chroma {c_theirs:.1})\n"
+            );
+            hues.push((variant, h_ours, h_theirs, c_ours, c_theirs));
+        }
+        println!("{report}");
+        // A near-neutral picture (the glasses) has no hue to match: ours must be near
+        // neutral too.
+        let (neutral, chromatic): (Vec<_>, Vec<_>) = hues.iter().partition(|h| h.4 < NEUTRAL_CHROMA);
+        for (variant, _, _, c_ours, _) in &neutral {
+            assert!(*c_ours < NEUTRAL_CHROMA, "{model} {variant}: chroma {c_ours:.1} where the picture is neutral\n{report}");
+        }
+        for (variant, h_ours, h_theirs, c_ours, c_theirs) in &chromatic {
+            assert!(
+                apart(*h_ours, *h_theirs) <= HUE_DEGREES,
+                "{model} {variant}: hue {h_ours:.1} against {h_theirs:.1}\n{report}"
+            );
+            assert!(
+                (0.8..=1.25).contains(&(c_ours / c_theirs)),
+                "{model} {variant}: chroma {c_ours:.1} against {c_theirs:.1}\n{report}"
+            );
+            for (other, _, h_other, _, _) in &chromatic {
+                if other != variant {
+                    assert!(
+                        apart(*h_ours, *h_theirs) < apart(*h_ours, *h_other),
+                        "{model} {variant} is nearer {other}'s picture\n{report}"
+                    );
+                }
+            }
+        }
+    }
+}
