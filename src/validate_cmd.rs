@@ -5,7 +5,7 @@ use std::collections::BTreeSet;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
-use lacquer_schema::codes::{self, RULES};
+use lacquer_schema::codes::{self, RULES, USD_VALIDATION_SOURCE};
 use lacquer_schema::Severity;
 use lacquer_validator::config::{self, Config, FailOn};
 use lacquer_validator::format::Format;
@@ -80,6 +80,15 @@ pub struct ValidateArgs {
     /// appear in (RENDER_EMPTY_FRAME). Without an adapter the check is reported skipped.
     #[arg(long)]
     pub render: bool,
+    /// USD variants to validate: `authored` (default: the stage's own selection, with any
+    /// --variant) or `all` (also every other variant of each variant set on the default
+    /// prim's tree, one at a time, the other sets at their selection).
+    #[arg(long, value_name = "WHICH", default_value = "authored", value_parser = ["authored", "all"])]
+    pub usd_variants: String,
+    /// With --usd-variants all: validate at most N variants per stage (a warning,
+    /// USD_VARIANTS_CAPPED, names those left out).
+    #[arg(long, value_name = "N", default_value_t = lacquer_validator::usd::DEFAULT_MAX_VARIANTS)]
+    pub max_variants: usize,
     #[command(flatten)]
     pub input: InputArgs,
 }
@@ -89,9 +98,33 @@ fn usage(message: impl Into<String>) -> CliError {
     CliError::Usage(message.into())
 }
 
-fn list_rules(json: bool) -> String {
+/// usd-core's validators, from the bridge (Err: why it cannot run).
+type UsdValidators = Result<Vec<lacquer_importer::usd::UsdValidatorInfo>, String>;
+
+fn usd_validators(args: &ValidateArgs) -> UsdValidators {
+    lacquer_importer::usd::list_validators(&args.input.import_options().usd).map_err(|e| e.to_string())
+}
+
+/// What a validator's rule says: its errors are `NAME.ErrorName`, each with its own severity.
+fn validator_help(v: &lacquer_importer::usd::UsdValidatorInfo) -> String {
+    let on = if v.schema_types.is_empty() { "the stage and its prims".to_string() } else { v.schema_types.join(", ") };
+    format!(
+        "Its errors are reported as {}.<ErrorName>, each with the severity usd-core gives it. Runs on: {on}. Keywords: {}.",
+        v.name,
+        if v.keywords.is_empty() { "none".to_string() } else { v.keywords.join(", ") }
+    )
+}
+
+fn list_rules(json: bool, usd: &UsdValidators) -> String {
+    if let Err(why) = usd {
+        eprintln!(
+            "note: UsdValidation's rules are not listed: they come from usd-core at run time, and the USD bridge cannot \
+             run ({why}); USD rules need Python with usd-core (scripts/setup)"
+        );
+    }
+    let usd = usd.as_ref().map(Vec::as_slice).unwrap_or(&[]);
     if json {
-        let rules: Vec<_> = RULES
+        let mut rules: Vec<_> = RULES
             .iter()
             .map(|r| {
                 serde_json::json!({
@@ -101,31 +134,70 @@ fn list_rules(json: bool) -> String {
                 })
             })
             .collect();
+        rules.extend(usd.iter().map(|v| {
+            serde_json::json!({
+                "code": v.name, "family": codes::Family::Usd, "severity": Severity::Error.number(),
+                "title": format!("UsdValidation: {}", v.name), "description": v.doc.trim(), "help": validator_help(v),
+                "heuristic": false, "source": USD_VALIDATION_SOURCE,
+                "keywords": v.keywords, "schemaTypes": v.schema_types,
+            })
+        }));
         let mut s = serde_json::to_string_pretty(&rules).expect("plain JSON");
         s.push('\n');
         return s;
     }
-    let width = RULES.iter().map(|r| r.code.len()).max().unwrap_or(0);
+    let width = RULES.iter().map(|r| r.code.len()).chain(usd.iter().map(|v| v.name.len())).max().unwrap_or(0);
     let mut s = format!("{:<width$}  {:<8}  {:<7}  title\n", "code", "family", "level");
     for r in RULES {
         s.push_str(&format!("{:<width$}  {:<8}  {:<7}  {}\n", r.code, r.family.name(), r.default_severity.name(), r.title));
     }
+    for v in usd {
+        let title = v.doc.trim().lines().next().unwrap_or("");
+        s.push_str(&format!("{:<width$}  {:<8}  {:<7}  UsdValidation: {title}\n", v.name, "usd", "(own)"));
+    }
     s
 }
 
-fn explain(code: &str) -> Result<String, CliError> {
-    let r = codes::rule(code)
-        .ok_or_else(|| usage(format!("unknown issue code {code:?} (see `lacquer validate --list-rules`)")))?;
+/// `--explain CODE`: a rule of the table, or a UsdValidation validator or error identifier
+/// (`validator:Name` or `validator:Name.ErrorName`), asked of usd-core. Err(exit code) when
+/// the code is unknown (2) or names USD and usd-core cannot be asked (3).
+fn explain(code: &str, usd: impl FnOnce() -> UsdValidators) -> Result<String, CliError> {
+    if let Some(r) = codes::rule(code) {
+        return Ok(format!(
+            "{} ({}, default {}{})\n{}\n\n{}\n\nFix: {}\n{}",
+            r.code,
+            r.family.name(),
+            r.default_severity.name(),
+            if r.heuristic { ", heuristic" } else { "" },
+            r.title,
+            r.description,
+            r.help,
+            r.source.map(|s| format!("Source: {s}\n")).unwrap_or_default()
+        ));
+    }
+    let unknown = || usage(format!("unknown issue code {code:?} (see `lacquer validate --list-rules`)"));
+    if !code.contains(':') {
+        return Err(unknown());
+    }
+    let validators = usd().map_err(|why| {
+        CliError::Tool(format!(
+            "{code:?} looks like a UsdValidation identifier, which only usd-core can explain, and the USD bridge cannot run: {why}"
+        ))
+    })?;
+    let found = validators.iter().find(|v| v.name == code).map(|v| (v, None)).or_else(|| {
+        validators.iter().find_map(|v| code.strip_prefix(v.name.as_str())?.strip_prefix('.').map(|e| (v, Some(e))))
+    });
+    let Some((v, error)) = found else { return Err(unknown()) };
+    let what = match error {
+        None => "a validator usd-core registers".to_string(),
+        Some(e) => format!("error {e} of validator {}", v.name),
+    };
     Ok(format!(
-        "{} ({}, default {}{})\n{}\n\n{}\n\nFix: {}\n{}",
-        r.code,
-        r.family.name(),
-        r.default_severity.name(),
-        if r.heuristic { ", heuristic" } else { "" },
-        r.title,
-        r.description,
-        r.help,
-        r.source.map(|s| format!("Source: {s}\n")).unwrap_or_default()
+        "{code} (usd, UsdValidation: {what})\nUsdValidation: {}\n\n{}\n\n{}\nFix: The message names the prim or layer; usdchecker reports the same error.\nSource: {}\n",
+        v.name,
+        v.doc.trim(),
+        validator_help(v),
+        USD_VALIDATION_SOURCE
     ))
 }
 
@@ -372,12 +444,21 @@ pub fn run(args: &ValidateArgs) -> Result<i32, CliError> {
     let formats = parse_formats(&args.formats)?;
     if args.list_rules {
         let json = formats.iter().any(|(f, _)| *f == Format::Json);
-        print!("{}", list_rules(json));
+        print!("{}", list_rules(json, &usd_validators(args)));
         return Ok(exit::CLEAN);
     }
     if let Some(code) = &args.explain {
-        print!("{}", explain(code)?);
-        return Ok(exit::CLEAN);
+        return match explain(code, || usd_validators(args)) {
+            Ok(text) => {
+                print!("{text}");
+                Ok(exit::CLEAN)
+            }
+            Err(CliError::Tool(why)) => {
+                eprintln!("error: {why}");
+                Ok(exit::UNREADABLE)
+            }
+            Err(e) => Err(e),
+        };
     }
     let (policy, fail_on) = policy_and_fail_on(args)?;
     let root = match &args.root {
@@ -405,6 +486,7 @@ pub fn run(args: &ValidateArgs) -> Result<i32, CliError> {
         no_resources: args.no_resources,
         furnace: args.furnace,
         usd: args.input.import_options().usd,
+        usd_variants: lacquer_validator::usd::Variants { all: args.usd_variants == "all", max: args.max_variants },
         scene_check: Some(&turntable),
     };
     let bar = crate::render_cmd::progress_bar(inputs.len() > 1, inputs.len() as u64, "assets");

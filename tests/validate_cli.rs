@@ -373,7 +373,9 @@ fn list_rules_and_explain_read_the_code_table() {
     let o = lacquer(&root()).args(["validate", "--list-rules", "--format", "json"]).output().unwrap();
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     let rules: Vec<Value> = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!(rules.len(), lacquer_schema::codes::RULES.len());
+    // The table's rules, and usd-core's validators where the bridge runs (tests/validate_usd.rs).
+    let table = rules.iter().filter(|r| !r["code"].as_str().unwrap().contains(':')).count();
+    assert_eq!(table, lacquer_schema::codes::RULES.len());
     assert!(rules.iter().any(|r| r["code"] == "GLTF_URI_OUTSIDE_ASSET" && r["severity"] == 0));
     let o = lacquer(&root()).args(["validate", "--list-rules"]).output().unwrap();
     assert!(String::from_utf8_lossy(&o.stdout).lines().any(|l| l.starts_with("NODE_LOOP ")));

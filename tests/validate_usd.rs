@@ -293,3 +293,184 @@ fn usd_wg_assets_report_what_usd_cores_own_validation_finds() {
         assert_eq!(got, expected, "{}", stage.display());
     }
 }
+
+fn lacquer_in(dir: &Path) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_lacquer"));
+    c.current_dir(dir);
+    c
+}
+
+/// `--list-rules` and `--explain` know UsdValidation's validators without a stage: the
+/// bridge lists usd-core's registry; without a bridge Lacquer's and glTF's rules are listed
+/// and stderr says what is missing.
+#[test]
+fn list_rules_and_explain_know_usd_cores_validators_without_a_run() {
+    let o = lacquer_in(&root()).args(["validate", "--list-rules", "--format", "json"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let rules: Vec<Value> = serde_json::from_slice(&o.stdout).unwrap();
+    let usd: Vec<&Value> = rules.iter().filter(|r| r["code"].as_str().unwrap().contains(':')).collect();
+    assert!(usd.len() >= 20, "usd-core 26.11 registers 30 validators: {usd:?}");
+    let geom = usd.iter().find(|r| r["code"] == "usdGeomValidators:StageMetadataChecker").expect("listed");
+    assert_eq!(geom["family"], "usd");
+    assert!(geom["description"].as_str().unwrap().contains("metersPerUnit"), "{geom}");
+    assert!(geom["keywords"].as_array().unwrap().iter().any(|k| k == "UsdGeomValidators"), "{geom}");
+    assert_eq!(rules.len() - usd.len(), lacquer_schema::codes::RULES.len());
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("not listed"), "{}", text(&o));
+
+    let table = lacquer_in(&root()).args(["validate", "--list-rules"]).output().unwrap();
+    assert!(String::from_utf8_lossy(&table.stdout).lines().any(|l| l.starts_with("usdShadeValidators:ShaderSdrCompliance ")));
+
+    for code in
+        ["usdGeomValidators:StageMetadataChecker", "usdGeomValidators:StageMetadataChecker.MissingMetersPerUnitMetadata"]
+    {
+        let o = lacquer_in(&root()).args(["validate", "--explain", code]).output().unwrap();
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+        let s = String::from_utf8_lossy(&o.stdout);
+        assert!(s.starts_with(code) && s.contains("All stages must declare their 'upAxis' and 'metersPerUnit'."), "{s}");
+    }
+    let o = lacquer_in(&root()).args(["validate", "--explain", "usdNoSuch:Validator"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+
+    // No bridge: the table's rules, and stderr says that USD's need usd-core.
+    let dir = tempfile::tempdir().unwrap();
+    let no_python = dir.path().join("no-such-python");
+    let o = lacquer_in(&root())
+        .env("LACQUER_PYTHON", &no_python)
+        .args(["validate", "--list-rules", "--format", "json"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let rules: Vec<Value> = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(rules.len(), lacquer_schema::codes::RULES.len());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("UsdValidation's rules are not listed") && err.contains("usd-core"), "{err}");
+    let o = lacquer_in(&root())
+        .env("LACQUER_PYTHON", &no_python)
+        .args(["validate", "--explain", "usdGeomValidators:StageMetadataChecker"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("usd-core"), "{}", text(&o));
+}
+
+const BARE_MESH: &str = "        def Mesh \"Bare\"\n        {\n            int[] faceVertexCounts = [3]\n            int[] faceVertexIndices = [0, 1, 2]\n            point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]\n        }\n";
+
+/// nested.usda: /Root/Group/Bare (an unbound gprim) at line 14, column 9; top.usda
+/// references it as /Asset.
+fn nested_stages(dir: &Path) -> (PathBuf, PathBuf) {
+    let nested = dir.join("nested.usda");
+    let head = "#usda 1.0\n(\n    defaultPrim = \"Root\"\n    metersPerUnit = 1\n    upAxis = \"Y\"\n)\n\ndef Xform \"Root\" (\n    kind = \"component\"\n)\n{\n    def Xform \"Group\"\n    {\n";
+    std::fs::write(&nested, format!("{head}{BARE_MESH}    }}\n}}\n")).unwrap();
+    let top = dir.join("top.usda");
+    std::fs::write(
+        &top,
+        "#usda 1.0\n(\n    defaultPrim = \"Asset\"\n    metersPerUnit = 1\n    upAxis = \"Y\"\n)\n\ndef Xform \"Asset\" (\n    kind = \"component\"\n    prepend references = @nested.usda@\n)\n{\n}\n",
+    )
+    .unwrap();
+    (nested, top)
+}
+
+fn sarif_results(dir: &Path, stage: &Path) -> Vec<Value> {
+    let o = lacquer_in(dir).arg("validate").arg(stage).args(["--format", "sarif"]).output().unwrap();
+    let sarif: Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}\n{}", text(&o)));
+    sarif["runs"][0]["results"].as_array().unwrap().clone()
+}
+
+fn unbound_location(results: &[Value]) -> &Value {
+    let r = results.iter().find(|r| r["ruleId"] == "USD_GPRIM_UNBOUND").unwrap_or_else(|| panic!("{results:?}"));
+    &r["locations"][0]["physicalLocation"]
+}
+
+/// SARIF regions of `.usda` prims: the line and column of the prim's `def` in the layer
+/// that holds its strongest spec (another file under a reference); a usdc layer has none.
+#[test]
+fn sarif_regions_point_at_the_prims_def_in_its_usda_layer() {
+    let dir = tempfile::tempdir().unwrap();
+    let (nested, top) = nested_stages(dir.path());
+
+    let (_, r) = validate(&[&nested]);
+    let m = with_code(&r["assets"][0], "USD_GPRIM_UNBOUND")[0].clone();
+    assert_eq!(m["usd"]["primPath"], "/Root/Group/Bare");
+    assert_eq!((m["region"]["line"].as_u64(), m["region"]["column"].as_u64()), (Some(14), Some(9)), "{m}");
+    let loc = unbound_location(&sarif_results(dir.path(), &nested)).clone();
+    assert_eq!(loc["artifactLocation"]["uri"], "nested.usda", "{loc}");
+    assert_eq!((loc["region"]["startLine"].as_u64(), loc["region"]["startColumn"].as_u64()), (Some(14), Some(9)));
+
+    // Through a reference: the prim is /Asset/Group/Bare on the stage and /Root/Group/Bare
+    // in nested.usda, where the region is.
+    let (_, r) = validate(&[&top]);
+    let m = with_code(&r["assets"][0], "USD_GPRIM_UNBOUND")[0].clone();
+    assert_eq!(
+        (m["usd"]["primPath"].as_str(), m["usd"]["specPath"].as_str()),
+        (Some("/Asset/Group/Bare"), Some("/Root/Group/Bare"))
+    );
+    assert!(m["usd"]["layer"].as_str().unwrap().ends_with("nested.usda"), "{m}");
+    let loc = unbound_location(&sarif_results(dir.path(), &top)).clone();
+    assert_eq!(loc["artifactLocation"]["uri"], "nested.usda", "{loc}");
+    assert_eq!((loc["region"]["startLine"].as_u64(), loc["region"]["startColumn"].as_u64()), (Some(14), Some(9)));
+    let o = lacquer_in(dir.path()).arg("validate").arg(&top).args(["--format", "github"]).output().unwrap();
+    let gh = String::from_utf8_lossy(&o.stdout);
+    assert!(gh.lines().any(|l| l.starts_with("::warning file=nested.usda,line=14,col=9,title=USD_GPRIM_UNBOUND::")), "{gh}");
+
+    // The same layer as usdc: binary, no region.
+    let usdc = dir.path().join("nested.usdc");
+    let o = Command::new(root().join(".venv/bin/python"))
+        .args([
+            "-c",
+            "import sys; from pxr import Sdf; sys.exit(0 if Sdf.Layer.FindOrOpen(sys.argv[1]).Export(sys.argv[2]) else 1)",
+        ])
+        .arg(&nested)
+        .arg(&usdc)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(!std::fs::read(&usdc).unwrap().starts_with(b"#usda"));
+    let (_, r) = validate(&[&usdc]);
+    let m = with_code(&r["assets"][0], "USD_GPRIM_UNBOUND")[0].clone();
+    assert!(m.get("region").is_none(), "{m}");
+    let loc = unbound_location(&sarif_results(dir.path(), &usdc)).clone();
+    assert_eq!(loc["artifactLocation"]["uri"], "nested.usdc", "{loc}");
+    assert_eq!(loc["region"], serde_json::json!({ "startLine": 1 }), "{loc}");
+}
+
+/// `--usd-variants all`: every variant of each set on the default prim's tree, one at a
+/// time; findings only another variant has carry its selection; `--max-variants` caps it.
+#[test]
+fn usd_variants_all_validates_every_variant_with_a_cap() {
+    let stage = root().join("tests/data/usd-variants.usda");
+    let run = |extra: &[&str]| {
+        let o = lacquer_in(&root()).arg("validate").arg(&stage).args(["--format", "json"]).args(extra).output().unwrap();
+        let r: Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}\n{}", text(&o)));
+        assert!(matches!(o.status.code(), Some(0 | 1)), "{}", text(&o));
+        r["assets"][0].clone()
+    };
+    // The authored selection (look = bound) binds every gprim.
+    let a = run(&[]);
+    assert!(with_code(&a, "USD_GPRIM_UNBOUND").is_empty(), "{a}");
+    assert!(check(&a, "usd.variants")["skipped"].as_str().unwrap().contains("--usd-variants all"), "{a}");
+
+    let a = run(&["--usd-variants", "all"]);
+    assert!(check(&a, "usd.variants").get("skipped").is_none(), "{a}");
+    let unbound = with_code(&a, "USD_GPRIM_UNBOUND");
+    assert_eq!(unbound.len(), 1, "{a}");
+    let m = unbound[0];
+    assert_eq!(m["usd"]["variant"], "/Root{look=bare}", "{m}");
+    assert_eq!(m["usd"]["primPath"], "/Root/Ball");
+    assert_eq!(m["usd"]["specPath"], "/Root{look=bare}Ball");
+    assert!(m["message"].as_str().unwrap().ends_with("[variant /Root{look=bare}]"), "{m}");
+    // The line of `def Mesh "Ball"` inside the bare variant.
+    let text_lines: Vec<&str> = include_str!("data/usd-variants.usda").lines().collect();
+    let line = text_lines.iter().position(|l| l.trim() == "def Mesh \"Ball\"").unwrap() + 1;
+    assert_eq!(m["region"]["line"].as_u64(), Some(line as u64), "{m}");
+    assert!(with_code(&a, "USD_VARIANTS_CAPPED").is_empty(), "{a}");
+
+    // Two variants besides the selection (look = bare, size = big): a cap of 1 validates
+    // the first and names the other.
+    let a = run(&["--usd-variants", "all", "--max-variants", "1"]);
+    assert_eq!(with_code(&a, "USD_GPRIM_UNBOUND").len(), 1, "{a}");
+    let capped = with_code(&a, "USD_VARIANTS_CAPPED");
+    assert_eq!(capped.len(), 1, "{a}");
+    assert_eq!(capped[0]["severity"], 1);
+    let msg = capped[0]["message"].as_str().unwrap();
+    assert!(msg.starts_with("1 of the 2 variants of 2 variant sets") && msg.contains("/Root{size=big}"), "{msg}");
+}

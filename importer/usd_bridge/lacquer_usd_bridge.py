@@ -16,8 +16,10 @@
 #             or {"bridge": "lacquer-usd", "protocol": N, "error": "no-pxr", "message": ...}
 #   client -> request frame: JSON {"op": "import", "path": ..., "variants": [[set, name]...],
 #             "geometry": bool, "roots": [resolved folder...] or null (anywhere)} or
-#             {"op": "validate", "path": ..., "variants": ..., "roots": ...} (UsdValidation's registered
-#             validators and Lacquer's own USD checks over the composed stage) or
+#             {"op": "validate", "path": ..., "variants": ..., "roots": ..., "explore_variants": N or
+#             absent} (UsdValidation's registered validators and Lacquer's own USD checks over the
+#             composed stage; with explore_variants, over up to N other variant selections too) or
+#             {"op": "validators"} (the registry's validators: name, doc, keywords, no stage) or
 #             {"op": "quit"}; with LACQUER_BRIDGE_TEST_OPS=1 in the environment only, the
 #             test-only ops "sleep", "crash", "access" (the file-access rule's verdicts
 #             on "paths" under "roots") and "modules" (whether MaterialX is imported) (and every import first sleeps
@@ -1122,31 +1124,35 @@ _LAST_STAGE = None
 ERROR_TYPES = {"Error": "error", "Warn": "warning", "Info": "info", "None_": "hint"}
 
 
-def _strongest_layer(prim):
-    """The layer of a prim's strongest spec: where its opinion is authored."""
+def _strongest_spec(prim):
+    """(layer, path in that layer) of a prim's strongest spec: where its opinion is authored
+    (the path differs from the prim's under a reference or inside a variant)."""
     try:
         stack = prim.GetPrimStack()
     except Exception:
         stack = None
     # The session layer (anonymous) holds the pseudo-root's strongest spec: skip it.
-    return next((spec.layer.identifier for spec in stack or [] if not spec.layer.anonymous), None)
+    spec = next((spec for spec in stack or [] if not spec.layer.anonymous), None)
+    if spec is None:
+        return None, None
+    return spec.layer.identifier, str(spec.path)
 
 
 def _site(site):
-    """[path, layer] of a UsdValidation error site: a prim or property (and the layer of
-    its strongest spec), or a layer alone."""
-    path, layer = None, None
+    """[path, layer, spec path] of a UsdValidation error site: a prim or property (and the
+    layer and path of its prim's strongest spec), or a layer alone."""
+    path, layer, spec = None, None, None
     if site.IsProperty():
         prop = site.GetProperty()
         path = str(prop.GetPath())
-        layer = _strongest_layer(prop.GetPrim())
+        layer, spec = _strongest_spec(prop.GetPrim())
     elif site.IsPrim():
         prim = site.GetPrim()
         path = str(prim.GetPath())
-        layer = _strongest_layer(prim)
+        layer, spec = _strongest_spec(prim)
     if layer is None and site.GetLayer():
         layer = site.GetLayer().identifier
-    return [path, layer]
+    return [path, layer, spec]
 
 
 def _input_value(shader, name):
@@ -1203,6 +1209,7 @@ def lacquer_checks(stage):
         if not prim.IsA(UsdGeom.Gprim):
             continue
         path = str(prim.GetPath())
+        layer, spec = _strongest_spec(prim)
         binding = UsdShade.MaterialBindingAPI(prim)
         mats = []
         mat, _ = binding.ComputeBoundMaterial()
@@ -1224,9 +1231,9 @@ def lacquer_checks(stage):
                     break
                 p = p.GetParent()
             if not bound:
-                found.append(["gprim-unbound", path, _strongest_layer(prim),
+                found.append(["gprim-unbound", path, layer,
                               "%s %s binds no material (nor does any ancestor): it renders with the fallback material"
-                              % (prim.GetTypeName(), path)])
+                              % (prim.GetTypeName(), path), spec])
             continue
         pvapi = UsdGeom.PrimvarsAPI(prim)
         seen = set()
@@ -1237,30 +1244,38 @@ def lacquer_checks(stage):
                 seen.add((var, reader))
                 pv = pvapi.FindPrimvarWithInheritance(var)
                 if not pv or not pv.HasValue():
-                    found.append(["primvar-missing", path, _strongest_layer(prim),
+                    found.append(["primvar-missing", path, layer,
                                   "%s has no primvar %r, which %s (in material %s) reads as texture coordinates: "
-                                  "its textures are sampled at (0, 0)" % (path, var, reader, m.GetPath())])
+                                  "its textures are sampled at (0, 0)" % (path, var, reader, m.GetPath()), spec])
     return found
 
 
-def validate_stage(req):
-    """Every validator usd-core registers (UsdValidation's registry, one ValidationContext
-    over all of them) run on the composed stage, then Lacquer's own checks."""
+def _validators():
+    """Every validator usd-core registers (suites left out: their members are listed), loaded once."""
     global _VALIDATORS
-    from pxr import UsdValidation
-    path = req["path"]
-    root = open_root_layer(path)
-    check_layer_closure(root, req.get("roots"))
-    stage = open_stage(req, root, [])
-    # Held until the next validate: its layers stay in Sdf's registry, so the import of the
-    # same stage that follows reads none of them again.
-    global _LAST_STAGE
-    _LAST_STAGE = stage
     if _VALIDATORS is None:
+        from pxr import UsdValidation
         registry = UsdValidation.ValidationRegistry()
         _VALIDATORS = [v for v in registry.GetOrLoadAllValidators() if not v.GetMetadata().isSuite]
+    return _VALIDATORS
+
+
+def list_validators():
+    """The registry's validators, without a stage: name, doc, keywords, schema types."""
+    out = []
+    for v in _validators():
+        m = v.GetMetadata()
+        out.append({"name": str(m.name), "doc": str(m.doc), "keywords": [str(k) for k in m.GetKeywords()],
+                    "schemaTypes": [str(t) for t in m.GetSchemaTypes()], "timeDependent": bool(m.isTimeDependent)})
+    out.sort(key=lambda v: v["name"])
+    return {"validators": out, "arrays": []}
+
+
+def _validation_errors(stage):
+    """UsdValidation's errors on the stage, every registered validator in one context."""
+    from pxr import UsdValidation
     errors = []
-    for e in UsdValidation.ValidationContext(_VALIDATORS).Validate(stage):
+    for e in UsdValidation.ValidationContext(_validators()).Validate(stage):
         if e.HasNoError():
             continue
         v = e.GetValidator()
@@ -1273,8 +1288,82 @@ def validate_stage(req):
             "message": str(e.GetMessage()),
             "sites": [_site(s) for s in e.GetSites()],
         })
-    return {"validators": sorted(str(v.GetMetadata().name) for v in _VALIDATORS),
-            "errors": errors, "lacquer": lacquer_checks(stage), "arrays": []}
+    return errors
+
+
+def _error_key(e):
+    return (e["identifier"], e["message"], tuple(s[0] or s[1] or "" for s in e["sites"]))
+
+
+def _finding_key(f):
+    return (f[0], f[1], f[3])
+
+
+def explore_variants(stage, errors, found, cap):
+    """`--usd-variants all`: every variant set on the default prim's tree (every root prim's
+    when there is no default prim), found on the stage as composed with the authored
+    selections; each set's variants other than the selected one, one at a time, the other
+    sets left at their selection, validated again. Only findings the authored selection
+    does not have are returned, with the selection that produced them. At most `cap`
+    variants are validated; `total` says how many there were."""
+    seen_errors = {_error_key(e) for e in errors}
+    seen_found = {_finding_key(f) for f in found}
+    dp = stage.GetDefaultPrim()
+    roots = [dp] if dp else list(stage.GetPseudoRoot().GetChildren())
+    todo, sets = [], 0
+    for root in roots:
+        for prim in Usd.PrimRange(root):
+            vsets = prim.GetVariantSets()
+            for name in vsets.GetNames():
+                vs = vsets.GetVariantSet(name)
+                selected = vs.GetVariantSelection()
+                sets += 1
+                todo.extend((str(prim.GetPath()), name, v, selected) for v in vs.GetVariantNames() if v != selected)
+    results = []
+    stage.SetEditTarget(stage.GetSessionLayer())
+    for path, name, variant, selected in todo[:cap]:
+        prim = stage.GetPrimAtPath(path)
+        if not prim:
+            continue
+        vs = prim.GetVariantSets().GetVariantSet(name)
+        vs.SetVariantSelection(variant)
+        try:
+            errs = [e for e in _validation_errors(stage) if _error_key(e) not in seen_errors]
+            more = [f for f in lacquer_checks(stage) if _finding_key(f) not in seen_found]
+        finally:
+            # Back to the selection the stage had (the asset's, or --variant's).
+            prim = stage.GetPrimAtPath(path)
+            vs = prim.GetVariantSets().GetVariantSet(name)
+            if selected:
+                vs.SetVariantSelection(selected)
+            else:
+                vs.ClearVariantSelection()
+        results.append({"prim": path, "set": name, "variant": variant, "selected": selected,
+                        "errors": errs, "lacquer": more})
+    return {"sets": sets, "total": len(todo), "explored": len(results),
+            "skipped": [[p, n, v] for p, n, v, _ in todo[cap:]], "results": results}
+
+
+def validate_stage(req):
+    """Every validator usd-core registers (UsdValidation's registry, one ValidationContext
+    over all of them) run on the composed stage, then Lacquer's own checks; with
+    "explore_variants": N, the variants too (explore_variants, at most N)."""
+    path = req["path"]
+    root = open_root_layer(path)
+    check_layer_closure(root, req.get("roots"))
+    stage = open_stage(req, root, [])
+    # Held until the next validate: its layers stay in Sdf's registry, so the import of the
+    # same stage that follows reads none of them again.
+    global _LAST_STAGE
+    _LAST_STAGE = stage
+    errors = _validation_errors(stage)
+    found = lacquer_checks(stage)
+    out = {"validators": sorted(str(v.GetMetadata().name) for v in _validators()),
+           "errors": errors, "lacquer": found, "arrays": []}
+    cap = req.get("explore_variants")
+    if cap is not None:
+        out["variants"] = explore_variants(stage, errors, found, int(cap))
+    return out
 
 
 def schema_registered():
@@ -1304,6 +1393,8 @@ def main():
                 header, blob = import_stage(req)
             elif op == "validate":
                 header = validate_stage(req)
+            elif op == "validators":
+                header = list_validators()
             elif op == "sleep" and TEST_OPS:  # tests: a request that never answers in time
                 time.sleep(float(req.get("seconds", 60)))
                 header = {"arrays": []}

@@ -438,6 +438,10 @@ rules! {
         "A texture reads a primvar the mesh lacks",
         "A primvar reader in the bound material (UsdPrimvarReader_float2 varname, MaterialX texcoord or geompropvalue) names texture coordinates the gprim has no primvar for, on itself or inherited: every texture it feeds is sampled at (0, 0), one colour over the whole surface.",
         "Author the primvar (usually primvars:st) on the mesh, or point the reader's varname at the one it has.";
+    USD_VARIANTS_CAPPED: Usd, Warning, false, LACQUER,
+        "Not every variant was validated",
+        "`--usd-variants all` validates each variant of every variant set on the default prim's tree, one at a time, and stops at `--max-variants`: the variants past the cap (named in the message) were not validated.",
+        "Raise --max-variants, or validate the variants left out with --variant SET=NAME.";
     RENDER_SHADER_COMPILE_FAILED: Render, Error, false, LACQUER,
         "A material's shader cannot be built",
         "The WGSL Lacquer generates for the material does not generate or does not pass naga's parser and validator (no GPU needed): `lacquer render` and `compile` fail on it.",

@@ -41,7 +41,8 @@ pub fn run(path: &Path, opts: &ImportOptions, usd: bool, spec_checked: bool, raw
                 issue.severity = d.severity;
                 issue.source = Some(IssueSource { engine: "importer".into(), code: Some(d.code.clone()) });
                 if usd {
-                    issue.usd = (!d.location.is_empty()).then(|| UsdSite { prim_path: Some(d.location.clone()), layer: None });
+                    issue.usd = (!d.location.is_empty())
+                        .then(|| UsdSite { prim_path: Some(d.location.clone()), ..Default::default() });
                 } else {
                     issue.pointer = Some(d.location.clone()).filter(|l| l.is_empty() || l.starts_with('/'));
                 }

@@ -54,6 +54,8 @@ pub struct Options<'a> {
     /// Run the white furnace of every material (opt-in: the reference renderer's cost).
     pub furnace: bool,
     pub usd: UsdOptions,
+    /// `--usd-variants all` and `--max-variants`.
+    pub usd_variants: usd::Variants,
     pub scene_check: Option<&'a SceneCheck<'a>>,
 }
 
@@ -109,7 +111,7 @@ fn validate_unguarded(path: &Path, uri: &str, opts: &Options) -> RawAsset {
     };
     let usd = lacquer_importer::usd::is_usd_path(path);
     let mut scene = if usd {
-        let validated = usd::run(path, &import_opts, &mut raw);
+        let validated = usd::run(path, &import_opts, opts.usd_variants, &mut raw);
         raw.checks.push(CheckRun { name: import::CHECK.into(), skipped: None });
         let scene = import::run(path, &import_opts, true, false, &mut raw);
         if validated {

@@ -48,7 +48,7 @@ impl Site<'_> {
         let mut issue =
             Issue::new(rule, check, format!("material {} `{}`, {what}: {message}", self.index, self.material.name));
         if self.usd {
-            issue.usd = Some(UsdSite { prim_path: Some(self.material.name.clone()), layer: None });
+            issue.usd = Some(UsdSite { prim_path: Some(self.material.name.clone()), ..Default::default() });
         } else {
             issue.pointer = Some(format!("/materials/{}", self.index));
         }

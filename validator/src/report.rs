@@ -136,6 +136,13 @@ impl Message {
         self.pointer.as_deref().filter(|p| !p.is_empty())
     }
 
+    /// The USD layer a message's region is in (an absolute path), when it has a region
+    /// there; None: the region, if any, is in the asset's own file.
+    pub fn region_file(&self) -> Option<&str> {
+        self.region?;
+        self.usd.as_ref()?.layer.as_deref().filter(|l| std::path::Path::new(l).is_absolute())
+    }
+
     /// " (xN)" for a folded message, "" otherwise.
     pub fn times_text(&self) -> String {
         if self.count > 1 {
@@ -146,14 +153,23 @@ impl Message {
     }
 }
 
-/// A prim (and the layer of its strongest spec) or a layer alone.
-#[derive(Clone, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
+/// A prim (and the layer of its strongest spec) or a layer alone. A message's `region`,
+/// when it has one, is in `layer`.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "camelCase", deny_unknown_fields)]
 pub struct UsdSite {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub prim_path: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub layer: Option<String>,
+    /// The prim's path in `layer`, where it differs from `primPath` (under a reference, or
+    /// inside a variant: `/Root{look=bare}Ball`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spec_path: Option<String>,
+    /// `--usd-variants all`: the variant selection that produced the finding, in Sdf's
+    /// spelling (`/Root{look=bare}`); absent for the stage's own selection.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variant: Option<String>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -263,6 +279,8 @@ pub struct Issue {
     pub usd: Option<UsdSite>,
     pub texel: Option<Texel>,
     pub pixel: Option<Pixel>,
+    /// Where in a text file, when the check knows (a `.usda` prim); else the locator's.
+    pub region: Option<Region>,
     pub check: &'static str,
     pub source: Option<IssueSource>,
     /// How many identical occurrences this one issue stands for (usually 1).
@@ -280,6 +298,7 @@ impl Issue {
             usd: None,
             texel: None,
             pixel: None,
+            region: None,
             check,
             source: None,
             count: 1,
@@ -341,7 +360,8 @@ fn site_text(i: &Issue) -> String {
     } else if let Some(o) = i.offset {
         format!("@{o}")
     } else if let Some(u) = &i.usd {
-        format!("{}#{}", u.layer.as_deref().unwrap_or(""), u.prim_path.as_deref().unwrap_or(""))
+        let variant = u.variant.as_deref().map(|v| format!("@{v}")).unwrap_or_default();
+        format!("{}#{}{variant}", u.layer.as_deref().unwrap_or(""), u.prim_path.as_deref().unwrap_or(""))
     } else {
         String::new()
     }
@@ -400,6 +420,7 @@ pub fn finish(raw: RawAsset, policy: &Policy) -> AssetReport {
         .into_iter()
         .map(|(i, count, examples, print)| {
             let region = match (&raw.locator, &i.pointer, i.offset) {
+                _ if i.region.is_some() => i.region,
                 (Some(l), Some(p), _) => Some(l.region(p)),
                 (Some(l), None, Some(o)) => Some(l.region_of_offset(o as usize)),
                 _ => None,

@@ -559,11 +559,11 @@ impl Bridge {
     }
 
     /// Sends one request and waits at most `timeout` for its response: the header JSON
-    /// and the blob its arrays live in. Only `import` and `validate` are sent unless the
+    /// and the blob its arrays live in. Only `import`, `validate` and `validators` are sent unless the
     /// bridge was started with the test-only requests.
     pub fn request(&mut self, req: &Value, timeout: Duration) -> Result<(Value, Blob), BridgeFailure> {
         let op = req.get("op").and_then(Value::as_str).unwrap_or("");
-        if !matches!(op, "import" | "validate") && !self.test_ops {
+        if !matches!(op, "import" | "validate" | "validators") && !self.test_ops {
             return Err(BridgeFailure::Bridge(format!("the request {op:?} is test-only ({TEST_OPS_ENV}=1 enables it)")));
         }
         let body = serde_json::to_vec(req).expect("request serialises");

@@ -214,6 +214,17 @@ fn matrix(v: &Value) -> Option<Mat4> {
     m.is_finite().then_some(m)
 }
 
+/// Where a finding is: a prim or property path on the composed stage, the layer of the
+/// prim's strongest spec (or a layer alone), and the prim's path in that layer.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct UsdFindingSite {
+    pub path: Option<String>,
+    pub layer: Option<String>,
+    /// The path of the strongest spec in `layer` (differs from `path` under a reference or
+    /// in a variant: `/Root{look=red}Ball`).
+    pub spec_path: Option<String>,
+}
+
 /// One finding of usd-core's UsdValidation (`UsdValidationError`), as the bridge reports it.
 #[derive(Clone, Debug)]
 pub struct UsdValidationError {
@@ -225,8 +236,7 @@ pub struct UsdValidationError {
     /// UsdValidationErrorType: Error, Warn, Info, None as error, warning, info, hint.
     pub severity: Severity,
     pub message: String,
-    /// Prim or property path and layer identifier of each site.
-    pub sites: Vec<(Option<String>, Option<String>)>,
+    pub sites: Vec<UsdFindingSite>,
 }
 
 /// A finding of Lacquer's own USD checks (the bridge's `lacquer_checks`).
@@ -234,9 +244,34 @@ pub struct UsdValidationError {
 pub struct UsdCheckFinding {
     /// `gprim-unbound` or `primvar-missing`.
     pub kind: String,
-    pub prim_path: String,
-    pub layer: Option<String>,
     pub message: String,
+    pub site: UsdFindingSite,
+}
+
+/// What one variant selection found that the authored selection does not.
+#[derive(Clone, Debug, Default)]
+pub struct VariantFindings {
+    /// The prim holding the variant set, the set, the variant validated and the set's
+    /// selection on the stage (empty: none).
+    pub prim: String,
+    pub set: String,
+    pub variant: String,
+    pub selected: String,
+    pub errors: Vec<UsdValidationError>,
+    pub lacquer: Vec<UsdCheckFinding>,
+}
+
+/// `explore_variants`: the variants validated besides the stage's own selection.
+#[derive(Clone, Debug, Default)]
+pub struct VariantExploration {
+    /// Variant sets found on the default prim's tree.
+    pub sets: usize,
+    /// Variants other than the selected ones, and how many of them were validated.
+    pub total: usize,
+    pub explored: usize,
+    /// Those the cap left out: (prim, set, variant).
+    pub skipped: Vec<(String, String, String)>,
+    pub results: Vec<VariantFindings>,
 }
 
 /// What `validate_stage` found.
@@ -246,6 +281,8 @@ pub struct StageValidation {
     pub validators: Vec<String>,
     pub errors: Vec<UsdValidationError>,
     pub lacquer: Vec<UsdCheckFinding>,
+    /// With `explore_variants`: every other variant's findings.
+    pub variants: Option<VariantExploration>,
 }
 
 fn severity_of(name: &str) -> Severity {
@@ -257,58 +294,127 @@ fn severity_of(name: &str) -> Severity {
     }
 }
 
+fn text_of(v: &Value, k: &str) -> String {
+    v.get(k).and_then(Value::as_str).unwrap_or("").to_string()
+}
+
+fn opt_text(v: Option<&Value>) -> Option<String> {
+    v.and_then(Value::as_str).map(str::to_string)
+}
+
+fn items<'a>(v: &'a Value, k: &str) -> impl Iterator<Item = &'a Value> {
+    v.get(k).and_then(Value::as_array).into_iter().flatten()
+}
+
+fn validation_errors(v: &Value) -> Vec<UsdValidationError> {
+    items(v, "errors")
+        .map(|e| UsdValidationError {
+            identifier: text_of(e, "identifier"),
+            validator: text_of(e, "validator"),
+            doc: text_of(e, "doc"),
+            severity: severity_of(&text_of(e, "severity")),
+            message: text_of(e, "message"),
+            sites: items(e, "sites")
+                .map(|s| UsdFindingSite { path: opt_text(s.get(0)), layer: opt_text(s.get(1)), spec_path: opt_text(s.get(2)) })
+                .collect(),
+        })
+        .collect()
+}
+
+fn check_findings(v: &Value) -> Vec<UsdCheckFinding> {
+    items(v, "lacquer")
+        .map(|f| UsdCheckFinding {
+            kind: opt_text(f.get(0)).unwrap_or_default(),
+            message: opt_text(f.get(3)).unwrap_or_default(),
+            site: UsdFindingSite { path: opt_text(f.get(1)), layer: opt_text(f.get(2)), spec_path: opt_text(f.get(4)) },
+        })
+        .collect()
+}
+
 /// Runs every validator usd-core registers (UsdValidation) and Lacquer's own USD checks on
 /// the stage, in the shared bridge (one process per batch), under the same file-access
-/// policy and variant selections as [`crate::load`].
-pub fn validate_stage(path: &Path, opts: &ImportOptions) -> Result<StageValidation, ImportError> {
+/// policy and variant selections as [`crate::load`]. `explore_variants`: also every other
+/// variant of the variant sets on the default prim's tree, at most this many.
+pub fn validate_stage(
+    path: &Path,
+    opts: &ImportOptions,
+    explore_variants: Option<usize>,
+) -> Result<StageValidation, ImportError> {
     let file = path.display().to_string();
     let abs = crate::access::Policy::everywhere().check(path).map_err(|r| ImportError::from_named(&file, "the asset", r))?;
     let base_dir = abs.parent().map_or_else(|| Path::new(".").to_path_buf(), Path::to_path_buf);
     let access = crate::access::Policy::new(&base_dir, &opts.allow_roots, opts.allow_outside_textures);
-    let req = json!({
+    let mut req = json!({
         "op": "validate",
         "path": abs.display().to_string(),
         "variants": opts.usd.variants.iter().map(|(s, v)| json!([s, v])).collect::<Vec<_>>(),
         "roots": access.roots().map(|r| r.iter().map(|p| p.display().to_string()).collect::<Vec<_>>()),
     });
+    if let Some(cap) = explore_variants {
+        req["explore_variants"] = json!(cap);
+    }
     let (header, _) = bridge_request(&file, &req, &opts.usd)?;
-    let text = |v: &Value, k: &str| v.get(k).and_then(Value::as_str).unwrap_or("").to_string();
-    let opt = |v: Option<&Value>| v.and_then(Value::as_str).map(str::to_string);
-    let errors = header.get("errors").and_then(Value::as_array).into_iter().flatten();
-    let lacquer = header.get("lacquer").and_then(Value::as_array).into_iter().flatten();
+    let variants = header.get("variants").map(|v| {
+        let n = |k: &str| v.get(k).and_then(Value::as_u64).unwrap_or(0) as usize;
+        VariantExploration {
+            sets: n("sets"),
+            total: n("total"),
+            explored: n("explored"),
+            skipped: items(v, "skipped")
+                .map(|s| {
+                    (
+                        opt_text(s.get(0)).unwrap_or_default(),
+                        opt_text(s.get(1)).unwrap_or_default(),
+                        opt_text(s.get(2)).unwrap_or_default(),
+                    )
+                })
+                .collect(),
+            results: items(v, "results")
+                .map(|r| VariantFindings {
+                    prim: text_of(r, "prim"),
+                    set: text_of(r, "set"),
+                    variant: text_of(r, "variant"),
+                    selected: text_of(r, "selected"),
+                    errors: validation_errors(r),
+                    lacquer: check_findings(r),
+                })
+                .collect(),
+        }
+    });
     Ok(StageValidation {
-        validators: header
-            .get("validators")
-            .and_then(Value::as_array)
-            .into_iter()
-            .flatten()
-            .filter_map(|v| v.as_str().map(str::to_string))
-            .collect(),
-        errors: errors
-            .map(|e| UsdValidationError {
-                identifier: text(e, "identifier"),
-                validator: text(e, "validator"),
-                doc: text(e, "doc"),
-                severity: severity_of(&text(e, "severity")),
-                message: text(e, "message"),
-                sites: e
-                    .get("sites")
-                    .and_then(Value::as_array)
-                    .into_iter()
-                    .flatten()
-                    .map(|s| (opt(s.get(0)), opt(s.get(1))))
-                    .collect(),
-            })
-            .collect(),
-        lacquer: lacquer
-            .map(|f| UsdCheckFinding {
-                kind: opt(f.get(0)).unwrap_or_default(),
-                prim_path: opt(f.get(1)).unwrap_or_default(),
-                layer: opt(f.get(2)),
-                message: opt(f.get(3)).unwrap_or_default(),
-            })
-            .collect(),
+        validators: items(&header, "validators").filter_map(|v| v.as_str().map(str::to_string)).collect(),
+        errors: validation_errors(&header),
+        lacquer: check_findings(&header),
+        variants,
     })
+}
+
+/// One validator usd-core registers (UsdValidation's `ValidatorMetadata`).
+#[derive(Clone, Debug, Default)]
+pub struct UsdValidatorInfo {
+    /// `usdGeomValidators:StageMetadataChecker`: its errors' identifiers are this, a dot and
+    /// the error's name.
+    pub name: String,
+    pub doc: String,
+    pub keywords: Vec<String>,
+    /// The schema types it runs on (none: the stage or every prim).
+    pub schema_types: Vec<String>,
+}
+
+/// The validators usd-core registers, asked of the shared bridge without a stage (what
+/// `--list-rules` and `--explain` show).
+pub fn list_validators(opts: &UsdOptions) -> Result<Vec<UsdValidatorInfo>, ImportError> {
+    let (header, _) = bridge_request("(UsdValidation registry)", &json!({ "op": "validators" }), opts)?;
+    let strings = |v: &Value, k: &str| -> Vec<String> { items(v, k).filter_map(|s| opt_text(Some(s))).collect() };
+    Ok(items(&header, "validators")
+        .map(|v| UsdValidatorInfo {
+            name: text_of(v, "name"),
+            doc: text_of(v, "doc"),
+            keywords: strings(v, "keywords"),
+            schema_types: strings(v, "schemaTypes"),
+        })
+        .filter(|v| !v.name.is_empty())
+        .collect())
 }
 
 /// Imports a USD stage.

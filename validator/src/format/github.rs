@@ -16,7 +16,7 @@ fn property(s: &str) -> String {
     data(s).replace(':', "%3A").replace(',', "%2C")
 }
 
-pub fn write(report: &Report) -> String {
+pub fn write(report: &Report, root_uri: Option<&str>) -> String {
     let mut s = String::new();
     for a in &report.assets {
         for m in &a.issues.messages {
@@ -25,7 +25,9 @@ pub fn write(report: &Report) -> String {
                 Severity::Warning => "warning",
                 Severity::Info | Severity::Hint => "notice",
             };
-            let mut props = format!("file={}", property(&a.uri));
+            let (file, _) = super::region_artifact(&a.uri, m, root_uri);
+            let file = file.strip_prefix("file://").unwrap_or(&file).to_string();
+            let mut props = format!("file={}", property(&file));
             match m.region {
                 Some(r) if r.line.is_some() => {
                     let _ = write!(props, ",line={},col={}", r.line.unwrap_or(1), r.column.unwrap_or(1));

@@ -36,7 +36,13 @@ pub fn write(report: &Report) -> String {
         for m in &i.messages {
             let at = m.pointer_text().map(|p| format!(" {p}")).unwrap_or_default();
             let times = m.times_text();
-            let _ = writeln!(s, "  {:<7} {}{at}{}: {}{times}", m.severity().name(), m.code, place(m), m.message);
+            // A region in another layer than the asset's file names that layer.
+            let layer = m
+                .region_file()
+                .filter(|l| !l.ends_with(a.uri.as_str()))
+                .map(|l| format!(" {}", l.rsplit('/').next().unwrap_or(l)))
+                .unwrap_or_default();
+            let _ = writeln!(s, "  {:<7} {}{at}{layer}{}: {}{times}", m.severity().name(), m.code, place(m), m.message);
         }
         for c in &a.checks {
             if let Some(why) = &c.skipped {

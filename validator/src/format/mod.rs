@@ -6,7 +6,7 @@ pub mod human;
 pub mod junit;
 pub mod sarif;
 
-use crate::report::Report;
+use crate::report::{Message, Report};
 
 /// A format `--format` names.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -39,7 +39,7 @@ impl Format {
             Format::Json => json(report),
             Format::Sarif => sarif::write(report, root_uri),
             Format::Junit => junit::write(report),
-            Format::Github => github::write(report),
+            Format::Github => github::write(report, root_uri),
         }
     }
 }
@@ -49,4 +49,16 @@ pub fn json(report: &Report) -> String {
     let mut s = serde_json::to_string_pretty(report).expect("a report is plain data");
     s.push('\n');
     s
+}
+
+/// The file a message's region is in: the asset's own `asset_uri` (relative to the root),
+/// or the USD layer the region was found in, relative to the root (`root_uri`, a
+/// `file://` URI ending in `/`) when inside it, else as an absolute `file://` URI. The
+/// bool: relative to the root.
+pub fn region_artifact(asset_uri: &str, m: &Message, root_uri: Option<&str>) -> (String, bool) {
+    let Some(layer) = m.region_file() else { return (asset_uri.to_string(), true) };
+    match root_uri.and_then(|r| r.strip_prefix("file://")).and_then(|r| layer.strip_prefix(r)) {
+        Some(rel) => (rel.to_string(), true),
+        None => (format!("file://{layer}"), false),
+    }
 }

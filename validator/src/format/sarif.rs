@@ -1,7 +1,8 @@
 //! SARIF 2.1.0 as GitHub code scanning reads it: one run, a rule per emitted code (from
 //! the code table), results with level, message, an artifact location relative to the
-//! root (`%SRCROOT%`), a region (line and column for .gltf JSON pointers, startLine 1 and
-//! byteOffset in binary files) and stable partial fingerprints. Skipped checks are
+//! root (`%SRCROOT%`), a region (line and column for .gltf JSON pointers and for `.usda`
+//! prims, in the layer that holds the prim's strongest spec; startLine 1 and byteOffset in
+//! binary glTF files) and stable partial fingerprints. Skipped checks are
 //! tool execution notifications.
 
 use serde_json::{json, Value};
@@ -89,9 +90,11 @@ pub fn write(report: &Report, root_uri: Option<&str>) -> String {
             if m.count > 1 {
                 text.push_str(&format!(" ({} occurrences)", m.count));
             }
+            let (uri, relative) = super::region_artifact(&a.uri, m, root_uri);
+            let artifact = if relative { json!({ "uri": uri, "uriBaseId": "%SRCROOT%" }) } else { json!({ "uri": uri }) };
             let mut location = json!({
                 "physicalLocation": {
-                    "artifactLocation": { "uri": a.uri, "uriBaseId": "%SRCROOT%" },
+                    "artifactLocation": artifact,
                     "region": region(m),
                 },
             });
