@@ -756,13 +756,27 @@ def redirect_mtlx_arcs(layer, make):
     return changed
 
 
+# The layers of the last closure walked, held until the next: the request that follows on the
+# same stage (`lacquer validate` imports it, then runs UsdValidation) parses none of them again.
+_HELD_LAYERS = []
+
+
 def check_layer_closure(root, roots):
     """Every layer the stage would compose (sublayers, references, payloads, in every variant),
     walked layer by layer before composition, each checked by access_refusal before it is
     opened: a stage cannot make usd-core read outside the allowed roots."""
+    global _HELD_LAYERS
+    # A held layer whose file changed since it was read is read again (Reload without force
+    # compares the file's modification time), so holding never serves stale text.
+    for held in _HELD_LAYERS:
+        try:
+            held.Reload()
+        except Tf.ErrorException:
+            pass
     resolver = Ar.GetResolver()
     seen = {root.identifier}
     todo = [root]
+    _HELD_LAYERS = [root]
     naming_mtlx = []  # the layers that name a .mtlx: their arcs are redirected (kept alive)
     while todo:
         layer = todo.pop()
@@ -792,6 +806,7 @@ def check_layer_closure(root, roots):
                 sub = None
             if sub is not None:
                 todo.append(sub)
+                _HELD_LAYERS.append(sub)
     return naming_mtlx
 
 

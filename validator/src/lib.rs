@@ -110,13 +110,50 @@ fn validate_unguarded(path: &Path, uri: &str, opts: &Options) -> RawAsset {
         ..Default::default()
     };
     let usd = lacquer_importer::usd::is_usd_path(path);
+    let mut checked = false;
     let mut scene = if usd {
-        let validated = usd::run(path, &import_opts, opts.usd_variants, &mut raw);
-        raw.checks.push(CheckRun { name: import::CHECK.into(), skipped: None });
-        let scene = import::run(path, &import_opts, true, false, &mut raw);
+        // The import's request to the bridge first (its layers stay loaded there), then
+        // UsdValidation's, queued behind it from another thread: the bridge validates while
+        // this thread reads the import's meshes and textures and checks the scene. The
+        // report keeps the order: UsdValidation's findings, the importer's, the scene's.
+        let before = lacquer_importer::usd::requests_taken();
+        let imported_done = std::sync::atomic::AtomicBool::new(false);
+        let mut imported = RawAsset::default();
+        let mut checks = RawAsset::default();
+        let (validated, validation, scene) = std::thread::scope(|s| {
+            let validation = s.spawn(|| {
+                // Until the import has taken the bridge (or ended without it).
+                while lacquer_importer::usd::requests_taken() == before
+                    && !imported_done.load(std::sync::atomic::Ordering::SeqCst)
+                {
+                    std::thread::sleep(std::time::Duration::from_millis(1));
+                }
+                let mut v = RawAsset::default();
+                (usd::run(path, &import_opts, opts.usd_variants, &mut v), v)
+            });
+            let mut scene = import::run(path, &import_opts, true, false, &mut imported);
+            imported_done.store(true, std::sync::atomic::Ordering::SeqCst);
+            if let Some(scene) = scene.as_mut() {
+                model::run(scene, usd, opts.furnace, &mut checks);
+                render::shaders(scene, usd, &mut checks);
+            }
+            let (validated, validation) = validation.join().unwrap_or_else(|p| std::panic::resume_unwind(p));
+            (validated, validation, scene)
+        });
+        checked = true;
         if validated {
             // UsdValidation's CompositionErrorTest reports each composition error already.
-            raw.issues.retain(|i| i.source.as_ref().is_none_or(|s| s.code.as_deref() != Some("composition-error")));
+            imported.issues.retain(|i| i.source.as_ref().is_none_or(|s| s.code.as_deref() != Some("composition-error")));
+        }
+        for part in [
+            validation,
+            RawAsset { checks: vec![CheckRun { name: import::CHECK.into(), skipped: None }], ..Default::default() },
+            imported,
+            checks,
+        ] {
+            raw.issues.extend(part.issues);
+            raw.checks.extend(part.checks);
+            raw.unreadable |= part.unreadable;
         }
         scene
     } else {
@@ -166,7 +203,7 @@ fn validate_unguarded(path: &Path, uri: &str, opts: &Options) -> RawAsset {
             }
         }
     };
-    if let Some(scene) = scene.as_mut() {
+    if let Some(scene) = scene.as_mut().filter(|_| !checked) {
         model::run(scene, usd, opts.furnace, &mut raw);
         render::shaders(scene, usd, &mut raw);
     }

@@ -158,6 +158,25 @@ fn grid_of(scene: &Scene, a: Option<usize>, b: Option<usize>) -> (Option<usize>,
     }
 }
 
+/// The smallest linear value whose sRGB code (`srgb_encode`, monotonic over [0, 1]) is at
+/// least `code`: `srgb_encode(v) >= code` exactly when `v` is finite and `v >=` it.
+fn linear_for_code(code: u8) -> f32 {
+    if srgb_encode(0.0) >= code {
+        return 0.0;
+    }
+    // encode(lo) < code <= encode(hi), over the bit patterns of [0, 1] (ordered as the values).
+    let (mut lo, mut hi) = (0u32, 1.0f32.to_bits());
+    while hi - lo > 1 {
+        let mid = lo + (hi - lo) / 2;
+        if srgb_encode(f32::from_bits(mid)) >= code {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    f32::from_bits(hi)
+}
+
 fn check_material(scene: &Scene, site: &Site, out: &mut Vec<Issue>) {
     let m = site.material;
     for (li, layer) in m.layers.iter().enumerate() {
@@ -178,7 +197,10 @@ fn check_material(scene: &Scene, site: &Site, out: &mut Vec<Issue>) {
                 None => medium.albedo.factor(),
             }
         };
-        let code = |i: usize| srgb_encode(albedo_at(i).into_iter().fold(0.0, f32::max));
+        let peak = |i: usize| albedo_at(i).into_iter().fold(0.0, f32::max);
+        let code = |i: usize| srgb_encode(peak(i));
+        // srgb_encode's verdicts as comparisons in linear space: no powf per texel.
+        let (dark, bright) = (linear_for_code(BASE_COLOR_SRGB_MIN), linear_for_code(BASE_COLOR_SRGB_MAX + 1));
         let dielectric = |i: usize| at(&metal, scene, i, w, h) < 0.5;
         let describe = |i: usize| {
             let c = albedo_at(i);
@@ -193,7 +215,7 @@ fn check_material(scene: &Scene, site: &Site, out: &mut Vec<Issue>) {
                 grid,
                 n,
                 AREA,
-                |i| dielectric(i) && code(i) < BASE_COLOR_SRGB_MIN,
+                |i| dielectric(i) && !(peak(i).is_finite() && peak(i) >= dark),
                 &|i| format!("{} < {BASE_COLOR_SRGB_MIN}", describe(i)),
             ));
             out.extend(over_area(
@@ -204,7 +226,7 @@ fn check_material(scene: &Scene, site: &Site, out: &mut Vec<Issue>) {
                 grid,
                 n,
                 AREA,
-                |i| dielectric(i) && code(i) > BASE_COLOR_SRGB_MAX,
+                |i| dielectric(i) && peak(i).is_finite() && peak(i) >= bright,
                 &|i| format!("{} > {BASE_COLOR_SRGB_MAX}", describe(i)),
             ));
         }
@@ -565,6 +587,18 @@ mod tests {
 
     fn codes_of(issues: &[Issue]) -> Vec<&'static str> {
         issues.iter().map(|i| i.rule.code).collect()
+    }
+
+    #[test]
+    fn linear_thresholds_give_srgb_encodes_verdicts() {
+        for code in [1u8, BASE_COLOR_SRGB_MIN, BASE_COLOR_SRGB_MAX + 1, 255] {
+            let t = linear_for_code(code);
+            let mut values: Vec<f32> = (0..200_000).map(|i| -0.1 + 1.2 * i as f32 / 200_000.0).collect();
+            values.extend([t, f32::from_bits(t.to_bits() - 1), f32::INFINITY, f32::NEG_INFINITY, f32::NAN, 1.0, 0.0]);
+            for v in values {
+                assert_eq!(srgb_encode(v) >= code, v.is_finite() && v >= t, "code {code}, value {v}");
+            }
+        }
     }
 
     #[test]

@@ -29,6 +29,16 @@ pub fn is_usd_path(path: &Path) -> bool {
 
 static BRIDGE: Mutex<Option<Bridge>> = Mutex::new(None);
 
+/// Requests that have taken the shared bridge (see [`requests_taken`]).
+static TAKEN: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// How many requests have taken the shared bridge so far: a caller that wants its request
+/// to follow another's (queued on the bridge while the first one's response is still being
+/// read here) waits for this to move.
+pub fn requests_taken() -> u64 {
+    TAKEN.load(std::sync::atomic::Ordering::SeqCst)
+}
+
 fn failure(file: &str, f: BridgeFailure) -> ImportError {
     match f {
         BridgeFailure::ToolMissing(problem) => ImportError::UsdToolMissing { file: file.to_string(), problem },
@@ -58,6 +68,7 @@ fn bridge_options(opts: &UsdOptions) -> BridgeOptions {
 /// (crash, timeout, broken frame) is dropped, so the next request starts a fresh one.
 pub fn bridge_request(file: &str, req: &Value, opts: &UsdOptions) -> Result<(Value, Blob), ImportError> {
     let mut guard = BRIDGE.lock().unwrap_or_else(|p| p.into_inner());
+    TAKEN.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
     if guard.as_mut().is_some_and(|b| !b.alive()) {
         *guard = None;
     }
