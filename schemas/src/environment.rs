@@ -130,9 +130,7 @@ fn smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
 }
 
 /// A soft rectangular light on the sphere: azimuth / elevation centre and half sizes (radians).
-fn softbox(d: [f32; 3], azimuth: f32, elevation: f32, half_w: f32, half_h: f32) -> f32 {
-    let az = d[0].atan2(-d[2]);
-    let el = d[1].clamp(-1.0, 1.0).asin();
+fn softbox((az, el): (f32, f32), azimuth: f32, elevation: f32, half_w: f32, half_h: f32) -> f32 {
     let mut da = (az - azimuth).abs();
     da = da.min(std::f32::consts::TAU - da);
     let de = (el - elevation).abs();
@@ -148,9 +146,12 @@ pub fn studio_radiance(d: [f32; 3]) -> [f32; 3] {
     let f = 1.0 + 0.5 * smoothstep(-1.0, -0.2, d[1]);
     let floor = [0.06 * f, 0.055 * f, 0.05 * f];
     let mut c = if d[1] < 0.0 { floor } else { wall };
-    let key = softbox(d, 2.4, 0.55, 0.45, 0.3);
-    let fill = softbox(d, -2.0, 0.25, 0.6, 0.35);
-    let top = softbox(d, 0.6, 1.25, 0.9, 0.08);
+    // Azimuth and elevation once for the three boxes (the studio image is 512x256 of these,
+    // built at every start).
+    let angles = (d[0].atan2(-d[2]), d[1].clamp(-1.0, 1.0).asin());
+    let key = softbox(angles, 2.4, 0.55, 0.45, 0.3);
+    let fill = softbox(angles, -2.0, 0.25, 0.6, 0.35);
+    let top = softbox(angles, 0.6, 1.25, 0.9, 0.08);
     for (i, ch) in c.iter_mut().enumerate() {
         *ch += [9.0, 8.2, 7.0][i] * key + [1.6, 2.0, 2.6][i] * fill + 4.0 * top;
     }
