@@ -4,7 +4,6 @@
 
 mod common;
 
-use std::os::unix::fs::MetadataExt;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -158,15 +157,27 @@ fn exposure_scales_the_linear_colour_once() {
 }
 
 /// (inode, modification time) of every frame in `dir`.
-fn stamps(dir: &Path) -> Vec<(String, u64, i64, i64)> {
+fn stamps(dir: &Path) -> Vec<(String, u64, std::time::SystemTime)> {
     entries(dir)
         .into_iter()
         .filter(|n| n.ends_with(".exr"))
         .map(|n| {
             let m = std::fs::metadata(dir.join(&n)).unwrap();
-            (n, m.ino(), m.mtime(), m.mtime_nsec())
+            (n, inode(&m), m.modified().unwrap())
         })
         .collect()
+}
+
+/// A rewritten frame is a new file (written beside, renamed over): a new inode on unix.
+#[cfg(unix)]
+fn inode(m: &std::fs::Metadata) -> u64 {
+    std::os::unix::fs::MetadataExt::ino(m)
+}
+
+/// Elsewhere only the modification time tells.
+#[cfg(not(unix))]
+fn inode(_: &std::fs::Metadata) -> u64 {
+    0
 }
 
 #[test]

@@ -403,6 +403,7 @@ fn inspect_json_carries_the_diagnostics_and_still_validates() {
 }
 
 /// Runs `cmd`, killing it after `secs`: a hang fails the test instead of stalling it.
+#[cfg(unix)]
 fn output_within(cmd: &mut Command, secs: u64) -> Output {
     let mut child = cmd.stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn().unwrap();
     let start = std::time::Instant::now();

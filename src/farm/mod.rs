@@ -137,6 +137,8 @@ fn plan_cmd(
         std::fs::create_dir_all(dir).map_err(|e| output_error(dir, e))?;
     }
     crate::output::write_all_atomic(&files)?;
+    // The job scripts are executable where files have modes.
+    #[cfg(unix)]
     for (path, _) in &files {
         if path.extension().is_some_and(|e| e == "sh" || e == "sbatch") {
             use std::os::unix::fs::PermissionsExt;
