@@ -141,14 +141,17 @@ fn softbox((az, el): (f32, f32), azimuth: f32, elevation: f32, half_w: f32, half
 /// The built-in studio's radiance in direction `d`: a grey room with a warm key softbox,
 /// a cool fill, a top strip and a dim floor, so that metals, coats and roughness all read.
 pub fn studio_radiance(d: [f32; 3]) -> [f32; 3] {
-    let t = smoothstep(-0.1, 0.9, d[1]);
+    let y = d[1].clamp(-1.0, 1.0);
+    studio_radiance_at(y, (d[0].atan2(-d[2]), y.asin()))
+}
+
+/// [`studio_radiance`] of the direction with height `y` and (azimuth, elevation) `angles`.
+fn studio_radiance_at(y: f32, angles: (f32, f32)) -> [f32; 3] {
+    let t = smoothstep(-0.1, 0.9, y);
     let wall = [0.18 + (0.45 - 0.18) * t, 0.18 + (0.46 - 0.18) * t, 0.19 + (0.48 - 0.19) * t];
-    let f = 1.0 + 0.5 * smoothstep(-1.0, -0.2, d[1]);
+    let f = 1.0 + 0.5 * smoothstep(-1.0, -0.2, y);
     let floor = [0.06 * f, 0.055 * f, 0.05 * f];
-    let mut c = if d[1] < 0.0 { floor } else { wall };
-    // Azimuth and elevation once for the three boxes (the studio image is 512x256 of these,
-    // built at every start).
-    let angles = (d[0].atan2(-d[2]), d[1].clamp(-1.0, 1.0).asin());
+    let mut c = if y < 0.0 { floor } else { wall };
     let key = softbox(angles, 2.4, 0.55, 0.45, 0.3);
     let fill = softbox(angles, -2.0, 0.25, 0.6, 0.35);
     let top = softbox(angles, 0.6, 1.25, 0.9, 0.08);
@@ -158,13 +161,18 @@ pub fn studio_radiance(d: [f32; 3]) -> [f32; 3] {
     c
 }
 
-/// The studio as an equirect image, each texel its centre's radiance.
+/// The studio as an equirect image, each texel its centre's radiance. A texel's azimuth is
+/// its column's phi and its elevation its row's pi/2 - theta (what `studio_radiance` finds
+/// from the direction with atan2 and asin), so the image, built at every start, takes its
+/// angles per column and per row.
 pub fn studio(width: usize, height: usize) -> Equirect {
+    let azimuth: Vec<f32> = (0..width).map(|x| ((x as f32 + 0.5) / width as f32 - 0.5) * std::f32::consts::TAU).collect();
     let mut pixels = Vec::with_capacity(width * height);
     for y in 0..height {
-        for x in 0..width {
-            let d = equirect_to_dir((x as f32 + 0.5) / width as f32, (y as f32 + 0.5) / height as f32);
-            let c = studio_radiance(d);
+        let theta = (y as f32 + 0.5) / height as f32 * std::f32::consts::PI;
+        let (up, elevation) = (theta.cos(), std::f32::consts::FRAC_PI_2 - theta);
+        for &az in &azimuth {
+            let c = studio_radiance_at(up, (az, elevation));
             pixels.push([c[0], c[1], c[2], 1.0]);
         }
     }
@@ -230,6 +238,26 @@ impl EnvironmentSource {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The studio image's per-row and per-column angles give every texel the radiance of
+    /// its centre's direction, as `studio_radiance` computes it from the direction.
+    #[test]
+    fn the_studio_image_is_the_radiance_of_its_texel_centres() {
+        let (w, h) = STUDIO_SIZE;
+        let image = studio(w, h);
+        let mut worst = 0.0f32;
+        for y in 0..h {
+            for x in 0..w {
+                let d = equirect_to_dir((x as f32 + 0.5) / w as f32, (y as f32 + 0.5) / h as f32);
+                let want = studio_radiance(d);
+                let got = image.pixels[y * w + x];
+                for c in 0..3 {
+                    worst = worst.max((got[c] - want[c]).abs() / want[c].max(1e-3));
+                }
+            }
+        }
+        assert!(worst < 1e-3, "largest relative difference {worst}");
+    }
 
     #[test]
     fn equirect_mapping_round_trips() {
