@@ -366,17 +366,7 @@ fn a_manifests_view_keys_render_as_the_flags_do() {
 #[test]
 fn a_manifests_camera_key_renders_as_the_flag_does() {
     let dir = tempfile::tempdir().unwrap();
-    let asset = write_triangle(dir.path(), "cams", &POSITIONS, |g| {
-        let nodes = g["nodes"].as_array_mut().unwrap();
-        nodes.push(serde_json::json!({"camera": 0, "name": "ahead", "translation": [0.0, 0.0, 3.0]}));
-        nodes.push(serde_json::json!({"camera": 1, "name": "aside", "translation": [10.0, 0.0, 3.0]}));
-        g["scenes"][0]["nodes"] = serde_json::json!([0, 1, 2]);
-        let perspective = serde_json::json!({"yfov": 0.8, "znear": 0.1});
-        g["cameras"] = serde_json::json!([
-            {"name": "ahead", "type": "perspective", "perspective": perspective},
-            {"name": "aside", "type": "perspective", "perspective": perspective},
-        ]);
-    });
+    let asset = write_two_camera_triangle(dir.path());
     let manifest = dir.path().join("cams.toml");
     std::fs::write(
         &manifest,

@@ -3,7 +3,7 @@
 //! Schema, compile, and `lacquer schema`. Every output goes to a temporary folder.
 
 mod common;
-use common::{lacquer, root, text, triangle_bin, triangle_gltf, write_triangle, POSITIONS};
+use common::{lacquer, root, text, triangle_bin, triangle_gltf, write_triangle, write_two_camera_triangle, POSITIONS};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::Output;
@@ -1310,19 +1310,7 @@ fn a_gltf_material_variant_is_listed_selected_and_a_missing_one_named() {
 #[test]
 fn camera_elevation_and_fov_shape_the_frames() {
     let dir = tempfile::tempdir().unwrap();
-    // Two cameras: "ahead" on the triangle's axis, "aside" 10 units right of it, both
-    // looking down -Z: the first sees the red triangle in the middle, the second nothing.
-    let asset = write_triangle(dir.path(), "cams", &POSITIONS, |g| {
-        let nodes = g["nodes"].as_array_mut().unwrap();
-        nodes.push(json!({"camera": 0, "name": "ahead", "translation": [0.0, 0.0, 3.0]}));
-        nodes.push(json!({"camera": 1, "name": "aside", "translation": [10.0, 0.0, 3.0]}));
-        g["scenes"][0]["nodes"] = json!([0, 1, 2]);
-        let perspective = json!({"type": "perspective", "perspective": {"yfov": 0.8, "znear": 0.1}});
-        g["cameras"] = json!([
-            {"name": "ahead", "type": "perspective", "perspective": perspective["perspective"]},
-            {"name": "aside", "type": "perspective", "perspective": perspective["perspective"]},
-        ]);
-    });
+    let asset = write_two_camera_triangle(dir.path());
     let render = |name: &str, extra: &[&str]| {
         let out = dir.path().join(name);
         let o = lacquer()

@@ -149,3 +149,19 @@ pub fn write_triangle(dir: &Path, name: &str, positions: &[[f32; 3]; 3], edit: i
     std::fs::write(&path, serde_json::to_vec_pretty(&gltf).unwrap()).unwrap();
     path
 }
+
+/// The triangle with two cameras looking down -Z: "ahead" on its axis (sees the red triangle
+/// in the middle), "aside" 10 units right of it (sees none of it).
+pub fn write_two_camera_triangle(dir: &Path) -> PathBuf {
+    write_triangle(dir, "cams", &POSITIONS, |g| {
+        let nodes = g["nodes"].as_array_mut().unwrap();
+        nodes.push(json!({"camera": 0, "name": "ahead", "translation": [0.0, 0.0, 3.0]}));
+        nodes.push(json!({"camera": 1, "name": "aside", "translation": [10.0, 0.0, 3.0]}));
+        g["scenes"][0]["nodes"] = json!([0, 1, 2]);
+        let perspective = json!({"yfov": 0.8, "znear": 0.1});
+        g["cameras"] = json!([
+            {"name": "ahead", "type": "perspective", "perspective": perspective},
+            {"name": "aside", "type": "perspective", "perspective": perspective},
+        ]);
+    })
+}
