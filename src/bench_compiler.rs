@@ -139,6 +139,8 @@ pub fn run(args: &crate::bench::BenchArgs) -> Result<(), CliError> {
         let options = renderer.compile_options(&s);
         let compiled =
             lacquer_compiler::compile_scene(&s, &options).map_err(|e| CliError::Input(format!("{}: {e}", s.source)))?;
+        // Each sample's own pipelines, not those an earlier one built.
+        renderer.forget_pipelines();
         let start = Instant::now();
         let gpu = renderer.upload_scene(&s, &compiled).map_err(device)?;
         let upload_ms = start.elapsed().as_secs_f64() * 1e3;

@@ -151,7 +151,8 @@ uniform_struct! {
 }
 
 uniform_struct! {
-    /// One instance's transform (`object::OBJECT`, at a dynamic offset per draw).
+    /// One instance's transform (an element of `object::OBJECTS`, read at the vertex's
+    /// `instance_index`: one draw covers every instance of a mesh).
     pub struct Object {
         model: mat4x4f,
         /// Inverse transpose of the model matrix's upper 3x3 (as columns of a 4x4).
@@ -178,6 +179,8 @@ pub enum Resource {
     /// A uniform buffer holding the named struct; `dynamic_offset`: bound at an offset
     /// given per draw.
     Uniform { wgsl_struct: &'static str, dynamic_offset: bool },
+    /// A read-only storage buffer: an array of the named struct.
+    StorageArray { wgsl_struct: &'static str },
     /// `texture_2d<f32>`, filterable.
     Texture,
     /// The depth buffer: `texture_depth_multisampled_2d` in shaders with the
@@ -218,16 +221,14 @@ pub mod frame {
     pub const BINDINGS: [Binding; 6] = [FRAME, ENV_SPECULAR, ENV_IRRADIANCE, DFG_LUT, CLAMP_SAMPLER, ENV_SAMPLER];
 }
 
-/// Group 1: the instance drawn.
+/// Group 1: every instance of the scene, in draw order (a draw of instances `a..b`
+/// reads elements `a..b`).
 pub mod object {
     use super::{Binding, Resource};
     pub const GROUP: u32 = 1;
-    pub const OBJECT: Binding = Binding {
-        binding: 0,
-        name: "object",
-        resource: Resource::Uniform { wgsl_struct: super::Object::NAME, dynamic_offset: true },
-    };
-    pub const BINDINGS: [Binding; 1] = [OBJECT];
+    pub const OBJECTS: Binding =
+        Binding { binding: 0, name: "objects", resource: Resource::StorageArray { wgsl_struct: super::Object::NAME } };
+    pub const BINDINGS: [Binding; 1] = [OBJECTS];
 }
 
 /// Group 2: the material's own resources, as many as its shader reads
@@ -416,6 +417,7 @@ fn declare(w: &mut String, group: u32, b: &Binding) {
     let name = b.name;
     let _ = match b.resource {
         Resource::Uniform { wgsl_struct, .. } => writeln!(w, "{at} var<uniform> {name}: {wgsl_struct};"),
+        Resource::StorageArray { wgsl_struct } => writeln!(w, "{at} var<storage, read> {name}: array<{wgsl_struct}>;"),
         Resource::Texture => writeln!(w, "{at} var {name}: texture_2d<f32>;"),
         Resource::Depth => writeln!(
             w,

@@ -1,5 +1,7 @@
 //! Adapter selection and the device; the renderer's public entry point.
 
+use std::collections::HashMap;
+
 use wgpu::{Backends, DeviceType};
 
 use crate::ibl::Ibl;
@@ -38,6 +40,21 @@ pub struct Renderer {
     pub(crate) pipeline_cache: Option<(wgpu::PipelineCache, std::path::PathBuf)>,
     /// The longest wait for a frame's read-back (`set_gpu_timeout`).
     pub(crate) gpu_timeout: std::time::Duration,
+    /// Every material pipeline built, by variant, samples per pixel and AOVs: a batch's
+    /// assets share them (the layouts are the renderer's, so any scene can bind them).
+    pub(crate) material_pipelines: std::sync::Mutex<HashMap<MaterialPipelineKey, MaterialPipeline>>,
+}
+
+/// `CompiledMaterial::variant`, samples per pixel, AOVs.
+pub(crate) type MaterialPipelineKey = (u64, u32, crate::Aovs);
+
+/// A material variant's pipeline, its group 2 layout (None: it binds none) and its AOV
+/// pipeline (when the AOVs are rendered).
+#[derive(Clone)]
+pub(crate) struct MaterialPipeline {
+    pub pipeline: wgpu::RenderPipeline,
+    pub layout: Option<wgpu::BindGroupLayout>,
+    pub aov: Option<wgpu::RenderPipeline>,
 }
 
 /// The GPU time of one render pass (or the work between two), over several frames.
@@ -150,6 +167,7 @@ impl Renderer {
             pass_times: Default::default(),
             pipeline_cache: None,
             gpu_timeout: std::time::Duration::from_secs(lacquer_schema::limits::DEFAULT_GPU_TIMEOUT_SECONDS),
+            material_pipelines: Default::default(),
         })
     }
 
@@ -213,6 +231,12 @@ impl Renderer {
     /// for ever.
     pub fn set_gpu_timeout(&mut self, timeout: std::time::Duration) {
         self.gpu_timeout = timeout;
+    }
+
+    /// Drops the material pipelines kept for later scenes: the next upload builds its own
+    /// (what a benchmark of pipeline creation measures).
+    pub fn forget_pipelines(&self) {
+        self.material_pipelines.lock().unwrap().clear();
     }
 
     /// Whether a scene without punctual lights gets the built-in directional light (the

@@ -399,13 +399,12 @@ impl Renderer {
                 ops: wgpu::Operations { load, store: wgpu::StoreOp::Store },
             },
         };
-        // A draw's object uniform and mesh, its pipeline and other groups already set.
+        // A draw's mesh and instances, its pipeline and groups already set.
         let draw_mesh = |pass: &mut wgpu::RenderPass, d: &Draw| {
             let mesh = &scene.meshes[d.mesh];
-            pass.set_bind_group(interface::object::GROUP, &scene.object_group, &[d.object_offset]);
             pass.set_vertex_buffer(0, mesh.vertices.slice(..));
             pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
-            pass.draw_indexed(0..mesh.index_count, 0, 0..1);
+            pass.draw_indexed(0..mesh.index_count, 0, d.instances.clone());
         };
         let draw = |pass: &mut wgpu::RenderPass, d: &Draw| {
             pass.set_pipeline(&scene.pipelines[d.pipeline]);
@@ -445,6 +444,7 @@ impl Renderer {
                 multiview_mask: None,
             });
             pass.set_bind_group(interface::frame::GROUP, frame_group, &[]);
+            pass.set_bind_group(interface::object::GROUP, &scene.object_group, &[]);
             // A full-screen timing covers the frame with its quad: no background under it.
             if scene.view_override.is_none() && self.background.draws_environment() {
                 pass.set_pipeline(&scene.background);
@@ -484,6 +484,7 @@ impl Renderer {
                 multiview_mask: None,
             });
             pass.set_bind_group(interface::frame::GROUP, frame_group, &[]);
+            pass.set_bind_group(interface::object::GROUP, &scene.object_group, &[]);
             for d in &transmissive {
                 draw(&mut pass, d);
             }
@@ -515,6 +516,7 @@ impl Renderer {
                 multiview_mask: None,
             });
             pass.set_bind_group(interface::frame::GROUP, frame_group, &[]);
+            pass.set_bind_group(interface::object::GROUP, &scene.object_group, &[]);
             for d in &scene.draws {
                 pass.set_pipeline(&scene.aov_pipelines[d.pipeline]);
                 if let Some(g) = d.material {

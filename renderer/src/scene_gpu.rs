@@ -31,8 +31,57 @@ fn punctual_light(l: &Light) -> interface::PunctualLight {
     }
 }
 
-/// One `interface::Object` per instance, at 256-byte dynamic offsets.
-const OBJECT_STRIDE: u64 = 256;
+const IDENTITY_OBJECT: interface::Object =
+    interface::Object { model: lacquer_schema::IDENTITY, normal_matrix: lacquer_schema::IDENTITY };
+
+/// The draws of `scene` and the `interface::Object` of every instance, in the order the
+/// draws read them: one instanced draw for all opaque instances of a mesh (a mesh has one
+/// material and one winding: mirrored instances draw a flipped copy), one draw per
+/// instance for blended ones, which are sorted back to front every frame. `slot` gives a
+/// mesh's pipeline, material group and blend mode.
+fn instanced_draws(
+    scene: &Scene,
+    slot: impl Fn(&lacquer_schema::Mesh) -> (usize, Option<usize>, BlendMode),
+) -> (Vec<interface::Object>, Vec<Draw>) {
+    let object = |t: &lacquer_schema::Mat4| {
+        let model = Mat4::from_cols_array_2d(t);
+        let normal = Mat4::from_mat3(Mat3::from_mat4(model).inverse().transpose());
+        interface::Object { model: *t, normal_matrix: normal.to_cols_array_2d() }
+    };
+    let mut by_mesh: Vec<Vec<&lacquer_schema::Mat4>> = vec![Vec::new(); scene.meshes.len()];
+    let mut mesh_order = Vec::new();
+    for inst in scene.instances.iter().filter(|i| i.mesh < scene.meshes.len()) {
+        if by_mesh[inst.mesh].is_empty() {
+            mesh_order.push(inst.mesh);
+        }
+        by_mesh[inst.mesh].push(&inst.transform);
+    }
+    let mut objects = Vec::with_capacity(scene.instances.len());
+    let mut draws = Vec::new();
+    for mesh in mesh_order {
+        let m = &scene.meshes[mesh];
+        let (pipeline, material, blend) = slot(m);
+        let local_center = m.positions.iter().fold(Vec3::ZERO, |a, p| a + Vec3::from(*p)) / m.positions.len().max(1) as f32;
+        let draw = |first: usize, count: usize, center: Vec3| Draw {
+            pipeline,
+            material,
+            mesh,
+            instances: first as u32..(first + count) as u32,
+            blend,
+            center,
+        };
+        if blend == BlendMode::Opaque {
+            draws.push(draw(objects.len(), by_mesh[mesh].len(), Vec3::ZERO));
+            objects.extend(by_mesh[mesh].iter().map(|t| object(t)));
+        } else {
+            for t in &by_mesh[mesh] {
+                draws.push(draw(objects.len(), 1, Mat4::from_cols_array_2d(t).transform_point3(local_center)));
+                objects.push(object(t));
+            }
+        }
+    }
+    (objects, draws)
+}
 
 /// `interface::VERTEX_ATTRIBUTES` as wgpu reads them.
 const VERTEX_ATTRIBUTES: [wgpu::VertexAttribute; interface::VERTEX_ATTRIBUTES.len()] = {
@@ -108,6 +157,11 @@ pub(crate) fn binding_type(resource: Resource, multisampled: bool) -> wgpu::Bind
             has_dynamic_offset: dynamic_offset,
             min_binding_size: None,
         },
+        Resource::StorageArray { .. } => wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only: true },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
         Resource::Texture => wgpu::BindingType::Texture {
             sample_type: wgpu::TextureSampleType::Float { filterable: true },
             view_dimension: wgpu::TextureViewDimension::D2,
@@ -170,9 +224,10 @@ pub(crate) struct Draw {
     pub pipeline: usize,
     pub material: Option<usize>,
     pub mesh: usize,
-    pub object_offset: u32,
+    /// The elements of `objects` drawn (`@builtin(instance_index)`).
+    pub instances: std::ops::Range<u32>,
     pub blend: BlendMode,
-    /// World-space centre, for back-to-front sorting of blended draws.
+    /// World-space centre, for back-to-front sorting of blended draws (one instance each).
     pub center: Vec3,
 }
 
@@ -196,8 +251,11 @@ pub struct GpuScene {
     pub(crate) bounds: ([f32; 3], [f32; 3]),
     /// The scene's punctual lights, or the built-in one when it has none.
     pub(crate) lights: Vec<interface::PunctualLight>,
-    /// Distinct pipelines built (materials with equal shaders share one).
+    /// Distinct pipelines the scene draws with (materials with equal shaders share one).
     pub pipeline_count: usize,
+    /// Of those, the ones built for it: the others were built for an earlier scene of
+    /// the same renderer (`Renderer::forget_pipelines`).
+    pub pipelines_built: usize,
     /// A fixed view instead of the turntable's (full-screen timing).
     pub(crate) view_override: Option<crate::View>,
     /// How the frames are shot: the orbit (default) or a scene camera.
@@ -569,7 +627,7 @@ impl Renderer {
 
     /// `upload_scene` for frames of `samples` per pixel (`check_samples`) that also render
     /// `aovs`; `compiled` is compiled with `multisampled` set to `samples > 1`.
-    // The pipeline is built between the lookup and the insert, with `?` on the way.
+    // A pipeline is built between the lookup and the insert, with `?` on the way.
     #[allow(clippy::map_entry)]
     pub fn upload_scene_for(
         &self,
@@ -638,32 +696,46 @@ impl Renderer {
         // Pipelines by key; a bind group per material that samples textures.
         let mut pipeline_index: HashMap<u64, (usize, Option<wgpu::BindGroupLayout>)> = HashMap::new();
         let mut pipelines = Vec::new();
+        let mut pipelines_built = 0;
         let mut aov_pipelines = Vec::new();
         let mut material_groups = Vec::new();
         let mut material_slots = Vec::with_capacity(compiled.materials.len());
         for cm in &compiled.materials {
             let key = cm.variant;
-            if let std::collections::hash_map::Entry::Vacant(slot) = pipeline_index.entry(key) {
-                // One module (wgpu parses and validates it once) for both entry points.
-                let module = self.checked("material shader", || {
-                    device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                        label: Some(&cm.name),
-                        source: wgpu::ShaderSource::Wgsl(cm.wgsl.as_str().into()),
-                    })
-                })?;
-                let (p, layout) = self.material_pipeline(
-                    &module,
-                    cm.material_bindings(),
-                    !cm.params.is_empty(),
-                    cm.blend,
-                    cm.double_sided,
-                    samples,
-                )?;
-                pipelines.push(p);
-                if aovs.any() {
-                    aov_pipelines.push(self.aov_pipeline(&module, layout.as_ref(), cm.double_sided, aovs)?);
-                }
-                slot.insert((pipelines.len() - 1, layout));
+            if !pipeline_index.contains_key(&key) {
+                let shared_key = (key, samples, aovs);
+                let cached = self.material_pipelines.lock().unwrap().get(&shared_key).cloned();
+                let shared = match cached {
+                    Some(p) => p,
+                    None => {
+                        // One module (wgpu parses and validates it once) for both entry points.
+                        let module = self.checked("material shader", || {
+                            device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                                label: Some(&cm.name),
+                                source: wgpu::ShaderSource::Wgsl(cm.wgsl.as_str().into()),
+                            })
+                        })?;
+                        let (pipeline, layout) = self.material_pipeline(
+                            &module,
+                            cm.material_bindings(),
+                            !cm.params.is_empty(),
+                            cm.blend,
+                            cm.double_sided,
+                            samples,
+                        )?;
+                        let aov = match aovs.any() {
+                            true => Some(self.aov_pipeline(&module, layout.as_ref(), cm.double_sided, aovs)?),
+                            false => None,
+                        };
+                        let p = crate::device::MaterialPipeline { pipeline, layout, aov };
+                        self.material_pipelines.lock().unwrap().insert(shared_key, p.clone());
+                        pipelines_built += 1;
+                        p
+                    }
+                };
+                pipelines.push(shared.pipeline);
+                aov_pipelines.extend(shared.aov);
+                pipeline_index.insert(key, (pipelines.len() - 1, shared.layout));
             }
             let (pipeline, layout) = &pipeline_index[&key];
             let group = match layout {
@@ -717,46 +789,19 @@ impl Renderer {
             material_slots.push((*pipeline, group, cm.blend));
         }
 
-        let mut objects = Vec::with_capacity(scene.instances.len());
-        let mut draws = Vec::with_capacity(scene.instances.len());
-        for inst in &scene.instances {
-            let model = Mat4::from_cols_array_2d(&inst.transform);
-            let normal = Mat4::from_mat3(Mat3::from_mat4(model).inverse().transpose());
-            objects.push(interface::Object { model: model.to_cols_array_2d(), normal_matrix: normal.to_cols_array_2d() });
-            let mesh = &scene.meshes[inst.mesh];
-            let material = compiled.index_for_mesh(mesh);
-            let (pipeline, group, blend) = material_slots[material];
-            let local_center =
-                mesh.positions.iter().fold(Vec3::ZERO, |a, p| a + Vec3::from(*p)) / mesh.positions.len().max(1) as f32;
-            draws.push(Draw {
-                pipeline,
-                material: group,
-                mesh: inst.mesh,
-                object_offset: (objects.len() as u64 - 1) as u32 * OBJECT_STRIDE as u32,
-                blend,
-                center: model.transform_point3(local_center),
-            });
-        }
-        let mut object_bytes = vec![0u8; (objects.len().max(1) as u64 * OBJECT_STRIDE) as usize];
-        for (i, o) in objects.iter().enumerate() {
-            let at = i * OBJECT_STRIDE as usize;
-            object_bytes[at..at + std::mem::size_of::<interface::Object>()].copy_from_slice(bytemuck::bytes_of(o));
-        }
+        let (objects, draws) = instanced_draws(scene, |mesh| material_slots[compiled.index_for_mesh(mesh)]);
         let objects = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("objects"),
-            contents: &object_bytes,
-            usage: wgpu::BufferUsages::UNIFORM,
+            // A binding may not be empty: one unused element for a scene of no instance.
+            contents: if objects.is_empty() { bytemuck::bytes_of(&IDENTITY_OBJECT) } else { bytemuck::cast_slice(&objects) },
+            usage: wgpu::BufferUsages::STORAGE,
         });
         let object_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("objects"),
             layout: &self.layouts.object,
             entries: &[wgpu::BindGroupEntry {
-                binding: interface::object::OBJECT.binding,
-                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                    buffer: &objects,
-                    offset: 0,
-                    size: wgpu::BufferSize::new(std::mem::size_of::<interface::Object>() as u64),
-                }),
+                binding: interface::object::OBJECTS.binding,
+                resource: objects.as_entire_binding(),
             }],
         });
         if scene.lights.len() > interface::MAX_LIGHTS {
@@ -777,6 +822,7 @@ impl Renderer {
         Ok(GpuScene {
             meshes,
             pipeline_count: pipelines.len(),
+            pipelines_built,
             pipelines,
             background,
             material_groups,
@@ -796,6 +842,12 @@ impl Renderer {
 }
 
 impl GpuScene {
+    /// Draw calls a frame makes for the scene (before the background and the AOVs): one
+    /// per mesh drawn opaque, one per blended instance.
+    pub fn draw_count(&self) -> usize {
+        self.draws.len()
+    }
+
     /// Shoots every frame from now on as `shot` (the orbit, or a scene camera).
     pub fn set_shot(&mut self, shot: lacquer_schema::camera::Shot) {
         self.shot = shot;

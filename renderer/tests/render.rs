@@ -591,6 +591,83 @@ fn diffuse_transmission_lets_light_from_behind_through() {
     assert!(lo >= 0.97 && hi <= 1.01, "white diffuse transmission in a furnace: [{lo}, {hi}]");
 }
 
+/// A 6 x 5 grid of spheres, each its own mesh (`shared`: false) or all instances of one,
+/// with the same materials: opaque, or glass that blends.
+fn sphere_grid(shared: bool, material: Material) -> Scene {
+    let mut s = scene(material);
+    let mesh = s.meshes[0].clone();
+    s.meshes.clear();
+    s.instances.clear();
+    for i in 0..30 {
+        let mut t = IDENTITY;
+        // Scaled and rotated, so that each instance's normal matrix matters.
+        let (angle, scale) = (i as f32 * 0.4, 0.6 + (i % 3) as f32 * 0.2);
+        t[0] = [scale * angle.cos(), 0.0, -scale * angle.sin(), 0.0];
+        t[1] = [0.0, scale, 0.0, 0.0];
+        t[2] = [scale * angle.sin(), 0.0, scale * angle.cos(), 0.0];
+        t[3] = [(i % 6) as f32 * 2.5, (i / 6) as f32 * 2.5, 0.0, 1.0];
+        if shared && i > 0 {
+            s.instances.push(Instance { mesh: 0, transform: t });
+        } else {
+            s.meshes.push(mesh.clone());
+            s.instances.push(Instance { mesh: s.meshes.len() - 1, transform: t });
+        }
+    }
+    s
+}
+
+#[test]
+fn instances_of_one_mesh_are_one_draw_and_the_same_picture_as_separate_meshes() {
+    let r = renderer();
+    let mut plastic = Material { name: "plastic".into(), ..Default::default() };
+    plastic.layers[0].surface.roughness = Param::Constant(0.3);
+    plastic.layers[0].medium.albedo = Param::Constant([0.8, 0.3, 0.1]);
+    for (material, opaque) in [(plastic, true), (glass([0.2, 0.5, 0.9]), false)] {
+        let frames: Vec<(usize, Frame)> = [false, true]
+            .into_iter()
+            .map(|shared| {
+                let s = sphere_grid(shared, material.clone());
+                let compiled = lacquer_compiler::compile_scene(&s, &r.compile_options(&s)).unwrap();
+                let gpu = r.upload_scene(&s, &compiled).unwrap();
+                (gpu.draw_count(), r.render_frame(&gpu, (96, 64), 1, 8).unwrap())
+            })
+            .collect();
+        // Opaque instances of a mesh are one draw; blended ones one each, to be sorted.
+        assert_eq!((frames[0].0, frames[1].0), (30, if opaque { 1 } else { 30 }));
+        let (a, b) = (&frames[0].1, &frames[1].1);
+        let lit = a.rgba.chunks(4).filter(|p| p[0].to_f32() > 0.02).count();
+        assert!(lit > 500, "the grid is barely in the frame ({lit} pixels)");
+        assert_eq!(a.rgba, b.rgba, "instanced draws differ from separate meshes (opaque: {opaque})");
+    }
+}
+
+#[test]
+fn a_later_scene_reuses_the_pipelines_an_earlier_one_built() {
+    let r = renderer();
+    let glass_scene = scene(glass([0.2, 0.5, 0.9]));
+    let upload = |s: &Scene| {
+        let compiled = lacquer_compiler::compile_scene(s, &r.compile_options(s)).unwrap();
+        r.upload_scene(s, &compiled).unwrap()
+    };
+    // The glass's and the default material's (for meshes without one).
+    let first = upload(&glass_scene);
+    assert_eq!((first.pipeline_count, first.pipelines_built), (2, 2));
+    let before = r.render_frame(&first, (96, 64), 0, 8).unwrap();
+    drop(first);
+    // Another asset with the same material (a batch's next one): nothing new to build.
+    let again = upload(&glass_scene);
+    assert_eq!((again.pipeline_count, again.pipelines_built), (2, 0));
+    assert_eq!(r.render_frame(&again, (96, 64), 0, 8).unwrap().rgba, before.rgba);
+    // A different shader is built, the default material's is not; forgetting them
+    // builds both of the glass scene's again.
+    let mut sheen = Material::default();
+    sheen.layers[0].medium.sheen = Sheen { color: Param::Constant([0.9; 3]), roughness: Param::Constant(0.5) };
+    let other = upload(&scene(sheen));
+    assert_eq!((other.pipeline_count, other.pipelines_built), (2, 1));
+    r.forget_pipelines();
+    assert_eq!(upload(&glass_scene).pipelines_built, 2);
+}
+
 #[test]
 fn materials_that_differ_only_in_values_share_one_pipeline() {
     // 100 materials in 5 feature sets: plain, clearcoat, sheen, anisotropic, thin film.

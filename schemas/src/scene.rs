@@ -337,15 +337,39 @@ impl Scene {
         }
     }
 
-    /// World-space axis-aligned bounds of every instance, or None for an empty scene.
+    /// World-space axis-aligned bounds of every instance, or None for an empty scene: each
+    /// mesh is bounded once, and an instance by its mesh's box's 8 corners transformed
+    /// (exact for instances that do not rotate; a point-instanced scene costs a few
+    /// operations per instance, not a walk over every vertex of every copy).
     pub fn bounds(&self) -> Option<([f32; 3], [f32; 3])> {
+        let local: Vec<Option<([f32; 3], [f32; 3])>> = self
+            .meshes
+            .iter()
+            .map(|m| {
+                let mut lo = [f32::INFINITY; 3];
+                let mut hi = [f32::NEG_INFINITY; 3];
+                for p in &m.positions {
+                    for axis in 0..3 {
+                        lo[axis] = lo[axis].min(p[axis]);
+                        hi[axis] = hi[axis].max(p[axis]);
+                    }
+                }
+                (lo[0] <= hi[0]).then_some((lo, hi))
+            })
+            .collect();
         let mut lo = [f32::INFINITY; 3];
         let mut hi = [f32::NEG_INFINITY; 3];
         for inst in &self.instances {
+            let Some(Some((a, b))) = local.get(inst.mesh) else { continue };
             let m = &inst.transform;
-            for p in &self.meshes[inst.mesh].positions {
+            for corner in 0..8 {
+                let c = [
+                    if corner & 1 == 0 { a[0] } else { b[0] },
+                    if corner & 2 == 0 { a[1] } else { b[1] },
+                    if corner & 4 == 0 { a[2] } else { b[2] },
+                ];
                 for (axis, (l, h)) in lo.iter_mut().zip(hi.iter_mut()).enumerate() {
-                    let w = m[0][axis] * p[0] + m[1][axis] * p[1] + m[2][axis] * p[2] + m[3][axis];
+                    let w = m[0][axis] * c[0] + m[1][axis] * c[1] + m[2][axis] * c[2] + m[3][axis];
                     *l = l.min(w);
                     *h = h.max(w);
                 }
@@ -422,5 +446,46 @@ impl Scene {
             cameras,
             environment: self.environment_text(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bounds_transform_each_meshs_box_exactly_without_rotation_and_conservatively_with_it() {
+        let tetra = Mesh {
+            positions: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 3.0]],
+            indices: vec![0, 1, 2, 0, 2, 3],
+            ..Default::default()
+        };
+        let scaled_moved = [[2.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [10.0, 0.0, 0.0, 1.0]];
+        let mut scene = Scene {
+            meshes: vec![tetra.clone(), Mesh::default()],
+            instances: vec![
+                Instance { mesh: 0, transform: IDENTITY },
+                Instance { mesh: 0, transform: scaled_moved },
+                // A mesh with no vertex and a dangling mesh index add nothing.
+                Instance { mesh: 1, transform: IDENTITY },
+                Instance { mesh: 7, transform: IDENTITY },
+            ],
+            ..Default::default()
+        };
+        assert_eq!(scene.bounds(), Some(([0.0, -2.0, 0.0], [12.0, 2.0, 3.0])));
+        // Turned 45 degrees about y: the box's corners, which hold every vertex.
+        let (c, s) = (std::f32::consts::FRAC_1_SQRT_2, std::f32::consts::FRAC_1_SQRT_2);
+        scene.instances = vec![Instance {
+            mesh: 0,
+            transform: [[c, 0.0, -s, 0.0], [0.0, 1.0, 0.0, 0.0], [s, 0.0, c, 0.0], [0.0, 0.0, 0.0, 1.0]],
+        }];
+        let (lo, hi) = scene.bounds().unwrap();
+        let m = glam::Mat4::from_cols_array_2d(&scene.instances[0].transform);
+        for p in &tetra.positions {
+            let w = m.transform_point3(glam::Vec3::from(*p));
+            assert!((0..3).all(|a| lo[a] - 1e-5 <= w[a] && w[a] <= hi[a] + 1e-5), "{w} outside {lo:?}..{hi:?}");
+        }
+        assert!((hi[0] - 4.0 * c).abs() < 1e-5 && (lo[2] + c).abs() < 1e-5, "{lo:?}..{hi:?}");
+        assert_eq!(Scene::default().bounds(), None);
     }
 }

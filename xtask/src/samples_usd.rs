@@ -381,3 +381,79 @@ pub fn build_all(gltf: &[(&'static str, Vec<u8>)]) -> Result<Vec<File>, Error> {
     }
     Ok(out)
 }
+
+/// A scaling benchmark's scene: a USD PointInstancer of `count` copies of one 192-triangle
+/// torus (12 x 8 quads) with one UsdPreviewSurface, on a cubic grid, each copy turned
+/// about its own axis (so that instances differ by more than a translation).
+pub fn point_instanced(count: u32) -> String {
+    let (segments, rings) = (12u32, 8u32);
+    let mut points = Vec::new();
+    for i in 0..segments {
+        let u = i as f32 / segments as f32 * std::f32::consts::TAU;
+        for j in 0..rings {
+            let v = j as f32 / rings as f32 * std::f32::consts::TAU;
+            let r = 1.0 + 0.35 * v.cos();
+            points.push([r * u.cos(), 0.35 * v.sin(), r * u.sin()]);
+        }
+    }
+    let mut indices = Vec::new();
+    for i in 0..segments {
+        for j in 0..rings {
+            let at = |a: u32, b: u32| (a % segments) * rings + b % rings;
+            indices.extend([at(i, j), at(i, j + 1), at(i + 1, j + 1), at(i + 1, j)]);
+        }
+    }
+    let side = (count as f64).cbrt().ceil() as u32;
+    let mut positions = Vec::with_capacity(count as usize);
+    let mut orientations = Vec::with_capacity(count as usize);
+    for k in 0..count {
+        let (x, y, z) = (k % side, (k / side) % side, k / (side * side));
+        positions.push([x as f32 * 3.0, y as f32 * 3.0, z as f32 * 3.0]);
+        let half = k as f32 * 0.37;
+        // (real, i, j, k): a turn about x by 2 * half.
+        orientations.push(format!("({}, {}, 0, 0)", f(half.cos()), f(half.sin())));
+    }
+    format!(
+        r#"#usda 1.0
+(
+    defaultPrim = "World"
+    metersPerUnit = 1
+    upAxis = "Y"
+)
+def Xform "World" {{
+    def PointInstancer "copies" {{
+        point3f[] positions = {positions}
+        quath[] orientations = [{orientations}]
+        int[] protoIndices = [{proto}]
+        rel prototypes = [</World/copies/Protos/torus>]
+        def Scope "Protos" {{
+            def Mesh "torus" (prepend apiSchemas = ["MaterialBindingAPI"]) {{
+                uniform token subdivisionScheme = "none"
+                int[] faceVertexCounts = [{counts}]
+                int[] faceVertexIndices = [{indices}]
+                point3f[] points = {points}
+                rel material:binding = </World/Looks/red>
+            }}
+        }}
+    }}
+    def Scope "Looks" {{
+        def Material "red" {{
+            token outputs:surface.connect = </World/Looks/red/surface.outputs:surface>
+            def Shader "surface" {{
+                uniform token info:id = "UsdPreviewSurface"
+                color3f inputs:diffuseColor = (0.8, 0.2, 0.1)
+                float inputs:roughness = 0.4
+                token outputs:surface
+            }}
+        }}
+    }}
+}}
+"#,
+        positions = list(&positions, |p| v3(*p)),
+        orientations = orientations.join(", "),
+        proto = vec!["0"; count as usize].join(", "),
+        counts = vec!["4"; indices.len() / 4].join(", "),
+        indices = indices.iter().map(|i| i.to_string()).collect::<Vec<_>>().join(", "),
+        points = list(&points, |p| v3(*p)),
+    )
+}

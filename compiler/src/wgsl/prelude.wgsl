@@ -22,8 +22,9 @@ struct VertexOut {
 }
 
 @vertex
-fn vs_main(v: VertexIn) -> VertexOut {
+fn vs_main(v: VertexIn, @builtin(instance_index) instance: u32) -> VertexOut {
     var out: VertexOut;
+    let object = objects[instance];
     let world = object.model * vec4f(v.position, 1.0);
     out.clip = frame.view_proj * world;
     out.world_pos = world.xyz;
