@@ -151,48 +151,80 @@ fn usd_failures_have_their_exit_codes() {
     assert!(o.status.success(), "{}", text(&o));
 }
 
-/// The image size limits reach USD's textures and a dome light's texture: a 4x4 PNG
-/// texture is not decoded under `--max-image-side 3` (a `texture-unreadable` warning naming
-/// the stage, the texture, its size and the flag, and the fallback, as for any USD texture
-/// that cannot be read) and is read without it; a 32x16 dome texture is refused under
-/// `--max-image-pixels 511` (exit 3, nothing written) and renders without it.
+/// The image size limits reach USD's textures and a dome light's texture, as refusals (exit
+/// 3, as in glTF): a 16x16 PNG texture under `--max-image-side 8` and under a
+/// `--max-texture-memory` of 1000 bytes is refused by `inspect` and `render` (the message
+/// names the stage, the texture's file and the flag; nothing written), and read without
+/// them; a texture that does not exist stays a `texture-missing` warning and its fallback
+/// (exit 0), and one that is not an image a `texture-unreadable` warning. A 32x16 dome
+/// texture is refused under `--max-image-pixels 511` and renders without it.
 #[test]
 fn usd_textures_and_dome_textures_obey_the_image_size_flags() {
     let dir = tempfile::tempdir().unwrap();
-    image::RgbaImage::from_pixel(4, 4, image::Rgba([9, 90, 200, 255])).save(dir.path().join("t.png")).unwrap();
+    image::RgbaImage::from_pixel(16, 16, image::Rgba([9, 90, 200, 255])).save(dir.path().join("t.png")).unwrap();
+    std::fs::write(dir.path().join("garbage.png"), b"not a PNG at all").unwrap();
     let px = vec![image::Rgb([1.0f32, 0.5, 0.25]); 32 * 16];
     image::codecs::hdr::HdrEncoder::new(std::fs::File::create(dir.path().join("sky.hdr")).unwrap())
         .encode(&px, 32, 16)
         .unwrap();
-    let texture = "def Shader \"T\" {\n        uniform token info:id = \"UsdUVTexture\"\n        asset inputs:file = @t.png@\n        float3 outputs:rgb\n    }";
+    let texture = |file: &str| {
+        format!("def Shader \"T\" {{\n        uniform token info:id = \"UsdUVTexture\"\n        asset inputs:file = @{file}@\n        float3 outputs:rgb\n    }}")
+    };
     let surface = "def Shader \"S\" {\n        uniform token info:id = \"UsdPreviewSurface\"\n        color3f inputs:diffuseColor.connect = </M/T.outputs:rgb>\n        token outputs:surface\n    }";
     let mesh = "def Mesh \"a\" (prepend apiSchemas = [\"MaterialBindingAPI\"]) {\n    int[] faceVertexCounts = [3]\n    int[] faceVertexIndices = [0, 1, 2]\n    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]\n    rel material:binding = </M>\n}";
     let dome = "def DomeLight \"dome\" {\n    asset inputs:texture:file = @sky.hdr@\n}";
-    let stage = dir.path().join("textured.usda");
-    std::fs::write(&stage, format!("#usda 1.0\ndef Material \"M\" {{\n    token outputs:surface.connect = </M/S.outputs:surface>\n    {surface}\n    {texture}\n}}\n{mesh}\n{dome}\n")).unwrap();
-    // A USD texture that cannot be decoded is a warning and the fallback, as any unreadable one.
-    let o = lacquer().arg("inspect").arg(&stage).args(["--max-image-side", "3"]).output().unwrap();
-    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
-    let warning = format!(
-        "[texture-unreadable] /M/T: {}: cannot decode {}: its header declares 4x4 pixels, over the limit of 3 on a side (--max-image-side raises it; refused before decoding); the fallback is used",
-        stage.display(),
-        dir.path().join("t.png").display()
-    );
-    assert!(text(&o).contains(&warning), "{}", text(&o));
-    let o = lacquer().arg("inspect").arg(&stage).output().unwrap();
+    let write = |name: &str, file: &str| {
+        let stage = dir.path().join(name);
+        let t = texture(file);
+        std::fs::write(&stage, format!("#usda 1.0\ndef Material \"M\" {{\n    token outputs:surface.connect = </M/S.outputs:surface>\n    {surface}\n    {t}\n}}\n{mesh}\n{dome}\n")).unwrap();
+        stage
+    };
+    let stage = write("textured.usda", "t.png");
+    let out = dir.path().join("out");
+    let run = |cmd: &str, stage: &Path, extra: &[&str]| {
+        let mut c = lacquer();
+        c.arg(cmd).arg(stage).args(extra);
+        if cmd == "render" {
+            c.args(["--turntable", "1", "--size", "16x16", "--out"]).arg(&out);
+        }
+        c.output().unwrap()
+    };
+    let texture_file = dir.path().join("t.png").display().to_string();
+    for (flag, value, says) in [
+        ("--max-image-side", "8", "its header declares 16x16 pixels, over the limit of 8 on a side (--max-image-side raises it; refused before decoding)"),
+        ("--max-texture-memory", "1000", "16x16 pixels would bring the asset's decoded textures to 1024 bytes, over the limit of 1000 (--max-texture-memory raises it; refused before decoding)"),
+    ] {
+        for cmd in ["inspect", "render"] {
+            let o = run(cmd, &stage, &[flag, value]);
+            assert_eq!(o.status.code(), Some(3), "{cmd} {flag}: {}", text(&o));
+            let err = String::from_utf8_lossy(&o.stderr);
+            let refused = format!("{}: /M/T.inputs:file refers to \"t.png\", which is refused: {texture_file}: {says}", stage.display());
+            assert!(err.contains(&refused), "{cmd} {flag}: {err}");
+            assert!(!err.contains("texture-unreadable"), "{cmd} {flag}: a refusal, not a warning: {err}");
+            assert!(o.stdout.is_empty(), "{cmd} {flag}: {}", String::from_utf8_lossy(&o.stdout));
+            assert!(std::fs::read_dir(&out).map_or(true, |mut d| d.next().is_none()), "{cmd} {flag}: nothing rendered");
+        }
+    }
+    // The validator reports the refusal under its refusal code, as for glTF.
+    let o = lacquer().arg("validate").arg(&stage).args(["--max-image-side", "8", "--format", "json"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let report: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let refused =
+        report["assets"][0]["issues"]["messages"].as_array().unwrap().iter().find(|m| m["code"] == "LQ_IMPORT_REFUSED");
+    let message = refused.map_or("", |m| m["message"].as_str().unwrap());
+    assert!(message.contains("t.png") && message.contains("--max-image-side"), "{report}");
+    let o = run("inspect", &stage, &[]);
     assert!(o.status.success() && !text(&o).contains("texture-unreadable"), "{}", text(&o));
 
-    let out = dir.path().join("out");
-    let render = |extra: &[&str]| {
-        lacquer()
-            .args(["render", "--turntable", "1", "--size", "16x16", "--out"])
-            .arg(&out)
-            .arg(&stage)
-            .args(extra)
-            .output()
-            .unwrap()
-    };
-    let o = render(&["--max-image-pixels", "511"]);
+    // Missing and undecodable textures: warnings and the fallback, not refusals.
+    for (file, code) in [("nowhere.png", "[texture-missing] /M/T"), ("garbage.png", "[texture-unreadable] /M/T")] {
+        let stage = write(&format!("{file}.usda"), file);
+        let o = run("inspect", &stage, &["--max-image-side", "8"]);
+        assert_eq!(o.status.code(), Some(0), "{file}: {}", text(&o));
+        assert!(text(&o).contains(code) && text(&o).contains(file) && text(&o).contains("fallback"), "{file}: {}", text(&o));
+    }
+
+    let o = run("render", &stage, &["--max-image-pixels", "511"]);
     assert_eq!(o.status.code(), Some(3), "{}", text(&o));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
@@ -201,7 +233,7 @@ fn usd_textures_and_dome_textures_obey_the_image_size_flags() {
         "{err}"
     );
     assert!(std::fs::read_dir(&out).map_or(true, |mut d| d.next().is_none()), "nothing rendered");
-    let o = render(&[]);
+    let o = run("render", &stage, &[]);
     assert!(o.status.success(), "{}", text(&o));
     assert!(out.join("frame_0000.exr").exists());
 }

@@ -45,7 +45,7 @@ pub fn decode_environment(bytes: &[u8], name: &str, limits: &Limits) -> Result<E
     let ext = check_extension(Path::new(name.trim_end_matches(']')), name)?;
     let err = |problem: String| image_error(name, problem);
     let decoded = match ext.as_str() {
-        "exr" => crate::textures::decode_exr_within(bytes, limits, &|_, _, _| Ok(())).map_err(err)?,
+        "exr" => crate::textures::decode_exr_within(bytes, limits, &|_, _, _| Ok(())).map_err(|e| err(e.to_string()))?,
         _ => {
             let (format, what) = match ext.as_str() {
                 "hdr" => (image::ImageFormat::Hdr, "Radiance HDR"),

@@ -100,10 +100,10 @@ pub(crate) fn import(ctx: &mut Ctx, obj: Map<String, Value>) -> Result<Scene, Im
             }
             (info.width, info.height) = (width, height);
             let made = crate::textures::texels(d, info.color_space, &|w, h, b| crate::textures::charge_texture(ctx, w, h, b));
-            (pixels, info.stats) = made.map_err(|problem| ImportError::Image {
+            (pixels, info.stats) = made.map_err(|e| ImportError::Image {
                 file: ctx.file.clone(),
                 what: format!("texture {t} ({})", info.source),
-                problem,
+                problem: e.to_string(),
             })?;
         } else {
             info.width = 0;

@@ -6,7 +6,7 @@ use std::collections::HashMap;
 
 use gltf::texture::{MagFilter, MinFilter, WrappingMode};
 use gltf::Document;
-use lacquer_schema::limits::Limits;
+use lacquer_schema::limits::{ImageSize, Limits, OverLimit};
 use lacquer_schema::{ColorSpace, Filter, Sampler, Texels, Texture, TextureInfo, TextureStats, Wrap};
 
 use crate::{Ctx, ImportError};
@@ -18,7 +18,7 @@ pub use lacquer_schema::color::{srgb_encode, srgb_to_linear};
 /// 8-bit images the codes themselves: equal means the same code, so a folded constant is
 /// exactly what every texel holds). An 8-bit image in an sRGB or linear slot keeps its
 /// codes; in any other colour space it becomes floats, 16 bytes a texel charged to `budget`.
-pub(crate) fn texels(image: &Image, cs: ColorSpace, budget: Budget) -> Result<(Texels, Option<TextureStats>), String> {
+pub(crate) fn texels(image: &Image, cs: ColorSpace, budget: Budget) -> Result<(Texels, Option<TextureStats>), OverLimit> {
     Ok(match image {
         Image::Rgba8 { codes, .. } if matches!(cs, ColorSpace::Srgb | ColorSpace::Linear) => {
             let texels = Texels::Rgba8 { codes: codes.clone(), srgb: cs == ColorSpace::Srgb };
@@ -84,6 +84,47 @@ fn sampler(s: gltf::texture::Sampler) -> Sampler {
     }
 }
 
+/// Why an image was not decoded: refused by a resource limit (its header's size, the
+/// asset's texture memory) before a pixel was decoded, or not decodable at all. A refusal is
+/// the import's failure in every format; a USD texture that cannot be decoded is a warning
+/// and its fallback.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum DecodeError {
+    /// Refused: the limit, and the flag that raises it.
+    Refused(OverLimit),
+    /// Not an image the decoders can read (broken, truncated, an unknown format).
+    Undecodable(String),
+}
+
+impl std::fmt::Display for DecodeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            DecodeError::Refused(o) => o.fmt(f),
+            DecodeError::Undecodable(m) => f.write_str(m),
+        }
+    }
+}
+
+impl From<OverLimit> for DecodeError {
+    fn from(o: OverLimit) -> Self {
+        DecodeError::Refused(o)
+    }
+}
+
+impl From<ImageSize> for DecodeError {
+    fn from(e: ImageSize) -> Self {
+        match e {
+            ImageSize::Over(o) => DecodeError::Refused(o),
+            ImageSize::Empty(m) => DecodeError::Undecodable(m),
+        }
+    }
+}
+
+/// A decoder's own error: the file cannot be decoded.
+fn undecodable(e: impl std::fmt::Display) -> DecodeError {
+    DecodeError::Undecodable(e.to_string())
+}
+
 /// A decoded image: RGBA, rows top to bottom.
 #[derive(Clone, Debug)]
 pub struct Decoded {
@@ -124,19 +165,22 @@ impl Image {
 /// A check of an image's size (width, height, bytes a pixel) from its header, after the
 /// image size limits and before decoding: the asset's decoded texture memory (`charge_texture`),
 /// or none.
-pub(crate) type Budget<'a> = &'a dyn Fn(u64, u64, u64) -> Result<(), String>;
+pub(crate) type Budget<'a> = &'a dyn Fn(u64, u64, u64) -> Result<(), OverLimit>;
 
 /// Charges a `width` x `height` image of `bytes_per_pixel` as decoded (4 for an 8-bit
 /// image's codes, 16 for floats) to the asset's decoded texture memory, refusing it over
 /// `Limits::max_texture_bytes`.
-pub(crate) fn charge_texture(ctx: &Ctx, width: u64, height: u64, bytes_per_pixel: u64) -> Result<(), String> {
+pub(crate) fn charge_texture(ctx: &Ctx, width: u64, height: u64, bytes_per_pixel: u64) -> Result<(), OverLimit> {
     let max = ctx.opts.limits.max_texture_bytes;
     let total = ctx.texture_bytes.get().saturating_add(width * height * bytes_per_pixel);
     if total > max {
-        return Err(format!(
-            "{width}x{height} pixels would bring the asset's decoded textures to {total} bytes, over the limit of {max} ({} raises it; refused before decoding)",
-            lacquer_schema::limits::MAX_TEXTURE_MEMORY_FLAG
-        ));
+        let flag = lacquer_schema::limits::MAX_TEXTURE_MEMORY_FLAG;
+        return Err(OverLimit {
+            flag,
+            message: format!(
+                "{width}x{height} pixels would bring the asset's decoded textures to {total} bytes, over the limit of {max} ({flag} raises it; refused before decoding)"
+            ),
+        });
     }
     ctx.texture_bytes.set(total);
     Ok(())
@@ -144,8 +188,8 @@ pub(crate) fn charge_texture(ctx: &Ctx, width: u64, height: u64, bytes_per_pixel
 
 /// The size of the EXR's largest layer, from its header, checked against the limits:
 /// exr allocates from the header before it reads a pixel.
-fn check_exr_header(read: impl std::io::Read + std::io::Seek, limits: &Limits, budget: Budget) -> Result<(), String> {
-    let meta = exr::meta::MetaData::read_from_buffered(read, false).map_err(|e| format!("EXR: {e}"))?;
+fn check_exr_header(read: impl std::io::Read + std::io::Seek, limits: &Limits, budget: Budget) -> Result<(), DecodeError> {
+    let meta = exr::meta::MetaData::read_from_buffered(read, false).map_err(|e| undecodable(format!("EXR: {e}")))?;
     let mut largest = (0, 0);
     for h in &meta.headers {
         let (w, h_) = (h.layer_size.width() as u64, h.layer_size.height() as u64);
@@ -156,10 +200,10 @@ fn check_exr_header(read: impl std::io::Read + std::io::Seek, limits: &Limits, b
         // A sanity bound on the offset table exr allocates, not lowered with the limit.
         let pixels = limits.max_image_pixels.max(Limits::DEFAULT.max_image_pixels);
         if h.chunk_count as u64 > pixels / 16 {
-            return Err(format!("EXR: its header declares {} chunks", h.chunk_count));
+            return Err(undecodable(format!("EXR: its header declares {} chunks", h.chunk_count)));
         }
     }
-    budget(largest.0, largest.1, 16)
+    Ok(budget(largest.0, largest.1, 16)?)
 }
 
 /// The one EXR reader: the first valid layer's R, G, B and A (alpha 1 where the file has
@@ -167,11 +211,11 @@ fn check_exr_header(read: impl std::io::Read + std::io::Seek, limits: &Limits, b
 /// against the default `Limits` first. Used by the CLI and the tests to read frames back
 /// (USD textures and environments go through [`decode_exr_within`] with the asset's limits).
 pub fn decode_exr(bytes: &[u8]) -> Result<Decoded, String> {
-    decode_exr_within(bytes, &Limits::DEFAULT, &|_, _, _| Ok(()))
+    decode_exr_within(bytes, &Limits::DEFAULT, &|_, _, _| Ok(())).map_err(|e| e.to_string())
 }
 
 /// [`decode_exr`] under `limits`, the image charged to `budget` before it is decoded.
-pub(crate) fn decode_exr_within(bytes: &[u8], limits: &Limits, budget: Budget) -> Result<Decoded, String> {
+pub(crate) fn decode_exr_within(bytes: &[u8], limits: &Limits, budget: Budget) -> Result<Decoded, DecodeError> {
     use exr::prelude::*;
     check_exr_header(std::io::Cursor::new(bytes), limits, budget)?;
     struct Px {
@@ -190,7 +234,7 @@ pub(crate) fn decode_exr_within(bytes: &[u8], limits: &Limits, budget: Budget) -
         .first_valid_layer()
         .all_attributes()
         .from_buffered(std::io::Cursor::new(bytes))
-        .map_err(|e| format!("EXR: {e}"))?;
+        .map_err(|e| undecodable(format!("EXR: {e}")))?;
     let size = image.layer_data.size;
     Ok(Decoded { width: size.width() as u32, height: size.height() as u32, pixels: image.layer_data.channel_data.pixels.data })
 }
@@ -222,7 +266,7 @@ fn decode_image(
 /// Decodes an encoded image (PNG, JPEG, HDR) as a texture: 8-bit codes or floats.
 pub(crate) fn decode_bytes(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<Image, ImportError> {
     decode_texture_raster(bytes, None, &ctx.opts.limits, &|w, h, b| charge_texture(ctx, w, h, b))
-        .map_err(|problem| ImportError::Image { file: ctx.file.clone(), what: what.to_string(), problem })
+        .map_err(|e| ImportError::Image { file: ctx.file.clone(), what: what.to_string(), problem: e.to_string() })
 }
 
 /// The image crate's decoding (of `format`, else the format the bytes show), the header's
@@ -232,7 +276,7 @@ pub(crate) fn decode_raster(
     format: Option<image::ImageFormat>,
     limits: &Limits,
     budget: Budget,
-) -> Result<Decoded, String> {
+) -> Result<Decoded, DecodeError> {
     raster(bytes, format, false, limits, budget).map(|i| match i {
         Image::Float(d) => d,
         other => other.to_float(),
@@ -245,7 +289,7 @@ pub(crate) fn decode_texture_raster(
     format: Option<image::ImageFormat>,
     limits: &Limits,
     budget: Budget,
-) -> Result<Image, String> {
+) -> Result<Image, DecodeError> {
     raster(bytes, format, true, limits, budget)
 }
 
@@ -255,20 +299,20 @@ fn raster(
     keep_8bit: bool,
     limits: &Limits,
     budget: Budget,
-) -> Result<Image, String> {
+) -> Result<Image, DecodeError> {
     use image::ImageDecoder;
     let format = match format {
         Some(f) => f,
-        None => image::guess_format(bytes).map_err(|e| e.to_string())?,
+        None => image::guess_format(bytes).map_err(undecodable)?,
     };
     let reader = || image::ImageReader::with_format(std::io::Cursor::new(bytes), format);
-    let decoder = reader().into_decoder().map_err(|e| e.to_string())?;
+    let decoder = reader().into_decoder().map_err(undecodable)?;
     let ((w, h), color) = (decoder.dimensions(), decoder.color_type());
     drop(decoder);
     limits.check_image_size(w as u64, h as u64)?;
     let eight_bit = keep_8bit && color.bytes_per_pixel() == color.channel_count();
     budget(w as u64, h as u64, if eight_bit { 4 } else { 16 })?;
-    let img = reader().decode().map_err(|e| e.to_string())?;
+    let img = reader().decode().map_err(undecodable)?;
     if eight_bit {
         let rgba = img.into_rgba8();
         let (width, height) = rgba.dimensions();
@@ -415,10 +459,10 @@ pub(crate) fn build_textures(ctx: &mut Ctx, doc: &Document, buffers: &[Vec<u8>])
                     budget(f.width as u64, f.height as u64, 16).and_then(|()| texels(&Image::Float(f), cs, &|_, _, _| Ok(())))
                 }
             };
-            (pixels, info.stats) = made.map_err(|problem| ImportError::Image {
+            (pixels, info.stats) = made.map_err(|e| ImportError::Image {
                 file: ctx.file.clone(),
                 what: format!("texture {t} ({source})"),
-                problem,
+                problem: e.to_string(),
             })?;
         }
         out.push(Texture { info, pixels });

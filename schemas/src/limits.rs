@@ -45,25 +45,65 @@ impl Limits {
         max_lights: MAX_LIGHTS,
     };
 
-    /// Whether an image of `width` x `height` (from its header) may be decoded; the error
-    /// says which limit it breaks and the flag that raises it.
-    pub fn check_image_size(&self, width: u64, height: u64) -> Result<(), String> {
+    /// Whether an image of `width` x `height` (from its header) may be decoded: a header
+    /// declaring no pixels is broken ([`ImageSize::Empty`]), one over a limit is refused
+    /// ([`ImageSize::Over`], naming the limit and the flag that raises it).
+    pub fn check_image_size(&self, width: u64, height: u64) -> Result<(), ImageSize> {
         if width == 0 || height == 0 {
-            return Err(format!("its header declares {width}x{height} pixels"));
+            return Err(ImageSize::Empty(format!("its header declares {width}x{height} pixels")));
         }
         let side = self.max_image_side;
         if width > side || height > side {
-            return Err(format!(
-                "its header declares {width}x{height} pixels, over the limit of {side} on a side ({MAX_IMAGE_SIDE_FLAG} raises it; refused before decoding)"
-            ));
+            return Err(ImageSize::Over(OverLimit {
+                flag: MAX_IMAGE_SIDE_FLAG,
+                message: format!(
+                    "its header declares {width}x{height} pixels, over the limit of {side} on a side ({MAX_IMAGE_SIDE_FLAG} raises it; refused before decoding)"
+                ),
+            }));
         }
         let pixels = self.max_image_pixels;
         if width.saturating_mul(height) > pixels {
-            return Err(format!(
-                "its header declares {width}x{height} pixels, over the limit of {pixels} pixels ({MAX_IMAGE_PIXELS_FLAG} raises it; refused before decoding)"
-            ));
+            return Err(ImageSize::Over(OverLimit {
+                flag: MAX_IMAGE_PIXELS_FLAG,
+                message: format!(
+                    "its header declares {width}x{height} pixels, over the limit of {pixels} pixels ({MAX_IMAGE_PIXELS_FLAG} raises it; refused before decoding)"
+                ),
+            }));
         }
         Ok(())
+    }
+}
+
+/// An input refused for exceeding a resource limit: `message` says what and which limit,
+/// `flag` is the flag that raises it. A refusal, not a broken file: every format makes it
+/// the import's failure (exit 3), never a warning and a fallback.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct OverLimit {
+    pub flag: &'static str,
+    pub message: String,
+}
+
+impl std::fmt::Display for OverLimit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+/// Why [`Limits::check_image_size`] will not let an image be decoded.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum ImageSize {
+    /// The header declares no pixels: a broken file.
+    Empty(String),
+    /// The header declares more than a limit allows: refused.
+    Over(OverLimit),
+}
+
+impl std::fmt::Display for ImageSize {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ImageSize::Empty(m) => f.write_str(m),
+            ImageSize::Over(o) => o.fmt(f),
+        }
     }
 }
 
@@ -136,18 +176,23 @@ mod tests {
         let d = Limits::DEFAULT;
         assert!(d.check_image_size(16384, 4096).is_ok());
         assert!(d.check_image_size(8192, 8192).is_ok());
-        let e = d.check_image_size(16385, 1).unwrap_err();
-        assert!(e.contains("16384 on a side") && e.contains("--max-image-side"), "{e}");
-        let e = d.check_image_size(16384, 8192).unwrap_err();
-        assert!(e.contains("67108864 pixels") && e.contains("--max-image-pixels"), "{e}");
-        assert!(d.check_image_size(0, 5).is_err());
+        let over = |e: ImageSize| match e {
+            ImageSize::Over(o) => o,
+            ImageSize::Empty(m) => panic!("not a refusal: {m}"),
+        };
+        let e = over(d.check_image_size(16385, 1).unwrap_err());
+        assert!(e.message.contains("16384 on a side") && e.flag == MAX_IMAGE_SIDE_FLAG, "{e}");
+        assert!(e.message.contains(e.flag), "{e}");
+        let e = over(d.check_image_size(16384, 8192).unwrap_err());
+        assert!(e.message.contains("67108864 pixels") && e.flag == MAX_IMAGE_PIXELS_FLAG, "{e}");
+        assert!(matches!(d.check_image_size(0, 5), Err(ImageSize::Empty(_))));
         assert!(d.check_image_size(u32::MAX as u64, u32::MAX as u64).is_err());
         assert!(d.check_image_size(u64::MAX, 1).is_err());
         // Lowered: a 4x4 image is over a side of 3 and over 15 pixels, not over 16.
         let low = Limits { max_image_side: 3, ..d };
-        assert!(low.check_image_size(4, 4).unwrap_err().contains("over the limit of 3 on a side"));
+        assert!(low.check_image_size(4, 4).unwrap_err().to_string().contains("over the limit of 3 on a side"));
         let low = Limits { max_image_pixels: 15, ..d };
-        assert!(low.check_image_size(4, 4).unwrap_err().contains("over the limit of 15 pixels"));
+        assert!(low.check_image_size(4, 4).unwrap_err().to_string().contains("over the limit of 15 pixels"));
         assert!(Limits { max_image_pixels: 16, ..d }.check_image_size(4, 4).is_ok());
     }
 }

@@ -42,9 +42,27 @@ pub(crate) struct Shading<'b> {
     /// `displayColor` (a UsdPrimvarReader in the network): each mesh gets a copy with its colour.
     pub current: usize,
     pub display_color: std::collections::HashSet<usize>,
-    /// The first texture refused for leaving the asset's folder: the import fails with it,
-    /// as glTF's does (exit 3).
+    /// The first texture refused, by the file-access policy or a resource limit: the import
+    /// fails with it, as glTF's does (exit 3).
     pub refused: Option<ImportError>,
+}
+
+/// Why a texture is refused (not merely unreadable, which is a warning and the fallback).
+#[derive(Debug)]
+pub(crate) enum TexRefusal {
+    /// The file-access policy: outside every allowed root, not a regular file, too many bytes.
+    Access(crate::access::Refusal),
+    /// A resource limit on the decoded image: its header's size, the asset's texture memory.
+    Limit(lacquer_schema::limits::OverLimit),
+}
+
+impl std::fmt::Display for TexRefusal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            TexRefusal::Access(r) => r.fmt(f),
+            TexRefusal::Limit(o) => o.fmt(f),
+        }
+    }
 }
 
 fn f32v(v: &Value) -> Option<f32> {
@@ -348,10 +366,18 @@ impl Mapper<'_, '_, '_> {
             Ok(Some(texture)) => Some(Tex::Bound { texture, channels, scale, bias, uv_set, uv }),
             Ok(None) => Some(Tex::Fallback(fallback_value)),
             Err(refusal) if self.ctx.opts.geometry => {
-                // Refused by the access policy: the import is refused, as glTF's is.
+                // Refused by the access policy or a limit: the import is refused, as glTF's is.
                 let uri = if authored.is_empty() { resolved } else { authored };
                 let what = format!("{path}.inputs:file");
-                let e = ImportError::from_refusal(&self.ctx.file, &what, uri, refusal);
+                let e = match refusal {
+                    TexRefusal::Access(r) => ImportError::from_refusal(&self.ctx.file, &what, uri, r),
+                    TexRefusal::Limit(o) => ImportError::Refused {
+                        file: self.ctx.file.clone(),
+                        what,
+                        uri: crate::shorten(uri),
+                        problem: format!("{resolved}: {o}"),
+                    },
+                };
                 self.sh.refused.get_or_insert(e);
                 Some(Tex::Fallback(fallback_value))
             }
@@ -365,14 +391,8 @@ impl Mapper<'_, '_, '_> {
     }
 
     /// The scene texture for (file, colour space, sampler); Ok(None) when it cannot be read
-    /// (a warning says why).
-    fn slot(
-        &mut self,
-        resolved: &str,
-        cs: ColorSpace,
-        sampler: Sampler,
-        loc: &str,
-    ) -> Result<Option<usize>, crate::access::Refusal> {
+    /// or decoded (a warning says why), an error when it is refused.
+    fn slot(&mut self, resolved: &str, cs: ColorSpace, sampler: Sampler, loc: &str) -> Result<Option<usize>, TexRefusal> {
         let key = (resolved.to_string(), cs, sampler);
         if let Some(&i) = self.sh.slot_of.get(&key) {
             return Ok(Some(i));
@@ -383,7 +403,7 @@ impl Mapper<'_, '_, '_> {
         if !packaged {
             match self.ctx.access.check(Path::new(resolved)) {
                 Ok(_) | Err(crate::access::Refusal::Io { .. }) => {}
-                Err(refusal) => return Err(refusal),
+                Err(refusal) => return Err(TexRefusal::Access(refusal)),
             }
         }
         let name = resolved.rsplit(['/', '[']).next().unwrap_or(resolved).trim_end_matches(']').to_string();
@@ -399,19 +419,20 @@ impl Mapper<'_, '_, '_> {
         let mut pixels = lacquer_schema::Texels::default();
         if self.ctx.opts.geometry {
             if !self.sh.decoded.contains_key(resolved) {
-                let d = self.decode(resolved, packaged, loc);
+                let (d, refused) = match self.decode(resolved, packaged, loc) {
+                    Ok(d) => (d, None),
+                    Err(refusal) => (None, Some(refusal)),
+                };
                 self.sh.decoded.insert(resolved.to_string(), d);
+                if let Some(refusal) = refused {
+                    return Err(refusal);
+                }
             }
             let Some(d) = self.sh.decoded.get(resolved).and_then(|d| d.as_ref()) else { return Ok(None) };
             (info.width, info.height) = d.size();
             let ctx = &*self.ctx;
-            match crate::textures::texels(d, cs, &|w, h, b| crate::textures::charge_texture(ctx, w, h, b)) {
-                Ok(made) => (pixels, info.stats) = made,
-                Err(e) => {
-                    self.warn("texture-unreadable", loc, format!("{resolved}: {e}; the fallback is used"));
-                    return Ok(None);
-                }
-            }
+            (pixels, info.stats) = crate::textures::texels(d, cs, &|w, h, b| crate::textures::charge_texture(ctx, w, h, b))
+                .map_err(TexRefusal::Limit)?;
         }
         let i = self.sh.slots.len();
         self.sh.slots.push(TexSlot { info, pixels });
@@ -419,30 +440,36 @@ impl Mapper<'_, '_, '_> {
         Ok(Some(i))
     }
 
-    fn decode(&mut self, resolved: &str, packaged: bool, loc: &str) -> Option<crate::textures::Image> {
+    /// The texture file's image; Ok(None) when it is missing or cannot be decoded (a
+    /// `texture-unreadable` warning, and the fallback), an error when the access policy or a
+    /// limit refuses it.
+    fn decode(&mut self, resolved: &str, packaged: bool, loc: &str) -> Result<Option<crate::textures::Image>, TexRefusal> {
         let bytes = if packaged {
             match self.sh.package_files.get(resolved) {
                 Some(b) => b.to_vec(),
                 None => {
                     self.warn("texture-unreadable", loc, format!("{resolved}: not in the package; the fallback is used"));
-                    return None;
+                    return Ok(None);
                 }
             }
         } else {
             let max = self.ctx.opts.limits.max_buffer_bytes;
             match self.ctx.access.read(Path::new(resolved), max, lacquer_schema::limits::MAX_BUFFER_BYTES_FLAG) {
                 Ok(b) => b,
-                Err(e) => {
+                Err(e @ crate::access::Refusal::Io { .. }) => {
                     self.warn("texture-unreadable", loc, format!("cannot read {resolved}: {e}; the fallback is used"));
-                    return None;
+                    return Ok(None);
                 }
+                Err(refusal) => return Err(TexRefusal::Access(refusal)),
             }
         };
         match super::decode_image(self.ctx, &bytes, resolved) {
-            Ok(d) => Some(d),
-            Err(e) => {
-                self.warn("texture-unreadable", loc, format!("{e}; the fallback is used"));
-                None
+            Ok(d) => Ok(Some(d)),
+            Err(crate::textures::DecodeError::Refused(o)) => Err(TexRefusal::Limit(o)),
+            Err(crate::textures::DecodeError::Undecodable(e)) => {
+                let file = &self.ctx.file;
+                self.warn("texture-unreadable", loc, format!("{file}: cannot decode {resolved}: {e}; the fallback is used"));
+                Ok(None)
             }
         }
     }

@@ -114,14 +114,15 @@ pub fn shutdown() {
 }
 
 /// Decodes PNG / JPEG / HDR / TGA through the image crate (an 8-bit image keeps its codes),
-/// EXR through the exr crate.
-pub(crate) fn decode_image(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<crate::textures::Image, ImportError> {
+/// EXR through the exr crate, under the asset's limits: refused over one of them, or not
+/// decodable.
+pub(crate) fn decode_image(
+    ctx: &Ctx,
+    bytes: &[u8],
+    what: &str,
+) -> Result<crate::textures::Image, crate::textures::DecodeError> {
     let budget = |w, h, b| crate::textures::charge_texture(ctx, w, h, b);
-    decode(bytes, what, true, &ctx.opts.limits, &budget).map_err(|problem| ImportError::Image {
-        file: ctx.file.clone(),
-        what: what.to_string(),
-        problem,
-    })
+    decode(bytes, what, true, &ctx.opts.limits, &budget)
 }
 
 /// Decodes a texture file's bytes as USD textures are: EXR (by its magic number) through the
@@ -129,10 +130,12 @@ pub(crate) fn decode_image(ctx: &Ctx, bytes: &[u8], what: &str) -> Result<crate:
 /// the image crate. Every header's size is checked against the default `Limits` before a
 /// pixel is decoded. Gives width, height and the RGBA stored values.
 pub fn decode_texture(bytes: &[u8], name: &str) -> Result<(u32, u32, Vec<[f32; 4]>), String> {
-    decode(bytes, name, false, &lacquer_schema::limits::Limits::DEFAULT, &|_, _, _| Ok(())).map(|i| {
-        let d = i.to_float();
-        (d.width, d.height, d.pixels)
-    })
+    decode(bytes, name, false, &lacquer_schema::limits::Limits::DEFAULT, &|_, _, _| Ok(()))
+        .map(|i| {
+            let d = i.to_float();
+            (d.width, d.height, d.pixels)
+        })
+        .map_err(|e| e.to_string())
 }
 
 fn decode(
@@ -141,7 +144,7 @@ fn decode(
     keep_8bit: bool,
     limits: &lacquer_schema::limits::Limits,
     budget: crate::textures::Budget,
-) -> Result<crate::textures::Image, String> {
+) -> Result<crate::textures::Image, crate::textures::DecodeError> {
     use crate::textures::{decode_raster, decode_texture_raster, Image};
     if bytes.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
         return crate::textures::decode_exr_within(bytes, limits, budget).map(Image::Float);
