@@ -300,6 +300,108 @@ fn lacquer_in(dir: &Path) -> Command {
     c
 }
 
+/// A stage whose material has a variant set `look`: the authored `matte` is plausible, `glow`
+/// a non-metal base colour of 0.99 (sRGB 254, over the guides' 240) and `gem` an IOR of 5
+/// (the shader authors neither outside the variants: a local opinion would win over theirs).
+fn material_variants_stage(dir: &Path) -> PathBuf {
+    let variant = |name: &str, input: &str| {
+        format!("        \"{name}\" {{\n            over \"PS\" {{\n                {input}\n            }}\n        }}\n")
+    };
+    let text = format!(
+        r#"#usda 1.0
+(
+    defaultPrim = "Root"
+    metersPerUnit = 1
+    upAxis = "Y"
+)
+
+def Xform "Root"
+{{
+    def Material "Mat" (
+        variants = {{
+            string look = "matte"
+        }}
+        prepend variantSets = "look"
+    )
+    {{
+        token outputs:surface.connect = </Root/Mat/PS.outputs:surface>
+
+        def Shader "PS"
+        {{
+            uniform token info:id = "UsdPreviewSurface"
+            token outputs:surface
+        }}
+    variantSet "look" = {{
+{}{}{}    }}
+    }}
+
+    def Mesh "Ball" (
+        prepend apiSchemas = ["MaterialBindingAPI"]
+    )
+    {{
+        int[] faceVertexCounts = [3]
+        int[] faceVertexIndices = [0, 1, 2]
+        point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]
+        uniform token subdivisionScheme = "none"
+        rel material:binding = </Root/Mat>
+    }}
+}}
+"#,
+        variant("matte", "color3f inputs:diffuseColor = (0.5, 0.5, 0.5)"),
+        variant("glow", "color3f inputs:diffuseColor = (0.99, 0.99, 0.99)"),
+        variant("gem", "float inputs:ior = 5"),
+    );
+    let path = dir.join("material-variants.usda");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// `--usd-variants all` runs the import and the material checks on each variant, not only
+/// UsdValidation: a material plausible in the authored selection and implausible in two of
+/// its variants is clean by default; with `--usd-variants all` each variant's finding is
+/// reported once, naming its selection in the message and in `usd.variant`, and the
+/// selected variant adds nothing.
+#[test]
+fn usd_variants_all_checks_each_variants_materials() {
+    let dir = tempfile::tempdir().unwrap();
+    let stage = material_variants_stage(dir.path());
+    let run = |extra: &[&str]| {
+        let o = lacquer_in(dir.path()).arg("validate").arg(&stage).args(["--format", "json"]).args(extra).output().unwrap();
+        let r: Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}\n{}", text(&o)));
+        assert!(matches!(o.status.code(), Some(0 | 1)), "{}", text(&o));
+        r["assets"][0].clone()
+    };
+    let a = run(&[]);
+    for code in ["MAT_BASE_COLOR_TOO_BRIGHT", "MAT_IOR_OUT_OF_RANGE"] {
+        assert!(with_code(&a, code).is_empty(), "{code} in the authored selection: {a}");
+    }
+    // The importer sees the variants: `--variant look=glow` imports the bright one.
+    let o = lacquer_in(dir.path())
+        .arg("validate")
+        .arg(&stage)
+        .args(["--variant", "look=glow", "--format", "json"])
+        .output()
+        .unwrap();
+    let r: Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}\n{}", text(&o)));
+    assert_eq!(with_code(&r["assets"][0], "MAT_BASE_COLOR_TOO_BRIGHT").len(), 1, "{r}");
+
+    let a = run(&["--usd-variants", "all"]);
+    for (code, variant, says) in [
+        ("MAT_BASE_COLOR_TOO_BRIGHT", "/Root/Mat{look=glow}", "brightest channel 254 sRGB > 240"),
+        ("MAT_IOR_OUT_OF_RANGE", "/Root/Mat{look=gem}", "IOR 5 > 3"),
+    ] {
+        let found = with_code(&a, code);
+        assert_eq!(found.len(), 1, "{code}: {a}");
+        let m = found[0];
+        assert_eq!(m["usd"]["variant"], variant, "{m}");
+        // The importer names a USD material by its prim's name (or its displayName).
+        assert_eq!(m["usd"]["primPath"], "Mat", "{m}");
+        let message = m["message"].as_str().unwrap();
+        assert!(message.contains(says) && message.ends_with(&format!("[variant {variant}]")), "{m}");
+    }
+    assert!(messages(&a).iter().all(|m| !m["message"].as_str().unwrap().contains("{look=matte}")), "{a}");
+}
+
 /// `--list-rules` and `--explain` know UsdValidation's validators without a stage: the
 /// bridge lists usd-core's registry; without a bridge Lacquer's and glTF's rules are listed
 /// and stderr says what is missing.

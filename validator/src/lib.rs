@@ -120,7 +120,7 @@ fn validate_unguarded(path: &Path, uri: &str, opts: &Options) -> RawAsset {
         let imported_done = std::sync::atomic::AtomicBool::new(false);
         let mut imported = RawAsset::default();
         let mut checks = RawAsset::default();
-        let (validated, validation, scene) = std::thread::scope(|s| {
+        let (outcome, validation, scene) = std::thread::scope(|s| {
             let validation = s.spawn(|| {
                 // Until the import has taken the bridge (or ended without it).
                 while lacquer_importer::usd::requests_taken() == before
@@ -137,19 +137,27 @@ fn validate_unguarded(path: &Path, uri: &str, opts: &Options) -> RawAsset {
                 model::run(scene, usd, opts.furnace, &mut checks);
                 render::shaders(scene, usd, &mut checks);
             }
-            let (validated, validation) = validation.join().unwrap_or_else(|p| std::panic::resume_unwind(p));
-            (validated, validation, scene)
+            let (outcome, validation) = validation.join().unwrap_or_else(|p| std::panic::resume_unwind(p));
+            (outcome, validation, scene)
         });
         checked = true;
-        if validated {
+        if outcome.validated {
             // UsdValidation's CompositionErrorTest reports each composition error already.
             imported.issues.retain(|i| i.source.as_ref().is_none_or(|s| s.code.as_deref() != Some("composition-error")));
+        }
+        // The explored variants through the import and the material checks, after the
+        // stage's own selection's (findings that one has are not repeated).
+        let mut variants = RawAsset::default();
+        if !outcome.explored.is_empty() {
+            let own: Vec<Issue> = imported.issues.iter().chain(&checks.issues).cloned().collect();
+            usd::variant_models(path, &import_opts, opts.furnace, &outcome.explored, &own, &mut variants);
         }
         for part in [
             validation,
             RawAsset { checks: vec![CheckRun { name: import::CHECK.into(), skipped: None }], ..Default::default() },
             imported,
             checks,
+            variants,
         ] {
             raw.issues.extend(part.issues);
             raw.checks.extend(part.checks);

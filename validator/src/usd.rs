@@ -4,8 +4,10 @@
 //! lacks). Shader ids the importer cannot map and textures that do not resolve are the
 //! importer's diagnostics (`shader-unsupported`, `texture-missing`), reported by the import
 //! check under LAYER_MAPPING_LOSSY and TEX_UNREADABLE, not twice. With `--usd-variants all`
-//! every variant of the default prim's tree is validated too (`usd.variants`), each finding
-//! carrying its selection. Findings on a `.usda` layer get the line and column of their
+//! every variant of the default prim's tree is validated too (`usd.variants`): UsdValidation
+//! and Lacquer's USD checks in the bridge, then the import and the material checks on the
+//! stage imported with that selection ([`variant_models`]); each finding the stage's own
+//! selection does not have carries its selection. Findings on a `.usda` layer get the line and column of their
 //! prim's `def` ([`crate::spans::UsdaPrims`]).
 
 use std::collections::HashMap;
@@ -65,6 +67,28 @@ pub struct Variants {
     pub max: usize,
 }
 
+/// One variant `--usd-variants all` explored: the prim holding the set, the set, the variant.
+#[derive(Clone, Debug)]
+pub struct Explored {
+    pub prim: String,
+    pub set: String,
+    pub variant: String,
+}
+
+impl Explored {
+    /// Sdf's spelling, as the report's `usd.variant`: `/Root{look=bare}`.
+    pub fn selection(&self) -> String {
+        format!("{}{{{}={}}}", self.prim, self.set, self.variant)
+    }
+}
+
+/// What [`run`] did: whether UsdValidation ran, and the variants it explored.
+#[derive(Debug, Default)]
+pub struct Outcome {
+    pub validated: bool,
+    pub explored: Vec<Explored>,
+}
+
 fn validation_issue(e: UsdValidationError, variant: Option<&str>, layers: &mut Layers) -> Issue {
     let rule = codes::usd_validation(&e.identifier, &e.validator, &e.doc, e.severity);
     let mut message = e.message.trim().to_string();
@@ -104,8 +128,8 @@ fn lacquer_issue(f: UsdCheckFinding, variant: Option<&str>, layers: &mut Layers)
 
 /// Runs UsdValidation and Lacquer's USD checks on `path` into `raw`. When the bridge cannot
 /// run, or the stage cannot be opened, both checks are reported as skipped with the reason
-/// (the import check reports the failure itself, under its own code). Whether UsdValidation ran.
-pub fn run(path: &Path, opts: &ImportOptions, variants: Variants, raw: &mut RawAsset) -> bool {
+/// (the import check reports the failure itself, under its own code).
+pub fn run(path: &Path, opts: &ImportOptions, variants: Variants, raw: &mut RawAsset) -> Outcome {
     let found = match lacquer_importer::usd::validate_stage(path, opts, variants.all.then_some(variants.max)) {
         Ok(found) => found,
         Err(e) => {
@@ -122,7 +146,7 @@ pub fn run(path: &Path, opts: &ImportOptions, variants: Variants, raw: &mut RawA
                 VALIDATION_CHECK,
                 format!("UsdValidation did not run: {why}"),
             ));
-            return false;
+            return Outcome::default();
         }
     };
     let mut layers = Layers::default();
@@ -139,11 +163,14 @@ pub fn run(path: &Path, opts: &ImportOptions, variants: Variants, raw: &mut RawA
             name: VARIANTS_CHECK.into(),
             skipped: Some("opt-in: --usd-variants all (the stage's own selection is validated)".into()),
         });
-        return true;
+        return Outcome { validated: true, explored: Vec::new() };
     };
     raw.checks.push(CheckRun { name: VARIANTS_CHECK.into(), skipped: None });
+    let mut done = Vec::new();
     for r in explored.results {
-        let selection = format!("{}{{{}={}}}", r.prim, r.set, r.variant);
+        let variant = Explored { prim: r.prim, set: r.set, variant: r.variant };
+        let selection = variant.selection();
+        done.push(variant);
         for e in r.errors {
             raw.issues.push(validation_issue(e, Some(&selection), &mut layers));
         }
@@ -172,5 +199,57 @@ pub fn run(path: &Path, opts: &ImportOptions, variants: Variants, raw: &mut RawA
             ),
         ));
     }
-    true
+    Outcome { validated: true, explored: done }
+}
+
+/// What makes two findings the same across variants: the code, the site and the message
+/// without the material's index (a variant can bring in a material, shifting the others).
+fn finding_key(issue: &Issue) -> (String, Option<String>, String) {
+    let mut message = issue.message.as_str();
+    if let Some(rest) = message.strip_prefix("material ") {
+        let digits = rest.len() - rest.trim_start_matches(|c: char| c.is_ascii_digit()).len();
+        if digits > 0 {
+            message = &rest[digits..];
+        }
+    }
+    let site = issue.usd.as_ref().and_then(|u| u.prim_path.clone()).or_else(|| issue.pointer.clone());
+    (issue.rule.code.to_string(), site, message.to_string())
+}
+
+/// `--usd-variants all`, the model's half: each explored variant's stage imported with its
+/// selection added to the import's (set on every prim that has the set, as `--variant` does)
+/// and checked as the stage's own scene is (the import check, the material checks); the
+/// findings that `own` (the stage's own selection's import and material issues) does not
+/// have are added to `raw`, each naming its selection in its message and its `usd.variant`.
+/// A variant the import refuses is that refusal, named the same way.
+pub(crate) fn variant_models(
+    path: &Path,
+    opts: &ImportOptions,
+    furnace: bool,
+    explored: &[Explored],
+    own: &[Issue],
+    raw: &mut RawAsset,
+) {
+    let seen: std::collections::HashSet<_> = own.iter().map(finding_key).collect();
+    for v in explored {
+        let mut import_opts = opts.clone();
+        import_opts.usd.variants.retain(|(set, _)| *set != v.set);
+        import_opts.usd.variants.push((v.set.clone(), v.variant.clone()));
+        let mut found = RawAsset::default();
+        if let Some(mut scene) = crate::import::run(path, &import_opts, true, false, &mut found) {
+            crate::model::run(&mut scene, true, furnace, &mut found);
+        }
+        let selection = v.selection();
+        for mut issue in found.issues {
+            let code = issue.source.as_ref().and_then(|s| s.code.as_deref());
+            // Artefacts of selecting by set name (another prim's set without the variant), and
+            // composition errors, which the bridge's per-variant UsdValidation reports.
+            if matches!(code, Some("variant-missing" | "composition-error")) || seen.contains(&finding_key(&issue)) {
+                continue;
+            }
+            issue.message.push_str(&format!(" [variant {selection}]"));
+            issue.usd.get_or_insert_with(UsdSite::default).variant = Some(selection.clone());
+            raw.issues.push(issue);
+        }
+    }
 }
