@@ -262,11 +262,7 @@ fn turntable_check(
     raw.checks.push(CheckRun { name: TURNTABLE_CHECK.into(), skipped: None });
     let mut covered = 0usize;
     for (n, frame) in &frames {
-        let bad: Vec<usize> = (0..(frame.width * frame.height) as usize)
-            .filter(|&i| frame.rgba[4 * i..4 * i + 4].iter().any(|v| !v.is_finite() || v.to_f32() < 0.0))
-            .collect();
-        if let Some(&first) = bad.first() {
-            let (x, y) = (first as u32 % frame.width, first as u32 / frame.width);
+        if let Some((x, y)) = frame.first_invalid_texel() {
             raw.issues.push(Issue {
                 pixel: Some(Pixel { frame: *n, x, y }),
                 ..Issue::new(
@@ -276,7 +272,7 @@ fn turntable_check(
                         "frame {n} of a {TURNTABLE_FRAMES}-frame {}x{} turntable has {} pixels that are NaN, infinite or negative; the first at ({x}, {y})",
                         frame.width,
                         frame.height,
-                        bad.len()
+                        frame.invalid_texels()
                     ),
                 )
             });

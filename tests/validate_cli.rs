@@ -458,3 +458,48 @@ fn usd_stages_run_usd_validation_and_the_importer() {
     }
     assert!(!codes_of(a).contains(&"LQ_CHECK_SKIPPED".to_string()), "{a}");
 }
+
+/// RENDER_NAN_PIXELS from a real render: a point light of 3e38 W (finite, so the importer
+/// takes it) 0.3 units in front of the triangle overflows f32 in the shader's inverse-square
+/// falloff, and the turntable `--render` draws on the adapter has infinite pixels; the
+/// report names the frame and the first pixel. The same light at 10 W gives a clean frame.
+#[test]
+fn a_render_with_infinite_pixels_is_render_nan_pixels() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("t.bin"), corpus::triangle_bin()).unwrap();
+    let write = |name: &str, intensity: f64| {
+        let mut doc = corpus::triangle(Some("t.bin"));
+        doc["extensionsUsed"] = serde_json::json!(["KHR_lights_punctual"]);
+        doc["extensions"] =
+            serde_json::json!({"KHR_lights_punctual": {"lights": [{"type": "point", "intensity": intensity}]}});
+        doc["nodes"]
+            .as_array_mut()
+            .unwrap()
+            .push(serde_json::json!({"translation": [0.4, 0.3, 0.3], "extensions": {"KHR_lights_punctual": {"light": 0}}}));
+        doc["scenes"][0]["nodes"] = serde_json::json!([0, 1]);
+        let path = dir.path().join(name);
+        std::fs::write(&path, serde_json::to_vec(&doc).unwrap()).unwrap();
+        path
+    };
+    let hot = write("hot.gltf", 3e38);
+    let mild = write("mild.gltf", 10.0);
+    let o = lacquer(dir.path()).arg("validate").args([&hot, &mild]).args(["--render", "--format", "json"]).output().unwrap();
+    let r: Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}\n{}", text(&o)));
+    let (a, b) = (asset(&r, "hot.gltf"), asset(&r, "mild.gltf"));
+    for x in [a, b] {
+        let turntable = x["checks"].as_array().unwrap().iter().find(|c| c["name"] == "render.turntable").unwrap();
+        assert!(turntable.get("skipped").is_none(), "the turntable rendered: {x}");
+    }
+    let nan: Vec<&Value> =
+        a["issues"]["messages"].as_array().unwrap().iter().filter(|m| m["code"] == "RENDER_NAN_PIXELS").collect();
+    assert!(!nan.is_empty(), "{a}");
+    let m = nan[0];
+    assert_eq!(m["severity"], 0, "an error: {m}");
+    let message = m["message"].as_str().unwrap();
+    assert!(message.contains("of a 4-frame 64x64 turntable has") && message.contains("NaN, infinite or negative"), "{m}");
+    let pixel = &m["pixel"];
+    assert!(pixel["x"].as_u64().unwrap() < 64 && pixel["y"].as_u64().unwrap() < 64, "{m}");
+    assert!(message.ends_with(&format!("the first at ({}, {})", pixel["x"], pixel["y"])), "{m}");
+    assert_eq!(o.status.code(), Some(1), "an error is exit 1: {}", text(&o));
+    assert!(!codes_of(b).iter().any(|c| c == "RENDER_NAN_PIXELS"), "{b}");
+}

@@ -19,10 +19,21 @@ pub struct Frame {
     pub view: lacquer_schema::camera::View,
 }
 
+/// A texel no frame should hold: a NaN, an infinity or a negative value in any channel.
+fn invalid(p: &[half::f16]) -> bool {
+    p.iter().any(|v| !v.is_finite() || v.to_f32() < 0.0)
+}
+
 impl Frame {
     /// Texels with a NaN, an infinity or a negative value in any channel.
     pub fn invalid_texels(&self) -> usize {
-        self.rgba.chunks_exact(4).filter(|p| p.iter().any(|v| !v.is_finite() || v.to_f32() < 0.0)).count()
+        self.rgba.chunks_exact(4).filter(|p| invalid(p)).count()
+    }
+
+    /// The first such texel in row order, as (x, y).
+    pub fn first_invalid_texel(&self) -> Option<(u32, u32)> {
+        let i = self.rgba.chunks_exact(4).position(invalid)? as u32;
+        Some((i % self.width.max(1), i / self.width.max(1)))
     }
 }
 
@@ -644,5 +655,41 @@ impl Renderer {
             TurntableError::Sink(()) => RenderError::Gpu("unreachable".into()),
         })?;
         out.ok_or_else(|| RenderError::Gpu("no frame".into()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use half::f16;
+
+    fn frame(width: u32, height: u32, rgba: Vec<f16>) -> Frame {
+        let view = lacquer_schema::camera::View {
+            view_proj: glam::Mat4::IDENTITY,
+            world_to_camera: glam::Mat4::IDENTITY,
+            position: glam::Vec3::ZERO,
+            projection_y_scale: 1.0,
+        };
+        Frame { width, height, rgba, aovs: Default::default(), view }
+    }
+
+    /// The scan `validate --render` reports as RENDER_NAN_PIXELS: NaN, both infinities and
+    /// negative values are invalid, wherever in the pixel; zero, the largest half and alpha
+    /// 0 are not; the first is found in row order.
+    #[test]
+    fn nan_inf_and_negative_texels_are_found_first_in_row_order() {
+        let fine = [f16::ZERO, f16::MAX, f16::from_f32(0.5), f16::ZERO];
+        let clean = frame(3, 2, fine.repeat(6));
+        assert_eq!((clean.invalid_texels(), clean.first_invalid_texel()), (0, None));
+        for (bad, channel) in [(f16::NAN, 0), (f16::INFINITY, 1), (f16::NEG_INFINITY, 2), (f16::from_f32(-0.25), 3)] {
+            let mut rgba = fine.repeat(6);
+            // Texels (2, 0) and (1, 1): indices 2 and 4.
+            for texel in [4, 2] {
+                rgba[4 * texel + channel] = bad;
+            }
+            let f = frame(3, 2, rgba);
+            assert_eq!(f.invalid_texels(), 2, "{bad} in channel {channel}");
+            assert_eq!(f.first_invalid_texel(), Some((2, 0)), "{bad} in channel {channel}");
+        }
     }
 }
