@@ -153,9 +153,9 @@ fn usd_failures_have_their_exit_codes() {
 
 /// The image size limits reach USD's textures and a dome light's texture, as refusals (exit
 /// 3, as in glTF): a 16x16 PNG texture under `--max-image-side 8` and under a
-/// `--max-texture-memory` of 1000 bytes is refused by `inspect` and `render` (the message
-/// names the stage, the texture's file and the flag; nothing written), and read without
-/// them; a texture that does not exist stays a `texture-missing` warning and its fallback
+/// `--max-texture-memory` of 1000 bytes, and a texture file larger than `--max-buffer-bytes`,
+/// are refused by `inspect` and `render` (the message names the stage, the texture's file and
+/// the flag; nothing written), and read without them; a texture that does not exist stays a `texture-missing` warning and its fallback
 /// (exit 0), and one that is not an image a `texture-unreadable` warning. A 32x16 dome
 /// texture is refused under `--max-image-pixels 511` and renders without it.
 #[test]
@@ -205,6 +205,30 @@ fn usd_textures_and_dome_textures_obey_the_image_size_flags() {
             assert!(std::fs::read_dir(&out).map_or(true, |mut d| d.next().is_none()), "{cmd} {flag}: nothing rendered");
         }
     }
+    // A texture file over --max-buffer-bytes (the stage under it): refused by the access
+    // policy before it is read.
+    let noise = image::RgbaImage::from_fn(64, 64, |x, y| {
+        let h = (x.wrapping_mul(2654435761) ^ y.wrapping_mul(40503)).wrapping_mul(2246822519);
+        image::Rgba([h as u8, (h >> 8) as u8, (h >> 16) as u8, 255])
+    });
+    noise.save(dir.path().join("noise.png")).unwrap();
+    let bytes = std::fs::metadata(dir.path().join("noise.png")).unwrap().len();
+    let noisy = write("noisy.usda", "noise.png");
+    let limit = std::fs::metadata(&noisy).unwrap().len();
+    assert!(bytes > limit, "the texture ({bytes} bytes) is larger than the stage ({limit})");
+    for cmd in ["inspect", "render"] {
+        let o = run(cmd, &noisy, &["--max-buffer-bytes", &limit.to_string()]);
+        assert_eq!(o.status.code(), Some(3), "{cmd}: {}", text(&o));
+        let err = String::from_utf8_lossy(&o.stderr);
+        let says = format!(
+            "{}: /M/T.inputs:file refers to \"noise.png\", which is refused: {} holds {bytes} bytes, over the limit of {limit} (refused before reading; --max-buffer-bytes raises it)",
+            noisy.display(),
+            dir.path().join("noise.png").display()
+        );
+        assert!(err.contains(&says), "{cmd}: {err}");
+        assert!(std::fs::read_dir(&out).map_or(true, |mut d| d.next().is_none()), "{cmd}: nothing rendered");
+    }
+
     // The validator reports the refusal under its refusal code, as for glTF.
     let o = lacquer().arg("validate").arg(&stage).args(["--max-image-side", "8", "--format", "json"]).output().unwrap();
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
