@@ -82,7 +82,8 @@ pub struct ValidateArgs {
     pub render: bool,
     /// USD variants to validate: `authored` (default: the stage's own selection, with any
     /// --variant) or `all` (also every other variant of each variant set on the default
-    /// prim's tree, one at a time, the other sets at their selection).
+    /// prim's tree, one at a time, the other sets at their selection: UsdValidation,
+    /// Lacquer's USD checks, the import and the material checks).
     #[arg(long, value_name = "WHICH", default_value = "authored", value_parser = ["authored", "all"])]
     pub usd_variants: String,
     /// With --usd-variants all: validate at most N variants per stage (a warning,
