@@ -32,7 +32,9 @@ pub enum ImportError {
     UnsupportedRequiredExtension { file: String, extension: String },
     /// A file the asset names breaks the file-access policy (`crate::access`): it resolves
     /// outside the asset's folder and every allowed root, to something that is not a
-    /// regular file, or holds more bytes than the limit; `problem` says which and where.
+    /// regular file, or holds more bytes than the limit; or (a USD texture) its image is
+    /// over a resource limit (its header's size, the asset's texture memory). `problem`
+    /// says which, where, and the flag that raises a limit.
     #[error("{file}: {what} refers to \"{uri}\", which is refused: {problem}")]
     Refused { file: String, what: String, uri: String, problem: String },
     /// A buffer or image referenced by the file could not be resolved.
