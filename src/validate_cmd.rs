@@ -82,7 +82,8 @@ pub struct ValidateArgs {
     pub render: bool,
     /// USD variants to validate: `authored` (default: the stage's own selection, with any
     /// --variant) or `all` (also every other variant of each variant set on the default
-    /// prim's tree, one at a time, the other sets at their selection).
+    /// prim's tree, one at a time, the other sets at their selection: UsdValidation,
+    /// Lacquer's USD checks, the import and the material checks).
     #[arg(long, value_name = "WHICH", default_value = "authored", value_parser = ["authored", "all"])]
     pub usd_variants: String,
     /// With --usd-variants all: validate at most N variants per stage (a warning,
@@ -262,11 +263,7 @@ fn turntable_check(
     raw.checks.push(CheckRun { name: TURNTABLE_CHECK.into(), skipped: None });
     let mut covered = 0usize;
     for (n, frame) in &frames {
-        let bad: Vec<usize> = (0..(frame.width * frame.height) as usize)
-            .filter(|&i| frame.rgba[4 * i..4 * i + 4].iter().any(|v| !v.is_finite() || v.to_f32() < 0.0))
-            .collect();
-        if let Some(&first) = bad.first() {
-            let (x, y) = (first as u32 % frame.width, first as u32 / frame.width);
+        if let Some((x, y)) = frame.first_invalid_texel() {
             raw.issues.push(Issue {
                 pixel: Some(Pixel { frame: *n, x, y }),
                 ..Issue::new(
@@ -276,7 +273,7 @@ fn turntable_check(
                         "frame {n} of a {TURNTABLE_FRAMES}-frame {}x{} turntable has {} pixels that are NaN, infinite or negative; the first at ({x}, {y})",
                         frame.width,
                         frame.height,
-                        bad.len()
+                        frame.invalid_texels()
                     ),
                 )
             });
