@@ -535,7 +535,7 @@ pub fn generate_wgsl(
     } else {
         let _ = writeln!(w, "\n// ---- generated for a variant shared by materials that differ only in values ----");
     }
-    // Group 2 as `interface::material` lays it out.
+    // The material group as `interface::material` lays it out.
     for (slot, _) in s.slots.iter().enumerate() {
         interface::declare_material_texture(&mut w, slot, &format!("t{slot}"), &format!("s{slot}"));
     }

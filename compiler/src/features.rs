@@ -64,7 +64,7 @@ pub struct Features {
     pub transmission: bool,
     pub absorption: bool,
     pub coverage: bool,
-    /// The material refracts the opaque scene (`BlendMode::Refraction`): group 3.
+    /// The material refracts the opaque scene (`BlendMode::Refraction`): `interface::refraction`'s group.
     pub refraction: bool,
     /// The refracted background is read at a mip that follows roughness and scattering.
     pub blurry_refraction: bool,

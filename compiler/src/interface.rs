@@ -1,12 +1,13 @@
 //! The shader interface, declared once: what the renderer binds, fills and compiles, and
 //! what every shader the compiler writes declares for it.
 //!
-//! - the bind groups and their bindings (`frame`, `object`, `material`, `refraction`, and
+//! - the bind groups and their bindings (`frame`, `material`, `refraction`, and
 //!   the IBL `kernels`' own group), from which the renderer builds its layouts and the
 //!   shaders get their `@group @binding` declarations;
 //! - the uniform structs, each declared once with `uniform_struct!`: the Rust type the
 //!   renderer fills and, from the same declaration, the WGSL struct the shaders read;
-//! - the vertex layout (`Vertex`, `VERTEX_ATTRIBUTES`) and the entry points;
+//! - the vertex layouts (`Vertex`, `VERTEX_ATTRIBUTES`; per instance `Object`,
+//!   `INSTANCE_ATTRIBUTES`) and the entry points;
 //! - the fixed shaders the renderer compiles (`background_wgsl`, `kernels::wgsl`) and the
 //!   data its shaders sample besides the scene's (`material::thin_film_lut`).
 //!
@@ -151,16 +152,6 @@ uniform_struct! {
 }
 
 uniform_struct! {
-    /// One instance's transform (an element of `object::OBJECTS`, read at the vertex's
-    /// `instance_index`: one draw covers every instance of a mesh).
-    pub struct Object {
-        model: mat4x4f,
-        /// Inverse transpose of the model matrix's upper 3x3 (as columns of a 4x4).
-        normal_matrix: mat4x4f,
-    }
-}
-
-uniform_struct! {
     /// The IBL kernels' parameters (`kernels::PARAMS`).
     pub struct KernelParams {
         /// prefilter: x roughness of the mip, y samples, z source mips, w source width;
@@ -171,7 +162,7 @@ uniform_struct! {
 
 /// Every uniform struct of fixed size (the material's `MaterialParams` is sized per
 /// shader: see `material::params_wgsl`).
-pub const STRUCTS: [StructLayout; 4] = [PunctualLight::LAYOUT, Frame::LAYOUT, Object::LAYOUT, KernelParams::LAYOUT];
+pub const STRUCTS: [StructLayout; 3] = [PunctualLight::LAYOUT, Frame::LAYOUT, KernelParams::LAYOUT];
 
 /// What a binding holds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -179,8 +170,6 @@ pub enum Resource {
     /// A uniform buffer holding the named struct; `dynamic_offset`: bound at an offset
     /// given per draw.
     Uniform { wgsl_struct: &'static str, dynamic_offset: bool },
-    /// A read-only storage buffer: an array of the named struct.
-    StorageArray { wgsl_struct: &'static str },
     /// `texture_2d<f32>`, filterable.
     Texture,
     /// The depth buffer: `texture_depth_multisampled_2d` in shaders with the
@@ -221,24 +210,14 @@ pub mod frame {
     pub const BINDINGS: [Binding; 6] = [FRAME, ENV_SPECULAR, ENV_IRRADIANCE, DFG_LUT, CLAMP_SAMPLER, ENV_SAMPLER];
 }
 
-/// Group 1: every instance of the scene, in draw order (a draw of instances `a..b`
-/// reads elements `a..b`).
-pub mod object {
-    use super::{Binding, Resource};
-    pub const GROUP: u32 = 1;
-    pub const OBJECTS: Binding =
-        Binding { binding: 0, name: "objects", resource: Resource::StorageArray { wgsl_struct: super::Object::NAME } };
-    pub const BINDINGS: [Binding; 1] = [OBJECTS];
-}
-
-/// Group 2: the material's own resources, as many as its shader reads
+/// Group 1: the material's own resources, as many as its shader reads
 /// (`CompiledMaterial::material_bindings`): its textures in `CompiledMaterial::textures`
 /// order, then the thin-film LUT if it has one, each a texture and its sampler; then its
 /// uniform if its values are read from one.
 pub mod material {
     use lacquer_schema::{ColorSpace, Filter, Sampler, Texture, TextureInfo, Wrap};
 
-    pub const GROUP: u32 = 2;
+    pub const GROUP: u32 = 1;
     /// The WGSL struct of the material's uniform.
     pub const PARAMS_STRUCT: &str = "MaterialParams";
     /// One value of the material's uniform (`MaterialParams::v[i]`).
@@ -290,10 +269,10 @@ pub mod material {
     }
 }
 
-/// Group 3 of refracting materials (the REFRACTION feature): the opaque scene's copy.
+/// Group 2 of refracting materials (the REFRACTION feature): the opaque scene's copy.
 pub mod refraction {
     use super::{Binding, Resource};
-    pub const GROUP: u32 = 3;
+    pub const GROUP: u32 = 2;
     /// The opaque scene, resolved, with its mip chain.
     pub const SCENE_COPY: Binding = Binding { binding: 0, name: "scene_copy", resource: Resource::Texture };
     /// Its depth buffer, as many samples per pixel as the frame.
@@ -401,6 +380,38 @@ pub const VERTEX_ATTRIBUTES: [VertexAttribute; 8] = [
     },
 ];
 
+/// One instance of a mesh, an element of the renderer's instance-rate vertex buffer
+/// (`INSTANCE_ATTRIBUTES`): a draw covers every instance of a mesh, each vertex reading its
+/// instance's transforms.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct Object {
+    /// Object to world, columns.
+    pub model: [[f32; 4]; 4],
+    /// Inverse transpose of the model matrix's upper 3x3, columns.
+    pub normal_matrix: [[f32; 3]; 3],
+}
+
+const fn model_column(location: u32, name: &'static str, k: usize) -> VertexAttribute {
+    VertexAttribute { location, name, components: 4, offset: offset_of!(Object, model) + 16 * k, feature: None }
+}
+
+const fn normal_column(location: u32, name: &'static str, k: usize) -> VertexAttribute {
+    VertexAttribute { location, name, components: 3, offset: offset_of!(Object, normal_matrix) + 12 * k, feature: None }
+}
+
+/// `Object` as the vertex stage reads it: `@location(location)` of `ObjectIn`, after the
+/// vertex's own locations.
+pub const INSTANCE_ATTRIBUTES: [VertexAttribute; 7] = [
+    model_column(8, "model_0", 0),
+    model_column(9, "model_1", 1),
+    model_column(10, "model_2", 2),
+    model_column(11, "model_3", 3),
+    normal_column(12, "normal_0", 0),
+    normal_column(13, "normal_1", 1),
+    normal_column(14, "normal_2", 2),
+];
+
 /// The WGSL type of `components` floats.
 fn float_vector(components: u32) -> &'static str {
     match components {
@@ -417,7 +428,6 @@ fn declare(w: &mut String, group: u32, b: &Binding) {
     let name = b.name;
     let _ = match b.resource {
         Resource::Uniform { wgsl_struct, .. } => writeln!(w, "{at} var<uniform> {name}: {wgsl_struct};"),
-        Resource::StorageArray { wgsl_struct } => writeln!(w, "{at} var<storage, read> {name}: array<{wgsl_struct}>;"),
         Resource::Texture => writeln!(w, "{at} var {name}: texture_2d<f32>;"),
         Resource::Depth => writeln!(
             w,
@@ -435,37 +445,38 @@ fn declare_group(w: &mut String, group: u32, bindings: &[Binding]) {
 }
 
 /// What every material shader declares first: the constants, the uniform structs, the
-/// vertex input, groups 0 and 1, and group 3 under `// #if REFRACTION` (group 2 is the
-/// material's own: see `material`).
+/// vertex and instance inputs, group 0, and group 2 under `// #if REFRACTION` (group 1 is
+/// the material's own: see `material`).
 pub fn declarations() -> String {
     let mut w = String::from("// The shader interface (compiler/src/interface.rs), generated.\n");
     let _ = writeln!(w, "const MAX_LIGHTS: u32 = {MAX_LIGHTS}u;");
     for (name, value) in [("LIGHT_DIRECTIONAL", LIGHT_DIRECTIONAL), ("LIGHT_POINT", LIGHT_POINT), ("LIGHT_SPOT", LIGHT_SPOT)] {
         let _ = writeln!(w, "const {name}: f32 = {value:?};");
     }
-    for s in [PunctualLight::WGSL, Frame::WGSL, Object::WGSL] {
+    for s in [PunctualLight::WGSL, Frame::WGSL] {
         w.push_str(s);
     }
-    w.push_str("struct VertexIn {\n");
-    for a in &VERTEX_ATTRIBUTES {
-        let field = format!("    @location({}) {}: {},\n", a.location, a.name, float_vector(a.components));
-        match a.feature {
-            Some(f) => {
-                let _ = write!(w, "// #if {f}\n{field}// #endif\n");
+    for (name, attributes) in [("VertexIn", &VERTEX_ATTRIBUTES[..]), ("ObjectIn", &INSTANCE_ATTRIBUTES[..])] {
+        let _ = writeln!(w, "struct {name} {{");
+        for a in attributes {
+            let field = format!("    @location({}) {}: {},\n", a.location, a.name, float_vector(a.components));
+            match a.feature {
+                Some(f) => {
+                    let _ = write!(w, "// #if {f}\n{field}// #endif\n");
+                }
+                None => w.push_str(&field),
             }
-            None => w.push_str(&field),
         }
+        w.push_str("}\n");
     }
-    w.push_str("}\n");
     declare_group(&mut w, frame::GROUP, &frame::BINDINGS);
-    declare_group(&mut w, object::GROUP, &object::BINDINGS);
     w.push_str("// #if REFRACTION\n");
     declare_group(&mut w, refraction::GROUP, &refraction::BINDINGS);
     w.push_str("// #endif\n");
     w
 }
 
-/// Texture k's binding and sampler's binding in group 2, as WGSL.
+/// Texture k's binding and sampler's binding in the material's group, as WGSL.
 pub(crate) fn declare_material_texture(w: &mut String, k: usize, texture: &str, sampler: &str) {
     let g = material::GROUP;
     let _ = writeln!(w, "@group({g}) @binding({}) var {texture}: texture_2d<f32>;", material::texture(k));

@@ -51,7 +51,7 @@ pub enum BlendMode {
     /// multiplies what lies behind (coloured glass).
     DualSource,
     /// Screen-space refraction: drawn after a pre-filtered copy of the opaque scene is
-    /// made, which it samples along the refracted ray (group 3).
+    /// made, which it samples along the refracted ray (`interface::refraction`).
     Refraction,
 }
 
@@ -179,7 +179,7 @@ pub struct CompiledMaterial {
     pub name: String,
     /// The specialised shader: prelude plus the generated material part.
     pub wgsl: String,
-    /// Scene texture indices in binding order: texture k is at group 2, binding 2k,
+    /// Scene texture indices in binding order: texture k is in the material group at binding 2k,
     /// its sampler at 2k + 1.
     pub textures: Vec<usize>,
     pub blend: BlendMode,
@@ -187,7 +187,7 @@ pub struct CompiledMaterial {
     /// The optional parts of the lighting model the shader contains.
     pub features: Features,
     /// Film IOR of the thin-film LUT (`thin_film::build_lut`) the shader samples; it is
-    /// bound right after the textures, at group 2, bindings 2k and 2k + 1.
+    /// bound right after the textures, in the material group, bindings 2k and 2k + 1.
     pub thin_film_ior: Option<f32>,
     /// The material's values when its shader reads them from a uniform (a variant
     /// shared with other materials), bound after the LUT; empty when they are inlined.
@@ -203,7 +203,7 @@ pub struct CompiledMaterial {
 }
 
 impl CompiledMaterial {
-    /// Texture and sampler pairs of group 2: the textures, then the thin-film LUT if any;
+    /// Texture and sampler pairs of the material group: the textures, then the thin-film LUT if any;
     /// the material's uniform (if `params` is not empty) follows at binding 2 x this.
     pub fn material_bindings(&self) -> usize {
         self.textures.len() + usize::from(self.thin_film_ior.is_some())

@@ -73,8 +73,7 @@ fn group_bindings(group: u32, kernels: bool) -> &'static [Binding] {
     match group {
         0 if kernels => &interface::kernels::BINDINGS,
         0 => &interface::frame::BINDINGS,
-        1 => &interface::object::BINDINGS,
-        3 => &interface::refraction::BINDINGS,
+        g if g == interface::refraction::GROUP => &interface::refraction::BINDINGS,
         _ => &[],
     }
 }
@@ -125,30 +124,36 @@ fn check_bindings(module: &naga::Module, kernels: bool) -> Result<(), String> {
     }
 }
 
-/// `VertexIn` reads the renderer's vertex attributes: location, name and float count.
+/// `VertexIn` and `ObjectIn` read the renderer's vertex and instance attributes: location,
+/// name and float count.
 fn check_vertex_input(module: &naga::Module) -> Result<(), String> {
-    let Some((_, ty)) = module.types.iter().find(|(_, t)| t.name.as_deref() == Some("VertexIn")) else { return Ok(()) };
-    let naga::TypeInner::Struct { members, .. } = &ty.inner else { return Err("VertexIn is not a struct".into()) };
+    check_attributes(module, "VertexIn", &interface::VERTEX_ATTRIBUTES)?;
+    check_attributes(module, "ObjectIn", &interface::INSTANCE_ATTRIBUTES)
+}
+
+fn check_attributes(module: &naga::Module, name: &str, attributes: &[interface::VertexAttribute]) -> Result<(), String> {
+    let Some((_, ty)) = module.types.iter().find(|(_, t)| t.name.as_deref() == Some(name)) else { return Ok(()) };
+    let naga::TypeInner::Struct { members, .. } = &ty.inner else { return Err(format!("{name} is not a struct")) };
     for m in members {
         let Some(naga::Binding::Location { location, .. }) = m.binding else {
-            return Err(format!("VertexIn.{:?} has no location", m.name));
+            return Err(format!("{name}.{:?} has no location", m.name));
         };
         let components = match module.types[m.ty].inner {
             naga::TypeInner::Vector { size, .. } => size as u32,
             naga::TypeInner::Scalar(_) => 1,
-            ref other => return Err(format!("VertexIn location {location}: {other:?}")),
+            ref other => return Err(format!("{name} location {location}: {other:?}")),
         };
-        let a = interface::VERTEX_ATTRIBUTES.iter().find(|a| a.location == location);
+        let a = attributes.iter().find(|a| a.location == location);
         if a.is_none_or(|a| a.components != components || Some(a.name) != m.name.as_deref()) {
-            return Err(format!("VertexIn location {location} ({:?}, {components} floats): the renderer's is {a:?}", m.name));
+            return Err(format!("{name} location {location} ({:?}, {components} floats): the renderer's is {a:?}", m.name));
         }
     }
-    for a in interface::VERTEX_ATTRIBUTES.iter().filter(|a| a.feature.is_none()) {
+    for a in attributes.iter().filter(|a| a.feature.is_none()) {
         if !members
             .iter()
             .any(|m| matches!(m.binding, Some(naga::Binding::Location { location, .. }) if location == a.location))
         {
-            return Err(format!("VertexIn lacks {} at location {}", a.name, a.location));
+            return Err(format!("{name} lacks {} at location {}", a.name, a.location));
         }
     }
     Ok(())
@@ -205,26 +210,26 @@ fn every_shader_matches_the_rust_side_of_the_interface() {
     // Every struct was met (a struct no shader declares would be checked by nothing).
     let all: BTreeSet<&str> = interface::STRUCTS.iter().map(|s| s.name).chain([material::PARAMS_STRUCT]).collect();
     assert_eq!(found, all);
-    assert!(refracting > 0, "no refracting shader: group 3 unchecked");
+    assert!(refracting > 0, "no refracting shader: the refraction group unchecked");
 }
 
 #[test]
 fn a_field_on_one_side_only_is_caught() {
     let source = interface::background_wgsl();
-    assert!(check_structs(&parse(&source), &interface::STRUCTS).unwrap().contains("Object"));
+    assert!(check_structs(&parse(&source), &interface::STRUCTS).unwrap().contains("PunctualLight"));
     // A field added to the WGSL struct only, at the end (offsets unchanged) and first.
-    for extra in ["    normal_matrix: mat4x4f,\n    extra: vec4f,\n", "    extra: vec4f,\n    normal_matrix: mat4x4f,\n"] {
-        let wgsl_only = source.replacen("    normal_matrix: mat4x4f,\n", extra, 1);
+    for extra in ["    cone: vec4f,\n    extra: vec4f,\n", "    extra: vec4f,\n    cone: vec4f,\n"] {
+        let wgsl_only = source.replacen("    cone: vec4f,\n", extra, 1);
         assert_ne!(wgsl_only, source);
         let e = check_structs(&parse(&wgsl_only), &interface::STRUCTS).unwrap_err();
-        assert!(e.starts_with("Object"), "{e}");
+        assert!(e.starts_with("PunctualLight"), "{e}");
     }
     // A field the Rust side has and the WGSL struct lacks, even where the sizes agree.
-    let extra = interface::Field { name: "extra", offset: 128, size: 16 };
-    let fields: Vec<interface::Field> = interface::Object::LAYOUT.fields.iter().copied().chain([extra]).collect();
-    let rust_only = StructLayout { fields: fields.leak(), ..interface::Object::LAYOUT };
+    let extra = interface::Field { name: "extra", offset: 64, size: 16 };
+    let fields: Vec<interface::Field> = interface::PunctualLight::LAYOUT.fields.iter().copied().chain([extra]).collect();
+    let rust_only = StructLayout { fields: fields.leak(), ..interface::PunctualLight::LAYOUT };
     let e = check_structs(&parse(&source), &[rust_only]).unwrap_err();
-    assert_eq!(e, "Object.extra: in the Rust struct, not in the WGSL one");
+    assert_eq!(e, "PunctualLight.extra: in the Rust struct, not in the WGSL one");
     // A field of another type, though the offsets after it stay (vec2f pads to 16 here).
     let retyped = source.replacen("    env: vec4f,\n", "    env: vec2f,\n", 1);
     assert_ne!(retyped, source);

@@ -48,7 +48,7 @@ pub struct Renderer {
 /// `CompiledMaterial::variant`, samples per pixel, AOVs.
 pub(crate) type MaterialPipelineKey = (u64, u32, crate::Aovs);
 
-/// A material variant's pipeline, its group 2 layout (None: it binds none) and its AOV
+/// A material variant's pipeline, its material group layout (None: it binds none) and its AOV
 /// pipeline (when the AOVs are rendered).
 #[derive(Clone)]
 pub(crate) struct MaterialPipeline {

@@ -60,7 +60,7 @@ struct Targets {
     scene_copy_mips: u32,
     /// The downsample of each mip of the copy after the first: bind group and size.
     scene_copy_chain: Vec<(wgpu::BindGroup, (u32, u32))>,
-    /// Group 3 of refracting materials: the copy, the depth buffer, a sampler.
+    /// The refraction group: the copy, the depth buffer, a sampler.
     refraction_group: wgpu::BindGroup,
     /// The frame uniform and group of each read-back slot: a frame in flight keeps its own.
     frame_buffers: [wgpu::Buffer; 2],
@@ -455,7 +455,7 @@ impl Renderer {
                 multiview_mask: None,
             });
             pass.set_bind_group(interface::frame::GROUP, frame_group, &[]);
-            pass.set_bind_group(interface::object::GROUP, &scene.object_group, &[]);
+            pass.set_vertex_buffer(crate::scene_gpu::INSTANCE_SLOT, scene.objects.slice(..));
             // A full-screen timing covers the frame with its quad: no background under it.
             if scene.view_override.is_none() && self.background.draws_environment() {
                 pass.set_pipeline(&scene.background);
@@ -495,7 +495,7 @@ impl Renderer {
                 multiview_mask: None,
             });
             pass.set_bind_group(interface::frame::GROUP, frame_group, &[]);
-            pass.set_bind_group(interface::object::GROUP, &scene.object_group, &[]);
+            pass.set_vertex_buffer(crate::scene_gpu::INSTANCE_SLOT, scene.objects.slice(..));
             for d in &transmissive {
                 draw(&mut pass, d);
             }
@@ -527,7 +527,7 @@ impl Renderer {
                 multiview_mask: None,
             });
             pass.set_bind_group(interface::frame::GROUP, frame_group, &[]);
-            pass.set_bind_group(interface::object::GROUP, &scene.object_group, &[]);
+            pass.set_vertex_buffer(crate::scene_gpu::INSTANCE_SLOT, scene.objects.slice(..));
             for d in &scene.draws {
                 pass.set_pipeline(&scene.aov_pipelines[d.pipeline]);
                 if let Some(g) = d.material {

@@ -32,7 +32,7 @@ fn punctual_light(l: &Light) -> interface::PunctualLight {
 }
 
 const IDENTITY_OBJECT: interface::Object =
-    interface::Object { model: lacquer_schema::IDENTITY, normal_matrix: lacquer_schema::IDENTITY };
+    interface::Object { model: lacquer_schema::IDENTITY, normal_matrix: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] };
 
 /// The draws of `scene` and the `interface::Object` of every instance, in the order the
 /// draws read them: one instanced draw for all opaque instances of a mesh (a mesh has one
@@ -45,7 +45,7 @@ fn instanced_draws(
 ) -> (Vec<interface::Object>, Vec<Draw>) {
     let object = |t: &lacquer_schema::Mat4| {
         let model = Mat4::from_cols_array_2d(t);
-        let normal = Mat4::from_mat3(Mat3::from_mat4(model).inverse().transpose());
+        let normal = Mat3::from_mat4(model).inverse().transpose();
         interface::Object { model: *t, normal_matrix: normal.to_cols_array_2d() }
     };
     let mut by_mesh: Vec<Vec<&lacquer_schema::Mat4>> = vec![Vec::new(); scene.meshes.len()];
@@ -83,13 +83,12 @@ fn instanced_draws(
     (objects, draws)
 }
 
-/// `interface::VERTEX_ATTRIBUTES` as wgpu reads them.
-const VERTEX_ATTRIBUTES: [wgpu::VertexAttribute; interface::VERTEX_ATTRIBUTES.len()] = {
-    let mut out = [wgpu::VertexAttribute { format: wgpu::VertexFormat::Float32, offset: 0, shader_location: 0 };
-        interface::VERTEX_ATTRIBUTES.len()];
+/// An interface attribute table as wgpu reads it.
+const fn wgpu_attributes<const N: usize>(table: &[interface::VertexAttribute; N]) -> [wgpu::VertexAttribute; N] {
+    let mut out = [wgpu::VertexAttribute { format: wgpu::VertexFormat::Float32, offset: 0, shader_location: 0 }; N];
     let mut i = 0;
-    while i < out.len() {
-        let a = &interface::VERTEX_ATTRIBUTES[i];
+    while i < N {
+        let a = &table[i];
         let format = match a.components {
             2 => wgpu::VertexFormat::Float32x2,
             3 => wgpu::VertexFormat::Float32x3,
@@ -100,13 +99,30 @@ const VERTEX_ATTRIBUTES: [wgpu::VertexAttribute; interface::VERTEX_ATTRIBUTES.le
         i += 1;
     }
     out
-};
+}
 
-const MESH_BUFFERS: [Option<wgpu::VertexBufferLayout<'static>>; 1] = [Some(wgpu::VertexBufferLayout {
-    array_stride: std::mem::size_of::<interface::Vertex>() as u64,
-    step_mode: wgpu::VertexStepMode::Vertex,
-    attributes: &VERTEX_ATTRIBUTES,
-})];
+const VERTEX_ATTRIBUTES: [wgpu::VertexAttribute; interface::VERTEX_ATTRIBUTES.len()] =
+    wgpu_attributes(&interface::VERTEX_ATTRIBUTES);
+const INSTANCE_ATTRIBUTES: [wgpu::VertexAttribute; interface::INSTANCE_ATTRIBUTES.len()] =
+    wgpu_attributes(&interface::INSTANCE_ATTRIBUTES);
+
+/// Slot 0: the mesh's vertices; slot 1: the scene's instances (`interface::Object`), one
+/// element per instance drawn.
+const MESH_BUFFERS: [Option<wgpu::VertexBufferLayout<'static>>; 2] = [
+    Some(wgpu::VertexBufferLayout {
+        array_stride: std::mem::size_of::<interface::Vertex>() as u64,
+        step_mode: wgpu::VertexStepMode::Vertex,
+        attributes: &VERTEX_ATTRIBUTES,
+    }),
+    Some(wgpu::VertexBufferLayout {
+        array_stride: std::mem::size_of::<interface::Object>() as u64,
+        step_mode: wgpu::VertexStepMode::Instance,
+        attributes: &INSTANCE_ATTRIBUTES,
+    }),
+];
+
+/// The instance buffer's slot.
+pub(crate) const INSTANCE_SLOT: u32 = 1;
 
 /// The vertex stage (the prelude's), culling and depth test of a pipeline that draws the
 /// scene's meshes.
@@ -133,14 +149,13 @@ fn mesh_stages(
     (vertex, primitive, depth)
 }
 
-/// Bind group layouts shared by every pipeline: frame (group 0) and object (group 1).
+/// Bind group layouts shared by every pipeline: the frame's (group 0), refraction's.
 pub(crate) struct Layouts {
     pub frame: wgpu::BindGroupLayout,
-    pub object: wgpu::BindGroupLayout,
-    /// Group 3 of refracting materials: the opaque scene's copy, its depth, a sampler;
+    /// The refraction group: the opaque scene's copy, its depth, a sampler;
     /// for one sample per pixel, then for several (`Layouts::refraction`).
     refraction_by_samples: [wgpu::BindGroupLayout; 2],
-    /// Group 2 of a refracting material that binds no texture.
+    /// The material group of a refracting material that binds no texture.
     pub empty: wgpu::BindGroupLayout,
 }
 
@@ -155,11 +170,6 @@ pub(crate) fn binding_type(resource: Resource, multisampled: bool) -> wgpu::Bind
         Resource::Uniform { dynamic_offset, .. } => wgpu::BindingType::Buffer {
             ty: wgpu::BufferBindingType::Uniform,
             has_dynamic_offset: dynamic_offset,
-            min_binding_size: None,
-        },
-        Resource::StorageArray { .. } => wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only: true },
-            has_dynamic_offset: false,
             min_binding_size: None,
         },
         Resource::Texture => wgpu::BindingType::Texture {
@@ -205,15 +215,14 @@ impl Layouts {
     pub fn new(device: &wgpu::Device) -> Self {
         let stages = wgpu::ShaderStages::VERTEX_FRAGMENT;
         let frame = group_layout(device, "frame", &interface::frame::BINDINGS, stages, false);
-        let object = group_layout(device, "object", &interface::object::BINDINGS, stages, false);
         let refraction =
             |multisampled| group_layout(device, "refraction", &interface::refraction::BINDINGS, stages, multisampled);
         let empty =
             device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("no textures"), entries: &[] });
-        Self { frame, object, refraction_by_samples: [refraction(false), refraction(true)], empty }
+        Self { frame, refraction_by_samples: [refraction(false), refraction(true)], empty }
     }
 
-    /// Group 3 of refracting materials for a target of `samples` per pixel: the depth
+    /// The refraction group for a target of `samples` per pixel: the depth
     /// buffer they read is multisampled or not.
     pub fn refraction(&self, samples: u32) -> &wgpu::BindGroupLayout {
         &self.refraction_by_samples[usize::from(samples > 1)]
@@ -224,7 +233,7 @@ pub(crate) struct Draw {
     pub pipeline: usize,
     pub material: Option<usize>,
     pub mesh: usize,
-    /// The elements of `objects` drawn (`@builtin(instance_index)`).
+    /// The elements of `objects` drawn (the instance-rate vertex buffer's range).
     pub instances: std::ops::Range<u32>,
     pub blend: BlendMode,
     /// World-space centre, for back-to-front sorting of blended draws (one instance each).
@@ -242,11 +251,10 @@ pub struct GpuScene {
     pub(crate) pipelines: Vec<wgpu::RenderPipeline>,
     pub(crate) background: wgpu::RenderPipeline,
     pub(crate) material_groups: Vec<wgpu::BindGroup>,
-    /// Kept alive for `object_group`.
-    pub(crate) _objects: wgpu::Buffer,
-    pub(crate) object_group: wgpu::BindGroup,
+    /// Every instance drawn (`interface::Object`), in the order the draws read them.
+    pub(crate) objects: wgpu::Buffer,
     pub(crate) draws: Vec<Draw>,
-    /// Group 2 for refracting materials without textures.
+    /// The material group of refracting materials without textures.
     pub(crate) empty_group: wgpu::BindGroup,
     pub(crate) bounds: ([f32; 3], [f32; 3]),
     /// The scene's punctual lights, or the built-in one when it has none.
@@ -443,7 +451,7 @@ impl Renderer {
         samples: u32,
     ) -> Result<(wgpu::RenderPipeline, Option<wgpu::BindGroupLayout>), RenderError> {
         let device = &self.device;
-        // Group 2 as `interface::material` lays it out.
+        // The material group as `interface::material` lays it out.
         let material_layout = (texture_count > 0 || uniform).then(|| {
             use interface::material;
             let mut entries: Vec<_> = (0..texture_count)
@@ -461,19 +469,18 @@ impl Renderer {
             device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("material"), entries: &entries })
         });
         let refracts = blend == BlendMode::Refraction;
-        // Indexed by group: frame, object, material, refraction (`Layouts`).
+        // Indexed by group: frame, material, refraction (`interface`).
         let groups = [
             Some(&self.layouts.frame),
-            Some(&self.layouts.object),
             Some(material_layout.as_ref().unwrap_or(&self.layouts.empty)),
             Some(self.layouts.refraction(samples)),
         ];
         let count = if refracts {
-            4
-        } else if material_layout.is_some() {
             3
-        } else {
+        } else if material_layout.is_some() {
             2
+        } else {
+            1
         };
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("material"),
@@ -586,10 +593,10 @@ impl Renderer {
         aovs: crate::Aovs,
     ) -> Result<wgpu::RenderPipeline, RenderError> {
         let device = &self.device;
-        let groups = [Some(&self.layouts.frame), Some(&self.layouts.object), material_layout];
+        let groups = [Some(&self.layouts.frame), material_layout];
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("aov"),
-            bind_group_layouts: &groups[..if material_layout.is_some() { 3 } else { 2 }],
+            bind_group_layouts: &groups[..if material_layout.is_some() { 2 } else { 1 }],
             immediate_size: 0,
         });
         let target = |format| Some(wgpu::ColorTargetState { format, blend: None, write_mask: wgpu::ColorWrites::ALL });
@@ -791,18 +798,10 @@ impl Renderer {
 
         let (objects, draws) = instanced_draws(scene, |mesh| material_slots[compiled.index_for_mesh(mesh)]);
         let objects = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("objects"),
-            // A binding may not be empty: one unused element for a scene of no instance.
+            label: Some("instances"),
+            // wgpu binds no empty buffer: one unused element for a scene of no instance.
             contents: if objects.is_empty() { bytemuck::bytes_of(&IDENTITY_OBJECT) } else { bytemuck::cast_slice(&objects) },
-            usage: wgpu::BufferUsages::STORAGE,
-        });
-        let object_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("objects"),
-            layout: &self.layouts.object,
-            entries: &[wgpu::BindGroupEntry {
-                binding: interface::object::OBJECTS.binding,
-                resource: objects.as_entire_binding(),
-            }],
+            usage: wgpu::BufferUsages::VERTEX,
         });
         if scene.lights.len() > interface::MAX_LIGHTS {
             return Err(RenderError::Scene(format!(
@@ -826,8 +825,7 @@ impl Renderer {
             pipelines,
             background,
             material_groups,
-            _objects: objects,
-            object_group,
+            objects,
             draws,
             bounds,
             lights,

@@ -1,8 +1,8 @@
 // Lacquer material shader prelude: the vertex stage and the lighting model's functions.
-// It follows the shader interface's declarations (bind groups 0, 1 and 3, the uniform
-// structs and the vertex input: `interface::declarations`, generated from the Rust types
-// the renderer fills). The generated part after it declares group 2 (the material's
-// textures) and the fragment entry point. Lines between `// #if FEATURE` and
+// It follows the shader interface's declarations (bind groups 0 and 2, the uniform
+// structs, the vertex and instance inputs: `interface::declarations`, generated from the
+// Rust types the renderer fills). The generated part after it declares group 1 (the
+// material's textures) and the fragment entry point. Lines between `// #if FEATURE` and
 // `// #endif` are kept only for materials that use FEATURE (see `features.rs`).
 
 struct VertexOut {
@@ -22,17 +22,17 @@ struct VertexOut {
 }
 
 @vertex
-fn vs_main(v: VertexIn, @builtin(instance_index) instance: u32) -> VertexOut {
+fn vs_main(v: VertexIn, o: ObjectIn) -> VertexOut {
     var out: VertexOut;
-    let object = objects[instance];
-    let world = object.model * vec4f(v.position, 1.0);
+    let model = mat4x4f(o.model_0, o.model_1, o.model_2, o.model_3);
+    let world = model * vec4f(v.position, 1.0);
     out.clip = frame.view_proj * world;
     out.world_pos = world.xyz;
-    out.normal = (object.normal_matrix * vec4f(v.normal, 0.0)).xyz;
+    out.normal = mat3x3f(o.normal_0, o.normal_1, o.normal_2) * v.normal;
     out.uv0 = v.uv0;
     out.uv1 = v.uv1;
 // #if TANGENTS
-    out.tangent = vec4f((object.model * vec4f(v.tangent.xyz, 0.0)).xyz, v.tangent.w);
+    out.tangent = vec4f((model * vec4f(v.tangent.xyz, 0.0)).xyz, v.tangent.w);
 // #endif
     out.uv2 = v.uv2;
     out.uv3 = v.uv3;
