@@ -38,6 +38,8 @@ struct Samples<'a> {
     reads: Vec<(usize, String)>,
     /// Some: values go to the material's uniform, one vec4 each.
     params: Option<Vec<interface::material::Param>>,
+    /// The texture coordinate sets read.
+    uv_sets: [bool; lacquer_schema::UV_SETS as usize],
 }
 
 impl<'a> Samples<'a> {
@@ -81,7 +83,9 @@ impl<'a> Samples<'a> {
             }
         };
         // The importers keep uv_set below `UV_SETS` (the vertex's sets).
-        let base = format!("in.uv{}", binding.uv_set.min(lacquer_schema::UV_SETS - 1));
+        let set = binding.uv_set.min(lacquer_schema::UV_SETS - 1);
+        self.uv_sets[set as usize] = true;
+        let base = format!("in.uv{set}");
         let uv = match &binding.uv_transform {
             None => base.clone(),
             Some(t) => format!(
@@ -360,7 +364,7 @@ pub fn generate_wgsl(
 ) -> Result<Generated, CompileError> {
     let material = &plan.material;
     let params = (constants == Constants::Uniform).then(Vec::new);
-    let mut s = Samples { material, textures, slots: Vec::new(), reads: Vec::new(), params };
+    let mut s = Samples { material, textures, slots: Vec::new(), reads: Vec::new(), params, uv_sets: Default::default() };
     let mut features = Features { refraction: blend == BlendMode::Refraction, ..plan.features.with_layers(&plan.layers) };
     if material.layers.is_empty() {
         return Err(s.error("has no layers".into()));
@@ -511,6 +515,8 @@ pub fn generate_wgsl(
     } else {
         String::new()
     };
+    // The body and the refracted background read all the textures there are.
+    features.uv_sets = s.uv_sets;
     let prelude = specialise(&PRELUDE, &features).map_err(|message| s.error(format!("prelude: {message}")))?;
     let mut w = String::with_capacity(prelude.len() + 4096);
     let mut layer_functions = String::new();

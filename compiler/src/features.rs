@@ -95,6 +95,10 @@ pub struct Features {
     /// always on (`CompileOptions::multiple_scattering`); off only to measure what it
     /// does (the white furnace then loses energy).
     pub multiple_scattering: bool,
+    /// The texture coordinate sets (TEXCOORD_0 ..) the vertex stage passes: those a
+    /// texture of the shader reads (code generation's choice, as `inline_inputs`); every
+    /// set it passes costs each triangle its interpolation.
+    pub uv_sets: [bool; lacquer_schema::UV_SETS as usize],
 }
 
 impl Features {
@@ -121,6 +125,7 @@ impl Features {
         multisampled: true,
         aovs: false,
         multiple_scattering: true,
+        uv_sets: [true; lacquer_schema::UV_SETS as usize],
     };
 
     /// The material's features with the layer-level ones replaced by `layer`'s: what a
@@ -178,6 +183,10 @@ impl Features {
             "MULTISAMPLED" => Some(self.multisampled),
             "AOVS" => Some(self.aovs),
             "MULTIPLE_SCATTERING" => Some(self.multiple_scattering),
+            "UV0" => Some(self.uv_sets[0]),
+            "UV1" => Some(self.uv_sets[1]),
+            "UV2" => Some(self.uv_sets[2]),
+            "UV3" => Some(self.uv_sets[3]),
             _ => None,
         }
     }
@@ -263,7 +272,7 @@ mod tests {
     fn the_prelude_and_the_layer_template_specialise_for_every_feature_set() {
         // `specialise` checks every condition's names and every block's balance whatever
         // the values, so the extremes stand for every feature set.
-        for bits in [0u32, (1 << 19) - 1] {
+        for bits in [0u32, (1 << 20) - 1] {
             let b = |i: u32| bits & (1 << i) != 0;
             let f = Features {
                 diffuse: b(0),
@@ -286,6 +295,7 @@ mod tests {
                 aovs: b(16),
                 multiple_scattering: b(17),
                 vertex_color: b(18),
+                uv_sets: [b(19); lacquer_schema::UV_SETS as usize],
             };
             specialise(&crate::PRELUDE, &f).unwrap();
             specialise(crate::LAYER_TEMPLATE, &f).unwrap();

@@ -39,7 +39,10 @@ fn constant_material_has_no_texture_bindings() {
     // The lighting's samples alone: the DFG LUT, the pre-filtered environment and the
     // irradiance (the layer's functions, which the entry point calls).
     assert_eq!(c.stats.texture_samples, LIGHTING_SAMPLES, "{}", c.wgsl);
-    assert!(!c.wgsl.contains("@group(2)"));
+    assert!(!c.wgsl.contains(&format!("@group({})", lacquer_compiler::interface::material::GROUP)));
+    // No texture: the vertex stage passes no texture coordinates.
+    assert_eq!(c.features.uv_sets, [false; 4]);
+    assert!(!c.wgsl.contains("out.uv0") && c.wgsl.contains("out.world_pos"), "{}", c.wgsl);
     assert!(c.stats.spirv_instructions > 100, "{:?}", c.stats);
     assert_eq!(c.blend, BlendMode::Opaque);
 }
@@ -70,6 +73,13 @@ fn each_textured_parameter_binds_its_texture_once() {
     assert_eq!(bound, vec![0, 1, 2]);
     assert_eq!(c.stats.texture_samples, 3 + LIGHTING_SAMPLES, "{}", c.wgsl);
     assert!(c.wgsl.contains("perturb_normal"));
+    // Every texture reads TEXCOORD_0: only it is passed to the fragment stage.
+    assert_eq!(c.features.uv_sets, [true, false, false, false]);
+    // The normal map reading TEXCOORD_2 instead adds that set, and only it.
+    m.layers.last_mut().unwrap().surface.normal.as_mut().unwrap().uv_set = 2;
+    let c = compile_material(&m, &textures).unwrap();
+    assert_eq!(c.features.uv_sets, [true, false, true, false]);
+    assert!(c.wgsl.contains("out.uv2 = v.uv2;") && !c.wgsl.contains("out.uv1 = v.uv1;"), "{}", c.wgsl);
 }
 
 #[test]

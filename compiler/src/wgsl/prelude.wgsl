@@ -9,13 +9,21 @@ struct VertexOut {
     @builtin(position) clip: vec4f,
     @location(0) world_pos: vec3f,
     @location(1) normal: vec3f,
+// #if UV0
     @location(2) uv0: vec2f,
+// #endif
+// #if UV1
     @location(3) uv1: vec2f,
+// #endif
 // #if TANGENTS
     @location(4) tangent: vec4f,
 // #endif
+// #if UV2
     @location(5) uv2: vec2f,
+// #endif
+// #if UV3
     @location(6) uv3: vec2f,
+// #endif
 // #if VERTEX_COLOR
     @location(7) color: vec4f,
 // #endif
@@ -29,13 +37,21 @@ fn vs_main(v: VertexIn, o: ObjectIn) -> VertexOut {
     out.clip = frame.view_proj * world;
     out.world_pos = world.xyz;
     out.normal = mat3x3f(o.normal_0, o.normal_1, o.normal_2) * v.normal;
+// #if UV0
     out.uv0 = v.uv0;
+// #endif
+// #if UV1
     out.uv1 = v.uv1;
+// #endif
 // #if TANGENTS
     out.tangent = vec4f((model * vec4f(v.tangent.xyz, 0.0)).xyz, v.tangent.w);
 // #endif
+// #if UV2
     out.uv2 = v.uv2;
+// #endif
+// #if UV3
     out.uv3 = v.uv3;
+// #endif
 // #if VERTEX_COLOR
     out.color = v.color;
 // #endif
