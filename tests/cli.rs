@@ -818,9 +818,10 @@ fn compile(asset: &str) -> Compiled {
     Compiled { stats, wgsl: shaders }
 }
 
-/// The `texture_2d` bindings declared in @group(2).
+/// The `texture_2d` bindings declared in the material's group.
 fn material_textures(wgsl: &str) -> usize {
-    wgsl.lines().filter(|l| l.contains("@group(2)") && l.contains("texture_2d")).count()
+    let group = format!("@group({})", lacquer_compiler::interface::material::GROUP);
+    wgsl.lines().filter(|l| l.contains(&group) && l.contains("texture_2d")).count()
 }
 
 #[test]
