@@ -454,3 +454,53 @@ fn the_shader_balls_materialx_variants_have_the_hues_of_their_pictures() {
         }
     }
 }
+
+/// A MaterialX document's XIncludes are followed, each resolved against the folder of the
+/// document that includes it and read under the file-access rule: nested includes give
+/// the material, an include outside the asset's folder is refused (exit 3, naming it), a
+/// cycle is a diagnostic, not a hang.
+#[test]
+fn materialx_xincludes_are_followed_under_the_access_rule() {
+    let dir = tempfile::tempdir().unwrap();
+    let (asset, outside) = (dir.path().join("asset"), dir.path().join("outside"));
+    std::fs::create_dir_all(asset.join("sub")).unwrap();
+    std::fs::create_dir_all(&outside).unwrap();
+    let doc = |body: &str| {
+        format!("<?xml version=\"1.0\"?>\n<materialx version=\"1.39\" xmlns:xi=\"http://www.w3.org/2001/XInclude\">\n{body}\n</materialx>\n")
+    };
+    let include = |href: &str| format!("  <xi:include href=\"{href}\" />");
+    let material = "  <surfacematerial name=\"green\" type=\"material\">\n    <input name=\"surfaceshader\" type=\"surfaceshader\" nodename=\"SR_green\" />\n  </surfacematerial>";
+    let shader = "  <standard_surface name=\"SR_green\" type=\"surfaceshader\">\n    <input name=\"base\" type=\"float\" value=\"1\" />\n    <input name=\"base_color\" type=\"color3\" value=\"0.1, 0.7, 0.2\" />\n    <input name=\"specular_roughness\" type=\"float\" value=\"0.35\" />\n  </standard_surface>";
+    let write = |path: PathBuf, text: String| std::fs::write(path, text).unwrap();
+    // scene.mtlx -> sub/shader.mtlx (the shader) -> sub/more.mtlx (relative to sub/).
+    write(asset.join("scene.mtlx"), doc(&format!("{}\n{material}", include("sub/shader.mtlx"))));
+    write(asset.join("sub/shader.mtlx"), doc(&format!("{}\n{shader}", include("more.mtlx"))));
+    write(asset.join("sub/more.mtlx"), doc(""));
+    let o = lacquer().args(["inspect", "--json"]).arg(asset.join("scene.mtlx")).output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let base = v["materials"][0]["layers"].as_array().and_then(|l| l.last()).cloned().unwrap_or_default();
+    assert_eq!(v["materials"][0]["name"], "green", "{}", text(&o));
+    assert_eq!(base["medium"]["albedo"], serde_json::json!([0.1, 0.7, 0.2]), "{base}");
+    assert!(!text(&o).contains("mtlx-unreadable"), "{}", text(&o));
+
+    // The same chain reaching outside the folder: refused, nothing read from there.
+    write(outside.join("shader.mtlx"), doc(shader));
+    write(asset.join("escape.mtlx"), doc(&format!("{}\n{material}", include("../outside/shader.mtlx"))));
+    let o = lacquer().arg("inspect").arg(asset.join("escape.mtlx")).output().unwrap();
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("../outside/shader.mtlx") && err.contains("outside the asset's folder"), "{err}");
+    // --allow-root takes it in.
+    let o = lacquer().arg("inspect").arg(asset.join("escape.mtlx")).arg("--allow-root").arg(&outside).output().unwrap();
+    assert!(o.status.success() && String::from_utf8_lossy(&o.stdout).contains("`green`"), "{}", text(&o));
+
+    // A cycle: the document's error, at once.
+    write(asset.join("a.mtlx"), doc(&include("b.mtlx")));
+    write(asset.join("b.mtlx"), doc(&include("a.mtlx")));
+    let start = std::time::Instant::now();
+    let o = lacquer().arg("inspect").arg(asset.join("a.mtlx")).output().unwrap();
+    let all = text(&o);
+    assert!(all.contains("mtlx-unreadable") && all.contains("XInclude cycle: a.mtlx -> b.mtlx -> a.mtlx"), "{all}");
+    assert!(start.elapsed().as_secs() < 30, "{:?}", start.elapsed());
+}

@@ -494,14 +494,56 @@ def _sdf_value(v, sdf_type):
     return v
 
 
+# Nested XIncludes followed at most this deep (a document including itself is caught
+# before: it is a cycle).
+MTLX_MAX_INCLUDE_DEPTH = 16
+
+
+def read_text(path, limit=64 << 20):
+    """A document's text: at most `limit` bytes, UTF-8."""
+    with open(path, "rb") as f:
+        data = f.read(limit)
+    return data.decode("utf-8")
+
+
 class MtlxTranslation:
     """One .mtlx document into one anonymous layer; `diags` gets what cannot be mapped."""
 
-    def __init__(self, path, diags):
+    def __init__(self, path, diags, roots=None):
         self.path = path
         self.name = os.path.basename(path)
         self.diags = diags
+        self.roots = roots
         self.layer = Sdf.Layer.CreateAnonymous(self.name + ".usda")
+
+    def include_reader(self, mx):
+        """MaterialX's XInclude hook: each included document resolved against the folder of
+        the one that includes it and read under the file-access rule (a refusal ends the
+        import, as for any file the asset names), cycles and depth over
+        MTLX_MAX_INCLUDE_DEPTH refused with the chain named."""
+        chain = [os.path.realpath(self.path)]
+
+        def read(doc, filename, search_path, options):
+            href = filename.asString()
+            including = chain[-1]
+            found = os.path.join(os.path.dirname(including), href)
+            names = " -> ".join(os.path.basename(c) for c in chain)
+            if not os.path.isfile(found):
+                raise ValueError("XInclude \"%s\" in %s does not resolve (looked for %s)" % (href, including, found))
+            problem = access_refusal(found, self.roots)
+            if problem is not None:
+                raise _refused("MaterialX XInclude (in %s)" % including, href, problem)
+            real = os.path.realpath(found)
+            if real in chain:
+                raise ValueError("XInclude cycle: %s -> %s" % (names, os.path.basename(real)))
+            if len(chain) > MTLX_MAX_INCLUDE_DEPTH:
+                raise ValueError("XIncludes nested deeper than %d: %s" % (MTLX_MAX_INCLUDE_DEPTH, names))
+            chain.append(real)
+            try:
+                mx.readFromXmlString(doc, read_text(real), mx.FileSearchPath(os.path.dirname(real)), options)
+            finally:
+                chain.pop()
+        return read
 
     def warn(self, code, message):
         self.diags.append(["warning", code, self.path, "%s: %s" % (self.name, message)])
@@ -510,9 +552,12 @@ class MtlxTranslation:
         mx, lib = materialx()
         doc = mx.createDocument()
         opts = mx.XmlReadOptions()
-        opts.readXIncludeFunction = None  # every file read goes through the access check
+        # Every file read goes through the access check: XIncludes through include_reader.
+        opts.readXIncludeFunction = self.include_reader(mx)
         try:
-            mx.readFromXmlString(doc, text, mx.FileSearchPath(), opts)
+            mx.readFromXmlString(doc, text, mx.FileSearchPath(os.path.dirname(self.path)), opts)
+        except BridgeError:
+            raise
         except Exception as e:
             self.diags.append(["error", "mtlx-unreadable", self.path,
                                "MaterialX document %s does not parse (%s); it defines no materials, and a prim bound "
@@ -700,17 +745,16 @@ class MtlxTranslation:
         return full
 
 
-def read_mtlx(path, diags):
-    """The anonymous layer translating the .mtlx at `path` (already access-checked)."""
+def read_mtlx(path, diags, roots):
+    """The anonymous layer translating the .mtlx at `path` (already access-checked; the
+    documents it includes are checked against `roots` as they are read)."""
     try:
-        with open(path, "rb") as f:
-            data = f.read(64 << 20)
-        text = data.decode("utf-8")
+        text = read_text(path)
     except (OSError, UnicodeDecodeError) as e:
         diags.append(["error", "mtlx-unreadable", path, "MaterialX document %s cannot be read (%s); it defines no "
                       "materials" % (path, e)])
         return Sdf.Layer.CreateAnonymous(os.path.basename(path) + ".usda")
-    return MtlxTranslation(path, diags).run(text)
+    return MtlxTranslation(path, diags, roots).run(text)
 
 
 def _redirect_list(list_op, anchor_layer, make):
@@ -831,7 +875,7 @@ def mtlx_maker(roots, diags, made):
                 diags.append(["warning", "mtlx-in-package", resolved,
                               "MaterialX document %s is inside a package; only documents on disk are read" % resolved])
                 return None
-            made[resolved] = read_mtlx(resolved, diags)
+            made[resolved] = read_mtlx(resolved, diags, roots)
         return made[resolved]
     return make
 
