@@ -504,3 +504,30 @@ fn materialx_xincludes_are_followed_under_the_access_rule() {
     assert!(all.contains("mtlx-unreadable") && all.contains("XInclude cycle: a.mtlx -> b.mtlx -> a.mtlx"), "{all}");
     assert!(start.elapsed().as_secs() < 30, "{:?}", start.elapsed());
 }
+
+/// A `.usdz` whose stage references `.mtlx` documents packed beside it: they are read from
+/// the package, and so are the textures their node graphs name (the materials as the same
+/// files give on disk: `importer/tests/usd.rs`).
+#[test]
+fn materialx_documents_inside_a_usdz_are_read_from_the_package() {
+    let data = root().join("importer/tests/data/mtlx");
+    let dir = tempfile::tempdir().unwrap();
+    let usdz = dir.path().join("scene.usdz");
+    let files = ["scene.usda", "graph.mtlx", "spaces.mtlx", "checker.png", "flat_normal.png"];
+    let script = "import sys\nfrom pxr import Sdf\nw = Sdf.ZipFileWriter.CreateNew(sys.argv[1])\nfor f in sys.argv[3:]:\n    w.AddFile(sys.argv[2] + '/' + f, f)\nw.Save()\n";
+    let py = lacquer_importer::usd::client::python_candidates().into_iter().next().expect("a Python for usd-core");
+    let o = std::process::Command::new(py).args(["-c", script]).arg(&usdz).arg(&data).args(files).output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let o = lacquer().args(["inspect", "--json"]).arg(&usdz).output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let names: Vec<&str> = v["materials"].as_array().unwrap().iter().filter_map(|m| m["name"].as_str()).collect();
+    assert!(names.contains(&"painted") && names.contains(&"acescg_gltf"), "{names:?}: {}", text(&o));
+    let all = text(&o);
+    assert!(!all.contains("composition-error") && !all.contains("mtlx-in-package"), "{all}");
+    // graph.mtlx's tiledimage: the packed checker.png, decoded (4 x 4).
+    let textures = v["textures"].as_array().unwrap();
+    let checker = textures.iter().find(|t| t["source"].as_str().is_some_and(|s| s.ends_with("scene.usdz[checker.png]")));
+    let checker = checker.unwrap_or_else(|| panic!("no packed checker.png: {textures:?}"));
+    assert_eq!((checker["width"].as_u64(), checker["height"].as_u64()), (Some(4), Some(4)), "{checker}");
+}

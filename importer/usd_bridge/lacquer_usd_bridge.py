@@ -499,10 +499,41 @@ def _sdf_value(v, sdf_type):
 MTLX_MAX_INCLUDE_DEPTH = 16
 
 
+def package_parts(path):
+    """(package, inner path) of a file inside a package (`/a/p.usdz[in/x.mtlx]`), else
+    (None, path)."""
+    if path.endswith("]") and "[" in path:
+        i = path.index("[")
+        return path[:i], path[i + 1:-1]
+    return None, path
+
+
+def sibling(doc, rel):
+    """`rel` against the folder of the document at `doc`, inside its package if it is in one."""
+    package, inner = package_parts(doc)
+    joined = os.path.normpath(os.path.join(os.path.dirname(inner), rel))
+    return joined if package is None else "%s[%s]" % (package, joined.replace(os.sep, "/"))
+
+
+def asset_exists(path):
+    if package_parts(path)[0] is None:
+        return os.path.isfile(path)
+    from pxr import Ar
+    return bool(str(Ar.GetResolver().Resolve(path)))
+
+
 def read_text(path, limit=64 << 20):
-    """A document's text: at most `limit` bytes, UTF-8."""
-    with open(path, "rb") as f:
-        data = f.read(limit)
+    """A document's text, on disk or inside a package (read through Ar): at most `limit`
+    bytes, UTF-8."""
+    if package_parts(path)[0] is None:
+        with open(path, "rb") as f:
+            data = f.read(limit)
+    else:
+        from pxr import Ar
+        asset = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(path))
+        if not asset:
+            raise OSError("not in its package")
+        data = bytes(asset.GetBuffer())[:limit]
     return data.decode("utf-8")
 
 
@@ -521,26 +552,28 @@ class MtlxTranslation:
         the one that includes it and read under the file-access rule (a refusal ends the
         import, as for any file the asset names), cycles and depth over
         MTLX_MAX_INCLUDE_DEPTH refused with the chain named."""
-        chain = [os.path.realpath(self.path)]
+        real_path = lambda p: p if package_parts(p)[0] is not None else os.path.realpath(p)
+        chain = [real_path(self.path)]
 
         def read(doc, filename, search_path, options):
             href = filename.asString()
             including = chain[-1]
-            found = os.path.join(os.path.dirname(including), href)
-            names = " -> ".join(os.path.basename(c) for c in chain)
-            if not os.path.isfile(found):
+            found = sibling(including, href)
+            names = " -> ".join(os.path.basename(package_parts(c)[1]) for c in chain)
+            if not asset_exists(found):
                 raise ValueError("XInclude \"%s\" in %s does not resolve (looked for %s)" % (href, including, found))
-            problem = access_refusal(found, self.roots)
+            # Inside a package, the package file is what the rule checks.
+            problem = access_refusal(package_parts(found)[0] or found, self.roots)
             if problem is not None:
                 raise _refused("MaterialX XInclude (in %s)" % including, href, problem)
-            real = os.path.realpath(found)
+            real = real_path(found)
             if real in chain:
                 raise ValueError("XInclude cycle: %s -> %s" % (names, os.path.basename(real)))
             if len(chain) > MTLX_MAX_INCLUDE_DEPTH:
                 raise ValueError("XIncludes nested deeper than %d: %s" % (MTLX_MAX_INCLUDE_DEPTH, names))
             chain.append(real)
             try:
-                mx.readFromXmlString(doc, read_text(real), mx.FileSearchPath(os.path.dirname(real)), options)
+                mx.readFromXmlString(doc, read_text(real), mx.FileSearchPath(), options)
             finally:
                 chain.pop()
         return read
@@ -555,7 +588,7 @@ class MtlxTranslation:
         # Every file read goes through the access check: XIncludes through include_reader.
         opts.readXIncludeFunction = self.include_reader(mx)
         try:
-            mx.readFromXmlString(doc, text, mx.FileSearchPath(os.path.dirname(self.path)), opts)
+            mx.readFromXmlString(doc, text, mx.FileSearchPath(), opts)
         except BridgeError:
             raise
         except Exception as e:
@@ -729,13 +762,13 @@ class MtlxTranslation:
                 attr.SetInfo("colorSpace", cs)
 
     def filename(self, node, inp, value):
-        """The absolute path of a file input: fileprefix + value, against the document's folder."""
+        """The absolute path of a file input: fileprefix + value, against the document's folder
+        (inside its package, if it is in one)."""
         prefix = inp.getActiveFilePrefix()
-        folder = os.path.dirname(self.path)
-        full = os.path.normpath(os.path.join(folder, prefix + value))
-        if not os.path.exists(full):
-            plain = os.path.normpath(os.path.join(folder, value))
-            if prefix and os.path.exists(plain):
+        full = sibling(self.path, prefix + value)
+        if not asset_exists(full):
+            plain = sibling(self.path, value)
+            if prefix and asset_exists(plain):
                 # usdMtlx ignored fileprefix, and exports for it repeat the prefix in the value.
                 self.diags.append(["info", "mtlx-fileprefix-repeated", self.path,
                                    "%s: node %r input %r: %s does not exist with fileprefix %r, the value alone does; "
@@ -871,10 +904,6 @@ def mtlx_maker(roots, diags, made):
             problem = access_refusal(resolved.split("[", 1)[0], roots)
             if problem is not None:
                 raise _refused("MaterialX document %s (named by %s)" % (anchored, anchor_layer.identifier), asset, problem)
-            if "[" in resolved:
-                diags.append(["warning", "mtlx-in-package", resolved,
-                              "MaterialX document %s is inside a package; only documents on disk are read" % resolved])
-                return None
             made[resolved] = read_mtlx(resolved, diags, roots)
         return made[resolved]
     return make

@@ -541,7 +541,6 @@ pub static IMPORTER_CODES: &[(&str, Rule)] = &[
     ("mtlx-fileprefix-repeated", LAYER_MAPPING_LOSSY),
     ("mtlx-unreadable", IO_ERROR),
     ("mtlx-missing", IO_ERROR),
-    ("mtlx-in-package", IO_ERROR),
 ];
 
 /// Where UsdValidation's rules come from.
