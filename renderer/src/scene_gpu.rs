@@ -31,9 +31,6 @@ fn punctual_light(l: &Light) -> interface::PunctualLight {
     }
 }
 
-const IDENTITY_OBJECT: interface::Object =
-    interface::Object { model: lacquer_schema::IDENTITY, normal_matrix: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] };
-
 /// The draws of `scene` and the `interface::Object` of every instance, in the order the
 /// draws read them: one instanced draw for all opaque instances of a mesh (a mesh has one
 /// material and one winding: mirrored instances draw a flipped copy), one draw per
@@ -61,7 +58,6 @@ fn instanced_draws(
     for mesh in mesh_order {
         let m = &scene.meshes[mesh];
         let (pipeline, material, blend) = slot(m);
-        let local_center = m.positions.iter().fold(Vec3::ZERO, |a, p| a + Vec3::from(*p)) / m.positions.len().max(1) as f32;
         let draw = |first: usize, count: usize, center: Vec3| Draw {
             pipeline,
             material,
@@ -74,6 +70,9 @@ fn instanced_draws(
             draws.push(draw(objects.len(), by_mesh[mesh].len(), Vec3::ZERO));
             objects.extend(by_mesh[mesh].iter().map(|t| object(t)));
         } else {
+            // Only blended draws are sorted, by their centre.
+            let local_center =
+                m.positions.iter().fold(Vec3::ZERO, |a, p| a + Vec3::from(*p)) / m.positions.len().max(1) as f32;
             for t in &by_mesh[mesh] {
                 draws.push(draw(objects.len(), 1, Mat4::from_cols_array_2d(t).transform_point3(local_center)));
                 objects.push(object(t));
@@ -799,8 +798,8 @@ impl Renderer {
         let (objects, draws) = instanced_draws(scene, |mesh| material_slots[compiled.index_for_mesh(mesh)]);
         let objects = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("instances"),
-            // wgpu binds no empty buffer: one unused element for a scene of no instance.
-            contents: if objects.is_empty() { bytemuck::bytes_of(&IDENTITY_OBJECT) } else { bytemuck::cast_slice(&objects) },
+            // Never empty: a scene without an instance to draw has no bounds, refused above.
+            contents: bytemuck::cast_slice(&objects),
             usage: wgpu::BufferUsages::VERTEX,
         });
         if scene.lights.len() > interface::MAX_LIGHTS {
