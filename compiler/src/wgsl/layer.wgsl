@@ -25,20 +25,32 @@ fn prepare_layer_L(l: LayerInputs, v: vec3f, blur: f32) -> LayerShading {
     s.diffuse_albedo = l.albedo * (1.0 - l.metalness) * (1.0 - l.transmittance);
 // #endif
     let dfg = textureSampleLevel(dfg_lut, clamp_sampler, vec2f(s.n_dot_v, s.roughness), 0.0).xy;
+    // The lobe is glTF's mix(dielectric_brdf, metal_brdf, metallic): each end has its
+    // own multiple-scattering compensation, so the directional albedo is the mix of
+    // theirs (one compensation of the mixed F0 is quadratic in metalness, darker).
+    // What the dielectric does not reflect is what the diffuse and the layers below can
+    // use (the metal share passes nothing), so no layer gains energy.
+    s.f0_dielectric = l.f0_dielectric;
+    let lobe = vec3f(dfg.x + dfg.y);
 // #if MULTIPLE_SCATTERING
-    s.energy = vec3f(1.0) + s.f0 * (1.0 / max(dfg.x + dfg.y, 1e-3) - 1.0);
+    let energy_dielectric = vec3f(1.0) + s.f0_dielectric * (1.0 / max(lobe, vec3f(1e-3)) - 1.0);
+    let energy_metal = vec3f(1.0) + l.albedo * (1.0 / max(lobe, vec3f(1e-3)) - 1.0);
 // #endif
 // #if !MULTIPLE_SCATTERING
-    s.energy = vec3f(1.0);
+    let energy_dielectric = vec3f(1.0);
+    let energy_metal = vec3f(1.0);
 // #endif
-    // What the specular lobe does not reflect is what the diffuse and the layers
-    // below can use, so no layer gains energy.
-    s.e_spec = min((s.f0 * dfg.x + vec3f(dfg.y)) * s.energy, vec3f(1.0));
+    s.e_dielectric = min((s.f0_dielectric * dfg.x + vec3f(dfg.y)) * energy_dielectric, vec3f(1.0));
+    let e_metal = min((l.albedo * dfg.x + vec3f(dfg.y)) * energy_metal, vec3f(1.0));
+    s.e_spec = mix(s.e_dielectric, e_metal, l.metalness);
+    // The direct lobe's compensation: what makes its albedo the mix's.
+    s.energy = s.e_spec / max(s.f0 * dfg.x + vec3f(dfg.y), vec3f(1e-4));
 // #if THIN_FILM
     s.thin_film_intensity = clamp(l.thin_film_intensity, 0.0, 1.0);
     s.thin_film_thickness = max(l.thin_film_thickness, 0.0);
     // The lobe's albedo takes the film's offset at the view angle.
     s.e_spec = apply_thin_film(s.e_spec, s.n_dot_v, s.thin_film_thickness, s.thin_film_intensity, s.f0);
+    s.e_dielectric = apply_thin_film(s.e_dielectric, s.n_dot_v, s.thin_film_thickness, s.thin_film_intensity, s.f0_dielectric);
 // #endif
 // #if COVERAGE
     s.opacity = geometric_opacity(s.n_dot_v, l.density, l.thickness);
@@ -47,7 +59,7 @@ fn prepare_layer_L(l: LayerInputs, v: vec3f, blur: f32) -> LayerShading {
     s.opacity = 1.0;
 // #endif
 // #if TRANSMISSION
-    s.passed = s.opacity * transmission_of(vec3f(1.0) - s.e_spec) * l.transmittance;
+    s.passed = s.opacity * transmission_of(vec3f(1.0) - s.e_dielectric) * (l.transmittance * (1.0 - l.metalness));
 // #endif
 // #if TRANSMISSION && ABSORPTION
     s.thickness = max(l.thickness, 0.0);
@@ -98,6 +110,11 @@ fn ibl_layer_L(s: LayerShading, v: vec3f, occlusion: f32) -> Contribution {
         r = reflect(-v, normalize(bent));
     }
 // #endif
+    // A rough lobe's energy leans from the mirror direction towards the normal (the
+    // dominant direction of Lagarde and de Rousiers, Moving Frostbite to PBR, 2014).
+    let lobe_alpha = s.roughness * s.roughness;
+    let towards_mirror = (1.0 - lobe_alpha) * (sqrt(1.0 - lobe_alpha) + lobe_alpha);
+    r = normalize(mix(s.n, r, towards_mirror));
     let mip = s.roughness * (frame.env.x - 1.0);
     var radiance = textureSampleLevel(env_specular, env_sampler, dir_to_equirect(r), mip).rgb * s.e_spec;
 // #if DIFFUSE || SHEEN
@@ -109,7 +126,7 @@ fn ibl_layer_L(s: LayerShading, v: vec3f, occlusion: f32) -> Contribution {
     let behind = textureSampleLevel(env_irradiance, env_sampler, dir_to_equirect(-s.n), 0.0).rgb;
     diffuse_light = mix(irradiance, behind * s.diffuse_transmission_color, s.diffuse_transmission);
 // #endif
-    radiance += s.diffuse_albedo * (vec3f(1.0) - s.e_spec) * diffuse_light;
+    radiance += s.diffuse_albedo * (vec3f(1.0) - s.e_dielectric) * diffuse_light;
 // #endif
 // #if SHEEN
     radiance = radiance * s.sheen_scale + s.sheen_color * s.e_sheen * irradiance;
@@ -162,7 +179,11 @@ fn direct_layer_L(s: LayerShading, v: vec3f, light: LightSample) -> Contribution
         radiance = f * s.energy * (0.5 / (PI * (n_dot_l + s.n_dot_v)));
 // #endif
 // #if DIFFUSE
-        var diff = s.diffuse_albedo * (vec3f(1.0) - f) / PI;
+        var f_dielectric = fresnel_schlick(s.f0_dielectric, max(dot(v, h), 0.0));
+// #if THIN_FILM
+        f_dielectric = apply_thin_film(f_dielectric, max(dot(v, h), 0.0), s.thin_film_thickness, s.thin_film_intensity, s.f0_dielectric);
+// #endif
+        var diff = s.diffuse_albedo * (vec3f(1.0) - f_dielectric) / PI;
 // #if DIFFUSE_TRANSMISSION
         // The transmitted share of the diffuse lobe is lit from behind (below).
         diff *= 1.0 - s.diffuse_transmission;

@@ -132,6 +132,11 @@ struct LayerShading {
     energy: vec3f,
     // Directional albedo of the whole specular lobe.
     e_spec: vec3f,
+    // The dielectric share's F0 and directional albedo: what the diffuse and the
+    // layers below receive is what the dielectric interface passes (glTF's
+    // mix(dielectric_brdf, metal_brdf, metallic); the metal share passes nothing).
+    f0_dielectric: vec3f,
+    e_dielectric: vec3f,
     opacity: f32,
     // What crosses the interface towards the layers below, before absorption.
     passed: Transmission,
