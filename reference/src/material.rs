@@ -122,7 +122,10 @@ pub struct LayerValues {
     pub alpha_b: f32,
     pub density: f32,
     pub thickness: f32,
+    /// The model's albedo: a metal's F0 colour, the colour a dielectric's body shows.
     pub albedo: Vec3,
+    /// The body's single-scattering albedo under its interface (`body_albedo`).
+    pub body: Vec3,
     pub metalness: f32,
     pub ior: f32,
     pub spec_tint: Vec3,
@@ -153,6 +156,49 @@ pub fn absorption_sigma(a: &lacquer_schema::Absorption) -> Vec3 {
 fn any_perpendicular(n: Vec3) -> Vec3 {
     let up = if n.y.abs() > 0.99 { Vec3::X } else { Vec3::Y };
     up.cross(n).normalize()
+}
+
+/// Internal diffuse reflectance of a smooth dielectric interface: the share of
+/// cosine-distributed light from the side of IOR `n_inside` that the interface to
+/// `n_outside` reflects back (total internal reflection included), 2 * integral of
+/// F(mu) mu dmu. Tabulated once over the relative IOR, log-spaced in [1/4, 4].
+fn internal_reflectance(n_inside: f32, n_outside: f32) -> f32 {
+    use std::sync::OnceLock;
+    const N: usize = 512;
+    static TABLE: OnceLock<Vec<f32>> = OnceLock::new();
+    let table = TABLE.get_or_init(|| {
+        (0..N)
+            .map(|i| {
+                let eta = 4f32.powf(2.0 * i as f32 / (N - 1) as f32 - 1.0);
+                const STEPS: usize = 1024;
+                (0..STEPS)
+                    .map(|k| {
+                        let mu = (k as f32 + 0.5) / STEPS as f32;
+                        crate::microsurface::fresnel_dielectric(mu, 1.0 / eta) * mu
+                    })
+                    .sum::<f32>()
+                    * 2.0
+                    / STEPS as f32
+            })
+            .collect()
+    });
+    let x = ((n_inside / n_outside).ln() / 4f32.ln() + 1.0) * 0.5 * (N - 1) as f32;
+    let x = x.clamp(0.0, (N - 1) as f32);
+    let (i, f) = (x.floor() as usize, x.fract());
+    let j = (i + 1).min(N - 1);
+    table[i] + (table[j] - table[i]) * f
+}
+
+/// The model's albedo of a dielectric is the colour its body shows through its own
+/// interface, as glTF's baseColor and the real-time path's albedo x (1 - specular
+/// albedo) mean it. A Lambertian under an interface sends some of its light back down
+/// (internal reflectance r), where it meets its albedo again: its single-scattering
+/// albedo b shows b (1 - r) / (1 - b r) per unit entering. That equals `a` for
+/// b = a / (1 - r + a r): white stays white, and the colour is not the saturated
+/// power series of b (which the random walk alone would make of `a`).
+pub fn body_albedo(a: Vec3, n_body: f32, n_above: f32) -> Vec3 {
+    let r = internal_reflectance(n_body, n_above);
+    a.map(|c| c / (1.0 - r + c * r).max(1e-6))
 }
 
 /// Every layer of `m` at `sp`, outermost first; `n` is the side's shading normal.
@@ -199,6 +245,10 @@ pub fn layer_values(m: &Material, sp: &SurfacePoint, n: Vec3, tex: &TextureSet) 
                 _ => tex.scalar(&l.macro_.density, uv0, uv1).clamp(0.0, 1.0),
             };
             let md = &l.medium;
+            let albedo = tex.color(&md.albedo, uv0, uv1).clamp(Vec3::ZERO, Vec3::ONE);
+            let ior = md.specular.ior.max(1.0);
+            // The interface above the body is this layer's, against the layer above.
+            let n_above = if i == 0 { 1.0 } else { m.layers[i - 1].medium.specular.ior.max(1.0) };
             LayerValues {
                 normal,
                 tangent: t_layer,
@@ -206,9 +256,10 @@ pub fn layer_values(m: &Material, sp: &SurfacePoint, n: Vec3, tex: &TextureSet) 
                 alpha_b: alpha,
                 density,
                 thickness: tex.scalar(&l.macro_.thickness, uv0, uv1).max(0.0),
-                albedo: tex.color(&md.albedo, uv0, uv1).clamp(Vec3::ZERO, Vec3::ONE),
+                albedo,
+                body: body_albedo(albedo, ior, n_above),
                 metalness: tex.scalar(&md.metalness, uv0, uv1).clamp(0.0, 1.0),
-                ior: md.specular.ior.max(1.0),
+                ior,
                 spec_tint: tex.color(&md.specular.color, uv0, uv1).max(Vec3::ZERO),
                 spec_strength: tex.scalar(&md.specular.strength, uv0, uv1).clamp(0.0, 1.0),
                 transmittance: tex.scalar(&md.transmittance, uv0, uv1).clamp(0.0, 1.0),

@@ -10,9 +10,13 @@
 //!   times the sheen colour's maximum and passes the rest, both ways;
 //! * the interface: a GGX microsurface (microsurface.rs), a conductor of F0 = albedo
 //!   with probability metalness, else a dielectric of relative IOR medium over above;
+//!   like coverage, the choice is made once per path and layer, so the layer is the
+//!   mix of a metal and a dielectric layer (glTF's mix(dielectric_brdf, metal_brdf,
+//!   metallic)), not a surface whose every bounce is metal by chance;
 //! * the body, just under the interface: with probability 1 - transmittance a
-//!   Lambertian scatterer of the albedo (its diffuse transmission share goes through it,
-//!   tinted), else light passes into
+//!   Lambertian scatterer (its diffuse transmission share goes through it, tinted) of
+//!   the single-scattering albedo that shows the model's albedo through the interface
+//!   (`material::body_albedo`), else light passes into
 //! * the medium: Beer-Lambert absorption over the path length through its thickness,
 //!   and its scattering, a GGX-shaped lobe around the direction whose roughness is the
 //!   scattering times the distance travelled (light turned back past the layer's plane
@@ -83,17 +87,19 @@ fn perturb(axis: Vec3, alpha: f32, rng: &mut Rng) -> Vec3 {
 pub enum Connection {
     /// Sheen reflection at the top of `layer`, seen from `v`.
     Sheen { layer: usize, v: Vec3 },
-    /// Interface reflection of `layer` from above, seen from `v`.
-    Reflect { layer: usize, v: Vec3 },
+    /// Interface reflection of `layer` from above, seen from `v`; `metal`: the walk's
+    /// choice for the layer's interface (None: not made yet, the mix is evaluated).
+    Reflect { layer: usize, v: Vec3, metal: Option<bool> },
     /// Interface transmission of `layer` from below, for a path travelling along `u`;
     /// `chain` when the path's last scattering was a body below (see `Chain`).
-    Transmit { layer: usize, u: Vec3, chain: Option<Chain> },
+    Transmit { layer: usize, u: Vec3, chain: Option<Chain>, metal: Option<bool> },
     /// A scattering under the topmost covered layer, seen from `v`: the body of `layer`
     /// (Lambertian, up) or, `at_interface`, its interface's reflection from above. The
     /// light's path down to it is sampled from the light's side (through the interfaces
     /// above, smooth ones too), so a base under a clear coat is lit directly. `covered`:
-    /// the walk's coverage choices above (bit i: layer i covered).
-    FromLight { layer: usize, v: Vec3, covered: u64, at_interface: bool },
+    /// the walk's coverage choices above (bit i: layer i covered); `metal`, its metal
+    /// choices for the interfaces down to `layer`.
+    FromLight { layer: usize, v: Vec3, covered: u64, metal: Choices, at_interface: bool },
     /// The substrate's diffuse transmission out of the back of a thin-walled surface.
     Back,
 }
@@ -109,6 +115,40 @@ pub enum Connection {
 pub struct Chain {
     pub below: f32,
     pub above: f32,
+}
+
+/// A walk's metal-or-dielectric choices for the layers' interfaces (bit i: layer i).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Choices {
+    pub decided: u64,
+    pub metal: u64,
+}
+
+impl Choices {
+    fn of(metal: &[Option<bool>], upto: usize) -> Self {
+        let mut c = Choices::default();
+        for (i, m) in metal.iter().enumerate().take(upto.min(63) + 1) {
+            if let Some(m) = m {
+                c.decided |= 1 << i;
+                c.metal |= u64::from(*m) << i;
+            }
+        }
+        c
+    }
+
+    fn get(&self, i: usize) -> Option<bool> {
+        (i < 64 && self.decided & (1 << i) != 0).then(|| self.metal & (1 << i) != 0)
+    }
+}
+
+/// The weights of the conductor and the dielectric in an interface's BSDF, for the
+/// walk's choice: the mix while it is open, else the one it made.
+fn interface_weights(metal: Option<bool>, metalness: f32) -> (f32, f32) {
+    match metal {
+        None => (metalness, 1.0 - metalness),
+        Some(true) => (1.0, 0.0),
+        Some(false) => (0.0, 1.0),
+    }
 }
 
 /// What a connection found towards a light direction.
@@ -178,6 +218,7 @@ enum At {
 struct Walk<'s, 'a> {
     s: &'s Stack<'a>,
     covered: Vec<Option<bool>>,
+    metal: Vec<Option<bool>>,
     d: Vec3,
     n_cur: f32,
     w: Rgb,
@@ -234,7 +275,7 @@ impl Stack<'_> {
                 let f = sheen::brdf_cos(ly.sheen_roughness, nv, nl, n.dot(h)) * sheen::energy_scale(ly.sheen_roughness, nv);
                 found(ly.sheen_color * f, nl / std::f32::consts::PI)
             }
-            Connection::Reflect { layer, v } => {
+            Connection::Reflect { layer, v, metal } => {
                 let ly = &self.layers[layer];
                 if l.dot(self.n) <= 0.0 {
                     return none;
@@ -246,18 +287,13 @@ impl Stack<'_> {
                 }
                 let m = Self::micro(ly);
                 let eta = ly.ior / self.n_above_top(layer);
-                let mut out = Rgb::ZERO;
-                if ly.metalness > 0.0 {
-                    out += m.conductor_eval(vl, ll, &Self::conductor(ly), rng) * ly.metalness;
-                }
-                if ly.metalness < 1.0 {
-                    out += m.dielectric_eval(vl, ll, eta, &Self::dielectric(ly), rng) * (1.0 - ly.metalness);
-                }
+                let out = Self::reflection(ly, &m, vl, ll, eta, metal, rng);
                 found(out * (1.0 - Self::sheen_q(ly, ll.z)), m.reflection_pdf(vl, ll))
             }
-            Connection::Transmit { layer, u, chain } => {
+            Connection::Transmit { layer, u, chain, metal } => {
                 let ly = &self.layers[layer];
-                if l.dot(self.n) <= 0.0 || ly.metalness >= 1.0 {
+                let (_, dielectric) = interface_weights(metal, ly.metalness);
+                if l.dot(self.n) <= 0.0 || dielectric <= 0.0 {
                     return none;
                 }
                 let f = Frame::new(ly.normal, ly.tangent);
@@ -267,12 +303,12 @@ impl Stack<'_> {
                 }
                 let m = Self::micro(ly);
                 let eta = ly.ior / self.n_above_top(layer);
-                let t = m.dielectric_eval(wi, ll, eta, &Self::dielectric(ly), rng) * (1.0 - ly.metalness);
+                let t = m.dielectric_eval(wi, ll, eta, &Self::dielectric(ly), rng) * dielectric;
                 let ratio = chain.map_or(0.0, |c| finite_ratio(c.above * m.transmission_pdf(ll, wi, eta), c.below));
                 Found { f: t * (1.0 - Self::sheen_q(ly, ll.z)), pdf: m.transmission_pdf(wi, ll, eta), ratio }
             }
-            Connection::FromLight { layer, v, covered, at_interface } => {
-                self.walk_from_light(layer, v, covered, at_interface, l, rng).unwrap_or(none)
+            Connection::FromLight { layer, v, covered, metal, at_interface } => {
+                self.walk_from_light(layer, v, covered, metal, at_interface, l, rng).unwrap_or(none)
             }
             Connection::Back => {
                 let ly = self.layers.last().expect("a stack has layers");
@@ -280,7 +316,7 @@ impl Stack<'_> {
                 if cos <= 0.0 {
                     return none;
                 }
-                let mut t = ly.albedo * ly.diffuse_transmission_color * (ly.diffuse_transmission * cos / std::f32::consts::PI);
+                let mut t = ly.body * ly.diffuse_transmission_color * (ly.diffuse_transmission * cos / std::f32::consts::PI);
                 if ly.thickness > 0.0 {
                     t *= (-ly.sigma * (ly.thickness / cos)).exp();
                 }
@@ -297,6 +333,7 @@ impl Stack<'_> {
         layer: usize,
         v: Vec3,
         covered: u64,
+        metal: Choices,
         at_interface: bool,
         l: Vec3,
         rng: &mut Rng,
@@ -321,7 +358,8 @@ impl Stack<'_> {
             }
             let f = Frame::new(ly.normal, ly.tangent);
             let a = f.local(-travel);
-            if a.z <= 0.0 || ly.metalness >= 1.0 {
+            let (_, dielectric) = interface_weights(metal.get(i), ly.metalness);
+            if a.z <= 0.0 || dielectric <= 0.0 {
                 return None;
             }
             let m = Self::micro(ly);
@@ -330,7 +368,7 @@ impl Stack<'_> {
             if b.z >= 0.0 {
                 return None;
             }
-            w *= ws * (1.0 - ly.metalness) * (a.z / (eta * eta * -b.z));
+            w *= ws * dielectric * (a.z / (eta * eta * -b.z));
             p_above *= m.transmission_pdf(a, b, eta);
             let back = m.transmission_pdf(b, a, eta);
             if first {
@@ -365,13 +403,7 @@ impl Stack<'_> {
             }
             let m = Self::micro(ly);
             let eta = ly.ior / n_above;
-            let mut out = Rgb::ZERO;
-            if ly.metalness > 0.0 {
-                out += m.conductor_eval(vl, ul, &Self::conductor(ly), rng) * ly.metalness;
-            }
-            if ly.metalness < 1.0 {
-                out += m.dielectric_eval(vl, ul, eta, &Self::dielectric(ly), rng) * (1.0 - ly.metalness);
-            }
+            let out = Self::reflection(ly, &m, vl, ul, eta, metal.get(layer), rng);
             let p_vertex = m.reflection_pdf(vl, ul);
             return Some(Found { f: out * w, pdf: pdf_exit, ratio: finite_ratio(p_above, p_vertex * p_below) });
         }
@@ -380,8 +412,22 @@ impl Stack<'_> {
             return None;
         }
         let p_body = cos / std::f32::consts::PI;
-        let f = ly.albedo * ((1.0 - ly.diffuse_transmission) * cos / std::f32::consts::PI) * w;
+        let f = ly.body * ((1.0 - ly.diffuse_transmission) * cos / std::f32::consts::PI) * w;
         Some(Found { f, pdf: pdf_exit, ratio: finite_ratio(p_above, p_body * p_below) })
+    }
+
+    /// An interface's reflection (BSDF x cos) between the local directions `v` and `l`,
+    /// for the walk's metal choice.
+    fn reflection(ly: &LayerValues, m: &Micro, v: Vec3, l: Vec3, eta: f32, metal: Option<bool>, rng: &mut Rng) -> Rgb {
+        let (conductor, dielectric) = interface_weights(metal, ly.metalness);
+        let mut out = Rgb::ZERO;
+        if conductor > 0.0 {
+            out += m.conductor_eval(v, l, &Self::conductor(ly), rng) * conductor;
+        }
+        if dielectric > 0.0 {
+            out += m.dielectric_eval(v, l, eta, &Self::dielectric(ly), rng) * dielectric;
+        }
+        out
     }
 
     /// IOR above the topmost covered layer's interface: air (every layer above is a hole).
@@ -396,6 +442,7 @@ impl Stack<'_> {
         let mut w = Walk {
             s: self,
             covered: vec![None; n],
+            metal: vec![None; n],
             d,
             n_cur: if from_top { 1.0 } else { self.n_exit },
             w: Rgb::ONE,
@@ -552,15 +599,17 @@ impl Walk<'_, '_> {
         let l = &self.s.layers[i];
         let topmost = self.topmost(i);
         if topmost {
+            let metal = self.metal[i];
             let c = if down {
-                Connection::Reflect { layer: i, v: -self.d }
+                Connection::Reflect { layer: i, v: -self.d, metal }
             } else {
-                Connection::Transmit { layer: i, u: self.d, chain: self.chain }
+                Connection::Transmit { layer: i, u: self.d, chain: self.chain, metal }
             };
             connect(self.w, c, rng);
         } else if down && i < 64 {
             let covered = (0..i).filter(|&j| self.covered[j] == Some(true)).fold(0u64, |m, j| m | 1 << j);
-            connect(self.w, Connection::FromLight { layer: i, v: -self.d, covered, at_interface: true }, rng);
+            let metal = Choices::of(&self.metal, i);
+            connect(self.w, Connection::FromLight { layer: i, v: -self.d, covered, metal, at_interface: true }, rng);
         }
         // A reflection from above under the topmost layer starts a chain.
         let starts_chain = down && !topmost && i < 64;
@@ -570,7 +619,8 @@ impl Walk<'_, '_> {
         let wi = f.local(-self.d);
         let m = Stack::micro(l);
         let n_above = self.s.n_above(&self.covered, i);
-        if rng.f() < l.metalness {
+        let metal = *self.metal[i].get_or_insert_with(|| rng.f() < l.metalness);
+        if metal {
             // Metal reflects, from whichever side it is met.
             let flip = if wi.z < 0.0 { -1.0 } else { 1.0 };
             let wi_side = Vec3::new(wi.x, wi.y, wi.z * flip);
@@ -652,14 +702,15 @@ impl Walk<'_, '_> {
         }
         if down && i < 64 {
             let covered = (0..i).filter(|&j| self.covered[j] == Some(true)).fold(0u64, |m, j| m | 1 << j);
-            connect(self.w, Connection::FromLight { layer: i, v: -self.d, covered, at_interface: false }, rng);
+            let metal = Choices::of(&self.metal, i);
+            connect(self.w, Connection::FromLight { layer: i, v: -self.d, covered, metal, at_interface: false }, rng);
         }
         // Lambertian, about the layer's normal on the side it leaves by.
         let transmit = rng.f() < l.diffuse_transmission;
         let up = down != transmit;
         let n = if up { l.normal } else { -l.normal };
         self.d = Frame::new(n, l.tangent).world(cosine_sample(rng.f(), rng.f()));
-        self.w *= if transmit { l.albedo * l.diffuse_transmission_color } else { l.albedo };
+        self.w *= if transmit { l.body * l.diffuse_transmission_color } else { l.body };
         if !self.side_ok(up) {
             return ABSORBED;
         }
@@ -712,6 +763,7 @@ mod tests {
             density: 1.0,
             thickness: 0.0,
             albedo: Vec3::ONE,
+            body: Vec3::ONE,
             metalness: 0.0,
             ior: 1.5,
             spec_tint: Vec3::ONE,
@@ -768,6 +820,65 @@ mod tests {
                 eprintln!("{name} at cos {cos}: {a:.4}");
                 if (a - 1.0).abs() > 0.005 {
                     bad.push(format!("{name} at cos {cos}: {a:.4}"));
+                }
+            }
+        }
+        assert!(bad.is_empty(), "{bad:?}");
+    }
+
+    /// A half-metal layer is the mix of its metal and its dielectric ends (glTF's
+    /// mix(dielectric_brdf, metal_brdf, metallic)): its albedo is the mean of theirs.
+    /// Choosing metal at every bounce instead darkens the mix (light under the
+    /// interface crosses it twice and meets metal from below): 0.15 lower at 0.5.
+    #[test]
+    fn a_half_metal_is_the_mix_of_its_ends() {
+        let stack = |m: f32| {
+            vec![layer(|l| {
+                (l.alpha_t, l.alpha_b) = (0.5, 0.5);
+                l.albedo = Vec3::splat(0.8);
+                l.body = crate::material::body_albedo(l.albedo, 1.5, 1.0);
+                l.metalness = m;
+            })]
+        };
+        let mut bad = Vec::new();
+        for cos in [0.9f32, 0.4] {
+            let (a0, a1) = (albedo(&stack(0.0), cos), albedo(&stack(1.0), cos));
+            for m in [0.25f32, 0.5, 0.75] {
+                let expected = a0 + (a1 - a0) * m;
+                let got = albedo(&stack(m), cos);
+                eprintln!("metalness {m} at cos {cos}: {got:.4} (mix of the ends {expected:.4})");
+                if (got - expected).abs() > 0.01 {
+                    bad.push(format!("metalness {m} at cos {cos}: {got:.4} against {expected:.4}"));
+                }
+            }
+        }
+        assert!(bad.is_empty(), "{bad:?}");
+    }
+
+    /// A grey dielectric shows its albedo through its interface: what the stack returns
+    /// is the interface's reflection plus albedo x what it lets in (the real-time path's
+    /// albedo x (1 - specular albedo)), not the darker power series the walk makes of a
+    /// body of that albedo. Tells the two apart by 0.2.
+    #[test]
+    fn a_dielectric_shows_its_albedo_through_its_interface() {
+        let smooth = |a: f32, body: f32| {
+            vec![layer(|l| {
+                (l.alpha_t, l.alpha_b) = (0.0009, 0.0009);
+                l.albedo = Vec3::splat(a);
+                l.body = Vec3::splat(body);
+            })]
+        };
+        let mut bad = Vec::new();
+        for a in [0.2f32, 0.5, 0.8] {
+            let body = crate::material::body_albedo(Vec3::splat(a), 1.5, 1.0).x;
+            for cos in [0.9f32, 0.5] {
+                let f = crate::microsurface::fresnel_dielectric(cos, 1.5);
+                let expected = f + (1.0 - f) * a;
+                let got = albedo(&smooth(a, body), cos);
+                let uninverted = albedo(&smooth(a, a), cos);
+                eprintln!("albedo {a} at cos {cos}: {got:.4} (expected {expected:.4}; body = albedo gives {uninverted:.4})");
+                if (got - expected).abs() > 0.01 {
+                    bad.push(format!("albedo {a} at cos {cos}: {got:.4} against {expected:.4}"));
                 }
             }
         }

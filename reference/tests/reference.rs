@@ -224,7 +224,31 @@ fn display_error(a: &[[f32; 3]], b: &[[f32; 3]]) -> f32 {
     d / (3 * a.len()) as f32
 }
 
-/// The low-sample render's own noise keeps it under the bar; the same scene with every
+/// The largest difference between the mean display values (sRGB, clamped) of the two
+/// images' 8x8-pixel tiles: averaging a tile keeps a wrong term's bias and divides the
+/// noise by 8.
+fn tile_error(a: &[[f32; 3]], b: &[[f32; 3]]) -> f32 {
+    const TILE: usize = 8;
+    let side = SIZE as usize;
+    let mut worst = 0.0f32;
+    for ty in 0..side / TILE {
+        for tx in 0..side / TILE {
+            for c in 0..3 {
+                let mut d = 0.0f32;
+                for y in ty * TILE..(ty + 1) * TILE {
+                    for x in tx * TILE..(tx + 1) * TILE {
+                        let i = y * side + x;
+                        d += lacquer_reference::display(a[i][c]) - lacquer_reference::display(b[i][c]);
+                    }
+                }
+                worst = worst.max((d / (TILE * TILE) as f32).abs());
+            }
+        }
+    }
+    worst
+}
+
+/// The low-sample render's own noise keeps it under the bars; the same scene with every
 /// dielectric's IOR at 1.8 instead of 1.5 (a Fresnel term off: F0 0.082 for 0.04) does not.
 #[test]
 fn low_sample_render_matches_the_converged_reference() {
@@ -233,15 +257,25 @@ fn low_sample_render_matches_the_converged_reference() {
     let (scene, lights) = feature_scene(1.5);
     let low = render_scene(&scene, &env, &lights, SIZE, &settings(LOW_SPP, 7));
     let error = display_error(&low.rgb, &converged);
-    eprintln!("{LOW_SPP} spp against {CONVERGED_SPP} spp: mean display error {error:.4}, noise {:.4}", low.noise);
-    // Between the two: 128 spp measured 0.0038 against the converged, IOR 1.8 0.0076.
+    let tiles = tile_error(&low.rgb, &converged);
+    eprintln!(
+        "{LOW_SPP} spp against {CONVERGED_SPP} spp: mean display error {error:.4} (noise {:.4}), worst tile {tiles:.4}",
+        low.noise
+    );
+    // Measured: 128 spp 0.0043 per pixel, worst tile 0.0104; IOR 1.8 0.0046 per pixel
+    // (its noise hides it there) but worst tile 0.0303.
     const BAR: f32 = 0.0055;
+    const TILE_BAR: f32 = 0.018;
     assert!(error < BAR, "{LOW_SPP} spp is {error} from the converged reference (bar {BAR})");
+    assert!(tiles < TILE_BAR, "{LOW_SPP} spp: a tile is {tiles} from the converged reference (bar {TILE_BAR})");
     let (wrong, lights) = feature_scene(1.8);
     let wrong = render_scene(&wrong, &env, &lights, SIZE, &settings(LOW_SPP, 7));
-    let wrong_error = display_error(&wrong.rgb, &converged);
-    eprintln!("IOR 1.8 against the converged 1.5: {wrong_error:.4}");
-    assert!(wrong_error > BAR, "IOR 1.8 passes as 1.5: {wrong_error} < {BAR}");
+    let wrong_tiles = tile_error(&wrong.rgb, &converged);
+    eprintln!(
+        "IOR 1.8 against the converged 1.5: mean display error {:.4}, worst tile {wrong_tiles:.4}",
+        display_error(&wrong.rgb, &converged)
+    );
+    assert!(wrong_tiles > TILE_BAR, "IOR 1.8 passes as 1.5: worst tile {wrong_tiles} < {TILE_BAR}");
 }
 
 /// Writes tests/data/features_96.exr: `LACQUER_BLESS=1 cargo test -p
