@@ -43,13 +43,19 @@ fn prepare_layer_L(l: LayerInputs, v: vec3f, blur: f32) -> LayerShading {
     s.e_dielectric = min((s.f0_dielectric * dfg.x + vec3f(dfg.y)) * energy_dielectric, vec3f(1.0));
     let e_metal = min((l.albedo * dfg.x + vec3f(dfg.y)) * energy_metal, vec3f(1.0));
     s.e_spec = mix(s.e_dielectric, e_metal, l.metalness);
-    // The direct lobe's compensation: what makes its albedo the mix's.
-    s.energy = s.e_spec / max(s.f0 * dfg.x + vec3f(dfg.y), vec3f(1e-4));
+    // Single scattering of the mixed F0 is the mix of the ends' (linear in F0); the
+    // rest of the albedo is the compensation, lit as a diffuse-shaped lobe (the
+    // multiple-scattering lobe of Fdez-Aguera 2019 for IBL and Kulla and Conty 2017's
+    // view-dependent half for lights): scaling the single lobe instead puts the
+    // energy into the highlight (against the reference renderer, the grid's local
+    // FLIP went from 0.155 to 0.133 with this).
+    s.e_multiple = max(s.e_spec - (s.f0 * dfg.x + vec3f(dfg.y)), vec3f(0.0));
 // #if THIN_FILM
     s.thin_film_intensity = clamp(l.thin_film_intensity, 0.0, 1.0);
     s.thin_film_thickness = max(l.thin_film_thickness, 0.0);
     // The lobe's albedo takes the film's offset at the view angle.
     s.e_spec = apply_thin_film(s.e_spec, s.n_dot_v, s.thin_film_thickness, s.thin_film_intensity, s.f0);
+    s.e_multiple = min(s.e_multiple, s.e_spec);
     s.e_dielectric = apply_thin_film(s.e_dielectric, s.n_dot_v, s.thin_film_thickness, s.thin_film_intensity, s.f0_dielectric);
 // #endif
 // #if COVERAGE
@@ -116,10 +122,9 @@ fn ibl_layer_L(s: LayerShading, v: vec3f, occlusion: f32) -> Contribution {
     let towards_mirror = (1.0 - lobe_alpha) * (sqrt(1.0 - lobe_alpha) + lobe_alpha);
     r = normalize(mix(s.n, r, towards_mirror));
     let mip = s.roughness * (frame.env.x - 1.0);
-    var radiance = textureSampleLevel(env_specular, env_sampler, dir_to_equirect(r), mip).rgb * s.e_spec;
-// #if DIFFUSE || SHEEN
     let irradiance = textureSampleLevel(env_irradiance, env_sampler, dir_to_equirect(s.n), 0.0).rgb;
-// #endif
+    var radiance = textureSampleLevel(env_specular, env_sampler, dir_to_equirect(r), mip).rgb * (s.e_spec - s.e_multiple)
+        + irradiance * s.e_multiple;
 // #if DIFFUSE
     var diffuse_light = irradiance;
 // #if DIFFUSE_TRANSMISSION
@@ -170,13 +175,13 @@ fn direct_layer_L(s: LayerShading, v: vec3f, light: LightSample) -> Contribution
         dv = d_ggx_anisotropic(n_dot_h, dot(s.aniso_t, h), dot(s.aniso_b, h), s.at, s.ab)
             * v_smith_ggx_anisotropic(s, dot(s.aniso_t, v), dot(s.aniso_b, v), dot(s.aniso_t, light.l), dot(s.aniso_b, light.l), n_dot_l);
 // #endif
-        radiance = f * dv * s.energy;
+        radiance = f * dv + s.e_multiple / PI;
 // #endif
 // #if !SPECULAR
         // GGX at alpha = 1 in closed form: D = 1 / pi, V = 1 / (2 (N.L + N.V))
         // (passes::ROUGH_SPECULAR).
         let f = fresnel_schlick(s.f0, max(dot(v, h), 0.0));
-        radiance = f * s.energy * (0.5 / (PI * (n_dot_l + s.n_dot_v)));
+        radiance = f * (0.5 / (PI * (n_dot_l + s.n_dot_v))) + s.e_multiple / PI;
 // #endif
 // #if DIFFUSE
         var f_dielectric = fresnel_schlick(s.f0_dielectric, max(dot(v, h), 0.0));

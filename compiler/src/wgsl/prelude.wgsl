@@ -128,10 +128,11 @@ struct LayerShading {
     alpha: f32,
     f0: vec3f,
     diffuse_albedo: vec3f,
-    // Multiple-scattering compensation of the specular lobe.
-    energy: vec3f,
-    // Directional albedo of the whole specular lobe.
+    // Directional albedo of the whole specular lobe, and the share of it that the
+    // multiple-scattering compensation adds (light scattered more than once between
+    // the microfacets leaves spread out, not along the single-scattering lobe).
     e_spec: vec3f,
+    e_multiple: vec3f,
     // The dielectric share's F0 and directional albedo: what the diffuse and the
     // layers below receive is what the dielectric interface passes (glTF's
     // mix(dielectric_brdf, metal_brdf, metallic); the metal share passes nothing).
