@@ -110,7 +110,7 @@ impl Context<'_> {
             if from_top {
                 radiance += throughput * self.textures.color(&m.emission, sp.uv0, sp.uv1);
             }
-            let layers = layer_values(m, &sp, n, &self.textures);
+            let layers = layer_values(m, &sp, n, ng, -d, &self.textures);
             let substrate = layers.last().expect("materials have layers");
             let is_volume = substrate.transmittance > 0.0 && substrate.thickness > 0.0;
             let stack = Stack { layers: &layers, n, n_exit: if is_volume { substrate.ior } else { 1.0 }, volume: is_volume };

@@ -201,8 +201,32 @@ pub fn body_albedo(a: Vec3, n_body: f32, n_above: f32) -> Vec3 {
     a.map(|c| c / (1.0 - r + c * r).max(1e-6))
 }
 
-/// Every layer of `m` at `sp`, outermost first; `n` is the side's shading normal.
-pub fn layer_values(m: &Material, sp: &SurfacePoint, n: Vec3, tex: &TextureSet) -> Vec<LayerValues> {
+/// A mapped normal bent just enough that the mirror direction of `wi` (towards the
+/// viewer) stays above the geometric surface `ng`, as Cycles' bump-map correction
+/// does: a normal map tilted away from the viewer otherwise sends every path under the
+/// surface, a black patch no real-time shader (which clamps N.V) shows.
+pub fn valid_reflection_normal(ng: Vec3, wi: Vec3, n: Vec3) -> Vec3 {
+    let iz = wi.dot(ng);
+    let threshold = (0.9 * iz).min(0.01);
+    let r = n * (2.0 * n.dot(wi)) - wi;
+    if iz <= 0.0 || r.dot(ng) >= threshold {
+        return n;
+    }
+    // In the plane of ng and n: the normal whose reflection of wi rises `threshold`
+    // above the surface, the root nearer n.
+    let x = (n - ng * n.dot(ng)).normalize_or(any_perpendicular(ng));
+    let ix = wi.dot(x);
+    let a = ix * ix + iz * iz;
+    let b = 2.0 * (a + iz * threshold);
+    let c = (threshold + iz) * (threshold + iz);
+    let root = (b * b - 4.0 * a * c).max(0.0).sqrt();
+    let nz2 = 0.25 * if ix < 0.0 { b + root } else { b - root } / a.max(1e-12);
+    (x * (1.0 - nz2).max(0.0).sqrt() + ng * nz2.max(0.0).sqrt()).normalize_or(ng)
+}
+
+/// Every layer of `m` at `sp`, outermost first; `n` is the side's shading normal, `ng`
+/// the geometric normal on the same side and `wi` the direction back to the viewer.
+pub fn layer_values(m: &Material, sp: &SurfacePoint, n: Vec3, ng: Vec3, wi: Vec3, tex: &TextureSet) -> Vec<LayerValues> {
     let (uv0, uv1) = (sp.uv0, sp.uv1);
     let last = m.layers.len().saturating_sub(1);
     // The tangent frame of the mesh (glTF: bitangent = cross(n, t) * w).
@@ -220,7 +244,7 @@ pub fn layer_values(m: &Material, sp: &SurfacePoint, n: Vec3, tex: &TextureSet) 
                 if has_tangent {
                     let s = tex.read(b, uv0, uv1).truncate() * 2.0 - Vec3::ONE;
                     let mapped = tangent * (s.x * b.factor) + bitangent * (s.y * b.factor) + n * s.z;
-                    normal = mapped.normalize_or(n);
+                    normal = valid_reflection_normal(ng, wi, mapped.normalize_or(n));
                 }
             }
             let r = tex.scalar(&l.surface.roughness, uv0, uv1).clamp(MIN_ROUGHNESS, 1.0);
@@ -247,8 +271,11 @@ pub fn layer_values(m: &Material, sp: &SurfacePoint, n: Vec3, tex: &TextureSet) 
             let md = &l.medium;
             let albedo = tex.color(&md.albedo, uv0, uv1).clamp(Vec3::ZERO, Vec3::ONE);
             let ior = md.specular.ior.max(1.0);
-            // The interface above the body is this layer's, against the layer above.
-            let n_above = if i == 0 { 1.0 } else { m.layers[i - 1].medium.specular.ior.max(1.0) };
+            // The body's light leaves into air whatever coats lie above: across parallel
+            // interfaces the escape cone is air's (Snell), and through a coat's holes the
+            // body's own interface meets air. Against the coat's IOR instead, a coated or
+            // partly coated body came out a third darker than the same body bare.
+            let n_outside = 1.0;
             LayerValues {
                 normal,
                 tangent: t_layer,
@@ -257,7 +284,7 @@ pub fn layer_values(m: &Material, sp: &SurfacePoint, n: Vec3, tex: &TextureSet) 
                 density,
                 thickness: tex.scalar(&l.macro_.thickness, uv0, uv1).max(0.0),
                 albedo,
-                body: body_albedo(albedo, ior, n_above),
+                body: body_albedo(albedo, ior, n_outside),
                 metalness: tex.scalar(&md.metalness, uv0, uv1).clamp(0.0, 1.0),
                 ior,
                 spec_tint: tex.color(&md.specular.color, uv0, uv1).max(Vec3::ZERO),
@@ -272,4 +299,28 @@ pub fn layer_values(m: &Material, sp: &SurfacePoint, n: Vec3, tex: &TextureSet) 
             }
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_normal_tilted_away_from_the_viewer_is_bent_until_its_reflection_clears_the_surface() {
+        let ng = Vec3::Z;
+        let wi = Vec3::new(0.8, 0.0, 0.6);
+        // A normal facing the viewer is kept as it is.
+        let facing = Vec3::new(0.3, 0.1, 1.0).normalize();
+        assert_eq!(valid_reflection_normal(ng, wi, facing), facing);
+        // Tilted 60 degrees away: the mirror direction of wi would point into the surface.
+        let away = Vec3::new(-0.866, 0.0, 0.5);
+        let r_before = away * (2.0 * away.dot(wi)) - wi;
+        assert!(r_before.z < 0.0);
+        let bent = valid_reflection_normal(ng, wi, away);
+        let r = bent * (2.0 * bent.dot(wi)) - wi;
+        assert!((bent.length() - 1.0).abs() < 1e-5);
+        // It rises the threshold (0.01) above the surface, and no more: the least bend.
+        assert!((r.z - 0.01).abs() < 1e-3, "reflection z {}", r.z);
+        assert!(bent.x < 0.0, "bent towards the tilt, not past the geometric normal: {bent}");
+    }
 }

@@ -164,6 +164,15 @@ pub struct Found {
     pub ratio: f32,
 }
 
+/// A relative IOR of 1 (a coat over a body of its own IOR) passes light straight on: a
+/// delta that the light-side and the view-side strategies cross alike, so it leaves
+/// their densities' ratio as it is. Its transmission density as a function is 0, which
+/// multiplied into either side zeroed both shares: a clear coat over a dielectric of the
+/// same IOR hid the body from punctual lights (tests/reference.rs).
+fn index_matched(eta: f32) -> bool {
+    (eta - 1.0).abs() < 1e-4
+}
+
 fn finite_ratio(a: f32, b: f32) -> f32 {
     let r = a / b;
     if r.is_finite() {
@@ -347,6 +356,7 @@ impl Stack<'_> {
         let mut travel = -l;
         let mut n_above = 1.0f32;
         let mut first = true;
+        let mut top_delta = false;
         for i in 0..=layer {
             if !covered(i) {
                 continue;
@@ -369,13 +379,17 @@ impl Stack<'_> {
                 return None;
             }
             w *= ws * dielectric * (a.z / (eta * eta * -b.z));
-            p_above *= m.transmission_pdf(a, b, eta);
-            let back = m.transmission_pdf(b, a, eta);
+            let matched = index_matched(eta);
+            if !matched {
+                p_above *= m.transmission_pdf(a, b, eta);
+            }
             if first {
-                pdf_exit = back;
+                pdf_exit = m.transmission_pdf(b, a, eta);
+                // No connection at the top can cross a delta: this side takes it all.
+                top_delta = matched;
                 first = false;
-            } else {
-                p_below *= back;
+            } else if !matched {
+                p_below *= m.transmission_pdf(b, a, eta);
             }
             travel = f.world(b);
             if travel.dot(self.n) >= 0.0 {
@@ -405,7 +419,8 @@ impl Stack<'_> {
             let eta = ly.ior / n_above;
             let out = Self::reflection(ly, &m, vl, ul, eta, metal.get(layer), rng);
             let p_vertex = m.reflection_pdf(vl, ul);
-            return Some(Found { f: out * w, pdf: pdf_exit, ratio: finite_ratio(p_above, p_vertex * p_below) });
+            let ratio = if top_delta { 1e30 } else { finite_ratio(p_above, p_vertex * p_below) };
+            return Some(Found { f: out * w, pdf: pdf_exit, ratio });
         }
         let cos = u.dot(ly.normal);
         if cos <= 0.0 {
@@ -413,7 +428,8 @@ impl Stack<'_> {
         }
         let p_body = cos / std::f32::consts::PI;
         let f = ly.body * ((1.0 - ly.diffuse_transmission) * cos / std::f32::consts::PI) * w;
-        Some(Found { f, pdf: pdf_exit, ratio: finite_ratio(p_above, p_body * p_below) })
+        let ratio = if top_delta { 1e30 } else { finite_ratio(p_above, p_body * p_below) };
+        Some(Found { f, pdf: pdf_exit, ratio })
     }
 
     /// An interface's reflection (BSDF x cos) between the local directions `v` and `l`,
@@ -661,8 +677,10 @@ impl Walk<'_, '_> {
                     if topmost {
                         self.last_ratio = finite_ratio(c.above * back, c.below);
                     } else {
-                        c.below *= self.last_pdf;
-                        c.above *= back;
+                        if !index_matched(eta) {
+                            c.below *= self.last_pdf;
+                            c.above *= back;
+                        }
                         self.chain = Some(c);
                     }
                 } else if topmost {
@@ -879,6 +897,36 @@ mod tests {
                 eprintln!("albedo {a} at cos {cos}: {got:.4} (expected {expected:.4}; body = albedo gives {uninverted:.4})");
                 if (got - expected).abs() > 0.01 {
                     bad.push(format!("albedo {a} at cos {cos}: {got:.4} against {expected:.4}"));
+                }
+            }
+        }
+        assert!(bad.is_empty(), "{bad:?}");
+    }
+
+    /// Under a clear coat of the same IOR the body's interface is index-matched: what the
+    /// stack shows is the coat's reflection plus what it passes times the albedo, as
+    /// bare (the body's light leaves into air either way).
+    #[test]
+    fn a_coated_dielectric_shows_its_albedo_through_the_coat() {
+        let mut bad = Vec::new();
+        for a in [0.2f32, 0.5, 0.8] {
+            let body = crate::material::body_albedo(Vec3::splat(a), 1.5, 1.0);
+            let coat = layer(|l| {
+                (l.alpha_t, l.alpha_b) = (0.0025, 0.0025);
+                l.transmittance = 1.0;
+            });
+            let base = layer(|l| {
+                (l.alpha_t, l.alpha_b) = (0.36, 0.36);
+                l.albedo = Vec3::splat(a);
+                l.body = body;
+            });
+            for cos in [0.9f32, 0.5] {
+                let f = crate::microsurface::fresnel_dielectric(cos, 1.5);
+                let expected = f + (1.0 - f) * a;
+                let got = albedo(&[coat.clone(), base.clone()], cos);
+                eprintln!("coated albedo {a} at cos {cos}: {got:.4} (expected {expected:.4})");
+                if (got - expected).abs() > 0.02 {
+                    bad.push(format!("coated albedo {a} at cos {cos}: {got:.4} against {expected:.4}"));
                 }
             }
         }

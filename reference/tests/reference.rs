@@ -137,6 +137,39 @@ fn white_furnace_within_half_a_percent() {
     assert!(failures.is_empty(), "outside 1 +- 0.5 %: {failures:?}");
 }
 
+/// A clear coat of the body's own IOR is index-matched to it: under a punctual light and
+/// nothing else, the coated body shows about what the bare one does (the coat's
+/// interface replaces the body's). Both of the light's strategies once crossed the
+/// matched interface with a density of 0, and the coated sphere's median red was 0.0001
+/// against the bare one's 0.234.
+#[test]
+fn a_punctual_light_reaches_a_body_under_an_index_matched_coat() {
+    let base = layer(|l| {
+        l.medium.albedo = Param::Constant([0.7, 0.3, 0.1]);
+        l.surface.roughness = Param::Constant(0.6);
+    });
+    let coat = layer(|l| {
+        l.surface.roughness = Param::Constant(0.05);
+        l.medium.transmittance = Param::Constant(1.0);
+    });
+    let mean_of = |layers: Vec<Layer>| {
+        let scene = scene_of(vec![sphere([0.0; 3], 1.0, 0)], vec![material("m", layers)]);
+        let lights = scene.lights_or_default(true);
+        let image = render_scene(&scene, &EnvironmentSource::Uniform([0.0; 3]), &lights, 48, &settings(64, 3));
+        let covered: Vec<usize> = (0..image.rgb.len()).filter(|&i| image.coverage[i] == 1.0).collect();
+        // The median red of the sphere: the coat's mirror highlight of the light is a
+        // few pixels, the body's diffuse the rest.
+        let mut red: Vec<f32> = covered.iter().map(|&i| image.rgb[i][0]).collect();
+        red.sort_by(f32::total_cmp);
+        red[red.len() / 2]
+    };
+    let bare = mean_of(vec![base.clone()]);
+    let coated = mean_of(vec![coat, base]);
+    eprintln!("median red under the light alone: bare {bare:.4}, coated {coated:.4}");
+    assert!(bare > 0.05, "the light does not reach the bare sphere: {bare}");
+    assert!((coated / bare - 1.0).abs() < 0.1, "coated {coated} against bare {bare}");
+}
+
 /// The scene of the converged reference: five spheres of the model's main features on a
 /// grey floor, the studio and the default light; every dielectric of IOR `ior`.
 fn feature_scene(ior: f32) -> (Scene, Vec<Light>) {
