@@ -145,6 +145,9 @@ pub struct Split {
     pub inter_object_flip: f64,
     /// Default quality against the full reference.
     pub total_flip: f64,
+    /// The full reference against one rendered with another seed: its own noise, the
+    /// floor under which no error above can be read.
+    pub reference_noise_flip: f64,
 }
 
 #[derive(Serialize)]
@@ -178,9 +181,17 @@ impl Fnv {
 }
 
 /// A hash of everything the reference image depends on.
-pub fn reference_key(scene: &Scene, env: &EnvironmentSource, size: (u32, u32), spp: u32, inter_object: bool) -> u64 {
+pub fn reference_key(
+    scene: &Scene,
+    env: &EnvironmentSource,
+    size: (u32, u32),
+    spp: u32,
+    inter_object: bool,
+    seed: u64,
+) -> u64 {
     let mut h = Fnv::new();
-    h.bytes(b"lacquer-reference 1");
+    // Bumped when the reference renders the same scene differently.
+    h.bytes(b"lacquer-reference 4");
     h.bytes(env!("CARGO_PKG_VERSION").as_bytes());
     for m in &scene.meshes {
         h.floats(m.positions.iter().flatten().copied());
@@ -200,7 +211,7 @@ pub fn reference_key(scene: &Scene, env: &EnvironmentSource, size: (u32, u32), s
     for t in &scene.textures {
         h.floats(t.pixels.iter().flatten());
     }
-    h.bytes(format!("{env:?} {size:?} {spp} {inter_object}").as_bytes());
+    h.bytes(format!("{env:?} {size:?} {spp} {inter_object} {seed}").as_bytes());
     h.0
 }
 
@@ -228,10 +239,11 @@ fn reference(
     size: (u32, u32),
     spp: u32,
     inter_object: bool,
+    seed: u64,
     cache: &Path,
 ) -> Result<(Linear, Vec<f32>, bool), CliError> {
     let env = EnvironmentSource::Studio;
-    let key = reference_key(scene, &env, size, spp, inter_object);
+    let key = reference_key(scene, &env, size, spp, inter_object, seed);
     let path = cache.join(format!("{key:016x}.exr"));
     if let Some((img, cov)) = read_reference(&path) {
         return Ok((img, cov, true));
@@ -239,7 +251,7 @@ fn reference(
     std::fs::create_dir_all(cache).map_err(|e| output_error(cache, e))?;
     let bounds = scene.bounds().ok_or_else(|| CliError::Input(format!("{}: nothing to draw", scene.source)))?;
     let view = lacquer_schema::camera::turntable_view(bounds, 0, 36, size.0 as f32 / size.1 as f32);
-    let settings = lacquer_reference::Settings { spp, noise: None, seed: 1, inter_object };
+    let settings = lacquer_reference::Settings { spp, noise: None, seed, inter_object };
     let image = lacquer_reference::render(
         scene,
         &scene.lights_or_default(true),
@@ -249,7 +261,7 @@ fn reference(
         &settings,
         &mut |done, noise| {
             eprint!(
-                "\r  reference {}: {done}/{spp} spp, noise {noise:.4}   ",
+                "\r  reference {} (seed {seed}): {done}/{spp} spp, noise {noise:.4}   ",
                 if inter_object { "full" } else { "one bounce" }
             );
         },
@@ -377,8 +389,9 @@ pub fn run(args: &AccuracyArgs) -> Result<(), CliError> {
             continue;
         }
         let start = Instant::now();
-        let (full, coverage, cached) = reference(&scene, size, args.spp, true, args.cache)?;
-        let (local, _, _) = reference(&scene, size, args.spp, false, args.cache)?;
+        let (full, coverage, cached) = reference(&scene, size, args.spp, true, 1, args.cache)?;
+        let (local, _, _) = reference(&scene, size, args.spp, false, 1, args.cache)?;
+        let (other_seed, _, _) = reference(&scene, size, args.spp, true, 2, args.cache)?;
         eprintln!(
             "{sample}: references {} in {:.1} s",
             if cached { "cached" } else { "rendered" },
@@ -393,6 +406,7 @@ pub fn run(args: &AccuracyArgs) -> Result<(), CliError> {
             local_flip: compare(&local, &default_frame, &coverage).asset.flip_mean,
             inter_object_flip: compare(&full, &local, &coverage).asset.flip_mean,
             total_flip: c.asset.flip_mean,
+            reference_noise_flip: compare(&full, &other_seed, &coverage).asset.flip_mean,
         });
         for setting in settings_for(&scene, &applied).iter().skip(1) {
             if !args.settings.is_empty() && !args.settings.contains(&setting.name) {
@@ -442,11 +456,14 @@ fn print_table(report: &Report) {
     }
     println!();
     println!(
-        "| sample | FLIP default vs reference | local shading (vs one bounce) | light between objects (one bounce vs full) |"
+        "| sample | FLIP default vs reference | local shading (vs one bounce) | light between objects (one bounce vs full) | reference noise (seed vs seed) |"
     );
-    println!("| --- | --- | --- | --- |");
+    println!("| --- | --- | --- | --- | --- |");
     for s in &report.split {
-        println!("| {} | {:.4} | {:.4} | {:.4} |", s.sample, s.total_flip, s.local_flip, s.inter_object_flip);
+        println!(
+            "| {} | {:.4} | {:.4} | {:.4} | {:.4} |",
+            s.sample, s.total_flip, s.local_flip, s.inter_object_flip, s.reference_noise_flip
+        );
     }
     for (s, why) in &report.refused {
         println!("{s}: not measured: {why}");
