@@ -316,9 +316,7 @@ impl Stack<'_> {
                 let ratio = chain.map_or(0.0, |c| finite_ratio(c.above * m.transmission_pdf(ll, wi, eta), c.below));
                 Found { f: t * (1.0 - Self::sheen_q(ly, ll.z)), pdf: m.transmission_pdf(wi, ll, eta), ratio }
             }
-            Connection::FromLight { layer, v, covered, metal, at_interface } => {
-                self.walk_from_light(layer, v, covered, metal, at_interface, l, rng).unwrap_or(none)
-            }
+            Connection::FromLight { .. } => self.walk_from_light(c, l, rng).unwrap_or(none),
             Connection::Back => {
                 let ly = self.layers.last().expect("a stack has layers");
                 let cos = -l.dot(self.n);
@@ -337,16 +335,10 @@ impl Stack<'_> {
     /// `Connection::FromLight`: light from `l` sampled down through the covered layers
     /// above `layer` (their sheen, interface, body and medium), to the body's Lambertian
     /// lobe or the interface's reflection.
-    fn walk_from_light(
-        &self,
-        layer: usize,
-        v: Vec3,
-        covered: u64,
-        metal: Choices,
-        at_interface: bool,
-        l: Vec3,
-        rng: &mut Rng,
-    ) -> Option<Found> {
+    fn walk_from_light(&self, c: Connection, l: Vec3, rng: &mut Rng) -> Option<Found> {
+        let Connection::FromLight { layer, v, covered, metal, at_interface } = c else {
+            return None;
+        };
         if l.dot(self.n) <= 0.0 || v.dot(self.n) <= 0.0 {
             return None;
         }
