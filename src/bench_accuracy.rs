@@ -481,11 +481,22 @@ fn per_setting(report: &Report) -> Vec<(String, f64, f64)> {
     names
         .into_iter()
         .map(|n| {
-            let rs: Vec<&Row> = report.rows.iter().filter(|r| r.setting == n).collect();
-            let k = rs.len().max(1) as f64;
-            let ms = rs.iter().map(|r| if r.gpu_ms > 0.0 { r.gpu_ms } else { r.frame_ms }).sum::<f64>() / k;
-            let flip = rs.iter().map(|r| r.flip_mean).sum::<f64>() / k;
-            (n, ms, flip)
+            // Settings apply to different samples (the glass paths to glass only): each is
+            // measured against the default of the same sample, the ratios' geometric mean.
+            let ms_of = |r: &Row| if r.gpu_ms > 0.0 { r.gpu_ms } else { r.frame_ms };
+            let (mut log_ms, mut log_flip, mut k) = (0.0f64, 0.0f64, 0usize);
+            for r in report.rows.iter().filter(|r| r.setting == n) {
+                let Some(d) = report.rows.iter().find(|d| d.sample == r.sample && d.setting == "default") else {
+                    continue;
+                };
+                if ms_of(r) > 0.0 && ms_of(d) > 0.0 && r.flip_mean > 0.0 && d.flip_mean > 0.0 {
+                    log_ms += (ms_of(r) / ms_of(d)).ln();
+                    log_flip += (r.flip_mean / d.flip_mean).ln();
+                    k += 1;
+                }
+            }
+            let k = k.max(1) as f64;
+            (n, (log_ms / k).exp(), (log_flip / k).exp())
         })
         .collect()
 }
@@ -519,15 +530,23 @@ fn plot(report: &Report) -> String {
         if points.is_empty() {
             (x0, x1, y0, y1) = (1.0, 10.0, 0.01, 0.1);
         }
-        let (x0, x1, y0, y1) = ((x0 * 0.8).max(1e-3), x1 * 1.25, (y0 * 0.8).max(1e-4), y1 * 1.25);
+        let (x0, x1, y0, y1) = ((x0 * 0.9).max(1e-3), x1 * 1.1, (y0 * 0.99).max(1e-4), y1 * 1.01);
         let chart = ChartBuilder::on(&root)
-            .caption("Error against time (mean over samples)", ("sans-serif", 20))
+            .caption("Error against time, each setting over the default on the same samples", ("sans-serif", 18))
             .margin(20)
             .x_label_area_size(40)
             .y_label_area_size(60)
             .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale());
         if let Ok(mut chart) = chart {
-            let _ = chart.configure_mesh().x_desc("GPU frame ms (log)").y_desc("mean FLIP on the asset (log)").draw();
+            let _ = chart
+                .configure_mesh()
+                .x_desc("GPU frame time / default's (geometric mean, log)")
+                .y_desc("mean FLIP on the asset / default's (geometric mean, log)")
+                .x_labels(12)
+                .y_labels(12)
+                .x_label_formatter(&|v| format!("{v:.2}"))
+                .y_label_formatter(&|v| format!("{v:.3}"))
+                .draw();
             let _ = chart.draw_series(front.windows(2).map(|w| {
                 PathElement::new(vec![(points[w[0]].1, points[w[0]].2), (points[w[1]].1, points[w[1]].2)], RED.stroke_width(2))
             }));
