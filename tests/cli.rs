@@ -841,10 +841,9 @@ fn compile_constant_grid_binds_no_textures() {
     let c = compile("metal_rough_grid.glb");
     assert_eq!(c.stats.len(), 25);
     for (s, wgsl) in c.stats.iter().zip(&c.wgsl) {
-        // The lighting's samples alone: DFG, environment, and the irradiance but for the
-        // metals, which lose the diffuse lobe.
-        let metal = s["passes"].as_array().unwrap().iter().any(|p| p == "black-albedo-no-diffuse");
-        assert_eq!(s["texture_samples"], if metal { 2 } else { 3 }, "{s}");
+        // The lighting's samples alone: DFG, environment, and the irradiance, which the
+        // metals too read for their multiple-scattering lobe though they lose the diffuse.
+        assert_eq!(s["texture_samples"], 3, "{s}");
         assert_eq!(material_textures(wgsl), 0, "{} binds material textures", s["material"]);
     }
     // 25 materials that differ only in values share variants, their values in a uniform;

@@ -122,9 +122,13 @@ fn ibl_layer_L(s: LayerShading, v: vec3f, occlusion: f32) -> Contribution {
     let towards_mirror = (1.0 - lobe_alpha) * (sqrt(1.0 - lobe_alpha) + lobe_alpha);
     r = normalize(mix(s.n, r, towards_mirror));
     let mip = s.roughness * (frame.env.x - 1.0);
+// #if DIFFUSE || SHEEN || MULTIPLE_SCATTERING
     let irradiance = textureSampleLevel(env_irradiance, env_sampler, dir_to_equirect(s.n), 0.0).rgb;
-    var radiance = textureSampleLevel(env_specular, env_sampler, dir_to_equirect(r), mip).rgb * (s.e_spec - s.e_multiple)
-        + irradiance * s.e_multiple;
+// #endif
+    var radiance = textureSampleLevel(env_specular, env_sampler, dir_to_equirect(r), mip).rgb * (s.e_spec - s.e_multiple);
+// #if MULTIPLE_SCATTERING
+    radiance += irradiance * s.e_multiple;
+// #endif
 // #if DIFFUSE
     var diffuse_light = irradiance;
 // #if DIFFUSE_TRANSMISSION
