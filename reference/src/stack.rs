@@ -869,6 +869,24 @@ mod tests {
     /// is the interface's reflection plus albedo x what it lets in (the real-time path's
     /// albedo x (1 - specular albedo)), not the darker power series the walk makes of a
     /// body of that albedo. Tells the two apart by 0.2.
+    /// Where the stack made by `stack(albedo)` does not show F + (1 - F) albedo (F: an
+    /// IOR-1.5 interface's Fresnel) within `tolerance`, for grey albedos and two angles.
+    fn albedo_not_shown(what: &str, stack: impl Fn(f32) -> Vec<LayerValues>, tolerance: f32) -> Vec<String> {
+        let mut bad = Vec::new();
+        for a in [0.2f32, 0.5, 0.8] {
+            for cos in [0.9f32, 0.5] {
+                let f = crate::microsurface::fresnel_dielectric(cos, 1.5);
+                let expected = f + (1.0 - f) * a;
+                let got = albedo(&stack(a), cos);
+                eprintln!("{what} albedo {a} at cos {cos}: {got:.4} (expected {expected:.4})");
+                if (got - expected).abs() > tolerance {
+                    bad.push(format!("{what} albedo {a} at cos {cos}: {got:.4} against {expected:.4}"));
+                }
+            }
+        }
+        bad
+    }
+
     #[test]
     fn a_dielectric_shows_its_albedo_through_its_interface() {
         let smooth = |a: f32, body: f32| {
@@ -878,19 +896,10 @@ mod tests {
                 l.body = Vec3::splat(body);
             })]
         };
-        let mut bad = Vec::new();
+        let inverted = |a: f32| smooth(a, crate::material::body_albedo(Vec3::splat(a), 1.5, 1.0).x);
+        let bad = albedo_not_shown("bare", inverted, 0.01);
         for a in [0.2f32, 0.5, 0.8] {
-            let body = crate::material::body_albedo(Vec3::splat(a), 1.5, 1.0).x;
-            for cos in [0.9f32, 0.5] {
-                let f = crate::microsurface::fresnel_dielectric(cos, 1.5);
-                let expected = f + (1.0 - f) * a;
-                let got = albedo(&smooth(a, body), cos);
-                let uninverted = albedo(&smooth(a, a), cos);
-                eprintln!("albedo {a} at cos {cos}: {got:.4} (expected {expected:.4}; body = albedo gives {uninverted:.4})");
-                if (got - expected).abs() > 0.01 {
-                    bad.push(format!("albedo {a} at cos {cos}: {got:.4} against {expected:.4}"));
-                }
-            }
+            eprintln!("albedo {a} at cos 0.9 with body = albedo: {:.4}", albedo(&smooth(a, a), 0.9));
         }
         assert!(bad.is_empty(), "{bad:?}");
     }
@@ -900,9 +909,7 @@ mod tests {
     /// bare (the body's light leaves into air either way).
     #[test]
     fn a_coated_dielectric_shows_its_albedo_through_the_coat() {
-        let mut bad = Vec::new();
-        for a in [0.2f32, 0.5, 0.8] {
-            let body = crate::material::body_albedo(Vec3::splat(a), 1.5, 1.0);
+        let coated = |a: f32| {
             let coat = layer(|l| {
                 (l.alpha_t, l.alpha_b) = (0.0025, 0.0025);
                 l.transmittance = 1.0;
@@ -910,18 +917,11 @@ mod tests {
             let base = layer(|l| {
                 (l.alpha_t, l.alpha_b) = (0.36, 0.36);
                 l.albedo = Vec3::splat(a);
-                l.body = body;
+                l.body = crate::material::body_albedo(l.albedo, 1.5, 1.0);
             });
-            for cos in [0.9f32, 0.5] {
-                let f = crate::microsurface::fresnel_dielectric(cos, 1.5);
-                let expected = f + (1.0 - f) * a;
-                let got = albedo(&[coat.clone(), base.clone()], cos);
-                eprintln!("coated albedo {a} at cos {cos}: {got:.4} (expected {expected:.4})");
-                if (got - expected).abs() > 0.02 {
-                    bad.push(format!("coated albedo {a} at cos {cos}: {got:.4} against {expected:.4}"));
-                }
-            }
-        }
+            vec![coat, base]
+        };
+        let bad = albedo_not_shown("coated", coated, 0.02);
         assert!(bad.is_empty(), "{bad:?}");
     }
 }

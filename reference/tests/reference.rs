@@ -152,7 +152,7 @@ fn a_punctual_light_reaches_a_body_under_an_index_matched_coat() {
         l.surface.roughness = Param::Constant(0.05);
         l.medium.transmittance = Param::Constant(1.0);
     });
-    let mean_of = |layers: Vec<Layer>| {
+    let median_red = |layers: Vec<Layer>| {
         let scene = scene_of(vec![sphere([0.0; 3], 1.0, 0)], vec![material("m", layers)]);
         let lights = scene.lights_or_default(true);
         let image = render_scene(&scene, &EnvironmentSource::Uniform([0.0; 3]), &lights, 48, &settings(64, 3));
@@ -163,8 +163,8 @@ fn a_punctual_light_reaches_a_body_under_an_index_matched_coat() {
         red.sort_by(f32::total_cmp);
         red[red.len() / 2]
     };
-    let bare = mean_of(vec![base.clone()]);
-    let coated = mean_of(vec![coat, base]);
+    let bare = median_red(vec![base.clone()]);
+    let coated = median_red(vec![coat, base]);
     eprintln!("median red under the light alone: bare {bare:.4}, coated {coated:.4}");
     assert!(bare > 0.05, "the light does not reach the bare sphere: {bare}");
     assert!((coated / bare - 1.0).abs() < 0.1, "coated {coated} against bare {bare}");
