@@ -113,7 +113,14 @@ impl Context<'_> {
             let layers = layer_values(m, &sp, n, ng, -d, &self.textures);
             let substrate = layers.last().expect("materials have layers");
             let is_volume = substrate.transmittance > 0.0 && substrate.thickness > 0.0;
-            let stack = Stack { layers: &layers, n, n_exit: if is_volume { substrate.ior } else { 1.0 }, volume: is_volume };
+            // The slab lies in the outermost layer's shading frame, as a layered BSDF under a
+            // normal map does (pbrt-v4 evaluates every BSDF in the shading frame); light
+            // still reaches it only from its own side of the geometry (Cycles' rule), so
+            // a tilted normal sees the part of its hemisphere above the surface.
+            let slab = layers[0].normal;
+            let stack =
+                Stack { layers: &layers, n: slab, n_exit: if is_volume { substrate.ior } else { 1.0 }, volume: is_volume };
+            let same_side = |dir: Vec3| (dir.dot(ng) > 0.0) == (dir.dot(slab) > 0.0);
             let top = sp.p + ng * eps;
             let bottom = sp.p - ng * eps;
             // Next-event estimation: each light's direction and visibility once per point.
@@ -122,12 +129,15 @@ impl Context<'_> {
                 .iter()
                 .filter_map(|l| {
                     let (dir, li, dist) = light_at(l, sp.p)?;
+                    if !same_side(dir) {
+                        return None;
+                    }
                     let from = if dir.dot(ng) > 0.0 { top } else { bottom };
                     Some((dir, li, self.visible(from, dir, dist)))
                 })
                 .collect();
             let (env_dir, env_pdf) = self.env.sample(rng.f(), rng.f(), rng.f(), rng.f());
-            let env_light = if env_dir.dot(ng) > 0.0 && self.visible(top, env_dir, f32::INFINITY) {
+            let env_light = if env_dir.dot(ng) > 0.0 && same_side(env_dir) && self.visible(top, env_dir, f32::INFINITY) {
                 self.env_radiance(env_dir) / env_pdf.max(1e-12)
             } else {
                 Rgb::ZERO
@@ -160,6 +170,8 @@ impl Context<'_> {
                     mis_pdf = None;
                     continue;
                 }
+                // A walk leaving the slab's side that the geometry hides is blocked there.
+                Exit::Top { d: nd, .. } | Exit::Bottom { d: nd, .. } if !same_side(nd) => break,
                 Exit::Top { d: nd, w, pdf, ratio } => {
                     throughput *= w;
                     d = nd;

@@ -2,6 +2,7 @@
 //! low-sample render against a checked-in converged one, with a tolerance that a
 //! slightly different material does not meet.
 
+use glam::Vec3;
 use lacquer_reference::{render, Image, Settings};
 use lacquer_schema::camera::turntable_view;
 use lacquer_schema::environment::EnvironmentSource;
@@ -168,6 +169,61 @@ fn a_punctual_light_reaches_a_body_under_an_index_matched_coat() {
     eprintln!("median red under the light alone: bare {bare:.4}, coated {coated:.4}");
     assert!(bare > 0.05, "the light does not reach the bare sphere: {bare}");
     assert!((coated / bare - 1.0).abs() < 0.1, "coated {coated} against bare {bare}");
+}
+
+/// A normal map tilts the shading normal but not the surface: light still arrives only
+/// from above the geometry. In a uniform white environment a white dielectric whose
+/// normal map tilts every normal by 30 degrees sees the part of its (cosine-weighted)
+/// hemisphere above the surface, (1 + cos 30) / 2 = 0.933 of the untilted sphere's
+/// light (measured 0.937). The stack once lay in the interpolated normal's frame with
+/// its interface tilted inside it and lost every path the tilt sent sideways (0.753);
+/// with no geometric side at all it would be 1.
+#[test]
+fn a_tilted_normal_map_sees_the_hemisphere_above_the_surface() {
+    let tilt = 30f32.to_radians();
+    let code = |c: f32| ((c * 0.5 + 0.5) * 255.0).round() as u8;
+    let texel = [code(tilt.sin()), code(0.0), code(tilt.cos()), 255];
+    let texture = Texture {
+        info: TextureInfo {
+            name: "tilt".into(),
+            source: "generated".into(),
+            width: 1,
+            height: 1,
+            color_space: ColorSpace::Linear,
+            sampler: Default::default(),
+            stats: None,
+        },
+        pixels: Texels::Rgba8 { codes: vec![texel], srgb: false },
+    };
+    let mean = |normal_mapped: bool| {
+        let mut mesh = sphere([0.0; 3], 1.0, 0);
+        // Tangents along increasing phi (the uv's u), the bitangent completing the frame.
+        mesh.tangents = Some(
+            mesh.normals
+                .iter()
+                .map(|n| {
+                    let t = Vec3::new(-n[2], 0.0, n[0]).normalize_or(Vec3::X);
+                    [t.x, t.y, t.z, 1.0]
+                })
+                .collect(),
+        );
+        let base = layer(|l| {
+            l.surface.roughness = Param::Constant(0.5);
+            if normal_mapped {
+                l.surface.normal =
+                    Some(TextureBinding { texture: 0, channels: Channels::Rgb, factor: 1.0, uv_set: 0, uv_transform: None });
+            }
+        });
+        let mut scene = scene_of(vec![mesh], vec![material("white", vec![base])]);
+        scene.textures = vec![texture.clone()];
+        let image = render_scene(&scene, &EnvironmentSource::Uniform([1.0; 3]), &[], 48, &settings(256, 5));
+        let covered: Vec<usize> = (0..image.rgb.len()).filter(|&i| image.coverage[i] == 1.0).collect();
+        covered.iter().flat_map(|&i| image.rgb[i]).map(f64::from).sum::<f64>() / (3 * covered.len()) as f64
+    };
+    let (flat, tilted) = (mean(false), mean(true));
+    let expected = (1.0 + f64::from(tilt.cos())) / 2.0;
+    eprintln!("white furnace: untilted {flat:.4}, tilted 30 degrees {tilted:.4} (ratio {:.4}, hemisphere above the surface {expected:.4})", tilted / flat);
+    assert!((tilted / flat - expected).abs() < 0.02, "tilted {tilted} over untilted {flat}: expected {expected:.3}");
 }
 
 /// The scene of the converged reference: five spheres of the model's main features on a
