@@ -240,6 +240,43 @@ pub fn conductor_ior(r: f32, g: f32) -> (f32, f32) {
     (n, k2.max(0.0).sqrt())
 }
 
+/// The model's metal Fresnel (glTF's and the talk's): Schlick's curve from F0 to 1.
+pub fn schlick(cos_i: f32, f0: f32) -> f32 {
+    f0 + (1.0 - f0) * (1.0 - cos_i.clamp(0.0, 1.0)).powi(5)
+}
+
+/// F0 samples of the edge-tint table (`schlick_edge_tint`).
+const EDGE_TINT_SAMPLES: usize = 65;
+
+/// The edge tint whose conductor (`conductor_ior`) comes closest to `schlick` at normal
+/// reflectance `r`: least squares over the cosine-weighted hemisphere, per F0 on a table.
+/// A white edge (g = 1) at every F0 reflected far more than the model's metal between
+/// normal and grazing incidence (hemispherical mean 0.258 against 0.179 at F0 0.138),
+/// so every rough metal of the reference came out brighter and less saturated.
+pub fn schlick_edge_tint(r: f32) -> f32 {
+    static TABLE: std::sync::OnceLock<[f32; EDGE_TINT_SAMPLES]> = std::sync::OnceLock::new();
+    let table = TABLE.get_or_init(|| {
+        std::array::from_fn(|i| {
+            let f0 = (i as f32 / (EDGE_TINT_SAMPLES - 1) as f32).min(0.9999);
+            let error = |g: f32| {
+                let (n, k) = conductor_ior(f0, g);
+                (0..64)
+                    .map(|j| {
+                        let c = (j as f32 + 0.5) / 64.0;
+                        let d = fresnel_conductor(c, n, k) - schlick(c, f0);
+                        d * d * c
+                    })
+                    .sum::<f32>()
+            };
+            (0..=100).map(|j| j as f32 / 100.0).min_by(|&a, &b| error(a).total_cmp(&error(b))).unwrap_or(1.0)
+        })
+    });
+    let x = r.clamp(0.0, 1.0) * (EDGE_TINT_SAMPLES - 1) as f32;
+    let i = (x as usize).min(EDGE_TINT_SAMPLES - 2);
+    let t = x - i as f32;
+    table[i] * (1.0 - t) + table[i + 1] * t
+}
+
 /// What an interface reflects at a microfacet: per channel, from the cosine on the
 /// incident side and the relative IOR seen from that side.
 pub trait Fresnel {
@@ -472,6 +509,29 @@ mod tests {
         let (n, k) = conductor_ior(0.5, 1.0);
         assert!((fresnel_conductor(1.0, n, k) - 0.5).abs() < 1e-4, "{n} {k}");
         assert!(fresnel_conductor(0.0, n, k) > 0.999);
+    }
+
+    /// The conductor fitted to the model's F0 follows Schlick's curve: its hemispherical
+    /// mean within 0.01 and no angle more than 0.06 off, where a white edge was 0.08
+    /// (mean) and 0.15 (at 60 degrees) too bright at F0 0.138.
+    #[test]
+    fn the_fitted_conductor_follows_the_models_metal_fresnel() {
+        for f0 in [0.02, 0.05, 0.138, 0.3, 0.5, 0.7, 0.9, 0.98] {
+            let (n, k) = conductor_ior(f0, schlick_edge_tint(f0));
+            let (mut mean, mut model, mut worst) = (0.0, 0.0, 0.0f32);
+            for j in 0..256 {
+                let c = (j as f32 + 0.5) / 256.0;
+                let (a, b) = (fresnel_conductor(c, n, k), schlick(c, f0));
+                mean += 2.0 * a * c / 256.0;
+                model += 2.0 * b * c / 256.0;
+                worst = worst.max((a - b).abs());
+            }
+            assert!((fresnel_conductor(1.0, n, k) - f0).abs() < 2e-3, "F0 {f0}: {}", fresnel_conductor(1.0, n, k));
+            assert!((mean - model).abs() < 0.01 && worst < 0.06, "F0 {f0}: mean {mean} against {model}, worst {worst}");
+        }
+        let (n, k) = conductor_ior(0.138, 1.0);
+        let white_edge = fresnel_conductor(0.5, n, k) - schlick(0.5, 0.138);
+        assert!(white_edge > 0.14, "{white_edge}");
     }
 
     #[test]

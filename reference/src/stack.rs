@@ -31,7 +31,7 @@
 use glam::Vec3;
 
 use crate::material::LayerValues;
-use crate::microsurface::{conductor_ior, Conductor, Dielectric, Micro, Rgb};
+use crate::microsurface::{conductor_ior, schlick_edge_tint, Conductor, Dielectric, Micro, Rgb};
 use crate::rng::Rng;
 use crate::sheen;
 
@@ -247,7 +247,7 @@ impl Stack<'_> {
     }
 
     fn conductor(l: &LayerValues) -> Conductor {
-        let c = [0, 1, 2].map(|i| conductor_ior(l.albedo[i], 1.0));
+        let c = [0, 1, 2].map(|i| conductor_ior(l.albedo[i], schlick_edge_tint(l.albedo[i])));
         Conductor { n: c.map(|x| x.0), k: c.map(|x| x.1) }
     }
 
