@@ -191,7 +191,7 @@ pub fn reference_key(
 ) -> u64 {
     let mut h = Fnv::new();
     // Bumped when the reference renders the same scene differently.
-    h.bytes(b"lacquer-reference 5");
+    h.bytes(b"lacquer-reference 6");
     h.bytes(env!("CARGO_PKG_VERSION").as_bytes());
     for m in &scene.meshes {
         h.floats(m.positions.iter().flatten().copied());

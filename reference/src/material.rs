@@ -126,6 +126,8 @@ pub struct LayerValues {
     pub albedo: Vec3,
     /// The body's single-scattering albedo under its interface (`body_albedo`).
     pub body: Vec3,
+    /// The weight of one diffuse transmission event of the body (`body_albedo`).
+    pub body_transmission: Vec3,
     pub metalness: f32,
     pub ior: f32,
     pub spec_tint: Vec3,
@@ -137,8 +139,8 @@ pub struct LayerValues {
     pub scattering: f32,
     pub sheen_color: Vec3,
     pub sheen_roughness: f32,
+    /// The probability that one scattering of the body transmits (`body_albedo`).
     pub diffuse_transmission: f32,
-    pub diffuse_transmission_color: Vec3,
 }
 
 /// The smallest roughness shaded: below it the GGX lobe is a delta that a punctual
@@ -196,9 +198,21 @@ fn internal_reflectance(n_inside: f32, n_outside: f32) -> f32 {
 /// albedo b shows b (1 - r) / (1 - b r) per unit entering. That equals `a` for
 /// b = a / (1 - r + a r): white stays white, and the colour is not the saturated
 /// power series of b (which the random walk alone would make of `a`).
-pub fn body_albedo(a: Vec3, n_body: f32, n_above: f32) -> Vec3 {
+///
+/// A body that transmits a share `dt` of its light (thin-walled diffuse transmission of
+/// colour `c`) meets that choice again at every return from the interface. Transmitting
+/// with probability p = dt (1 - r) / (1 - dt r) per scattering, weight
+/// c (1 - dt r) / (1 - r + (1 - dt) a r), and reflecting with
+/// b = a (1 - dt r) / (1 - r + (1 - dt) a r), the stack reflects (1 - dt) a and
+/// transmits dt c of what crosses its interface: KHR_materials_diffuse_transmission's
+/// split, whose BTDF is the transmission colour's, not the base colour's. No weight
+/// exceeds 1 for white (a = c = 1: b = 1, weight 1). Returns (b, weight, p).
+pub fn body_albedo(a: Vec3, dt: f32, c: Vec3, n_body: f32, n_above: f32) -> (Vec3, Vec3, f32) {
     let r = internal_reflectance(n_body, n_above);
-    a.map(|c| c / (1.0 - r + c * r).max(1e-6))
+    let p = if dt >= 1.0 { 1.0 } else { dt * (1.0 - r) / (1.0 - dt * r) };
+    let denominator = (Vec3::splat(1.0 - r) + a * ((1.0 - dt) * r)).max(Vec3::splat(1e-6));
+    let scale = (1.0 - dt * r) / denominator;
+    (a * scale, c * scale, p)
 }
 
 /// A mapped normal bent just enough that the mirror direction of `wi` (towards the
@@ -276,6 +290,10 @@ pub fn layer_values(m: &Material, sp: &SurfacePoint, n: Vec3, ng: Vec3, wi: Vec3
             // body's own interface meets air. Against the coat's IOR instead, a coated or
             // partly coated body came out a third darker than the same body bare.
             let n_outside = 1.0;
+            let diffuse_transmission = tex.scalar(&md.diffuse_transmission, uv0, uv1).clamp(0.0, 1.0);
+            let diffuse_transmission_color = tex.color(&md.diffuse_transmission_color, uv0, uv1).clamp(Vec3::ZERO, Vec3::ONE);
+            let (body, body_transmission, diffuse_transmission) =
+                body_albedo(albedo, diffuse_transmission, diffuse_transmission_color, ior, n_outside);
             LayerValues {
                 normal,
                 tangent: t_layer,
@@ -284,7 +302,8 @@ pub fn layer_values(m: &Material, sp: &SurfacePoint, n: Vec3, ng: Vec3, wi: Vec3
                 density,
                 thickness: tex.scalar(&l.macro_.thickness, uv0, uv1).max(0.0),
                 albedo,
-                body: body_albedo(albedo, ior, n_outside),
+                body,
+                body_transmission,
                 metalness: tex.scalar(&md.metalness, uv0, uv1).clamp(0.0, 1.0),
                 ior,
                 spec_tint: tex.color(&md.specular.color, uv0, uv1).max(Vec3::ZERO),
@@ -294,8 +313,7 @@ pub fn layer_values(m: &Material, sp: &SurfacePoint, n: Vec3, ng: Vec3, wi: Vec3
                 scattering: tex.scalar(&md.scattering, uv0, uv1).max(0.0),
                 sheen_color: tex.color(&md.sheen.color, uv0, uv1).clamp(Vec3::ZERO, Vec3::ONE),
                 sheen_roughness: tex.scalar(&md.sheen.roughness, uv0, uv1).clamp(MIN_ROUGHNESS, 1.0),
-                diffuse_transmission: tex.scalar(&md.diffuse_transmission, uv0, uv1).clamp(0.0, 1.0),
-                diffuse_transmission_color: tex.color(&md.diffuse_transmission_color, uv0, uv1).clamp(Vec3::ZERO, Vec3::ONE),
+                diffuse_transmission,
             }
         })
         .collect()

@@ -323,7 +323,7 @@ impl Stack<'_> {
                 if cos <= 0.0 {
                     return none;
                 }
-                let mut t = ly.body * ly.diffuse_transmission_color * (ly.diffuse_transmission * cos / std::f32::consts::PI);
+                let mut t = ly.body_transmission * (ly.diffuse_transmission * cos / std::f32::consts::PI);
                 if ly.thickness > 0.0 {
                     t *= (-ly.sigma * (ly.thickness / cos)).exp();
                 }
@@ -720,7 +720,12 @@ impl Walk<'_, '_> {
         let up = down != transmit;
         let n = if up { l.normal } else { -l.normal };
         self.d = Frame::new(n, l.tangent).world(cosine_sample(rng.f(), rng.f()));
-        self.w *= if transmit { l.body * l.diffuse_transmission_color } else { l.body };
+        self.w *= if transmit { l.body_transmission } else { l.body };
+        if transmit && down && last && !s.volume {
+            // A thin wall's diffuse transmission leaves into the medium behind as its
+            // Lambertian BTDF: no second interface, no total internal reflection there.
+            self.n_cur = s.n_exit;
+        }
         if !self.side_ok(up) {
             return ABSORBED;
         }
@@ -774,6 +779,7 @@ mod tests {
             thickness: 0.0,
             albedo: Vec3::ONE,
             body: Vec3::ONE,
+            body_transmission: Vec3::ONE,
             metalness: 0.0,
             ior: 1.5,
             spec_tint: Vec3::ONE,
@@ -784,7 +790,6 @@ mod tests {
             sheen_color: Vec3::ZERO,
             sheen_roughness: 0.5,
             diffuse_transmission: 0.0,
-            diffuse_transmission_color: Vec3::ONE,
         };
         f(&mut l);
         l
@@ -836,6 +841,47 @@ mod tests {
         assert!(bad.is_empty(), "{bad:?}");
     }
 
+    /// A thin wall with diffuse transmission splits the light that crosses its
+    /// interface as KHR_materials_diffuse_transmission does: (1 - dt) base colour back up,
+    /// dt transmission colour out of the back (not times the base colour, and with no
+    /// second interface behind). Against a smooth interface's 1 - F(0) = 0.96 the
+    /// model says 0.24 up and (0.48, 0.19, 0.05) back; transmitting with the base colour
+    /// and reflecting at a second interface behind once sent (0.26, 0.10, 0.02) back.
+    #[test]
+    fn diffuse_transmission_splits_as_the_model_says() {
+        let (a, dt, c) = (0.5f32, 0.5f32, Vec3::new(1.0, 0.4, 0.1));
+        let values = layer(|l| {
+            (l.alpha_t, l.alpha_b) = (0.01, 0.01);
+            l.albedo = Vec3::splat(a);
+            (l.body, l.body_transmission, l.diffuse_transmission) = crate::material::body_albedo(l.albedo, dt, c, 1.5, 1.0);
+        });
+        let layers = [values];
+        let s = Stack { layers: &layers, n: Vec3::Z, n_exit: 1.0, volume: false };
+        let mut rng = Rng::new(4, 4, 4);
+        let n = 200_000;
+        let (mut up, mut back) = (0.0f64, [0.0f64; 3]);
+        for _ in 0..n {
+            match s.walk(-Vec3::Z, true, &mut rng, &mut |_, _, _| {}) {
+                // The mirror reflection of the smooth interface is not the body's.
+                Exit::Top { d, w, .. } if d.z < 0.999 => up += f64::from(w.x),
+                Exit::Bottom { w, .. } => (0..3).for_each(|i| back[i] += f64::from(w[i])),
+                _ => {}
+            }
+        }
+        let crossed = 1.0 - 0.04;
+        let up = up / n as f64;
+        let back = back.map(|b| b / n as f64);
+        eprintln!(
+            "diffuse up {up:.4} (model {:.4}), back {back:.4?} (model {:.4?})",
+            crossed * (1.0 - dt) * a,
+            c * (crossed * dt)
+        );
+        assert!((up - f64::from(crossed * (1.0 - dt) * a)).abs() < 0.01, "up {up}");
+        for i in 0..3 {
+            assert!((back[i] - f64::from(crossed * dt * c[i])).abs() < 0.01, "back {back:?}");
+        }
+    }
+
     /// A half-metal layer is the mix of its metal and its dielectric ends (glTF's
     /// mix(dielectric_brdf, metal_brdf, metallic)): its albedo is the mean of theirs.
     /// Choosing metal at every bounce instead darkens the mix (light under the
@@ -846,7 +892,7 @@ mod tests {
             vec![layer(|l| {
                 (l.alpha_t, l.alpha_b) = (0.5, 0.5);
                 l.albedo = Vec3::splat(0.8);
-                l.body = crate::material::body_albedo(l.albedo, 1.5, 1.0);
+                l.body = crate::material::body_albedo(l.albedo, 0.0, Vec3::ONE, 1.5, 1.0).0;
                 l.metalness = m;
             })]
         };
@@ -896,7 +942,7 @@ mod tests {
                 l.body = Vec3::splat(body);
             })]
         };
-        let inverted = |a: f32| smooth(a, crate::material::body_albedo(Vec3::splat(a), 1.5, 1.0).x);
+        let inverted = |a: f32| smooth(a, crate::material::body_albedo(Vec3::splat(a), 0.0, Vec3::ONE, 1.5, 1.0).0.x);
         let bad = albedo_not_shown("bare", inverted, 0.01);
         for a in [0.2f32, 0.5, 0.8] {
             eprintln!("albedo {a} at cos 0.9 with body = albedo: {:.4}", albedo(&smooth(a, a), 0.9));
@@ -917,7 +963,7 @@ mod tests {
             let base = layer(|l| {
                 (l.alpha_t, l.alpha_b) = (0.36, 0.36);
                 l.albedo = Vec3::splat(a);
-                l.body = crate::material::body_albedo(l.albedo, 1.5, 1.0);
+                l.body = crate::material::body_albedo(l.albedo, 0.0, Vec3::ONE, 1.5, 1.0).0;
             });
             vec![coat, base]
         };

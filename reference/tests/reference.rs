@@ -351,8 +351,8 @@ fn low_sample_render_matches_the_converged_reference() {
         "{LOW_SPP} spp against {CONVERGED_SPP} spp: mean display error {error:.4} (noise {:.4}), worst tile {tiles:.4}",
         low.noise
     );
-    // Measured: 128 spp 0.0043 per pixel, worst tile 0.0104; IOR 1.8 0.0046 per pixel
-    // (its noise hides it there) but worst tile 0.0303.
+    // Measured: 128 spp 0.0040 per pixel, worst tile 0.0092; IOR 1.8 0.0043 per pixel
+    // (its noise hides it there) but worst tile 0.0257.
     const BAR: f32 = 0.0055;
     const TILE_BAR: f32 = 0.018;
     assert!(error < BAR, "{LOW_SPP} spp is {error} from the converged reference (bar {BAR})");
