@@ -84,7 +84,10 @@ fn prepare_layer_L(l: LayerInputs, v: vec3f, blur: f32) -> LayerShading {
 // #endif
 // #if DIFFUSE_TRANSMISSION
     s.diffuse_transmission = clamp(l.diffuse_transmission, 0.0, 1.0);
-    s.diffuse_transmission_color = clamp(l.diffuse_transmission_color, vec3f(0.0), vec3f(1.0));
+    // KHR_materials_diffuse_transmission's BTDF is the transmission colour's, not the
+    // base colour's; the metal and transmission shares pass it no more than the diffuse.
+    s.diffuse_transmission_color = clamp(l.diffuse_transmission_color, vec3f(0.0), vec3f(1.0))
+        * ((1.0 - l.metalness) * (1.0 - l.transmittance));
 // #endif
 // #if ANISOTROPY
     // KHR_materials_anisotropy: the lobe stretches along the direction to
@@ -130,12 +133,12 @@ fn ibl_layer_L(s: LayerShading, v: vec3f, occlusion: f32) -> Contribution {
     radiance += irradiance * s.e_multiple;
 // #endif
 // #if DIFFUSE
-    var diffuse_light = irradiance;
+    var diffuse = s.diffuse_albedo * irradiance;
 // #if DIFFUSE_TRANSMISSION
     let behind = textureSampleLevel(env_irradiance, env_sampler, dir_to_equirect(-s.n), 0.0).rgb;
-    diffuse_light = mix(irradiance, behind * s.diffuse_transmission_color, s.diffuse_transmission);
+    diffuse = mix(diffuse, behind * s.diffuse_transmission_color, s.diffuse_transmission);
 // #endif
-    radiance += s.diffuse_albedo * (vec3f(1.0) - s.e_dielectric) * diffuse_light;
+    radiance += (vec3f(1.0) - s.e_dielectric) * diffuse;
 // #endif
 // #if SHEEN
     radiance = radiance * s.sheen_scale + s.sheen_color * s.e_sheen * irradiance;
@@ -207,8 +210,9 @@ fn direct_layer_L(s: LayerShading, v: vec3f, light: LightSample) -> Contribution
     }
 // #if DIFFUSE && DIFFUSE_TRANSMISSION
     if n_dot_l < 0.0 {
-        // Light from behind passes the surface diffusely (thin-walled, Lambertian).
-        let btdf = s.diffuse_albedo * s.diffuse_transmission * s.diffuse_transmission_color / PI;
+        // Light from behind passes the surface diffusely (thin-walled, Lambertian) and
+        // leaves through the interface towards the viewer, as in the image-based pass.
+        let btdf = (vec3f(1.0) - s.e_dielectric) * s.diffuse_transmission * s.diffuse_transmission_color / PI;
         radiance -= btdf * light.radiance * n_dot_l;
     }
 // #endif
