@@ -28,6 +28,10 @@ pub struct Setting {
     ibl: IblSettings,
     thin_film_lut: (u32, u32),
     transmission: Option<TransmissionPath>,
+    /// The directional light's shadow map (where the scene has one).
+    shadows: bool,
+    /// Its side (None: the renderer's, twice the frame's).
+    shadow_map: Option<u32>,
 }
 
 impl Setting {
@@ -40,6 +44,8 @@ impl Setting {
             ibl: IblSettings::default(),
             thin_film_lut: (lacquer_compiler::thin_film::DEFAULT_LUT_WIDTH, lacquer_compiler::thin_film::DEFAULT_LUT_HEIGHT),
             transmission: None,
+            shadows: true,
+            shadow_map: None,
         }
     }
 
@@ -78,6 +84,14 @@ pub fn settings_for(scene: &Scene, applied_passes: &[&'static str]) -> Vec<Setti
     ];
     for p in APPROXIMATING_PASSES.iter().filter(|p| applied_passes.contains(p)) {
         out.push(Setting::named(format!("skip:{p}"), |s| s.skip_pass = Some(p)));
+    }
+    let casts = scene
+        .lights_or_default(true)
+        .iter()
+        .any(|l| matches!(l.kind, lacquer_schema::LightKind::Directional | lacquer_schema::LightKind::Spot { .. }));
+    if casts {
+        out.push(Setting::named("no-shadows", |s| s.shadows = false));
+        out.push(Setting::named("shadow-map-2048", |s| s.shadow_map = Some(2048)));
     }
     let film = scene
         .materials
@@ -139,7 +153,8 @@ pub struct Row {
 #[derive(Serialize, Clone, Debug)]
 pub struct Split {
     pub sample: String,
-    /// Default quality against the one-bounce reference: what the local shading gets wrong.
+    /// Default quality without its own terms of light between objects (shadows) against
+    /// the one-bounce reference: what the local shading gets wrong.
     pub local_flip: f64,
     /// The one-bounce reference against the full one: the light between objects.
     pub inter_object_flip: f64,
@@ -294,6 +309,7 @@ fn render_setting(
     r.set_ibl_settings(setting.ibl);
     r.set_environment(&EnvironmentSource::Studio).map_err(device)?;
     r.set_thin_film_lut_size(setting.thin_film_lut);
+    r.set_shadow_map_size(setting.shadow_map);
     r.set_background(Background::Environment);
     let mut scene = scene.clone();
     if let Some(path) = setting.transmission {
@@ -307,6 +323,7 @@ fn render_setting(
         optimize: setting.optimize,
         skip_passes: setting.skip_pass.map_or(Ok(0), |p| lacquer_compiler::passes::mask(&[p])).map_err(CliError::Usage)?,
         multisampled: setting.samples > 1,
+        shadows: setting.shadows && r.compile_options(&scene).shadows,
         ..r.compile_options(&scene)
     };
     let compiled =
@@ -401,9 +418,17 @@ pub fn run(args: &AccuracyArgs) -> Result<(), CliError> {
         let default_frame = to_linear(&frame);
         let c = compare(&full, &default_frame, &coverage);
         rows.push(row(&sample, "default", &c, gpu_ms, frame_ms));
+        // The local shading alone: the one-bounce reference has no shadows either.
+        let unshadowed = match r.compile_options(&scene).shadows {
+            true => {
+                let setting = Setting::named("no-shadows", |s| s.shadows = false);
+                Some(to_linear(&render_setting(&mut r, &scene, &setting, size)?.0))
+            }
+            false => None,
+        };
         split.push(Split {
             sample: sample.clone(),
-            local_flip: compare(&local, &default_frame, &coverage).asset.flip_mean,
+            local_flip: compare(&local, unshadowed.as_ref().unwrap_or(&default_frame), &coverage).asset.flip_mean,
             inter_object_flip: compare(&full, &local, &coverage).asset.flip_mean,
             total_flip: c.asset.flip_mean,
             reference_noise_flip: compare(&full, &other_seed, &coverage).asset.flip_mean,

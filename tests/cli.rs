@@ -829,9 +829,10 @@ fn compile_textured_sample_binds_three_textures() {
     let c = compile("textured_normal.glb");
     assert_eq!(c.stats.len(), 1);
     let s = &c.stats[0];
-    // Its three textures, and the lighting's three (the DFG LUT, the pre-filtered
-    // environment, the irradiance: samples in the functions the entry point calls).
-    assert_eq!(s["texture_samples"], 6, "{s}");
+    // Its three textures, and the lighting's four (the DFG LUT, the pre-filtered
+    // environment, the irradiance and the default light's shadow map: samples in the
+    // functions the entry point calls).
+    assert_eq!(s["texture_samples"], 7, "{s}");
     assert_eq!(s["textures"].as_array().map(Vec::len), Some(3), "{s}");
     assert_eq!(material_textures(&c.wgsl[0]), 3, "{}", c.wgsl[0]);
 }
@@ -841,9 +842,10 @@ fn compile_constant_grid_binds_no_textures() {
     let c = compile("metal_rough_grid.glb");
     assert_eq!(c.stats.len(), 25);
     for (s, wgsl) in c.stats.iter().zip(&c.wgsl) {
-        // The lighting's samples alone: DFG, environment, and the irradiance, which the
-        // metals too read for their multiple-scattering lobe though they lose the diffuse.
-        assert_eq!(s["texture_samples"], 3, "{s}");
+        // The lighting's samples alone: DFG, environment, the irradiance, which the metals
+        // too read for their multiple-scattering lobe though they lose the diffuse, and the
+        // default light's shadow map.
+        assert_eq!(s["texture_samples"], 4, "{s}");
         assert_eq!(material_textures(wgsl), 0, "{} binds material textures", s["material"]);
     }
     // 25 materials that differ only in values share variants, their values in a uniform;

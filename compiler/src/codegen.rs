@@ -442,6 +442,9 @@ pub fn generate_wgsl(
     if features.lights {
         let _ = writeln!(body, "    for (var li = 0u; li < min(frame.light_count.x, MAX_LIGHTS); li++) {{");
         let _ = writeln!(body, "        var light = light_sample(li, in.world_pos);");
+        if features.shadows {
+            let _ = writeln!(body, "        light.radiance *= shadow_visibility(li, in.world_pos, in.normal);");
+        }
         let _ = writeln!(body, "        var t = Transmission(1.0);");
         for i in 0..material.layers.len() {
             let _ = writeln!(body, "        let d{i} = direct_layer_{i}(s{i}, {}, light);", views[i]);

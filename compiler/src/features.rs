@@ -80,6 +80,10 @@ pub struct Features {
     pub lights: bool,
     /// Point or spot lights (their falloff and cone), not only directional ones.
     pub positional_lights: bool,
+    /// The light loop reads the shadow maps of the scene's strongest directional and spot
+    /// lights (`interface::frame::SHADOW_MAP`): the scene's choice, not the material's (set
+    /// from `CompileOptions::shadows`, as `multisampled`).
+    pub shadows: bool,
     /// Inputs of literal value are written into each layer's functions instead of
     /// passed to them (not a `// #if` block: code generation's choice).
     pub inline_inputs: bool,
@@ -121,6 +125,7 @@ impl Features {
         rgb_transmission: true,
         lights: true,
         positional_lights: true,
+        shadows: true,
         inline_inputs: false,
         multisampled: true,
         aovs: false,
@@ -177,6 +182,7 @@ impl Features {
             "RGB_TRANSMISSION" => Some(self.rgb_transmission),
             "LIGHTS" => Some(self.lights),
             "POSITIONAL_LIGHTS" => Some(self.positional_lights),
+            "SHADOWS" => Some(self.shadows),
             "TRANSMISSION" => Some(self.transmission),
             "ABSORPTION" => Some(self.absorption),
             "COVERAGE" => Some(self.coverage),
@@ -272,7 +278,7 @@ mod tests {
     fn the_prelude_and_the_layer_template_specialise_for_every_feature_set() {
         // `specialise` checks every condition's names and every block's balance whatever
         // the values, so the extremes stand for every feature set.
-        for bits in [0u32, (1 << 20) - 1] {
+        for bits in [0u32, (1 << 21) - 1] {
             let b = |i: u32| bits & (1 << i) != 0;
             let f = Features {
                 diffuse: b(0),
@@ -296,6 +302,7 @@ mod tests {
                 multiple_scattering: b(17),
                 vertex_color: b(18),
                 uv_sets: [b(19); lacquer_schema::UV_SETS as usize],
+                shadows: b(20),
             };
             specialise(&crate::PRELUDE, &f).unwrap();
             specialise(crate::LAYER_TEMPLATE, &f).unwrap();

@@ -27,6 +27,9 @@ pub const AOV_ENTRY: &str = "aov_fs";
 
 /// Punctual lights a frame holds (`Frame::lights`; the WGSL constant `MAX_LIGHTS`).
 pub const MAX_LIGHTS: usize = lacquer_schema::limits::MAX_LIGHTS;
+/// Lights that cast shadows, the strongest directional and spot lights (`Frame::shadow_views`;
+/// the WGSL constant `MAX_SHADOWS`): each costs the frame a depth pass.
+pub const MAX_SHADOWS: usize = 4;
 /// `PunctualLight::direction`'s w: the light's kind.
 pub const LIGHT_DIRECTIONAL: f32 = 0.0;
 pub const LIGHT_POINT: f32 = 1.0;
@@ -129,8 +132,20 @@ uniform_struct! {
         direction: vec4f,
         /// rgb: colour times intensity.
         color: vec4f,
-        /// x, y: spot cone scale and offset on cos(angle) (KHR_lights_punctual's formula).
+        /// x, y: spot cone scale and offset on cos(angle) (KHR_lights_punctual's formula);
+        /// z: the light's layer of `frame::SHADOW_MAP` (-1: it casts no shadow); w: the
+        /// width the shadow map covers, in scene units (directional) or per unit of
+        /// distance from the light (spot).
         cone: vec4f,
+    }
+}
+
+uniform_struct! {
+    /// One layer of the shadow map: world to the clip space of the light's view (an
+    /// orthographic view along a directional light framing the scene's bounding sphere, a
+    /// perspective one from a spot light over its cone).
+    pub struct ShadowView {
+        view_proj: mat4x4f,
     }
 }
 
@@ -148,6 +163,10 @@ uniform_struct! {
         /// x: lights in use.
         light_count: vec4u,
         lights: array<PunctualLight, MAX_LIGHTS>,
+        /// The shadow map's layers (`PunctualLight::cone`'s z picks one).
+        shadow_views: array<ShadowView, MAX_SHADOWS>,
+        /// x: one shadow-map texel in texture coordinates (1 / its side).
+        shadow: vec4f,
     }
 }
 
@@ -162,7 +181,7 @@ uniform_struct! {
 
 /// Every uniform struct of fixed size (the material's `MaterialParams` is sized per
 /// shader: see `material::params_wgsl`).
-pub const STRUCTS: [StructLayout; 3] = [PunctualLight::LAYOUT, Frame::LAYOUT, KernelParams::LAYOUT];
+pub const STRUCTS: [StructLayout; 4] = [PunctualLight::LAYOUT, ShadowView::LAYOUT, Frame::LAYOUT, KernelParams::LAYOUT];
 
 /// What a binding holds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -179,6 +198,10 @@ pub enum Resource {
     StorageRgba16Float,
     /// A filtering `sampler`.
     Sampler,
+    /// `texture_depth_2d_array`, single-sampled: a layer per shadowed light.
+    ShadowMap,
+    /// A comparison `sampler_comparison` (linear: 2x2 percentage-closer filtering).
+    ComparisonSampler,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -207,7 +230,25 @@ pub mod frame {
     pub const CLAMP_SAMPLER: Binding = Binding { binding: 4, name: "clamp_sampler", resource: Resource::Sampler };
     /// Linear with mips, wrapping in u: the environment.
     pub const ENV_SAMPLER: Binding = Binding { binding: 5, name: "env_sampler", resource: Resource::Sampler };
-    pub const BINDINGS: [Binding; 6] = [FRAME, ENV_SPECULAR, ENV_IRRADIANCE, DFG_LUT, CLAMP_SAMPLER, ENV_SAMPLER];
+    /// The depth of what each shadowed light sees (`Frame::shadow_views`), drawn by the
+    /// shadow passes (`shadow_wgsl`) before the frame's; one 1x1 layer when nothing casts.
+    pub const SHADOW_MAP: Binding = Binding { binding: 6, name: "shadow_map", resource: Resource::ShadowMap };
+    pub const SHADOW_SAMPLER: Binding = Binding { binding: 7, name: "shadow_sampler", resource: Resource::ComparisonSampler };
+    pub const BINDINGS: [Binding; 8] =
+        [FRAME, ENV_SPECULAR, ENV_IRRADIANCE, DFG_LUT, CLAMP_SAMPLER, ENV_SAMPLER, SHADOW_MAP, SHADOW_SAMPLER];
+}
+
+/// The shadow pass's group 0, one per layer: its view alone (the frame group holds the
+/// shadow map the pass draws into).
+pub mod shadow {
+    use super::{Binding, Resource};
+    pub const GROUP: u32 = 0;
+    pub const VIEW: Binding = Binding {
+        binding: 0,
+        name: "caster",
+        resource: Resource::Uniform { wgsl_struct: super::ShadowView::NAME, dynamic_offset: false },
+    };
+    pub const BINDINGS: [Binding; 1] = [VIEW];
 }
 
 /// Group 1: the material's own resources, as many as its shader reads
@@ -328,6 +369,20 @@ pub fn background_wgsl() -> String {
     format!("{prelude}\n{}", include_str!("wgsl/background.wgsl"))
 }
 
+/// Entry point of the shadow pass (`shadow_wgsl`): depth only, no fragment stage.
+pub const SHADOW_VERTEX_ENTRY: &str = "shadow_vs";
+
+/// The shadow pass: every casting instance's positions into one light's clip space (its
+/// group's `ShadowView`), from the vertex and instance buffers the material shaders read.
+pub fn shadow_wgsl() -> String {
+    let mut w = String::from("// The shadow pass's interface (compiler/src/interface.rs), generated.\n");
+    w.push_str(ShadowView::WGSL);
+    vertex_inputs(&mut w);
+    declare_group(&mut w, shadow::GROUP, &shadow::BINDINGS);
+    let w = specialise(&w, &Features::default()).expect("the vertex inputs' feature blocks are balanced (a test checks)");
+    format!("{w}\n{}", include_str!("wgsl/shadow.wgsl"))
+}
+
 /// One vertex of the renderer's vertex buffers, interleaved (`VERTEX_ATTRIBUTES`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
@@ -435,6 +490,8 @@ fn declare(w: &mut String, group: u32, b: &Binding) {
         ),
         Resource::StorageRgba16Float => writeln!(w, "{at} var {name}: texture_storage_2d<rgba16float, write>;"),
         Resource::Sampler => writeln!(w, "{at} var {name}: sampler;"),
+        Resource::ShadowMap => writeln!(w, "{at} var {name}: texture_depth_2d_array;"),
+        Resource::ComparisonSampler => writeln!(w, "{at} var {name}: sampler_comparison;"),
     };
 }
 
@@ -450,12 +507,23 @@ fn declare_group(w: &mut String, group: u32, bindings: &[Binding]) {
 pub fn declarations() -> String {
     let mut w = String::from("// The shader interface (compiler/src/interface.rs), generated.\n");
     let _ = writeln!(w, "const MAX_LIGHTS: u32 = {MAX_LIGHTS}u;");
+    let _ = writeln!(w, "const MAX_SHADOWS: u32 = {MAX_SHADOWS}u;");
     for (name, value) in [("LIGHT_DIRECTIONAL", LIGHT_DIRECTIONAL), ("LIGHT_POINT", LIGHT_POINT), ("LIGHT_SPOT", LIGHT_SPOT)] {
         let _ = writeln!(w, "const {name}: f32 = {value:?};");
     }
-    for s in [PunctualLight::WGSL, Frame::WGSL] {
+    for s in [PunctualLight::WGSL, ShadowView::WGSL, Frame::WGSL] {
         w.push_str(s);
     }
+    vertex_inputs(&mut w);
+    declare_group(&mut w, frame::GROUP, &frame::BINDINGS);
+    w.push_str("// #if REFRACTION\n");
+    declare_group(&mut w, refraction::GROUP, &refraction::BINDINGS);
+    w.push_str("// #endif\n");
+    w
+}
+
+/// The vertex and instance inputs' structs (`VertexIn`, `ObjectIn`).
+fn vertex_inputs(w: &mut String) {
     for (name, attributes) in [("VertexIn", &VERTEX_ATTRIBUTES[..]), ("ObjectIn", &INSTANCE_ATTRIBUTES[..])] {
         let _ = writeln!(w, "struct {name} {{");
         for a in attributes {
@@ -469,11 +537,6 @@ pub fn declarations() -> String {
         }
         w.push_str("}\n");
     }
-    declare_group(&mut w, frame::GROUP, &frame::BINDINGS);
-    w.push_str("// #if REFRACTION\n");
-    declare_group(&mut w, refraction::GROUP, &refraction::BINDINGS);
-    w.push_str("// #endif\n");
-    w
 }
 
 /// Texture k's binding and sampler's binding in the material's group, as WGSL.

@@ -104,6 +104,10 @@ pub struct CompileOptions {
     /// The mesh drawn has vertex colours (`Features::vertex_color`): set per mesh by
     /// `compile_scene`, not by callers.
     pub vertex_color: bool,
+    /// The scene's strongest directional and spot lights cast shadows (`Features::shadows`):
+    /// on by `with_lights_of` where the scene has one (a scene without needs no shadow
+    /// map); off only to measure what they do.
+    pub shadows: bool,
 }
 
 impl Default for CompileOptions {
@@ -118,17 +122,23 @@ impl Default for CompileOptions {
             aovs: false,
             multiple_scattering: true,
             vertex_color: false,
+            shadows: false,
         }
     }
 }
 
 impl CompileOptions {
     /// These options with the scene's lights: its own, or (when it has none and
-    /// `default_light`) the renderer's built-in directional one.
+    /// `default_light`) the renderer's built-in directional one; shadows where one of them
+    /// is a directional or spot light (the renderer shadows those).
     pub fn with_lights_of(self, scene: &Scene, default_light: bool) -> Self {
         CompileOptions {
             lights: !scene.lights.is_empty() || default_light,
             positional_lights: scene.lights.iter().any(|l| l.kind != lacquer_schema::LightKind::Directional),
+            shadows: scene
+                .lights_or_default(default_light)
+                .iter()
+                .any(|l| matches!(l.kind, lacquer_schema::LightKind::Directional | lacquer_schema::LightKind::Spot { .. })),
             ..self
         }
     }
@@ -272,6 +282,8 @@ fn generate(
     plan.features.aovs = options.aovs;
     plan.features.multiple_scattering = options.multiple_scattering;
     plan.features.vertex_color = options.vertex_color;
+    // Shadows belong to the light loop: none without it.
+    plan.features.shadows = options.shadows && plan.features.lights;
     let blend = blend_mode(&plan.material, options, plan.features.rgb_transmission);
     let generated = codegen::generate_wgsl(&plan, textures, blend, constants)?;
     let mut passes = passes;

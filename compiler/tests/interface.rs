@@ -68,11 +68,11 @@ fn check_structs(module: &naga::Module, layouts: &[StructLayout]) -> Result<BTre
     Ok(found)
 }
 
-/// The interface's bindings of a group (the material group's are checked by name).
-fn group_bindings(group: u32, kernels: bool) -> &'static [Binding] {
+/// The interface's bindings of a group (the material group's are checked by name); group
+/// 0 is the shader's own (`group0`: the frame's, the kernels' or the shadow pass's).
+fn group_bindings(group: u32, group0: &'static [Binding]) -> &'static [Binding] {
     match group {
-        0 if kernels => &interface::kernels::BINDINGS,
-        0 => &interface::frame::BINDINGS,
+        0 => group0,
         g if g == interface::refraction::GROUP => &interface::refraction::BINDINGS,
         _ => &[],
     }
@@ -80,7 +80,8 @@ fn group_bindings(group: u32, kernels: bool) -> &'static [Binding] {
 
 /// Every bound variable is where the interface puts it: groups 0, 1 and 3 by the
 /// tables, group 2's textures `t{k}` / `s{k}`, the LUT and the uniform after them.
-fn check_bindings(module: &naga::Module, kernels: bool) -> Result<(), String> {
+fn check_bindings(module: &naga::Module, group0: &'static [Binding]) -> Result<(), String> {
+    let kernels = group0 != &interface::frame::BINDINGS[..];
     let mut material_pairs = 0;
     let mut params = None;
     for (_, var) in module.global_variables.iter() {
@@ -109,7 +110,7 @@ fn check_bindings(module: &naga::Module, kernels: bool) -> Result<(), String> {
             material_pairs = material_pairs.max(rb.binding / 2 + 1);
             continue;
         }
-        match group_bindings(rb.group, kernels).iter().find(|b| b.binding == rb.binding) {
+        match group_bindings(rb.group, group0).iter().find(|b| b.binding == rb.binding) {
             Some(b) if b.name == name => {}
             other => {
                 return Err(format!("@group({}) @binding({}) is `{name}`; the interface has {other:?}", rb.group, rb.binding))
@@ -172,6 +173,7 @@ fn every_shader() -> Vec<(String, String)> {
     let mut shaders = vec![
         ("background".to_string(), interface::background_wgsl()),
         ("IBL kernels".to_string(), interface::kernels::wgsl()),
+        ("shadow".to_string(), interface::shadow_wgsl()),
     ];
     for path in samples {
         let scene = lacquer_importer::load(&path, &Default::default()).unwrap();
@@ -198,7 +200,12 @@ fn every_shader_matches_the_rust_side_of_the_interface() {
     for (name, source) in every_shader() {
         let module = parse(&source);
         found.extend(check_structs(&module, &interface::STRUCTS).unwrap_or_else(|e| panic!("{name}: {e}")));
-        check_bindings(&module, name == "IBL kernels").unwrap_or_else(|e| panic!("{name}: {e}"));
+        let group0: &'static [Binding] = match name.as_str() {
+            "IBL kernels" => &interface::kernels::BINDINGS,
+            "shadow" => &interface::shadow::BINDINGS,
+            _ => &interface::frame::BINDINGS,
+        };
+        check_bindings(&module, group0).unwrap_or_else(|e| panic!("{name}: {e}"));
         check_vertex_input(&module).unwrap_or_else(|e| panic!("{name}: {e}"));
         refracting += usize::from(
             module
@@ -240,8 +247,8 @@ fn a_field_on_one_side_only_is_caught() {
 #[test]
 fn a_binding_out_of_place_is_caught() {
     let source = interface::background_wgsl();
-    check_bindings(&parse(&source), false).unwrap();
+    check_bindings(&parse(&source), &interface::frame::BINDINGS).unwrap();
     let moved = source.replacen("@group(0) @binding(3) var dfg_lut", "@group(0) @binding(7) var dfg_lut", 1);
     assert_ne!(moved, source);
-    assert!(check_bindings(&parse(&moved), false).is_err());
+    assert!(check_bindings(&parse(&moved), &interface::frame::BINDINGS).is_err());
 }

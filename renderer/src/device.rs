@@ -33,6 +33,8 @@ pub struct Renderer {
     pub(crate) ibl_settings: crate::IblSettings,
     /// Texels (thickness, cos) of the thin-film LUTs built from now on.
     pub(crate) thin_film_lut_size: (u32, u32),
+    /// The shadow map's side (None: `shadow_map_size_for` the frame).
+    pub(crate) shadow_map_size: Option<u32>,
     /// GPU time per render pass, summed over the frames read back since the last
     /// `take_pass_times` (empty without timestamp queries).
     pub(crate) pass_times: std::sync::Mutex<Vec<PassTime>>,
@@ -164,6 +166,7 @@ impl Renderer {
                 lacquer_compiler::thin_film::DEFAULT_LUT_WIDTH,
                 lacquer_compiler::thin_film::DEFAULT_LUT_HEIGHT,
             ),
+            shadow_map_size: None,
             pass_times: Default::default(),
             pipeline_cache: None,
             gpu_timeout: std::time::Duration::from_secs(lacquer_schema::limits::DEFAULT_GPU_TIMEOUT_SECONDS),
@@ -224,6 +227,19 @@ impl Renderer {
     /// Texels (thickness, cos theta) of the thin-film LUTs built from now on.
     pub fn set_thin_film_lut_size(&mut self, size: (u32, u32)) {
         self.thin_film_lut_size = size;
+    }
+
+    /// The shadow map's side in texels for frames rendered from now on (None: twice the
+    /// frame's, `shadow_map_size_for`), at most the device's largest texture.
+    pub fn set_shadow_map_size(&mut self, size: Option<u32>) {
+        self.shadow_map_size = size;
+    }
+
+    /// The shadow map's side for frames of `size`.
+    pub(crate) fn shadow_map_side(&self, size: (u32, u32)) -> u32 {
+        self.shadow_map_size
+            .unwrap_or_else(|| crate::shadow_map_size_for(size))
+            .clamp(1, self.device.limits().max_texture_dimension_2d)
     }
 
     /// The longest the renderer waits for the GPU to finish a frame it reads back; past

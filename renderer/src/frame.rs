@@ -4,7 +4,7 @@
 use lacquer_compiler::interface;
 use lacquer_compiler::BlendMode;
 
-use crate::scene_gpu::Draw;
+use crate::scene_gpu::{Caster, Draw};
 use crate::{GpuScene, RenderError, Renderer, COLOR_FORMAT, DEPTH_FORMAT};
 
 /// A linear, scene-referred RGBA frame, rows top to bottom.
@@ -65,30 +65,41 @@ struct Targets {
     /// The frame uniform and group of each read-back slot: a frame in flight keeps its own.
     frame_buffers: [wgpu::Buffer; 2],
     frame_groups: [wgpu::BindGroup; 2],
+    /// The shadow map's layers, one per shadowed light, each drawn by its pass (one 1x1
+    /// layer where the scene casts no shadows: the frame group always binds the map), and
+    /// its side.
+    shadow_layers: Vec<wgpu::TextureView>,
+    shadow_side: u32,
     /// Timestamp queries of each slot's frame, where the device has them.
     timestamps: Option<Timestamps>,
 }
 
-/// Begin and end of each of the frame's render passes: at most opaque, transmissive
-/// and AOV.
-const TIMESTAMPS: u32 = 6;
+/// Begin and end of each of the frame's render passes: at most shadow, opaque,
+/// transmissive and AOV.
+const TIMESTAMPS: u32 = 8;
 
-/// A frame on its way: whether it took the two-pass (refracting) path, which its
-/// timestamps then cover, and the submission to wait for.
+/// A frame on its way: whether it drew a shadow map and took the two-pass (refracting)
+/// path, which its timestamps then cover, and the submission to wait for.
 struct Submitted {
+    shadows: bool,
     refracts: bool,
     index: wgpu::SubmissionIndex,
     view: lacquer_schema::camera::View,
 }
 
+/// The first of the beauty's timestamp queries: after the shadow pass's two.
+fn beauty_first_query(shadows: bool) -> u32 {
+    if shadows {
+        2
+    } else {
+        0
+    }
+}
+
 /// The first of the AOV pass's two timestamp queries: after the one or two passes of
 /// the beauty.
-fn aov_first_query(refracts: bool) -> u32 {
-    if refracts {
-        4
-    } else {
-        2
-    }
+fn aov_first_query(shadows: bool, refracts: bool) -> u32 {
+    beauty_first_query(shadows) + if refracts { 4 } else { 2 }
 }
 
 /// A single-sampled texture read back through one buffer per slot.
@@ -189,7 +200,14 @@ impl Renderer {
         Ok(texels)
     }
 
-    fn targets(&self, (w, h): (u32, u32), samples: u32, aovs: crate::Aovs) -> Result<Targets, RenderError> {
+    /// `shadow_map`: the shadow map's side and layers, where the scene casts shadows.
+    fn targets(
+        &self,
+        (w, h): (u32, u32),
+        samples: u32,
+        aovs: crate::Aovs,
+        shadow_map: Option<(u32, u32)>,
+    ) -> Result<Targets, RenderError> {
         let ibl = &self.ibl.as_ref().ok_or_else(|| RenderError::Environment("no environment set".into()))?.1;
         let size = wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 };
         let tex = |label, format, samples, usage| {
@@ -269,6 +287,39 @@ impl Renderer {
             })
         };
         let frame_buffers = [frame_buffer(), frame_buffer()];
+        let (shadow_side, layers) = shadow_map.unwrap_or((1, 1));
+        let shadow_texture = self.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("shadow map"),
+            size: wgpu::Extent3d { width: shadow_side, height: shadow_side, depth_or_array_layers: layers },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: crate::SHADOW_FORMAT,
+            usage: attach | wgpu::TextureUsages::TEXTURE_BINDING,
+            view_formats: &[],
+        });
+        let shadow_map = shadow_texture.create_view(&wgpu::TextureViewDescriptor {
+            dimension: Some(wgpu::TextureViewDimension::D2Array),
+            ..Default::default()
+        });
+        let shadow_layers = (0..layers)
+            .map(|k| {
+                shadow_texture.create_view(&wgpu::TextureViewDescriptor {
+                    dimension: Some(wgpu::TextureViewDimension::D2),
+                    base_array_layer: k,
+                    array_layer_count: Some(1),
+                    ..Default::default()
+                })
+            })
+            .collect();
+        // Lit where the receiver is no farther from the light than the nearest caster.
+        let shadow_sampler = self.device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("shadow map"),
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            compare: Some(wgpu::CompareFunction::LessEqual),
+            ..Default::default()
+        });
         let frame_group = |buffer: &wgpu::Buffer| {
             self.device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("frame"),
@@ -294,6 +345,14 @@ impl Renderer {
                     wgpu::BindGroupEntry {
                         binding: interface::frame::ENV_SAMPLER.binding,
                         resource: wgpu::BindingResource::Sampler(&env_sampler),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: interface::frame::SHADOW_MAP.binding,
+                        resource: wgpu::BindingResource::TextureView(&shadow_map),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: interface::frame::SHADOW_SAMPLER.binding,
+                        resource: wgpu::BindingResource::Sampler(&shadow_sampler),
                     },
                 ],
             })
@@ -350,6 +409,8 @@ impl Renderer {
             refraction_group,
             frame_buffers,
             frame_groups,
+            shadow_layers,
+            shadow_side,
         })
     }
 
@@ -366,7 +427,13 @@ impl Renderer {
         let view = scene.view_override.unwrap_or_else(|| scene.shot.view(scene.bounds, n, turntable, w as f32 / h as f32));
         let mut lights = [bytemuck::Zeroable::zeroed(); interface::MAX_LIGHTS];
         lights[..scene.lights.len()].copy_from_slice(&scene.lights);
+        let mut shadow_views = [bytemuck::Zeroable::zeroed(); interface::MAX_SHADOWS];
+        if let Some(s) = &scene.shadow {
+            shadow_views[..s.views.len()].copy_from_slice(&s.views);
+        }
         let uniforms = interface::Frame {
+            shadow_views,
+            shadow: [1.0 / targets.shadow_side as f32, 0.0, 0.0, 0.0],
             view_proj: view.view_proj.to_cols_array_2d(),
             inv_view_proj: view.view_proj.inverse().to_cols_array_2d(),
             camera_pos: view.position.extend(1.0).to_array(),
@@ -392,6 +459,8 @@ impl Renderer {
         let refracts = transmissive.iter().any(|d| d.blend == BlendMode::Refraction);
 
         let mut encoder = self.device.create_command_encoder(&Default::default());
+        let shadows = scene.shadow.is_some();
+        let beauty_first = beauty_first_query(shadows);
         let resolve_view = targets.resolve.view();
         let copy_view = crate::ibl::mip_view(&targets.scene_copy, 0);
         // Draw to the multisampled target and resolve into `target` (keeping the samples
@@ -431,6 +500,43 @@ impl Renderer {
             }
             draw_mesh(pass, d);
         };
+        // One depth pass per shadowed light; the timestamps span them all.
+        if let Some(caster) = &scene.shadow {
+            let last = caster.groups.len() - 1;
+            for (k, (group, layer)) in caster.groups.iter().zip(&targets.shadow_layers).enumerate() {
+                // wgpu refuses timestamp writes with neither index: the passes between none.
+                let timestamps = targets.pass_timestamps(slot, 0).filter(|_| k == 0 || k == last).map(|t| {
+                    wgpu::RenderPassTimestampWrites {
+                        beginning_of_pass_write_index: t.beginning_of_pass_write_index.filter(|_| k == 0),
+                        end_of_pass_write_index: t.end_of_pass_write_index.filter(|_| k == last),
+                        ..t
+                    }
+                });
+                let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("shadow"),
+                    color_attachments: &[],
+                    depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                        view: layer,
+                        depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store }),
+                        stencil_ops: None,
+                    }),
+                    timestamp_writes: timestamps,
+                    occlusion_query_set: None,
+                    multiview_mask: None,
+                });
+                pass.set_bind_group(interface::shadow::GROUP, group, &[]);
+                pass.set_vertex_buffer(crate::scene_gpu::INSTANCE_SLOT, scene.objects.slice(..));
+                for d in &scene.draws {
+                    let pipeline = match d.caster {
+                        Caster::None => continue,
+                        Caster::SingleSided => &caster.pipelines[0],
+                        Caster::DoubleSided => &caster.pipelines[1],
+                    };
+                    pass.set_pipeline(pipeline);
+                    draw_mesh(&mut pass, d);
+                }
+            }
+        }
         {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some(if refracts { "opaque" } else { "main" }),
@@ -450,7 +556,7 @@ impl Renderer {
                     }),
                     stencil_ops: None,
                 }),
-                timestamp_writes: targets.pass_timestamps(slot, 0),
+                timestamp_writes: targets.pass_timestamps(slot, beauty_first),
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
@@ -490,7 +596,7 @@ impl Renderer {
                     depth_ops: None,
                     stencil_ops: None,
                 }),
-                timestamp_writes: targets.pass_timestamps(slot, 2),
+                timestamp_writes: targets.pass_timestamps(slot, beauty_first + 2),
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
@@ -501,7 +607,7 @@ impl Renderer {
             }
         }
         // The AOVs: the nearest surface of every draw, transmissive ones included.
-        let aov_first = aov_first_query(refracts);
+        let aov_first = aov_first_query(shadows, refracts);
         if let Some(aov_depth_buffer) = &targets.aov_depth_buffer {
             let (normal, z) = (targets.normal.as_ref().map(Plane::view), targets.z.as_ref().map(Plane::view));
             fn cleared(view: &wgpu::TextureView) -> wgpu::RenderPassColorAttachment<'_> {
@@ -546,7 +652,7 @@ impl Renderer {
         }
         let index = self.checked("frame", || self.queue.submit([encoder.finish()]))?;
         self.take_errors("rendering the frame")?;
-        Ok(Submitted { refracts, index, view })
+        Ok(Submitted { shadows, refracts, index, view })
     }
 
     /// Maps `buffer` for reading and waits for submission `index`, which last wrote it,
@@ -574,7 +680,8 @@ impl Renderer {
     /// mip chain between its two passes.
     fn read_pass_times(&self, targets: &Targets, slot: usize, frame: &Submitted) -> Result<(), RenderError> {
         let Some(t) = &targets.timestamps else { return Ok(()) };
-        let (refracts, aov_first) = (frame.refracts, aov_first_query(frame.refracts));
+        let (refracts, aov_first) = (frame.refracts, aov_first_query(frame.shadows, frame.refracts));
+        let b = beauty_first_query(frame.shadows) as usize;
         self.map_and_wait(&t.readback[slot], &frame.index, "timestamps")?;
         let ticks: Vec<u64> = {
             let data = t.readback[slot]
@@ -586,12 +693,15 @@ impl Renderer {
         t.readback[slot].unmap();
         let period_ms = self.queue.get_timestamp_period() as f64 * 1e-6;
         let ms = |a: usize, b: usize| ticks[b].saturating_sub(ticks[a]) as f64 * period_ms;
+        if frame.shadows {
+            self.add_pass_time("shadow", ms(0, 1));
+        }
         if refracts {
-            self.add_pass_time("opaque", ms(0, 1));
-            self.add_pass_time("opaque copy mips", ms(1, 2));
-            self.add_pass_time("transmissive", ms(2, 3));
+            self.add_pass_time("opaque", ms(b, b + 1));
+            self.add_pass_time("opaque copy mips", ms(b + 1, b + 2));
+            self.add_pass_time("transmissive", ms(b + 2, b + 3));
         } else {
-            self.add_pass_time("main", ms(0, 1));
+            self.add_pass_time("main", ms(b, b + 1));
         }
         if targets.aov_depth_buffer.is_some() {
             self.add_pass_time("aov", ms(aov_first as usize, aov_first as usize + 1));
@@ -625,7 +735,8 @@ impl Renderer {
         frames: std::ops::RangeInclusive<u32>,
         mut sink: impl FnMut(u32, Frame) -> Result<(), E>,
     ) -> Result<(), TurntableError<E>> {
-        let targets = self.targets(size, scene.samples, scene.aovs).map_err(TurntableError::Render)?;
+        let shadow_map = scene.shadow.as_ref().map(|s| (self.shadow_map_side(size), s.views.len() as u32));
+        let targets = self.targets(size, scene.samples, scene.aovs, shadow_map).map_err(TurntableError::Render)?;
         let frames: Vec<u32> = frames.collect();
         // (frame, slot, submission) of the frame in flight.
         let mut pending: Option<(u32, usize, Submitted)> = None;

@@ -23,6 +23,15 @@ pub use timing::{FrameTime, TIMING_SAMPLES};
 /// Colour target format: half float blends and resolves on every adapter.
 pub const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+/// The shadow map's.
+pub const SHADOW_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+
+/// The shadow map's side for frames of `size` unless set (`Renderer::set_shadow_map_size`):
+/// twice the frame's longer side, a power of two from 512 to 4096 (the map frames the
+/// scene's bounding sphere, as the orbit's frame does, so about two texels per pixel).
+pub fn shadow_map_size_for((w, h): (u32, u32)) -> u32 {
+    (2 * w.max(h)).next_power_of_two().clamp(512, 4096)
+}
 pub const MSAA_SAMPLES: u32 = 4;
 
 /// What is drawn behind the scene.

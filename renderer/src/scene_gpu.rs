@@ -23,6 +23,8 @@ fn punctual_light(l: &Light) -> interface::PunctualLight {
         }
     };
     let direction = Vec3::from(l.direction).normalize_or(Vec3::NEG_Y);
+    // No shadow until `shadowed_lights` gives it a layer.
+    let cone = [cone[0], cone[1], -1.0, 0.0];
     interface::PunctualLight {
         position: Vec3::from(l.position).extend(l.range.unwrap_or(0.0)).to_array(),
         direction: direction.extend(kind).to_array(),
@@ -35,10 +37,10 @@ fn punctual_light(l: &Light) -> interface::PunctualLight {
 /// draws read them: one instanced draw for all opaque instances of a mesh (a mesh has one
 /// material and one winding: mirrored instances draw a flipped copy), one draw per
 /// instance for blended ones, which are sorted back to front every frame. `slot` gives a
-/// mesh's pipeline, material group and blend mode.
+/// mesh's pipeline, material group, blend mode and how it casts shadows.
 fn instanced_draws(
     scene: &Scene,
-    slot: impl Fn(&lacquer_schema::Mesh) -> (usize, Option<usize>, BlendMode),
+    slot: impl Fn(&lacquer_schema::Mesh) -> (usize, Option<usize>, BlendMode, Caster),
 ) -> (Vec<interface::Object>, Vec<Draw>) {
     let object = |t: &lacquer_schema::Mat4| {
         let model = Mat4::from_cols_array_2d(t);
@@ -57,13 +59,14 @@ fn instanced_draws(
     let mut draws = Vec::new();
     for mesh in mesh_order {
         let m = &scene.meshes[mesh];
-        let (pipeline, material, blend) = slot(m);
+        let (pipeline, material, blend, caster) = slot(m);
         let draw = |first: usize, count: usize, center: Vec3| Draw {
             pipeline,
             material,
             mesh,
             instances: first as u32..(first + count) as u32,
             blend,
+            caster,
             center,
         };
         if blend == BlendMode::Opaque {
@@ -123,6 +126,85 @@ const MESH_BUFFERS: [Option<wgpu::VertexBufferLayout<'static>>; 2] = [
 /// The instance buffer's slot.
 pub(crate) const INSTANCE_SLOT: u32 = 1;
 
+/// How a draw casts shadows: the reference's shadow rays stop at every surface the camera
+/// would see (glass too: light refracted through it is a caustic, which neither renderer
+/// finds), so every material casts but an alpha-masked one whose mask is a texture, which
+/// the shadow pass does not read (it would cast a solid shadow through its holes).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Caster {
+    None,
+    /// Back faces culled, as the material's own pipeline does.
+    SingleSided,
+    DoubleSided,
+}
+
+/// How a mesh drawn with `material` (None: the default one) and `double_sided` casts.
+fn caster(material: Option<&lacquer_schema::Material>, double_sided: bool) -> Caster {
+    if let Some(m) = material {
+        if let lacquer_schema::AlphaMode::Mask { cutoff } = m.alpha {
+            let density = m.layers.last().map(|l| &l.macro_.density);
+            match density {
+                Some(lacquer_schema::Param::Constant(d)) if *d < cutoff => return Caster::None,
+                Some(lacquer_schema::Param::Constant(_)) | None => {}
+                Some(_) => return Caster::None,
+            }
+        }
+    }
+    if double_sided {
+        Caster::DoubleSided
+    } else {
+        Caster::SingleSided
+    }
+}
+
+/// The shadow passes' pipelines and, per shadowed light, its view's group (layer k of the
+/// shadow map is light `lights[k]`'s).
+pub(crate) struct ShadowCaster {
+    /// Back faces culled, then double-sided.
+    pub pipelines: [wgpu::RenderPipeline; 2],
+    pub views: Vec<interface::ShadowView>,
+    pub groups: Vec<wgpu::BindGroup>,
+}
+
+/// The lights that cast shadows, strongest first, at most `interface::MAX_SHADOWS`:
+/// directional lights by their illuminance, spot lights by theirs at the bounds' centre
+/// (point lights would need six views each and cast none). Each with its view and the
+/// width its map covers (`PunctualLight::cone`'s w).
+fn shadowed_lights(lights: &[interface::PunctualLight], bounds: ([f32; 3], [f32; 3])) -> Vec<(usize, Mat4, f32)> {
+    let (lo, hi) = (Vec3::from(bounds.0), Vec3::from(bounds.1));
+    let center = (lo + hi) * 0.5;
+    let radius = ((hi - lo).length() * 0.5).max(1e-6);
+    let up = |d: Vec3| if d.y.abs() > 0.99 { Vec3::X } else { Vec3::Y };
+    let mut out: Vec<(f32, usize, Mat4, f32)> = lights
+        .iter()
+        .enumerate()
+        .filter_map(|(i, l)| {
+            let d = Vec3::from_slice(&l.direction).normalize_or(Vec3::NEG_Y);
+            let strength = Vec3::from_slice(&l.color).length();
+            if l.direction[3] == interface::LIGHT_DIRECTIONAL {
+                let view = Mat4::look_at_rh(center - d * 2.0 * radius, center, up(d));
+                let proj = Mat4::orthographic_rh(-radius, radius, -radius, radius, 0.5 * radius, 3.5 * radius);
+                Some((strength, i, proj * view, 2.0 * radius))
+            } else if l.direction[3] == interface::LIGHT_SPOT {
+                let p = Vec3::from_slice(&l.position);
+                let distance = (center - p).length();
+                // cone: cos(outer) = -y / x; the map covers the cone and a little more.
+                let cos_outer = (-l.cone[1] / l.cone[0].max(1e-6)).clamp(-1.0, 1.0);
+                let half = (cos_outer.acos() + 2f32.to_radians()).min(80f32.to_radians());
+                let view = Mat4::look_at_rh(p, p + d, up(d));
+                let near = (distance - radius).max(1e-3 * radius);
+                let proj = Mat4::perspective_rh(2.0 * half, 1.0, near, distance + radius);
+                Some((strength / distance.powi(2).max(1e-6), i, proj * view, 2.0 * half.tan()))
+            } else {
+                None
+            }
+        })
+        .collect();
+    out.sort_by(|a, b| b.0.total_cmp(&a.0));
+    out.truncate(interface::MAX_SHADOWS);
+    out.into_iter().map(|(_, i, m, w)| (i, m, w)).collect()
+}
+
 /// The vertex stage (the prelude's), culling and depth test of a pipeline that draws the
 /// scene's meshes.
 fn mesh_stages(
@@ -156,6 +238,8 @@ pub(crate) struct Layouts {
     refraction_by_samples: [wgpu::BindGroupLayout; 2],
     /// The material group of a refracting material that binds no texture.
     pub empty: wgpu::BindGroupLayout,
+    /// The shadow pass's group: the frame uniform alone.
+    pub shadow: wgpu::BindGroupLayout,
 }
 
 fn layout_entry(binding: u32, ty: wgpu::BindingType) -> wgpu::BindGroupLayoutEntry {
@@ -187,6 +271,12 @@ pub(crate) fn binding_type(resource: Resource, multisampled: bool) -> wgpu::Bind
             view_dimension: wgpu::TextureViewDimension::D2,
         },
         Resource::Sampler => wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+        Resource::ShadowMap => wgpu::BindingType::Texture {
+            sample_type: wgpu::TextureSampleType::Depth,
+            view_dimension: wgpu::TextureViewDimension::D2Array,
+            multisampled: false,
+        },
+        Resource::ComparisonSampler => wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Comparison),
     }
 }
 
@@ -218,7 +308,8 @@ impl Layouts {
             |multisampled| group_layout(device, "refraction", &interface::refraction::BINDINGS, stages, multisampled);
         let empty =
             device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("no textures"), entries: &[] });
-        Self { frame, refraction_by_samples: [refraction(false), refraction(true)], empty }
+        let shadow = group_layout(device, "shadow", &interface::shadow::BINDINGS, wgpu::ShaderStages::VERTEX, false);
+        Self { frame, refraction_by_samples: [refraction(false), refraction(true)], empty, shadow }
     }
 
     /// The refraction group for a target of `samples` per pixel: the depth
@@ -235,6 +326,7 @@ pub(crate) struct Draw {
     /// The elements of `objects` drawn (the instance-rate vertex buffer's range).
     pub instances: std::ops::Range<u32>,
     pub blend: BlendMode,
+    pub caster: Caster,
     /// World-space centre, for back-to-front sorting of blended draws (one instance each).
     pub center: Vec3,
 }
@@ -258,6 +350,8 @@ pub struct GpuScene {
     pub(crate) bounds: ([f32; 3], [f32; 3]),
     /// The scene's punctual lights, or the built-in one when it has none.
     pub(crate) lights: Vec<interface::PunctualLight>,
+    /// The shadow pass, where the scene's shaders read a shadow map (`Features::shadows`).
+    pub(crate) shadow: Option<ShadowCaster>,
     /// Distinct pipelines the scene draws with (materials with equal shaders share one).
     pub pipeline_count: usize,
     /// Of those, the ones built for it: the others were built for an earlier scene of
@@ -531,6 +625,50 @@ impl Renderer {
         Ok((pipeline, material_layout))
     }
 
+    /// The shadow pass's pipeline: depth only, back faces culled unless `double_sided`, the
+    /// depth pushed back by its slope (the receivers' offset does the rest).
+    fn shadow_pipeline(&self, double_sided: bool) -> Result<wgpu::RenderPipeline, RenderError> {
+        let device = &self.device;
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("shadow"),
+            bind_group_layouts: &[Some(&self.layouts.shadow)],
+            immediate_size: 0,
+        });
+        self.checked("shadow pipeline", || {
+            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("shadow"),
+                source: wgpu::ShaderSource::Wgsl(interface::shadow_wgsl().into()),
+            });
+            let vertex = wgpu::VertexState {
+                module: &module,
+                entry_point: Some(interface::SHADOW_VERTEX_ENTRY),
+                compilation_options: Default::default(),
+                buffers: &MESH_BUFFERS,
+            };
+            let primitive = wgpu::PrimitiveState {
+                cull_mode: if double_sided { None } else { Some(wgpu::Face::Back) },
+                ..Default::default()
+            };
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some("shadow"),
+                layout: Some(&layout),
+                vertex,
+                primitive,
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: crate::SHADOW_FORMAT,
+                    depth_write_enabled: Some(true),
+                    depth_compare: Some(wgpu::CompareFunction::Less),
+                    stencil: Default::default(),
+                    bias: wgpu::DepthBiasState { constant: 0, slope_scale: 1.0, clamp: 0.0 },
+                }),
+                multisample: Default::default(),
+                fragment: None,
+                multiview_mask: None,
+                cache: self.pipeline_cache(),
+            })
+        })
+    }
+
     fn background_pipeline(&self, samples: u32) -> Result<wgpu::RenderPipeline, RenderError> {
         let device = &self.device;
         let source = interface::background_wgsl();
@@ -792,10 +930,13 @@ impl Renderer {
                     Some(material_groups.len() - 1)
                 }
             };
-            material_slots.push((*pipeline, group, cm.blend));
+            material_slots.push((*pipeline, group, cm.blend, cm.double_sided));
         }
 
-        let (objects, draws) = instanced_draws(scene, |mesh| material_slots[compiled.index_for_mesh(mesh)]);
+        let (objects, draws) = instanced_draws(scene, |mesh| {
+            let (pipeline, group, blend, double_sided) = material_slots[compiled.index_for_mesh(mesh)];
+            (pipeline, group, blend, caster(mesh.material.and_then(|m| scene.materials.get(m)), double_sided))
+        });
         let objects = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("instances"),
             // Never empty: a scene without an instance to draw has no bounds, refused above.
@@ -809,7 +950,39 @@ impl Renderer {
                 interface::MAX_LIGHTS
             )));
         }
-        let lights = scene.lights_or_default(self.default_light).iter().map(punctual_light).collect();
+        let mut lights: Vec<interface::PunctualLight> =
+            scene.lights_or_default(self.default_light).iter().map(punctual_light).collect();
+        let shadowed = if compiled.materials.iter().any(|cm| cm.features.shadows) {
+            shadowed_lights(&lights, bounds)
+        } else {
+            Vec::new()
+        };
+        let shadow = if shadowed.is_empty() {
+            None
+        } else {
+            let mut views = Vec::with_capacity(shadowed.len());
+            let mut groups = Vec::with_capacity(shadowed.len());
+            for (layer, &(light, view_proj, width)) in shadowed.iter().enumerate() {
+                lights[light].cone[2] = layer as f32;
+                lights[light].cone[3] = width;
+                let view = interface::ShadowView { view_proj: view_proj.to_cols_array_2d() };
+                let buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("shadow view"),
+                    contents: bytemuck::bytes_of(&view),
+                    usage: wgpu::BufferUsages::UNIFORM,
+                });
+                groups.push(device.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("shadow view"),
+                    layout: &self.layouts.shadow,
+                    entries: &[wgpu::BindGroupEntry {
+                        binding: interface::shadow::VIEW.binding,
+                        resource: buffer.as_entire_binding(),
+                    }],
+                }));
+                views.push(view);
+            }
+            Some(ShadowCaster { pipelines: [self.shadow_pipeline(false)?, self.shadow_pipeline(true)?], views, groups })
+        };
         let background = self.background_pipeline(samples)?;
         let empty_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("no textures"),
@@ -828,6 +1001,7 @@ impl Renderer {
             draws,
             bounds,
             lights,
+            shadow,
             empty_group,
             view_override: None,
             shot: Default::default(),

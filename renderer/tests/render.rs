@@ -577,7 +577,10 @@ fn diffuse_transmission_lets_light_from_behind_through() {
         let mut s = scene(m);
         // The camera looks down -Z at frame 0: this light shines towards it, from behind.
         s.lights = vec![Light::directional([0.0, 0.0, 1.0], [1.0; 3], 3.0)];
-        mean(&render(&r, &s, 0), 40, 56, 24, 40)
+        // The BTDF alone: a closed sphere's back half shadows its front from a light
+        // behind (a leaf, one sheet, does not shadow itself).
+        let options = lacquer_compiler::CompileOptions { shadows: false, ..r.compile_options(&s) };
+        mean(&render_with(&r, &s, 0, &options), 40, 56, 24, 40)
     };
     let (opaque, translucent) = (leaf(0.0), leaf(1.0));
     assert!(opaque[1] < 0.01, "no light reaches the front without transmission: {opaque:?}");
@@ -909,4 +912,189 @@ fn color_0_multiplies_the_base_colour_and_texcoord_3_is_its_own_set() {
     // Read through TEXCOORD_2 (the black texel) the same sphere is far darker.
     let dark = mean(&render(&r, &vertex_colour_and_uv_set_scene(2), 0), 56, 88, 20, 44);
     assert!(right[1] > 3.0 * dark[1], "TEXCOORD_3 {right:?} against TEXCOORD_2 {dark:?}");
+}
+
+/// A unit sphere over a 10 x 10 floor at y = -1, lit by `light` alone, in the dark.
+fn sphere_over_floor(light: Light) -> Scene {
+    let mut s = scene(Material { name: "white".into(), ..Default::default() });
+    s.meshes.push(Mesh {
+        name: "floor".into(),
+        positions: vec![[-5.0, -1.0, -5.0], [-5.0, -1.0, 5.0], [5.0, -1.0, 5.0], [5.0, -1.0, -5.0]],
+        normals: vec![[0.0, 1.0, 0.0]; 4],
+        uv0: vec![[0.0; 2]; 4],
+        indices: vec![0, 1, 2, 0, 2, 3],
+        material: Some(1),
+        ..Default::default()
+    });
+    s.instances.push(Instance { mesh: 1, transform: IDENTITY });
+    s.materials.push(Material { name: "floor".into(), double_sided: true, ..Default::default() });
+    s.lights = vec![light];
+    s
+}
+
+/// Does the segment from `p` to `light` (a point, or a direction for a light at infinity)
+/// meet the unit sphere at the origin?
+fn sphere_between(p: glam::Vec3, light: glam::Vec3, at_infinity: bool) -> bool {
+    let (dir, reach) = if at_infinity { (light, f32::INFINITY) } else { ((light - p).normalize(), (light - p).length()) };
+    let t = -p.dot(dir);
+    t > 0.0 && t < reach && (p + dir * t).length() < 1.0
+}
+
+/// Shadows of directional and spot lights: seen from straight above, the floor is dark
+/// where the way to the light meets the sphere, to within half a pixel for the directional
+/// light and 1.5 for the spot light (the analytic shadow; where the spot's light grazes the
+/// floor 8 units away, a texel of its map covers 1.4 pixels of floor); for the
+/// directional light 60 degrees from straight down the shadow is an ellipse of
+/// semi-axes 2 and 1 whose centre lies 1.73 from the sphere's), lit as without shadows
+/// everywhere else (no surface shadows itself, the sphere's lit side included); a scene
+/// whose only light is a point light draws no shadow map.
+#[test]
+fn directional_and_spot_lights_cast_the_analytic_shadow_and_nothing_shadows_itself() {
+    let r = dark_renderer();
+    let size = 128u32;
+    let (s60, c60) = (60f32.to_radians().sin(), 60f32.to_radians().cos());
+    let spot_at = glam::Vec3::new(-3.0, 2.0, 0.5);
+    let spot = Light {
+        name: "spot".into(),
+        kind: LightKind::Spot { inner_cone_angle: 0.6, outer_cone_angle: 0.8 },
+        color: [1.0; 3],
+        intensity: 40.0,
+        position: spot_at.to_array(),
+        direction: (glam::Vec3::new(1.5, -1.0, 0.0) - spot_at).normalize().to_array(),
+        range: None,
+    };
+    let cases = [
+        ("directional", Light::directional([s60, -c60, 0.0], [1.0; 3], 3.0), glam::Vec3::new(-s60, c60, 0.0), true, 0.5),
+        ("spot", spot, spot_at, false, 1.5),
+    ];
+    for (name, light, towards, at_infinity, margin) in cases {
+        let s = sphere_over_floor(light);
+        assert!(r.compile_options(&s).shadows, "{name}: the scene asks for shadows");
+        let frame = |shadows: bool| {
+            let options = lacquer_compiler::CompileOptions { shadows, ..r.compile_options(&s) };
+            let compiled = lacquer_compiler::compile_scene(&s, &options).unwrap();
+            let mut gpu = r.upload_scene(&s, &compiled).unwrap();
+            gpu.set_shot(lacquer_schema::camera::Shot::Ortho(lacquer_schema::camera::Axis::PosY));
+            r.take_pass_times();
+            let f = r.render_frame(&gpu, (size, size), 0, 1).unwrap();
+            let passes: Vec<&str> = r.take_pass_times().iter().map(|p| p.pass).collect();
+            if r.has_timestamps() {
+                assert_eq!(passes.contains(&"shadow"), shadows, "{name}: passes {passes:?}");
+            }
+            f
+        };
+        let (on, off) = (frame(true), frame(false));
+        let inverse = on.view.view_proj.inverse();
+        let world = |px: f32, py: f32| {
+            let ndc = glam::Vec3::new(px / size as f32 * 2.0 - 1.0, 1.0 - py / size as f32 * 2.0, 0.5);
+            inverse.project_point3(ndc)
+        };
+        let (mut shadowed, mut dark, mut lit, mut wrong) = (0, 0, 0, Vec::new());
+        for py in 0..size {
+            for px in 0..size {
+                let (x, y) = (px as f32, py as f32);
+                // Pixels more than `margin` pixels from the analytic edge (the corners of
+                // the pixel grown by the margin agree), off the sphere (seen from above it
+                // hides its own bottom and what lies under it), lit without shadows.
+                let (x0, y0, x1, y1) = (x - margin, y - margin, x + 1.0 + margin, y + 1.0 + margin);
+                let corners = [(x0, y0), (x1, y0), (x0, y1), (x1, y1)].map(|(a, b)| world(a, b));
+                if corners.iter().any(|c| c.x * c.x + c.z * c.z < 1.05) {
+                    continue;
+                }
+                let inside = corners.map(|c| sphere_between(glam::Vec3::new(c.x, -1.0, c.z), towards, at_infinity));
+                let i = ((py * size + px) * 4) as usize;
+                let (a, b) = (on.rgba[i].to_f32(), off.rgba[i].to_f32());
+                if inside.iter().any(|&v| v != inside[0]) || b < 0.05 {
+                    continue;
+                }
+                if inside[0] {
+                    shadowed += 1;
+                    if a < 0.01 * b {
+                        dark += 1;
+                    } else {
+                        wrong.push((px, py, a, b));
+                    }
+                } else {
+                    lit += 1;
+                    if (a - b).abs() > 0.01 * b {
+                        wrong.push((px, py, a, b));
+                    }
+                }
+            }
+        }
+        assert!(shadowed > 300, "{name}: {shadowed} floor pixels in the analytic shadow");
+        assert!(lit > 2000, "{name}: {lit} lit floor pixels");
+        assert!(
+            wrong.is_empty(),
+            "{name}: {} of {} pixels disagree with the analytic shadow (x, y, with, without): {:?}",
+            wrong.len(),
+            shadowed + lit,
+            &wrong[..wrong.len().min(8)]
+        );
+        assert_eq!(dark, shadowed);
+        // The sphere's top, lit at N.L > 0.2, is lit as without shadows.
+        let mut top = 0;
+        for py in 0..size {
+            for px in 0..size {
+                let c = world(px as f32 + 0.5, py as f32 + 0.5);
+                let r2 = c.x * c.x + c.z * c.z;
+                if r2 > 0.9 {
+                    continue;
+                }
+                let n = glam::Vec3::new(c.x, (1.0 - r2).sqrt(), c.z);
+                let l = if at_infinity { towards } else { (towards - n).normalize() };
+                let i = ((py * size + px) * 4) as usize;
+                let (a, b) = (on.rgba[i].to_f32(), off.rgba[i].to_f32());
+                if n.dot(l) > 0.2 && b > 0.05 {
+                    assert!((a - b).abs() <= 0.01 * b, "{name}: the sphere shadows itself at ({px}, {py}): {a} against {b}");
+                    top += 1;
+                }
+            }
+        }
+        assert!(top > 150, "{name}: {top} pixels of the sphere's lit top");
+    }
+    let point_lit = sphere_over_floor(point([0.0, 4.0, 0.0], 50.0));
+    assert!(!r.compile_options(&point_lit).shadows, "a point light alone casts no shadow here");
+    // More casting lights than the map has layers: the strongest four cast, in four passes
+    // (those between the first and the last without timestamps), and the frame renders.
+    let mut many = sphere_over_floor(point([0.0, 4.0, 0.0], 50.0));
+    many.lights = (0..5).map(|k| Light::directional([0.1 * k as f32, -1.0, 0.2], [1.0; 3], 0.5)).collect();
+    let f = render(&r, &many, 0);
+    assert_eq!(f.invalid_texels(), 0);
+    assert!(sum(&f) > 1.0);
+}
+
+/// A leaf (one double-sided sheet with diffuse transmission) lit from behind casts its
+/// shadow on nothing but what lies behind it: its own lit front is the same with
+/// shadows as without.
+#[test]
+fn a_sheet_lit_from_behind_does_not_shadow_itself() {
+    let r = dark_renderer();
+    let mut m = Material { name: "leaf".into(), double_sided: true, ..Default::default() };
+    m.layers[0].medium.diffuse_transmission = Param::Constant(1.0);
+    let leaf = Mesh {
+        name: "leaf".into(),
+        positions: vec![[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [1.0, 1.0, 0.0], [-1.0, 1.0, 0.0]],
+        normals: vec![[0.0, 0.0, 1.0]; 4],
+        uv0: vec![[0.0; 2]; 4],
+        indices: vec![0, 1, 2, 0, 2, 3],
+        material: Some(0),
+        ..Default::default()
+    };
+    let s = Scene {
+        source: "leaf".into(),
+        meshes: vec![leaf],
+        instances: vec![Instance { mesh: 0, transform: IDENTITY }],
+        materials: vec![m],
+        // From behind and a little above, towards the camera on +Z.
+        lights: vec![Light::directional([0.0, -0.3, 1.0], [1.0; 3], 3.0)],
+        ..Default::default()
+    };
+    let front = |shadows: bool| {
+        let options = lacquer_compiler::CompileOptions { shadows, ..r.compile_options(&s) };
+        mean(&render_with(&r, &s, 0, &options), 36, 60, 20, 44)
+    };
+    let (with, without) = (front(true), front(false));
+    assert!(without[0] > 0.05, "light through the leaf: {without:?}");
+    assert!((with[0] - without[0]).abs() <= 0.01 * without[0], "with shadows {with:?}, without {without:?}");
 }

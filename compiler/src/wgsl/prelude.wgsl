@@ -305,6 +305,36 @@ fn light_sample(i: u32, p: vec3f) -> LightSample {
 // #endif
 }
 
+// #if SHADOWS
+// How much of light `i` reaches `p` past the shadow casters (1: all of it): its layer of
+// the shadow map against p's depth, bilinearly compared (2x2 percentage-closer
+// filtering). p moves towards the light, along its normal `n` turned to face the light
+// and along the light, by one shadow-map texel each, so that a surface does not shadow
+// itself; a light without a layer, and what lies outside its map, is not shadowed.
+fn shadow_visibility(i: u32, p: vec3f, n: vec3f) -> f32 {
+    let light = frame.lights[i];
+    if light.cone.z < 0.0 {
+        return 1.0;
+    }
+    var l = -light.direction.xyz;
+    // A texel's width where p is: the map's width there over its texels.
+    var texel = light.cone.w * frame.shadow.x;
+// #if POSITIONAL_LIGHTS
+    if light.direction.w != LIGHT_DIRECTIONAL {
+        let to_light = light.position.xyz - p;
+        let distance = length(to_light);
+        l = to_light / max(distance, 1e-8);
+        texel *= distance;
+    }
+// #endif
+    let nn = normalize(n);
+    let c = frame.shadow_views[u32(light.cone.z)].view_proj * vec4f(p + (nn * sign(dot(nn, l)) + l) * texel, 1.0);
+    let ndc = c.xyz / c.w;
+    let lit = textureSampleCompareLevel(shadow_map, shadow_sampler, ndc.xy * vec2f(0.5, -0.5) + vec2f(0.5), u32(light.cone.z), ndc.z);
+    return select(lit, 1.0, any(abs(ndc.xy) > vec2f(1.0)) || ndc.z >= 1.0 || c.w <= 0.0);
+}
+// #endif
+
 // #if AOVS
 // What the AOV pass writes for the nearest surface.
 struct Aov {
