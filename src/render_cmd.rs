@@ -163,6 +163,10 @@ pub struct RenderArgs {
     /// built-in directional light).
     #[arg(long)]
     pub no_default_light: bool,
+    /// Draw no shadow maps: the directional and spot lights cast no shadows (a pass per
+    /// light fewer, and no lookup in the shaders; a scene of many instances draws them twice).
+    #[arg(long)]
+    pub no_shadows: bool,
     /// Do not run the optimisation pass NAME (repeatable), to see what it does.
     #[arg(long = "skip-pass", value_name = "NAME")]
     #[serde(rename = "skip_pass")]
@@ -290,6 +294,7 @@ impl Default for RenderArgs {
             adapter: None,
             no_optimize: false,
             no_default_light: false,
+            no_shadows: false,
             skip_passes: Vec::new(),
             aovs: Vec::new(),
             background: BackgroundArg::Backdrop,
@@ -551,10 +556,12 @@ impl RenderSession {
         self.renderer.set_gpu_timeout(std::time::Duration::from_secs_f64(seconds));
         self.renderer.set_aovs(settings.aovs());
         self.renderer.set_background(settings.background.renderer_background(settings.exposure));
+        let lit = self.renderer.compile_options(scene);
         let options = lacquer_compiler::CompileOptions {
             optimize: !settings.no_optimize,
             skip_passes: lacquer_compiler::passes::mask(&settings.skip_passes).map_err(CliError::Usage)?,
-            ..self.renderer.compile_options(scene)
+            shadows: lit.shadows && !settings.no_shadows,
+            ..lit
         };
         let compiled =
             lacquer_compiler::compile_scene(scene, &options).map_err(|e| CliError::Input(format!("{}: {e}", scene.source)))?;
@@ -647,6 +654,7 @@ pub fn check_renderer_flags(settings: &RenderArgs) -> Result<(), CliError> {
     let (flags, other) = if settings.reference {
         let realtime = [
             (settings.no_optimize, "--no-optimize"),
+            (settings.no_shadows, "--no-shadows"),
             (!settings.skip_passes.is_empty(), "--skip-pass"),
             (!settings.aovs.is_empty(), "--aov"),
             (settings.adapter.is_some(), "--adapter"),

@@ -68,6 +68,7 @@ struct Entry {
     variant: Option<Vec<String>>,
     aov: Option<Vec<AovName>>,
     no_default_light: Option<bool>,
+    no_shadows: Option<bool>,
     no_optimize: Option<bool>,
     skip_pass: Option<Vec<String>>,
     allow_outside_textures: Option<bool>,
@@ -132,6 +133,9 @@ impl Entry {
         }
         if let Some(b) = self.no_default_light {
             render.no_default_light = b;
+        }
+        if let Some(b) = self.no_shadows {
+            render.no_shadows = b;
         }
         if let Some(b) = self.no_optimize {
             render.no_optimize = b;

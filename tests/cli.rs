@@ -1500,3 +1500,37 @@ fn ortho_frames_the_bounds_from_an_axis_and_frames_carry_their_view() {
     expect_usage(&[asset_arg, "--ortho", "+Y", "--fov", "30"], "--fov and --ortho are two different shots");
     expect_usage(&[asset_arg, "--ortho", "+Y", "--camera", "first"], "--camera and --ortho are two different shots");
 }
+
+/// `--no-shadows` draws no shadow map (no `shadow` pass among those `render` prints) and
+/// changes the frame of a sample whose spheres shadow the floor; `--reference` refuses it.
+#[test]
+fn no_shadows_draws_no_shadow_pass_and_lights_what_was_in_shadow() {
+    let dir = tempfile::tempdir().unwrap();
+    let render = |extra: &[&str], name: &str| {
+        let out = dir.path().join(name);
+        let o = lacquer()
+            .args(["render", "samples/ext_ior.glb", "--size", "64x64", "--frames", "0-0", "--out"])
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+        (stderr(&o), read_exr(&out.join("frame_0000.exr")))
+    };
+    let (with_log, with) = render(&[], "with");
+    let (without_log, without) = render(&["--no-shadows"], "without");
+    // Pass times are printed where the device has timestamp queries (lavapipe has).
+    if with_log.contains("render pass main") {
+        assert!(with_log.contains("render pass shadow"), "{with_log}");
+        assert!(!without_log.contains("render pass shadow"), "{without_log}");
+    }
+    let sum = |f: &Frame| f.rgba.iter().map(|p| p[0] + p[1] + p[2]).sum::<f32>();
+    assert!(sum(&without) > sum(&with) * 1.001, "unshadowed {} against shadowed {}", sum(&without), sum(&with));
+    let o = lacquer()
+        .args(["render", "samples/ext_ior.glb", "--reference", "--no-shadows", "--size", "8x8", "--out"])
+        .arg(dir.path().join("ref"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(64), "{}", text(&o));
+    assert!(stderr(&o).contains("--no-shadows"), "{}", text(&o));
+}
