@@ -845,15 +845,17 @@ def check_layer_closure(root, roots):
     global _HELD_LAYERS
     # A held layer whose file changed since it was read is read again (Reload without force
     # compares the file's modification time), so holding never serves stale text.
-    for held in _HELD_LAYERS:
+    for kept in _HELD_LAYERS:
         try:
-            held.Reload()
+            kept.Reload()
         except Tf.ErrorException:
             pass
     resolver = Ar.GetResolver()
     seen = {root.identifier}
     todo = [root]
-    _HELD_LAYERS = [root]
+    # The layers held so far stay held until the walk has found them again (FindOrOpen then
+    # parses none of them); only those this stage no longer names are let go at the end.
+    held = [root]
     naming_mtlx = []  # the layers that name a .mtlx: their arcs are redirected (kept alive)
     while todo:
         layer = todo.pop()
@@ -883,7 +885,8 @@ def check_layer_closure(root, roots):
                 sub = None
             if sub is not None:
                 todo.append(sub)
-                _HELD_LAYERS.append(sub)
+                held.append(sub)
+    _HELD_LAYERS = held
     return naming_mtlx
 
 
@@ -1471,7 +1474,11 @@ def main():
     while True:
         req = recv()
         if req is None or req.get("op") == "quit":
-            return
+            # Out at once: the interpreter's own teardown (usd-core's registries, every
+            # module) takes longer than the rest of a small request, and holds nothing to save.
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(0)
         op = req.get("op")
         blob = Blob()
         try:
