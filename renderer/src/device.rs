@@ -45,6 +45,9 @@ pub struct Renderer {
     /// Every material pipeline built, by variant, samples per pixel and AOVs: a batch's
     /// assets share them (the layouts are the renderer's, so any scene can bind them).
     pub(crate) material_pipelines: std::sync::Mutex<HashMap<MaterialPipelineKey, MaterialPipeline>>,
+    /// The shadow pass's two pipelines (back faces culled, double-sided), built for the first
+    /// scene that casts shadows and shared by every later one, as the material pipelines are.
+    pub(crate) shadow_pipelines: std::sync::Mutex<Option<[wgpu::RenderPipeline; 2]>>,
 }
 
 /// `CompiledMaterial::variant`, samples per pixel, AOVs.
@@ -171,6 +174,7 @@ impl Renderer {
             pipeline_cache: None,
             gpu_timeout: std::time::Duration::from_secs(lacquer_schema::limits::DEFAULT_GPU_TIMEOUT_SECONDS),
             material_pipelines: Default::default(),
+            shadow_pipelines: Default::default(),
         })
     }
 
@@ -249,10 +253,11 @@ impl Renderer {
         self.gpu_timeout = timeout;
     }
 
-    /// Drops the material pipelines kept for later scenes: the next upload builds its own
+    /// Drops the material and shadow pipelines kept for later scenes: the next upload builds its own
     /// (what a benchmark of pipeline creation measures).
     pub fn forget_pipelines(&self) {
         self.material_pipelines.lock().unwrap().clear();
+        *self.shadow_pipelines.lock().unwrap() = None;
     }
 
     /// Whether a scene without punctual lights gets the built-in directional light (the

@@ -357,6 +357,8 @@ pub struct GpuScene {
     /// Of those, the ones built for it: the others were built for an earlier scene of
     /// the same renderer (`Renderer::forget_pipelines`).
     pub pipelines_built: usize,
+    /// The shadow pass's pipelines built for it (2 or 0: they are shared like the others).
+    pub shadow_pipelines_built: usize,
     /// A fixed view instead of the turntable's (full-screen timing).
     pub(crate) view_override: Option<crate::View>,
     /// How the frames are shot: the orbit (default) or a scene camera.
@@ -957,6 +959,7 @@ impl Renderer {
         } else {
             Vec::new()
         };
+        let mut shadow_pipelines_built = 0;
         let shadow = if shadowed.is_empty() {
             None
         } else {
@@ -981,7 +984,17 @@ impl Renderer {
                 }));
                 views.push(view);
             }
-            Some(ShadowCaster { pipelines: [self.shadow_pipeline(false)?, self.shadow_pipeline(true)?], views, groups })
+            let cached = self.shadow_pipelines.lock().unwrap().clone();
+            let pipelines = match cached {
+                Some(p) => p,
+                None => {
+                    let p = [self.shadow_pipeline(false)?, self.shadow_pipeline(true)?];
+                    *self.shadow_pipelines.lock().unwrap() = Some(p.clone());
+                    shadow_pipelines_built = 2;
+                    p
+                }
+            };
+            Some(ShadowCaster { pipelines, views, groups })
         };
         let background = self.background_pipeline(samples)?;
         let empty_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -994,6 +1007,7 @@ impl Renderer {
             meshes,
             pipeline_count: pipelines.len(),
             pipelines_built,
+            shadow_pipelines_built,
             pipelines,
             background,
             material_groups,

@@ -655,11 +655,14 @@ fn a_later_scene_reuses_the_pipelines_an_earlier_one_built() {
     // The glass's and the default material's (for meshes without one).
     let first = upload(&glass_scene);
     assert_eq!((first.pipeline_count, first.pipelines_built), (2, 2));
+    // The default light casts shadows: the shadow pass's two pipelines, once.
+    assert_eq!(first.shadow_pipelines_built, 2);
     let before = r.render_frame(&first, (96, 64), 0, 8).unwrap();
     drop(first);
     // Another asset with the same material (a batch's next one): nothing new to build.
     let again = upload(&glass_scene);
     assert_eq!((again.pipeline_count, again.pipelines_built), (2, 0));
+    assert_eq!(again.shadow_pipelines_built, 0);
     assert_eq!(r.render_frame(&again, (96, 64), 0, 8).unwrap().rgba, before.rgba);
     // A different shader is built, the default material's is not; forgetting them
     // builds both of the glass scene's again.
@@ -667,8 +670,10 @@ fn a_later_scene_reuses_the_pipelines_an_earlier_one_built() {
     sheen.layers[0].medium.sheen = Sheen { color: Param::Constant([0.9; 3]), roughness: Param::Constant(0.5) };
     let other = upload(&scene(sheen));
     assert_eq!((other.pipeline_count, other.pipelines_built), (2, 1));
+    assert_eq!(other.shadow_pipelines_built, 0);
     r.forget_pipelines();
-    assert_eq!(upload(&glass_scene).pipelines_built, 2);
+    let rebuilt = upload(&glass_scene);
+    assert_eq!((rebuilt.pipelines_built, rebuilt.shadow_pipelines_built), (2, 2));
 }
 
 #[test]
