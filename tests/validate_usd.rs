@@ -137,6 +137,9 @@ fn usd_validation_errors_keep_their_identifiers_sites_and_severities() {
     let missing_ref = with_code(a, "usdUtilsValidators:MissingReferenceValidator.UnresolvableDependency");
     assert_eq!(missing_ref.len(), 1, "{a}");
     assert!(missing_ref[0]["message"].as_str().unwrap().contains("missing.png"));
+    assert_usd_validation_sorted(a);
+    // The same stage, the same report.
+    assert_eq!(messages(&validate(&[&stage]).1["assets"][0]), messages(a));
 }
 
 #[test]
@@ -291,6 +294,21 @@ fn usd_wg_assets_report_what_usd_cores_own_validation_finds() {
             *got.entry(m["code"].as_str().unwrap().to_string()).or_default() += m["count"].as_u64().unwrap();
         }
         assert_eq!(got, expected, "{}", stage.display());
+        assert_usd_validation_sorted(a);
+    }
+}
+
+/// UsdValidation's findings in a stable order (by identifier within a severity): its
+/// validators run in parallel and report in any order.
+fn assert_usd_validation_sorted(a: &Value) {
+    let usd: Vec<(u64, &str)> = messages(a)
+        .iter()
+        .filter(|m| m["source"]["engine"] == "UsdValidation")
+        .map(|m| (m["severity"].as_u64().unwrap(), m["code"].as_str().unwrap()))
+        .collect();
+    for s in 0..4 {
+        let codes: Vec<&str> = usd.iter().filter(|(sev, _)| *sev == s).map(|(_, c)| *c).collect();
+        assert!(codes.windows(2).all(|w| w[0] <= w[1]), "severity {s}: {codes:?}");
     }
 }
 

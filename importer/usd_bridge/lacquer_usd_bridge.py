@@ -1379,6 +1379,9 @@ def _validation_errors(stage):
             "message": str(e.GetMessage()),
             "sites": [_site(s) for s in e.GetSites()],
         })
+    # UsdValidation runs its validators in parallel, so their errors come in any order: sorted,
+    # the same stage gives the same report every run (CI diffs reports).
+    errors.sort(key=lambda e: (e["identifier"], tuple(str(s) for s in e["sites"]), e["message"]))
     return errors
 
 
